@@ -1,0 +1,1 @@
+"""teamloc.envs: gymnasium environments over the simulated team."""

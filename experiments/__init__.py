@@ -1,0 +1,1 @@
+"""teamloc.experiments: paper reproductions, real-data evaluation and the sweep runner."""

@@ -1,0 +1,1 @@
+"""teamloc.models: MJCF robot models and programmatic scene building with mujoco.MjSpec."""
