@@ -231,9 +231,7 @@ class Recording:
             version = int(z["format_version"]) if "format_version" in z else -1
             if version != FORMAT_VERSION:
                 raise ValueError(f"{path}: recording format {version}, expected {FORMAT_VERSION}")
-            kwargs: dict[str, Any] = {
-                f.name: z[f.name] for f in fields(cls) if f.name in z.files
-            }
+            kwargs: dict[str, Any] = {f.name: z[f.name] for f in fields(cls) if f.name in z.files}
             kwargs["config"] = json.loads(str(z["config_json"]))
             kwargs["meta"] = json.loads(str(z["meta_json"]))
         return cls(**kwargs)
