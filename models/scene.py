@@ -1,0 +1,208 @@
+"""Programmatic scene building with :class:`mujoco.MjSpec` (no string templating).
+
+A scene is an arena (floor, boundary walls, interior walls, cylindrical pillars, landmark
+beacons) plus N robots, each attached from its own MJCF file under the name prefix
+``"<name>/"`` and given a free joint.
+
+Geom groups, shared by every piece so sensors can select what their rays see:
+
+====== ===========================================================
+group  contents
+====== ===========================================================
+0      floor (never ray-cast)
+1      static occluders: walls, pillars, landmark beacons
+2      robot bodies: e-puck chassis, quadrotor hull (ray-cast)
+3      wheels and sliders (never ray-cast: a robot's own wheels must not block its rays)
+4      visual only (no collision)
+====== ===========================================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+
+import mujoco
+import numpy as np
+
+GROUP_FLOOR, GROUP_STATIC, GROUP_BODY, GROUP_WHEELS, GROUP_VISUAL = range(5)
+# Rays see static occluders and robot bodies only.
+RAY_GEOMGROUP = np.array([0, 1, 1, 0, 0, 0], dtype=np.uint8)
+
+# contype/conaffinity bits (see the MJCF files).
+BIT_FLOOR, BIT_WHEELS, BIT_STATIC, BIT_BODY = 1, 2, 4, 8
+
+ROBOT_FILES = {"epuck": "epuck.xml", "quadrotor": "quadrotor.xml"}
+
+# Facts of the models that controllers, sensors and tests rely on (kept equal to the MJCF).
+EPUCK_WHEEL_RADIUS = 0.0205  # m
+EPUCK_WHEEL_SEPARATION = 0.053  # m
+EPUCK_MAX_WHEEL_SPEED = 2.0 * np.pi  # rad/s: 1000 steps/s of a 1000-step/rev stepper
+EPUCK_RADIUS = 0.035  # m, chassis
+EPUCK_REST_HEIGHT = EPUCK_WHEEL_RADIUS  # m, body origin above the floor at rest
+EPUCK_EYE = np.array([0.0, 0.0, 0.0075])  # m, sensor origin in the body frame
+QUAD_MASS = 0.027  # kg
+QUAD_INERTIA = np.array([1.4e-5, 1.4e-5, 2.2e-5])  # kg m^2
+QUAD_ARM = 0.0325  # m, motor x and y offsets from the centre (92 mm diagonal)
+QUAD_MAX_THRUST = 0.149  # N per motor
+QUAD_YAW_COEFF = 0.0251  # m, reaction moment per newton of thrust (km / kf)
+QUAD_YAW_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])  # reaction moment sign of motors 1..4
+QUAD_HALF_HEIGHT = 0.012  # m, hull half height: rest height of the origin
+QUAD_RADIUS = 0.046 * np.sqrt(2.0)  # m, hull half diagonal
+QUAD_EYE = np.zeros(3)
+EYE = {"epuck": EPUCK_EYE, "quadrotor": QUAD_EYE}
+REST_HEIGHT = {"epuck": EPUCK_REST_HEIGHT, "quadrotor": QUAD_HALF_HEIGHT}
+FOOTPRINT_RADIUS = {"epuck": EPUCK_RADIUS, "quadrotor": QUAD_RADIUS}
+
+
+@dataclass(frozen=True)
+class ArenaLayout:
+    """Concrete arena geometry, all in metres in the world frame.
+
+    Attributes:
+        size: (2,) floor extent (x, y), centred on the origin; boundary walls stand just
+            outside it.
+        height: wall and pillar height (the arena's ceiling for quadrotors).
+        walls: (k, 4) interior wall segments x0 y0 x1 y1 (centre lines).
+        pillars: (k, 3) cylindrical pillars x y radius.
+        landmarks: (L, 3) landmark points; each stands on a thin beacon pole.
+        wall_thickness: interior wall thickness.
+        boundary: whether to build boundary walls.
+        landmark_radius: beacon pole radius.
+    """
+
+    size: np.ndarray
+    height: float = 2.0
+    walls: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    pillars: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    landmarks: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    wall_thickness: float = 0.02
+    boundary: bool = True
+    landmark_radius: float = 0.015
+
+
+@dataclass(frozen=True)
+class RobotPlacement:
+    """One robot of the scene: kind, unique name, initial planar pose (x, y, yaw)."""
+
+    kind: str
+    name: str
+    pose: tuple[float, float, float]
+
+
+def _quat_yaw(yaw: float) -> list[float]:
+    return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+
+
+def _add_static_box(body, name, pos, size, yaw, rgba) -> None:
+    body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=list(pos),
+        quat=_quat_yaw(yaw),
+        size=list(size),
+        group=GROUP_STATIC,
+        contype=BIT_STATIC,
+        conaffinity=BIT_BODY,
+        rgba=rgba,
+    )
+
+
+def build_scene(
+    layout: ArenaLayout,
+    robots: Sequence[RobotPlacement],
+    physics_dt: float = 0.002,
+) -> mujoco.MjSpec:
+    """Compose the arena and the robots into one :class:`mujoco.MjSpec`.
+
+    Robots are attached from the package's MJCF files under the prefix ``"<name>/"`` at
+    their rest height, each with a free joint named ``"<name>/root"``.
+    """
+    names = [r.name for r in robots]
+    if len(set(names)) != len(names):
+        raise ValueError("build_scene: robot names must be unique")
+    spec = mujoco.MjSpec()
+    spec.modelname = "teamloc_arena"
+    spec.option.timestep = physics_dt
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 960
+    world = spec.worldbody
+    sx, sy = (float(v) for v in layout.size)
+    h = float(layout.height)
+
+    world.add_light(
+        name="sun",
+        pos=[0, 0, 2.0 * h + 2.0],
+        dir=[0, 0, -1],
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+    )
+    world.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[sx / 2 + 0.5, sy / 2 + 0.5, 0.05],
+        group=GROUP_FLOOR,
+        contype=BIT_FLOOR,
+        conaffinity=BIT_WHEELS | BIT_BODY,
+        rgba=[0.55, 0.6, 0.55, 1],
+    )
+    grey = [0.6, 0.6, 0.65, 1]
+    if layout.boundary:
+        t = 0.05
+        for k, (cx, cy, hx, hy) in enumerate(
+            [
+                (0.0, sy / 2 + t, sx / 2 + 2 * t, t),
+                (0.0, -sy / 2 - t, sx / 2 + 2 * t, t),
+                (sx / 2 + t, 0.0, t, sy / 2),
+                (-sx / 2 - t, 0.0, t, sy / 2),
+            ]
+        ):
+            _add_static_box(world, f"boundary{k}", (cx, cy, h / 2), (hx, hy, h / 2), 0.0, grey)
+    for k, (x0, y0, x1, y1) in enumerate(np.asarray(layout.walls, dtype=float)):
+        length = float(np.hypot(x1 - x0, y1 - y0))
+        _add_static_box(
+            world,
+            f"wall{k}",
+            ((x0 + x1) / 2, (y0 + y1) / 2, h / 2),
+            (length / 2, layout.wall_thickness / 2, h / 2),
+            float(np.arctan2(y1 - y0, x1 - x0)),
+            [0.75, 0.55, 0.4, 1],
+        )
+    for k, (x, y, r) in enumerate(np.asarray(layout.pillars, dtype=float)):
+        world.add_geom(
+            name=f"pillar{k}",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            pos=[x, y, h / 2],
+            size=[r, h / 2, 0],
+            group=GROUP_STATIC,
+            contype=BIT_STATIC,
+            conaffinity=BIT_BODY,
+            rgba=[0.45, 0.45, 0.7, 1],
+        )
+    for k, (x, y, z) in enumerate(np.asarray(layout.landmarks, dtype=float)):
+        pole = max(z, 0.02) + 0.02
+        world.add_geom(
+            name=f"landmark{k}",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            pos=[x, y, pole / 2],
+            size=[layout.landmark_radius, pole / 2, 0],
+            group=GROUP_STATIC,
+            contype=BIT_STATIC,
+            conaffinity=BIT_BODY,
+            rgba=[0.95, 0.75, 0.1, 1],
+        )
+        world.add_site(name=f"landmark{k}", pos=[x, y, z], size=[0.01, 0, 0], group=GROUP_VISUAL)
+
+    for robot in robots:
+        if robot.kind not in ROBOT_FILES:
+            raise ValueError(f"build_scene: unknown robot kind {robot.kind!r}")
+        child = mujoco.MjSpec.from_file(
+            str(resources.files("teamloc.models").joinpath(ROBOT_FILES[robot.kind]))
+        )
+        x, y, yaw = robot.pose
+        frame = world.add_frame(pos=[x, y, REST_HEIGHT[robot.kind]], quat=_quat_yaw(yaw))
+        body = frame.attach_body(child.body(robot.kind), f"{robot.name}/", "")
+        body.add_freejoint(name=f"{robot.name}/root")
+    return spec

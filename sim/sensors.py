@@ -1,0 +1,350 @@
+"""Sensors, computed from the simulated MuJoCo state at the sensing rate.
+
+* Inter-robot bearing (angle of arrival) and range, and landmark bearing, from the sensor
+  origins ("eye" sites). Line of sight is decided by real ray casting against the MuJoCo
+  geometry: one ``mj_multiRay`` call per observer casts to every candidate target (robots
+  with a higher index and landmarks) at once. Between two robots the test is symmetric — the
+  segment between the eyes is clear iff the ray from either eye first hits the other robot —
+  so each unordered pair is cast once and the result serves both directions and the range
+  sensor. Rays see static occluders and robot bodies (geom groups 1–2), never the floor or
+  wheels; the observer's own body is excluded.
+* Azimuth is ``atan2(y, x)`` of the target's eye in the observer's body frame, wrapped to
+  [-pi, pi); elevation the angle above the body x-y plane. E-pucks carry planar sensors: the
+  elevation between two e-pucks, and from an e-puck to a landmark, is reported as 0; it is
+  measured (with noise) whenever the observer or the target is a quadrotor.
+* Wheel encoders: cumulative ticks from the wheel joint angles, dead-reckoned with the
+  differential-drive model of Shames et al. (2011) Sec. IX in the counter-clockwise
+  convention: Δs = (Δs_r + Δs_l)/2, Δθ = (Δs_r − Δs_l)/b (right wheel on the robot's −y side),
+  x += Δs cos(θ + Δθ/2), y += Δs sin(θ + Δθ/2). (The paper writes Δθ with the opposite
+  sign because its angles are clockwise.)
+* Quadrotor odometry: horizontal body velocity (in the yawed, level frame), vertical velocity
+  and yaw rate, each with white noise, the velocities also with a random-walk bias,
+  integrated in the quadrotor's start frame.
+
+All noise is ours (MJCF ``noise`` is never applied by MuJoCo); each sensor draws from its own
+generator.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from teamloc.models.scene import (
+    EPUCK_WHEEL_RADIUS,
+    EPUCK_WHEEL_SEPARATION,
+    RAY_GEOMGROUP,
+)
+from teamloc.sim.recording import (
+    BEARING_DTYPE,
+    LANDMARK_BEARING_DTYPE,
+    ODOMETRY_DTYPE,
+    QUAD_ODOMETRY_DTYPE,
+    RANGE_DTYPE,
+    wrap_angle,
+)
+from teamloc.sim.scenario import SensorsConfig
+
+
+class TeamIndex:
+    """Where each robot of the team lives in the compiled model."""
+
+    def __init__(self, model: mujoco.MjModel, names: list[str], kinds: list[str]) -> None:
+        self.names, self.kinds = names, np.array(kinds)
+        self.n = len(names)
+        self.body = np.array([model.body(f"{n}/{k}").id for n, k in zip(names, kinds, strict=True)])
+        self.eye = np.array([model.site(f"{n}/eye").id for n in names])
+        jnt = [model.joint(f"{n}/root") for n in names]
+        self.qpos = np.array([j.qposadr[0] for j in jnt])
+        self.qvel = np.array([j.dofadr[0] for j in jnt])
+        self.ground = np.flatnonzero(self.kinds == "epuck")
+        self.air = np.flatnonzero(self.kinds == "quadrotor")
+        g = [names[i] for i in self.ground]
+        self.wheel_qpos = np.array(
+            [[model.joint(f"{n}/{s}").qposadr[0] for s in ("left", "right")] for n in g]
+        ).reshape(-1, 2)
+        self.wheel_act = np.array(
+            [[model.actuator(f"{n}/{s}_motor").id for s in ("left", "right")] for n in g]
+        ).reshape(-1, 2)
+        self.motor_act = np.array(
+            [[model.actuator(f"{names[i]}/thrust{k}").id for k in range(1, 5)] for i in self.air]
+        ).reshape(-1, 4)
+        # geom -> robot index (or -1): a ray's first hit tells which robot it met.
+        root = model.body_rootid[model.geom_bodyid]
+        robot_of_body = np.full(model.nbody, -1)
+        robot_of_body[self.body] = np.arange(self.n)
+        self.geom_robot = robot_of_body[root]
+        n_lm = sum(1 for k in range(model.ngeom) if model.geom(k).name.startswith("landmark"))
+        self.landmark_geom = np.array([model.geom(f"landmark{k}").id for k in range(n_lm)])
+        self.landmark_pos = np.array(
+            [model.site(f"landmark{k}").pos.copy() for k in range(n_lm)]
+        ).reshape(-1, 3)
+
+
+class RayCaster:
+    """Line of sight by ``mj_multiRay``, one call per observer."""
+
+    def __init__(self, model: mujoco.MjModel, team: TeamIndex) -> None:
+        self.model, self.team = model, team
+        cap = team.n + len(team.landmark_geom)
+        self._geomid = np.zeros(cap, dtype=np.int32)
+        self._dist = np.zeros(cap)
+
+    def cast(
+        self,
+        data: mujoco.MjData,
+        eye: np.ndarray,
+        unit: np.ndarray,
+        dist: np.ndarray,
+        lm_unit: np.ndarray,
+        lm_dist: np.ndarray,
+        pair_mask: np.ndarray,
+        lm_mask: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Visibility of the masked upper-triangle robot pairs (N, N) and robot→landmark pairs
+        (N, L); unmasked entries come back False."""
+        team = self.team
+        n = team.n
+        vis = np.zeros((n, n), dtype=bool)
+        lm_vis = np.zeros(lm_mask.shape, dtype=bool)
+        robots_of = [np.flatnonzero(row) for row in pair_mask]
+        lms_of = [np.flatnonzero(row) for row in lm_mask]
+        for i in range(n):
+            js, ls = robots_of[i], lms_of[i]
+            nj, nray = len(js), len(js) + len(ls)
+            if nray == 0:
+                continue
+            vec = np.concatenate([unit[i, js], lm_unit[i, ls]]).ravel()
+            cutoff = float(max(dist[i, js].max(initial=0.0), lm_dist[i, ls].max(initial=0.0)))
+            mujoco.mj_multiRay(
+                self.model,
+                data,
+                eye[i],
+                vec,
+                RAY_GEOMGROUP,
+                1,
+                int(team.body[i]),
+                self._geomid[:nray],
+                self._dist[:nray],
+                None,
+                nray,
+                cutoff + 1.0,
+            )
+            hit = self._geomid[:nray]
+            vis[i, js] = team.geom_robot[np.maximum(hit[:nj], 0)] == js
+            vis[i, js] &= hit[:nj] >= 0
+            if len(ls):
+                lm_vis[i, ls] = hit[nj:] == team.landmark_geom[ls]
+        return vis | vis.T, lm_vis
+
+
+class Sensors:
+    """All exteroceptive sensors of the team; :meth:`measure` gives one tick's rows."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        team: TeamIndex,
+        cfg: SensorsConfig,
+        rngs: dict[str, np.random.Generator],
+    ) -> None:
+        self.team, self.cfg = team, cfg
+        self.rays = RayCaster(model, team)
+        self.rng_bearing = rngs["bearing"]
+        self.rng_range = rngs["range"]
+        self.rng_landmark = rngs["landmark_bearing"]
+        n = team.n
+        air = np.zeros(n, dtype=bool)
+        air[team.air] = True
+        self.measures_elevation = air[:, None] | air[None, :]
+        self.upper = np.triu(np.ones((n, n), dtype=bool), 1)
+        self.off_diagonal = ~np.eye(n, dtype=bool)
+        self.air_observer = air
+
+    def geometry(self, data: mujoco.MjData):
+        """Eyes, relative vectors in body frames, distances, azimuths, elevations (noise-free)."""
+        team = self.team
+        eye = data.site_xpos[team.eye]
+        rot = data.xmat[team.body].reshape(-1, 3, 3)
+        rel = eye[None, :, :] - eye[:, None, :]
+        dist = np.linalg.norm(rel, axis=2)
+        body = np.einsum("iab,ija->ijb", rot, rel)
+        az = np.arctan2(body[..., 1], body[..., 0])
+        el = np.arctan2(body[..., 2], np.hypot(body[..., 0], body[..., 1]))
+        lm_rel = team.landmark_pos[None, :, :] - eye[:, None, :]
+        lm_dist = np.linalg.norm(lm_rel, axis=2)
+        lm_body = np.einsum("iab,ila->ilb", rot, lm_rel)
+        lm_az = np.arctan2(lm_body[..., 1], lm_body[..., 0])
+        lm_el = np.arctan2(lm_body[..., 2], np.hypot(lm_body[..., 0], lm_body[..., 1]))
+        return eye, rel, dist, az, el, lm_rel, lm_dist, lm_az, lm_el
+
+    def measure(self, tick: int, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
+        """(bearings, ranges, landmark_bearings) record arrays for the current state."""
+        cfg = self.cfg
+        eye, rel, dist, az, el, lm_rel, lm_dist, lm_az, lm_el = self.geometry(data)
+        safe = np.where(dist > 0, dist, 1.0)
+        unit = rel / safe[..., None]
+        lm_unit = lm_rel / np.where(lm_dist > 0, lm_dist, 1.0)[..., None]
+
+        b, r, lb = cfg.bearing, cfg.range, cfg.landmark_bearing
+        bear_cand = np.zeros_like(self.off_diagonal)
+        if b.enabled:
+            bear_cand = self.off_diagonal & (dist <= b.max_range)
+            if b.fov_deg < 360.0:
+                bear_cand &= np.abs(az) <= np.deg2rad(b.fov_deg) / 2
+        range_cand = np.zeros_like(self.upper)
+        if r.enabled:
+            range_cand = self.upper & (dist <= r.max_range)
+        lm_cand = np.zeros(lm_dist.shape, dtype=bool)
+        if lb.enabled:
+            lm_cand = lm_dist <= lb.max_range
+            if lb.fov_deg < 360.0:
+                lm_cand &= np.abs(lm_az) <= np.deg2rad(lb.fov_deg) / 2
+        need = np.zeros_like(self.upper)
+        if b.line_of_sight:
+            need |= self.upper & (bear_cand | bear_cand.T)
+        if r.line_of_sight:
+            need |= range_cand
+        vis, lm_vis = self.rays.cast(data, eye, unit, dist, lm_unit, lm_dist, need, lm_cand)
+
+        # Bearings
+        ok = bear_cand & (vis if b.line_of_sight else True)
+        i, j = np.nonzero(ok)
+        keep = self.rng_bearing.random(len(i)) >= b.dropout
+        i, j = i[keep], j[keep]
+        bearings = np.zeros(len(i), dtype=BEARING_DTYPE)
+        bearings["tick"], bearings["observer"], bearings["target"] = tick, i, j
+        m_el = self.measures_elevation[i, j]
+        azimuth = az[i, j] + b.noise.sample(self.rng_bearing, len(i))
+        elevation = np.where(m_el, el[i, j] + b.noise.sample(self.rng_bearing, len(i)), 0.0)
+        if b.outlier_rate > 0:
+            out = self.rng_bearing.random(len(i)) < b.outlier_rate
+            azimuth[out] = self.rng_bearing.uniform(-np.pi, np.pi, int(out.sum()))
+        bearings["azimuth"] = wrap_angle(azimuth)
+        bearings["elevation"] = np.clip(elevation, -np.pi / 2, np.pi / 2)
+
+        # Ranges (two-way ranging: one measurement per unordered pair, i < j)
+        ok = range_cand & (vis if r.line_of_sight else True)
+        i, j = np.nonzero(ok)
+        keep = self.rng_range.random(len(i)) >= r.dropout
+        i, j = i[keep], j[keep]
+        ranges = np.zeros(len(i), dtype=RANGE_DTYPE)
+        ranges["tick"], ranges["i"], ranges["j"] = tick, i, j
+        ranges["range"] = (
+            dist[i, j] + r.bias + self.rng_range.normal(0.0, 1.0, len(i)) * (r.noise_std)
+        )
+
+        # Landmark bearings (always occlusion aware)
+        i, l_idx = np.nonzero(lm_cand & lm_vis)
+        keep = self.rng_landmark.random(len(i)) >= lb.dropout
+        i, l_idx = i[keep], l_idx[keep]
+        lmb = np.zeros(len(i), dtype=LANDMARK_BEARING_DTYPE)
+        lmb["tick"], lmb["observer"], lmb["landmark"] = tick, i, l_idx
+        lmb["azimuth"] = wrap_angle(lm_az[i, l_idx] + lb.noise.sample(self.rng_landmark, len(i)))
+        air = self.air_observer[i]
+        lmb["elevation"] = np.where(
+            air, lm_el[i, l_idx] + lb.noise.sample(self.rng_landmark, len(i)), 0.0
+        )
+        return bearings, ranges, lmb
+
+
+class WheelOdometry:
+    """Encoders and dead reckoning for the team's e-pucks (see the module docstring)."""
+
+    def __init__(
+        self,
+        team: TeamIndex,
+        ticks_per_rev: int,
+        rng: np.random.Generator,
+        radius_error_std: float = 0.0,
+        tick_noise_std: float = 0.0,
+    ) -> None:
+        self.team = team
+        self.tpr = ticks_per_rev
+        self.rng = rng
+        n = len(team.ground)
+        # Calibration error: the dead reckoning believes in the nominal radius while the
+        # actual wheels differ by this factor; equivalently, the believed radius is scaled.
+        self.radius = EPUCK_WHEEL_RADIUS * (1.0 + radius_error_std * rng.standard_normal((n, 2)))
+        self.tick_noise_std = tick_noise_std
+        self.noise = np.zeros((n, 2))
+        self.ticks = np.zeros((n, 2), dtype=np.int64)
+        self.pose = np.zeros((n, 3))
+        self._started = False
+
+    def read_ticks(self, data: mujoco.MjData) -> np.ndarray:
+        angle = data.qpos[self.team.wheel_qpos]
+        if self.tick_noise_std > 0:
+            self.noise += self.tick_noise_std * self.rng.standard_normal(self.noise.shape)
+        return np.floor(angle * self.tpr / (2.0 * np.pi) + self.noise).astype(np.int64)
+
+    def update(self, data: mujoco.MjData) -> None:
+        ticks = self.read_ticks(data)
+        if not self._started:
+            self.ticks, self._started = ticks, True
+            return
+        ds = (ticks - self.ticks) * (2.0 * np.pi / self.tpr) * self.radius
+        self.ticks = ticks
+        s = 0.5 * (ds[:, 0] + ds[:, 1])
+        dth = (ds[:, 1] - ds[:, 0]) / EPUCK_WHEEL_SEPARATION
+        mid = self.pose[:, 2] + 0.5 * dth
+        self.pose[:, 0] += s * np.cos(mid)
+        self.pose[:, 1] += s * np.sin(mid)
+        self.pose[:, 2] = wrap_angle(self.pose[:, 2] + dth)
+
+    def rows(self, tick: int) -> np.ndarray:
+        out = np.zeros(len(self.team.ground), dtype=ODOMETRY_DTYPE)
+        out["tick"], out["robot"] = tick, self.team.ground
+        out["left_ticks"], out["right_ticks"] = self.ticks[:, 0], self.ticks[:, 1]
+        out["x"], out["y"], out["theta"] = self.pose.T
+        return out
+
+
+class QuadOdometry:
+    """Integrated noisy body velocity for the team's quadrotors (see the module docstring)."""
+
+    def __init__(
+        self,
+        team: TeamIndex,
+        rng: np.random.Generator,
+        velocity_noise_std: float,
+        yaw_rate_noise_std: float,
+        velocity_bias_walk: float,
+    ) -> None:
+        self.team, self.rng = team, rng
+        n = len(team.air)
+        self.sv, self.sw, self.walk = velocity_noise_std, yaw_rate_noise_std, velocity_bias_walk
+        self.bias = np.zeros((n, 3))
+        self.pose = np.zeros((n, 4))  # x y z yaw in the start frame
+
+    def update(self, data: mujoco.MjData, dt: float) -> None:
+        if dt <= 0:
+            return
+        team = self.team
+        q = data.qpos[team.qpos[team.air][:, None] + np.arange(3, 7)]
+        yaw = np.arctan2(
+            2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)
+        )
+        v = data.qvel[team.qvel[team.air][:, None] + np.arange(3)]
+        c, s = np.cos(yaw), np.sin(yaw)
+        level = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]])
+        # Yaw rate about world z from the body angular velocity (z row of R times ω_body).
+        w_body = data.qvel[team.qvel[team.air][:, None] + np.arange(3, 6)]
+        rot = data.xmat[team.body[team.air]].reshape(-1, 3, 3)
+        yaw_rate = np.einsum("qj,qj->q", rot[:, 2, :], w_body)
+        n = len(yaw)
+        self.bias += self.walk * np.sqrt(dt) * self.rng.standard_normal((n, 3))
+        meas = level + self.bias + self.sv * self.rng.standard_normal((n, 3))
+        rate = yaw_rate + self.sw * self.rng.standard_normal(n)
+        mid = self.pose[:, 3] + 0.5 * rate * dt
+        cm, sm = np.cos(mid), np.sin(mid)
+        self.pose[:, 0] += (cm * meas[:, 0] - sm * meas[:, 1]) * dt
+        self.pose[:, 1] += (sm * meas[:, 0] + cm * meas[:, 1]) * dt
+        self.pose[:, 2] += meas[:, 2] * dt
+        self.pose[:, 3] = wrap_angle(self.pose[:, 3] + rate * dt)
+
+    def rows(self, tick: int) -> np.ndarray:
+        out = np.zeros(len(self.team.air), dtype=QUAD_ODOMETRY_DTYPE)
+        out["tick"], out["robot"] = tick, self.team.air
+        out["x"], out["y"], out["z"], out["yaw"] = self.pose.T
+        return out
