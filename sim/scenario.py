@@ -592,6 +592,24 @@ def _fov(v: Any, key: str) -> float:
     return x
 
 
+@dataclass(frozen=True)
+class _Group:
+    """One ``[[robots]]`` table, parsed but not yet placed."""
+
+    table: _Table
+    kind: str
+    count: int
+    prefix: str | None
+    motion: str
+    speed: float
+    poses: np.ndarray | None
+    altitude: float
+    waypoints: list[np.ndarray] | None
+    loop: bool
+    leader: int | None
+    offsets: np.ndarray | None
+
+
 def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) -> list[RobotConfig]:
     half = np.asarray(layout.size) / 2
     parsed = []
@@ -627,7 +645,7 @@ def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) ->
                 raise ScenarioError(f"{t.key('offsets')}: {len(offsets)} offsets, count {count}")
         t.done()
         parsed.append(
-            (
+            _Group(
                 t,
                 kind,
                 count,
@@ -646,20 +664,8 @@ def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) ->
 
     robots: list[RobotConfig] = []
     placed: list[tuple[float, float, float]] = []  # x, y, footprint radius
-    for (
-        t,
-        kind,
-        count,
-        prefix,
-        motion,
-        speed,
-        poses,
-        altitude,
-        waypoints,
-        loop,
-        leader,
-        offsets,
-    ) in parsed:
+    for g in parsed:
+        t, kind, count, poses, leader = g.table, g.kind, g.count, g.poses, g.leader
         if leader is not None and not 0 <= leader < total:
             raise ScenarioError(f"{t.key('leader')}: no robot with index {leader}")
         radius = FOOTPRINT_RADIUS[kind]
@@ -675,6 +681,7 @@ def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) ->
             else:
                 pose = _random_pose(rng, radius, half, layout, placed, t.key("count"))
             placed.append((pose[0], pose[1], radius))
+            prefix = g.prefix
             name = (prefix if count == 1 else f"{prefix}{k}") if prefix else f"{kind}{index}"
             if any(r.name == name for r in robots):
                 raise ScenarioError(f"{t.key('name')}: robot name {name!r} used twice")
@@ -684,13 +691,13 @@ def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) ->
                     kind=kind,
                     name=name,
                     pose=pose,
-                    motion=motion,
-                    speed=speed,
-                    waypoints=waypoints[k] if waypoints is not None else np.zeros((0, 2)),
-                    loop=loop,
-                    altitude=altitude,
+                    motion=g.motion,
+                    speed=g.speed,
+                    waypoints=g.waypoints[k] if g.waypoints is not None else np.zeros((0, 2)),
+                    loop=g.loop,
+                    altitude=g.altitude,
                     leader=-1 if leader is None else leader,
-                    offset=tuple(offsets[k]) if offsets is not None else (0.0, 0.0),
+                    offset=tuple(g.offsets[k]) if g.offsets is not None else (0.0, 0.0),
                 )
             )
     return robots
