@@ -187,22 +187,19 @@ def parse_table(data: bytes, name: str, ncols: int) -> np.ndarray:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
-            table = np.loadtxt(
-                io.StringIO(data.decode("ascii")), comments="#", ndmin=2, dtype=np.float64
-            )
-    except (UnicodeDecodeError, ValueError) as err:
+            # latin-1 never fails, so comments may hold any bytes; data tokens are checked.
+            text = io.StringIO(data.decode("latin-1"))
+            table = np.loadtxt(text, comments="#", ndmin=2, dtype=np.float64)
+    except ValueError as err:
         bad = _first_bad_line(data, ncols)
         if bad is None:
             raise ValueError(f"{name}: {err}") from err
         raise ValueError(f"{name} line {bad[0]}: {bad[1]}") from err
     if table.size == 0:
         return np.zeros((0, ncols))
-    bad = _first_bad_line(data, ncols) if table.shape[1] != ncols else None
-    if bad is None:
-        nonfinite = np.flatnonzero(~np.isfinite(table).all(axis=1))
-        if len(nonfinite):
-            bad = _first_bad_line(data, ncols)
-    if bad is not None:
+    if table.shape[1] != ncols or not np.isfinite(table).all():
+        bad = _first_bad_line(data, ncols)
+        assert bad is not None  # the scan checks exactly these two properties
         raise ValueError(f"{name} line {bad[0]}: {bad[1]}")
     return table
 
@@ -234,9 +231,10 @@ def _read_archive(path: Path) -> tuple[str, dict[str, bytes]]:
     """Dataset name and {file name: bytes} of the MRCLAM files in a tar archive.
 
     Members are read sequentially into memory (``r|*``: gzip, xz, bzip2 or plain). Member
-    names that are absolute, contain ``..`` or backslashes are refused even though nothing is
-    written to disk, as are data files that are links or devices, oversized members, duplicate
-    names, and data files spread over more than one folder. Other members are ignored.
+    names that are absolute (``/`` or a drive letter), contain ``..`` or backslashes are
+    refused even though nothing is written to disk, as are data files that are links or
+    devices, oversized members, duplicate names, and data files spread over more than one
+    folder. Other members are ignored.
     """
     files: dict[str, bytes] = {}
     parents: set[str] = set()
@@ -384,7 +382,8 @@ def read_mrclam(path: str | os.PathLike) -> MrclamData:
             table[:, 0] = _on_clock(table[:, 0] - t0)
 
     barcodes = tables[BARCODES]
-    _check_rows(files[BARCODES], BARCODES, barcodes != np.round(barcodes), "not an integer")
+    not_int = (barcodes != np.round(barcodes)).any(axis=1)
+    _check_rows(files[BARCODES], BARCODES, not_int, "not an integer")
     _check_rows(files[BARCODES], BARCODES, _repeats(barcodes[:, 1]), "barcode listed twice")
     _check_rows(files[BARCODES], BARCODES, _repeats(barcodes[:, 0]), "subject listed twice")
     barcode_subject = {int(b): int(s) for s, b in barcodes}
@@ -457,9 +456,12 @@ def mrclam_recording(
 ) -> Recording:
     """Build the :class:`Recording` of an MRCLAM dataset on a tick grid.
 
-    Tick grid: tick k's window is ``[start + k tick, start + (k+1) tick)``; ``times[k]`` is
-    the window's *centre* (rounded to the microsecond clock). Each measurement goes to the
-    tick whose window contains its time stamp; the real robots do not measure synchronously,
+    Tick grid: tick k's window is ``[start + k tick, start + (k+1) tick)`` for
+    k < K = floor((end - start) / tick) (whole windows only: a trailing part shorter than a
+    tick is left out, so every tick time lies inside the data); ``times[k]`` is the window's
+    *centre*. ``start``, ``end`` and ``tick`` are rounded to the microsecond clock and window
+    membership is decided in integer microseconds, so it is exact. Each measurement goes to
+    the tick whose window contains its time stamp; the real robots do not measure synchronously,
     so a tick gathers the camera frames of all robots within ``tick`` seconds. Ground truth
     and dead reckoning are sampled at the centre ``times[k]``, not at the measurement
     instants: the exact instant of each measurement row is kept in
@@ -495,8 +497,9 @@ def mrclam_recording(
     Args:
         data: from :func:`read_mrclam`.
         tick: window length Delta t [s], >= 1 ms.
-        start, end: the half-open time window [start, end) to load, on the dataset clock
-            (seconds since ``data.t0_unix``); defaults: the first stamp and 1 us past the last.
+        start, end: the time window [start, end) to load, on the dataset clock (seconds
+            since ``data.t0_unix``); defaults: the first and the last stamp of the dataset.
+            ``config["end"]`` records the end of the last whole window.
 
     Raises:
         ValueError: bad tick or window.
@@ -504,33 +507,32 @@ def mrclam_recording(
     if not (math.isfinite(tick) and tick >= 1e-3):
         raise ValueError(f"tick: {tick!r} s, must be a finite value >= 0.001 s")
     start = 0.0 if start is None else float(start)
-    # Default end: one clock step past the last stamp, so the half-open window includes it.
-    stop = data.end_time + 1.0 / CLOCK_TICKS_PER_S if end is None else float(end)
+    stop = data.end_time if end is None else float(end)
     if not (math.isfinite(start) and math.isfinite(stop) and start < stop):
         raise ValueError(f"start/end: need start < end, got [{start}, {stop})")
-    n_ticks = math.ceil((stop - start) / tick)
-    times = _on_clock(start + (np.arange(n_ticks) + 0.5) * tick)
+    start_us, stop_us, tick_us = (round(v * CLOCK_TICKS_PER_S) for v in (start, stop, tick))
+    n_ticks = (stop_us - start_us) // tick_us
+    if n_ticks < 1:
+        raise ValueError(f"start/end: [{start}, {stop}) is shorter than one tick ({tick} s)")
+    # (2 start + (2k + 1) tick) / 2 in integer microseconds: one correctly rounded division.
+    times = (2 * start_us + (2 * np.arange(n_ticks) + 1) * tick_us) / (2 * CLOCK_TICKS_PER_S)
     n = data.n_robots
     names = [f"Robot{k + 1}" for k in range(n)]
 
-    truth = np.full((n_ticks, n, 7), np.nan)
+    truth = np.empty((n_ticks, n, 7))
     odometry = np.zeros(n_ticks * n, dtype=ODOMETRY_DTYPE)
     odometry["tick"] = np.repeat(np.arange(n_ticks), n)
     odometry["robot"] = np.tile(np.arange(n), n_ticks)
     missing = {}
     for r in range(n):
-        pose = data.truth_at(r, times)
-        ok = np.isfinite(pose).all(axis=1)
-        truth[ok, r, :2] = pose[ok, :2]
-        truth[ok, r, 2] = 0.0
-        truth[ok, r, 3] = np.cos(0.5 * pose[ok, 2])
-        truth[ok, r, 4:6] = 0.0
-        truth[ok, r, 6] = np.sin(0.5 * pose[ok, 2])
-        missing[names[r]] = int((~ok).sum())
+        x, y, theta = data.truth_at(r, times).T  # NaN outside the Vicon span stays NaN
+        half = 0.5 * theta
+        zero = np.where(np.isnan(x), np.nan, 0.0)
+        truth[:, r] = np.stack([x, y, zero, np.cos(half), zero, zero, np.sin(half)], axis=1)
+        missing[names[r]] = int(np.isnan(x).sum())
         dr = data.dead_reckoning(r, times, times[0])
-        rows = odometry[r::n]
-        rows["x"], rows["y"], rows["theta"] = dr[:, 0], dr[:, 1], dr[:, 2]
-        odometry[r::n] = rows
+        for c, field in enumerate(("x", "y", "theta")):
+            odometry[field][r::n] = dr[:, c]
 
     codes = np.array(sorted(data.barcode_subject), dtype=np.float64)
     subjects = np.array([data.barcode_subject[int(c)] for c in codes], dtype=np.int64)
@@ -540,7 +542,9 @@ def mrclam_recording(
     spurious_by_code: dict[str, int] = {}
     for r in range(n):
         m = data.measurements[r]
-        m = m[(m[:, 0] >= start) & (m[:, 0] < stop)]
+        k = (np.round(m[:, 0] * CLOCK_TICKS_PER_S).astype(np.int64) - start_us) // tick_us
+        inside = (k >= 0) & (k < n_ticks)
+        m, k = m[inside], k[inside]
         subject = _lookup(codes, subjects, m[:, 1], missing=0)
         landmark = _lookup(data.landmark_subjects, np.arange(n_landmarks), subject, missing=-1)
         is_robot = (subject >= 1) & (subject <= n) & (subject != r + 1)
@@ -549,31 +553,35 @@ def mrclam_recording(
         spurious_by_robot[names[r]] = int(spurious.sum())
         for code in m[spurious, 1].astype(np.int64):
             spurious_by_code[str(code)] = spurious_by_code.get(str(code), 0) + 1
-        k = np.clip(np.floor((m[:, 0] - start) / tick).astype(np.int64), 0, n_ticks - 1)
-        observer = np.full(len(m), r)
-        robot_parts.append((k, m[:, 0], observer, subject - 1, m[:, 2], m[:, 3], is_robot))
-        landmark_parts.append((k, m[:, 0], observer, landmark, m[:, 2], m[:, 3], is_landmark))
+        # Columns: tick, time, observer, target (robot or landmark index), range, bearing.
+        columns = np.stack([k, m[:, 0], np.full(len(m), r), subject - 1, m[:, 2], m[:, 3]])
+        robot_parts.append(columns[:, is_robot])  # a copy: safe to reuse columns below
+        columns[3] = landmark
+        landmark_parts.append(columns[:, is_landmark])
 
     bearings, ranges, robot_times, robot_repeats = _streams(
-        robot_parts, BEARING_DTYPE, RANGE_DTYPE, ("target", "j")
+        np.concatenate(robot_parts, axis=1), BEARING_DTYPE, RANGE_DTYPE, ("i", "j")
     )
     lbearings, lranges, landmark_times, landmark_repeats = _streams(
-        landmark_parts, LANDMARK_BEARING_DTYPE, LANDMARK_RANGE_DTYPE, ("landmark", "landmark")
+        np.concatenate(landmark_parts, axis=1),
+        LANDMARK_BEARING_DTYPE,
+        LANDMARK_RANGE_DTYPE,
+        ("observer", "landmark"),
     )
     config = {
         "dataset": data.name,
         "format": "MRCLAM",
         "source": data.source,
-        "tick": float(tick),
-        "start": start,
-        "end": stop,
+        "tick": tick_us / CLOCK_TICKS_PER_S,
+        "start": start_us / CLOCK_TICKS_PER_S,
+        "end": (start_us + n_ticks * tick_us) / CLOCK_TICKS_PER_S,
     }
     meta = {
         "platform": "MRCLAM differential-drive robots (kind 'epuck' is the generic ground kind)",
         "t0_unix": data.t0_unix,
         "clock": "seconds since t0_unix (earliest stamp in the dataset), microsecond resolution",
-        "tick_window": "tick k covers [start + k*tick, start + (k+1)*tick); times[k] is its "
-        "centre; truth and odometry are sampled at times[k]",
+        "tick_window": "tick k covers [start + k*tick, start + (k+1)*tick), whole windows "
+        "only; times[k] is its centre; truth and odometry are sampled at times[k]",
         "robot_subjects": list(range(1, n + 1)),
         "robot_barcodes": [_code_of(data, k) for k in range(1, n + 1)],
         "landmark_subjects": [int(s) for s in data.landmark_subjects],
@@ -636,26 +644,24 @@ def _code_of(data: MrclamData, subject: int) -> int | None:
 
 
 def _streams(
-    parts: list[tuple], bearing_dtype: np.dtype, range_dtype: np.dtype, target: tuple[str, str]
+    columns: np.ndarray, bearing_dtype: np.dtype, range_dtype: np.dtype, range_ids: tuple
 ) -> tuple[np.ndarray, np.ndarray, list[float], int]:
-    """Row-aligned bearing and range streams from per-observer measurement pieces.
+    """Row-aligned bearing and range record arrays from (6, M) measurement columns.
 
-    Returns the two record arrays, each row's exact time, and how many rows repeat an
-    earlier row's (tick, observer, target).
+    ``columns`` rows: tick, time, observer, target, range, bearing (target in the bearing
+    dtype's third field; ``range_ids`` names the range dtype's observer and target fields).
+    Returns the two arrays sorted by (tick, time, observer, target), each row's exact time,
+    and how many rows repeat an earlier row's (tick, observer, target).
     """
-    k, t, obs, tgt, rng, brg = (
-        np.concatenate([p[c][p[6]] for p in parts]) if parts else np.zeros(0) for c in range(6)
-    )
-    order = np.lexsort((tgt, obs, t, k))
-    k, t, obs, tgt, rng, brg = (a[order] for a in (k, t, obs, tgt, rng, brg))
+    k, t, obs, tgt, rng, brg = columns[:, np.lexsort(columns[[3, 2, 1, 0]])]
     bearings = np.zeros(len(k), dtype=bearing_dtype)
-    bearings["tick"], bearings["observer"], bearings[target[0]] = k, obs, tgt
+    bearings["tick"] = k
+    bearings["observer"] = obs
+    bearings[bearing_dtype.names[2]] = tgt
     bearings["azimuth"] = wrap_angle(brg)
     ranges = np.zeros(len(k), dtype=range_dtype)
-    first = "i" if "i" in range_dtype.names else "observer"
-    ranges["tick"], ranges[first], ranges[target[1]], ranges["range"] = k, obs, tgt, rng
-    key = np.stack([k, obs, tgt], axis=1) if len(k) else np.zeros((0, 3))
-    repeats = len(k) - len(np.unique(key, axis=0))
+    ranges["tick"], ranges[range_ids[0]], ranges[range_ids[1]], ranges["range"] = k, obs, tgt, rng
+    repeats = len(k) - len(np.unique(np.stack([k, obs, tgt], axis=1), axis=0))
     return bearings, ranges, t.tolist(), int(repeats)
 
 
