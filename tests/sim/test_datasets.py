@@ -278,9 +278,9 @@ def test_truth_at_raw_stamp_equals_raw_value(synthetic: Path) -> None:
 
 
 def test_truth_at_raw_stamps_real(real: tuple) -> None:
-    data, _, texts = real
+    data, _, _ = real
     for k in range(5):
-        g = data.groundtruth[k][::97]
+        g = data.groundtruth[k]
         pose = data.truth_at(k, g[:, 0])
         assert np.array_equal(pose[:, :2], g[:, 1:3])
         assert np.all(np.abs(wrap_angle(pose[:, 2] - g[:, 3])) < 1e-12)
