@@ -11,13 +11,13 @@
 
   Geom groups: 2 chassis (seen by ray-cast sensors), 3 wheels and sliders (never ray-cast),
   4 visual only.  contype/conaffinity bits: 1 floor, 2 wheels/sliders, 4 static obstacles,
-  8 robot bodies.
+  8 e-puck chassis, 16 quadrotor hulls.
 -->
 <mujoco model="epuck">
   <worldbody>
     <body name="epuck">
       <geom name="chassis" type="cylinder" size="0.035 0.025" pos="0 0 0.0075" mass="0.130"
-            group="2" contype="8" conaffinity="12" friction="0.3 0.005 0.0001"
+            group="2" contype="8" conaffinity="28" friction="0.3 0.005 0.0001"
             rgba="0.85 0.85 0.80 1"/>
       <geom name="front_marker" type="box" size="0.008 0.004 0.001" pos="0.024 0 0.0330"
             contype="0" conaffinity="0" group="4" mass="0" rgba="0.9 0.2 0.1 1"/>

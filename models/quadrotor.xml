@@ -16,8 +16,8 @@
   <worldbody>
     <body name="quadrotor">
       <inertial pos="0 0 0" mass="0.027" diaginertia="1.4e-5 1.4e-5 2.2e-5"/>
-      <geom name="hull" type="box" size="0.046 0.046 0.012" mass="0" group="2" contype="8"
-            conaffinity="13" friction="0.5 0.005 0.0001" rgba="0.2 0.4 0.9 0.25"/>
+      <geom name="hull" type="box" size="0.046 0.046 0.012" mass="0" group="2" contype="16"
+            conaffinity="29" friction="0.5 0.005 0.0001" rgba="0.2 0.4 0.9 0.25"/>
       <geom name="arm_a" type="box" size="0.046 0.003 0.002" euler="0 0 45" mass="0"
             contype="0" conaffinity="0" group="4" rgba="0.1 0.1 0.1 1"/>
       <geom name="arm_b" type="box" size="0.046 0.003 0.002" euler="0 0 -45" mass="0"

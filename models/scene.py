@@ -30,8 +30,9 @@ GROUP_FLOOR, GROUP_STATIC, GROUP_BODY, GROUP_WHEELS, GROUP_VISUAL = range(5)
 # Rays see static occluders and robot bodies only.
 RAY_GEOMGROUP = np.array([0, 1, 1, 0, 0, 0], dtype=np.uint8)
 
-# contype/conaffinity bits (see the MJCF files).
-BIT_FLOOR, BIT_WHEELS, BIT_STATIC, BIT_BODY = 1, 2, 4, 8
+# contype/conaffinity bits (see the MJCF files): the e-puck chassis never meets the floor,
+# so no chassis-floor pair reaches the narrow phase.
+BIT_FLOOR, BIT_WHEELS, BIT_STATIC, BIT_BODY, BIT_AIR = 1, 2, 4, 8, 16
 
 ROBOT_FILES = {"epuck": "epuck.xml", "quadrotor": "quadrotor.xml"}
 
@@ -104,7 +105,7 @@ def _add_static_box(body, name, pos, size, yaw, rgba) -> None:
         size=list(size),
         group=GROUP_STATIC,
         contype=BIT_STATIC,
-        conaffinity=BIT_BODY,
+        conaffinity=BIT_BODY | BIT_AIR,
         rgba=rgba,
     )
 
@@ -145,7 +146,7 @@ def build_scene(
         size=[sx / 2 + 0.5, sy / 2 + 0.5, 0.05],
         group=GROUP_FLOOR,
         contype=BIT_FLOOR,
-        conaffinity=BIT_WHEELS | BIT_BODY,
+        conaffinity=BIT_WHEELS | BIT_AIR,
         rgba=[0.55, 0.6, 0.55, 1],
     )
     grey = [0.6, 0.6, 0.65, 1]
@@ -178,7 +179,7 @@ def build_scene(
             size=[r, h / 2, 0],
             group=GROUP_STATIC,
             contype=BIT_STATIC,
-            conaffinity=BIT_BODY,
+            conaffinity=BIT_BODY | BIT_AIR,
             rgba=[0.45, 0.45, 0.7, 1],
         )
     for k, (x, y, z) in enumerate(np.asarray(layout.landmarks, dtype=float)):
@@ -190,7 +191,7 @@ def build_scene(
             size=[layout.landmark_radius, pole / 2, 0],
             group=GROUP_STATIC,
             contype=BIT_STATIC,
-            conaffinity=BIT_BODY,
+            conaffinity=BIT_BODY | BIT_AIR,
             rgba=[0.95, 0.75, 0.1, 1],
         )
         world.add_site(name=f"landmark{k}", pos=[x, y, z], size=[0.01, 0, 0], group=GROUP_VISUAL)

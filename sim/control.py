@@ -21,7 +21,7 @@ from teamloc.models.scene import (
     QUAD_YAW_COEFF,
     QUAD_YAW_SIGNS,
 )
-from teamloc.sim.recording import wrap_angle
+from teamloc.sim.geometry import wrap_angle
 
 GRAVITY = 9.81
 

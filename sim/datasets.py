@@ -40,6 +40,7 @@ from pathlib import Path, PurePosixPath
 
 import numpy as np
 
+from teamloc.sim.geometry import wrap_angle
 from teamloc.sim.recording import (
     BEARING_DTYPE,
     LANDMARK_BEARING_DTYPE,
@@ -47,7 +48,6 @@ from teamloc.sim.recording import (
     ODOMETRY_DTYPE,
     RANGE_DTYPE,
     Recording,
-    wrap_angle,
 )
 
 BARCODES = "Barcodes.dat"

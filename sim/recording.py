@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from teamloc.sim.geometry import yaw_of
+
 FILENAME = "recording.npz"
 FORMAT_VERSION = 1
 
@@ -190,8 +192,7 @@ class Recording:
     # --- derived views -----------------------------------------------------------------
     def yaw(self) -> np.ndarray:
         """(T, N) true heading (rotation about world z) of each robot, in [-pi, pi)."""
-        w, x, y, z = (self.truth[..., k] for k in range(3, 7))
-        return wrap_angle(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+        return yaw_of(self.truth[..., 3:7])
 
     def at_tick(self, name: str, tick: int) -> np.ndarray:
         """Rows of stream ``name`` at one tick (streams are sorted by tick)."""
@@ -263,8 +264,3 @@ class Recording:
             "quad_odometry": len(self.quad_odometry),
             "memory_MB": round(self.nbytes / 1e6, 3),
         }
-
-
-def wrap_angle(a: np.ndarray | float) -> np.ndarray:
-    """Wrap angles to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi

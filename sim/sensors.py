@@ -35,13 +35,13 @@ from teamloc.models.scene import (
     EPUCK_WHEEL_SEPARATION,
     RAY_GEOMGROUP,
 )
+from teamloc.sim.geometry import wrap_angle
 from teamloc.sim.recording import (
     BEARING_DTYPE,
     LANDMARK_BEARING_DTYPE,
     ODOMETRY_DTYPE,
     QUAD_ODOMETRY_DTYPE,
     RANGE_DTYPE,
-    wrap_angle,
 )
 from teamloc.sim.scenario import SensorsConfig
 
@@ -82,13 +82,19 @@ class TeamIndex:
 
 
 class RayCaster:
-    """Line of sight by ``mj_multiRay``, one call per observer."""
+    """Line of sight by ``mj_multiRay``, one call per observer.
+
+    All ray directions of a tick are laid out in one array, grouped by observer, so the only
+    Python loop is the one ``mj_multiRay`` call per observer.
+    """
 
     def __init__(self, model: mujoco.MjModel, team: TeamIndex) -> None:
         self.model, self.team = model, team
-        cap = team.n + len(team.landmark_geom)
+        n, n_lm = team.n, len(team.landmark_geom)
+        cap = n * (n + n_lm)
         self._geomid = np.zeros(cap, dtype=np.int32)
         self._dist = np.zeros(cap)
+        self._body = [int(b) for b in team.body]
 
     def cast(
         self,
@@ -105,36 +111,43 @@ class RayCaster:
         (N, L); unmasked entries come back False."""
         team = self.team
         n = team.n
-        vis = np.zeros((n, n), dtype=bool)
-        lm_vis = np.zeros(lm_mask.shape, dtype=bool)
-        robots_of = [np.flatnonzero(row) for row in pair_mask]
-        lms_of = [np.flatnonzero(row) for row in lm_mask]
-        for i in range(n):
-            js, ls = robots_of[i], lms_of[i]
-            nj, nray = len(js), len(js) + len(ls)
-            if nray == 0:
-                continue
-            vec = np.concatenate([unit[i, js], lm_unit[i, ls]]).ravel()
-            cutoff = float(max(dist[i, js].max(initial=0.0), lm_dist[i, ls].max(initial=0.0)))
+        pi, pj = np.nonzero(pair_mask)
+        li, ll = np.nonzero(lm_mask)
+        # Robot rays then landmark rays, stably sorted by observer.
+        obs = np.concatenate([pi, li])
+        order = np.argsort(obs, kind="stable")
+        vec = np.concatenate([unit[pi, pj], lm_unit[li, ll]])[order]
+        reach = np.concatenate([dist[pi, pj], lm_dist[li, ll]])[order]
+        counts = np.bincount(obs, minlength=n)
+        bounds = np.concatenate([[0], np.cumsum(counts)])
+        total = int(bounds[-1])
+        geomid, out = self._geomid[:total], self._dist[:total]
+        flat = vec.ravel()
+        eyes = eye.tolist()
+        for i in np.flatnonzero(counts).tolist():
+            a, b = int(bounds[i]), int(bounds[i + 1])
             mujoco.mj_multiRay(
                 self.model,
                 data,
-                eye[i],
-                vec,
+                np.array(eyes[i]),
+                flat[3 * a : 3 * b],
                 RAY_GEOMGROUP,
                 1,
-                int(team.body[i]),
-                self._geomid[:nray],
-                self._dist[:nray],
+                self._body[i],
+                geomid[a:b],
+                out[a:b],
                 None,
-                nray,
-                cutoff + 1.0,
+                b - a,
+                float(reach[a:b].max()) + 0.05,
             )
-            hit = self._geomid[:nray]
-            vis[i, js] = team.geom_robot[np.maximum(hit[:nj], 0)] == js
-            vis[i, js] &= hit[:nj] >= 0
-            if len(ls):
-                lm_vis[i, ls] = hit[nj:] == team.landmark_geom[ls]
+        hit = np.empty(total, dtype=np.int32)
+        hit[order] = geomid
+        n_pairs = len(pi)
+        robot_hit, lm_hit = hit[:n_pairs], hit[n_pairs:]
+        vis = np.zeros((n, n), dtype=bool)
+        vis[pi, pj] = (robot_hit >= 0) & (team.geom_robot[robot_hit] == pj)
+        lm_vis = np.zeros(lm_mask.shape, dtype=bool)
+        lm_vis[li, ll] = lm_hit == team.landmark_geom[ll]
         return vis | vis.T, lm_vis
 
 

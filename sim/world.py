@@ -24,8 +24,9 @@ import numpy as np
 
 from teamloc.models.scene import build_scene
 from teamloc.sim.control import QuadController, go_to_goal
+from teamloc.sim.geometry import yaw_of
 from teamloc.sim.motion import AirMotion, GroundMotion
-from teamloc.sim.recording import Recording, empty_stream, wrap_angle
+from teamloc.sim.recording import Recording, empty_stream
 from teamloc.sim.scenario import Scenario, load_scenario, seed_streams
 from teamloc.sim.sensors import QuadOdometry, Sensors, TeamIndex, WheelOdometry
 
@@ -50,12 +51,6 @@ class _Buffer:
 
     def array(self) -> np.ndarray:
         return self.data[: self.n].copy()
-
-
-def yaw_of(quat: np.ndarray) -> np.ndarray:
-    """Heading (rotation about world z) of w-x-y-z quaternions (..., 4), in [-pi, pi)."""
-    w, x, y, z = (quat[..., k] for k in range(4))
-    return wrap_angle(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
 class World:

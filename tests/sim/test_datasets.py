@@ -23,7 +23,8 @@ from teamloc.sim.datasets import (
     mrclam_recording,
     read_mrclam,
 )
-from teamloc.sim.recording import Recording, wrap_angle
+from teamloc.sim.geometry import wrap_angle
+from teamloc.sim.recording import Recording
 
 ARCHIVE = Path(__file__).resolve().parents[2] / ".." / "shared/data/mrclam/MRCLAM_Dataset6.tar.xz"
 HEADER = (
