@@ -26,10 +26,15 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
+from teamloc.estimators.rigidity import pebble_game_components
+
 __all__ = [
     "GlobalBearingResult",
+    "RigidComponent",
     "bearing_constraint_matrix",
     "global_bearing_embedding",
+    "rigid_components",
+    "rigid_components_reference",
 ]
 
 # Above this many unknowns the spectral problems switch from dense eigh to sparse shift-invert
@@ -375,3 +380,270 @@ def global_bearing_embedding(
         n_reversed=n_reversed,
         scale=scale,
     )
+
+
+# --------------------------------------------------------------------------------------------
+# global bearings: maximal rigid components (Sec. III-A, Theorems 2-3)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RigidComponent:
+    """One maximal rigid subproblem of a global-bearing problem.
+
+    Attributes
+    ----------
+    nodes : sorted node indices.
+    edges : indices into the input edges (all edges among ``nodes`` that belong to it).
+    positions : (len(nodes), d) its embedding, rows aligned with ``nodes``: centred, RMS radius
+        1, sign agreeing with the measured senses (translation and scale are free).
+    residual : RMS perpendicular misfit per edge of ``positions`` (0 up to rounding without
+        noise).
+    flex_residual : the same for the next mode, the smallest flex; a component is rigid when it
+        exceeds ``tol`` (``inf`` for two-node components, which cannot flex).
+    degenerate : the component came from splitting a generically rigid component that flexes
+        on the actual directions (collinear nodes, concurrent connecting lines, ...).
+    """
+
+    nodes: np.ndarray
+    edges: np.ndarray
+    positions: np.ndarray
+    residual: float
+    flex_residual: float
+    degenerate: bool = False
+
+
+def _local_problem(e: np.ndarray, nodes: np.ndarray, edge_idx: np.ndarray, n: int):
+    """Relabel a subproblem's edges to local node indices 0..len(nodes)-1."""
+    local = np.full(n, -1, dtype=np.int64)
+    local[nodes] = np.arange(len(nodes))
+    return local[e[edge_idx]]
+
+
+def _embed_subproblem(
+    e_loc: np.ndarray, u: np.ndarray, n_loc: int, d: int
+) -> tuple[np.ndarray, float, float]:
+    """Smallest two modes of a connected subproblem: (positions, residual, flex_residual)."""
+    m = len(e_loc)
+    A = bearing_constraint_matrix(n_loc, e_loc, u, np.ones(m), _checked=True)
+    modes = _smallest_modes((A.T @ A).tocsr(), n_loc, d, 2)
+    res = _mode_residuals(modes.values, n_loc, m)
+    x = _orient_and_normalise(modes.vectors[:, 0].reshape(n_loc, d), e_loc, u)
+    return x, float(res[0]), float(res[1]) if len(res) > 1 else np.inf
+
+
+def _pair_components(
+    groups: list[np.ndarray], e: np.ndarray, u: np.ndarray, degenerate: bool = False
+) -> list[RigidComponent]:
+    """Two-node components, vectorised: the relative direction is the principal axis of the
+    (sense-aligned) measured directions, the least-squares solution of eq. 4 for two nodes."""
+    if not groups:
+        return []
+    d = u.shape[1]
+    idx = np.concatenate(groups)
+    owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
+    first = np.array([e[g[0], 0] for g in groups])
+    sense = np.where(e[idx, 0] == first[owner], 1.0, -1.0)
+    v = u[idx] * sense[:, None]
+    S = np.zeros((len(groups), d, d))
+    np.add.at(S, owner, v[:, :, None] * v[:, None, :])
+    _, vecs = np.linalg.eigh(S)
+    axis = vecs[:, :, -1]
+    mean = np.zeros((len(groups), d))
+    np.add.at(mean, owner, v)
+    axis *= np.where(np.einsum("gc,gc->g", axis, mean) < 0, -1.0, 1.0)[:, None]
+    # Residual per edge: |v x axis| at unit half-length (RMS radius 1 puts the nodes at +-axis,
+    # so edge length 2).
+    perp = v - np.einsum("kc,kc->k", v, axis[owner])[:, None] * axis[owner]
+    sq = np.zeros(len(groups))
+    np.add.at(sq, owner, 4 * (perp**2).sum(axis=1))
+    counts = np.bincount(owner, minlength=len(groups))
+    out = []
+    for g, (a, c) in enumerate(zip(first, axis, strict=True)):
+        b = e[groups[g][0], 1]
+        nodes, pos = (
+            (np.array([a, b]), np.stack([-c, c]))
+            if a < b
+            else (
+                np.array([b, a]),
+                np.stack([c, -c]),
+            )
+        )
+        out.append(
+            RigidComponent(
+                nodes,
+                np.sort(groups[g]),
+                pos,
+                float(np.sqrt(sq[g] / counts[g])),
+                np.inf,
+                degenerate,
+            )
+        )
+    return out
+
+
+def _make_components(
+    n: int,
+    e: np.ndarray,
+    u: np.ndarray,
+    edge_groups: list[np.ndarray],
+    degenerate: bool,
+) -> list[RigidComponent]:
+    """Embed each edge group as one rigid component (the caller vouches for rigidity)."""
+    pairs, out = [], []
+    for g in edge_groups:
+        nodes = np.unique(e[g])
+        if len(nodes) == 2:
+            pairs.append(g)
+            continue
+        e_loc = _local_problem(e, nodes, g, n)
+        x, r0, r1 = _embed_subproblem(e_loc, u[g], len(nodes), u.shape[1])
+        out.append(RigidComponent(nodes, np.sort(g), x, r0, r1, degenerate))
+    return out + _pair_components(pairs, e, u, degenerate)
+
+
+def _sorted(components: list[RigidComponent]) -> list[RigidComponent]:
+    return sorted(components, key=lambda c: int(c.edges[0]))
+
+
+def _validate_components_input(n, edges, directions, tol):
+    n = _check_n(n)
+    e = _check_edges(n, edges)
+    u = np.asarray(directions, dtype=float)
+    if u.ndim != 2:
+        raise ValueError(f"directions must have shape (m, d), got {u.shape}")
+    u = _check_directions(u, len(e), u.shape[1])
+    if not np.isfinite(tol) or tol < 0:
+        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
+    return n, e, u
+
+
+def rigid_components(n: int, edges, directions, tol: float = 1e-6) -> list[RigidComponent]:
+    """Maximal rigid subproblems of a global-bearing problem (Theorems 2-3), fast.
+
+    The components' edge sets partition the edges (Theorem 2); each component is embedded up
+    to translation and scale. Definition used: a node set ``V`` with its edges is rigid when the
+    subproblem restricted to them has exactly the ``d + 1`` trivial solutions.
+
+    Method: (1) the pebble game (:mod:`teamloc.estimators.rigidity`) finds the generic rigid
+    components from the graph alone, in about linear time; (2) each component with three or
+    more nodes is checked on the actual directions: its second-smallest mode off the
+    translations must have RMS misfit above ``tol`` (``tol`` as in
+    :func:`global_bearing_embedding`); (3) a component that flexes (non-generic geometry) is
+    split with the Theorem-3 method on that subproblem alone (:func:`rigid_components_reference`)
+    and flagged ``degenerate``. Numerically rigid subsets are generically rigid, so they always
+    lie inside one generic component and this refinement finds them all.
+
+    This replaces the paper's ``O(k n^3)`` null-space scan of the whole problem. It avoids the
+    parallelogram trap: edges whose lengths keep constant ratios in every solution (opposite
+    sides of a parallelogram) are not thereby rigid together; only shared rigid bodies are.
+
+    Under noise a redundantly constrained component has no exact scale mode; it is still one
+    component (its flex modes stay large), embedded by least squares.
+    """
+    n, e, u = _validate_components_input(n, edges, directions, tol)
+    d = u.shape[1]
+    pg = pebble_game_components(n, e, k=d, l=d + 1, multiplicity=d - 1)
+    order = np.argsort(pg.edge_component, kind="stable")
+    bounds = np.flatnonzero(np.diff(pg.edge_component[order])) + 1
+    groups = np.split(order, bounds)
+
+    out: list[RigidComponent] = []
+    pairs = []
+    for g, nodes in zip(groups, pg.components, strict=True):
+        if len(nodes) == 2:
+            pairs.append(g)
+            continue
+        e_loc = _local_problem(e, nodes, g, n)
+        x, r0, r1 = _embed_subproblem(e_loc, u[g], len(nodes), d)
+        if r1 > tol:
+            out.append(RigidComponent(nodes, np.sort(g), x, r0, r1))
+            continue
+        for sub in rigid_components_reference(len(nodes), e_loc, u[g], tol=tol):
+            out.append(
+                RigidComponent(
+                    nodes[sub.nodes],
+                    np.sort(g[sub.edges]),
+                    sub.positions,
+                    sub.residual,
+                    sub.flex_residual,
+                    True,
+                )
+            )
+    return _sorted(out + _pair_components(pairs, e, u))
+
+
+def rigid_components_reference(
+    n: int, edges, directions, tol: float = 1e-6
+) -> list[RigidComponent]:
+    """Maximal rigid subproblems by the paper's Theorem-3 method: the reference (test oracle)
+    for :func:`rigid_components`. Dense; ``O(m n k)`` per connected component here (the paper
+    builds a full ``n x n`` cosine matrix per node, ``O(k n^3)``).
+
+    For each connected component, ``N`` is an orthonormal basis of the numerical null space of
+    ``A`` off the translations (modes with RMS misfit at most ``tol``; under noise at least the
+    smallest mode, as the paper prescribes). Anchoring node ``i`` at the origin (eq. 13) gives
+    each node ``j`` the ``d x k`` block ``B_j = N_j - N_i`` with ``x_j - x_i = B_j w``. Then
+    ``j`` is rigidly attached to ``i`` iff ``B_j`` has rank one (``x_j - x_i = (c^T w) p_j``: the
+    component can only scale), and ``j, k`` share a component with ``i`` iff their blocks share
+    the row direction ``c`` (eq. 15).
+
+    Correction to the paper: Theorem 3 compares the x, y, z rows of ``j`` and ``k`` pairwise
+    and allows a different ratio per coordinate; per-coordinate parallelism is necessary but not
+    sufficient, and is ill-defined for zero rows (nodes aligned with ``i`` along an axis). The
+    test used here is that all ``2d`` rows of ``[B_j; B_k]`` span one direction.
+
+    An edge ``(i, j)`` belongs to the component ``{i} U {k : B_k parallel to B_j}`` of anchor
+    ``i``. A node whose block vanishes is forced onto ``i`` (contradictory, noisy constraints);
+    its edges to ``i`` then form a two-node component.
+    """
+    n, e, u = _validate_components_input(n, edges, directions, tol)
+    d = u.shape[1]
+    m_all = len(e)
+    par_tol = max(1e-6, tol)
+    g = sp.coo_matrix((np.ones(m_all), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, label = csgraph.connected_components(g, directed=False)
+    edge_label = label[e[:, 0]]
+    groups: dict[tuple[int, ...], list[int]] = {}
+    for c in np.unique(edge_label):
+        cedges = np.flatnonzero(edge_label == c)
+        nodes = np.flatnonzero(label == c)
+        nc = len(nodes)
+        e_loc = _local_problem(e, nodes, cedges, n)
+        if nc == 2:
+            groups.setdefault(tuple(nodes.tolist()), []).extend(cedges.tolist())
+            continue
+        A = bearing_constraint_matrix(nc, e_loc, u[cedges], np.ones(len(cedges)), _checked=True)
+        L = (A.T @ A).toarray()
+        T = _translation_basis(nc, d)
+        mu = np.abs(L).sum(axis=1).max() + 1.0
+        vals, vecs = np.linalg.eigh(L + mu * (T @ T.T))
+        keep = vals < mu * (1 - 1e-9)
+        vals, vecs = vals[keep], vecs[:, keep]
+        res = _mode_residuals(np.maximum(vals, 0), nc, len(cedges))
+        k = max(1, int(np.count_nonzero(res <= tol)))
+        B = vecs[:, :k].reshape(nc, d, k)
+        scale = np.abs(B).max()
+        for a in range(nc):
+            D = B - B[a]  # eq. 13: node a at the origin
+            gram = np.einsum("jck,jdk->jcd", D, D)
+            s2, gv = np.linalg.eigh(gram)
+            s1 = np.sqrt(np.maximum(s2[:, -1], 0))
+            rank1 = (s1 > 1e-9 * scale) & (
+                np.sqrt(np.maximum(s2[:, -2], 0)) <= par_tol * np.maximum(s1, 1e-300)
+            )
+            dirs = np.einsum("jck,jc->jk", D, gv[:, :, -1]) / np.maximum(s1, 1e-300)[:, None]
+            mine = np.flatnonzero(e_loc[:, 0] == a)
+            for kk in mine:
+                b = e_loc[kk, 1]
+                if not rank1[b]:
+                    key = (a, b)
+                else:
+                    cos = np.abs(dirs @ dirs[b])
+                    same = rank1 & (np.sqrt(np.maximum(1 - cos**2, 0)) <= par_tol)
+                    key = tuple(np.union1d(np.flatnonzero(same), [a]).tolist())
+                groups.setdefault(tuple(nodes[list(key)].tolist()), []).append(int(cedges[kk]))
+    edge_groups = [np.array(sorted(v), dtype=np.int64) for v in groups.values()]
+    # Nodes are the endpoints of a component's edges (the contract), not the anchor's whole
+    # parallel class, so that both methods report the same thing.
+    return _sorted(_make_components(n, e, u, edge_groups, degenerate=False))

@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 from scipy.spatial import Delaunay
 
-from teamloc.estimators.bearing import bearing_constraint_matrix, global_bearing_embedding
+from teamloc.estimators.bearing import (
+    bearing_constraint_matrix,
+    global_bearing_embedding,
+    rigid_components,
+    rigid_components_reference,
+)
+from teamloc.estimators.rigidity import bar_rigid_components, pebble_game_components
 
 
 def _directions(p, edges):
@@ -172,3 +178,148 @@ def test_global_bad_input_names_the_problem(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         global_bearing_embedding(**args)
+
+
+# --- global bearings: maximal rigid components ------------------------------------------------
+
+
+def _partition(components):
+    return sorted(tuple(c.edges.tolist()) for c in components)
+
+
+def _check_components(components, p, e):
+    """Contract checks shared by every case: a partition of the edges, nodes = endpoints,
+    each embedding equal to the truth up to translation and scale."""
+    all_edges = np.sort(np.concatenate([c.edges for c in components]))
+    assert np.array_equal(all_edges, np.arange(len(e)))
+    for c in components:
+        assert np.array_equal(c.nodes, np.unique(e[c.edges]))
+        assert c.positions.shape == (len(c.nodes), p.shape[1])
+        assert _same_up_to_translation_scale(c.positions, p[c.nodes])
+
+
+def _both(p, e, **kw):
+    u = _directions(p, e)
+    fast = rigid_components(len(p), e, u, **kw)
+    ref = rigid_components_reference(len(p), e, u, **kw)
+    assert _partition(fast) == _partition(ref)
+    _check_components(fast, p, e)
+    _check_components(ref, p, e)
+    return fast
+
+
+def test_two_triangles_sharing_a_vertex_are_two_components():
+    p = np.array([[0, 0], [1, 0], [0.5, 1], [2, 0.2], [1.6, 1.1]])
+    e = np.array([[0, 1], [1, 2], [0, 2], [1, 3], [3, 4], [1, 4]])
+    comps = _both(p, e)
+    assert _partition(comps) == [(0, 1, 2), (3, 4, 5)]
+    assert [c.nodes.tolist() for c in comps] == [[0, 1, 2], [1, 3, 4]]
+    assert not any(c.degenerate for c in comps)
+
+
+@pytest.mark.parametrize(
+    "p",
+    [
+        [[0, 0], [2, 0], [3, 2], [0, 1]],
+        # The parallelogram trap: opposite sides keep equal lengths in every solution, yet the
+        # sides are not rigid together.
+        [[0, 0], [2, 0], [3, 1], [1, 1]],
+    ],
+)
+def test_four_cycle_is_four_single_edge_components(p):
+    e = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
+    comps = _both(np.asarray(p, float), e)
+    assert _partition(comps) == [(0,), (1,), (2,), (3,)]
+
+
+def test_pendant_edge_is_its_own_component():
+    p = np.array([[0, 0], [1, 0], [0.3, 0.9], [2, 2]])
+    e = np.array([[0, 1], [1, 2], [2, 0], [2, 3], [3, 2]])  # the pendant measured both ways
+    comps = _both(p, e)
+    assert _partition(comps) == [(0, 1, 2), (3, 4)]
+
+
+def test_collinear_triangle_splits_and_is_flagged():
+    p = np.array([[0, 0], [1, 0], [3, 0], [1, 2]])
+    e = np.array([[0, 1], [1, 2], [0, 2], [0, 3], [3, 1]])
+    # Generically (pebble game) all five edges are one rigid body; on this geometry nodes 0, 1,
+    # 2 are collinear and node 1 can slide, so only the triangle 0-1-3 stays rigid.
+    assert len(pebble_game_components(4, e, 2, 3).components) == 1
+    comps = _both(p, e)
+    assert _partition(comps) == [(0, 3, 4), (1,), (2,)]
+    assert all(c.degenerate for c in comps)
+
+
+def test_prism_with_concurrent_legs_flexes_by_a_homothety():
+    # Two triangles joined by three legs whose lines meet in one point: scaling one triangle
+    # about that point keeps every direction, so the generically rigid prism splits.
+    c = np.array([1.0, 2.0 / 3.0])
+    t0 = np.array([[0, 0], [2, 0], [1, 2]], float)
+    e = np.array([[0, 1], [1, 2], [0, 2], [3, 4], [4, 5], [3, 5], [0, 3], [1, 4], [2, 5]])
+    p = np.r_[t0, c + 1.7 * (t0 - c)]
+    assert _partition(_both(p, e)) == [(0, 1, 2), (3, 4, 5), (6,), (7,), (8,)]
+    p[3] += [0.1, 0.3]  # generic legs: one rigid body
+    assert _partition(_both(p, e)) == [tuple(range(9))]
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_fast_equals_reference_on_random_graphs(d):
+    rng = np.random.default_rng(100 + d)
+    nontrivial = 0
+    for _ in range(25):
+        n = int(rng.integers(5, 30))
+        p = rng.uniform(0, 1, (n, d))
+        e = _disc_graph(p, rng.uniform(0.25, 0.6))
+        if len(e) == 0:
+            continue
+        e = e[rng.permutation(len(e))]
+        comps = _both(p, e)
+        nontrivial += sum(len(c.nodes) > 2 for c in comps)
+        # Every input edge lies in exactly one component, two components share <= 1 node.
+        sets = [set(c.nodes.tolist()) for c in comps]
+        assert all(len(a & b) <= 1 for i, a in enumerate(sets) for b in sets[i + 1 :])
+    assert nontrivial > 10  # the cases exercise more than single edges
+
+
+def test_fast_equals_independent_bar_rigidity_in_2d():
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        n = int(rng.integers(6, 40))
+        p = rng.uniform(0, 1, (n, 2))
+        e = _disc_graph(p, rng.uniform(0.2, 0.45))
+        if len(e) == 0:
+            continue
+        comps = rigid_components(n, e, _directions(p, e))
+        bodies = bar_rigid_components(n, e, p)
+        for c in comps:
+            for k in c.edges:
+                assert np.array_equal(bodies[k], c.nodes)
+
+
+def test_two_tetrahedra_sharing_a_vertex_in_3d():
+    rng = np.random.default_rng(8)
+    p = rng.normal(size=(7, 3))
+    e = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
+    e = np.r_[e, np.where(e == 0, 0, e + 3)]
+    comps = _both(p, e)
+    assert _partition(comps) == [tuple(range(6)), tuple(range(6, 12))]
+
+
+def test_noise_keeps_overconstrained_components_whole():
+    rng = np.random.default_rng(9)
+    p = rng.uniform(0, 4, (12, 2))
+    e = _disc_graph(p, 4.5)  # nearly complete: heavily redundant, one rigid body
+    u = _directions(p, e)
+    phi = np.arctan2(u[:, 1], u[:, 0]) + rng.normal(0, np.deg2rad(1.0), len(e))
+    comps = rigid_components(12, e, np.c_[np.cos(phi), np.sin(phi)])
+    assert len(comps) == 1 and comps[0].residual > 1e-4 and comps[0].flex_residual > 1e-2
+
+
+@pytest.mark.parametrize("fn", [rigid_components, rigid_components_reference])
+def test_components_bad_input_names_the_problem(fn):
+    with pytest.raises(ValueError, match="directions must have shape"):
+        fn(3, [[0, 1], [1, 2]], [1.0, 0.0])
+    with pytest.raises(ValueError, match="outside"):
+        fn(3, [[0, 1], [1, 3]], [[1, 0], [0, 1]])
+    with pytest.raises(ValueError, match="tol"):
+        fn(3, [[0, 1], [1, 2]], [[1, 0], [0, 1]], tol=np.nan)

@@ -1,0 +1,223 @@
+"""Rigidity machinery for bearing (parallel-drawing) problems: the combinatorial pebble game
+and an independent numerical rigid-body decomposition used to cross-check it.
+
+Why a pebble game: with directions measured in a common frame, a framework in ``R^d`` can only
+translate and scale (``d + 1`` trivial motions) and each edge removes ``d - 1`` degrees of
+freedom. For generic directions the independent edge sets are those of the count matroid
+``(d - 1)|E'| <= d|V'| - (d + 1)`` for every subgraph on at least two nodes (Whiteley's
+parallel-redrawing theorem; in 2-D this is Laman's count, the same matroid as bar-joint
+rigidity). That is ``(k, l) = (d, d + 1)`` sparsity of the multigraph carrying ``d - 1`` copies
+of every edge, which the ``(k, l)`` pebble game of Lee and Streinu ("Pebble game algorithms and
+sparse graphs", 2008) decides in ``O(n m)`` worst case and about linear time on the sparse,
+mostly flexible graphs of sensor networks. Its rigid components (maximal tight vertex sets)
+are the generic maximal rigid subproblems of Kennedy et al. Theorem 2; two of them share at
+most one vertex, so their edge sets partition the edges.
+
+The pebble game sees only the graph. On non-generic directions (collinear nodes, concurrent
+connecting lines) a generically rigid component can flex; :mod:`teamloc.estimators.bearing`
+checks every component numerically on the actual directions and refines the ones that fail.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["PebbleComponents", "bar_rigid_components", "pebble_game_components"]
+
+
+@dataclass(frozen=True)
+class PebbleComponents:
+    """Generic rigid components from the ``(k, l)`` pebble game.
+
+    Attributes
+    ----------
+    edge_component : (m,) component index of every input edge.
+    components : node arrays, one per component (sorted node indices).
+    independent : (m,) number of independent copies of each edge (``< multiplicity`` marks a
+        redundant, i.e. over-constraining, edge).
+    rank : generic rank of the constraint system (number of independent copies).
+    """
+
+    edge_component: np.ndarray
+    components: list[np.ndarray]
+    independent: np.ndarray
+    rank: int
+
+
+class _PebbleGame:
+    """The ``(k, l)`` pebble game on a directed multigraph (Lee and Streinu, Algorithms 1-2)."""
+
+    def __init__(self, n: int, k: int, l: int) -> None:
+        self.k, self.l = k, l
+        self.peb = [k] * n
+        self.out: list[list[int]] = [[] for _ in range(n)]
+        self.seen = [0] * n
+        self.parent = [-1] * n
+        self.stamp = 0
+
+    def find(self, root: int, u: int, v: int, dead=None, dead_mark=0, visited=None) -> bool:
+        """Draw one free pebble to ``root`` from a vertex outside ``{u, v}`` along directed
+        edges, reversing the path. Vertices with ``dead[x] == dead_mark`` are known to reach no
+        free pebble and are not expanded. ``visited`` collects the search's vertices."""
+        self.stamp += 1
+        stamp, seen, parent, peb, out = self.stamp, self.seen, self.parent, self.peb, self.out
+        seen[root] = stamp
+        stack = [root]
+        if visited is not None:
+            visited.append(root)
+        while stack:
+            x = stack.pop()
+            for y in out[x]:
+                if seen[y] == stamp:
+                    continue
+                seen[y] = stamp
+                parent[y] = x
+                if peb[y] > 0 and y != u and y != v:
+                    z = y
+                    while z != root:
+                        x = parent[z]
+                        out[x].remove(z)
+                        out[z].append(x)
+                        z = x
+                    peb[y] -= 1
+                    peb[root] += 1
+                    return True
+                if visited is not None:
+                    visited.append(y)
+                if dead is None or dead[y] != dead_mark:
+                    stack.append(y)
+        return False
+
+    def gather(self, u: int, v: int, need: int) -> bool:
+        """Collect ``need`` free pebbles on ``u`` and ``v`` (fails iff they span a tight set)."""
+        peb, k = self.peb, self.k
+        while peb[u] + peb[v] < need:
+            if peb[u] < k and self.find(u, u, v):
+                continue
+            if peb[v] < k and self.find(v, u, v):
+                continue
+            return False
+        return True
+
+    def insert(self, u: int, v: int) -> bool:
+        if not self.gather(u, v, self.l + 1):
+            return False
+        if self.peb[u] > 0:
+            self.peb[u] -= 1
+            self.out[u].append(v)
+        else:
+            self.peb[v] -= 1
+            self.out[v].append(u)
+        return True
+
+
+def pebble_game_components(
+    n: int, edges: np.ndarray, k: int, l: int, multiplicity: int = 1
+) -> PebbleComponents:
+    """Generic rigid components of the ``(k, l)``-sparsity matroid (``k <= l < 2k``) of the
+    multigraph with ``multiplicity`` copies of each edge; for bearing problems in ``R^d`` use
+    ``k = d``, ``l = d + 1``, ``multiplicity = d - 1``.
+
+    After the game has kept a maximal independent set, components are read off as in Jacobs
+    and Hendrickson's 2-D cluster decomposition, generalised to ``(k, l)``: with ``l`` pebbles
+    pinned on a base edge ``(u, v)``, a vertex ``w`` is in the base's component iff no pebble can
+    be drawn to ``w`` (its reach is then a tight set containing ``u``, ``v`` and ``w``). Every
+    vertex seen by a failed search is in the component too, and such vertices are never expanded
+    again, so each component costs about one search per vertex plus one per boundary vertex.
+
+    ``edges`` must be validated ``(m, 2)`` integer pairs without self-loops.
+    """
+    if not (k <= l < 2 * k) or multiplicity < 1:
+        raise ValueError(f"need k <= l < 2k and multiplicity >= 1, got k={k}, l={l}")
+    m = len(edges)
+    game = _PebbleGame(n, k, l)
+    el = edges.tolist()
+    independent = np.zeros(m, dtype=np.int64)
+    for idx, (a, b) in enumerate(el):
+        for _ in range(multiplicity):
+            if not game.insert(a, b):
+                break
+            independent[idx] += 1
+
+    nbr: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for idx, (a, b) in enumerate(el):
+        nbr[a].append((b, idx))
+        nbr[b].append((a, idx))
+
+    edge_component = np.full(m, -1, dtype=np.int64)
+    comps: list[np.ndarray] = []
+    rigid = [0] * n
+    floppy = [0] * n
+    peb = game.peb
+    for e0 in range(m):
+        if edge_component[e0] >= 0:
+            continue
+        u, v = el[e0]
+        if not game.gather(u, v, l):
+            raise AssertionError("pebble game invariant broken: cannot pin l pebbles on an edge")
+        mark = len(comps) + 1
+        rigid[u] = rigid[v] = mark
+        members = [u, v]
+        queue = [u, v]
+        while queue:
+            x = queue.pop()
+            for y, _ in nbr[x]:
+                if rigid[y] == mark or floppy[y] == mark:
+                    continue
+                seen: list[int] = []
+                if peb[y] > 0 or game.find(y, u, v, rigid, mark, seen):
+                    floppy[y] = mark
+                    continue
+                for z in seen:
+                    if rigid[z] != mark:
+                        rigid[z] = mark
+                        members.append(z)
+                        queue.append(z)
+        cid = len(comps)
+        for z in members:
+            for y, idx in nbr[z]:
+                if rigid[y] == mark and edge_component[idx] < 0:
+                    edge_component[idx] = cid
+        comps.append(np.array(sorted(members), dtype=np.int64))
+    return PebbleComponents(edge_component, comps, independent, int(independent.sum()))
+
+
+def bar_rigid_components(
+    n: int, edges: np.ndarray, positions: np.ndarray, tol: float = 1e-8
+) -> list[np.ndarray]:
+    """Rigid components of the 2-D bar-and-joint framework at ``positions``, computed from its
+    infinitesimal flexes, independently of the pebble game and of the bearing matrices.
+
+    In 2-D the parallel-drawing constraint ``n_e . (x_j - x_i) = 0`` with ``n_e`` normal to the
+    edge is the length-rigidity row of the configuration rotated by 90 degrees, so both have the
+    same rank and the same rigid components on every configuration; trivial motions differ
+    (scale there, rotation here). A node ``x`` belongs to the body of edge ``(a, b)`` iff every
+    flex moves ``x`` by the rigid motion that the flex gives ``a`` and ``b``. Dense: meant for
+    validation on up to a few hundred nodes. Returns the node sets of the edges' bodies, one per
+    edge, ``(m,)`` list of sorted arrays.
+    """
+    p = np.asarray(positions, dtype=float)
+    m = len(edges)
+    dvec = p[edges[:, 1]] - p[edges[:, 0]]
+    R = np.zeros((m, 2 * n))
+    rows = np.arange(m)
+    for c in range(2):
+        R[rows, 2 * edges[:, 0] + c] = -dvec[:, c]
+        R[rows, 2 * edges[:, 1] + c] = dvec[:, c]
+    F = scipy.linalg.null_space(R / np.linalg.norm(dvec, axis=1)[:, None], rcond=tol)
+    vel = F.reshape(n, 2, -1)  # vel[x, :, f]: velocity of node x in flex f
+    J = np.array([[0.0, -1.0], [1.0, 0.0]])
+    scale = np.abs(F).max() if F.size else 1.0
+    out = []
+    for a, b in edges:
+        rel = p[b] - p[a]
+        # The flex's angular velocity from the pair (a, b); the edge keeps |rel| fixed so the
+        # relative velocity is perpendicular to rel.
+        omega = np.einsum("c,cf->f", J @ rel, vel[b] - vel[a]) / (rel @ rel)
+        pred = vel[a][None] + np.einsum("cd,xd,f->xcf", J, p - p[a], omega)
+        dev = np.abs(pred - vel).max(axis=(1, 2))
+        out.append(np.flatnonzero(dev <= 1e-6 * scale))
+    return out
