@@ -22,7 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from teamloc.models.scene import build_scene
+from teamloc.models.scene import EYE, build_scene
 from teamloc.sim.control import QuadController, go_to_goal
 from teamloc.sim.geometry import yaw_of
 from teamloc.sim.motion import AirMotion, GroundMotion
@@ -159,6 +159,9 @@ class World:
     # --- events ----------------------------------------------------------------------------
     def _sense(self) -> None:
         d, team, sc = self.data, self.team, self.scenario
+        # mj_step leaves positions integrated but derived quantities (site, body and geom
+        # poses, which the sensors and ray casts use) one step behind: refresh them.
+        mujoco.mj_kinematics(self.model, d)
         self._update_odometry()
         meas = self.sensors.measure(self.tick, d)
         self.last_measurement = meas
@@ -269,7 +272,11 @@ class World:
             quad_odometry=self._buffers["quad_odometry"].array(),
             config=sc.to_dict(),
             names=np.array([r.name for r in sc.robots]),
-            meta={"source": "teamloc.sim", "mujoco": mujoco.__version__},
+            meta={
+                "source": "teamloc.sim",
+                "mujoco": mujoco.__version__,
+                "eye_offsets": [EYE[k].tolist() for k in sc.kinds],
+            },
         )
 
 

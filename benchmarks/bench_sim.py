@@ -1,0 +1,166 @@
+"""Simulation-core performance (issue 2, part 9), every figure measured in this one run.
+
+1. Full testbed run (physics + control + sensing at 20 Hz + odometry + recording) for
+   20 e-pucks + 4 quadrotors vs a bare ``mj_step`` loop on the same compiled model.
+2. Pairwise line-of-sight bearing sensing for 24 robots (552 ordered pairs) per tick.
+3. rerun logging overhead relative to a run.
+4. One simulated hour with 20 robots at 20 Hz: recording memory and save time.
+
+Usage: python benchmarks/bench_sim.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+
+from teamloc.sim.world import World
+
+
+def team_scenario(n_ground: int, n_air: int, duration: float, seed: int = 0) -> dict:
+    robots = [{"kind": "epuck", "count": n_ground, "motion": "random_waypoints"}]
+    if n_air:
+        robots.append({"kind": "quadrotor", "count": n_air, "motion": "random_waypoints"})
+    return {
+        "seed": seed,
+        "duration": duration,
+        "arena": {
+            "kind": "pillars",
+            "size": [5.0, 5.0],
+            "landmarks": [[0.0, 2.0], [0.0, -2.0], [2.0, 0.0], [-2.0, 0.0]],
+        },
+        "robots": robots,
+        "sensors": {"bearing": {"max_range": 2.5}, "range": {"max_range": 3.0}},
+    }
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bench_full_run(duration: float, repeats: int) -> None:
+    sc = team_scenario(20, 4, duration)
+    world = World(sc)
+    steps = world.total_steps
+
+    def full():
+        world.reset()
+        world.run()
+
+    def bare():
+        # Same model, same state, motors at a hover-ish constant: physics cost only.
+        mujoco.mj_resetData(world.model, world.data)
+        world.data.ctrl[:] = 0.0
+        mujoco.mj_step(world.model, world.data, steps)
+
+    def bare_python_loop():
+        mujoco.mj_resetData(world.model, world.data)
+        for _ in range(steps):
+            mujoco.mj_step(world.model, world.data)
+
+    t_full, t_bare, t_loop = [], [], []
+    for _ in range(repeats):
+        t_full.append(median_time(full, 1))
+        t_bare.append(median_time(bare, 1))
+        t_loop.append(median_time(bare_python_loop, 1))
+    tf, tb, tl = (statistics.median(x) for x in (t_full, t_bare, t_loop))
+    print(
+        f"[full run] 20 e-pucks + 4 quadrotors, {duration:g} s simulated, "
+        f"physics_dt {world.scenario.physics_dt} s ({steps} steps), median of {repeats}"
+    )
+    print(
+        f"  bare mj_step (C loop, nstep):   {tb:.3f} s  = {1e6 * tb / steps:.1f} us/step, "
+        f"{duration / tb:.1f}x real time"
+    )
+    print(f"  bare mj_step (Python loop):     {tl:.3f} s  = {1e6 * tl / steps:.1f} us/step")
+    print(f"  full testbed run:               {tf:.3f} s  = {duration / tf:.1f}x real time")
+    print(f"  ratio full / bare (C loop):     {tf / tb:.3f}   (target <= 1.3)")
+    print(f"  ratio full / bare (Py loop):    {tf / tl:.3f}")
+    print(f"  contacts at the end: {world.data.ncon}")
+
+
+def bench_sensing(repeats: int) -> None:
+    world = World(team_scenario(20, 4, 5.0, seed=1))
+    world.step(100)  # quadrotors airborne, robots spread
+    s = world.sensors
+    ticks = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        s.measure(0, world.data)
+        ticks.append(time.perf_counter() - t0)
+    b, r, lb = s.measure(0, world.data)
+    print(f"[sensing] 24 robots (552 ordered pairs) + 4 landmarks, median of {repeats}")
+    print(
+        f"  one sensing tick (bearing + range + landmark bearing, ray cast): "
+        f"{1e3 * statistics.median(ticks):.3f} ms (target <= 2 ms)"
+    )
+    print(
+        f"  measurements in the tick: {len(b)} bearings, {len(r)} ranges, "
+        f"{len(lb)} landmark bearings"
+    )
+
+
+def bench_rerun(duration: float) -> None:
+    from teamloc.sim.rerun_log import log_recording
+
+    world = World(team_scenario(20, 4, duration, seed=2))
+    t0 = time.perf_counter()
+    rec = world.run()
+    t_run = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        log_recording(rec, Path(tmp) / "run.rrd")
+        t_log = time.perf_counter() - t0
+    print(
+        f"[rerun] {duration:g} s run: simulate {t_run:.3f} s, log .rrd {t_log:.3f} s, "
+        f"overhead {100 * t_log / t_run:.1f} % (target <= 10 %)"
+    )
+
+
+def bench_hour(duration: float) -> None:
+    sc = team_scenario(20, 0, duration, seed=3)
+    world = World(sc)
+    t0 = time.perf_counter()
+    rec = world.run()
+    t_run = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        path = rec.save(tmp)
+        t_save = time.perf_counter() - t0
+        size = path.stat().st_size
+    print(
+        f"[long run] {duration:g} s simulated with 20 e-pucks at 20 Hz: run {t_run:.1f} s "
+        f"({duration / t_run:.1f}x real time)"
+    )
+    print(
+        f"  recording memory {rec.nbytes / 1e6:.1f} MB (target <= 500 MB), "
+        f"save {t_save:.2f} s (target <= 10 s), file {size / 1e6:.1f} MB"
+    )
+    print(f"  rows: {rec.summary()}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    ap.add_argument("--skip-hour", action="store_true")
+    args = ap.parse_args()
+    q = args.quick
+    bench_full_run(2.0 if q else 10.0, 1 if q else 3)
+    bench_sensing(20 if q else 200)
+    bench_rerun(2.0 if q else 20.0)
+    if not args.skip_hour:
+        bench_hour(60.0 if q else 3600.0)
+
+
+if __name__ == "__main__":
+    main()
