@@ -1,0 +1,304 @@
+"""Write a :class:`Recording` to a rerun ``.rrd`` file (rerun-sdk 0.41, no viewer needed).
+
+Entities (world frame, z up, metres):
+
+* ``world/arena/...`` (static): floor, walls, pillars, landmarks — from ``rec.config["arena"]``
+  when the recording is simulated; landmarks always.
+* ``world/robots/<name>``: the true pose over time (``Transform3D`` columns), with a static
+  body shape below it; ``world/paths/truth/<name>`` the whole true path (static line strip).
+* ``world/paths/odometry/<name>``: the dead-reckoned path mapped into the world through the
+  true start pose (static line strip) and ``world/odometry/<name>`` its current point.
+* ``world/sensing/bearing_graph`` / ``range_graph``: measured edges at each tick (line strips).
+* ``world/sensing/bearing_rays``: each bearing drawn from the observer along the *measured*
+  direction (rotated to the world by the observer's true pose), as long as the true distance.
+* ``world/sensing/landmark_rays``: likewise for landmark bearings.
+* ``errors/...``: time series (bearing error, odometry drift per robot).
+* Anything in ``extras`` (estimates from experiments): ``{entity: (ticks, positions)}``.
+
+Everything time-varying goes through ``send_columns`` (one call per entity): per-call
+``rr.log`` would cost ~100x more for long runs. Timelines: ``tick`` (sequence) and
+``sim_time`` (duration, seconds).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from teamloc.sim.analysis import eye_positions, odometry_errors, odometry_in_world, true_bearings
+from teamloc.sim.geometry import quat_to_matrix, wrap_angle, wxyz_to_xyzw
+from teamloc.sim.recording import Recording
+
+APP_ID = "teamloc"
+KIND_COLORS = {"epuck": (230, 120, 40), "quadrotor": (40, 120, 230)}
+BODY_HALF = {"epuck": (0.035, 0.035, 0.025), "quadrotor": (0.046, 0.046, 0.012)}
+BODY_CENTER = {"epuck": (0.0, 0.0, 0.0075), "quadrotor": (0.0, 0.0, 0.0)}
+
+
+def blueprint() -> rrb.Blueprint:
+    """3-D view, top view, and the error time series."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="3-D"),
+            rrb.Vertical(
+                rrb.Spatial3DView(
+                    origin="world",
+                    name="top view",
+                    eye_controls=rrb.EyeControls3D(
+                        position=[0.0, 0.0, 9.0], look_target=[0.0, 0.0, 0.0], eye_up=[0, 1, 0]
+                    ),
+                ),
+                rrb.TimeSeriesView(origin="errors", name="errors"),
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def _static_world(stream: rr.RecordingStream, rec: Recording) -> None:
+    arena = rec.config.get("arena", {}) if isinstance(rec.config, dict) else {}
+    h = float(arena.get("height", 0.3))
+    if "size" in arena:
+        sx, sy = arena["size"]
+        stream.log(
+            "world/arena/floor",
+            rr.Boxes3D(
+                centers=[[0, 0, -0.005]],
+                half_sizes=[[sx / 2, sy / 2, 0.005]],
+                colors=[(140, 150, 140)],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+        t = 0.05
+        stream.log(
+            "world/arena/boundary",
+            rr.Boxes3D(
+                centers=[
+                    [0, sy / 2 + t, h / 2],
+                    [0, -sy / 2 - t, h / 2],
+                    [sx / 2 + t, 0, h / 2],
+                    [-sx / 2 - t, 0, h / 2],
+                ],
+                half_sizes=[[sx / 2 + 2 * t, t, h / 2]] * 2 + [[t, sy / 2, h / 2]] * 2,
+                colors=[(150, 150, 160)],
+            ),
+            static=True,
+        )
+    walls = np.asarray(arena.get("walls", []), dtype=float).reshape(-1, 4)
+    if len(walls):
+        th = float(arena.get("wall_thickness", 0.02))
+        mid = (walls[:, :2] + walls[:, 2:]) / 2
+        length = np.hypot(*(walls[:, 2:] - walls[:, :2]).T)
+        ang = np.arctan2(walls[:, 3] - walls[:, 1], walls[:, 2] - walls[:, 0])
+        stream.log(
+            "world/arena/walls",
+            rr.Boxes3D(
+                centers=np.column_stack([mid, np.full(len(walls), h / 2)]),
+                half_sizes=np.column_stack(
+                    [length / 2, np.full(len(walls), th / 2), np.full(len(walls), h / 2)]
+                ),
+                quaternions=[rr.Quaternion(xyzw=[0, 0, np.sin(a / 2), np.cos(a / 2)]) for a in ang],
+                colors=[(190, 140, 100)],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+    pillars = np.asarray(arena.get("pillars", []), dtype=float).reshape(-1, 3)
+    if len(pillars):
+        stream.log(
+            "world/arena/pillars",
+            rr.Cylinders3D(
+                centers=np.column_stack([pillars[:, :2], np.full(len(pillars), h / 2)]),
+                radii=pillars[:, 2],
+                lengths=np.full(len(pillars), h),
+                colors=[(115, 115, 180)],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+    if rec.n_landmarks:
+        stream.log(
+            "world/arena/landmarks",
+            rr.Points3D(
+                rec.landmarks,
+                radii=0.03,
+                colors=[(240, 190, 30)],
+                labels=[f"L{k}" for k in range(rec.n_landmarks)],
+            ),
+            static=True,
+        )
+
+
+def _segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.stack([a, b], axis=1)
+
+
+def _send_per_tick(stream, path, ticks_of_rows, n_ticks, time_cols, make) -> None:
+    """One column send of variable-length per-tick batches (rows sorted by tick)."""
+    counts = np.bincount(ticks_of_rows, minlength=n_ticks)
+    stream.send_columns(path, indexes=time_cols, columns=make().partition(counts))
+
+
+def log_recording(
+    rec: Recording,
+    path: str | os.PathLike,
+    extras: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    rays_every: int = 1,
+) -> Path:
+    """Write ``rec`` (and optional estimate tracks) to ``path``; returns the path.
+
+    ``rays_every``: draw bearing and landmark rays only at every k-th tick (the graphs are
+    always drawn), to keep files of long runs small.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stream = rr.RecordingStream(APP_ID, recording_id=f"{APP_ID}-{rec.config.get('name', 'run')}")
+    stream.save(str(path), default_blueprint=blueprint())
+    stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    _static_world(stream, rec)
+
+    t_all = np.arange(rec.n_ticks)
+    times = [rr.TimeColumn("tick", sequence=t_all), rr.TimeColumn("sim_time", duration=rec.times)]
+    truth = rec.truth
+    finite = np.all(np.isfinite(truth), axis=2)
+    for r, name in enumerate(rec.names):
+        kind = str(rec.kinds[r])
+        ok = finite[:, r]
+        stream.log(
+            f"world/robots/{name}/body",
+            rr.Boxes3D(
+                centers=[BODY_CENTER[kind]],
+                half_sizes=[BODY_HALF[kind]],
+                colors=[KIND_COLORS[kind]],
+                labels=[str(name)],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+        cols = [
+            rr.TimeColumn("tick", sequence=t_all[ok]),
+            rr.TimeColumn("sim_time", duration=rec.times[ok]),
+        ]
+        stream.send_columns(
+            f"world/robots/{name}",
+            indexes=cols,
+            columns=rr.Transform3D.columns(
+                translation=truth[ok, r, :3], quaternion=wxyz_to_xyzw(truth[ok, r, 3:7])
+            ),
+        )
+        stream.log(
+            f"world/paths/truth/{name}",
+            rr.LineStrips3D([truth[ok, r, :3]], colors=[KIND_COLORS[kind]], radii=0.004),
+            static=True,
+        )
+
+    if len(rec.odometry):
+        odo = odometry_in_world(rec)
+        pos_err, _ = odometry_errors(rec)
+        for r in np.unique(odo["robot"]):
+            sel = odo["robot"] == r
+            name = rec.names[r]
+            pts = np.column_stack([odo["x"][sel], odo["y"][sel], np.full(sel.sum(), 0.005)])
+            stream.log(
+                f"world/paths/odometry/{name}",
+                rr.LineStrips3D([pts], colors=[(120, 120, 120)], radii=0.003),
+                static=True,
+            )
+            cols = [
+                rr.TimeColumn("tick", sequence=odo["tick"][sel]),
+                rr.TimeColumn("sim_time", duration=rec.times[odo["tick"][sel]]),
+            ]
+            stream.send_columns(
+                f"world/odometry/{name}", indexes=cols, columns=rr.Points3D.columns(positions=pts)
+            )
+            stream.send_columns(
+                f"errors/odometry_drift_m/{name}",
+                indexes=cols,
+                columns=rr.Scalars.columns(scalars=pos_err[sel]),
+            )
+
+    eyes = eye_positions(rec)
+    if len(rec.bearings):
+        b = rec.bearings
+        tk, i, j = b["tick"], b["observer"], b["target"]
+        _send_per_tick(
+            stream,
+            "world/sensing/bearing_graph",
+            tk,
+            rec.n_ticks,
+            times,
+            lambda: rr.LineStrips3D.columns(strips=_segments(eyes[tk, i], eyes[tk, j])),
+        )
+        az_true, _ = true_bearings(rec)
+        err = np.rad2deg(np.abs(wrap_angle(b["azimuth"] - az_true)))
+        counts = np.bincount(tk, minlength=rec.n_ticks)
+        mean_err = np.bincount(tk, weights=err, minlength=rec.n_ticks) / np.maximum(counts, 1)
+        has = counts > 0
+        stream.send_columns(
+            "errors/bearing_abs_error_deg",
+            indexes=[
+                rr.TimeColumn("tick", sequence=t_all[has]),
+                rr.TimeColumn("sim_time", duration=rec.times[has]),
+            ],
+            columns=rr.Scalars.columns(scalars=mean_err[has]),
+        )
+        keep = tk % rays_every == 0
+        tk, i, j = tk[keep], i[keep], j[keep]
+        rot = quat_to_matrix(truth[tk, i, 3:7])
+        az, el = b["azimuth"][keep], b["elevation"][keep]
+        dist = np.linalg.norm(eyes[tk, j] - eyes[tk, i], axis=1)
+        local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        vec = np.einsum("kij,kj->ki", rot, local) * dist[:, None]
+        _send_per_tick(
+            stream,
+            "world/sensing/bearing_rays",
+            tk,
+            rec.n_ticks,
+            times,
+            lambda: rr.Arrows3D.columns(origins=eyes[tk, i], vectors=vec),
+        )
+    if len(rec.ranges):
+        g = rec.ranges
+        tk, i, j = g["tick"], g["i"], g["j"]
+        _send_per_tick(
+            stream,
+            "world/sensing/range_graph",
+            tk,
+            rec.n_ticks,
+            times,
+            lambda: rr.LineStrips3D.columns(strips=_segments(eyes[tk, i], eyes[tk, j])),
+        )
+    if len(rec.landmark_bearings):
+        lb = rec.landmark_bearings
+        keep = lb["tick"] % rays_every == 0
+        tk, i, lm = lb["tick"][keep], lb["observer"][keep], lb["landmark"][keep]
+        rot = quat_to_matrix(truth[tk, i, 3:7])
+        az, el = lb["azimuth"][keep], lb["elevation"][keep]
+        dist = np.linalg.norm(rec.landmarks[lm] - eyes[tk, i], axis=1)
+        local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        vec = np.einsum("kij,kj->ki", rot, local) * dist[:, None]
+        _send_per_tick(
+            stream,
+            "world/sensing/landmark_rays",
+            tk,
+            rec.n_ticks,
+            times,
+            lambda: rr.Arrows3D.columns(origins=eyes[tk, i], vectors=vec),
+        )
+
+    for entity, (ticks, positions) in (extras or {}).items():
+        ticks = np.asarray(ticks)
+        cols = [
+            rr.TimeColumn("tick", sequence=ticks),
+            rr.TimeColumn("sim_time", duration=rec.times[ticks]),
+        ]
+        stream.send_columns(entity, indexes=cols, columns=rr.Points3D.columns(positions=positions))
+    stream.flush()
+    stream.disconnect()
+    return path
