@@ -647,3 +647,525 @@ def rigid_components_reference(
     # Nodes are the endpoints of a component's edges (the contract), not the anchor's whole
     # parallel class, so that both methods report the same thing.
     return _sorted(_make_components(n, e, u, edge_groups, degenerate=False))
+
+
+# --------------------------------------------------------------------------------------------
+# relative bearings in 2-D (Sec. IV)
+# --------------------------------------------------------------------------------------------
+
+_TWO_PI = 2.0 * np.pi
+# A triangle whose smallest interior |sin| is below this is flat: it fixes no shape (its
+# constraint matrix vanishes) and is left out instead of silently flexing a component.
+_FLAT_SIN = 1e-6
+
+
+def _rot(a: np.ndarray) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def angle_constraint_matrix(theta) -> np.ndarray:
+    """The constraint matrix ``M^i_jk`` of eq. 17-18 for node order ``(i, j, k)``: ``x^T M x =
+    0`` iff the angle at ``i`` from ``x_j - x_i`` to ``x_k - x_i`` (counter-clockwise) is
+    ``theta`` or ``theta + pi``. Shape ``(..., 6, 6)``, vectorised over ``theta``.
+
+    Sign convention: the paper writes ``R_{theta + pi/2}`` (eq. 16); with counter-clockwise
+    angles that makes Theorem 5's combination negative semidefinite, so this uses
+    ``R_{theta - pi/2} = -R_{theta + pi/2}`` (the same zero set). Then
+    ``x^T M x = 2 |x_j - x_i| |x_k - x_i| sin(theta - gamma)`` with ``gamma`` the embedded angle.
+    """
+    th = np.asarray(theta, dtype=float)
+    R = _rot(th - np.pi / 2)
+    Rt = np.swapaxes(R, -1, -2)
+    Z = np.zeros_like(R)
+    rows = [[R + Rt, -R, -Rt], [-Rt, Z, Rt], [-R, R, Z]]
+    return np.concatenate([np.concatenate(r, axis=-1) for r in rows], axis=-2)
+
+
+def _permute_blocks(M: np.ndarray, order: tuple[int, int, int]) -> np.ndarray:
+    """Re-express a (..., 6, 6) matrix written for node order ``order`` in order (0, 1, 2)."""
+    out = np.zeros_like(M)
+    for a, ia in enumerate(order):
+        for b, ib in enumerate(order):
+            out[..., 2 * ia : 2 * ia + 2, 2 * ib : 2 * ib + 2] = M[
+                ..., 2 * a : 2 * a + 2, 2 * b : 2 * b + 2
+            ]
+    return out
+
+
+def triangle_constraint_matrix(theta_i, theta_j, theta_k=None) -> np.ndarray:
+    """Theorem 5: ``M = sin(t_i) M_i + sin(t_j) M_j + sin(t_k) M_k`` for a counter-clockwise
+    triangle ``(i, j, k)`` with interior angles ``t_i`` (at ``i``, from ``j`` to ``k``), ``t_j``
+    (at ``j``, from ``k`` to ``i``), ``t_k = pi - t_i - t_j`` by default. Node order ``(i, j,
+    k)``, shape ``(..., 6, 6)``.
+
+    ``M`` is positive semidefinite with a 4-dimensional null space (translations, rotation,
+    scale of the one triangle with these angles) and a double eigenvalue
+    ``3 - cos 2t_i - cos 2t_j - cos(2t_i + 2t_j) = 2 (sin^2 t_i + sin^2 t_j + sin^2 t_k)``.
+    The paper's eq. 24 prints ``cos(2t_i - 2t_j)`` in the last term; the plus sign is the
+    correct one (checked numerically, and it is symmetric in the three angles as it must be).
+    The eigenvalue is non-negative for any ``t_i, t_j`` once ``t_k`` completes the sum to
+    ``pi``, which is why Sec. IV-C can complete noisy pairs of angles to exact triangles.
+    """
+    ti = np.asarray(theta_i, dtype=float)
+    tj = np.asarray(theta_j, dtype=float)
+    tk = np.pi - ti - tj if theta_k is None else np.asarray(theta_k, dtype=float)
+    Mi = angle_constraint_matrix(ti)
+    Mj = _permute_blocks(angle_constraint_matrix(tj), (1, 2, 0))
+    Mk = _permute_blocks(angle_constraint_matrix(tk), (2, 0, 1))
+    s = np.sin
+    return s(ti)[..., None, None] * Mi + s(tj)[..., None, None] * Mj + s(tk)[..., None, None] * Mk
+
+
+def _assemble(n: int, tri: np.ndarray, mats: np.ndarray) -> sp.csr_matrix:
+    """Sum (T, 6, 6) blocks on node triples (T, 3) into a sparse (2n, 2n) matrix (eq. 19)."""
+    idx = (2 * tri[:, :, None] + np.arange(2)[None, None, :]).reshape(len(tri), 6)
+    rows = np.broadcast_to(idx[:, :, None], mats.shape).ravel()
+    cols = np.broadcast_to(idx[:, None, :], mats.shape).ravel()
+    return sp.csr_matrix((mats.ravel(), (rows, cols)), shape=(2 * n, 2 * n))
+
+
+@dataclass(frozen=True)
+class _Angles:
+    """Angle measurements merged per (vertex, unordered pair): ``theta`` is the angle at
+    ``vert`` from ``lo`` to ``hi`` (``lo < hi``), ``w`` the summed weight."""
+
+    vert: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    theta: np.ndarray
+    w: np.ndarray
+
+
+def _merge_angles(vert, lo, hi, theta, w, n: int):
+    """Canonicalise to ``lo < hi`` and merge duplicates by weighted circular mean.
+    Returns the merged :class:`_Angles` and, for every input entry, its merged index."""
+    swap = lo > hi
+    lo, hi = np.where(swap, hi, lo), np.where(swap, lo, hi)
+    theta = np.where(swap, _TWO_PI - theta, theta)
+    key = (vert.astype(np.int64) * n + lo) * n + hi
+    uniq, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    z = np.zeros(len(uniq), dtype=complex)
+    np.add.at(z, inv, w * np.exp(1j * theta))
+    ws = np.bincount(inv, weights=w, minlength=len(uniq))
+    merged = _Angles(vert[first], lo[first], hi[first], np.mod(np.angle(z), _TWO_PI), ws)
+    return merged, inv
+
+
+@dataclass(frozen=True)
+class _Constraints:
+    """Triangle constraints (Sec. IV-C): one per pair of known angles of a triangle.
+
+    ``tri`` (P, 3) counter-clockwise node triples, ``theta`` (P, 3) their completed interior
+    angles, ``w`` (P,) weights, ``key`` (P,) identity (triple and which two vertices supplied
+    the angles) used to avoid counting a constraint twice when components merge.
+    """
+
+    tri: np.ndarray
+    theta: np.ndarray
+    w: np.ndarray
+    key: np.ndarray
+
+    @staticmethod
+    def empty() -> _Constraints:
+        z = np.zeros(0)
+        return _Constraints(np.zeros((0, 3), np.int64), np.zeros((0, 3)), z, z.astype(np.int64))
+
+    def __add__(self, other: _Constraints) -> _Constraints:
+        key = np.concatenate([self.key, other.key])
+        _, keep = np.unique(key, return_index=True)
+        keep.sort()
+        return _Constraints(
+            np.concatenate([self.tri, other.tri])[keep],
+            np.concatenate([self.theta, other.theta])[keep],
+            np.concatenate([self.w, other.w])[keep],
+            key[keep],
+        )
+
+    def matrix(self, nodes: np.ndarray, n: int) -> sp.csr_matrix:
+        local = np.full(n, -1, dtype=np.int64)
+        local[nodes] = np.arange(len(nodes))
+        mats = triangle_constraint_matrix(*self.theta.T) * self.w[:, None, None]
+        return _assemble(len(nodes), local[self.tri], mats)
+
+
+def _triangles(ang: _Angles, n: int):
+    """Triangle detection and Sec. IV-C completion.
+
+    Groups the merged angles by node triple; a triple with angles at two or three of its
+    vertices is a triangle (Lemma 1). Orientation comes from the measured angles (the sign of
+    the sum of their sines in the sorted order), interior angles are then in ``(0, pi)`` up to
+    noise, and every pair of measured angles is completed to an exact triangle (third angle
+    ``pi`` minus the two), giving one Theorem-5 matrix per pair with weight ``w_a w_b / (w_a +
+    w_b)`` (the inverse variance of the completed angle when weights are inverse variances).
+
+    Returns (constraints, triangle index of each constraint, triangle triples (G, 3) sorted,
+    mask over ``ang`` of the angles used, number of flat triangles dropped).
+    """
+    trip = np.sort(np.stack([ang.vert, ang.lo, ang.hi], 1), axis=1)
+    tkey = (trip[:, 0] * n + trip[:, 1]) * n + trip[:, 2]
+    uniq, first, inv = np.unique(tkey, return_index=True, return_inverse=True)
+    G = len(uniq)
+    pos = np.argmax(trip == ang.vert[:, None], axis=1)  # which vertex of the triple measured
+    # Cyclic angle in the sorted order (p, q, r): at q the measured angle runs p -> r, the
+    # cyclic one r -> p.
+    alpha = np.where(pos == 1, _TWO_PI - ang.theta, ang.theta)
+    A = np.full((G, 3), np.nan)
+    W = np.zeros((G, 3))
+    src = np.full((G, 3), -1, dtype=np.int64)
+    A[inv, pos] = alpha
+    W[inv, pos] = ang.w
+    src[inv, pos] = np.arange(len(ang.vert))
+    ccw = np.nansum(np.sin(A), axis=1) >= 0
+    tri_nodes = trip[first]
+    # Counter-clockwise order: (p, q, r) as is, or (p, r, q) with angles 2 pi - alpha.
+    order = np.where(ccw[:, None], [0, 1, 2], [0, 2, 1])
+    nodes = np.take_along_axis(tri_nodes, order, 1)
+    beta = np.take_along_axis(np.where(ccw[:, None], A, _TWO_PI - A), order, 1)
+    beta = np.mod(beta + np.pi, _TWO_PI) - np.pi
+    Wo = np.take_along_axis(W, order, 1)
+    so = np.take_along_axis(src, order, 1)
+
+    gids, thetas, ws, keys = [], [], [], []
+    used = np.zeros(len(ang.vert), bool)
+    good = np.zeros(G, bool)
+    flat = np.zeros(G, bool)
+    for a, b, c in ((0, 1, 2), (1, 2, 0), (0, 2, 1)):
+        th = np.zeros((G, 3))
+        th[:, a], th[:, b] = beta[:, a], beta[:, b]
+        th[:, c] = np.pi - beta[:, a] - beta[:, b]
+        ok = ~np.isnan(th[:, c])
+        is_flat = ok & (np.abs(np.sin(th)).min(axis=1) < _FLAT_SIN)
+        flat |= is_flat
+        ok &= ~is_flat
+        good |= ok
+        g = np.flatnonzero(ok)
+        gids.append(g)
+        thetas.append(th[g])
+        ws.append(Wo[g, a] * Wo[g, b] / (Wo[g, a] + Wo[g, b]))
+        # Identity: the triple and (by its sorted position) the completed vertex.
+        keys.append(uniq[g] * 3 + order[g, c])
+        used[so[g, a]] = True
+        used[so[g, b]] = True
+    gid = np.concatenate(gids)
+    cons = _Constraints(
+        nodes[gid], np.concatenate(thetas), np.concatenate(ws), np.concatenate(keys)
+    )
+    renumber = np.cumsum(good) - 1
+    return cons, renumber[gid], tri_nodes[good], used, int(np.count_nonzero(flat & ~good))
+
+
+@dataclass(frozen=True)
+class RelativeComponent:
+    """A rigid, triangulated component of a relative-bearing problem.
+
+    Attributes
+    ----------
+    nodes : sorted node indices.
+    positions : (len(nodes), 2) embedding, rows aligned with ``nodes``: centred, RMS radius 1,
+        rotation arbitrary (relative bearings cannot see it), handedness fixed by the angles.
+    triangles : (T, 3) counter-clockwise node triples whose constraints the embedding uses
+        (measured triangles and those created by the transitive extension).
+    eigenvalues : the three smallest eigenvalues of the combined matrix off the translations,
+        for the embedding at RMS radius 1 and per constraint: the first two (the embedding and
+        its 90-degree rotation) are 0 without noise, the third measures how rigid it is.
+    rigid : the third eigenvalue exceeds ``tol``.
+    n_extended : nodes added by the transitive extension (Lemma 2), not by measured triangles.
+    """
+
+    nodes: np.ndarray
+    positions: np.ndarray
+    triangles: np.ndarray
+    eigenvalues: np.ndarray
+    rigid: bool
+    n_extended: int
+
+
+@dataclass(frozen=True)
+class RelativeBearingResult:
+    """Relative-bearing embedding (Kennedy et al. Sec. IV).
+
+    Attributes
+    ----------
+    components : the rigid triangulated components, largest first.
+    proportion_triangular : fraction of the input angle rows used in some triangle constraint
+        (measured triangles or transitive extension), the last row of the paper's Table I.
+    used : (K,) bool, which input rows those are.
+    proportion_measured_triangles : the same counting only triangles present in the data.
+    n_triangles : measured triangles (triples with at least two angles).
+    n_flat : triangles dropped as flat (collinear nodes): reported, they fix no shape.
+    rounds : transitive-extension rounds until nothing more could be added.
+    """
+
+    components: list[RelativeComponent]
+    proportion_triangular: float
+    used: np.ndarray
+    proportion_measured_triangles: float
+    n_triangles: int
+    n_flat: int
+    rounds: int
+
+
+def _embed_triangulated(cons: _Constraints, nodes: np.ndarray, n: int):
+    """Eq. 26: the eigenvector of the smallest eigenvalue off the translations of the summed
+    constraint matrices. Because every constraint is invariant under rotation, the matrix
+    commutes with the 90-degree rotation and that eigenvalue is double (embedding and its
+    rotation), so one eigenvector is the whole answer; the four smallest eigenvectors of the
+    paper are these two and the two translations."""
+    M = cons.matrix(nodes, n)
+    nc = len(nodes)
+    modes = _smallest_modes(M, nc, 2, 3)
+    x = modes.vectors[:, 0].reshape(nc, 2)
+    x = x - x.mean(0)
+    x /= np.sqrt((x**2).sum(1).mean())
+    return x, modes.values * nc / max(len(cons.w), 1)
+
+
+def _check_angles(n: int, angles, weights):
+    a = np.asarray(angles, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 4:
+        raise ValueError(f"angles must have shape (K, 4) rows (i, j, k, theta), got {a.shape}")
+    if len(a) == 0:
+        raise ValueError("angles is empty")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("angles contain NaN or inf")
+    ijk = a[:, :3]
+    if np.any(ijk != np.round(ijk)):
+        raise ValueError("angles columns i, j, k must hold integer node indices")
+    ijk = ijk.astype(np.int64)
+    if ijk.min() < 0 or ijk.max() >= n:
+        raise ValueError(f"angles hold node indices outside [0, {n})")
+    same = (ijk[:, 0] == ijk[:, 1]) | (ijk[:, 0] == ijk[:, 2]) | (ijk[:, 1] == ijk[:, 2])
+    if np.any(same):
+        raise ValueError(
+            f"angles rows need three distinct nodes; rows {np.flatnonzero(same)[:5].tolist()}"
+        )
+    th = a[:, 3]
+    if np.any(th < -1e-9) or np.any(th >= _TWO_PI + 1e-9):
+        raise ValueError("angles theta must be radians in [0, 2 pi) (degrees given?)")
+    w = _check_weights(weights, len(a))
+    return ijk, np.mod(th, _TWO_PI), w
+
+
+def _bearing_from(P: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    d = P[j] - P[i]
+    return np.arctan2(d[:, 1], d[:, 0])
+
+
+def _lookup(sorted_keys: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions of ``keys`` in ``sorted_keys`` and whether they are there."""
+    if len(sorted_keys) == 0:
+        return np.zeros(len(keys), np.int64), np.zeros(len(keys), bool)
+    idx = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
+    return idx, sorted_keys[idx] == keys
+
+
+def _extension(ang: _Angles, nodes: np.ndarray, P: np.ndarray, n: int):
+    """One round of the transitive extension for one embedded component ``V`` (Lemma 2, Sec.
+    IV-C): reconcile through the embedding, then add nodes ``w`` outside ``V`` that close a
+    rigid triangle ``(i, j, w)`` with ``i, j`` in ``V``.
+
+    Known angles of such a triangle: at ``w`` the measured angle between ``i`` and ``j``; at
+    ``i`` an implied one, from ``i``'s measured angle between some ``k`` in ``V`` and ``w`` plus
+    the embedded direction ``i -> k`` (averaged over all such ``k``). Lemma 2 is the case
+    "angle at ``w`` plus one implied angle"; this also accepts two implied angles (``w`` seen by
+    ``i`` and ``j`` but measuring nothing itself), which is just as rigid by Lemma 1 and which
+    the paper does not use.
+
+    Returns (constraints, used mask over ``ang``) for the triangles found.
+    """
+    inV = np.zeros(n, bool)
+    inV[nodes] = True
+    pos = np.full((n, 2), np.nan)
+    pos[nodes] = P
+    v, lo, hi = ang.vert, ang.lo, ang.hi
+    # Implied bearings i -> w in V's frame.
+    sel = np.flatnonzero(inV[v] & (inV[lo] ^ inV[hi]))
+    k = np.where(inV[lo[sel]], lo[sel], hi[sel])
+    wout = np.where(inV[lo[sel]], hi[sel], lo[sel])
+    rel = np.where(k == lo[sel], ang.theta[sel], _TWO_PI - ang.theta[sel])
+    phi = _bearing_from(pos, v[sel], k) + rel
+    bkey = v[sel] * n + wout
+    bu, binv = np.unique(bkey, return_inverse=True)
+    z = np.zeros(len(bu), complex)
+    np.add.at(z, binv, ang.w[sel] * np.exp(1j * phi))
+    b_phi = np.angle(z)
+    b_w = np.bincount(binv, weights=ang.w[sel], minlength=len(bu))
+    b_src, b_tgt = bu // n, bu % n
+
+    recs_v, recs_lo, recs_hi, recs_th, recs_w, recs_tag = [], [], [], [], [], []
+
+    def implied(i, j, w_, idx):
+        # Angle at i (in V) from j (in V) to w_ (outside), as a canonical record.
+        th = np.mod(b_phi[idx] - _bearing_from(pos, i, j), _TWO_PI)
+        recs_v.append(i)
+        recs_lo.append(j)
+        recs_hi.append(w_)
+        recs_th.append(th)
+        recs_w.append(b_w[idx])
+        recs_tag.append(-1 - idx)  # negative tags: implied bearing idx
+
+    # Case 1 (Lemma 2): w measures the angle between i and j in V.
+    m1 = np.flatnonzero(~inV[v] & inV[lo] & inV[hi])
+    if m1.size:
+        w1, i1, j1 = v[m1], lo[m1], hi[m1]
+        for a_, b_ in ((i1, j1), (j1, i1)):
+            idx, has = _lookup(bu, a_ * n + w1)
+            implied(a_[has], b_[has], w1[has], idx[has])
+        recs_v.append(w1)
+        recs_lo.append(i1)
+        recs_hi.append(j1)
+        recs_th.append(ang.theta[m1])
+        recs_w.append(ang.w[m1])
+        recs_tag.append(m1)
+    # Case 2: two implied angles (w seen from two nodes of V).
+    if len(bu) > 1:
+        order = np.argsort(b_tgt, kind="stable")
+        tg = b_tgt[order]
+        starts = np.flatnonzero(np.r_[True, tg[1:] != tg[:-1]])
+        counts = np.diff(np.r_[starts, len(tg)])
+        for c in np.unique(counts[counts > 1]):
+            grp = order[starts[counts == c][:, None] + np.arange(c)]  # (G, c)
+            ia, ib = np.triu_indices(c, 1)
+            x_, y_ = grp[:, ia].ravel(), grp[:, ib].ravel()
+            implied(b_src[x_], b_src[y_], b_tgt[x_], x_)
+            implied(b_src[y_], b_src[x_], b_tgt[x_], y_)
+
+    if not recs_v:
+        return _Constraints.empty(), np.zeros(len(v), bool)
+    cat = np.concatenate
+    tags = cat(recs_tag)
+    merged, inv = _merge_angles(
+        cat(recs_v), cat(recs_lo), cat(recs_hi), cat(recs_th), cat(recs_w), n
+    )
+    cons, _, _, used_m, _ = _triangles(merged, n)
+    used = np.zeros(len(v), bool)
+    used_tags = tags[used_m[inv]]
+    used[used_tags[used_tags >= 0]] = True
+    bidx = -1 - used_tags[used_tags < 0]
+    used[sel[np.isin(binv, bidx)]] = True
+    return cons, used
+
+
+def relative_bearing_embedding(
+    n: int, angles, weights=None, *, extend: bool = True, tol: float = 1e-9
+) -> RelativeBearingResult:
+    """Embedding from relative bearings in 2-D (Kennedy et al. Sec. IV).
+
+    Pipeline: merge duplicate measurements; detect triangles (a node triple with angles at two
+    or more of its vertices, Lemma 1) and turn every pair of their angles into an exact
+    triangle constraint (Sec. IV-C, Theorem 5, ``M`` positive semidefinite); group the
+    triangles into edge-adjacent components (sharing two nodes); embed each by eq. 26 (sparse
+    eigensolver for large components); then, if ``extend``, repeat the transitive extension
+    (Lemma 2, see :func:`_extension`) and merge components that come to share two nodes, until
+    nothing changes. Constraints not in any triangle are not used (the paper's scope).
+
+    Parameters
+    ----------
+    n : number of nodes.
+    angles : (K, 4) rows ``(i, j, k, theta)``: the angle at node ``i`` from the direction of
+        ``j`` to the direction of ``k``, counter-clockwise, in ``[0, 2 pi)``. Duplicates and
+        both orders (``theta`` and ``2 pi - theta``) are merged.
+    weights : optional (K,) positive weights, e.g. inverse angle variances.
+    extend : run the transitive extension.
+    tol : a component is ``rigid`` when its third eigenvalue (per constraint, RMS radius 1)
+        exceeds ``tol``.
+    """
+    n = _check_n(n)
+    ijk, theta, w = _check_angles(n, angles, weights)
+    if not np.isfinite(tol) or tol < 0:
+        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
+    ang, row_of = _merge_angles(ijk[:, 0], ijk[:, 1], ijk[:, 2], theta, w, n)
+    cons, cons_tri, tri, used0, n_flat = _triangles(ang, n)
+
+    # Edge-adjacent triangles: triangles and node pairs as one bipartite graph.
+    T = len(tri)
+    comps: list[dict] = []
+    if T:
+        pairs = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [0, 2]]])
+        _, pinv = np.unique(pairs[:, 0] * n + pairs[:, 1], return_inverse=True)
+        size = T + pinv.max() + 1
+        g = sp.coo_matrix((np.ones(3 * T), (np.tile(np.arange(T), 3), T + pinv)), (size, size))
+        _, lab = csgraph.connected_components(g, directed=False)
+        tlab = lab[:T]
+        c_lab = tlab[cons_tri]
+        for c in np.unique(tlab):
+            sel = c_lab == c
+            part = _Constraints(cons.tri[sel], cons.theta[sel], cons.w[sel], cons.key[sel])
+            comps.append({"nodes": np.unique(tri[tlab == c]), "cons": part, "ext": 0})
+    for c in comps:
+        c["pos"], c["eig"] = _embed_triangulated(c["cons"], c["nodes"], n)
+
+    used = used0.copy()
+    rounds = 0
+    while extend and comps:
+        rounds += 1
+        changed = False
+        for c in comps:
+            new, u_mask = _extension(ang, c["nodes"], c["pos"], n)
+            if not len(new.w):
+                continue
+            add = np.setdiff1d(np.unique(new.tri), c["nodes"])
+            used |= u_mask
+            c["nodes"] = np.union1d(c["nodes"], add)
+            c["cons"] = c["cons"] + new
+            c["ext"] += len(add)
+            c["pos"], c["eig"] = _embed_triangulated(c["cons"], c["nodes"], n)
+            changed = True
+        comps, merged = _merge_components(comps, n)
+        if not (changed or merged):
+            break
+
+    out = [
+        RelativeComponent(
+            nodes=c["nodes"],
+            positions=c["pos"],
+            triangles=c["cons"].tri[np.unique(c["cons"].key // 3, return_index=True)[1]],
+            eigenvalues=c["eig"],
+            rigid=bool(len(c["eig"]) < 3 or c["eig"][2] > tol),
+            n_extended=int(c["ext"]),
+        )
+        for c in comps
+    ]
+    out.sort(key=lambda c: (-len(c.nodes), int(c.nodes[0])))
+    used_rows = used[row_of]
+    return RelativeBearingResult(
+        components=out,
+        proportion_triangular=float(used_rows.mean()),
+        used=used_rows,
+        proportion_measured_triangles=float(used0[row_of].mean()),
+        n_triangles=T,
+        n_flat=n_flat,
+        rounds=rounds,
+    )
+
+
+def _merge_components(comps: list[dict], n: int) -> tuple[list[dict], bool]:
+    """Merge components sharing two or more nodes (edge-adjacent rigid bodies) and re-embed."""
+    if len(comps) < 2:
+        return comps, False
+    rows = np.concatenate([np.full(len(c["nodes"]), i) for i, c in enumerate(comps)])
+    cols = np.concatenate([c["nodes"] for c in comps])
+    memb = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(comps), n))
+    overlap = (memb @ memb.T).tocoo()
+    link = (overlap.data >= 2) & (overlap.row != overlap.col)
+    if not link.any():
+        return comps, False
+    g = sp.coo_matrix(
+        (np.ones(link.sum()), (overlap.row[link], overlap.col[link])), shape=(len(comps),) * 2
+    )
+    k, lab = csgraph.connected_components(g, directed=False)
+    out = []
+    for c in range(k):
+        members = [comps[i] for i in np.flatnonzero(lab == c)]
+        if len(members) == 1:
+            out.append(members[0])
+            continue
+        cons = members[0]["cons"]
+        for mm in members[1:]:
+            cons = cons + mm["cons"]
+        nodes = np.unique(np.concatenate([mm["nodes"] for mm in members]))
+        merged = {"nodes": nodes, "cons": cons, "ext": sum(mm["ext"] for mm in members)}
+        merged["pos"], merged["eig"] = _embed_triangulated(cons, nodes, n)
+        out.append(merged)
+    return out, True

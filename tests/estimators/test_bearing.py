@@ -5,11 +5,15 @@ import pytest
 from scipy.spatial import Delaunay
 
 from teamloc.estimators.bearing import (
+    angle_constraint_matrix,
     bearing_constraint_matrix,
     global_bearing_embedding,
+    relative_bearing_embedding,
     rigid_components,
     rigid_components_reference,
+    triangle_constraint_matrix,
 )
+from teamloc.estimators.metrics import component_error
 from teamloc.estimators.rigidity import bar_rigid_components, pebble_game_components
 
 
@@ -323,3 +327,197 @@ def test_components_bad_input_names_the_problem(fn):
         fn(3, [[0, 1], [1, 3]], [[1, 0], [0, 1]])
     with pytest.raises(ValueError, match="tol"):
         fn(3, [[0, 1], [1, 2]], [[1, 0], [0, 1]], tol=np.nan)
+
+
+# --- relative bearings (Sec. IV) -----------------------------------------------------------
+
+
+def _angle(p, i, j, k):
+    a, b = p[j] - p[i], p[k] - p[i]
+    return np.mod(
+        np.arctan2(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0], (a * b).sum(-1)), 2 * np.pi
+    )
+
+
+def _rows(p, triples):
+    t = np.asarray(triples)
+    return np.c_[t, _angle(p, t[:, 0], t[:, 1], t[:, 2])]
+
+
+def _all_pair_angles(p, radius):
+    """Every node measures the angle between every pair of nodes it sees (Table I setup)."""
+    vis = np.linalg.norm(p[:, None] - p[None], axis=2) < radius
+    np.fill_diagonal(vis, False)
+    triples = []
+    for i in range(len(p)):
+        nb = np.flatnonzero(vis[i])
+        a, b = np.triu_indices(len(nb), 1)
+        triples.append(np.c_[np.full(len(a), i), nb[a], nb[b]])
+    return _rows(p, np.concatenate(triples))
+
+
+def _triangle_angles(p):
+    """Interior angles of the counter-clockwise triangle p[0], p[1], p[2]."""
+    return _angle(p, 0, 1, 2), _angle(p, 1, 2, 0), _angle(p, 2, 0, 1)
+
+
+def test_angle_constraint_matrix_is_eq16():
+    rng = np.random.default_rng(20)
+    for _ in range(20):
+        p, theta = rng.normal(size=(3, 2)), rng.uniform(0, 2 * np.pi)
+        x = p.ravel()
+        gamma = _angle(p, 0, 1, 2)
+        la, lb = np.linalg.norm(p[1] - p[0]), np.linalg.norm(p[2] - p[0])
+        M = angle_constraint_matrix(theta)
+        assert np.allclose(M, M.T)
+        assert np.isclose(x @ M @ x, 2 * la * lb * np.sin(theta - gamma))
+        assert abs(x @ angle_constraint_matrix(gamma) @ x) < 1e-12
+
+
+def test_triangle_matrix_is_psd_with_4d_null_space_and_eq24_eigenvalues():
+    rng = np.random.default_rng(21)
+    J = np.kron(np.eye(3), [[0.0, -1.0], [1.0, 0.0]])
+    for _ in range(50):
+        p = rng.normal(size=(3, 2))
+        if _angle(p, 0, 1, 2) > np.pi:
+            p = p[[0, 2, 1]]
+        ti, tj, tk = _triangle_angles(p)
+        assert np.isclose(ti + tj + tk, np.pi)
+        M = triangle_constraint_matrix(ti, tj)
+        ev = np.linalg.eigvalsh(M)
+        scale = np.abs(ev).max()
+        assert ev.min() > -1e-12 * scale
+        assert np.count_nonzero(ev < 1e-10 * scale) == 4
+        # Corrected eq. 24: a double eigenvalue 3 - cos 2ti - cos 2tj - cos(2ti + 2tj).
+        lam = 3 - np.cos(2 * ti) - np.cos(2 * tj) - np.cos(2 * ti + 2 * tj)
+        assert np.allclose(ev[4:], lam)
+        # The null space: translations, the triangle itself and its 90-degree rotation.
+        x = p.ravel()
+        tx = np.tile([1.0, 0.0], 3)
+        for v in (x, J @ x, tx, np.roll(tx, 1)):
+            assert np.linalg.norm(M @ v) < 1e-10 * scale * np.linalg.norm(v)
+        # Any pair of angles completed to pi gives a PSD matrix (Sec. IV-C relies on it).
+        a, b = rng.uniform(-0.5, 3.5, 2)
+        assert np.linalg.eigvalsh(triangle_constraint_matrix(a, b)).min() > -1e-9
+    # Vectorised over angles.
+    assert triangle_constraint_matrix(np.full(4, 0.5), np.full(4, 1.0)).shape == (4, 6, 6)
+
+
+def test_relative_noise_free_exact_recovery_up_to_similarity():
+    rng = np.random.default_rng(22)
+    p = rng.uniform(0, 4, (20, 2))
+    res = relative_bearing_embedding(20, _all_pair_angles(p, 3.0))
+    assert res.components and all(c.rigid for c in res.components)
+    for c in res.components:
+        assert c.positions.shape == (len(c.nodes), 2)
+        assert np.isclose(np.sqrt((c.positions**2).sum(1).mean()), 1.0)
+        assert c.eigenvalues[0] < 1e-12 < c.eigenvalues[2]
+    # No reflection allowed: the angles fix the handedness.
+    err = component_error(res.components, p, reflection=False)
+    assert err.mean < 1e-9
+    # A mirrored truth does not fit.
+    assert component_error(res.components, p * [1, -1]).mean > 0.05
+    assert 0.5 < res.proportion_triangular <= 1
+
+
+def test_relative_sparse_path_on_1000_nodes():
+    rng = np.random.default_rng(23)
+    p = rng.uniform(0, 28, (1000, 2))
+    res = relative_bearing_embedding(1000, _all_pair_angles(p, 2.0))
+    assert len(res.components[0].nodes) > 600  # 1200+ unknowns: sparse eigensolver
+    assert component_error(res.components, p).mean < 1e-8
+
+
+def test_relative_two_triangles_sharing_a_vertex_are_two_components():
+    p = np.array([[0, 0], [1, 0], [0.5, 1], [2, 0.2], [1.6, 1.1]])
+    rows = _rows(p, [(0, 1, 2), (1, 2, 0), (2, 0, 1), (1, 3, 4), (3, 4, 1), (4, 1, 3)])
+    res = relative_bearing_embedding(5, rows)
+    assert sorted(c.nodes.tolist() for c in res.components) == [[0, 1, 2], [1, 3, 4]]
+    assert component_error(res.components, p).mean < 1e-12
+
+
+def test_transitive_extension_lemma2():
+    p = np.array([[0, 0], [2, 0], [1, 1.5], [1, -1.5], [2.5, -2.5]])
+    triangle = [(0, 1, 2), (1, 2, 0), (2, 0, 1)]
+    # Node 3 measures the angle between 0 and 1, node 0 the angle between 2 and 3: triangle
+    # (0, 1, 3) has one measured angle (at 3) and one implied (at 0, through the embedding).
+    rows = _rows(p, triangle + [(3, 0, 1), (0, 2, 3)])
+    plain = relative_bearing_embedding(5, rows, extend=False)
+    assert [c.nodes.tolist() for c in plain.components] == [[0, 1, 2]]
+    assert np.isclose(plain.proportion_triangular, 3 / 5)
+    res = relative_bearing_embedding(5, rows)
+    (c,) = res.components
+    assert c.nodes.tolist() == [0, 1, 2, 3] and c.n_extended == 1
+    assert res.used.all() and res.proportion_triangular == 1.0
+    assert np.isclose(res.proportion_measured_triangles, 3 / 5)
+    assert component_error(res.components, p).mean < 1e-12
+    # Iterated: node 4 attaches to {1, 3} only once node 3 is in.
+    res = relative_bearing_embedding(
+        5, _rows(p, triangle + [(3, 0, 1), (0, 2, 3), (4, 1, 3), (1, 0, 4)])
+    )
+    (c,) = res.components
+    assert c.nodes.tolist() == [0, 1, 2, 3, 4] and c.n_extended == 2 and res.rounds >= 2
+    assert component_error(res.components, p).mean < 1e-12
+    # Beyond the paper: node 3 seen from 0 and 1 (two implied angles), measuring nothing.
+    res = relative_bearing_embedding(5, _rows(p, triangle + [(0, 2, 3), (1, 2, 3)]))
+    assert res.components[0].nodes.tolist() == [0, 1, 2, 3]
+    assert component_error(res.components, p).mean < 1e-12
+
+
+def test_relative_duplicates_and_reversed_rows_are_merged():
+    rng = np.random.default_rng(24)
+    p = rng.uniform(0, 4, (10, 2))
+    rows = _all_pair_angles(p, 3.5)
+    flipped = rows[:, [0, 2, 1, 3]].copy()
+    flipped[:, 3] = np.mod(2 * np.pi - rows[:, 3], 2 * np.pi)
+    a = relative_bearing_embedding(10, rows)
+    b = relative_bearing_embedding(10, np.r_[rows, flipped])
+    assert [c.nodes.tolist() for c in a.components] == [c.nodes.tolist() for c in b.components]
+    for ca, cb in zip(a.components, b.components, strict=True):
+        assert component_error([cb], p).mean < 1e-9
+        assert len(ca.triangles) == len(cb.triangles)
+
+
+def test_relative_noise_and_weights():
+    rng = np.random.default_rng(25)
+    p = rng.uniform(0, 4, (20, 2))
+    rows = _all_pair_angles(p, 3.0)
+    noisy = rows.copy()
+    noisy[:, 3] = np.mod(rows[:, 3] + rng.normal(0, np.deg2rad(0.3), len(rows)), 2 * np.pi)
+    err = component_error(relative_bearing_embedding(20, noisy).components, p).mean
+    assert 1e-5 < err < 0.02  # metres on a 4 m square
+    # A few grossly wrong angles: weighting them down recovers the accuracy.
+    bad = noisy.copy()
+    bad[:20:4, 3] = np.mod(bad[:20:4, 3] + 1.0, 2 * np.pi)
+    w = np.ones(len(rows))
+    w[:20:4] = 1e-6
+    e_bad = component_error(relative_bearing_embedding(20, bad).components, p).mean
+    e_w = component_error(relative_bearing_embedding(20, bad, weights=w).components, p).mean
+    assert e_w < 0.5 * e_bad and np.isclose(e_w, err, rtol=0.05)
+
+
+def test_flat_triangles_are_dropped_and_reported():
+    p = np.array([[0, 0], [1, 0], [2, 0], [1, 1]], float)
+    rows = _rows(p, [(0, 1, 2), (1, 0, 2), (0, 1, 3), (1, 3, 0), (3, 0, 1)])
+    res = relative_bearing_embedding(4, rows)
+    assert res.n_flat == 1
+    assert [c.nodes.tolist() for c in res.components] == [[0, 1, 3]]
+
+
+@pytest.mark.parametrize(
+    "angles, match",
+    [
+        (np.zeros((3, 3)), r"shape \(K, 4\)"),
+        (np.zeros((0, 4)), "empty"),
+        ([[0, 1, 5, 0.5]], "outside"),
+        ([[0, 1, 1, 0.5]], "distinct"),
+        ([[0, 1.5, 2, 0.5]], "integer"),
+        ([[0, 1, 2, 45.0]], "degrees"),
+        ([[0, 1, 2, np.nan]], "NaN"),
+    ],
+)
+def test_relative_bad_input_names_the_problem(angles, match):
+    with pytest.raises(ValueError, match=match):
+        relative_bearing_embedding(4, angles)
+    with pytest.raises(ValueError, match="weights"):
+        relative_bearing_embedding(4, [[0, 1, 2, 0.5]], weights=[-1.0])
