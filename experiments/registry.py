@@ -7,7 +7,9 @@ An :class:`Experiment` declares
 * ``trial(seed, **point) -> dict``: one independent trial, seeded only by ``seed`` (an int
   derived from the experiment name, the grid point and the trial index), returning a flat row
   of scalars (numbers, strings, bools);
-* ``report(rows, out_dir) -> list[Path]``: tables (markdown/CSV) and PNG plots from all rows.
+* ``report(rows, out_dir) -> list[Path]``: tables (markdown/CSV) and PNG plots from all rows;
+* ``paper`` (optional): the paper's own numbers, a :class:`PaperTable`, shown beside ours in
+  ``teamloc experiment report``.
 
 Modules of ``teamloc.experiments`` register experiments with :func:`register` at import
 time; :func:`get` and :func:`names` import every module of the package once (lazily), so a new
@@ -31,6 +33,20 @@ _REGISTRY: dict[str, Experiment] = {}
 
 
 @dataclass(frozen=True)
+class PaperTable:
+    """Numbers a paper reports for (some of) an experiment's grid points.
+
+    Each row holds the parameter values it belongs to (keys of the experiment's grid or fixed
+    parameters) and, under the same names as the trial's result columns, the paper's values:
+    numbers, or text such as ``"0.12 ± 0.03"`` when the paper gives a spread. The report puts
+    each such column beside our mean ± std for the matching grid points.
+    """
+
+    source: str
+    rows: list[Row]
+
+
+@dataclass(frozen=True)
 class Experiment:
     name: str
     description: str
@@ -39,6 +55,7 @@ class Experiment:
     report: Callable[[list[Row], Path], list[Path]]
     trials: int = 100
     fixed: dict[str, Any] = field(default_factory=dict)
+    paper: PaperTable | None = None
 
     def points(self, grid: dict[str, list[Any]] | None = None) -> Iterator[dict[str, Any]]:
         """Grid points in a deterministic order (the grid's key order, then list order)."""

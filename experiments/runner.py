@@ -1,0 +1,761 @@
+"""Run an experiment's sweep on a local process pool or on Ray, streaming results to a folder.
+
+Every trial is seeded by :func:`~teamloc.experiments.registry.trial_seed` from (experiment,
+grid point, trial index) only, so a sweep gives the same rows whatever the engine, the number
+of workers and the order in which trials finish.
+
+A run folder ``DIR`` holds
+
+``manifest.json``
+    What runs there: ``experiment``, the effective ``grid`` and ``fixed`` parameters (after
+    ``--set`` overrides), ``trials`` per grid point and the ``overrides`` as given. A run into a
+    folder that already has a manifest must match it, and then resumes; ``report`` reads it.
+``results.jsonl``
+    JSON Lines, one object per finished trial, appended as trials finish (in any order)::
+
+        {"point": {...}, "trial": 3, "seed": 1234, "status": "ok", "duration_s": 0.012,
+         "row": {...}}
+        {"point": {...}, "trial": 4, "seed": 5678, "status": "error", "duration_s": 0.003,
+         "error": "ValueError: ...", "traceback": "..."}
+
+    ``point`` holds every parameter of the trial (grid and fixed). Non-finite floats are
+    written as the bare tokens ``NaN``/``Infinity`` (as Python's :mod:`json` reads them). A
+    trial's record is its identity (``point``, ``trial``): a resumed run skips those present,
+    error records included, and drops a partially written last line left by a killed run.
+``report.md``, ``results.csv`` and the experiment's own tables and plots
+    Written by :func:`write_report` (``teamloc experiment report DIR``).
+
+This module imports only the standard library at load time; tqdm, Ray and the experiments'
+dependencies are imported where they are used, so pool workers stay light.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import statistics
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, BinaryIO
+
+from teamloc.experiments.registry import Experiment, PaperTable, Row, get, trial_seed
+
+MANIFEST = "manifest.json"
+RESULTS = "results.jsonl"
+REPORT = "report.md"
+RESULTS_CSV = "results.csv"
+ENGINES = ("local", "ray")
+RAY_INSTALL_HINT = 'the Ray engine needs Ray: pip install "teamloc[distributed]"'
+
+# Keep a few trials queued per worker so workers never idle, without materialising a whole
+# (possibly huge) sweep as futures at once.
+_QUEUED_PER_WORKER = 4
+# Lines of a failing trial's traceback kept in its record (the innermost frames matter).
+_TRACEBACK_LINES = 30
+
+
+class RunError(Exception):
+    """A user-facing problem (bad override, mismatched run folder, missing Ray...)."""
+
+
+class WorkerDiedError(RuntimeError):
+    """Recorded for a trial whose worker process died under it (crash, out of memory, kill)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# What to run: the effective grid after overrides, and the trials it expands to.
+
+
+@dataclass(frozen=True)
+class Task:
+    """One trial: all its parameters, its index at that grid point, and its seed."""
+
+    point: dict[str, Any]
+    trial: int
+    seed: int
+
+    @property
+    def key(self) -> str:
+        return _record_key(self.point, self.trial)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """An experiment with its grid, fixed parameters and trial count as this run uses them."""
+
+    experiment: Experiment
+    grid: dict[str, list[Any]]
+    fixed: dict[str, Any]
+    trials: int
+    overrides: list[str]
+
+    def tasks(self) -> list[Task]:
+        """Every trial in a deterministic order: grid points (as the grid lists), then index."""
+        exp = dataclasses.replace(self.experiment, grid=self.grid, fixed=self.fixed)
+        return [
+            Task(point, k, trial_seed(exp.name, point, k))
+            for point in exp.points()
+            for k in range(self.trials)
+        ]
+
+    def manifest(self) -> dict[str, Any]:
+        return _json_roundtrip(
+            {
+                "experiment": self.experiment.name,
+                "grid": self.grid,
+                "fixed": self.fixed,
+                "trials": self.trials,
+                "overrides": self.overrides,
+            }
+        )
+
+
+def make_sweep(exp: Experiment, trials: int | None = None, sets: Sequence[str] = ()) -> Sweep:
+    """Apply ``--trials`` and ``--set key=value`` overrides to an experiment's declaration."""
+    n = exp.trials if trials is None else trials
+    if n < 1:
+        raise RunError(f"--trials must be at least 1 (got {n})")
+    grid = {k: list(v) for k, v in exp.grid.items()}
+    fixed = dict(exp.fixed)
+    seen: set[str] = set()
+    for item in sets:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise RunError(f"--set {item!r}: expected key=value")
+        if key in seen:
+            raise RunError(f"--set {key}: given more than once")
+        seen.add(key)
+        if key in grid:
+            grid[key] = _parse_list(key, text, exp.grid[key])
+        elif key in fixed:
+            fixed[key] = _parse_fixed(key, text, exp.fixed[key])
+        else:
+            known = [f"{k} (grid)" for k in exp.grid] + [f"{k} (fixed)" for k in exp.fixed]
+            raise RunError(
+                f"--set {key}: unknown parameter of experiment {exp.name!r}; "
+                f"its parameters: {', '.join(known) or 'none'}"
+            )
+    return Sweep(exp, grid, fixed, n, list(sets))
+
+
+def _parse_list(key: str, text: str, like: Sequence[Any]) -> list[Any]:
+    items = [t.strip() for t in text.split(",")]
+    if not text.strip() or any(t == "" for t in items):
+        raise RunError(f"--set {key}={text}: expected one value or a comma-separated list")
+    return [_parse_value(key, t, like) for t in items]
+
+
+def _parse_fixed(key: str, text: str, current: Any) -> Any:
+    if isinstance(current, list | tuple):
+        return type(current)(_parse_list(key, text, current))
+    if "," in text and not isinstance(current, str):
+        raise RunError(
+            f"--set {key}={text}: {key!r} is a fixed parameter and takes one value, not a list"
+        )
+    return _parse_value(key, text.strip(), [current])
+
+
+def _parse_value(key: str, text: str, like: Sequence[Any]) -> Any:
+    """Parse ``text`` to the type of the existing values ``like`` (bool, int, float, str, None).
+
+    A value equal to an existing one is that very object (``0`` stays ``0`` in a grid of
+    ``[0, 0.5]``), so its seeds, which hash the value's repr, match the declared sweep.
+    """
+    types = {type(v) for v in like}
+    parsed: Any = _NO_VALUE
+    if type(None) in types and text.lower() in ("none", "null"):
+        parsed = None
+    for kind in (bool, int, float, str):
+        if parsed is not _NO_VALUE:
+            break
+        # An int parameter accepts only ints; a float one (or a mix) accepts ints too.
+        if kind in types or (kind is float and int in types and float in types):
+            parsed = _PARSERS[kind](text)
+    if parsed is _NO_VALUE:
+        names = " or ".join(sorted(t.__name__ for t in types - {type(None)})) or "None"
+        example = ", ".join(repr(v) for v in list(like)[:3])
+        raise RunError(f"--set {key}={text}: expected {names} (like {example})")
+    for v in like:
+        if type(v) is type(parsed) and v == parsed:
+            return v
+    return parsed
+
+
+_NO_VALUE = object()
+
+
+def _parse_bool(text: str) -> Any:
+    words = {"true": True, "yes": True, "on": True, "1": True}
+    words |= {"false": False, "no": False, "off": False, "0": False}
+    return words.get(text.lower(), _NO_VALUE)
+
+
+def _parse_number(kind: type) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
+        try:
+            return kind(text)
+        except ValueError:
+            return _NO_VALUE
+
+    return parse
+
+
+_PARSERS: dict[type, Callable[[str], Any]] = {
+    bool: _parse_bool,
+    int: _parse_number(int),
+    float: _parse_number(float),
+    str: str,
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# One trial, wherever it runs: returns its record as a JSON line.
+
+
+def execute(trial: Callable[..., Row], task: Task) -> tuple[str, str]:
+    """Run one trial and return ``(status, JSON line)``; an exception becomes an error record."""
+    record: dict[str, Any] = {"point": task.point, "trial": task.trial, "seed": task.seed}
+    start = time.perf_counter()
+    try:
+        row = trial(task.seed, **task.point)
+        if not isinstance(row, dict):
+            raise TypeError(f"trial returned {type(row).__name__}, expected a dict (a row)")
+        line = _dumps({**record, "status": "ok", "duration_s": _elapsed(start), "row": row})
+        return "ok", line
+    except Exception as exc:  # a failing trial is data; the sweep goes on
+        return "error", error_line(task, exc, _elapsed(start))
+
+
+def error_line(task: Task, exc: BaseException, duration: float | None) -> str:
+    """The record of a failed trial: error text and the last lines of its traceback."""
+    tb = "".join(traceback.format_exception(exc)).rstrip().splitlines()
+    return _dumps(
+        {
+            "point": task.point,
+            "trial": task.trial,
+            "seed": task.seed,
+            "status": "error",
+            "duration_s": duration,
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": "\n".join(tb[-_TRACEBACK_LINES:]),
+        }
+    )
+
+
+def _elapsed(start: float) -> float:
+    return round(time.perf_counter() - start, 6)
+
+
+def _dumps(record: dict[str, Any]) -> str:
+    try:
+        return json.dumps(record, default=_to_json)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"trial row is not JSON-serialisable: {exc}") from exc
+
+
+def _to_json(value: Any) -> Any:
+    # numpy scalars and arrays (without importing numpy here), paths and the like.
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    raise TypeError(f"{type(value).__name__} value {value!r}")
+
+
+def _record_key(point: dict[str, Any], trial: int) -> str:
+    return json.dumps([point, trial], sort_keys=True, default=_to_json)
+
+
+def _json_roundtrip(value: Any) -> Any:
+    """The value as it reads back from JSON (tuples become lists), for comparisons."""
+    return json.loads(json.dumps(value, default=_to_json))
+
+
+# ---------------------------------------------------------------------------------------------
+# Engines: each yields (status, line) as trials finish.
+
+
+def _run_local(
+    trial: Callable[..., Row], tasks: Sequence[Task], workers: int
+) -> Iterator[tuple[str, str]]:
+    if workers == 1:  # in this process: no pickling, easy to debug
+        for task in tasks:
+            yield execute(trial, task)
+        return
+    # fork on Linux: workers start in milliseconds and already hold the experiment's modules
+    # (test or notebook experiments too); elsewhere spawn, which needs importable trials.
+    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    todo = iter(tasks)
+    while True:
+        pool = ProcessPoolExecutor(workers, mp_context=ctx)
+        try:
+            crashed = yield from _drain_pool(pool, trial, todo, workers)
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+        if not crashed:
+            return
+        # A worker died (segfault, out of memory, killed): the pool is gone and every trial in
+        # flight failed with it. Rerun each alone, so only the trial that kills its worker is
+        # recorded as an error, then carry on with a fresh pool.
+        for task in crashed:
+            yield _run_alone(ctx, trial, task)
+
+
+def _drain_pool(
+    pool: ProcessPoolExecutor, trial: Callable[..., Row], todo: Iterator[Task], workers: int
+) -> Iterator[tuple[str, str]]:
+    """Feed the pool from ``todo``; return the trials in flight if the pool broke, else []."""
+    inflight: dict[Future, Task] = {}
+    crashed: list[Task] = []
+    exhausted = False
+    while True:
+        while not exhausted and not crashed and len(inflight) < _QUEUED_PER_WORKER * workers:
+            task = next(todo, None)
+            if task is None:
+                exhausted = True
+                break
+            try:
+                inflight[pool.submit(execute, trial, task)] = task
+            except BrokenProcessPool:  # broke before we saw a failed future
+                crashed.append(task)
+        if not inflight:
+            return crashed
+        done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+        for fut in done:
+            task = inflight.pop(fut)
+            try:
+                yield fut.result()
+            except BrokenProcessPool:
+                crashed.append(task)
+
+
+def _run_alone(
+    ctx: multiprocessing.context.BaseContext, trial: Callable[..., Row], task: Task
+) -> tuple[str, str]:
+    with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        try:
+            return pool.submit(execute, trial, task).result()
+        except BrokenProcessPool:
+            died = WorkerDiedError("the worker process running this trial died")
+            return "error", error_line(task, died, None)
+
+
+@contextlib.contextmanager
+def ray_session(workers: int, address: str | None) -> Iterator[Any]:
+    """The ``ray`` module, joined to ``address`` or to a local Ray of ``workers`` CPUs.
+
+    A Ray this process already joined (a notebook, a test, a benchmark) is reused and left
+    running; one started here is shut down on exit.
+    """
+    try:
+        import ray
+    except ImportError as exc:
+        raise RunError(RAY_INSTALL_HINT) from exc
+    started = not ray.is_initialized()
+    if started:
+        if address:
+            ray.init(address=address)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False)
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _run_ray(
+    ray: Any, trial: Callable[..., Row], tasks: Sequence[Task]
+) -> Iterator[tuple[str, str]]:
+    # max_retries=0: a trial that kills its worker is recorded once instead of rerun.
+    remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+    trial_ref = ray.put(trial)  # shipped once, not with every task
+    window = _QUEUED_PER_WORKER * max(int(ray.cluster_resources().get("CPU", 1)), 1)
+    todo = iter(tasks)
+    inflight: dict[Any, Task] = {}
+    while True:
+        while len(inflight) < window and (task := next(todo, None)) is not None:
+            inflight[remote.remote(trial_ref, task)] = task
+        if not inflight:
+            return
+        ready, _ = ray.wait(list(inflight), num_returns=1)
+        for ref in ready:
+            task = inflight.pop(ref)
+            try:
+                yield ray.get(ref)
+            except ray.exceptions.RayError as exc:  # worker died, node lost...
+                yield "error", error_line(task, exc, None)
+
+
+# ---------------------------------------------------------------------------------------------
+# The run: manifest, resume, progress, streaming.
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    total: int  # trials in the sweep
+    skipped: int  # already in results.jsonl when this run started
+    computed: int  # run now
+    errors: int  # of those computed now
+
+
+def run(
+    exp: Experiment,
+    out_dir: str | os.PathLike[str],
+    *,
+    trials: int | None = None,
+    sets: Sequence[str] = (),
+    workers: int = 1,
+    engine: str = "local",
+    ray_address: str | None = None,
+    progress: bool = True,
+) -> RunSummary:
+    """Run (or resume) a sweep of ``exp`` into ``out_dir``; see the module docstring for files.
+
+    ``workers`` is the local pool's size, or the CPUs of a local Ray started on the fly; with
+    ``ray_address`` (or a Ray this process already joined) the cluster sets the parallelism.
+    """
+    if engine not in ENGINES:
+        raise RunError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    if workers < 1:
+        raise RunError(f"--workers must be at least 1 (got {workers})")
+    if ray_address and engine != "ray":
+        raise RunError("--ray-address needs --engine ray")
+    sweep = make_sweep(exp, trials, sets)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    _write_or_check_manifest(out, sweep)
+    tasks = sweep.tasks()
+    with contextlib.ExitStack() as stack:
+        results = stack.enter_context(_locked_results(out / RESULTS))
+        done = {_record_key(r["point"], r["trial"]) for r in _read_records(out / RESULTS)}
+        todo = [t for t in tasks if t.key not in done]
+        if engine == "local":
+            stream = _run_local(exp.trial, todo, workers)
+        elif todo:  # Ray starts before the progress bar, so its rate and ETA are the trials'
+            ray = stack.enter_context(ray_session(workers, ray_address))
+            stream = _run_ray(ray, exp.trial, todo)
+        else:
+            stream = iter(())
+        errors = 0
+        from tqdm import tqdm
+
+        with tqdm(
+            total=len(tasks),
+            initial=len(tasks) - len(todo),
+            unit="trial",
+            desc=exp.name,
+            disable=not progress,
+            dynamic_ncols=True,
+        ) as bar:
+            for status, line in stream:
+                results.write(line.encode() + b"\n")
+                results.flush()  # a killed run keeps every finished trial
+                errors += status == "error"
+                bar.update()
+                if errors:
+                    bar.set_postfix(errors=errors, refresh=False)
+    return RunSummary(len(tasks), len(tasks) - len(todo), len(todo), errors)
+
+
+def _write_or_check_manifest(out: Path, sweep: Sweep) -> None:
+    path = out / MANIFEST
+    wanted = sweep.manifest()
+    if not path.exists():
+        if (out / RESULTS).exists():
+            raise RunError(f"{out} has {RESULTS} but no {MANIFEST}; choose another --out")
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(json.dumps(wanted, indent=2) + "\n")
+        os.replace(tmp, path)
+        return
+    have = read_manifest(out)
+    diffs = [
+        f"{k}: {have.get(k)!r} there, {wanted[k]!r} now"
+        for k in ("experiment", "grid", "fixed", "trials")
+        if have.get(k) != wanted[k]
+    ]
+    if diffs:
+        given = " ".join(_cli_overrides(have)) or "no overrides"
+        raise RunError(
+            f"{out} holds another run ({'; '.join(diffs)}). To resume it, run "
+            f"{have.get('experiment')} with {given}; otherwise choose another --out"
+        )
+
+
+def _cli_overrides(manifest: dict[str, Any]) -> list[str]:
+    return [f"--trials {manifest.get('trials')}"] + [
+        f"--set {s}" for s in manifest.get("overrides", [])
+    ]
+
+
+@contextlib.contextmanager
+def _locked_results(path: Path) -> Iterator[BinaryIO]:
+    """``results.jsonl`` opened for appending, locked against a second run into the same
+    folder, with a partial last line (left by a killed run) cut off first."""
+    with path.open("a+b") as f:
+        try:
+            import fcntl
+        except ImportError:  # Windows: no advisory locks; don't run twice into one folder
+            pass
+        else:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError as exc:
+                raise RunError(f"another run is writing to {path.parent}") from exc
+        f.seek(0)
+        data = f.read()
+        if data and not data.endswith(b"\n"):
+            f.truncate(data.rfind(b"\n") + 1)
+        yield f
+
+
+def read_manifest(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    path = Path(out_dir) / MANIFEST
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError as exc:
+        raise RunError(f"{out_dir} is not a run folder (no {MANIFEST})") from exc
+    except json.JSONDecodeError as exc:
+        raise RunError(f"{path} is not valid JSON: {exc}") from exc
+
+
+def _read_records(path: Path) -> list[dict[str, Any]]:
+    """Records of ``results.jsonl``; a partial last line (a run still writing, or killed) is
+    ignored, a malformed line elsewhere is an error."""
+    if not path.exists():
+        return []
+    lines = path.read_text(encoding="utf-8").split("\n")
+    records = []
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError as exc:
+            if i == len(lines) - 1:  # no newline after it: cut off mid-write
+                break
+            raise RunError(f"{path}:{i + 1}: malformed record: {exc}") from exc
+    return records
+
+
+def load_records(out_dir: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """The records of a run folder in sweep order (grid point, then trial index)."""
+    out = Path(out_dir)
+    manifest = read_manifest(out)
+    order = _point_order(manifest)
+    records = _read_records(out / RESULTS)
+    return sorted(
+        records, key=lambda r: (order.get(_point_key(r["point"]), len(order)), r["trial"])
+    )
+
+
+def _point_key(point: dict[str, Any]) -> str:
+    return json.dumps(point, sort_keys=True, default=_to_json)
+
+
+def _points(manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    grid = manifest["grid"]
+    keys = list(grid)
+    return [
+        {**manifest["fixed"], **dict(zip(keys, values, strict=True))}
+        for values in itertools.product(*(grid[k] for k in keys))
+    ]
+
+
+def _point_order(manifest: dict[str, Any]) -> dict[str, int]:
+    return {_point_key(p): i for i, p in enumerate(_points(manifest))}
+
+
+def rows_of(records: Iterable[dict[str, Any]]) -> list[Row]:
+    """Flat rows of the successful trials, as :func:`registry.run_serial` makes them."""
+    return [{**r["point"], "trial": r["trial"], **r["row"]} for r in records if r["status"] == "ok"]
+
+
+# ---------------------------------------------------------------------------------------------
+# The report: report.md with a mean ± std table (the paper's numbers beside it), the
+# experiment's own tables and plots, the failures; results.csv for spreadsheets.
+
+
+def write_report(out_dir: str | os.PathLike[str]) -> Path:
+    """Write ``report.md`` and ``results.csv`` for a (possibly unfinished) run folder.
+
+    The summary table is written even when the experiment's own report fails; the failure is
+    then raised as a :class:`RunError` after ``report.md`` is written.
+    """
+    out = Path(out_dir)
+    manifest = read_manifest(out)
+    exp = get(manifest["experiment"])
+    records = load_records(out)
+    total = math.prod(len(v) for v in manifest["grid"].values()) * manifest["trials"]
+    ok = sum(r["status"] == "ok" for r in records)
+    _write_csv(out / RESULTS_CSV, records)
+
+    lines = [f"# {exp.name}", "", exp.description.strip(), ""]
+    lines += _run_facts(manifest, total, len(records), ok)
+    lines += ["", "## Summary", ""]
+    lines += _summary_table(manifest, records, exp.paper)
+
+    failure = None
+    try:
+        outputs = exp.report(rows_of(records), out)
+    except Exception as exc:  # still write what we have; say why the rest is missing
+        failure = f"{type(exc).__name__}: {exc}"
+        outputs = []
+        lines += ["", f"**The experiment's report failed:** `{failure}`"]
+    if outputs:
+        lines += ["", "## Tables and figures", ""]
+    for path in outputs:
+        lines += _embed(Path(path), out)
+    lines += _failures(records)
+    report = out / REPORT
+    report.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
+    if failure:
+        raise RunError(f"{exp.name}'s report failed ({failure}); wrote the summary to {report}")
+    return report
+
+
+def _run_facts(manifest: dict[str, Any], total: int, done: int, ok: int) -> list[str]:
+    grid = ", ".join(f"`{k}` ∈ {{{', '.join(map(str, v))}}}" for k, v in manifest["grid"].items())
+    fixed = ", ".join(f"`{k}` = {v}" for k, v in manifest["fixed"].items())
+    facts = [
+        f"- Grid: {grid or '(none)'}; {manifest['trials']} trials per grid point.",
+        f"- Fixed: {fixed or '(none)'}.",
+        f"- Trials: {done} of {total} done, {ok} ok, {done - ok} failed.",
+    ]
+    if manifest.get("overrides"):
+        facts.append(
+            "- Overrides: " + " ".join(f"`--set {s}`" for s in manifest["overrides"]) + "."
+        )
+    return facts
+
+
+def _summary_table(
+    manifest: dict[str, Any], records: list[dict[str, Any]], paper: PaperTable | None
+) -> list[str]:
+    """Mean ± std (sample std over trials) of every numeric column, one line per grid point."""
+    by_point: dict[str, list[dict[str, Any]]] = {}
+    for r in records:
+        by_point.setdefault(_point_key(r["point"]), []).append(r)
+    metrics: dict[str, None] = {}  # numeric columns in first-seen order
+    for r in records:
+        if r["status"] == "ok":
+            for k, v in r["row"].items():
+                if _is_number(v):
+                    metrics.setdefault(k)
+    params = set(manifest["grid"]) | set(manifest["fixed"])
+    paper_metrics: list[str] = []
+    if paper is not None:
+        paper_metrics = list(dict.fromkeys(k for row in paper.rows for k in row if k not in params))
+    columns: list[tuple[str, Callable[[dict[str, Any], list[dict[str, Any]]], str]]] = []
+    for key in manifest["grid"]:
+        columns.append((key, lambda p, rs, key=key: str(p[key])))
+    # '#' keeps these apart from result columns named ok/failed.
+    columns.append(("#ok", lambda p, rs: str(sum(r["status"] == "ok" for r in rs))))
+    columns.append(("#failed", lambda p, rs: str(sum(r["status"] != "ok" for r in rs))))
+    for m in list(metrics) + [m for m in paper_metrics if m not in metrics]:
+        if m in metrics:
+            columns.append((m, lambda p, rs, m=m: _mean_std(rs, m)))
+        if m in paper_metrics:
+            columns.append((f"{m} (paper)", lambda p, rs, m=m: _paper_value(paper, params, p, m)))
+    table = ["| " + " | ".join(name for name, _ in columns) + " |"]
+    table.append("|" + "---|" * len(columns))
+    for point in _points(manifest):
+        rs = by_point.get(_point_key(point), [])
+        table.append("| " + " | ".join(cell(point, rs) for _, cell in columns) + " |")
+    notes = ["", "Cells are mean ± sample standard deviation over the successful trials."]
+    if paper is not None:
+        notes.append(f"Columns marked (paper): {paper.source}.")
+    return table + notes
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float)  # bools count: their mean is a rate
+
+
+def _mean_std(records: list[dict[str, Any]], metric: str) -> str:
+    values = [
+        float(r["row"][metric])
+        for r in records
+        if r["status"] == "ok" and _is_number(r["row"].get(metric))
+    ]
+    finite = [v for v in values if math.isfinite(v)]
+    if not finite:
+        return "–" if not values else f"({len(values)} non-finite)"
+    text = f"{statistics.fmean(finite):.4g}"
+    if len(finite) > 1:
+        text += f" ± {statistics.stdev(finite):.2g}"
+    if len(finite) < len(values):
+        text += f" ({len(values) - len(finite)} non-finite)"
+    return text
+
+
+def _paper_value(paper: PaperTable, params: set[str], point: dict[str, Any], metric: str) -> str:
+    for row in paper.rows:
+        keys = [k for k in row if k in params]
+        if metric in row and all(_same(row[k], point.get(k)) for k in keys):
+            value = row[metric]
+            return f"{value:.4g}" if isinstance(value, float) else str(value)
+    return "–"
+
+
+def _same(a: Any, b: Any) -> bool:
+    if _is_number(a) and _is_number(b):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+    return a == b
+
+
+def _embed(path: Path, out: Path) -> list[str]:
+    rel = Path(os.path.relpath(path.resolve(), out.resolve())).as_posix()
+    if path.suffix.lower() == ".md":
+        return [f"### {path.stem}", "", path.read_text(encoding="utf-8").strip(), ""]
+    if path.suffix.lower() in (".png", ".svg", ".jpg", ".jpeg"):
+        return [f"![{path.stem}]({rel})", ""]
+    return [f"- [{path.name}]({rel})", ""]
+
+
+def _failures(records: list[dict[str, Any]], limit: int = 20) -> list[str]:
+    failed = [r for r in records if r["status"] != "ok"]
+    if not failed:
+        return []
+    lines = ["", "## Failed trials", "", "| point | trial | seed | error |", "|---|---|---|---|"]
+    for r in failed[:limit]:
+        point = ", ".join(f"{k}={v}" for k, v in r["point"].items())
+        error = r["error"].replace("|", "\\|").replace("\n", " ")
+        lines.append(f"| {point} | {r['trial']} | {r['seed']} | {error} |")
+    if len(failed) > limit:
+        lines.append(f"\n{len(failed) - limit} more: see {RESULTS} (tracebacks there too).")
+    return lines
+
+
+def _write_csv(path: Path, records: list[dict[str, Any]]) -> None:
+    """Flat CSV of all records: parameters, trial, seed, status, duration, row, error."""
+    flat = [
+        {
+            **r["point"],
+            "trial": r["trial"],
+            "seed": r["seed"],
+            "status": r["status"],
+            "duration_s": r.get("duration_s"),
+            **r.get("row", {}),
+            "error": r.get("error", ""),
+        }
+        for r in records
+    ]
+    fields = list(dict.fromkeys(k for row in flat for k in row))
+    with path.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(flat)
