@@ -3,7 +3,7 @@
   motors on a 92 mm diagonal (x configuration), thrust limit from the real thrust-to-weight
   ratio of about 2.25 (0.596 N in all, 0.149 N per motor).  Each motor is one actuator on its
   site producing thrust along body z and a reaction yaw moment km/kf = 7.94e-12 / 3.16e-10
-  = 0.0251 m per newton of thrust, with the sign of the rotor's spin.
+  = 0.025127 m per newton of thrust, with the sign of the rotor's spin.
 
   Body frame: origin at the centre of mass, x forward (between motors 1 and 4), y left, z up.
   Motor numbering counter-clockwise from front-right: m1 (+x,-y), m2 (-x,-y), m3 (-x,+y),
@@ -40,9 +40,9 @@
     </body>
   </worldbody>
   <actuator>
-    <general name="thrust1" site="m1" gear="0 0 1 0 0 0.0251" ctrllimited="true" ctrlrange="0 0.149"/>
-    <general name="thrust2" site="m2" gear="0 0 1 0 0 -0.0251" ctrllimited="true" ctrlrange="0 0.149"/>
-    <general name="thrust3" site="m3" gear="0 0 1 0 0 0.0251" ctrllimited="true" ctrlrange="0 0.149"/>
-    <general name="thrust4" site="m4" gear="0 0 1 0 0 -0.0251" ctrllimited="true" ctrlrange="0 0.149"/>
+    <general name="thrust1" site="m1" gear="0 0 1 0 0 0.025127" ctrllimited="true" ctrlrange="0 0.149"/>
+    <general name="thrust2" site="m2" gear="0 0 1 0 0 -0.025127" ctrllimited="true" ctrlrange="0 0.149"/>
+    <general name="thrust3" site="m3" gear="0 0 1 0 0 0.025127" ctrllimited="true" ctrlrange="0 0.149"/>
+    <general name="thrust4" site="m4" gear="0 0 1 0 0 -0.025127" ctrllimited="true" ctrlrange="0 0.149"/>
   </actuator>
 </mujoco>

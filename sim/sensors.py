@@ -61,13 +61,16 @@ class TeamIndex:
         self.air = np.flatnonzero(self.kinds == "quadrotor")
         g = [names[i] for i in self.ground]
         self.wheel_qpos = np.array(
-            [[model.joint(f"{n}/{s}").qposadr[0] for s in ("left", "right")] for n in g]
+            [[model.joint(f"{n}/{s}").qposadr[0] for s in ("left", "right")] for n in g],
+            dtype=int,
         ).reshape(-1, 2)
         self.wheel_act = np.array(
-            [[model.actuator(f"{n}/{s}_motor").id for s in ("left", "right")] for n in g]
+            [[model.actuator(f"{n}/{s}_motor").id for s in ("left", "right")] for n in g],
+            dtype=int,
         ).reshape(-1, 2)
         self.motor_act = np.array(
-            [[model.actuator(f"{names[i]}/thrust{k}").id for k in range(1, 5)] for i in self.air]
+            [[model.actuator(f"{names[i]}/thrust{k}").id for k in range(1, 5)] for i in self.air],
+            dtype=int,
         ).reshape(-1, 4)
         # geom -> robot index (or -1): a ray's first hit tells which robot it met.
         root = model.body_rootid[model.geom_bodyid]
@@ -75,7 +78,9 @@ class TeamIndex:
         robot_of_body[self.body] = np.arange(self.n)
         self.geom_robot = robot_of_body[root]
         n_lm = sum(1 for k in range(model.ngeom) if model.geom(k).name.startswith("landmark"))
-        self.landmark_geom = np.array([model.geom(f"landmark{k}").id for k in range(n_lm)])
+        self.landmark_geom = np.array(
+            [model.geom(f"landmark{k}").id for k in range(n_lm)], dtype=int
+        )
         self.landmark_pos = np.array(
             [model.site(f"landmark{k}").pos.copy() for k in range(n_lm)]
         ).reshape(-1, 3)

@@ -1,0 +1,150 @@
+import numpy as np
+import pytest
+
+from teamloc.sim.scenario import ScenarioError, load_scenario
+
+
+def base(**overrides):
+    sc = {
+        "seed": 7,
+        "duration": 2.0,
+        "arena": {"kind": "open", "size": [4.0, 4.0]},
+        "robots": [{"kind": "epuck", "count": 3}],
+    }
+    sc.update(overrides)
+    return sc
+
+
+def test_example_file_loads(tmp_path):
+    text = """
+seed = 7
+duration = 20.0
+physics_dt = 0.002
+control_rate = 50.0
+sensing_rate = 20.0
+[arena]
+kind = "pillars"
+size = [4.0, 4.0]
+pillars = [[1.0, 0.5, 0.1]]
+walls = [[-1.0, 0.0, 1.0, 0.0]]
+landmarks = [[0.0, 1.0], [0.0, -1.0]]
+[[robots]]
+kind = "epuck"
+count = 6
+motion = "random_waypoints"
+[[robots]]
+kind = "quadrotor"
+count = 2
+altitude = 1.0
+[sensors.bearing]
+max_range = 2.0
+fov_deg = 360.0
+noise = { kind = "gaussian", std_deg = 0.5 }
+dropout = 0.0
+[sensors.range]
+max_range = 3.0
+noise_std = 0.02
+[sensors.landmark_bearing]
+max_range = 10.0
+noise = { kind = "gaussian", std_deg = 0.5 }
+[sensors.odometry]
+ticks_per_rev = 1000
+"""
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    sc = load_scenario(path)
+    assert len(sc.robots) == 8 and sc.kinds.count("quadrotor") == 2
+    assert sc.layout.pillars.shape == (1, 3) and sc.layout.walls.shape == (1, 4)
+    assert sc.sensors.bearing.noise.std_deg == 0.5
+
+
+def test_resolved_dict_reproduces_scenario():
+    sc = load_scenario(base(arena={"kind": "pillars"}, robots=[{"kind": "epuck", "count": 5}]))
+    again = load_scenario(sc.to_dict())
+    assert again.to_dict() == sc.to_dict()
+    np.testing.assert_array_equal(again.layout.pillars, sc.layout.pillars)
+
+
+def test_random_layout_is_seeded():
+    a = load_scenario(base(arena={"kind": "walls"}, robots=[{"kind": "epuck", "count": 5}]))
+    b = load_scenario(base(arena={"kind": "walls"}, robots=[{"kind": "epuck", "count": 5}]))
+    c = load_scenario(base(seed=8, arena={"kind": "walls"}, robots=[{"kind": "epuck", "count": 5}]))
+    assert a.to_dict() == b.to_dict()
+    assert a.to_dict() != c.to_dict()
+    assert a.layout.walls.shape == (2, 4)
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        ({"durationn": 3.0}, "durationn"),
+        ({"arena": {"kind": "open", "colour": "red"}}, "arena.colour"),
+        ({"sensors": {"bearing": {"max_rnage": 2.0}}}, "sensors.bearing.max_rnage"),
+        ({"duration": "long"}, "duration"),
+        ({"seed": 1.5}, "seed"),
+        ({"robots": [{"kind": "epuck", "count": "3"}]}, r"robots\[0\].count"),
+        ({"sensing_rate": 0.0}, "sensing_rate"),
+        ({"control_rate": -50.0}, "control_rate"),
+        ({"physics_dt": 0.0}, "physics_dt"),
+        ({"sensors": {"bearing": {"max_range": -1.0}}}, "sensors.bearing.max_range"),
+        ({"sensors": {"range": {"max_range": 0}}}, "sensors.range.max_range"),
+        ({"sensors": {"bearing": {"fov_deg": 400.0}}}, "sensors.bearing.fov_deg"),
+        ({"sensors": {"bearing": {"dropout": 1.0}}}, "sensors.bearing.dropout"),
+        ({"sensors": {"bearing": {"noise": {"kind": "gaussian"}}}}, "std_deg"),
+        ({"sensing_rate": 30.0}, "sensing_rate"),
+        ({"arena": {"kind": "maze"}}, "arena.kind"),
+        ({"robots": [{"kind": "tank"}]}, r"robots\[0\].kind"),
+        ({"robots": []}, "robots"),
+    ],
+)
+def test_bad_input_names_the_key(overrides, key):
+    with pytest.raises(ScenarioError, match=key):
+        load_scenario(base(**overrides))
+
+
+def test_overlapping_robots_rejected():
+    sc = base(robots=[{"kind": "epuck", "count": 2, "poses": [[0, 0, 0], [0.05, 0, 0]]}])
+    with pytest.raises(ScenarioError, match=r"robots\[0\].poses\[1\].*overlaps robot 0"):
+        load_scenario(sc)
+
+
+def test_robot_outside_arena_rejected():
+    sc = base(robots=[{"kind": "epuck", "count": 1, "poses": [[1.99, 0, 0]]}])
+    with pytest.raises(ScenarioError, match="outside the arena"):
+        load_scenario(sc)
+
+
+def test_robot_on_pillar_rejected():
+    sc = base(
+        arena={"kind": "pillars", "pillars": [[0.0, 0.0, 0.2]]},
+        robots=[{"kind": "epuck", "count": 1, "poses": [[0.1, 0, 0]]}],
+    )
+    with pytest.raises(ScenarioError, match="overlaps a pillar"):
+        load_scenario(sc)
+
+
+def test_quadrotor_altitude_above_arena_rejected():
+    sc = base(
+        arena={"kind": "open", "height": 1.5},
+        robots=[{"kind": "quadrotor", "count": 1, "altitude": 2.0}],
+    )
+    with pytest.raises(ScenarioError, match=r"robots\[0\].altitude.*above the arena"):
+        load_scenario(sc)
+
+
+def test_pose_count_mismatch_rejected():
+    sc = base(robots=[{"kind": "epuck", "count": 2, "poses": [[0, 0, 0]]}])
+    with pytest.raises(ScenarioError, match=r"robots\[0\].poses"):
+        load_scenario(sc)
+
+
+def test_speed_limit_rejected():
+    with pytest.raises(ScenarioError, match=r"robots\[0\].speed"):
+        load_scenario(base(robots=[{"kind": "epuck", "speed": 0.5}]))
+
+
+def test_invalid_toml(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("seed = = 3")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(p)

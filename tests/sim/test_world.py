@@ -1,0 +1,180 @@
+"""Kinematics, odometry, quadrotor control and determinism of the simulated world."""
+
+import numpy as np
+import pytest
+
+from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION
+from teamloc.sim.analysis import odometry_errors
+from teamloc.sim.geometry import wrap_angle
+from teamloc.sim.world import World
+
+
+def one_epuck(duration=10.0, **extra):
+    return {
+        "seed": 1,
+        "duration": duration,
+        "arena": {"kind": "open", "size": [6.0, 6.0]},
+        "robots": [{"kind": "epuck", "count": 1, "poses": [[0.0, 0.0, 0.3]], **extra}],
+    }
+
+
+def drive(world, wheels, periods):
+    world.command(wheels=np.array([wheels], dtype=float))
+    world.step(periods)
+
+
+@pytest.mark.parametrize("wheels", [(3.0, 3.0), (6.0, 6.0), (-2.0, 4.0), (1.0, 5.5)])
+def test_wheel_speeds_give_forward_speed_and_spin_rate(wheels):
+    w = World(one_epuck())
+    drive(w, wheels, 50)  # 1 s to reach the commanded wheel speeds
+    p0, t0 = w.planar_poses()[0].copy(), w.time
+    yaws = [p0[2]]
+    for _ in range(100):
+        drive(w, wheels, 1)
+        yaws.append(w.planar_poses()[0, 2])
+    p1, dt = w.planar_poses()[0], w.time - t0
+    wl, wr = wheels
+    v_expected = 0.5 * (wl + wr) * EPUCK_WHEEL_RADIUS
+    spin_expected = (wr - wl) * EPUCK_WHEEL_RADIUS / EPUCK_WHEEL_SEPARATION
+    spin = (np.unwrap(yaws)[-1] - yaws[0]) / dt
+    assert spin == pytest.approx(spin_expected, rel=0.05, abs=1e-3)
+    # Forward speed along the arc: chord length over an arc of angle a is 2 R sin(a/2).
+    a = spin * dt
+    chord = np.hypot(*(p1[:2] - p0[:2]))
+    arc = chord if abs(a) < 1e-6 else chord * (a / 2) / np.sin(a / 2)
+    if abs(v_expected) > 1e-9 and abs(a) < 2 * np.pi:
+        assert arc / dt == pytest.approx(abs(v_expected), rel=0.03)
+
+
+def test_encoder_ticks_match_joint_angles():
+    w = World(one_epuck())
+    drive(w, (2.0, 5.0), 60)
+    angles = w.data.qpos[w.team.wheel_qpos[0]]
+    expected = np.floor(angles * 1000 / (2 * np.pi)).astype(int)
+    np.testing.assert_array_equal(w.wheels.read_ticks(w.data)[0], expected)
+    rec = w.recording()
+    last = rec.odometry[-1]
+    assert (last["left_ticks"], last["right_ticks"]) == tuple(w.wheels.ticks[0])
+
+
+def test_dead_reckoning_on_a_10s_path_within_bound():
+    """Waypoint path with turns: dead reckoning within 2 cm and 1 deg after 10 s."""
+    sc = one_epuck(motion="waypoints", loop=True, waypoints=[[0.5, 0.0], [0.5, 0.5], [0.0, 0.4]])
+    rec = World(sc).run()
+    pos, head = odometry_errors(rec)
+    assert rec.times[-1] == pytest.approx(10.0)
+    assert np.hypot(*(rec.truth[-1, 0, :2] - rec.truth[0, 0, :2])) > 0.2  # it did move
+    assert pos.max() < 0.02
+    assert np.rad2deg(np.abs(head)).max() < 1.0
+
+
+def test_robot_cannot_drive_through_a_wall():
+    sc = one_epuck(duration=6.0)
+    sc["arena"] = {"kind": "walls", "size": [6.0, 6.0], "walls": [[0.3, -1.0, 0.3, 1.0]]}
+    sc["robots"][0]["poses"] = [[0.0, 0.0, 0.0]]
+    w = World(sc)
+    drive(w, (6.0, 6.0), 300)
+    x = w.planar_poses()[0, 0]
+    assert x < 0.3 - 0.01 - 0.035 + 0.005  # chassis stops at the wall face
+
+
+def quad(motion="hover", **extra):
+    return {
+        "seed": 2,
+        "duration": 20.0,
+        "arena": {"kind": "open"},
+        "robots": [
+            {
+                "kind": "quadrotor",
+                "count": 1,
+                "poses": [[0.5, 0.2, 0.3]],
+                "altitude": 1.0,
+                "motion": motion,
+                **extra,
+            }
+        ],
+    }
+
+
+def test_quadrotor_takes_off_and_hovers():
+    rec = World(quad()).run()
+    hover = rec.times >= 8.0  # 10 s of hover after take-off and settling
+    err = np.linalg.norm(rec.truth[hover, 0, :3] - [0.5, 0.2, 1.0], axis=1)
+    assert err.max() < 0.02
+    tilt = 2 * np.arccos(np.clip(np.abs(rec.truth[:, 0, 3]), 0, 1))  # includes yaw
+    yaw_err = np.abs(wrap_angle(rec.yaw()[:, 0] - 0.3))
+    assert np.all(tilt < np.deg2rad(30)) and yaw_err.max() < np.deg2rad(2)
+
+
+def test_quadrotor_tracks_waypoints():
+    wps = [[1.0, 0.0], [1.0, 1.0, 1.5], [-1.0, 1.0]]
+    rec = World(quad("waypoints", loop=False, waypoints=wps)).run()
+    pos = rec.truth[:, 0, :3]
+    for wp in ([1.0, 0.0, 1.0], [1.0, 1.0, 1.5], [-1.0, 1.0, 1.0]):
+        assert np.linalg.norm(pos - wp, axis=1).min() < 0.06
+    np.testing.assert_allclose(pos[-1], [-1.0, 1.0, 1.0], atol=0.02)
+    assert np.all(pos[:, 2] < 1.6)
+
+
+def test_static_quadrotor_stays_on_the_floor():
+    rec = World(quad("static")).run()
+    assert np.all(rec.truth[:, 0, 2] < 0.02)
+
+
+def test_formation_holds_offset_to_leader():
+    sc = {
+        "seed": 3,
+        "duration": 25.0,
+        "arena": {"kind": "open", "size": [5.0, 5.0]},
+        "robots": [
+            {
+                "kind": "epuck",
+                "count": 1,
+                "poses": [[-1.0, 0.0, 0.0]],
+                "motion": "waypoints",
+                "waypoints": [[1.0, 0.0]],
+                "loop": False,
+            },
+            {
+                "kind": "epuck",
+                "count": 1,
+                "poses": [[-1.5, 0.4, 0.0]],
+                "motion": "formation",
+                "leader": 0,
+                "offsets": [[-0.3, 0.3]],
+            },
+        ],
+    }
+    rec = World(sc).run()
+    lead, fol = rec.truth[-1, 0, :2], rec.truth[-1, 1, :2]
+    np.testing.assert_allclose(fol - lead, [-0.3, 0.3], atol=0.03)
+
+
+def test_same_seed_same_bytes():
+    sc = {
+        "seed": 11,
+        "duration": 3.0,
+        "arena": {"kind": "pillars", "landmarks": [[0, 1.5]]},
+        "robots": [
+            {"kind": "epuck", "count": 4, "motion": "random_waypoints"},
+            {"kind": "quadrotor", "count": 1, "motion": "random_waypoints"},
+        ],
+    }
+    a, b = World(sc).run(), World(sc).run()
+    assert a.equals(b)
+    w = World(dict(sc, seed=12))
+    assert not w.run().equals(a)
+
+
+def test_reset_replays_the_run():
+    sc = one_epuck(duration=2.0, motion="random_waypoints")
+    w = World(sc)
+    a = w.run()
+    w.reset()
+    assert w.run().equals(a)
+
+
+def test_tick_times_cover_the_duration():
+    sc = one_epuck(duration=1.0)
+    rec = World(sc).run()
+    np.testing.assert_allclose(rec.times, np.arange(21) * 0.05, atol=1e-12)
