@@ -300,9 +300,9 @@ def _run_local(
     ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
     todo = iter(tasks)
     while True:
-        pool = ProcessPoolExecutor(workers, mp_context=ctx)
+        pool = _pool(ctx, workers, trial)
         try:
-            crashed = yield from _drain_pool(pool, trial, todo, workers)
+            crashed = yield from _drain_pool(pool, todo, workers)
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
         if not crashed:
@@ -314,8 +314,29 @@ def _run_local(
             yield _run_alone(ctx, trial, task)
 
 
+def _pool(
+    ctx: multiprocessing.context.BaseContext, workers: int, trial: Callable[..., Row]
+) -> ProcessPoolExecutor:
+    # The trial goes to each worker once, at its start (inherited as is under fork, so lambdas
+    # and closures work too), not pickled with every task.
+    return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_set_trial, initargs=(trial,))
+
+
+_worker_trial: Callable[..., Row] | None = None
+
+
+def _set_trial(trial: Callable[..., Row]) -> None:
+    global _worker_trial
+    _worker_trial = trial
+
+
+def _execute_in_worker(task: Task) -> tuple[str, str]:
+    assert _worker_trial is not None, "pool worker started without its trial"
+    return execute(_worker_trial, task)
+
+
 def _drain_pool(
-    pool: ProcessPoolExecutor, trial: Callable[..., Row], todo: Iterator[Task], workers: int
+    pool: ProcessPoolExecutor, todo: Iterator[Task], workers: int
 ) -> Iterator[tuple[str, str]]:
     """Feed the pool from ``todo``; return the trials in flight if the pool broke, else []."""
     inflight: dict[Future, Task] = {}
@@ -328,7 +349,7 @@ def _drain_pool(
                 exhausted = True
                 break
             try:
-                inflight[pool.submit(execute, trial, task)] = task
+                inflight[pool.submit(_execute_in_worker, task)] = task
             except BrokenProcessPool:  # broke before we saw a failed future
                 crashed.append(task)
         if not inflight:
@@ -345,9 +366,9 @@ def _drain_pool(
 def _run_alone(
     ctx: multiprocessing.context.BaseContext, trial: Callable[..., Row], task: Task
 ) -> tuple[str, str]:
-    with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+    with _pool(ctx, 1, trial) as pool:
         try:
-            return pool.submit(execute, trial, task).result()
+            return pool.submit(_execute_in_worker, task).result()
         except BrokenProcessPool:
             died = WorkerDiedError("the worker process running this trial died")
             return "error", error_line(task, died, None)
@@ -694,12 +715,19 @@ def _mean_std(records: list[dict[str, Any]], metric: str) -> str:
     finite = [v for v in values if math.isfinite(v)]
     if not finite:
         return "–" if not values else f"({len(values)} non-finite)"
-    text = f"{statistics.fmean(finite):.4g}"
-    if len(finite) > 1:
-        text += f" ± {statistics.stdev(finite):.2g}"
+    mean = statistics.fmean(finite)
+    text = _mean_pm_std(mean, statistics.stdev(finite)) if len(finite) > 1 else f"{mean:.4g}"
     if len(finite) < len(values):
         text += f" ({len(values) - len(finite)} non-finite)"
     return text
+
+
+def _mean_pm_std(mean: float, std: float) -> str:
+    """``mean ± std`` as papers print them: std to 2 significant digits, mean to match."""
+    if 1e-3 <= std < 1e5:
+        decimals = max(0, 1 - math.floor(math.log10(std)))
+        return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
+    return f"{mean:.3g} ± {std:.2g}"
 
 
 def _paper_value(paper: PaperTable, params: set[str], point: dict[str, Any], metric: str) -> str:
