@@ -1,0 +1,389 @@
+"""Kennedy et al., "Identifying maximal rigid components in bearing-based localization":
+Table I (relative bearings, synthetic nodes) and Fig. 5 (rigid components, global bearings).
+
+``kennedy_table1``: 20 random nodes in a 4 x 4 m square; visibility by range 1.5, 2, 3 or 4 m,
+or two random walls, or two pairs of random pillars (both with a 1.5 m range, as the paper's
+Fig. 5 caption states for those models); every node measures the angle between every pair of
+nodes it sees, each angle with independent noise U(-1, 1) deg, N(0, 0.5^2), N(0, 0.3^2) or
+N(0, 0.1^2) deg (the paper's text says "uniform between 0 and 1 degree"; the issue asks for
+U(-1, 1), which is what is used). Per trial: relative-bearing embedding of every triangulated
+component, each aligned to the truth by a similarity (Procrustes), mean point distance in mm
+over those components' nodes, and the proportion of angle measurements in triangles.
+
+``kennedy_fig5``: one noise-free global-bearing configuration per visibility model (1.5 m
+range, plus walls or pillars), its maximal rigid components coloured.
+
+Visibility comes from a backend: ``"geometry"`` (the pure-geometry generator of
+:mod:`teamloc.estimators.visibility`) is built in; another one (a MuJoCo arena measured with
+the simulator's ray-cast sensor) can be added with :func:`register_visibility_backend` and
+selected with the ``visibility_backend`` parameter. A backend maps a
+:class:`~teamloc.estimators.visibility.VisibilityLayout` to its (n, n) adjacency, so every
+backend sees the same layout for the same seed.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from teamloc.estimators.bearing import relative_bearing_embedding, rigid_components
+from teamloc.estimators.metrics import component_error
+from teamloc.estimators.visibility import VisibilityLayout, random_layout
+from teamloc.experiments.registry import Experiment, Row, register
+
+VISIBILITY = ["1.5", "2", "3", "4", "walls", "pillars"]
+NOISE = ["U1", "N0.5", "N0.3", "N0.1"]
+NOISE_LABEL = {
+    "U1": "U(-1°, 1°)",
+    "N0.5": "N(0, 0.5²)",
+    "N0.3": "N(0, 0.3²)",
+    "N0.1": "N(0, 0.1²)",
+}
+
+VisibilityBackend = Callable[[VisibilityLayout], np.ndarray]
+_BACKENDS: dict[str, VisibilityBackend] = {"geometry": lambda lay: lay.graph().adjacency}
+
+
+def register_visibility_backend(name: str, backend: VisibilityBackend) -> None:
+    """Add a visibility backend: ``backend(layout) -> (n, n) bool adjacency``."""
+    if name in _BACKENDS and _BACKENDS[name] is not backend:
+        raise ValueError(f"visibility backend {name!r} registered twice")
+    _BACKENDS[name] = backend
+
+
+def make_layout(
+    visibility: str, rng: np.random.Generator, n_nodes: int, arena: float, occluded_range: float
+) -> VisibilityLayout:
+    """The scene of one trial: ``visibility`` is a range in metres or ``walls``/``pillars``."""
+    if visibility in ("walls", "pillars"):
+        return random_layout(visibility, rng, n_nodes, arena, occluded_range)
+    try:
+        radius = float(visibility)
+    except ValueError:
+        raise ValueError(
+            f"visibility must be a range in metres or 'walls'/'pillars', got {visibility!r}"
+        ) from None
+    return random_layout("radius", rng, n_nodes, arena, radius)
+
+
+def visible(layout: VisibilityLayout, backend: str) -> np.ndarray:
+    if backend not in _BACKENDS:
+        raise ValueError(
+            f"unknown visibility_backend {backend!r}; known: {', '.join(sorted(_BACKENDS))}"
+        )
+    adj = np.asarray(_BACKENDS[backend](layout), dtype=bool)
+    n = len(layout.positions)
+    if adj.shape != (n, n):
+        raise ValueError(f"backend {backend!r} returned adjacency of shape {adj.shape}")
+    return adj
+
+
+def all_pair_angles(positions: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
+    """Rows (i, j, k, theta), ``j < k`` both seen by ``i``: the counter-clockwise angle at ``i``
+    from ``j`` to ``k``. Vectorised over all node triples."""
+    n = len(positions)
+    upper = np.triu(np.ones((n, n), bool), 1)
+    i, j, k = np.nonzero(adjacency[:, :, None] & adjacency[:, None, :] & upper[None])
+    a, b = positions[j] - positions[i], positions[k] - positions[i]
+    th = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], (a * b).sum(1))
+    return np.c_[i, j, k, np.mod(th, 2 * np.pi)]
+
+
+def angle_noise(noise: str, rng: np.random.Generator, size: int) -> np.ndarray:
+    if noise == "U1":
+        return np.deg2rad(rng.uniform(-1.0, 1.0, size))
+    if noise.startswith("N"):
+        try:
+            sigma = float(noise[1:])
+        except ValueError:
+            sigma = -1.0
+        if sigma >= 0:
+            return np.deg2rad(rng.normal(0.0, sigma, size))
+    raise ValueError(f"noise must be 'U1' or 'N<sigma in degrees>', got {noise!r}")
+
+
+def table1_trial(
+    seed: int,
+    visibility: str,
+    noise: str,
+    visibility_backend: str = "geometry",
+    n_nodes: int = 20,
+    arena: float = 4.0,
+    occluded_range: float = 1.5,
+) -> Row:
+    """One Table I trial; see the module docstring."""
+    layout_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
+    layout = make_layout(
+        visibility, np.random.default_rng(layout_seq), n_nodes, arena, occluded_range
+    )
+    adj = visible(layout, visibility_backend)
+    rows = all_pair_angles(layout.positions, adj)
+    row: Row = {
+        "n_visible_pairs": int(np.count_nonzero(np.triu(adj, 1))),
+        "n_angles": len(rows),
+        "error_mm": float("nan"),
+        "error_rms_mm": float("nan"),
+        "proportion_triangular": 0.0,
+        "proportion_measured_triangles": 0.0,
+        "n_components": 0,
+        "n_nodes_embedded": 0,
+        "n_extended": 0,
+    }
+    if len(rows) == 0:
+        return row
+    rows[:, 3] = np.mod(
+        rows[:, 3] + angle_noise(noise, np.random.default_rng(noise_seq), len(rows)), 2 * np.pi
+    )
+    res = relative_bearing_embedding(n_nodes, rows)
+    row["proportion_triangular"] = res.proportion_triangular
+    row["proportion_measured_triangles"] = res.proportion_measured_triangles
+    if res.components:
+        err = component_error(res.components, layout.positions)
+        row.update(
+            error_mm=1000 * err.mean,
+            error_rms_mm=1000 * err.rms,
+            n_components=len(res.components),
+            n_nodes_embedded=len(np.unique(np.concatenate([c.nodes for c in res.components]))),
+            n_extended=sum(c.n_extended for c in res.components),
+        )
+    return row
+
+
+def _mean_std(values: list[float]) -> tuple[float, float, int]:
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
+    if not len(v):
+        return float("nan"), float("nan"), 0
+    return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0, len(v)
+
+
+def table1_report(rows: list[Row], out_dir: Path) -> list[Path]:
+    """Table I as markdown and CSV (columns: visibility; rows: noise; last row: proportion
+    triangular) and a PNG of the errors."""
+    out_dir = Path(out_dir)
+    vis = [v for v in VISIBILITY if any(r["visibility"] == v for r in rows)]
+    vis += sorted({r["visibility"] for r in rows} - set(vis))
+    noises = [z for z in NOISE if any(r["noise"] == z for r in rows)]
+    noises += sorted({r["noise"] for r in rows} - set(noises))
+    cell = {
+        (v, z): _mean_std([r["error_mm"] for r in rows if r["visibility"] == v and r["noise"] == z])
+        for v in vis
+        for z in noises
+    }
+    prop = {
+        v: _mean_std([r["proportion_triangular"] for r in rows if r["visibility"] == v])
+        for v in vis
+    }
+
+    def label(v: str) -> str:
+        return v if v in ("walls", "pillars") else f"{v} m"
+
+    lines = [
+        "Reconstruction error (mm, mean ± std over trials) of the triangle-constrained "
+        "components after similarity alignment; last row: proportion of angle constraints in "
+        "triangles.",
+        "",
+        "| noise | " + " | ".join(label(v) for v in vis) + " |",
+        "|---" * (len(vis) + 1) + "|",
+    ]
+    for z in noises:
+        cells = [f"{cell[v, z][0]:.2f} ± {cell[v, z][1]:.2f}" for v in vis]
+        lines.append(f"| {NOISE_LABEL.get(z, z)} | " + " | ".join(cells) + " |")
+    lines.append("| proportion triangular | " + " | ".join(f"{prop[v][0]:.3f}" for v in vis) + " |")
+    md = out_dir / "kennedy_table1.md"
+    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+    csv_path = out_dir / "kennedy_table1.csv"
+    with csv_path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(
+            [
+                "visibility",
+                "noise",
+                "error_mm_mean",
+                "error_mm_std",
+                "trials_with_components",
+                "proportion_triangular",
+            ]
+        )
+        for v in vis:
+            for z in noises:
+                m, s, k = cell[v, z]
+                w.writerow([v, z, f"{m:.6g}", f"{s:.6g}", k, f"{prop[v][0]:.6g}"])
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    width = 0.8 / max(len(noises), 1)
+    x = np.arange(len(vis))
+    for q, z in enumerate(noises):
+        means = [cell[v, z][0] for v in vis]
+        stds = [cell[v, z][1] for v in vis]
+        ax.bar(
+            x + (q - (len(noises) - 1) / 2) * width,
+            means,
+            width,
+            yerr=stds,
+            capsize=2,
+            label=NOISE_LABEL.get(z, z),
+        )
+    ax.set_xticks(x, [label(v) for v in vis])
+    ax.set_ylabel("reconstruction error (mm)")
+    ax.set_title("Kennedy et al. Table I: relative bearings, 20 nodes in 4 x 4 m")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    png = out_dir / "kennedy_table1.png"
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return [md, csv_path, png]
+
+
+register(
+    Experiment(
+        name="kennedy_table1",
+        description="Kennedy et al. Table I: relative-bearing triangle embedding, 20 random "
+        "nodes in 4 x 4 m, six visibility models x four angle-noise levels",
+        grid={"visibility": VISIBILITY, "noise": NOISE},
+        trial=table1_trial,
+        report=table1_report,
+        trials=100,
+        fixed={
+            "visibility_backend": "geometry",
+            "n_nodes": 20,
+            "arena": 4.0,
+            "occluded_range": 1.5,
+        },
+    )
+)
+
+
+# --------------------------------------------------------------------------------------------
+# Fig. 5: rigid components with global bearings
+
+
+def _fig5_scene(seed: int, visibility: str, n_nodes: int, arena: float, max_range: float):
+    layout = random_layout(visibility, np.random.default_rng(seed), n_nodes, arena, max_range)
+    return layout
+
+
+def fig5_trial(
+    seed: int,
+    visibility: str,
+    visibility_backend: str = "geometry",
+    n_nodes: int = 20,
+    arena: float = 4.0,
+    max_range: float = 1.5,
+) -> Row:
+    """One noise-free global-bearing configuration: its rigid components' statistics. The
+    ``seed`` is returned so that the report can redraw the same scene."""
+    layout = _fig5_scene(seed, visibility, n_nodes, arena, max_range)
+    adj = visible(layout, visibility_backend)
+    i, j = np.nonzero(np.triu(adj, 1))
+    row: Row = {
+        "seed": seed,
+        "n_edges": len(i),
+        "n_components": 0,
+        "largest_component": 0,
+        "n_degenerate": 0,
+    }
+    if len(i) == 0:
+        return row
+    e = np.c_[i, j]
+    p = layout.positions
+    u = p[j] - p[i]
+    comps = rigid_components(n_nodes, e, u / np.linalg.norm(u, axis=1)[:, None])
+    row.update(
+        n_components=len(comps),
+        largest_component=max(len(c.nodes) for c in comps),
+        n_nontrivial=sum(len(c.nodes) > 2 for c in comps),
+        n_degenerate=sum(c.degenerate for c in comps),
+    )
+    return row
+
+
+def fig5_report(rows: list[Row], out_dir: Path) -> list[Path]:
+    """One panel per visibility model (first trial of each): nodes, occluders, and every
+    edge coloured by its maximal rigid component (single-edge components in grey)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    out_dir = Path(out_dir)
+    order = ["radius", "walls", "pillars"]
+    panels = []
+    for v in order + sorted({r["visibility"] for r in rows} - set(order)):
+        trial_rows = sorted((r for r in rows if r["visibility"] == v), key=lambda r: r["trial"])
+        if trial_rows:
+            panels.append(trial_rows[0])
+    fig, axes = plt.subplots(
+        1, max(len(panels), 1), figsize=(4.2 * max(len(panels), 1), 4.4), squeeze=False
+    )
+    cmap = plt.get_cmap("tab20")
+    for ax, r in zip(axes[0], panels, strict=False):
+        lay = _fig5_scene(
+            int(r["seed"]),
+            r["visibility"],
+            int(r.get("n_nodes", 20)),
+            float(r.get("arena", 4.0)),
+            float(r.get("max_range", 1.5)),
+        )
+        adj = visible(lay, r.get("visibility_backend", "geometry"))
+        i, j = np.nonzero(np.triu(adj, 1))
+        p = lay.positions
+        if len(i):
+            u = p[j] - p[i]
+            comps = rigid_components(len(p), np.c_[i, j], u / np.linalg.norm(u, axis=1)[:, None])
+            colour = 0
+            for c in sorted(comps, key=lambda c: -len(c.nodes)):
+                segs = np.stack([p[i[c.edges]], p[j[c.edges]]], axis=1)
+                if len(c.nodes) > 2:
+                    col, lw = cmap(colour % 20), 2.2
+                    colour += 1
+                else:
+                    col, lw = (0.6, 0.6, 0.6, 1.0), 1.0
+                ax.add_collection(LineCollection(segs, colors=[col], linewidths=lw))
+        for x0, y0, x1, y1 in lay.walls:
+            ax.plot([x0, x1], [y0, y1], color="k", lw=4, solid_capstyle="butt")
+        for x, y, rad in lay.pillars:
+            ax.add_patch(plt.Circle((x, y), rad, color="k"))
+        ax.scatter(p[:, 0], p[:, 1], s=14, color="k", zorder=3)
+        ax.set_xlim(-0.2, lay.arena + 0.2)
+        ax.set_ylim(-0.2, lay.arena + 0.2)
+        ax.set_aspect("equal")
+        title = {
+            "radius": "range 1.5 m",
+            "walls": "two walls + 1.5 m",
+            "pillars": "two pillar pairs + 1.5 m",
+        }
+        ax.set_title(
+            f"{title.get(r['visibility'], r['visibility'])}: {r['n_components']} components"
+        )
+    fig.suptitle(
+        "Maximal rigid components, global bearings (Kennedy et al. Fig. 5); grey: single edges"
+    )
+    fig.tight_layout()
+    png = out_dir / "kennedy_fig5.png"
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    return [png]
+
+
+register(
+    Experiment(
+        name="kennedy_fig5",
+        description="Kennedy et al. Fig. 5: maximal rigid components of random 20-node "
+        "global-bearing problems (range 1.5 m; walls; pillars)",
+        grid={"visibility": ["radius", "walls", "pillars"]},
+        trial=fig5_trial,
+        report=fig5_report,
+        trials=1,
+        fixed={"visibility_backend": "geometry", "n_nodes": 20, "arena": 4.0, "max_range": 1.5},
+    )
+)
