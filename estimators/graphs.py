@@ -1,0 +1,525 @@
+"""Sensing-graph utilities shared by the estimators: edge lists, incidence, components, spanning
+forests, cycle bases and the cycle matrix.
+
+A graph is ``n`` nodes ``0..n-1`` and an ``(m, 2)`` integer array of undirected edges. The row
+order of ``edges`` and the orientation of each row (``edges[k] = (i, j)`` read as ``i -> j``)
+are the caller's; every matrix here is expressed in that order and orientation:
+
+* incidence ``B`` (m, n): ``(B theta)[k] = theta[j] - theta[i]``;
+* cycle vectors (Piovan, Definition 2): entry ``+1`` where the cycle traverses edge ``k`` from
+  ``i`` to ``j``, ``-1`` where it traverses it from ``j`` to ``i``, ``0`` elsewhere; a cycle
+  matrix ``C`` (r, m) stacks cycle vectors as rows (Definition 4), so ``C B = 0``.
+
+Sec. 4.2 of the thesis fixes one orientation, from the lower to the higher index
+(:func:`orient_edges`); estimators may use either, since flipping an edge flips the sign of its
+measurement and of its column in ``C`` together.
+
+Everything is vectorised with numpy and ``scipy.sparse``; the only Python loops run over tree
+depth, pointer-doubling rounds, cycle lengths, or (in the greedy independence test of
+:func:`minimum_cycle_basis`) over candidate cycles, with bit operations on Python integers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
+from scipy.spatial import cKDTree
+
+__all__ = [
+    "Components",
+    "CycleBasis",
+    "OrientedEdges",
+    "SpanningForest",
+    "adjacency_matrix",
+    "connected_components",
+    "cycle_basis",
+    "disk_graph",
+    "edge_ids",
+    "fundamental_cycle_basis",
+    "incidence_matrix",
+    "minimum_cycle_basis",
+    "orient_edges",
+    "path_sums",
+    "spanning_forest",
+    "triangles",
+    "validate_edges",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# edge lists
+# --------------------------------------------------------------------------------------------
+
+
+def validate_edges(n: int, edges, *, allow_empty: bool = False) -> np.ndarray:
+    """Check a graph given as ``n`` and an edge list; return the edges as ``int64 (m, 2)``.
+
+    Raises ``ValueError`` naming the problem: ``n`` not a positive integer, wrong shape,
+    non-integer or out-of-range indices, self-loops, duplicate edges (``(i, j)`` twice, or both
+    ``(i, j)`` and ``(j, i)``), or an empty graph (no edges) unless ``allow_empty``.
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer):
+        raise ValueError(f"n must be an integer number of nodes, got {n!r}")
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"empty graph: n must be at least 1, got {n}")
+    e = np.asarray(edges)
+    if e.size == 0:
+        if allow_empty:
+            return np.zeros((0, 2), dtype=np.int64)
+        raise ValueError("empty graph: edges has no rows")
+    if e.ndim != 2 or e.shape[1] != 2:
+        raise ValueError(f"edges must have shape (m, 2), got {e.shape}")
+    if not np.issubdtype(e.dtype, np.integer):
+        if not np.issubdtype(e.dtype, np.number):
+            raise ValueError(f"edges must hold integer node indices, got dtype {e.dtype}")
+        if not np.all(np.isfinite(e)) or np.any(e != np.round(e)):
+            raise ValueError("edges must hold integer node indices (found NaN, inf or fractions)")
+    e = e.astype(np.int64)
+    if e.min() < 0 or e.max() >= n:
+        raise ValueError(f"edges has node indices outside [0, {n}): min {e.min()}, max {e.max()}")
+    loops = np.flatnonzero(e[:, 0] == e[:, 1])
+    if loops.size:
+        raise ValueError(f"edges has self-loops (i == j) at rows {loops[:5].tolist()}")
+    key = np.sort(e, axis=1) @ np.array([n, 1], dtype=np.int64)
+    order = np.argsort(key, kind="stable")
+    dup = order[1:][key[order[1:]] == key[order[:-1]]]
+    if dup.size:
+        raise ValueError(
+            f"edges has duplicate undirected edges at rows {np.sort(dup)[:5].tolist()} "
+            "((i, j) repeated or given as both (i, j) and (j, i))"
+        )
+    return e
+
+
+@dataclass(frozen=True)
+class OrientedEdges:
+    """Edges oriented from the lower to the higher index (Piovan Sec. 4.2).
+
+    Attributes
+    ----------
+    edges : (m, 2) with ``edges[:, 0] < edges[:, 1]``, same row order as the input.
+    flipped : (m,) bool, rows whose input orientation was reversed.
+    sign : (m,) float, ``-1`` where flipped, else ``+1``: a quantity antisymmetric in the edge
+        orientation (a relative angle ``theta_j - theta_i``) converts as ``sign * value``.
+    """
+
+    edges: np.ndarray
+    flipped: np.ndarray
+    sign: np.ndarray
+
+
+def orient_edges(edges) -> OrientedEdges:
+    """The orientation of Piovan Sec. 4.2: each edge points from its lower to its higher index."""
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    flipped = e[:, 0] > e[:, 1]
+    return OrientedEdges(np.sort(e, axis=1), flipped, np.where(flipped, -1.0, 1.0))
+
+
+def edge_ids(n: int, edges: np.ndarray, a, b) -> np.ndarray:
+    """Row index of the undirected edge ``{a[k], b[k]}`` in ``edges`` for each ``k`` (-1 if
+    absent). ``edges`` must be validated (no duplicates)."""
+    key = np.sort(edges, axis=1) @ np.array([n, 1], dtype=np.int64)
+    order = np.argsort(key)
+    skey = key[order]
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    q = np.minimum(a, b) * n + np.maximum(a, b)
+    if len(skey) == 0:
+        return np.full(q.shape, -1, dtype=np.int64)
+    pos = np.minimum(np.searchsorted(skey, q), len(skey) - 1)
+    return np.where(skey[pos] == q, order[pos], -1)
+
+
+def incidence_matrix(n: int, edges: np.ndarray) -> sp.csr_array:
+    """Signed incidence ``B`` (m, n): row ``k`` has ``-1`` at ``edges[k, 0]``, ``+1`` at
+    ``edges[k, 1]``, so ``B @ theta`` gives ``theta_j - theta_i`` per edge."""
+    m = len(edges)
+    rows = np.repeat(np.arange(m), 2)
+    data = np.tile([-1.0, 1.0], m)
+    return sp.csr_array((data, (rows, edges.ravel())), shape=(m, n))
+
+
+def adjacency_matrix(n: int, edges: np.ndarray, weights=None) -> sp.csr_array:
+    """Symmetric adjacency (n, n), entry ``weights[k]`` (default 1) for edge ``k``."""
+    w = np.ones(len(edges)) if weights is None else np.asarray(weights, dtype=float)
+    i, j = edges[:, 0], edges[:, 1]
+    return sp.csr_array((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n))
+
+
+def disk_graph(positions, radius: float) -> np.ndarray:
+    """Edges ``(i, j)``, ``i < j``, of the disk (unit-disk) graph of Piovan Sec. 3.1: all pairs
+    closer than ``radius``, sorted lexicographically."""
+    p = np.asarray(positions, dtype=float)
+    if p.ndim != 2 or not np.all(np.isfinite(p)):
+        raise ValueError("positions must be a finite (n, d) array")
+    if not np.isfinite(radius) or radius <= 0:
+        raise ValueError(f"radius must be positive and finite, got {radius!r}")
+    pairs = cKDTree(p).query_pairs(radius, output_type="ndarray").astype(np.int64)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+# --------------------------------------------------------------------------------------------
+# components and spanning forests
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Components:
+    """Connected components.
+
+    Attributes
+    ----------
+    count : number of components (isolated nodes are components).
+    labels : (n,) component of each node, numbered by their smallest node.
+    roots : (count,) smallest node of each component (``roots[labels[i]] <= i``).
+    """
+
+    count: int
+    labels: np.ndarray
+    roots: np.ndarray
+
+
+def connected_components(n: int, edges: np.ndarray) -> Components:
+    """Connected components (``scipy.sparse.csgraph``), labelled in order of smallest node."""
+    count, labels = csgraph.connected_components(adjacency_matrix(n, edges), directed=False)
+    # Relabel so that component c is the one whose smallest node is the c-th smallest root.
+    first = np.full(count, n, dtype=np.int64)
+    np.minimum.at(first, labels, np.arange(n))
+    rank = np.empty(count, dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(count)
+    return Components(int(count), rank[labels], np.sort(first))
+
+
+@dataclass(frozen=True)
+class SpanningForest:
+    """A breadth-first spanning forest, one tree per component.
+
+    Attributes
+    ----------
+    roots : (c,) root of each tree.
+    parent : (n,) parent node (a root is its own parent).
+    parent_edge : (n,) row of ``edges`` joining a node to its parent (-1 at roots).
+    parent_sign : (n,) ``+1`` if that edge is stored as ``(parent, node)``, ``-1`` if as
+        ``(node, parent)``, 0 at roots.
+    depth : (n,) hops from the root.
+    tree_mask : (m,) bool, edges of the forest; the others are the chords.
+    """
+
+    roots: np.ndarray
+    parent: np.ndarray
+    parent_edge: np.ndarray
+    parent_sign: np.ndarray
+    depth: np.ndarray
+    tree_mask: np.ndarray
+
+
+def _bfs_from(n: int, edges: np.ndarray, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hop distances and BFS predecessors from a set of sources (a virtual super-root joined to
+    all of them), in one csgraph call."""
+    s = np.asarray(sources, dtype=np.int64)
+    aug = np.vstack([edges, np.column_stack([np.full(len(s), n), s])])
+    A = adjacency_matrix(n + 1, aug)
+    dist, pred = csgraph.dijkstra(A, indices=n, unweighted=True, return_predecessors=True)
+    dist = dist[:n] - 1.0
+    pred = pred[:n].astype(np.int64)
+    pred[pred == n] = -9999
+    return dist, pred
+
+
+def _central_roots(n: int, edges: np.ndarray, comps: Components) -> np.ndarray:
+    """One root per component near its centre: the midpoint of a double-sweep BFS path (the
+    classic 2-approximation of the centre), so that tree paths and fundamental cycles stay
+    short."""
+    dist, _ = _bfs_from(n, edges, comps.roots)
+    # Farthest node of each component from its smallest node (ties: smallest index).
+    far = _argmax_per_group(dist, comps.labels, comps.count)
+    dist2, pred2 = _bfs_from(n, edges, far)
+    far2 = _argmax_per_group(dist2, comps.labels, comps.count)
+    steps = (dist2[far2] // 2).astype(np.int64)
+    cur = far2.copy()
+    for k in range(int(steps.max(initial=0))):
+        move = steps > k
+        cur[move] = pred2[cur[move]]
+    return cur
+
+
+def _argmax_per_group(values: np.ndarray, labels: np.ndarray, count: int) -> np.ndarray:
+    order = np.lexsort((np.arange(len(values)), -values, labels))
+    first = np.searchsorted(labels[order], np.arange(count))
+    return order[first]
+
+
+def spanning_forest(
+    n: int, edges: np.ndarray, roots=None, components: Components | None = None
+) -> SpanningForest:
+    """A BFS spanning forest. ``roots`` gives one node per component (any order); by default a
+    node near each component's centre (double-sweep BFS), which keeps tree depth about half the
+    diameter."""
+    comps = connected_components(n, edges) if components is None else components
+    if roots is None:
+        r = _central_roots(n, edges, comps)
+    else:
+        r = np.asarray(roots, dtype=np.int64).ravel()
+        if len(r) != comps.count or len(np.unique(comps.labels[r])) != comps.count:
+            raise ValueError("roots must hold exactly one node of every connected component")
+    dist, pred = _bfs_from(n, edges, r)
+    depth = dist.astype(np.int64)
+    parent = np.where(pred < 0, np.arange(n), pred)
+    is_root = depth == 0
+    child = np.flatnonzero(~is_root)
+    pe = np.full(n, -1, dtype=np.int64)
+    pe[child] = edge_ids(n, edges, child, parent[child])
+    psign = np.zeros(n)
+    psign[child] = np.where(edges[pe[child], 0] == parent[child], 1.0, -1.0)
+    tree = np.zeros(len(edges), dtype=bool)
+    tree[pe[child]] = True
+    return SpanningForest(np.sort(r), parent, pe, psign, depth, tree)
+
+
+def path_sums(forest: SpanningForest, values) -> np.ndarray:
+    """For every node, the sum of ``values`` (one per edge, in the stored orientation) along the
+    tree path from its root, each taken with the sign of traversal root -> node. With
+    ``values = B theta`` this returns ``theta - theta[root]``. Pointer doubling: O(n log depth).
+    """
+    v = np.asarray(values, dtype=float)
+    acc = np.zeros(len(forest.parent))
+    child = forest.parent_edge >= 0
+    acc[child] = forest.parent_sign[child] * v[forest.parent_edge[child]]
+    anc = forest.parent.copy()
+    for _ in range(int(forest.depth.max(initial=0)).bit_length()):
+        acc = acc + acc[anc]
+        anc = anc[anc]
+    return acc
+
+
+def triangles(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All triangles: nodes ``(t, 3)`` with ``a < b < c`` and the rows of ``edges`` for their
+    sides ``(a, b), (b, c), (a, c)`` as ``(t, 3)``. Lexicographic order."""
+    o = np.sort(edges, axis=1)
+    up = sp.csr_array((np.ones(len(o)), (o[:, 0], o[:, 1])), shape=(n, n))
+    common = up[o[:, 0]].multiply(up[o[:, 1]]).tocoo()
+    k, c = common.coords
+    tri = np.column_stack([o[k, 0], o[k, 1], c]).astype(np.int64)
+    tri = tri[np.lexsort((tri[:, 2], tri[:, 1], tri[:, 0]))]
+    sides = np.column_stack(
+        [
+            edge_ids(n, edges, tri[:, 0], tri[:, 1]),
+            edge_ids(n, edges, tri[:, 1], tri[:, 2]),
+            edge_ids(n, edges, tri[:, 0], tri[:, 2]),
+        ]
+    )
+    return tri, sides
+
+
+# --------------------------------------------------------------------------------------------
+# cycle bases and the cycle matrix
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CycleBasis:
+    """A basis of the cycle space and its cycle matrix.
+
+    Attributes
+    ----------
+    matrix : (r, m) ``scipy.sparse.csr_array`` of ``-1, 0, +1`` (the cycle matrix ``C_f`` of
+        Definition 4), ``r = m - n + components`` (Theorem 5 per component), ``matrix @ B = 0``.
+    lengths : (r,) number of edges of each cycle (``|l_i|``).
+    kind : ``"fundamental"`` or ``"minimum"``.
+    forest : the spanning forest of a fundamental basis (its chords index the rows, in edge
+        order); ``None`` for a minimum basis.
+    """
+
+    matrix: sp.csr_array
+    lengths: np.ndarray
+    kind: str
+    forest: SpanningForest | None
+
+
+def _root_paths(forest: SpanningForest, m: int) -> sp.csr_array:
+    """(n, m) signed indicator of the tree path root -> node of every node."""
+    n = len(forest.parent)
+    cur = np.arange(n)
+    nodes, eids, signs = [], [], []
+    for _ in range(int(forest.depth.max(initial=0))):
+        live = forest.parent_edge[cur] >= 0
+        nodes.append(np.flatnonzero(live))
+        c = cur[live]
+        eids.append(forest.parent_edge[c])
+        signs.append(forest.parent_sign[c])
+        cur = np.where(live, forest.parent[cur], cur)
+    if not nodes:
+        return sp.csr_array((n, m))
+    return sp.csr_array(
+        (np.concatenate(signs), (np.concatenate(nodes), np.concatenate(eids))), shape=(n, m)
+    )
+
+
+def fundamental_cycle_basis(
+    n: int, edges: np.ndarray, forest: SpanningForest | None = None
+) -> CycleBasis:
+    """The fundamental cycles of a spanning forest (default: BFS from central roots): for each
+    chord ``(u, v)``, traverse it ``u -> v`` and return along the tree ``v -> u``. Rows follow
+    the chords' order in ``edges``; each chord has entry ``+1`` in its own row only, so
+    ``C C^T = I + N N^T >= I``."""
+    f = spanning_forest(n, edges) if forest is None else forest
+    m = len(edges)
+    chords = np.flatnonzero(~f.tree_mask)
+    P = _root_paths(f, m)
+    r = len(chords)
+    own = sp.csr_array((np.ones(r), (np.arange(r), chords)), shape=(r, m))
+    C = (own + P[edges[chords, 0]] - P[edges[chords, 1]]).tocsr()
+    C.eliminate_zeros()
+    C.sort_indices()
+    return CycleBasis(C, np.diff(C.indptr), "fundamental", f)
+
+
+def _first_hops(pred: np.ndarray) -> np.ndarray:
+    """``hop[x, u]``: the neighbour of ``x`` on its BFS-tree path to ``u`` (-1 if ``u == x`` or
+    unreachable), by pointer doubling on the rows of the predecessor matrix."""
+    n = pred.shape[0]
+    rows = np.arange(n, dtype=np.int32)[:, None]
+    cols = np.broadcast_to(np.arange(n, dtype=np.int32), (n, n))
+    ok = pred >= 0
+    hop = np.where(ok & (pred != rows), pred, cols)
+    # hop is idempotent on first hops (pred[x, h] == x), so composition converges.
+    while True:
+        nxt = hop[rows, hop]
+        if np.array_equal(nxt, hop):
+            break
+        hop = nxt
+    return np.where(ok, hop, -1)
+
+
+def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> CycleBasis:
+    """An exact minimum cycle basis (fewest total edges; Piovan Sec. 4.5, where short cycles
+    allow a larger step ``kappa``).
+
+    Horton's theorem: some minimum basis consists of cycles ``P(x, u) + (u, v) + P(v, x)`` built
+    from one fixed shortest-path tree per root ``x``; any cycle is a sum of isometric cycles
+    (every pair of its vertices at cycle distance = graph distance) no longer than itself, so
+    only isometric candidates are kept (which also removes chorded and duplicate candidates).
+    Candidates are taken by increasing length and accepted greedily when independent over
+    GF(2) of those accepted (matroid greedy, hence exact), stopping at rank ``m - n + c``.
+
+    Costs: all-pairs BFS, O(n m) time and O(n^2) memory (so ``n <= max_nodes``); candidates of
+    each length are generated and filtered with numpy; the independence test reduces each
+    candidate against an echelon basis stored as Python integers (bitsets over edges).
+
+    Independence over GF(2) implies independence over the reals, so the matrix has full row
+    rank ``r``. Edge signs follow the cycle's traversal direction.
+    """
+    m = len(edges)
+    if n > max_nodes:
+        raise ValueError(
+            f"minimum_cycle_basis needs O(n^2) memory; n = {n} > max_nodes = {max_nodes}"
+        )
+    comps = connected_components(n, edges)
+    rank_target = m - n + comps.count
+    if rank_target == 0:
+        return CycleBasis(sp.csr_array((0, m)), np.zeros(0, dtype=np.int64), "minimum", None)
+    A = adjacency_matrix(n, edges)
+    dist, pred = csgraph.shortest_path(A, unweighted=True, return_predecessors=True)
+    big = n + 1
+    D = np.where(np.isfinite(dist), dist, big).astype(np.int32)
+    pred = pred.astype(np.int32)
+    hop = _first_hops(pred)
+    u, v = edges[:, 0], edges[:, 1]
+    du, dv = D[:, u], D[:, v]
+    length = du + dv + 1
+    valid = (du >= 1) & (dv >= 1) & (du < big) & (hop[:, u] != hop[:, v])
+
+    basis: dict[int, int] = {}
+    chosen: list[np.ndarray] = []
+    max_len = int(length[valid].max(initial=0))
+    for L in range(3, max_len + 1):
+        xs, ks = np.nonzero(valid & (length == L))
+        if xs.size == 0:
+            continue
+        cyc = _candidate_cycles(xs, u[ks], v[ks], du[xs, ks], pred, L)
+        cyc = cyc[_isometric(cyc, D)]
+        if cyc.shape[0] == 0:
+            continue
+        _, first = np.unique(np.sort(cyc, axis=1), axis=0, return_index=True)
+        cyc = cyc[np.sort(first)]
+        eids = edge_ids(n, edges, cyc, np.roll(cyc, -1, axis=1))
+        for k, bits in enumerate(_bitsets(eids, m)):
+            while bits:
+                low = (bits & -bits).bit_length() - 1
+                row = basis.get(low)
+                if row is None:
+                    basis[low] = bits
+                    chosen.append(cyc[k])
+                    break
+                bits ^= row
+            if len(chosen) == rank_target:
+                break
+        if len(chosen) == rank_target:
+            break
+    if len(chosen) != rank_target:
+        raise RuntimeError(
+            f"minimum cycle basis search found rank {len(chosen)} < {rank_target} (a bug)"
+        )
+    lengths = np.array([len(c) for c in chosen], dtype=np.int64)
+    nodes = np.concatenate(chosen)
+    nxt = np.concatenate([np.roll(c, -1) for c in chosen])
+    rows = np.repeat(np.arange(rank_target), lengths)
+    eid = edge_ids(n, edges, nodes, nxt)
+    sign = np.where(edges[eid, 0] == nodes, 1.0, -1.0)
+    C = sp.csr_array((sign, (rows, eid)), shape=(rank_target, m))
+    C.sort_indices()
+    return CycleBasis(C, lengths, "minimum", None)
+
+
+def _candidate_cycles(xs, us, vs, dus, pred, L: int) -> np.ndarray:
+    """Vertex sequences ``x -> ... -> u -> v -> ... -> (x)`` of Horton candidates, (K, L)."""
+    out = np.empty((len(xs), L), dtype=np.int64)
+    for a in np.unique(dus):
+        sel = np.flatnonzero(dus == a)
+        b = L - 1 - a
+        x, cu, cv = xs[sel], us[sel].copy(), vs[sel].copy()
+        block = np.empty((len(sel), L), dtype=np.int64)
+        # positions 0..a hold x..u; positions a+1..L-1 hold v..(neighbour of x)
+        block[:, a] = cu
+        for s in range(a, 0, -1):
+            cu = pred[x, cu]
+            block[:, s - 1] = cu
+        block[:, a + 1] = cv
+        for s in range(a + 2, a + 1 + b):
+            cv = pred[x, cv]
+            block[:, s] = cv
+        out[sel] = block
+    return out
+
+
+def _isometric(cyc: np.ndarray, D: np.ndarray) -> np.ndarray:
+    L = cyc.shape[1]
+    p = np.arange(L)
+    gap = np.abs(p[:, None] - p[None, :])
+    cyc_dist = np.minimum(gap, L - gap)
+    return np.all(D[cyc[:, :, None], cyc[:, None, :]] == cyc_dist, axis=(1, 2))
+
+
+def _bitsets(eids: np.ndarray, m: int) -> list[int]:
+    """Each row of edge ids as a Python-integer bitset over the ``m`` edges."""
+    nbytes = (m + 7) // 8
+    buf = np.zeros((eids.shape[0], nbytes), dtype=np.uint8)
+    rows = np.broadcast_to(np.arange(eids.shape[0])[:, None], eids.shape)
+    np.bitwise_or.at(buf, (rows, eids // 8), (1 << (eids % 8)).astype(np.uint8))
+    return [int.from_bytes(b, "little") for b in buf]
+
+
+def cycle_basis(
+    n: int, edges: np.ndarray, kind: Literal["fundamental", "minimum"] = "fundamental"
+) -> CycleBasis:
+    """A fundamental (spanning-tree) or a minimum cycle basis; see the two functions."""
+    if kind == "fundamental":
+        return fundamental_cycle_basis(n, edges)
+    if kind == "minimum":
+        return minimum_cycle_basis(n, edges)
+    raise ValueError(f"cycles must be 'fundamental' or 'minimum', got {kind!r}")

@@ -1,0 +1,256 @@
+"""Tests of teamloc.estimators.graphs: edge checks, components, forests, cycle bases."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from teamloc.estimators import graphs as g
+
+
+def _rgg(n: int, deg: float, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return g.disk_graph(rng.random((n, 2)), np.sqrt(deg / (np.pi * n)))
+
+
+def _gf2_rank(M: np.ndarray) -> int:
+    A = (np.asarray(M) % 2).astype(np.uint8)
+    rank = 0
+    for col in range(A.shape[1]):
+        rows = np.flatnonzero(A[rank:, col]) + rank
+        if rows.size == 0:
+            continue
+        A[[rank, rows[0]]] = A[[rows[0], rank]]
+        hit = np.flatnonzero(A[:, col])
+        hit = hit[hit != rank]
+        A[hit] ^= A[rank]
+        rank += 1
+        if rank == A.shape[0]:
+            break
+    return rank
+
+
+def _all_cycles(n: int, edges: np.ndarray) -> list[frozenset[int]]:
+    """Every simple cycle as a set of edge ids (brute force DFS, tiny graphs only)."""
+    ids = {frozenset(map(int, e)): k for k, e in enumerate(edges)}
+    adj = {i: set() for i in range(n)}
+    for a, b in edges:
+        adj[int(a)].add(int(b))
+        adj[int(b)].add(int(a))
+    found = set()
+
+    def dfs(start, node, path):
+        for nb in adj[node]:
+            if nb == start and len(path) >= 3:
+                ring = path + [start]
+                found.add(frozenset(ids[frozenset(p)] for p in zip(ring, ring[1:], strict=False)))
+            elif nb > start and nb not in path:
+                dfs(start, nb, path + [nb])
+
+    for s in range(n):
+        dfs(s, s, [s])
+    return list(found)
+
+
+def _brute_mcb_weight(n: int, edges: np.ndarray) -> int:
+    m = len(edges)
+    cycles = sorted(_all_cycles(n, edges), key=len)
+    basis: dict[int, int] = {}
+    total = 0
+    for cyc in cycles:
+        bits = sum(1 << e for e in cyc)
+        while bits:
+            low = (bits & -bits).bit_length() - 1
+            if low not in basis:
+                basis[low] = bits
+                total += len(cyc)
+                break
+            bits ^= basis[low]
+    comps = g.connected_components(n, edges)
+    assert len(basis) == m - n + comps.count
+    return total
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def test_validate_edges_rejects_bad_graphs():
+    with pytest.raises(ValueError, match="empty graph"):
+        g.validate_edges(3, np.zeros((0, 2), dtype=int))
+    with pytest.raises(ValueError, match="empty graph"):
+        g.validate_edges(0, [[0, 1]])
+    with pytest.raises(ValueError, match="self-loops"):
+        g.validate_edges(3, [[0, 1], [2, 2]])
+    with pytest.raises(ValueError, match="duplicate"):
+        g.validate_edges(3, [[0, 1], [1, 2], [1, 0]])
+    with pytest.raises(ValueError, match="duplicate"):
+        g.validate_edges(3, [[0, 1], [0, 1]])
+    with pytest.raises(ValueError, match="outside"):
+        g.validate_edges(3, [[0, 3]])
+    with pytest.raises(ValueError, match="shape"):
+        g.validate_edges(3, [0, 1, 2])
+    with pytest.raises(ValueError, match="integer"):
+        g.validate_edges(3, [[0, 1.5]])
+    with pytest.raises(ValueError, match="integer"):
+        g.validate_edges(3, [[0, np.nan]])
+    with pytest.raises(ValueError, match="integer number"):
+        g.validate_edges(2.0, [[0, 1]])
+    e = g.validate_edges(4, np.array([[0, 1.0], [3, 2]]))
+    assert e.dtype == np.int64 and e.tolist() == [[0, 1], [3, 2]]
+    assert g.validate_edges(4, [], allow_empty=True).shape == (0, 2)
+
+
+def test_orient_edges_low_to_high_and_sign():
+    o = g.orient_edges([[3, 1], [0, 2], [5, 4]])
+    assert o.edges.tolist() == [[1, 3], [0, 2], [4, 5]]
+    assert o.flipped.tolist() == [True, False, True]
+    assert o.sign.tolist() == [-1.0, 1.0, -1.0]
+
+
+def test_incidence_components_and_edge_ids():
+    e = g.validate_edges(7, [[0, 1], [2, 1], [4, 5], [6, 4]])
+    B = g.incidence_matrix(7, e)
+    theta = np.arange(7.0) ** 2
+    assert np.allclose(B @ theta, theta[e[:, 1]] - theta[e[:, 0]])
+    c = g.connected_components(7, e)
+    assert c.count == 3
+    assert c.roots.tolist() == [0, 3, 4]
+    assert c.labels.tolist() == [0, 0, 0, 1, 2, 2, 2]
+    assert g.edge_ids(7, e, [1, 5, 0], [2, 4, 6]).tolist() == [1, 2, -1]
+
+
+def test_disk_graph_and_triangles_match_brute_force():
+    rng = np.random.default_rng(0)
+    p = rng.random((40, 2))
+    e = g.disk_graph(p, 0.3)
+    d = np.linalg.norm(p[:, None] - p[None], axis=2)
+    brute = np.argwhere(np.triu(d < 0.3, k=1))
+    assert np.array_equal(e, brute)
+    tri, sides = g.triangles(40, e)
+    adj = d < 0.3
+    brute_tri = [
+        t
+        for t in itertools.combinations(range(40), 3)
+        if adj[t[0], t[1]] and adj[t[1], t[2]] and adj[t[0], t[2]]
+    ]
+    assert tri.tolist() == [list(t) for t in brute_tri]
+    assert np.array_equal(np.sort(e[sides[:, 0]], axis=1), tri[:, [0, 1]])
+    assert np.array_equal(np.sort(e[sides[:, 1]], axis=1), tri[:, [1, 2]])
+    assert np.array_equal(np.sort(e[sides[:, 2]], axis=1), tri[:, [0, 2]])
+
+
+def test_spanning_forest_and_path_sums():
+    e = g.validate_edges(300, _rgg(300, 6, 1))
+    n = 300
+    comps = g.connected_components(n, e)
+    f = g.spanning_forest(n, e, components=comps)
+    child = np.flatnonzero(f.parent_edge >= 0)
+    assert f.tree_mask.sum() == n - comps.count == child.size
+    # one root per component, parents one level up, parent edges join node and parent
+    assert np.array_equal(np.sort(comps.labels[f.roots]), np.arange(comps.count))
+    assert np.all(f.depth[child] == f.depth[f.parent[child]] + 1)
+    pe = e[f.parent_edge[child]]
+    assert np.all(np.sort(pe, axis=1) == np.sort(np.column_stack([child, f.parent[child]]), 1))
+    # breadth-first: depth is the hop distance from the root
+    theta = np.random.default_rng(2).normal(size=n) * 10
+    root_of = np.empty(comps.count, dtype=int)
+    root_of[comps.labels[f.roots]] = f.roots
+    ps = g.path_sums(f, g.incidence_matrix(n, e) @ theta)
+    assert np.allclose(ps, theta - theta[root_of[comps.labels]], atol=1e-10)
+    # explicit roots
+    f2 = g.spanning_forest(n, e, roots=comps.roots, components=comps)
+    assert np.all(f2.depth[comps.roots] == 0)
+    with pytest.raises(ValueError, match="one node of every"):
+        g.spanning_forest(n, e, roots=comps.roots[:-1], components=comps)
+
+
+def test_central_root_halves_depth_on_a_path():
+    n = 41
+    e = np.column_stack([np.arange(n - 1), np.arange(1, n)])
+    f = g.spanning_forest(n, e)
+    assert f.roots.tolist() == [20]
+    assert f.depth.max() == 20
+
+
+@pytest.mark.parametrize("kind", ["fundamental", "minimum"])
+def test_cycle_bases_are_bases_of_the_cycle_space(kind):
+    n = 120
+    e = g.validate_edges(n, _rgg(n, 7, 3))
+    comps = g.connected_components(n, e)
+    cb = g.cycle_basis(n, e, kind)
+    C = cb.matrix.toarray()
+    r = len(e) - n + comps.count
+    assert C.shape == (r, len(e))
+    assert set(np.unique(C)) <= {-1.0, 0.0, 1.0}
+    assert np.abs(C @ g.incidence_matrix(n, e).toarray()).max() == 0
+    assert np.linalg.matrix_rank(C) == r
+    assert _gf2_rank(C) == r
+    assert np.array_equal(cb.lengths, np.count_nonzero(C, axis=1))
+    # each row is a closed walk: every node has even degree in it
+    deg = np.zeros((r, n))
+    for col in (0, 1):
+        np.add.at(deg, (slice(None), e[:, col]), np.abs(C))
+    assert np.all(deg % 2 == 0)
+
+
+def test_fundamental_basis_has_one_chord_per_cycle():
+    n = 80
+    e = g.validate_edges(n, _rgg(n, 7, 4))
+    cb = g.fundamental_cycle_basis(n, e)
+    chords = np.flatnonzero(~cb.forest.tree_mask)
+    C = cb.matrix.toarray()
+    assert np.array_equal(C[:, chords], np.eye(len(chords)))
+    F = C @ C.T
+    assert np.linalg.eigvalsh(F)[0] >= 1 - 1e-9
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_minimum_cycle_basis_weight_matches_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    n = 8
+    pairs = np.array(list(itertools.combinations(range(n), 2)))
+    e = pairs[rng.random(len(pairs)) < 0.45]
+    if len(e) == 0:
+        e = pairs[:1]
+    e = g.validate_edges(n, e)
+    cb = g.minimum_cycle_basis(n, e)
+    assert cb.lengths.sum() == _brute_mcb_weight(n, e)
+    assert cb.lengths.sum() <= g.fundamental_cycle_basis(n, e).lengths.sum()
+
+
+def test_minimum_cycle_basis_on_known_graphs():
+    # 5 x 5 grid: the 16 unit squares
+    k = 5
+    idx = np.arange(k * k).reshape(k, k)
+    e = np.vstack(
+        [
+            np.column_stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()]),
+            np.column_stack([idx[:-1, :].ravel(), idx[1:, :].ravel()]),
+        ]
+    )
+    cb = g.minimum_cycle_basis(k * k, e)
+    assert cb.lengths.tolist() == [4] * 16
+    # complete graph K6: all triangles; Petersen graph: six 5-cycles
+    k6 = np.array(list(itertools.combinations(range(6), 2)))
+    assert g.minimum_cycle_basis(6, k6).lengths.tolist() == [3] * 10
+    outer = [(i, (i + 1) % 5) for i in range(5)]
+    spokes = [(i, i + 5) for i in range(5)]
+    inner = [(5 + i, 5 + (i + 2) % 5) for i in range(5)]
+    pet = np.array(outer + spokes + inner)
+    assert g.minimum_cycle_basis(10, pet).lengths.tolist() == [5] * 6
+    # a forest has no cycles
+    assert g.minimum_cycle_basis(4, np.array([[0, 1], [2, 3]])).matrix.shape == (0, 2)
+    with pytest.raises(ValueError, match="must be 'fundamental' or 'minimum'"):
+        g.cycle_basis(4, np.array([[0, 1]]), "shortest")
+
+
+def test_minimum_cycle_basis_scales_to_large_sparse_graphs():
+    n = 1000
+    e = g.validate_edges(n, _rgg(n, 8, 5))
+    cb = g.minimum_cycle_basis(n, e)
+    fb = g.fundamental_cycle_basis(n, e)
+    assert cb.matrix.shape == fb.matrix.shape
+    assert cb.lengths.sum() < 0.7 * fb.lengths.sum()
+    assert np.abs(cb.matrix @ g.incidence_matrix(n, e)).max() == 0
