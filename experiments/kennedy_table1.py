@@ -152,11 +152,13 @@ def table1_trial(
     return row
 
 
-def _mean_std(values: list[float]) -> tuple[float, float, int]:
+def _summary(values: list[float]) -> tuple[float, float, float, int]:
+    """Mean, std (ddof 1), median and count of the finite values."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
     if not len(v):
-        return float("nan"), float("nan"), 0
-    return float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0, len(v)
+        return float("nan"), float("nan"), float("nan"), 0
+    std = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+    return float(v.mean()), std, float(np.median(v)), len(v)
 
 
 def table1_report(rows: list[Row], out_dir: Path) -> list[Path]:
@@ -168,13 +170,12 @@ def table1_report(rows: list[Row], out_dir: Path) -> list[Path]:
     noises = [z for z in NOISE if any(r["noise"] == z for r in rows)]
     noises += sorted({r["noise"] for r in rows} - set(noises))
     cell = {
-        (v, z): _mean_std([r["error_mm"] for r in rows if r["visibility"] == v and r["noise"] == z])
+        (v, z): _summary([r["error_mm"] for r in rows if r["visibility"] == v and r["noise"] == z])
         for v in vis
         for z in noises
     }
     prop = {
-        v: _mean_std([r["proportion_triangular"] for r in rows if r["visibility"] == v])
-        for v in vis
+        v: _summary([r["proportion_triangular"] for r in rows if r["visibility"] == v]) for v in vis
     }
 
     def label(v: str) -> str:
@@ -183,13 +184,15 @@ def table1_report(rows: list[Row], out_dir: Path) -> list[Path]:
     lines = [
         "Reconstruction error (mm, mean ± std over trials) of the triangle-constrained "
         "components after similarity alignment; last row: proportion of angle constraints in "
-        "triangles.",
+        "triangles. In brackets: the median. The spread is heavy-tailed: a weakly rigid "
+        "component (a long strip of triangles) has a low-cost bending mode, and the "
+        "least-squares optimum of eq. 26 under noise bends it.",
         "",
         "| noise | " + " | ".join(label(v) for v in vis) + " |",
         "|---" * (len(vis) + 1) + "|",
     ]
     for z in noises:
-        cells = [f"{cell[v, z][0]:.2f} ± {cell[v, z][1]:.2f}" for v in vis]
+        cells = [f"{cell[v, z][0]:.2f} ± {cell[v, z][1]:.2f} ({cell[v, z][2]:.2f})" for v in vis]
         lines.append(f"| {NOISE_LABEL.get(z, z)} | " + " | ".join(cells) + " |")
     lines.append("| proportion triangular | " + " | ".join(f"{prop[v][0]:.3f}" for v in vis) + " |")
     md = out_dir / "kennedy_table1.md"
@@ -204,14 +207,15 @@ def table1_report(rows: list[Row], out_dir: Path) -> list[Path]:
                 "noise",
                 "error_mm_mean",
                 "error_mm_std",
+                "error_mm_median",
                 "trials_with_components",
                 "proportion_triangular",
             ]
         )
         for v in vis:
             for z in noises:
-                m, s, k = cell[v, z]
-                w.writerow([v, z, f"{m:.6g}", f"{s:.6g}", k, f"{prop[v][0]:.6g}"])
+                m, sd, med, k = cell[v, z]
+                w.writerow([v, z, f"{m:.6g}", f"{sd:.6g}", f"{med:.6g}", k, f"{prop[v][0]:.6g}"])
 
     import matplotlib
 
@@ -222,19 +226,23 @@ def table1_report(rows: list[Row], out_dir: Path) -> list[Path]:
     width = 0.8 / max(len(noises), 1)
     x = np.arange(len(vis))
     for q, z in enumerate(noises):
-        means = [cell[v, z][0] for v in vis]
-        stds = [cell[v, z][1] for v in vis]
-        ax.bar(
-            x + (q - (len(noises) - 1) / 2) * width,
-            means,
-            width,
-            yerr=stds,
-            capsize=2,
-            label=NOISE_LABEL.get(z, z),
-        )
+        means = np.array([cell[v, z][0] for v in vis])
+        stds = np.array([cell[v, z][1] for v in vis])
+        xq = x + (q - (len(noises) - 1) / 2) * width
+        # Log axis: the lower whisker stops short of zero.
+        yerr = np.vstack([np.minimum(stds, 0.9 * means), stds])
+        bars = ax.bar(xq, means, width, yerr=yerr, capsize=2, label=NOISE_LABEL.get(z, z))
+        medians = [cell[v, z][2] for v in vis]
+        ax.scatter(xq, medians, marker="_", s=60, color="k", zorder=3)
+        bars.set_label(NOISE_LABEL.get(z, z))
+    ax.set_yscale("log")
     ax.set_xticks(x, [label(v) for v in vis])
     ax.set_ylabel("reconstruction error (mm)")
-    ax.set_title("Kennedy et al. Table I: relative bearings, 20 nodes in 4 x 4 m")
+    ax.set_title(
+        "Kennedy et al. Table I: relative bearings, 20 nodes in 4 x 4 m\n"
+        "bars: mean ± std over trials; ticks: median",
+        fontsize=10,
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     png = out_dir / "kennedy_table1.png"

@@ -1,0 +1,79 @@
+"""Smoke and contract tests for the Kennedy et al. experiments."""
+
+import numpy as np
+import pytest
+
+from teamloc.experiments import kennedy_table1 as k1
+from teamloc.experiments.registry import get, trial_seed
+
+
+def test_registered_with_the_papers_grid():
+    exp = get("kennedy_table1")
+    assert exp.grid == {"visibility": k1.VISIBILITY, "noise": k1.NOISE} and exp.trials == 100
+    assert exp.fixed["visibility_backend"] == "geometry"
+    assert get("kennedy_fig5").grid["visibility"] == ["radius", "walls", "pillars"]
+
+
+@pytest.mark.parametrize("visibility", k1.VISIBILITY)
+def test_trial_is_seeded_and_flat(visibility):
+    seed = trial_seed("kennedy_table1", {"visibility": visibility}, 0)
+    a = k1.table1_trial(seed, visibility, "N0.1")
+    assert a == k1.table1_trial(seed, visibility, "N0.1")
+    assert all(isinstance(v, int | float | str | bool) for v in a.values())
+    assert 0 <= a["proportion_triangular"] <= 1
+    if a["n_components"]:
+        assert 0 < a["error_mm"] < 1000
+
+
+def test_noise_free_geometry_is_reconstructed_exactly():
+    lay = k1.make_layout("3", np.random.default_rng(0), 20, 4.0, 1.5)
+    rows = k1.all_pair_angles(lay.positions, lay.graph().adjacency)
+    i, j, k, th = rows.T
+    p = lay.positions
+    bj = np.arctan2(*(p[j.astype(int)] - p[i.astype(int)]).T[::-1])
+    bk = np.arctan2(*(p[k.astype(int)] - p[i.astype(int)]).T[::-1])
+    assert np.allclose(np.mod(bk - bj, 2 * np.pi), th)
+    from teamloc.estimators.bearing import relative_bearing_embedding
+    from teamloc.estimators.metrics import component_error
+
+    res = relative_bearing_embedding(20, rows)
+    assert component_error(res.components, p).mean < 1e-9
+
+
+def test_backends_are_pluggable_and_checked():
+    calls = []
+
+    def fake(layout):
+        calls.append(layout)
+        return layout.graph().adjacency
+
+    k1.register_visibility_backend("test-fake", fake)
+    seed = 123
+    assert k1.table1_trial(seed, "walls", "U1", visibility_backend="test-fake") == k1.table1_trial(
+        seed, "walls", "U1"
+    )
+    assert len(calls) == 1
+    with pytest.raises(ValueError, match="unknown visibility_backend"):
+        k1.table1_trial(seed, "walls", "U1", visibility_backend="nope")
+    with pytest.raises(ValueError, match="noise must be"):
+        k1.table1_trial(seed, "2", "X3")
+    with pytest.raises(ValueError, match="visibility must be"):
+        k1.table1_trial(seed, "fog", "U1")
+
+
+def test_reports_write_tables_and_figures(tmp_path):
+    exp = get("kennedy_table1")
+    rows = [
+        {**p, "trial": t, **exp.trial(trial_seed(exp.name, p, t), **p)}
+        for p in exp.points({"visibility": ["2", "walls"], "noise": ["N0.1", "U1"]})
+        for t in range(3)
+    ]
+    paths = exp.report(rows, tmp_path)
+    assert {p.suffix for p in paths} == {".md", ".csv", ".png"}
+    md = (tmp_path / "kennedy_table1.md").read_text()
+    assert "proportion triangular" in md and "walls" in md and "±" in md
+    fig = get("kennedy_fig5")
+    frows = [{**p, "trial": 0, **fig.trial(trial_seed(fig.name, p, 0), **p)} for p in fig.points()]
+    assert all(r["n_components"] >= 1 for r in frows)
+    (png,) = fig.report(frows, tmp_path)
+    assert png.stat().st_size > 10_000
