@@ -105,6 +105,8 @@ class QuadController:
         self.r_des = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         self.integral = np.zeros((n, 3))
         self.armed = np.zeros(n, dtype=bool)
+        self._kr = QUAD_INERTIA * self.g.att_wn**2
+        self._kw = QUAD_INERTIA * 2.0 * self.g.att_zeta * self.g.att_wn
 
     def position_step(
         self,
@@ -128,23 +130,35 @@ class QuadController:
         horiz = horiz * np.minimum(1.0, limit / np.maximum(norm, 1e-12))[:, None]
         force = QUAD_MASS * np.column_stack([horiz, az])
         b3 = force / np.linalg.norm(force, axis=1, keepdims=True)
-        heading = np.column_stack([np.cos(yaw_ref), np.sin(yaw_ref), np.zeros_like(yaw_ref)])
-        b2 = np.cross(b3, heading)
+        # b2 = b3 × (cos ψ, sin ψ, 0), normalised; b1 = b2 × b3 (cross products written out)
+        c, s = np.cos(yaw_ref), np.sin(yaw_ref)
+        b2 = np.column_stack([-b3[:, 2] * s, b3[:, 2] * c, b3[:, 0] * s - b3[:, 1] * c])
         b2 /= np.linalg.norm(b2, axis=1, keepdims=True)
-        b1 = np.cross(b2, b3)
+        b1 = np.column_stack([
+            b2[:, 1] * b3[:, 2] - b2[:, 2] * b3[:, 1],
+            b2[:, 2] * b3[:, 0] - b2[:, 0] * b3[:, 2],
+            b2[:, 0] * b3[:, 1] - b2[:, 1] * b3[:, 0],
+        ])
         self.force = force
         self.r_des = np.stack([b1, b2, b3], axis=-1)
 
     def attitude_step(self, rot: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """(Q, 3, 3) body rotations and (Q, 3) body angular velocities → (Q, 4) motor thrusts."""
-        g = self.g
-        kr, kw = g.att_wn**2, 2.0 * g.att_zeta * g.att_wn
-        m = np.einsum("qji,qjk->qik", self.r_des, rot)  # R_dᵀ R
-        e = m - np.swapaxes(m, 1, 2)
-        e_r = 0.5 * np.stack([e[:, 2, 1], e[:, 0, 2], e[:, 1, 0]], axis=1)
-        j_omega = QUAD_INERTIA * omega
-        torque = QUAD_INERTIA * (-kr * e_r - kw * omega) + np.cross(omega, j_omega)
-        thrust = np.einsum("qi,qi->q", self.force, rot[:, :, 2])
-        wrench = np.column_stack([np.maximum(thrust, 0.0), torque])
+        m = np.matmul(self.r_des.transpose(0, 2, 1), rot)  # R_dᵀ R
+        e_r = 0.5 * (m[:, _VEE_A, _VEE_B] - m[:, _VEE_B, _VEE_A])
+        wx, wy, wz = omega[:, 0], omega[:, 1], omega[:, 2]
+        jx, jy, jz = QUAD_INERTIA
+        wrench = np.empty((len(omega), 4))
+        wrench[:, 0] = np.maximum(np.einsum("qi,qi->q", self.force, rot[:, :, 2]), 0.0)
+        wrench[:, 1:] = -self._kr * e_r - self._kw * omega
+        # ω × Jω, written out (np.cross costs more than the whole controller)
+        wrench[:, 1] += (jz - jy) * wy * wz
+        wrench[:, 2] += (jx - jz) * wx * wz
+        wrench[:, 3] += (jy - jx) * wx * wy
         motors = np.clip(wrench @ MIXER.T, 0.0, QUAD_MAX_THRUST)
-        return np.where(self.armed[:, None], motors, 0.0)
+        motors[~self.armed] = 0.0
+        return motors
+
+
+_VEE_A = np.array([2, 0, 1])  # vee(E) = (E[2,1], E[0,2], E[1,0])
+_VEE_B = np.array([1, 2, 0])

@@ -6,7 +6,7 @@ Time is counted in physics steps. Three periodic events fall on whole steps:
   recorded (tick 0 is the initial state, the last tick is ``duration``);
 * control (``control_rate``): motion planners (or external commands from an environment)
   set wheel speeds and quadrotor position set-points; encoders/odometry integrate;
-* attitude (≈ 250 Hz, only with quadrotors): the quadrotors' inner loop sets motor thrusts.
+* attitude (100 Hz, only with quadrotors): the quadrotors' inner loop sets motor thrusts.
 
 Between events MuJoCo advances with ``mj_step(m, d, nstep)`` in C. At a step where several
 events coincide the order is sensing, control, attitude, so a tick sees the state before the
@@ -30,7 +30,7 @@ from teamloc.sim.recording import Recording, empty_stream
 from teamloc.sim.scenario import Scenario, load_scenario, seed_streams
 from teamloc.sim.sensors import QuadOdometry, Sensors, TeamIndex, WheelOdometry
 
-ATTITUDE_PERIOD = 0.004  # s, quadrotor inner loop (250 Hz)
+ATTITUDE_PERIOD = 0.01  # s, quadrotor inner loop (100 Hz; still stable at 50 Hz, see bench_sim)
 
 
 class _Buffer:
