@@ -303,8 +303,11 @@ def _run_local(
         pool = _pool(ctx, workers, trial)
         try:
             crashed = yield from _drain_pool(pool, todo, workers)
-        finally:
+        except BaseException:  # interrupted, or the consumer stopped: don't wait for trials
             pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        # Waiting ends the pool's manager thread, so the next fork happens without it.
+        pool.shutdown(wait=True)
         if not crashed:
             return
         # A worker died (segfault, out of memory, killed): the pool is gone and every trial in
@@ -328,6 +331,45 @@ _worker_trial: Callable[..., Row] | None = None
 def _set_trial(trial: Callable[..., Row]) -> None:
     global _worker_trial
     _worker_trial = trial
+    _one_native_thread()
+
+
+# Thread-count setters of the BLAS/OpenMP builds that numpy and scipy wheels ship.
+_THREAD_SETTERS = (
+    "scipy_openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+    "MKL_Set_Num_Threads",
+    "omp_set_num_threads",
+)
+
+
+def _one_native_thread() -> None:
+    """One BLAS/OpenMP thread per pool worker: the workers already fill the CPUs, and
+    OpenBLAS threads that spin beside them made 2 workers slower than 1 (measured here).
+
+    Under fork the libraries are already loaded, so environment variables come too late for
+    them: call their setters (found in /proc/self/maps; Linux, where fork is used). The
+    variables still cover libraries a trial loads later and spawned workers. Ray does the
+    same for its workers.
+    """
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if ".so" in line}
+    except OSError:
+        return
+    import ctypes
+
+    for path in sorted(paths):
+        name = os.path.basename(path).lower()
+        if name.startswith("lib") and any(s in name for s in ("blas", "mkl", "omp")):
+            lib = ctypes.CDLL(path)  # already loaded: this only gets a handle
+            for setter in _THREAD_SETTERS:
+                if hasattr(lib, setter):
+                    getattr(lib, setter)(1)
 
 
 def _execute_in_worker(task: Task) -> tuple[str, str]:
@@ -412,7 +454,11 @@ def _run_ray(
             inflight[remote.remote(trial_ref, task)] = task
         if not inflight:
             return
-        ready, _ = ray.wait(list(inflight), num_returns=1)
+        # Block for one result, then take all others already done: one pass over the window
+        # per batch, not per trial (the window is large on a large cluster).
+        ready, pending = ray.wait(list(inflight), num_returns=1)
+        if pending:
+            ready += ray.wait(pending, num_returns=len(pending), timeout=0)[0]
         for ref in ready:
             task = inflight.pop(ref)
             try:
@@ -472,9 +518,7 @@ def run(
         else:
             stream = iter(())
         errors = 0
-        from tqdm import tqdm
-
-        with tqdm(
+        with _progress_bar()(
             total=len(tasks),
             initial=len(tasks) - len(todo),
             unit="trial",
@@ -490,6 +534,17 @@ def run(
                 if errors:
                     bar.set_postfix(errors=errors, refresh=False)
     return RunSummary(len(tasks), len(tasks) - len(todo), len(todo), errors)
+
+
+def _progress_bar() -> type:
+    """tqdm without its monitor thread: we update on every trial, and pool workers are forked
+    from this process, which is safest with no other threads running."""
+    from tqdm import tqdm
+
+    class Bar(tqdm):
+        monitor_interval = 0
+
+    return Bar
 
 
 def _write_or_check_manifest(out: Path, sweep: Sweep) -> None:
