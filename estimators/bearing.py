@@ -15,6 +15,17 @@ Two problems, both solved up to the transformations the measurements cannot see:
 Conventions (``DESIGN.md``): positions are ``(n, d)`` arrays, the stacked vector ``x`` is
 node-major (``x[d*i + c]`` is coordinate ``c`` of node ``i``), angles in radians, 2-D
 rotations counter-clockwise. Results are small frozen dataclasses.
+
+Where this departs from the paper (each is explained where it is implemented):
+
+* eq. 2: ``d - 1`` orthonormal rows per edge instead of the 3 cross-product rows (same
+  ``A^T A``);
+* Theorem 3: the paper's per-coordinate row-parallelism test is necessary but not sufficient;
+  the rank-one test of a node's whole block is used. The paper's ``O(k n^3)`` scan is kept only
+  as the reference; :func:`rigid_components` uses a pebble game plus a numeric check;
+* eq. 16-18 with counter-clockwise angles need ``R_{theta - pi/2}`` for Theorem 5's matrix to
+  be positive (not negative) semidefinite, and eq. 24's last term is ``cos(2 t_i + 2 t_j)``;
+* the transitive extension also accepts triangles with two implied angles.
 """
 
 from __future__ import annotations
@@ -461,14 +472,10 @@ def _pair_components(
     out = []
     for g, (a, c) in enumerate(zip(first, axis, strict=True)):
         b = e[groups[g][0], 1]
-        nodes, pos = (
-            (np.array([a, b]), np.stack([-c, c]))
-            if a < b
-            else (
-                np.array([b, a]),
-                np.stack([c, -c]),
-            )
-        )
+        if a < b:
+            nodes, pos = np.array([a, b]), np.stack([-c, c])
+        else:
+            nodes, pos = np.array([b, a]), np.stack([c, -c])
         out.append(
             RigidComponent(
                 nodes,
@@ -1057,8 +1064,18 @@ def relative_bearing_embedding(
     triangle constraint (Sec. IV-C, Theorem 5, ``M`` positive semidefinite); group the
     triangles into edge-adjacent components (sharing two nodes); embed each by eq. 26 (sparse
     eigensolver for large components); then, if ``extend``, repeat the transitive extension
-    (Lemma 2, see :func:`_extension`) and merge components that come to share two nodes, until
-    nothing changes. Constraints not in any triangle are not used (the paper's scope).
+    and merge components that come to share two nodes, until nothing changes.
+
+    Transitive extension (Lemma 2, Sec. IV-C): once a component ``V`` is embedded, every angle
+    a node ``i`` in ``V`` measures between some ``k`` in ``V`` and an outside node ``w`` gives
+    the direction ``i -> w`` in ``V``'s frame; a triangle ``(i, j, w)`` with ``i, j`` in ``V``
+    and two known angles (``w``'s measured angle between ``i`` and ``j`` plus one such implied
+    angle: the paper's Lemma 2; or two implied angles, which the paper does not use but which
+    is rigid by Lemma 1 as well) adds ``w`` with that triangle's constraints, and ``V`` is
+    re-embedded. Angles are not composed at a node (``theta^i_jl`` from ``theta^i_jk +
+    theta^i_kl``) before triangle detection; with every pair of neighbours measured, as in the
+    paper's experiments, that would add nothing. Constraints in no triangle are not used (the
+    paper's scope); the embedding can seed an iterative refinement that uses them.
 
     Parameters
     ----------

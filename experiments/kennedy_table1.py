@@ -83,12 +83,23 @@ def visible(layout: VisibilityLayout, backend: str) -> np.ndarray:
 
 def all_pair_angles(positions: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
     """Rows (i, j, k, theta), ``j < k`` both seen by ``i``: the counter-clockwise angle at ``i``
-    from ``j`` to ``k``. Vectorised over all node triples."""
-    n = len(positions)
-    upper = np.triu(np.ones((n, n), bool), 1)
-    i, j, k = np.nonzero(adjacency[:, :, None] & adjacency[:, None, :] & upper[None])
-    a, b = positions[j] - positions[i], positions[k] - positions[i]
-    th = np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], (a * b).sum(1))
+    from ``j`` to ``k``. Vectorised per neighbourhood size (memory ``O(sum deg^2)``)."""
+    src, dst = np.nonzero(adjacency)  # row-major: grouped by src, dst ascending
+    deg = np.bincount(src, minlength=len(positions))
+    start = np.r_[0, np.cumsum(deg)[:-1]]
+    parts = []
+    for d in np.unique(deg[deg >= 2]):
+        nodes = np.flatnonzero(deg == d)
+        a, b = np.triu_indices(d, 1)
+        i = np.repeat(nodes, len(a))
+        j = dst[(start[nodes][:, None] + a).ravel()]
+        k = dst[(start[nodes][:, None] + b).ravel()]
+        parts.append(np.c_[i, j, k])
+    if not parts:
+        return np.zeros((0, 4))
+    i, j, k = np.concatenate(parts).T
+    u, v = positions[j] - positions[i], positions[k] - positions[i]
+    th = np.arctan2(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0], (u * v).sum(1))
     return np.c_[i, j, k, np.mod(th, 2 * np.pi)]
 
 

@@ -243,6 +243,13 @@ def test_pendant_edge_is_its_own_component():
     assert _partition(comps) == [(0, 1, 2), (3, 4)]
 
 
+def test_disconnected_graph_and_isolated_nodes():
+    p = np.array([[0, 0], [1, 0], [0, 1], [5, 5], [6, 5], [5, 6], [9, 9], [3, 3]], float)
+    e = np.array([[0, 1], [1, 2], [0, 2], [3, 4], [4, 5], [3, 5], [5, 7]])  # node 6 isolated
+    comps = _both(p, e)
+    assert [c.nodes.tolist() for c in comps] == [[0, 1, 2], [3, 4, 5], [5, 7]]
+
+
 def test_collinear_triangle_splits_and_is_flagged():
     p = np.array([[0, 0], [1, 0], [3, 0], [1, 2]])
     e = np.array([[0, 1], [1, 2], [0, 2], [0, 3], [3, 1]])
