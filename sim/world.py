@@ -3,9 +3,10 @@
 Time is counted in physics steps. Three periodic events fall on whole steps:
 
 * sensing (``sensing_rate``): truth, bearings, ranges, landmark bearings and odometry are
-  recorded (tick 0 is the initial state, the last tick is ``duration``);
+  recorded (tick 0 is the initial state, the last tick is ``duration``); the encoders are
+  read and dead reckoning advances at this rate;
 * control (``control_rate``): motion planners (or external commands from an environment)
-  set wheel speeds and quadrotor position set-points; encoders/odometry integrate;
+  set wheel speeds and quadrotor position set-points;
 * attitude (100 Hz, only with quadrotors): the quadrotors' inner loop sets motor thrusts.
 
 Between events MuJoCo advances with ``mj_step(m, d, nstep)`` in C. At a step where several
@@ -93,7 +94,6 @@ class World:
         self.wheels = WheelOdometry(
             team, cfg.ticks_per_rev, rngs["odometry"], cfg.radius_error_std, cfg.tick_noise_std
         )
-        self.wheels.update(self.data)
         q = sc.sensors.quad_odometry
         self.quad_odo = QuadOdometry(
             team,
@@ -103,7 +103,6 @@ class World:
             q.velocity_bias_walk,
         )
         self.step_index = 0
-        self._last_odo_step = 0
         self.tick = 0
         self._wheel_override: np.ndarray | None = None
         self._air_override: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -162,7 +161,10 @@ class World:
         # mj_step leaves positions integrated but derived quantities (site, body and geom
         # poses, which the sensors and ray casts use) one step behind: refresh them.
         mujoco.mj_kinematics(self.model, d)
-        self._update_odometry()
+        if len(team.ground):
+            self.wheels.update(d)
+        if len(team.air) and self.tick > 0:
+            self.quad_odo.update(d, 1.0 / sc.sensing_rate)
         meas = self.sensors.measure(self.tick, d)
         self.last_measurement = meas
         for name, rows in zip(("bearings", "ranges", "landmark_bearings"), meas, strict=True):
@@ -175,19 +177,8 @@ class World:
         self._truth.append(self.poses())
         self.tick += 1
 
-    def _update_odometry(self) -> None:
-        if self.step_index == self._last_odo_step and self.step_index > 0:
-            return
-        dt = (self.step_index - self._last_odo_step) * self.scenario.physics_dt
-        self._last_odo_step = self.step_index
-        if len(self.team.ground):
-            self.wheels.update(self.data)
-        if len(self.team.air):
-            self.quad_odo.update(self.data, dt)
-
     def _control(self) -> None:
         d, team = self.data, self.team
-        self._update_odometry()
         dt = self.steps_per_control * self.scenario.physics_dt
         if len(team.ground):
             if self._wheel_override is not None:
