@@ -135,6 +135,22 @@ def test_a_failing_trial_is_recorded_and_the_run_goes_on(tmp_path):
     assert "_flaky" in r["traceback"] and "raise ValueError" in r["traceback"]
 
 
+@pytest.mark.parametrize(
+    ("result", "error"),
+    [
+        ({"x": object()}, "TypeError: trial row is not JSON-serialisable"),
+        ([1.0], "TypeError: trial returned list, expected a dict (a row)"),
+    ],
+)
+def test_a_trial_that_returns_no_json_row_is_an_error(result, error):
+    task = runner.Task({"k": 1}, 0, 7)
+    status, line = runner.execute(lambda seed, k: result, task)
+    record = json.loads(line)
+    assert status == record["status"] == "error" and record["error"].startswith(error)
+    ok = runner.execute(lambda seed, k: {"v": np.float64(seed) / 2, "a": np.arange(2)}, task)
+    assert json.loads(ok[1])["row"] == {"v": 3.5, "a": [0, 1]}
+
+
 def test_a_trial_that_kills_its_worker_is_recorded_alone(tmp_path):
     summary = runner.run(CRASHING, tmp_path, workers=2, progress=False)
     records = runner.load_records(tmp_path)
