@@ -1,0 +1,243 @@
+"""Adapters from a :class:`~teamloc.sim.recording.Recording` to estimator inputs.
+
+The estimators take plain arrays; these functions cut a recording (simulated or real) into
+them. Every adapter works on a window of ticks ``[tick, tick + window)``: ``window = 1`` is a
+single sensing tick; a longer window pools measurements of robots that do not move (or, for
+real data, sightings that do not happen at the same instant).
+
+Conventions follow DESIGN.md: azimuths in the observer's body frame, counter-clockwise,
+wrapped to [-pi, pi); robot indices are the recording's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from teamloc.sim.geometry import wrap_angle
+from teamloc.sim.recording import Recording
+
+
+def _window(rows: np.ndarray, tick: int, window: int) -> np.ndarray:
+    if window < 1:
+        raise ValueError(f"window must be >= 1 tick, got {window}")
+    lo, hi = np.searchsorted(rows["tick"], [tick, tick + window])
+    return rows[lo:hi]
+
+
+def _circular_mean(key: np.ndarray, angle: np.ndarray, n_keys: int) -> tuple[np.ndarray, ...]:
+    """Per key: circular mean of the angles and the number of samples."""
+    c = np.bincount(key, weights=np.cos(angle), minlength=n_keys)
+    s = np.bincount(key, weights=np.sin(angle), minlength=n_keys)
+    count = np.bincount(key, minlength=n_keys)
+    return np.arctan2(s, c), count
+
+
+@dataclass(frozen=True)
+class MutualBearings:
+    """Mutual angle-of-arrival pairs of a window (inputs of ``estimators.orientation``).
+
+    Attributes:
+        n: number of robots.
+        edges: (m, 2) pairs ``i < j`` where i saw j and j saw i in the window.
+        az_ij, az_ji: (m,) azimuth of j measured by i, and of i measured by j (circular means
+            over the window).
+        el_ij, el_ji: (m,) elevations likewise (0 for planar e-puck pairs).
+        counts: (m, 2) number of samples behind each direction (weights: variance / count).
+    """
+
+    n: int
+    edges: np.ndarray
+    az_ij: np.ndarray
+    az_ji: np.ndarray
+    el_ij: np.ndarray
+    el_ji: np.ndarray
+    counts: np.ndarray
+
+    def directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unit vectors (m, 3) of j in i's frame and of i in j's frame."""
+
+        def unit(az, el):
+            return np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+        return unit(self.az_ij, self.el_ij), unit(self.az_ji, self.el_ji)
+
+
+def mutual_bearings(rec: Recording, tick: int, window: int = 1) -> MutualBearings:
+    """The mutual bearing pairs of ticks ``[tick, tick + window)``."""
+    n = rec.n_robots
+    b = _window(rec.bearings, tick, window)
+    key = b["observer"].astype(np.int64) * n + b["target"]
+    az, count = _circular_mean(key, b["azimuth"], n * n)
+    el, _ = _circular_mean(key, b["elevation"], n * n)
+    seen = (count > 0).reshape(n, n)
+    i, j = np.nonzero(np.triu(seen & seen.T, 1))
+    ij, ji = i * n + j, j * n + i
+    return MutualBearings(
+        n=n,
+        edges=np.column_stack([i, j]).astype(np.int64),
+        az_ij=az[ij],
+        az_ji=az[ji],
+        el_ij=el[ij],
+        el_ji=el[ji],
+        counts=np.column_stack([count[ij], count[ji]]),
+    )
+
+
+def global_bearings(
+    rec: Recording, tick: int, headings: np.ndarray | None = None, window: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bearings rotated into a common frame ("compass" case of Kennedy et al.).
+
+    Args:
+        headings: (N,) heading of each robot in the common frame; default the true yaw at
+            ``tick`` (an upper bound: a perfect compass).
+
+    Returns:
+        edges (m, 2) (observer, target) — one per ordered pair seen in the window — and
+        directions (m, 2) unit vectors from observer to target in the common frame.
+    """
+    n = rec.n_robots
+    yaw = rec.yaw()[tick] if headings is None else np.asarray(headings, dtype=float)
+    b = _window(rec.bearings, tick, window)
+    key = b["observer"].astype(np.int64) * n + b["target"]
+    az, count = _circular_mean(key, b["azimuth"], n * n)
+    keys = np.flatnonzero(count)
+    i, j = keys // n, keys % n
+    world = yaw[i] + az[keys]
+    ok = np.isfinite(world)
+    return (
+        np.column_stack([i, j])[ok].astype(np.int64),
+        np.column_stack([np.cos(world), np.sin(world)])[ok],
+    )
+
+
+def relative_bearing_angles(rec: Recording, tick: int, window: int = 1) -> np.ndarray:
+    """Rows (i, j, k, theta) for every observer i and pair j < k it saw in the window:
+    theta = the counter-clockwise angle at i from the direction of j to that of k, in
+    [0, 2*pi) (the input of ``estimators.bearing.relative_bearing_embedding``)."""
+    n = rec.n_robots
+    b = _window(rec.bearings, tick, window)
+    key = b["observer"].astype(np.int64) * n + b["target"]
+    az, count = _circular_mean(key, b["azimuth"], n * n)
+    seen = (count > 0).reshape(n, n)
+    az = az.reshape(n, n)
+    i, j, k = np.nonzero(
+        seen[:, :, None] & seen[:, None, :] & (np.arange(n)[:, None] < np.arange(n)[None, :])[None]
+    )
+    theta = np.mod(az[i, k] - az[i, j], 2 * np.pi)
+    return np.column_stack([i, j, k, theta])
+
+
+@dataclass(frozen=True)
+class SubtendedAngles:
+    """Angles subtended by two landmarks at each agent (inputs of ``estimators.landmarks``).
+
+    Attributes:
+        agents: (k,) robot indices that saw both landmarks in the window.
+        subtended: (k,) the angle between the two landmark directions, in (0, pi).
+        side: (k,) +1 when landmark 1 appears counter-clockwise of landmark 0 (the agent is
+            on the left of the directed line landmark 0 → landmark 1), -1 otherwise — the
+            signed-bearing information the simulated sensors give.
+        distances: (k, k) mean inter-agent range over the window (NaN where unmeasured;
+            one-way real-data ranges are averaged over both directions).
+    """
+
+    agents: np.ndarray
+    subtended: np.ndarray
+    side: np.ndarray
+    distances: np.ndarray
+
+
+def subtended_angles(
+    rec: Recording, tick: int, landmarks: tuple[int, int] = (0, 1), window: int = 1
+) -> SubtendedAngles:
+    """Subtended angles at the agents that saw both ``landmarks``, and their ranges."""
+    n = rec.n_robots
+    lb = _window(rec.landmark_bearings, tick, window)
+    l0, l1 = landmarks
+    az = []
+    for lm in (l0, l1):
+        sel = lb["landmark"] == lm
+        mean, count = _circular_mean(lb["observer"][sel].astype(np.int64), lb["azimuth"][sel], n)
+        az.append(np.where(count > 0, mean, np.nan))
+    both = np.isfinite(az[0]) & np.isfinite(az[1])
+    agents = np.flatnonzero(both)
+    delta = wrap_angle(az[1][agents] - az[0][agents])
+    r = _window(rec.ranges, tick, window)
+    key = r["i"].astype(np.int64) * n + r["j"]
+    total = np.bincount(key, weights=r["range"], minlength=n * n).reshape(n, n)
+    count = np.bincount(key, minlength=n * n).reshape(n, n)
+    total, count = total + total.T, count + count.T
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dist = np.where(count > 0, total / np.maximum(count, 1), np.nan)
+    return SubtendedAngles(
+        agents=agents,
+        subtended=np.abs(delta),
+        side=np.where(delta >= 0, 1, -1),
+        distances=dist[np.ix_(agents, agents)],
+    )
+
+
+@dataclass(frozen=True)
+class RangeOdometry:
+    """Inputs of ``estimators.relpose.relative_pose_from_ranges`` for one robot pair.
+
+    Attributes:
+        ticks: (k,) ticks with a range between the pair.
+        a: (k, 2) robot A's dead-reckoned positions in A's start frame at those ticks.
+        b: (k, 2) robot B's, in B's start frame.
+        d: (k,) the ranges (mean of both directions where both were measured).
+        truth_p, truth_phi: B's start position and heading in A's start frame, from ground
+            truth (for evaluation): b_in_A = p + R(phi) b.
+    """
+
+    ticks: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    d: np.ndarray
+    truth_p: np.ndarray
+    truth_phi: float
+
+
+def range_odometry(
+    rec: Recording, robot_a: int, robot_b: int, tick: int = 0, window: int | None = None
+) -> RangeOdometry:
+    """Ranges between two ground robots with both robots' dead reckoning, over a window.
+
+    The start frames are the robots' frames at the recording's first odometry tick (the
+    origin of ``rec.odometry``); the truth of (p, phi) is computed from ground truth there.
+    """
+    if robot_a == robot_b:
+        raise ValueError("range_odometry: robot_a and robot_b must differ")
+    window = rec.n_ticks - tick if window is None else window
+    r = _window(rec.ranges, tick, window)
+    pair = ((r["i"] == robot_a) & (r["j"] == robot_b)) | ((r["i"] == robot_b) & (r["j"] == robot_a))
+    r = r[pair]
+    ticks, inv = np.unique(r["tick"], return_inverse=True)
+    d = np.bincount(inv, weights=r["range"]) / np.bincount(inv)
+    odo = rec.odometry
+    pos = {}
+    for robot in (robot_a, robot_b):
+        mine = odo[odo["robot"] == robot]
+        idx = np.searchsorted(mine["tick"], ticks)
+        if np.any(idx >= len(mine)) or np.any(
+            mine["tick"][np.minimum(idx, len(mine) - 1)] != ticks
+        ):
+            raise ValueError(f"range_odometry: robot {robot} has no odometry at some range ticks")
+        pos[robot] = np.column_stack([mine["x"][idx], mine["y"][idx]])
+    t0 = int(odo["tick"].min()) if len(odo) else 0
+    yaw = rec.yaw()[t0]
+    xa, xb = rec.truth[t0, robot_a, :2], rec.truth[t0, robot_b, :2]
+    ca, sa = np.cos(yaw[robot_a]), np.sin(yaw[robot_a])
+    rel = xb - xa
+    p = np.array([ca * rel[0] + sa * rel[1], -sa * rel[0] + ca * rel[1]])
+    return RangeOdometry(
+        ticks=ticks,
+        a=pos[robot_a],
+        b=pos[robot_b],
+        d=d,
+        truth_p=p,
+        truth_phi=float(wrap_angle(yaw[robot_b] - yaw[robot_a])),
+    )

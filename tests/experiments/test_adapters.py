@@ -1,0 +1,106 @@
+"""Recording → estimator-input adapters, checked on noise-free simulated recordings."""
+
+import numpy as np
+import pytest
+
+from teamloc.experiments.adapters import (
+    global_bearings,
+    mutual_bearings,
+    range_odometry,
+    relative_bearing_angles,
+    subtended_angles,
+)
+from teamloc.sim.geometry import wrap_angle
+from teamloc.sim.world import World
+
+# The sensors measure in the body frame, which pitches a little while an e-puck accelerates
+# (a fraction of a degree): planar geometry agrees to ~1e-3 rad, not to round-off.
+PLANAR_TOL = 2e-3
+
+NOISE_FREE = {
+    "bearing": {"noise": {"kind": "none"}, "max_range": 3.0},
+    "range": {"noise_std": 0.0},
+    "landmark_bearing": {"noise": {"kind": "none"}},
+}
+
+
+@pytest.fixture(scope="module")
+def rec():
+    sc = {
+        "seed": 4,
+        "duration": 6.0,
+        "arena": {
+            "kind": "pillars",
+            "pillars": [[0.0, 0.0, 0.2]],
+            "landmarks": [[-0.5, 1.8], [0.5, 1.8]],
+        },
+        "robots": [{"kind": "epuck", "count": 6, "motion": "random_waypoints"}],
+        "sensors": NOISE_FREE,
+    }
+    return World(sc).run()
+
+
+def test_mutual_bearings_give_heading_differences(rec):
+    mb = mutual_bearings(rec, 40)
+    assert len(mb.edges) >= 3
+    yaw = rec.yaw()[40]
+    i, j = mb.edges.T
+    # az_ij - az_ji + pi = theta_j - theta_i for planar robots (eq. 3.2 of Piovan)
+    np.testing.assert_allclose(
+        wrap_angle(mb.az_ij - mb.az_ji + np.pi - (yaw[j] - yaw[i])), 0, atol=PLANAR_TOL
+    )
+    assert np.all(mb.counts == 1)
+    wide = mutual_bearings(rec, 40, window=3)
+    assert wide.counts.max() <= 3 and len(wide.edges) >= len(mb.edges)
+
+
+def test_global_bearings_are_world_directions(rec):
+    edges, dirs = global_bearings(rec, 10)
+    p = rec.truth[10, :, :2]
+    true = p[edges[:, 1]] - p[edges[:, 0]]
+    true /= np.linalg.norm(true, axis=1, keepdims=True)
+    np.testing.assert_allclose(dirs, true, atol=PLANAR_TOL)
+
+
+def test_relative_angles_match_geometry(rec):
+    rows = relative_bearing_angles(rec, 20)
+    assert len(rows) > 5
+    i, j, k = rows[:, :3].astype(int).T
+    p = rec.truth[20, :, :2]
+    a_j = np.arctan2(*(p[j] - p[i])[:, ::-1].T)
+    a_k = np.arctan2(*(p[k] - p[i])[:, ::-1].T)
+    np.testing.assert_allclose(wrap_angle(rows[:, 3] - (a_k - a_j)), 0, atol=PLANAR_TOL)
+    assert np.all((rows[:, 3] >= 0) & (rows[:, 3] < 2 * np.pi)) and np.all(j < k)
+
+
+def test_subtended_angles_and_side(rec):
+    sa = subtended_angles(rec, 30)
+    assert len(sa.agents) >= 3
+    p = rec.truth[30, sa.agents, :2]
+    lm = rec.landmarks[:, :2]
+    u, v = lm[0] - p, lm[1] - p
+    ang = np.arccos(np.sum(u * v, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(v, axis=1))
+    np.testing.assert_allclose(sa.subtended, ang, atol=PLANAR_TOL)
+    d = lm[1] - lm[0]
+    left = np.sign(d[0] * (p[:, 1] - lm[0, 1]) - d[1] * (p[:, 0] - lm[0, 0]))
+    np.testing.assert_array_equal(sa.side, left)
+    assert np.all(sa.side == -1)  # below the landmarks: right of the line L0 -> L1
+    true_d = np.linalg.norm(p[:, None] - p[None], axis=2)
+    off = ~np.eye(len(p), dtype=bool)
+    np.testing.assert_allclose(sa.distances[off], true_d[off], atol=PLANAR_TOL)
+
+
+def test_range_odometry_closes_the_loop(rec):
+    ro = range_odometry(rec, 0, 1)
+    assert len(ro.d) == rec.n_ticks
+    c, s = np.cos(ro.truth_phi), np.sin(ro.truth_phi)
+    b_in_a = ro.truth_p + ro.b @ np.array([[c, s], [-s, c]])
+    resid = np.linalg.norm(ro.a - b_in_a, axis=1) - ro.d
+    assert np.abs(resid).max() < 0.01  # dead reckoning of the simulated wheels: mm-level
+
+
+def test_bad_window(rec):
+    with pytest.raises(ValueError, match="window"):
+        mutual_bearings(rec, 0, window=0)
+    with pytest.raises(ValueError, match="differ"):
+        range_odometry(rec, 2, 2)
