@@ -306,10 +306,11 @@ def _run_local(
         except BaseException:  # interrupted, or the consumer stopped: don't wait for trials
             pool.shutdown(wait=False, cancel_futures=True)
             raise
-        # Waiting ends the pool's manager thread, so the next fork happens without it.
-        pool.shutdown(wait=True)
         if not crashed:
+            pool.shutdown(wait=False)  # all done; idle workers exit on their own
             return
+        # Waiting ends the pool's manager thread, so the next forks happen without it.
+        pool.shutdown(wait=True)
         # A worker died (segfault, out of memory, killed): the pool is gone and every trial in
         # flight failed with it. Rerun each alone, so only the trial that kills its worker is
         # recorded as an error, then carry on with a fresh pool.
@@ -321,17 +322,20 @@ def _pool(
     ctx: multiprocessing.context.BaseContext, workers: int, trial: Callable[..., Row]
 ) -> ProcessPoolExecutor:
     # The trial goes to each worker once, at its start (inherited as is under fork, so lambdas
-    # and closures work too), not pickled with every task.
-    return ProcessPoolExecutor(workers, mp_context=ctx, initializer=_set_trial, initargs=(trial,))
+    # and closures work too), not pickled with every task. The BLAS libraries are looked up
+    # here, once, rather than in every worker.
+    return ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_start_worker, initargs=(trial, _native_libs())
+    )
 
 
 _worker_trial: Callable[..., Row] | None = None
 
 
-def _set_trial(trial: Callable[..., Row]) -> None:
+def _start_worker(trial: Callable[..., Row], native_libs: list[str]) -> None:
     global _worker_trial
     _worker_trial = trial
-    _one_native_thread()
+    _one_native_thread(native_libs)
 
 
 # Thread-count setters of the BLAS/OpenMP builds that numpy and scipy wheels ship.
@@ -345,31 +349,41 @@ _THREAD_SETTERS = (
 )
 
 
-def _one_native_thread() -> None:
-    """One BLAS/OpenMP thread per pool worker: the workers already fill the CPUs, and
-    OpenBLAS threads that spin beside them made 2 workers slower than 1 (measured here).
-
-    Under fork the libraries are already loaded, so environment variables come too late for
-    them: call their setters (found in /proc/self/maps; Linux, where fork is used). The
-    variables still cover libraries a trial loads later and spawned workers. Ray does the
-    same for its workers.
-    """
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ[var] = "1"
+def _native_libs() -> list[str]:
+    """Loaded BLAS/OpenMP libraries of this process (from /proc/self/maps; Linux only)."""
     try:
         with open("/proc/self/maps") as maps:
             paths = {line.split()[-1] for line in maps if ".so" in line}
     except OSError:
+        return []
+    names = ("blas", "mkl", "omp")
+    return sorted(
+        p
+        for p in paths
+        if os.path.basename(p).lower().startswith("lib")
+        and any(s in os.path.basename(p).lower() for s in names)
+    )
+
+
+def _one_native_thread(libs: list[str]) -> None:
+    """One BLAS/OpenMP thread per pool worker: the workers already fill the CPUs, and
+    OpenBLAS threads that spin beside them made 2 workers slower than 1 (measured here).
+
+    Under fork the libraries are already loaded, so environment variables come too late for
+    them: call their setters. The variables still cover libraries a trial loads later and
+    spawned workers. Ray does the same for its workers.
+    """
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+    if not libs:
         return
     import ctypes
 
-    for path in sorted(paths):
-        name = os.path.basename(path).lower()
-        if name.startswith("lib") and any(s in name for s in ("blas", "mkl", "omp")):
-            lib = ctypes.CDLL(path)  # already loaded: this only gets a handle
-            for setter in _THREAD_SETTERS:
-                if hasattr(lib, setter):
-                    getattr(lib, setter)(1)
+    for path in libs:
+        lib = ctypes.CDLL(path)  # already loaded: this only gets a handle
+        for setter in _THREAD_SETTERS:
+            if hasattr(lib, setter):
+                getattr(lib, setter)(1)
 
 
 def _execute_in_worker(task: Task) -> tuple[str, str]:
