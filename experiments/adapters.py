@@ -222,9 +222,7 @@ def range_odometry(
     for robot in (robot_a, robot_b):
         mine = odo[odo["robot"] == robot]
         idx = np.searchsorted(mine["tick"], ticks)
-        if np.any(idx >= len(mine)) or np.any(
-            mine["tick"][np.minimum(idx, len(mine) - 1)] != ticks
-        ):
+        if len(mine) == 0 or np.any(idx >= len(mine)) or np.any(mine["tick"][idx] != ticks):
             raise ValueError(f"range_odometry: robot {robot} has no odometry at some range ticks")
         pos[robot] = np.column_stack([mine["x"][idx], mine["y"][idx]])
     t0 = int(odo["tick"].min()) if len(odo) else 0
