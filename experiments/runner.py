@@ -437,10 +437,7 @@ def ray_session(workers: int, address: str | None) -> Iterator[Any]:
     A Ray this process already joined (a notebook, a test, a benchmark) is reused and left
     running; one started here is shut down on exit.
     """
-    try:
-        import ray
-    except ImportError as exc:
-        raise RunError(RAY_INSTALL_HINT) from exc
+    ray = _import_ray()
     started = not ray.is_initialized()
     if started:
         if address:
@@ -452,6 +449,14 @@ def ray_session(workers: int, address: str | None) -> Iterator[Any]:
     finally:
         if started:
             ray.shutdown()
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError as exc:
+        raise RunError(RAY_INSTALL_HINT) from exc
+    return ray
 
 
 def _run_ray(
@@ -515,6 +520,8 @@ def run(
         raise RunError(f"--workers must be at least 1 (got {workers})")
     if ray_address and engine != "ray":
         raise RunError("--ray-address needs --engine ray")
+    if engine == "ray":
+        _import_ray()  # before anything is written to out_dir
     sweep = make_sweep(exp, trials, sets)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

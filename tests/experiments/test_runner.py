@@ -123,6 +123,13 @@ def test_ray_gives_the_same_records_as_the_local_pool(tmp_path, local_ray):
     assert local_ray.is_initialized()  # the runner leaves a Ray it did not start running
 
 
+def test_ray_engine_without_ray_says_how_to_install_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray now raises ImportError
+    with pytest.raises(runner.RunError, match=r'pip install "teamloc\[distributed\]"'):
+        runner.run(SUM, tmp_path / "out", engine="ray", progress=False)
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_failing_trial_is_recorded_and_the_run_goes_on(tmp_path):
     summary = runner.run(FLAKY, tmp_path, workers=2, progress=False)
     records = runner.load_records(tmp_path)
