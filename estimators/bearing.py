@@ -556,16 +556,27 @@ def rigid_components(n: int, edges, directions, tol: float = 1e-6) -> list[Rigid
     groups = np.split(order, bounds)
 
     out: list[RigidComponent] = []
-    pairs = []
+    pairs, small, large = [], {}, []
     for g, nodes in zip(groups, pg.components, strict=True):
         if len(nodes) == 2:
             pairs.append(g)
-            continue
-        e_loc = _local_problem(e, nodes, g, n)
-        x, r0, r1 = _embed_subproblem(e_loc, u[g], len(nodes), d)
+        elif len(nodes) <= _BATCH_NODES:
+            small.setdefault(len(nodes), []).append((g, nodes))
+        else:
+            large.append((g, nodes))
+    checked = []
+    for members in small.values():
+        gs, ns = zip(*members, strict=True)
+        checked += zip(gs, ns, *_embed_batch(n, e, u, list(gs), np.stack(ns)), strict=True)
+    for g, nodes in large:
+        checked.append(
+            (g, nodes, *_embed_subproblem(_local_problem(e, nodes, g, n), u[g], len(nodes), d))
+        )
+    for g, nodes, x, r0, r1 in checked:
         if r1 > tol:
             out.append(RigidComponent(nodes, np.sort(g), x, r0, r1))
             continue
+        e_loc = _local_problem(e, nodes, g, n)
         for sub in rigid_components_reference(len(nodes), e_loc, u[g], tol=tol):
             out.append(
                 RigidComponent(
@@ -578,6 +589,52 @@ def rigid_components(n: int, edges, directions, tol: float = 1e-6) -> list[Rigid
                 )
             )
     return _sorted(out + _pair_components(pairs, e, u))
+
+
+# Components up to this many nodes are embedded together, one batched eigh per size: many
+# tiny eigh calls and sparse-matrix constructions otherwise dominate on large sparse graphs.
+_BATCH_NODES = 40
+
+
+def _embed_batch(n: int, e: np.ndarray, u: np.ndarray, groups: list[np.ndarray], nodes: np.ndarray):
+    """:func:`_embed_subproblem` for ``G`` components of equal node count at once.
+
+    ``nodes`` (G, nc) sorted node indices; builds the dense ``A^T A`` blocks
+    ``(I - u u^T)`` of every edge directly. Returns (positions list, residuals, flex
+    residuals)."""
+    G, nc = nodes.shape
+    d = u.shape[1]
+    idx = np.concatenate(groups)
+    owner = np.repeat(np.arange(G), [len(g) for g in groups])
+    # Local indices: nodes are sorted within each component, so the keys g * n + node are
+    # globally sorted.
+    keys = (np.arange(G)[:, None] * n + nodes).ravel()
+    a = np.searchsorted(keys, owner * n + e[idx, 0]) - owner * nc
+    b = np.searchsorted(keys, owner * n + e[idx, 1]) - owner * nc
+    P = np.eye(d) - u[idx, :, None] * u[idx, None, :]
+    L = np.zeros((G, nc, nc, d, d))
+    np.add.at(L, (owner, a, a), P)
+    np.add.at(L, (owner, b, b), P)
+    np.add.at(L, (owner, a, b), -P)
+    np.add.at(L, (owner, b, a), -P)
+    N = nc * d
+    L = L.transpose(0, 1, 3, 2, 4).reshape(G, N, N)
+    T = _translation_basis(nc, d)
+    mu = np.abs(L).sum(axis=2).max(axis=1) + 1.0
+    _, vecs = np.linalg.eigh(L + mu[:, None, None] * (T @ T.T))
+    vecs = vecs[:, :, :2]
+    vals = np.maximum(np.einsum("gik,gij,gjk->gk", vecs, L, vecs), 0.0)
+    m_c = np.bincount(owner, minlength=G)
+    res = np.sqrt(vals * nc / m_c[:, None])
+    swap = res[:, 1] < res[:, 0]
+    first = np.where(swap[:, None], vecs[:, :, 1], vecs[:, :, 0]).reshape(G, nc, d)
+    x = first - first.mean(axis=1, keepdims=True)
+    x /= np.sqrt((x**2).sum(axis=2).mean(axis=1))[:, None, None]
+    sense = np.zeros(G)
+    np.add.at(sense, owner, np.einsum("kc,kc->k", x[owner, b] - x[owner, a], u[idx]))
+    x *= np.where(sense < 0, -1.0, 1.0)[:, None, None]
+    r = np.sort(res, axis=1)
+    return list(x), r[:, 0].tolist(), r[:, 1].tolist()
 
 
 def rigid_components_reference(
@@ -1113,6 +1170,8 @@ def relative_bearing_embedding(
     for c in comps:
         c["pos"], c["eig"] = _embed_triangulated(c["cons"], c["nodes"], n)
 
+    # Triangle components can share two nodes without sharing a triangle side.
+    comps, _ = _merge_components(comps, n)
     used = used0.copy()
     rounds = 0
     while extend and comps:
