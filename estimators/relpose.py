@@ -1,0 +1,752 @@
+"""Robot-to-robot relative pose from inter-robot ranges and odometry (Shames, Fidan, Anderson,
+Hmam 2011, Sec. VI and VIII-B, Problem 2; Zhou and Roumeliotis, T-RO 2008).
+
+Robot A dead-reckons its positions ``a`` (n, 2) in its start frame, robot B its positions ``b``
+(n, 2) in its own start frame, and they measure their distance ``d`` (n,) at the same instants.
+Unknown: B's start pose in A's start frame, ``p`` (2,) and ``phi``, with
+
+    b_in_A = p + R(phi) b,    R(phi) = [[cos, -sin], [sin, cos]]  (counter-clockwise).
+
+The paper writes ``p_2i^1 = p_2^1 + R_2^1 p_2i^2`` with ``R_2^1 = [[cos, sin], [-sin, cos]]``,
+the transpose: its angle is ``-phi`` here. The heading of B's start frame is ``phi``.
+
+* :func:`relative_pose_from_ranges` - the global minimum of the paper's cost (25),
+  ``sum_i (|a_i - p - R b_i|^2 - d_i^2)^2`` (``sigma=None``), or of the maximum-likelihood cost
+  ``sum_i ((|a_i - p - R b_i| - d_i) / sigma_i)^2``; all solutions of the minimal case n = 3;
+  ambiguity flags for the non-generic cases of Corollary 1 (straight-line motion, equal
+  displacements, Fig. 3(b)).
+* :func:`linear_relative_pose` - the linear baseline in the style of Zhou and Roumeliotis.
+* :func:`relpose_crlb` - the Cramer-Rao bound of (p, phi) for the geometry.
+
+Units: metres and radians; ``phi`` in [-pi, pi).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from teamloc.estimators.landmarks import triangle_on_circles
+
+__all__ = [
+    "RelativePoseResult",
+    "linear_relative_pose",
+    "relative_pose_from_ranges",
+    "relpose_cost",
+    "relpose_crlb",
+]
+
+_TWO_PI = 2.0 * math.pi
+# Branch and bound over phi: initial grid, refinement levels, cap on surviving cells (a flat
+# cost, e.g. B standing still, would keep every cell).
+_GRID = 128
+_LEVELS = 3
+_MAX_CELLS = 512
+
+
+def _wrap(a):
+    return (np.asarray(a) + math.pi) % _TWO_PI - math.pi
+
+
+@dataclass(frozen=True)
+class RelativePoseResult:
+    """Relative pose of robot B's start frame in robot A's start frame.
+
+    Attributes
+    ----------
+    p : (2,) B's start position in A's start frame (m).
+    phi : B's start heading in A's start frame (rad, [-pi, pi)); ``b_in_A = p + R(phi) b``.
+    cost : the minimized cost at (p, phi): eq. (25) in m^4 (``objective == "paper"``), the
+        weighted sum of squared range residuals (``"ml"``), or eq. (25) for the linear baseline.
+    ambiguous : True when the data do not single out one pose: another distinct minimum ties
+        the best (the two solutions of straight-line motion, several solutions of the minimal
+        case n = 3), or the cost is flat along a direction (e.g. equal displacements of both
+        robots, a robot standing still).
+    solutions : (k, 3) rows ``(p_x, p_y, phi)`` of all distinct minima found, ascending cost
+        (n = 3: every exact solution), when requested; else None.
+    solution_costs : (k,) their costs, or None.
+    objective : ``"paper"``, ``"ml"`` or ``"linear"``.
+    range_rms : RMS of ``|a_i - p - R b_i| - d_i`` at the estimate (m).
+    evaluations : phi values examined by the branch and bound (0 for closed forms).
+    """
+
+    p: np.ndarray
+    phi: float
+    cost: float
+    ambiguous: bool
+    solutions: np.ndarray | None
+    solution_costs: np.ndarray | None
+    objective: str
+    range_rms: float
+    evaluations: int
+
+
+# --------------------------------------------------------------------------------------------
+# validation and costs
+# --------------------------------------------------------------------------------------------
+
+
+def _check(a, b, d, min_n: int = 3):
+    A = np.asarray(a, dtype=float)
+    B = np.asarray(b, dtype=float)
+    D = np.asarray(d, dtype=float)
+    if A.ndim != 2 or A.shape[1] != 2:
+        raise ValueError(f"a must have shape (n, 2), got {A.shape}")
+    if B.shape != A.shape:
+        raise ValueError(f"b must have the shape of a {A.shape}, got {B.shape}")
+    if D.shape != (A.shape[0],):
+        raise ValueError(f"d must have shape ({A.shape[0]},) like a and b, got {D.shape}")
+    for name, x in (("a", A), ("b", B), ("d", D)):
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{name} must be finite")
+    if np.any(D < 0):
+        raise ValueError("ranges d must be non-negative")
+    if A.shape[0] < min_n:
+        raise ValueError(f"need at least {min_n} range measurements, got {A.shape[0]}")
+    return A, B, D
+
+
+def _check_sigma(sigma, n: int) -> np.ndarray | None:
+    if sigma is None:
+        return None
+    s = np.asarray(sigma, dtype=float)
+    if s.ndim == 0:
+        s = np.full(n, float(s))
+    if s.shape != (n,):
+        raise ValueError(f"sigma must be a scalar or have shape ({n},), got {s.shape}")
+    if not np.all(np.isfinite(s)) or np.any(s <= 0):
+        raise ValueError("sigma must be positive and finite")
+    return s
+
+
+def relpose_cost(a, b, d, p, phi, sigma=None) -> float:
+    """Eq. (25) at (p, phi) (``sigma=None``), else the ML cost ``sum((|a - p - R b| - d)/s)^2``."""
+    A, B, D = _check(a, b, d, min_n=1)
+    s = _check_sigma(sigma, len(D))
+    c, sn = math.cos(phi), math.sin(phi)
+    e = A - np.asarray(p, dtype=float) - B @ np.array([[c, sn], [-sn, c]])
+    rng = np.hypot(e[:, 0], e[:, 1])
+    if s is None:
+        return float(np.sum((rng**2 - D**2) ** 2))
+    return float(np.sum(((rng - D) / s) ** 2))
+
+
+# --------------------------------------------------------------------------------------------
+# the inner problem: for fixed phi, the exact minimum over p of the squared-range cost
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Data:
+    """Precomputed moments. With centred trajectories (weights w) and x = p - abar + R bbar,
+    the squared-range residuals are r_i = |x - v_i|^2 - d_i^2 with v_i = at_i - R(phi) bt_i.
+    Everything the inner problem needs is a quadratic form in m = (1, cos phi, sin phi)."""
+
+    w: np.ndarray
+    W: float
+    abar: np.ndarray
+    bbar: np.ndarray
+    at: np.ndarray
+    bt: np.ndarray
+    d: np.ndarray
+    Ebar: np.ndarray  # (3,): ebar = Ebar . m
+    Qe: np.ndarray  # (3, 3): sum w et^2 = m^T Qe m
+    Gt: np.ndarray  # (2, 3, 3): g_k = m^T Gt_k m, g = sum w et_i v_i
+    Ht: np.ndarray  # (2, 2, 3, 3): S_kl = m^T Ht_kl m, S = sum w v_i v_i^T
+    Z: np.ndarray  # (6, 7): S00, S01, S11, g0, g1, ebar, sum w et^2 from (1, c, s, c2, cs, s2)
+    lip0: float  # Lipschitz bound of sqrt(g): K(h) = 2 sqrt(lip0 + h lip1)
+    lip1: float
+
+
+def _prepare(A: np.ndarray, B: np.ndarray, D: np.ndarray, w: np.ndarray) -> _Data:
+    W = float(w.sum())
+    abar = w @ A / W
+    bbar = w @ B / W
+    at = A - abar
+    bt = B - bbar
+    jbt = np.column_stack([-bt[:, 1], bt[:, 0]])
+    V = np.stack([at, -bt, -jbt], axis=-1)  # v_i = V_i m
+    k = np.sum(at**2, 1) + np.sum(bt**2, 1) - D**2
+    E = np.column_stack([k, -2.0 * np.sum(at * bt, 1), -2.0 * np.sum(at * jbt, 1)])
+    Ebar = w @ E / W
+    Et = E - Ebar
+    Qe = np.einsum("i,ia,ib->ab", w, Et, Et)
+    Gt = np.einsum("i,ika,ib->kab", w, V, Et)
+    Ht = np.einsum("i,ika,ilb->klab", w, V, V)
+    nb2 = np.sum(bt**2, 1)
+
+    def mono(Q):  # m^T Q m in the monomials (1, c, s, c^2, cs, s^2)
+        Q = 0.5 * (Q + np.swapaxes(Q, -1, -2))
+        return np.stack(
+            [
+                Q[..., 0, 0],
+                2 * Q[..., 0, 1],
+                2 * Q[..., 0, 2],
+                Q[..., 1, 1],
+                2 * Q[..., 1, 2],
+                Q[..., 2, 2],
+            ],
+            axis=-1,
+        )
+
+    Z = np.column_stack(
+        [
+            mono(Ht[0, 0]),
+            mono(Ht[0, 1]),
+            mono(Ht[1, 1]),
+            mono(Gt[0]),
+            mono(Gt[1]),
+            np.array([Ebar[0], Ebar[1], Ebar[2], 0.0, 0.0, 0.0]),
+            mono(Qe),
+        ]
+    )
+    return _Data(
+        w,
+        W,
+        abar,
+        bbar,
+        at,
+        bt,
+        D,
+        Ebar,
+        Qe,
+        Gt,
+        Ht,
+        Z,
+        float(np.sum(w * D**2 * nb2)),
+        float(np.sum(np.sqrt(w) * nb2)),
+    )
+
+
+def _inner(data: _Data, phi: np.ndarray, newton: int = 5):
+    """For every phi: lower and upper bounds on g(phi) = min_x f(x, phi), the minimizer x and
+    the upper bound's value.
+
+    f(x) = W (|x|^2 + ebar)^2 + sum w (et_i - 2 x.v_i)^2 (the cross term vanishes because the
+    data are centred). Its stationary points satisfy (mu I + 2 S) x = g with
+    mu = W (|x|^2 + ebar); the global one has mu >= -2 sigma_min(S) (the hidden convexity of
+    this generalized trust-region problem, with the lifted constraint rho = |x|^2), where the
+    secular function psi(mu) = mu / W - ebar - |x(mu)|^2 is increasing and concave, so Newton
+    from a point left of its root converges monotonically. Any such mu also gives the dual
+    value d(mu) <= g(phi) and x(mu) a primal value >= g(phi): the bounds stay valid even if
+    Newton stopped early, which is what the branch and bound needs.
+    """
+    c, sn = np.cos(phi), np.sin(phi)
+    mono = np.stack([np.ones_like(c), c, sn, c * c, c * sn, sn * sn], axis=-1)
+    s00, s01, s11, ga, gb, ebar, qe = (mono @ data.Z).T
+    W = data.W
+    mean = 0.5 * (s00 + s11)
+    rad = np.hypot(0.5 * (s00 - s11), s01)
+    sig1, sig2 = mean + rad, np.maximum(mean - rad, 0.0)
+    ang = 0.5 * np.arctan2(2.0 * s01, s00 - s11)
+    ca, sa = np.cos(ang), np.sin(ang)
+    g1 = ga * ca + gb * sa
+    g2 = gb * ca - ga * sa
+    delta = 2.0 * (sig1 - sig2)
+    kappa = ebar + 2.0 * sig2 / W
+    # In tau = mu + 2 sigma_min: psi = tau/W - kappa - g1^2/(tau + delta)^2 - g2^2/tau^2.
+    # Start where psi <= 0 for sure: psi <= q - g_k^2 / (...)^2 below the upper end hi.
+    g1s, g2s = g1 * g1, g2 * g2
+    tiny = 1e-300 + 1e-15 * (np.abs(kappa) * W + sig1)
+    hi = W * np.maximum(kappa, 0.0) + np.cbrt(W * (g1s + g2s)) + tiny
+    rq = 1.0 / np.sqrt(np.maximum(hi / W - kappa, tiny))
+    tau = np.maximum(np.maximum(np.minimum(hi, np.abs(g2) * rq), np.abs(g1) * rq - delta), tiny)
+    iw = 1.0 / W
+    for _ in range(newton):
+        i1 = 1.0 / (tau + delta)
+        i2 = 1.0 / tau
+        a1, a2 = g1s * i1 * i1, g2s * i2 * i2
+        psi = tau * iw - kappa - a1 - a2
+        tau = np.maximum(tau - psi / (iw + 2.0 * (a1 * i1 + a2 * i2)), tiny)
+    t1 = tau + delta
+    x1 = g1 / t1
+    x2 = g2 / tau
+    mu = tau - 2.0 * sig2
+    lower = qe + 2.0 * mu * ebar - mu**2 / W - 2.0 * (g1**2 / t1 + g2**2 / tau)
+
+    def primal(x2):
+        xx = x1**2 + x2**2
+        return (
+            W * (xx + ebar) ** 2
+            + qe
+            - 4.0 * (g1 * x1 + g2 * x2)
+            + 4.0 * (sig1 * x1**2 + sig2 * x2**2)
+        )
+
+    upper = primal(x2)
+    # Hard case (g2 ~ 0, root at the pole of the secular function): the component along the
+    # smallest eigenvector is free and takes up the constraint |x|^2 = mu / W - ebar.
+    short = mu / W - ebar - x1**2
+    if np.any(short > x2**2):
+        fill = np.copysign(np.sqrt(np.maximum(short, 0.0)), g2 + 0.0)
+        alt = primal(fill)
+        better = alt < upper
+        x2 = np.where(better, fill, x2)
+        upper = np.where(better, alt, upper)
+    x = np.column_stack([x1 * ca - x2 * sa, x1 * sa + x2 * ca])
+    return np.maximum(lower, 0.0), np.maximum(upper, 0.0), x
+
+
+def _inner_ml(data: _Data, phi: np.ndarray, s: np.ndarray, iters: int = 2):
+    """ML inner problem for every phi: started from the exact weighted squared-range minimum
+    (weights 1 / (4 sigma^2 d^2), its first-order equivalent), refined by Gauss-Newton steps
+    in x; returns the lowest ML value met (an upper bound of the inner minimum) and its x."""
+    _, _, x = _inner(data, phi)
+    c, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    bt = data.bt
+    vx = data.at[:, 0] - (c * bt[:, 0] - sn * bt[:, 1])  # (G, n)
+    vy = data.at[:, 1] - (sn * bt[:, 0] + c * bt[:, 1])
+    inv_s = 1.0 / s
+    best_f = None
+    for it in range(iters + 1):
+        ex, ey = x[:, :1] - vx, x[:, 1:] - vy
+        r = np.sqrt(ex * ex + ey * ey)
+        res = (r - data.d) * inv_s
+        f = np.sum(res * res, 1)
+        if best_f is None:
+            best_f, best_x = f, x
+        else:
+            better = f < best_f
+            best_f = np.where(better, f, best_f)
+            best_x = np.where(better[:, None], x, best_x)
+        if it == iters:
+            break
+        w = inv_s / np.maximum(r, 1e-300)
+        jx, jy = ex * w, ey * w
+        a11, a12, a22 = np.sum(jx * jx, 1), np.sum(jx * jy, 1), np.sum(jy * jy, 1)
+        b1, b2 = np.sum(jx * res, 1), np.sum(jy * res, 1)
+        damp = 1e-9 * (a11 + a22) + 1e-300
+        a11, a22 = a11 + damp, a22 + damp
+        det = a11 * a22 - a12 * a12
+        x = x - np.column_stack([a22 * b1 - a12 * b2, a11 * b2 - a12 * b1]) / det[:, None]
+    return best_f, best_x
+
+
+# --------------------------------------------------------------------------------------------
+# local polish in (x, phi)
+# --------------------------------------------------------------------------------------------
+
+
+def _residuals(data: _Data, y: np.ndarray, s: np.ndarray | None):
+    """Residuals (S, n), Jacobians (S, n, 3) and, for the paper cost, the residual Hessians'
+    pieces, at y = (x1, x2, phi) for S starts."""
+    c, sn = np.cos(y[:, 2]), np.sin(y[:, 2])
+    bt = data.bt
+    rbx = c[:, None] * bt[:, 0] - sn[:, None] * bt[:, 1]
+    rby = sn[:, None] * bt[:, 0] + c[:, None] * bt[:, 1]
+    ex = y[:, :1] - data.at[:, 0] + rbx
+    ey = y[:, 1:2] - data.at[:, 1] + rby
+    # d e / d phi = J R bt = (-rby, rbx)
+    lever = -ex * rby + ey * rbx
+    return ex, ey, rbx, rby, lever
+
+
+def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, iters: int = 30) -> tuple:
+    """Levenberg-Marquardt in (x, phi) from several starts at once: full Newton Hessian for the
+    paper cost (its residuals are far from zero at a noisy minimum), Gauss-Newton for ML."""
+    d2 = data.d**2
+    bb = np.sum(data.bt**2, 1)
+
+    def evaluate(y):
+        ex, ey, rbx, rby, lever = _residuals(data, y, s)
+        n2 = ex * ex + ey * ey
+        if s is None:
+            r = n2 - d2
+            J = np.stack([2 * ex, 2 * ey, 2 * lever], -1)
+            grad = 2.0 * np.einsum("kn,kni->ki", r, J)
+            H = 2.0 * np.einsum("kni,knj->kij", J, J)
+            # sum r_i * Hessian(r_i): 2I in x, 2 J R bt in (x, phi), 2|bt|^2 - 2 e.R bt in phi.
+            sr = np.sum(r, 1)
+            hxp = 2.0 * np.stack([np.sum(r * -rby, 1), np.sum(r * rbx, 1)], -1)
+            hpp = 2.0 * np.sum(r * (bb - (ex * rbx + ey * rby)), 1)
+            H[:, 0, 0] += 4.0 * sr
+            H[:, 1, 1] += 4.0 * sr
+            H[:, :2, 2] += 2.0 * hxp
+            H[:, 2, :2] += 2.0 * hxp
+            H[:, 2, 2] += 2.0 * hpp
+            return np.sum(r * r, 1), grad, H
+        nr = np.sqrt(n2)
+        r = (nr - data.d) / s
+        inv = 1.0 / (np.maximum(nr, 1e-300) * s)
+        J = np.stack([ex * inv, ey * inv, lever * inv], -1)
+        grad = 2.0 * np.einsum("kn,kni->ki", r, J)
+        H = 2.0 * np.einsum("kni,knj->kij", J, J)
+        return np.sum(r * r, 1), grad, H
+
+    f, grad, H = evaluate(y)
+    lam = np.full(len(y), 1e-6)
+    eye = np.eye(3)
+    for _ in range(iters):
+        scale = np.trace(H, axis1=1, axis2=2) / 3.0 + 1e-300
+        step = np.linalg.solve(H + (lam * scale)[:, None, None] * eye, -grad[..., None])[..., 0]
+        f2, g2, H2 = evaluate(y + step)
+        ok = f2 <= f
+        y = np.where(ok[:, None], y + step, y)
+        conv = ok & (np.abs(f - f2) <= 1e-15 * (f + 1e-300)) | (np.max(np.abs(step), 1) < 1e-13)
+        f = np.where(ok, f2, f)
+        grad = np.where(ok[:, None], g2, grad)
+        H = np.where(ok[:, None, None], H2, H)
+        lam = np.where(ok, np.maximum(lam * 0.1, 1e-15), lam * 10.0)
+        if np.all(conv):
+            break
+    y[:, 2] = _wrap(y[:, 2])
+    return y, f, H
+
+
+# --------------------------------------------------------------------------------------------
+# the global search
+# --------------------------------------------------------------------------------------------
+
+
+def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn, B: np.ndarray):
+    """Certified search over phi for the paper cost: h(phi) = sqrt(g(phi)) changes at most at
+    rate K(h) = 2 sqrt(sum w d^2 |bt|^2 + h sum sqrt(w) |bt|^2) (Cauchy-Schwarz on
+    dg/dphi = sum 2 w r_i dr_i/dphi with |dr_i/dphi| <= 2 |x - v_i| |bt_i| and
+    |x - v_i|^2 = d_i^2 + r_i at the inner minimizer; Danskin's theorem where the minimizer
+    jumps). A cell [phi_j, phi_j+1] cannot hold a value below
+    (h_j + h_j+1 - K Delta) / 2 with the dual lower bounds h and K from the upper bounds, so
+    cells above the best upper bound are discarded and the rest bisected. For the ML cost the
+    rate is the constant sqrt(sum |bt|^2 / sigma^2) and h comes from the refined inner ML
+    solution (exact inner values are not available, see :func:`relative_pose_from_ranges`).
+    """
+    if s is None:
+        lip0, lip1 = data.lip0, data.lip1
+
+        def rate(h):
+            return 2.0 * np.sqrt(lip0 + h * lip1)
+
+        def evaluate(phi):
+            lo, up, x = _inner(data, phi)
+            return lo, up, x
+    else:
+        # The bound holds for any origin of B's frame; the 1/sigma^2-weighted centroid
+        # makes it smallest.
+        wb = 1.0 / s**2
+        bc = B - wb @ B / wb.sum()
+        kml = float(np.sqrt(np.sum(np.sum(bc**2, 1) * wb)))
+
+        def rate(h):
+            return np.full_like(h, kml)
+
+        def evaluate(phi):
+            f, x = _inner_ml(data, phi, s)
+            return f, f, x
+
+    phis = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
+    lo, up, xs = evaluate(phis)
+    P, LO, UP, X = [phis], [lo], [up], [xs]
+    count = _GRID
+    # Cells: left and right sample indices and width (the grid is periodic).
+    cl = np.arange(_GRID)
+    cr = np.roll(cl, -1)
+    width = np.full(_GRID, _TWO_PI / _GRID)
+    lo_all, up_all = lo, up
+    best = float(up.min())
+    flat = False
+    parked = []
+    for level in range(_LEVELS + 1):
+        # Cells that may beat the best value are bisected; cells that can only come within the
+        # tie margin are kept unrefined (they only matter for the ambiguity test).
+        ul, ur = up_all[cl], up_all[cr]
+        k = np.maximum(rate(np.sqrt(ul)), rate(np.sqrt(ur)))
+        lb = 0.5 * (np.sqrt(lo_all[cl]) + np.sqrt(lo_all[cr]) - k * width)
+        refine = lb <= math.sqrt(best)
+        park = ~refine & (lb <= math.sqrt(best + margin_fn(best)))
+        parked.append(np.concatenate([cl[park], cr[park]]))
+        cl, cr, width = cl[refine], cr[refine], width[refine]
+        if level == _LEVELS or len(cl) == 0:
+            break
+        if len(cl) > _MAX_CELLS:
+            flat = True
+            break
+        half = 0.5 * width
+        mid = _wrap(np.concatenate(P)[cl] + half)
+        lo_m, up_m, x_m = evaluate(mid)
+        P.append(mid)
+        LO.append(lo_m)
+        UP.append(up_m)
+        X.append(x_m)
+        lo_all = np.concatenate([lo_all, lo_m])
+        up_all = np.concatenate([up_all, up_m])
+        best = min(best, float(up_m.min()))
+        im = count + np.arange(len(mid))
+        count += len(mid)
+        cl, cr = np.concatenate([cl, im]), np.concatenate([im, cr])
+        width = np.concatenate([half, half])
+    phi_all = np.concatenate(P)
+    x_all = np.concatenate(X)
+    ends = np.unique(np.concatenate([cl, cr] + parked))
+    # Starts: samples at the ends of surviving cells that are local minima along phi.
+    order = np.argsort(phi_all)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    us = up_all[order]
+    locmin = (us <= np.roll(us, 1)) & (us <= np.roll(us, -1))
+    idx = ends[locmin[rank[ends]]] if len(ends) else np.zeros(0, int)
+    if len(idx) == 0:
+        idx = np.array([int(np.argmin(up_all))])
+    if len(idx) > 64:
+        idx = idx[np.argsort(up_all[idx])[:64]]
+    starts = np.column_stack([x_all[idx], phi_all[idx]])
+    return starts, len(phi_all), flat
+
+
+def _to_original(data: _Data, y: np.ndarray) -> np.ndarray:
+    """(x, phi) in centred coordinates -> (p_x, p_y, phi): p = x + abar - R(phi) bbar."""
+    c, sn = np.cos(y[:, 2]), np.sin(y[:, 2])
+    bx, by = data.bbar
+    px = y[:, 0] + data.abar[0] - (c * bx - sn * by)
+    py = y[:, 1] + data.abar[1] - (sn * bx + c * by)
+    return np.column_stack([px, py, y[:, 2]])
+
+
+def _distinct(sol: np.ndarray, cost: np.ndarray, scale: float):
+    order = np.argsort(cost, kind="stable")
+    keep: list[int] = []
+    for o in order:
+        if all(
+            abs(float(_wrap(sol[o, 2] - sol[k, 2]))) > 1e-6
+            or np.max(np.abs(sol[o, :2] - sol[k, :2])) > 1e-6 * scale
+            for k in keep
+        ):
+            keep.append(int(o))
+    return np.array(keep, dtype=int)
+
+
+def relative_pose_from_ranges(
+    a,
+    b,
+    d,
+    sigma=None,
+    all_solutions: bool = False,
+    *,
+    ambiguity_threshold: float = 1.0,
+) -> RelativePoseResult:
+    """Relative pose (p, phi) of robot B's start frame in robot A's start frame from ranges and
+    both robots' odometry (Problem 2, Sec. VI and VIII-B).
+
+    Parameters
+    ----------
+    a : (n, 2) A's positions in A's start frame (odometry), metres.
+    b : (n, 2) B's positions in B's start frame (odometry), metres.
+    d : (n,) measured ranges between A and B at the same instants, metres.
+    sigma : None for the paper's cost (25); a scalar or (n,) range standard deviation for the
+        maximum-likelihood cost. With odometry noise, use the effective range standard
+        deviation ``sqrt(sigma_range^2 + sigma_odom_a^2 + sigma_odom_b^2)`` (per-axis odometry
+        variances; :func:`relpose_crlb` uses the same model).
+    all_solutions : return every distinct minimum found in ``solutions`` (n = 3: every exact
+        solution of the minimal case).
+    ambiguity_threshold : a second minimum whose cost exceeds the best by at most this many
+        noise variances (ML: chi-square units; paper cost: units of the estimated residual
+        variance ``cost / (n - 3)``) makes the result ``ambiguous``.
+
+    Method
+    ------
+    The paper minimizes (25) by SOS relaxation (17 s per solve). Here the problem is reduced
+    to one dimension: for a fixed heading phi, (25) is a squared-range trilateration in p whose
+    global minimum is a generalized trust-region problem solved exactly through its secular
+    equation (:func:`_inner`), with dual lower bounds. A branch and bound over phi with a
+    rigorous Lipschitz bound on ``sqrt(min_p cost)`` (:func:`_branch_and_bound`) discards every
+    heading cell that cannot beat the best value found, down to cells of 2 pi / 1024; every
+    surviving local minimum is polished by Levenberg-Marquardt with the exact Hessian in
+    (p, phi). The result is the global minimum of (25) up to that resolution (a basin narrower
+    than a final cell that does not contain the sampled minimum of its cell is the only way to
+    miss it). For the ML cost the same search runs on the ML values of the inner problem, taken
+    from a Gauss-Newton refinement of the exact weighted squared-range minimum (weights
+    1 / (4 sigma^2 d^2)); this is exact whenever that refinement reaches the inner (2-D)
+    minimum, which is checked against a dense reference search in ``benchmarks/``.
+
+    n = 3 is the minimal case, the three-agent problem of Sec. IV-C with the anchors a_i, radii
+    d_i and the rigid triangle b (chirality fixed, B's frame is not mirrored): every exact
+    solution comes from :func:`teamloc.estimators.landmarks.triangle_on_circles` (at most 6);
+    if there is none (inconsistent data) the search above returns the least-squares pose.
+
+    For n >= 4 the solution is unique generically (Corollary 1). Non-generic data are
+    ``ambiguous``: both robots on straight lines (the reflection in A's line gives a second
+    exact solution), equal displacements of both robots (a continuum: p on a circle; Fig. 3(b)),
+    a robot standing still (phi or the rotation about A unobservable).
+    """
+    A, B, D = _check(a, b, d)
+    n = len(D)
+    s = _check_sigma(sigma, n)
+    objective = "paper" if s is None else "ml"
+    scale = float(max(np.abs(A).max(), np.abs(B).max(), D.max(), 1e-12))
+    exact = None
+    if n == 3:
+        # Parametrise the largest range circle (a zero range would be a point, not a circle).
+        o = np.roll(np.arange(3), -int(np.argmax(D)))
+        if min(np.hypot(*(B[o[1]] - B[o[0]])), np.hypot(*(B[o[2]] - B[o[0]]))) > 1e-9 * scale:
+            sol = triangle_on_circles(A[o], D[o], B[o])
+            ok = sol.residual <= 1e-7 * scale
+            if np.any(ok):
+                exact = sol.poses[ok]
+    if exact is not None:
+        costs = np.array([relpose_cost(A, B, D, q[:2], q[2], s) for q in exact])
+        order = np.argsort(costs, kind="stable")
+        exact, costs = exact[order], costs[order]
+        best = exact[0]
+        return RelativePoseResult(
+            best[:2].copy(),
+            float(_wrap(best[2])),
+            float(costs[0]),
+            bool(len(exact) > 1),
+            exact if all_solutions else None,
+            costs if all_solutions else None,
+            objective,
+            _range_rms(A, B, D, best),
+            0,
+        )
+    # Squared-range weights: 1 for (25); for ML the first-order equivalent 1 / (4 s^2 d^2),
+    # used for the exact inner starting point of the ML search.
+    w = np.ones(n) if s is None else 1.0 / (4.0 * s**2 * np.maximum(D, 1e-3 * scale) ** 2)
+    data = _prepare(A, B, D, w)
+    dof = max(n - 3, 1)
+    atol = 1e-20 * n * scale**4 if s is None else 1e-20 * n
+
+    def margin(best: float) -> float:
+        var = best / dof if s is None else 1.0
+        return ambiguity_threshold * var + atol
+
+    starts, nev, flat = _branch_and_bound(data, s, margin, B)
+    y, f, H = _polish(data, starts, s)
+    sol = _to_original(data, y)
+    keep = _distinct(sol, f, scale)
+    sol, f, H = sol[keep], f[keep], H[keep]
+    tie = len(f) > 1 and f[1] <= f[0] + margin(float(f[0]))
+    # A flat direction of the cost at the minimum: phi scaled by the trajectory size.
+    lscale = float(np.sqrt(np.mean(np.sum(data.bt**2, 1)))) + 1e-300
+    Hs = H[0] * np.array([1.0, 1.0, 1.0 / lscale])[:, None] * np.array([1.0, 1.0, 1.0 / lscale])
+    ev = np.linalg.eigvalsh(0.5 * (Hs + Hs.T))
+    degenerate = ev[0] <= 1e-9 * max(ev[-1], 1e-300) or lscale < 1e-9 * scale
+    best = sol[0]
+    return RelativePoseResult(
+        best[:2].copy(),
+        float(best[2]),
+        float(f[0]),
+        bool(tie or degenerate or flat),
+        sol if all_solutions else None,
+        f if all_solutions else None,
+        objective,
+        _range_rms(A, B, D, best),
+        nev,
+    )
+
+
+def _range_rms(A, B, D, q) -> float:
+    c, sn = math.cos(q[2]), math.sin(q[2])
+    e = A - q[:2] - B @ np.array([[c, sn], [-sn, c]])
+    return float(np.sqrt(np.mean((np.hypot(e[:, 0], e[:, 1]) - D) ** 2)))
+
+
+# --------------------------------------------------------------------------------------------
+# baseline and bound
+# --------------------------------------------------------------------------------------------
+
+
+def linear_relative_pose(a, b, d) -> RelativePoseResult:
+    """Linear baseline in the style of Zhou and Roumeliotis (T-RO 2008): expanding
+    ``|a_i - p - R b_i|^2 = d_i^2`` gives equations linear in
+    ``z = (|p|^2, p, R^T p, cos phi, sin phi)``:
+
+        |p|^2 - 2 a_i.p + 2 b_i.(R^T p) - 2 cos(phi) a_i.b_i + 2 sin(phi) a_i x b_i
+            = d_i^2 - |a_i|^2 - |b_i|^2,
+
+    solved by least squares ignoring the constraints between the entries of z (n >= 7); with
+    n = 6 the one-dimensional null space is fixed by ``cos^2 + sin^2 = 1`` (the root with the
+    lower cost (25)). ``phi = atan2(sin, cos)``. ``cost`` is (25) at the estimate; ``ambiguous``
+    flags a rank-deficient system (e.g. straight-line motion); ``solutions`` holds the
+    candidate poses.
+    """
+    A, B, D = _check(a, b, d, min_n=6)
+    n = len(D)
+    M = np.column_stack(
+        [
+            np.ones(n),
+            -2 * A,
+            2 * B,
+            -2 * np.sum(A * B, 1),
+            2 * (A[:, 0] * B[:, 1] - A[:, 1] * B[:, 0]),
+        ]
+    )
+    rhs = D**2 - np.sum(A**2, 1) - np.sum(B**2, 1)
+    col = np.maximum(np.linalg.norm(M, axis=0), 1e-300)
+    Ms = M / col
+    U, sv, Vt = np.linalg.svd(Ms, full_matrices=True)
+    rank = int(np.sum(sv > 1e-10 * sv[0]))
+    z0 = Vt[:rank].T @ ((U[:, :rank].T @ rhs) / sv[:rank]) / col
+    cands = []
+    if rank == 7:
+        cands.append(z0)
+    else:
+        null = (Vt[rank:].T / col[:, None])[:, 0]
+        # (c0 + t nc)^2 + (s0 + t ns)^2 = 1
+        qa = null[5] ** 2 + null[6] ** 2
+        qb = 2 * (z0[5] * null[5] + z0[6] * null[6])
+        qc = z0[5] ** 2 + z0[6] ** 2 - 1.0
+        disc = qb * qb - 4 * qa * qc
+        if qa > 0 and disc >= 0:
+            for sgn in (1.0, -1.0):
+                cands.append(z0 + (-qb + sgn * math.sqrt(disc)) / (2 * qa) * null)
+        else:
+            cands.append(z0)
+    poses = np.array([[z[1], z[2], math.atan2(z[6], z[5])] for z in cands])
+    with np.errstate(over="ignore", invalid="ignore"):
+        # An ill-conditioned system can put the estimate far away; its cost is then inf.
+        costs = np.array([relpose_cost(A, B, D, q[:2], q[2]) for q in poses])
+    costs = np.where(np.isfinite(costs), costs, np.inf)
+    order = np.argsort(costs, kind="stable")
+    poses, costs = poses[order], costs[order]
+    best = poses[0]
+    with np.errstate(over="ignore", invalid="ignore"):
+        rms = _range_rms(A, B, D, best)
+    return RelativePoseResult(
+        best[:2].copy(),
+        float(_wrap(best[2])),
+        float(costs[0]),
+        bool(rank < 7 and (n > 6 or len(poses) > 1)),
+        poses,
+        costs,
+        "linear",
+        rms,
+        0,
+    )
+
+
+def relpose_crlb(a, b, p, phi, sigma_range, sigma_odometry=0.0) -> np.ndarray:
+    """Cramer-Rao bound (3, 3) on the covariance of an unbiased estimate of
+    ``(p_x, p_y, phi)`` for the true trajectories ``a``, ``b`` (n, 2) and pose.
+
+    Model: ``d_i = |a_i - p - R(phi) b_i| + noise`` with range noise ``sigma_range`` and
+    independent isotropic noise of standard deviation ``sigma_odometry`` per axis on every
+    reported position ``a_i`` and ``b_i`` (scalars or (n,); give 0 where a position is exact,
+    such as the start). Eliminating the unknown true positions (nuisance parameters, each seen
+    by one odometry reading) leaves the effective range variance
+    ``sigma_range^2 + 2 sigma_odometry^2``, because the range's gradient with respect to either
+    position is a unit vector. Correlated (integrated) odometry errors are not modelled.
+    Returns ``inf`` entries when the Fisher information is singular.
+    """
+    A = np.asarray(a, dtype=float)
+    B = np.asarray(b, dtype=float)
+    if A.ndim != 2 or A.shape[1] != 2 or B.shape != A.shape:
+        raise ValueError(f"a and b must have the same shape (n, 2), got {A.shape}, {B.shape}")
+    n = len(A)
+    sr = np.broadcast_to(np.asarray(sigma_range, dtype=float), (n,))
+    so = np.broadcast_to(np.asarray(sigma_odometry, dtype=float), (n,))
+    if np.any(sr < 0) or np.any(so < 0) or not np.all(np.isfinite(sr) & np.isfinite(so)):
+        raise ValueError("sigma_range and sigma_odometry must be finite and non-negative")
+    var = sr**2 + 2.0 * so**2
+    if np.any(var <= 0):
+        raise ValueError("every range needs a positive effective variance")
+    c, sn = math.cos(phi), math.sin(phi)
+    rb = B @ np.array([[c, sn], [-sn, c]])
+    e = A - np.asarray(p, dtype=float) - rb
+    u = e / np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-300)[:, None]
+    jrb = np.column_stack([-rb[:, 1], rb[:, 0]])
+    J = np.column_stack([-u, -np.sum(u * jrb, 1)])
+    F = (J / var[:, None]).T @ J
+    sv = np.linalg.svd(F, compute_uv=False)
+    if sv[-1] <= 1e-12 * sv[0]:
+        return np.full((3, 3), np.inf)
+    return np.linalg.inv(F)
