@@ -368,6 +368,10 @@ def cycle_distributed(
     if not np.isfinite(k) or k <= 0:
         raise ValueError(f"kappa must be positive and finite, got {kappa!r}")
 
+    r, m = C.shape
+    if r * m <= _DENSE_LIMIT**2:
+        # Below ~1e5 entries a dense matvec is cheaper than scipy.sparse's call overhead.
+        C, CT = C.toarray(), CT.toarray()
     psi = yy.copy()
     eps = wrap_angle(C @ psi)
     emax = [float(np.max(np.abs(eps), initial=0.0))]
@@ -382,7 +386,6 @@ def cycle_distributed(
             eps_hist.append(eps)
             psi_hist.append(psi.copy())
         it += 1
-    r, m = C.shape
     orient = absolute_orientations(n, e, wrap_angle(psi))
     return CycleDistributedResult(
         psi=wrap_angle(psi),
@@ -451,25 +454,24 @@ class SyncResult:
     init: str
 
 
-@dataclass(frozen=True)
-class _Grounded:
-    """A weighted graph Laplacian with one node per component fixed, factored once."""
-
-    free: np.ndarray
-    solve: Callable[[np.ndarray], np.ndarray]
+Solver = Callable[[np.ndarray], np.ndarray]
 
 
-def _grounded_laplacian(L: sp.csr_array, refs: np.ndarray) -> _Grounded:
+def _grounded_laplacian(L: sp.csr_array, refs: np.ndarray) -> Solver:
+    """Solver for a weighted Laplacian with the reference of every component fixed at 0
+    (returns 0 there), factored once."""
     n = L.shape[0]
     free = np.ones(n, dtype=bool)
     free[refs] = False
     idx = np.flatnonzero(free)
     if idx.size == 0:
-        return _Grounded(free, lambda rhs: np.zeros(n))
-    Lf = L[idx][:, idx].tocsc()
+        return lambda rhs: np.zeros(n)
     # Laplacians are SPD once grounded: symmetric ordering, no pivoting.
     lu = spla.splu(
-        Lf, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+        L[idx][:, idx].tocsc(),
+        permc_spec="MMD_AT_PLUS_A",
+        diag_pivot_thresh=0.0,
+        options={"SymmetricMode": True},
     )
 
     def solve(rhs: np.ndarray) -> np.ndarray:
@@ -477,7 +479,7 @@ def _grounded_laplacian(L: sp.csr_array, refs: np.ndarray) -> _Grounded:
         out[idx] = lu.solve(np.ascontiguousarray(rhs[idx]))
         return out
 
-    return _Grounded(free, solve)
+    return solve
 
 
 def _connection_matrix(n: int, e: np.ndarray, y: np.ndarray, w: np.ndarray) -> sp.csr_array:
@@ -499,7 +501,7 @@ def _chordal_mm(
     BTw: sp.csr_array,
     y: np.ndarray,
     w: np.ndarray,
-    lap: _Grounded,
+    solve: Solver,
     max_iters: int,
 ) -> tuple[np.ndarray, int]:
     """Majorize-minimize on the chordal cost ``f = sum 2 w (1 - cos r)``: its second derivative
@@ -509,7 +511,7 @@ def _chordal_mm(
     ``max(1 - cos r)``, a few iterations at practical noise, one factorization for all."""
     th = theta.copy()
     for it in range(1, max_iters + 1):
-        step = lap.solve(BTw @ np.sin(B @ th - y))
+        step = solve(BTw @ np.sin(B @ th - y))
         th -= step
         if np.max(np.abs(step), initial=0.0) < 1e-13:
             return th, it
@@ -600,7 +602,7 @@ def _project_44(
     B: sp.csr_array,
     BTw: sp.csr_array,
     y: np.ndarray,
-    lap: _Grounded,
+    solve: Solver,
     max_rounds: int = 50,
 ) -> tuple[np.ndarray, int]:
     """Exact least squares of (4.4) on the affine subspace selected by ``theta``.
@@ -618,7 +620,7 @@ def _project_44(
         z = np.rint((y_t - y) / (2 * np.pi)).astype(np.int64)
         if z_prev is not None and np.array_equal(z, z_prev):
             return th, rounds - 1
-        th = lap.solve(BTw @ y_t)
+        th = solve(BTw @ y_t)
         z_prev = z
     return th, max_rounds
 

@@ -206,7 +206,7 @@ def test_cycle_distributed_history_and_contraction():
     ev = np.linalg.eigvalsh(C @ C.T)
     rate = max(abs(1 - r.kappa * ev[0]), abs(1 - r.kappa * ev[-1]))
     # the sharpened Theorem 21: |eps(t+1)| <= max_i |1 - kappa lambda_i| |eps(t)|
-    assert np.all(norms[1:] <= rate * norms[:-1] + 1e-15)
+    assert np.all(norms[1:] <= rate * norms[:-1] + 1e-13)  # rounding floor of C psi
     assert np.allclose(r.cycle_error_max, np.abs(r.cycle_error_history).max(axis=1))
 
 
