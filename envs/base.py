@@ -192,11 +192,13 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self._unlogged_steps = 0
 
     def _overview_camera(self) -> mujoco.MjvCamera:
-        """A free camera looking down on the whole arena at 60 degrees."""
+        """A free camera looking down on the arena at 70 degrees from the -y side. From 1.3
+        arena widths away it stays horizontally inside the walls (1.3 cos 70 = 0.44 < 0.5), so
+        the near wall never hides the floor."""
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         cam.lookat[:] = (0.0, 0.0, 0.0)
         cam.distance = 1.3 * float(max(self.scenario.layout.size))
-        cam.elevation = -60.0
+        cam.elevation = -70.0
         cam.azimuth = 90.0
         return cam

@@ -66,21 +66,19 @@ def partner_position_crlb(
 ) -> float:
     """Cramer-Rao bound [m] (RMS) on robot 1's position ``p + R(phi) b_now`` in frame 0, from
     ranges of standard deviation ``sigma`` at odometry positions ``a``, ``b`` (T, 2), at the
-    relative pose ``theta = (px, py, phi)``. ``inf`` when the ranges do not fix all three
-    parameters (fewer than three, or a degenerate path)."""
-    rot = _rot(theta[2])
-    drot = _rot(theta[2] + np.pi / 2)  # d R(phi) / d phi
-    q = theta[:2] + b @ rot.T
-    diff = q - a
-    dist = np.linalg.norm(diff, axis=1, keepdims=True)
-    e = diff / np.maximum(dist, 1e-9)
-    grad = np.column_stack([e, np.einsum("ti,ti->t", e, b @ drot.T)])  # d d_t / d theta
-    fisher = grad.T @ grad / sigma**2
-    if len(a) < 3 or np.linalg.cond(fisher) > 1e12:
+    relative pose ``theta = (px, py, phi)``: the bound on ``(p, phi)`` of
+    :func:`teamloc.estimators.relpose.relpose_crlb` mapped through the Jacobian of that
+    position. ``inf`` when the ranges do not fix all three parameters (fewer than three, or a
+    degenerate path)."""
+    from teamloc.estimators.relpose import relpose_crlb
+
+    if len(a) < 3:
         return float("inf")
-    g = np.column_stack([np.eye(2), drot @ b_now])  # d q_now / d theta
-    cov = g @ np.linalg.solve(fisher, g.T)
-    return float(np.sqrt(max(np.trace(cov), 0.0)))
+    cov = relpose_crlb(a, b, theta[:2], theta[2], sigma)
+    if not np.all(np.isfinite(cov)):
+        return float("inf")
+    g = np.column_stack([np.eye(2), _rot(theta[2] + np.pi / 2) @ b_now])  # d q_now / d theta
+    return float(np.sqrt(max(np.trace(g @ cov @ g.T), 0.0)))
 
 
 class RelativePoseEnv(WorldEnv):
@@ -96,19 +94,25 @@ class RelativePoseEnv(WorldEnv):
     * ``"odometry"`` (2, 3) [m, m, rad]: dead-reckoned x, y, theta of robot 0 (row 0) and of
       robot 1 (row 1, as if communicated), each in its own start frame.
 
-    Reward (``reward=``), after every step from all the ticks of the episode so far:
+    Reward (``reward=``), after every step from the ranges of the episode so far:
 
     * ``"error"`` (default): minus the distance [m] between robot 1's current position as placed
-      by the estimate of :func:`teamloc.estimators.relpose.relative_pose_from_ranges` and as
-      placed by the true relative pose (so both the position and the heading error count);
-    * ``"crlb"``: minus the Cramer-Rao bound [m] on that position (estimator independent).
+      by the maximum-likelihood estimate of
+      :func:`teamloc.estimators.relpose.relative_pose_from_ranges` and as placed by the true
+      relative pose (so both the position and the heading error count). The estimator's cost
+      grows with the number of ranges (about 0.1 ms each here), so it sees at most
+      ``max_samples`` of them, evenly thinned over the episode (the newest always included);
+      ``None`` uses all.
+    * ``"crlb"``: minus the Cramer-Rao bound [m] on that position from all the ranges
+      (estimator independent; :func:`teamloc.estimators.relpose.relpose_crlb`).
 
-    Both are capped at the arena's diagonal, which is also the value while no estimate exists
-    (fewer than 3 ranges, estimator failure, or a path that leaves the pose undetermined).
+    Both are capped at the arena's diagonal, which is also the value while there is no
+    estimate (fewer than 3 ranges, estimator failure, or a path that leaves the pose
+    undetermined).
 
-    ``info``: ``time``, ``true_poses`` (2, 3), ``true_relative_pose`` (3,) ``(px, py, phi)``,
-    ``estimate`` (3,) (NaN until there is one, ``"error"`` reward only), ``error`` [m]
-    (``"error"``) or ``crlb`` [m] (``"crlb"``), ``collided`` / ``outside`` after a step.
+    ``info``: ``time``, ``true_poses`` (2, 3), ``true_relative_pose`` (3,) ``(px, py, phi)``;
+    after a step ``collided`` / ``outside``, and ``error`` [m] with ``estimate`` (3,) and
+    ``ambiguous`` (once there is an estimate) for the ``"error"`` reward, or ``crlb`` [m].
     """
 
     default_scenario = RELPOSE_SCENARIO
@@ -118,6 +122,7 @@ class RelativePoseEnv(WorldEnv):
         scenario: ScenarioLike | None = None,
         render_mode: str | None = None,
         reward: str = "error",
+        max_samples: int | None = 100,
         terminate_on_collision: bool = True,
         terminate_on_exit: bool = True,
         render_size: tuple[int, int] = (360, 480),
@@ -134,6 +139,7 @@ class RelativePoseEnv(WorldEnv):
         if not (sc.sensors.range.enabled and sc.sensors.odometry.enabled):
             raise ValueError("RelativePose-v0 needs the range sensor and wheel odometry enabled")
         self.reward_kind = reward
+        self.max_samples = max_samples
         self.cap = float(np.hypot(*sc.layout.size))
         self._sigma = max(sc.sensors.range.noise_std, 1e-3)
         self._range_high = np.float32(range_bound(sc))
@@ -197,24 +203,27 @@ class RelativePoseEnv(WorldEnv):
             bound = min(partner_position_crlb(truth, a, b, self._sigma, b_now), self.cap)
             self._stats = {"crlb": bound}
             return -bound
-        estimate = self._estimate(a, b, d)
-        error = self.cap
-        if np.all(np.isfinite(estimate)):
+        self._stats = {"error": self.cap}
+        res = self._estimate(a, b, d)
+        if res is not None:
+            estimate = np.array([*np.asarray(res.p, dtype=float), float(res.phi)])
             error = min(partner_position_error(estimate, truth, b_now), self.cap)
-        self._stats = {"estimate": estimate, "error": error}
-        return -error
+            self._stats = {"error": error, "estimate": estimate, "ambiguous": bool(res.ambiguous)}
+        return -self._stats["error"]
 
-    def _estimate(self, a: np.ndarray, b: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """``(px, py, phi)`` from the ranges so far, NaN while there is none."""
+    def _estimate(self, a: np.ndarray, b: np.ndarray, d: np.ndarray):
+        """The estimator's result on (a thinning of) the ranges so far; ``None`` without one."""
         from teamloc.estimators.relpose import relative_pose_from_ranges
 
         if len(d) < 3:
-            return np.full(3, np.nan)
+            return None
+        if self.max_samples is not None and len(d) > self.max_samples:
+            keep = np.unique(np.linspace(len(d) - 1, 0, self.max_samples).round().astype(int))
+            a, b, d = a[keep], b[keep], d[keep]
         try:
-            res = relative_pose_from_ranges(a, b, d, sigma=self._sigma)
-        except ValueError:  # degenerate data the estimator rejects
-            return np.full(3, np.nan)
-        return np.array([*np.asarray(res.p, dtype=float), float(res.phi)])
+            return relative_pose_from_ranges(a, b, d, sigma=self._sigma)
+        except ValueError:  # data the estimator rejects (e.g. degenerate)
+            return None
 
     def _info(self) -> dict[str, Any]:
         info = super()._info()

@@ -1,0 +1,47 @@
+"""The PettingZoo ParallelEnv view (optional extra)."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pettingzoo")
+
+from pettingzoo.test import parallel_api_test  # noqa: E402
+
+from teamloc.envs import TeamLocalizationEnv, parallel_env  # noqa: E402
+
+
+@pytest.mark.parametrize("scenario", ["small", "mixed"])
+def test_parallel_api(scenario, request):
+    env = parallel_env(scenario=request.getfixturevalue(scenario))
+    parallel_api_test(env, num_cycles=50)
+
+
+def test_agents_see_their_own_rows_and_command_their_own_robot(mixed):
+    par = parallel_env(scenario=mixed)
+    team = TeamLocalizationEnv(scenario=mixed)
+    obs, infos = par.reset(seed=4)
+    team_obs, _ = team.reset(seed=4)
+    names = par.possible_agents
+    assert names == ["epuck0", "epuck1", "epuck2", "quadrotor3", "quadrotor4"]
+    assert par.action_space("epuck0").shape == (2,) and par.action_space("quadrotor3").shape == (3,)
+    actions = {name: par.action_space(name).sample() for name in names}
+    obs, rewards, terms, truncs, infos = par.step(actions)
+    team_action = {
+        "wheels": np.stack([actions[n] for n in names[:3]]),
+        "quad_velocity": np.stack([actions[n] for n in names[3:]]),
+    }
+    team_obs, team_reward, *_ = team.step(team_action)
+    for i, name in enumerate(names):
+        for key, value in obs[name].items():
+            np.testing.assert_array_equal(value, team_obs[key][i], err_msg=f"{name} {key}")
+        assert rewards[name] == team_reward
+        assert infos[name]["true_pose"].shape == (3,)
+    assert set(obs) == set(rewards) == set(terms) == set(truncs) == set(names)
+
+
+def test_all_agents_leave_together_at_the_end(small):
+    par = parallel_env(scenario=small)
+    par.reset(seed=0)
+    for _ in range(20):
+        _, _, _, truncs, _ = par.step({a: par.action_space(a).sample() for a in par.agents})
+    assert all(truncs.values()) and par.agents == []
