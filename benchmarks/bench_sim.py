@@ -6,7 +6,9 @@
 3. rerun logging overhead relative to a run.
 4. One simulated hour with 20 robots at 20 Hz: recording memory and save time.
 
-Usage: python benchmarks/bench_sim.py [--quick]
+Times are CPU seconds of this process (``time.process_time``), medians of repeats.
+
+Usage: python benchmarks/bench_sim.py [--quick] [--only full sensing rerun dt hour]
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from teamloc.sim.world import World
 
@@ -40,11 +43,13 @@ def team_scenario(n_ground: int, n_air: int, duration: float, seed: int = 0) -> 
 
 
 def median_time(fn, repeats: int) -> float:
+    """Median CPU time of this process [s]: on a shared machine, time spent descheduled is
+    not the code's cost (wall-clock ratios swing with the load, CPU-time ratios much less)."""
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.process_time() - t0)
     return statistics.median(times)
 
 
@@ -93,11 +98,7 @@ def bench_sensing(repeats: int) -> None:
     world = World(team_scenario(20, 4, 5.0, seed=1))
     world.step(100)  # quadrotors airborne, robots spread
     s = world.sensors
-    ticks = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        s.measure(0, world.data)
-        ticks.append(time.perf_counter() - t0)
+    ticks = [median_time(lambda: s.measure(0, world.data), 1) for _ in range(repeats)]
     b, r, lb = s.measure(0, world.data)
     print(f"[sensing] 24 robots (552 ordered pairs) + 4 landmarks, median of {repeats}")
     print(
@@ -149,16 +150,101 @@ def bench_hour(duration: float) -> None:
     print(f"  rows: {rec.summary()}")
 
 
+def bench_physics_dt(dts: list[float]) -> None:
+    """Accuracy and cost against the physics time step: the largest accurate step."""
+    from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION
+    from teamloc.sim.analysis import odometry_errors
+
+    print("[physics_dt] accuracy and cost per simulated second (20 e-pucks + 4 quadrotors)")
+    print(
+        "  dt [s]   v err %   spin err %   DR pos err 10 s [mm]   DR head err [deg]   "
+        "hover err [mm]   max quad tilt [deg]   bare physics [ms per sim s]"
+    )
+    for dt in dts:
+        rate = {"physics_dt": dt, "control_rate": 50.0, "sensing_rate": 20.0}
+        one = {
+            **rate,
+            "seed": 1,
+            "duration": 3.0,
+            "arena": {"kind": "open", "size": [6, 6]},
+            "robots": [{"kind": "epuck", "poses": [[0, 0, 0]]}],
+        }
+        w = World(one)
+        w.command(wheels=np.array([[2.0, 5.0]]))
+        w.step(50)
+        p0, t0 = w.planar_poses()[0].copy(), w.time
+        yaws = [p0[2]]
+        for _ in range(50):
+            w.step(1)
+            yaws.append(w.planar_poses()[0, 2])
+        spin = (np.unwrap(yaws)[-1] - yaws[0]) / (w.time - t0)
+        spin_ref = 3.0 * EPUCK_WHEEL_RADIUS / EPUCK_WHEEL_SEPARATION
+        radius = 3.5 * EPUCK_WHEEL_RADIUS / spin_ref
+        v = spin * radius
+        path = {
+            **rate,
+            "seed": 1,
+            "duration": 10.0,
+            "arena": {"kind": "open"},
+            "robots": [
+                {
+                    "kind": "epuck",
+                    "poses": [[0, 0, 0]],
+                    "motion": "waypoints",
+                    "waypoints": [[0.5, 0.0], [0.5, 0.5], [0.0, 0.4]],
+                }
+            ],
+        }
+        rec = World(path).run()
+        pos, head = odometry_errors(rec)
+        air = {
+            **rate,
+            "seed": 2,
+            "duration": 20.0,
+            "arena": {"kind": "open"},
+            "robots": [
+                {
+                    "kind": "quadrotor",
+                    "poses": [[0.5, 0.2, 0.3]],
+                    "motion": "waypoints",
+                    "loop": False,
+                    "waypoints": [[0.5, 0.2], [1.0, 1.0, 1.5], [0.5, 0.2, 1.0]],
+                }
+            ],
+        }
+        rq = World(air).run()
+        settled = rq.times >= 16.0
+        hover = np.linalg.norm(rq.truth[settled, 0, :3] - [0.5, 0.2, 1.0], axis=1).max()
+        q = rq.truth[:, 0, 3:7]
+        tilt = np.rad2deg(np.arccos(np.clip(1 - 2 * (q[:, 1] ** 2 + q[:, 2] ** 2), -1, 1))).max()
+        team = World({**team_scenario(20, 4, 1.0), **rate})
+        steps = team.total_steps
+        cost = median_time(lambda t=team, k=steps: mujoco.mj_step(t.model, t.data, k), 3)
+        print(
+            f"  {dt:<8g} {100 * (v / (3.5 * EPUCK_WHEEL_RADIUS) - 1):+8.2f}   "
+            f"{100 * (spin / spin_ref - 1):+9.2f}   {1e3 * pos.max():18.1f}   "
+            f"{np.rad2deg(np.abs(head)).max():16.2f}   {1e3 * hover:14.1f}   "
+            f"{tilt:19.1f}   {1e3 * cost:14.1f}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     ap.add_argument("--skip-hour", action="store_true")
+    ap.add_argument("--only", choices=["full", "sensing", "rerun", "hour", "dt"], nargs="*")
     args = ap.parse_args()
     q = args.quick
-    bench_full_run(2.0 if q else 10.0, 1 if q else 3)
-    bench_sensing(20 if q else 200)
-    bench_rerun(2.0 if q else 20.0)
-    if not args.skip_hour:
+    only = set(args.only or ["full", "sensing", "rerun", "dt", "hour"])
+    if "full" in only:
+        bench_full_run(2.0 if q else 10.0, 1 if q else 3)
+    if "sensing" in only:
+        bench_sensing(20 if q else 200)
+    if "rerun" in only:
+        bench_rerun(2.0 if q else 20.0)
+    if "dt" in only:
+        bench_physics_dt([0.002, 0.005] if q else [0.001, 0.002, 0.0025, 0.005, 0.01])
+    if "hour" in only and not args.skip_hour:
         bench_hour(60.0 if q else 3600.0)
 
 

@@ -14,7 +14,12 @@ group  contents
 2      robot bodies: e-puck chassis, quadrotor hull (ray-cast)
 3      wheels and sliders (never ray-cast: a robot's own wheels must not block its rays)
 4      visual only (no collision)
+5      boundary walls (never ray-cast: a segment between two points inside the convex
+       arena cannot reach them, so casting against them is wasted work)
 ====== ===========================================================
+
+MuJoCo's renderers show groups 0-2 by default; enable 3-5 in ``mjvOption.geomgroup`` to see
+the visual details and the boundary.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from importlib import resources
 import mujoco
 import numpy as np
 
-GROUP_FLOOR, GROUP_STATIC, GROUP_BODY, GROUP_WHEELS, GROUP_VISUAL = range(5)
+GROUP_FLOOR, GROUP_STATIC, GROUP_BODY, GROUP_WHEELS, GROUP_VISUAL, GROUP_BOUNDARY = range(6)
 # Rays see static occluders and robot bodies only.
 RAY_GEOMGROUP = np.array([0, 1, 1, 0, 0, 0], dtype=np.uint8)
 
@@ -96,14 +101,14 @@ def _quat_yaw(yaw: float) -> list[float]:
     return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
 
 
-def _add_static_box(body, name, pos, size, yaw, rgba) -> None:
+def _add_static_box(body, name, pos, size, yaw, rgba, group=GROUP_STATIC) -> None:
     body.add_geom(
         name=name,
         type=mujoco.mjtGeom.mjGEOM_BOX,
         pos=list(pos),
         quat=_quat_yaw(yaw),
         size=list(size),
-        group=GROUP_STATIC,
+        group=group,
         contype=BIT_STATIC,
         conaffinity=BIT_BODY | BIT_AIR,
         rgba=rgba,
@@ -160,7 +165,15 @@ def build_scene(
                 (-sx / 2 - t, 0.0, t, sy / 2),
             ]
         ):
-            _add_static_box(world, f"boundary{k}", (cx, cy, h / 2), (hx, hy, h / 2), 0.0, grey)
+            _add_static_box(
+                world,
+                f"boundary{k}",
+                (cx, cy, h / 2),
+                (hx, hy, h / 2),
+                0.0,
+                grey,
+                group=GROUP_BOUNDARY,
+            )
     for k, (x0, y0, x1, y1) in enumerate(np.asarray(layout.walls, dtype=float)):
         length = float(np.hypot(x1 - x0, y1 - y0))
         _add_static_box(

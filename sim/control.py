@@ -134,11 +134,13 @@ class QuadController:
         c, s = np.cos(yaw_ref), np.sin(yaw_ref)
         b2 = np.column_stack([-b3[:, 2] * s, b3[:, 2] * c, b3[:, 0] * s - b3[:, 1] * c])
         b2 /= np.linalg.norm(b2, axis=1, keepdims=True)
-        b1 = np.column_stack([
-            b2[:, 1] * b3[:, 2] - b2[:, 2] * b3[:, 1],
-            b2[:, 2] * b3[:, 0] - b2[:, 0] * b3[:, 2],
-            b2[:, 0] * b3[:, 1] - b2[:, 1] * b3[:, 0],
-        ])
+        b1 = np.column_stack(
+            [
+                b2[:, 1] * b3[:, 2] - b2[:, 2] * b3[:, 1],
+                b2[:, 2] * b3[:, 0] - b2[:, 0] * b3[:, 2],
+                b2[:, 0] * b3[:, 1] - b2[:, 1] * b3[:, 0],
+            ]
+        )
         self.force = force
         self.r_des = np.stack([b1, b2, b3], axis=-1)
 

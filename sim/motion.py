@@ -67,10 +67,15 @@ class GroundMotion:
         for k, r in enumerate(self.robots):
             if r.motion == "waypoints":
                 self.goal[k] = r.waypoints[0, :2]
-        rnd = self.mode == "random_waypoints"
-        self.goal[rnd] = free_points(rng, layout, int(rnd.sum()), 0.12)
+        self.waypoint_mode = self.mode == "waypoints"
+        self.random_mode = self.mode == "random_waypoints"
+        self.formation_mode = self.mode == "formation"
+        self.static_mode = self.mode == "static"
+        self.offsets = np.array([r.offset for r in self.robots]).reshape(n, 2)
+        self.goal[self.random_mode] = free_points(rng, layout, int(self.random_mode.sum()), 0.12)
         self.progress_xy = self.start[:, :2].copy()
         self.progress_t = np.zeros(n)
+        self.final = np.full(n, np.nan)
 
     def goals(
         self, t: float, xy: np.ndarray, yaw: np.ndarray, leader_pose: np.ndarray
@@ -80,38 +85,39 @@ class GroundMotion:
         ``xy``/``yaw``: these robots' true planar state; ``leader_pose`` (n, 3): the true
         planar pose of each robot's formation leader (ignored for other modes).
         """
-        dist = np.hypot(*(self.goal - xy).T)
-        arrived = dist < ARRIVE_GROUND
-        for k in np.flatnonzero(arrived & (self.mode == "waypoints") & ~self.done):
-            wps = self.robots[k].waypoints
-            nxt = self.index[k] + 1
-            if nxt >= len(wps) and not self.robots[k].loop:
-                self.done[k] = True
-                continue
-            self.index[k] = nxt % len(wps)
-            self.goal[k] = wps[self.index[k], :2]
-        moved = np.hypot(*(xy - self.progress_xy).T) > 0.02
-        self.progress_xy[moved] = xy[moved]
-        self.progress_t[moved] = t
-        rnd = self.mode == "random_waypoints"
-        stuck = rnd & (t - self.progress_t > STUCK_WINDOW)
-        renew = (rnd & arrived) | stuck
-        if renew.any():
-            self.goal[renew] = free_points(self.rng, self.layout, int(renew.sum()), 0.12)
-            self.progress_t[stuck] = t
-        final = np.full(len(xy), np.nan)
-        form = self.mode == "formation"
+        d = self.goal - xy
+        arrived = np.einsum("ij,ij->i", d, d) < ARRIVE_GROUND**2
+        if self.waypoint_mode.any():
+            for k in np.flatnonzero(arrived & self.waypoint_mode & ~self.done):
+                wps = self.robots[k].waypoints
+                nxt = self.index[k] + 1
+                if nxt >= len(wps) and not self.robots[k].loop:
+                    self.done[k] = True
+                    continue
+                self.index[k] = nxt % len(wps)
+                self.goal[k] = wps[self.index[k], :2]
+        rnd = self.random_mode
+        if rnd.any():
+            m = xy - self.progress_xy
+            moved = np.einsum("ij,ij->i", m, m) > 0.02**2
+            self.progress_xy[moved] = xy[moved]
+            self.progress_t[moved] = t
+            stuck = rnd & (t - self.progress_t > STUCK_WINDOW)
+            renew = (rnd & arrived) | stuck
+            if renew.any():
+                self.goal[renew] = free_points(self.rng, self.layout, int(renew.sum()), 0.12)
+                self.progress_t[stuck] = t
+        form = self.formation_mode
         if form.any():
-            off = np.array([self.robots[k].offset for k in np.flatnonzero(form)])
+            off = self.offsets[form]
             lx, ly, lyaw = leader_pose[form].T
             c, s = np.cos(lyaw), np.sin(lyaw)
-            self.goal[form] = np.column_stack(
-                [lx + c * off[:, 0] - s * off[:, 1], ly + s * off[:, 0] + c * off[:, 1]]
-            )
-            final[form] = lyaw
-        static = self.mode == "static"
-        self.goal[static] = xy[static]
-        return self.goal, final
+            self.goal[form, 0] = lx + c * off[:, 0] - s * off[:, 1]
+            self.goal[form, 1] = ly + s * off[:, 0] + c * off[:, 1]
+            self.final[form] = lyaw
+        if self.static_mode.any():
+            self.goal[self.static_mode] = xy[self.static_mode]
+        return self.goal, self.final
 
 
 class AirMotion:
@@ -148,7 +154,7 @@ class AirMotion:
         """Advance the carrots by one control period; returns (pos_ref, vel_ref, yaw_ref)."""
         climbing = self.armed & ~self.airborne
         reached = climbing & (np.abs(pos[:, 2] - self.altitude) < ARRIVE_AIR)
-        for k in np.flatnonzero(reached):
+        for k in np.flatnonzero(reached) if climbing.any() else ():
             self.airborne[k] = True
             if self.mode[k] == "waypoints":
                 self.target[k] = self._waypoint(k)

@@ -59,6 +59,13 @@ class TeamIndex:
         self.qvel = np.array([j.dofadr[0] for j in jnt])
         self.ground = np.flatnonzero(self.kinds == "epuck")
         self.air = np.flatnonzero(self.kinds == "quadrotor")
+        # Index arrays into qpos/qvel, built once (the hot paths only gather).
+        self.pose_idx = self.qpos[:, None] + np.arange(7)  # x y z qw qx qy qz
+        self.air_pos_idx = self.qpos[self.air][:, None] + np.arange(3)
+        self.air_quat_idx = self.qpos[self.air][:, None] + np.arange(3, 7)
+        self.air_vel_idx = self.qvel[self.air][:, None] + np.arange(3)  # world frame
+        self.air_omega_idx = self.qvel[self.air][:, None] + np.arange(3, 6)  # body frame
+        self.air_body = self.body[self.air]
         g = [names[i] for i in self.ground]
         self.wheel_qpos = np.array(
             [[model.joint(f"{n}/{s}").qposadr[0] for s in ("left", "right")] for n in g],
@@ -339,16 +346,16 @@ class QuadOdometry:
         if dt <= 0:
             return
         team = self.team
-        q = data.qpos[team.qpos[team.air][:, None] + np.arange(3, 7)]
+        q = data.qpos[team.air_quat_idx]
         yaw = np.arctan2(
             2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)
         )
-        v = data.qvel[team.qvel[team.air][:, None] + np.arange(3)]
+        v = data.qvel[team.air_vel_idx]
         c, s = np.cos(yaw), np.sin(yaw)
         level = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]])
         # Yaw rate about world z from the body angular velocity (z row of R times ω_body).
-        w_body = data.qvel[team.qvel[team.air][:, None] + np.arange(3, 6)]
-        rot = data.xmat[team.body[team.air]].reshape(-1, 3, 3)
+        w_body = data.qvel[team.air_omega_idx]
+        rot = data.xmat[team.air_body].reshape(-1, 3, 3)
         yaw_rate = np.einsum("qj,qj->q", rot[:, 2, :], w_body)
         n = len(yaw)
         self.bias += self.walk * np.sqrt(dt) * self.rng.standard_normal((n, 3))

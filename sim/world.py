@@ -124,7 +124,7 @@ class World:
 
     def poses(self) -> np.ndarray:
         """(N, 7) world poses x y z qw qx qy qz of the robots' body frames."""
-        return self.data.qpos[self.team.qpos[:, None] + np.arange(7)]
+        return self.data.qpos[self.team.pose_idx]
 
     def planar_poses(self) -> np.ndarray:
         """(N, 3) x, y, yaw."""
@@ -192,8 +192,8 @@ class World:
                 cmd = go_to_goal(mine[:, :2], mine[:, 2], goal, self.ground.speed, final)
             d.ctrl[team.wheel_act] = cmd
         if len(team.air):
-            pos = d.qpos[team.qpos[team.air][:, None] + np.arange(3)]
-            vel = d.qvel[team.qvel[team.air][:, None] + np.arange(3)]
+            pos = d.qpos[team.air_pos_idx]
+            vel = d.qvel[team.air_vel_idx]
             if self._air_override is not None:
                 ref, vref, yaw = self._air_override
             else:
@@ -202,8 +202,8 @@ class World:
 
     def _attitude(self) -> None:
         d, team = self.data, self.team
-        rot = d.xmat[team.body[team.air]].reshape(-1, 3, 3)
-        omega = d.qvel[team.qvel[team.air][:, None] + np.arange(3, 6)]
+        rot = d.xmat[team.air_body].reshape(-1, 3, 3)
+        omega = d.qvel[team.air_omega_idx]
         d.ctrl[team.motor_act] = self.quad.attitude_step(rot, omega)
 
     def _advance_to(self, target: int) -> None:
