@@ -308,6 +308,7 @@ def fig5_trial(
         "n_edges": len(i),
         "n_components": 0,
         "largest_component": 0,
+        "n_nontrivial": 0,
         "n_degenerate": 0,
     }
     if len(i) == 0:
