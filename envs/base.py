@@ -19,6 +19,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from teamloc.sim.geometry import yaw_of
 from teamloc.sim.scenario import Scenario, load_scenario
 from teamloc.sim.world import World
 
@@ -94,6 +95,8 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self._floor = model.geom("floor").id
         self._geom_robot = self.world.team.geom_robot
         self._half = np.asarray(self.scenario.layout.size, dtype=float) / 2
+        # The arena's box (floor extent, a little below the floor up to the arena's height).
+        self._box = np.array([[*-self._half, -0.05], [*self._half, self.scenario.layout.height]])
         self._renderer: mujoco.Renderer | None = None
         self._camera = self._overview_camera()
         self._episode = 0
@@ -111,6 +114,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.world.reset(seed=int(self.np_random.integers(2**63 - 1)))
         self.world.step(0)  # sense tick 0: the first observation
         self.steps = 0
+        self._truth = self.world.poses()
         self._episode_reset()
         return self._observation(), self._info()
 
@@ -119,6 +123,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.world.step()
         self.steps += 1
         self._unlogged_steps += 1
+        self._truth = self.world.poses()
         obs = self._observation()
         reward = self._reward()
         collided, outside = self._failures()
@@ -163,21 +168,21 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     def _info(self) -> dict[str, Any]:
         """Ground truth for analysis (never part of the observation)."""
-        return {"time": self.world.time, "true_poses": self.world.planar_poses()}
+        p = self._truth
+        planar = np.column_stack([p[:, 0], p[:, 1], yaw_of(p[:, 3:7])])
+        return {"time": self.world.time, "true_poses": planar}
 
     # --- helpers ---------------------------------------------------------------------------
     def _failures(self) -> tuple[np.ndarray, np.ndarray]:
         """(N,) robots in a contact other than with the floor; (N,) robots outside the arena."""
-        d, n = self.world.data, self.world.team.n
-        collided = np.zeros(n, dtype=bool)
+        d = self.world.data
+        collided = np.zeros(self.world.team.n, dtype=bool)
         if d.ncon:
             g = d.contact.geom[: d.ncon]
-            hit = g[(g[:, 0] != self._floor) & (g[:, 1] != self._floor)].ravel()
-            who = self._geom_robot[hit]
+            who = self._geom_robot[g[(g != self._floor).all(axis=1)]]
             collided[who[who >= 0]] = True
-        p = self.world.poses()
-        outside = np.any(np.abs(p[:, :2]) > self._half, axis=1)
-        outside |= (p[:, 2] < -0.05) | (p[:, 2] > self.scenario.layout.height)
+        xyz = self._truth[:, :3]
+        outside = ((xyz < self._box[0]) | (xyz > self._box[1])).any(axis=1)
         return collided, outside
 
     def _flush_rerun(self) -> None:

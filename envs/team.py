@@ -26,6 +26,7 @@ from gymnasium import spaces
 from teamloc.envs import rewards
 from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound, range_bound
 from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED
+from teamloc.sim.geometry import yaw_of
 from teamloc.sim.scenario import MAX_SPEED
 
 REWARDS = ("cycles", "rigid", "orientation")
@@ -169,7 +170,7 @@ class TeamLocalizationEnv(WorldEnv):
         if len(self._air):
             velocity = np.clip(np.asarray(action["quad_velocity"], dtype=float), -1.0, 1.0)
             velocity = velocity * QUAD_MAX_SPEED
-            pos = self.world.poses()[self._air, :3]
+            pos = self._truth[self._air, :3]
             lo = np.array([*(-self._half + QUAD_MARGIN), QUAD_MARGIN])
             hi = np.array([*(self._half - QUAD_MARGIN), self.scenario.layout.height - QUAD_MARGIN])
             sp = self._set_point + velocity * self.dt
@@ -189,43 +190,43 @@ class TeamLocalizationEnv(WorldEnv):
     def _observation(self) -> dict[str, np.ndarray]:
         n, n_lm = self.n, self.n_landmarks
         bearings, ranges, landmarks = self.world.last_measurement
+        # One fresh buffer per dtype and shape (observations are never reused across steps).
+        angles = np.zeros((3, n, n), np.float32)  # azimuth, elevation, range
+        masks = np.zeros((2, n, n), np.int8)  # bearing, range
         i, j = bearings["observer"], bearings["target"]
-        az = np.zeros((n, n), np.float32)
-        el = np.zeros((n, n), np.float32)
-        bmask = np.zeros((n, n), np.int8)
-        az[i, j], el[i, j], bmask[i, j] = bearings["azimuth"], bearings["elevation"], 1
+        angles[0, i, j] = bearings["azimuth"]
+        angles[1, i, j] = bearings["elevation"]
+        masks[0, i, j] = 1
         a, b = ranges["i"], ranges["j"]
-        rng = np.zeros((n, n), np.float32)
-        rmask = np.zeros((n, n), np.int8)
         r = np.clip(ranges["range"], 0.0, self._range_high)
-        rng[a, b] = rng[b, a] = r
-        rmask[a, b] = rmask[b, a] = 1
+        angles[2, a, b] = angles[2, b, a] = r
+        masks[1, a, b] = masks[1, b, a] = 1
         obs = {
-            "azimuth": az,
-            "elevation": el,
-            "bearing_mask": bmask,
-            "range": rng,
-            "range_mask": rmask,
+            "azimuth": angles[0],
+            "elevation": angles[1],
+            "bearing_mask": masks[0],
+            "range": angles[2],
+            "range_mask": masks[1],
         }
         if n_lm:
             o, lm = landmarks["observer"], landmarks["landmark"]
-            laz = np.zeros((n, n_lm), np.float32)
-            lel = np.zeros((n, n_lm), np.float32)
+            lang = np.zeros((2, n, n_lm), np.float32)
             lmask = np.zeros((n, n_lm), np.int8)
-            laz[o, lm], lel[o, lm], lmask[o, lm] = landmarks["azimuth"], landmarks["elevation"], 1
-            obs.update(landmark_azimuth=laz, landmark_elevation=lel, landmark_mask=lmask)
+            lang[0, o, lm] = landmarks["azimuth"]
+            lang[1, o, lm] = landmarks["elevation"]
+            lmask[o, lm] = 1
+            obs.update(landmark_azimuth=lang[0], landmark_elevation=lang[1], landmark_mask=lmask)
         odo = np.zeros((n, 4), np.float32)
         if self._wheel_odo and len(self._ground):
             odo[self._ground[:, None], [0, 1, 3]] = self.world.wheels.pose
         if self._quad_odo and len(self._air):
             odo[self._air] = self.world.quad_odo.pose
-        obs["odometry"] = np.clip(odo, -self._odo_high, self._odo_high)
-        self._last_bearing_mask = bmask
+        obs["odometry"] = np.clip(odo, -self._odo_high, self._odo_high, out=odo)
+        self._edges = rewards.mutual_edges(masks[0].astype(bool))
         return obs
 
     def _reward(self) -> float:
-        n = self.n
-        edges = rewards.mutual_edges(self._last_bearing_mask)
+        n, edges = self.n, self._edges
         components = rewards.connected_component_count(n, edges)
         cycles = len(edges) - n + components
         self._stats = {"cycles": cycles, "components": components}
@@ -241,7 +242,7 @@ class TeamLocalizationEnv(WorldEnv):
             edges,
             az[edges[:, 0], edges[:, 1]],
             az[edges[:, 1], edges[:, 0]],
-            self.world.planar_poses()[:, 2],
+            yaw_of(self._truth[:, 3:7]),
         )
         self._stats["orientation_error"] = err
         return -rms
@@ -250,7 +251,7 @@ class TeamLocalizationEnv(WorldEnv):
         info = super()._info()
         if self.steps == 0:
             # Reset: the graph statistics of tick 0 (no reward is computed at reset).
-            edges = rewards.mutual_edges(self._last_bearing_mask)
+            edges = self._edges
             components = rewards.connected_component_count(self.n, edges)
             self._stats = {"cycles": len(edges) - self.n + components, "components": components}
         info.update(self._stats)
