@@ -1,0 +1,149 @@
+"""Throughput of ``teamloc/TeamLocalization-v0`` (10 e-pucks, 20 Hz control and sensing, no
+rendering, localizability reward) on one core, and of an ``AsyncVectorEnv`` with 2 workers.
+
+Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async vector env
+>= 1.6x the single env's throughput. The machine is shared and noisy, so each figure is the
+median of several repeats, the single env and the vector env alternating; the ratio is the
+median of the per-repeat ratios. Also printed: where a single env step's time goes (physics,
+sensing, the rest of the World, the env), timed on the same world.
+
+    .venv/bin/python benchmarks/bench_envs.py [--steps 400] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import teamloc.envs  # noqa: F401  (registers the ids)
+
+ENV_ID = "teamloc/TeamLocalization-v0"
+ASYNC_ID = "teamloc.envs:teamloc/TeamLocalization-v0"  # importable in fresh workers
+
+
+def make_async() -> gym.Env:
+    return gym.make(ASYNC_ID)
+
+
+def actions(space: gym.Space, n: int, seed: int = 0) -> list:
+    space.seed(seed)
+    return [space.sample() for _ in range(n)]
+
+
+def run_single(env: gym.Env, acts: list) -> float:
+    """Env steps per second over ``len(acts)`` steps (resets when an episode ends)."""
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for a in acts:
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    return len(acts) / (time.perf_counter() - t0)
+
+
+def run_vector(venv: gym.vector.VectorEnv, acts: list) -> float:
+    """Env steps per second (all workers together; autoreset as configured)."""
+    venv.reset(seed=0)
+    t0 = time.perf_counter()
+    for a in acts:
+        venv.step(a)
+    return venv.num_envs * len(acts) / (time.perf_counter() - t0)
+
+
+def breakdown(steps: int) -> dict[str, float]:
+    """Median microseconds per env step of its parts, on one env's world."""
+    env = gym.make(ENV_ID).unwrapped
+    env.reset(seed=0)
+    world = env.world
+    acts = actions(env.action_space, steps, seed=1)
+    parts: dict[str, list[float]] = {"env step": [], "World.step": [], "mj_step": [], "sensing": []}
+    for a in acts:
+        t0 = time.perf_counter()
+        env.step(a)
+        t1 = time.perf_counter()
+        parts["env step"].append(t1 - t0)
+    # The World's pieces, on the same state: a whole World.step, the physics steps of one
+    # control period, and one sensing tick.
+    for a in acts:
+        env._apply_action(a)
+        t0 = time.perf_counter()
+        world.step()
+        t1 = time.perf_counter()
+        mujoco.mj_step(world.model, world.data, world.steps_per_control)
+        t2 = time.perf_counter()
+        world.sensors.measure(0, world.data)
+        t3 = time.perf_counter()
+        parts["World.step"].append(t1 - t0)
+        parts["mj_step"].append(t2 - t1)
+        parts["sensing"].append(t3 - t2)
+        if world.done:
+            world.reset(seed=0)
+    return {k: 1e6 * float(np.median(v)) for k, v in parts.items()}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=400, help="steps per repeat (one episode)")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+
+    all_cpus = os.sched_getaffinity(0)
+    one_cpu = {min(all_cpus)}
+    single = gym.make(ENV_ID)
+    sc = single.unwrapped.scenario
+    print(
+        f"{ENV_ID}: {len(sc.robots)} robots, control {sc.control_rate:g} Hz, sensing "
+        f"{sc.sensing_rate:g} Hz, physics_dt {sc.physics_dt:g} s "
+        f"({single.unwrapped.world.steps_per_control} MuJoCo steps per env step), "
+        f"reward {single.unwrapped.reward_kind}; {len(all_cpus)} CPUs"
+    )
+    acts = actions(single.action_space, args.steps)
+    venv = gym.vector.AsyncVectorEnv([make_async, make_async], context="spawn")
+    vacts = actions(venv.action_space, args.steps)
+    run_single(single, acts[:20])  # warm up (first-step checks, caches)
+    run_vector(venv, vacts[:20])
+
+    single_sps, vector_sps, ratios = [], [], []
+    for _ in range(args.repeats):
+        os.sched_setaffinity(0, one_cpu)
+        s = run_single(single, acts)
+        os.sched_setaffinity(0, all_cpus)
+        v = run_vector(venv, vacts)
+        single_sps.append(s)
+        vector_sps.append(v)
+        ratios.append(v / s)
+    venv.close()
+    os.sched_setaffinity(0, one_cpu)
+    parts = breakdown(args.steps)
+    os.sched_setaffinity(0, all_cpus)
+
+    s_med, v_med, r_med = (float(np.median(x)) for x in (single_sps, vector_sps, ratios))
+    print(
+        f"single env, one core: median {s_med:.0f} env steps/s "
+        f"(repeats: {', '.join(f'{x:.0f}' for x in single_sps)}); target >= 1000: "
+        f"{'met' if s_med >= 1000 else 'NOT met'}"
+    )
+    print(
+        f"AsyncVectorEnv, 2 workers: median {v_med:.0f} env steps/s "
+        f"(repeats: {', '.join(f'{x:.0f}' for x in vector_sps)})"
+    )
+    print(
+        f"async / single: median {r_med:.2f}x (repeats: {', '.join(f'{x:.2f}' for x in ratios)}); "
+        f"target >= 1.6x: {'met' if r_med >= 1.6 else 'NOT met'}"
+    )
+    env_us = parts["env step"]
+    rest = parts["World.step"] - parts["mj_step"] - parts["sensing"]
+    print(
+        f"one env step, median us: total {env_us:.0f} = World.step {parts['World.step']:.0f} "
+        f"(physics {parts['mj_step']:.0f}, sensing {parts['sensing']:.0f}, rest {rest:.0f}) "
+        f"+ env {env_us - parts['World.step']:.0f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
