@@ -279,12 +279,13 @@ def _fig43_trial(seed: int, n: int, sigma: float, radius: float) -> Row:
     }
 
 
+# column, label, marker, face colour, marker size (nested sizes keep coinciding series visible)
 _FIG43_SERIES = [
-    ("mse_meas", "measurements |y - θ|²", "o", "none"),
-    ("mse_cd", "(4.7), fundamental cycles", "o", None),
-    ("mse_cd_min", "(4.7), minimum cycle basis", "s", None),
-    ("mse_sync", "synchronize (certified LS)", "x", None),
-    ("mse_crlb", "CRLB σ_y² (n-1)/m", "_", None),
+    ("mse_meas", "measurements |y - θ|²", "o", "none", 6),
+    ("mse_cd", "(4.7), fundamental cycles", "o", None, 9),
+    ("mse_cd_min", "(4.7), minimum cycle basis", "s", None, 5),
+    ("mse_sync", "synchronize (certified LS)", "x", None, 6),
+    ("mse_crlb", "CRLB σ_y² (n-1)/m", "_", None, 0),
 ]
 
 
@@ -348,12 +349,12 @@ def _fig43_report(rows: list[Row], out_dir: Path) -> list[Path]:
     for ax, sig in zip(axes[0], sigmas, strict=True):
         part = [s for s in summary if s["sigma"] == sig]
         x = np.array([s["n_cycles"] for s in part])
-        for key, label, marker, face in _FIG43_SERIES:
+        for key, label, marker, face, size in _FIG43_SERIES:
             yv = np.array([s[key] for s in part])
             if key == "mse_crlb":
                 ax.plot(x, yv, "-", color="k", lw=1, label=label)
             else:
-                ax.plot(x, yv, marker, ls="", mfc=face, label=label)
+                ax.plot(x, yv, marker, ls="", mfc=face, ms=size, label=label)
         ax.set_xlabel("number of independent cycles m - n + 1")
         ax.set_ylabel("mean squared error per edge [rad²]")
         ax.set_title(f"Fig. 4.3: MSE, σ² = {sig**2:g} per azimuth")
