@@ -18,7 +18,7 @@ _EPILOG = """\
 examples:
   teamloc experiment list
   teamloc experiment run kennedy_table1 --trials 20 --workers 4 --out runs/k1
-  teamloc experiment run kennedy_table1 --set noise=0.01,0.05 --out runs/k2
+  teamloc experiment run kennedy_table1 --set noise=U1,N0.1 --set visibility=2,walls --out runs/k2
   teamloc experiment run kennedy_table1 --engine ray --ray-address auto --out runs/k3
   teamloc experiment report runs/k1
 
@@ -61,7 +61,7 @@ def _add_commands(parser: argparse.ArgumentParser) -> None:
         "run",
         help="run (or resume) a sweep into a folder",
         description="Run every trial of an experiment's grid, streaming results to "
-        "OUT/results.jsonl. Rerunning with the same settings and --out resumes: finished "
+        "DIR/results.jsonl. Rerunning with the same settings and --out resumes: finished "
         "trials are kept. Failed trials are recorded and the run goes on (exit code 0).",
     )
     p.add_argument("name", help="experiment name (see `list`)")
