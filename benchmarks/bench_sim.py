@@ -129,25 +129,34 @@ def bench_rerun(duration: float) -> None:
 
 
 def bench_hour(duration: float) -> None:
-    sc = team_scenario(20, 0, duration, seed=3)
-    world = World(sc)
-    t0 = time.perf_counter()
-    rec = world.run()
-    t_run = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as tmp:
+    """A long run in each storage precision: memory of the recording and save time."""
+    for precision in ("float32", "float64"):
+        sc = {**team_scenario(20, 0, duration, seed=3), "recording": {"precision": precision}}
+        world = World(sc)
         t0 = time.perf_counter()
-        path = rec.save(tmp)
-        t_save = time.perf_counter() - t0
-        size = path.stat().st_size
-    print(
-        f"[long run] {duration:g} s simulated with 20 e-pucks at 20 Hz: run {t_run:.1f} s "
-        f"({duration / t_run:.1f}x real time)"
-    )
-    print(
-        f"  recording memory {rec.nbytes / 1e6:.1f} MB (target <= 500 MB), "
-        f"save {t_save:.2f} s (target <= 10 s), file {size / 1e6:.1f} MB"
-    )
-    print(f"  rows: {rec.summary()}")
+        rec = world.run()
+        t_run = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            path = rec.save(tmp)
+            t_save = time.perf_counter() - t0
+            size = path.stat().st_size
+        print(
+            f"[long run] {duration:g} s simulated with 20 e-pucks at 20 Hz, {precision}: "
+            f"run {t_run:.1f} s ({duration / t_run:.1f}x real time)"
+        )
+        print(
+            f"  recording memory {rec.nbytes / 1e6:.1f} MB (target <= 500 MB for 1 h), "
+            f"save {t_save:.2f} s (target <= 10 s), file {size / 1e6:.1f} MB"
+        )
+        s = rec.summary()
+        print(
+            "  rows: "
+            + ", ".join(
+                f"{k} {s[k]}"
+                for k in ("ticks", "bearings", "ranges", "landmark_bearings", "odometry")
+            )
+        )
 
 
 def bench_physics_dt(dts: list[float]) -> None:

@@ -18,6 +18,11 @@ Conventions (see DESIGN.md):
 
 Storage: one uncompressed ``.npz`` file (``recording.npz``), no pickles. ``config`` and
 ``meta`` are stored as JSON text. ``save``/``load`` round-trip exactly.
+
+Precision: by default every floating-point field is float64. A recording may instead hold
+``truth`` and all stream floats in float32 (``precision = "float32"`` in a scenario's
+``[recording]`` table) to halve the memory of long runs; ``times`` stay float64. One
+recording uses one precision throughout, the one of ``truth``.
 """
 
 from __future__ import annotations
@@ -63,8 +68,8 @@ ODOMETRY_DTYPE = np.dtype(
     [
         ("tick", np.int32),
         ("robot", np.int16),
-        ("left_ticks", np.int64),
-        ("right_ticks", np.int64),
+        ("left_ticks", np.int32),
+        ("right_ticks", np.int32),
         ("x", np.float64),
         ("y", np.float64),
         ("theta", np.float64),
@@ -81,6 +86,13 @@ QUAD_ODOMETRY_DTYPE = np.dtype(
     ]
 )
 
+PRECISIONS = ("float64", "float32")
+
+
+def _with_floats(dtype: np.dtype, float_type: type) -> np.dtype:
+    return np.dtype([(n, float_type if dtype[n].kind == "f" else dtype[n]) for n in dtype.names])
+
+
 _STREAMS: dict[str, np.dtype] = {
     "bearings": BEARING_DTYPE,
     "ranges": RANGE_DTYPE,
@@ -92,9 +104,18 @@ _STREAMS: dict[str, np.dtype] = {
 KINDS = ("epuck", "quadrotor")
 
 
-def empty_stream(name: str) -> np.ndarray:
+def stream_dtype(name: str, precision: str = "float64") -> np.dtype:
+    """The record dtype of a stream; ``precision="float32"`` stores its floating-point fields
+    in single precision (long runs: half the memory, ~7 significant digits)."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    base = _STREAMS[name]
+    return base if precision == "float64" else _with_floats(base, np.float32)
+
+
+def empty_stream(name: str, precision: str = "float64") -> np.ndarray:
     """An empty record array of the named stream's dtype."""
-    return np.zeros(0, dtype=_STREAMS[name])
+    return np.zeros(0, dtype=stream_dtype(name, precision))
 
 
 @dataclass(eq=False)
@@ -140,7 +161,10 @@ class Recording:
     def __post_init__(self) -> None:
         self.times = np.asarray(self.times, dtype=np.float64)
         self.kinds = np.asarray(self.kinds, dtype="<U16")
-        self.truth = np.asarray(self.truth, dtype=np.float64)
+        self.truth = np.asarray(self.truth)
+        if self.truth.dtype not in (np.float64, np.float32):
+            self.truth = self.truth.astype(np.float64)
+        precision = str(self.truth.dtype)
         self.landmarks = np.asarray(self.landmarks, dtype=np.float64).reshape(-1, 3)
         n = len(self.kinds)
         if self.names is None:
@@ -149,10 +173,17 @@ class Recording:
         if self.landmark_sigma is None:
             self.landmark_sigma = np.zeros((len(self.landmarks), 2))
         self.landmark_sigma = np.asarray(self.landmark_sigma, dtype=np.float64)
-        for name, dtype in _STREAMS.items():
+        for name in _STREAMS:
             arr = np.asarray(getattr(self, name))
+            dtype = stream_dtype(name, precision)
             if arr.dtype != dtype:
-                raise ValueError(f"Recording.{name}: dtype {arr.dtype} is not {dtype}")
+                if len(arr) == 0 and arr.dtype.names == dtype.names:
+                    arr = arr.astype(dtype)
+                else:
+                    raise ValueError(
+                        f"Recording.{name}: dtype {arr.dtype} is not {dtype} "
+                        f"(the {precision} layout, as for truth)"
+                    )
             setattr(self, name, arr)
         t = len(self.times)
         if self.truth.shape != (t, n, 7):
@@ -179,6 +210,11 @@ class Recording:
     @property
     def n_landmarks(self) -> int:
         return len(self.landmarks)
+
+    @property
+    def precision(self) -> str:
+        """``"float64"`` or ``"float32"``: the storage precision of truth and the streams."""
+        return str(self.truth.dtype)
 
     @property
     def nbytes(self) -> int:

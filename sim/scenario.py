@@ -30,6 +30,7 @@ from teamloc.models.scene import (
     ArenaLayout,
     RobotPlacement,
 )
+from teamloc.sim.recording import PRECISIONS
 
 ROBOT_KINDS = ("epuck", "quadrotor")
 MOTIONS = {
@@ -322,6 +323,7 @@ class Scenario:
     robots: tuple[RobotConfig, ...]
     sensors: SensorsConfig
     name: str = "scenario"
+    precision: str = "float64"
 
     @property
     def placements(self) -> list[RobotPlacement]:
@@ -381,6 +383,7 @@ class Scenario:
             },
             "robots": groups,
             "sensors": sensors,
+            "recording": {"precision": self.precision},
         }
 
 
@@ -430,6 +433,9 @@ def load_scenario(source: str | os.PathLike | dict[str, Any]) -> Scenario:
     if not isinstance(groups, list) or not groups:
         raise ScenarioError("robots: expected a non-empty array of [[robots]] tables")
     robots = _robots(groups, layout, layout_rng)
+    rec = top.table("recording")
+    precision = rec.get("precision", _choice(PRECISIONS), "float64")
+    rec.done()
     top.done()
     return Scenario(
         seed=seed,
@@ -442,6 +448,7 @@ def load_scenario(source: str | os.PathLike | dict[str, Any]) -> Scenario:
         robots=tuple(robots),
         sensors=sensors,
         name=name,
+        precision=precision,
     )
 
 

@@ -27,7 +27,7 @@ from teamloc.models.scene import EYE, build_scene
 from teamloc.sim.control import QuadController, go_to_goal
 from teamloc.sim.geometry import yaw_of
 from teamloc.sim.motion import AirMotion, GroundMotion
-from teamloc.sim.recording import Recording, empty_stream
+from teamloc.sim.recording import Recording, stream_dtype
 from teamloc.sim.scenario import Scenario, load_scenario, seed_streams
 from teamloc.sim.sensors import QuadOdometry, Sensors, TeamIndex, WheelOdometry
 
@@ -37,8 +37,8 @@ ATTITUDE_PERIOD = 0.01  # s, quadrotor inner loop (100 Hz; still stable at 50 Hz
 class _Buffer:
     """Append-only record array with amortised doubling (no per-tick list of arrays)."""
 
-    def __init__(self, name: str) -> None:
-        self.data = np.zeros(1024, dtype=empty_stream(name).dtype)
+    def __init__(self, name: str, precision: str) -> None:
+        self.data = np.zeros(1024, dtype=stream_dtype(name, precision))
         self.n = 0
 
     def extend(self, rows: np.ndarray) -> None:
@@ -107,7 +107,7 @@ class World:
         self._wheel_override: np.ndarray | None = None
         self._air_override: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._buffers = {
-            k: _Buffer(k)
+            k: _Buffer(k, sc.precision)
             for k in ("bearings", "ranges", "landmark_bearings", "odometry", "quad_odometry")
         }
         self._times: list[float] = []
@@ -254,7 +254,7 @@ class World:
         return Recording(
             times=np.array(self._times),
             kinds=np.array(sc.kinds),
-            truth=np.array(self._truth).reshape(len(self._times), n, 7),
+            truth=np.array(self._truth, dtype=sc.precision).reshape(len(self._times), n, 7),
             landmarks=self.team.landmark_pos,
             bearings=self._buffers["bearings"].array(),
             ranges=self._buffers["ranges"].array(),

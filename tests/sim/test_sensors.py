@@ -161,4 +161,3 @@ def test_uniform_noise_and_outliers():
     err = np.abs(np.rad2deg(wrap_angle(rec.bearings["azimuth"] - az)))
     outliers = err > 1.0 + 1e-9
     assert outliers.mean() == pytest.approx(0.1 * (1 - 2 / 360), abs=0.03)
-
