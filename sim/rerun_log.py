@@ -13,7 +13,9 @@ Entities (world frame, z up, metres):
   direction (rotated to the world by the observer's true pose), as long as the true distance.
 * ``world/sensing/landmark_rays``: likewise for landmark bearings.
 * ``errors/...``: time series (bearing error, odometry drift per robot).
-* Anything in ``extras`` (estimates from experiments): ``{entity: (ticks, positions)}``.
+* Anything in ``extras`` (estimates from experiments): ``{entity: (ticks, positions)}``;
+  ``extra_logging(stream, time_columns)`` may log any further entities (e.g. rigid components
+  coloured) into the same stream.
 
 Everything time-varying goes through ``send_columns`` (one call per entity): per-call
 ``rr.log`` would cost ~100x more for long runs. Timelines: ``tick`` (sequence) and
@@ -23,6 +25,7 @@ Everything time-varying goes through ``send_columns`` (one call per entity): per
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -150,6 +153,7 @@ def log_recording(
     path: str | os.PathLike,
     extras: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
     rays_every: int = 1,
+    extra_logging: Callable[[rr.RecordingStream, list[rr.TimeColumn]], None] | None = None,
 ) -> Path:
     """Write ``rec`` (and optional estimate tracks) to ``path``; returns the path.
 
@@ -299,6 +303,8 @@ def log_recording(
             rr.TimeColumn("sim_time", duration=rec.times[ticks]),
         ]
         stream.send_columns(entity, indexes=cols, columns=rr.Points3D.columns(positions=positions))
+    if extra_logging is not None:
+        extra_logging(stream, times)
     stream.flush()
     stream.disconnect()
     return path
