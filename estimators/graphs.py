@@ -435,9 +435,12 @@ def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> Cyc
     valid = (du >= 1) & (dv >= 1) & (du < big) & (hop[:, u] != hop[:, v])
 
     basis: dict[int, int] = {}
-    chosen: list[np.ndarray] = []
+    blocks: list[np.ndarray] = []  # accepted cycles, one (k, L) block per length L
+    found = 0
     max_len = int(length[valid].max(initial=0))
     for L in range(3, max_len + 1):
+        if found == rank_target:
+            break
         xs, ks = np.nonzero(valid & (length == L))
         if xs.size == 0:
             continue
@@ -448,32 +451,31 @@ def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> Cyc
         _, first = np.unique(np.sort(cyc, axis=1), axis=0, return_index=True)
         cyc = cyc[np.sort(first)]
         eids = edge_ids(n, edges, cyc, np.roll(cyc, -1, axis=1))
+        accepted = []
         for k, bits in enumerate(_bitsets(eids, m)):
             while bits:
                 low = (bits & -bits).bit_length() - 1
                 row = basis.get(low)
                 if row is None:
                     basis[low] = bits
-                    chosen.append(cyc[k])
+                    accepted.append(k)
                     break
                 bits ^= row
-            if len(chosen) == rank_target:
+            if found + len(accepted) == rank_target:
                 break
-        if len(chosen) == rank_target:
-            break
-    if len(chosen) != rank_target:
-        raise RuntimeError(
-            f"minimum cycle basis search found rank {len(chosen)} < {rank_target} (a bug)"
-        )
-    lengths = np.array([len(c) for c in chosen], dtype=np.int64)
-    nodes = np.concatenate(chosen)
-    nxt = np.concatenate([np.roll(c, -1) for c in chosen])
+        blocks.append(cyc[accepted])
+        found += len(accepted)
+    if found != rank_target:
+        raise RuntimeError(f"minimum cycle basis search found rank {found} < {rank_target} (a bug)")
+    lengths = np.concatenate([np.full(len(blk), blk.shape[1]) for blk in blocks])
+    nodes = np.concatenate([blk.ravel() for blk in blocks])
+    nxt = np.concatenate([np.roll(blk, -1, axis=1).ravel() for blk in blocks])
     rows = np.repeat(np.arange(rank_target), lengths)
     eid = edge_ids(n, edges, nodes, nxt)
     sign = np.where(edges[eid, 0] == nodes, 1.0, -1.0)
     C = sp.csr_array((sign, (rows, eid)), shape=(rank_target, m))
     C.sort_indices()
-    return CycleBasis(C, lengths, "minimum", None)
+    return CycleBasis(C, lengths.astype(np.int64), "minimum", None)
 
 
 def _candidate_cycles(xs, us, vs, dus, pred, L: int) -> np.ndarray:
