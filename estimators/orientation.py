@@ -1102,9 +1102,9 @@ class Localizability3D:
     resolved_edges : (m,) bool, edges whose free angle ``beta`` is determined: the sides of
         triangles.
     triangles : (t, 3) all triangles.
-    thesis_localizable : the thesis's verdict (Lemmas 23-28): at least 4 nodes, and node 0
-        joined to every node through sides of triangles that share an edge with another
-        triangle (Lemma 24), a lone triangle counting as ambiguous (Lemma 23).
+    thesis_localizable : the thesis's verdict (Lemmas 25, 28 with Definition 27, read
+        literally): at least 4 nodes, connected, and a cycle space spanned by triangles that
+        each share an edge with another triangle.
     reason : why ``localizable`` is False ("" when it is True).
     """
 
@@ -1132,7 +1132,8 @@ def localizability_3d(n: int, edges) -> Localizability3D:
     double root, see :func:`triangle_solutions`), so every side of a triangle is resolved and
     a node is localizable when sides of triangles join it to node 0. This is sufficient
     (longer cycles are not used: a lone k-cycle, k >= 4, leaves a (k - 3)-parameter family).
-    It differs from the thesis in two places, both reported in ``thesis_localizable``:
+    It differs from the thesis in two places (``thesis_localizable`` gives the thesis's own
+    verdict for comparison):
 
     * Lemma 23 says a 3-node complete network is not localizable (two solutions); for
       noise-free data the two solutions coincide, so it is (ill-conditioned, though: the
@@ -1147,11 +1148,17 @@ def localizability_3d(n: int, edges) -> Localizability3D:
     resolved = np.zeros(m, dtype=bool)
     resolved[sides.ravel()] = True
     nodes = _reached_from_0(n, e[resolved])
-    per_edge = np.bincount(sides.ravel(), minlength=m)
-    paired = np.any(per_edge[sides] >= 2, axis=1)
-    thesis_edges = np.zeros(m, dtype=bool)
-    thesis_edges[sides[paired].ravel()] = True
-    thesis_ok = bool(n >= 4 and _reached_from_0(n, e[thesis_edges]).all())
+    thesis_ok = n >= 4 and connected_components(n, e).count == 1
+    if thesis_ok:
+        per_edge = np.bincount(sides.ravel(), minlength=m)
+        paired = np.flatnonzero(np.any(per_edge[sides] >= 2, axis=1))
+        # Cycle vectors of the paired triangles traversed a -> b -> c -> a.
+        C = np.zeros((paired.size, m))
+        start = tri[paired][:, [0, 1, 0]]
+        sign = np.where(e[sides[paired], 0] == start, 1.0, -1.0) * np.array([1.0, 1.0, -1.0])
+        np.put_along_axis(C, sides[paired], sign, axis=1)
+        rank = np.linalg.matrix_rank(C) if paired.size else 0
+        thesis_ok = rank == m - n + 1
     ok = bool(nodes.all())
     reason = ""
     if not ok:
@@ -1161,7 +1168,7 @@ def localizability_3d(n: int, edges) -> Localizability3D:
             "free angles beta stay undetermined (bridges, pendant edges, or cycles of 4 or "
             "more edges only)"
         )
-    return Localizability3D(ok, nodes, resolved, tri, thesis_ok, reason)
+    return Localizability3D(ok, nodes, resolved, tri, bool(thesis_ok), reason)
 
 
 @dataclass(frozen=True)

@@ -534,6 +534,7 @@ def test_3d_noisy_errors_scale_with_noise_and_pendant_nodes_are_not_localizable(
     assert errs[0] < 0.02 and 5 < errs[0] / errs[1] < 20  # linear in the noise
     loc = o.localizability_3d(8, e)
     assert not loc.localizable and "[7]" in loc.reason
+    assert loc.thesis_localizable  # Lemma 28 overlooks the bridge
     # a 4-cycle alone leaves a free rotation (no triangle)
     assert not o.localizability_3d(4, ring_graph(4)).localizable
 
