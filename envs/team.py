@@ -6,8 +6,10 @@ odometry. Nothing in the observation comes from the simulator's true state; the 
 ``info["true_poses"]``.
 
 Default scenario (:data:`TEAM_SCENARIO`): 10 e-pucks at fixed random start poses in a walled
-2.5 m x 2.5 m arena with 4 landmarks, bearing range 1.5 m, control and sensing at 20 Hz, 20 s
-episodes (400 steps). Its physics step is 10 ms (5 MuJoCo steps per env step) instead of the
+3.5 m x 3.5 m arena with 3 pillars (occluders) and 4 landmarks, bearing range 1.2 m (0.5 deg
+noise), range 2 m (2 cm), control and sensing at 20 Hz, 20 s episodes (400 steps). The team
+starts connected; random driving splits it, a policy that keeps neighbours in sight does not
+(``examples/evaluate.py``). Its physics step is 10 ms (5 MuJoCo steps per env step) instead of the
 simulator's default 2 ms, for speed. Measured with the same wheel commands for 30 s
 (10 e-pucks, turning at up to 1 rad/s): dead-reckoning drift against the robots' true paths
 was 2.0 mm / 0.15 deg (mean) at 2 ms, 5.6 mm / 0.58 deg at 10 ms, 9.8 mm / 1.1 deg at 12.5 ms
@@ -42,13 +44,15 @@ TEAM_SCENARIO: dict[str, Any] = {
     "control_rate": 20.0,
     "sensing_rate": 20.0,
     "arena": {
-        "kind": "open",
-        "size": [2.5, 2.5],
-        "landmarks": [[0.0, 1.2], [0.0, -1.2], [1.2, 0.0], [-1.2, 0.0]],
+        "kind": "pillars",
+        "size": [3.5, 3.5],
+        "n_pillars": 3,
+        "pillar_radius": [0.1, 0.2],
+        "landmarks": [[0.0, 1.65], [0.0, -1.65], [1.65, 0.0], [-1.65, 0.0]],
     },
     "robots": [{"kind": "epuck", "count": 10, "motion": "static"}],
     "sensors": {
-        "bearing": {"max_range": 1.5, "noise": {"kind": "gaussian", "std_deg": 0.5}},
+        "bearing": {"max_range": 1.2, "noise": {"kind": "gaussian", "std_deg": 0.5}},
         "range": {"max_range": 2.0, "noise_std": 0.02},
         "landmark_bearing": {"max_range": 3.0, "noise": {"kind": "gaussian", "std_deg": 0.5}},
     },
