@@ -290,14 +290,17 @@ def _spectrum_ends(C: sp.csr_array, need_min: bool) -> tuple[float, float]:
     r = C.shape[0]
     if r == 0:
         return 1.0, 0.0
-    F = (C @ C.T).tocsc()
     if r <= _DENSE_LIMIT:
-        ev = np.linalg.eigvalsh(F.toarray())
+        ev = np.linalg.eigvalsh((C @ C.T).toarray())
         return (float(ev[0]) if need_min else 1.0), float(ev[-1])
+    # F itself can be nearly dense for long fundamental cycles: multiply through C instead.
+    CT = C.T.tocsr()
+    op = spla.LinearOperator((r, r), matvec=lambda x: C @ (CT @ x), dtype=float)
     v0 = np.ones(r)
-    lmax = float(spla.eigsh(F, k=1, which="LA", v0=v0, tol=1e-8, return_eigenvectors=False)[0])
+    lmax = float(spla.eigsh(op, k=1, which="LA", v0=v0, tol=1e-8, return_eigenvectors=False)[0])
     if not need_min:
         return 1.0, lmax
+    F = (C @ CT).tocsc()
     try:
         lmin = spla.eigsh(F, k=1, sigma=0.0, which="LM", v0=v0, return_eigenvectors=False)[0]
     except RuntimeError:
