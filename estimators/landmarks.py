@@ -996,7 +996,9 @@ def _parse_formation(landmarks, angles, edges, distances, n_agents) -> _Problem:
     agent = idx[:, 0].astype(int)
     pair = idx[:, 1:].astype(int)
     if pair.max() >= L.shape[0]:
-        raise ValueError(f"angles reference landmark {pair.max()} of {L.shape[0]}")
+        raise ValueError(
+            f"angles reference landmark {pair.max()} but only {L.shape[0]} landmarks are given"
+        )
     if np.any(pair[:, 0] == pair[:, 1]):
         raise ValueError("angles: an angle needs two different landmarks")
     val = A[:, 3]

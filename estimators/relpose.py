@@ -344,8 +344,8 @@ def _residuals(data: _Data, y: np.ndarray, s: np.ndarray | None):
 
 
 def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, iters: int = 30) -> tuple:
-    """Levenberg-Marquardt in (x, phi) from several starts at once: full Newton Hessian for the
-    paper cost (its residuals are far from zero at a noisy minimum), Gauss-Newton for ML."""
+    """Levenberg-Marquardt with the exact Hessian in (x, phi) from several starts at once (the
+    residuals are far from zero at a noisy minimum, where Gauss-Newton converges slowly)."""
     d2 = data.d**2
     bb = np.sum(data.bt**2, 1)
 
@@ -367,12 +367,28 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, iters: int = 30) -
             H[:, 2, :2] += 2.0 * hxp
             H[:, 2, 2] += 2.0 * hpp
             return np.sum(r * r, 1), grad, H
-        nr = np.sqrt(n2)
+        nr = np.maximum(np.sqrt(n2), 1e-300)
         r = (nr - data.d) / s
-        inv = 1.0 / (np.maximum(nr, 1e-300) * s)
-        J = np.stack([ex * inv, ey * inv, lever * inv], -1)
+        ux, uy = ex / nr, ey / nr
+        ut = lever / nr  # u . t with t = d e / d phi = (-rby, rbx)
+        J = np.stack([ux, uy, ut], -1) / s[:, None]
         grad = 2.0 * np.einsum("kn,kni->ki", r, J)
         H = 2.0 * np.einsum("kni,knj->kij", J, J)
+        # sum rho_i * Hessian(rho_i): Hessian |e| = G^T (I - u u^T) G / |e| with G = [I | t],
+        # plus u . d^2e/dphi^2 = -u . R bt in (phi, phi).
+        c = r / (s * nr)
+        ptx, pty = -rby - ux * ut, rbx - uy * ut
+        H[:, 0, 0] += 2.0 * np.sum(c * (1.0 - ux * ux), 1)
+        H[:, 1, 1] += 2.0 * np.sum(c * (1.0 - uy * uy), 1)
+        hxy = 2.0 * np.sum(c * (-ux * uy), 1)
+        H[:, 0, 1] += hxy
+        H[:, 1, 0] += hxy
+        h02, h12 = 2.0 * np.sum(c * ptx, 1), 2.0 * np.sum(c * pty, 1)
+        H[:, 0, 2] += h02
+        H[:, 2, 0] += h02
+        H[:, 1, 2] += h12
+        H[:, 2, 1] += h12
+        H[:, 2, 2] += 2.0 * np.sum(c * (bb - ut * ut) - r / s * (ux * rbx + uy * rby), 1)
         return np.sum(r * r, 1), grad, H
 
     f, grad, H = evaluate(y)
@@ -384,7 +400,8 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, iters: int = 30) -
         f2, g2, H2 = evaluate(y + step)
         ok = f2 <= f
         y = np.where(ok[:, None], y + step, y)
-        conv = ok & (np.abs(f - f2) <= 1e-15 * (f + 1e-300)) | (np.max(np.abs(step), 1) < 1e-13)
+        small = (np.abs(f - f2) <= 1e-15 * (f + 1e-300)) | (np.max(np.abs(step), 1) < 1e-14)
+        conv = (ok & small) | (lam > 1e12)
         f = np.where(ok, f2, f)
         grad = np.where(ok[:, None], g2, grad)
         H = np.where(ok[:, None, None], H2, H)
@@ -493,6 +510,20 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn, B: np.ndarra
     return starts, len(phi_all), flat
 
 
+def _reflect_start(data: _Data, y: np.ndarray) -> np.ndarray:
+    """Reflect x in the principal axis of the anchors v_i(phi) (through their centroid, the
+    origin of the centred coordinates)."""
+    c, sn = np.cos(y[:, 2]), np.sin(y[:, 2])
+    mono = np.stack([np.ones_like(c), c, sn, c * c, c * sn, sn * sn], axis=-1)
+    s00, s01, s11 = (mono @ data.Z[:, :3]).T
+    ang = 0.5 * np.arctan2(2.0 * s01, s00 - s11)
+    u = np.column_stack([np.cos(ang), np.sin(ang)])
+    x = y[:, :2]
+    out = y.copy()
+    out[:, :2] = 2.0 * np.sum(x * u, 1)[:, None] * u - x
+    return out
+
+
 def _to_original(data: _Data, y: np.ndarray) -> np.ndarray:
     """(x, phi) in centred coordinates -> (p_x, p_y, phi): p = x + abar - R(phi) bbar."""
     c, sn = np.cos(y[:, 2]), np.sin(y[:, 2])
@@ -564,9 +595,13 @@ def relative_pose_from_ranges(
     if there is none (inconsistent data) the search above returns the least-squares pose.
 
     For n >= 4 the solution is unique generically (Corollary 1). Non-generic data are
-    ``ambiguous``: both robots on straight lines (the reflection in A's line gives a second
-    exact solution), equal displacements of both robots (a continuum: p on a circle; Fig. 3(b)),
-    a robot standing still (phi or the rotation about A unobservable).
+    ``ambiguous``: both robots on straight lines (the reflection of B's path in A's line gives a
+    second exact solution; at constant speeds the ranges are a quadratic in time and there are
+    four, not the paper's two), equal displacements of both robots (the paper's Fig. 3(b): then
+    B's position relative to A never changes and p is only known up to a circle), a robot
+    standing still (phi, or the rotation about A, unobservable). The search keeps one inner
+    minimizer per heading, so a tie at the same heading (the second and fourth straight-line
+    solutions) is reached from the start reflected in the anchors' principal axis.
     """
     A, B, D = _check(a, b, d)
     n = len(D)
@@ -610,6 +645,10 @@ def relative_pose_from_ranges(
         return ambiguity_threshold * var + atol
 
     starts, nev, flat = _branch_and_bound(data, s, margin, B)
+    # The search keeps one inner minimizer per heading; a tied one at the same heading (the
+    # mirror of x in the anchors' line when v_i(phi) are nearly collinear, e.g. straight-line
+    # motion at constant speeds) is reached from the reflected start.
+    starts = np.concatenate([starts, _reflect_start(data, starts)])
     y, f, H = _polish(data, starts, s)
     sol = _to_original(data, y)
     keep = _distinct(sol, f, scale)
@@ -701,11 +740,13 @@ def linear_relative_pose(a, b, d) -> RelativePoseResult:
     best = poses[0]
     with np.errstate(over="ignore", invalid="ignore"):
         rms = _range_rms(A, B, D, best)
+    # n = 6: the constraint picks one of two roots; ambiguous only if they fit about as well.
+    tied = len(costs) > 1 and costs[1] <= 2.0 * costs[0] + 1e-20 * n * float(D.max()) ** 4
     return RelativePoseResult(
         best[:2].copy(),
         float(_wrap(best[2])),
         float(costs[0]),
-        bool(rank < 7 and (n > 6 or len(poses) > 1)),
+        bool((rank < 7 and n > 6) or tied),
         poses,
         costs,
         "linear",

@@ -1,0 +1,460 @@
+"""Tests for teamloc.estimators.landmarks (Shames et al. 2011, Sec. III-V, VII)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from teamloc.estimators import landmarks as lm
+
+L_PAPER = np.array([[0.0, 1.0], [0.0, -1.0]])
+
+
+def _rot(a: float) -> np.ndarray:
+    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
+
+def _dists(T: np.ndarray) -> np.ndarray:
+    return np.array([np.linalg.norm(T[i] - T[j]) for i, j in ((0, 1), (0, 2), (1, 2))])
+
+
+def _random_problem(rng: np.random.Generator, side: int = 1):
+    """Random landmarks, three agents on ``side`` (canonical coordinates scaled by h)."""
+    L = rng.normal(size=(2, 2)) * 3.0
+    u = (L[1] - L[0]) / np.linalg.norm(L[1] - L[0])
+    n = np.array([-u[1], u[0]])
+    h = np.linalg.norm(L[1] - L[0]) / 2
+    X = np.column_stack([side * rng.uniform(0.05, 4.0, 3), rng.uniform(-3.0, 3.0, 3)]) * h
+    T = L.mean(0) + X[:, :1] * n + X[:, 1:] * (-u)
+    lam, s = lm.subtended_angles(T, L)
+    assert np.all(s == side)
+    return T, lam, _dists(T), L, h
+
+
+def _reflect_bisector(P: np.ndarray, L: np.ndarray) -> np.ndarray:
+    mid = L.mean(0)
+    u = (L[1] - L[0]) / np.linalg.norm(L[1] - L[0])
+    return P - 2.0 * ((P - mid) @ u)[..., None] * u
+
+
+# --------------------------------------------------------------------------------------------
+# part 1: circle and arc
+# --------------------------------------------------------------------------------------------
+
+
+def test_subtended_circle_valid_arc_sees_lambda_other_arc_sees_supplement():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        L = rng.normal(size=(2, 2)) * 2
+        lam = rng.uniform(0.05, math.pi - 0.05)
+        side = int(rng.choice([-1, 1]))
+        c = lm.subtended_circle(lam, L, side)
+        assert np.allclose(np.linalg.norm(L - c.centre, axis=1), c.radius)
+        assert math.isclose(c.radius, np.linalg.norm(L[1] - L[0]) / (2 * math.sin(lam)))
+        ang = rng.uniform(-math.pi, math.pi, 50)
+        pts = c.centre + c.radius * np.column_stack([np.cos(ang), np.sin(ang)])
+        seen, s = lm.subtended_angles(pts, L)
+        valid = c.on_valid_arc(pts)
+        assert np.all(s[valid] == side) and np.all(s[~valid] == -side)
+        assert np.allclose(seen[valid], lam)
+        assert np.allclose(seen[~valid], math.pi - lam)
+        mid = L.mean(0) + side * c.radius * np.array([-(L[1] - L[0])[1], (L[1] - L[0])[0]])
+        # the arc runs counter-clockwise from arc_start to arc_end through the valid side
+        span = (c.arc_end - c.arc_start) % (2 * math.pi)
+        assert math.isclose(span, 2 * math.pi - 2 * lam, rel_tol=1e-9) or math.isclose(
+            span, 2 * lam, rel_tol=1e-9
+        )
+        assert mid.shape == (2,)
+
+
+def test_signed_subtended_angles_give_side():
+    T = np.array([[1.0, 0.3], [-2.0, 0.1]])
+    az0 = np.arctan2(L_PAPER[0, 1] - T[:, 1], L_PAPER[0, 0] - T[:, 0]) - 0.7  # heading 0.7
+    az1 = np.arctan2(L_PAPER[1, 1] - T[:, 1], L_PAPER[1, 0] - T[:, 0]) - 0.7
+    lam, side = lm.signed_subtended_angles(az0, az1)
+    ref, ref_side = lm.subtended_angles(T, L_PAPER)
+    assert np.allclose(lam, ref) and np.array_equal(side, ref_side)
+    assert side.tolist() == [1.0, -1.0]  # x > 0 is left of landmark 0 -> landmark 1
+
+
+# --------------------------------------------------------------------------------------------
+# part 2: all solutions
+# --------------------------------------------------------------------------------------------
+
+
+def test_noise_free_truth_among_solutions_with_mirror_pairs_on_valid_arcs():
+    rng = np.random.default_rng(1)
+    counts = set()
+    for k in range(300):
+        side = 1 if k % 2 == 0 else -1
+        T, lam, d, L, h = _random_problem(rng, side)
+        r = lm.two_landmark_solutions(lam, d, L, side)
+        assert r.status == "ok"
+        k_sol = len(r.solutions)
+        counts.add(k_sol)
+        assert 1 <= k_sol <= 12 and r.solutions.shape == (k_sol, 3, 2)
+        err = np.abs(r.solutions - T).max(axis=(1, 2))
+        assert err.min() <= 1e-8 * h
+        # every solution reproduces the measurements, on the valid side (Remark 1)
+        lam_s = np.array([lm.subtended_angles(S, L)[0] for S in r.solutions])
+        side_s = np.array([lm.subtended_angles(S, L)[1] for S in r.solutions])
+        assert np.allclose(lam_s, lam, atol=1e-8) and np.all(side_s == side)
+        assert np.allclose([_dists(S) for S in r.solutions], d, atol=1e-8 * h)
+        # mirror pairs about the perpendicular bisector (Theorem 6), opposite orientations
+        assert np.all(r.mirror_index >= 0)
+        assert np.allclose(
+            _reflect_bisector(r.solutions, L), r.solutions[r.mirror_index], atol=1e-8 * h
+        )
+        assert np.array_equal(r.orientation[r.mirror_index], -r.orientation)
+        assert np.all(r.multiplicity >= 1) and np.all(np.isfinite(r.sensitivity))
+    assert counts <= {2, 4, 6, 8, 10, 12} and {2, 4, 8} <= counts
+
+
+def test_cocircular_agents_give_infinite():
+    a = 0.7
+    rc = math.hypot(a, 1.0)
+    ang = np.array([-0.6, 0.3, 1.1])
+    T = np.column_stack([a + rc * np.cos(ang), rc * np.sin(ang)])
+    lam, _ = lm.subtended_angles(T, L_PAPER)
+    r = lm.two_landmark_solutions(lam, _dists(T), L_PAPER)
+    assert r.status == "infinite" and r.solutions.shape == (0, 3, 2)
+    assert math.isclose(r.continuum_radius, rc)
+    assert np.allclose(r.centres[0], [a, 0.0])
+    # same circle but a triangle that does not fit it
+    r = lm.two_landmark_solutions(lam, _dists(T) * 0.9, L_PAPER)
+    assert r.status == "none" and "circumradius" in r.message
+
+
+def _fold_configuration(T0, T1, y):
+    def det(x):
+        return lm.singular_geometry_determinant(np.array([T0, T1, [x, y]]), L_PAPER)
+
+    xs = np.linspace(0.05, 12, 600)
+    v = np.array([det(x) for x in xs])
+    k = np.flatnonzero(np.diff(np.sign(v)))[0]
+    x = scipy.optimize.brentq(det, xs[k], xs[k + 1], xtol=1e-15)
+    return np.array([T0, T1, [x, y]])
+
+
+def test_constructed_tangency_has_multiplicity_two():
+    T = _fold_configuration(np.array([2.0, 2.5]), np.array([3.0, -1.5]), -1.0)
+    lam, _ = lm.subtended_angles(T, L_PAPER)
+    assert lm.jacobian_min_singular_value(T, L_PAPER) < 1e-10
+    r = lm.two_landmark_solutions(lam, _dists(T), L_PAPER)
+    i = int(np.argmin(np.abs(r.solutions - T).max(axis=(1, 2))))
+    assert np.abs(r.solutions[i] - T).max() < 1e-9
+    assert r.multiplicity[i] == 2 and r.multiplicity[r.mirror_index[i]] == 2
+    assert np.isinf(r.sensitivity[i])
+    # every other solution is simple and well away
+    assert np.all(np.delete(r.multiplicity, [i, r.mirror_index[i]]) == 1)
+
+
+def test_inconsistent_distances_give_none():
+    lam = np.array([0.8, 0.9, 1.0])
+    r = lm.two_landmark_solutions(lam, [1.0, 1.0, 3.0], L_PAPER)
+    assert r.status == "none" and "triangle inequality" in r.message
+    # a valid triangle far too large for the small circles near the landmark segment
+    r = lm.two_landmark_solutions([3.0, 3.05, 3.1], [50.0, 50.0, 50.0], L_PAPER)
+    assert r.status == "none" and r.solutions.shape == (0, 3, 2)
+
+
+def test_agents_on_both_sides_with_signed_bearings():
+    rng = np.random.default_rng(2)
+    found = 0
+    for _ in range(40):
+        T = np.column_stack([rng.uniform(0.2, 3, 3) * [1, -1, 1], rng.uniform(-2, 2, 3)])
+        lam, side = lm.subtended_angles(T, L_PAPER)
+        r = lm.two_landmark_solutions(lam, _dists(T), L_PAPER, side)
+        assert r.status == "ok"
+        found += np.abs(r.solutions - T).max(axis=(1, 2)).min() < 1e-8
+        sides = np.array([lm.subtended_angles(S, L_PAPER)[1] for S in r.solutions])
+        assert np.all(sides == side)
+    assert found == 40
+
+
+def test_orientation_from_signed_bearings_removes_the_mirror_family():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        T, lam, d, L, h = _random_problem(rng)
+        az = np.arctan2(*(T[1:] - T[0]).T[::-1]) - rng.uniform(-3, 3)  # unknown heading
+        o = lm.orientation_from_bearings(az[0], az[1])
+        full = lm.two_landmark_solutions(lam, d, L)
+        r = lm.two_landmark_solutions(lam, d, L, orientation=o)
+        assert len(r.solutions) * 2 == len(full.solutions)
+        assert np.all(r.mirror_index == -1) and np.all(r.orientation == o)
+        assert np.abs(r.solutions - T).max(axis=(1, 2)).min() <= 1e-8 * h
+        mirrored = _reflect_bisector(r.solutions, L)
+        gaps = np.abs(mirrored[:, None] - r.solutions[None]).max(axis=(2, 3))
+        assert gaps.min() > 1e-6 * h
+
+
+def test_relative_bearings_select_the_true_solution():
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        T, lam, d, L, h = _random_problem(rng)
+        heading = rng.uniform(-math.pi, math.pi, 3)
+        land_az = np.stack(
+            [np.arctan2(L[k, 1] - T[:, 1], L[k, 0] - T[:, 0]) - heading for k in range(2)], 1
+        )
+        agent_az = np.arctan2(T[None, :, 1] - T[:, None, 1], T[None, :, 0] - T[:, None, 0])
+        agent_az = agent_az - heading[:, None]
+        agent_az[0, 2] = np.nan  # one bearing missing
+        rb = lm.relative_bearings_from_azimuths(land_az, agent_az)
+        r = lm.two_landmark_solutions(lam, d, L, relative_bearings=rb, bearing_tol=1e-6)
+        assert len(r.solutions) == 1 and r.bearing_residual[0] < 1e-9
+        assert np.abs(r.solutions[0] - T).max() <= 1e-8 * h
+
+
+def test_collinear_agents_are_merged_across_chiralities():
+    T = np.array([[1.0, 0.5], [2.0, 0.0], [3.0, -0.5]])
+    lam, _ = lm.subtended_angles(T, L_PAPER)
+    r = lm.two_landmark_solutions(lam, _dists(T), L_PAPER)
+    i = int(np.argmin(np.abs(r.solutions - T).max(axis=(1, 2))))
+    assert np.abs(r.solutions[i] - T).max() < 1e-7
+    assert np.all(r.multiplicity == 2)  # a collinear triangle is singular (flexible)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(subtended=[0.5, np.nan, 1.0]), "subtended must be finite"),
+        (dict(subtended=[0.5, 0.0, 1.0]), "open interval"),
+        (dict(subtended=[0.5, 1.0, math.pi]), "open interval"),
+        (dict(subtended=[0.5, 1.0]), r"subtended must have shape \(3,\)"),
+        (dict(distances=[1.0, 1.0]), r"distances must have shape \(3,\)"),
+        (dict(distances=[1.0, -1.0, 1.0]), "distances must be positive"),
+        (dict(distances=[1.0, np.inf, 1.0]), "distances must be finite"),
+        (dict(landmarks=[[1.0, 1.0], [1.0, 1.0]]), "landmarks 0 and 1 coincide"),
+        (dict(landmarks=[[0.0, 1.0]]), r"landmarks must have shape \(2, 2\)"),
+        (dict(side=0), "side entries must be"),
+        (dict(side=[1, 1]), "side must be"),
+    ],
+)
+def test_bad_input_raises_value_error_naming_the_problem(kwargs, match):
+    args = dict(subtended=[0.5, 0.7, 1.0], distances=[1.0, 1.2, 1.5], landmarks=L_PAPER, side=1)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        lm.two_landmark_solutions(**args)
+
+
+def test_triangle_on_circles_general_anchors():
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        shape = rng.normal(size=(3, 2))
+        anchors = rng.normal(size=(3, 2)) * 2
+        theta, q = rng.uniform(-math.pi, math.pi), rng.normal(size=2)
+        T = q + shape @ _rot(theta).T
+        sol = lm.triangle_on_circles(anchors, np.linalg.norm(T - anchors, axis=1), shape)
+        assert len(sol.points) <= 6 and sol.degree <= 6
+        err = np.abs(sol.points - T).max(axis=(1, 2))
+        i = int(np.argmin(err))
+        assert err[i] < 1e-8
+        assert abs(lm._wrap(sol.poses[i, 2] - theta)) < 1e-8
+        assert np.allclose(sol.poses[i, :2], q, atol=1e-8)
+
+
+# --------------------------------------------------------------------------------------------
+# part 5: sensitivity
+# --------------------------------------------------------------------------------------------
+
+
+def test_jacobian_matches_finite_differences_and_paper_eq_12_13():
+    P = np.array([[1.0, 0.5], [2.0, -1.3], [0.3, 2.0]])
+    J = lm.measurement_jacobian(P, L_PAPER)
+
+    def F(z):
+        Q = z.reshape(3, 2)
+        return np.concatenate([lm.subtended_angles(Q, L_PAPER)[0], _dists(Q) ** 2])
+
+    z = P.ravel()
+    Jn = np.array([(F(z + 1e-6 * e) - F(z - 1e-6 * e)) / 2e-6 for e in np.eye(6)]).T
+    assert np.allclose(J, Jn, atol=1e-6)
+    # eq. (12)-(13): dg/dx, dg/dy of g = cos(lambda) in the paper's frame, rows -csc(l) dg
+    for i, (x, y) in enumerate(P):
+        den = ((x * x + (y + 1) ** 2) * (x * x + (y - 1) ** 2)) ** 1.5
+        gx, gy = 4 * x * (x * x - y * y + 1) / den, 8 * x * x * y / den
+        lam = lm.subtended_angles(P[i : i + 1], L_PAPER)[0][0]
+        assert np.allclose(J[i, 2 * i : 2 * i + 2], -np.array([gx, gy]) / math.sin(lam))
+
+
+def test_singular_geometry_determinant_vanishes_with_the_jacobian():
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        P = np.column_stack([rng.uniform(0.2, 4, 3), rng.uniform(-3, 3, 3)])
+        assert lm.singular_geometry_determinant(P, L_PAPER) != 0
+        assert lm.jacobian_min_singular_value(P, L_PAPER) > 1e-8
+    T = _fold_configuration(np.array([2.0, 2.5]), np.array([3.0, -1.5]), 2.0)
+    assert abs(lm.singular_geometry_determinant(T, L_PAPER)) < 1e-12
+    assert lm.jacobian_min_singular_value(T, L_PAPER) < 1e-10
+    # equal angles (agents co-circular with the landmarks) are singular (Sec. VII)
+    ang = np.array([-0.5, 0.4, 1.2])
+    C = np.column_stack([0.5 + math.hypot(0.5, 1) * np.cos(ang), math.hypot(0.5, 1) * np.sin(ang)])
+    assert lm.jacobian_min_singular_value(C, L_PAPER) < 1e-10
+
+
+def test_sensitivity_map_and_the_papers_fig9_configuration():
+    L = np.array([[0.0, 10.0], [0.0, -10.0]])
+    xs, ys = np.linspace(5, 100, 12), np.linspace(-50, 50, 9)
+    fixed = np.array([[20.0, 30.0], [40.0, -25.0], [0.0, 0.0]])
+    M = lm.sensitivity_map(L, fixed, xs, ys)
+    assert M.shape == (9, 12) and np.all(M[np.isfinite(M)] >= 0)
+    ref = lm.jacobian_min_singular_value(np.array([fixed[0], fixed[1], [xs[3], ys[2]]]), L)
+    assert math.isclose(M[2, 3], ref, rel_tol=1e-9)
+    # As printed, Fig. 9 puts T1 = (20, 30) and T2 = (40, -30): antipodal on one circle
+    # through the landmarks, so J_F is singular for every T3 (see the experiment's notes).
+    paper = np.array([[20.0, 30.0], [40.0, -30.0], [0.0, 0.0]])
+    assert np.nanmax(lm.sensitivity_map(L, paper, xs, ys)) < 1e-9
+
+
+def test_predicted_position_rms_matches_monte_carlo():
+    rng = np.random.default_rng(7)
+    T = np.array([[1.5, 1.0], [2.5, -0.5], [1.0, -1.5]])
+    lam, _ = lm.subtended_angles(T, L_PAPER)
+    d = _dists(T)
+    sa, sd = 1e-4, 1e-4
+    pred = lm.predicted_position_rms(T, L_PAPER, sa, sd)
+    err = []
+    for _ in range(200):
+        r = lm.two_landmark_solutions(
+            lam + sa * rng.normal(size=3), d + sd * rng.normal(size=3), L_PAPER
+        )
+        err.append(np.sum((r.solutions - T) ** 2, axis=(1, 2)).min())
+    assert 0.8 < math.sqrt(np.mean(err)) / pred < 1.2
+
+
+# --------------------------------------------------------------------------------------------
+# part 4: formations
+# --------------------------------------------------------------------------------------------
+
+
+def _formation_measurements(P, L, pairs, rng=None, sa=0.0, sd=0.0):
+    ang = []
+    for i, p in enumerate(P):
+        for j, k in pairs:
+            a, b = L[j] - p, L[k] - p
+            th = math.atan2(a[0] * b[1] - a[1] * b[0], a @ b)
+            ang.append((i, j, k, th + (sa * rng.normal() if sa else 0.0)))
+    E = np.array(list(itertools.combinations(range(len(P)), 2)))
+    D = np.linalg.norm(P[E[:, 0]] - P[E[:, 1]], axis=1)
+    if sd:
+        D = D + sd * rng.normal(size=len(D))
+    return np.array(ang), E, D
+
+
+def test_theorem6_extra_angle_agent_leaves_the_mirror_pair():
+    rng = np.random.default_rng(8)
+    P = np.column_stack([rng.uniform(0.3, 3, 4), rng.uniform(-2, 2, 4)])
+    ang, E, D = _formation_measurements(P, L_PAPER, [(0, 1)])
+    r = lm.localize_formation(L_PAPER, ang, E, D)
+    exact = r.solutions[r.costs < 1e-20]
+    assert r.status == "ok" and r.ambiguous and len(exact) == 2
+    assert min(np.abs(S - P).max() for S in exact) < 1e-9
+    assert np.allclose(_reflect_bisector(exact[0], L_PAPER), exact[1], atol=1e-9)
+    o = int(np.sign(np.cross(np.r_[P[1] - P[0], 0], np.r_[P[2] - P[0], 0])[2]))
+    r = lm.localize_formation(L_PAPER, ang, E, D, orientation=o)
+    assert not r.ambiguous and np.abs(r.positions - P).max() < 1e-9
+
+
+def test_theorem5_solutions_of_the_triangle_extend_to_the_formation():
+    rng = np.random.default_rng(9)
+    P = np.column_stack([rng.uniform(0.3, 3, 4), rng.uniform(-2, 2, 4)])
+    ang, E, D = _formation_measurements(P, L_PAPER, [(0, 1)])
+    ang = ang[ang[:, 0] < 3]  # agent 3 measures distances only
+    r = lm.localize_formation(L_PAPER, ang, E, D)
+    lam, _ = lm.subtended_angles(P[:3], L_PAPER)
+    tri = lm.two_landmark_solutions(lam, _dists(P[:3]), L_PAPER)
+    exact = r.solutions[r.costs < 1e-20]
+    assert len(exact) == len(tri.solutions) <= 12 and r.ambiguous
+    assert min(np.abs(S - P).max() for S in exact) < 1e-9
+
+
+def test_extra_landmark_gives_a_unique_solution_and_noise_is_handled():
+    L3 = np.array([[0.0, 1.0], [0.0, -1.0], [-1.5, 0.3]])
+    P = np.array([[5.0, -3.0], [2.0, 1.0], [1.0, 4.0]])
+    pairs = [(0, 1), (0, 2), (1, 2)]
+    ang, E, D = _formation_measurements(P, L3, pairs)
+    r = lm.localize_formation(L3, ang, E, D)
+    assert r.status == "ok" and not r.ambiguous and np.abs(r.positions - P).max() < 1e-9
+    rng = np.random.default_rng(10)
+    for cost in ("paper", "ml"):
+        ang, E, D = _formation_measurements(P, L3, pairs, rng, sa=0.005, sd=0.01)
+        r = lm.localize_formation(L3, ang, E, D, cost=cost, sigma_angle=0.005, sigma_distance=0.01)
+        assert np.abs(r.positions - P).max() < 0.3
+        # no refinement from the truth finds a lower minimum than the reported one
+        pr = lm._parse_formation(L3, ang, E, D, None)
+
+        def res(x, pr=pr, cost=cost):
+            return lm._residuals(pr, x, cost, 0.005, 0.01)[0]
+
+        local = scipy.optimize.least_squares(res, P.ravel(), method="lm").fun
+        assert r.cost <= np.sum(local**2) * (1 + 1e-9) + 1e-15
+        assert r.residual > 0 and r.angle_rms > 0 and r.distance_rms > 0
+
+
+def test_localize_formation_bad_input():
+    ang = np.array([[0, 0, 1, 0.5]])
+    with pytest.raises(ValueError, match="one entry per edge"):
+        lm.localize_formation(L_PAPER, ang, [[0, 1]], [1.0, 2.0])
+    with pytest.raises(ValueError, match="0 < \\|angle\\| < pi"):
+        lm.localize_formation(L_PAPER, [[0, 0, 1, 0.0]], [[0, 1]], [1.0])
+    with pytest.raises(ValueError, match="reference landmark 2 but only 2"):
+        lm.localize_formation(L_PAPER, [[0, 0, 2, 0.5]], [[0, 1]], [1.0])
+    with pytest.raises(ValueError, match="cost must be"):
+        lm.localize_formation(L_PAPER, ang, [[0, 1]], [1.0], cost="sos")
+    r = lm.localize_formation(L_PAPER, ang, [[0, 1]], [1.0])
+    assert r.status in ("none", "underdetermined") and np.all(np.isnan(r.positions))
+
+
+# --------------------------------------------------------------------------------------------
+# part 6: temporal disambiguation
+# --------------------------------------------------------------------------------------------
+
+
+def _fold_path():
+    T0, T1 = np.array([2.0, 2.5]), np.array([3.0, -1.5])
+    xc = _fold_configuration(T0, T1, -1.0)[2, 0]
+    truth, sets, mults = [], [], []
+    for x in np.linspace(xc - 0.3, xc + 0.3, 61):
+        T = np.array([T0, T1, [x, -1.0]])
+        lam, _ = lm.subtended_angles(T, L_PAPER)
+        r = lm.two_landmark_solutions(lam, _dists(T), L_PAPER)
+        truth.append(T)
+        sets.append(r.solutions)
+        mults.append(r.multiplicity)
+    return np.array(truth), sets, mults
+
+
+def test_tracking_follows_the_true_branch_through_a_double_solution():
+    truth, sets, mults = _fold_path()
+    tr = lm.track_branches(sets, sigma=0.02, multiplicities=mults, initial=truth[0])
+    assert np.abs(tr.estimate - truth).max() < 1e-9
+    assert 30 in tr.merges and np.all(tr.n_branches >= 1)
+
+
+def test_tracking_recovers_a_unique_branch_from_odometry():
+    start = np.array([[2.0, 2.5], [3.0, -1.5], [1.5, -0.5]])
+    vel = np.array([[0.01, 0.02], [-0.01, 0.015], [0.02, -0.01]])
+    truth = start + np.arange(40)[:, None, None] * vel
+    sets = []
+    for T in truth:
+        lam, _ = lm.subtended_angles(T, L_PAPER)
+        sets.append(lm.two_landmark_solutions(lam, _dists(T), L_PAPER).solutions)
+    steps = np.linalg.norm(np.diff(truth, axis=0), axis=-1)
+    # heading-free step lengths cannot separate the mirror family (reflection keeps them)
+    tr = lm.track_branches(sets, sigma=1e-3, step_lengths=steps)
+    assert tr.n_branches[0] == len(sets[0]) and tr.n_branches[-1] == 2
+    # world-frame displacements (odometry with a known heading) single out the truth
+    tr = lm.track_branches(sets, sigma=1e-3, displacements=np.diff(truth, axis=0))
+    assert tr.n_branches[-1] == 1 and tr.recovered and tr.recovered[0] <= 3
+    assert np.abs(tr.estimate - truth).max() < 1e-9
+
+
+def test_tracking_bad_input():
+    with pytest.raises(ValueError, match="sigma must be positive"):
+        lm.track_branches([np.zeros((1, 3, 2))], sigma=0.0)
+    with pytest.raises(ValueError, match="displacements must have shape"):
+        lm.track_branches([np.zeros((1, 3, 2))] * 2, sigma=1.0, displacements=np.zeros((2, 3, 2)))
