@@ -28,7 +28,8 @@ def one_episode(seed: int = 0) -> None:
 
 
 def vector_episodes(steps: int = 100) -> None:
-    # Workers start fresh interpreters: the module-prefixed id registers the envs there.
+    # The module-prefixed id also registers the envs in workers that start a fresh interpreter
+    # (the "spawn" and "forkserver" start methods).
     make = [lambda: gym.make("teamloc.envs:teamloc/TeamLocalization-v0")] * 2
     envs = gym.vector.AsyncVectorEnv(make)
     envs.reset(seed=[1, 2])
