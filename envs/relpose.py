@@ -21,6 +21,7 @@ import numpy as np
 from gymnasium import spaces
 
 from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound, range_bound
+from teamloc.estimators.relpose import relative_pose_from_ranges, relpose_crlb
 from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED
 from teamloc.sim.control import unicycle_to_wheels
 from teamloc.sim.geometry import wrap_angle
@@ -70,8 +71,6 @@ def partner_position_crlb(
     :func:`teamloc.estimators.relpose.relpose_crlb` mapped through the Jacobian of that
     position. ``inf`` when the ranges do not fix all three parameters (fewer than three, or a
     degenerate path)."""
-    from teamloc.estimators.relpose import relpose_crlb
-
     if len(a) < 3:
         return float("inf")
     cov = relpose_crlb(a, b, theta[:2], theta[2], sigma)
@@ -213,8 +212,6 @@ class RelativePoseEnv(WorldEnv):
 
     def _estimate(self, a: np.ndarray, b: np.ndarray, d: np.ndarray):
         """The estimator's result on (a thinning of) the ranges so far; ``None`` without one."""
-        from teamloc.estimators.relpose import relative_pose_from_ranges
-
         if len(d) < 3:
             return None
         if self.max_samples is not None and len(d) > self.max_samples:

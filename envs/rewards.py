@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from teamloc.estimators.orientation import relative_rotations, synchronize
 from teamloc.estimators.rigidity import pebble_game_components
 from teamloc.sim.geometry import wrap_angle
 
@@ -81,8 +82,6 @@ def orientation_error(
     outside robot 0's component of the graph count with :data:`UNINFORMED_HEADING_RMS`.
     Returns the RMS over the N robots and the (N,) per-robot absolute errors.
     """
-    from teamloc.estimators.orientation import relative_rotations, synchronize
-
     err = np.full(n, UNINFORMED_HEADING_RMS)
     err[0] = 0.0
     if len(edges):

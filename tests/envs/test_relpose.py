@@ -7,11 +7,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-# Both rewards come from the range + odometry estimator module.
-pytest.importorskip("teamloc.estimators.relpose")
-
-from teamloc.envs import RELPOSE_SCENARIO, RelativePoseEnv  # noqa: E402
-from teamloc.envs.relpose import partner_position_crlb, partner_position_error  # noqa: E402
+from teamloc.envs import RELPOSE_SCENARIO, RelativePoseEnv
+from teamloc.envs.relpose import partner_position_crlb, partner_position_error
 
 ENV_ID = "teamloc/RelativePose-v0"
 SHORT = {**RELPOSE_SCENARIO, "duration": 1.0}
