@@ -112,15 +112,16 @@ class RayCaster:
         self,
         data: mujoco.MjData,
         eye: np.ndarray,
-        unit: np.ndarray,
+        rel: np.ndarray,
         dist: np.ndarray,
-        lm_unit: np.ndarray,
+        lm_rel: np.ndarray,
         lm_dist: np.ndarray,
         pair_mask: np.ndarray,
         lm_mask: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Visibility of the masked upper-triangle robot pairs (N, N) and robot→landmark pairs
-        (N, L); unmasked entries come back False."""
+        (N, L), given the world vectors ``rel``/``lm_rel`` from each eye and their lengths;
+        unmasked entries come back False."""
         team = self.team
         n = team.n
         pi, pj = np.nonzero(pair_mask)
@@ -128,8 +129,9 @@ class RayCaster:
         # Robot rays then landmark rays, stably sorted by observer.
         obs = np.concatenate([pi, li])
         order = np.argsort(obs, kind="stable")
-        vec = np.concatenate([unit[pi, pj], lm_unit[li, ll]])[order]
         reach = np.concatenate([dist[pi, pj], lm_dist[li, ll]])[order]
+        # mj_multiRay returns distances in units of |vec|: unit directions give metres.
+        vec = np.concatenate([rel[pi, pj], lm_rel[li, ll]])[order] / reach[:, None]
         counts = np.bincount(obs, minlength=n)
         bounds = np.concatenate([[0], np.cumsum(counts)])
         total = int(bounds[-1])
@@ -207,9 +209,6 @@ class Sensors:
         """(bearings, ranges, landmark_bearings) record arrays for the current state."""
         cfg = self.cfg
         eye, rel, dist, az, el, lm_rel, lm_dist, lm_az, lm_el = self.geometry(data)
-        safe = np.where(dist > 0, dist, 1.0)
-        unit = rel / safe[..., None]
-        lm_unit = lm_rel / np.where(lm_dist > 0, lm_dist, 1.0)[..., None]
 
         b, r, lb = cfg.bearing, cfg.range, cfg.landmark_bearing
         bear_cand = np.zeros_like(self.off_diagonal)
@@ -230,7 +229,7 @@ class Sensors:
             need |= self.upper & (bear_cand | bear_cand.T)
         if r.line_of_sight:
             need |= range_cand
-        vis, lm_vis = self.rays.cast(data, eye, unit, dist, lm_unit, lm_dist, need, lm_cand)
+        vis, lm_vis = self.rays.cast(data, eye, rel, dist, lm_rel, lm_dist, need, lm_cand)
 
         # Bearings
         ok = bear_cand & (vis if b.line_of_sight else True)
