@@ -56,34 +56,44 @@ def run_vector(venv: gym.vector.VectorEnv, acts: list) -> float:
 
 
 def breakdown(steps: int) -> dict[str, float]:
-    """Median microseconds per env step of its parts, on one env's world."""
+    """Median microseconds per env step of its parts, all timed inside the same steps: the
+    World's step and its sensing tick through timing shims on this env's world, the physics
+    of one control period by stepping a copy of the state alongside."""
     env = gym.make(ENV_ID).unwrapped
     env.reset(seed=0)
     world = env.world
-    acts = actions(env.action_space, steps, seed=1)
-    parts: dict[str, list[float]] = {"env step": [], "World.step": [], "mj_step": [], "sensing": []}
-    for a in acts:
+    times: dict[str, list[float]] = {"World.step": [], "sensing": []}
+
+    def timed(name, fn):
+        def shim(*args, **kwargs):
+            t0 = time.perf_counter()
+            out = fn(*args, **kwargs)
+            times[name].append(time.perf_counter() - t0)
+            return out
+
+        return shim
+
+    world.step = timed("World.step", world.step)
+    world.sensors.measure = timed("sensing", world.sensors.measure)
+    twin = mujoco.MjData(world.model)
+    total, physics = [], []
+    for a in actions(env.action_space, steps, seed=1):
+        mujoco.mj_copyData(twin, world.model, world.data)
         t0 = time.perf_counter()
-        env.step(a)
+        mujoco.mj_step(world.model, twin, world.steps_per_control)
         t1 = time.perf_counter()
-        parts["env step"].append(t1 - t0)
-    # The World's pieces, on the same state: a whole World.step, the physics steps of one
-    # control period, and one sensing tick.
-    for a in acts:
-        env._apply_action(a)
-        t0 = time.perf_counter()
-        world.step()
-        t1 = time.perf_counter()
-        mujoco.mj_step(world.model, world.data, world.steps_per_control)
+        _, _, terminated, truncated, _ = env.step(a)
         t2 = time.perf_counter()
-        world.sensors.measure(0, world.data)
-        t3 = time.perf_counter()
-        parts["World.step"].append(t1 - t0)
-        parts["mj_step"].append(t2 - t1)
-        parts["sensing"].append(t3 - t2)
-        if world.done:
-            world.reset(seed=0)
-    return {k: 1e6 * float(np.median(v)) for k, v in parts.items()}
+        physics.append(t1 - t0)
+        total.append(t2 - t1)
+        if terminated or truncated:
+            env.reset()
+    times["sensing"] = times["sensing"][-len(total) :]  # drop the resets' tick 0
+    times["World.step"] = times["World.step"][-len(total) :]
+    med = {k: 1e6 * float(np.median(v)) for k, v in times.items()}
+    med["physics"] = 1e6 * float(np.median(physics))
+    med["env step"] = 1e6 * float(np.median(total))
+    return med
 
 
 def main() -> None:
@@ -137,11 +147,11 @@ def main() -> None:
         f"target >= 1.6x: {'met' if r_med >= 1.6 else 'NOT met'}"
     )
     env_us = parts["env step"]
-    rest = parts["World.step"] - parts["mj_step"] - parts["sensing"]
+    rest = parts["World.step"] - parts["physics"] - parts["sensing"]
     print(
         f"one env step, median us: total {env_us:.0f} = World.step {parts['World.step']:.0f} "
-        f"(physics {parts['mj_step']:.0f}, sensing {parts['sensing']:.0f}, rest {rest:.0f}) "
-        f"+ env {env_us - parts['World.step']:.0f}"
+        f"(physics {parts['physics']:.0f}, sensing tick {parts['sensing']:.0f}, rest {rest:.0f})"
+        f" + env {env_us - parts['World.step']:.0f} (observation, reward, checks, info)"
     )
 
 

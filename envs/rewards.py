@@ -31,8 +31,9 @@ UNINFORMED_HEADING_RMS = float(np.pi / np.sqrt(3.0))
 def mutual_edges(mask: np.ndarray) -> np.ndarray:
     """(m, 2) pairs ``i < j`` where ``mask[i, j]`` and ``mask[j, i]`` (mask: (N, N) bool)."""
     m = np.asarray(mask, dtype=bool)
-    i, j = np.nonzero(np.triu(m & m.T, 1))
-    return np.column_stack([i, j])
+    i, j = np.nonzero(m & m.T)
+    upper = i < j
+    return np.column_stack([i[upper], j[upper]])
 
 
 def connected_component_count(n: int, edges: np.ndarray) -> int:

@@ -169,8 +169,8 @@ class TeamLocalizationEnv(WorldEnv):
     def _apply_action(self, action: dict[str, np.ndarray]) -> None:
         wheels = velocity = None
         if len(self._ground):
-            wheels = np.clip(np.asarray(action["wheels"], dtype=float), -1.0, 1.0)
-            wheels = wheels * EPUCK_MAX_WHEEL_SPEED
+            wheels = np.asarray(action["wheels"], dtype=float)
+            wheels = np.minimum(np.maximum(wheels, -1.0), 1.0) * EPUCK_MAX_WHEEL_SPEED
         if len(self._air):
             velocity = np.clip(np.asarray(action["quad_velocity"], dtype=float), -1.0, 1.0)
             velocity = velocity * QUAD_MAX_SPEED
@@ -202,7 +202,8 @@ class TeamLocalizationEnv(WorldEnv):
         angles[1, i, j] = bearings["elevation"]
         masks[0, i, j] = 1
         a, b = ranges["i"], ranges["j"]
-        r = np.clip(ranges["range"], 0.0, self._range_high)
+        # np.minimum/maximum: np.clip's Python-level dispatch costs more on these tiny arrays.
+        r = np.minimum(np.maximum(ranges["range"], 0.0), self._range_high)
         angles[2, a, b] = angles[2, b, a] = r
         masks[1, a, b] = masks[1, b, a] = 1
         obs = {
@@ -225,7 +226,7 @@ class TeamLocalizationEnv(WorldEnv):
             odo[self._ground[:, None], [0, 1, 3]] = self.world.wheels.pose
         if self._quad_odo and len(self._air):
             odo[self._air] = self.world.quad_odo.pose
-        obs["odometry"] = np.clip(odo, -self._odo_high, self._odo_high, out=odo)
+        obs["odometry"] = np.minimum(np.maximum(odo, -self._odo_high), self._odo_high)
         self._edges = rewards.mutual_edges(masks[0].astype(bool))
         return obs
 
