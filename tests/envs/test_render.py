@@ -7,6 +7,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 import teamloc.envs  # noqa: F401
@@ -33,10 +34,10 @@ def test_rgb_array_frame_shows_the_scene_and_changes_when_robots_move(small):
     env.close()  # closing twice is allowed
 
 
-def test_check_env_including_render_modes(small, tmp_path):
-    env = gym.make(
-        "teamloc/TeamLocalization-v0", scenario=small, render_size=(48, 64), rrd_dir=tmp_path
-    )
+@pytest.mark.parametrize("env_id", ["teamloc/TeamLocalization-v0", "teamloc/RelativePose-v0"])
+def test_check_env_including_render_modes(env_id, small, tmp_path):
+    kwargs = {"scenario": small} if "Team" in env_id else {"reward": "crlb"}
+    env = gym.make(env_id, render_size=(48, 64), rrd_dir=tmp_path, **kwargs)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
