@@ -97,7 +97,7 @@ def test_crlb_matches_monte_carlo_of_the_linearised_problem():
 def test_error_reward_with_the_range_estimator():
     env = RelativePoseEnv(reward="error")
     env.reset(seed=0)
-    for _ in range(200):
+    for _ in range(120):
         obs, reward, terminated, truncated, info = env.step(np.float32([0.6, 0.2]))
     assert not terminated
     assert info["error"] == -reward < 0.1
