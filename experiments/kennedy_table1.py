@@ -13,17 +13,32 @@ over those components' nodes, and the proportion of angle measurements in triang
 ``kennedy_fig5``: one noise-free global-bearing configuration per visibility model (1.5 m
 range, plus walls or pillars), its maximal rigid components coloured.
 
-Visibility comes from a backend: ``"geometry"`` (the pure-geometry generator of
-:mod:`teamloc.estimators.visibility`) is built in; another one (a MuJoCo arena measured with
-the simulator's ray-cast sensor) can be added with :func:`register_visibility_backend` and
-selected with the ``visibility_backend`` parameter. A backend maps a
-:class:`~teamloc.estimators.visibility.VisibilityLayout` to its (n, n) adjacency, so every
-backend sees the same layout for the same seed.
+Visibility comes from a backend, selected with the ``visibility_backend`` parameter. A backend
+maps a :class:`~teamloc.estimators.visibility.VisibilityLayout` to its (n, n) adjacency, so
+every backend sees the same layout for the same seed. Built in:
+
+* ``"geometry"`` (default): the pure-geometry generator of
+  :mod:`teamloc.estimators.visibility` on the paper's point nodes;
+* ``"geometry_bodies"``: the same generator with every node an e-puck body (a 35 mm disc that
+  occludes the lines of sight through it);
+* ``"mujoco"``: the layout built as a MuJoCo arena of static e-pucks and measured with the
+  simulator's ray-cast bearing sensor (:mod:`teamloc.experiments.sim_visibility`, imported on
+  first use so the geometry backends never load MuJoCo).
+
+Layouts: point-node backends draw them as the paper does (nodes anywhere, zero-thickness
+walls), so the ``"geometry"`` results are unchanged by the body backends. Body backends
+(``"geometry_bodies"``, ``"mujoco"``, or any registered with ``bodies=True``) draw them with
+room for the robots: node centres at least :data:`BODY_SEPARATION` apart and
+:data:`BODY_CLEARANCE` from walls and pillars, walls :data:`BODY_WALL_THICKNESS` thick; on
+such a layout ``"mujoco"`` and ``"geometry_bodies"`` give the same graph, hence the same
+trial row for the same seed. ``kennedy_table1_backends`` runs both on every layout and
+reports whether they agree.
 """
 
 from __future__ import annotations
 
 import csv
+import importlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -43,36 +58,79 @@ NOISE_LABEL = {
     "N0.1": "N(0, 0.1²)",
 }
 
+# E-puck bodies (teamloc.models.scene.EPUCK_RADIUS, not imported: that module loads MuJoCo).
+BODY_RADIUS = 0.035  # m, chassis radius: a node's occluding disc
+BODY_SEPARATION = 0.09  # m between node centres: two chassis radii plus 2 cm of play
+BODY_CLEARANCE = 0.05  # m from a node centre to a wall or pillar: the chassis plus 1.5 cm
+BODY_WALL_THICKNESS = 0.02  # m, the simulator's interior walls
+
 VisibilityBackend = Callable[[VisibilityLayout], np.ndarray]
-_BACKENDS: dict[str, VisibilityBackend] = {"geometry": lambda lay: lay.graph().adjacency}
+_BACKENDS: dict[str, VisibilityBackend] = {
+    "geometry": lambda lay: lay.graph().adjacency,
+    "geometry_bodies": lambda lay: lay.graph(node_radius=BODY_RADIUS).adjacency,
+}
+_BODY_BACKENDS = {"geometry_bodies", "mujoco"}
+# Backends that register themselves when their module is imported, on first use.
+_LAZY_BACKENDS = {"mujoco": "teamloc.experiments.sim_visibility"}
 
 
-def register_visibility_backend(name: str, backend: VisibilityBackend) -> None:
-    """Add a visibility backend: ``backend(layout) -> (n, n) bool adjacency``."""
+def register_visibility_backend(
+    name: str, backend: VisibilityBackend, *, bodies: bool = False
+) -> None:
+    """Add a visibility backend: ``backend(layout) -> (n, n) bool adjacency``. ``bodies``: its
+    nodes are physical robots, so its layouts are drawn with room for them (module docstring)."""
     if name in _BACKENDS and _BACKENDS[name] is not backend:
         raise ValueError(f"visibility backend {name!r} registered twice")
     _BACKENDS[name] = backend
+    if bodies:
+        _BODY_BACKENDS.add(name)
+
+
+def has_bodies(backend: str) -> bool:
+    """Whether ``backend`` places robot bodies (and so needs layouts with room for them)."""
+    return backend in _BODY_BACKENDS
 
 
 def make_layout(
-    visibility: str, rng: np.random.Generator, n_nodes: int, arena: float, occluded_range: float
+    visibility: str,
+    rng: np.random.Generator,
+    n_nodes: int,
+    arena: float,
+    occluded_range: float,
+    bodies: bool = False,
 ) -> VisibilityLayout:
-    """The scene of one trial: ``visibility`` is a range in metres or ``walls``/``pillars``."""
+    """The scene of one trial: ``visibility`` is a range in metres or ``walls``/``pillars``.
+    ``bodies``: leave room for e-puck bodies (module docstring); the random draws differ."""
+    room = _room(bodies)
     if visibility in ("walls", "pillars"):
-        return random_layout(visibility, rng, n_nodes, arena, occluded_range)
+        return random_layout(visibility, rng, n_nodes, arena, occluded_range, **room)
     try:
         radius = float(visibility)
     except ValueError:
         raise ValueError(
             f"visibility must be a range in metres or 'walls'/'pillars', got {visibility!r}"
         ) from None
-    return random_layout("radius", rng, n_nodes, arena, radius)
+    return random_layout("radius", rng, n_nodes, arena, radius, **room)
+
+
+def _room(bodies: bool) -> dict[str, float]:
+    """``random_layout`` keywords that leave room for robot bodies (none for point nodes)."""
+    if not bodies:
+        return {}
+    return {
+        "wall_thickness": BODY_WALL_THICKNESS,
+        "clearance": BODY_CLEARANCE,
+        "min_separation": BODY_SEPARATION,
+    }
 
 
 def visible(layout: VisibilityLayout, backend: str) -> np.ndarray:
+    if backend not in _BACKENDS and backend in _LAZY_BACKENDS:
+        importlib.import_module(_LAZY_BACKENDS[backend])
     if backend not in _BACKENDS:
         raise ValueError(
-            f"unknown visibility_backend {backend!r}; known: {', '.join(sorted(_BACKENDS))}"
+            f"unknown visibility_backend {backend!r}; known: "
+            f"{', '.join(sorted(set(_BACKENDS) | set(_LAZY_BACKENDS)))}"
         )
     adj = np.asarray(_BACKENDS[backend](layout), dtype=bool)
     n = len(layout.positions)
@@ -128,12 +186,27 @@ def table1_trial(
     """One Table I trial; see the module docstring."""
     layout_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
     layout = make_layout(
-        visibility, np.random.default_rng(layout_seq), n_nodes, arena, occluded_range
+        visibility,
+        np.random.default_rng(layout_seq),
+        n_nodes,
+        arena,
+        occluded_range,
+        bodies=has_bodies(visibility_backend),
     )
     adj = visible(layout, visibility_backend)
-    rows = all_pair_angles(layout.positions, adj)
+    return table1_row(layout.positions, adj, noise, np.random.default_rng(noise_seq))
+
+
+def table1_row(
+    positions: np.ndarray, adjacency: np.ndarray, noise: str, rng: np.random.Generator
+) -> Row:
+    """Table I statistics of one scene: every angle at every node between the pairs it sees,
+    noisy by ``noise`` (drawn from ``rng``), embedded by triangles (Sec. IV) and compared with
+    ``positions`` after a similarity alignment per component (Sec. V-B)."""
+    n_nodes = len(positions)
+    rows = all_pair_angles(positions, adjacency)
     row: Row = {
-        "n_visible_pairs": int(np.count_nonzero(np.triu(adj, 1))),
+        "n_visible_pairs": int(np.count_nonzero(np.triu(adjacency, 1))),
         "n_angles": len(rows),
         "error_mm": float("nan"),
         "error_rms_mm": float("nan"),
@@ -145,14 +218,12 @@ def table1_trial(
     }
     if len(rows) == 0:
         return row
-    rows[:, 3] = np.mod(
-        rows[:, 3] + angle_noise(noise, np.random.default_rng(noise_seq), len(rows)), 2 * np.pi
-    )
+    rows[:, 3] = np.mod(rows[:, 3] + angle_noise(noise, rng, len(rows)), 2 * np.pi)
     res = relative_bearing_embedding(n_nodes, rows)
     row["proportion_triangular"] = res.proportion_triangular
     row["proportion_measured_triangles"] = res.proportion_measured_triangles
     if res.components:
-        err = component_error(res.components, layout.positions)
+        err = component_error(res.components, positions)
         row.update(
             error_mm=1000 * err.mean,
             error_rms_mm=1000 * err.rms,
@@ -282,12 +353,109 @@ register(
 
 
 # --------------------------------------------------------------------------------------------
+# Backends on the same layouts: the simulator's ray casts against the pure geometry
+
+
+def backends_trial(
+    seed: int,
+    visibility: str,
+    noise: str,
+    visibility_backend: str = "mujoco",
+    reference_backend: str = "geometry_bodies",
+    n_nodes: int = 20,
+    arena: float = 4.0,
+    occluded_range: float = 1.5,
+) -> Row:
+    """One Table I trial run with two backends on the same body layout and the same angle
+    noise: the pairs whose visibility differs, and both trials' errors."""
+    layout_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
+    layout = make_layout(
+        visibility, np.random.default_rng(layout_seq), n_nodes, arena, occluded_range, bodies=True
+    )
+    adj = visible(layout, visibility_backend)
+    ref = visible(layout, reference_backend)
+    a = table1_row(layout.positions, adj, noise, np.random.default_rng(noise_seq))
+    b = table1_row(layout.positions, ref, noise, np.random.default_rng(noise_seq))
+    return {
+        "n_visible_pairs": a["n_visible_pairs"],
+        "ref_n_visible_pairs": b["n_visible_pairs"],
+        "mismatched_pairs": int(np.count_nonzero(np.triu(adj != ref, 1))),
+        "error_mm": a["error_mm"],
+        "ref_error_mm": b["error_mm"],
+        "proportion_triangular": a["proportion_triangular"],
+        "ref_proportion_triangular": b["proportion_triangular"],
+        # Rows compared as strings: NaN errors (no component) count as equal.
+        "same_row": repr(a) == repr(b),
+    }
+
+
+def backends_report(rows: list[Row], out_dir: Path) -> list[Path]:
+    """Per visibility model and noise: mismatched pairs, trials with identical rows, and the
+    mean error of either backend (markdown)."""
+    out_dir = Path(out_dir)
+    vis = [v for v in VISIBILITY if any(r["visibility"] == v for r in rows)]
+    vis += sorted({r["visibility"] for r in rows} - set(vis))
+    noises = [z for z in NOISE if any(r["noise"] == z for r in rows)]
+    noises += sorted({r["noise"] for r in rows} - set(noises))
+    first = rows[0] if rows else {}
+    a, b = first.get("visibility_backend", "?"), first.get("reference_backend", "?")
+    lines = [
+        f"Table I on e-puck body layouts, `{a}` against `{b}` on the same layouts and the same "
+        "angle noise. Error: mean ± std (mm) over trials with components.",
+        "",
+        f"| visibility | noise | trials | visible pairs | mismatched pairs | identical rows | "
+        f"error {a} (mm) | error {b} (mm) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for v in vis:
+        for z in noises:
+            rs = [r for r in rows if r["visibility"] == v and r["noise"] == z]
+            if not rs:
+                continue
+            ea = _summary([r["error_mm"] for r in rs])
+            eb = _summary([r["ref_error_mm"] for r in rs])
+            lines.append(
+                f"| {v} | {NOISE_LABEL.get(z, z)} | {len(rs)} | "
+                f"{sum(r['n_visible_pairs'] for r in rs)} | "
+                f"{sum(r['mismatched_pairs'] for r in rs)} | "
+                f"{sum(bool(r['same_row']) for r in rs)}/{len(rs)} | "
+                f"{ea[0]:.3f} ± {ea[1]:.3f} | {eb[0]:.3f} ± {eb[1]:.3f} |"
+            )
+    md = out_dir / "kennedy_table1_backends.md"
+    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return [md]
+
+
+register(
+    Experiment(
+        name="kennedy_table1_backends",
+        description="Kennedy et al. Table I trials on e-puck body layouts, each run with the "
+        "MuJoCo ray-cast backend and the pure-geometry backend (bodies occluding) on the same "
+        "layout and noise: do the visibility graphs and the results agree?",
+        grid={"visibility": VISIBILITY, "noise": NOISE},
+        trial=backends_trial,
+        report=backends_report,
+        trials=10,
+        fixed={
+            "visibility_backend": "mujoco",
+            "reference_backend": "geometry_bodies",
+            "n_nodes": 20,
+            "arena": 4.0,
+            "occluded_range": 1.5,
+        },
+    )
+)
+
+
+# --------------------------------------------------------------------------------------------
 # Fig. 5: rigid components with global bearings
 
 
-def _fig5_scene(seed: int, visibility: str, n_nodes: int, arena: float, max_range: float):
-    layout = random_layout(visibility, np.random.default_rng(seed), n_nodes, arena, max_range)
-    return layout
+def _fig5_scene(
+    seed: int, visibility: str, n_nodes: int, arena: float, max_range: float, backend: str
+) -> VisibilityLayout:
+    rng = np.random.default_rng(seed)
+    return random_layout(visibility, rng, n_nodes, arena, max_range, **_room(has_bodies(backend)))
 
 
 def fig5_trial(
@@ -300,7 +468,7 @@ def fig5_trial(
 ) -> Row:
     """One noise-free global-bearing configuration: its rigid components' statistics. The
     ``seed`` is returned so that the report can redraw the same scene."""
-    layout = _fig5_scene(seed, visibility, n_nodes, arena, max_range)
+    layout = _fig5_scene(seed, visibility, n_nodes, arena, max_range, visibility_backend)
     adj = visible(layout, visibility_backend)
     i, j = np.nonzero(np.triu(adj, 1))
     row: Row = {
@@ -353,6 +521,7 @@ def fig5_report(rows: list[Row], out_dir: Path) -> list[Path]:
             int(r.get("n_nodes", 20)),
             float(r.get("arena", 4.0)),
             float(r.get("max_range", 1.5)),
+            r.get("visibility_backend", "geometry"),
         )
         adj = visible(lay, r.get("visibility_backend", "geometry"))
         i, j = np.nonzero(np.triu(adj, 1))

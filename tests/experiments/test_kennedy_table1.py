@@ -77,3 +77,42 @@ def test_reports_write_tables_and_figures(tmp_path):
     assert all(r["n_components"] >= 1 for r in frows)
     (png,) = fig.report(frows, tmp_path)
     assert png.stat().st_size > 10_000
+
+
+def test_point_layouts_are_unchanged_by_the_body_backends():
+    # Pinned from the geometry backend before body layouts existed: the default sweep's
+    # layouts (and so its published numbers) must not move.
+    row = k1.table1_trial(2024, "walls", "N0.3")
+    assert row["n_visible_pairs"] == 51 and row["n_angles"] == 288
+    assert row["error_mm"] == pytest.approx(1.9633259694749055, rel=1e-9)
+
+
+@pytest.mark.parametrize("visibility", ["1.5", "3", "walls", "pillars"])
+def test_mujoco_trial_equals_geometry_with_bodies(visibility):
+    from teamloc.models.scene import EPUCK_RADIUS
+
+    assert k1.BODY_RADIUS == EPUCK_RADIUS
+    assert k1.has_bodies("mujoco") and k1.has_bodies("geometry_bodies")
+    assert not k1.has_bodies("geometry")
+    seed = trial_seed("kennedy_table1", {"visibility": visibility, "mujoco": True}, 0)
+    sim = k1.table1_trial(seed, visibility, "N0.5", visibility_backend="mujoco")
+    geo = k1.table1_trial(seed, visibility, "N0.5", visibility_backend="geometry_bodies")
+    assert sim == geo and sim["n_visible_pairs"] > 20
+    # Body layouts leave room for e-pucks (the simulator refuses overlapping robots).
+    lay = k1.make_layout(visibility, np.random.default_rng(1), 20, 4.0, 1.5, bodies=True)
+    gap = np.linalg.norm(lay.positions[:, None] - lay.positions[None], axis=2)
+    assert gap[np.triu_indices(20, 1)].min() >= k1.BODY_SEPARATION
+    assert lay.wall_thickness == k1.BODY_WALL_THICKNESS
+
+
+def test_backends_experiment_agrees_on_the_same_layouts(tmp_path):
+    exp = get("kennedy_table1_backends")
+    assert exp.fixed["visibility_backend"] == "mujoco"
+    rows = [
+        {**p, "trial": 0, **exp.trial(trial_seed(exp.name, p, 0), **p)}
+        for p in exp.points({"visibility": ["2", "pillars"], "noise": ["U1"]})
+    ]
+    assert all(r["mismatched_pairs"] == 0 and r["same_row"] for r in rows)
+    assert all(r["n_visible_pairs"] > 20 for r in rows)
+    (md,) = exp.report(rows, tmp_path)
+    assert "| pillars | U(-1°, 1°) | 1 |" in md.read_text()
