@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from teamloc.sim.geometry import wrap_angle
+from teamloc.sim.geometry import quat_to_matrix, wrap_angle
 from teamloc.sim.recording import Recording
 
 
@@ -111,6 +111,51 @@ def global_bearings(
         np.column_stack([i, j])[ok].astype(np.int64),
         np.column_stack([np.cos(world), np.sin(world)])[ok],
     )
+
+
+def global_bearings_3d(
+    rec: Recording, tick: int, rotations: np.ndarray | None = None, window: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """Bearings (azimuth and elevation) rotated into a common 3-D frame by each observer's
+    full attitude: the compass-and-IMU case of Kennedy et al. Sec. III with d = 3.
+
+    A row's body-frame unit vector is ``(cos el cos az, cos el sin az, sin el)`` (DESIGN.md
+    conventions); the world direction is ``R_i`` times it, ``R_i`` the observer's body → common
+    frame rotation. Planar e-pucks report elevation 0, so their directions tilt with the
+    chassis' small pitch.
+
+    Args:
+        rotations: (N, 3, 3) body → common frame rotation of each robot, used for every row of
+            the window; default the true attitude at each row's own tick (an upper bound: a
+            perfect compass and IMU).
+
+    Returns:
+        edges (m, 2) (observer, target) — one per ordered pair seen in the window — and
+        directions (m, 3) unit vectors from observer to target in the common frame (the
+        normalised sum of the pair's unit vectors over the window). Rows of robots without a
+        finite attitude (missing ground truth) are left out.
+    """
+    n = rec.n_robots
+    b = _window(rec.bearings, tick, window)
+    az = b["azimuth"].astype(np.float64)
+    el = b["elevation"].astype(np.float64)
+    local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    obs = b["observer"].astype(np.int64)
+    if rotations is None:
+        rot = quat_to_matrix(rec.truth[b["tick"], obs, 3:7].astype(np.float64))
+    else:
+        rotations = np.asarray(rotations, dtype=np.float64)
+        if rotations.shape != (n, 3, 3):
+            raise ValueError(f"rotations must have shape ({n}, 3, 3), got {rotations.shape}")
+        rot = rotations[obs]
+    world = np.einsum("kab,kb->ka", rot, local)
+    keys, inv = np.unique(obs * n + b["target"], return_inverse=True)
+    total = np.zeros((len(keys), 3))
+    np.add.at(total, inv, world)
+    norm = np.linalg.norm(total, axis=1)
+    ok = np.isfinite(norm) & (norm > 0)
+    edges = np.column_stack([keys // n, keys % n])[ok].astype(np.int64)
+    return edges, total[ok] / norm[ok, None]
 
 
 def relative_bearing_angles(rec: Recording, tick: int, window: int = 1) -> np.ndarray:

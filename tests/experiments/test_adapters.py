@@ -5,12 +5,13 @@ import pytest
 
 from teamloc.experiments.adapters import (
     global_bearings,
+    global_bearings_3d,
     mutual_bearings,
     range_odometry,
     relative_bearing_angles,
     subtended_angles,
 )
-from teamloc.sim.geometry import wrap_angle
+from teamloc.sim.geometry import quat_to_matrix, wrap_angle
 from teamloc.sim.world import World
 
 # The sensors measure in the body frame, which pitches a little while an e-puck accelerates
@@ -60,6 +61,59 @@ def test_global_bearings_are_world_directions(rec):
     true = p[edges[:, 1]] - p[edges[:, 0]]
     true /= np.linalg.norm(true, axis=1, keepdims=True)
     np.testing.assert_allclose(dirs, true, atol=PLANAR_TOL)
+
+
+@pytest.fixture(scope="module")
+def air_rec():
+    """Four quadrotors climbing to different altitudes and flying sideways (tilted)."""
+    robots = [
+        {
+            "kind": "quadrotor",
+            "poses": [[x, y, yaw]],
+            "altitude": z,
+            "motion": "waypoints",
+            "waypoints": [[x + 0.6, y, z]],
+            "loop": False,
+        }
+        for x, y, yaw, z in [
+            (-1, -1, 0.3, 0.4),
+            (0, -1, -2.0, 0.6),
+            (-1, 0, 1.5, 0.8),
+            (1, 0.5, 3.0, 0.5),
+        ]
+    ]
+    sc = {
+        "seed": 2,
+        "duration": 2.0,
+        "sensing_rate": 10.0,
+        "robots": robots,
+        "sensors": NOISE_FREE | {"bearing": {"noise": {"kind": "none"}, "max_range": 5.0}},
+    }
+    return World(sc).run()
+
+
+def test_global_bearings_3d_are_world_directions(air_rec):
+    rec = air_rec
+    tick = rec.n_ticks - 1
+    tilt = np.degrees(np.arccos(quat_to_matrix(rec.truth[tick, :, 3:7])[:, 2, 2]))
+    p = rec.truth[tick, :, :3]
+    assert np.ptp(p[:, 2]) > 0.1 and tilt.max() > 0.5  # 3-D, and the bodies are tilted
+    edges, dirs = global_bearings_3d(rec, tick)
+    assert len(edges) == 12
+    true = p[edges[:, 1]] - p[edges[:, 0]]
+    true /= np.linalg.norm(true, axis=1, keepdims=True)
+    np.testing.assert_allclose(dirs, true, atol=1e-9)  # the eye is the body origin: exact
+    # Given rotations are used as they are: the identity leaves body-frame directions.
+    _, body = global_bearings_3d(rec, tick, rotations=np.broadcast_to(np.eye(3), (4, 3, 3)))
+    rot = quat_to_matrix(rec.truth[tick, edges[:, 0], 3:7])
+    np.testing.assert_allclose(np.einsum("kab,kb->ka", rot, body), true, atol=1e-9)
+    # A window pools each pair's rows, each rotated by the attitude at its own tick.
+    e2, d2 = global_bearings_3d(rec, tick - 1, window=2)
+    np.testing.assert_array_equal(e2, edges)
+    np.testing.assert_allclose(np.linalg.norm(d2, axis=1), 1.0)
+    assert np.max(np.linalg.norm(d2 - dirs, axis=1)) < 0.05
+    with pytest.raises(ValueError, match="rotations"):
+        global_bearings_3d(rec, tick, rotations=np.eye(3))
 
 
 def test_relative_angles_match_geometry(rec):
