@@ -39,10 +39,12 @@ __all__ = [
 ]
 
 _TWO_PI = 2.0 * math.pi
-# Branch and bound over phi: initial grid, refinement levels, cap on surviving cells (a flat
-# cost, e.g. B standing still, would keep every cell).
+# Branch and bound over phi: initial grid, split factor and number of refinement levels
+# (final cells 2 pi / 1024), cap on surviving cells (a flat cost, e.g. B standing still,
+# would keep every cell).
 _GRID = 128
-_LEVELS = 3
+_SPLIT = 8
+_LEVELS = 1
 _MAX_CELLS = 512
 
 
@@ -172,9 +174,10 @@ def _prepare(A: np.ndarray, B: np.ndarray, D: np.ndarray, w: np.ndarray) -> _Dat
     E = np.column_stack([k, -2.0 * np.sum(at * bt, 1), -2.0 * np.sum(at * jbt, 1)])
     Ebar = w @ E / W
     Et = E - Ebar
-    Qe = np.einsum("i,ia,ib->ab", w, Et, Et)
-    Gt = np.einsum("i,ika,ib->kab", w, V, Et)
-    Ht = np.einsum("i,ika,ilb->klab", w, V, V)
+    Qe = (Et * w[:, None]).T @ Et
+    Vw = (V * w[:, None, None]).reshape(len(w), 6)
+    Gt = (Vw.T @ Et).reshape(2, 3, 3)
+    Ht = (Vw.T @ V.reshape(len(w), 6)).reshape(2, 3, 2, 3).transpose(0, 2, 1, 3)
     nb2 = np.sum(bt**2, 1)
 
     def mono(Q):  # m^T Q m in the monomials (1, c, s, c^2, cs, s^2)
@@ -289,41 +292,6 @@ def _inner(data: _Data, phi: np.ndarray, newton: int = 5):
     return np.maximum(lower, 0.0), np.maximum(upper, 0.0), x
 
 
-def _inner_ml(data: _Data, phi: np.ndarray, s: np.ndarray, iters: int = 2):
-    """ML inner problem for every phi: started from the exact weighted squared-range minimum
-    (weights 1 / (4 sigma^2 d^2), its first-order equivalent), refined by Gauss-Newton steps
-    in x; returns the lowest ML value met (an upper bound of the inner minimum) and its x."""
-    _, _, x = _inner(data, phi)
-    c, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
-    bt = data.bt
-    vx = data.at[:, 0] - (c * bt[:, 0] - sn * bt[:, 1])  # (G, n)
-    vy = data.at[:, 1] - (sn * bt[:, 0] + c * bt[:, 1])
-    inv_s = 1.0 / s
-    best_f = None
-    for it in range(iters + 1):
-        ex, ey = x[:, :1] - vx, x[:, 1:] - vy
-        r = np.sqrt(ex * ex + ey * ey)
-        res = (r - data.d) * inv_s
-        f = np.sum(res * res, 1)
-        if best_f is None:
-            best_f, best_x = f, x
-        else:
-            better = f < best_f
-            best_f = np.where(better, f, best_f)
-            best_x = np.where(better[:, None], x, best_x)
-        if it == iters:
-            break
-        w = inv_s / np.maximum(r, 1e-300)
-        jx, jy = ex * w, ey * w
-        a11, a12, a22 = np.sum(jx * jx, 1), np.sum(jx * jy, 1), np.sum(jy * jy, 1)
-        b1, b2 = np.sum(jx * res, 1), np.sum(jy * res, 1)
-        damp = 1e-9 * (a11 + a22) + 1e-300
-        a11, a22 = a11 + damp, a22 + damp
-        det = a11 * a22 - a12 * a12
-        x = x - np.column_stack([a22 * b1 - a12 * b2, a11 * b2 - a12 * b1]) / det[:, None]
-    return best_f, best_x
-
-
 # --------------------------------------------------------------------------------------------
 # local polish in (x, phi)
 # --------------------------------------------------------------------------------------------
@@ -343,70 +311,82 @@ def _residuals(data: _Data, y: np.ndarray, s: np.ndarray | None):
     return ex, ey, rbx, rby, lever
 
 
-def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, iters: int = 30) -> tuple:
+def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters: int = 40):
     """Levenberg-Marquardt with the exact Hessian in (x, phi) from several starts at once (the
-    residuals are far from zero at a noisy minimum, where Gauss-Newton converges slowly)."""
+    residuals are far from zero at a noisy minimum, where Gauss-Newton converges slowly).
+    ``prune(best)``: after a few iterations, starts above this value stop iterating."""
     d2 = data.d**2
     bb = np.sum(data.bt**2, 1)
+    # Maps the weighted residual-Hessian sums to the entries of the 3 x 3 Hessian.
+    paper_map = np.zeros((4, 9))
+    paper_map[0, [0, 4]] = 1.0  # sum r: 2 I in x
+    paper_map[1, [2, 6]] = 1.0  # sum r (J R bt)_x
+    paper_map[2, [5, 7]] = 1.0  # sum r (J R bt)_y
+    paper_map[3, 8] = 1.0  # sum r (|bt|^2 - e . R bt)
+    ml_map = np.zeros((6, 9))
+    ml_map[0, 0] = ml_map[1, 4] = ml_map[5, 8] = 1.0
+    ml_map[2, [1, 3]] = ml_map[3, [2, 6]] = ml_map[4, [5, 7]] = 1.0
 
     def evaluate(y):
         ex, ey, rbx, rby, lever = _residuals(data, y, s)
-        n2 = ex * ex + ey * ey
+        k, n = ex.shape
+        G = np.empty((k, n, 3))
         if s is None:
-            r = n2 - d2
-            J = np.stack([2 * ex, 2 * ey, 2 * lever], -1)
-            grad = 2.0 * np.einsum("kn,kni->ki", r, J)
-            H = 2.0 * np.einsum("kni,knj->kij", J, J)
-            # sum r_i * Hessian(r_i): 2I in x, 2 J R bt in (x, phi), 2|bt|^2 - 2 e.R bt in phi.
-            sr = np.sum(r, 1)
-            hxp = 2.0 * np.stack([np.sum(r * -rby, 1), np.sum(r * rbx, 1)], -1)
-            hpp = 2.0 * np.sum(r * (bb - (ex * rbx + ey * rby)), 1)
-            H[:, 0, 0] += 4.0 * sr
-            H[:, 1, 1] += 4.0 * sr
-            H[:, :2, 2] += 2.0 * hxp
-            H[:, 2, :2] += 2.0 * hxp
-            H[:, 2, 2] += 2.0 * hpp
-            return np.sum(r * r, 1), grad, H
-        nr = np.maximum(np.sqrt(n2), 1e-300)
+            r = ex * ex + ey * ey - d2
+            G[..., 0], G[..., 1], G[..., 2] = ex, ey, lever  # half the residual gradients
+            M = np.empty((k, n, 4))
+            M[..., 0] = 1.0
+            M[..., 1], M[..., 2] = -rby, rbx
+            M[..., 3] = bb - (ex * rbx + ey * rby)
+            w = r[:, None, :]
+            grad = 4.0 * (w @ G)[:, 0]
+            H = 8.0 * (G.transpose(0, 2, 1) @ G) + 4.0 * ((w @ M)[:, 0] @ paper_map).reshape(
+                k, 3, 3
+            )
+            return np.einsum("kn,kn->k", r, r), grad, H
+        nr = np.maximum(np.sqrt(ex * ex + ey * ey), 1e-300)
         r = (nr - data.d) / s
         ux, uy = ex / nr, ey / nr
         ut = lever / nr  # u . t with t = d e / d phi = (-rby, rbx)
-        J = np.stack([ux, uy, ut], -1) / s[:, None]
-        grad = 2.0 * np.einsum("kn,kni->ki", r, J)
-        H = 2.0 * np.einsum("kni,knj->kij", J, J)
+        G[..., 0], G[..., 1], G[..., 2] = ux / s, uy / s, ut / s
         # sum rho_i * Hessian(rho_i): Hessian |e| = G^T (I - u u^T) G / |e| with G = [I | t],
-        # plus u . d^2e/dphi^2 = -u . R bt in (phi, phi).
-        c = r / (s * nr)
-        ptx, pty = -rby - ux * ut, rbx - uy * ut
-        H[:, 0, 0] += 2.0 * np.sum(c * (1.0 - ux * ux), 1)
-        H[:, 1, 1] += 2.0 * np.sum(c * (1.0 - uy * uy), 1)
-        hxy = 2.0 * np.sum(c * (-ux * uy), 1)
-        H[:, 0, 1] += hxy
-        H[:, 1, 0] += hxy
-        h02, h12 = 2.0 * np.sum(c * ptx, 1), 2.0 * np.sum(c * pty, 1)
-        H[:, 0, 2] += h02
-        H[:, 2, 0] += h02
-        H[:, 1, 2] += h12
-        H[:, 2, 1] += h12
-        H[:, 2, 2] += 2.0 * np.sum(c * (bb - ut * ut) - r / s * (ux * rbx + uy * rby), 1)
-        return np.sum(r * r, 1), grad, H
+        # plus u . d^2e/dphi^2 = -u . R bt in (phi, phi); weights c = rho / (sigma |e|).
+        M = np.empty((k, n, 6))
+        M[..., 0], M[..., 1], M[..., 2] = 1.0 - ux * ux, 1.0 - uy * uy, -ux * uy
+        M[..., 3], M[..., 4] = -rby - ux * ut, rbx - uy * ut
+        M[..., 5] = bb - ut * ut - (ex * rbx + ey * rby)
+        c = (r / (s * nr))[:, None, :]
+        grad = 2.0 * (r[:, None, :] @ G)[:, 0]
+        H = 2.0 * (G.transpose(0, 2, 1) @ G) + 2.0 * ((c @ M)[:, 0] @ ml_map).reshape(k, 3, 3)
+        return np.einsum("kn,kn->k", r, r), grad, H
 
     f, grad, H = evaluate(y)
     lam = np.full(len(y), 1e-6)
-    eye = np.eye(3)
-    for _ in range(iters):
-        scale = np.trace(H, axis1=1, axis2=2) / 3.0 + 1e-300
-        step = np.linalg.solve(H + (lam * scale)[:, None, None] * eye, -grad[..., None])[..., 0]
+    done = np.zeros(len(y), bool)
+    diag = np.arange(3)
+    ftol = 1e-30 * float(np.sum(d2 * d2)) if s is None else 1e-30
+    for it in range(iters):
+        damped = H.copy()
+        damped[:, diag, diag] += (lam * (np.trace(H, axis1=1, axis2=2) / 3.0 + 1e-300))[:, None]
+        step = np.linalg.solve(damped, -grad[..., None])[..., 0]
+        step[done] = 0.0
         f2, g2, H2 = evaluate(y + step)
-        ok = f2 <= f
+        ok = (f2 <= f) & ~done
+        # Converged when a step changes the cost or the point only at rounding level (an
+        # accepted or a rejected one: at the minimum rounding may reject the last step).
+        small = (np.abs(f - f2) <= 1e-13 * f + ftol) | (
+            np.max(np.abs(step), 1) <= 1e-12 * (1.0 + np.max(np.abs(y), 1))
+        )
         y = np.where(ok[:, None], y + step, y)
-        small = (np.abs(f - f2) <= 1e-15 * (f + 1e-300)) | (np.max(np.abs(step), 1) < 1e-14)
-        conv = (ok & small) | (lam > 1e12)
         f = np.where(ok, f2, f)
         grad = np.where(ok[:, None], g2, grad)
         H = np.where(ok[:, None, None], H2, H)
         lam = np.where(ok, np.maximum(lam * 0.1, 1e-15), lam * 10.0)
-        if np.all(conv):
+        done |= small | (lam > 1e10)
+        if prune is not None and it == 3:
+            # Starts that cannot come near the best (or tie it) need not converge.
+            done |= f > prune(float(f.min()))
+        if done.all():
             break
     y[:, 2] = _wrap(y[:, 2])
     return y, f, H
@@ -417,43 +397,64 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, iters: int = 30) -
 # --------------------------------------------------------------------------------------------
 
 
-def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn, B: np.ndarray):
-    """Certified search over phi for the paper cost: h(phi) = sqrt(g(phi)) changes at most at
-    rate K(h) = 2 sqrt(sum w d^2 |bt|^2 + h sum sqrt(w) |bt|^2) (Cauchy-Schwarz on
+def _ml_values(data: _Data, x: np.ndarray, phi: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """ML cost sum(((|x - v_i(phi)| - d_i) / s_i)^2) at (x, phi) pairs (centred coordinates)."""
+    c, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    bt = data.bt
+    ex = x[:, :1] - data.at[:, 0] + (c * bt[:, 0] - sn * bt[:, 1])
+    ey = x[:, 1:] - data.at[:, 1] + (sn * bt[:, 0] + c * bt[:, 1])
+    res = (np.sqrt(ex * ex + ey * ey) - data.d) / s
+    return np.einsum("gn,gn->g", res, res)
+
+
+def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
+    """Certified search over phi of the (weighted) squared-range cost f = sum w r_i^2.
+
+    h(phi) = sqrt(g(phi)), g(phi) = min_x f, changes at most at the rate
+    K(h) = 2 sqrt(sum w d^2 |bt|^2 + h sum sqrt(w) |bt|^2) (Cauchy-Schwarz on
     dg/dphi = sum 2 w r_i dr_i/dphi with |dr_i/dphi| <= 2 |x - v_i| |bt_i| and
     |x - v_i|^2 = d_i^2 + r_i at the inner minimizer; Danskin's theorem where the minimizer
-    jumps). A cell [phi_j, phi_j+1] cannot hold a value below
-    (h_j + h_j+1 - K Delta) / 2 with the dual lower bounds h and K from the upper bounds, so
-    cells above the best upper bound are discarded and the rest bisected. For the ML cost the
-    rate is the constant sqrt(sum |bt|^2 / sigma^2) and h comes from the refined inner ML
-    solution (exact inner values are not available, see :func:`relative_pose_from_ranges`).
+    jumps), so a cell [phi_j, phi_j+1] holds no value below (h_j + h_j+1 - K Delta) / 2 with
+    h from the dual lower bounds and K from the primal upper bounds of :func:`_inner`.
+
+    Paper cost (w = 1): cells that may hold a value below the best upper bound are split into
+    _SPLIT, cells that may only come within the tie margin are kept as they are, the rest are
+    discarded.
+
+    ML cost (s given, w = 1 / (4 s^2 d^2)): w r_i^2 = rho_i^2 (1 + s_i rho_i / (2 d_i))^2 for the
+    ML residuals rho_i. At the ML optimum sum rho^2 <= m (any ML value found), so there
+    |s_i rho_i / (2 d_i)| <= eps / 2 with eps = sqrt(m) max(s / d), and g(phi*) <=
+    (1 + eps / 2)^2 m: every cell whose bound exceeds that is discarded, the rest are split.
+    The ML optimum's heading is therefore never discarded.
+
+    Returns starts (k, 3) = (x, phi): the samples at the ends of surviving cells that are local
+    minima along phi; the number of samples; and whether the cap on cells was hit (a flat cost).
     """
-    if s is None:
-        lip0, lip1 = data.lip0, data.lip1
+    lip0, lip1 = data.lip0, data.lip1
 
-        def rate(h):
-            return 2.0 * np.sqrt(lip0 + h * lip1)
+    def rate(h):
+        return 2.0 * np.sqrt(lip0 + h * lip1)
 
-        def evaluate(phi):
-            lo, up, x = _inner(data, phi)
-            return lo, up, x
-    else:
-        # The bound holds for any origin of B's frame; the 1/sigma^2-weighted centroid
-        # makes it smallest.
-        wb = 1.0 / s**2
-        bc = B - wb @ B / wb.sum()
-        kml = float(np.sqrt(np.sum(np.sum(bc**2, 1) * wb)))
+    ml_best = math.inf
+    ratio = 0.0 if s is None else float(np.max(s / np.maximum(data.d, 1e-300)))
 
-        def rate(h):
-            return np.full_like(h, kml)
+    def evaluate(phi):
+        nonlocal ml_best
+        lo, up, x = _inner(data, phi)
+        if s is not None:
+            ml_best = min(ml_best, float(_ml_values(data, x, phi, s).min()))
+        return lo, up, x
 
-        def evaluate(phi):
-            f, x = _inner_ml(data, phi, s)
-            return f, f, x
+    def cutoffs(best):
+        if s is None:
+            return math.sqrt(best), math.sqrt(best + margin_fn(best))
+        eps = math.sqrt(ml_best + margin_fn(ml_best)) * ratio
+        cut = (1.0 + 0.5 * eps) * math.sqrt(ml_best + margin_fn(ml_best))
+        return cut, cut
 
     phis = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
     lo, up, xs = evaluate(phis)
-    P, LO, UP, X = [phis], [lo], [up], [xs]
+    P, X = [phis], [xs]
     count = _GRID
     # Cells: left and right sample indices and width (the grid is periodic).
     cl = np.arange(_GRID)
@@ -464,34 +465,34 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn, B: np.ndarra
     flat = False
     parked = []
     for level in range(_LEVELS + 1):
-        # Cells that may beat the best value are bisected; cells that can only come within the
-        # tie margin are kept unrefined (they only matter for the ambiguity test).
         ul, ur = up_all[cl], up_all[cr]
         k = np.maximum(rate(np.sqrt(ul)), rate(np.sqrt(ur)))
         lb = 0.5 * (np.sqrt(lo_all[cl]) + np.sqrt(lo_all[cr]) - k * width)
-        refine = lb <= math.sqrt(best)
-        park = ~refine & (lb <= math.sqrt(best + margin_fn(best)))
+        split_cut, keep_cut = cutoffs(best)
+        refine = lb <= split_cut
+        park = ~refine & (lb <= keep_cut)
         parked.append(np.concatenate([cl[park], cr[park]]))
         cl, cr, width = cl[refine], cr[refine], width[refine]
         if level == _LEVELS or len(cl) == 0:
             break
-        if len(cl) > _MAX_CELLS:
+        if len(cl) * _SPLIT > _MAX_CELLS:
             flat = True
             break
-        half = 0.5 * width
-        mid = _wrap(np.concatenate(P)[cl] + half)
-        lo_m, up_m, x_m = evaluate(mid)
-        P.append(mid)
-        LO.append(lo_m)
-        UP.append(up_m)
+        # _SPLIT - 1 new samples inside each cell, evaluated in one batch.
+        frac = np.arange(1, _SPLIT) / _SPLIT
+        sub = width / _SPLIT
+        new = _wrap((np.concatenate(P)[cl][:, None] + width[:, None] * frac).ravel())
+        lo_m, up_m, x_m = evaluate(new)
+        P.append(new)
         X.append(x_m)
         lo_all = np.concatenate([lo_all, lo_m])
         up_all = np.concatenate([up_all, up_m])
         best = min(best, float(up_m.min()))
-        im = count + np.arange(len(mid))
-        count += len(mid)
-        cl, cr = np.concatenate([cl, im]), np.concatenate([im, cr])
-        width = np.concatenate([half, half])
+        im = (count + np.arange(len(new))).reshape(len(cl), _SPLIT - 1)
+        count += len(new)
+        ends = np.column_stack([cl, im, cr])  # (cells, _SPLIT + 1) sample indices
+        cl, cr = ends[:, :-1].ravel(), ends[:, 1:].ravel()
+        width = np.repeat(sub, _SPLIT)
     phi_all = np.concatenate(P)
     x_all = np.concatenate(X)
     ends = np.unique(np.concatenate([cl, cr] + parked))
@@ -584,10 +585,12 @@ def relative_pose_from_ranges(
     surviving local minimum is polished by Levenberg-Marquardt with the exact Hessian in
     (p, phi). The result is the global minimum of (25) up to that resolution (a basin narrower
     than a final cell that does not contain the sampled minimum of its cell is the only way to
-    miss it). For the ML cost the same search runs on the ML values of the inner problem, taken
-    from a Gauss-Newton refinement of the exact weighted squared-range minimum (weights
-    1 / (4 sigma^2 d^2)); this is exact whenever that refinement reaches the inner (2-D)
-    minimum, which is checked against a dense reference search in ``benchmarks/``.
+    miss it). For the ML cost the search runs on the squared-range cost weighted by
+    1 / (4 sigma^2 d^2), its first-order equivalent, which is within a factor
+    (1 +- eps / 2)^2 of the ML cost wherever the ML residuals are bounded by the best ML value
+    found (eps = sqrt(best) max(sigma / d)): the search keeps every heading cell that this bound
+    cannot exclude, so the ML optimum's heading survives, and the ML polish starts from all of
+    them. Both claims are checked against a dense reference search in ``benchmarks/``.
 
     n = 3 is the minimal case, the three-agent problem of Sec. IV-C with the anchors a_i, radii
     d_i and the rigid triangle b (chirality fixed, B's frame is not mirrored): every exact
@@ -644,12 +647,14 @@ def relative_pose_from_ranges(
         var = best / dof if s is None else 1.0
         return ambiguity_threshold * var + atol
 
-    starts, nev, flat = _branch_and_bound(data, s, margin, B)
+    starts, nev, flat = _branch_and_bound(data, s, margin)
     # The search keeps one inner minimizer per heading; a tied one at the same heading (the
     # mirror of x in the anchors' line when v_i(phi) are nearly collinear, e.g. straight-line
     # motion at constant speeds) is reached from the reflected start.
     starts = np.concatenate([starts, _reflect_start(data, starts)])
-    y, f, H = _polish(data, starts, s)
+    y, f, H = _polish(
+        data, starts, s, None if all_solutions else lambda best: 4.0 * (best + margin(best))
+    )
     sol = _to_original(data, y)
     keep = _distinct(sol, f, scale)
     sol, f, H = sol[keep], f[keep], H[keep]
