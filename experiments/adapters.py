@@ -85,6 +85,44 @@ def mutual_bearings(rec: Recording, tick: int, window: int = 1) -> MutualBearing
     )
 
 
+@dataclass(frozen=True)
+class EdgeRotations:
+    """Inputs of the planar orientation estimators (``synchronize``, ``cycle_distributed``,
+    ``orientation_crlb``) from one window's mutual pairs.
+
+    Attributes:
+        n: number of robots.
+        edges: (m, 2) pairs ``i < j`` (as in :class:`MutualBearings`).
+        y: (m,) relative rotation ``theta_j - theta_i`` of each pair (Piovan eq. 3.2) [rad].
+        sigma: (m,) standard deviation of ``y`` [rad] (small-noise model, see
+            :func:`edge_rotations`).
+        weights: (m,) inverse variances ``1 / sigma^2`` [rad^-2].
+    """
+
+    n: int
+    edges: np.ndarray
+    y: np.ndarray
+    sigma: np.ndarray
+    weights: np.ndarray
+
+
+def edge_rotations(mb: MutualBearings, sigma: float = 1.0) -> EdgeRotations:
+    """Relative rotations of the mutual pairs with per-edge weights from the sample counts.
+
+    Each direction's azimuth is the circular mean of ``c`` samples with independent noise of
+    standard deviation ``sigma`` [rad], so it has variance ``sigma^2 / c`` (small noise), and
+    ``y = az_ij - az_ji + pi`` has ``sigma_y^2 = sigma^2 (1 / c_ij + 1 / c_ji)``: ``2 sigma^2``
+    for single samples (Piovan eq. 4.1). With ``sigma = 1`` (the default, for an unknown
+    sensor noise) the weights are relative; they only matter where counts differ.
+    """
+    if not (np.isfinite(sigma) and sigma > 0):
+        raise ValueError(f"sigma must be positive and finite, got {sigma!r}")
+    # eq. 3.2 as in estimators.orientation.relative_rotations, which rejects empty windows
+    y = wrap_angle(mb.az_ij - mb.az_ji + np.pi)
+    var = sigma**2 * np.sum(1.0 / np.asarray(mb.counts, dtype=float), axis=1)
+    return EdgeRotations(mb.n, mb.edges, y, np.sqrt(var), 1.0 / var)
+
+
 def global_bearings(
     rec: Recording, tick: int, headings: np.ndarray | None = None, window: int = 1
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -1,9 +1,14 @@
 """Recording → estimator-input adapters, checked on noise-free simulated recordings."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from teamloc.estimators.orientation import synchronize
 from teamloc.experiments.adapters import (
+    MutualBearings,
+    edge_rotations,
     global_bearings,
     global_bearings_3d,
     mutual_bearings,
@@ -158,3 +163,32 @@ def test_bad_window(rec):
         mutual_bearings(rec, 0, window=0)
     with pytest.raises(ValueError, match="differ"):
         range_odometry(rec, 2, 2)
+
+
+def test_edge_rotations_weights_from_counts(rec):
+    mb = mutual_bearings(rec, 40)
+    er = edge_rotations(mb, sigma=0.01)
+    yaw = rec.yaw()[40]
+    i, j = er.edges.T
+    np.testing.assert_allclose(wrap_angle(er.y - (yaw[j] - yaw[i])), 0, atol=PLANAR_TOL)
+    np.testing.assert_allclose(er.sigma, 0.01 * np.sqrt(2))  # one sample at each end (eq. 4.1)
+    np.testing.assert_allclose(er.weights, 1 / er.sigma**2)
+    res = synchronize(er.n, er.edges, er.y, er.weights)
+    mine = res.components == res.components[0]
+    err = wrap_angle(res.theta[mine] - (yaw[mine] - yaw[0]))
+    assert mine.sum() >= 3 and np.abs(err).max() < 2 * PLANAR_TOL
+    # Unequal counts: sigma_y^2 = sigma^2 (1 / c_ij + 1 / c_ji).
+    counts = np.tile([3, 1], (len(mb.edges), 1))
+    np.testing.assert_allclose(
+        edge_rotations(dataclasses.replace(mb, counts=counts)).sigma, np.sqrt(1 / 3 + 1)
+    )
+    none = slice(0, 0)
+    empty = MutualBearings(
+        mb.n,
+        mb.edges[none],
+        *(a[none] for a in (mb.az_ij, mb.az_ji, mb.el_ij, mb.el_ji)),
+        mb.counts[none],
+    )
+    assert edge_rotations(empty).y.shape == (0,)
+    with pytest.raises(ValueError, match="sigma"):
+        edge_rotations(mb, sigma=0.0)
