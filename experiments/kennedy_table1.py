@@ -494,6 +494,47 @@ def fig5_trial(
     return row
 
 
+def component_colours(components) -> list[tuple[float, float, float, float]]:
+    """One RGBA colour per component, in the given order: tab20 colours by decreasing size
+    for components of three or more nodes, grey for two-node components."""
+    from matplotlib import colormaps
+
+    cmap = colormaps["tab20"]
+    order = sorted(range(len(components)), key=lambda k: -len(components[k].nodes))
+    out: list[tuple[float, float, float, float]] = [(0.6, 0.6, 0.6, 1.0)] * len(components)
+    colour = 0
+    for k in order:
+        if len(components[k].nodes) > 2:
+            out[k] = cmap(colour % 20)
+            colour += 1
+    return out
+
+
+def draw_components(ax, positions, edges, components, walls=(), pillars=(), node_values=None):
+    """Top view of a global-bearing problem: every edge coloured by its maximal rigid component
+    (:func:`component_colours`; grey, thin: two-node components), walls as thick lines, pillars
+    as discs, nodes as dots (coloured by ``node_values`` when given). ``positions`` (n, >= 2):
+    x and y are drawn. Returns the nodes' scatter (for a colour bar)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    p = np.asarray(positions, dtype=float)[:, :2]
+    e = np.asarray(edges, dtype=int).reshape(-1, 2)
+    for c, col in zip(components, component_colours(components), strict=True):
+        segs = np.stack([p[e[c.edges, 0]], p[e[c.edges, 1]]], axis=1)
+        lw = 2.2 if len(c.nodes) > 2 else 1.0
+        ax.add_collection(LineCollection(segs, colors=[col], linewidths=lw))
+    for x0, y0, x1, y1 in np.asarray(walls, dtype=float).reshape(-1, 4):
+        ax.plot([x0, x1], [y0, y1], color="k", lw=4, solid_capstyle="butt")
+    for x, y, rad in np.asarray(pillars, dtype=float).reshape(-1, 3):
+        ax.add_patch(plt.Circle((x, y), rad, color="k"))
+    if node_values is None:
+        return ax.scatter(p[:, 0], p[:, 1], s=14, color="k", zorder=3)
+    return ax.scatter(
+        p[:, 0], p[:, 1], s=30, c=node_values, cmap="viridis", edgecolors="k", zorder=3
+    )
+
+
 def fig5_report(rows: list[Row], out_dir: Path) -> list[Path]:
     """One panel per visibility model (first trial of each): nodes, occluders, and every
     edge coloured by its maximal rigid component (single-edge components in grey)."""
@@ -501,7 +542,6 @@ def fig5_report(rows: list[Row], out_dir: Path) -> list[Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.collections import LineCollection
 
     out_dir = Path(out_dir)
     order = ["radius", "walls", "pillars"]
@@ -513,7 +553,6 @@ def fig5_report(rows: list[Row], out_dir: Path) -> list[Path]:
     fig, axes = plt.subplots(
         1, max(len(panels), 1), figsize=(4.2 * max(len(panels), 1), 4.4), squeeze=False
     )
-    cmap = plt.get_cmap("tab20")
     for ax, r in zip(axes[0], panels, strict=False):
         lay = _fig5_scene(
             int(r["seed"]),
@@ -526,23 +565,11 @@ def fig5_report(rows: list[Row], out_dir: Path) -> list[Path]:
         adj = visible(lay, r.get("visibility_backend", "geometry"))
         i, j = np.nonzero(np.triu(adj, 1))
         p = lay.positions
+        comps = []
         if len(i):
             u = p[j] - p[i]
             comps = rigid_components(len(p), np.c_[i, j], u / np.linalg.norm(u, axis=1)[:, None])
-            colour = 0
-            for c in sorted(comps, key=lambda c: -len(c.nodes)):
-                segs = np.stack([p[i[c.edges]], p[j[c.edges]]], axis=1)
-                if len(c.nodes) > 2:
-                    col, lw = cmap(colour % 20), 2.2
-                    colour += 1
-                else:
-                    col, lw = (0.6, 0.6, 0.6, 1.0), 1.0
-                ax.add_collection(LineCollection(segs, colors=[col], linewidths=lw))
-        for x0, y0, x1, y1 in lay.walls:
-            ax.plot([x0, x1], [y0, y1], color="k", lw=4, solid_capstyle="butt")
-        for x, y, rad in lay.pillars:
-            ax.add_patch(plt.Circle((x, y), rad, color="k"))
-        ax.scatter(p[:, 0], p[:, 1], s=14, color="k", zorder=3)
+        draw_components(ax, p, np.c_[i, j], comps, lay.walls, lay.pillars)
         ax.set_xlim(-0.2, lay.arena + 0.2)
         ax.set_ylim(-0.2, lay.arena + 0.2)
         ax.set_aspect("equal")
