@@ -3,11 +3,12 @@ rendering, localizability reward) on one core, and of an ``AsyncVectorEnv`` with
 
 Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async vector env
 >= 1.6x the single env's throughput. The machine is shared and noisy, so each figure is the
-median of several repeats, the single env and the vector env alternating; the ratio is the
-median of the per-repeat ratios. Also printed: where a single env step's time goes (physics,
+median of many short repeats, the single env and the vector env alternating (bursts of foreign
+load then spoil a few windows, not the median); the ratio is the median of the per-repeat
+ratios. Also printed: where a single env step's time goes (physics,
 sensing, the rest of the World, the env), timed on the same world.
 
-    .venv/bin/python benchmarks/bench_envs.py [--steps 400] [--repeats 5]
+    .venv/bin/python benchmarks/bench_envs.py [--steps 100] [--repeats 15]
 """
 
 from __future__ import annotations
@@ -98,8 +99,8 @@ def breakdown(steps: int) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--steps", type=int, default=400, help="steps per repeat (one episode)")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=100, help="env steps per repeat")
+    parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
 
     all_cpus = os.sched_getaffinity(0)
@@ -129,7 +130,7 @@ def main() -> None:
         ratios.append(v / s)
     venv.close()
     os.sched_setaffinity(0, one_cpu)
-    parts = breakdown(args.steps)
+    parts = breakdown(400)
     os.sched_setaffinity(0, all_cpus)
 
     s_med, v_med, r_med = (float(np.median(x)) for x in (single_sps, vector_sps, ratios))
