@@ -142,6 +142,13 @@ def _segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a, b], axis=1)
 
 
+def _measured_rays(truth, tk, observer, az, el, true_vec) -> np.ndarray:
+    """World vectors along the measured directions, as long as the true ones."""
+    rot = quat_to_matrix(truth[tk, observer, 3:7])
+    local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    return np.einsum("kij,kj->ki", rot, local) * np.linalg.norm(true_vec, axis=1)[:, None]
+
+
 def _send_per_tick(stream, path, ticks_of_rows, n_ticks, time_cols, make) -> None:
     """One column send of variable-length per-tick batches (rows sorted by tick)."""
     counts = np.bincount(ticks_of_rows, minlength=n_ticks)
@@ -254,11 +261,9 @@ def log_recording(
         )
         keep = tk % rays_every == 0
         tk, i, j = tk[keep], i[keep], j[keep]
-        rot = quat_to_matrix(truth[tk, i, 3:7])
-        az, el = b["azimuth"][keep], b["elevation"][keep]
-        dist = np.linalg.norm(eyes[tk, j] - eyes[tk, i], axis=1)
-        local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-        vec = np.einsum("kij,kj->ki", rot, local) * dist[:, None]
+        vec = _measured_rays(
+            truth, tk, i, b["azimuth"][keep], b["elevation"][keep], eyes[tk, j] - eyes[tk, i]
+        )
         _send_per_tick(
             stream,
             "world/sensing/bearing_rays",
@@ -282,11 +287,14 @@ def log_recording(
         lb = rec.landmark_bearings
         keep = lb["tick"] % rays_every == 0
         tk, i, lm = lb["tick"][keep], lb["observer"][keep], lb["landmark"][keep]
-        rot = quat_to_matrix(truth[tk, i, 3:7])
-        az, el = lb["azimuth"][keep], lb["elevation"][keep]
-        dist = np.linalg.norm(rec.landmarks[lm] - eyes[tk, i], axis=1)
-        local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-        vec = np.einsum("kij,kj->ki", rot, local) * dist[:, None]
+        vec = _measured_rays(
+            truth,
+            tk,
+            i,
+            lb["azimuth"][keep],
+            lb["elevation"][keep],
+            rec.landmarks[lm] - eyes[tk, i],
+        )
         _send_per_tick(
             stream,
             "world/sensing/landmark_rays",
