@@ -45,8 +45,8 @@ def free_points(
     return out[:n]
 
 
-class GroundMotion:
-    """Goals for the e-pucks of the team (indices into the whole team in ``robots``)."""
+class _Motion:
+    """What both planners keep: their robots, the arena, the motion generator, the modes."""
 
     def __init__(
         self,
@@ -57,13 +57,25 @@ class GroundMotion:
         self.robots = list(robots)
         self.layout = layout
         self.rng = rng
-        n = len(self.robots)
         self.mode = np.array([r.motion for r in self.robots], dtype="<U20")
         self.speed = np.array([r.speed for r in self.robots])
-        self.index = np.zeros(n, dtype=int)
+        self.index = np.zeros(len(self.robots), dtype=int)
+        self.done = np.zeros(len(self.robots), dtype=bool)
+
+
+class GroundMotion(_Motion):
+    """Goals for the e-pucks of the team (indices into the whole team in ``robots``)."""
+
+    def __init__(
+        self,
+        robots: Sequence[RobotConfig],
+        layout: ArenaLayout,
+        rng: np.random.Generator,
+    ) -> None:
+        super().__init__(robots, layout, rng)
+        n = len(self.robots)
         self.start = np.array([r.pose for r in self.robots]).reshape(n, 3)
         self.goal = self.start[:, :2].copy()
-        self.done = np.zeros(n, dtype=bool)
         for k, r in enumerate(self.robots):
             if r.motion == "waypoints":
                 self.goal[k] = r.waypoints[0, :2]
@@ -120,7 +132,7 @@ class GroundMotion:
         return self.goal, self.final
 
 
-class AirMotion:
+class AirMotion(_Motion):
     """Position/velocity/yaw set-points for the quadrotors of the team."""
 
     def __init__(
@@ -129,20 +141,14 @@ class AirMotion:
         layout: ArenaLayout,
         rng: np.random.Generator,
     ) -> None:
-        self.robots = list(robots)
-        self.layout = layout
-        self.rng = rng
+        super().__init__(robots, layout, rng)
         n = len(self.robots)
-        self.mode = np.array([r.motion for r in self.robots], dtype="<U20")
-        self.speed = np.array([r.speed for r in self.robots])
         self.altitude = np.array([r.altitude for r in self.robots])
         start = np.array([r.pose for r in self.robots]).reshape(n, 3)
         self.yaw_ref = start[:, 2].copy()
         self.ref = np.column_stack([start[:, :2], np.zeros(n)])
         self.target = np.column_stack([start[:, :2], self.altitude])
-        self.index = np.zeros(n, dtype=int)
         self.airborne = np.zeros(n, dtype=bool)
-        self.done = np.zeros(n, dtype=bool)
         self.armed = self.mode != "static"
 
     def _waypoint(self, k: int) -> np.ndarray:
