@@ -422,14 +422,15 @@ def quad_trial(seed: int, n: int, max_range: float, sigma_deg: float, motion: st
 # reports
 # --------------------------------------------------------------------------------------------
 
-# column, label, marker, face colour, marker size (nested sizes keep coinciding series visible)
+# column, label, marker, face colour, marker size (nested sizes keep coinciding series
+# visible), colour
 _PLANAR_SERIES = [
-    ("mse_meas", "measurements y (eq. 3.2)", "o", "none", 7),
-    ("mse_ring", "ring formula (4.5)-(4.6)", "D", "none", 10),
-    ("mse_cd", "(4.7), fundamental cycles", "o", None, 8),
-    ("mse_cd_min", "(4.7), minimum cycle basis", "s", None, 5),
-    ("mse_sync", "synchronize (certified LS)", "x", None, 7),
-    ("mse_crlb", "CRLB mean diag(B J⁺ Bᵀ)", "_", None, 14),
+    ("mse_meas", "measurements y (eq. 3.2)", "o", "none", 7, "C0"),
+    ("mse_ring", "ring formula (4.5)-(4.6)", "D", "none", 10, "C1"),
+    ("mse_cd", "(4.7), fundamental cycles", "o", None, 8, "C2"),
+    ("mse_cd_min", "(4.7), minimum cycle basis", "s", None, 5, "C3"),
+    ("mse_sync", "synchronize (certified LS)", "x", None, 7, "C4"),
+    ("mse_crlb", "CRLB mean diag(B J⁺ Bᵀ)", "_", None, 14, "k"),
 ]
 _PLANAR_EXTRA = ["node_mse_sync", "node_mse_crlb", "n_nodes", "sync_ms", "cd_ms", "sim_s"]
 
@@ -516,7 +517,9 @@ def _planar_report(
         columns = [*keys, "trials"]
         if "n_cycles" not in keys:
             columns.append("n_cycles")
-        columns += [k for k, *_ in _PLANAR_SERIES] + _PLANAR_EXTRA
+        series = [k for k, *_ in _PLANAR_SERIES]
+        columns += [k for k in series if np.isfinite([s[k] for s in summary]).any()]
+        columns += _PLANAR_EXTRA
         columns += ["certified", "sync_not_worse", "connected"]
         lines += _markdown_table(summary, columns)
         md = out_dir / f"{name}.md"
@@ -525,24 +528,26 @@ def _planar_report(
         _write_csv(csv_path, rows)
 
         panels = _groups(summary, panel_keys)
-        fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4.5), squeeze=False)
-        for ax, (values, part) in zip(axes[0], panels, strict=True):
+        cols = min(2, len(panels))
+        rows_ = -(-len(panels) // cols)
+        fig, axes = plt.subplots(rows_, cols, figsize=(6.5 * cols, 4.5 * rows_), squeeze=False)
+        for ax, (values, part) in zip(axes.ravel(), panels, strict=False):
             part = sorted(part, key=lambda s: s["n_cycles"])
             x = np.array([s["n_cycles"] for s in part])
-            for key, label, marker, face, size in _PLANAR_SERIES:
+            for key, label, marker, face, size, color in _PLANAR_SERIES:
                 yv = np.array([s[key] for s in part])
                 if not np.isfinite(yv).any():
                     continue
-                if key == "mse_crlb":
-                    ax.plot(x, yv, marker, color="k", ms=size, mew=1.5, ls="", label=label)
-                else:
-                    ax.plot(x, yv, marker, ls="", mfc=face, ms=size, label=label)
+                mew = 1.5 if key == "mse_crlb" else 1.0
+                ax.plot(x, yv, marker, ls="", color=color, mfc=face, ms=size, mew=mew, label=label)
             ax.set_xlabel("number of independent cycles m - n + 1")
             ax.set_ylabel("mean squared error per edge [rad²]")
             what = ", ".join(f"{k} = {v}" for k, v in zip(panel_keys, values, strict=True))
             ax.set_title(f"{title} {what}", fontsize=10)
             ax.set_ylim(bottom=0)
             ax.legend(fontsize=7)
+        for ax in axes.ravel()[len(panels) :]:
+            ax.set_visible(False)
         fig.tight_layout()
         png = out_dir / f"{name}.png"
         fig.savefig(png, dpi=120)
