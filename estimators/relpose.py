@@ -311,10 +311,19 @@ def _residuals(data: _Data, y: np.ndarray, s: np.ndarray | None):
     return ex, ey, rbx, rby, lever
 
 
+def _convexify(H: np.ndarray, gn: np.ndarray) -> np.ndarray:
+    """The exact Hessian where it is positive definite (Sylvester's criterion), else the
+    Gauss-Newton one: Newton's quadratic convergence near a minimum, a descent direction away
+    from it."""
+    m2 = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
+    pd = (H[:, 0, 0] > 0) & (m2 > 0) & (np.linalg.det(H) > 0)
+    return np.where(pd[:, None, None], H, gn)
+
+
 def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters: int = 40):
     """Levenberg-Marquardt with the exact Hessian in (x, phi) from several starts at once (the
     residuals are far from zero at a noisy minimum, where Gauss-Newton converges slowly).
-    ``prune(best)``: after a few iterations, starts above this value stop iterating."""
+    ``prune(best)``: after a few iterations, starts above this value need not converge."""
     d2 = data.d**2
     bb = np.sum(data.bt**2, 1)
     # Maps the weighted residual-Hessian sums to the entries of the 3 x 3 Hessian.
@@ -340,10 +349,9 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters:
             M[..., 3] = bb - (ex * rbx + ey * rby)
             w = r[:, None, :]
             grad = 4.0 * (w @ G)[:, 0]
-            H = 8.0 * (G.transpose(0, 2, 1) @ G) + 4.0 * ((w @ M)[:, 0] @ paper_map).reshape(
-                k, 3, 3
-            )
-            return np.einsum("kn,kn->k", r, r), grad, H
+            gn = 8.0 * (G.transpose(0, 2, 1) @ G)
+            H = gn + 4.0 * ((w @ M)[:, 0] @ paper_map).reshape(k, 3, 3)
+            return np.einsum("kn,kn->k", r, r), grad, _convexify(H, gn)
         nr = np.maximum(np.sqrt(ex * ex + ey * ey), 1e-300)
         r = (nr - data.d) / s
         ux, uy = ex / nr, ey / nr
@@ -357,8 +365,9 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters:
         M[..., 5] = bb - ut * ut - (ex * rbx + ey * rby)
         c = (r / (s * nr))[:, None, :]
         grad = 2.0 * (r[:, None, :] @ G)[:, 0]
-        H = 2.0 * (G.transpose(0, 2, 1) @ G) + 2.0 * ((c @ M)[:, 0] @ ml_map).reshape(k, 3, 3)
-        return np.einsum("kn,kn->k", r, r), grad, H
+        gn = 2.0 * (G.transpose(0, 2, 1) @ G)
+        H = gn + 2.0 * ((c @ M)[:, 0] @ ml_map).reshape(k, 3, 3)
+        return np.einsum("kn,kn->k", r, r), grad, _convexify(H, gn)
 
     f, grad, H = evaluate(y)
     lam = np.full(len(y), 1e-6)
@@ -383,10 +392,11 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters:
         H = np.where(ok[:, None, None], H2, H)
         lam = np.where(ok, np.maximum(lam * 0.1, 1e-15), lam * 10.0)
         done |= small | (lam > 1e10)
-        if prune is not None and it == 3:
-            # Starts that cannot come near the best (or tie it) need not converge.
-            done |= f > prune(float(f.min()))
         if done.all():
+            break
+        if prune is not None and it >= 3 and np.all(done | (f > prune(float(f.min())))):
+            # The best and every start that could tie it have converged; the others cannot
+            # change the answer.
             break
     y[:, 2] = _wrap(y[:, 2])
     return y, f, H
@@ -421,14 +431,17 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
     _SPLIT, cells that may only come within the tie margin are kept as they are, the rest are
     discarded.
 
-    ML cost (s given, w = 1 / (4 s^2 d^2)): w r_i^2 = rho_i^2 (1 + s_i rho_i / (2 d_i))^2 for the
-    ML residuals rho_i. At the ML optimum sum rho^2 <= m (any ML value found), so there
-    |s_i rho_i / (2 d_i)| <= eps / 2 with eps = sqrt(m) max(s / d), and g(phi*) <=
-    (1 + eps / 2)^2 m: every cell whose bound exceeds that is discarded, the rest are split.
-    The ML optimum's heading is therefore never discarded.
+    ML cost (s given, w = 1 / (s^2 (2 d + s)^2)): w r_i^2 = rho_i^2 (1 + s_i (rho_i - 1) /
+    (2 d_i + s_i))^2 for the ML residuals rho_i = (|e_i| - d_i) / s_i. At the ML optimum
+    sum rho^2 <= m (any ML value found, plus the tie margin), so there the factor is at most
+    (1 + eps)^2 with eps = max s (sqrt(m) + 1) / (2 d + s), and g(phi*) <= (1 + eps)^2 m:
+    every cell whose bound exceeds that is discarded, the rest are split. The ML optimum's
+    heading is therefore never discarded.
 
     Returns starts (k, 3) = (x, phi): the samples at the ends of surviving cells that are local
-    minima along phi; the number of samples; and whether the cap on cells was hit (a flat cost).
+    minima along phi (of the squared-range values, and for ML also of the ML values at the
+    squared-range minimizers) and the best samples; the number of samples; and whether the cap
+    on cells was hit (a flat cost).
     """
     lip0, lip1 = data.lip0, data.lip1
 
@@ -436,20 +449,22 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
         return 2.0 * np.sqrt(lip0 + h * lip1)
 
     ml_best = math.inf
-    ratio = 0.0 if s is None else float(np.max(s / np.maximum(data.d, 1e-300)))
+    ml_vals = []
 
     def evaluate(phi):
         nonlocal ml_best
         lo, up, x = _inner(data, phi)
         if s is not None:
-            ml_best = min(ml_best, float(_ml_values(data, x, phi, s).min()))
+            ml_vals.append(_ml_values(data, x, phi, s))
+            ml_best = min(ml_best, float(ml_vals[-1].min()))
         return lo, up, x
 
     def cutoffs(best):
         if s is None:
             return math.sqrt(best), math.sqrt(best + margin_fn(best))
-        eps = math.sqrt(ml_best + margin_fn(ml_best)) * ratio
-        cut = (1.0 + 0.5 * eps) * math.sqrt(ml_best + margin_fn(ml_best))
+        m = ml_best + margin_fn(ml_best)
+        eps = float(np.max(s * (math.sqrt(m) + 1.0) / (2.0 * data.d + s)))
+        cut = (1.0 + eps) * math.sqrt(m)
         return cut, cut
 
     phis = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
@@ -500,11 +515,16 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
     order = np.argsort(phi_all)
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
-    us = up_all[order]
-    locmin = (us <= np.roll(us, 1)) & (us <= np.roll(us, -1))
-    idx = ends[locmin[rank[ends]]] if len(ends) else np.zeros(0, int)
-    if len(idx) == 0:
-        idx = np.array([int(np.argmin(up_all))])
+    profiles = [up_all] if s is None else [up_all, np.concatenate(ml_vals)]
+    idx = []
+    for prof in profiles:
+        # For ML also the ML values at the squared-range minimizers: the two profiles' minima
+        # can sit in different cells when some ranges are short compared with sigma.
+        us = prof[order]
+        locmin = (us <= np.roll(us, 1)) & (us <= np.roll(us, -1))
+        idx.append(ends[locmin[rank[ends]]] if len(ends) else np.zeros(0, int))
+        idx.append([int(np.argmin(prof))])
+    idx = np.unique(np.concatenate(idx).astype(int))
     if len(idx) > 64:
         idx = idx[np.argsort(up_all[idx])[:64]]
     starts = np.column_stack([x_all[idx], phi_all[idx]])
@@ -586,9 +606,9 @@ def relative_pose_from_ranges(
     (p, phi). The result is the global minimum of (25) up to that resolution (a basin narrower
     than a final cell that does not contain the sampled minimum of its cell is the only way to
     miss it). For the ML cost the search runs on the squared-range cost weighted by
-    1 / (4 sigma^2 d^2), its first-order equivalent, which is within a factor
-    (1 +- eps / 2)^2 of the ML cost wherever the ML residuals are bounded by the best ML value
-    found (eps = sqrt(best) max(sigma / d)): the search keeps every heading cell that this bound
+    1 / (sigma^2 (2 d + sigma)^2), its first-order equivalent, which is within a known factor
+    of the ML cost wherever the ML residuals are bounded by the best ML value
+    found (see :func:`_branch_and_bound`): the search keeps every heading cell that this bound
     cannot exclude, so the ML optimum's heading survives, and the ML polish starts from all of
     them. Both claims are checked against a dense reference search in ``benchmarks/``.
 
@@ -636,9 +656,9 @@ def relative_pose_from_ranges(
             _range_rms(A, B, D, best),
             0,
         )
-    # Squared-range weights: 1 for (25); for ML the first-order equivalent 1 / (4 s^2 d^2),
-    # used for the exact inner starting point of the ML search.
-    w = np.ones(n) if s is None else 1.0 / (4.0 * s**2 * np.maximum(D, 1e-3 * scale) ** 2)
+    # Squared-range weights: 1 for (25); for ML 1 / (s^2 (2 d + s)^2), the first-order
+    # equivalent 1 / (4 s^2 d^2) kept finite for ranges short compared with sigma.
+    w = np.ones(n) if s is None else 1.0 / (s**2 * (2.0 * D + s) ** 2)
     data = _prepare(A, B, D, w)
     dof = max(n - 3, 1)
     atol = 1e-20 * n * scale**4 if s is None else 1e-20 * n
@@ -653,7 +673,7 @@ def relative_pose_from_ranges(
     # motion at constant speeds) is reached from the reflected start.
     starts = np.concatenate([starts, _reflect_start(data, starts)])
     y, f, H = _polish(
-        data, starts, s, None if all_solutions else lambda best: 4.0 * (best + margin(best))
+        data, starts, s, None if all_solutions else lambda best: best + 2.0 * margin(best)
     )
     sol = _to_original(data, y)
     keep = _distinct(sol, f, scale)
