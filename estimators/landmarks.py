@@ -293,10 +293,6 @@ def relative_bearings_from_azimuths(landmark_azimuths, agent_azimuths) -> np.nda
 # the polynomial core: a rigid triangle with each vertex on its own circle
 # --------------------------------------------------------------------------------------------
 
-_W = np.array([1.0, 0.0, 1.0])  # 1 + t^2, ascending coefficients
-_ONE_MINUS = np.array([1.0, 0.0, -1.0])  # 1 - t^2
-_TWO_T = np.array([0.0, 2.0, 0.0])  # 2 t
-
 
 @dataclass(frozen=True)
 class TriangleSolutions:
@@ -323,7 +319,8 @@ class TriangleSolutions:
 
 
 def _triangle_polynomial(c, R, d12, d13, gamma, alpha0):
-    """Coefficient arrays (ascending in t) of the elimination.
+    """The degree-6 polynomial q (ascending in t) and the coefficients (5, 5) of T0 * (1 + t^2)
+    (rows x, y) and of Nc, Ns, D (rows 2-4) for the back-substitution.
 
     T0 = c0 + R0 (rotated by alpha0) ((1 - t^2), 2t) / (1 + t^2) parametrises circle 0
     rationally. With e = unit(T1 - T0) and T2 - T0 = d13 R(gamma) e, the circle equations of
@@ -335,35 +332,58 @@ def _triangle_polynomial(c, R, d12, d13, gamma, alpha0):
     the factor 1 + t^2 (the circular points): dividing it out leaves degree 6, the paper's
     "at most six intersections of the coupler curve with the third circle" (Lemma 1).
     """
+    # Plain floats: the polynomials have 3 to 9 coefficients, far below numpy's break-even.
     ca, sa = math.cos(alpha0), math.sin(alpha0)
-    ex = ca * _ONE_MINUS - sa * _TWO_T
-    ey = sa * _ONE_MINUS + ca * _TWO_T
-    px = c[0, 0] * _W + R[0] * ex
-    py = c[0, 1] * _W + R[0] * ey
-    u1x, u1y = px - c[1, 0] * _W, py - c[1, 1] * _W
-    vx, vy = px - c[2, 0] * _W, py - c[2, 1] * _W
+    c = c.tolist()
+    r0, r1, r2 = float(R[0]), float(R[1]), float(R[2])
+    ex = (ca, -2.0 * sa, -ca)
+    ey = (sa, 2.0 * ca, -sa)
+    px = (c[0][0] + r0 * ca, -2.0 * r0 * sa, c[0][0] - r0 * ca)
+    py = (c[0][1] + r0 * sa, 2.0 * r0 * ca, c[0][1] - r0 * sa)
+    u1x = (px[0] - c[1][0], px[1], px[2] - c[1][0])
+    u1y = (py[0] - c[1][1], py[1], py[2] - c[1][1])
+    vx = (px[0] - c[2][0], px[1], px[2] - c[2][0])
+    vy = (py[0] - c[2][1], py[1], py[2] - c[2][1])
     cg, sg = math.cos(gamma), math.sin(gamma)
-    u2x, u2y = cg * vx + sg * vy, -sg * vx + cg * vy
-    dc1 = c[0] - c[1]
-    dc2 = c[0] - c[2]
-    k1 = -(
-        (dc1 @ dc1 + R[0] ** 2 + d12**2 - R[1] ** 2) * _W + 2 * R[0] * (dc1[0] * ex + dc1[1] * ey)
-    )
-    k2 = -(
-        (dc2 @ dc2 + R[0] ** 2 + d13**2 - R[2] ** 2) * _W + 2 * R[0] * (dc2[0] * ex + dc2[1] * ey)
-    )
-    m11, m12, m21, m22 = 2 * d12 * u1x, 2 * d12 * u1y, 2 * d13 * u2x, 2 * d13 * u2y
-    cv = np.convolve
-    det = cv(m11, m22) - cv(m12, m21)
-    nc = cv(k1, m22) - cv(m12, k2)
-    ns = cv(m11, k2) - cv(m21, k1)
-    full = cv(nc, nc) + cv(ns, ns) - cv(det, det)
+    u2x = tuple(cg * a + sg * b for a, b in zip(vx, vy, strict=True))
+    u2y = tuple(-sg * a + cg * b for a, b in zip(vx, vy, strict=True))
+
+    def rhs(j, dist):
+        # -(|T0 - c_j|^2 + dist^2 - R_j^2) (1 + t^2), with |T0 - c_j|^2 (1 + t^2)
+        # = |c0 - c_j|^2 w + 2 R0 (c0 - c_j) . E + R0^2 w since |E| = w.
+        dx, dy = c[0][0] - c[j][0], c[0][1] - c[j][1]
+        k = dx * dx + dy * dy + r0 * r0 + dist * dist - (r1 if j == 1 else r2) ** 2
+        e = [2.0 * r0 * (dx * a + dy * b) for a, b in zip(ex, ey, strict=True)]
+        return (-(k + e[0]), -e[1], -(k + e[2]))
+
+    k1, k2 = rhs(1, d12), rhs(2, d13)
+    m11 = tuple(2.0 * d12 * v for v in u1x)
+    m12 = tuple(2.0 * d12 * v for v in u1y)
+    m21 = tuple(2.0 * d13 * v for v in u2x)
+    m22 = tuple(2.0 * d13 * v for v in u2y)
+
+    def mul(a, b):
+        out = [0.0] * (len(a) + len(b) - 1)
+        for i, ai in enumerate(a):
+            for j, bj in enumerate(b):
+                out[i + j] += ai * bj
+        return out
+
+    def sub(a, b):
+        return [x - y for x, y in zip(a, b, strict=True)]
+
+    det = sub(mul(m11, m22), mul(m12, m21))
+    nc = sub(mul(k1, m22), mul(m12, k2))
+    ns = sub(mul(m11, k2), mul(m21, k1))
+    full = [x + y - z for x, y, z in zip(mul(nc, nc), mul(ns, ns), mul(det, det), strict=True)]
     # Exact division by 1 + t^2: f_k = q_k + q_{k-2}.
-    q = np.empty(7)
-    q[0], q[1] = full[0], full[1]
+    q = [full[0], full[1]]
     for k in range(2, 7):
-        q[k] = full[k] - q[k - 2]
-    return q, full, (px, py), (nc, ns, det)
+        q.append(full[k] - q[k - 2])
+    coef = np.zeros((5, 5))
+    coef[0, :3], coef[1, :3] = px, py
+    coef[2], coef[3], coef[4] = nc, ns, det
+    return np.array(q), coef
 
 
 def _polish_triangle(c, R, S, poses, iters: int = 2):
@@ -480,8 +500,8 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
     )
     tries = [alpha0] if alpha0 is not None else [0.0, 1.0, 2.5]
     for a0 in tries:
-        q, full, (px, py), (nc, ns, det) = _triangle_polynomial(c, R, d12, d13, gamma, a0)
-        size = float(np.abs(nc).max() ** 2 + np.abs(ns).max() ** 2 + np.abs(det).max() ** 2)
+        q, coef = _triangle_polynomial(c, R, d12, d13, gamma, a0)
+        size = float(np.sum(np.abs(coef[2:]).max(1) ** 2))
         qmax = float(np.abs(q).max())
         if size == 0.0 or qmax <= 1e-13 * size:
             return TriangleSolutions(
@@ -491,7 +511,14 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
             break
     nz = np.flatnonzero(np.abs(q) > 1e-14 * qmax)
     degree = int(nz[-1])
-    roots = np.roots(q[: degree + 1][::-1]) if degree > 0 else np.zeros(0, complex)
+    if degree > 0:
+        # Roots as eigenvalues of the companion matrix (what numpy.roots does, without its
+        # checks); a vanishing constant term is a root at 0 like any other.
+        comp = np.eye(degree, k=-1)
+        comp[0] = -q[degree - 1 :: -1] / q[degree]
+        roots = np.linalg.eigvals(comp)
+    else:
+        roots = np.zeros(0, complex)
     # Near-real roots: the imaginary part, as an angle on circle 0 (d alpha = 2 dt / (1 + t^2)).
     near = 2.0 * np.abs(roots.imag) / (1.0 + np.abs(roots) ** 2) <= root_tol
     t = np.sort(roots.real[near])
@@ -499,9 +526,6 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
         return TriangleSolutions(
             empty.points, empty.poses, empty.multiplicity, empty.residual, False, degree
         )
-    coef = np.zeros((5, 5))
-    coef[0, :3], coef[1, :3] = px, py
-    coef[2], coef[3], coef[4] = nc, ns, det
     vals = coef @ (t[None, :] ** np.arange(5)[:, None])
     T0 = vals[:2].T / (1.0 + t**2)[:, None]
     e = vals[2:4].T * np.sign(vals[4])[:, None]

@@ -378,6 +378,10 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters:
         damped = H.copy()
         damped[:, diag, diag] += (lam * (np.trace(H, axis1=1, axis2=2) / 3.0 + 1e-300))[:, None]
         step = np.linalg.solve(damped, -grad[..., None])[..., 0]
+        # A predicted decrease at rounding level means converged (saves the confirming step).
+        done |= -0.5 * np.einsum("ki,ki->k", grad, step) <= 1e-14 * f + ftol
+        if done.all():
+            break
         step[done] = 0.0
         f2, g2, H2 = evaluate(y + step)
         ok = (f2 <= f) & ~done
