@@ -37,12 +37,13 @@ azimuths are averaged (circular mean) and eq. 3.2 gives ``y = theta_j - theta_i`
     the logged values behave like commands executed 0.2 s later. This one number is
     calibrated with ground truth; ``"odometry"`` shows what the data give without it.
 
-Choice of window (see the report): compensation keeps the error near the bearing-noise level
-while the window grows, so a longer window turns more of the run into usable mutual pairs; the
-default ``DEFAULT_WINDOW`` of 2 s with ``"odometry_lag"`` keeps the 90th percentile within about
-1.5 times that of the shortest (0.25 s) window while covering 3.5 times as many windows. Beyond
-about 5 s the dead-reckoning drift dominates. Cycles of mutual edges need windows of 30 s or
-more in this dataset, so the cycle methods can only be shown at windows where drift is large.
+Choice of window (the report states it from the sweep): the longest window, with
+``"odometry_lag"``, whose 90th-percentile heading error stays within ``WINDOW_RULE`` (1.5) times
+that of the shortest window. Compensation keeps the error near the bearing-noise level while
+the window grows, so a longer window turns more of the run into usable mutual pairs (2 s: 3.5
+times the run time of 0.25 s windows, with p90 1.47 times larger); beyond about 5 s the
+dead-reckoning drift dominates. Cycles of mutual edges need windows of 30 s or more in this
+dataset, so the cycle methods can only be shown where drift is large.
 
 Per window the estimators run on the whole mutual graph (5 robots; each connected component has
 its own reference, Theorem 11): ``tree`` (the measurements ``y`` integrated along a spanning
@@ -79,7 +80,8 @@ from teamloc.sim.datasets import MrclamData, measurement_times, mrclam_recording
 
 __all__ = [
     "DEFAULT_DATASET",
-    "DEFAULT_WINDOW",
+    "WINDOW_RULE",
+    "chosen_window",
     "WindowSet",
     "compensate",
     "mutual_windows",
@@ -92,7 +94,7 @@ DEFAULT_DATASET = (
     .parents[1]
     .parent.joinpath("shared", "data", "mrclam", "MRCLAM_Dataset6.tar.xz")
 )
-DEFAULT_WINDOW = 2.0  # s, see the module docstring and the report
+WINDOW_RULE = 1.5  # p90 growth over the shortest window accepted for a longer one
 ODOMETRY_LAG = 0.2  # s, the logged velocities lead the motion (odometry_latency)
 BEARING_SIGMA_DEG = 0.4  # robot-to-robot bearing noise of MRCLAM (Leung et al. 2011)
 MOTIONS = ("none", "odometry", "odometry_lag")
@@ -474,29 +476,45 @@ def _table(rows: list[Row], columns: list[str]) -> list[str]:
     return lines
 
 
+def chosen_window(rows: list[Row]) -> Row | None:
+    """The row of the longest ``"odometry_lag"`` window whose synchronize p90 error is within
+    ``WINDOW_RULE`` times that of the shortest window (``None`` without such rows)."""
+    lag = sorted((r for r in rows if r["motion"] == "odometry_lag"), key=lambda r: r["window"])
+    lag = [r for r in lag if math.isfinite(r["sync_p90_deg"])]
+    if not lag:
+        return None
+    limit = WINDOW_RULE * lag[0]["sync_p90_deg"]
+    return [r for r in lag if r["sync_p90_deg"] <= limit][-1]
+
+
+def _covered_s(r: Row) -> float:
+    """Run time [s] inside windows where synchronize could run."""
+    return r["windows_with_pairs"] * r["window"]
+
+
 def _headline(rows: list[Row]) -> list[str]:
-    best = [r for r in rows if r["motion"] == "odometry_lag"]
-    chosen = [r for r in best if r["window"] == DEFAULT_WINDOW]
-    if not chosen:
+    c = chosen_window(rows)
+    if c is None:
         return []
-    c = chosen[0]
-    shortest = min(best, key=lambda r: r["window"])
+    first = min((r for r in rows if r["motion"] == "odometry_lag"), key=lambda r: r["window"])
+    growth = c["sync_p90_deg"] / first["sync_p90_deg"]
+    coverage = _covered_s(c) / max(_covered_s(first), 1e-12)
     return [
-        f"**Default: {DEFAULT_WINDOW:g} s windows, odometry-compensated (lag "
+        f"**Chosen window: {c['window']:g} s, odometry-compensated (lag "
         f"{c['odometry_lag']:g} s).** synchronize: median heading error "
         f"{c['sync_med_deg']:.2f}°, 90th percentile {c['sync_p90_deg']:.2f}° over "
         f"{c['sync_n']} robot headings (relative to a reference robot) in "
         f"{c['windows_with_pairs']} of {c['n_windows']} windows: it could run in "
-        f"{100 * c['frac_pairs']:.1f} % of the windows (at least one mutual pair); all 5 robots "
-        f"were joined in {100 * c['frac_all_robots']:.1f} %, and the mutual graph had a cycle "
-        f"(cycle methods) in {100 * c['frac_cycles']:.1f} %. Runtime per window: "
+        f"{100 * c['frac_pairs']:.1f} % of the windows (at least one mutual pair), "
+        f"{_covered_s(c):.0f} s of the run; all robots were joined in "
+        f"{100 * c['frac_all_robots']:.1f} %, and the mutual graph had a cycle (cycle methods) in "
+        f"{100 * c['frac_cycles']:.1f} %. Runtime per window (median): "
         f"{c['compensation_ms']:.2f} ms of motion compensation, {c['sync_ms']:.2f} ms for "
-        f"synchronize (median). Why {DEFAULT_WINDOW:g} s: the shortest window "
-        f"({shortest['window']:g} s) gives p90 {shortest['sync_p90_deg']:.2f}° on "
-        f"{100 * shortest['frac_pairs']:.1f} % of its windows; {DEFAULT_WINDOW:g} s keeps the p90 "
-        f"within {c['sync_p90_deg'] / shortest['sync_p90_deg']:.2f}× of it while covering "
-        f"{c['frac_pairs'] * c['n_windows'] * c['window'] / max(shortest['frac_pairs'] * shortest['n_windows'] * shortest['window'], 1e-12):.1f}× "  # noqa: E501
-        "as much of the run; longer windows let dead-reckoning drift dominate.",
+        f"synchronize. Why: the longest window whose p90 is within {WINDOW_RULE:g}× that of the "
+        f"shortest ({first['window']:g} s: p90 {first['sync_p90_deg']:.2f}°, "
+        f"{_covered_s(first):.0f} s of the run); here "
+        f"{growth:.2f}× with {coverage:.1f}× the coverage. Longer "
+        "windows let dead-reckoning drift dominate.",
         "",
     ]
 
@@ -509,6 +527,7 @@ def _report(rows: list[Row], out_dir: Path) -> list[Path]:
 
     out_dir = Path(out_dir)
     rows = sorted(rows, key=lambda r: (MOTIONS.index(r["motion"]), r["window"]))
+    chosen = chosen_window(rows)
     source = Path(str(rows[0]["dataset"])).name if rows else ""
     lines = [
         f"Orientation localization from mutual bearings on {source}: windows of `window_s` "
@@ -555,7 +574,8 @@ def _report(rows: list[Row], out_dir: Path) -> list[Path]:
     a1.set_xlabel("window [s]")
     a1.set_ylabel("heading error [deg]")
     a1.set_title("synchronize on mutual pairs vs window length", fontsize=10)
-    a1.axvline(DEFAULT_WINDOW, color="0.6", lw=0.8)
+    if chosen:
+        a1.axvline(chosen["window"], color="0.6", lw=0.8)
     a1.legend(fontsize=7)
     part = [r for r in rows if r["motion"] == rows[0]["motion"]] if rows else []
     x = np.array([r["window"] for r in part])
@@ -570,7 +590,8 @@ def _report(rows: list[Row], out_dir: Path) -> list[Path]:
     a2.set_xlabel("window [s]")
     a2.set_ylabel("fraction of windows")
     a2.set_title("where the estimators can run", fontsize=10)
-    a2.axvline(DEFAULT_WINDOW, color="0.6", lw=0.8)
+    if chosen:
+        a2.axvline(chosen["window"], color="0.6", lw=0.8)
     a2.legend(fontsize=7)
     cyc = [r for r in rows if r["motion"] == "odometry_lag" and r["cd_n"] > 0]
     names = ["tree_cyc", "cd", "cd_min", "ring", "sync_cyc"]
