@@ -131,5 +131,14 @@ def test_report_renders(tmp_path):
     out = exp.report(rows, tmp_path)
     assert [p.name for p in out] == [f"{mo.NAME}.{x}" for x in ("md", "csv", "png")]
     text = out[0].read_text()
-    assert "**Default: 2 s windows" in text and "| 30 | odometry_lag |" in text
+    assert "**Chosen window: 2 s" in text and "| 30 | odometry_lag |" in text
     assert out[2].stat().st_size > 10_000
+
+
+def test_window_rule_picks_the_longest_window_within_the_p90_limit():
+    def row(window, p90, motion="odometry_lag"):
+        return {"window": window, "motion": motion, "sync_p90_deg": p90}
+
+    rows = [row(0.25, 2.0), row(1.0, 2.9), row(2.0, 3.1), row(5.0, 2.5), row(10.0, float("nan"))]
+    assert mo.chosen_window(rows + [row(30.0, 1.0, "none")])["window"] == 5.0
+    assert mo.chosen_window([row(1.0, 1.0, "none")]) is None
