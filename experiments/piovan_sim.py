@@ -666,7 +666,7 @@ register(
         report=_planar_report(
             RING, "Ring teams (MuJoCo).", ["n", "hops", "sigma_deg"], ["sigma_deg"]
         ),
-        trials=20,
+        trials=50,
         fixed={"ticks": 1},
     )
 )
