@@ -302,7 +302,7 @@ def mrclam_bearing_report(rows: list[Row], out_dir: Path) -> list[Path]:
         e = np.sort(res.error_mm[np.isfinite(res.error_mm)])
         if len(e):
             frac = np.arange(1, len(e) + 1) / len(e)
-            axes[1].step(e, frac, where="post", label=f"{r['window']:g} s")
+            axes[1].step(e, frac, where="post", label=f"{r['window']:g} s ({len(e)} ran)")
     axes[0].set(xscale="log", xlabel="window (s)", ylabel="fraction of windows")
     axes[0].set_title("could run")
     axes[1].set(xscale="log", xlabel="error (mm)", ylabel="fraction of the windows that ran")
@@ -310,6 +310,7 @@ def mrclam_bearing_report(rows: list[Row], out_dir: Path) -> list[Path]:
     axes[2].set(xscale="log", yscale="log", xlabel="window (s)", ylabel="error (mm)")
     axes[2].set_title("error over the windows that ran")
     for ax in (axes[0], axes[2]):
+        ax.minorticks_off()
         ax.set_xticks(WINDOWS, [f"{w:g}" for w in WINDOWS])
     for ax in axes:
         ax.legend(fontsize=8)
