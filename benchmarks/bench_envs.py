@@ -36,15 +36,17 @@ def actions(space: gym.Space, n: int, seed: int = 0) -> list:
     return [space.sample() for _ in range(n)]
 
 
-def run_single(env: gym.Env, acts: list) -> float:
-    """Env steps per second over ``len(acts)`` steps (resets when an episode ends)."""
+def run_single(env: gym.Env, acts: list) -> tuple[float, float]:
+    """Env steps per second of wall time and of this process's CPU time over ``len(acts)``
+    steps (resets when an episode ends). CPU time leaves out the time the process waited for
+    the core while other processes ran."""
     env.reset(seed=0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for a in acts:
         _, _, terminated, truncated, _ = env.step(a)
         if terminated or truncated:
             env.reset()
-    return len(acts) / (time.perf_counter() - t0)
+    return len(acts) / (time.perf_counter() - t0), len(acts) / (time.process_time() - c0)
 
 
 def run_vector(venv: gym.vector.VectorEnv, acts: list) -> float:
@@ -119,13 +121,14 @@ def main() -> None:
     run_single(single, acts[:20])  # warm up (first-step checks, caches)
     run_vector(venv, vacts[:20])
 
-    single_sps, vector_sps, ratios = [], [], []
+    single_sps, single_cpu, vector_sps, ratios = [], [], [], []
     for _ in range(args.repeats):
         os.sched_setaffinity(0, one_cpu)
-        s = run_single(single, acts)
+        s, c = run_single(single, acts)
         os.sched_setaffinity(0, all_cpus)
         v = run_vector(venv, vacts)
         single_sps.append(s)
+        single_cpu.append(c)
         vector_sps.append(v)
         ratios.append(v / s)
     venv.close()
@@ -133,11 +136,17 @@ def main() -> None:
     parts = breakdown(400)
     os.sched_setaffinity(0, all_cpus)
 
-    s_med, v_med, r_med = (float(np.median(x)) for x in (single_sps, vector_sps, ratios))
+    s_med, c_med, v_med, r_med = (
+        float(np.median(x)) for x in (single_sps, single_cpu, vector_sps, ratios)
+    )
     print(
         f"single env, one core: median {s_med:.0f} env steps/s "
         f"(repeats: {', '.join(f'{x:.0f}' for x in single_sps)}); target >= 1000: "
         f"{'met' if s_med >= 1000 else 'NOT met'}"
+    )
+    print(
+        f"single env, per CPU-second of its process: median {c_med:.0f} env steps/s "
+        f"(repeats: {', '.join(f'{x:.0f}' for x in single_cpu)})"
     )
     print(
         f"AsyncVectorEnv, 2 workers: median {v_med:.0f} env steps/s "
