@@ -161,7 +161,9 @@ def main() -> None:
     print(
         f"one env step, median us: total {env_us:.0f} = World.step {parts['World.step']:.0f} "
         f"(physics {parts['physics']:.0f}, sensing tick {parts['sensing']:.0f}, rest {rest:.0f})"
-        f" + env {env_us - parts['World.step']:.0f} (observation, reward, checks, info)"
+        f" + env {env_us - parts['World.step']:.0f} (observation, reward, checks, info); "
+        f"{parts['physics'] / single.unwrapped.world.steps_per_control:.0f} us per MuJoCo step "
+        "(the machine's speed at the time)"
     )
 
 
