@@ -14,8 +14,8 @@ simulator's default 2 ms, for speed. Measured with the same wheel commands for 3
 (10 e-pucks, turning at up to 1 rad/s): dead-reckoning drift against the robots' true paths
 was 2.0 mm / 0.15 deg (mean) at 2 ms, 5.6 mm / 0.58 deg at 10 ms, 9.8 mm / 1.1 deg at 12.5 ms
 and 66 mm / 5.9 deg (max 28 deg) at 25 ms, so 10 ms is the largest step that keeps the
-odometry close to the fine-step model. Quadrotors at 10 ms (attitude loop at 100 Hz instead of
-250 Hz) took off, hovered and cruised at 0.3 m/s within 1 mm of their 2 ms paths over 6 s.
+odometry close to the fine-step model. Quadrotors at 10 ms took off, hovered and cruised at
+0.3 m/s within 1 mm of their 2 ms paths over 6 s.
 """
 
 from __future__ import annotations
