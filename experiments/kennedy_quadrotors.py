@@ -32,6 +32,12 @@ each component with three or more nodes is aligned to the truth on its own (Proc
 similarity) and the point distances are averaged (mm). ``error_fixed_rotation_mm`` aligns by
 translation and scale only: global bearings fix the orientation too. Two-node components carry
 no shape and are left out; ``node_coverage`` says how many nodes the others cover.
+``nullspace_dim`` (of the whole team's problem, translations included: 4 when rigid) is
+counted at the estimator's default tolerance, so it is meaningful for noise-free runs;
+``rigid`` (one component holds all 12) comes from the components and holds under noise.
+``n_in_range`` counts the pairs within the sensor's range, of which ``n_pairs`` were seen:
+the rest were occluded by walls, pillars or the hulls of quadrotors in between (slots in a
+line, such as a grid's rows, hide each other).
 """
 
 from __future__ import annotations
