@@ -991,6 +991,11 @@ class FormationResult:
     message: str
 
 
+# Minimal subsets used as seeds: ranged triangles with real solutions, resections per agent.
+_SEED_TRIANGLES = 3
+_SEED_RESECTIONS = 3
+
+
 @dataclass(frozen=True)
 class _Problem:
     n: int
@@ -1196,9 +1201,11 @@ def localize_formation(
 
     Method (Sec. V and VIII-A; the paper minimizes (18) by SOS relaxation, Appendix III)
     --------------------------------------------------------------------------------
-    Seeds are the exact solutions of minimal subsets: every triangle of mutually ranged agents
+    Seeds are the exact solutions of minimal subsets: triangles of mutually ranged agents
     that measure a common landmark pair (:func:`two_landmark_solutions`, up to 12 each,
-    Theorem 4), and every agent with two angle circles (resection, Sec. V-A). Each seed is
+    Theorem 4; the first three with real solutions), and agents with two angle circles
+    (resection, Sec. V-A; a few circle pairs per agent, preferring pairs that share a
+    landmark). Each seed is
     extended to the whole formation by placing one agent at a time at the intersection of two
     of its constraint circles (distances to placed agents, its own angle circles; Theorem 5's
     globally rigid graph makes this unique generically), then refined by Levenberg-Marquardt on
@@ -1227,8 +1234,9 @@ def localize_formation(
         meas.setdefault(a, {})[key] = v if j < l_ else -v
 
     seeds: list[dict] = []
+    triangles = 0
     for tri in itertools.combinations(range(n), 3):
-        if len(seeds) >= max_seeds:
+        if len(seeds) >= max_seeds or triangles >= _SEED_TRIANGLES:
             break
         pairs = [(tri[0], tri[1]), (tri[0], tri[2]), (tri[1], tri[2])]
         if not all(p in dist_of for p in pairs):
@@ -1243,11 +1251,17 @@ def localize_formation(
                 np.sign(vals),
                 orientation=orientation if tri == (0, 1, 2) else None,
             )
+            triangles += len(sol.solutions) > 0
             for S in sol.solutions:
                 seeds.append({tri[0]: S[0], tri[1]: S[1], tri[2]: S[2]})
     for a in range(n):
         ks = np.flatnonzero(pr.ang_agent == a)
-        for k1, k2 in itertools.combinations(ks, 2):
+        # Circles of two angles that share a landmark meet there and at the agent.
+        pairs = sorted(
+            itertools.combinations(ks, 2),
+            key=lambda kk: len(set(pr.ang_pair[kk[0]]) & set(pr.ang_pair[kk[1]])) == 0,
+        )
+        for k1, k2 in pairs[:_SEED_RESECTIONS]:
             for p in _circle_pairs(pr.centre[k1], pr.radius[k1], pr.centre[k2], pr.radius[k2]):
                 if _valid_for(pr, a, p) and np.min(np.linalg.norm(pr.L - p, axis=1)) > 1e-9:
                     seeds.append({a: p})
@@ -1270,7 +1284,14 @@ def localize_formation(
             np.zeros((0, n, 2)), np.zeros(0), False, len(seeds),
             "some agent has fewer than two constraints to localized agents and landmarks",
         )  # fmt: skip
-    full = full[:max_seeds]
+    # Seeds that agree to 0.1 % of the scene refine to the same minimum.
+    scene = float(np.abs(pr.L).max() + pr.dist.max(initial=0.0))
+    flat = np.array([np.concatenate([f[a] for a in range(n)]) for f in full])
+    keep: list[int] = []
+    for i, x in enumerate(flat):
+        if all(np.max(np.abs(x - flat[k])) > 1e-3 * scene for k in keep):
+            keep.append(i)
+    full = [full[i] for i in keep][:max_seeds]
     sols, costs = [], []
     for f in full:
         x0 = np.concatenate([f[a] for a in range(n)])
