@@ -46,6 +46,8 @@ _GRID = 128
 _SPLIT = 8
 _LEVELS = 1
 _MAX_CELLS = 512
+# ML starts: local minima of the sampled profiles plus the best other cell ends, up to this.
+_ML_STARTS = 24
 
 
 def _wrap(a):
@@ -495,7 +497,10 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
         if level == _LEVELS or len(cl) == 0:
             break
         if len(cl) * _SPLIT > _MAX_CELLS:
-            flat = True
+            # Paper cost: that many cells within the bound means a flat cost. ML: the bound
+            # (1 + eps)^2 is loose when ranges are short compared with sigma; every end of a
+            # surviving cell becomes a start instead.
+            flat = s is None
             break
         # _SPLIT - 1 new samples inside each cell, evaluated in one batch.
         frac = np.arange(1, _SPLIT) / _SPLIT
@@ -529,10 +534,51 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
         idx.append(ends[locmin[rank[ends]]] if len(ends) else np.zeros(0, int))
         idx.append([int(np.argmin(prof))])
     idx = np.unique(np.concatenate(idx).astype(int))
+    if s is not None:
+        # The ML optimum's heading lies in a surviving cell but need not be a local minimum of
+        # either sampled profile when the two differ much: start from the cell ends too, the
+        # ones with the lowest ML values first.
+        ml = np.concatenate(ml_vals)
+        rest = np.setdiff1d(ends, idx)
+        idx = np.concatenate([idx, rest[np.argsort(ml[rest])][: max(0, _ML_STARTS - len(idx))]])
     if len(idx) > 64:
         idx = idx[np.argsort(up_all[idx])[:64]]
     starts = np.column_stack([x_all[idx], phi_all[idx]])
     return starts, len(phi_all), flat
+
+
+def _trilateration_starts(data: _Data, y: np.ndarray, s: np.ndarray, keep: int = 2):
+    """For the headings of ``y``: the ``keep`` best pairwise intersections of the range circles
+    (centres v_i(phi), radii d_i) under the ML cost. With short ranges and large sigma the ML
+    trilateration at one heading can have a second basin that no squared-range minimizer (or
+    its reflection) falls into; its minimum lies near such intersections."""
+    n = len(data.d)
+    i, j = np.triu_indices(n, 1)
+    c, sn = np.cos(y[:, 2])[:, None], np.sin(y[:, 2])[:, None]
+    bt = data.bt
+    v = np.stack(
+        [
+            data.at[:, 0] - (c * bt[:, 0] - sn * bt[:, 1]),
+            data.at[:, 1] - (sn * bt[:, 0] + c * bt[:, 1]),
+        ],
+        axis=-1,
+    )  # (H, n, 2)
+    ci, cj = v[:, i], v[:, j]
+    ri, rj = data.d[i], data.d[j]
+    delta = cj - ci
+    dist = np.maximum(np.sqrt(np.sum(delta * delta, -1)), 1e-12)
+    along = (ri**2 - rj**2 + dist**2) / (2.0 * dist)
+    h = np.sqrt(np.maximum(ri**2 - along**2, 0.0))
+    unit = delta / dist[..., None]
+    base = ci + along[..., None] * unit
+    perp = np.stack([-unit[..., 1], unit[..., 0]], -1) * h[..., None]
+    pts = np.concatenate([base + perp, base - perp], axis=1)  # (H, 2 pairs, 2)
+    e = pts[:, :, None, :] - v[:, None]
+    res = (np.sqrt(np.sum(e * e, -1)) - data.d) / s
+    f = np.einsum("hkn,hkn->hk", res, res)
+    best = np.argsort(f, axis=1)[:, :keep]
+    x = np.take_along_axis(pts, best[..., None], axis=1).reshape(-1, 2)
+    return np.column_stack([x, np.repeat(y[:, 2], keep)])
 
 
 def _reflect_start(data: _Data, y: np.ndarray) -> np.ndarray:
@@ -613,8 +659,12 @@ def relative_pose_from_ranges(
     1 / (sigma^2 (2 d + sigma)^2), its first-order equivalent, which is within a known factor
     of the ML cost wherever the ML residuals are bounded by the best ML value
     found (see :func:`_branch_and_bound`): the search keeps every heading cell that this bound
-    cannot exclude, so the ML optimum's heading survives, and the ML polish starts from all of
-    them. Both claims are checked against a dense reference search in ``benchmarks/``.
+    cannot exclude, so the ML optimum's heading survives. The ML polish starts from the
+    surviving cells' ends (local minima of both profiles first), and, for the best headings,
+    from the best pairwise intersections of the range circles, because with ranges short
+    compared with sigma the ML trilateration at one heading can have a second basin. That the
+    starts reach the global minimum is checked against a dense reference search in
+    ``benchmarks/`` (the heading bound itself is rigorous).
 
     n = 3 is the minimal case, the three-agent problem of Sec. IV-C with the anchors a_i, radii
     d_i and the rigid triangle b (chirality fixed, B's frame is not mirrored): every exact
@@ -676,6 +726,8 @@ def relative_pose_from_ranges(
     # mirror of x in the anchors' line when v_i(phi) are nearly collinear, e.g. straight-line
     # motion at constant speeds) is reached from the reflected start.
     starts = np.concatenate([starts, _reflect_start(data, starts)])
+    if s is not None:
+        starts = np.concatenate([starts, _trilateration_starts(data, starts[:4], s)])
     y, f, H = _polish(
         data, starts, s, None if all_solutions else lambda best: best + 2.0 * margin(best)
     )
