@@ -46,8 +46,6 @@ _GRID = 128
 _SPLIT = 8
 _LEVELS = 1
 _MAX_CELLS = 512
-# ML starts: local minima of the sampled profiles plus the best other cell ends, up to this.
-_ML_STARTS = 24
 
 
 def _wrap(a):
@@ -146,22 +144,26 @@ def relpose_cost(a, b, d, p, phi, sigma=None) -> float:
 class _Data:
     """Precomputed moments. With centred trajectories (weights w) and x = p - abar + R bbar,
     the squared-range residuals are r_i = |x - v_i|^2 - d_i^2 with v_i = at_i - R(phi) bt_i.
-    Everything the inner problem needs is a quadratic form in m = (1, cos phi, sin phi)."""
+    Everything the inner problem needs is a quadratic form in m = (1, cos phi, sin phi),
+    stored as coefficients Z of the monomials (1, c, s, c^2, cs, s^2)."""
 
-    w: np.ndarray
     W: float
     abar: np.ndarray
     bbar: np.ndarray
     at: np.ndarray
     bt: np.ndarray
     d: np.ndarray
-    Ebar: np.ndarray  # (3,): ebar = Ebar . m
-    Qe: np.ndarray  # (3, 3): sum w et^2 = m^T Qe m
-    Gt: np.ndarray  # (2, 3, 3): g_k = m^T Gt_k m, g = sum w et_i v_i
-    Ht: np.ndarray  # (2, 2, 3, 3): S_kl = m^T Ht_kl m, S = sum w v_i v_i^T
-    Z: np.ndarray  # (6, 7): S00, S01, S11, g0, g1, ebar, sum w et^2 from (1, c, s, c2, cs, s2)
+    Z: (
+        np.ndarray
+    )  # (6, 7): S00, S01, S11, g0, g1, ebar, sum w et^2 (S = sum w v v^T, g = sum w et v)
     lip0: float  # Lipschitz bound of sqrt(g): K(h) = 2 sqrt(lip0 + h lip1)
     lip1: float
+
+
+# Picks the monomials (1, c, s, c^2, cs, s^2) of m^T (u v^T) m, m = (1, c, s), symmetrized.
+_MONO = np.zeros((3, 3, 6))
+for _k, (_a, _b) in enumerate([(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]):
+    _MONO[_a, _b, _k] = _MONO[_b, _a, _k] = 1.0
 
 
 def _prepare(A: np.ndarray, B: np.ndarray, D: np.ndarray, w: np.ndarray) -> _Data:
@@ -171,61 +173,33 @@ def _prepare(A: np.ndarray, B: np.ndarray, D: np.ndarray, w: np.ndarray) -> _Dat
     at = A - abar
     bt = B - bbar
     jbt = np.column_stack([-bt[:, 1], bt[:, 0]])
-    V = np.stack([at, -bt, -jbt], axis=-1)  # v_i = V_i m
-    k = np.sum(at**2, 1) + np.sum(bt**2, 1) - D**2
+    V = np.stack([at, -bt, -jbt], axis=-1)  # v_i = V_i m, (n, 2, 3)
+    nb2 = np.sum(bt**2, 1)
+    k = np.sum(at**2, 1) + nb2 - D**2
     E = np.column_stack([k, -2.0 * np.sum(at * bt, 1), -2.0 * np.sum(at * jbt, 1)])
     Ebar = w @ E / W
     Et = E - Ebar
-    Qe = (Et * w[:, None]).T @ Et
-    Vw = (V * w[:, None, None]).reshape(len(w), 6)
-    Gt = (Vw.T @ Et).reshape(2, 3, 3)
-    Ht = (Vw.T @ V.reshape(len(w), 6)).reshape(2, 3, 2, 3).transpose(0, 2, 1, 3)
-    nb2 = np.sum(bt**2, 1)
-
-    def mono(Q):  # m^T Q m in the monomials (1, c, s, c^2, cs, s^2)
-        Q = 0.5 * (Q + np.swapaxes(Q, -1, -2))
-        return np.stack(
-            [
-                Q[..., 0, 0],
-                2 * Q[..., 0, 1],
-                2 * Q[..., 0, 2],
-                Q[..., 1, 1],
-                2 * Q[..., 1, 2],
-                Q[..., 2, 2],
-            ],
-            axis=-1,
-        )
-
-    Z = np.column_stack(
-        [
-            mono(Ht[0, 0]),
-            mono(Ht[0, 1]),
-            mono(Ht[1, 1]),
-            mono(Gt[0]),
-            mono(Gt[1]),
-            np.array([Ebar[0], Ebar[1], Ebar[2], 0.0, 0.0, 0.0]),
-            mono(Qe),
-        ]
-    )
+    # sum_i w_i (u_i . m)(v_i . m) for the pairs giving S00, S01, S11, g0, g1, sum w et^2.
+    U = np.stack([V[:, 0], V[:, 0], V[:, 1], V[:, 0], V[:, 1], Et])
+    Vv = np.stack([V[:, 0], V[:, 1], V[:, 1], Et, Et, Et])
+    outer = (U[..., :, None] * Vv[..., None, :]).reshape(6, len(w), 9)
+    quad = (np.einsum("n,pnq->pq", w, outer) @ _MONO.reshape(9, 6)).T
+    lin = np.array([Ebar[0], Ebar[1], Ebar[2], 0.0, 0.0, 0.0])
+    Z = np.column_stack([quad[:, :5], lin, quad[:, 5]])
     return _Data(
-        w,
         W,
         abar,
         bbar,
         at,
         bt,
         D,
-        Ebar,
-        Qe,
-        Gt,
-        Ht,
         Z,
         float(np.sum(w * D**2 * nb2)),
         float(np.sum(np.sqrt(w) * nb2)),
     )
 
 
-def _inner(data: _Data, phi: np.ndarray, newton: int = 5):
+def _inner(data: _Data, phi: np.ndarray, newton: int = 4):
     """For every phi: lower and upper bounds on g(phi) = min_x f(x, phi), the minimizer x and
     the upper bound's value.
 
@@ -413,14 +387,36 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters:
 # --------------------------------------------------------------------------------------------
 
 
-def _ml_values(data: _Data, x: np.ndarray, phi: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """ML cost sum(((|x - v_i(phi)| - d_i) / s_i)^2) at (x, phi) pairs (centred coordinates)."""
+def _ml_values(data: _Data, x: np.ndarray, phi: np.ndarray, s: np.ndarray, refine: bool = True):
+    """ML cost sum(((|x - v_i(phi)| - d_i) / s_i)^2) at (x, phi) pairs (centred coordinates),
+    with ``refine`` after one Gauss-Newton step in x (kept where it lowers the cost): an upper
+    bound of the ML inner minimum at each phi, and the point attaining it."""
     c, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
     bt = data.bt
-    ex = x[:, :1] - data.at[:, 0] + (c * bt[:, 0] - sn * bt[:, 1])
-    ey = x[:, 1:] - data.at[:, 1] + (sn * bt[:, 0] + c * bt[:, 1])
-    res = (np.sqrt(ex * ex + ey * ey) - data.d) / s
-    return np.einsum("gn,gn->g", res, res)
+    vx = data.at[:, 0] - (c * bt[:, 0] - sn * bt[:, 1])
+    vy = data.at[:, 1] - (sn * bt[:, 0] + c * bt[:, 1])
+
+    def at(x):
+        ex, ey = x[:, :1] - vx, x[:, 1:] - vy
+        r = np.maximum(np.sqrt(ex * ex + ey * ey), 1e-300)
+        res = (r - data.d) / s
+        return ex, ey, r, res, np.einsum("gn,gn->g", res, res)
+
+    ex, ey, r, res, f = at(x)
+    if not refine:
+        return f, x
+    jx, jy = ex / (r * s), ey / (r * s)
+    a11, a12, a22 = np.sum(jx * jx, 1), np.sum(jx * jy, 1), np.sum(jy * jy, 1)
+    b1, b2 = np.sum(jx * res, 1), np.sum(jy * res, 1)
+    damp = 1e-9 * (a11 + a22) + 1e-300
+    det = (a11 + damp) * (a22 + damp) - a12 * a12
+    step = (
+        np.column_stack([(a22 + damp) * b1 - a12 * b2, (a11 + damp) * b2 - a12 * b1]) / det[:, None]
+    )
+    x2 = x - step
+    f2 = at(x2)[4]
+    better = f2 < f
+    return np.where(better, f2, f), np.where(better[:, None], x2, x)
 
 
 def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
@@ -445,9 +441,10 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
     heading is therefore never discarded.
 
     Returns starts (k, 3) = (x, phi): the samples at the ends of surviving cells that are local
-    minima along phi (of the squared-range values, and for ML also of the ML values at the
-    squared-range minimizers) and the best samples; the number of samples; and whether the cap
-    on cells was hit (a flat cost).
+    minima along phi (of the squared-range values, and for ML also of the ML values after one
+    Gauss-Newton step from the squared-range minimizers, which are then the starts, best
+    first) and the best samples; the number of samples; and whether the cap on cells was hit
+    with the paper cost (a flat cost).
     """
     lip0, lip1 = data.lip0, data.lip1
 
@@ -455,14 +452,12 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
         return 2.0 * np.sqrt(lip0 + h * lip1)
 
     ml_best = math.inf
-    ml_vals = []
 
     def evaluate(phi):
         nonlocal ml_best
         lo, up, x = _inner(data, phi)
         if s is not None:
-            ml_vals.append(_ml_values(data, x, phi, s))
-            ml_best = min(ml_best, float(ml_vals[-1].min()))
+            ml_best = min(ml_best, float(_ml_values(data, x, phi, s, refine=False)[0].min()))
         return lo, up, x
 
     def cutoffs(best):
@@ -524,26 +519,30 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
     order = np.argsort(phi_all)
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
-    profiles = [up_all] if s is None else [up_all, np.concatenate(ml_vals)]
-    idx = []
-    for prof in profiles:
-        # For ML also the ML values at the squared-range minimizers: the two profiles' minima
-        # can sit in different cells when some ranges are short compared with sigma.
-        us = prof[order]
-        locmin = (us <= np.roll(us, 1)) & (us <= np.roll(us, -1))
-        idx.append(ends[locmin[rank[ends]]] if len(ends) else np.zeros(0, int))
-        idx.append([int(np.argmin(prof))])
-    idx = np.unique(np.concatenate(idx).astype(int))
-    if s is not None:
-        # The ML optimum's heading lies in a surviving cell but need not be a local minimum of
-        # either sampled profile when the two differ much: start from the cell ends too, the
-        # ones with the lowest ML values first.
-        ml = np.concatenate(ml_vals)
-        rest = np.setdiff1d(ends, idx)
-        idx = np.concatenate([idx, rest[np.argsort(ml[rest])][: max(0, _ML_STARTS - len(idx))]])
-    if len(idx) > 64:
-        idx = idx[np.argsort(up_all[idx])[:64]]
-    starts = np.column_stack([x_all[idx], phi_all[idx]])
+    us = up_all[order]
+    locmin = (us <= np.roll(us, 1)) & (us <= np.roll(us, -1))
+    idx = ends[locmin[rank[ends]]] if len(ends) else np.zeros(0, int)
+    idx = np.unique(np.append(idx, int(np.argmin(up_all))))
+    if s is None:
+        if len(idx) > 64:
+            idx = idx[np.argsort(up_all[idx])[:64]]
+        return np.column_stack([x_all[idx], phi_all[idx]]), len(phi_all), flat
+    # ML: the ML values after a Gauss-Newton step from the squared-range minimizers at the
+    # ends of the surviving cells; their local minima along phi join the starts (the two
+    # profiles' minima can sit in different cells when some ranges are short compared with
+    # sigma), and every start uses its refined point, best ML value first.
+    ends = ends[np.argsort(phi_all[ends])]
+    ml, xm = _ml_values(data, x_all[ends], phi_all[ends], s)
+    loc = (ml <= np.roll(ml, 1)) & (ml <= np.roll(ml, -1))
+    pick = np.flatnonzero(loc | np.isin(ends, idx))
+    pick = pick[np.argsort(ml[pick])][:64]
+    extra = idx[~np.isin(idx, ends)]
+    starts = np.concatenate(
+        [
+            np.column_stack([xm[pick], phi_all[ends[pick]]]),
+            np.column_stack([x_all[extra], phi_all[extra]]),
+        ]
+    )
     return starts, len(phi_all), flat
 
 
@@ -659,9 +658,10 @@ def relative_pose_from_ranges(
     1 / (sigma^2 (2 d + sigma)^2), its first-order equivalent, which is within a known factor
     of the ML cost wherever the ML residuals are bounded by the best ML value
     found (see :func:`_branch_and_bound`): the search keeps every heading cell that this bound
-    cannot exclude, so the ML optimum's heading survives. The ML polish starts from the
-    surviving cells' ends (local minima of both profiles first), and, for the best headings,
-    from the best pairwise intersections of the range circles, because with ranges short
+    cannot exclude, so the ML optimum's heading survives. The ML polish starts from the local
+    minima, among the surviving cells' ends, of both profiles (ML values after a Gauss-Newton
+    step in p), and, when some range is below four sigma, for the two best headings also from
+    the best pairwise intersections of the range circles, because with ranges short
     compared with sigma the ML trilateration at one heading can have a second basin. That the
     starts reach the global minimum is checked against a dense reference search in
     ``benchmarks/`` (the heading bound itself is rigorous).
@@ -726,8 +726,10 @@ def relative_pose_from_ranges(
     # mirror of x in the anchors' line when v_i(phi) are nearly collinear, e.g. straight-line
     # motion at constant speeds) is reached from the reflected start.
     starts = np.concatenate([starts, _reflect_start(data, starts)])
-    if s is not None:
-        starts = np.concatenate([starts, _trilateration_starts(data, starts[:4], s)])
+    if s is not None and np.max(s / np.maximum(D, 1e-300)) > 0.25:
+        # Only ranges within a few sigma make the ML and squared-range inner problems differ
+        # enough to hide an ML basin from the starts above.
+        starts = np.concatenate([starts, _trilateration_starts(data, starts[:2], s)])
     y, f, H = _polish(
         data, starts, s, None if all_solutions else lambda best: best + 2.0 * margin(best)
     )
