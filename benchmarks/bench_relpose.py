@@ -126,8 +126,24 @@ def reference_cost(a, b, d, sigma) -> float:
     return float(min(g.min(), f.min()))
 
 
+def calibration_us() -> float:
+    """Microseconds per small numpy operation right now (about 0.4 on an idle core here): a
+    larger figure means the shared machine is busy and every time below is inflated alike."""
+    a, b = np.ones(10), np.ones(10)
+    best = math.inf
+    for _ in range(20):
+        t0 = time.perf_counter()
+        for _ in range(1000):
+            a + b
+        best = min(best, (time.perf_counter() - t0) / 1000)
+    return best * 1e6
+
+
 def bench_speed(rng, count: int) -> None:
-    print("1. speed (median over instances of the fastest of 3 repeats)")
+    print(
+        "1. speed (median over instances of the fastest of 3 repeats; a small numpy operation "
+        f"takes {calibration_us():.2f} us now)"
+    )
     print(f"   {'n':>4} {'paper (25) ms':>14} {'ML ms':>8} {'linear ms':>10} {'paper/linear':>13}")
     allp, allm = [], []
     for n in (4, 6, 10, 15, 20):
@@ -144,6 +160,7 @@ def bench_speed(rng, count: int) -> None:
         ratio = f"{np.median(tp) / np.median(tl):13.1f}" if tl else f"{'-':>13}"
         print(f"   {n:4d} {1e3 * np.median(tp):14.3f} {1e3 * np.median(tm):8.3f} {lin} {ratio}")
     mp, mm = 1e3 * np.median(allp), 1e3 * np.median(allm)
+    print(f"   (numpy operation after the timings: {calibration_us():.2f} us)")
     print(
         f"   all n in 4..20: median paper {mp:.3f} ms, ML {mm:.3f} ms (target < 2 ms: "
         f"{'met' if max(mp, mm) < 2 else 'NOT met'}); vs the paper's SOS 17.17 s: "
