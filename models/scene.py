@@ -133,6 +133,11 @@ def build_scene(
     spec.option.timestep = physics_dt
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    # No meshes (midphase BVHs buy nothing) and robots rarely touch (island discovery costs
+    # more than it saves): together about a quarter of a team's step time, same physics.
+    spec.option.disableflags |= (
+        mujoco.mjtDisableBit.mjDSBL_MIDPHASE | mujoco.mjtDisableBit.mjDSBL_ISLAND
+    )
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
     world = spec.worldbody
