@@ -91,22 +91,26 @@ class TeamIndex:
         self.landmark_pos = np.array(
             [model.site(f"landmark{k}").pos.copy() for k in range(n_lm)]
         ).reshape(-1, 3)
+        # Sensing targets are robots 0..N-1 then landmarks N..N+L-1; each geom belongs to at
+        # most one target, so "the ray met its target" is one comparison.
+        self.geom_target = self.geom_robot.copy()
+        self.geom_target[self.landmark_geom] = self.n + np.arange(n_lm)
 
 
 class RayCaster:
     """Line of sight by ``mj_multiRay``, one call per observer.
 
-    All ray directions of a tick are laid out in one array, grouped by observer, so the only
-    Python loop is the one ``mj_multiRay`` call per observer.
+    The rays of a tick come as a boolean (N, N + L) mask over observers × targets (robots, then
+    landmarks); ``np.nonzero`` of it lists them grouped by observer, so the only Python loop is
+    the one ``mj_multiRay`` call per observer that has rays.
     """
 
     def __init__(self, model: mujoco.MjModel, team: TeamIndex) -> None:
         self.model, self.team = model, team
-        n, n_lm = team.n, len(team.landmark_geom)
-        cap = n * (n + n_lm)
+        cap = team.n * (team.n + len(team.landmark_geom))
         self._geomid = np.zeros(cap, dtype=np.int32)
         self._dist = np.zeros(cap)
-        self._body = [int(b) for b in team.body]
+        self._body = team.body.tolist()
 
     def cast(
         self,
@@ -114,55 +118,50 @@ class RayCaster:
         eye: np.ndarray,
         rel: np.ndarray,
         dist: np.ndarray,
-        lm_rel: np.ndarray,
-        lm_dist: np.ndarray,
-        pair_mask: np.ndarray,
-        lm_mask: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Visibility of the masked upper-triangle robot pairs (N, N) and robot→landmark pairs
-        (N, L), given the world vectors ``rel``/``lm_rel`` from each eye and their lengths;
-        unmasked entries come back False."""
-        team = self.team
-        n = team.n
-        pi, pj = np.nonzero(pair_mask)
-        li, ll = np.nonzero(lm_mask)
-        # Robot rays then landmark rays, stably sorted by observer.
-        obs = np.concatenate([pi, li])
-        order = np.argsort(obs, kind="stable")
-        reach = np.concatenate([dist[pi, pj], lm_dist[li, ll]])[order]
-        # mj_multiRay returns distances in units of |vec|: unit directions give metres.
-        vec = np.concatenate([rel[pi, pj], lm_rel[li, ll]])[order] / reach[:, None]
-        counts = np.bincount(obs, minlength=n)
-        bounds = np.concatenate([[0], np.cumsum(counts)])
-        total = int(bounds[-1])
+        mask: np.ndarray,
+    ) -> np.ndarray:
+        """Which masked (observer, target) pairs see each other: (N, N + L) bool.
+
+        ``rel`` (N, N + L, 3) are the world vectors from each eye to each target point and
+        ``dist`` their lengths. A ray is clear when its first hit is a geom of its target.
+        """
+        obs, tgt = np.nonzero(mask)
+        visible = np.zeros(mask.shape, dtype=bool)
+        total = len(obs)
+        if total == 0:
+            return visible
+        reach = dist[obs, tgt]
+        # mj_multiRay reports distances in units of |vec|: unit directions give metres.
+        flat = (rel[obs, tgt] / reach[:, None]).ravel()
+        counts = np.count_nonzero(mask, axis=1)
+        rows = np.flatnonzero(counts)
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        cutoff = np.maximum.reduceat(reach, starts[rows]) + 0.05
         geomid, out = self._geomid[:total], self._dist[:total]
-        flat = vec.ravel()
-        eyes = eye.tolist()
-        for i in np.flatnonzero(counts).tolist():
-            a, b = int(bounds[i]), int(bounds[i + 1])
+        model, body = self.model, self._body
+        for i, a, b, c in zip(
+            rows.tolist(),
+            starts[rows].tolist(),
+            starts[rows + 1].tolist(),
+            cutoff.tolist(),
+            strict=True,
+        ):
             mujoco.mj_multiRay(
-                self.model,
+                model,
                 data,
-                np.array(eyes[i]),
+                eye[i],
                 flat[3 * a : 3 * b],
                 RAY_GEOMGROUP,
                 1,
-                self._body[i],
+                body[i],
                 geomid[a:b],
                 out[a:b],
                 None,
                 b - a,
-                float(reach[a:b].max()) + 0.05,
+                c,
             )
-        hit = np.empty(total, dtype=np.int32)
-        hit[order] = geomid
-        n_pairs = len(pi)
-        robot_hit, lm_hit = hit[:n_pairs], hit[n_pairs:]
-        vis = np.zeros((n, n), dtype=bool)
-        vis[pi, pj] = (robot_hit >= 0) & (team.geom_robot[robot_hit] == pj)
-        lm_vis = np.zeros(lm_mask.shape, dtype=bool)
-        lm_vis[li, ll] = lm_hit == team.landmark_geom[ll]
-        return vis | vis.T, lm_vis
+        visible[obs, tgt] = (geomid >= 0) & (self.team.geom_target[geomid] == tgt)
+        return visible
 
 
 class Sensors:
@@ -180,96 +179,118 @@ class Sensors:
         self.rng_bearing = rngs["bearing"]
         self.rng_range = rngs["range"]
         self.rng_landmark = rngs["landmark_bearing"]
-        n = team.n
+        n, n_lm = team.n, len(team.landmark_pos)
         air = np.zeros(n, dtype=bool)
         air[team.air] = True
         self.measures_elevation = air[:, None] | air[None, :]
         self.upper = np.triu(np.ones((n, n), dtype=bool), 1)
         self.off_diagonal = ~np.eye(n, dtype=bool)
         self.air_observer = air
+        self.n, self.n_lm = n, n_lm
 
-    def geometry(self, data: mujoco.MjData):
-        """Eyes, relative vectors in body frames, distances, azimuths, elevations (noise-free)."""
+    def geometry(self, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
+        """Noise-free geometry of every (observer, target) pair, targets being the robots'
+        eyes then the landmarks: eyes (N, 3), world vectors (N, N + L, 3), distances, and the
+        azimuths and elevations in the observers' body frames (N, N + L)."""
         team = self.team
         eye = data.site_xpos[team.eye]
         rot = data.xmat[team.body].reshape(-1, 3, 3)
-        rel = eye[None, :, :] - eye[:, None, :]
-        dist = np.linalg.norm(rel, axis=2)
+        targets = np.concatenate([eye, team.landmark_pos])
+        rel = targets[None, :, :] - eye[:, None, :]
         body = np.einsum("iab,ija->ijb", rot, rel)
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", rel, rel))
         az = np.arctan2(body[..., 1], body[..., 0])
         el = np.arctan2(body[..., 2], np.hypot(body[..., 0], body[..., 1]))
-        lm_rel = team.landmark_pos[None, :, :] - eye[:, None, :]
-        lm_dist = np.linalg.norm(lm_rel, axis=2)
-        lm_body = np.einsum("iab,ila->ilb", rot, lm_rel)
-        lm_az = np.arctan2(lm_body[..., 1], lm_body[..., 0])
-        lm_el = np.arctan2(lm_body[..., 2], np.hypot(lm_body[..., 0], lm_body[..., 1]))
-        return eye, rel, dist, az, el, lm_rel, lm_dist, lm_az, lm_el
+        return eye, rel, dist, az, el
 
     def measure(self, tick: int, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
         """(bearings, ranges, landmark_bearings) record arrays for the current state."""
-        cfg = self.cfg
-        eye, rel, dist, az, el, lm_rel, lm_dist, lm_az, lm_el = self.geometry(data)
-
+        cfg, n = self.cfg, self.n
+        eye, rel, dist, az, el = self.geometry(data)
         b, r, lb = cfg.bearing, cfg.range, cfg.landmark_bearing
-        bear_cand = np.zeros_like(self.off_diagonal)
-        if b.enabled:
-            bear_cand = self.off_diagonal & (dist <= b.max_range)
-            if b.fov_deg < 360.0:
-                bear_cand &= np.abs(az) <= np.deg2rad(b.fov_deg) / 2
-        range_cand = np.zeros_like(self.upper)
-        if r.enabled:
-            range_cand = self.upper & (dist <= r.max_range)
-        lm_cand = np.zeros(lm_dist.shape, dtype=bool)
-        if lb.enabled:
-            lm_cand = lm_dist <= lb.max_range
-            if lb.fov_deg < 360.0:
-                lm_cand &= np.abs(lm_az) <= np.deg2rad(lb.fov_deg) / 2
-        need = np.zeros_like(self.upper)
-        if b.line_of_sight:
-            need |= self.upper & (bear_cand | bear_cand.T)
-        if r.line_of_sight:
-            need |= range_cand
-        vis, lm_vis = self.rays.cast(data, eye, rel, dist, lm_rel, lm_dist, need, lm_cand)
+        d_rob, az_rob, el_rob = dist[:, :n], az[:, :n], el[:, :n]
+        d_lm, az_lm, el_lm = dist[:, n:], az[:, n:], el[:, n:]
 
-        # Bearings
-        ok = bear_cand & (vis if b.line_of_sight else True)
-        i, j = np.nonzero(ok)
-        keep = self.rng_bearing.random(len(i)) >= b.dropout
-        i, j = i[keep], j[keep]
-        bearings = np.zeros(len(i), dtype=BEARING_DTYPE)
-        bearings["tick"], bearings["observer"], bearings["target"] = tick, i, j
-        m_el = self.measures_elevation[i, j]
-        azimuth = az[i, j] + b.noise.sample(self.rng_bearing, len(i))
-        elevation = np.where(m_el, el[i, j] + b.noise.sample(self.rng_bearing, len(i)), 0.0)
-        if b.outlier_rate > 0:
-            out = self.rng_bearing.random(len(i)) < b.outlier_rate
-            azimuth[out] = self.rng_bearing.uniform(-np.pi, np.pi, int(out.sum()))
-        bearings["azimuth"] = wrap_angle(azimuth)
-        bearings["elevation"] = np.clip(elevation, -np.pi / 2, np.pi / 2)
+        bear = self.off_diagonal & (d_rob <= b.max_range) if b.enabled else None
+        if bear is not None and b.fov_deg < 360.0:
+            bear &= np.abs(az_rob) <= np.deg2rad(b.fov_deg) / 2
+        rng_ok = self.upper & (d_rob <= r.max_range) if r.enabled else None
+        lm = d_lm <= lb.max_range if lb.enabled else np.zeros(d_lm.shape, dtype=bool)
+        if lb.enabled and lb.fov_deg < 360.0:
+            lm &= np.abs(az_lm) <= np.deg2rad(lb.fov_deg) / 2
 
-        # Ranges (two-way ranging: one measurement per unordered pair, i < j)
-        ok = range_cand & (vis if r.line_of_sight else True)
-        i, j = np.nonzero(ok)
-        keep = self.rng_range.random(len(i)) >= r.dropout
-        i, j = i[keep], j[keep]
-        ranges = np.zeros(len(i), dtype=RANGE_DTYPE)
-        ranges["tick"], ranges["i"], ranges["j"] = tick, i, j
-        ranges["range"] = (
-            dist[i, j] + r.bias + self.rng_range.normal(0.0, 1.0, len(i)) * (r.noise_std)
+        # One ray per unordered robot pair (line of sight is symmetric), plus landmark rays.
+        need = np.zeros((n, n), dtype=bool)
+        if bear is not None and b.line_of_sight:
+            need |= self.upper & (bear | bear.T)
+        if rng_ok is not None and r.line_of_sight:
+            need |= rng_ok
+        seen = self.rays.cast(data, eye, rel, dist, np.concatenate([need, lm], axis=1))
+        vis = seen[:, :n] | seen[:, :n].T
+
+        bearings = _bearing_rows(
+            BEARING_DTYPE,
+            tick,
+            None if bear is None else bear & vis if b.line_of_sight else bear,
+            az_rob,
+            el_rob,
+            self.measures_elevation,
+            b.noise,
+            b.dropout,
+            b.outlier_rate,
+            self.rng_bearing,
         )
-
-        # Landmark bearings (always occlusion aware)
-        i, l_idx = np.nonzero(lm_cand & lm_vis)
-        keep = self.rng_landmark.random(len(i)) >= lb.dropout
-        i, l_idx = i[keep], l_idx[keep]
-        lmb = np.zeros(len(i), dtype=LANDMARK_BEARING_DTYPE)
-        lmb["tick"], lmb["observer"], lmb["landmark"] = tick, i, l_idx
-        lmb["azimuth"] = wrap_angle(lm_az[i, l_idx] + lb.noise.sample(self.rng_landmark, len(i)))
-        air = self.air_observer[i]
-        lmb["elevation"] = np.where(
-            air, lm_el[i, l_idx] + lb.noise.sample(self.rng_landmark, len(i)), 0.0
+        ranges = np.zeros(0, dtype=RANGE_DTYPE)
+        if rng_ok is not None:
+            ok = rng_ok & vis if r.line_of_sight else rng_ok
+            i, j = np.nonzero(ok)
+            if r.dropout > 0:
+                keep = self.rng_range.random(len(i)) >= r.dropout
+                i, j = i[keep], j[keep]
+            ranges = np.empty(len(i), dtype=RANGE_DTYPE)
+            ranges["tick"], ranges["i"], ranges["j"] = tick, i, j
+            ranges["range"] = (
+                d_rob[i, j] + r.bias + r.noise_std * self.rng_range.standard_normal(len(i))
+            )
+        lmb = _bearing_rows(
+            LANDMARK_BEARING_DTYPE,
+            tick,
+            (lm & seen[:, n:]) if lb.enabled else None,
+            az_lm,
+            el_lm,
+            np.broadcast_to(self.air_observer[:, None], lm.shape),
+            lb.noise,
+            lb.dropout,
+            0.0,
+            self.rng_landmark,
         )
         return bearings, ranges, lmb
+
+
+def _bearing_rows(dtype, tick, ok, az, el, measures_el, noise, dropout, outlier_rate, rng):
+    """Record rows (tick, observer, target-or-landmark, azimuth, elevation) of the pairs in
+    ``ok`` with noise, dropout and outliers drawn from ``rng``; elevation is reported only
+    where ``measures_el`` (planar e-puck pairs report 0)."""
+    if ok is None:
+        return np.zeros(0, dtype=dtype)
+    i, j = np.nonzero(ok)
+    if dropout > 0:
+        keep = rng.random(len(i)) >= dropout
+        i, j = i[keep], j[keep]
+    rows = np.empty(len(i), dtype=dtype)
+    names = dtype.names
+    rows[names[0]], rows[names[1]], rows[names[2]] = tick, i, j
+    azimuth = az[i, j]
+    elevation = np.where(measures_el[i, j], el[i, j], 0.0)
+    if noise.kind != "none":
+        azimuth = azimuth + noise.sample(rng, len(i))
+        elevation = np.where(measures_el[i, j], elevation + noise.sample(rng, len(i)), 0.0)
+    if outlier_rate > 0:
+        out = rng.random(len(i)) < outlier_rate
+        azimuth[out] = rng.uniform(-np.pi, np.pi, int(out.sum()))
+    rows["azimuth"] = wrap_angle(azimuth)
+    rows["elevation"] = np.clip(elevation, -np.pi / 2, np.pi / 2)
+    return rows
 
 
 class WheelOdometry:
