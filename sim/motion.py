@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from teamloc.models.scene import ArenaLayout
 from teamloc.sim.scenario import RobotConfig
@@ -81,8 +82,7 @@ class GroundMotion(_Motion):
                 self.goal[k] = r.waypoints[0, :2]
         self.waypoint_mode = self.mode == "waypoints"
         self.random_mode = self.mode == "random_waypoints"
-        self.formation_mode = self.mode == "formation"
-        self.static_mode = self.mode == "static"
+        self.mode_code = np.array([_MODE_CODE[m] for m in self.mode], dtype=np.int8)
         self.offsets = np.array([r.offset for r in self.robots]).reshape(n, 2)
         self.goal[self.random_mode] = free_points(rng, layout, int(self.random_mode.sum()), 0.12)
         self.progress_xy = self.start[:, :2].copy()
@@ -97,10 +97,21 @@ class GroundMotion(_Motion):
         ``xy``/``yaw``: these robots' true planar state; ``leader_pose`` (n, 3): the true
         planar pose of each robot's formation leader (ignored for other modes).
         """
-        d = self.goal - xy
-        arrived = np.einsum("ij,ij->i", d, d) < ARRIVE_GROUND**2
-        if self.waypoint_mode.any():
-            for k in np.flatnonzero(arrived & self.waypoint_mode & ~self.done):
+        flags = np.zeros(len(xy), dtype=np.int8)
+        _ground_update(
+            t,
+            xy,
+            leader_pose,
+            self.mode_code,
+            self.offsets,
+            self.goal,
+            self.final,
+            self.progress_xy,
+            self.progress_t,
+            flags,
+        )
+        if flags.any():
+            for k in np.flatnonzero((flags == _ARRIVED) & self.waypoint_mode & ~self.done):
                 wps = self.robots[k].waypoints
                 nxt = self.index[k] + 1
                 if nxt >= len(wps) and not self.robots[k].loop:
@@ -108,27 +119,10 @@ class GroundMotion(_Motion):
                     continue
                 self.index[k] = nxt % len(wps)
                 self.goal[k] = wps[self.index[k], :2]
-        rnd = self.random_mode
-        if rnd.any():
-            m = xy - self.progress_xy
-            moved = np.einsum("ij,ij->i", m, m) > 0.02**2
-            self.progress_xy[moved] = xy[moved]
-            self.progress_t[moved] = t
-            stuck = rnd & (t - self.progress_t > STUCK_WINDOW)
-            renew = (rnd & arrived) | stuck
+            renew = (flags > 0) & self.random_mode
             if renew.any():
                 self.goal[renew] = free_points(self.rng, self.layout, int(renew.sum()), 0.12)
-                self.progress_t[stuck] = t
-        form = self.formation_mode
-        if form.any():
-            off = self.offsets[form]
-            lx, ly, lyaw = leader_pose[form].T
-            c, s = np.cos(lyaw), np.sin(lyaw)
-            self.goal[form, 0] = lx + c * off[:, 0] - s * off[:, 1]
-            self.goal[form, 1] = ly + s * off[:, 0] + c * off[:, 1]
-            self.final[form] = lyaw
-        if self.static_mode.any():
-            self.goal[self.static_mode] = xy[self.static_mode]
+                self.progress_t[renew & (flags == _STUCK)] = t
         return self.goal, self.final
 
 
@@ -158,33 +152,91 @@ class AirMotion(_Motion):
 
     def setpoints(self, dt: float, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance the carrots by one control period; returns (pos_ref, vel_ref, yaw_ref)."""
-        climbing = self.armed & ~self.airborne
-        reached = climbing & (np.abs(pos[:, 2] - self.altitude) < ARRIVE_AIR)
-        for k in np.flatnonzero(reached) if climbing.any() else ():
-            self.airborne[k] = True
-            if self.mode[k] == "waypoints":
+        flags = np.zeros(len(pos), dtype=np.int8)
+        _air_events(pos, self.target, self.altitude, self.airborne, self.armed, flags)
+        if flags.any():
+            for k in np.flatnonzero(flags == _CLIMBED):
+                self.airborne[k] = True
+                if self.mode[k] == "waypoints":
+                    self.target[k] = self._waypoint(k)
+                elif self.mode[k] == "random_waypoints":
+                    self.target[k, :2] = free_points(self.rng, self.layout, 1, 0.15)[0]
+            at_target = flags == _ARRIVED
+            for k in np.flatnonzero(at_target & (self.mode == "waypoints") & ~self.done):
+                nxt = self.index[k] + 1
+                if nxt >= len(self.robots[k].waypoints) and not self.robots[k].loop:
+                    self.done[k] = True
+                    continue
+                self.index[k] = nxt % len(self.robots[k].waypoints)
                 self.target[k] = self._waypoint(k)
-            elif self.mode[k] == "random_waypoints":
-                self.target[k, :2] = free_points(self.rng, self.layout, 1, 0.15)[0]
-        at_target = self.airborne & (np.linalg.norm(pos - self.target, axis=1) < ARRIVE_AIR)
-        for k in np.flatnonzero(at_target & (self.mode == "waypoints") & ~self.done):
-            nxt = self.index[k] + 1
-            if nxt >= len(self.robots[k].waypoints) and not self.robots[k].loop:
-                self.done[k] = True
-                continue
-            self.index[k] = nxt % len(self.robots[k].waypoints)
-            self.target[k] = self._waypoint(k)
-        rnd = at_target & (self.mode == "random_waypoints")
-        if rnd.any():
-            self.target[rnd, :2] = free_points(self.rng, self.layout, int(rnd.sum()), 0.15)
-        # Climb vertically first; then let the carrot travel towards the target.
-        speed = np.where(self.airborne, self.speed, CLIMB_RATE)
-        goal = np.where(self.airborne[:, None], self.target, self.ref)
-        goal[~self.airborne, 2] = self.altitude[~self.airborne]
-        delta = goal - self.ref
-        dist = np.linalg.norm(delta, axis=1)
-        step = np.minimum(dist, speed * dt)
-        direction = delta / np.maximum(dist, 1e-12)[:, None]
-        self.ref = self.ref + direction * step[:, None]
-        vel = direction * np.where(dist > speed * dt, speed, 0.0)[:, None]
+            rnd = at_target & (self.mode == "random_waypoints")
+            if rnd.any():
+                self.target[rnd, :2] = free_points(self.rng, self.layout, int(rnd.sum()), 0.15)
+        vel = np.empty_like(self.ref)
+        _advance_carrots(self.ref, self.target, self.altitude, self.airborne, self.speed, dt, vel)
         return self.ref.copy(), vel, self.yaw_ref.copy()
+
+
+# Per-robot arithmetic of the planners, compiled (see teamloc.sim.control on why).
+_MODE_CODE = {"static": 0, "waypoints": 1, "random_waypoints": 2, "formation": 3, "hover": 4}
+_ARRIVED, _STUCK, _CLIMBED = 1, 2, 3
+
+
+@njit(cache=True)
+def _ground_update(t, xy, leader_pose, mode, offsets, goal, final, progress_xy, progress_t, flags):
+    """Formation and static goals in place; flags robots that arrived or got stuck."""
+    for k in range(xy.shape[0]):
+        if mode[k] == 3:  # formation: the offset point in the leader's body frame
+            c, s = np.cos(leader_pose[k, 2]), np.sin(leader_pose[k, 2])
+            goal[k, 0] = leader_pose[k, 0] + c * offsets[k, 0] - s * offsets[k, 1]
+            goal[k, 1] = leader_pose[k, 1] + s * offsets[k, 0] + c * offsets[k, 1]
+            final[k] = leader_pose[k, 2]
+            continue
+        if mode[k] == 0:
+            goal[k, 0], goal[k, 1] = xy[k, 0], xy[k, 1]
+            continue
+        dx, dy = goal[k, 0] - xy[k, 0], goal[k, 1] - xy[k, 1]
+        if dx * dx + dy * dy < ARRIVE_GROUND * ARRIVE_GROUND:
+            flags[k] = _ARRIVED
+        if mode[k] == 2:
+            mx, my = xy[k, 0] - progress_xy[k, 0], xy[k, 1] - progress_xy[k, 1]
+            if mx * mx + my * my > 0.02 * 0.02:
+                progress_xy[k, 0], progress_xy[k, 1] = xy[k, 0], xy[k, 1]
+                progress_t[k] = t
+            elif flags[k] == 0 and t - progress_t[k] > STUCK_WINDOW:
+                flags[k] = _STUCK
+
+
+@njit(cache=True)
+def _air_events(pos, target, altitude, airborne, armed, flags):
+    """Flags quadrotors that reached their altitude (take-off done) or their target."""
+    for q in range(pos.shape[0]):
+        if not armed[q]:
+            continue
+        if not airborne[q]:
+            if abs(pos[q, 2] - altitude[q]) < ARRIVE_AIR:
+                flags[q] = _CLIMBED
+            continue
+        d = 0.0
+        for a in range(3):
+            d += (pos[q, a] - target[q, a]) ** 2
+        if d < ARRIVE_AIR * ARRIVE_AIR:
+            flags[q] = _ARRIVED
+
+
+@njit(cache=True)
+def _advance_carrots(ref, target, altitude, airborne, speed, dt, vel):
+    """Move each set-point towards its target (straight up until airborne) by at most one
+    period's travel; ``vel`` gets the feed-forward velocity (zero on arrival)."""
+    for q in range(ref.shape[0]):
+        v = speed[q] if airborne[q] else CLIMB_RATE
+        goal = target[q].copy()
+        if not airborne[q]:
+            goal[0], goal[1], goal[2] = ref[q, 0], ref[q, 1], altitude[q]
+        delta = goal - ref[q]
+        dist = np.sqrt(delta[0] ** 2 + delta[1] ** 2 + delta[2] ** 2)
+        step = min(dist, v * dt)
+        direction = delta / max(dist, 1e-12)
+        for a in range(3):
+            ref[q, a] += direction[a] * step
+            vel[q, a] = direction[a] * v if dist > v * dt else 0.0
