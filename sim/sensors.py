@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from teamloc.models.scene import (
     EPUCK_WHEEL_RADIUS,
@@ -194,13 +195,11 @@ class Sensors:
         azimuths and elevations in the observers' body frames (N, N + L)."""
         team = self.team
         eye = data.site_xpos[team.eye]
-        rot = data.xmat[team.body].reshape(-1, 3, 3)
-        targets = np.concatenate([eye, team.landmark_pos])
-        rel = targets[None, :, :] - eye[:, None, :]
-        body = np.einsum("iab,ija->ijb", rot, rel)
-        dist = np.sqrt(np.einsum("ijk,ijk->ij", rel, rel))
-        az = np.arctan2(body[..., 1], body[..., 0])
-        el = np.arctan2(body[..., 2], np.hypot(body[..., 0], body[..., 1]))
+        rot = data.xmat[team.body]
+        m = self.n + self.n_lm
+        rel = np.empty((self.n, m, 3))
+        dist, az, el = np.empty((self.n, m)), np.empty((self.n, m)), np.empty((self.n, m))
+        _pair_geometry(eye, rot, team.landmark_pos, rel, dist, az, el)
         return eye, rel, dist, az, el
 
     def measure(self, tick: int, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
@@ -265,6 +264,25 @@ class Sensors:
             self.rng_landmark,
         )
         return bearings, ranges, lmb
+
+
+@njit(cache=True)
+def _pair_geometry(eye, rot, landmarks, rel, dist, az, el):
+    """From each eye to every eye and landmark: world vector, length, body-frame azimuth and
+    elevation (``rot`` rows are flattened body→world matrices, as in ``mjData.xmat``)."""
+    n = eye.shape[0]
+    for i in range(n):
+        r = rot[i]
+        for j in range(rel.shape[1]):
+            p = eye[j] if j < n else landmarks[j - n]
+            dx, dy, dz = p[0] - eye[i, 0], p[1] - eye[i, 1], p[2] - eye[i, 2]
+            rel[i, j, 0], rel[i, j, 1], rel[i, j, 2] = dx, dy, dz
+            dist[i, j] = np.sqrt(dx * dx + dy * dy + dz * dz)
+            bx = r[0] * dx + r[3] * dy + r[6] * dz  # Rᵀ (p − eye)
+            by = r[1] * dx + r[4] * dy + r[7] * dz
+            bz = r[2] * dx + r[5] * dy + r[8] * dz
+            az[i, j] = np.arctan2(by, bx)
+            el[i, j] = np.arctan2(bz, np.hypot(bx, by))
 
 
 def _bearing_rows(dtype, tick, ok, az, el, measures_el, noise, dropout, outlier_rate, rng):
