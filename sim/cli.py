@@ -28,7 +28,7 @@ DEMO_SCENARIO: dict[str, Any] = {
     "name": "demo",
     "seed": 7,
     "duration": 30.0,
-    "physics_dt": 0.002,
+    "physics_dt": 0.005,
     "control_rate": 50.0,
     "sensing_rate": 20.0,
     "arena": {

@@ -41,6 +41,10 @@ DEFAULT_MOTION = {"epuck": "static", "quadrotor": "hover"}
 DEFAULT_SPEED = {"epuck": 0.1, "quadrotor": 0.3}  # m/s
 MAX_SPEED = {"epuck": 0.129, "quadrotor": 1.0}  # m/s: e-puck 1000 steps/s; quadrotor chosen
 ARENA_KINDS = ("open", "walls", "pillars")
+# The largest step at which the kinematics stay accurate (benchmarks/bench_sim.py, dt sweep:
+# wheel-speed kinematics within 0.1 %, dead reckoning 3 mm / 0.6 deg off after 10 s, quadrotor
+# hover within 1 mm); 2 ms is a third as far off but costs 2.5x the physics.
+DEFAULT_PHYSICS_DT = 0.005
 # Streams of the scenario seed (SeedSequence.spawn order): adding one never shifts another.
 SEED_STREAMS = ("layout", "motion", "bearing", "range", "landmark_bearing", "odometry")
 
@@ -415,7 +419,7 @@ def load_scenario(source: str | os.PathLike | dict[str, Any]) -> Scenario:
         raise ScenarioError(f"seed: must be >= 0, got {seed}")
     name = top.get("name", _str, "scenario")
     duration = top.get("duration", _positive, 20.0)
-    physics_dt = top.get("physics_dt", _positive, 0.002)
+    physics_dt = top.get("physics_dt", _positive, DEFAULT_PHYSICS_DT)
     control_rate = top.get("control_rate", _positive, 50.0)
     sensing_rate = top.get("sensing_rate", _positive, 20.0)
     for key, rate in (("control_rate", control_rate), ("sensing_rate", sensing_rate)):
