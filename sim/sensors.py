@@ -267,6 +267,41 @@ class Sensors:
 
 
 @njit(cache=True)
+def _dead_reckon(dticks, rad_per_tick, radius, pose):
+    """Shames et al. Sec. IX, counter-clockwise: midpoint update of (x, y, theta) in place."""
+    for k in range(pose.shape[0]):
+        ds_l = dticks[k, 0] * rad_per_tick * radius[k, 0]
+        ds_r = dticks[k, 1] * rad_per_tick * radius[k, 1]
+        s = 0.5 * (ds_l + ds_r)
+        dth = (ds_r - ds_l) / EPUCK_WHEEL_SEPARATION
+        mid = pose[k, 2] + 0.5 * dth
+        pose[k, 0] += s * np.cos(mid)
+        pose[k, 1] += s * np.sin(mid)
+        pose[k, 2] = (pose[k, 2] + dth + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@njit(cache=True)
+def _integrate_body_velocity(v_world, w_body, xmat, v_error, rate_error, dt, pose):
+    """Quadrotor odometry step: the velocity in the yawed level frame plus its error, and the
+    yaw rate about world z (z row of R times the body rate) plus its error, integrated in the
+    start frame (x y z yaw) in place."""
+    for q in range(pose.shape[0]):
+        r = xmat[q]
+        yaw = np.arctan2(r[3], r[0])  # heading of the body x axis
+        c, s = np.cos(yaw), np.sin(yaw)
+        vx = c * v_world[q, 0] + s * v_world[q, 1] + v_error[q, 0]
+        vy = -s * v_world[q, 0] + c * v_world[q, 1] + v_error[q, 1]
+        vz = v_world[q, 2] + v_error[q, 2]
+        rate = r[6] * w_body[q, 0] + r[7] * w_body[q, 1] + r[8] * w_body[q, 2] + rate_error[q]
+        mid = pose[q, 3] + 0.5 * rate * dt
+        cm, sm = np.cos(mid), np.sin(mid)
+        pose[q, 0] += (cm * vx - sm * vy) * dt
+        pose[q, 1] += (sm * vx + cm * vy) * dt
+        pose[q, 2] += vz * dt
+        pose[q, 3] = (pose[q, 3] + rate * dt + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@njit(cache=True)
 def _pair_geometry(eye, rot, landmarks, rel, dist, az, el):
     """From each eye to every eye and landmark: world vector, length, body-frame azimuth and
     elevation (``rot`` rows are flattened body→world matrices, as in ``mjData.xmat``)."""
@@ -346,14 +381,8 @@ class WheelOdometry:
         if not self._started:
             self.ticks, self._started = ticks, True
             return
-        ds = (ticks - self.ticks) * (2.0 * np.pi / self.tpr) * self.radius
+        _dead_reckon(ticks - self.ticks, 2.0 * np.pi / self.tpr, self.radius, self.pose)
         self.ticks = ticks
-        s = 0.5 * (ds[:, 0] + ds[:, 1])
-        dth = (ds[:, 1] - ds[:, 0]) / EPUCK_WHEEL_SEPARATION
-        mid = self.pose[:, 2] + 0.5 * dth
-        self.pose[:, 0] += s * np.cos(mid)
-        self.pose[:, 1] += s * np.sin(mid)
-        self.pose[:, 2] = wrap_angle(self.pose[:, 2] + dth)
 
     def rows(self, tick: int) -> np.ndarray:
         out = np.zeros(len(self.team.ground), dtype=ODOMETRY_DTYPE)
@@ -384,27 +413,19 @@ class QuadOdometry:
         if dt <= 0:
             return
         team = self.team
-        q = data.qpos[team.air_quat_idx]
-        yaw = np.arctan2(
-            2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)
-        )
-        v = data.qvel[team.air_vel_idx]
-        c, s = np.cos(yaw), np.sin(yaw)
-        level = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]])
-        # Yaw rate about world z from the body angular velocity (z row of R times ω_body).
-        w_body = data.qvel[team.air_omega_idx]
-        rot = data.xmat[team.air_body].reshape(-1, 3, 3)
-        yaw_rate = np.einsum("qj,qj->q", rot[:, 2, :], w_body)
-        n = len(yaw)
+        n = len(team.air)
         self.bias += self.walk * np.sqrt(dt) * self.rng.standard_normal((n, 3))
-        meas = level + self.bias + self.sv * self.rng.standard_normal((n, 3))
-        rate = yaw_rate + self.sw * self.rng.standard_normal(n)
-        mid = self.pose[:, 3] + 0.5 * rate * dt
-        cm, sm = np.cos(mid), np.sin(mid)
-        self.pose[:, 0] += (cm * meas[:, 0] - sm * meas[:, 1]) * dt
-        self.pose[:, 1] += (sm * meas[:, 0] + cm * meas[:, 1]) * dt
-        self.pose[:, 2] += meas[:, 2] * dt
-        self.pose[:, 3] = wrap_angle(self.pose[:, 3] + rate * dt)
+        noise = self.sv * self.rng.standard_normal((n, 3))
+        rate_noise = self.sw * self.rng.standard_normal(n)
+        _integrate_body_velocity(
+            data.qvel[team.air_vel_idx],
+            data.qvel[team.air_omega_idx],
+            data.xmat[team.air_body],
+            self.bias + noise,
+            rate_noise,
+            dt,
+            self.pose,
+        )
 
     def rows(self, tick: int) -> np.ndarray:
         out = np.zeros(len(self.team.air), dtype=QUAD_ODOMETRY_DTYPE)
