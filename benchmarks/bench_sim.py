@@ -53,9 +53,10 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def bench_full_run(duration: float, repeats: int) -> None:
-    sc = team_scenario(20, 4, duration)
+def bench_full_run(duration: float, repeats: int, physics_dt: float) -> None:
+    sc = {**team_scenario(20, 4, duration), "physics_dt": physics_dt}
     world = World(sc)
+    world.step(5)  # compile the numba kernels (cached on disk) outside the timings
     steps = world.total_steps
 
     def full():
@@ -63,9 +64,8 @@ def bench_full_run(duration: float, repeats: int) -> None:
         world.run()
 
     def bare():
-        # Same model, same state, motors at a hover-ish constant: physics cost only.
+        # Same compiled model, from the same initial state: physics only.
         mujoco.mj_resetData(world.model, world.data)
-        world.data.ctrl[:] = 0.0
         mujoco.mj_step(world.model, world.data, steps)
 
     def bare_python_loop():
@@ -74,24 +74,20 @@ def bench_full_run(duration: float, repeats: int) -> None:
             mujoco.mj_step(world.model, world.data)
 
     t_full, t_bare, t_loop = [], [], []
-    for _ in range(repeats):
+    for _ in range(repeats):  # interleaved, so load changes hit all three alike
         t_full.append(median_time(full, 1))
         t_bare.append(median_time(bare, 1))
         t_loop.append(median_time(bare_python_loop, 1))
     tf, tb, tl = (statistics.median(x) for x in (t_full, t_bare, t_loop))
-    print(
-        f"[full run] 20 e-pucks + 4 quadrotors, {duration:g} s simulated, "
-        f"physics_dt {world.scenario.physics_dt} s ({steps} steps), median of {repeats}"
-    )
-    print(
-        f"  bare mj_step (C loop, nstep):   {tb:.3f} s  = {1e6 * tb / steps:.1f} us/step, "
-        f"{duration / tb:.1f}x real time"
-    )
+    print(f"[full run] 20 e-pucks + 4 quadrotors, {duration:g} s simulated, "
+          f"physics_dt {physics_dt} s ({steps} steps), median of {repeats}")
+    print(f"  bare mj_step (C loop, nstep):   {tb:.3f} s  = {1e6 * tb / steps:.1f} us/step, "
+          f"{duration / tb:.1f}x real time")
     print(f"  bare mj_step (Python loop):     {tl:.3f} s  = {1e6 * tl / steps:.1f} us/step")
-    print(f"  full testbed run:               {tf:.3f} s  = {duration / tf:.1f}x real time")
+    print(f"  full testbed run:               {tf:.3f} s  = {duration / tf:.1f}x real time "
+          "(target >= 10x at the default physics_dt)")
     print(f"  ratio full / bare (C loop):     {tf / tb:.3f}   (target <= 1.3)")
     print(f"  ratio full / bare (Py loop):    {tf / tl:.3f}")
-    print(f"  contacts at the end: {world.data.ncon}")
 
 
 def bench_sensing(repeats: int) -> None:
@@ -246,7 +242,8 @@ def main() -> None:
     q = args.quick
     only = set(args.only or ["full", "sensing", "rerun", "dt", "hour"])
     if "full" in only:
-        bench_full_run(2.0 if q else 10.0, 1 if q else 3)
+        for dt in (0.002, 0.005):
+            bench_full_run(2.0 if q else 10.0, 1 if q else 5, dt)
     if "sensing" in only:
         bench_sensing(20 if q else 200)
     if "rerun" in only:
