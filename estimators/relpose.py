@@ -374,7 +374,7 @@ def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters:
         done |= small | (lam > 1e10)
         if done.all():
             break
-        if prune is not None and it >= 3 and np.all(done | (f > prune(float(f.min())))):
+        if prune is not None and it >= 1 and np.all(done | (f > prune(float(f.min())))):
             # The best and every start that could tie it have converged; the others cannot
             # change the answer.
             break
