@@ -974,6 +974,9 @@ class FormationResult:
     ambiguous : True when another distinct minimum ties the best (cost within
         ``tie_rtol * best + tie_atol``): the mirror pair of Theorem 6 with two landmarks, or the
         up-to-12 solutions of Theorem 5.
+    valid : whether ``positions`` lie on the valid arcs (every agent on the measured side of
+        each landmark pair). Minima on the valid arcs come first; the paper cost (18) cannot
+        see the side of a circle, so under noise its only minima may cross a landmark line.
     n_seeds : number of starting configurations refined.
     message : reason when not ``"ok"``.
     """
@@ -987,6 +990,7 @@ class FormationResult:
     solutions: np.ndarray
     costs: np.ndarray
     ambiguous: bool
+    valid: bool
     n_seeds: int
     message: str
 
@@ -1007,9 +1011,12 @@ class _Problem:
     radius: np.ndarray
     edges: np.ndarray
     dist: np.ndarray
+    sign_margin: float
 
 
-def _parse_formation(landmarks, angles, edges, distances, n_agents) -> _Problem:
+def _parse_formation(
+    landmarks, angles, edges, distances, n_agents, sign_margin: float = 0.0
+) -> _Problem:
     L = _check_landmarks(landmarks, count=None)
     A = np.asarray(angles, dtype=float)
     if A.ndim != 2 or A.shape[1] != 4 or A.shape[0] == 0:
@@ -1056,7 +1063,7 @@ def _parse_formation(landmarks, angles, edges, distances, n_agents) -> _Problem:
     for k in range(len(val)):
         c = subtended_circle(abs(val[k]), L[pair[k]], 1 if val[k] > 0 else -1)
         centre[k], radius[k] = c.centre, c.radius
-    return _Problem(n, L, agent, pair, val, centre, radius, E, D)
+    return _Problem(n, L, agent, pair, val, centre, radius, E, D, sign_margin)
 
 
 def _residuals(pr: _Problem, x: np.ndarray, cost: str, sa: float, sd: float):
@@ -1114,8 +1121,12 @@ def _circle_pairs(c1, r1, c2, r2):
 
 
 def _valid_for(pr: _Problem, agent: int, p: np.ndarray) -> bool:
+    """Whether p is on the valid side of every landmark pair the agent measures (Remark 1);
+    angles within ``pr.sign_margin`` of 0 or pi are skipped, since noise may flip their sign."""
     sel = pr.ang_agent == agent
     for (j, l_), v in zip(pr.ang_pair[sel], pr.ang_value[sel], strict=True):
+        if not pr.sign_margin < abs(v) < math.pi - pr.sign_margin:
+            continue
         a, b = pr.L[j] - p, pr.L[l_] - p
         if _cross(a, b) * v <= 0:
             return False
@@ -1195,6 +1206,9 @@ def localize_formation(
         likelihood for independent Gaussian noise, ``wrap(angle misfit) / sigma_angle`` and
         ``distance misfit / sigma_distance`` (better conditioned than (18), whose circle
         residuals weigh agents by their circle radius).
+    sigma_angle, sigma_distance : noise standard deviations (rad, m) of the ML cost; angles
+        within ``3 sigma_angle`` of 0 or pi are not used to reject solutions on the wrong side
+        of their landmark line (their sign is not reliable).
     orientation : optional sign of the triangle (agents 0, 1, 2): drops the mirror family
         (Theorem 6) before choosing.
     max_seeds : cap on starting configurations.
@@ -1223,7 +1237,7 @@ def localize_formation(
         raise ValueError("sigma_angle and sigma_distance must be positive")
     if orientation is not None and orientation not in (-1, 1):
         raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
-    pr = _parse_formation(landmarks, angles, edges, distances, n_agents)
+    pr = _parse_formation(landmarks, angles, edges, distances, n_agents, 3.0 * sigma_angle)
     n = pr.n
     dist_of = {}
     for (i, j), d in zip(pr.edges, pr.dist, strict=True):
@@ -1269,8 +1283,9 @@ def localize_formation(
         nan = np.full((n, 2), np.nan)
         return FormationResult(
             "none", nan, math.inf, math.inf, math.inf, math.inf, np.zeros((0, n, 2)),
-            np.zeros(0), False, 0, "no minimal subset (ranged triangle with a common landmark "
-            "pair, or agent with two angles) has a real solution",
+            np.zeros(0), False, False, 0,
+            "no minimal subset (ranged triangle with a common landmark pair, or agent with two "
+            "angles) has a real solution",
         )  # fmt: skip
     full = []
     for s in seeds:
@@ -1281,7 +1296,7 @@ def localize_formation(
         nan = np.full((n, 2), np.nan)
         return FormationResult(
             "underdetermined", nan, math.inf, math.inf, math.inf, math.inf,
-            np.zeros((0, n, 2)), np.zeros(0), False, len(seeds),
+            np.zeros((0, n, 2)), np.zeros(0), False, False, len(seeds),
             "some agent has fewer than two constraints to localized agents and landmarks",
         )  # fmt: skip
     # Seeds that agree to 0.1 % of the scene refine to the same minimum.
@@ -1292,7 +1307,7 @@ def localize_formation(
         if all(np.max(np.abs(x - flat[k])) > 1e-3 * scene for k in keep):
             keep.append(i)
     full = [full[i] for i in keep][:max_seeds]
-    sols, costs = [], []
+    sols, costs, valid = [], [], []
     for f in full:
         x0 = np.concatenate([f[a] for a in range(n)])
         out = scipy.optimize.least_squares(
@@ -1306,33 +1321,39 @@ def localize_formation(
             max_nfev=200,
         )
         P = out.x.reshape(n, 2)
-        if not all(_valid_for(pr, a, P[a]) for a in range(n)):
-            continue
         if orientation is not None and n >= 3:
             if np.sign(_cross(P[1] - P[0], P[2] - P[0])) != orientation:
                 continue
         sols.append(P)
         costs.append(float(np.sum(out.fun**2)))
+        valid.append(all(_valid_for(pr, a, P[a]) for a in range(n)))
     if not sols:
         nan = np.full((n, 2), np.nan)
         return FormationResult(
             "none", nan, math.inf, math.inf, math.inf, math.inf, np.zeros((0, n, 2)),
-            np.zeros(0), False, len(full), "every refined seed left the valid arcs",
+            np.zeros(0), False, False, len(full), "no refined seed has the given orientation",
         )  # fmt: skip
-    order = np.argsort(costs, kind="stable")
+    # Solutions on the valid arcs first (Remark 1); (18) does not see the side of a circle, so
+    # under noise its minimum can cross a landmark line: then the best invalid one is reported.
+    order = np.lexsort((costs, np.logical_not(valid)))
     scale = float(np.abs(pr.L).max() + np.abs(np.array(sols)).max())
-    uniq, ucost = [], []
+    uniq, ucost, uvalid = [], [], []
     for o in order:
         if all(np.max(np.abs(sols[o] - u)) > 1e-6 * scale for u in uniq):
             uniq.append(sols[o])
             ucost.append(costs[o])
+            uvalid.append(valid[o])
     S = np.array(uniq)
     C = np.array(ucost)
     best = S[0]
     r, _ = _residuals(pr, best.ravel(), cost, sigma_angle, sigma_distance)
     k = len(pr.ang_value)
     rr, _ = _residuals(pr, best.ravel(), "ml", 1.0, 1.0)
-    amb = bool(len(C) > 1 and C[1] <= C[0] * (1 + tie_rtol) + tie_atol * scale**4)
+    amb = bool(
+        len(C) > 1
+        and uvalid[1] == uvalid[0]
+        and C[1] <= C[0] * (1 + tie_rtol) + tie_atol * scale**4
+    )
     return FormationResult(
         "ok",
         best,
@@ -1343,8 +1364,9 @@ def localize_formation(
         S,
         C,
         amb,
+        bool(uvalid[0]),
         len(full),
-        "",
+        "" if uvalid[0] else "no minimum lies on the valid arcs; the best one is reported",
     )
 
 

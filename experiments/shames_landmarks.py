@@ -281,6 +281,7 @@ def _formation_row(P, L, ang, E, D, sigma, orientation) -> Row:
             row[f"cost_{cost}"] = r.cost
             row[f"residual_{cost}"] = r.residual
             row[f"solutions_{cost}"] = len(r.solutions)
+            row[f"valid_{cost}"] = r.valid
         else:
             row[f"error_{cost}"] = math.nan
     return row
@@ -313,10 +314,11 @@ def _noise_report(name: str, key: str, label: str, title: str):
         sigmas = sorted({r["sigma_angle"] for r in rows})
         lines = [
             f"{title}: mean over trials of the mean position error norm [m] (eq. (18) and ML "
-            "minima; ± standard deviation; 'ok' counts trials with a solution).",
+            "minima; ± standard deviation; 'ok' counts trials with a solution, 'valid' those "
+            "whose (18) minimum lies on the valid arcs: (18) cannot see the side of a circle).",
             "",
-            f"| {label} | sigma [rad] | trials | ok | eq. (18) | ML | time (18) [ms] |",
-            "|---" * 7 + "|",
+            f"| {label} | sigma [rad] | trials | ok | valid | eq. (18) | ML | time (18) [ms] |",
+            "|---" * 8 + "|",
         ]
         fig, ax = plt.subplots(figsize=(7, 4.5))
         for gi, g in enumerate(groups):
@@ -327,8 +329,9 @@ def _noise_report(name: str, key: str, label: str, title: str):
                 eml = np.array([r["error_ml"] for r in sel], dtype=float)
                 m18.append(np.nanmean(e18) if np.isfinite(e18).any() else math.nan)
                 mml.append(np.nanmean(eml) if np.isfinite(eml).any() else math.nan)
+                nvalid = sum(bool(r.get("valid_paper", False)) for r in sel)
                 lines.append(
-                    f"| {g} | {s:g} | {len(sel)} | {int(np.isfinite(e18).sum())} | "
+                    f"| {g} | {s:g} | {len(sel)} | {int(np.isfinite(e18).sum())} | {nvalid} | "
                     f"{m18[-1]:.4g} ± {_std(e18):.2g} | {mml[-1]:.4g} ± {_std(eml):.2g}"
                     f" | {np.median([r['time_paper_ms'] for r in sel]):.0f} |"
                 )

@@ -383,7 +383,7 @@ def test_extra_landmark_gives_a_unique_solution_and_noise_is_handled():
     for cost in ("paper", "ml"):
         ang, E, D = _formation_measurements(P, L3, pairs, rng, sa=0.005, sd=0.01)
         r = lm.localize_formation(L3, ang, E, D, cost=cost, sigma_angle=0.005, sigma_distance=0.01)
-        assert np.abs(r.positions - P).max() < 0.3
+        assert r.valid and np.abs(r.positions - P).max() < 0.3
         # no refinement from the truth finds a lower minimum than the reported one
         pr = lm._parse_formation(L3, ang, E, D, None)
 
