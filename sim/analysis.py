@@ -21,30 +21,40 @@ def eye_offsets(rec: Recording) -> np.ndarray:
     return np.zeros((rec.n_robots, 3)) if off is None else np.asarray(off, dtype=float)
 
 
+def frames(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
+    """(T, N, 3, 3) true body→world rotations and (T, N, 3) sensor-origin positions."""
+    rot = quat_to_matrix(rec.truth[..., 3:7])
+    return rot, rec.truth[..., :3] + np.einsum("tnij,nj->tni", rot, eye_offsets(rec))
+
+
 def eye_positions(rec: Recording) -> np.ndarray:
     """(T, N, 3) true world positions of the robots' sensor origins."""
-    rot = quat_to_matrix(rec.truth[..., 3:7])
-    return rec.truth[..., :3] + np.einsum("tnij,nj->tni", rot, eye_offsets(rec))
+    return frames(rec)[1]
 
 
-def true_bearings(rec: Recording, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Noise-free azimuth and elevation for bearing rows (default: ``rec.bearings``)."""
+def true_bearings(
+    rec: Recording,
+    rows: np.ndarray | None = None,
+    frames_: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free azimuth and elevation for bearing rows (default: ``rec.bearings``);
+    ``frames_`` may pass :func:`frames` computed once."""
     rows = rec.bearings if rows is None else rows
-    eyes = eye_positions(rec)
+    rot, eyes = frames(rec) if frames_ is None else frames_
     t, i, j = rows["tick"], rows["observer"], rows["target"]
-    rot = quat_to_matrix(rec.truth[t, i, 3:7])
-    return bearing_in_frame(rot, eyes[t, j] - eyes[t, i])
+    return bearing_in_frame(rot[t, i], eyes[t, j] - eyes[t, i])
 
 
 def true_landmark_bearings(
-    rec: Recording, rows: np.ndarray | None = None
+    rec: Recording,
+    rows: np.ndarray | None = None,
+    frames_: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Noise-free azimuth and elevation for landmark-bearing rows."""
     rows = rec.landmark_bearings if rows is None else rows
-    eyes = eye_positions(rec)
+    rot, eyes = frames(rec) if frames_ is None else frames_
     t, i, lm = rows["tick"], rows["observer"], rows["landmark"]
-    rot = quat_to_matrix(rec.truth[t, i, 3:7])
-    return bearing_in_frame(rot, rec.landmarks[lm] - eyes[t, i])
+    return bearing_in_frame(rot[t, i], rec.landmarks[lm] - eyes[t, i])
 
 
 def true_ranges(rec: Recording, rows: np.ndarray | None = None) -> np.ndarray:

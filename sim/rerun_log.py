@@ -8,7 +8,8 @@ Entities (world frame, z up, metres):
   body shape below it; ``world/paths/truth/<name>`` the whole true path (static line strip).
 * ``world/paths/odometry/<name>``: the dead-reckoned path mapped into the world through the
   true start pose (static line strip) and ``world/odometry/<name>`` its current point.
-* ``world/sensing/bearing_graph`` / ``range_graph``: measured edges at each tick (line strips).
+* ``world/sensing/bearing_graph`` / ``range_graph``: measured edges at each tick (arrows from
+  the observer; for two-way ranges from the lower index).
 * ``world/sensing/bearing_rays``: each bearing drawn from the observer along the *measured*
   direction (rotated to the world by the observer's true pose), as long as the true distance.
 * ``world/sensing/landmark_rays``: likewise for landmark bearings.
@@ -32,12 +33,13 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from teamloc.sim.analysis import eye_positions, odometry_errors, odometry_in_world, true_bearings
-from teamloc.sim.geometry import quat_to_matrix, wrap_angle, wxyz_to_xyzw
+from teamloc.sim.analysis import frames, odometry_errors, odometry_in_world, true_bearings
+from teamloc.sim.geometry import wrap_angle, wxyz_to_xyzw
 from teamloc.sim.recording import Recording
 
 APP_ID = "teamloc"
 KIND_COLORS = {"epuck": (230, 120, 40), "quadrotor": (40, 120, 230)}
+GRAPH_COLORS = {"bearing": (60, 160, 60), "range": (150, 110, 200)}
 BODY_HALF = {"epuck": (0.035, 0.035, 0.025), "quadrotor": (0.046, 0.046, 0.012)}
 BODY_CENTER = {"epuck": (0.0, 0.0, 0.0075), "quadrotor": (0.0, 0.0, 0.0)}
 
@@ -138,13 +140,20 @@ def _static_world(stream: rr.RecordingStream, rec: Recording) -> None:
         )
 
 
-def _segments(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.stack([a, b], axis=1)
+def _edges(a: np.ndarray, b: np.ndarray, color) -> rr.ComponentColumnList:
+    """Graph edges a → b as arrows: directed like the measurements, and unlike line strips
+    (whose conversion walks the strips in Python) fully columnar."""
+    return rr.Arrows3D.columns(
+        origins=a,
+        vectors=b - a,
+        colors=np.tile(color, (len(a), 1)),
+        radii=np.full(len(a), 0.002, dtype=np.float32),
+    )
 
 
-def _measured_rays(truth, tk, observer, az, el, true_vec) -> np.ndarray:
-    """World vectors along the measured directions, as long as the true ones."""
-    rot = quat_to_matrix(truth[tk, observer, 3:7])
+def _measured_rays(rot, az, el, true_vec) -> np.ndarray:
+    """World vectors along the measured directions (observer frames ``rot``), as long as the
+    true ones."""
     local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
     return np.einsum("kij,kj->ki", rot, local) * np.linalg.norm(true_vec, axis=1)[:, None]
 
@@ -234,7 +243,7 @@ def log_recording(
                 columns=rr.Scalars.columns(scalars=pos_err[sel]),
             )
 
-    eyes = eye_positions(rec)
+    rot_all, eyes = frames(rec)
     if len(rec.bearings):
         b = rec.bearings
         tk, i, j = b["tick"], b["observer"], b["target"]
@@ -244,9 +253,9 @@ def log_recording(
             tk,
             rec.n_ticks,
             times,
-            lambda: rr.LineStrips3D.columns(strips=_segments(eyes[tk, i], eyes[tk, j])),
+            lambda: _edges(eyes[tk, i], eyes[tk, j], GRAPH_COLORS["bearing"]),
         )
-        az_true, _ = true_bearings(rec)
+        az_true, _ = true_bearings(rec, frames_=(rot_all, eyes))
         err = np.rad2deg(np.abs(wrap_angle(b["azimuth"] - az_true)))
         counts = np.bincount(tk, minlength=rec.n_ticks)
         mean_err = np.bincount(tk, weights=err, minlength=rec.n_ticks) / np.maximum(counts, 1)
@@ -262,7 +271,7 @@ def log_recording(
         keep = tk % rays_every == 0
         tk, i, j = tk[keep], i[keep], j[keep]
         vec = _measured_rays(
-            truth, tk, i, b["azimuth"][keep], b["elevation"][keep], eyes[tk, j] - eyes[tk, i]
+            rot_all[tk, i], b["azimuth"][keep], b["elevation"][keep], eyes[tk, j] - eyes[tk, i]
         )
         _send_per_tick(
             stream,
@@ -281,16 +290,14 @@ def log_recording(
             tk,
             rec.n_ticks,
             times,
-            lambda: rr.LineStrips3D.columns(strips=_segments(eyes[tk, i], eyes[tk, j])),
+            lambda: _edges(eyes[tk, i], eyes[tk, j], GRAPH_COLORS["range"]),
         )
     if len(rec.landmark_bearings):
         lb = rec.landmark_bearings
         keep = lb["tick"] % rays_every == 0
         tk, i, lm = lb["tick"][keep], lb["observer"][keep], lb["landmark"][keep]
         vec = _measured_rays(
-            truth,
-            tk,
-            i,
+            rot_all[tk, i],
             lb["azimuth"][keep],
             lb["elevation"][keep],
             rec.landmarks[lm] - eyes[tk, i],
