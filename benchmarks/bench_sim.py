@@ -127,7 +127,10 @@ def bench_rerun(duration: float) -> None:
 def bench_hour(duration: float) -> None:
     """A long run in each storage precision: memory of the recording and save time."""
     for precision in ("float32", "float64"):
+        # 20 e-pucks with the default sensors (bearings to 2 m, ranges to 3 m) among the
+        # pillars and landmarks of the team arena.
         sc = {**team_scenario(20, 0, duration, seed=3), "recording": {"precision": precision}}
+        sc["sensors"] = {}
         world = World(sc)
         t0 = time.perf_counter()
         rec = world.run()
