@@ -459,18 +459,35 @@ def _import_ray() -> Any:
     return ray
 
 
+def execute_chunk(trial: Callable[..., Row], tasks: Sequence[Task]) -> list[tuple[str, str]]:
+    """Several trials in one Ray task (see :func:`_run_ray`)."""
+    return [execute(trial, task) for task in tasks]
+
+
+def _ray_chunk_size(n_tasks: int, cpus: int) -> int:
+    """Trials per Ray task: enough to amortise Ray's few milliseconds of per-task cost on
+    short trials, while keeping at least ~8 tasks per CPU for load balance and for
+    results streaming to disk as they finish."""
+    return max(1, min(_RAY_MAX_CHUNK, n_tasks // (8 * cpus)))
+
+
+_RAY_MAX_CHUNK = 16
+
+
 def _run_ray(
     ray: Any, trial: Callable[..., Row], tasks: Sequence[Task]
 ) -> Iterator[tuple[str, str]]:
     # max_retries=0: a trial that kills its worker is recorded once instead of rerun.
-    remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+    remote = ray.remote(num_cpus=1, max_retries=0)(execute_chunk)
     trial_ref = ray.put(trial)  # shipped once, not with every task
-    window = _QUEUED_PER_WORKER * max(int(ray.cluster_resources().get("CPU", 1)), 1)
-    todo = iter(tasks)
-    inflight: dict[Any, Task] = {}
+    cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+    size = _ray_chunk_size(len(tasks), cpus)
+    chunks = iter([tasks[k : k + size] for k in range(0, len(tasks), size)])
+    window = _QUEUED_PER_WORKER * cpus
+    inflight: dict[Any, Sequence[Task]] = {}
     while True:
-        while len(inflight) < window and (task := next(todo, None)) is not None:
-            inflight[remote.remote(trial_ref, task)] = task
+        while len(inflight) < window and (chunk := next(chunks, None)) is not None:
+            inflight[remote.remote(trial_ref, chunk)] = chunk
         if not inflight:
             return
         # Block for one result, then take all others already done: one pass over the window
@@ -479,11 +496,12 @@ def _run_ray(
         if pending:
             ready += ray.wait(pending, num_returns=len(pending), timeout=0)[0]
         for ref in ready:
-            task = inflight.pop(ref)
+            chunk = inflight.pop(ref)
             try:
-                yield ray.get(ref)
+                yield from ray.get(ref)
             except ray.exceptions.RayError as exc:  # worker died, node lost...
-                yield "error", error_line(task, exc, None)
+                for task in chunk:
+                    yield "error", error_line(task, exc, None)
 
 
 # ---------------------------------------------------------------------------------------------
