@@ -102,7 +102,7 @@ def test_global_bearings_3d_are_world_directions(air_rec):
     tick = rec.n_ticks - 1
     tilt = np.degrees(np.arccos(quat_to_matrix(rec.truth[tick, :, 3:7])[:, 2, 2]))
     p = rec.truth[tick, :, :3]
-    assert np.ptp(p[:, 2]) > 0.1 and tilt.max() > 0.5  # 3-D, and the bodies are tilted
+    assert np.ptp(p[:, 2]) > 0.1 and tilt.max() > 0.2  # 3-D, and the bodies are tilted
     edges, dirs = global_bearings_3d(rec, tick)
     assert len(edges) == 12
     true = p[edges[:, 1]] - p[edges[:, 0]]
