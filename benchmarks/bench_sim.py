@@ -79,13 +79,19 @@ def bench_full_run(duration: float, repeats: int, physics_dt: float) -> None:
         t_bare.append(median_time(bare, 1))
         t_loop.append(median_time(bare_python_loop, 1))
     tf, tb, tl = (statistics.median(x) for x in (t_full, t_bare, t_loop))
-    print(f"[full run] 20 e-pucks + 4 quadrotors, {duration:g} s simulated, "
-          f"physics_dt {physics_dt} s ({steps} steps), median of {repeats}")
-    print(f"  bare mj_step (C loop, nstep):   {tb:.3f} s  = {1e6 * tb / steps:.1f} us/step, "
-          f"{duration / tb:.1f}x real time")
+    print(
+        f"[full run] 20 e-pucks + 4 quadrotors, {duration:g} s simulated, "
+        f"physics_dt {physics_dt} s ({steps} steps), median of {repeats}"
+    )
+    print(
+        f"  bare mj_step (C loop, nstep):   {tb:.3f} s  = {1e6 * tb / steps:.1f} us/step, "
+        f"{duration / tb:.1f}x real time"
+    )
     print(f"  bare mj_step (Python loop):     {tl:.3f} s  = {1e6 * tl / steps:.1f} us/step")
-    print(f"  full testbed run:               {tf:.3f} s  = {duration / tf:.1f}x real time "
-          "(target >= 10x at the default physics_dt)")
+    print(
+        f"  full testbed run:               {tf:.3f} s  = {duration / tf:.1f}x real time "
+        "(target >= 10x at the default physics_dt)"
+    )
     print(f"  ratio full / bare (C loop):     {tf / tb:.3f}   (target <= 1.3)")
     print(f"  ratio full / bare (Py loop):    {tf / tl:.3f}")
 
