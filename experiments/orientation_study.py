@@ -22,7 +22,6 @@ connected, so every trial has one component (Theorem 11).
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +36,7 @@ from teamloc.estimators.orientation import (
     wrap_angle,
 )
 from teamloc.experiments.registry import Experiment, Row, register, trial_seed
+from teamloc.experiments.reporting import write_csv
 
 __all__ = ["SyntheticNetwork", "synthetic_network"]
 
@@ -174,7 +174,7 @@ def _fig412_report(rows: list[Row], out_dir: Path) -> list[Path]:
     md = out_dir / "piovan_fig4_1_2.md"
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     csv_path = out_dir / "piovan_fig4_1_2.csv"
-    _write_csv(csv_path, rows)
+    write_csv(csv_path, rows)
     outputs = [md, csv_path]
 
     for c in groups:
@@ -343,7 +343,7 @@ def _fig43_report(rows: list[Row], out_dir: Path) -> list[Path]:
     md = out_dir / "piovan_fig4_3.md"
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     csv_path = out_dir / "piovan_fig4_3.csv"
-    _write_csv(csv_path, rows)
+    write_csv(csv_path, rows)
 
     fig, axes = plt.subplots(1, len(sigmas), figsize=(6.5 * len(sigmas), 4.5), squeeze=False)
     for ax, sig in zip(axes[0], sigmas, strict=True):
@@ -365,14 +365,6 @@ def _fig43_report(rows: list[Row], out_dir: Path) -> list[Path]:
     fig.savefig(png, dpi=120)
     plt.close(fig)
     return [md, csv_path, png]
-
-
-def _write_csv(path: Path, rows: list[Row]) -> None:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
 
 
 _EXPERIMENTS = {

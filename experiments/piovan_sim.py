@@ -39,7 +39,6 @@ rotation at that tick is the reference.
 
 from __future__ import annotations
 
-import csv
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -62,6 +61,7 @@ from teamloc.estimators.orientation import (
 )
 from teamloc.experiments.adapters import edge_rotations, mutual_bearings
 from teamloc.experiments.registry import Experiment, Row, register
+from teamloc.experiments.reporting import write_csv
 from teamloc.sim.geometry import quat_to_matrix, yaw_of
 from teamloc.sim.recording import Recording
 from teamloc.sim.scenario import load_scenario
@@ -480,14 +480,6 @@ def _markdown_table(summary: list[Row], columns: list[str]) -> list[str]:
     return lines
 
 
-def _write_csv(path: Path, rows: list[Row]) -> None:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-
-
 def _planar_report(
     name: str, title: str, keys: list[str], panel_keys: list[str]
 ) -> Callable[[list[Row], Path], list[Path]]:
@@ -525,7 +517,7 @@ def _planar_report(
         md = out_dir / f"{name}.md"
         md.write_text("\n".join(lines) + "\n", encoding="utf-8")
         csv_path = out_dir / f"{name}.csv"
-        _write_csv(csv_path, rows)
+        write_csv(csv_path, rows)
 
         panels = _groups(summary, panel_keys)
         cols = min(2, len(panels))
@@ -613,7 +605,7 @@ def _quad_report(rows: list[Row], out_dir: Path) -> list[Path]:
     md = out_dir / "piovan_sim_3d.md"
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     csv_path = out_dir / "piovan_sim_3d.csv"
-    _write_csv(csv_path, rows)
+    write_csv(csv_path, rows)
 
     motions = sorted({r["motion"] for r in rows})
     fig, axes = plt.subplots(len(motions), 2, figsize=(12, 4.2 * len(motions)), squeeze=False)

@@ -86,7 +86,7 @@ def _load_all() -> None:
             importlib.import_module(f"{pkg.__name__}.{info.name}")
 
 
-_INFRASTRUCTURE = {"registry", "runner", "cli"}
+_INFRASTRUCTURE = {"registry", "runner", "cli", "reporting", "adapters"}
 
 
 def names() -> list[str]:

@@ -32,7 +32,6 @@ dependencies are imported where they are used, so pool workers stay light.
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import itertools
 import json
@@ -51,6 +50,7 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from teamloc.experiments.registry import Experiment, PaperTable, Row, get, trial_seed
+from teamloc.experiments.reporting import write_csv
 
 MANIFEST = "manifest.json"
 RESULTS = "results.jsonl"
@@ -876,8 +876,4 @@ def _write_csv(path: Path, records: list[dict[str, Any]]) -> None:
         }
         for r in records
     ]
-    fields = list(dict.fromkeys(k for row in flat for k in row))
-    with path.open("w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(flat)
+    write_csv(path, flat)

@@ -38,7 +38,6 @@ the paper describes; ``generic`` (T2 = (40, -25), T3 on y = 5).
 
 from __future__ import annotations
 
-import csv
 import itertools
 import math
 import time
@@ -57,6 +56,7 @@ from teamloc.estimators.landmarks import (
     two_landmark_solutions,
 )
 from teamloc.experiments.registry import Experiment, Row, register
+from teamloc.experiments.reporting import write_csv
 
 __all__ = ["LANDMARKS", "PAPER_AGENTS", "formation_measurements"]
 
@@ -69,14 +69,6 @@ NOISE_LEVELS = [0.002, 0.005, 0.01, 0.02, 0.05]
 
 def _dists(T: np.ndarray) -> np.ndarray:
     return np.array([np.linalg.norm(T[i] - T[j]) for i, j in ((0, 1), (0, 2), (1, 2))])
-
-
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
 
 
 def _std(x: np.ndarray) -> float:
@@ -218,7 +210,7 @@ def _counts_report(rows: list[Row], out_dir: Path) -> list[Path]:
     md = out_dir / f"{COUNTS}.md"
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     csv_path = out_dir / f"{COUNTS}.csv"
-    _write_csv(csv_path, rows)
+    write_csv(csv_path, rows)
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 10))
     for ax, want in zip(axes[0], (4, 8), strict=True):
@@ -350,7 +342,7 @@ def _noise_report(name: str, key: str, label: str, title: str):
         md = out_dir / f"{name}.md"
         md.write_text("\n".join(lines) + "\n", encoding="utf-8")
         csv_path = out_dir / f"{name}.csv"
-        _write_csv(csv_path, rows)
+        write_csv(csv_path, rows)
         return [md, csv_path, png]
 
     return report
@@ -429,7 +421,7 @@ def _sensitivity_report(rows: list[Row], out_dir: Path) -> list[Path]:
     md = out_dir / f"{SENSITIVITY}.md"
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     csv_path = out_dir / f"{SENSITIVITY}.csv"
-    _write_csv(csv_path, rows)
+    write_csv(csv_path, rows)
     fig, axes = plt.subplots(len(setups), 2, figsize=(12, 4.5 * len(setups)), squeeze=False)
     for (a1, a2), setup in zip(axes, setups, strict=True):
         fixed = _fixed(setup)

@@ -26,7 +26,6 @@ times are in the table).
 
 from __future__ import annotations
 
-import csv
 import math
 import time
 from pathlib import Path
@@ -39,6 +38,7 @@ from teamloc.estimators.relpose import (
     relpose_crlb,
 )
 from teamloc.experiments.registry import Experiment, Row, register
+from teamloc.experiments.reporting import write_csv
 
 __all__ = ["ARENA", "epuck_pair"]
 
@@ -154,14 +154,6 @@ def _summary(sel: list[Row]) -> dict[str, float]:
     return out
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-
-
 def _table(label: str, groups: list, summaries: list[dict], fmt) -> list[str]:
     head = (
         f"| {label} | trials | mean |Δp| ML / (25) / linear [m] | mean |Δφ| ML / (25) / linear "
@@ -198,7 +190,7 @@ def _noise_report(rows: list[Row], out_dir: Path) -> list[Path]:
     md = out_dir / f"{NOISE}.md"
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     csv_path = out_dir / f"{NOISE}.csv"
-    _write_csv(csv_path, rows)
+    write_csv(csv_path, rows)
     return [md, csv_path]
 
 
@@ -226,7 +218,7 @@ def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
     md = out_dir / f"{VS_LINEAR}.md"
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     csv_path = out_dir / f"{VS_LINEAR}.csv"
-    _write_csv(csv_path, rows)
+    write_csv(csv_path, rows)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, key, unit in ((axes[0], "p", "m"), (axes[1], "phi", "rad")):
         for (m, label), mk in zip(_METHODS, ("o-", "s--", "^:"), strict=True):
