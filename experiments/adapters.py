@@ -322,3 +322,127 @@ def range_odometry(
         truth_p=p,
         truth_phi=float(wrap_angle(yaw[robot_b] - yaw[robot_a])),
     )
+
+
+@dataclass(frozen=True)
+class LandmarkAngles:
+    """Inputs of ``estimators.landmarks.localize_formation`` from one window.
+
+    Attributes:
+        n: number of robots (agent indices are the recording's).
+        angles: (k, 4) rows ``(agent, j, l, theta)``: the signed angle at ``agent`` from its
+            bearing to landmark ``j`` to its bearing to landmark ``l`` (``j < l``), i.e.
+            ``wrap(az_l - az_j)`` of the circular-mean body-frame azimuths over the window
+            (positive: the agent is left of the directed line ``j -> l``).
+        edges: (e, 2) pairs ``i < j`` ranged in the window.
+        distances: (e,) their mean range [m] (both directions of one-way ranges pooled).
+        seen: (n, L) whether each robot saw each landmark in the window.
+    """
+
+    n: int
+    angles: np.ndarray
+    edges: np.ndarray
+    distances: np.ndarray
+    seen: np.ndarray
+
+
+def landmark_angles(
+    rec: Recording, tick: int, window: int = 1, pairs: str = "all"
+) -> LandmarkAngles:
+    """Subtended angles of landmark pairs at every robot, and the inter-robot ranges, of ticks
+    ``[tick, tick + window)``.
+
+    ``pairs="all"``: every pair of landmarks a robot saw (as Shames et al. Sec. IX-A-4, where
+    each agent measures each pair; the angles of one robot then share azimuth errors).
+    ``pairs="chain"``: for m landmarks seen, the m - 1 angles between neighbours in azimuth
+    order, leaving out the largest gap: independent differences of the m azimuths, none of
+    them near pi unless the landmarks surround the robot evenly. Angles within 1e-9 rad of
+    0 or pi are dropped (``localize_formation`` needs ``0 < |theta| < pi``).
+    """
+    if pairs not in ("all", "chain"):
+        raise ValueError(f"pairs must be 'all' or 'chain', got {pairs!r}")
+    n, n_lm = rec.n_robots, rec.n_landmarks
+    lb = _window(rec.landmark_bearings, tick, window)
+    key = lb["observer"].astype(np.int64) * n_lm + lb["landmark"]
+    az, count = _circular_mean(key, lb["azimuth"], n * n_lm)
+    az, seen = az.reshape(n, n_lm), (count > 0).reshape(n, n_lm)
+    rows = []
+    for i in range(n):
+        lms = np.flatnonzero(seen[i])
+        if len(lms) < 2:
+            continue
+        if pairs == "all":
+            jl = [(j, l_) for a, j in enumerate(lms) for l_ in lms[a + 1 :]]
+        else:
+            order = lms[np.argsort(az[i, lms])]
+            gaps = np.mod(np.diff(az[i, order], append=az[i, order[0]] + 2 * np.pi), 2 * np.pi)
+            skip = int(np.argmax(gaps))
+            jl = [tuple(sorted((order[k], order[(k + 1) % len(order)]))) for k in range(len(order))]
+            jl = [p for k, p in enumerate(jl) if k != skip]
+        for j, l_ in jl:
+            theta = float(wrap_angle(az[i, l_] - az[i, j]))
+            if 1e-9 < abs(theta) < np.pi - 1e-9:
+                rows.append((i, j, l_, theta))
+    r = _window(rec.ranges, tick, window)
+    i, j = r["i"].astype(np.int64), r["j"].astype(np.int64)
+    pair_key = np.minimum(i, j) * n + np.maximum(i, j)
+    total = np.bincount(pair_key, weights=r["range"], minlength=n * n)
+    cnt = np.bincount(pair_key, minlength=n * n)
+    keys = np.flatnonzero(cnt)
+    return LandmarkAngles(
+        n=n,
+        angles=np.array(rows, dtype=float).reshape(-1, 4),
+        edges=np.column_stack([keys // n, keys % n]).astype(np.int64),
+        distances=total[keys] / cnt[keys],
+        seen=seen,
+    )
+
+
+def _azimuth_matrix(rec: Recording, tick: int, window: int) -> np.ndarray:
+    """(N, N) circular-mean azimuth of j seen by i over the window (NaN where not seen)."""
+    n = rec.n_robots
+    b = _window(rec.bearings, tick, window)
+    key = b["observer"].astype(np.int64) * n + b["target"]
+    az, count = _circular_mean(key, b["azimuth"], n * n)
+    return np.where(count > 0, az, np.nan).reshape(n, n)
+
+
+def triangle_orientation(
+    rec: Recording, tick: int, agents: tuple[int, int, int] = (0, 1, 2), window: int = 1
+) -> int | None:
+    """Orientation of the triangle ``agents`` (+1 counter-clockwise, -1 clockwise) from
+    inter-robot bearings: at a vertex that sees the other two, the next vertex (in the order
+    ``agents``) lies counter-clockwise of the previous one exactly when the triangle is
+    counter-clockwise. The first vertex (in order) that sees both decides; None when none
+    does. This is the ``orientation`` option of ``estimators.landmarks``."""
+    az = _azimuth_matrix(rec, tick, window)
+    for k in range(3):
+        i, nxt, prv = agents[k], agents[(k + 1) % 3], agents[(k + 2) % 3]
+        d = wrap_angle(az[i, prv] - az[i, nxt])
+        if np.isfinite(d) and d != 0:
+            return 1 if d > 0 else -1
+    return None
+
+
+def heading_free_bearings(
+    rec: Recording,
+    tick: int,
+    agents: tuple[int, ...] = (0, 1, 2),
+    landmark: int = 0,
+    window: int = 1,
+) -> np.ndarray:
+    """``[a, b] = wrap(az(agents[a] -> agents[b]) - az(agents[a] -> landmark))``: inter-robot
+    bearings measured from the direction of a landmark, so no heading is needed (NaN where
+    either was not seen; the diagonal NaN). The ``relative_bearings`` input of
+    ``estimators.landmarks.two_landmark_solutions``."""
+    n, n_lm = rec.n_robots, rec.n_landmarks
+    if not 0 <= landmark < n_lm:
+        raise ValueError(f"landmark {landmark} not in the recording's {n_lm} landmarks")
+    lb = _window(rec.landmark_bearings, tick, window)
+    sel = lb["landmark"] == landmark
+    lm_az, cnt = _circular_mean(lb["observer"][sel].astype(np.int64), lb["azimuth"][sel], n)
+    lm_az = np.where(cnt > 0, lm_az, np.nan)
+    idx = np.asarray(agents, dtype=np.int64)
+    out = wrap_angle(_azimuth_matrix(rec, tick, window)[np.ix_(idx, idx)] - lm_az[idx, None])
+    np.fill_diagonal(out, np.nan)
+    return out
