@@ -113,20 +113,23 @@ def bench_sensing(repeats: int) -> None:
     )
 
 
-def bench_rerun(duration: float) -> None:
+def bench_rerun(duration: float, repeats: int = 3) -> None:
     from teamloc.sim.rerun_log import log_recording
 
     world = World(team_scenario(20, 4, duration, seed=2))
-    t0 = time.perf_counter()
-    rec = world.run()
-    t_run = time.perf_counter() - t0
+    world.step(5)  # the numba kernels load on first use: not part of a run's cost
+    recs = []
+
+    def run():
+        world.reset()
+        recs.append(world.run())
+
+    t_run = median_time(run, repeats)
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        log_recording(rec, Path(tmp) / "run.rrd")
-        t_log = time.perf_counter() - t0
+        t_log = median_time(lambda: log_recording(recs[-1], Path(tmp) / "run.rrd"), repeats)
     print(
-        f"[rerun] {duration:g} s run: simulate {t_run:.3f} s, log .rrd {t_log:.3f} s, "
-        f"overhead {100 * t_log / t_run:.1f} % (target <= 10 %)"
+        f"[rerun] {duration:g} s run, median of {repeats}: simulate {t_run:.3f} s, "
+        f"log .rrd {t_log:.3f} s, overhead {100 * t_log / t_run:.1f} % (target <= 10 %)"
     )
 
 

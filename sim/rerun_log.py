@@ -5,9 +5,9 @@ Entities (world frame, z up, metres):
 * ``world/arena/...`` (static): floor, walls, pillars, landmarks — from ``rec.config["arena"]``
   when the recording is simulated; landmarks always.
 * ``world/robots/<name>``: the true pose over time (``Transform3D`` columns), with a static
-  body shape below it; ``world/paths/truth/<name>`` the whole true path (static line strip).
-* ``world/paths/odometry/<name>``: the dead-reckoned path mapped into the world through the
-  true start pose (static line strip) and ``world/odometry/<name>`` its current point.
+  body shape below it; ``world/paths/truth`` the whole true paths (static line strips).
+* ``world/paths/odometry``: the dead-reckoned paths mapped into the world through the true
+  start poses (static line strips) and ``world/odometry`` their current points.
 * ``world/sensing/bearing_graph`` / ``range_graph``: measured edges at each tick (arrows from
   the observer; for two-way ranges from the lower index).
 * ``world/sensing/bearing_rays``: each bearing drawn from the observer along the *measured*
@@ -33,8 +33,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from teamloc.sim.analysis import frames, odometry_errors, odometry_in_world, true_bearings
-from teamloc.sim.geometry import wrap_angle, wxyz_to_xyzw
+from teamloc.sim.analysis import frames, odometry_errors, odometry_in_world
+from teamloc.sim.geometry import bearing_in_frame, wrap_angle, wxyz_to_xyzw
 from teamloc.sim.recording import Recording
 
 APP_ID = "teamloc"
@@ -140,15 +140,17 @@ def _static_world(stream: rr.RecordingStream, rec: Recording) -> None:
         )
 
 
-def _edges(a: np.ndarray, b: np.ndarray, color) -> rr.ComponentColumnList:
+def _edges(a: np.ndarray, b: np.ndarray) -> rr.ComponentColumnList:
     """Graph edges a → b as arrows: directed like the measurements, and unlike line strips
-    (whose conversion walks the strips in Python) fully columnar."""
-    return rr.Arrows3D.columns(
-        origins=a,
-        vectors=b - a,
-        colors=np.tile(color, (len(a), 1)),
-        radii=np.full(len(a), 0.002, dtype=np.float32),
-    )
+    (whose conversion walks the strips in Python) fully columnar. Colour and width are logged
+    once, statically (see :func:`_style`)."""
+    return rr.Arrows3D.columns(origins=a, vectors=b - a)
+
+
+def _style(stream: rr.RecordingStream, path: str, color, radius: float) -> None:
+    """One static colour and radius for every arrow an entity ever has (rerun broadcasts a
+    single value to all instances)."""
+    stream.log(path, rr.Arrows3D.from_fields(colors=[color], radii=[radius]), static=True)
 
 
 def _measured_rays(rot, az, el, true_vec) -> np.ndarray:
@@ -187,6 +189,16 @@ def log_recording(
     times = [rr.TimeColumn("tick", sequence=t_all), rr.TimeColumn("sim_time", duration=rec.times)]
     truth = rec.truth
     finite = np.all(np.isfinite(truth), axis=2)
+    stream.log(
+        "world/paths/truth",
+        rr.LineStrips3D(
+            [truth[finite[:, r], r, :3] for r in range(rec.n_robots)],
+            colors=[KIND_COLORS[str(k)] for k in rec.kinds],
+            labels=[str(n) for n in rec.names],
+            radii=0.004,
+        ),
+        static=True,
+    )
     for r, name in enumerate(rec.names):
         kind = str(rec.kinds[r])
         ok = finite[:, r]
@@ -212,33 +224,39 @@ def log_recording(
                 translation=truth[ok, r, :3], quaternion=wxyz_to_xyzw(truth[ok, r, 3:7])
             ),
         )
-        stream.log(
-            f"world/paths/truth/{name}",
-            rr.LineStrips3D([truth[ok, r, :3]], colors=[KIND_COLORS[kind]], radii=0.004),
-            static=True,
-        )
 
     if len(rec.odometry):
         odo = odometry_in_world(rec)
         pos_err, _ = odometry_errors(rec)
-        for r in np.unique(odo["robot"]):
+        pts = np.column_stack([odo["x"], odo["y"], np.full(len(odo), 0.005)])
+        robots = np.unique(odo["robot"])
+        stream.log(
+            "world/paths/odometry",
+            rr.LineStrips3D(
+                [pts[odo["robot"] == r] for r in robots],
+                labels=[str(rec.names[r]) for r in robots],
+                colors=[(120, 120, 120)],
+                radii=0.003,
+            ),
+            static=True,
+        )
+        # Rows are sorted by tick: each tick's dead-reckoned points in one partition.
+        _send_per_tick(
+            stream,
+            "world/odometry",
+            odo["tick"],
+            rec.n_ticks,
+            times,
+            lambda: rr.Points3D.columns(positions=pts),
+        )
+        for r in robots:
             sel = odo["robot"] == r
-            name = rec.names[r]
-            pts = np.column_stack([odo["x"][sel], odo["y"][sel], np.full(sel.sum(), 0.005)])
-            stream.log(
-                f"world/paths/odometry/{name}",
-                rr.LineStrips3D([pts], colors=[(120, 120, 120)], radii=0.003),
-                static=True,
-            )
             cols = [
                 rr.TimeColumn("tick", sequence=odo["tick"][sel]),
                 rr.TimeColumn("sim_time", duration=rec.times[odo["tick"][sel]]),
             ]
             stream.send_columns(
-                f"world/odometry/{name}", indexes=cols, columns=rr.Points3D.columns(positions=pts)
-            )
-            stream.send_columns(
-                f"errors/odometry_drift_m/{name}",
+                f"errors/odometry_drift_m/{rec.names[r]}",
                 indexes=cols,
                 columns=rr.Scalars.columns(scalars=pos_err[sel]),
             )
@@ -247,15 +265,18 @@ def log_recording(
     if len(rec.bearings):
         b = rec.bearings
         tk, i, j = b["tick"], b["observer"], b["target"]
+        origin, target = eyes[tk, i], eyes[tk, j]
         _send_per_tick(
             stream,
             "world/sensing/bearing_graph",
             tk,
             rec.n_ticks,
             times,
-            lambda: _edges(eyes[tk, i], eyes[tk, j], GRAPH_COLORS["bearing"]),
+            lambda: _edges(origin, target),
         )
-        az_true, _ = true_bearings(rec, frames_=(rot_all, eyes))
+        _style(stream, "world/sensing/bearing_graph", GRAPH_COLORS["bearing"], 0.002)
+        rot = rot_all[tk, i]
+        az_true, _ = bearing_in_frame(rot, target - origin)
         err = np.rad2deg(np.abs(wrap_angle(b["azimuth"] - az_true)))
         counts = np.bincount(tk, minlength=rec.n_ticks)
         mean_err = np.bincount(tk, weights=err, minlength=rec.n_ticks) / np.maximum(counts, 1)
@@ -269,17 +290,16 @@ def log_recording(
             columns=rr.Scalars.columns(scalars=mean_err[has]),
         )
         keep = tk % rays_every == 0
-        tk, i, j = tk[keep], i[keep], j[keep]
         vec = _measured_rays(
-            rot_all[tk, i], b["azimuth"][keep], b["elevation"][keep], eyes[tk, j] - eyes[tk, i]
+            rot[keep], b["azimuth"][keep], b["elevation"][keep], (target - origin)[keep]
         )
         _send_per_tick(
             stream,
             "world/sensing/bearing_rays",
-            tk,
+            tk[keep],
             rec.n_ticks,
             times,
-            lambda: rr.Arrows3D.columns(origins=eyes[tk, i], vectors=vec),
+            lambda: rr.Arrows3D.columns(origins=origin[keep], vectors=vec),
         )
     if len(rec.ranges):
         g = rec.ranges
@@ -290,8 +310,9 @@ def log_recording(
             tk,
             rec.n_ticks,
             times,
-            lambda: _edges(eyes[tk, i], eyes[tk, j], GRAPH_COLORS["range"]),
+            lambda: _edges(eyes[tk, i], eyes[tk, j]),
         )
+        _style(stream, "world/sensing/range_graph", GRAPH_COLORS["range"], 0.002)
     if len(rec.landmark_bearings):
         lb = rec.landmark_bearings
         keep = lb["tick"] % rays_every == 0

@@ -61,7 +61,9 @@ def test_rrd_contains_the_logged_entities(run_dir):
     for entity in (
         "/world/robots/epuck0",
         "/world/sensing/bearing_graph",
-        "/world/paths/odometry/epuck0",
+        "/world/paths/odometry",
+        "/world/odometry",
+        "/errors/odometry_drift_m/epuck0",
         "/world/arena/pillars",
         "/errors/bearing_abs_error_deg",
     ):
