@@ -14,8 +14,9 @@ compensation (the pair's distance changes by at most ~0.09 m per second of windo
 
 How rare the paper's configuration is: three robots that see the same two landmarks with all
 three ranges among them in one window. The team sees landmarks in clusters (the camera's
-narrow view), so the count is tiny (``shames3``: 0 of 900 one-second windows, 2 of 450
-two-second windows). Where it happens, every solution of
+narrow view), so the count is tiny (``shames3``: none in 1800 half-second or 900
+one-second windows, one in 450 two-second windows, where the noisy equations had no real
+solution). Where it happens, every solution of
 :func:`~teamloc.estimators.landmarks.two_landmark_solutions` is scored by the closest one.
 So the module also evaluates what the data do support, with
 :func:`~teamloc.estimators.landmarks.localize_formation` (ML cost; subtended-angle sigma

@@ -58,6 +58,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from teamloc.estimators.relpose import (
     linear_relative_pose,
     relative_pose_from_ranges,
@@ -97,6 +98,7 @@ STRIDE = 15.0  # s between window starts
 MIN_RANGES = 10
 SIGMA_RANGE = 0.09  # m, MRCLAM robot-to-robot range noise
 ESTIMATORS = ("ml", "paper", "linear", "dr_true", "dr_same")
+PLOT_MAX = (1e3, 180.0)  # plotted error ceilings: position [m], heading [deg]
 _LABELS = {
     "ml": "ML (ours)",
     "paper": "cost (25) (ours)",
@@ -138,9 +140,7 @@ def _relative(pa: np.ndarray, pb: np.ndarray) -> tuple[np.ndarray, float]:
     """(p, phi) of the frame at world pose ``pb`` in the frame at world pose ``pa``."""
     c, s = math.cos(pa[2]), math.sin(pa[2])
     d = pb[:2] - pa[:2]
-    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]]), float(
-        wrap_angle(pb[2] - pa[2])
-    )
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]]), float(wrap_angle(pb[2] - pa[2]))
 
 
 def _in_frame(poses: np.ndarray, origin: np.ndarray) -> np.ndarray:
@@ -187,13 +187,9 @@ class PairWindow:
         return bool(np.all(np.isfinite(self.truth_p)))
 
 
-def _window_starts(
-    data: MrclamData, window: float, stride: float, start: float, end: float
-):
+def _window_starts(data: MrclamData, window: float, stride: float, start: float, end: float):
     stop = data.end_time if end <= 0 else min(end, data.end_time)
-    return start + stride * np.arange(
-        max(0, math.floor((stop - start - window) / stride) + 1)
-    )
+    return start + stride * np.arange(max(0, math.floor((stop - start - window) / stride) + 1))
 
 
 def pair_windows(
@@ -313,9 +309,7 @@ def evaluate(
 ) -> WindowErrors:
     """Every estimator on every window of :func:`pair_windows` (cached per argument set: the
     trial and the report of a run share it)."""
-    windows, candidates = pair_windows(
-        path, window, lag, stride, min_ranges, start, end
-    )
+    windows, candidates = pair_windows(path, window, lag, stride, min_ranges, start, end)
     k = len(windows)
     pos = {m: np.full(k, np.nan) for m in ESTIMATORS}
     head = {m: np.full(k, np.nan) for m in ESTIMATORS}
@@ -354,9 +348,7 @@ def mrclam_relpose_trial(
 ) -> Row:
     """One window length and odometry lag over every pair (deterministic: real data, the
     seed is unused)."""
-    ev = evaluate(
-        str(dataset), float(window), float(lag), stride, min_ranges, start, end
-    )
+    ev = evaluate(str(dataset), float(window), float(lag), stride, min_ranges, start, end)
     k = len(ev.windows)
     scored = np.array([w.scored for w in ev.windows], bool)
     row: Row = {
@@ -364,9 +356,7 @@ def mrclam_relpose_trial(
         "windows_run": k,
         "fraction_run": k / ev.candidates if ev.candidates else math.nan,
         "windows_scored": int(scored.sum()),
-        "median_ranges": float(np.median([len(w.d) for w in ev.windows]))
-        if k
-        else math.nan,
+        "median_ranges": float(np.median([len(w.d) for w in ev.windows])) if k else math.nan,
         "median_crlb_pos_m": _q(ev.crlb_pos, 50),
         "median_crlb_head_deg": math.degrees(_q(ev.crlb_head, 50)),
     }
@@ -379,9 +369,7 @@ def mrclam_relpose_trial(
         row[f"median_ms_{m}"] = 1e3 * _q(ev.runtime_s[m], 50)
     both = scored & np.isfinite(ev.pos["ml"])
     row["ml_beats_linear"] = (
-        float(np.mean(ev.pos["ml"][both] < ev.pos["linear"][both]))
-        if both.any()
-        else math.nan
+        float(np.mean(ev.pos["ml"][both] < ev.pos["linear"][both])) if both.any() else math.nan
     )
     return row
 
@@ -401,9 +389,7 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
     rows = sorted(rows, key=lambda r: (r["window"], r["lag"]))
     first = rows[0] if rows else {}
     dataset = str(first.get("dataset", DEFAULT_DATASET))
-    kw = {
-        k: first.get(k, v) for k, v in (("stride", STRIDE), ("min_ranges", MIN_RANGES))
-    }
+    kw = {k: first.get(k, v) for k, v in (("stride", STRIDE), ("min_ranges", MIN_RANGES))}
     span = (first.get("start", 0.0), first.get("end", 0.0))
     lines = [
         (
@@ -431,10 +417,7 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
             f"{r['windows_run']}/{r['candidates']} = {_fmt(r['fraction_run'])}",
             str(r["windows_scored"]),
             _fmt(r["median_ranges"], "{:.0f}"),
-            *(
-                f"{_fmt(r[f'median_pos_{m}'])} / {_fmt(r[f'p90_pos_{m}'])}"
-                for m in ESTIMATORS
-            ),
+            *(f"{_fmt(r[f'median_pos_{m}'])} / {_fmt(r[f'p90_pos_{m}'])}" for m in ESTIMATORS),
             _fmt(r["median_crlb_pos_m"]),
             *(
                 f"{_fmt(r[f'median_head_deg_{m}'], '{:.1f}')} / "
@@ -463,9 +446,7 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
             "",
             f"Per pair, window {c['window']:g} s, lag {c['lag']:g} s: median position error [m].",
             "",
-            "| pair | windows | "
-            + " | ".join(_LABELS[m] for m in ESTIMATORS)
-            + " | CRLB |",
+            "| pair | windows | " + " | ".join(_LABELS[m] for m in ESTIMATORS) + " | CRLB |",
             "|---" * (3 + len(ESTIMATORS)) + "|",
         ]
         pair = np.array([(w.robot_a, w.robot_b) for w in ev.windows]).reshape(-1, 2)
@@ -482,7 +463,8 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
                 (axes[0], ev.pos[m], 1.0),
                 (axes[1], ev.head[m], 180 / np.pi),
             ):
-                e = np.sort(err[~np.isnan(err)]) * scale
+                # The linear method can land astronomically far away: draw those at the edge.
+                e = np.sort(np.minimum(err[~np.isnan(err)] * scale, PLOT_MAX[ax is axes[1]]))
                 if len(e):
                     ax.step(
                         e,
@@ -505,12 +487,8 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
                     where="post",
                     label="CRLB",
                 )
-        axes[0].set(
-            xscale="log", xlabel="position error [m]", ylabel="fraction of windows"
-        )
-        axes[1].set(
-            xscale="log", xlabel="heading error [deg]", ylabel="fraction of windows"
-        )
+        axes[0].set(xscale="log", xlabel="position error [m]", ylabel="fraction of windows")
+        axes[1].set(xscale="log", xlabel="heading error [deg]", ylabel="fraction of windows")
         axes[0].set_title(f"window {c['window']:g} s, lag {c['lag']:g} s")
         for ax in axes[:2]:
             ax.legend(fontsize=8)
@@ -526,14 +504,10 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
                         ls=ls,
                         label=f"{_LABELS[m]}, lag {lag:g} s",
                     )
-        axes[2].set(
-            yscale="log", xlabel="window [s]", ylabel="median position error [m]"
-        )
+        axes[2].set(yscale="log", xlabel="window [s]", ylabel="median position error [m]")
         axes[2].legend(fontsize=7)
         axes[2].grid(alpha=0.3)
-        fig.suptitle(
-            "Relative pose from ranges and odometry on MRCLAM (real robots, Vicon truth)"
-        )
+        fig.suptitle("Relative pose from ranges and odometry on MRCLAM (real robots, Vicon truth)")
         fig.tight_layout()
         png = out_dir / f"{NAME}.png"
         fig.savefig(png, dpi=120)

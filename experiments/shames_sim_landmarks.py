@@ -24,7 +24,9 @@ scored by the one closest to the truth (the paper's "closest localization soluti
 12 candidates); ``ml``: :func:`~teamloc.estimators.landmarks.localize_formation` with the ML
 cost and the triangle orientation of agents 0-1-2 from their inter-robot bearings
 (:func:`~teamloc.experiments.adapters.triangle_orientation`, part 3: with two landmarks the
-mirror image always fits as well, Theorem 6), scored as returned.
+mirror image always fits as well, Theorem 6), scored as returned; the report counts the
+instants it flags ``ambiguous`` (a tie it cannot resolve at one instant, mostly an agent that
+missed a landmark and is placed by ranges alone) and gives the errors without them.
 
 ``shames_sim_landmarks`` (Fig. 8 on the simulator): three agents, 2 to 5 landmarks, the same
 noise levels; every agent measures the angle of every landmark pair it sees
@@ -205,6 +207,7 @@ def _static_trial(seed: int, agents: int, landmarks: int, noise_deg: float) -> R
                     row[f"err_exact_{k}"] = min(_formation_error(S, truth) for S in r.solutions)
         la = landmark_angles(rec, tick)
         row[f"err_ml_{k}"] = math.nan
+        row[f"amb_ml_{k}"] = False
         if len(la.angles):
             t0 = time.perf_counter()
             res = localize_formation(
@@ -221,6 +224,7 @@ def _static_trial(seed: int, agents: int, landmarks: int, noise_deg: float) -> R
             times["ml"].append(time.perf_counter() - t0)
             if res.status == "ok":
                 row[f"err_ml_{k}"] = _formation_error(res.positions, truth)
+                row[f"amb_ml_{k}"] = bool(res.ambiguous)
     for m, ts in times.items():
         row[f"time_{m}_ms"] = 1e3 * float(np.median(ts)) if ts else math.nan
     row["mean_solutions_exact"] = float(np.mean(nsol)) if nsol else math.nan
@@ -259,15 +263,17 @@ def _static_report(name: str, key: str, label: str):
                 "two_landmark_solutions (3 agents, signed sides); ml: localize_formation (ML) with "
                 "the orientation from inter-robot bearings (two landmarks), as returned. 'ran': "
                 "instants where every needed sighting existed (ray-cast occlusion) and the solver "
-                "returned a solution."
+                "returned a solution. ml ambiguous: instants where another minimum tied the best "
+                "(e.g. an agent that missed a landmark, placed by ranges alone: Theorem 5's "
+                "finite set), which the single-instant estimate cannot resolve."
             ),
             "",
             f"| {key} | noise [deg] | runs | "
             + " | ".join(f"{m}: ran / median / p90 [m]" for m in methods)
             + " | median time "
             + " / ".join(methods)
-            + " [ms] | mean solutions (exact) |",
-            "|---" * (5 + len(methods)) + "|",
+            + " [ms] | mean solutions (exact) | ml: ambiguous | ml unambiguous: median / p90 [m] |",
+            "|---" * (7 + len(methods)) + "|",
         ]
         for g in groups:
             for s in noises:
@@ -291,10 +297,15 @@ def _static_report(name: str, key: str, label: str):
                     for r in sel
                     if math.isfinite(r["mean_solutions_exact"])
                 ]
+                e = _instant_errors(sel, "ml")
+                amb = np.array([r[f"amb_ml_{k}"] for r in sel for k in range(5)], bool)
+                ran = np.isfinite(e)
                 lines.append(
                     f"| {g} | {s:g} | {len(sel)} | "
                     + " | ".join(cells)
-                    + f" | {tm} | {_fmt(float(np.mean(ms)), '{:.2f}') if ms else '–'} |"
+                    + f" | {tm} | {_fmt(float(np.mean(ms)), '{:.2f}') if ms else '–'} | "
+                    + f"{_fmt(float(amb[ran].mean()) if ran.any() else math.nan, '{:.2f}')} | "
+                    + f"{_fmt(_stat(e[~amb], 50))} / {_fmt(_stat(e[~amb], 90))} |"
                 )
         md = out_dir / f"{name}.md"
         md.write_text("\n".join(lines) + "\n", encoding="utf-8")

@@ -21,9 +21,10 @@ Mapping the paper's noise onto the simulator:
   the path and is correlated between instants), whereas the paper adds independent noise to
   each reported position. We calibrated ``tick_noise_std`` so that the RMS per-axis error of the
   dead-reckoned positions over the nine instants after the start equals the paper's standard
-  deviation (24 runs each): 0.2 ticks gives 0.010 m (variance 1e-4 m^2; the physics alone
-  gives 0.005 m), 19 ticks gives 0.32 m (variance 0.1 m^2; with such noise the heading of the
-  dead reckoning wanders by tens of degrees, so the errors are far from Gaussian). Each trial
+  deviation (60 runs of this scenario each): 0.35 ticks gives 0.0098 m (variance 1e-4 m^2;
+  the physics alone gives 0.0057 m), 16.5 ticks about 0.32 m (variance 0.1 m^2, between
+  0.293 m at 15 and 0.327 m at 17 ticks; with such noise the dead reckoning's heading wanders
+  by tens of degrees, so the errors are far from Gaussian). Each trial
   records the realised RMS (``odom_rms``).
 
 ``shames_sim_relpose_noise`` (Sec. IX-B-1): ``range`` = range variance 0.1 m^2 with odometry
@@ -64,7 +65,7 @@ N_RANGES = 10
 EVERY = 40  # sensing ticks between ranges: 2 s at 20 Hz
 SPEED = 0.1  # m/s
 # Odometry standard deviation [m] -> encoder tick noise (module docstring: calibrated).
-TICK_NOISE = {0.01: 0.2, round(math.sqrt(0.1), 4): 19.0}
+TICK_NOISE = {0.01: 0.35, round(math.sqrt(0.1), 4): 16.5}
 
 
 def tick_noise_for(sigma_odom: float) -> float:
@@ -160,7 +161,7 @@ def _noise_report(rows: list[Row], out_dir: Path) -> list[Path]:
         (
             "Relative pose, Sec. IX-B-1 on MuJoCo e-pucks: 'range' = range variance 0.1 m² "
             "(range.noise_std 0.316 m) with odometry variance 1e-4 m² (odometry.tick_noise_std "
-            "0.2), 'odometry' = the reverse (noise_std 0.01 m, tick_noise_std 19); n = 10 "
+            "0.35), 'odometry' = the reverse (noise_std 0.01 m, tick_noise_std 16.5); n = 10 "
             "ranges 2 s apart, random waypoints in 3.2 x 2.5 m. CRLB with the nominal sigmas on "
             "the true paths (it ignores that the simulated odometry errors are integrated)."
         ),
@@ -194,7 +195,7 @@ def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
     lines = [
         (
             "Fig. 11 on MuJoCo e-pucks: relative pose vs the simulated range sensor's noise "
-            "(odometry variance 1e-4 m² as odometry.tick_noise_std 0.2; n = 10). Ours: the global "
+            "(odometry variance 1e-4 m² as odometry.tick_noise_std 0.35; n = 10). Ours: the global "
             "minima of the ML cost and of (25); linear: Zhou-Roumeliotis style. Means are "
             "dominated by the linear method's failures; the medians are in the second table."
         ),

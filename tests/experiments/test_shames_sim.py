@@ -77,7 +77,7 @@ def test_relpose_is_accurate_at_low_range_noise(first_rows):
     assert row["ranges"] == sr.N_RANGES and row["odom_rms"] < 0.05
     assert row["err_p_ml"] < 0.2 and row["err_p_ml"] < row["err_p_linear"]
     assert row["crlb_p"] < 0.2
-    assert sr.tick_noise_for(math.sqrt(0.1)) == 19.0
+    assert sr.tick_noise_for(math.sqrt(0.1)) == sr.TICK_NOISE[0.3162]
     with pytest.raises(ValueError, match="calibration"):
         sr.tick_noise_for(0.05)
 
