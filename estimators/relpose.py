@@ -19,6 +19,10 @@ the transpose: its angle is ``-phi`` here. The heading of B's start frame is ``p
 * :func:`relpose_crlb` - the Cramer-Rao bound of (p, phi) for the geometry.
 
 Units: metres and radians; ``phi`` in [-pi, pi).
+
+Speed: the per-heading trust-region solves (:func:`_inner`) and the Levenberg-Marquardt polish
+(:func:`_polish`) are scalar loops compiled with numba (``cache=True``); the branch and bound
+around them stays vectorised numpy.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from teamloc.estimators.landmarks import triangle_on_circles
 
@@ -212,60 +217,87 @@ def _inner(data: _Data, phi: np.ndarray, newton: int = 4):
     value d(mu) <= g(phi) and x(mu) a primal value >= g(phi): the bounds stay valid even if
     Newton stopped early, which is what the branch and bound needs.
     """
-    c, sn = np.cos(phi), np.sin(phi)
-    mono = np.stack([np.ones_like(c), c, sn, c * c, c * sn, sn * sn], axis=-1)
-    s00, s01, s11, ga, gb, ebar, qe = (mono @ data.Z).T
-    W = data.W
-    mean = 0.5 * (s00 + s11)
-    rad = np.hypot(0.5 * (s00 - s11), s01)
-    sig1, sig2 = mean + rad, np.maximum(mean - rad, 0.0)
-    ang = 0.5 * np.arctan2(2.0 * s01, s00 - s11)
-    ca, sa = np.cos(ang), np.sin(ang)
-    g1 = ga * ca + gb * sa
-    g2 = gb * ca - ga * sa
-    delta = 2.0 * (sig1 - sig2)
-    kappa = ebar + 2.0 * sig2 / W
-    # In tau = mu + 2 sigma_min: psi = tau/W - kappa - g1^2/(tau + delta)^2 - g2^2/tau^2.
-    # Start where psi <= 0 for sure: psi <= q - g_k^2 / (...)^2 below the upper end hi.
-    g1s, g2s = g1 * g1, g2 * g2
-    tiny = 1e-300 + 1e-15 * (np.abs(kappa) * W + sig1)
-    hi = W * np.maximum(kappa, 0.0) + np.cbrt(W * (g1s + g2s)) + tiny
-    rq = 1.0 / np.sqrt(np.maximum(hi / W - kappa, tiny))
-    tau = np.maximum(np.maximum(np.minimum(hi, np.abs(g2) * rq), np.abs(g1) * rq - delta), tiny)
+    phi = np.ascontiguousarray(phi, dtype=float)
+    lower, upper, x = np.empty(len(phi)), np.empty(len(phi)), np.empty((len(phi), 2))
+    _inner_kernel(data.Z, data.W, phi, newton, lower, upper, x)
+    return lower, upper, x
+
+
+@njit(cache=True)
+def _primal(W, ebar, qe, g1, g2, sig1, sig2, x1, x2):
+    xx = x1 * x1 + x2 * x2
+    return (
+        W * (xx + ebar) ** 2
+        + qe
+        - 4.0 * (g1 * x1 + g2 * x2)
+        + 4.0 * (sig1 * x1 * x1 + sig2 * x2 * x2)
+    )
+
+
+@njit(cache=True)
+def _inner_kernel(Z, W, phi, newton, lower, upper, x):
+    """:func:`_inner` for every phi, into ``lower``, ``upper`` and ``x``."""
+    m = len(phi)
+    # Per phi, kept for the hard-case pass: x1, x2, short, g1, g2, sig1, sig2, ebar, qe, ca, sa.
+    keep = np.empty((m, 11))
+    v = np.empty(7)
+    hard = False
     iw = 1.0 / W
-    for _ in range(newton):
-        i1 = 1.0 / (tau + delta)
-        i2 = 1.0 / tau
-        a1, a2 = g1s * i1 * i1, g2s * i2 * i2
-        psi = tau * iw - kappa - a1 - a2
-        tau = np.maximum(tau - psi / (iw + 2.0 * (a1 * i1 + a2 * i2)), tiny)
-    t1 = tau + delta
-    x1 = g1 / t1
-    x2 = g2 / tau
-    mu = tau - 2.0 * sig2
-    lower = qe + 2.0 * mu * ebar - mu**2 / W - 2.0 * (g1**2 / t1 + g2**2 / tau)
-
-    def primal(x2):
-        xx = x1**2 + x2**2
-        return (
-            W * (xx + ebar) ** 2
-            + qe
-            - 4.0 * (g1 * x1 + g2 * x2)
-            + 4.0 * (sig1 * x1**2 + sig2 * x2**2)
-        )
-
-    upper = primal(x2)
-    # Hard case (g2 ~ 0, root at the pole of the secular function): the component along the
-    # smallest eigenvector is free and takes up the constraint |x|^2 = mu / W - ebar.
-    short = mu / W - ebar - x1**2
-    if np.any(short > x2**2):
-        fill = np.copysign(np.sqrt(np.maximum(short, 0.0)), g2 + 0.0)
-        alt = primal(fill)
-        better = alt < upper
-        x2 = np.where(better, fill, x2)
-        upper = np.where(better, alt, upper)
-    x = np.column_stack([x1 * ca - x2 * sa, x1 * sa + x2 * ca])
-    return np.maximum(lower, 0.0), np.maximum(upper, 0.0), x
+    for q in range(m):
+        c, sn = np.cos(phi[q]), np.sin(phi[q])
+        for j in range(7):
+            v[j] = Z[0, j] + c * Z[1, j] + sn * Z[2, j] + c * c * Z[3, j] + c * sn * Z[4, j]
+            v[j] += sn * sn * Z[5, j]
+        s00, s01, s11, ga, gb, ebar, qe = v[0], v[1], v[2], v[3], v[4], v[5], v[6]
+        mean = 0.5 * (s00 + s11)
+        rad = np.hypot(0.5 * (s00 - s11), s01)
+        sig1, sig2 = mean + rad, max(mean - rad, 0.0)
+        ang = 0.5 * np.arctan2(2.0 * s01, s00 - s11)
+        ca, sa = np.cos(ang), np.sin(ang)
+        g1 = ga * ca + gb * sa
+        g2 = gb * ca - ga * sa
+        delta = 2.0 * (sig1 - sig2)
+        kappa = ebar + 2.0 * sig2 / W
+        # In tau = mu + 2 sigma_min: psi = tau/W - kappa - g1^2/(tau + delta)^2 - g2^2/tau^2.
+        # Start where psi <= 0 for sure: psi <= q - g_k^2 / (...)^2 below the upper end hi.
+        g1s, g2s = g1 * g1, g2 * g2
+        tiny = 1e-300 + 1e-15 * (abs(kappa) * W + sig1)
+        hi = W * max(kappa, 0.0) + np.cbrt(W * (g1s + g2s)) + tiny
+        rq = 1.0 / np.sqrt(max(hi / W - kappa, tiny))
+        tau = max(max(min(hi, abs(g2) * rq), abs(g1) * rq - delta), tiny)
+        for _ in range(newton):
+            i1 = 1.0 / (tau + delta)
+            i2 = 1.0 / tau
+            a1, a2 = g1s * i1 * i1, g2s * i2 * i2
+            psi = tau * iw - kappa - a1 - a2
+            tau = max(tau - psi / (iw + 2.0 * (a1 * i1 + a2 * i2)), tiny)
+        t1 = tau + delta
+        x1 = g1 / t1
+        x2 = g2 / tau
+        mu = tau - 2.0 * sig2
+        lower[q] = qe + 2.0 * mu * ebar - mu * mu / W - 2.0 * (g1 * g1 / t1 + g2 * g2 / tau)
+        upper[q] = _primal(W, ebar, qe, g1, g2, sig1, sig2, x1, x2)
+        # Hard case (g2 ~ 0, root at the pole of the secular function): the component along
+        # the smallest eigenvector is free and takes up the constraint |x|^2 = mu / W - ebar.
+        short = mu / W - ebar - x1 * x1
+        hard |= short > x2 * x2
+        k = keep[q]
+        k[0], k[1], k[2], k[3], k[4], k[5] = x1, x2, short, g1, g2, sig1
+        k[6], k[7], k[8], k[9], k[10] = sig2, ebar, qe, ca, sa
+    for q in range(m):
+        k = keep[q]
+        x1, x2, ca, sa = k[0], k[1], k[9], k[10]
+        if hard:
+            # Once any heading is a hard case, every heading takes the filled point where it
+            # is lower (either point is a valid upper bound).
+            fill = math.copysign(math.sqrt(max(k[2], 0.0)), k[4] + 0.0)
+            alt = _primal(W, k[7], k[8], k[3], k[4], k[5], k[6], x1, fill)
+            if alt < upper[q]:
+                x2, upper[q] = fill, alt
+        x[q, 0] = x1 * ca - x2 * sa
+        x[q, 1] = x1 * sa + x2 * ca
+        lower[q] = max(lower[q], 0.0)
+        upper[q] = max(upper[q], 0.0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -273,111 +305,202 @@ def _inner(data: _Data, phi: np.ndarray, newton: int = 4):
 # --------------------------------------------------------------------------------------------
 
 
-def _residuals(data: _Data, y: np.ndarray, s: np.ndarray | None):
-    """Residuals (S, n), Jacobians (S, n, 3) and, for the paper cost, the residual Hessians'
-    pieces, at y = (x1, x2, phi) for S starts."""
-    c, sn = np.cos(y[:, 2]), np.sin(y[:, 2])
-    bt = data.bt
-    rbx = c[:, None] * bt[:, 0] - sn[:, None] * bt[:, 1]
-    rby = sn[:, None] * bt[:, 0] + c[:, None] * bt[:, 1]
-    ex = y[:, :1] - data.at[:, 0] + rbx
-    ey = y[:, 1:2] - data.at[:, 1] + rby
-    # d e / d phi = J R bt = (-rby, rbx)
-    lever = -ex * rby + ey * rbx
-    return ex, ey, rbx, rby, lever
+@njit(cache=True)
+def _evaluate_start(at, bt, d, bb, s, paper, y, grad, H):
+    """Cost, gradient (into ``grad``) and convexified Hessian (into ``H``) at one start
+    y = (x1, x2, phi) (centred coordinates). Paper cost: residuals r_i = |e_i|^2 - d_i^2;
+    ML (``paper`` False): r_i = (|e_i| - d_i) / s_i; e_i = x - at_i + R(phi) bt_i."""
+    c, sn = np.cos(y[2]), np.sin(y[2])
+    f = 0.0
+    g0 = g1 = g2 = 0.0
+    n00 = n01 = n02 = n11 = n12 = n22 = 0.0
+    s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+    for i in range(d.shape[0]):
+        rbx = c * bt[i, 0] - sn * bt[i, 1]
+        rby = sn * bt[i, 0] + c * bt[i, 1]
+        ex = y[0] - at[i, 0] + rbx
+        ey = y[1] - at[i, 1] + rby
+        lever = -ex * rby + ey * rbx  # e . (d e / d phi), d e / d phi = (-rby, rbx)
+        if paper:
+            r = ex * ex + ey * ey - d[i] * d[i]
+            # half the residual gradient; the residual Hessian's pieces weighted by r
+            q0, q1, q2 = ex, ey, lever
+            s0 += r
+            s1 -= r * rby
+            s2 += r * rbx
+            s3 += r * (bb[i] - (ex * rbx + ey * rby))
+            wg, wn = 4.0 * r, 8.0
+        else:
+            nr = max(np.sqrt(ex * ex + ey * ey), 1e-300)
+            r = (nr - d[i]) / s[i]
+            ux, uy, ut = ex / nr, ey / nr, lever / nr
+            q0, q1, q2 = ux / s[i], uy / s[i], ut / s[i]
+            # sum rho_i Hessian(rho_i): Hessian |e| = G^T (I - u u^T) G / |e| with G = [I | t],
+            # plus u . d^2e/dphi^2 = -u . R bt in (phi, phi); weights rho / (sigma |e|).
+            w = r / (s[i] * nr)
+            s0 += w * (1.0 - ux * ux)
+            s1 += w * (1.0 - uy * uy)
+            s2 -= w * ux * uy
+            s3 += w * (-rby - ux * ut)
+            s4 += w * (rbx - uy * ut)
+            s5 += w * (bb[i] - ut * ut - (ex * rbx + ey * rby))
+            wg, wn = 2.0 * r, 2.0
+        f += r * r
+        g0 += wg * q0
+        g1 += wg * q1
+        g2 += wg * q2
+        n00 += wn * q0 * q0
+        n01 += wn * q0 * q1
+        n02 += wn * q0 * q2
+        n11 += wn * q1 * q1
+        n12 += wn * q1 * q2
+        n22 += wn * q2 * q2
+    grad[0], grad[1], grad[2] = g0, g1, g2
+    if paper:
+        h00, h11 = n00 + 4.0 * s0, n11 + 4.0 * s0
+        h01, h02, h12, h22 = n01, n02 + 4.0 * s1, n12 + 4.0 * s2, n22 + 4.0 * s3
+    else:
+        h00, h11, h22 = n00 + 2.0 * s0, n11 + 2.0 * s1, n22 + 2.0 * s5
+        h01, h02, h12 = n01 + 2.0 * s2, n02 + 2.0 * s3, n12 + 2.0 * s4
+    # The exact Hessian where it is positive definite (Sylvester's criterion), else the
+    # Gauss-Newton one: Newton's quadratic convergence near a minimum, a descent direction
+    # away from it.
+    m2 = h00 * h11 - h01 * h01
+    det = (
+        h00 * (h11 * h22 - h12 * h12)
+        - h01 * (h01 * h22 - h12 * h02)
+        + h02 * (h01 * h12 - h11 * h02)
+    )
+    if not (h00 > 0.0 and m2 > 0.0 and det > 0.0):
+        h00, h01, h02, h11, h12, h22 = n00, n01, n02, n11, n12, n22
+    H[0, 0], H[0, 1], H[0, 2] = h00, h01, h02
+    H[1, 0], H[1, 1], H[1, 2] = h01, h11, h12
+    H[2, 0], H[2, 1], H[2, 2] = h02, h12, h22
+    return f
 
 
-def _convexify(H: np.ndarray, gn: np.ndarray) -> np.ndarray:
-    """The exact Hessian where it is positive definite (Sylvester's criterion), else the
-    Gauss-Newton one: Newton's quadratic convergence near a minimum, a descent direction away
-    from it."""
-    m2 = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
-    pd = (H[:, 0, 0] > 0) & (m2 > 0) & (np.linalg.det(H) > 0)
-    return np.where(pd[:, None, None], H, gn)
+@njit(cache=True)
+def _solve3(A, b, out):
+    """out = A^-1 b for a 3 x 3 system, Gaussian elimination with partial pivoting."""
+    M = A.copy()
+    v = b.copy()
+    for k in range(3):
+        p = k
+        for i in range(k + 1, 3):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        if p != k:
+            for j in range(3):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+            v[k], v[p] = v[p], v[k]
+        for i in range(k + 1, 3):
+            m = M[i, k] / M[k, k]
+            for j in range(k, 3):
+                M[i, j] -= m * M[k, j]
+            v[i] -= m * v[k]
+    for k in range(2, -1, -1):
+        acc = v[k]
+        for j in range(k + 1, 3):
+            acc -= M[k, j] * out[j]
+        out[k] = acc / M[k, k]
 
 
-def _polish(data: _Data, y: np.ndarray, s: np.ndarray | None, prune=None, iters: int = 40):
-    """Levenberg-Marquardt with the exact Hessian in (x, phi) from several starts at once (the
-    residuals are far from zero at a noisy minimum, where Gauss-Newton converges slowly).
-    ``prune(best)``: after a few iterations, starts above this value need not converge."""
-    d2 = data.d**2
-    bb = np.sum(data.bt**2, 1)
-    # Maps the weighted residual-Hessian sums to the entries of the 3 x 3 Hessian.
-    paper_map = np.zeros((4, 9))
-    paper_map[0, [0, 4]] = 1.0  # sum r: 2 I in x
-    paper_map[1, [2, 6]] = 1.0  # sum r (J R bt)_x
-    paper_map[2, [5, 7]] = 1.0  # sum r (J R bt)_y
-    paper_map[3, 8] = 1.0  # sum r (|bt|^2 - e . R bt)
-    ml_map = np.zeros((6, 9))
-    ml_map[0, 0] = ml_map[1, 4] = ml_map[5, 8] = 1.0
-    ml_map[2, [1, 3]] = ml_map[3, [2, 6]] = ml_map[4, [5, 7]] = 1.0
-
-    def evaluate(y):
-        ex, ey, rbx, rby, lever = _residuals(data, y, s)
-        k, n = ex.shape
-        G = np.empty((k, n, 3))
-        if s is None:
-            r = ex * ex + ey * ey - d2
-            G[..., 0], G[..., 1], G[..., 2] = ex, ey, lever  # half the residual gradients
-            M = np.empty((k, n, 4))
-            M[..., 0] = 1.0
-            M[..., 1], M[..., 2] = -rby, rbx
-            M[..., 3] = bb - (ex * rbx + ey * rby)
-            w = r[:, None, :]
-            grad = 4.0 * (w @ G)[:, 0]
-            gn = 8.0 * (G.transpose(0, 2, 1) @ G)
-            H = gn + 4.0 * ((w @ M)[:, 0] @ paper_map).reshape(k, 3, 3)
-            return np.einsum("kn,kn->k", r, r), grad, _convexify(H, gn)
-        nr = np.maximum(np.sqrt(ex * ex + ey * ey), 1e-300)
-        r = (nr - data.d) / s
-        ux, uy = ex / nr, ey / nr
-        ut = lever / nr  # u . t with t = d e / d phi = (-rby, rbx)
-        G[..., 0], G[..., 1], G[..., 2] = ux / s, uy / s, ut / s
-        # sum rho_i * Hessian(rho_i): Hessian |e| = G^T (I - u u^T) G / |e| with G = [I | t],
-        # plus u . d^2e/dphi^2 = -u . R bt in (phi, phi); weights c = rho / (sigma |e|).
-        M = np.empty((k, n, 6))
-        M[..., 0], M[..., 1], M[..., 2] = 1.0 - ux * ux, 1.0 - uy * uy, -ux * uy
-        M[..., 3], M[..., 4] = -rby - ux * ut, rbx - uy * ut
-        M[..., 5] = bb - ut * ut - (ex * rbx + ey * rby)
-        c = (r / (s * nr))[:, None, :]
-        grad = 2.0 * (r[:, None, :] @ G)[:, 0]
-        gn = 2.0 * (G.transpose(0, 2, 1) @ G)
-        H = gn + 2.0 * ((c @ M)[:, 0] @ ml_map).reshape(k, 3, 3)
-        return np.einsum("kn,kn->k", r, r), grad, _convexify(H, gn)
-
-    f, grad, H = evaluate(y)
-    lam = np.full(len(y), 1e-6)
-    done = np.zeros(len(y), bool)
-    diag = np.arange(3)
-    ftol = 1e-30 * float(np.sum(d2 * d2)) if s is None else 1e-30
+@njit(cache=True)
+def _polish_kernel(at, bt, d, s, paper, y, iters, prune, prune_scale, prune_offset, f, H):
+    """Levenberg-Marquardt with the exact Hessian from every start of ``y`` (S, 3) in lockstep
+    (in place; costs into ``f`` (S,), convexified Hessians into ``H`` (S, 3, 3)). ``prune``:
+    from the second iteration, stop once every start is converged or above
+    ``prune_scale * best + prune_offset``."""
+    S, n = y.shape[0], d.shape[0]
+    bb = np.empty(n)
+    ftol = 0.0
+    for i in range(n):
+        bb[i] = bt[i, 0] * bt[i, 0] + bt[i, 1] * bt[i, 1]
+        ftol += d[i] ** 4
+    ftol = 1e-30 * ftol if paper else 1e-30
+    grad = np.empty((S, 3))
+    lam = np.full(S, 1e-6)
+    done = np.zeros(S, np.bool_)
+    for k in range(S):
+        f[k] = _evaluate_start(at, bt, d, bb, s, paper, y[k], grad[k], H[k])
+    damped = np.empty((3, 3))
+    step = np.empty(3)
+    trial = np.empty(3)
+    g2 = np.empty(3)
+    H2 = np.empty((3, 3))
     for it in range(iters):
-        damped = H.copy()
-        damped[:, diag, diag] += (lam * (np.trace(H, axis1=1, axis2=2) / 3.0 + 1e-300))[:, None]
-        step = np.linalg.solve(damped, -grad[..., None])[..., 0]
-        # A predicted decrease at rounding level means converged (saves the confirming step).
-        done |= -0.5 * np.einsum("ki,ki->k", grad, step) <= 1e-14 * f + ftol
+        for k in range(S):
+            if done[k]:
+                continue
+            tr = (H[k, 0, 0] + H[k, 1, 1] + H[k, 2, 2]) / 3.0
+            damped[:, :] = H[k]
+            for j in range(3):
+                damped[j, j] += lam[k] * (tr + 1e-300)
+            _solve3(damped, -grad[k], step)
+            # A predicted decrease at rounding level means converged (saves the confirming
+            # step).
+            dec = -0.5 * (grad[k, 0] * step[0] + grad[k, 1] * step[1] + grad[k, 2] * step[2])
+            if dec <= 1e-14 * f[k] + ftol:
+                done[k] = True
+                continue
+            for j in range(3):
+                trial[j] = y[k, j] + step[j]
+            f2 = _evaluate_start(at, bt, d, bb, s, paper, trial, g2, H2)
+            # Converged when a step changes the cost or the point only at rounding level (an
+            # accepted or a rejected one: at the minimum rounding may reject the last step).
+            ymax = max(abs(y[k, 0]), abs(y[k, 1]), abs(y[k, 2]))
+            smax = max(abs(step[0]), abs(step[1]), abs(step[2]))
+            small = abs(f[k] - f2) <= 1e-13 * f[k] + ftol or smax <= 1e-12 * (1.0 + ymax)
+            if f2 <= f[k]:
+                y[k, :] = trial
+                f[k] = f2
+                grad[k, :] = g2
+                H[k, :, :] = H2
+                lam[k] = max(lam[k] * 0.1, 1e-15)
+            else:
+                lam[k] *= 10.0
+            if small or lam[k] > 1e10:
+                done[k] = True
         if done.all():
             break
-        step[done] = 0.0
-        f2, g2, H2 = evaluate(y + step)
-        ok = (f2 <= f) & ~done
-        # Converged when a step changes the cost or the point only at rounding level (an
-        # accepted or a rejected one: at the minimum rounding may reject the last step).
-        small = (np.abs(f - f2) <= 1e-13 * f + ftol) | (
-            np.max(np.abs(step), 1) <= 1e-12 * (1.0 + np.max(np.abs(y), 1))
-        )
-        y = np.where(ok[:, None], y + step, y)
-        f = np.where(ok, f2, f)
-        grad = np.where(ok[:, None], g2, grad)
-        H = np.where(ok[:, None, None], H2, H)
-        lam = np.where(ok, np.maximum(lam * 0.1, 1e-15), lam * 10.0)
-        done |= small | (lam > 1e10)
-        if done.all():
-            break
-        if prune is not None and it >= 1 and np.all(done | (f > prune(float(f.min())))):
+        if prune and it >= 1:
+            cut = prune_scale * f.min() + prune_offset
             # The best and every start that could tie it have converged; the others cannot
             # change the answer.
-            break
+            if np.all(done | (f > cut)):
+                break
+
+
+def _polish(
+    data: _Data,
+    y: np.ndarray,
+    s: np.ndarray | None,
+    prune: tuple[float, float] | None = None,
+    iters: int = 40,
+):
+    """Levenberg-Marquardt with the exact Hessian in (x, phi) from several starts at once (the
+    residuals are far from zero at a noisy minimum, where Gauss-Newton converges slowly).
+    ``prune = (scale, offset)``: after a few iterations, starts above ``scale * best + offset``
+    need not converge. Returns the points (phi wrapped), their costs and convexified Hessians.
+    """
+    y = np.array(y, dtype=float)
+    f = np.empty(len(y))
+    H = np.empty((len(y), 3, 3))
+    scale, offset = (1.0, 0.0) if prune is None else prune
+    _polish_kernel(
+        data.at,
+        data.bt,
+        data.d,
+        np.ones(len(data.d)) if s is None else s,
+        s is None,
+        y,
+        iters,
+        prune is not None,
+        scale,
+        offset,
+        f,
+        H,
+    )
     y[:, 2] = _wrap(y[:, 2])
     return y, f, H
 
@@ -730,9 +853,12 @@ def relative_pose_from_ranges(
         # Only ranges within a few sigma make the ML and squared-range inner problems differ
         # enough to hide an ML basin from the starts above.
         starts = np.concatenate([starts, _trilateration_starts(data, starts[:2], s)])
-    y, f, H = _polish(
-        data, starts, s, None if all_solutions else lambda best: best + 2.0 * margin(best)
-    )
+    # prune(best) = best + 2 margin(best), margin linear in best (see margin()).
+    if s is None:
+        prune = (1.0 + 2.0 * ambiguity_threshold / dof, 2.0 * atol)
+    else:
+        prune = (1.0, 2.0 * (ambiguity_threshold + atol))
+    y, f, H = _polish(data, starts, s, None if all_solutions else prune)
     sol = _to_original(data, y)
     keep = _distinct(sol, f, scale)
     sol, f, H = sol[keep], f[keep], H[keep]

@@ -16,7 +16,11 @@ pose at a range's time stamp ``t`` is the dead reckoning at ``t - lag`` (origin 
 
 A window can run when it holds at least ``min_ranges`` ranges (default 10: the linear baseline
 needs 6, and fewer leave the cost nearly flat in this data); it is scored when Vicon has both
-robots at ``t0`` (dataset 6's Robot1 track ends at 771.9 s).
+robots at ``t0`` (dataset 6's Robot1 track ends at 771.9 s). Window lengths 30, 60, 90 and
+120 s are swept; longer windows hold more motion (the median CRLB falls from 1.3 m at 30 s to
+0.22 m at 120 s) and run more often (38 % to 89 % of the pair windows), while the dead
+reckoning drifts more within them. The errors still fall at 120 s, the setting of the per-pair
+table and the plots (``CHOSEN``).
 
 Estimators (per window):
 
@@ -93,7 +97,7 @@ DEFAULT_DATASET = str(
 NAME = "mrclam_relpose"
 WINDOWS = [30.0, 60.0, 90.0, 120.0]
 LAGS = [0.0, 0.2]
-CHOSEN = (60.0, 0.2)  # window [s] and lag [s] of the detailed tables and plots
+CHOSEN = (120.0, 0.2)  # window [s] and lag [s] of the per-pair table and the CDFs
 STRIDE = 15.0  # s between window starts
 MIN_RANGES = 10
 SIGMA_RANGE = 0.09  # m, MRCLAM robot-to-robot range noise
@@ -477,7 +481,7 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
             (axes[0], ev.crlb_pos, 1.0),
             (axes[1], ev.crlb_head, 180 / np.pi),
         ):
-            e = np.sort(crlb[np.isfinite(crlb)]) * scale
+            e = np.sort(np.minimum(crlb[np.isfinite(crlb)] * scale, PLOT_MAX[ax is axes[1]]))
             if len(e):
                 ax.step(
                     e,
