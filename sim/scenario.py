@@ -268,8 +268,9 @@ class OdometryConfig:
     """Wheel encoders; errors come from the physics plus these optional terms.
 
     ``radius_error_std``: per-wheel relative radius error drawn once per robot (calibration
-    error: dead reckoning uses the nominal radius). ``tick_noise_std``: Gaussian noise added
-    to each wheel's tick increment at every control step [ticks].
+    error: dead reckoning uses the nominal radius). ``tick_noise_std``: a Gaussian random walk
+    on each wheel's tick reading, one step per sensing tick [ticks] (errors accumulate along
+    the path, as slip does).
     """
 
     enabled: bool = True

@@ -248,8 +248,9 @@ class Sensors:
                 i, j = i[keep], j[keep]
             ranges = np.empty(len(i), dtype=RANGE_DTYPE)
             ranges["tick"], ranges["i"], ranges["j"] = tick, i, j
-            ranges["range"] = (
-                d_rob[i, j] + r.bias + r.noise_std * self.rng_range.standard_normal(len(i))
+            # A ranging radio never reports a negative distance.
+            ranges["range"] = np.maximum(
+                d_rob[i, j] + r.bias + r.noise_std * self.rng_range.standard_normal(len(i)), 0.0
             )
         lmb = _bearing_rows(
             LANDMARK_BEARING_DTYPE,
