@@ -31,8 +31,8 @@ from teamloc.sim.recording import Recording, stream_dtype
 from teamloc.sim.scenario import Scenario, load_scenario, seed_streams
 from teamloc.sim.sensors import QuadOdometry, Sensors, TeamIndex, WheelOdometry
 
-# s, quadrotor inner loop: 100 Hz keeps the 25 rad/s attitude loop well damped (at 250 Hz the
-# flights were the same to a millimetre, at half the cost of the loop)
+# s, quadrotor inner loop (100 Hz): flights matched those at 250 Hz to a millimetre, for 2.5x
+# fewer loop events
 ATTITUDE_PERIOD = 0.01
 
 
