@@ -472,3 +472,22 @@ def test_malformed_file_names_file_and_line(
     for source in (synthetic, make_archive(synthetic, tmp_path / "d.tar.gz", "w:gz")):
         with pytest.raises(ValueError, match=f"{filename} line {line}: .*{what}"):
             read_mrclam(source)
+
+
+def test_cli_info_and_rerun_log_of_a_dataset(synthetic: Path, tmp_path: Path, capsys) -> None:
+    import subprocess
+    import sys
+
+    from teamloc.sim.cli import main
+
+    archive = make_archive(synthetic, tmp_path / "MRCLAM_Dataset9.tar.gz", "w:gz")
+    assert main(["info", str(archive)]) == 0
+    assert "3 epuck" in capsys.readouterr().out
+    rrd = tmp_path / "real.rrd"
+    assert main(["log-rrd", str(archive), "--out", str(rrd)]) == 0
+    rerun = Path(sys.executable).with_name("rerun")
+    if rerun.exists():
+        res = subprocess.run(
+            [str(rerun), "rrd", "verify", str(rrd)], capture_output=True, text=True
+        )
+        assert res.returncode == 0, res.stderr
