@@ -8,8 +8,8 @@ Entities (world frame, z up, metres):
   body shape below it; ``world/paths/truth`` the whole true paths (static line strips).
 * ``world/paths/odometry``: the dead-reckoned paths mapped into the world through the true
   start poses (static line strips) and ``world/odometry`` their current points.
-* ``world/sensing/bearing_graph`` / ``range_graph``: measured edges at each tick (arrows from
-  the observer; for two-way ranges from the lower index).
+* ``world/sensing/bearing_graph`` / ``range_graph``: measured edges at each tick (line
+  strips).
 * ``world/sensing/bearing_rays``: each bearing drawn from the observer along the *measured*
   direction (rotated to the world by the observer's true pose), as long as the true distance.
 * ``world/sensing/landmark_rays``: likewise for landmark bearings.
@@ -30,6 +30,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -141,16 +142,19 @@ def _static_world(stream: rr.RecordingStream, rec: Recording) -> None:
 
 
 def _edges(a: np.ndarray, b: np.ndarray) -> rr.ComponentColumnList:
-    """Graph edges a → b as arrows: directed like the measurements, and unlike line strips
-    (whose conversion walks the strips in Python) fully columnar. Colour and width are logged
-    once, statically (see :func:`_style`)."""
-    return rr.Arrows3D.columns(origins=a, vectors=b - a)
+    """Graph edges a–b as two-point line strips. The Arrow array is built here in one go:
+    rerun's own conversion of a strips array walks the strips in Python."""
+    dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
+    points = np.stack([a, b], axis=1).astype(np.float32).ravel()
+    inner = pa.FixedSizeListArray.from_arrays(pa.array(points), type=dtype.value_type)
+    offsets = pa.array(np.arange(0, 2 * len(a) + 1, 2, dtype=np.int32))
+    return rr.LineStrips3D.columns(strips=pa.ListArray.from_arrays(offsets, inner, type=dtype))
 
 
 def _style(stream: rr.RecordingStream, path: str, color, radius: float) -> None:
-    """One static colour and radius for every arrow an entity ever has (rerun broadcasts a
+    """One static colour and radius for every strip an entity ever has (rerun broadcasts a
     single value to all instances)."""
-    stream.log(path, rr.Arrows3D.from_fields(colors=[color], radii=[radius]), static=True)
+    stream.log(path, rr.LineStrips3D.from_fields(colors=[color], radii=[radius]), static=True)
 
 
 def _measured_rays(rot, az, el, true_vec) -> np.ndarray:
