@@ -41,7 +41,6 @@ The grid runs 0.5, 1, 2 and 4 s.
 from __future__ import annotations
 
 import csv
-import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,27 +49,12 @@ import numpy as np
 
 from teamloc.estimators.bearing import relative_bearing_embedding, rigid_components
 from teamloc.estimators.metrics import component_error
+from teamloc.experiments._mrclam import DEFAULT_DATASET, load_dataset
 from teamloc.experiments.registry import Experiment, Row, register
 from teamloc.sim.geometry import wrap_angle
 
-DEFAULT_DATASET = str(
-    Path(__file__).resolve().parents[1]
-    / ".."
-    / "shared"
-    / "data"
-    / "mrclam"
-    / "MRCLAM_Dataset6.tar.xz"
-)
 METHODS = ["global", "relative"]
 WINDOWS = [0.5, 1.0, 2.0, 4.0, 8.0]
-
-
-@functools.lru_cache(maxsize=2)
-def _read(path: str):
-    """The dataset, parsed once per process (a trial per grid point reads the same archive)."""
-    from teamloc.sim.datasets import read_mrclam
-
-    return read_mrclam(path)
 
 
 @dataclass(frozen=True)
@@ -110,7 +94,7 @@ def evaluate_windows(
 
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    data = _read(str(path))
+    data = load_dataset(str(path))
     rec = mrclam_recording(data, tick=window, start=start, end=end if end > 0 else None)
     n, k_max = rec.n_robots, rec.n_ticks
     b = rec.bearings

@@ -64,6 +64,7 @@ from teamloc.estimators.landmarks import (
     track_branches,
     two_landmark_solutions,
 )
+from teamloc.experiments._mrclam import DEFAULT_DATASET, load_dataset
 from teamloc.experiments.mrclam_orientation import (
     ODOMETRY_LAG,
     compensate,
@@ -72,10 +73,8 @@ from teamloc.experiments.mrclam_orientation import (
 from teamloc.experiments.registry import Experiment, Row, register
 from teamloc.experiments.reporting import write_csv
 from teamloc.sim.datasets import (
-    MrclamData,
     measurement_times,
     mrclam_recording,
-    read_mrclam,
 )
 from teamloc.sim.geometry import wrap_angle
 
@@ -89,13 +88,6 @@ __all__ = [
     "predicted_std",
 ]
 
-DEFAULT_DATASET = str(
-    Path(__file__).resolve().parents[1].parent
-    / "shared"
-    / "data"
-    / "mrclam"
-    / "MRCLAM_Dataset6.tar.xz"
-)
 NAME = "mrclam_landmarks"
 WINDOWS = [0.5, 1.0, 2.0]
 # Subtended-angle sigma [rad]: two compensated azimuths, each with a robust sigma of 0.0104 rad
@@ -108,11 +100,6 @@ TRACK_SIGMA = 0.3  # m, per-step misfit of the tracker (fix errors of decimetres
 # leave every gate and restart the tracker.
 TRACK_MAX_STD = 1.0
 MERGE_TOL = 0.01  # m, candidates of one robot closer than this are one
-
-
-@functools.lru_cache(maxsize=2)
-def _dataset(path: str) -> MrclamData:
-    return read_mrclam(path)
 
 
 @dataclass(frozen=True)
@@ -142,7 +129,7 @@ def instants(
     :class:`Instant`, and the Vicon positions (K, n, 2) at the centres (NaN where missing)."""
     if not window > 0:
         raise ValueError(f"window must be positive, got {window}")
-    data = _dataset(str(path))
+    data = load_dataset(str(path))
     rec = mrclam_recording(data, tick=window, start=start, end=end if end > 0 else None)
     n, K = rec.n_robots, rec.n_ticks
     lb, lr = rec.landmark_bearings, rec.landmark_ranges
@@ -340,7 +327,7 @@ def evaluate(
     end: float = 0.0,
 ) -> LandmarkRun:
     """Resection, team solve and the Shames triples at every instant (cached per arguments)."""
-    data = _dataset(str(path))
+    data = load_dataset(str(path))
     L = data.landmarks
     insts, truth = instants(path, window, lag, start, end)
     K, n = truth.shape[:2]
@@ -428,7 +415,7 @@ def track(path: str, window: float, run: LandmarkRun, lag: float = ODOMETRY_LAG)
     """:func:`track_branches` per robot over the instants where the team placed it with a
     predicted sigma of at most :data:`TRACK_MAX_STD`, with the odometry chord between them as
     the step length."""
-    data = _dataset(str(path))
+    data = load_dataset(str(path))
     K, n = run.truth.shape[:2]
     tracked, lowest, closest = (np.full((K, n, 2), np.nan) for _ in range(3))
     changed = np.zeros((K, n), bool)

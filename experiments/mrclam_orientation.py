@@ -73,10 +73,11 @@ from teamloc.estimators.orientation import (
     synchronize,
     wrap_angle,
 )
+from teamloc.experiments._mrclam import DEFAULT_DATASET, load_dataset
 from teamloc.experiments.adapters import MutualBearings, edge_rotations
 from teamloc.experiments.piovan_sim import ring_order
 from teamloc.experiments.registry import Experiment, Row, register
-from teamloc.sim.datasets import MrclamData, measurement_times, mrclam_recording, read_mrclam
+from teamloc.sim.datasets import MrclamData, measurement_times, mrclam_recording
 
 __all__ = [
     "DEFAULT_DATASET",
@@ -88,12 +89,6 @@ __all__ = [
     "odometry_latency",
 ]
 
-DEFAULT_DATASET = (
-    Path(__file__)
-    .resolve()
-    .parents[1]
-    .parent.joinpath("shared", "data", "mrclam", "MRCLAM_Dataset6.tar.xz")
-)
 WINDOW_RULE = 1.5  # p90 growth over the shortest window accepted for a longer one
 ODOMETRY_LAG = 0.2  # s, the logged velocities lead the motion (odometry_latency)
 BEARING_SIGMA_DEG = 0.4  # robot-to-robot bearing noise of MRCLAM (Leung et al. 2011)
@@ -101,12 +96,6 @@ MOTIONS = ("none", "odometry", "odometry_lag")
 METHODS = ("tree", "sync", "cd", "cd_min", "ring")
 CD_TOL = 1e-9
 CD_MAX_ITERS = 100_000
-
-
-@functools.lru_cache(maxsize=2)
-def _dataset(path: str) -> MrclamData:
-    """Read once per process (about 2 s): every trial of a sweep reuses it."""
-    return read_mrclam(path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -363,14 +352,14 @@ SERIES = ("tree", "sync", "cd", "cd_min", "ring", "sync_cyc", "tree_cyc")
 
 @functools.lru_cache(maxsize=2)
 def _latency(path: str) -> float:
-    return float(np.mean(odometry_latency(_dataset(path))))
+    return float(np.mean(odometry_latency(load_dataset(path))))
 
 
 def orientation_trial(
     seed: int,
     window: float,
     motion: str,
-    dataset: str = str(DEFAULT_DATASET),
+    dataset: str = DEFAULT_DATASET,
     odometry_lag: float = ODOMETRY_LAG,
     start: float = 0.0,
     end: float = math.inf,
@@ -380,7 +369,7 @@ def orientation_trial(
     each method's heading errors [deg], the fraction of windows where it could run, runtimes.
     Deterministic: ``seed`` is unused (real data)."""
     del seed
-    data = _dataset(str(dataset))
+    data = load_dataset(str(dataset))
     ws = mutual_windows(data, window, motion, odometry_lag, start, None if math.isinf(end) else end)
     n = data.n_robots
     truth = np.column_stack([data.truth_at(r, ws.t_ref)[:, 2] for r in range(n)])
@@ -625,7 +614,7 @@ register(
         report=_report,
         trials=1,
         fixed={
-            "dataset": str(DEFAULT_DATASET),
+            "dataset": DEFAULT_DATASET,
             "odometry_lag": ODOMETRY_LAG,
             "start": 0.0,
             "end": math.inf,

@@ -68,13 +68,13 @@ from teamloc.estimators.relpose import (
     relative_pose_from_ranges,
     relpose_crlb,
 )
+from teamloc.experiments._mrclam import DEFAULT_DATASET, load_dataset
 from teamloc.experiments.registry import Experiment, Row, register
 from teamloc.experiments.reporting import write_csv
 from teamloc.sim.datasets import (
     MrclamData,
     measurement_times,
     mrclam_recording,
-    read_mrclam,
 )
 from teamloc.sim.geometry import wrap_angle
 
@@ -87,13 +87,6 @@ __all__ = [
     "pair_windows",
 ]
 
-DEFAULT_DATASET = str(
-    Path(__file__).resolve().parents[1].parent
-    / "shared"
-    / "data"
-    / "mrclam"
-    / "MRCLAM_Dataset6.tar.xz"
-)
 NAME = "mrclam_relpose"
 WINDOWS = [30.0, 60.0, 90.0, 120.0]
 LAGS = [0.0, 0.2]
@@ -113,16 +106,10 @@ _LABELS = {
 
 
 @functools.lru_cache(maxsize=2)
-def _dataset(path: str) -> MrclamData:
-    """The parsed dataset, once per process (about 1 s)."""
-    return read_mrclam(path)
-
-
-@functools.lru_cache(maxsize=2)
 def _ranges(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Robot-to-robot ranges of the whole run: observer, target, range [m], exact time [s]
     (barcodes mapped and spurious ones dropped by the loader)."""
-    rec = mrclam_recording(_dataset(path))
+    rec = mrclam_recording(load_dataset(path))
     r = rec.ranges
     t = measurement_times(rec, "ranges")
     return r["i"].astype(int), r["j"].astype(int), r["range"].astype(float), t
@@ -210,7 +197,7 @@ def pair_windows(
     ``end`` (0: the dataset's end)."""
     if not (window > 0 and stride > 0 and min_ranges >= 3 and lag >= 0):
         raise ValueError("need window > 0, stride > 0, min_ranges >= 3 and lag >= 0")
-    data = _dataset(str(path))
+    data = load_dataset(str(path))
     obs, tgt, rng, t = _ranges(str(path))
     starts = _window_starts(data, window, stride, start, end)
     n = data.n_robots

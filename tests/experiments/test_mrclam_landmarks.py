@@ -27,7 +27,7 @@ def test_registered_with_the_shared_archive():
 def test_compensated_azimuths_agree_with_vicon():
     insts, truth = ml.instants(ml.DEFAULT_DATASET, 2.0, **SHORT)
     assert len(insts) == 60 and truth.shape == (60, 5, 2)
-    data = ml._dataset(ml.DEFAULT_DATASET)
+    data = ml.load_dataset(ml.DEFAULT_DATASET)
     err = []
     for inst in insts:
         for r, seen in enumerate(inst.azimuths):

@@ -1,6 +1,7 @@
 """Orientation localization on MRCLAM: motion compensation, per-window estimates, real data."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from teamloc.experiments.registry import get
 from teamloc.sim.geometry import wrap_angle
 
 needs_data = pytest.mark.skipif(
-    not mo.DEFAULT_DATASET.is_file(), reason=f"MRCLAM archive missing: {mo.DEFAULT_DATASET}"
+    not Path(mo.DEFAULT_DATASET).is_file(), reason=f"MRCLAM archive missing: {mo.DEFAULT_DATASET}"
 )
 
 
@@ -83,7 +84,7 @@ def test_window_methods_on_a_ring_and_a_pendant_pair():
 
 @pytest.fixture(scope="module")
 def data():
-    return mo._dataset(str(mo.DEFAULT_DATASET))
+    return mo.load_dataset(str(mo.DEFAULT_DATASET))
 
 
 @needs_data
