@@ -113,23 +113,32 @@ def bench_sensing(repeats: int) -> None:
     )
 
 
-def bench_rerun(duration: float, repeats: int = 3) -> None:
+def bench_rerun(duration: float, repeats: int = 5) -> None:
+    """Run, then log its recording, ``repeats`` times alternating; the overhead is the median
+    of the per-pair CPU-time ratios (rerun encodes on background threads: their CPU counts)."""
     from teamloc.sim.rerun_log import log_recording
 
     world = World(team_scenario(20, 4, duration, seed=2))
     world.step(5)  # the numba kernels load on first use: not part of a run's cost
-    recs = []
-
-    def run():
-        world.reset()
-        recs.append(world.run())
-
-    t_run = median_time(run, repeats)
+    ratios, runs, logs = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
-        t_log = median_time(lambda: log_recording(recs[-1], Path(tmp) / "run.rrd"), repeats)
+        world.reset()
+        log_recording(world.run(), Path(tmp) / "warm.rrd")  # rerun_log's kernels load
+        for k in range(repeats):
+            world.reset()
+            t0 = time.process_time()
+            rec = world.run()
+            t1 = time.process_time()
+            log_recording(rec, Path(tmp) / f"{k}.rrd")
+            runs.append(t1 - t0)
+            logs.append(time.process_time() - t1)
+            ratios.append(logs[-1] / runs[-1])
     print(
-        f"[rerun] {duration:g} s run, median of {repeats}: simulate {t_run:.3f} s, "
-        f"log .rrd {t_log:.3f} s, overhead {100 * t_log / t_run:.1f} % (target <= 10 %)"
+        f"[rerun] {duration:g} s run, {repeats} pairs: simulate median "
+        f"{statistics.median(runs):.3f} s, log .rrd median {statistics.median(logs):.3f} s "
+        "(CPU, all threads); overhead median "
+        f"{100 * statistics.median(ratios):.1f} % (pairs: "
+        f"{', '.join(f'{100 * r:.1f}' for r in ratios)}) (target <= 10 %)"
     )
 
 

@@ -33,9 +33,10 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from numba import njit
 
 from teamloc.sim.analysis import frames, odometry_errors, odometry_in_world
-from teamloc.sim.geometry import bearing_in_frame, wrap_angle, wxyz_to_xyzw
+from teamloc.sim.geometry import wrap_angle, wxyz_to_xyzw
 from teamloc.sim.recording import Recording
 
 APP_ID = "teamloc"
@@ -141,27 +142,58 @@ def _static_world(stream: rr.RecordingStream, rec: Recording) -> None:
         )
 
 
-def _edges(a: np.ndarray, b: np.ndarray) -> rr.ComponentColumnList:
-    """Graph edges a–b as two-point line strips. The Arrow array is built here in one go:
-    rerun's own conversion of a strips array walks the strips in Python."""
+def _edges(segments: np.ndarray) -> rr.ComponentColumnList:
+    """Graph edges, (E, 2, 3) end points, as two-point line strips. The Arrow array is built
+    here in one go: rerun's own conversion of a strips array walks the strips in Python."""
     dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
-    points = np.stack([a, b], axis=1).astype(np.float32).ravel()
-    inner = pa.FixedSizeListArray.from_arrays(pa.array(points), type=dtype.value_type)
-    offsets = pa.array(np.arange(0, 2 * len(a) + 1, 2, dtype=np.int32))
+    inner = pa.FixedSizeListArray.from_arrays(
+        pa.array(segments.astype(np.float32, copy=False).ravel()), type=dtype.value_type
+    )
+    offsets = pa.array(np.arange(0, 2 * len(segments) + 1, 2, dtype=np.int32))
     return rr.LineStrips3D.columns(strips=pa.ListArray.from_arrays(offsets, inner, type=dtype))
+
+
+@njit(cache=True)
+def _segments(points, a, b):
+    """(E, 2, 3) float32 end points ``points[a]``, ``points[b]`` of each edge."""
+    out = np.empty((a.shape[0], 2, 3), dtype=np.float32)
+    for k in range(a.shape[0]):
+        for c in range(3):
+            out[k, 0, c] = points[a[k], c]
+            out[k, 1, c] = points[b[k], c]
+    return out
+
+
+@njit(cache=True)
+def _measured_rays(rot, points, a, b, az, el):
+    """For rays from ``points[a]`` to ``points[b]`` measured by the frames ``rot[a]`` (flattened
+    body→world matrices, indexed like the observers' points): the world vector along the
+    *measured* direction (az, el) as long as the true ray (float32), and the true azimuth in
+    the observer's frame."""
+    n = a.shape[0]
+    vec = np.empty((n, 3), dtype=np.float32)
+    az_true = np.empty(n)
+    for k in range(n):
+        r = rot[a[k]]
+        dx = points[b[k], 0] - points[a[k], 0]
+        dy = points[b[k], 1] - points[a[k], 1]
+        dz = points[b[k], 2] - points[a[k], 2]
+        length = np.sqrt(dx * dx + dy * dy + dz * dz)
+        az_true[k] = np.arctan2(
+            r[1] * dx + r[4] * dy + r[7] * dz, r[0] * dx + r[3] * dy + r[6] * dz
+        )
+        ce = np.cos(el[k]) * length
+        lx, ly, lz = ce * np.cos(az[k]), ce * np.sin(az[k]), np.sin(el[k]) * length
+        vec[k, 0] = r[0] * lx + r[1] * ly + r[2] * lz
+        vec[k, 1] = r[3] * lx + r[4] * ly + r[5] * lz
+        vec[k, 2] = r[6] * lx + r[7] * ly + r[8] * lz
+    return vec, az_true
 
 
 def _style(stream: rr.RecordingStream, path: str, color, radius: float) -> None:
     """One static colour and radius for every strip an entity ever has (rerun broadcasts a
     single value to all instances)."""
     stream.log(path, rr.LineStrips3D.from_fields(colors=[color], radii=[radius]), static=True)
-
-
-def _measured_rays(rot, az, el, true_vec) -> np.ndarray:
-    """World vectors along the measured directions (observer frames ``rot``), as long as the
-    true ones."""
-    local = np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-    return np.einsum("kij,kj->ki", rot, local) * np.linalg.norm(true_vec, axis=1)[:, None]
 
 
 def _send_per_tick(stream, path, ticks_of_rows, n_ticks, time_cols, make) -> None:
@@ -266,21 +298,24 @@ def log_recording(
             )
 
     rot_all, eyes = frames(rec)
+    # Rows index flattened (tick, robot) frames; landmarks follow the eyes in ``points``.
+    n_rob = rec.n_robots
+    rot = np.ascontiguousarray(rot_all.reshape(-1, 9))
+    points = np.concatenate([eyes.reshape(-1, 3), rec.landmarks.reshape(-1, 3)])
+    n_eye_rows = len(points) - rec.n_landmarks
     if len(rec.bearings):
         b = rec.bearings
-        tk, i, j = b["tick"], b["observer"], b["target"]
-        origin, target = eyes[tk, i], eyes[tk, j]
+        tk = b["tick"]
+        src = tk.astype(np.int64) * n_rob + b["observer"]
+        dst = tk.astype(np.int64) * n_rob + b["target"]
+        seg = _segments(points, src, dst)
         _send_per_tick(
-            stream,
-            "world/sensing/bearing_graph",
-            tk,
-            rec.n_ticks,
-            times,
-            lambda: _edges(origin, target),
+            stream, "world/sensing/bearing_graph", tk, rec.n_ticks, times, lambda: _edges(seg)
         )
         _style(stream, "world/sensing/bearing_graph", GRAPH_COLORS["bearing"], 0.002)
-        rot = rot_all[tk, i]
-        az_true, _ = bearing_in_frame(rot, target - origin)
+        vec, az_true = _measured_rays(
+            rot, points, src, dst, b["azimuth"].astype(float), b["elevation"].astype(float)
+        )
         err = np.rad2deg(np.abs(wrap_angle(b["azimuth"] - az_true)))
         counts = np.bincount(tk, minlength=rec.n_ticks)
         mean_err = np.bincount(tk, weights=err, minlength=rec.n_ticks) / np.maximum(counts, 1)
@@ -293,39 +328,33 @@ def log_recording(
             ],
             columns=rr.Scalars.columns(scalars=mean_err[has]),
         )
-        keep = tk % rays_every == 0
-        vec = _measured_rays(
-            rot[keep], b["azimuth"][keep], b["elevation"][keep], (target - origin)[keep]
-        )
+        keep = slice(None) if rays_every == 1 else tk % rays_every == 0
         _send_per_tick(
             stream,
             "world/sensing/bearing_rays",
             tk[keep],
             rec.n_ticks,
             times,
-            lambda: rr.Arrows3D.columns(origins=origin[keep], vectors=vec),
+            lambda: rr.Arrows3D.columns(origins=seg[keep, 0], vectors=vec[keep]),
         )
     if len(rec.ranges):
         g = rec.ranges
-        tk, i, j = g["tick"], g["i"], g["j"]
+        tk = g["tick"]
+        seg = _segments(
+            points, tk.astype(np.int64) * n_rob + g["i"], tk.astype(np.int64) * n_rob + g["j"]
+        )
         _send_per_tick(
-            stream,
-            "world/sensing/range_graph",
-            tk,
-            rec.n_ticks,
-            times,
-            lambda: _edges(eyes[tk, i], eyes[tk, j]),
+            stream, "world/sensing/range_graph", tk, rec.n_ticks, times, lambda: _edges(seg)
         )
         _style(stream, "world/sensing/range_graph", GRAPH_COLORS["range"], 0.002)
     if len(rec.landmark_bearings):
-        lb = rec.landmark_bearings
-        keep = lb["tick"] % rays_every == 0
-        tk, i, lm = lb["tick"][keep], lb["observer"][keep], lb["landmark"][keep]
-        vec = _measured_rays(
-            rot_all[tk, i],
-            lb["azimuth"][keep],
-            lb["elevation"][keep],
-            rec.landmarks[lm] - eyes[tk, i],
+        lb = rec.landmark_bearings[rec.landmark_bearings["tick"] % rays_every == 0]
+        tk = lb["tick"]
+        src = tk.astype(np.int64) * n_rob + lb["observer"]
+        dst = n_eye_rows + lb["landmark"].astype(np.int64)
+        seg = _segments(points, src, dst)
+        vec, _ = _measured_rays(
+            rot, points, src, dst, lb["azimuth"].astype(float), lb["elevation"].astype(float)
         )
         _send_per_tick(
             stream,
@@ -333,7 +362,7 @@ def log_recording(
             tk,
             rec.n_ticks,
             times,
-            lambda: rr.Arrows3D.columns(origins=eyes[tk, i], vectors=vec),
+            lambda: rr.Arrows3D.columns(origins=seg[:, 0], vectors=vec),
         )
 
     for entity, (ticks, positions) in (extras or {}).items():
