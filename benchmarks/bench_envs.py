@@ -6,7 +6,12 @@ Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async v
 median of many short repeats, the single env and the vector env alternating (bursts of foreign
 load then spoil a few windows, not the median); the ratio is the median of the per-repeat
 ratios. Also printed: where a single env step's time goes (physics,
-sensing, the rest of the World, the env), timed on the same world.
+sensing, the rest of the World, the env), timed on the same world; and the ceiling of the async
+ratio on this machine, from two stand-in envs with the same spaces that replay one recorded step:
+one returning at once (the vector env's own cost per step, ``o``: pipes, pickling, shared memory,
+waking the workers), one busy-waiting a real step's time ``s`` first (what any env of this cost
+gets from ``AsyncVectorEnv``). Without contention for the cores the best ratio is
+``2 s / (s + o)``.
 
     .venv/bin/python benchmarks/bench_envs.py [--steps 100] [--repeats 15]
 """
@@ -16,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from functools import partial
 
 import gymnasium as gym
 import mujoco
@@ -29,6 +35,51 @@ ASYNC_ID = "teamloc.envs:teamloc/TeamLocalization-v0"  # importable in fresh wor
 
 def make_async() -> gym.Env:
     return gym.make(ASYNC_ID)
+
+
+def make_pinned(cpu: int) -> gym.Env:
+    """A worker's env on its own core: with 2 cores for 3 processes, unpinned workers and the
+    main process keep displacing each other."""
+    os.sched_setaffinity(0, {cpu})
+    return gym.make(ASYNC_ID)
+
+
+class Replay(gym.Env):
+    """The team env's spaces, one recorded observation and info; ``step`` optionally
+    busy-waits ``busy`` seconds (the cost of a real step without its work)."""
+
+    def __init__(self, busy: float = 0.0) -> None:
+        env = gym.make(ENV_ID)
+        self.observation_space, self.action_space = env.observation_space, env.action_space
+        self._obs, self._info = env.reset(seed=0)
+        self._obs, _, _, _, self._step_info = env.step(env.action_space.sample())
+        self.busy = busy
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self._obs, self._info
+
+    def step(self, action):
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < self.busy:
+            pass
+        return self._obs, 0.0, False, False, self._step_info
+
+
+def replay_vector_step(busy: float, acts: list, repeats: int) -> float:
+    """Median wall seconds per step of a 2-worker ``AsyncVectorEnv`` of :class:`Replay`."""
+    venv = gym.vector.AsyncVectorEnv([partial(Replay, busy)] * 2, context="spawn")
+    venv.reset(seed=0)
+    for a in acts[:20]:
+        venv.step(a)
+    per_step = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for a in acts:
+            venv.step(a)
+        per_step.append((time.perf_counter() - t0) / len(acts))
+    venv.close()
+    return float(np.median(per_step))
 
 
 def actions(space: gym.Space, n: int, seed: int = 0) -> list:
@@ -132,6 +183,14 @@ def main() -> None:
         vector_sps.append(v)
         ratios.append(v / s)
     venv.close()
+    cpus = sorted(all_cpus)[:2]
+    pinned = gym.vector.AsyncVectorEnv([partial(make_pinned, c) for c in cpus], context="spawn")
+    run_vector(pinned, vacts[:20])
+    pinned_sps = float(np.median([run_vector(pinned, vacts) for _ in range(5)]))
+    pinned.close()
+    s_step = 1.0 / float(np.median(single_sps))
+    o_null = replay_vector_step(0.0, vacts, 5)
+    busy_step = replay_vector_step(s_step, vacts, 5)
     os.sched_setaffinity(0, one_cpu)
     parts = breakdown(400)
     os.sched_setaffinity(0, all_cpus)
@@ -155,6 +214,16 @@ def main() -> None:
     print(
         f"async / single: median {r_med:.2f}x (repeats: {', '.join(f'{x:.2f}' for x in ratios)}); "
         f"target >= 1.6x: {'met' if r_med >= 1.6 else 'NOT met'}"
+    )
+    print(
+        f"AsyncVectorEnv, 2 workers pinned to cores {cpus}: median {pinned_sps:.0f} env steps/s"
+        f" ({pinned_sps / s_med:.2f}x the single env)"
+    )
+    print(
+        f"async ceiling here: the vector env's own cost o = {1e3 * o_null:.2f} ms per step "
+        f"(replay env), single step s = {1e3 * s_step:.2f} ms: best 2s/(s+o) = "
+        f"{2 * s_step / (s_step + o_null):.2f}x; a replay env busy for s gets "
+        f"{2 * s_step / busy_step:.2f}x"
     )
     env_us = parts["env step"]
     rest = parts["World.step"] - parts["physics"] - parts["sensing"]
