@@ -94,6 +94,32 @@ def bench_full_run(duration: float, repeats: int, physics_dt: float) -> None:
     )
     print(f"  ratio full / bare (C loop):     {tf / tb:.3f}   (target <= 1.3)")
     print(f"  ratio full / bare (Py loop):    {tf / tl:.3f}")
+    t_rays, n_calls = ray_time(world)
+    print(
+        f"  of which mj_multiRay alone:     {t_rays:.3f} s in {n_calls} calls (one per observer "
+        f"and tick) = {t_rays / tb:.2f}x bare: with no Python at all the ratio would be "
+        f"{1 + t_rays / tb:.2f}"
+    )
+
+
+def ray_time(world: World) -> tuple[float, int]:
+    """CPU seconds spent inside ``mj_multiRay`` during one run of ``world``, and its calls."""
+    real = mujoco.mj_multiRay
+    spent = [0.0, 0]
+
+    def timed(*args):
+        t0 = time.process_time()
+        real(*args)
+        spent[0] += time.process_time() - t0
+        spent[1] += 1
+
+    mujoco.mj_multiRay = timed
+    try:
+        world.reset()
+        world.run()
+    finally:
+        mujoco.mj_multiRay = real
+    return spent[0], spent[1]
 
 
 def bench_sensing(repeats: int) -> None:
