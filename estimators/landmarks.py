@@ -1381,16 +1381,21 @@ class TrackResult:
 
     Attributes
     ----------
-    estimate : (T, n, 2) the positions of the retained branch at every step (the history of the
-        lowest-cost hypothesis alive at the end; NaN where none was alive).
-    branch_index : (T,) index into ``solution_sets[t]`` of that branch (-1 where lost).
-    n_branches : (T,) hypotheses alive after each step (1 = unique branch).
+    estimate : (T, n, 2) the positions of the retained branch at every step: in each segment
+        between losses, the history of the lowest-cost hypothesis alive at the segment's end;
+        NaN at steps with an empty solution set.
+    branch_index : (T,) index into ``solution_sets[t]`` of that branch (-1 at empty steps).
+    n_branches : (T,) hypotheses alive after each step (1 = unique branch; at an empty step,
+        the hypotheses coasting through it).
     merges : steps where distinct hypotheses reached the same solution or the solution had
         multiplicity >= 2 (a double solution: afterwards the branches must be re-split, the
         paper's footnote 1).
     recovered : steps where the number of hypotheses dropped to 1 from more.
-    lost : steps where no hypothesis could be continued (all re-initialised from the set).
-    cost : (T,) accumulated normalised motion misfit (chi-square) of the retained branch.
+    lost : steps where candidates existed but none was inside any hypothesis's gate: the
+        segment so far is kept and tracking restarts from that step's set.
+    gaps : steps with an empty solution set, coasted through.
+    cost : (T,) accumulated normalised motion misfit (chi-square) of the retained branch
+        within its segment.
     """
 
     estimate: np.ndarray
@@ -1399,6 +1404,7 @@ class TrackResult:
     merges: list[int]
     recovered: list[int]
     lost: list[int]
+    gaps: list[int]
     cost: np.ndarray
 
 
@@ -1423,16 +1429,19 @@ def track_branches(
     ----------
     solution_sets : T arrays (k_t, n, 2) of candidate formations (e.g. ``.solutions`` of
         :func:`two_landmark_solutions` at each instant; k_t may be 0).
-    sigma : standard deviation (m, per agent and coordinate) of the motion prediction: the
-        odometry error per step, or the typical motion per step when only continuity is used.
+    sigma : standard deviation (m, per agent and coordinate) of the motion prediction over one
+        step: the odometry error per step, or the typical motion per step when only continuity
+        is used. Across ``g`` steps it grows as a random walk, ``sigma * sqrt(g)``.
     multiplicities : T arrays (k_t,) (``.multiplicity``); entries >= 2 are reported as merges.
     initial : optional (n, 2) known formation at step 0 (e.g. from a last GPS fix): only the
         nearest candidate starts a hypothesis. Otherwise every candidate does.
     displacements : optional (T-1, n, 2) world-frame displacements predicted by odometry
-        (prediction = previous + displacement).
+        from step t to t+1 (prediction = previous + the displacements since).
     step_lengths : optional (T-1, n) heading-free distances travelled per step (wheel odometry):
-        the misfit is ``|p_t - p_{t-1}| - length``. Without either, the prediction is the
-        previous position (continuity only).
+        the misfit is ``|p_t - p_s| - (sum of the lengths from s to t)``, ``s`` the last step
+        with candidates (across an empty step the path's length stands in for its chord: exact
+        for straight motion). Without either, the prediction is the previous position
+        (continuity only).
     gate : chi-square gate per transition (default: 3 sigma per coordinate, ``9 * 2n``).
     prune : drop hypotheses whose accumulated chi-square exceeds the best by more than this.
 
@@ -1443,7 +1452,12 @@ def track_branches(
     (kept: the cheaper history), which is how a double solution shows up; after a merge the
     branches split again as the solution separates, and odometry (or nothing, in which case
     two tracks are followed, footnote 1) decides. The branch becomes unique when the others
-    leave the gate or fall ``prune`` behind.
+    leave the gate or fall ``prune`` behind. An empty set (no real configuration, or no
+    measurement at that instant) does not end the hypotheses: they coast to the next set with
+    the odometry accumulated and the prediction's variance grown. When candidates exist but
+    none is in any gate the track is lost: the best history so far is kept as a finished
+    segment and the tracker restarts from the set (beyond the paper, which only states the
+    principle).
     """
     sets = [np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:]) for s in solution_sets]
     T = len(sets)
@@ -1470,41 +1484,40 @@ def track_branches(
     if steps is not None and steps.shape != (T - 1, n):
         raise ValueError(f"step_lengths must have shape {(T - 1, n)}, got {steps.shape}")
     gate = 9.0 * 2 * n if gate is None else float(gate)
+    # Cumulative odometry: what it predicts between any two steps is one difference.
+    disp_sum = None if disp is None else np.concatenate([np.zeros((1, n, 2)), np.cumsum(disp, 0)])
+    step_sum = None if steps is None else np.concatenate([np.zeros((1, n)), np.cumsum(steps, 0)])
 
     def start(t: int, prior):
         k = len(sets[t])
-        if k == 0:
-            return []
         if prior is None:
             return [(0.0, [(t, j, 0.0)]) for j in range(k)]
         d2 = np.sum((sets[t] - prior) ** 2, axis=(1, 2))
         return [(0.0, [(t, int(np.argmin(d2)), 0.0)])]
 
     init = None if initial is None else _finite("initial", initial, (n, 2))
-    hyps = start(0, init)
-    merges, recovered, lost = [], [], []
+    t0 = next(t for t in range(T) if len(sets[t]))
+    hyps = start(t0, init)
+    merges, recovered, lost, gaps = [], [], [], [t for t in range(T) if len(sets[t]) == 0]
+    segments: list[list] = []  # finished histories, one per loss
     n_branches = np.zeros(T, int)
-    n_branches[0] = len(hyps)
-    if any(mults[0][h[-1][1]] >= 2 for _, h in hyps):
-        merges.append(0)
-    for t in range(1, T):
+    n_branches[t0] = len(hyps)
+    if any(mults[t0][h[-1][1]] >= 2 for _, h in hyps):
+        merges.append(t0)
+    last = t0  # the last step with candidates: every live hypothesis ends there
+    for t in range(t0 + 1, T):
         cand = sets[t]
         if len(cand) == 0:
-            if hyps:
-                lost.append(t)
-            hyps = []
-            continue
-        if not hyps:
-            hyps = start(t, None)
             n_branches[t] = len(hyps)
             continue
-        prev = np.array([sets[h[-1][0]][h[-1][1]] for _, h in hyps])  # (H, n, 2)
-        if steps is not None:
+        prev = np.array([sets[last][h[-1][1]] for _, h in hyps])  # (H, n, 2)
+        var = sigma**2 * (t - last)
+        if step_sum is not None:
             moved = np.linalg.norm(cand[None] - prev[:, None], axis=-1)  # (H, k, n)
-            chi = np.sum(((moved - steps[t - 1]) / sigma) ** 2, axis=-1)
+            chi = np.sum((moved - (step_sum[t] - step_sum[last])) ** 2, axis=-1) / var
         else:
-            pred = prev if disp is None else prev + disp[t - 1]
-            chi = np.sum((cand[None] - pred[:, None]) ** 2, axis=(-1, -2)) / sigma**2
+            pred = prev if disp_sum is None else prev + (disp_sum[t] - disp_sum[last])
+            chi = np.sum((cand[None] - pred[:, None]) ** 2, axis=(-1, -2)) / var
         best_for: dict[int, tuple[float, list]] = {}
         for hi, (c0, hist) in enumerate(hyps):
             for j in np.flatnonzero(chi[hi] <= gate):
@@ -1518,21 +1531,23 @@ def track_branches(
             merges.append(t)
         if not best_for:
             lost.append(t)
+            segments.append(min(hyps, key=lambda v: v[0])[1])
             hyps = start(t, None)
         else:
             cbest = min(c for c, _ in best_for.values())
             hyps = sorted(
                 [v for v in best_for.values() if v[0] <= cbest + prune], key=lambda v: v[0]
             )[:max_branches]
+        last = t
         n_branches[t] = len(hyps)
         if n_branches[t] == 1 and n_branches[t - 1] > 1:
             recovered.append(t)
     est = np.full((T, n, 2), np.nan)
     idx = np.full(T, -1)
     cost = np.full(T, np.nan)
-    if hyps:
-        for t, j, c in min(hyps, key=lambda v: v[0])[1]:
+    for hist in [*segments, min(hyps, key=lambda v: v[0])[1]]:
+        for t, j, c in hist:
             est[t] = sets[t][j]
             idx[t] = j
             cost[t] = c
-    return TrackResult(est, idx, n_branches, sorted(set(merges)), recovered, lost, cost)
+    return TrackResult(est, idx, n_branches, sorted(set(merges)), recovered, lost, gaps, cost)

@@ -435,9 +435,8 @@ def track(path: str, window: float, run: LandmarkRun, lag: float = ODOMETRY_LAG)
         lost += len(tr.lost)
         for q, k in enumerate(ks):
             c = run.candidates[(k, r)]
-            b = int(tr.branch_index[q])
-            # Instants before the tracker's last restart keep the lowest-cost candidate.
-            tracked[k, r] = c[b] if b >= 0 else c[0]
+            b = int(tr.branch_index[q])  # every instant has candidates: always a branch
+            tracked[k, r] = c[b]
             lowest[k, r] = c[0]
             changed[k, r] = b > 0
             if np.all(np.isfinite(run.truth[k, r])):

@@ -44,7 +44,7 @@ inter-robot bearings, ``relative_bearings``). Each sequence is tracked by
 instant, the chord of its dead-reckoned path), ``displacements`` (odometry displacements
 rotated into the world frame by each agent's true initial heading: a compass at the start,
 an upper bound). Instants where some agent misses a landmark are left out of the sequence
-(``track_branches`` restarts on an empty set) and the odometry spans the gap. Per option and
+and the odometry spans the gap. Per option and
 model: the fraction of instants with a unique hypothesis that is the solution closest to the
 truth (and with a unique wrong one; the rest are ambiguous), the retained branch's error,
 merges (double solutions or hypotheses meeting), recoveries (back to a unique branch), losses,
@@ -357,36 +357,6 @@ def track_sigma(noise_deg: float) -> float:
     about 0.02 m at 0.1 deg and 0.09 m at 1 deg, several times that near singular
     geometry), plus the 2 cm the team moves in 0.25 s (the continuity model's misfit)."""
     return 0.05 + 0.1 * noise_deg
-
-
-def _track_offline(sets, mults, sigma: float, steps=None, disp=None):
-    """:func:`track_branches` over the whole sequence, and the retained branch at every
-    instant: after a loss the tracker restarts and its final history covers only the
-    instants since; each earlier segment's branch is the history retained at its own end
-    (the tracker rerun on the prefix, which replays the same forward pass)."""
-    T = len(sets)
-    full = track_branches(
-        sets, sigma=sigma, multiplicities=mults, step_lengths=steps, displacements=disp
-    )
-    index = full.branch_index.copy()
-    end = T
-    while True:
-        gaps = np.flatnonzero(index[:end] < 0)
-        if len(gaps) == 0:
-            break
-        end = int(gaps[-1]) + 1  # the prefix whose last instant has no branch yet
-        part = track_branches(
-            sets[:end],
-            sigma=sigma,
-            multiplicities=mults[:end],
-            step_lengths=None if steps is None else steps[: end - 1],
-            displacements=None if disp is None else disp[: end - 1],
-        )
-        covered = part.branch_index >= 0
-        if not covered[-1]:
-            break  # defensive: an instant no hypothesis reached
-        index[:end] = np.where(index[:end] < 0, part.branch_index, index[:end])
-    return full, index
 
 
 def _tracking_trial(seed: int, noise_deg: float) -> Row:

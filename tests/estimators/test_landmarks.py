@@ -453,6 +453,59 @@ def test_tracking_recovers_a_unique_branch_from_odometry():
     assert np.abs(tr.estimate - truth).max() < 1e-9
 
 
+def _moving_sets(T=40):
+    start = np.array([[2.0, 2.5], [3.0, -1.5], [1.5, -0.5]])
+    vel = np.array([[0.01, 0.02], [-0.01, 0.015], [0.02, -0.01]])
+    truth = start + np.arange(T)[:, None, None] * vel
+    sets = []
+    for T_ in truth:
+        lam, _ = lm.subtended_angles(T_, L_PAPER)
+        sets.append(lm.two_landmark_solutions(lam, _dists(T_), L_PAPER).solutions)
+    return truth, sets
+
+
+def test_tracking_coasts_through_empty_sets_with_the_odometry_of_the_gap():
+    truth, sets = _moving_sets()
+    empty = [12, 13, 14, 15]
+    for t in empty:
+        sets[t] = np.zeros((0, 3, 2))
+    tr = lm.track_branches(sets, sigma=1e-3, displacements=np.diff(truth, axis=0))
+    assert tr.gaps == empty and tr.lost == []
+    assert np.all(np.isnan(tr.estimate[empty])) and np.all(tr.branch_index[empty] == -1)
+    have = np.setdiff1d(np.arange(len(truth)), empty)
+    assert np.abs(tr.estimate[have] - truth[have]).max() < 1e-9
+    assert tr.n_branches[-1] == 1 and np.all(tr.n_branches[empty] == tr.n_branches[11])
+
+
+def test_tracking_gate_grows_over_a_gap():
+    # Continuity only, 2.2 cm per step per coordinate at most: a one-step gate of 3 sigma with
+    # sigma = 1 cm passes each step, but a 4-step jump only with the random-walk growth.
+    truth, sets = _moving_sets()
+    gap = [20, 21, 22]
+    for t in gap:
+        sets[t] = np.zeros((0, 3, 2))
+    tr = lm.track_branches(sets, sigma=0.01, initial=truth[0], gate=9.0 * 6)
+    assert tr.lost == [] and tr.gaps == gap
+    have = np.setdiff1d(np.arange(len(truth)), gap)
+    assert np.abs(tr.estimate[have] - truth[have]).max() < 1e-9
+
+
+def test_tracking_keeps_the_segment_before_a_loss():
+    truth, sets = _moving_sets()
+    jump = np.array([0.5, 0.0])  # the team is carried 0.5 m at step 25: no gate holds
+    truth[25:] += jump
+    for t in range(25, len(truth)):
+        lam, _ = lm.subtended_angles(truth[t], L_PAPER)
+        sets[t] = lm.two_landmark_solutions(lam, _dists(truth[t]), L_PAPER).solutions
+    disp = np.diff(truth, axis=0)
+    disp[24] -= jump  # the odometry did not see the jump
+    tr = lm.track_branches(sets, sigma=1e-3, displacements=disp)
+    assert tr.lost == [25] and np.all(tr.branch_index >= 0)
+    # before the loss: the branch singled out by odometry up to step 24 (the truth)
+    assert np.abs(tr.estimate[:25] - truth[:25]).max() < 1e-9
+    assert np.abs(tr.estimate[-1] - truth[-1]).max() < 1e-9
+
+
 def test_tracking_bad_input():
     with pytest.raises(ValueError, match="sigma must be positive"):
         lm.track_branches([np.zeros((1, 3, 2))], sigma=0.0)
