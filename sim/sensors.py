@@ -102,8 +102,8 @@ class RayCaster:
     """Line of sight by ``mj_multiRay``, one call per observer.
 
     The rays of a tick come as a boolean (N, N + L) mask over observers × targets (robots, then
-    landmarks); ``np.nonzero`` of it lists them grouped by observer, so the only Python loop is
-    the one ``mj_multiRay`` call per observer that has rays.
+    landmarks), listed by :func:`_ray_list` grouped by observer, so the only Python loop is the
+    one ``mj_multiRay`` call per observer that has rays.
     """
 
     def __init__(self, model: mujoco.MjModel, team: TeamIndex) -> None:
@@ -126,27 +126,12 @@ class RayCaster:
         ``rel`` (N, N + L, 3) are the world vectors from each eye to each target point and
         ``dist`` their lengths. A ray is clear when its first hit is a geom of its target.
         """
-        obs, tgt = np.nonzero(mask)
-        visible = np.zeros(mask.shape, dtype=bool)
-        total = len(obs)
-        if total == 0:
-            return visible
-        reach = dist[obs, tgt]
-        # mj_multiRay reports distances in units of |vec|: unit directions give metres.
-        flat = (rel[obs, tgt] / reach[:, None]).ravel()
-        counts = np.count_nonzero(mask, axis=1)
-        rows = np.flatnonzero(counts)
-        starts = np.concatenate([[0], np.cumsum(counts)])
-        cutoff = np.maximum.reduceat(reach, starts[rows]) + 0.05
+        rows, starts, cutoff, tgt, flat = _ray_list(rel, dist, mask)
+        total = len(tgt)
         geomid, out = self._geomid[:total], self._dist[:total]
         model, body = self.model, self._body
-        for i, a, b, c in zip(
-            rows.tolist(),
-            starts[rows].tolist(),
-            starts[rows + 1].tolist(),
-            cutoff.tolist(),
-            strict=True,
-        ):
+        for k, i in enumerate(rows.tolist()):
+            a, b = int(starts[k]), int(starts[k + 1])
             mujoco.mj_multiRay(
                 model,
                 data,
@@ -159,10 +144,91 @@ class RayCaster:
                 out[a:b],
                 None,
                 b - a,
-                c,
+                float(cutoff[k]),
             )
-        visible[obs, tgt] = (geomid >= 0) & (self.team.geom_target[geomid] == tgt)
-        return visible
+        return _ray_hits(mask.shape, rows, starts, tgt, geomid, self.team.geom_target)
+
+
+@njit(cache=True)
+def _ray_list(rel, dist, mask):
+    """The masked rays grouped by observer: observers with rays, their offsets into the ray
+    list, their cutoffs (longest ray + 5 cm), the targets, and the unit directions (flat)."""
+    n, m = mask.shape
+    total = 0
+    for i in range(n):
+        for j in range(m):
+            total += mask[i, j]
+    rows = np.empty(n, np.int64)
+    starts = np.empty(n + 1, np.int64)
+    cutoff = np.empty(n)
+    tgt = np.empty(total, np.int64)
+    flat = np.empty(3 * total)
+    k = n_rows = 0
+    for i in range(n):
+        first, longest = k, 0.0
+        for j in range(m):
+            if mask[i, j]:
+                r = dist[i, j]
+                # mj_multiRay reports distances in units of |vec|: unit directions give metres.
+                flat[3 * k], flat[3 * k + 1], flat[3 * k + 2] = (
+                    rel[i, j, 0] / r,
+                    rel[i, j, 1] / r,
+                    rel[i, j, 2] / r,
+                )
+                tgt[k] = j
+                longest = max(longest, r)
+                k += 1
+        if k > first:
+            rows[n_rows], starts[n_rows], cutoff[n_rows] = i, first, longest + 0.05
+            n_rows += 1
+    starts[n_rows] = k
+    return rows[:n_rows], starts[: n_rows + 1], cutoff[:n_rows], tgt, flat
+
+
+@njit(cache=True)
+def _ray_hits(shape, rows, starts, tgt, geomid, geom_target):
+    """(N, N + L) bool: the rays whose first hit is a geom of their own target."""
+    seen = np.zeros(shape, np.bool_)
+    for k in range(rows.shape[0]):
+        for q in range(starts[k], starts[k + 1]):
+            g = geomid[q]
+            if g >= 0 and geom_target[g] == tgt[q]:
+                seen[rows[k], tgt[q]] = True
+    return seen
+
+
+@njit(cache=True)
+def _candidates(dist, az, n, b_max, b_half_fov, r_max, lm_max, lm_half_fov):
+    """Pairs within reach and field of view (a negative ``*_max`` disables that sensor):
+    bearings (N, N) off the diagonal, ranges (N, N) with i < j, landmark bearings (N, L)."""
+    m = dist.shape[1]
+    bear = np.zeros((n, n), np.bool_)
+    rng = np.zeros((n, n), np.bool_)
+    lm = np.zeros((n, m - n), np.bool_)
+    for i in range(n):
+        for j in range(n):
+            if j != i and dist[i, j] <= b_max and abs(az[i, j]) <= b_half_fov:
+                bear[i, j] = True
+            if j > i and dist[i, j] <= r_max:
+                rng[i, j] = True
+        for j in range(n, m):
+            if dist[i, j] <= lm_max and abs(az[i, j]) <= lm_half_fov:
+                lm[i, j - n] = True
+    return bear, rng, lm
+
+
+@njit(cache=True)
+def _ray_mask(bear, rng, lm, bearing_los, range_los):
+    """The rays to cast (N, N + L): one per unordered robot pair that a line-of-sight sensor
+    needs (from the lower index), and every landmark candidate."""
+    n, n_lm = lm.shape
+    mask = np.zeros((n, n + n_lm), np.bool_)
+    for i in range(n):
+        for j in range(i + 1, n):
+            mask[i, j] = (bearing_los and (bear[i, j] or bear[j, i])) or (range_los and rng[i, j])
+        for j in range(n_lm):
+            mask[i, n + j] = lm[i, j]
+    return mask
 
 
 class Sensors:
@@ -184,10 +250,21 @@ class Sensors:
         air = np.zeros(n, dtype=bool)
         air[team.air] = True
         self.measures_elevation = air[:, None] | air[None, :]
-        self.upper = np.triu(np.ones((n, n), dtype=bool), 1)
-        self.off_diagonal = ~np.eye(n, dtype=bool)
-        self.air_observer = air
+        self.air_landmark = np.repeat(air[:, None], n_lm, axis=1)
         self.n, self.n_lm = n, n_lm
+        # Reach and half field of view per sensor for _candidates (-1: sensor disabled).
+        b, r, lb = cfg.bearing, cfg.range, cfg.landmark_bearing
+
+        def half_fov(fov_deg: float) -> float:
+            return np.inf if fov_deg >= 360.0 else float(np.deg2rad(fov_deg) / 2)
+
+        self._reach = (
+            b.max_range if b.enabled else -1.0,
+            half_fov(b.fov_deg),
+            r.max_range if r.enabled else -1.0,
+            lb.max_range if lb.enabled else -1.0,
+            half_fov(lb.fov_deg),
+        )
 
     def geometry(self, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
         """Noise-free geometry of every (observer, target) pair, targets being the robots'
@@ -204,35 +281,21 @@ class Sensors:
 
     def measure(self, tick: int, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
         """(bearings, ranges, landmark_bearings) record arrays for the current state."""
-        cfg, n = self.cfg, self.n
+        n = self.n
         eye, rel, dist, az, el = self.geometry(data)
-        b, r, lb = cfg.bearing, cfg.range, cfg.landmark_bearing
-        d_rob, az_rob, el_rob = dist[:, :n], az[:, :n], el[:, :n]
-        d_lm, az_lm, el_lm = dist[:, n:], az[:, n:], el[:, n:]
-
-        bear = self.off_diagonal & (d_rob <= b.max_range) if b.enabled else None
-        if bear is not None and b.fov_deg < 360.0:
-            bear &= np.abs(az_rob) <= np.deg2rad(b.fov_deg) / 2
-        rng_ok = self.upper & (d_rob <= r.max_range) if r.enabled else None
-        lm = d_lm <= lb.max_range if lb.enabled else np.zeros(d_lm.shape, dtype=bool)
-        if lb.enabled and lb.fov_deg < 360.0:
-            lm &= np.abs(az_lm) <= np.deg2rad(lb.fov_deg) / 2
-
+        b, r, lb = self.cfg.bearing, self.cfg.range, self.cfg.landmark_bearing
+        bear, rng_ok, lm = _candidates(dist, az, n, *self._reach)
         # One ray per unordered robot pair (line of sight is symmetric), plus landmark rays.
-        need = np.zeros((n, n), dtype=bool)
-        if bear is not None and b.line_of_sight:
-            need |= self.upper & (bear | bear.T)
-        if rng_ok is not None and r.line_of_sight:
-            need |= rng_ok
-        seen = self.rays.cast(data, eye, rel, dist, np.concatenate([need, lm], axis=1))
+        need = _ray_mask(bear, rng_ok, lm, b.line_of_sight, r.line_of_sight)
+        seen = self.rays.cast(data, eye, rel, dist, need)
         vis = seen[:, :n] | seen[:, :n].T
 
         bearings = _bearing_rows(
             BEARING_DTYPE,
             tick,
-            None if bear is None else bear & vis if b.line_of_sight else bear,
-            az_rob,
-            el_rob,
+            np.nonzero(bear & vis if b.line_of_sight else bear) if b.enabled else None,
+            az,
+            el,
             self.measures_elevation,
             b.noise,
             b.dropout,
@@ -240,9 +303,8 @@ class Sensors:
             self.rng_bearing,
         )
         ranges = np.zeros(0, dtype=RANGE_DTYPE)
-        if rng_ok is not None:
-            ok = rng_ok & vis if r.line_of_sight else rng_ok
-            i, j = np.nonzero(ok)
+        if r.enabled:
+            i, j = np.nonzero(rng_ok & vis if r.line_of_sight else rng_ok)
             if r.dropout > 0:
                 keep = self.rng_range.random(len(i)) >= r.dropout
                 i, j = i[keep], j[keep]
@@ -250,15 +312,15 @@ class Sensors:
             ranges["tick"], ranges["i"], ranges["j"] = tick, i, j
             # A ranging radio never reports a negative distance.
             ranges["range"] = np.maximum(
-                d_rob[i, j] + r.bias + r.noise_std * self.rng_range.standard_normal(len(i)), 0.0
+                dist[i, j] + r.bias + r.noise_std * self.rng_range.standard_normal(len(i)), 0.0
             )
         lmb = _bearing_rows(
             LANDMARK_BEARING_DTYPE,
             tick,
-            (lm & seen[:, n:]) if lb.enabled else None,
-            az_lm,
-            el_lm,
-            np.broadcast_to(self.air_observer[:, None], lm.shape),
+            np.nonzero(lm & seen[:, n:]) if lb.enabled else None,
+            az[:, n:],
+            el[:, n:],
+            self.air_landmark,
             lb.noise,
             lb.dropout,
             0.0,
@@ -321,13 +383,13 @@ def _pair_geometry(eye, rot, landmarks, rel, dist, az, el):
             el[i, j] = np.arctan2(bz, np.hypot(bx, by))
 
 
-def _bearing_rows(dtype, tick, ok, az, el, measures_el, noise, dropout, outlier_rate, rng):
-    """Record rows (tick, observer, target-or-landmark, azimuth, elevation) of the pairs in
-    ``ok`` with noise, dropout and outliers drawn from ``rng``; elevation is reported only
-    where ``measures_el`` (planar e-puck pairs report 0)."""
-    if ok is None:
+def _bearing_rows(dtype, tick, pairs, az, el, measures_el, noise, dropout, outlier_rate, rng):
+    """Record rows (tick, observer, target-or-landmark, azimuth, elevation) of the index
+    ``pairs`` (i, j) into ``az``/``el`` with noise, dropout and outliers drawn from ``rng``;
+    elevation is reported only where ``measures_el`` (planar e-puck pairs report 0)."""
+    if pairs is None:
         return np.zeros(0, dtype=dtype)
-    i, j = np.nonzero(ok)
+    i, j = pairs
     if dropout > 0:
         keep = rng.random(len(i)) >= dropout
         i, j = i[keep], j[keep]
@@ -335,10 +397,11 @@ def _bearing_rows(dtype, tick, ok, az, el, measures_el, noise, dropout, outlier_
     names = dtype.names
     rows[names[0]], rows[names[1]], rows[names[2]] = tick, i, j
     azimuth = az[i, j]
-    elevation = np.where(measures_el[i, j], el[i, j], 0.0)
+    measured = measures_el[i, j]
+    elevation = np.where(measured, el[i, j], 0.0)
     if noise.kind != "none":
         azimuth = azimuth + noise.sample(rng, len(i))
-        elevation = np.where(measures_el[i, j], elevation + noise.sample(rng, len(i)), 0.0)
+        elevation = np.where(measured, elevation + noise.sample(rng, len(i)), 0.0)
     if outlier_rate > 0:
         out = rng.random(len(i)) < outlier_rate
         azimuth[out] = rng.uniform(-np.pi, np.pi, int(out.sum()))
