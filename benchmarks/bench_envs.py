@@ -66,9 +66,20 @@ class Replay(gym.Env):
         return self._obs, 0.0, False, False, self._step_info
 
 
-def replay_vector_step(busy: float, acts: list, repeats: int) -> float:
-    """Median wall seconds per step of a 2-worker ``AsyncVectorEnv`` of :class:`Replay`."""
-    venv = gym.vector.AsyncVectorEnv([partial(Replay, busy)] * 2, context="spawn")
+def pinned_replay(cpu: int, busy: float) -> gym.Env:
+    os.sched_setaffinity(0, {cpu})
+    return Replay(busy)
+
+
+def replay_vector_step(busy: float, acts: list, repeats: int, cpus=None) -> float:
+    """Median wall seconds per step of a 2-worker ``AsyncVectorEnv`` of :class:`Replay`
+    (workers pinned to ``cpus`` when given)."""
+    fns = (
+        [partial(Replay, busy)] * 2
+        if cpus is None
+        else [partial(pinned_replay, c, busy) for c in cpus]
+    )
+    venv = gym.vector.AsyncVectorEnv(fns, context="spawn")
     venv.reset(seed=0)
     for a in acts[:20]:
         venv.step(a)
@@ -191,6 +202,7 @@ def main() -> None:
     s_step = 1.0 / float(np.median(single_sps))
     o_null = replay_vector_step(0.0, vacts, 5)
     busy_step = replay_vector_step(s_step, vacts, 5)
+    busy_pinned = replay_vector_step(s_step, vacts, 5, cpus)
     os.sched_setaffinity(0, one_cpu)
     parts = breakdown(400)
     os.sched_setaffinity(0, all_cpus)
@@ -223,7 +235,7 @@ def main() -> None:
         f"async ceiling here: the vector env's own cost o = {1e3 * o_null:.2f} ms per step "
         f"(replay env), single step s = {1e3 * s_step:.2f} ms: best 2s/(s+o) = "
         f"{2 * s_step / (s_step + o_null):.2f}x; a replay env busy for s gets "
-        f"{2 * s_step / busy_step:.2f}x"
+        f"{2 * s_step / busy_step:.2f}x ({2 * s_step / busy_pinned:.2f}x with pinned workers)"
     )
     env_us = parts["env step"]
     rest = parts["World.step"] - parts["physics"] - parts["sensing"]
