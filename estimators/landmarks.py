@@ -1431,7 +1431,9 @@ def track_branches(
         :func:`two_landmark_solutions` at each instant; k_t may be 0).
     sigma : standard deviation (m, per agent and coordinate) of the motion prediction over one
         step: the odometry error per step, or the typical motion per step when only continuity
-        is used. Across ``g`` steps it grows as a random walk, ``sigma * sqrt(g)``.
+        is used; a scalar, or an array broadcastable to (T-1, n) for each transition and agent
+        (e.g. the odometry error plus both fixes' predicted errors). Across several steps the
+        variances add (a random walk: ``sigma * sqrt(g)`` over ``g`` equal steps).
     multiplicities : T arrays (k_t,) (``.multiplicity``); entries >= 2 are reported as merges.
     initial : optional (n, 2) known formation at step 0 (e.g. from a last GPS fix): only the
         nearest candidate starts a hypothesis. Otherwise every candidate does.
@@ -1468,8 +1470,14 @@ def track_branches(
         raise ValueError("every solution set is empty")
     if any(s.size and s.shape[1:] != (n, 2) for s in sets):
         raise ValueError("every solution set must have shape (k, n, 2) with the same n")
-    if not sigma > 0:
+    sig = _finite("sigma", sigma)
+    if not np.all(sig > 0):
         raise ValueError(f"sigma must be positive, got {sigma}")
+    try:
+        sig = np.broadcast_to(sig, (max(T - 1, 0), n))
+    except ValueError:
+        msg = f"sigma must be a scalar or broadcast to {(T - 1, n)}, got {sig.shape}"
+        raise ValueError(msg) from None
     mults = (
         [np.ones(len(s), int) for s in sets]
         if multiplicities is None
@@ -1484,7 +1492,8 @@ def track_branches(
     if steps is not None and steps.shape != (T - 1, n):
         raise ValueError(f"step_lengths must have shape {(T - 1, n)}, got {steps.shape}")
     gate = 9.0 * 2 * n if gate is None else float(gate)
-    # Cumulative odometry: what it predicts between any two steps is one difference.
+    # Cumulative odometry and variance: what they give between any two steps is one difference.
+    var_sum = np.concatenate([np.zeros((1, n)), np.cumsum(sig**2, axis=0)])
     disp_sum = None if disp is None else np.concatenate([np.zeros((1, n, 2)), np.cumsum(disp, 0)])
     step_sum = None if steps is None else np.concatenate([np.zeros((1, n)), np.cumsum(steps, 0)])
 
@@ -1511,13 +1520,13 @@ def track_branches(
             n_branches[t] = len(hyps)
             continue
         prev = np.array([sets[last][h[-1][1]] for _, h in hyps])  # (H, n, 2)
-        var = sigma**2 * (t - last)
+        var = var_sum[t] - var_sum[last]  # (n,)
         if step_sum is not None:
             moved = np.linalg.norm(cand[None] - prev[:, None], axis=-1)  # (H, k, n)
-            chi = np.sum((moved - (step_sum[t] - step_sum[last])) ** 2, axis=-1) / var
+            chi = np.sum((moved - (step_sum[t] - step_sum[last])) ** 2 / var, axis=-1)
         else:
             pred = prev if disp_sum is None else prev + (disp_sum[t] - disp_sum[last])
-            chi = np.sum((cand[None] - pred[:, None]) ** 2, axis=(-1, -2)) / var
+            chi = np.sum((cand[None] - pred[:, None]) ** 2 / var[:, None], axis=(-1, -2))
         best_for: dict[int, tuple[float, list]] = {}
         for hi, (c0, hist) in enumerate(hyps):
             for j in np.flatnonzero(chi[hi] <= gate):

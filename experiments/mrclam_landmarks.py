@@ -40,7 +40,9 @@ errors of metres follow. ``confident`` keeps estimates with a predicted sigma of
 Temporal disambiguation: per robot, the candidate positions of each team solution (every
 distinct minimum) with a predicted sigma of at most 1 m are followed with
 :func:`~teamloc.estimators.landmarks.track_branches`, the misfit being the robot's odometry
-chord between consecutive instants where it was placed (heading-free odometry; sigma 0.3 m).
+chord between consecutive instants where it was placed (heading-free odometry), its sigma per
+step 5 cm of odometry and both fixes' predicted sigmas in quadrature (one fixed 0.3 m instead
+lost the track 59 times at 1 s windows, 28 times so; p90 at 2 s windows 1.37 m, 1.27 m so).
 Reported: the tracked branch's error beside the lowest-cost candidate's and the closest
 candidate's, how often tracking changed the choice, merges, recoveries and losses.
 
@@ -95,7 +97,9 @@ WINDOWS = [0.5, 1.0, 2.0]
 SIGMA_ANGLE = 0.015
 SIGMA_RANGE = 0.09  # m
 CONFIDENT = 0.3  # m, predicted sigma of a "confident" fix
-TRACK_SIGMA = 0.3  # m, per-step misfit of the tracker (fix errors of decimetres)
+# m: the tracker's misfit per step is this odometry-chord error plus both fixes' predicted
+# errors, in quadrature
+TRACK_ODOMETRY_SIGMA = 0.05
 # Fixes fed to the tracker: predicted sigma at most this [m]; the worse ones (metres off) would
 # leave every gate and restart the tracker.
 TRACK_MAX_STD = 1.0
@@ -429,7 +433,13 @@ def track(path: str, window: float, run: LandmarkRun, lag: float = ODOMETRY_LAG)
         sets = [run.candidates[(k, r)][:, None, :] for k in ks]
         xy = data.dead_reckoning(r, run.times[ks] - lag, 0.0)[:, :2]
         steps = np.linalg.norm(np.diff(xy, axis=0), axis=1)[:, None]
-        tr = track_branches(sets, sigma=TRACK_SIGMA, step_lengths=steps if len(ks) > 1 else None)
+        std = run.team_std[ks, r]
+        sigma = np.sqrt(TRACK_ODOMETRY_SIGMA**2 + std[:-1] ** 2 + std[1:] ** 2)[:, None]
+        tr = track_branches(
+            sets,
+            sigma=sigma if len(ks) > 1 else 1.0,
+            step_lengths=steps if len(ks) > 1 else None,
+        )
         merges += len(tr.merges)
         recovered += len(tr.recovered)
         lost += len(tr.lost)
@@ -570,7 +580,8 @@ def mrclam_landmarks_report(rows: list[Row], out_dir: Path) -> list[Path]:
         (
             "Cooperation and temporal disambiguation: team fixes with a predicted sigma <= "
             f"{TRACK_MAX_STD} m tracked per robot (track_branches, odometry step lengths, "
-            f"sigma {TRACK_SIGMA} m); errors of the tracked branch, of the lowest-cost candidate "
+            f"per-step sigma: {TRACK_ODOMETRY_SIGMA} m of odometry and both fixes' predicted "
+            "sigmas in quadrature); errors of the tracked branch, of the lowest-cost candidate "
             "(no tracking) and of the candidate closest to the truth (oracle), over those fixes."
         ),
         "",

@@ -506,8 +506,33 @@ def test_tracking_keeps_the_segment_before_a_loss():
     assert np.abs(tr.estimate[-1] - truth[-1]).max() < 1e-9
 
 
+def test_tracking_per_agent_sigma_keeps_a_noisy_agent_in_the_gate():
+    truth, sets = _moving_sets(30)
+    rng = np.random.default_rng(4)
+    noisy = [
+        s + np.array([0.0, 0.0, 1.0])[None, :, None] * rng.normal(0, 0.02, (len(s), 3, 2))
+        for s in sets
+    ]  # agent 2's fixes are 2 cm off, the others exact
+    disp = np.diff(truth, axis=0)
+    tight = lm.track_branches(noisy, sigma=1e-3, displacements=disp, initial=truth[0])
+    assert tight.lost  # one sigma for all: agent 2 leaves the gate
+    per_agent = np.array([1e-3, 1e-3, 0.03])
+    tr = lm.track_branches(noisy, sigma=per_agent, displacements=disp, initial=truth[0])
+    assert tr.lost == [] and tr.n_branches[-1] == 1
+    assert np.abs(tr.estimate[:, :2] - truth[:, :2]).max() < 1e-9
+    # a full (T-1, n) array of one value is the scalar
+    same = lm.track_branches(
+        noisy, sigma=np.full((29, 3), 0.03), displacements=disp, initial=truth[0]
+    )
+    ref = lm.track_branches(noisy, sigma=0.03, displacements=disp, initial=truth[0])
+    np.testing.assert_array_equal(same.branch_index, ref.branch_index)
+    np.testing.assert_allclose(same.cost, ref.cost, rtol=1e-12)
+
+
 def test_tracking_bad_input():
     with pytest.raises(ValueError, match="sigma must be positive"):
         lm.track_branches([np.zeros((1, 3, 2))], sigma=0.0)
+    with pytest.raises(ValueError, match="sigma must be a scalar or broadcast"):
+        lm.track_branches([np.zeros((1, 3, 2))] * 3, sigma=np.ones((3, 3)))
     with pytest.raises(ValueError, match="displacements must have shape"):
         lm.track_branches([np.zeros((1, 3, 2))] * 2, sigma=1.0, displacements=np.zeros((2, 3, 2)))
