@@ -28,6 +28,11 @@ Estimators (per window):
     :func:`~teamloc.estimators.relpose.relative_pose_from_ranges` with the maximum-likelihood
     cost, ``sigma = 0.09`` m (MRCLAM's robot-to-robot range noise; a scalar sigma does not move
     the minimum, it sets the chi-square scale of the ``ambiguous`` test).
+``ml_range_model``
+    The same with a per-range sigma from the measured range, ``sigma(d) = c0 + c1 d``
+    (:func:`range_noise_model`: calibrated against Vicon on the first half of the run, two
+    parameters; the second-half windows are out of sample). Beyond the paper, whose noise
+    model has one variance.
 ``paper``
     The same with the paper's cost (25) (squared-range residuals).
 ``linear``
@@ -94,10 +99,11 @@ CHOSEN = (120.0, 0.2)  # window [s] and lag [s] of the per-pair table and the CD
 STRIDE = 15.0  # s between window starts
 MIN_RANGES = 10
 SIGMA_RANGE = 0.09  # m, MRCLAM robot-to-robot range noise
-ESTIMATORS = ("ml", "paper", "linear", "dr_true", "dr_same")
+ESTIMATORS = ("ml", "ml_range_model", "paper", "linear", "dr_true", "dr_same")
 PLOT_MAX = (1e3, 180.0)  # plotted error ceilings: position [m], heading [deg]
 _LABELS = {
     "ml": "ML (ours)",
+    "ml_range_model": "ML, sigma(d) (ours)",
     "paper": "cost (25) (ours)",
     "linear": "linear",
     "dr_true": "DR, true prior",
@@ -113,6 +119,39 @@ def _ranges(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     r = rec.ranges
     t = measurement_times(rec, "ranges")
     return r["i"].astype(int), r["j"].astype(int), r["range"].astype(float), t
+
+
+@functools.lru_cache(maxsize=2)
+def range_noise_model(path: str, bin_width: float = 0.5, min_count: int = 30) -> tuple:
+    """``(c0, c1)`` of the range noise model ``sigma(d) = c0 + c1 d`` [m], calibrated against
+    Vicon on the first half of the run (range time stamps before their median): the robust
+    standard deviation (1.4826 MAD) of ``range - true distance`` in ``bin_width`` bins of the
+    true distance (bins with at least ``min_count`` ranges), fitted by least squares weighted
+    by the bin counts. Dataset 6: about 0.01 + 0.035 d, i.e. 5 cm at 1 m, 15 cm at 4 m."""
+    data = load_dataset(str(path))
+    obs, tgt, rng, t = _ranges(str(path))
+    true = np.full(len(rng), np.nan)
+    for a in np.unique(obs):
+        for b in np.unique(tgt):
+            sel = (obs == a) & (tgt == b)
+            if sel.any():
+                pa, pb = data.truth_at(int(a), t[sel]), data.truth_at(int(b), t[sel])
+                true[sel] = np.hypot(pa[:, 0] - pb[:, 0], pa[:, 1] - pb[:, 1])
+    first = np.isfinite(true) & (t < np.median(t))
+    err, dist = (rng - true)[first], true[first]
+    centres, spread, counts = [], [], []
+    for lo in np.arange(0.0, float(dist.max()), bin_width):
+        e = err[(dist >= lo) & (dist < lo + bin_width)]
+        if len(e) >= min_count:
+            centres.append(lo + bin_width / 2)
+            spread.append(1.4826 * float(np.median(np.abs(e - np.median(e)))))
+            counts.append(len(e))
+    if len(centres) < 2:
+        raise ValueError(f"{path}: too few robot-to-robot ranges with Vicon to calibrate")
+    w = np.sqrt(np.array(counts, float))
+    A = np.column_stack([np.ones(len(centres)), centres]) * w[:, None]
+    c0, c1 = np.linalg.lstsq(A, np.array(spread) * w, rcond=None)[0]
+    return float(c0), float(c1)
 
 
 def _compose(pose: np.ndarray, motion: np.ndarray) -> np.ndarray:
@@ -272,13 +311,18 @@ class WindowErrors:
     crlb_head: np.ndarray
 
 
-def _solve(w: PairWindow, method: str) -> tuple[np.ndarray, bool, float]:
-    """(p_x, p_y, phi), the ambiguity flag and the wall time of one estimator on a window."""
+def _solve(w: PairWindow, method: str, noise: tuple) -> tuple[np.ndarray, bool, float]:
+    """(p_x, p_y, phi), the ambiguity flag and the wall time of one estimator on a window;
+    ``noise`` is the :func:`range_noise_model`."""
     if method in ("dr_true", "dr_same"):
         return getattr(w, method), False, 0.0
     t0 = time.perf_counter()
     if method == "ml":
         r = relative_pose_from_ranges(w.a, w.b, w.d, sigma=SIGMA_RANGE)
+    elif method == "ml_range_model":
+        # The model of the measured range (the true one is unknown to the estimator).
+        sigma = np.maximum(noise[0] + noise[1] * w.d, 0.01)
+        r = relative_pose_from_ranges(w.a, w.b, w.d, sigma=sigma)
     elif method == "paper":
         r = relative_pose_from_ranges(w.a, w.b, w.d)
     else:
@@ -307,9 +351,10 @@ def evaluate(
     amb = {m: np.zeros(k, bool) for m in ESTIMATORS}
     rt = {m: np.zeros(k) for m in ESTIMATORS}
     crlb_pos, crlb_head = np.full(k, np.nan), np.full(k, np.nan)
+    noise = range_noise_model(path)
     for i, w in enumerate(windows):
         for m in ESTIMATORS:
-            est, amb[m][i], rt[m][i] = _solve(w, m)
+            est, amb[m][i], rt[m][i] = _solve(w, m, noise)
             if w.scored:
                 e = float(np.hypot(*(est[:2] - w.truth_p)))
                 pos[m][i] = e if math.isfinite(e) else math.inf
@@ -449,7 +494,7 @@ def mrclam_relpose_report(rows: list[Row], out_dir: Path) -> list[Path]:
                 f" | " + " | ".join(cells) + f" | {_fmt(_q(ev.crlb_pos[sel], 50))} |"
             )
         fig, axes = plt.subplots(1, 3, figsize=(16, 4.5))
-        for m, ls in zip(ESTIMATORS, ("-", "--", ":", "-.", "-."), strict=True):
+        for m, ls in zip(ESTIMATORS, ("-", "-", "--", ":", "-.", "-."), strict=True):
             for ax, err, scale in (
                 (axes[0], ev.pos[m], 1.0),
                 (axes[1], ev.head[m], 180 / np.pi),

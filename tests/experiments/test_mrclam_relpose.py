@@ -49,6 +49,16 @@ def test_ml_beats_the_linear_baseline_and_the_wrong_prior_on_dataset6():
     assert np.isfinite(ev.crlb_pos).sum() > 10
 
 
+def test_range_noise_grows_with_distance_and_its_model_helps_out_of_sample():
+    c0, c1 = mr.range_noise_model(mr.DEFAULT_DATASET)
+    # MRCLAM's camera ranges: a few cm at 1 m, about 15 cm at 4 m
+    assert 0.0 < c0 < 0.06 and 0.02 < c1 < 0.05
+    # windows after the calibration half (range time stamps' median: about 450 s)
+    ev = mr.evaluate(mr.DEFAULT_DATASET, 120.0, 0.2, 30.0, mr.MIN_RANGES, 450.0, 0.0)
+    p90 = {m: float(np.nanpercentile(ev.pos[m], 90)) for m in ("ml", "ml_range_model")}
+    assert p90["ml_range_model"] < p90["ml"]
+
+
 def test_trial_row_and_report(tmp_path):
     row = mr.mrclam_relpose_trial(0, 60.0, 0.2, **SHORT)
     assert all(isinstance(v, int | float) for v in row.values())
