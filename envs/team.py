@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from teamloc.envs import rewards
 from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound, range_bound
@@ -194,18 +195,23 @@ class TeamLocalizationEnv(WorldEnv):
     def _observation(self) -> dict[str, np.ndarray]:
         n, n_lm = self.n, self.n_landmarks
         bearings, ranges, landmarks = self.world.last_measurement
-        # One fresh buffer per dtype and shape (observations are never reused across steps).
-        angles = np.zeros((3, n, n), np.float32)  # azimuth, elevation, range
-        masks = np.zeros((2, n, n), np.int8)  # bearing, range
-        i, j = bearings["observer"], bearings["target"]
-        angles[0, i, j] = bearings["azimuth"]
-        angles[1, i, j] = bearings["elevation"]
-        masks[0, i, j] = 1
-        a, b = ranges["i"], ranges["j"]
-        # np.minimum/maximum: np.clip's Python-level dispatch costs more on these tiny arrays.
-        r = np.minimum(np.maximum(ranges["range"], 0.0), self._range_high)
-        angles[2, a, b] = angles[2, b, a] = r
-        masks[1, a, b] = masks[1, b, a] = 1
+        # Fresh buffers every step (observations are never reused across steps).
+        angles, masks, lang, lmask, self._edges = _sensor_arrays(
+            n,
+            n_lm,
+            bearings["observer"],
+            bearings["target"],
+            bearings["azimuth"],
+            bearings["elevation"],
+            ranges["i"],
+            ranges["j"],
+            ranges["range"],
+            self._range_high,
+            landmarks["observer"],
+            landmarks["landmark"],
+            landmarks["azimuth"],
+            landmarks["elevation"],
+        )
         obs = {
             "azimuth": angles[0],
             "elevation": angles[1],
@@ -214,12 +220,6 @@ class TeamLocalizationEnv(WorldEnv):
             "range_mask": masks[1],
         }
         if n_lm:
-            o, lm = landmarks["observer"], landmarks["landmark"]
-            lang = np.zeros((2, n, n_lm), np.float32)
-            lmask = np.zeros((n, n_lm), np.int8)
-            lang[0, o, lm] = landmarks["azimuth"]
-            lang[1, o, lm] = landmarks["elevation"]
-            lmask[o, lm] = 1
             obs.update(landmark_azimuth=lang[0], landmark_elevation=lang[1], landmark_mask=lmask)
         odo = np.zeros((n, 4), np.float32)
         if self._wheel_odo and len(self._ground):
@@ -227,7 +227,6 @@ class TeamLocalizationEnv(WorldEnv):
         if self._quad_odo and len(self._air):
             odo[self._air] = self.world.quad_odo.pose
         obs["odometry"] = np.minimum(np.maximum(odo, -self._odo_high), self._odo_high)
-        self._edges = rewards.mutual_edges(masks[0].astype(bool))
         return obs
 
     def _reward(self) -> float:
@@ -261,3 +260,39 @@ class TeamLocalizationEnv(WorldEnv):
             self._stats = {"cycles": len(edges) - self.n + components, "components": components}
         info.update(self._stats)
         return info
+
+
+@njit(cache=True)
+def _sensor_arrays(n, n_lm, b_i, b_j, b_az, b_el, r_i, r_j, r_val, r_high, l_o, l_k, l_az, l_el):
+    """One tick's measurement rows as the observation's dense arrays: (3, N, N) float32
+    azimuth, elevation, range (symmetric, clipped to [0, r_high]); (2, N, N) int8 bearing and
+    range masks; (2, N, L) landmark azimuth and elevation, (N, L) landmark mask; and the
+    mutual-bearing edges (m, 2) with i < j in row-major order (as
+    :func:`teamloc.envs.rewards.mutual_edges`)."""
+    angles = np.zeros((3, n, n), np.float32)
+    masks = np.zeros((2, n, n), np.int8)
+    lang = np.zeros((2, n, n_lm), np.float32)
+    lmask = np.zeros((n, n_lm), np.int8)
+    for k in range(b_i.shape[0]):
+        i, j = b_i[k], b_j[k]
+        angles[0, i, j], angles[1, i, j], masks[0, i, j] = b_az[k], b_el[k], 1
+    for k in range(r_i.shape[0]):
+        a, b = r_i[k], r_j[k]
+        r = min(max(r_val[k], 0.0), r_high)
+        angles[2, a, b] = angles[2, b, a] = r
+        masks[1, a, b] = masks[1, b, a] = 1
+    for k in range(l_o.shape[0]):
+        o, lm = l_o[k], l_k[k]
+        lang[0, o, lm], lang[1, o, lm], lmask[o, lm] = l_az[k], l_el[k], 1
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            m += masks[0, i, j] & masks[0, j, i]
+    edges = np.empty((m, 2), np.int64)
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if masks[0, i, j] and masks[0, j, i]:
+                edges[m, 0], edges[m, 1] = i, j
+                m += 1
+    return angles, masks, lang, lmask, edges
