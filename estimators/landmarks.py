@@ -51,6 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize
+from numba import njit
 
 __all__ = [
     "FormationResult",
@@ -1012,6 +1013,8 @@ class _Problem:
     edges: np.ndarray
     dist: np.ndarray
     sign_margin: float
+    # per agent: (x_j, y_j, x_l, y_l, angle) of its angles whose sign is reliable
+    side_checks: tuple
 
 
 def _parse_formation(
@@ -1063,44 +1066,91 @@ def _parse_formation(
     for k in range(len(val)):
         c = subtended_circle(abs(val[k]), L[pair[k]], 1 if val[k] > 0 else -1)
         centre[k], radius[k] = c.centre, c.radius
-    return _Problem(n, L, agent, pair, val, centre, radius, E, D, sign_margin)
+    checks: list[list] = [[] for _ in range(n)]
+    for a, (j, l_), v in zip(agent.tolist(), pair.tolist(), val.tolist(), strict=True):
+        if sign_margin < abs(v) < math.pi - sign_margin:
+            checks[a].append((*L[j].tolist(), *L[l_].tolist(), v))
+    side = tuple(tuple(c) for c in checks)
+    return _Problem(n, L, agent, pair, val, centre, radius, E, D, sign_margin, side)
 
 
 def _residuals(pr: _Problem, x: np.ndarray, cost: str, sa: float, sd: float):
     """Residual vector and Jacobian at the stacked positions x (2n,)."""
-    P = x.reshape(pr.n, 2)
-    k, e = len(pr.ang_value), len(pr.dist)
-    J = np.zeros((k + e, 2 * pr.n))
-    T = P[pr.ang_agent]
-    rows = np.arange(k)
-    cols = 2 * pr.ang_agent
-    if cost == "paper":
-        diff = T - pr.centre
-        r_ang = np.sum(diff**2, -1) - pr.radius**2
-        g = 2.0 * diff
-    else:
-        a = pr.L[pr.ang_pair[:, 0]] - T
-        b = pr.L[pr.ang_pair[:, 1]] - T
-        pred = np.arctan2(_cross(a, b), np.sum(a * b, -1))
-        r_ang = _wrap(pred - pr.ang_value) / sa
-        g = (_perp(a) / np.sum(a * a, -1)[:, None] - _perp(b) / np.sum(b * b, -1)[:, None]) / sa
-    J[rows, cols] = g[:, 0]
-    J[rows, cols + 1] = g[:, 1]
-    i, j = pr.edges[:, 0], pr.edges[:, 1]
-    diff = P[i] - P[j]
-    if cost == "paper":
-        r_d = np.sum(diff**2, -1) - pr.dist**2
-        g = 2.0 * diff
-    else:
-        nd = np.linalg.norm(diff, axis=-1)
-        r_d = (nd - pr.dist) / sd
-        g = diff / np.maximum(nd, 1e-300)[:, None] / sd
-    rows = k + np.arange(e)
-    J[rows, 2 * i] = g[:, 0]
-    J[rows, 2 * i + 1] = g[:, 1]
-    J[rows, 2 * j] = -g[:, 0]
-    J[rows, 2 * j + 1] = -g[:, 1]
-    return np.concatenate([r_ang, r_d]), J
+    return _residual_kernel(
+        np.ascontiguousarray(x, dtype=float),
+        pr.n,
+        pr.L,
+        pr.ang_agent,
+        pr.ang_pair,
+        pr.ang_value,
+        pr.centre,
+        pr.radius,
+        pr.edges,
+        pr.dist,
+        cost == "paper",
+        sa,
+        sd,
+    )
+
+
+@njit(cache=True)
+def _residual_kernel(x, n, L, agent, pair, value, centre, radius, edges, dist, paper, sa, sd):
+    """Residuals and Jacobian of (18) (``paper``: squared circle and squared distance misfits)
+    or of the ML cost (angle misfit / sa, distance misfit / sd), one measurement per row."""
+    k, e = value.shape[0], dist.shape[0]
+    r = np.empty(k + e)
+    J = np.zeros((k + e, 2 * n))
+    for q in range(k):
+        c = 2 * agent[q]
+        tx, ty = x[c], x[c + 1]
+        if paper:
+            dx, dy = tx - centre[q, 0], ty - centre[q, 1]
+            r[q] = dx * dx + dy * dy - radius[q] * radius[q]
+            J[q, c], J[q, c + 1] = 2.0 * dx, 2.0 * dy
+        else:
+            ax, ay = L[pair[q, 0], 0] - tx, L[pair[q, 0], 1] - ty
+            bx, by = L[pair[q, 1], 0] - tx, L[pair[q, 1], 1] - ty
+            pred = np.arctan2(ax * by - ay * bx, ax * bx + ay * by)
+            r[q] = ((pred - value[q] + np.pi) % (2.0 * np.pi) - np.pi) / sa
+            na, nb = ax * ax + ay * ay, bx * bx + by * by
+            # d(angle)/dT = perp(a) / |a|^2 - perp(b) / |b|^2, perp(v) = (-v_y, v_x)
+            J[q, c] = (-ay / na + by / nb) / sa
+            J[q, c + 1] = (ax / na - bx / nb) / sa
+    for q in range(e):
+        i, j = edges[q, 0], edges[q, 1]
+        dx, dy = x[2 * i] - x[2 * j], x[2 * i + 1] - x[2 * j + 1]
+        if paper:
+            r[k + q] = dx * dx + dy * dy - dist[q] * dist[q]
+            gx, gy = 2.0 * dx, 2.0 * dy
+        else:
+            nd = np.sqrt(dx * dx + dy * dy)
+            r[k + q] = (nd - dist[q]) / sd
+            gx, gy = dx / max(nd, 1e-300) / sd, dy / max(nd, 1e-300) / sd
+        J[k + q, 2 * i], J[k + q, 2 * i + 1] = gx, gy
+        J[k + q, 2 * j], J[k + q, 2 * j + 1] = -gx, -gy
+    return r, J
+
+
+class _CachedResiduals:
+    """``fun`` and ``jac`` for scipy's least squares from one evaluation per point (MINPACK
+    asks for both at every accepted point)."""
+
+    def __init__(self, pr: _Problem, cost: str, sa: float, sd: float) -> None:
+        self.args = (pr, cost, sa, sd)
+        self.x: np.ndarray | None = None
+
+    def _at(self, x: np.ndarray):
+        if self.x is None or not np.array_equal(x, self.x):
+            pr, cost, sa, sd = self.args
+            self.x = x.copy()
+            self.value = _residuals(pr, x, cost, sa, sd)
+        return self.value
+
+    def fun(self, x: np.ndarray) -> np.ndarray:
+        return self._at(x)[0]
+
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        return self._at(x)[1]
 
 
 def _circle_pairs(c1, r1, c2, r2):
@@ -1123,12 +1173,10 @@ def _circle_pairs(c1, r1, c2, r2):
 def _valid_for(pr: _Problem, agent: int, p: np.ndarray) -> bool:
     """Whether p is on the valid side of every landmark pair the agent measures (Remark 1);
     angles within ``pr.sign_margin`` of 0 or pi are skipped, since noise may flip their sign."""
-    sel = pr.ang_agent == agent
-    for (j, l_), v in zip(pr.ang_pair[sel], pr.ang_value[sel], strict=True):
-        if not pr.sign_margin < abs(v) < math.pi - pr.sign_margin:
-            continue
-        a, b = pr.L[j] - p, pr.L[l_] - p
-        if _cross(a, b) * v <= 0:
+    px, py = float(p[0]), float(p[1])
+    for jx, jy, lx, ly, v in pr.side_checks[agent]:
+        ax, ay, bx, by = jx - px, jy - py, lx - px, ly - py
+        if (ax * by - ay * bx) * v <= 0:
             return False
     return True
 
@@ -1164,8 +1212,10 @@ def _extend(pr: _Problem, placed: dict[int, np.ndarray], cap: int) -> list[dict]
         cands = [p for p in cands if _valid_for(pr, agent, p)]
         if not cands:
             continue
-        mis = [sum((np.hypot(*(p - c)) - r) ** 2 for c, r, _ in cs) for p in cands]
-        order = np.argsort(mis)
+        P, C = np.array(cands), np.array([c for c, _, _ in cs])
+        R = np.array([r for _, r, _ in cs])
+        off = np.hypot(P[:, None, 0] - C[None, :, 0], P[:, None, 1] - C[None, :, 1]) - R
+        order = np.argsort(np.sum(off**2, axis=1))
         picks = [order[0]]
         if len(cs) == 2:
             picks = list(order[:2])
@@ -1310,10 +1360,11 @@ def localize_formation(
     sols, costs, valid = [], [], []
     for f in full:
         x0 = np.concatenate([f[a] for a in range(n)])
+        res = _CachedResiduals(pr, cost, sigma_angle, sigma_distance)
         out = scipy.optimize.least_squares(
-            lambda x: _residuals(pr, x, cost, sigma_angle, sigma_distance)[0],
+            res.fun,
             x0,
-            jac=lambda x: _residuals(pr, x, cost, sigma_angle, sigma_distance)[1],
+            jac=res.jac,
             method="lm",
             xtol=1e-15,
             ftol=1e-15,
