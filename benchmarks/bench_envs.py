@@ -37,11 +37,11 @@ def make_async() -> gym.Env:
     return gym.make(ASYNC_ID)
 
 
-def make_pinned(cpu: int) -> gym.Env:
-    """A worker's env on its own core: with 2 cores for 3 processes, unpinned workers and the
-    main process keep displacing each other."""
+def pin_to_core(cpu: int, make) -> gym.Env:
+    """``make()`` in a worker pinned to its own core: with 2 cores for 3 processes, unpinned
+    workers and the main process keep displacing each other."""
     os.sched_setaffinity(0, {cpu})
-    return gym.make(ASYNC_ID)
+    return make()
 
 
 class Replay(gym.Env):
@@ -66,18 +66,13 @@ class Replay(gym.Env):
         return self._obs, 0.0, False, False, self._step_info
 
 
-def pinned_replay(cpu: int, busy: float) -> gym.Env:
-    os.sched_setaffinity(0, {cpu})
-    return Replay(busy)
-
-
 def replay_vector_step(busy: float, acts: list, repeats: int, cpus=None) -> float:
     """Median wall seconds per step of a 2-worker ``AsyncVectorEnv`` of :class:`Replay`
     (workers pinned to ``cpus`` when given)."""
     fns = (
         [partial(Replay, busy)] * 2
         if cpus is None
-        else [partial(pinned_replay, c, busy) for c in cpus]
+        else [partial(pin_to_core, c, partial(Replay, busy)) for c in cpus]
     )
     venv = gym.vector.AsyncVectorEnv(fns, context="spawn")
     venv.reset(seed=0)
@@ -195,7 +190,9 @@ def main() -> None:
         ratios.append(v / s)
     venv.close()
     cpus = sorted(all_cpus)[:2]
-    pinned = gym.vector.AsyncVectorEnv([partial(make_pinned, c) for c in cpus], context="spawn")
+    pinned = gym.vector.AsyncVectorEnv(
+        [partial(pin_to_core, c, make_async) for c in cpus], context="spawn"
+    )
     run_vector(pinned, vacts[:20])
     pinned_sps = float(np.median([run_vector(pinned, vacts) for _ in range(5)]))
     pinned.close()

@@ -1093,7 +1093,9 @@ def _residuals(pr: _Problem, x: np.ndarray, cost: str, sa: float, sd: float):
     )
 
 
-@njit(cache=True)
+# error_model="numpy": a seed on a landmark gives inf residuals, as the numpy version did,
+# for the least-squares solver to step away from; not a ZeroDivisionError.
+@njit(cache=True, error_model="numpy")
 def _residual_kernel(x, n, L, agent, pair, value, centre, radius, edges, dist, paper, sa, sd):
     """Residuals and Jacobian of (18) (``paper``: squared circle and squared distance misfits)
     or of the ML cost (angle misfit / sa, distance misfit / sd), one measurement per row."""

@@ -42,7 +42,7 @@ distinct minimum) with a predicted sigma of at most 1 m are followed with
 :func:`~teamloc.estimators.landmarks.track_branches`, the misfit being the robot's odometry
 chord between consecutive instants where it was placed (heading-free odometry), its sigma per
 step 5 cm of odometry and both fixes' predicted sigmas in quadrature (one fixed 0.3 m instead
-lost the track 59 times at 1 s windows, 28 times so; p90 at 2 s windows 1.37 m, 1.27 m so).
+lost the track 59 times at 1 s windows, 28 times so).
 Reported: the tracked branch's error beside the lowest-cost candidate's and the closest
 candidate's, how often tracking changed the choice, merges, recoveries and losses.
 
@@ -435,11 +435,7 @@ def track(path: str, window: float, run: LandmarkRun, lag: float = ODOMETRY_LAG)
         steps = np.linalg.norm(np.diff(xy, axis=0), axis=1)[:, None]
         std = run.team_std[ks, r]
         sigma = np.sqrt(TRACK_ODOMETRY_SIGMA**2 + std[:-1] ** 2 + std[1:] ** 2)[:, None]
-        tr = track_branches(
-            sets,
-            sigma=sigma if len(ks) > 1 else 1.0,
-            step_lengths=steps if len(ks) > 1 else None,
-        )
+        tr = track_branches(sets, sigma=sigma, step_lengths=steps)
         merges += len(tr.merges)
         recovered += len(tr.recovered)
         lost += len(tr.lost)

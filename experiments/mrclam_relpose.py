@@ -127,7 +127,7 @@ def range_noise_model(path: str, bin_width: float = 0.5, min_count: int = 30) ->
     Vicon on the first half of the run (range time stamps before their median): the robust
     standard deviation (1.4826 MAD) of ``range - true distance`` in ``bin_width`` bins of the
     true distance (bins with at least ``min_count`` ranges), fitted by least squares weighted
-    by the bin counts. Dataset 6: about 0.01 + 0.035 d, i.e. 5 cm at 1 m, 15 cm at 4 m."""
+    by the bin counts. Dataset 6: 0.018 + 0.033 d, i.e. 5 cm at 1 m, 15 cm at 4 m."""
     data = load_dataset(str(path))
     obs, tgt, rng, t = _ranges(str(path))
     true = np.full(len(rng), np.nan)

@@ -299,15 +299,16 @@ def log_recording(
 
     rot_all, eyes = frames(rec)
     # Rows index flattened (tick, robot) frames; landmarks follow the eyes in ``points``.
-    n_rob = rec.n_robots
     rot = np.ascontiguousarray(rot_all.reshape(-1, 9))
     points = np.concatenate([eyes.reshape(-1, 3), rec.landmarks.reshape(-1, 3)])
-    n_eye_rows = len(points) - rec.n_landmarks
+
+    def flat(tick: np.ndarray, robot: np.ndarray) -> np.ndarray:
+        return tick.astype(np.int64) * rec.n_robots + robot
+
     if len(rec.bearings):
         b = rec.bearings
         tk = b["tick"]
-        src = tk.astype(np.int64) * n_rob + b["observer"]
-        dst = tk.astype(np.int64) * n_rob + b["target"]
+        src, dst = flat(tk, b["observer"]), flat(tk, b["target"])
         seg = _segments(points, src, dst)
         _send_per_tick(
             stream, "world/sensing/bearing_graph", tk, rec.n_ticks, times, lambda: _edges(seg)
@@ -340,9 +341,7 @@ def log_recording(
     if len(rec.ranges):
         g = rec.ranges
         tk = g["tick"]
-        seg = _segments(
-            points, tk.astype(np.int64) * n_rob + g["i"], tk.astype(np.int64) * n_rob + g["j"]
-        )
+        seg = _segments(points, flat(tk, g["i"]), flat(tk, g["j"]))
         _send_per_tick(
             stream, "world/sensing/range_graph", tk, rec.n_ticks, times, lambda: _edges(seg)
         )
@@ -350,9 +349,8 @@ def log_recording(
     if len(rec.landmark_bearings):
         lb = rec.landmark_bearings[rec.landmark_bearings["tick"] % rays_every == 0]
         tk = lb["tick"]
-        src = tk.astype(np.int64) * n_rob + lb["observer"]
-        dst = n_eye_rows + lb["landmark"].astype(np.int64)
-        seg = _segments(points, src, dst)
+        src = flat(tk, lb["observer"])
+        dst = len(points) - rec.n_landmarks + lb["landmark"].astype(np.int64)
         vec, _ = _measured_rays(
             rot, points, src, dst, lb["azimuth"].astype(float), lb["elevation"].astype(float)
         )
@@ -362,7 +360,7 @@ def log_recording(
             tk,
             rec.n_ticks,
             times,
-            lambda: rr.Arrows3D.columns(origins=seg[:, 0], vectors=vec),
+            lambda: rr.Arrows3D.columns(origins=points[src], vectors=vec),
         )
 
     for entity, (ticks, positions) in (extras or {}).items():

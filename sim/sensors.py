@@ -149,7 +149,7 @@ class RayCaster:
         return _ray_hits(mask.shape, rows, starts, tgt, geomid, self.team.geom_target)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ray_list(rel, dist, mask):
     """The masked rays grouped by observer: observers with rays, their offsets into the ray
     list, their cutoffs (longest ray + 5 cm), the targets, and the unit directions (flat)."""
@@ -203,29 +203,31 @@ def _candidates(dist, az, n, b_max, b_half_fov, r_max, lm_max, lm_half_fov):
     bearings (N, N) off the diagonal, ranges (N, N) with i < j, landmark bearings (N, L)."""
     m = dist.shape[1]
     bear = np.zeros((n, n), np.bool_)
-    rng = np.zeros((n, n), np.bool_)
+    ranged = np.zeros((n, n), np.bool_)
     lm = np.zeros((n, m - n), np.bool_)
     for i in range(n):
         for j in range(n):
             if j != i and dist[i, j] <= b_max and abs(az[i, j]) <= b_half_fov:
                 bear[i, j] = True
             if j > i and dist[i, j] <= r_max:
-                rng[i, j] = True
+                ranged[i, j] = True
         for j in range(n, m):
             if dist[i, j] <= lm_max and abs(az[i, j]) <= lm_half_fov:
                 lm[i, j - n] = True
-    return bear, rng, lm
+    return bear, ranged, lm
 
 
 @njit(cache=True)
-def _ray_mask(bear, rng, lm, bearing_los, range_los):
+def _ray_mask(bear, ranged, lm, bearing_los, range_los):
     """The rays to cast (N, N + L): one per unordered robot pair that a line-of-sight sensor
     needs (from the lower index), and every landmark candidate."""
     n, n_lm = lm.shape
     mask = np.zeros((n, n + n_lm), np.bool_)
     for i in range(n):
         for j in range(i + 1, n):
-            mask[i, j] = (bearing_los and (bear[i, j] or bear[j, i])) or (range_los and rng[i, j])
+            mask[i, j] = (bearing_los and (bear[i, j] or bear[j, i])) or (
+                range_los and ranged[i, j]
+            )
         for j in range(n_lm):
             mask[i, n + j] = lm[i, j]
     return mask
