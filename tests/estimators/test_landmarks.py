@@ -536,3 +536,13 @@ def test_tracking_bad_input():
         lm.track_branches([np.zeros((1, 3, 2))] * 3, sigma=np.ones((3, 3)))
     with pytest.raises(ValueError, match="displacements must have shape"):
         lm.track_branches([np.zeros((1, 3, 2))] * 2, sigma=1.0, displacements=np.zeros((2, 3, 2)))
+
+
+def test_ml_residuals_at_a_landmark_are_infinite_not_an_exception():
+    # A seed may land on a landmark: the solver must see inf residuals (and step away).
+    pr = lm._parse_formation(L_PAPER, [[0, 0, 1, 0.5], [1, 0, 1, 0.6]], [[0, 1]], [1.0], None)
+    x = np.concatenate([L_PAPER[0], [3.0, 1.0]])
+    r, J = lm._residuals(pr, x, "ml", 0.01, 0.01)
+    assert not np.all(np.isfinite(r)) or not np.all(np.isfinite(J))
+    r, J = lm._residuals(pr, x + 0.1, "ml", 0.01, 0.01)
+    assert np.all(np.isfinite(r)) and np.all(np.isfinite(J))
