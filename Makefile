@@ -2,6 +2,13 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# Datasets the tests and benchmarks use are found by name through TEAMLOC_DATA; in a checkout
+# with the development data beside it, point there (the installed package never looks there).
+ifeq ($(origin TEAMLOC_DATA), undefined)
+ifneq ($(wildcard ../shared/data),)
+export TEAMLOC_DATA := $(abspath ../shared/data)
+endif
+endif
 
 .PHONY: demo test lint bench clean
 

@@ -13,21 +13,21 @@ import argparse
 import resource
 import time
 import tracemalloc
-from pathlib import Path
 
-from teamloc.sim.datasets import load_mrclam, mrclam_recording, read_mrclam
+from teamloc.sim.datasets import find_dataset, load_mrclam, mrclam_recording, read_mrclam
 
-DEFAULT = Path(__file__).resolve().parents[1] / ".." / "shared/data/mrclam/MRCLAM_Dataset6.tar.xz"
+DEFAULT = "MRCLAM_Dataset6"  # found through TEAMLOC_DATA (see teamloc.sim.datasets.find_dataset)
 TIME_TARGET_S = 10.0
 MEMORY_TARGET_B = 1e9
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("path", nargs="?", type=Path, default=DEFAULT.resolve())
+    parser.add_argument("path", nargs="?", default=DEFAULT, help="dataset path or name")
     parser.add_argument("--tick", type=float, default=0.2, help="tick window [s]")
     parser.add_argument("--repeat", type=int, default=3, help="untraced timing runs")
     args = parser.parse_args()
+    args.path = find_dataset(args.path)
 
     times = []
     for _ in range(args.repeat):

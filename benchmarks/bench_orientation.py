@@ -40,9 +40,9 @@ from teamloc.estimators.orientation import (  # noqa: E402
     cycle_distributed,
     orientation_crlb,
     synchronize,
-    wrap_angle,
 )
 from teamloc.experiments.registry import get, run_serial  # noqa: E402
+from teamloc.geometry import wrap_angle  # noqa: E402
 
 
 def rgg(rng: np.random.Generator, n: int, degree: float):

@@ -10,12 +10,9 @@ import pytest
 import scipy.optimize
 
 from teamloc.estimators import landmarks as lm
+from teamloc.geometry import rot2, wrap_angle
 
 L_PAPER = np.array([[0.0, 1.0], [0.0, -1.0]])
-
-
-def _rot(a: float) -> np.ndarray:
-    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
 
 
 def _dists(T: np.ndarray) -> np.ndarray:
@@ -247,13 +244,13 @@ def test_triangle_on_circles_general_anchors():
         shape = rng.normal(size=(3, 2))
         anchors = rng.normal(size=(3, 2)) * 2
         theta, q = rng.uniform(-math.pi, math.pi), rng.normal(size=2)
-        T = q + shape @ _rot(theta).T
+        T = q + shape @ rot2(theta).T
         sol = lm.triangle_on_circles(anchors, np.linalg.norm(T - anchors, axis=1), shape)
         assert len(sol.points) <= 6 and sol.degree <= 6
         err = np.abs(sol.points - T).max(axis=(1, 2))
         i = int(np.argmin(err))
         assert err[i] < 1e-8
-        assert abs(lm._wrap(sol.poses[i, 2] - theta)) < 1e-8
+        assert abs(wrap_angle(sol.poses[i, 2] - theta)) < 1e-8
         assert np.allclose(sol.poses[i, :2], q, atol=1e-8)
 
 

@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from teamloc.estimators import graphs as g
 from teamloc.estimators import orientation as o
+from teamloc.geometry import wrap_angle
 
 TWO_PI = 2 * np.pi
 
@@ -349,7 +350,7 @@ def test_wrap_around_near_pi():
     sn = o.synchronize(n, e, yn)
     assert sn.certified and np.max(rel_err(sn.theta, th)) < 0.05
     edge = np.array([np.pi, -np.pi, -np.pi - 1e-15, np.pi - 1e-15, -1e-17, 3 * np.pi, -5 * np.pi])
-    wrapped = o.wrap_angle(edge)
+    wrapped = wrap_angle(edge)
     assert np.all((wrapped >= -np.pi) & (wrapped < np.pi))
     assert np.allclose(np.exp(1j * wrapped), np.exp(1j * edge))
 

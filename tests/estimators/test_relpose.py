@@ -9,6 +9,7 @@ import pytest
 import scipy.optimize
 
 from teamloc.estimators import relpose as rp
+from teamloc.geometry import wrap_angle
 
 
 def _R(phi: float) -> np.ndarray:
@@ -43,7 +44,7 @@ def test_exact_for_n_at_least_4_without_noise(use_sigma):
         # (a tiny sigma: with n = 4 another pose may fit the ranges to a millimetre, which the
         # ML ambiguity test rightly reports at sigma = 1 mm)
         r = rp.relative_pose_from_ranges(a, b, d, sigma=1e-6 if use_sigma else None)
-        assert np.abs(r.p - p).max() < 1e-8 and abs(rp._wrap(r.phi - phi)) < 1e-8
+        assert np.abs(r.p - p).max() < 1e-8 and abs(wrap_angle(r.phi - phi)) < 1e-8
         assert not r.ambiguous and r.cost < 1e-12 and r.range_rms < 1e-8
         assert r.objective == ("ml" if use_sigma else "paper")
 
@@ -57,7 +58,7 @@ def test_minimal_case_n3_truth_among_all_solutions():
         k = len(r.solutions)
         counts.add(k)
         assert 1 <= k <= 6 and r.ambiguous == (k > 1)
-        err = np.abs(r.solutions[:, :2] - p).max(1) + np.abs(rp._wrap(r.solutions[:, 2] - phi))
+        err = np.abs(r.solutions[:, :2] - p).max(1) + np.abs(wrap_angle(r.solutions[:, 2] - phi))
         assert err.min() < 1e-8
         for q in r.solutions:
             assert rp.relpose_cost(a, b, d, q[:2], q[2]) < 1e-14
@@ -157,7 +158,7 @@ def test_linear_baseline_exact_without_noise():
         a, b, d, p, phi = _instance(rng, n)
         r = rp.linear_relative_pose(a, b, d)
         assert r.objective == "linear" and not r.ambiguous
-        assert np.abs(r.p - p).max() < 1e-7 and abs(rp._wrap(r.phi - phi)) < 1e-7
+        assert np.abs(r.p - p).max() < 1e-7 and abs(wrap_angle(r.phi - phi)) < 1e-7
     with pytest.raises(ValueError, match="at least 6"):
         rp.linear_relative_pose(a[:5], b[:5], d[:5])
 

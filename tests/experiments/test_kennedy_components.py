@@ -60,8 +60,6 @@ def test_trial_report_and_rrd(tmp_path):
         assert entity in stats.stdout
 
 
-def test_scenario_names_and_paths():
-    assert kc.scenario_path("pillars") == kc.SCENARIOS / "pillars.toml"
-    assert kc.scenario_path(str(kc.SCENARIOS / "walls.toml")).name == "walls.toml"
-    with pytest.raises(ValueError, match="no file"):
-        kc.scenario_path("no_such_scenario")
+def test_unknown_scenario_is_a_one_line_error():
+    with pytest.raises(ValueError, match="no_such_scenario"):
+        kc._scenario_file("no_such_scenario")

@@ -1,15 +1,14 @@
 """Kennedy bearing localization on MRCLAM dataset 6 (skipped without the shared archive)."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from teamloc.experiments import mrclam_bearing as mb
 from teamloc.experiments.registry import get
+from teamloc.sim.datasets import has_dataset
 
 pytestmark = pytest.mark.skipif(
-    not Path(mb.DEFAULT_DATASET).is_file(), reason="MRCLAM dataset 6 archive not available"
+    not has_dataset(mb.DEFAULT_DATASET), reason="MRCLAM dataset 6 archive not available"
 )
 SHORT = {"start": 0.0, "end": 60.0}  # the first minute: both estimators run in some windows
 
@@ -17,13 +16,7 @@ SHORT = {"start": 0.0, "end": 60.0}  # the first minute: both estimators run in 
 def test_registered_with_the_shared_archive():
     exp = get("mrclam_bearing")
     assert exp.grid == {"method": mb.METHODS, "window": mb.WINDOWS}
-    assert Path(exp.fixed["dataset"]).resolve() == (
-        Path(mb.__file__).resolve().parents[2]
-        / "shared"
-        / "data"
-        / "mrclam"
-        / "MRCLAM_Dataset6.tar.xz"
-    )
+    assert exp.fixed["dataset"] == "MRCLAM_Dataset6"
 
 
 @pytest.mark.parametrize("method", mb.METHODS)

@@ -1,17 +1,17 @@
 """Landmark-based localization on MRCLAM dataset 6 (skipped without the shared archive)."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from teamloc.experiments import mrclam_landmarks as ml
 from teamloc.experiments.registry import get
-from teamloc.sim.geometry import wrap_angle
+from teamloc.geometry import wrap_angle
+from teamloc.sim.datasets import has_dataset
 
 pytestmark = pytest.mark.skipif(
-    not Path(ml.DEFAULT_DATASET).is_file(), reason="MRCLAM dataset 6 archive not available"
+    not has_dataset(ml.DEFAULT_DATASET), reason="MRCLAM dataset 6 archive not available"
 )
 SHORT = {"start": 0.0, "end": 120.0}  # two minutes in 2 s windows: a few seconds
 
@@ -19,9 +19,7 @@ SHORT = {"start": 0.0, "end": 120.0}  # two minutes in 2 s windows: a few second
 def test_registered_with_the_shared_archive():
     exp = get(ml.NAME)
     assert exp.grid == {"window": ml.WINDOWS}
-    assert Path(exp.fixed["dataset"]).resolve() == (
-        Path(ml.__file__).resolve().parents[2] / "shared/data/mrclam/MRCLAM_Dataset6.tar.xz"
-    )
+    assert exp.fixed["dataset"] == "MRCLAM_Dataset6"
 
 
 def test_compensated_azimuths_agree_with_vicon():

@@ -1,18 +1,18 @@
 """Orientation localization on MRCLAM: motion compensation, per-window estimates, real data."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from teamloc.adapters import MutualBearings
 from teamloc.experiments import mrclam_orientation as mo
-from teamloc.experiments.adapters import MutualBearings
 from teamloc.experiments.registry import get
-from teamloc.sim.geometry import wrap_angle
+from teamloc.geometry import wrap_angle
+from teamloc.sim.datasets import has_dataset
 
 needs_data = pytest.mark.skipif(
-    not Path(mo.DEFAULT_DATASET).is_file(), reason=f"MRCLAM archive missing: {mo.DEFAULT_DATASET}"
+    not has_dataset(mo.DEFAULT_DATASET), reason=f"MRCLAM archive missing: {mo.DEFAULT_DATASET}"
 )
 
 

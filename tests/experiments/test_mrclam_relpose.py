@@ -1,16 +1,16 @@
 """Relative pose from ranges + odometry on MRCLAM dataset 6 (skipped without the archive)."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from teamloc.experiments import mrclam_relpose as mr
 from teamloc.experiments.registry import get
+from teamloc.sim.datasets import has_dataset
 
 pytestmark = pytest.mark.skipif(
-    not Path(mr.DEFAULT_DATASET).is_file(), reason="MRCLAM dataset 6 archive not available"
+    not has_dataset(mr.DEFAULT_DATASET), reason="MRCLAM dataset 6 archive not available"
 )
 # The first 300 s, windows 30 s apart: a few dozen pair windows, a few seconds.
 SHORT = {"stride": 30.0, "min_ranges": mr.MIN_RANGES, "start": 0.0, "end": 300.0}
@@ -19,9 +19,7 @@ SHORT = {"stride": 30.0, "min_ranges": mr.MIN_RANGES, "start": 0.0, "end": 300.0
 def test_registered_with_the_shared_archive():
     exp = get(mr.NAME)
     assert exp.grid == {"window": mr.WINDOWS, "lag": mr.LAGS}
-    assert Path(exp.fixed["dataset"]).resolve() == (
-        Path(mr.__file__).resolve().parents[2] / "shared/data/mrclam/MRCLAM_Dataset6.tar.xz"
-    )
+    assert exp.fixed["dataset"] == "MRCLAM_Dataset6"
 
 
 def test_windows_are_consistent_with_vicon():

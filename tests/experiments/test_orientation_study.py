@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from teamloc.estimators.orientation import wrap_angle
 from teamloc.experiments import orientation_study as os_
 from teamloc.experiments.registry import get, run_serial, trial_seed
+from teamloc.geometry import wrap_angle
 
 
 @pytest.fixture(scope="module")

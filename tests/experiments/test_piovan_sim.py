@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from teamloc.adapters import mutual_bearings
 from teamloc.estimators.graphs import disk_graph
 from teamloc.experiments import piovan_sim as ps
-from teamloc.experiments.adapters import mutual_bearings
 from teamloc.experiments.registry import get, trial_seed
-from teamloc.sim.geometry import quat_to_matrix
+from teamloc.geometry import quat_to_matrix
 from teamloc.sim.world import World
 
 EXACT = 1e-20  # rad^2: noise-free static e-pucks are level, so headings agree to round-off

@@ -15,7 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from teamloc.geometry import wrap_angle
 from teamloc.sim.datasets import (
+    find_dataset,
+    has_dataset,
     integrate_odometry,
     interpolate_pose,
     load_mrclam,
@@ -23,10 +26,10 @@ from teamloc.sim.datasets import (
     mrclam_recording,
     read_mrclam,
 )
-from teamloc.sim.geometry import wrap_angle
 from teamloc.sim.recording import Recording
 
-ARCHIVE = Path(__file__).resolve().parents[2] / ".." / "shared/data/mrclam/MRCLAM_Dataset6.tar.xz"
+# The real archive, found through TEAMLOC_DATA (the Makefile points it at ../shared/data).
+ARCHIVE = find_dataset("MRCLAM_Dataset6") if has_dataset("MRCLAM_Dataset6") else Path("-")
 HEADER = (
     "# synthetic MRCLAM-format test data\n# written by tests/sim/test_datasets.py\n# {}\n# {}\n"
 )
@@ -478,7 +481,7 @@ def test_cli_info_and_rerun_log_of_a_dataset(synthetic: Path, tmp_path: Path, ca
     import subprocess
     import sys
 
-    from teamloc.sim.cli import main
+    from teamloc.cli import main
 
     archive = make_archive(synthetic, tmp_path / "MRCLAM_Dataset9.tar.gz", "w:gz")
     assert main(["info", str(archive)]) == 0

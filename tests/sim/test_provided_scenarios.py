@@ -5,11 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from teamloc.sim.cli import DEMO_SCENARIO
+from teamloc.cli import DEMO_SCENARIO
 from teamloc.sim.scenario import load_scenario
 from teamloc.sim.world import World
 
-SCENARIOS = sorted((Path(__file__).parents[2] / "scenarios").glob("*.toml"))
+SCENARIOS = sorted((Path(__file__).parents[2] / "teamloc" / "scenarios").glob("*.toml"))
 
 
 def tilt_deg(truth: np.ndarray) -> np.ndarray:

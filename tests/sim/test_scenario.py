@@ -148,3 +148,16 @@ def test_invalid_toml(tmp_path):
     p.write_text("seed = = 3")
     with pytest.raises(ScenarioError, match="not valid TOML"):
         load_scenario(p)
+
+
+def test_shipped_scenarios_by_name():
+    from teamloc.sim.scenario import scenario_names, scenario_path
+
+    names = scenario_names()
+    assert {"open", "walls", "pillars", "ring", "two_landmarks", "mixed_team"} <= set(names)
+    path = scenario_path("pillars")
+    assert path.name == "pillars.toml" and path.is_file()
+    assert scenario_path("pillars.toml") == path
+    assert load_scenario("pillars").to_dict() == load_scenario(path).to_dict()
+    with pytest.raises(FileNotFoundError, match="shipped scenarios: .*pillars"):
+        scenario_path("no_such_scenario")

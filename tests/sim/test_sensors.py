@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from teamloc.geometry import wrap_angle
 from teamloc.sim.analysis import true_bearings, true_landmark_bearings, true_ranges
-from teamloc.sim.geometry import wrap_angle
 from teamloc.sim.world import World
 
 NOISE_FREE = {

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from teamloc.geometry import wrap_angle
 from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION
 from teamloc.sim.analysis import odometry_errors
-from teamloc.sim.geometry import wrap_angle
 from teamloc.sim.world import World
 
 

@@ -1,0 +1,94 @@
+"""Rewards of the environments, as plain functions of sensing graphs and estimates.
+
+Localizability (from the measurements alone): the *mutual-bearing graph* has an edge ``{i, j}``
+when ``i`` measured ``j``'s bearing and ``j`` measured ``i``'s at the same tick — the pairs that
+give a relative orientation (Piovan 2010, eq. 3.2).
+
+* :func:`independent_cycles`: its cycle rank ``m - n + c`` (edges, nodes, connected
+  components, isolated nodes counted). Every independent cycle is one redundant relative
+  rotation for the orientation estimate (Piovan, Theorem 20-21).
+* :func:`largest_rigid_component`: the node count of its largest generically bearing-rigid
+  component (Kennedy et al.: the ``(d, d + 1)`` pebble game with ``d - 1`` copies per edge),
+  the largest sub-team whose shape the bearings fix up to translation and scale.
+
+Estimation error (needs ground truth): :func:`orientation_error` runs the certified
+synchroniser on one tick's mutual bearings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from teamloc.estimators.orientation import relative_rotations, synchronize
+from teamloc.estimators.rigidity import pebble_game_components
+from teamloc.geometry import wrap_angle
+
+# RMS error of an uninformed heading guess (uniform on the circle): pi / sqrt(3) rad. Robots
+# whose orientation cannot be estimated relative to robot 0 count with this error.
+UNINFORMED_HEADING_RMS = float(np.pi / np.sqrt(3.0))
+
+
+def mutual_edges(mask: np.ndarray) -> np.ndarray:
+    """(m, 2) pairs ``i < j`` where ``mask[i, j]`` and ``mask[j, i]`` (mask: (N, N) bool)."""
+    m = np.asarray(mask, dtype=bool)
+    i, j = np.nonzero(m & m.T)
+    upper = i < j
+    return np.column_stack([i[upper], j[upper]])
+
+
+def connected_component_count(n: int, edges: np.ndarray) -> int:
+    """Connected components of a graph on ``n`` nodes (isolated nodes count)."""
+    # Union-find in plain Python: for the few dozen edges of a team it is ~10x faster than
+    # building a sparse matrix for scipy.sparse.csgraph.
+    parent = list(range(n))
+    count = n
+    for a, b in np.asarray(edges).tolist():
+        while parent[a] != a:
+            a = parent[a]
+        while parent[b] != b:
+            b = parent[b]
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+            count -= 1
+    return count
+
+
+def independent_cycles(n: int, edges: np.ndarray) -> int:
+    """Cycle rank ``m - n + c`` of the graph (0 for a forest)."""
+    return len(edges) - n + connected_component_count(n, edges)
+
+
+def largest_rigid_component(n: int, edges: np.ndarray, dim: int = 2) -> int:
+    """Nodes in the largest generically bearing-rigid component in ``R^dim`` (1 without
+    edges: a single robot is trivially rigid)."""
+    if len(edges) == 0:
+        return 1
+    comps = pebble_game_components(
+        n, np.asarray(edges, dtype=np.int64), k=dim, l=dim + 1, multiplicity=dim - 1
+    )
+    return max(len(c) for c in comps.components)
+
+
+def orientation_error(
+    n: int,
+    edges: np.ndarray,
+    az_ij: np.ndarray,
+    az_ji: np.ndarray,
+    true_yaw: np.ndarray,
+) -> tuple[float, np.ndarray]:
+    """RMS heading error [rad] of :func:`teamloc.estimators.orientation.synchronize` on the
+    mutual bearings ``edges`` (m, 2) with azimuths ``az_ij`` (i's bearing of j) and ``az_ji``.
+
+    The estimate is relative to robot 0 and compared with ``true_yaw - true_yaw[0]``; robots
+    outside robot 0's component of the graph count with :data:`UNINFORMED_HEADING_RMS`.
+    Returns the RMS over the N robots and the (N,) per-robot absolute errors.
+    """
+    err = np.full(n, UNINFORMED_HEADING_RMS)
+    err[0] = 0.0
+    if len(edges):
+        y = relative_rotations(edges, az_ij, az_ji)
+        res = synchronize(n, edges, y)
+        truth = wrap_angle(true_yaw - true_yaw[0])
+        ok = res.localizable
+        err[ok] = np.abs(wrap_angle(res.theta[ok] - truth[ok]))
+    return float(np.sqrt(np.mean(err**2))), err

@@ -1,0 +1,302 @@
+"""``teamloc/TeamLocalization-v0``: one agent drives the whole team to keep it localizable.
+
+The agent commands every robot at the control rate and observes what the robots' own sensors
+report at the end of each step: bearings and ranges between robots, landmark bearings and
+odometry. Nothing in the observation comes from the simulator's true state; the truth is in
+``info["true_poses"]``.
+
+Default scenario (:data:`TEAM_SCENARIO`): 10 e-pucks at fixed random start poses in a walled
+3.5 m x 3.5 m arena with 3 pillars (occluders) and 4 landmarks, bearing range 1.2 m (0.5 deg
+noise), range 2 m (2 cm), control and sensing at 20 Hz, 20 s episodes (400 steps). The team
+starts connected; random driving splits it, a policy that keeps neighbours in sight does not
+(``examples/evaluate.py``). Its physics step is 10 ms (5 MuJoCo steps per env step) instead of the
+simulator's default 2 ms, for speed. Measured with the same wheel commands for 30 s
+(10 e-pucks, turning at up to 1 rad/s): dead-reckoning drift against the robots' true paths
+was 2.0 mm / 0.15 deg (mean) at 2 ms, 5.6 mm / 0.58 deg at 10 ms, 9.8 mm / 1.1 deg at 12.5 ms
+and 66 mm / 5.9 deg (max 28 deg) at 25 ms, so 10 ms is the largest step that keeps the
+odometry close to the fine-step model. Quadrotors at 10 ms took off, hovered and cruised at
+0.3 m/s within 1 mm of their 2 ms paths over 6 s.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numba import njit
+
+from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound, range_bound
+from teamloc.envs.rewards import (
+    connected_component_count,
+    largest_rigid_component,
+    orientation_error,
+)
+from teamloc.geometry import yaw_of
+from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED
+from teamloc.sim.scenario import MAX_SPEED
+
+REWARDS = ("cycles", "rigid", "orientation")
+QUAD_MAX_SPEED = MAX_SPEED["quadrotor"]  # m/s, the scale of quadrotor velocity actions
+QUAD_LEASH = 0.25  # m: the set-point never runs further than this ahead of the quadrotor
+QUAD_MARGIN = 0.2  # m: set-points keep this far from the arena's walls, floor and ceiling
+
+TEAM_SCENARIO: dict[str, Any] = {
+    "name": "team-localization",
+    "seed": 0,
+    "duration": 20.0,
+    "physics_dt": 0.01,
+    "control_rate": 20.0,
+    "sensing_rate": 20.0,
+    "arena": {
+        "kind": "pillars",
+        "size": [3.5, 3.5],
+        "n_pillars": 3,
+        "pillar_radius": [0.1, 0.2],
+        "landmarks": [[0.0, 1.65], [0.0, -1.65], [1.65, 0.0], [-1.65, 0.0]],
+    },
+    "robots": [{"kind": "epuck", "count": 10, "motion": "static"}],
+    "sensors": {
+        "bearing": {"max_range": 1.2, "noise": {"kind": "gaussian", "std_deg": 0.5}},
+        "range": {"max_range": 2.0, "noise_std": 0.02},
+        "landmark_bearing": {"max_range": 3.0, "noise": {"kind": "gaussian", "std_deg": 0.5}},
+    },
+}
+
+
+class TeamLocalizationEnv(WorldEnv):
+    """The whole team as one agent (see the module docstring).
+
+    N robots (``N_g`` e-pucks, ``N_a`` quadrotors, in the scenario's order), L landmarks.
+
+    Action (``Dict``; a key only for the kinds in the team):
+
+    * ``"wheels"``: ``Box(-1, 1, (N_g, 2), float32)``, left/right wheel speed of each e-puck as a
+      fraction of the maximum (2 pi rad/s = 0.129 m/s at the rim);
+    * ``"quad_velocity"``: ``Box(-1, 1, (N_a, 3), float32)``, world-frame velocity set-point of
+      each quadrotor as a fraction of 1 m/s. It moves a position set-point (starting at the
+      robot's cruise altitude above its start) that stays inside the arena and horizontally
+      within 0.25 m of the quadrotor; the simulator's cascaded controller tracks it.
+
+    Values outside [-1, 1] are clipped.
+
+    Observation (``Dict``), all ``float32`` except the ``int8`` masks; row ``i`` is what robot
+    ``i`` measured at the last sensing tick, in its own body frame (x forward, y left, z up):
+
+    * ``"azimuth"`` (N, N) [rad, -pi..pi]: bearing of robot j, counter-clockwise;
+      ``"elevation"`` (N, N) [rad, -pi/2..pi/2] (0 between two e-pucks: planar sensors);
+      ``"bearing_mask"`` (N, N): 1 where measured (line of sight, range, field of view,
+      dropout); entries without a measurement are 0.
+    * ``"range"`` (N, N) [m, 0..max_range + |bias| + 6 sigma]: symmetric two-way ranging;
+      ``"range_mask"`` (N, N).
+    * ``"landmark_azimuth"``, ``"landmark_elevation"``, ``"landmark_mask"`` (N, L): the same for
+      the landmarks (only when the scenario has landmarks).
+    * ``"odometry"`` (N, 4) [m, m, m, rad]: dead-reckoned x, y, z, yaw in each robot's own
+      start frame — wheel encoders for e-pucks (z = 0), integrated body velocity for
+      quadrotors; rows of robots whose odometry the scenario disables are 0.
+
+    Reward (``reward=``), computed on the mutual-bearing graph of the last tick:
+
+    * ``"cycles"`` (default): its number of independent cycles ``m - n + c`` (at most
+      ``(N - 1)(N - 2) / 2``);
+    * ``"rigid"``: the number of robots in its largest bearing-rigid component (1..N);
+    * ``"orientation"``: minus the RMS heading error [rad] of the certified synchroniser
+      (:func:`teamloc.estimators.orientation.synchronize`) against the truth, robots not
+      connected to robot 0 counting as an uninformed guess (pi / sqrt(3) rad).
+
+    ``info``: ``time`` [s], ``true_poses`` (N, 3) true x, y, yaw, ``cycles``, ``components``
+    (of the mutual-bearing graph), ``collided`` / ``outside`` (N,) bool after a step, and
+    ``orientation_error`` [rad] (N,) with the orientation reward.
+
+    Other arguments: see :class:`~teamloc.envs.base.WorldEnv` (render modes, termination on
+    collision or leaving the arena).
+    """
+
+    default_scenario = TEAM_SCENARIO
+
+    def __init__(
+        self,
+        scenario: ScenarioLike | None = None,
+        render_mode: str | None = None,
+        reward: str = "cycles",
+        terminate_on_collision: bool = True,
+        terminate_on_exit: bool = True,
+        render_size: tuple[int, int] = (360, 480),
+        rrd_dir: str = "rerun_episodes",
+    ) -> None:
+        if reward not in REWARDS:
+            raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+        super().__init__(
+            scenario, render_mode, terminate_on_collision, terminate_on_exit, render_size, rrd_dir
+        )
+        self.reward_kind = reward
+        team, sc = self.world.team, self.scenario
+        self.n = n = team.n
+        self.n_landmarks = n_lm = len(team.landmark_pos)
+        self._ground, self._air = team.ground, team.air
+        self._dim = 3 if len(team.air) else 2
+
+        act: dict[str, spaces.Space] = {}
+        if len(self._ground):
+            act["wheels"] = spaces.Box(-1.0, 1.0, (len(self._ground), 2), np.float32)
+        if len(self._air):
+            act["quad_velocity"] = spaces.Box(-1.0, 1.0, (len(self._air), 3), np.float32)
+        self.action_space = spaces.Dict(act)
+
+        pi = np.float32(np.pi)
+        self._range_high = np.float32(range_bound(sc))
+        row = np.array([odometry_bound(sc)] * 3 + [np.pi], dtype=np.float32)
+        self._odo_high = np.broadcast_to(row, (n, 4)).copy()
+        obs: dict[str, spaces.Space] = {
+            "azimuth": spaces.Box(-pi, pi, (n, n), np.float32),
+            "elevation": spaces.Box(-pi / 2, pi / 2, (n, n), np.float32),
+            "bearing_mask": spaces.MultiBinary((n, n)),
+            "range": spaces.Box(0.0, self._range_high, (n, n), np.float32),
+            "range_mask": spaces.MultiBinary((n, n)),
+        }
+        if n_lm:
+            obs["landmark_azimuth"] = spaces.Box(-pi, pi, (n, n_lm), np.float32)
+            obs["landmark_elevation"] = spaces.Box(-pi / 2, pi / 2, (n, n_lm), np.float32)
+            obs["landmark_mask"] = spaces.MultiBinary((n, n_lm))
+        obs["odometry"] = spaces.Box(-self._odo_high, self._odo_high, (n, 4), np.float32)
+        self.observation_space = spaces.Dict(obs)
+        self._wheel_odo = sc.sensors.odometry.enabled
+        self._quad_odo = sc.sensors.quad_odometry.enabled
+        self._set_point = np.zeros((len(self._air), 3))
+
+    # --- hooks ---------------------------------------------------------------------------
+    def _episode_reset(self) -> None:
+        start = np.array([self.scenario.robots[i].pose for i in self._air]).reshape(-1, 3)
+        alt = np.array([self.scenario.robots[i].altitude for i in self._air])
+        self._set_point = np.column_stack([start[:, :2], alt])
+        self._stats: dict[str, Any] = {}
+
+    def _apply_action(self, action: dict[str, np.ndarray]) -> None:
+        wheels = velocity = None
+        if len(self._ground):
+            wheels = np.asarray(action["wheels"], dtype=float)
+            wheels = np.minimum(np.maximum(wheels, -1.0), 1.0) * EPUCK_MAX_WHEEL_SPEED
+        if len(self._air):
+            velocity = np.clip(np.asarray(action["quad_velocity"], dtype=float), -1.0, 1.0)
+            velocity = velocity * QUAD_MAX_SPEED
+            pos = self._truth[self._air, :3]
+            lo = np.array([*(-self._half + QUAD_MARGIN), QUAD_MARGIN])
+            hi = np.array([*(self._half - QUAD_MARGIN), self.scenario.layout.height - QUAD_MARGIN])
+            sp = self._set_point + velocity * self.dt
+            # A horizontal leash keeps the set-point from winding up while the quadrotor is
+            # blocked (vertically the clip to the arena suffices, and take-off stays fast).
+            sp[:, :2] = np.clip(sp[:, :2], pos[:, :2] - QUAD_LEASH, pos[:, :2] + QUAD_LEASH)
+            sp = np.clip(sp, lo, hi)
+            # Feed forward the set-point's actual velocity, not the commanded one, so that a
+            # clipped set-point does not keep pushing the quadrotor into a wall.
+            velocity = (sp - self._set_point) / self.dt
+            self._set_point = sp
+        if velocity is None:
+            self.world.command(wheels=wheels)
+        else:
+            self.world.command(wheels=wheels, quad_position=self._set_point, quad_velocity=velocity)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        n, n_lm = self.n, self.n_landmarks
+        bearings, ranges, landmarks = self.world.last_measurement
+        # Fresh buffers every step (observations are never reused across steps).
+        angles, masks, lang, lmask, self._edges = _sensor_arrays(
+            n,
+            n_lm,
+            bearings["observer"],
+            bearings["target"],
+            bearings["azimuth"],
+            bearings["elevation"],
+            ranges["i"],
+            ranges["j"],
+            ranges["range"],
+            self._range_high,
+            landmarks["observer"],
+            landmarks["landmark"],
+            landmarks["azimuth"],
+            landmarks["elevation"],
+        )
+        obs = {
+            "azimuth": angles[0],
+            "elevation": angles[1],
+            "bearing_mask": masks[0],
+            "range": angles[2],
+            "range_mask": masks[1],
+        }
+        if n_lm:
+            obs.update(landmark_azimuth=lang[0], landmark_elevation=lang[1], landmark_mask=lmask)
+        odo = np.zeros((n, 4), np.float32)
+        if self._wheel_odo and len(self._ground):
+            odo[self._ground[:, None], [0, 1, 3]] = self.world.wheels.pose
+        if self._quad_odo and len(self._air):
+            odo[self._air] = self.world.quad_odo.pose
+        obs["odometry"] = np.minimum(np.maximum(odo, -self._odo_high), self._odo_high)
+        return obs
+
+    def _reward(self) -> float:
+        n, edges = self.n, self._edges
+        components = connected_component_count(n, edges)
+        cycles = len(edges) - n + components
+        self._stats = {"cycles": cycles, "components": components}
+        if self.reward_kind == "cycles":
+            return float(cycles)
+        if self.reward_kind == "rigid":
+            return float(largest_rigid_component(n, edges, self._dim))
+        b = self.world.last_measurement[0]
+        az = np.zeros((n, n))
+        az[b["observer"], b["target"]] = b["azimuth"]
+        rms, err = orientation_error(
+            n,
+            edges,
+            az[edges[:, 0], edges[:, 1]],
+            az[edges[:, 1], edges[:, 0]],
+            yaw_of(self._truth[:, 3:7]),
+        )
+        self._stats["orientation_error"] = err
+        return -rms
+
+    def _info(self) -> dict[str, Any]:
+        info = super()._info()
+        if self.steps == 0:
+            # Reset: the graph statistics of tick 0 (no reward is computed at reset).
+            edges = self._edges
+            components = connected_component_count(self.n, edges)
+            self._stats = {"cycles": len(edges) - self.n + components, "components": components}
+        info.update(self._stats)
+        return info
+
+
+@njit(cache=True)
+def _sensor_arrays(n, n_lm, b_i, b_j, b_az, b_el, r_i, r_j, r_val, r_high, l_o, l_k, l_az, l_el):
+    """One tick's measurement rows as the observation's dense arrays: (3, N, N) float32
+    azimuth, elevation, range (symmetric, clipped to [0, r_high]); (2, N, N) int8 bearing and
+    range masks; (2, N, L) landmark azimuth and elevation, (N, L) landmark mask; and the
+    mutual-bearing edges (m, 2) with i < j in row-major order (as
+    :func:`teamloc.envs.rewards.mutual_edges`)."""
+    angles = np.zeros((3, n, n), np.float32)
+    masks = np.zeros((2, n, n), np.int8)
+    lang = np.zeros((2, n, n_lm), np.float32)
+    lmask = np.zeros((n, n_lm), np.int8)
+    for k in range(b_i.shape[0]):
+        i, j = b_i[k], b_j[k]
+        angles[0, i, j], angles[1, i, j], masks[0, i, j] = b_az[k], b_el[k], 1
+    for k in range(r_i.shape[0]):
+        a, b = r_i[k], r_j[k]
+        r = min(max(r_val[k], 0.0), r_high)
+        angles[2, a, b] = angles[2, b, a] = r
+        masks[1, a, b] = masks[1, b, a] = 1
+    for k in range(l_o.shape[0]):
+        o, lm = l_o[k], l_k[k]
+        lang[0, o, lm], lang[1, o, lm], lmask[o, lm] = l_az[k], l_el[k], 1
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            m += masks[0, i, j] & masks[0, j, i]
+    edges = np.empty((m, 2), np.int64)
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if masks[0, i, j] and masks[0, j, i]:
+                edges[m, 0], edges[m, 1] = i, j
+                m += 1
+    return angles, masks, lang, lmask, edges

@@ -1,0 +1,1602 @@
+"""Cooperative self-localization from subtended landmark angles and inter-agent distances
+(Shames, Fidan, Anderson, Hmam, "Cooperative self-localization of mobile agents", IEEE TAES
+2011, Sec. III-V, VII; the temporal use of Sec. I).
+
+Each agent measures the angle ``lambda_i`` subtended at it by two landmarks at known positions
+(the difference of its bearings to them, so no heading reference is needed) and the agents
+measure their distances to each other. Contents:
+
+* :func:`subtended_circle` - the locus of an agent that sees two landmarks under ``lambda``: an
+  arc of a circle through both landmarks (Sec. III) and only the arc on the side known a priori
+  (Remark 1).
+* :func:`two_landmark_solutions` - three agents, two landmarks (Problem 1, Theorem 4,
+  Algorithm 1): every real solution exactly (at most 12), with multiplicities, the ``"none"``
+  and ``"infinite"`` cases, per-solution sensitivity, and the disambiguation options of
+  signed bearings (beyond the paper).
+* :func:`triangle_on_circles` - the polynomial core: a rigid triangle of known shape with vertex
+  ``i`` on circle ``i`` (the forward kinematics of a planar 3-RPR linkage; the paper's four-bar
+  coupler curve intersected with the third circle). Also used by
+  :mod:`teamloc.estimators.relpose` for the minimal relative-pose problem.
+* :func:`localize_formation` - larger formations (Theorems 5 and 6, Sec. V-A extra landmarks,
+  Sec. VIII-A noise): the minimum of the polynomial cost (18) (or a maximum-likelihood cost)
+  started from the exact solutions of minimal subsets.
+* Sensitivity (Sec. VII): :func:`measurement_jacobian` (``J_F``, eq. 15),
+  :func:`jacobian_min_singular_value`, :func:`singular_geometry_determinant` (eq. 16),
+  :func:`predicted_position_rms` (eq. 5) and :func:`sensitivity_map` (Fig. 9).
+* :func:`track_branches` - temporal disambiguation: follow the finite solution sets over time
+  and keep the branch consistent with continuity and odometry (Sec. I and its footnote 1).
+
+Conventions (``DESIGN.md``): world frame x/y, metres, radians, rotations counter-clockwise.
+Landmarks are numbered 0 and 1 (the paper's ``L_1`` and ``L_2``); agents 0, 1, 2 (the paper's
+``T_1``, ``T_2``, ``T_3``); ``distances = [d01, d02, d12]``. ``side = +1`` means the agents are
+to the left of the directed line from landmark 0 to landmark 1, ``-1`` to the right. A signed
+subtended angle is ``wrap(bearing to landmark 1 - bearing to landmark 0)`` in ``(-pi, pi)``;
+it is positive exactly when the agent is on side +1.
+
+The paper states the geometry in a frame with the landmarks at ``(0, 1)`` and ``(0, -1)`` and
+the circle centres ``A_i = (cot lambda_i, 0)`` on the x-axis (the perpendicular bisector). This
+module uses the same *canonical frame*, scaled by half the landmark separation ``h``: origin at
+the midpoint, x along the left normal of landmark 0 -> landmark 1 (side +1 is ``x > 0``), y from
+landmark 1 to landmark 0. It is a rotation of the world frame (right-handed), so triangle
+orientations are the same in both.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+from numba import njit
+
+from teamloc.geometry import rot2, wrap_angle
+
+__all__ = [
+    "FormationResult",
+    "SubtendedCircle",
+    "TrackResult",
+    "TriangleSolutions",
+    "TwoLandmarkResult",
+    "jacobian_min_singular_value",
+    "localize_formation",
+    "measurement_jacobian",
+    "orientation_from_bearings",
+    "predicted_position_rms",
+    "relative_bearings_from_azimuths",
+    "sensitivity_map",
+    "signed_subtended_angles",
+    "singular_geometry_determinant",
+    "subtended_angles",
+    "subtended_circle",
+    "track_branches",
+    "triangle_on_circles",
+    "two_landmark_solutions",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+# --------------------------------------------------------------------------------------------
+# small helpers and validation
+# --------------------------------------------------------------------------------------------
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _perp(v: np.ndarray) -> np.ndarray:
+    """Rotate by +90 degrees."""
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def _finite(name: str, x, shape: tuple | None = None) -> np.ndarray:
+    arr = np.asarray(x, dtype=float)
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _check_landmarks(landmarks, count: int | None = 2) -> np.ndarray:
+    L = _finite("landmarks", landmarks)
+    if L.ndim != 2 or L.shape[1] != 2 or (count is not None and L.shape[0] != count):
+        want = f"({count}, 2)" if count is not None else "(m, 2)"
+        raise ValueError(f"landmarks must have shape {want}, got {L.shape}")
+    scale = max(1.0, float(np.abs(L).max()))
+    for i, j in itertools.combinations(range(L.shape[0]), 2):
+        if np.linalg.norm(L[i] - L[j]) <= 1e-12 * scale:
+            raise ValueError(f"landmarks {i} and {j} coincide at {L[i].tolist()}")
+    return L
+
+
+def _check_subtended(subtended, n: int | None = 3, name: str = "subtended") -> np.ndarray:
+    lam = _finite(name, subtended)
+    if lam.ndim != 1 or (n is not None and lam.shape[0] != n):
+        raise ValueError(f"{name} must have shape ({n},), got {lam.shape}")
+    bad = np.flatnonzero((lam <= 0.0) | (lam >= math.pi))
+    if bad.size:
+        raise ValueError(
+            f"{name} must lie in the open interval (0, pi); entries {bad.tolist()} are "
+            f"{lam[bad].tolist()}"
+        )
+    return lam
+
+
+def _check_side(side, n: int) -> np.ndarray:
+    s = np.asarray(side)
+    if s.ndim == 0:
+        s = np.full(n, s)
+    if s.shape != (n,):
+        raise ValueError(f"side must be +1, -1 or an array of {n} of them, got shape {s.shape}")
+    if not np.all((s == 1) | (s == -1)):
+        raise ValueError(f"side entries must be +1 or -1, got {s.tolist()}")
+    return s.astype(float)
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """The canonical frame of a landmark pair (module docstring): X = (T - mid) . [n, -u] / h."""
+
+    mid: np.ndarray
+    axes: np.ndarray  # rows: canonical x and y axes in world coordinates
+    h: float
+
+    @classmethod
+    def of(cls, l0: np.ndarray, l1: np.ndarray) -> _Frame:
+        d = l1 - l0
+        h = 0.5 * float(np.hypot(d[0], d[1]))
+        u = d / (2.0 * h)
+        n = np.array([-u[1], u[0]])
+        return cls(0.5 * (l0 + l1), np.stack([n, -u]), h)
+
+    def to_canonical(self, p: np.ndarray) -> np.ndarray:
+        return (p - self.mid) @ self.axes.T / self.h
+
+    def to_world(self, x: np.ndarray) -> np.ndarray:
+        return self.mid + self.h * (x @ self.axes)
+
+
+# --------------------------------------------------------------------------------------------
+# part 1: the circle (and arc) of an agent that sees two landmarks under a given angle
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SubtendedCircle:
+    """Locus of the points that see landmarks 0 and 1 under the angle ``lambda`` (Sec. III).
+
+    Attributes
+    ----------
+    centre : (..., 2) circle centres, on the perpendicular bisector of the landmarks at signed
+        distance ``side * h * cot(lambda)`` along the left normal (``h`` = half the separation;
+        the paper's ``A_i = (d / (2 tan lambda_i), 0)``).
+    radius : (...) ``h / sin(lambda)`` (the paper's ``R_i = d / (2 sin lambda_i)``).
+    arc_start, arc_end : (...) world-frame angles, seen from the centre, of the ends of the
+        valid arc (Remark 1): the arc runs counter-clockwise from ``arc_start`` to ``arc_end``
+        and excludes the landmarks themselves. The rest of the circle sees the landmarks under
+        ``pi - lambda``.
+    side : (...) +1 or -1, as given.
+    """
+
+    centre: np.ndarray
+    radius: np.ndarray
+    arc_start: np.ndarray
+    arc_end: np.ndarray
+    side: np.ndarray
+
+    def on_valid_arc(self, points, tol: float = 0.0) -> np.ndarray:
+        """Whether ``points`` (..., 2) lie strictly on the valid side of the landmark line
+        (points on the circle then lie on the valid arc). ``tol`` is in metres."""
+        p = np.asarray(points, dtype=float)
+        ang = np.arctan2(p[..., 1] - self.centre[..., 1], p[..., 0] - self.centre[..., 0])
+        span = (self.arc_end - self.arc_start) % _TWO_PI
+        rel = (ang - self.arc_start) % _TWO_PI
+        margin = tol / self.radius
+        return (rel > margin) & (rel < span - margin)
+
+
+def subtended_circle(subtended, landmarks, side=1) -> SubtendedCircle:
+    """The circle (centre, radius) and valid arc of the points that see ``landmarks`` (2, 2)
+    under ``subtended`` (scalar or array, radians in (0, pi)) on ``side`` (+1 = left of the
+    directed line landmark 0 -> landmark 1). Arbitrary landmark positions (Sec. III, Remark 1).
+    """
+    lam = np.asarray(_finite("subtended", subtended))
+    if np.any((lam <= 0.0) | (lam >= math.pi)):
+        raise ValueError(f"subtended must lie in the open interval (0, pi), got {lam.tolist()}")
+    L = _check_landmarks(landmarks)
+    s = np.asarray(side)
+    if not np.all((s == 1) | (s == -1)):
+        raise ValueError(f"side must be +1 or -1, got {s.tolist()}")
+    lam, s = np.broadcast_arrays(lam, s.astype(float))
+    fr = _Frame.of(L[0], L[1])
+    normal = fr.axes[0]
+    centre = fr.mid + (s * fr.h / np.tan(lam))[..., None] * normal
+    radius = fr.h / np.sin(lam)
+    ang0 = np.arctan2(L[0, 1] - centre[..., 1], L[0, 0] - centre[..., 0])
+    ang1 = np.arctan2(L[1, 1] - centre[..., 1], L[1, 0] - centre[..., 0])
+    # Counter-clockwise from landmark 1 to landmark 0 passes through the left side.
+    start = np.where(s > 0, ang1, ang0)
+    end = np.where(s > 0, ang0, ang1)
+    return SubtendedCircle(centre, radius, start, end, s)
+
+
+def subtended_angles(positions, landmarks) -> tuple[np.ndarray, np.ndarray]:
+    """Unsigned subtended angles (n,) in [0, pi] and sides (n,) (+1, -1; 0 on the landmark line)
+    of agents at ``positions`` (n, 2) for ``landmarks`` (2, 2)."""
+    P = _finite("positions", positions)
+    L = _check_landmarks(landmarks)
+    a = L[0] - P
+    b = L[1] - P
+    signed = np.arctan2(_cross(a, b), np.sum(a * b, axis=-1))
+    return np.abs(signed), np.sign(signed)
+
+
+def signed_subtended_angles(azimuth_l0, azimuth_l1) -> tuple[np.ndarray, np.ndarray]:
+    """From body-frame azimuths (radians, counter-clockwise) of landmarks 0 and 1: the unsigned
+    subtended angles and each agent's side (+1 = left of landmark 0 -> landmark 1).
+
+    The heading cancels in the difference; its sign is the side, which frees the solver from
+    the paper's assumption that all agents are on one known side (they may straddle the line).
+    """
+    d = wrap_angle(_finite("azimuth_l1", azimuth_l1) - _finite("azimuth_l0", azimuth_l0))
+    if np.any(np.abs(d) < 1e-15) or np.any(np.abs(np.abs(d) - math.pi) < 1e-15):
+        raise ValueError("an agent is on the line through the landmarks (angle 0 or pi)")
+    return np.abs(d), np.sign(d)
+
+
+def orientation_from_bearings(azimuth_0to1: float, azimuth_0to2: float) -> int:
+    """Orientation of the agent triangle (0, 1, 2) from agent 0's body-frame azimuths to agents
+    1 and 2: +1 counter-clockwise (agent 2 is left of agent 1 as seen from agent 0), -1
+    clockwise. Pass it to :func:`two_landmark_solutions` to remove the mirror family."""
+    d = float(wrap_angle(azimuth_0to2 - azimuth_0to1))
+    if not math.isfinite(d) or abs(d) < 1e-15 or abs(abs(d) - math.pi) < 1e-15:
+        raise ValueError("agents are collinear as seen by agent 0: no orientation")
+    return 1 if d > 0 else -1
+
+
+def relative_bearings_from_azimuths(landmark_azimuths, agent_azimuths) -> np.ndarray:
+    """Heading-free inter-agent bearings: ``[i, j] = wrap(az(i -> agent j) - az(i -> landmark 0))``
+    from body-frame azimuths ``landmark_azimuths`` (3, 2) and ``agent_azimuths`` (3, 3) (NaN
+    where not seen; the diagonal is ignored). Input for ``relative_bearings`` of
+    :func:`two_landmark_solutions`."""
+    la = np.asarray(landmark_azimuths, dtype=float)
+    aa = np.asarray(agent_azimuths, dtype=float)
+    if la.shape != (3, 2) or aa.shape != (3, 3):
+        raise ValueError(
+            f"landmark_azimuths must be (3, 2) and agent_azimuths (3, 3), got {la.shape}, "
+            f"{aa.shape}"
+        )
+    out = wrap_angle(aa - la[:, :1])
+    np.fill_diagonal(out, np.nan)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the polynomial core: a rigid triangle with each vertex on its own circle
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TriangleSolutions:
+    """All real placements of a rigid triangle with vertex ``i`` on circle ``i``.
+
+    Attributes
+    ----------
+    points : (k, 3, 2) vertex positions ``q + R(theta) platform_i``.
+    poses : (k, 3) ``(q_x, q_y, theta)``, theta in [-pi, pi).
+    multiplicity : (k,) how many roots of the univariate polynomial (counted with multiplicity,
+        merged within ``root_tol``) give this placement.
+    residual : (k,) max over vertices of ``| |vertex - anchor| - radius |``.
+    continuum : True when the polynomial vanishes identically (a one-parameter family of
+        placements; ``points`` is then empty).
+    degree : degree of the univariate polynomial (at most 6).
+    """
+
+    points: np.ndarray
+    poses: np.ndarray
+    multiplicity: np.ndarray
+    residual: np.ndarray
+    continuum: bool
+    degree: int
+
+
+def _triangle_polynomial(c, R, d12, d13, gamma, alpha0):
+    """The degree-6 polynomial q (ascending in t) and the coefficients (5, 5) of T0 * (1 + t^2)
+    (rows x, y) and of Nc, Ns, D (rows 2-4) for the back-substitution.
+
+    T0 = c0 + R0 (rotated by alpha0) ((1 - t^2), 2t) / (1 + t^2) parametrises circle 0
+    rationally. With e = unit(T1 - T0) and T2 - T0 = d13 R(gamma) e, the circle equations of
+    vertices 1 and 2 are *linear* in e = (cos beta, sin beta):
+        2 d12 (T0 - c1) . e = -(|T0 - c1|^2 + d12^2 - R1^2)
+        2 d13 R(-gamma)(T0 - c2) . e = -(|T0 - c2|^2 + d13^2 - R2^2),
+    whose coefficients, times (1 + t^2), are quadratics in t. Cramer's rule gives
+    e = (Nc, Ns) / D and |e|^2 = 1 the degree-8 polynomial Nc^2 + Ns^2 - D^2, which always has
+    the factor 1 + t^2 (the circular points): dividing it out leaves degree 6, the paper's
+    "at most six intersections of the coupler curve with the third circle" (Lemma 1).
+    """
+    # Plain floats: the polynomials have 3 to 9 coefficients, far below numpy's break-even.
+    ca, sa = math.cos(alpha0), math.sin(alpha0)
+    c = c.tolist()
+    r0, r1, r2 = float(R[0]), float(R[1]), float(R[2])
+    ex = (ca, -2.0 * sa, -ca)
+    ey = (sa, 2.0 * ca, -sa)
+    px = (c[0][0] + r0 * ca, -2.0 * r0 * sa, c[0][0] - r0 * ca)
+    py = (c[0][1] + r0 * sa, 2.0 * r0 * ca, c[0][1] - r0 * sa)
+    u1x = (px[0] - c[1][0], px[1], px[2] - c[1][0])
+    u1y = (py[0] - c[1][1], py[1], py[2] - c[1][1])
+    vx = (px[0] - c[2][0], px[1], px[2] - c[2][0])
+    vy = (py[0] - c[2][1], py[1], py[2] - c[2][1])
+    cg, sg = math.cos(gamma), math.sin(gamma)
+    u2x = tuple(cg * a + sg * b for a, b in zip(vx, vy, strict=True))
+    u2y = tuple(-sg * a + cg * b for a, b in zip(vx, vy, strict=True))
+
+    def rhs(j, dist):
+        # -(|T0 - c_j|^2 + dist^2 - R_j^2) (1 + t^2), with |T0 - c_j|^2 (1 + t^2)
+        # = |c0 - c_j|^2 w + 2 R0 (c0 - c_j) . E + R0^2 w since |E| = w.
+        dx, dy = c[0][0] - c[j][0], c[0][1] - c[j][1]
+        k = dx * dx + dy * dy + r0 * r0 + dist * dist - (r1 if j == 1 else r2) ** 2
+        e = [2.0 * r0 * (dx * a + dy * b) for a, b in zip(ex, ey, strict=True)]
+        return (-(k + e[0]), -e[1], -(k + e[2]))
+
+    k1, k2 = rhs(1, d12), rhs(2, d13)
+    m11 = tuple(2.0 * d12 * v for v in u1x)
+    m12 = tuple(2.0 * d12 * v for v in u1y)
+    m21 = tuple(2.0 * d13 * v for v in u2x)
+    m22 = tuple(2.0 * d13 * v for v in u2y)
+
+    def mul(a, b):
+        out = [0.0] * (len(a) + len(b) - 1)
+        for i, ai in enumerate(a):
+            for j, bj in enumerate(b):
+                out[i + j] += ai * bj
+        return out
+
+    def sub(a, b):
+        return [x - y for x, y in zip(a, b, strict=True)]
+
+    det = sub(mul(m11, m22), mul(m12, m21))
+    nc = sub(mul(k1, m22), mul(m12, k2))
+    ns = sub(mul(m11, k2), mul(m21, k1))
+    full = [x + y - z for x, y, z in zip(mul(nc, nc), mul(ns, ns), mul(det, det), strict=True)]
+    # Exact division by 1 + t^2: f_k = q_k + q_{k-2}.
+    q = [full[0], full[1]]
+    for k in range(2, 7):
+        q.append(full[k] - q[k - 2])
+    coef = np.zeros((5, 5))
+    coef[0, :3], coef[1, :3] = px, py
+    coef[2], coef[3], coef[4] = nc, ns, det
+    return np.array(q), coef
+
+
+def _polish_triangle(c, R, S, poses, iters: int = 2):
+    """Damped Gauss-Newton on the three circle equations ``|T_i - c_i| = R_i`` in the pose
+    (q, theta), batched; a step is kept only where it lowers the residual, so double roots
+    (singular Jacobian) are not thrown away."""
+
+    def place(ps):
+        cs, sn = np.cos(ps[:, 2:]), np.sin(ps[:, 2:])
+        tx = ps[:, :1] + cs * S[:, 0] - sn * S[:, 1]
+        ty = ps[:, 1:2] + sn * S[:, 0] + cs * S[:, 1]
+        dx, dy = tx - c[:, 0], ty - c[:, 1]
+        dist = np.sqrt(dx * dx + dy * dy)
+        return tx, ty, dx, dy, dist, dist - R
+
+    tx, ty, dx, dy, dist, r = place(poses)
+    eye = np.eye(3)
+    # Roots from the companion matrix are usually exact to rounding already.
+    if np.max(np.abs(r)) <= 1e-13 * (1.0 + np.max(R)):
+        iters = 0
+    for _ in range(iters):
+        inv = 1.0 / np.maximum(dist, 1e-300)
+        ux, uy = dx * inv, dy * inv
+        jac = np.stack([ux, uy, uy * (tx - poses[:, :1]) - ux * (ty - poses[:, 1:2])], axis=-1)
+        jtj = np.einsum("kvi,kvj->kij", jac, jac)
+        jtr = np.einsum("kvi,kv->ki", jac, r)
+        damp = 1e-12 * np.trace(jtj, axis1=1, axis2=2)[:, None, None] + 1e-300
+        cand = poses - np.linalg.solve(jtj + damp * eye, jtr[..., None])[..., 0]
+        out = place(cand)
+        better = np.max(np.abs(out[5]), axis=1) < np.max(np.abs(r), axis=1)
+        if not better.any():
+            break
+        b1 = better[:, None]
+        poses = np.where(b1, cand, poses)
+        tx, ty, dx, dy, dist, r = (
+            np.where(b1, new, old) for new, old in zip(out, (tx, ty, dx, dy, dist, r), strict=True)
+        )
+    poses[:, 2] = wrap_angle(poses[:, 2])
+    return poses, np.stack([tx, ty], axis=-1), np.max(np.abs(r), axis=1)
+
+
+def _merge(flat: np.ndarray, mult: np.ndarray, tol: float):
+    """Group rows of ``flat`` (k, m) closer than ``tol`` (max-abs) to an earlier row. Returns
+    the index of each group's first row, the group means (the two halves of a numerically
+    split double root err in opposite directions, so their mean is far more accurate than
+    either), the summed multiplicities and each row's group number."""
+    close = np.max(np.abs(flat[:, None] - flat[None]), axis=-1) <= tol
+    first = np.argmax(close, axis=1)
+    lead = np.flatnonzero(first == np.arange(len(flat)))
+    sums = np.zeros_like(flat)
+    np.add.at(sums, first, flat * mult[:, None])
+    tot = np.bincount(first, weights=mult, minlength=len(flat))
+    group = np.searchsorted(lead, first)
+    return lead, sums[lead] / tot[lead, None], tot[lead].astype(int), group
+
+
+def triangle_on_circles(
+    anchors,
+    radii,
+    platform,
+    *,
+    alpha0: float | None = None,
+    root_tol: float = 1e-6,
+) -> TriangleSolutions:
+    """Every real placement of a rigid triangle ``platform`` (3, 2), moved by a rotation and a
+    translation (no reflection), with vertex ``i`` on the circle (``anchors[i]``, ``radii[i]``).
+
+    This is Problem 1 with the triangle's chirality fixed: the paper's coupler curve (four-bar
+    ``A_0 A_1 T_1 T_0`` with coupler point ``T_2``) intersected with the circle of ``T_2``
+    (Sec. IV, eq. 1; the extracted equation (1) is garbled, so the elimination is re-derived in
+    :func:`_triangle_polynomial`). The univariate polynomial has degree at most 6; its real
+    roots are back-substituted exactly (vertices 1 and 2 from equations linear in them) and
+    polished by Gauss-Newton.
+
+    ``alpha0`` is the direction (from its centre) on circle 0 parametrised by ``t = 0``; the
+    point ``t = infinity`` (direction ``alpha0 + pi``) is not representable, so pass a direction
+    whose opposite cannot be a solution (the landmark solver passes the middle of the valid
+    arc). ``None`` picks 0 and rotates if the leading coefficient vanishes.
+
+    Roots whose imaginary part is below ``root_tol`` (as an angle on circle 0) count as real;
+    placements closer than ``root_tol`` times the problem's size are merged and their count
+    reported as the multiplicity (a tangency of the coupler curve and the circle is a double
+    root; near-real conjugate pairs are nearly tangent real ones).
+    """
+    c = _finite("anchors", anchors, (3, 2))
+    R = _finite("radii", radii, (3,))
+    S = _finite("platform", platform, (3, 2))
+    if np.any(R < 0):
+        raise ValueError(f"radii must be non-negative, got {R.tolist()}")
+    scale = max(float(np.abs(S - S[0]).max()), float(R.max()), float(np.abs(c).max()), 1e-300)
+    if min(np.hypot(*(S[1] - S[0])), np.hypot(*(S[2] - S[0]))) <= 1e-12 * scale:
+        raise ValueError("platform vertex 0 coincides with another vertex")
+    return _solve_triangle(c, R, S, alpha0, root_tol)
+
+
+def _fit_pose(S: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Least-squares rotation and translation taking the platform S (3, 2) onto T (k, 3, 2)."""
+    sc = S - S.mean(0)
+    tc = T - T.mean(1, keepdims=True)
+    theta = np.arctan2(np.sum(_cross(sc, tc), -1), np.sum(sc * tc, axis=(-1, -2)))
+    q = T.mean(1) - np.einsum("kij,j->ki", rot2(theta), S.mean(0))
+    return np.column_stack([q, theta])
+
+
+def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
+    """:func:`triangle_on_circles` without input validation."""
+    e1, e2 = S[1] - S[0], S[2] - S[0]
+    d12, d13 = math.hypot(e1[0], e1[1]), math.hypot(e2[0], e2[1])
+    scale = max(float(np.abs(S - S[0]).max()), float(R.max()), float(np.abs(c).max()), 1e-300)
+    gamma = math.atan2(e1[0] * e2[1] - e1[1] * e2[0], e1[0] * e2[0] + e1[1] * e2[1])
+    base = math.atan2(e1[1], e1[0])
+    empty = TriangleSolutions(
+        np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0), False, 0
+    )
+    tries = [alpha0] if alpha0 is not None else [0.0, 1.0, 2.5]
+    for a0 in tries:
+        q, coef = _triangle_polynomial(c, R, d12, d13, gamma, a0)
+        size = float(np.sum(np.abs(coef[2:]).max(1) ** 2))
+        qmax = float(np.abs(q).max())
+        if size == 0.0 or qmax <= 1e-13 * size:
+            return TriangleSolutions(
+                empty.points, empty.poses, empty.multiplicity, empty.residual, True, 0
+            )
+        if alpha0 is not None or abs(q[6]) > 1e-9 * qmax:
+            break
+    nz = np.flatnonzero(np.abs(q) > 1e-14 * qmax)
+    degree = int(nz[-1])
+    if degree > 0:
+        # Roots as eigenvalues of the companion matrix (what numpy.roots does, without its
+        # checks); a vanishing constant term is a root at 0 like any other.
+        comp = np.eye(degree, k=-1)
+        comp[0] = -q[degree - 1 :: -1] / q[degree]
+        roots = np.linalg.eigvals(comp)
+    else:
+        roots = np.zeros(0, complex)
+    # Near-real roots: the imaginary part, as an angle on circle 0 (d alpha = 2 dt / (1 + t^2)).
+    near = 2.0 * np.abs(roots.imag) / (1.0 + np.abs(roots) ** 2) <= root_tol
+    t = np.sort(roots.real[near])
+    if t.size == 0:
+        return TriangleSolutions(
+            empty.points, empty.poses, empty.multiplicity, empty.residual, False, degree
+        )
+    vals = coef @ (t[None, :] ** np.arange(5)[:, None])
+    T0 = vals[:2].T / (1.0 + t**2)[:, None]
+    e = vals[2:4].T * np.sign(vals[4])[:, None]
+    e /= np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-300)[:, None]
+    theta = np.arctan2(e[:, 1], e[:, 0]) - base
+    cs, sn = np.cos(theta), np.sin(theta)
+    q0 = T0 - np.column_stack([cs * S[0, 0] - sn * S[0, 1], sn * S[0, 0] + cs * S[0, 1]])
+    poses, T, res = _polish_triangle(c, R, S, np.column_stack([q0, theta]))
+    mult = np.ones(len(T), int)
+    # Repeated roots (and near-real conjugate pairs) land on one placement: merge them. Roots
+    # far apart on circle 0 give distinct placements, so only close ones need the test.
+    if len(t) > 1 and np.min(np.diff(2.0 * np.arctan(t))) < 1e-3:
+        lead, mean, mult, _ = _merge(T.reshape(len(T), 6), mult, root_tol * scale)
+        if len(lead) < len(T):
+            # Re-fit the pose of averaged placements (rigid fit of the platform).
+            T = mean.reshape(-1, 3, 2)
+            poses = _fit_pose(S, T)
+            res = np.max(np.abs(np.sqrt(np.sum((T - c) ** 2, -1)) - R), axis=1)
+    return TriangleSolutions(T, poses, mult, res, False, degree)
+
+
+# --------------------------------------------------------------------------------------------
+# part 2 and 3: three agents, two landmarks
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Circles:
+    centre: np.ndarray
+    radius: np.ndarray
+
+
+@dataclass(frozen=True)
+class TwoLandmarkResult:
+    """All localization solutions of three agents from two landmarks (Problem 1).
+
+    Attributes
+    ----------
+    status : ``"ok"`` (finite set, ``k >= 1``), ``"none"`` (no real configuration on the valid
+        arcs: e.g. distances that violate the triangle inequality, Remark 3) or ``"infinite"``
+        (agents and landmarks on one circle: a continuum, Fig. 5(b); no point of it is
+        returned).
+    solutions : (k, 3, 2) agent positions, world frame. Without ``orientation`` they come in
+        mirror pairs about the landmarks' perpendicular bisector (Theorem 6).
+    multiplicity : (k,) root multiplicity (2 at a tangency of the coupler curve and the third
+        circle, i.e. a double solution where ``J_F`` is singular; merged within ``root_tol``).
+    sensitivity : (k,) spectral norm of d(positions) / d(lambda_0..2, d01, d02, d12) in metres
+        per radian-or-metre (``1 / sigma_min`` of the Jacobian; ``inf`` at singular geometry).
+        The first-order position error of a noisy solution is at most this times the
+        measurement error norm.
+    residual : (k,) max equation misfit in metres after polishing (0 up to rounding; larger for
+        near-double roots of noisy data, which may not be exactly real).
+    mirror_index : (k,) index of each solution's mirror image in ``solutions`` (-1 if absent,
+        e.g. removed by ``orientation`` or bearings).
+    orientation : (k,) +1 where the triangle (0, 1, 2) is counter-clockwise, -1 clockwise.
+    bearing_residual : (k,) RMS misfit (radians) of the inter-agent bearings when given, else
+        None; solutions are then sorted by it.
+    centres, radii : the three circles (world frame), as :func:`subtended_circle`.
+    continuum_radius : the common circle's radius when ``status == "infinite"``, else None
+        (its centre is ``centres[0]``).
+    message : human-readable reason for ``"none"`` / ``"infinite"``.
+    """
+
+    status: str
+    solutions: np.ndarray
+    multiplicity: np.ndarray
+    sensitivity: np.ndarray
+    residual: np.ndarray
+    mirror_index: np.ndarray
+    orientation: np.ndarray
+    bearing_residual: np.ndarray | None
+    centres: np.ndarray
+    radii: np.ndarray
+    continuum_radius: float | None
+    message: str
+
+
+@functools.lru_cache(maxsize=32)
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    i, j = np.triu_indices(n, 1)
+    i.flags.writeable = False
+    j.flags.writeable = False
+    return i, j
+
+
+def _jacobian_natural(P: np.ndarray, L: np.ndarray) -> np.ndarray:
+    """d(lambda_i, d_ij) / d(positions) for a batch (B, n, 2): rows lambda_0..n-1 then the
+    distances in lexicographic pair order (01, 02, 12 for n = 3); columns node-major
+    (x0, y0, x1, ...)."""
+    B, n, _ = P.shape
+    a = L[0] - P
+    b = L[1] - P
+    na = a[..., 0] ** 2 + a[..., 1] ** 2
+    nb = b[..., 0] ** 2 + b[..., 1] ** 2
+    # Gradient of the signed angle is perp(a)/|a|^2 - perp(b)/|b|^2; lambda = |signed angle|.
+    sign = np.where(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0] >= 0, 1.0, -1.0)
+    pi, pj = _pairs(n)
+    m = len(pi)
+    J = np.zeros((B, n + m, n, 2))
+    idx = np.arange(n)
+    J[:, idx, idx, 0] = sign * (b[..., 1] / nb - a[..., 1] / na)
+    J[:, idx, idx, 1] = sign * (a[..., 0] / na - b[..., 0] / nb)
+    diff = P[:, pi] - P[:, pj]
+    u = diff / np.maximum(np.sqrt(np.sum(diff * diff, -1)), 1e-300)[..., None]
+    rows = n + np.arange(m)
+    J[:, rows, pi] = u
+    J[:, rows, pj] = -u
+    return J.reshape(B, n + m, 2 * n)
+
+
+def _none_result(status, centres, radii, message, continuum_radius=None):
+    z = np.zeros(0)
+    return TwoLandmarkResult(
+        status,
+        np.zeros((0, 3, 2)),
+        np.zeros(0, int),
+        z,
+        z,
+        np.zeros(0, int),
+        np.zeros(0, int),
+        None,
+        centres,
+        radii,
+        continuum_radius,
+        message,
+    )
+
+
+def two_landmark_solutions(
+    subtended,
+    distances,
+    landmarks,
+    side=1,
+    *,
+    orientation: int | None = None,
+    relative_bearings=None,
+    bearing_tol: float = 0.05,
+    root_tol: float = 1e-6,
+    tol: float = 1e-9,
+) -> TwoLandmarkResult:
+    """Every real localization of three agents from the angles each subtends with two
+    landmarks and their three mutual distances (Problem 1, Theorem 4, Algorithm 1).
+
+    Parameters
+    ----------
+    subtended : (3,) angles ``lambda_i`` in (0, pi) (radians) at agents 0, 1, 2.
+    distances : (3,) ``[d01, d02, d12]`` in metres, positive.
+    landmarks : (2, 2) world positions of landmarks 0 and 1.
+    side : +1 (left of the directed line landmark 0 -> landmark 1) or -1, or a (3,) array of
+        per-agent sides (from signed bearings, :func:`signed_subtended_angles`; the paper
+        assumes one known side for all, Remark 1).
+    orientation : optional +1 / -1, the orientation of the triangle (0, 1, 2) (e.g.
+        :func:`orientation_from_bearings`). Keeps only that family, removing the mirror family.
+    relative_bearings : optional (3, 3) heading-free inter-agent bearings
+        ``wrap(az(i -> j) - az(i -> landmark 0))`` (NaN where not measured;
+        :func:`relative_bearings_from_azimuths`). Solutions whose RMS misfit exceeds
+        ``bearing_tol`` (radians) are dropped and the rest sorted by misfit.
+    root_tol : roots of the univariate polynomial closer than this (radians of T0's angle on its
+        circle, near-real complex pairs included) are one solution with their multiplicity.
+    tol : relative tolerance of the degeneracy tests (triangle inequality, co-circularity).
+
+    Method
+    ------
+    In the canonical frame (module docstring) agent i lies on the circle
+    ``x^2 + y^2 - 2 a_i x - 1 = 0`` with ``a_i = side_i cot(lambda_i)`` through both landmarks.
+    The triangle of agents has a known shape; for the counter-clockwise chirality,
+    :func:`triangle_on_circles` parametrises agent 0's circle rationally with ``t = 0`` at the
+    middle of its valid arc (so the unrepresentable ``t = infinity`` is the middle of the
+    invalid arc), gets agents 1 and 2 from equations linear in them and all real roots of the
+    degree-6 univariate polynomial. The clockwise family is exactly the reflection of the first
+    in the line of centres (the perpendicular bisector; it maps every circle and every valid arc
+    to itself): this is the paper's mirror coupler curve ``K'_C``, hence at most 2 x 6 = 12
+    solutions. Only points on the valid arcs are kept (Remark 1).
+
+    Degenerate cases: distances violating the triangle inequality give ``"none"`` (Remark 3);
+    three coincident circles (all agents co-circular with the landmarks, Fig. 5(b)) give
+    ``"infinite"`` when the triangle's circumradius equals the circle's, else ``"none"``. With
+    collinear agents both chiralities coincide and every solution is reported with
+    multiplicity 2 (the configuration is singular).
+
+    On signed bearings (beyond the paper): the sign of a subtended angle fixes an agent's side
+    of the landmark line, so agents may straddle it (``side`` per agent). It does *not* remove
+    the mirror family: the reflection in the perpendicular bisector swaps the landmarks and
+    keeps every signed subtended angle. What removes it is the orientation of the agent
+    triangle, which one signed inter-agent bearing pair gives (``orientation``), or the
+    heading-free inter-agent bearings (``relative_bearings``), which generically leave one
+    solution.
+    """
+    lam = _check_subtended(subtended)
+    dist = _finite("distances", distances, (3,))
+    if np.any(dist <= 0):
+        raise ValueError(f"distances must be positive, got {dist.tolist()}")
+    L = _check_landmarks(landmarks)
+    sides = _check_side(side, 3)
+    if orientation is not None and orientation not in (-1, 1):
+        raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
+    rb = None
+    if relative_bearings is not None:
+        rb = np.asarray(relative_bearings, dtype=float)
+        if rb.shape != (3, 3):
+            raise ValueError(f"relative_bearings must have shape (3, 3), got {rb.shape}")
+        if np.any(np.isinf(rb)):
+            raise ValueError("relative_bearings must be finite or NaN (not measured)")
+    fr = _Frame.of(L[0], L[1])
+    a = sides / np.tan(lam)
+    R = 1.0 / np.sin(lam)
+    circ = _Circles(fr.mid + fr.h * a[:, None] * fr.axes[0], fr.h * R)
+    d01, d02, d12 = dist / fr.h
+    cos_g = (d01**2 + d02**2 - d12**2) / (2.0 * d01 * d02)
+    if abs(cos_g) > 1.0 + tol:
+        return _none_result(
+            "none",
+            circ.centre,
+            circ.radius,
+            f"distances {dist.tolist()} violate the triangle inequality (Remark 3)",
+        )
+    cos_g = min(1.0, max(-1.0, cos_g))
+    if np.ptp(a) <= tol * (1.0 + np.abs(a).max()):
+        # One circle for all three agents: the triangle can slide along it iff it is
+        # inscribed in a circle of that radius.
+        sin_g = math.sqrt(max(0.0, 1.0 - cos_g**2))
+        circum = d12 / (2.0 * sin_g) if sin_g > 0 else math.inf
+        if abs(circum - R[0]) <= max(tol, 1e-7) * R[0]:
+            return _none_result(
+                "infinite",
+                circ.centre,
+                circ.radius,
+                "all agents lie on one circle through both landmarks: a continuum of solutions",
+                float(circ.radius[0]),
+            )
+        return _none_result(
+            "none",
+            circ.centre,
+            circ.radius,
+            "all three circles coincide but the triangle's circumradius differs from theirs",
+        )
+    gamma = math.acos(cos_g)
+    shape = np.array([[0.0, 0.0], [d01, 0.0], [d02 * math.cos(gamma), d02 * math.sin(gamma)]])
+    anchors = np.column_stack([a, np.zeros(3)])
+    core = _solve_triangle(anchors, R, shape, 0.0 if sides[0] > 0 else math.pi, root_tol)
+    if core.continuum:
+        return _none_result(
+            "infinite",
+            circ.centre,
+            circ.radius,
+            "the coupler curve contains the third circle: a continuum of solutions",
+        )
+    X, mult, res = core.points, core.multiplicity, core.residual
+    keep = np.all(sides[None, :] * X[..., 0] > 0.0, axis=1)
+    X, mult, res = X[keep], mult[keep], res[keep]
+    k = len(X)
+    if k == 0:
+        return _none_result(
+            "none", circ.centre, circ.radius, "no real configuration on the valid arcs"
+        )
+    fam = np.ones(k, int)
+    mirror = np.full(k, -1)
+    flip = np.array([1.0, -1.0])
+    if orientation == -1:
+        X, fam = X * flip, -fam
+    elif orientation is None:
+        X = np.concatenate([X, X * flip])
+        mult = np.concatenate([mult, mult])
+        res = np.concatenate([res, res])
+        fam = np.concatenate([fam, -fam])
+        mirror = np.concatenate([np.arange(k) + k, np.arange(k)])
+        if min(gamma, math.pi - gamma) < math.sqrt(root_tol):
+            # Both chiralities of a collinear triangle give the same placements: merge them.
+            lead, mean, mult, group = _merge(
+                X.reshape(2 * k, 6), mult, root_tol * (1.0 + np.abs(X).max())
+            )
+            X, res, fam = mean.reshape(-1, 3, 2), res[lead], fam[lead]
+            mirror = group[mirror[lead]]
+    P = fr.to_world(X)
+    res = res * fr.h
+    bres = None
+    if rb is not None:
+        i, j = np.nonzero(np.isfinite(rb) & ~np.eye(3, dtype=bool))
+        if i.size:
+            to_j = P[:, j] - P[:, i]
+            to_l0 = L[0] - P[:, i]
+            pred = np.arctan2(_cross(to_l0, to_j), np.sum(to_l0 * to_j, -1))
+            bres = np.sqrt(np.mean(wrap_angle(pred - rb[i, j]) ** 2, axis=1))
+            order = np.argsort(bres, kind="stable")
+            order = order[bres[order] <= bearing_tol]
+            if len(order) == 0:
+                return _none_result(
+                    "none",
+                    circ.centre,
+                    circ.radius,
+                    f"no solution agrees with the inter-agent bearings within {bearing_tol} rad",
+                )
+            inv = np.full(len(P) + 1, -1)
+            inv[order] = np.arange(len(order))
+            P, mult, res, fam, bres = P[order], mult[order], res[order], fam[order], bres[order]
+            mirror = inv[mirror[order]]
+    sv = np.linalg.svd(_jacobian_natural(P, L), compute_uv=False)
+    smin = sv[:, -1]
+    with np.errstate(divide="ignore"):
+        sens = np.where(smin > 1e-14 * sv[:, 0], 1.0 / smin, np.inf)
+    return TwoLandmarkResult(
+        "ok",
+        P,
+        mult,
+        sens,
+        res,
+        mirror,
+        fam,
+        bres,
+        circ.centre,
+        circ.radius,
+        None,
+        "",
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# part 5: sensitivity (Sec. VII)
+# --------------------------------------------------------------------------------------------
+
+
+def _check_positions(positions, min_agents: int = 3) -> np.ndarray:
+    P = _finite("positions", positions)
+    if P.ndim != 2 or P.shape[1] != 2 or P.shape[0] < min_agents:
+        raise ValueError(f"positions must have shape (n >= {min_agents}, 2), got {P.shape}")
+    return P
+
+
+def measurement_jacobian(positions, landmarks) -> np.ndarray:
+    """The paper's ``J_F`` (eq. 14-15), generalised to n agents: rows ``lambda_0..n-1`` then the
+    squared distances ``D_ij = d_ij^2`` (pairs in lexicographic order), columns
+    ``x0, y0, x1, y1, ...``; shape (n + n(n-1)/2, 2n).
+
+    The angle rows are the gradient of the subtended angle, ``perp(a)/|a|^2 - perp(b)/|b|^2``
+    with ``a, b`` the vectors to the landmarks (sign of the agent's side), which equals the
+    paper's ``-csc(lambda) dg/dx`` of eq. (12)-(13) in its frame; the extracted eq. (11) is
+    garbled, the intended statement is that ``lambda_i`` does not depend on other agents.
+    """
+    P = _check_positions(positions)
+    L = _check_landmarks(landmarks)
+    return _paper_jacobian(P[None], L)[0]
+
+
+def _paper_jacobian(P: np.ndarray, L: np.ndarray) -> np.ndarray:
+    J = _jacobian_natural(P, L)
+    n = P.shape[1]
+    pi, pj = _pairs(n)
+    d = np.sqrt(np.sum((P[:, pi] - P[:, pj]) ** 2, -1))
+    J[:, n:] *= 2.0 * d[..., None]
+    return J
+
+
+def jacobian_min_singular_value(positions, landmarks) -> float:
+    """Smallest singular value of ``J_F`` (eq. 15) at ``positions`` (3, 2) (or (n, 2)) for
+    ``landmarks`` (2, 2): near 0 is a bad geometry (Sec. VII). In the units of eq. (14):
+    radians and square metres per metre."""
+    return float(np.linalg.svd(measurement_jacobian(positions, landmarks), compute_uv=False)[-1])
+
+
+def singular_geometry_determinant(positions, landmarks) -> float:
+    """The determinant of eq. (16) (Theorem 7), in the paper's frame (landmarks at (0, +-1)):
+    ``det [x_i - a_i; y_i; a_i y_i]`` with ``a_i`` the x-coordinate of agent i's circle centre
+    (the paper's ``cot lambda_i`` for agents with ``x > 0``; signed, so agents on either side
+    work). ``J_F`` is singular exactly when it vanishes, i.e. when the three lines joining each
+    agent to its circle centre are concurrent (or parallel): the instantaneous rotation centre
+    of a flex that keeps every agent on its circle. Equal angles (one common centre) are one
+    instance. Dimensionless (canonical units)."""
+    P = _check_positions(positions)
+    if P.shape[0] != 3:
+        raise ValueError(f"positions must have shape (3, 2), got {P.shape}")
+    L = _check_landmarks(landmarks)
+    fr = _Frame.of(L[0], L[1])
+    X = fr.to_canonical(P)
+    if np.any(np.abs(X[:, 0]) < 1e-15):
+        raise ValueError("an agent lies on the landmark line: J_F is not defined (Theorem 7)")
+    a = (X[:, 0] ** 2 + X[:, 1] ** 2 - 1.0) / (2.0 * X[:, 0])
+    M = np.stack([X[:, 0] - a, X[:, 1], a * X[:, 1]])
+    return float(np.linalg.det(M))
+
+
+def predicted_position_rms(positions, landmarks, sigma_angle: float, sigma_distance: float):
+    """First-order RMS position error ``sqrt(E[dz^T dz])`` (eq. 3-5) for independent angle noise
+    ``sigma_angle`` (rad) and distance noise ``sigma_distance`` (m); the paper writes it with
+    ``J_G`` for (cos lambda, d^2), identical to first order. ``inf`` at singular geometry."""
+    P = _check_positions(positions)
+    L = _check_landmarks(landmarks)
+    J = _jacobian_natural(P[None], L)[0]
+    n = P.shape[0]
+    if J.shape[0] < J.shape[1]:
+        raise ValueError("need at least as many measurements as coordinates (n >= 3)")
+    var = np.concatenate([np.full(n, sigma_angle**2), np.full(J.shape[0] - n, sigma_distance**2)])
+    Jw = J / np.sqrt(var)[:, None]
+    sv = np.linalg.svd(Jw, compute_uv=False)
+    if sv[-1] <= 1e-14 * sv[0]:
+        return math.inf
+    return float(math.sqrt(np.sum(1.0 / sv**2)))
+
+
+def sensitivity_map(landmarks, positions, xs, ys, moving: int = 2) -> np.ndarray:
+    """Smallest singular value of ``J_F`` with agent ``moving`` placed at every grid point
+    (Fig. 9): returns (len(ys), len(xs)); NaN where the agent is on the landmark line or on
+    another agent. ``positions`` (3, 2) gives the fixed agents (the moving row is ignored)."""
+    L = _check_landmarks(landmarks)
+    P0 = _check_positions(positions)
+    xs = _finite("xs", xs).ravel()
+    ys = _finite("ys", ys).ravel()
+    if not 0 <= moving < P0.shape[0]:
+        raise ValueError(f"moving must index an agent in [0, {P0.shape[0]}), got {moving}")
+    gx, gy = np.meshgrid(xs, ys)
+    B = gx.size
+    P = np.broadcast_to(P0, (B,) + P0.shape).copy()
+    P[:, moving, 0] = gx.ravel()
+    P[:, moving, 1] = gy.ravel()
+    fr = _Frame.of(L[0], L[1])
+    on_line = np.abs(fr.to_canonical(P[:, moving])[:, 0]) < 1e-12
+    others = np.delete(P, moving, axis=1)
+    clash = np.any(np.linalg.norm(others - P[:, moving : moving + 1], axis=-1) < 1e-12, axis=1)
+    bad = on_line | clash
+    P[bad, moving] = P0[moving] if not np.any(bad) else P[bad, moving] + 1.0
+    sv = np.linalg.svd(_paper_jacobian(P, L), compute_uv=False)[:, -1]
+    sv[bad] = np.nan
+    return sv.reshape(gx.shape)
+
+
+# --------------------------------------------------------------------------------------------
+# part 4: larger formations, extra landmarks, noise (Theorems 5-6, Sec. V, VIII-A)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FormationResult:
+    """Localization of an n-agent formation from subtended angles and distances.
+
+    Attributes
+    ----------
+    status : ``"ok"``, ``"none"`` (no seed from any minimal subset) or ``"underdetermined"``
+        (some agent cannot be reached with two constraints).
+    positions : (n, 2) the lowest-cost solution (world frame); NaN unless ``"ok"``.
+    cost : its cost: eq. (18) (square metres squared) for ``cost="paper"``, the weighted sum
+        of squared angle and distance residuals (dimensionless) for ``cost="ml"``.
+    residual : RMS of the raw residuals at ``positions`` (m^2 for the paper cost; the ML
+        residuals are split into ``angle_rms`` and ``distance_rms``).
+    angle_rms, distance_rms : RMS angle misfit (rad) and distance misfit (m) at ``positions``.
+    solutions : (k, n, 2) the distinct refined minima, ascending cost.
+    costs : (k,) their costs.
+    ambiguous : True when another distinct minimum ties the best (cost within
+        ``tie_rtol * best + tie_atol``): the mirror pair of Theorem 6 with two landmarks, or the
+        up-to-12 solutions of Theorem 5.
+    valid : whether ``positions`` lie on the valid arcs (every agent on the measured side of
+        each landmark pair). Minima on the valid arcs come first; the paper cost (18) cannot
+        see the side of a circle, so under noise its only minima may cross a landmark line.
+    n_seeds : number of starting configurations refined.
+    message : reason when not ``"ok"``.
+    """
+
+    status: str
+    positions: np.ndarray
+    cost: float
+    residual: float
+    angle_rms: float
+    distance_rms: float
+    solutions: np.ndarray
+    costs: np.ndarray
+    ambiguous: bool
+    valid: bool
+    n_seeds: int
+    message: str
+
+
+# Minimal subsets used as seeds: ranged triangles with real solutions, resections per agent.
+_SEED_TRIANGLES = 3
+_SEED_RESECTIONS = 3
+
+
+@dataclass(frozen=True)
+class _Problem:
+    n: int
+    L: np.ndarray
+    ang_agent: np.ndarray
+    ang_pair: np.ndarray  # (k, 2) landmark indices
+    ang_value: np.ndarray  # signed
+    centre: np.ndarray  # (k, 2) circle of each angle measurement
+    radius: np.ndarray
+    edges: np.ndarray
+    dist: np.ndarray
+    sign_margin: float
+    # per agent: (x_j, y_j, x_l, y_l, angle) of its angles whose sign is reliable
+    side_checks: tuple
+
+
+def _parse_formation(
+    landmarks, angles, edges, distances, n_agents, sign_margin: float = 0.0
+) -> _Problem:
+    L = _check_landmarks(landmarks, count=None)
+    A = np.asarray(angles, dtype=float)
+    if A.ndim != 2 or A.shape[1] != 4 or A.shape[0] == 0:
+        raise ValueError(
+            f"angles must be a (k, 4) array of (agent, landmark_j, landmark_l, signed angle), "
+            f"got shape {A.shape}"
+        )
+    if not np.all(np.isfinite(A)):
+        raise ValueError("angles must be finite")
+    idx = A[:, :3]
+    if np.any(idx != np.round(idx)) or np.any(idx < 0):
+        raise ValueError("angles: agent and landmark indices must be non-negative integers")
+    agent = idx[:, 0].astype(int)
+    pair = idx[:, 1:].astype(int)
+    if pair.max() >= L.shape[0]:
+        raise ValueError(
+            f"angles reference landmark {pair.max()} but only {L.shape[0]} landmarks are given"
+        )
+    if np.any(pair[:, 0] == pair[:, 1]):
+        raise ValueError("angles: an angle needs two different landmarks")
+    val = A[:, 3]
+    if np.any((np.abs(val) <= 0) | (np.abs(val) >= math.pi)):
+        raise ValueError("signed subtended angles must satisfy 0 < |angle| < pi")
+    E = np.asarray(edges)
+    D = _finite("distances", distances)
+    if E.ndim != 2 or E.shape[1] != 2:
+        raise ValueError(f"edges must have shape (e, 2), got {E.shape}")
+    if D.shape != (E.shape[0],):
+        raise ValueError(
+            f"distances must have one entry per edge: {E.shape[0]} edges, {D.shape} distances"
+        )
+    if E.size and (np.any(E != np.round(E)) or np.any(E < 0)):
+        raise ValueError("edges must hold non-negative integer agent indices")
+    E = E.astype(int).reshape(-1, 2)
+    if np.any(E[:, 0] == E[:, 1]):
+        raise ValueError("edges has self-loops")
+    if np.any(D <= 0):
+        raise ValueError("distances must be positive")
+    n = int(max(agent.max(), E.max(initial=-1)) + 1) if n_agents is None else int(n_agents)
+    if agent.max() >= n or E.max(initial=-1) >= n:
+        raise ValueError(f"an index exceeds n_agents = {n}")
+    centre = np.empty((len(val), 2))
+    radius = np.empty(len(val))
+    for k in range(len(val)):
+        c = subtended_circle(abs(val[k]), L[pair[k]], 1 if val[k] > 0 else -1)
+        centre[k], radius[k] = c.centre, c.radius
+    checks: list[list] = [[] for _ in range(n)]
+    for a, (j, l_), v in zip(agent.tolist(), pair.tolist(), val.tolist(), strict=True):
+        if sign_margin < abs(v) < math.pi - sign_margin:
+            checks[a].append((*L[j].tolist(), *L[l_].tolist(), v))
+    side = tuple(tuple(c) for c in checks)
+    return _Problem(n, L, agent, pair, val, centre, radius, E, D, sign_margin, side)
+
+
+def _residuals(pr: _Problem, x: np.ndarray, cost: str, sa: float, sd: float):
+    """Residual vector and Jacobian at the stacked positions x (2n,)."""
+    return _residual_kernel(
+        np.ascontiguousarray(x, dtype=float),
+        pr.n,
+        pr.L,
+        pr.ang_agent,
+        pr.ang_pair,
+        pr.ang_value,
+        pr.centre,
+        pr.radius,
+        pr.edges,
+        pr.dist,
+        cost == "paper",
+        sa,
+        sd,
+    )
+
+
+# error_model="numpy": a seed on a landmark gives inf residuals, as the numpy version did,
+# for the least-squares solver to step away from; not a ZeroDivisionError.
+@njit(cache=True, error_model="numpy")
+def _residual_kernel(x, n, L, agent, pair, value, centre, radius, edges, dist, paper, sa, sd):
+    """Residuals and Jacobian of (18) (``paper``: squared circle and squared distance misfits)
+    or of the ML cost (angle misfit / sa, distance misfit / sd), one measurement per row."""
+    k, e = value.shape[0], dist.shape[0]
+    r = np.empty(k + e)
+    J = np.zeros((k + e, 2 * n))
+    for q in range(k):
+        c = 2 * agent[q]
+        tx, ty = x[c], x[c + 1]
+        if paper:
+            dx, dy = tx - centre[q, 0], ty - centre[q, 1]
+            r[q] = dx * dx + dy * dy - radius[q] * radius[q]
+            J[q, c], J[q, c + 1] = 2.0 * dx, 2.0 * dy
+        else:
+            ax, ay = L[pair[q, 0], 0] - tx, L[pair[q, 0], 1] - ty
+            bx, by = L[pair[q, 1], 0] - tx, L[pair[q, 1], 1] - ty
+            pred = np.arctan2(ax * by - ay * bx, ax * bx + ay * by)
+            r[q] = ((pred - value[q] + np.pi) % (2.0 * np.pi) - np.pi) / sa
+            na, nb = ax * ax + ay * ay, bx * bx + by * by
+            # d(angle)/dT = perp(a) / |a|^2 - perp(b) / |b|^2, perp(v) = (-v_y, v_x)
+            J[q, c] = (-ay / na + by / nb) / sa
+            J[q, c + 1] = (ax / na - bx / nb) / sa
+    for q in range(e):
+        i, j = edges[q, 0], edges[q, 1]
+        dx, dy = x[2 * i] - x[2 * j], x[2 * i + 1] - x[2 * j + 1]
+        if paper:
+            r[k + q] = dx * dx + dy * dy - dist[q] * dist[q]
+            gx, gy = 2.0 * dx, 2.0 * dy
+        else:
+            nd = np.sqrt(dx * dx + dy * dy)
+            r[k + q] = (nd - dist[q]) / sd
+            gx, gy = dx / max(nd, 1e-300) / sd, dy / max(nd, 1e-300) / sd
+        J[k + q, 2 * i], J[k + q, 2 * i + 1] = gx, gy
+        J[k + q, 2 * j], J[k + q, 2 * j + 1] = -gx, -gy
+    return r, J
+
+
+class _CachedResiduals:
+    """``fun`` and ``jac`` for scipy's least squares from one evaluation per point (MINPACK
+    asks for both at every accepted point)."""
+
+    def __init__(self, pr: _Problem, cost: str, sa: float, sd: float) -> None:
+        self.args = (pr, cost, sa, sd)
+        self.x: np.ndarray | None = None
+
+    def _at(self, x: np.ndarray):
+        if self.x is None or not np.array_equal(x, self.x):
+            pr, cost, sa, sd = self.args
+            self.x = x.copy()
+            self.value = _residuals(pr, x, cost, sa, sd)
+        return self.value
+
+    def fun(self, x: np.ndarray) -> np.ndarray:
+        return self._at(x)[0]
+
+    def jac(self, x: np.ndarray) -> np.ndarray:
+        return self._at(x)[1]
+
+
+def _circle_pairs(c1, r1, c2, r2):
+    """Intersections (0-2 points) of two circles; tangent or near-missing circles give the
+    closest point pair's midpoint (useful seeds under noise)."""
+    d = c2 - c1
+    dd = float(np.hypot(*d))
+    if dd < 1e-12 * max(r1, r2, 1.0):
+        return []
+    a = (r1**2 - r2**2 + dd**2) / (2 * dd)
+    h2 = r1**2 - a**2
+    base = c1 + a * d / dd
+    if h2 <= 0:
+        return [base]
+    hgt = math.sqrt(h2)
+    off = hgt * np.array([-d[1], d[0]]) / dd
+    return [base + off, base - off]
+
+
+def _valid_for(pr: _Problem, agent: int, p: np.ndarray) -> bool:
+    """Whether p is on the valid side of every landmark pair the agent measures (Remark 1);
+    angles within ``pr.sign_margin`` of 0 or pi are skipped, since noise may flip their sign."""
+    px, py = float(p[0]), float(p[1])
+    for jx, jy, lx, ly, v in pr.side_checks[agent]:
+        ax, ay, bx, by = jx - px, jy - py, lx - px, ly - py
+        if (ax * by - ay * bx) * v <= 0:
+            return False
+    return True
+
+
+def _constraints(pr: _Problem, agent: int, placed: dict[int, np.ndarray]):
+    cons = [(pr.centre[k], pr.radius[k], "angle") for k in np.flatnonzero(pr.ang_agent == agent)]
+    for (i, j), d in zip(pr.edges, pr.dist, strict=True):
+        other = j if i == agent else i if j == agent else None
+        if other is not None and other in placed:
+            cons.append((placed[other], d, "distance"))
+    return cons
+
+
+def _extend(pr: _Problem, placed: dict[int, np.ndarray], cap: int) -> list[dict]:
+    """Place the remaining agents one at a time from pairs of constraint circles (trilateration
+    and angle circles), best candidate by total circle misfit; branch only when an agent has
+    just two constraints (its two intersection points both fit)."""
+    stack, done = [placed], []
+    while stack and len(done) < cap:
+        cur = stack.pop()
+        todo = [a for a in range(pr.n) if a not in cur]
+        if not todo:
+            done.append(cur)
+            continue
+        cons = {a: _constraints(pr, a, cur) for a in todo}
+        agent = max(todo, key=lambda a: len(cons[a]))
+        cs = cons[agent]
+        if len(cs) < 2:
+            continue
+        cands = []
+        for (c1, r1, _), (c2, r2, _) in itertools.combinations(cs[:4], 2):
+            cands.extend(_circle_pairs(c1, r1, c2, r2))
+        cands = [p for p in cands if _valid_for(pr, agent, p)]
+        if not cands:
+            continue
+        P, C = np.array(cands), np.array([c for c, _, _ in cs])
+        R = np.array([r for _, r, _ in cs])
+        off = np.hypot(P[:, None, 0] - C[None, :, 0], P[:, None, 1] - C[None, :, 1]) - R
+        order = np.argsort(np.sum(off**2, axis=1))
+        picks = [order[0]]
+        if len(cs) == 2:
+            picks = list(order[:2])
+        for o in picks:
+            nxt = dict(cur)
+            nxt[agent] = cands[o]
+            stack.append(nxt)
+    return done
+
+
+def localize_formation(
+    landmarks,
+    angles,
+    edges,
+    distances,
+    *,
+    n_agents: int | None = None,
+    cost: str = "paper",
+    sigma_angle: float = 0.01,
+    sigma_distance: float = 0.01,
+    orientation: int | None = None,
+    max_seeds: int = 48,
+    tie_rtol: float = 1e-6,
+    tie_atol: float = 1e-12,
+) -> FormationResult:
+    """Localize n agents from subtended landmark angles and inter-agent distances.
+
+    Parameters
+    ----------
+    landmarks : (m, 2) world positions, m >= 2.
+    angles : (k, 4) rows ``(agent, j, l, theta)``: the signed angle at ``agent`` from its
+        bearing to landmark ``j`` to its bearing to landmark ``l`` (radians, ``0 < |theta| <
+        pi``; positive = agent left of the directed line ``j -> l``). With unsigned angles and a
+        known side pass ``side * lambda``.
+    edges : (e, 2) agent index pairs with measured ``distances`` (e,) in metres.
+    cost : ``"paper"``: eq. (18), the sum of squared circle residuals
+        ``|T - A|^2 - R^2`` and squared-distance residuals (Sec. VIII-A); ``"ml"``: maximum
+        likelihood for independent Gaussian noise, ``wrap(angle misfit) / sigma_angle`` and
+        ``distance misfit / sigma_distance`` (better conditioned than (18), whose circle
+        residuals weigh agents by their circle radius).
+    sigma_angle, sigma_distance : noise standard deviations (rad, m) of the ML cost; angles
+        within ``3 sigma_angle`` of 0 or pi are not used to reject solutions on the wrong side
+        of their landmark line (their sign is not reliable).
+    orientation : optional sign of the triangle (agents 0, 1, 2): drops the mirror family
+        (Theorem 6) before choosing.
+    max_seeds : cap on starting configurations.
+
+    Method (Sec. V and VIII-A; the paper minimizes (18) by SOS relaxation, Appendix III)
+    --------------------------------------------------------------------------------
+    Seeds are the exact solutions of minimal subsets: triangles of mutually ranged agents
+    that measure a common landmark pair (:func:`two_landmark_solutions`, up to 12 each,
+    Theorem 4; the first three with real solutions), and agents with two angle circles
+    (resection, Sec. V-A; a few circle pairs per agent, preferring pairs that share a
+    landmark). Each seed is
+    extended to the whole formation by placing one agent at a time at the intersection of two
+    of its constraint circles (distances to placed agents, its own angle circles; Theorem 5's
+    globally rigid graph makes this unique generically), then refined by Levenberg-Marquardt on
+    the chosen cost. Refined solutions off the valid arcs are dropped; the rest are merged and
+    sorted. Without noise the exact solutions have zero cost: with 2 landmarks and three
+    angle-measuring agents up to 12 (Theorem 5), with four or more the mirror pair
+    (Theorem 6), with a third landmark one (Sec. V-A). Under noise the lowest minimum among
+    refined seeds is returned; the seeds from every minimal subset are what makes it the global
+    one in practice (the cost is a polynomial with few, well-separated minima near the
+    noise-free solutions).
+    """
+    if cost not in ("paper", "ml"):
+        raise ValueError(f"cost must be 'paper' or 'ml', got {cost!r}")
+    if not (sigma_angle > 0 and sigma_distance > 0):
+        raise ValueError("sigma_angle and sigma_distance must be positive")
+    if orientation is not None and orientation not in (-1, 1):
+        raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
+    pr = _parse_formation(landmarks, angles, edges, distances, n_agents, 3.0 * sigma_angle)
+    n = pr.n
+    dist_of = {}
+    for (i, j), d in zip(pr.edges, pr.dist, strict=True):
+        dist_of[(min(i, j), max(i, j))] = d
+    meas = {}
+    for a, (j, l_), v in zip(pr.ang_agent, pr.ang_pair, pr.ang_value, strict=True):
+        key = (min(j, l_), max(j, l_))
+        meas.setdefault(a, {})[key] = v if j < l_ else -v
+
+    seeds: list[dict] = []
+    triangles = 0
+    for tri in itertools.combinations(range(n), 3):
+        if len(seeds) >= max_seeds or triangles >= _SEED_TRIANGLES:
+            break
+        pairs = [(tri[0], tri[1]), (tri[0], tri[2]), (tri[1], tri[2])]
+        if not all(p in dist_of for p in pairs):
+            continue
+        common = set.intersection(*(set(meas.get(a, {})) for a in tri))
+        for key in sorted(common)[:1]:
+            vals = np.array([meas[a][key] for a in tri])
+            sol = two_landmark_solutions(
+                np.abs(vals),
+                [dist_of[p] for p in pairs],
+                pr.L[list(key)],
+                np.sign(vals),
+                orientation=orientation if tri == (0, 1, 2) else None,
+            )
+            triangles += len(sol.solutions) > 0
+            for S in sol.solutions:
+                seeds.append({tri[0]: S[0], tri[1]: S[1], tri[2]: S[2]})
+    for a in range(n):
+        ks = np.flatnonzero(pr.ang_agent == a)
+        # Circles of two angles that share a landmark meet there and at the agent.
+        pairs = sorted(
+            itertools.combinations(ks, 2),
+            key=lambda kk: len(set(pr.ang_pair[kk[0]]) & set(pr.ang_pair[kk[1]])) == 0,
+        )
+        for k1, k2 in pairs[:_SEED_RESECTIONS]:
+            for p in _circle_pairs(pr.centre[k1], pr.radius[k1], pr.centre[k2], pr.radius[k2]):
+                if _valid_for(pr, a, p) and np.min(np.linalg.norm(pr.L - p, axis=1)) > 1e-9:
+                    seeds.append({a: p})
+    if not seeds:
+        nan = np.full((n, 2), np.nan)
+        return FormationResult(
+            "none", nan, math.inf, math.inf, math.inf, math.inf, np.zeros((0, n, 2)),
+            np.zeros(0), False, False, 0,
+            "no minimal subset (ranged triangle with a common landmark pair, or agent with two "
+            "angles) has a real solution",
+        )  # fmt: skip
+    full = []
+    for s in seeds:
+        full.extend(_extend(pr, s, cap=4))
+        if len(full) >= max_seeds:
+            break
+    if not full:
+        nan = np.full((n, 2), np.nan)
+        return FormationResult(
+            "underdetermined", nan, math.inf, math.inf, math.inf, math.inf,
+            np.zeros((0, n, 2)), np.zeros(0), False, False, len(seeds),
+            "some agent has fewer than two constraints to localized agents and landmarks",
+        )  # fmt: skip
+    # Seeds that agree to 0.1 % of the scene refine to the same minimum.
+    scene = float(np.abs(pr.L).max() + pr.dist.max(initial=0.0))
+    flat = np.array([np.concatenate([f[a] for a in range(n)]) for f in full])
+    keep: list[int] = []
+    for i, x in enumerate(flat):
+        if all(np.max(np.abs(x - flat[k])) > 1e-3 * scene for k in keep):
+            keep.append(i)
+    full = [full[i] for i in keep][:max_seeds]
+    sols, costs, valid = [], [], []
+    for f in full:
+        x0 = np.concatenate([f[a] for a in range(n)])
+        res = _CachedResiduals(pr, cost, sigma_angle, sigma_distance)
+        out = scipy.optimize.least_squares(
+            res.fun,
+            x0,
+            jac=res.jac,
+            method="lm",
+            xtol=1e-15,
+            ftol=1e-15,
+            gtol=1e-15,
+            max_nfev=200,
+        )
+        P = out.x.reshape(n, 2)
+        if orientation is not None and n >= 3:
+            if np.sign(_cross(P[1] - P[0], P[2] - P[0])) != orientation:
+                continue
+        sols.append(P)
+        costs.append(float(np.sum(out.fun**2)))
+        valid.append(all(_valid_for(pr, a, P[a]) for a in range(n)))
+    if not sols:
+        nan = np.full((n, 2), np.nan)
+        return FormationResult(
+            "none", nan, math.inf, math.inf, math.inf, math.inf, np.zeros((0, n, 2)),
+            np.zeros(0), False, False, len(full), "no refined seed has the given orientation",
+        )  # fmt: skip
+    # Solutions on the valid arcs first (Remark 1); (18) does not see the side of a circle, so
+    # under noise its minimum can cross a landmark line: then the best invalid one is reported.
+    order = np.lexsort((costs, np.logical_not(valid)))
+    scale = float(np.abs(pr.L).max() + np.abs(np.array(sols)).max())
+    uniq, ucost, uvalid = [], [], []
+    for o in order:
+        if all(np.max(np.abs(sols[o] - u)) > 1e-6 * scale for u in uniq):
+            uniq.append(sols[o])
+            ucost.append(costs[o])
+            uvalid.append(valid[o])
+    S = np.array(uniq)
+    C = np.array(ucost)
+    best = S[0]
+    r, _ = _residuals(pr, best.ravel(), cost, sigma_angle, sigma_distance)
+    k = len(pr.ang_value)
+    rr, _ = _residuals(pr, best.ravel(), "ml", 1.0, 1.0)
+    amb = bool(
+        len(C) > 1
+        and uvalid[1] == uvalid[0]
+        and C[1] <= C[0] * (1 + tie_rtol) + tie_atol * scale**4
+    )
+    return FormationResult(
+        "ok",
+        best,
+        float(C[0]),
+        float(np.sqrt(np.mean(r**2))),
+        float(np.sqrt(np.mean(rr[:k] ** 2))),
+        float(np.sqrt(np.mean(rr[k:] ** 2))) if len(pr.dist) else 0.0,
+        S,
+        C,
+        amb,
+        bool(uvalid[0]),
+        len(full),
+        "" if uvalid[0] else "no minimum lies on the valid arcs; the best one is reported",
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# part 6: temporal disambiguation
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """The solution branch followed through time.
+
+    Attributes
+    ----------
+    estimate : (T, n, 2) the positions of the retained branch at every step: in each segment
+        between losses, the history of the lowest-cost hypothesis alive at the segment's end;
+        NaN at steps with an empty solution set.
+    branch_index : (T,) index into ``solution_sets[t]`` of that branch (-1 at empty steps).
+    n_branches : (T,) hypotheses alive after each step (1 = unique branch; at an empty step,
+        the hypotheses coasting through it).
+    merges : steps where distinct hypotheses reached the same solution or the solution had
+        multiplicity >= 2 (a double solution: afterwards the branches must be re-split, the
+        paper's footnote 1).
+    recovered : steps where the number of hypotheses dropped to 1 from more.
+    lost : steps where candidates existed but none was inside any hypothesis's gate: the
+        segment so far is kept and tracking restarts from that step's set.
+    gaps : steps with an empty solution set, coasted through.
+    cost : (T,) accumulated normalised motion misfit (chi-square) of the retained branch
+        within its segment.
+    """
+
+    estimate: np.ndarray
+    branch_index: np.ndarray
+    n_branches: np.ndarray
+    merges: list[int]
+    recovered: list[int]
+    lost: list[int]
+    gaps: list[int]
+    cost: np.ndarray
+
+
+def track_branches(
+    solution_sets: Sequence,
+    *,
+    sigma: float,
+    multiplicities: Sequence | None = None,
+    initial=None,
+    displacements=None,
+    step_lengths=None,
+    gate: float | None = None,
+    prune: float = 25.0,
+    max_branches: int = 64,
+) -> TrackResult:
+    """Follow the finite solution sets of successive instants and keep the branch that is
+    consistent with continuous motion and odometry (Sec. I: "there will be a basis for making
+    the correct selection out of a finite number of localization possibilities at subsequent
+    times").
+
+    Parameters
+    ----------
+    solution_sets : T arrays (k_t, n, 2) of candidate formations (e.g. ``.solutions`` of
+        :func:`two_landmark_solutions` at each instant; k_t may be 0).
+    sigma : standard deviation (m, per agent and coordinate) of the motion prediction over one
+        step: the odometry error per step, or the typical motion per step when only continuity
+        is used; a scalar, or an array broadcastable to (T-1, n) for each transition and agent
+        (e.g. the odometry error plus both fixes' predicted errors). Across several steps the
+        variances add (a random walk: ``sigma * sqrt(g)`` over ``g`` equal steps).
+    multiplicities : T arrays (k_t,) (``.multiplicity``); entries >= 2 are reported as merges.
+    initial : optional (n, 2) known formation at step 0 (e.g. from a last GPS fix): only the
+        nearest candidate starts a hypothesis. Otherwise every candidate does.
+    displacements : optional (T-1, n, 2) world-frame displacements predicted by odometry
+        from step t to t+1 (prediction = previous + the displacements since).
+    step_lengths : optional (T-1, n) heading-free distances travelled per step (wheel odometry):
+        the misfit is ``|p_t - p_s| - (sum of the lengths from s to t)``, ``s`` the last step
+        with candidates (across an empty step the path's length stands in for its chord: exact
+        for straight motion). Without either, the prediction is the previous position
+        (continuity only).
+    gate : chi-square gate per transition (default: 3 sigma per coordinate, ``9 * 2n``).
+    prune : drop hypotheses whose accumulated chi-square exceeds the best by more than this.
+
+    Method
+    ------
+    Multiple-hypothesis tracking over the discrete solution sets: every hypothesis continues
+    into each candidate inside its gate; hypotheses reaching the same candidate are merged
+    (kept: the cheaper history), which is how a double solution shows up; after a merge the
+    branches split again as the solution separates, and odometry (or nothing, in which case
+    two tracks are followed, footnote 1) decides. The branch becomes unique when the others
+    leave the gate or fall ``prune`` behind. An empty set (no real configuration, or no
+    measurement at that instant) does not end the hypotheses: they coast to the next set with
+    the odometry accumulated and the prediction's variance grown. When candidates exist but
+    none is in any gate the track is lost: the best history so far is kept as a finished
+    segment and the tracker restarts from the set (beyond the paper, which only states the
+    principle).
+    """
+    sets = [np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:]) for s in solution_sets]
+    T = len(sets)
+    if T == 0:
+        raise ValueError("solution_sets is empty")
+    n = next((s.shape[1] for s in sets if s.size), None)
+    if n is None:
+        raise ValueError("every solution set is empty")
+    if any(s.size and s.shape[1:] != (n, 2) for s in sets):
+        raise ValueError("every solution set must have shape (k, n, 2) with the same n")
+    sig = _finite("sigma", sigma)
+    if not np.all(sig > 0):
+        raise ValueError(f"sigma must be positive, got {sigma}")
+    try:
+        sig = np.broadcast_to(sig, (max(T - 1, 0), n))
+    except ValueError:
+        msg = f"sigma must be a scalar or broadcast to {(T - 1, n)}, got {sig.shape}"
+        raise ValueError(msg) from None
+    mults = (
+        [np.ones(len(s), int) for s in sets]
+        if multiplicities is None
+        else [np.asarray(m, dtype=int) for m in multiplicities]
+    )
+    if len(mults) != T or any(len(m) != len(s) for m, s in zip(mults, sets, strict=True)):
+        raise ValueError("multiplicities must match the solution sets in length")
+    disp = None if displacements is None else _finite("displacements", displacements)
+    if disp is not None and disp.shape != (T - 1, n, 2):
+        raise ValueError(f"displacements must have shape {(T - 1, n, 2)}, got {disp.shape}")
+    steps = None if step_lengths is None else _finite("step_lengths", step_lengths)
+    if steps is not None and steps.shape != (T - 1, n):
+        raise ValueError(f"step_lengths must have shape {(T - 1, n)}, got {steps.shape}")
+    gate = 9.0 * 2 * n if gate is None else float(gate)
+    # Cumulative odometry and variance: what they give between any two steps is one difference.
+    var_sum = np.concatenate([np.zeros((1, n)), np.cumsum(sig**2, axis=0)])
+    disp_sum = None if disp is None else np.concatenate([np.zeros((1, n, 2)), np.cumsum(disp, 0)])
+    step_sum = None if steps is None else np.concatenate([np.zeros((1, n)), np.cumsum(steps, 0)])
+
+    def start(t: int, prior):
+        k = len(sets[t])
+        if prior is None:
+            return [(0.0, [(t, j, 0.0)]) for j in range(k)]
+        d2 = np.sum((sets[t] - prior) ** 2, axis=(1, 2))
+        return [(0.0, [(t, int(np.argmin(d2)), 0.0)])]
+
+    init = None if initial is None else _finite("initial", initial, (n, 2))
+    t0 = next(t for t in range(T) if len(sets[t]))
+    hyps = start(t0, init)
+    merges, recovered, lost, gaps = [], [], [], [t for t in range(T) if len(sets[t]) == 0]
+    segments: list[list] = []  # finished histories, one per loss
+    n_branches = np.zeros(T, int)
+    n_branches[t0] = len(hyps)
+    if any(mults[t0][h[-1][1]] >= 2 for _, h in hyps):
+        merges.append(t0)
+    last = t0  # the last step with candidates: every live hypothesis ends there
+    for t in range(t0 + 1, T):
+        cand = sets[t]
+        if len(cand) == 0:
+            n_branches[t] = len(hyps)
+            continue
+        prev = np.array([sets[last][h[-1][1]] for _, h in hyps])  # (H, n, 2)
+        var = var_sum[t] - var_sum[last]  # (n,)
+        if step_sum is not None:
+            moved = np.linalg.norm(cand[None] - prev[:, None], axis=-1)  # (H, k, n)
+            chi = np.sum((moved - (step_sum[t] - step_sum[last])) ** 2 / var, axis=-1)
+        else:
+            pred = prev if disp_sum is None else prev + (disp_sum[t] - disp_sum[last])
+            chi = np.sum((cand[None] - pred[:, None]) ** 2 / var[:, None], axis=(-1, -2))
+        best_for: dict[int, tuple[float, list]] = {}
+        for hi, (c0, hist) in enumerate(hyps):
+            for j in np.flatnonzero(chi[hi] <= gate):
+                c = c0 + float(chi[hi, j])
+                if int(j) in best_for:
+                    merges.append(t)
+                    if c >= best_for[int(j)][0]:
+                        continue
+                best_for[int(j)] = (c, hist + [(t, int(j), c)])
+        if any(mults[t][j] >= 2 for j in best_for):
+            merges.append(t)
+        if not best_for:
+            lost.append(t)
+            segments.append(min(hyps, key=lambda v: v[0])[1])
+            hyps = start(t, None)
+        else:
+            cbest = min(c for c, _ in best_for.values())
+            hyps = sorted(
+                [v for v in best_for.values() if v[0] <= cbest + prune], key=lambda v: v[0]
+            )[:max_branches]
+        last = t
+        n_branches[t] = len(hyps)
+        if n_branches[t] == 1 and n_branches[t - 1] > 1:
+            recovered.append(t)
+    est = np.full((T, n, 2), np.nan)
+    idx = np.full(T, -1)
+    cost = np.full(T, np.nan)
+    for hist in [*segments, min(hyps, key=lambda v: v[0])[1]]:
+        for t, j, c in hist:
+            est[t] = sets[t][j]
+            idx[t] = j
+            cost[t] = c
+    return TrackResult(est, idx, n_branches, sorted(set(merges)), recovered, lost, gaps, cost)

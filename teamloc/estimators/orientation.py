@@ -1,0 +1,1285 @@
+"""Orientation and frame localization from mutual bearings (Piovan, "On Orientation
+Localization for Relative Sensing Networks", MSc thesis, UCSB 2010, chapters 3-5), plus a
+certified least-squares estimator that answers the question the thesis leaves open.
+
+Model and conventions (``DESIGN.md``)
+-------------------------------------
+Node ``i`` has heading ``theta_i`` (2-D) or rotation ``R_i`` (3-D, body -> world) and measures
+the bearing of each neighbour ``j`` in its own frame: the azimuth ``az_ij = atan2`` of
+``R(theta_i)^T (p_j - p_i)`` (2-D, counter-clockwise ``R``), or the unit vector
+``u_ij = R_i^T vers(p_j - p_i)`` (3-D). Both ends of an edge measure (mutual sensing,
+Sec. 3.1). The relative rotation of an edge ``(i, j)`` is ``R_j^i = R_i^T R_j``; in 2-D its angle
+is ``theta_j - theta_i`` (the thesis's ``theta_j^i``). Angles are radians wrapped to
+``[-pi, pi)``. Orientations are reported relative to a reference node (node 0, or the smallest
+node of each connected component) whose orientation is 0 / the identity.
+
+Edge angles ``y`` / ``psi`` follow the row order and orientation of the caller's ``edges``:
+``y[k]`` estimates ``theta[edges[k, 1]] - theta[edges[k, 0]]``. The thesis orients every edge
+from the lower to the higher index (Sec. 4.2, :func:`teamloc.estimators.graphs.orient_edges`);
+the estimators here are invariant to that choice.
+
+Contents: relative rotations (eq. 3.2), the ring least squares (eq. 4.5-4.6, Theorem 20), the
+cycle-distributed iteration (eq. 4.7, Theorem 21), absolute orientations and per-component
+references (Theorem 11), the certified synchroniser :func:`synchronize` (beyond the thesis),
+the Cramer-Rao bound, frame localization (Problem 7, Proposition 13), and 3-D (Lemma 10,
+Proposition 22, Lemmas 23-28, with an SO(3) estimator).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
+import scipy.sparse.linalg as spla
+
+from teamloc.estimators.bearing import GlobalBearingResult, global_bearing_embedding
+from teamloc.estimators.graphs import (
+    Components,
+    CycleBasis,
+    adjacency_matrix,
+    connected_components,
+    cycle_basis,
+    incidence_matrix,
+    path_sums,
+    spanning_forest,
+    triangles,
+    validate_edges,
+)
+from teamloc.geometry import wrap_angle
+
+__all__ = [
+    "CycleDistributedResult",
+    "FeasibleRotations",
+    "FrameResult",
+    "Localizability3D",
+    "Orientations",
+    "Rotations3DResult",
+    "SyncResult",
+    "TriangleSolutions",
+    "absolute_orientations",
+    "cycle_distributed",
+    "feasible_rotations",
+    "frame_localization",
+    "frame_localization_3d",
+    "localizability_3d",
+    "orientation_crlb",
+    "relative_rotations",
+    "ring_estimate",
+    "synchronize",
+    "synchronize_3d",
+    "triangle_solutions",
+    "wrap_angle",
+]
+
+# Dense linear algebra below this many unknowns (eigvalsh/inverse on a few hundred rows is
+# cheaper than setting up ARPACK or sparse factorizations).
+_DENSE_LIMIT = 400
+
+
+# --------------------------------------------------------------------------------------------
+# input checks
+# --------------------------------------------------------------------------------------------
+
+
+def _check_vector(x, m: int, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1 or a.shape[0] != m:
+        raise ValueError(f"{name} must have shape ({m},) to match edges, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return a
+
+
+def _check_weights(weights, m: int, name: str = "weights") -> np.ndarray:
+    if weights is None:
+        return np.ones(m)
+    w = _check_vector(weights, m, name)
+    if np.any(w <= 0):
+        raise ValueError(f"{name} must be positive")
+    return w
+
+
+def _check_units(u, m: int, name: str) -> np.ndarray:
+    a = np.asarray(u, dtype=float)
+    if a.shape != (m, 3):
+        raise ValueError(f"{name} must have shape ({m}, 3) to match edges, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains NaN or inf")
+    norm = np.linalg.norm(a, axis=1)
+    if np.any(norm < 1e-12):
+        raise ValueError(f"{name} has zero-length rows at {np.flatnonzero(norm < 1e-12)[:5]}")
+    return a / norm[:, None]
+
+
+def _edges_only(edges) -> np.ndarray:
+    e = np.asarray(edges)
+    if e.size == 0:
+        raise ValueError("empty graph: edges has no rows")
+    if e.ndim != 2 or e.shape[1] != 2:
+        raise ValueError(f"edges must have shape (m, 2), got {e.shape}")
+    if not np.issubdtype(e.dtype, np.number) or not np.all(np.isfinite(e)):
+        raise ValueError("edges must hold integer node indices (found NaN, inf or non-numbers)")
+    return validate_edges(int(np.max(e)) + 1, e)
+
+
+# --------------------------------------------------------------------------------------------
+# eq. 3.2 and the ring (Sec. 4.3)
+# --------------------------------------------------------------------------------------------
+
+
+def relative_rotations(edges, az_ij, az_ji) -> np.ndarray:
+    """Relative rotation angle of every mutual edge from its two azimuths (eq. 3.2):
+    ``y_k = proj(az_ij - az_ji + pi)``, the estimate of ``theta_j - theta_i`` for
+    ``(i, j) = edges[k]``.
+
+    ``az_ij[k]`` is the azimuth of ``j`` measured by ``i`` in ``i``'s frame, ``az_ji[k]`` the
+    azimuth of ``i`` measured by ``j``. With azimuth noise of standard deviation ``s`` on each
+    end, ``y`` has standard deviation ``sqrt(2) s`` (eq. 4.1). Returns ``(m,)`` in
+    ``[-pi, pi)``.
+    """
+    e = _edges_only(edges)
+    a = _check_vector(az_ij, len(e), "az_ij")
+    b = _check_vector(az_ji, len(e), "az_ji")
+    return wrap_angle(a - b + np.pi)
+
+
+def ring_estimate(y) -> np.ndarray:
+    """Least-squares edge angles on a ring (eq. 4.5-4.6; Theorem 20).
+
+    ``y[k]`` measures ``theta_{k+1} - theta_k`` on the ring edge ``(k, (k+1) mod n)``, so every
+    edge is traversed along the cycle and the cycle vector is all ones. (The thesis stores the
+    closing edge as ``y_n^1 = -y[n-1]`` with cycle-vector entry ``-1``; the result is the same.)
+    Returns ``psi = proj(y - proj(sum(y)) / n)``: the orthogonal projection of ``y`` onto the
+    affine subspace ``sum(psi) = 2 pi k'`` nearest to it, which is the exact minimiser of
+    (4.4) on a ring (each of the ``n`` edges absorbs ``1/n`` of the wrapped cycle error).
+    """
+    yy = np.asarray(y, dtype=float)
+    if yy.ndim != 1 or yy.size < 3:
+        raise ValueError(f"a ring needs y of shape (n,) with n >= 3, got {yy.shape}")
+    if not np.all(np.isfinite(yy)):
+        raise ValueError("y contains NaN or inf")
+    delta = wrap_angle(yy.sum())
+    return wrap_angle(yy - delta / yy.size)
+
+
+# --------------------------------------------------------------------------------------------
+# absolute orientations (Theorem 11)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Orientations:
+    """Node orientations from edge angles.
+
+    Attributes
+    ----------
+    theta : (n,) orientation of each node relative to its component's reference, in
+        ``[-pi, pi)``; 0 at the references.
+    localizable : (n,) bool, nodes in the reference node's component. The others are not
+        orientation localizable relative to it (Theorem 11); their ``theta`` is relative to the
+        reference of their own component.
+    components : (n,) component label of each node.
+    references : (c,) reference node of each component (the chosen reference for its own
+        component, the smallest node for the others).
+    consistency : largest ``|proj(theta_j - theta_i - psi_e)|`` over edges; 0 for consistent
+        angles, otherwise ``theta`` integrates ``psi`` along a breadth-first spanning forest.
+    """
+
+    theta: np.ndarray
+    localizable: np.ndarray
+    components: np.ndarray
+    references: np.ndarray
+    consistency: float
+
+
+def _references(comps: Components, reference: int) -> np.ndarray:
+    refs = comps.roots.copy()
+    refs[comps.labels[reference]] = reference
+    return refs
+
+
+def absolute_orientations(n: int, edges, psi, reference: int = 0) -> Orientations:
+    """Node orientations relative to ``reference`` from consistent edge angles (Theorem 11:
+    ``theta_i^1`` is the sum of the relative angles along any path from the reference).
+
+    Every connected component gets its own reference (the given one for its component, the
+    smallest node for the others), and ``localizable`` says which nodes are orientation
+    localizable relative to ``reference``.
+    """
+    e = validate_edges(n, edges)
+    p = _check_vector(psi, len(e), "psi")
+    if isinstance(reference, bool) or not isinstance(reference, int | np.integer):
+        raise ValueError(f"reference must be a node index, got {reference!r}")
+    if not 0 <= reference < n:
+        raise ValueError(f"reference {reference} is not a node of a graph with n = {n}")
+    comps = connected_components(n, e)
+    refs = _references(comps, int(reference))
+    forest = spanning_forest(n, e, roots=refs, components=comps)
+    theta = wrap_angle(path_sums(forest, p))
+    mismatch = wrap_angle(theta[e[:, 1]] - theta[e[:, 0]] - p)
+    return Orientations(
+        theta=theta,
+        localizable=comps.labels == comps.labels[reference],
+        components=comps.labels,
+        references=refs,
+        consistency=float(np.max(np.abs(mismatch))),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# the cycle-distributed iteration (eq. 4.7, Theorem 21)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CycleDistributedResult:
+    """Result of the cycle-distributed iteration (4.7).
+
+    Attributes
+    ----------
+    psi : (m,) final edge angles, wrapped to ``[-pi, pi)``.
+    theta : (n,) node orientations integrated from ``psi`` (see :class:`Orientations`).
+    iterations : number of updates performed.
+    converged : the largest cycle error fell to ``tol`` or below.
+    kappa : the step used.
+    cycle_error_history : (iterations + 1, r) cycle errors (4.2) of the chosen cycles before
+        each update (Fig. 4.2); ``(0, r)`` when ``history=False``.
+    psi_history : (iterations + 1, m) edge angles before each update, continuous from ``y``
+        (not wrapped, so the curves of Fig. 4.1 have no jumps); ``(0, m)`` when
+        ``history=False``.
+    cycle_error_max : (iterations + 1,) largest absolute cycle error before each update.
+    lambda_min : smallest eigenvalue of ``F = C C^T``; for fundamental bases not computed but
+        its lower bound 1 (``F = I + N N^T``).
+    lambda_max : largest eigenvalue of ``F``.
+    kappa_limit : ``2 / lambda_max``, the exact stability limit of the step.
+    cycles : the cycle set used.
+    components : (n,) component labels.
+    localizable : (n,) nodes in node 0's component.
+    """
+
+    psi: np.ndarray
+    theta: np.ndarray
+    iterations: int
+    converged: bool
+    kappa: float
+    cycle_error_history: np.ndarray
+    psi_history: np.ndarray
+    cycle_error_max: np.ndarray
+    lambda_min: float
+    lambda_max: float
+    kappa_limit: float
+    cycles: CycleBasis
+    components: np.ndarray
+    localizable: np.ndarray
+
+
+def _spectrum_ends(C: sp.csr_array, need_min: bool) -> tuple[float, float]:
+    """Smallest and largest eigenvalues of ``F = C C^T`` (the smallest only when asked; 1.0,
+    the bound for fundamental bases, otherwise). A singular ``F`` (dependent cycles) gives 0."""
+    r = C.shape[0]
+    if r == 0:
+        return 1.0, 0.0
+    if r <= _DENSE_LIMIT:
+        ev = np.linalg.eigvalsh((C @ C.T).toarray())
+        return (float(ev[0]) if need_min else 1.0), float(ev[-1])
+    # F itself can be nearly dense for long fundamental cycles: multiply through C instead.
+    CT = C.T.tocsr()
+    op = spla.LinearOperator((r, r), matvec=lambda x: C @ (CT @ x), dtype=float)
+    v0 = np.ones(r)
+    lmax = float(spla.eigsh(op, k=1, which="LA", v0=v0, tol=1e-8, return_eigenvectors=False)[0])
+    if not need_min:
+        return 1.0, lmax
+    F = (C @ CT).tocsc()
+    try:
+        lmin = spla.eigsh(F, k=1, sigma=0.0, which="LM", v0=v0, return_eigenvectors=False)[0]
+    except RuntimeError:
+        return 0.0, lmax
+    return float(lmin), lmax
+
+
+def cycle_distributed(
+    n: int,
+    edges,
+    y,
+    kappa: float | None = None,
+    cycles: Literal["fundamental", "minimum"] | CycleBasis = "fundamental",
+    max_iters: int = 10_000,
+    tol: float = 1e-9,
+    *,
+    history: bool = True,
+) -> CycleDistributedResult:
+    """The thesis's cycle-distributed estimator (eq. 4.7):
+    ``psi(t+1) = psi(t) - kappa C^T proj(C psi(t))``, ``psi(0) = y``, over a set of independent
+    cycles (rows of ``C``: a fundamental basis from a BFS spanning forest, a minimum cycle
+    basis, or a given :class:`CycleBasis`). Stops when every cycle error ``|proj(C psi)|`` is
+    at most ``tol`` (then ``converged``) or after ``max_iters`` updates.
+
+    Convergence (Theorem 21, sharpened). The cycle errors evolve as
+    ``eps(t+1) = proj((I - kappa F) eps(t))`` with ``F = C C^T``, and
+    ``|eps(t+1)| <= |I - kappa F| |eps(t)|`` (proj never lengthens a vector), so the iteration
+    converges for every ``0 < kappa < 2 / lambda_max(F)`` at the rate
+    ``max_i |1 - kappa lambda_i|`` per step, and diverges (the result flags it) above the
+    limit. The thesis's bound ``kappa < 2 / (1 + lambda_max)`` is sufficient but not
+    necessary, and its rate ``rho = (1 - kappa)^2`` (for ``|eps|^2``) holds only when
+    ``lambda_min(F) >= 1``, true for fundamental bases (``F = I + N N^T``) but not in general
+    (a minimum basis can have ``lambda_min < 1``). Default ``kappa``: the optimal fixed step
+    ``2 / (lambda_min + lambda_max)`` of the linear part, except that ``lambda_min >= 1`` is
+    replaced by 1, so fundamental bases get Theorem 21's ``2 / (1 + lambda_max)`` (the edge of
+    its range, strictly inside the true one, optimal when ``lambda_min = 1``) and other bases
+    a larger, still stable step when their ``lambda_min < 1``.
+
+    Optimality (the question left open in Sec. 4.4). Every update lies in the row space of
+    ``C``, and at convergence ``C psi = 2 pi k``; so ``psi`` is the orthogonal projection of ``y``
+    onto the affine subspace ``{C psi = 2 pi k}`` it ends in, i.e. the exact least-squares
+    solution of (4.4) restricted to that subspace. It is the optimum of (4.4) iff that
+    subspace is the best one; the subspace is essentially picked by wrapping each basis
+    cycle's sum ``C y``, which long cycles get wrong at high noise. :func:`synchronize` selects
+    it from a certified global estimate instead.
+    """
+    e = validate_edges(n, edges)
+    yy = _check_vector(y, len(e), "y")
+    if isinstance(max_iters, bool) or not isinstance(max_iters, int | np.integer):
+        raise ValueError(f"max_iters must be an integer, got {max_iters!r}")
+    if max_iters < 0:
+        raise ValueError(f"max_iters must be non-negative, got {max_iters}")
+    if not np.isfinite(tol) or tol <= 0:
+        raise ValueError(f"tol must be positive and finite, got {tol!r}")
+    if isinstance(cycles, CycleBasis):
+        basis = cycles
+        if basis.matrix.shape[1] != len(e):
+            raise ValueError(f"cycles has {basis.matrix.shape[1]} columns, edges has {len(e)}")
+    else:
+        basis = cycle_basis(n, e, cycles)
+    C = basis.matrix.astype(float).tocsr()
+    CT = C.T.tocsr()
+    lmin, lam = _spectrum_ends(C, need_min=basis.kind != "fundamental")
+    # Optimal fixed step 2 / (lambda_min + lambda_max), with lambda_min >= 1 replaced by
+    # Theorem 21's 1 (exact for fundamental bases) and a singular F falling back to it too.
+    low = lmin if 0.0 < lmin < 1.0 else 1.0
+    k = 2.0 / (low + lam) if kappa is None else float(kappa)
+    if not np.isfinite(k) or k <= 0:
+        raise ValueError(f"kappa must be positive and finite, got {kappa!r}")
+
+    r, m = C.shape
+    if r * m <= _DENSE_LIMIT**2:
+        # Below ~1e5 entries a dense matvec is cheaper than scipy.sparse's call overhead.
+        C, CT = C.toarray(), CT.toarray()
+    psi = yy.copy()
+    eps = wrap_angle(C @ psi)
+    emax = [float(np.max(np.abs(eps), initial=0.0))]
+    eps_hist = [eps] if history else []
+    psi_hist = [psi.copy()] if history else []
+    it = 0
+    while it < max_iters and emax[-1] > tol:
+        psi -= k * (CT @ eps)
+        eps = wrap_angle(C @ psi)
+        emax.append(float(np.max(np.abs(eps))))
+        if history:
+            eps_hist.append(eps)
+            psi_hist.append(psi.copy())
+        it += 1
+    orient = absolute_orientations(n, e, wrap_angle(psi))
+    return CycleDistributedResult(
+        psi=wrap_angle(psi),
+        theta=orient.theta,
+        iterations=it,
+        converged=emax[-1] <= tol,
+        kappa=k,
+        cycle_error_history=np.array(eps_hist).reshape(len(eps_hist), r),
+        psi_history=np.array(psi_hist).reshape(len(psi_hist), m),
+        cycle_error_max=np.array(emax),
+        lambda_min=lmin,
+        lambda_max=lam,
+        kappa_limit=2.0 / lam if lam > 0 else np.inf,
+        cycles=basis,
+        components=orient.components,
+        localizable=orient.localizable,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# certified synchronisation (beyond the thesis)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SyncResult:
+    """Result of :func:`synchronize`.
+
+    Attributes
+    ----------
+    theta : (n,) orientations relative to node 0 (``theta[0] == 0``; other components relative
+        to their smallest node), in ``[-pi, pi)``.
+    psi : (m,) consistent edge angles ``proj(theta_j - theta_i)``.
+    cost : the (4.4) cost ``sum_e w_e proj(psi_e - y_e)^2`` (``|psi - y|^2`` unweighted).
+    certified : the chordal estimate is a certified global optimum (``certificate >= -tol *
+        max(Lambda)``).
+    certificate : smallest eigenvalue of the dual certificate ``Lambda - W`` (about 0 when
+        certified, clearly negative when the relaxation is not tight there).
+    lower_bound : certified lower bound on the global minima of the chordal cost and of (4.4).
+    gap : ``cost - lower_bound`` (>= 0), a bound on how far ``cost`` can be above (4.4)'s global
+        minimum.
+    chordal_cost : chordal cost of the chordal estimate.
+    residual : (m,) ``proj(psi - y)``.
+    components : (n,) component labels; ``localizable`` (n,) nodes in node 0's component;
+        ``references`` (c,) reference node per component.
+    iterations : majorize-minimize iterations on the chordal cost.
+    projections : alternations of the (4.4) projection step.
+    init : ``"tree"`` or ``"anchored"`` (the fallback initialisation, used when the tree start
+        was not certified and the anchored one did better).
+    """
+
+    theta: np.ndarray
+    psi: np.ndarray
+    cost: float
+    certified: bool
+    certificate: float
+    lower_bound: float
+    gap: float
+    chordal_cost: float
+    residual: np.ndarray
+    components: np.ndarray
+    localizable: np.ndarray
+    references: np.ndarray
+    iterations: int
+    projections: int
+    init: str
+
+
+Solver = Callable[[np.ndarray], np.ndarray]
+
+
+def _grounded_laplacian(L: sp.csr_array, refs: np.ndarray) -> Solver:
+    """Solver for a weighted Laplacian with the reference of every component fixed at 0
+    (returns 0 there), factored once."""
+    n = L.shape[0]
+    free = np.ones(n, dtype=bool)
+    free[refs] = False
+    idx = np.flatnonzero(free)
+    if idx.size == 0:
+        return lambda rhs: np.zeros(n)
+    # Laplacians are SPD once grounded: symmetric ordering, no pivoting.
+    lu = spla.splu(
+        L[idx][:, idx].tocsc(),
+        permc_spec="MMD_AT_PLUS_A",
+        diag_pivot_thresh=0.0,
+        options={"SymmetricMode": True},
+    )
+
+    def solve(rhs: np.ndarray) -> np.ndarray:
+        out = np.zeros(n, dtype=np.result_type(rhs, float))
+        out[idx] = lu.solve(np.ascontiguousarray(rhs[idx]))
+        return out
+
+    return solve
+
+
+def _connection_matrix(n: int, e: np.ndarray, y: np.ndarray, w: np.ndarray) -> sp.csr_array:
+    """Hermitian ``W`` with ``W[j, i] = w e^{i y}``: ``x^H W x = sum 2 w cos(theta_j - theta_i -
+    y)`` for ``x = e^{i theta}``."""
+    z = w * np.exp(1j * y)
+    return sp.csr_array(
+        (np.r_[z, np.conj(z)], (np.r_[e[:, 1], e[:, 0]], np.r_[e[:, 0], e[:, 1]])), shape=(n, n)
+    )
+
+
+def _chordal_cost(B: sp.csr_array, y: np.ndarray, w: np.ndarray, theta: np.ndarray) -> float:
+    return float(np.sum(2.0 * w * (1.0 - np.cos(B @ theta - y))))
+
+
+def _chordal_mm(
+    theta: np.ndarray,
+    B: sp.csr_array,
+    BTw: sp.csr_array,
+    y: np.ndarray,
+    w: np.ndarray,
+    solve: Solver,
+    max_iters: int,
+) -> tuple[np.ndarray, int]:
+    """Majorize-minimize on the chordal cost ``f = sum 2 w (1 - cos r)``: its second derivative
+    along each edge is at most ``2 w``, so ``f`` is majorised by its gradient plus the quadratic
+    of the Laplacian ``2 L`` and the step ``-L^{-1} B^T (w sin r)`` never increases ``f``. Near
+    a minimum it is Newton with the Hessian's ``cos r`` replaced by 1: linear at rate about
+    ``max(1 - cos r)``, a few iterations at practical noise, one factorization for all."""
+    th = theta.copy()
+    for it in range(1, max_iters + 1):
+        step = solve(BTw @ np.sin(B @ th - y))
+        th -= step
+        if np.max(np.abs(step), initial=0.0) < 1e-13:
+            return th, it
+    return th, max_iters
+
+
+@dataclass(frozen=True)
+class _Certificate:
+    certified: bool
+    lam_min: float
+    lower_bound: float
+    chordal: float
+
+
+def _certify(
+    n: int,
+    W: sp.csr_array,
+    B: sp.csr_array,
+    y: np.ndarray,
+    w: np.ndarray,
+    theta: np.ndarray,
+    tol: float,
+) -> _Certificate:
+    """Dual certificate of the angular-synchronisation SDP at ``x = e^{i theta}``:
+    ``Lambda = diag(Re(conj(x) * (W x)))`` and ``S = Lambda - W``. ``S x = 0`` at a critical
+    point; ``S >= 0`` proves ``x`` globally optimal for ``max x^H W x`` over unit-modulus ``x``
+    (and the SDP tight). For any ``S``, ``W <= Lambda + mu I`` with
+    ``mu = max(0, -lambda_min(S))`` gives the lower bound ``chordal(x) - n mu``."""
+    x = np.exp(1j * theta)
+    lam = np.real(np.conj(x) * (W @ x))
+    S = (sp.diags_array(lam) - W).tocsc()
+    scale = max(float(np.max(np.abs(lam), initial=0.0)), np.finfo(float).tiny)
+    delta = tol * scale
+    chordal = _chordal_cost(B, y, w, theta)
+    if n <= _DENSE_LIMIT:
+        lmin = float(np.linalg.eigvalsh(S.toarray())[0])
+    else:
+        lmin = _lambda_min_hermitian(S, delta)
+    return _Certificate(lmin >= -delta, lmin, chordal - n * max(0.0, -lmin), chordal)
+
+
+def _lambda_min_hermitian(S: sp.csc_array, delta: float) -> float:
+    """Smallest eigenvalue of a sparse Hermitian ``S`` that is expected to be about 0.
+
+    First an LDL^H-type factorization of ``S + delta I`` without pivoting: all pivots positive
+    proves ``S + delta I > 0`` (Sylvester's law of inertia). Then shift-invert Lanczos with that
+    factorization gives ``lambda_min`` in a couple of iterations (the null vector is extremely
+    well separated after inversion). When the factorization reveals a non-positive pivot,
+    ``lambda_min < -delta`` and plain Lanczos from the bottom finds it."""
+    n = S.shape[0]
+    A = (S + delta * sp.eye_array(n, format="csc")).tocsc()
+    try:
+        lu = spla.splu(
+            A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+        )
+        pd = bool(np.array_equal(lu.perm_r, lu.perm_c) and np.all(lu.U.diagonal().real > 0))
+    except RuntimeError:
+        pd = False
+    if pd:
+        op = spla.LinearOperator((n, n), matvec=lu.solve, dtype=complex)
+        mu = spla.eigsh(A, k=1, sigma=0.0, OPinv=op, which="LM", return_eigenvectors=False)
+        return float(np.real(mu[0])) - delta
+    vals = spla.eigsh(S, k=1, which="SA", tol=1e-8, maxiter=20 * n, return_eigenvectors=False)
+    return float(np.real(vals[0]))
+
+
+def _anchored_init(
+    n: int, W: sp.csr_array, w: np.ndarray, e: np.ndarray, refs: np.ndarray
+) -> np.ndarray:
+    """Least-squares relaxation with anchors: minimise ``sum w |x_j - e^{i y} x_i|^2`` over
+    complex ``x`` with ``x = 1`` at the references (a linear solve with the connection
+    Laplacian), then keep the phases."""
+    deg = np.zeros(n)
+    np.add.at(deg, e.ravel(), np.repeat(w, 2))
+    Lc = (sp.diags_array(deg) - W).tocsr()
+    free = np.ones(n, dtype=bool)
+    free[refs] = False
+    idx = np.flatnonzero(free)
+    x = np.ones(n, dtype=complex)
+    if idx.size:
+        rhs = -(Lc[idx][:, refs] @ np.ones(len(refs)))
+        x[idx] = spla.splu(Lc[idx][:, idx].tocsc(), permc_spec="MMD_AT_PLUS_A").solve(rhs)
+    return np.angle(x)
+
+
+def _project_44(
+    theta: np.ndarray,
+    B: sp.csr_array,
+    BTw: sp.csr_array,
+    y: np.ndarray,
+    solve: Solver,
+    max_rounds: int = 50,
+) -> tuple[np.ndarray, int]:
+    """Exact least squares of (4.4) on the affine subspace selected by ``theta``.
+
+    (4.4) is ``min |psi - y|^2`` over ``psi = B theta + 2 pi z`` with integer ``z`` (the
+    consistent edge angles). For fixed ``z`` (``y_tilde = y + 2 pi z``, the measurements
+    unwrapped next to ``B theta``) it is the weighted Laplacian solve
+    ``L theta = B^T W y_tilde``; re-selecting ``z`` edge by edge never increases the cost, so
+    alternating reaches a fixed point in finitely many rounds (usually one)."""
+    th = theta
+    z_prev = None
+    for rounds in range(1, max_rounds + 1):
+        bt = B @ th
+        y_t = bt - wrap_angle(bt - y)
+        z = np.rint((y_t - y) / (2 * np.pi)).astype(np.int64)
+        if z_prev is not None and np.array_equal(z, z_prev):
+            return th, rounds - 1
+        th = solve(BTw @ y_t)
+        z_prev = z
+    return th, max_rounds
+
+
+def synchronize(
+    n: int, edges, y, weights=None, *, tol: float = 1e-8, max_iters: int = 100
+) -> SyncResult:
+    """Certified least-squares orientations for an arbitrary graph (beyond the thesis).
+
+    Costs. For ``y_e ~ theta_j - theta_i`` with inverse variances ``w_e`` (``weights``,
+    default 1):
+
+    * **(4.4)**, the thesis's least squares: ``sum_e w_e (psi_e - y_e)^2`` over consistent
+      ``psi`` (zero wrapped error on every cycle), i.e. ``psi = B theta + 2 pi z`` with integer
+      ``z``; equivalently ``sum_e w_e proj(theta_j - theta_i - y_e)^2``, the geodesic cost on
+      the circle. It is piecewise quadratic: one quadratic per affine subspace ``z``.
+    * **chordal**: ``sum_e w_e |e^{i theta_j} - e^{i (theta_i + y_e)}|^2 = sum 2 w_e (1 - cos
+      r_e)``, the von Mises maximum likelihood; its minimisation is the angular
+      synchronisation problem ``max x^H W x`` over ``|x_i| = 1``, whose SDP relaxation has the
+      dual certificate ``Lambda - W >= 0`` checked here.
+
+    Algorithm. Start from the measurements integrated along a breadth-first spanning forest
+    (central roots), run majorize-minimize on the chordal cost with one factorization of the
+    weighted Laplacian (:func:`_chordal_mm`), and certify the critical point reached (sparse
+    ``LDL^H`` inertia test plus shift-invert Lanczos for large graphs, dense ``eigvalsh`` for
+    small). If it is not certified, restart from the anchored least-squares relaxation and keep
+    the better. Finally project onto (4.4): choose the integer corrections ``z`` next to the
+    chordal estimate and solve the weighted Laplacian exactly; alternate to a fixed point.
+
+    What is certified. ``certified`` and ``certificate`` concern the chordal cost: a certified
+    estimate is its global minimum. The returned ``theta`` minimises (4.4) exactly on the
+    affine subspace selected (and locally in ``z``). Since ``r^2 >= 2 (1 - cos r)`` for every
+    ``r``, the certified chordal minimum is also a lower bound on (4.4)'s global minimum:
+    ``gap = cost - lower_bound`` bounds the remaining suboptimality for (4.4) (tiny at low
+    noise, where the two costs agree to fourth order in the residuals). The (4.4) estimate is
+    the efficient (Cramer-Rao) estimator of the linear Gaussian model once the subspace is
+    right; see :func:`orientation_crlb`.
+
+    Each component is solved with its own reference (Theorem 11); ``theta[0] == 0``.
+    Cost: a few sparse solves with one real and one complex factorization, O(n log n)-ish for
+    planar-like graphs (about 0.2 s for 10,000 nodes, mean degree 8, here).
+    """
+    e = validate_edges(n, edges)
+    m = len(e)
+    yy = _check_vector(y, m, "y")
+    w = _check_weights(weights, m)
+    if not np.isfinite(tol) or tol < 0:
+        raise ValueError(f"tol must be finite and non-negative, got {tol!r}")
+    comps = connected_components(n, e)
+    refs = comps.roots
+    B = incidence_matrix(n, e)
+    BTw = (B.T @ sp.diags_array(w)).tocsr()
+    L = (BTw @ B).tocsr()
+    lap = _grounded_laplacian(L, refs)
+    W = _connection_matrix(n, e, yy, w)
+
+    forest = spanning_forest(n, e, components=comps)
+    theta_c, iters = _chordal_mm(path_sums(forest, yy), B, BTw, yy, w, lap, max_iters)
+    cert = _certify(n, W, B, yy, w, theta_c, tol)
+    init = "tree"
+    if not cert.certified:
+        start = _anchored_init(n, W, w, e, refs)
+        alt, alt_iters = _chordal_mm(start, B, BTw, yy, w, lap, max_iters)
+        alt_cert = _certify(n, W, B, yy, w, alt, tol)
+        iters += alt_iters
+        if alt_cert.certified or alt_cert.chordal < cert.chordal:
+            theta_c, cert, init = alt, alt_cert, "anchored"
+
+    theta, rounds = _project_44(theta_c, B, BTw, yy, lap)
+    theta = wrap_angle(theta - theta[refs][comps.labels])
+    psi = wrap_angle(B @ theta)
+    residual = wrap_angle(psi - yy)
+    cost = float(np.sum(w * residual**2))
+    return SyncResult(
+        theta=theta,
+        psi=psi,
+        cost=cost,
+        certified=cert.certified,
+        certificate=cert.lam_min,
+        lower_bound=cert.lower_bound,
+        gap=cost - cert.lower_bound,
+        chordal_cost=cert.chordal,
+        residual=residual,
+        components=comps.labels,
+        localizable=comps.labels == comps.labels[0],
+        references=refs,
+        iterations=iters,
+        projections=rounds,
+        init=init,
+    )
+
+
+def _inverse_diagonal(J: sp.csc_array, block: int = 512) -> np.ndarray:
+    """``diag(J^{-1})`` of a sparse SPD matrix: with ``P J P^T = L D L^T`` (SuperLU, symmetric
+    ordering, no pivoting, so ``U = D L^T``), ``(J^{-1})_ii = sum_k (L^{-1} P e_i)_k^2 / d_k``:
+    one sparse triangular solve per column, in blocks of right-hand sides."""
+    k = J.shape[0]
+    lu = spla.splu(
+        J, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+    )
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        raise RuntimeError("symmetric factorization pivoted off the diagonal (J not SPD?)")
+    Lf = lu.L.tocsr()
+    d = lu.U.diagonal()
+    var = np.empty(k)
+    for start in range(0, k, block):
+        cols = np.arange(start, min(start + block, k))
+        rhs = np.zeros((k, cols.size))
+        rhs[lu.perm_r[cols], np.arange(cols.size)] = 1.0
+        X = spla.spsolve_triangular(Lf, rhs, lower=True, unit_diagonal=True)
+        var[cols] = np.einsum("ij,ij,i->j", X, X, 1.0 / d)
+    return var
+
+
+def orientation_crlb(n: int, edges, sigma) -> np.ndarray:
+    """Cramer-Rao lower bound on the standard deviation of each node's orientation relative to
+    node 0: ``sqrt(diag(J^{-1}))`` with the Fisher information ``J`` the weighted Laplacian
+    ``B^T diag(1 / sigma^2) B`` of node 0's component, node 0 removed (small-noise Gaussian
+    model ``y_e = theta_j - theta_i + n_e``, ``n_e ~ N(0, sigma_e^2)``). Equivalently the
+    square root of the effective resistance between node 0 and each node with conductances
+    ``1 / sigma_e^2``.
+
+    ``sigma``: standard deviation of each relative-rotation measurement ``y_e`` (scalar or
+    ``(m,)``); with independent azimuth noise of standard deviation ``s`` at both ends,
+    ``sigma = sqrt(2) s``. Returns ``(n,)``: 0 at node 0, ``inf`` outside node 0's component
+    (not localizable, Theorem 11).
+
+    Exact: dense inverse up to 1,600 nodes, otherwise one sparse triangular solve per node
+    with one factorization (about 5 s for 10,000 nodes, mean degree 8, here).
+    """
+    e = validate_edges(n, edges)
+    m = len(e)
+    s = np.asarray(sigma, dtype=float)
+    s = np.full(m, float(s)) if s.ndim == 0 else s
+    s = _check_vector(s, m, "sigma")
+    if np.any(s <= 0):
+        raise ValueError("sigma must be positive")
+    comps = connected_components(n, e)
+    out = np.full(n, np.inf)
+    out[0] = 0.0
+    nodes = np.flatnonzero((comps.labels == comps.labels[0]) & (np.arange(n) != 0))
+    if nodes.size == 0:
+        return out
+    B = incidence_matrix(n, e)
+    J = (B.T @ sp.diags_array(1.0 / s**2) @ B).tocsr()[nodes][:, nodes]
+    if nodes.size <= 4 * _DENSE_LIMIT:
+        var = np.diag(sla.cho_solve(sla.cho_factor(J.toarray()), np.eye(nodes.size)))
+    else:
+        var = _inverse_diagonal(J.tocsc())
+    out[nodes] = np.sqrt(var)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# frame localization (Problem 7, Proposition 13)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Frames of all nodes in node 0's frame.
+
+    Attributes
+    ----------
+    positions : (n, d) positions in node 0's frame with node 0 at the origin (``p_i^1``);
+        metres when ranges fixed the scale, otherwise unit RMS spread about the centroid.
+    theta : (n,) orientations relative to node 0 (2-D); ``rotations`` (n, 3, 3) in 3-D.
+    rigid : the bearing problem has a unique solution up to translation and scale.
+    scale_fixed : at least one range fixed the scale (Proposition 13).
+    frame_localizable : ``rigid and scale_fixed`` (Proposition 13's conclusion).
+    embedding : the :class:`~teamloc.estimators.bearing.GlobalBearingResult` of the position
+        step (centroid at the origin, before the shift to node 0).
+    """
+
+    positions: np.ndarray
+    theta: np.ndarray | None
+    rotations: np.ndarray | None
+    rigid: bool
+    scale_fixed: bool
+    frame_localizable: bool
+    embedding: GlobalBearingResult
+
+
+def _check_ranges(ranges, m: int) -> np.ndarray | None:
+    if ranges is None:
+        return None
+    r = np.asarray(ranges, dtype=float)
+    if r.shape != (m,):
+        raise ValueError(f"ranges must have shape ({m},) to match edges, got {r.shape}")
+    if np.any(np.isinf(r)):
+        raise ValueError("ranges contains inf (use NaN for unmeasured edges)")
+    return r
+
+
+def _frame_from_directions(
+    n: int, e: np.ndarray, directions: np.ndarray, d: int, ranges: np.ndarray | None
+) -> tuple[np.ndarray, GlobalBearingResult, bool]:
+    emb = global_bearing_embedding(n, e, directions, d=d, ranges=ranges)
+    scale_fixed = ranges is not None and bool(np.any(np.isfinite(ranges)))
+    return emb.positions - emb.positions[0], emb, scale_fixed
+
+
+def frame_localization(
+    n: int, edges, az_ij, az_ji, ranges=None, *, weights=None, theta=None
+) -> FrameResult:
+    """Frame localization in 2-D (Problem 7): orientations first (:func:`synchronize`, or the
+    given ``theta`` relative to node 0), then every bearing is rotated into node 0's frame,
+    the two ends of each edge are averaged (``vers(e^{i(theta_i + az_ij)} - e^{i(theta_j +
+    az_ji)})``), and positions come from the linear global-bearing problem
+    (:func:`teamloc.estimators.bearing.global_bearing_embedding`): unique up to translation
+    and scale when the graph is bearing rigid, the scale fixed by any measured range
+    (``ranges`` (m,), NaN where unmeasured; Proposition 13).
+
+    The thesis proves Proposition 13 via length/direction constraint counting (Lemma 17); here
+    the same statement is checked numerically (null space of the bearing constraints). The
+    sensing graph must be connected (Theorem 11), else ``ValueError``.
+    """
+    e = validate_edges(n, edges)
+    m = len(e)
+    a = _check_vector(az_ij, m, "az_ij")
+    b = _check_vector(az_ji, m, "az_ji")
+    rng = _check_ranges(ranges, m)
+    if connected_components(n, e).count != 1:
+        raise ValueError("frame localization needs a connected sensing graph (Theorem 11)")
+    if theta is None:
+        th = synchronize(n, e, relative_rotations(e, a, b), weights).theta
+    else:
+        th = _check_vector(theta, n, "theta")
+    z = np.exp(1j * (th[e[:, 0]] + a)) - np.exp(1j * (th[e[:, 1]] + b))
+    pos, emb, fixed = _frame_from_directions(n, e, np.column_stack([z.real, z.imag]), 2, rng)
+    return FrameResult(pos, th, None, emb.rigid, fixed, emb.rigid and fixed, emb)
+
+
+def frame_localization_3d(n: int, edges, u_ij, u_ji, ranges=None, *, rotations=None) -> FrameResult:
+    """Frame localization in 3-D: rotations from :func:`synchronize_3d` (or the given
+    ``rotations`` (n, 3, 3) relative to node 0), bearings rotated into node 0's frame and
+    averaged over both ends (``vers(R_i u_ij - R_j u_ji)``), positions from the global-bearing
+    problem in 3-D, scale from ``ranges``. Nodes whose rotation is not localizable make this
+    raise ``ValueError``."""
+    e = validate_edges(n, edges)
+    m = len(e)
+    ui = _check_units(u_ij, m, "u_ij")
+    uj = _check_units(u_ji, m, "u_ji")
+    rng = _check_ranges(ranges, m)
+    if rotations is None:
+        res = synchronize_3d(n, e, ui, uj)
+        if not res.localizable.all():
+            bad = np.flatnonzero(~res.localizable)
+            raise ValueError(f"rotations of nodes {bad[:10].tolist()} are not localizable")
+        R = res.rotations
+    else:
+        R = np.asarray(rotations, dtype=float)
+        if R.shape != (n, 3, 3) or not np.all(np.isfinite(R)):
+            raise ValueError(f"rotations must be a finite ({n}, 3, 3) array")
+    dirs = np.einsum("kab,kb->ka", R[e[:, 0]], ui) - np.einsum("kab,kb->ka", R[e[:, 1]], uj)
+    pos, emb, fixed = _frame_from_directions(n, e, dirs, 3, rng)
+    return FrameResult(pos, None, R, emb.rigid, fixed, emb.rigid and fixed, emb)
+
+
+# --------------------------------------------------------------------------------------------
+# 3-D (chapter 5)
+# --------------------------------------------------------------------------------------------
+
+
+def _hat(v: np.ndarray) -> np.ndarray:
+    z = np.zeros(v.shape[:-1])
+    x, y, w = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack(
+        [np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2
+    )
+
+
+def _rodrigues(axis: np.ndarray, angle) -> np.ndarray:
+    """``exp(angle * hat(axis))`` for unit axes (eq. 2.4), batched."""
+    K = _hat(axis)
+    a = np.asarray(angle, dtype=float)[..., None, None]
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+
+
+def _so3_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors of rotation matrices (batched; stable near 0 and near pi)."""
+    c = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    ang = np.arccos(c)
+    vee = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        -1,
+    )
+    s = np.sin(ang)
+    small = s < 1e-6
+    coef = np.where(small, 0.5 + ang**2 / 12.0, ang / (2.0 * np.where(small, 1.0, s)))
+    out = coef[..., None] * vee
+    near_pi = small & (c < 0)
+    if np.any(near_pi):
+        Rp = R[near_pi]
+        Bm = (Rp + np.eye(3)) / 2.0
+        col = np.argmax(np.diagonal(Bm, axis1=-2, axis2=-1), axis=-1)
+        ax = Bm[np.arange(len(Rp)), :, col]
+        ax /= np.linalg.norm(ax, axis=-1, keepdims=True)
+        sgn = np.where(np.einsum("ka,ka->k", ax, vee[near_pi]) < 0, -1.0, 1.0)
+        out[near_pi] = (sgn * ang[near_pi])[:, None] * ax
+    return out
+
+
+def _project_so3(X: np.ndarray) -> np.ndarray:
+    U, _, Vt = np.linalg.svd(X)
+    d = np.sign(np.linalg.det(U @ Vt))
+    U[..., :, 2] *= d[..., None]
+    return U @ Vt
+
+
+def _signed_angle(axis: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle of the rotation about ``axis`` taking the part of ``a`` orthogonal to it onto that
+    of ``b``."""
+    pa = a - np.einsum("...k,...k->...", a, axis)[..., None] * axis
+    pb = b - np.einsum("...k,...k->...", b, axis)[..., None] * axis
+    return np.arctan2(np.einsum("...k,...k->...", axis, np.cross(pa, pb)), (pa * pb).sum(-1))
+
+
+@dataclass(frozen=True)
+class FeasibleRotations:
+    """Lemma 10: every relative rotation compatible with one mutual 3-D bearing pair is
+    ``R_j^i = exp(beta hat(u_ij)) H_ij``, ``beta in [-pi, pi)``.
+
+    Attributes
+    ----------
+    H : (m, 3, 3) the particular solution ``exp(alpha hat(e))``, ``H u_ji = -u_ij``.
+    axis : (m, 3) ``u_ij``, the axis of the free rotation.
+    alpha : (m,) angle of ``H`` in ``[0, pi]``.
+    """
+
+    H: np.ndarray
+    axis: np.ndarray
+    alpha: np.ndarray
+
+
+def feasible_rotations(u_ij, u_ji) -> FeasibleRotations:
+    """Lemma 10 for each edge: ``e = vers(u_ij x u_ji)`` (any unit vector orthogonal to
+    ``u_ij`` when they are parallel), ``alpha = atan2(|u_ij x u_ji|, -u_ij . u_ji)``,
+    ``H = exp(alpha hat(e))``. ``u_ij`` (m, 3): bearing of ``j`` in ``i``'s frame; ``u_ji``
+    likewise. The reversed edge has ``H_ji = H_ij^T`` and the same ``beta``."""
+    a = np.asarray(u_ij, dtype=float)
+    m = a.shape[0] if a.ndim == 2 else -1
+    ui = _check_units(a, m, "u_ij")
+    uj = _check_units(u_ji, m, "u_ji")
+    cross = np.cross(ui, uj)
+    s = np.linalg.norm(cross, axis=1)
+    alpha = np.arctan2(s, -np.einsum("ka,ka->k", ui, uj))
+    # Any unit vector orthogonal to u_ij when the cross product vanishes.
+    helper = np.eye(3)[np.argmin(np.abs(ui), axis=1)]
+    perp = np.cross(ui, helper)
+    perp /= np.linalg.norm(perp, axis=1, keepdims=True)
+    ok = s > 1e-12
+    axis_e = np.where(ok[:, None], cross / np.where(ok, s, 1.0)[:, None], perp)
+    return FeasibleRotations(_rodrigues(axis_e, alpha), ui, alpha)
+
+
+@dataclass(frozen=True)
+class TriangleSolutions:
+    """Every triangle's rotation-closure equations solved (Proposition 22, Lemma 23).
+
+    Attributes
+    ----------
+    triangles : (t, 3) nodes ``a < b < c``; the cycle is traversed ``a -> b -> c -> a``.
+    sides : (t, 3) rows of ``edges`` for the sides ``(a, b), (b, c), (a, c)``.
+    roots : (t, 2, 3) Proposition 22's two solutions: the free angles (Lemma 10) of the three
+        sides; the ``beta`` of an edge does not depend on the direction it is traversed.
+    discriminant : (t,) ``(a^2 + b^2 - c^2) / (a^2 + b^2)`` of eq. 5.3; negative: no real
+        solution. It is exactly 0 for noise-free data of a real triangle (see below).
+    beta : (t, 3) the estimate: the double root, i.e. the midpoint of the two roots.
+    closure : (t,) ``|R_b^a R_c^b R_a^c - I|_F`` at ``beta``.
+    """
+
+    triangles: np.ndarray
+    sides: np.ndarray
+    roots: np.ndarray
+    discriminant: np.ndarray
+    beta: np.ndarray
+    closure: np.ndarray
+
+
+def _side_data(e, ui, uj, H, k, p_nodes):
+    """For the triangle sides stored in rows ``k`` and traversed from ``p_nodes``: the bearing
+    measured at the start and ``G`` with ``R_q^p = exp(beta hat(u)) G`` (``H`` or ``H^T``)."""
+    fwd = e[k, 0] == p_nodes
+    u = np.where(fwd[:, None], ui[k], uj[k])
+    G = np.where(fwd[:, None, None], H[k], np.swapaxes(H[k], 1, 2))
+    return u, G
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.einsum("...a,...a->...", x, y)
+
+
+def _mv(M: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.einsum("...ab,...b->...a", M, v)
+
+
+def triangle_solutions(n: int, edges, u_ij, u_ji) -> TriangleSolutions:
+    """Solve ``R_b^a R_c^b R_a^c = I`` with ``R_q^p = exp(beta hat(u_pq)) G_pq`` (Lemma 10) for
+    every triangle of the graph.
+
+    Moving the ``G``'s to the right with (2.6) gives Proposition 22's form
+    ``exp(b1 hat r1) exp(b2 hat r2) exp(b3 hat r3) = R`` with ``r1 = u_ab``, ``r2 = G_ab u_bc``,
+    ``r3 = G_ab G_bc u_ca``, ``R = (G_ab G_bc G_ca)^T``. Then ``r1^T exp(b2 hat r2) r3 =
+    r1^T R r3`` reads ``a cos b2 + b sin b2 = c`` with ``a = r1.r3 - (r1.r2)(r2.r3)``,
+    ``b = r1.(r2 x r3)``, ``c = r1^T R r3 - r1.r3 + a`` (eq. 5.2-5.3). The extracted text of the
+    Wittenburg-Lilov formulas for ``b1, b3`` is garbled, so they are derived directly: ``b1``
+    rotates ``exp(b2 hat r2) r3`` onto ``R r3`` about ``r1``, ``b3`` rotates ``R^T r1`` onto
+    ``exp(-b2 hat r2) r1`` about ``r3``.
+
+    Where the thesis is wrong (Lemma 23). For data from a real triangle the two solutions
+    coincide: the closure is singular there, because an infinitesimal change of the three
+    free angles rotates the frames about the three sides, which all lie in the triangle's
+    plane, so the Jacobian has rank 2 and the true solution is a double root (discriminant 0).
+    Lemma 23's "two feasible configurations" rests on the data being generic, which they are
+    not. So a noise-free triangle determines its relative rotations uniquely. Under noise the
+    discriminant takes either sign and the two roots (when real) split by O(sqrt(noise)) about
+    the true one; their midpoint ``atan2(b, a)`` (``+ pi`` when ``c < 0``) moves only by
+    O(noise), which is why ``beta`` is the midpoint.
+    """
+    e = validate_edges(n, edges)
+    m = len(e)
+    ui = _check_units(u_ij, m, "u_ij")
+    uj = _check_units(u_ji, m, "u_ji")
+    H = feasible_rotations(ui, uj).H
+    tri, sides = triangles(n, e)
+    u1, G1 = _side_data(e, ui, uj, H, sides[:, 0], tri[:, 0])  # a -> b
+    u2, G2 = _side_data(e, ui, uj, H, sides[:, 1], tri[:, 1])  # b -> c
+    u3, G3 = _side_data(e, ui, uj, H, sides[:, 2], tri[:, 2])  # c -> a
+    r1 = u1
+    r2 = _mv(G1, u2)
+    r3 = _mv(G1 @ G2, u3)
+    R = np.swapaxes(G1 @ G2 @ G3, 1, 2)
+    Rr3 = _mv(R, r3)
+    RTr1 = _mv(np.swapaxes(R, 1, 2), r1)
+    a = _dot(r1, r3) - _dot(r1, r2) * _dot(r2, r3)
+    b = _dot(r1, np.cross(r2, r3))
+    c = _dot(r1, Rr3) - _dot(r1, r3) + a
+    rho2 = np.maximum(a**2 + b**2, np.finfo(float).tiny)
+    disc = (rho2 - c**2) / rho2
+    phi = np.arctan2(b, a)
+    spread = np.arccos(np.clip(c / np.sqrt(rho2), -1.0, 1.0))
+    mid = np.where(c >= 0, phi, phi + np.pi)
+
+    def solve(b2: np.ndarray) -> np.ndarray:
+        """(b1, b2, b3) given b2, broadcasting over trailing solution axes."""
+        shape = b2.shape + (3,)
+        ax2 = np.broadcast_to(r2.reshape(r2.shape[:1] + (1,) * (b2.ndim - 1) + (3,)), shape)
+
+        def bc(v):
+            return np.broadcast_to(v.reshape(v.shape[:1] + (1,) * (b2.ndim - 1) + (3,)), shape)
+
+        v = _mv(_rodrigues(ax2, b2), bc(r3))
+        b1 = _signed_angle(bc(r1), v, bc(Rr3))
+        q = _mv(_rodrigues(ax2, -b2), bc(r1))
+        b3 = _signed_angle(bc(r3), bc(RTr1), q)
+        return wrap_angle(np.stack([b1, wrap_angle(b2), b3], axis=-1))
+
+    roots = solve(phi[:, None] + np.array([1.0, -1.0]) * spread[:, None])
+    beta = solve(mid)
+    closure = np.linalg.norm(
+        (_rodrigues(u1, beta[:, 0]) @ G1)
+        @ (_rodrigues(u2, beta[:, 1]) @ G2)
+        @ (_rodrigues(u3, beta[:, 2]) @ G3)
+        - np.eye(3),
+        axis=(-2, -1),
+    )
+    return TriangleSolutions(tri, sides, roots, disc, beta, closure)
+
+
+@dataclass(frozen=True)
+class Localizability3D:
+    """Orientation localizability in 3-D from the sensing graph (generic positions).
+
+    Attributes
+    ----------
+    localizable : every node's rotation is determined relative to node 0.
+    localizable_nodes : (n,) bool, nodes whose rotation is determined relative to node 0.
+    resolved_edges : (m,) bool, edges whose free angle ``beta`` is determined: the sides of
+        triangles.
+    triangles : (t, 3) all triangles.
+    thesis_localizable : the thesis's verdict (Lemmas 25, 28 with Definition 27, read
+        literally): at least 4 nodes, connected, and a cycle space spanned by triangles that
+        each share an edge with another triangle.
+    reason : why ``localizable`` is False ("" when it is True).
+    """
+
+    localizable: bool
+    localizable_nodes: np.ndarray
+    resolved_edges: np.ndarray
+    triangles: np.ndarray
+    thesis_localizable: bool
+    reason: str
+
+
+def _reached_from_0(n: int, sub: np.ndarray) -> np.ndarray:
+    if len(sub) == 0:
+        return np.arange(n) == 0
+    _, lab = csgraph.connected_components(adjacency_matrix(n, sub), directed=False)
+    return lab == lab[0]
+
+
+def localizability_3d(n: int, edges) -> Localizability3D:
+    """Orientation localizability of a 3-D network with mutual bearings (chapter 5), in the
+    thesis's information model: each edge confines ``R_j^i`` to a one-parameter family about
+    ``u_ij`` (Lemma 10), and rotations compose to the identity around cycles (2.3).
+
+    Result. A triangle's closure determines the free angles of its three sides uniquely (a
+    double root, see :func:`triangle_solutions`), so every side of a triangle is resolved and
+    a node is localizable when sides of triangles join it to node 0. This is sufficient
+    (longer cycles are not used: a lone k-cycle, k >= 4, leaves a (k - 3)-parameter family).
+    It differs from the thesis in two places (``thesis_localizable`` gives the thesis's own
+    verdict for comparison):
+
+    * Lemma 23 says a 3-node complete network is not localizable (two solutions); for
+      noise-free data the two solutions coincide, so it is (ill-conditioned, though: the
+      exact roots of noisy data move by O(sqrt(noise)); the estimator uses their midpoint).
+      Lemma 25's "at least 4 nodes" falls with it.
+    * Lemma 28 (3-D triangulations) ignores bridges and pendant edges: an edge on no cycle
+      keeps its free angle, and so does everything beyond it.
+    """
+    e = validate_edges(n, edges)
+    m = len(e)
+    tri, sides = triangles(n, e)
+    resolved = np.zeros(m, dtype=bool)
+    resolved[sides.ravel()] = True
+    nodes = _reached_from_0(n, e[resolved])
+    thesis_ok = n >= 4 and connected_components(n, e).count == 1
+    if thesis_ok:
+        per_edge = np.bincount(sides.ravel(), minlength=m)
+        paired = np.flatnonzero(np.any(per_edge[sides] >= 2, axis=1))
+        # Cycle vectors of the paired triangles traversed a -> b -> c -> a.
+        C = np.zeros((paired.size, m))
+        start = tri[paired][:, [0, 1, 0]]
+        sign = np.where(e[sides[paired], 0] == start, 1.0, -1.0) * np.array([1.0, 1.0, -1.0])
+        np.put_along_axis(C, sides[paired], sign, axis=1)
+        rank = np.linalg.matrix_rank(C) if paired.size else 0
+        thesis_ok = rank == m - n + 1
+    ok = bool(nodes.all())
+    reason = ""
+    if not ok:
+        bad = np.flatnonzero(~nodes)
+        reason = (
+            f"nodes {bad[:10].tolist()} are not joined to node 0 through sides of triangles: "
+            "free angles beta stay undetermined (bridges, pendant edges, or cycles of 4 or "
+            "more edges only)"
+        )
+    return Localizability3D(ok, nodes, resolved, tri, bool(thesis_ok), reason)
+
+
+@dataclass(frozen=True)
+class Rotations3DResult:
+    """Result of :func:`synchronize_3d`.
+
+    Attributes
+    ----------
+    rotations : (n, 3, 3) ``R_i^1 = R_1^T R_i`` (node i's frame into node 0's), identity at
+        node 0, NaN for nodes that are not localizable.
+    localizable : (n,) bool, see :class:`Localizability3D`.
+    resolved_edges : (m,) bool, edges on a triangle (their ``beta`` is determined).
+    beta : (m,) the free angles (NaN where unresolved); ``relative`` (m, 3, 3) the resulting
+        ``R_j^i`` (NaN where unresolved).
+    cost : ``sum |log(R_e^T R_i^T R_j)|^2`` over the edges used, at the estimate (rad^2).
+    iterations : Gauss-Newton iterations; ``converged``: the last step was below ``tol``.
+    reason : from the localizability test ("" when all nodes are localizable).
+    """
+
+    rotations: np.ndarray
+    localizable: np.ndarray
+    resolved_edges: np.ndarray
+    beta: np.ndarray
+    relative: np.ndarray
+    cost: float
+    iterations: int
+    converged: bool
+    reason: str
+
+
+def synchronize_3d(
+    n: int, edges, u_ij, u_ji, *, max_iters: int = 50, tol: float = 1e-12
+) -> Rotations3DResult:
+    """Rotations of a 3-D network from mutual bearings (chapter 5, made an estimator).
+
+    1. Lemma 10 per edge, then every triangle's closure (:func:`triangle_solutions`, the
+       double root); each triangle side's ``beta`` is the circular mean over its triangles,
+       giving the relative rotations ``R_j^i = exp(beta hat(u_ij)) H_ij``.
+    2. Rotation averaging on SO(3) over the resolved edges joined to node 0: chordal
+       initialisation by anchored linear least squares (``R_0 = I``, unconstrained 3x3 blocks,
+       one sparse solve with three right-hand sides, then projection onto SO(3) by SVD), then
+       Gauss-Newton on ``sum |log(R_e^T R_i^T R_j)|^2`` with right perturbations. Its
+       linearisation ``omega_j - R_e^T omega_i`` has a constant normal matrix (factored once),
+       and its fixed points are exactly the critical points of that geodesic cost.
+
+    Noise-free data on a localizable graph are recovered exactly. Nodes that are not
+    localizable (:func:`localizability_3d`) get NaN rotations.
+    """
+    e = validate_edges(n, edges)
+    m = len(e)
+    ui = _check_units(u_ij, m, "u_ij")
+    uj = _check_units(u_ji, m, "u_ji")
+    if isinstance(max_iters, bool) or not isinstance(max_iters, int | np.integer):
+        raise ValueError(f"max_iters must be an integer, got {max_iters!r}")
+    loc = localizability_3d(n, e)
+    sol = triangle_solutions(n, e, ui, uj)
+    acc = np.zeros(m, dtype=complex)
+    np.add.at(acc, sol.sides.ravel(), np.exp(1j * sol.beta).ravel())
+    resolved = loc.resolved_edges
+    beta = np.where(resolved, np.angle(acc), np.nan)
+    fr = feasible_rotations(ui, uj)
+    rel = _rodrigues(fr.axis, np.nan_to_num(beta)) @ fr.H
+    rel[~resolved] = np.nan
+
+    nodes = loc.localizable_nodes
+    rotations = np.full((n, 3, 3), np.nan)
+    rotations[0] = np.eye(3)
+    use = np.flatnonzero(resolved & nodes[e[:, 0]] & nodes[e[:, 1]])
+    if use.size == 0:
+        return Rotations3DResult(rotations, nodes, resolved, beta, rel, 0.0, 0, True, loc.reason)
+    idx = np.flatnonzero(nodes)  # idx[0] == 0
+    local = np.full(n, -1)
+    local[idx] = np.arange(idx.size)
+    ei, ej = local[e[use, 0]], local[e[use, 1]]
+    Re = rel[use]
+    ReT = np.swapaxes(Re, 1, 2)
+    # Rows R_e^T Y_i - Y_j for Y_i = R_i^T; the Gauss-Newton Jacobian is the same matrix.
+    A = _block_incidence(idx.size, ei, ej, ReT)
+    N = (A.T @ A).tocsc()
+    lu = spla.splu(N[3:, 3:].tocsc(), permc_spec="MMD_AT_PLUS_A")
+    Y = np.vstack([np.eye(3), lu.solve(-N[3:, :3].toarray())])
+    R = _project_so3(np.swapaxes(Y.reshape(idx.size, 3, 3), 1, 2))
+    R[0] = np.eye(3)
+    converged = False
+    it = 0
+    while it < max_iters and not converged:
+        phi = _so3_log(ReT @ np.swapaxes(R[ei], 1, 2) @ R[ej])
+        omega = np.zeros((idx.size, 3))
+        omega[1:] = lu.solve(np.asarray(A.T @ phi.ravel())[3:]).reshape(-1, 3)
+        R = R @ _rodrigues_vec(omega)
+        converged = bool(np.max(np.abs(omega)) < tol)
+        it += 1
+    phi = _so3_log(ReT @ np.swapaxes(R[ei], 1, 2) @ R[ej])
+    rotations[idx] = R
+    return Rotations3DResult(
+        rotations, nodes, resolved, beta, rel, float(np.sum(phi**2)), it, converged, loc.reason
+    )
+
+
+def _rodrigues_vec(omega: np.ndarray) -> np.ndarray:
+    ang = np.linalg.norm(omega, axis=-1)
+    axis = omega / np.where(ang > 0, ang, 1.0)[..., None]
+    return _rodrigues(axis, ang)
+
+
+def _block_incidence(k: int, ei: np.ndarray, ej: np.ndarray, M: np.ndarray) -> sp.csr_array:
+    """Sparse (3 p, 3 k) matrix with block ``M[e]`` at (e, ei[e]) and ``-I`` at (e, ej[e])."""
+    p = len(ei)
+    r = np.arange(3)
+    rows_m = (3 * np.arange(p))[:, None, None] + r[None, :, None] + 0 * r[None, None, :]
+    cols_m = (3 * ei)[:, None, None] + 0 * r[None, :, None] + r[None, None, :]
+    rows_i = (3 * np.arange(p))[:, None] + r[None, :]
+    cols_i = (3 * ej)[:, None] + r[None, :]
+    data = np.r_[M.ravel(), -np.ones(3 * p)]
+    rows = np.r_[rows_m.ravel(), rows_i.ravel()]
+    cols = np.r_[cols_m.ravel(), cols_i.ravel()]
+    return sp.csr_array((data, (rows, cols)), shape=(3 * p, 3 * k))

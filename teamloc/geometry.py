@@ -1,0 +1,119 @@
+"""Angles, rotations and quaternions: the one geometry module of teamloc.
+
+Every layer (simulator, estimators, adapters, environments, experiments) takes these from here.
+
+Conventions: angles in radians, wrapped to the half-open ``[-pi, pi)``; 2-D rotations
+counter-clockwise; quaternions in MuJoCo's w-x-y-z order everywhere in teamloc
+(:func:`wxyz_to_xyzw` is the single conversion to rerun's x-y-z-w order). The quaternion and
+matrix helpers are written out rather than taken from ``scipy.spatial.transform.Rotation``
+because they sit on hot paths over (T, N) arrays and must not renormalise their input (a
+recording's quaternions are used exactly as MuJoCo wrote them); :func:`wrap_scalar` is the
+numba form of :func:`wrap_angle` for compiled kernels.
+
+Examples
+--------
+>>> import numpy as np
+>>> float(wrap_angle(np.pi))
+-3.141592653589793
+>>> bool(wrap_angle(np.nextafter(-np.pi, -np.inf)) < np.pi)
+True
+>>> rot2(np.pi / 2).round(12).tolist()
+[[0.0, -1.0], [1.0, 0.0]]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray:
+    """Wrap angles to the half-open interval ``[-pi, pi)``.
+
+    Parameters
+    ----------
+    a : array_like
+        Angles [rad].
+
+    Returns
+    -------
+    ndarray
+        ``a`` plus a multiple of ``2 pi``, in ``[-pi, pi)``. The floating-point modulo rounds
+        tiny negative inputs (e.g. ``nextafter(-pi, -inf)``) up to ``pi``; those are mapped to
+        ``-pi`` so the range holds exactly.
+    """
+    w = (np.asarray(a) + np.pi) % _TWO_PI - np.pi
+    return np.where(w >= np.pi, w - _TWO_PI, w)
+
+
+@njit(cache=True)
+def wrap_scalar(a: float) -> float:
+    """:func:`wrap_angle` of one float, for numba kernels."""
+    w = (a + np.pi) % _TWO_PI - np.pi
+    return w - _TWO_PI if w >= np.pi else w
+
+
+def rot2(theta: np.ndarray | float) -> np.ndarray:
+    """Counter-clockwise 2-D rotation matrices ``(..., 2, 2)`` of angles ``theta`` [rad]."""
+    c, s = np.cos(theta), np.sin(theta)
+    out = np.empty(np.shape(theta) + (2, 2))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    return out
+
+
+def unit_vectors(azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """Unit vectors ``(m, 3)`` of body-frame azimuths and elevations [rad]:
+    ``(cos el cos az, cos el sin az, sin el)``."""
+    az, el = np.asarray(azimuth), np.asarray(elevation)
+    return np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+def yaw_of(quat: np.ndarray) -> np.ndarray:
+    """Heading (rotation about world z) of w-x-y-z quaternions (..., 4), in [-pi, pi)."""
+    w, x, y, z = (quat[..., k] for k in range(4))
+    return wrap_angle(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def quat_from_yaw(yaw: np.ndarray) -> np.ndarray:
+    """w-x-y-z quaternions (..., 4) of rotations by ``yaw`` about z."""
+    yaw = np.asarray(yaw, dtype=float)
+    out = np.zeros(yaw.shape + (4,))
+    out[..., 0] = np.cos(yaw / 2)
+    out[..., 3] = np.sin(yaw / 2)
+    return out
+
+
+def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) (body → world) of unit w-x-y-z quaternions (..., 4)."""
+    w, x, y, z = (quat[..., k] for k in range(4))
+    out = np.empty(quat.shape[:-1] + (3, 3), dtype=np.result_type(quat, np.float32))
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    out[..., 0, 0] = 1 - 2 * (yy + zz)
+    out[..., 0, 1] = 2 * (xy - wz)
+    out[..., 0, 2] = 2 * (xz + wy)
+    out[..., 1, 0] = 2 * (xy + wz)
+    out[..., 1, 1] = 1 - 2 * (xx + zz)
+    out[..., 1, 2] = 2 * (yz - wx)
+    out[..., 2, 0] = 2 * (xz - wy)
+    out[..., 2, 1] = 2 * (yz + wx)
+    out[..., 2, 2] = 1 - 2 * (xx + yy)
+    return out
+
+
+def wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:
+    """MuJoCo's w-x-y-z order → rerun's x-y-z-w order."""
+    return np.concatenate([quat[..., 1:4], quat[..., :1]], axis=-1)
+
+
+def bearing_in_frame(rot: np.ndarray, vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuth and elevation of world vectors ``vec`` (..., 3) in frames ``rot`` (..., 3, 3)."""
+    body = np.einsum("...ji,...j->...i", rot, vec)
+    az = np.arctan2(body[..., 1], body[..., 0])
+    el = np.arctan2(body[..., 2], np.hypot(body[..., 0], body[..., 1]))
+    return az, el

@@ -1,0 +1,239 @@
+"""Controllers: differential-drive go-to-goal for the e-pucks, a cascaded position/attitude
+controller on the four motor thrusts for the quadrotors.
+
+Neither touches MuJoCo: they map state arrays to command arrays, so they are testable alone.
+They run at the control and attitude rates between short bursts of physics, where each numpy
+call costs several microseconds (cold caches), so the per-robot arithmetic is compiled with
+numba (``cache=True``: compiled once per machine) instead of spread over dozens of array ops.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from teamloc.geometry import wrap_scalar
+from teamloc.models.scene import (
+    EPUCK_MAX_WHEEL_SPEED,
+    EPUCK_WHEEL_RADIUS,
+    EPUCK_WHEEL_SEPARATION,
+    QUAD_ARM,
+    QUAD_INERTIA,
+    QUAD_MASS,
+    QUAD_MAX_THRUST,
+    QUAD_YAW_COEFF,
+    QUAD_YAW_SIGNS,
+)
+
+GRAVITY = 9.81
+
+
+def unicycle_to_wheels(v: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """(N,) forward speed [m/s] and turn rate [rad/s, CCW] → (N, 2) left/right wheel speeds
+    [rad/s], scaled down together (keeping the curvature) to the e-puck's wheel limit."""
+    v, omega = np.broadcast_arrays(np.asarray(v, dtype=float), np.asarray(omega, dtype=float))
+    out = np.empty(v.shape + (2,))
+    _unicycle_batch(v.ravel(), omega.ravel(), out.reshape(-1, 2))
+    return out
+
+
+@njit(cache=True)
+def _unicycle(v: float, omega: float) -> tuple[float, float]:
+    half = 0.5 * EPUCK_WHEEL_SEPARATION
+    left = (v - omega * half) / EPUCK_WHEEL_RADIUS
+    right = (v + omega * half) / EPUCK_WHEEL_RADIUS
+    scale = min(1.0, EPUCK_MAX_WHEEL_SPEED / max(abs(left), abs(right), 1e-12))
+    return left * scale, right * scale
+
+
+@njit(cache=True)
+def _unicycle_batch(v, omega, out):
+    for k in range(v.shape[0]):
+        out[k, 0], out[k, 1] = _unicycle(v[k], omega[k])
+
+
+def go_to_goal(
+    xy: np.ndarray,
+    yaw: np.ndarray,
+    goal: np.ndarray,
+    speed: np.ndarray,
+    final_yaw: np.ndarray | None = None,
+    arrive: float = 0.02,
+) -> np.ndarray:
+    """Wheel speeds (N, 2) that drive each robot to ``goal`` (N, 2) at up to ``speed`` m/s.
+
+    Turns on the spot when the goal is behind (|heading error| > 90 deg), slows down over the
+    last 10 cm, and — within ``arrive`` of the goal — turns to ``final_yaw`` where given
+    (NaN entries: stop). Gains are chosen for the e-puck's 0.129 m/s and 4.9 rad/s limits.
+    """
+    n = len(xy)
+    final = np.full(n, np.nan) if final_yaw is None else np.asarray(final_yaw, dtype=float)
+    out = np.empty((n, 2))
+    _go_to_goal(
+        np.asarray(xy, dtype=float),
+        np.asarray(yaw, dtype=float),
+        np.asarray(goal, dtype=float),
+        np.broadcast_to(np.asarray(speed, dtype=float), (n,)),
+        final,
+        arrive,
+        out,
+    )
+    return out
+
+
+@njit(cache=True)
+def _go_to_goal(xy, yaw, goal, speed, final, arrive, out):
+    for k in range(xy.shape[0]):
+        dx, dy = goal[k, 0] - xy[k, 0], goal[k, 1] - xy[k, 1]
+        dist = np.hypot(dx, dy)
+        err = wrap_scalar(np.arctan2(dy, dx) - yaw[k])
+        c = max(np.cos(err), 0.0)
+        v = speed[k] * c * c * min(1.0, dist / 0.1)
+        omega = 4.0 * err
+        if dist < arrive:
+            v = 0.0
+            omega = 0.0 if np.isnan(final[k]) else 3.0 * wrap_scalar(final[k] - yaw[k])
+        out[k, 0], out[k, 1] = _unicycle(v, omega)
+
+
+@dataclass(frozen=True)
+class QuadGains:
+    """Cascade gains. Position loop: natural frequency ``pos_wn`` [rad/s], damping ``pos_zeta``;
+    attitude loop (SO(3) geometric PD, Lee et al. 2010): ``att_wn``, ``att_zeta``."""
+
+    pos_wn: float = 2.5
+    pos_zeta: float = 1.0
+    pos_ki: float = 0.5
+    att_wn: float = 25.0
+    att_zeta: float = 0.8
+    max_tilt: float = np.deg2rad(25.0)
+
+
+def _mixer() -> np.ndarray:
+    """Inverse of the map from the four motor thrusts to (total thrust, body torques)."""
+    x = QUAD_ARM * np.array([1.0, -1.0, -1.0, 1.0])
+    y = QUAD_ARM * np.array([-1.0, -1.0, 1.0, 1.0])
+    a = np.stack([np.ones(4), y, -x, QUAD_YAW_COEFF * QUAD_YAW_SIGNS])
+    return np.linalg.inv(a)
+
+
+MIXER = _mixer()
+
+
+class QuadController:
+    """Cascaded quadrotor controller, vectorised over Q quadrotors.
+
+    ``position_step`` (at the control rate): PID on position with gravity feed-forward →
+    desired force vector (tilt-limited) and desired rotation R_d (body z along the force,
+    heading ``yaw_ref``). ``attitude_step`` (at the faster attitude rate): geometric PD on
+    SO(3), e_R = vee(R_dᵀR − RᵀR_d)/2, torques τ = J(−k_R e_R − k_ω ω) + ω × Jω, collective
+    thrust f·(R e3), then the motor mixer with per-motor limits [0, 0.149 N].
+    """
+
+    def __init__(self, n: int, gains: QuadGains | None = None) -> None:
+        self.g = gains or QuadGains()
+        self.force = np.zeros((n, 3))
+        self.force[:, 2] = QUAD_MASS * GRAVITY
+        self.r_des = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        self.integral = np.zeros((n, 3))
+        self.armed = np.zeros(n, dtype=bool)
+        self._kr = QUAD_INERTIA * self.g.att_wn**2
+        self._kw = QUAD_INERTIA * 2.0 * self.g.att_zeta * self.g.att_wn
+
+    def position_step(
+        self,
+        pos: np.ndarray,
+        vel: np.ndarray,
+        pos_ref: np.ndarray,
+        vel_ref: np.ndarray,
+        yaw_ref: np.ndarray,
+        dt: float,
+    ) -> None:
+        g = self.g
+        _position_step(
+            pos,
+            vel,
+            np.asarray(pos_ref, dtype=float),
+            np.asarray(vel_ref, dtype=float),
+            np.asarray(yaw_ref, dtype=float),
+            dt,
+            self.armed,
+            g.pos_wn**2,
+            2.0 * g.pos_zeta * g.pos_wn,
+            g.pos_ki,
+            np.tan(g.max_tilt),
+            self.integral,
+            self.force,
+            self.r_des,
+        )
+
+    def attitude_step(self, rot: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """(Q, 3, 3) body rotations and (Q, 3) body angular velocities → (Q, 4) motor thrusts."""
+        motors = np.empty((len(omega), 4))
+        _attitude_step(
+            rot, omega, self.r_des, self.force, self.armed, self._kr, self._kw, MIXER, motors
+        )
+        return motors
+
+
+@njit(cache=True)
+def _position_step(
+    pos, vel, pos_ref, vel_ref, yaw_ref, dt, armed, kp, kd, ki, tan_tilt, integral, force, r_des
+):
+    for q in range(pos.shape[0]):
+        acc = np.empty(3)
+        for a in range(3):
+            err = pos_ref[q, a] - pos[q, a]
+            if armed[q]:
+                integral[q, a] = min(0.2, max(-0.2, integral[q, a] + err * dt))
+            acc[a] = kp * err + kd * (vel_ref[q, a] - vel[q, a]) + ki * integral[q, a]
+        # Limit the tilt: keep the vertical part, shrink the horizontal part.
+        az = max(acc[2] + GRAVITY, 0.3 * GRAVITY)
+        norm = np.hypot(acc[0], acc[1])
+        shrink = min(1.0, az * tan_tilt / max(norm, 1e-12))
+        f = np.array([acc[0] * shrink, acc[1] * shrink, az]) * QUAD_MASS
+        force[q] = f
+        b3 = f / np.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        # b2 = b3 × (cos ψ, sin ψ, 0), normalised; b1 = b2 × b3
+        c, s = np.cos(yaw_ref[q]), np.sin(yaw_ref[q])
+        b2 = np.array([-b3[2] * s, b3[2] * c, b3[0] * s - b3[1] * c])
+        b2 /= np.sqrt(b2[0] * b2[0] + b2[1] * b2[1] + b2[2] * b2[2])
+        b1 = np.array(
+            [
+                b2[1] * b3[2] - b2[2] * b3[1],
+                b2[2] * b3[0] - b2[0] * b3[2],
+                b2[0] * b3[1] - b2[1] * b3[0],
+            ]
+        )
+        for a in range(3):
+            r_des[q, a, 0], r_des[q, a, 1], r_des[q, a, 2] = b1[a], b2[a], b3[a]
+
+
+@njit(cache=True)
+def _attitude_step(rot, omega, r_des, force, armed, kr, kw, mixer, motors):
+    jx, jy, jz = QUAD_INERTIA[0], QUAD_INERTIA[1], QUAD_INERTIA[2]
+    for q in range(rot.shape[0]):
+        if not armed[q]:
+            motors[q] = 0.0
+            continue
+        m = r_des[q].T @ rot[q]  # R_dᵀ R
+        e0 = 0.5 * (m[2, 1] - m[1, 2])  # e_R = vee(R_dᵀR − RᵀR_d) / 2
+        e1 = 0.5 * (m[0, 2] - m[2, 0])
+        e2 = 0.5 * (m[1, 0] - m[0, 1])
+        wx, wy, wz = omega[q, 0], omega[q, 1], omega[q, 2]
+        wrench = np.empty(4)
+        thrust = (
+            force[q, 0] * rot[q, 0, 2] + force[q, 1] * rot[q, 1, 2] + force[q, 2] * rot[q, 2, 2]
+        )
+        wrench[0] = max(thrust, 0.0)
+        # torque = J(−k_R e_R − k_ω ω) + ω × Jω
+        wrench[1] = -kr[0] * e0 - kw[0] * wx + (jz - jy) * wy * wz
+        wrench[2] = -kr[1] * e1 - kw[1] * wy + (jx - jz) * wx * wz
+        wrench[3] = -kr[2] * e2 - kw[2] * wz + (jy - jx) * wx * wy
+        for k in range(4):
+            f = 0.0
+            for a in range(4):
+                f += mixer[k, a] * wrench[a]
+            motors[q, k] = min(max(f, 0.0), QUAD_MAX_THRUST)

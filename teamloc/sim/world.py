@@ -1,0 +1,282 @@
+"""The simulated world: MuJoCo physics, controllers and sensors on one event clock.
+
+Time is counted in physics steps. Three periodic events fall on whole steps:
+
+* sensing (``sensing_rate``): truth, bearings, ranges, landmark bearings and odometry are
+  recorded (tick 0 is the initial state, the last tick is ``duration``); the encoders are
+  read and dead reckoning advances at this rate;
+* control (``control_rate``): motion planners (or external commands from an environment)
+  set wheel speeds and quadrotor position set-points;
+* attitude (100 Hz, only with quadrotors): the quadrotors' inner loop sets motor thrusts.
+
+Between events MuJoCo advances with ``mj_step(m, d, nstep)`` in C. At a step where several
+events coincide the order is sensing, control, attitude, so a tick sees the state before the
+commands computed at the same instant act.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from teamloc.geometry import yaw_of
+from teamloc.models.scene import EYE, build_scene
+from teamloc.sim.control import QuadController, go_to_goal
+from teamloc.sim.motion import AirMotion, GroundMotion
+from teamloc.sim.recording import Recording, stream_dtype
+from teamloc.sim.scenario import Scenario, load_scenario, seed_streams
+from teamloc.sim.sensors import QuadOdometry, Sensors, TeamIndex, WheelOdometry
+
+# s, quadrotor inner loop (100 Hz): flights matched those at 250 Hz to a millimetre, for 2.5x
+# fewer loop events
+ATTITUDE_PERIOD = 0.01
+
+
+class _Buffer:
+    """Append-only record array with amortised doubling (no per-tick list of arrays)."""
+
+    def __init__(self, name: str, precision: str) -> None:
+        self.data = np.zeros(1024, dtype=stream_dtype(name, precision))
+        self.n = 0
+
+    def extend(self, rows: np.ndarray) -> None:
+        k = len(rows)
+        if self.n + k > len(self.data):
+            grown = np.zeros(max(2 * len(self.data), self.n + k), dtype=self.data.dtype)
+            grown[: self.n] = self.data[: self.n]
+            self.data = grown
+        self.data[self.n : self.n + k] = rows
+        self.n += k
+
+    def array(self) -> np.ndarray:
+        return self.data[: self.n].copy()
+
+
+class World:
+    """A scenario's MuJoCo world with its controllers and sensors.
+
+    Use :meth:`run` for a whole scenario, or :meth:`reset` / :meth:`step` for a step-wise
+    interface (one control period per step; external commands via :meth:`command`).
+    ``model`` and ``data`` are the MuJoCo objects.
+    """
+
+    def __init__(self, scenario: Scenario | str | os.PathLike | dict[str, Any]) -> None:
+        self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        sc = self.scenario
+        self.spec = build_scene(sc.layout, sc.placements, sc.physics_dt)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.team = TeamIndex(self.model, [r.name for r in sc.robots], sc.kinds)
+        self.steps_per_control = round(1.0 / (sc.control_rate * sc.physics_dt))
+        self.steps_per_sense = round(1.0 / (sc.sensing_rate * sc.physics_dt))
+        self.steps_per_attitude = max(1, round(ATTITUDE_PERIOD / sc.physics_dt))
+        self.total_steps = round(sc.duration / sc.physics_dt)
+        self.reset()
+
+    # --- state -----------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Back to the initial state; ``seed`` replaces the scenario seed for noise/motion."""
+        sc = self.scenario
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+        seqs = seed_streams(sc.seed if seed is None else seed)
+        rngs = {k: np.random.default_rng(v) for k, v in seqs.items()}
+        team = self.team
+        self.ground = GroundMotion([sc.robots[i] for i in team.ground], sc.layout, rngs["motion"])
+        self.air = AirMotion([sc.robots[i] for i in team.air], sc.layout, rngs["motion"])
+        self.quad = QuadController(len(team.air))
+        self.quad.armed[:] = self.air.armed
+        self.leaders = np.array([max(sc.robots[i].leader, 0) for i in team.ground], dtype=int)
+        self.sensors = Sensors(self.model, team, sc.sensors, rngs)
+        cfg = sc.sensors.odometry
+        self.wheels = WheelOdometry(
+            team, cfg.ticks_per_rev, rngs["odometry"], cfg.radius_error_std, cfg.tick_noise_std
+        )
+        q = sc.sensors.quad_odometry
+        self.quad_odo = QuadOdometry(
+            team,
+            rngs["odometry"],
+            q.velocity_noise_std,
+            q.yaw_rate_noise_std,
+            q.velocity_bias_walk,
+        )
+        self.step_index = 0
+        self.tick = 0
+        self._wheel_override: np.ndarray | None = None
+        self._air_override: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._buffers = {
+            k: _Buffer(k, sc.precision)
+            for k in ("bearings", "ranges", "landmark_bearings", "odometry", "quad_odometry")
+        }
+        self._times: list[float] = []
+        self._truth: list[np.ndarray] = []
+        self.last_measurement: tuple[np.ndarray, ...] | None = None
+
+    @property
+    def time(self) -> float:
+        return self.step_index * self.scenario.physics_dt
+
+    @property
+    def done(self) -> bool:
+        return self.step_index >= self.total_steps
+
+    def poses(self) -> np.ndarray:
+        """(N, 7) world poses x y z qw qx qy qz of the robots' body frames."""
+        return self.data.qpos[self.team.pose_idx]
+
+    def planar_poses(self) -> np.ndarray:
+        """(N, 3) x, y, yaw."""
+        p = self.poses()
+        return np.column_stack([p[:, 0], p[:, 1], yaw_of(p[:, 3:7])])
+
+    # --- commands --------------------------------------------------------------------------
+    def command(
+        self,
+        wheels: np.ndarray | None = None,
+        quad_position: np.ndarray | None = None,
+        quad_velocity: np.ndarray | None = None,
+        quad_yaw: np.ndarray | None = None,
+    ) -> None:
+        """External commands for the next control periods (replacing the motion planners).
+
+        ``wheels`` (N_ground, 2) left/right wheel speeds [rad/s], clipped to the e-puck's
+        limit by the actuators; ``quad_position``/``quad_velocity`` (N_air, 3) set-points
+        [m, m/s] and ``quad_yaw`` (N_air,) [rad]. ``None`` returns that part to its planner.
+        """
+        self._wheel_override = None if wheels is None else np.asarray(wheels, dtype=float)
+        if quad_position is None:
+            self._air_override = None
+        else:
+            n = len(self.team.air)
+            vel = np.zeros((n, 3)) if quad_velocity is None else np.asarray(quad_velocity)
+            yaw = self.air.yaw_ref if quad_yaw is None else np.asarray(quad_yaw, dtype=float)
+            self._air_override = (np.asarray(quad_position, dtype=float), vel, yaw)
+            self.quad.armed[:] = True
+
+    # --- events ----------------------------------------------------------------------------
+    def _sense(self) -> None:
+        d, team, sc = self.data, self.team, self.scenario
+        # mj_step leaves positions integrated but derived quantities (site, body and geom
+        # poses, which the sensors and ray casts use) one step behind: refresh them.
+        mujoco.mj_kinematics(self.model, d)
+        if len(team.ground):
+            self.wheels.update(d)
+        if len(team.air) and self.tick > 0:
+            self.quad_odo.update(d, 1.0 / sc.sensing_rate)
+        meas = self.sensors.measure(self.tick, d)
+        self.last_measurement = meas
+        for name, rows in zip(("bearings", "ranges", "landmark_bearings"), meas, strict=True):
+            self._buffers[name].extend(rows)
+        if len(team.ground) and sc.sensors.odometry.enabled:
+            self._buffers["odometry"].extend(self.wheels.rows(self.tick))
+        if len(team.air) and sc.sensors.quad_odometry.enabled:
+            self._buffers["quad_odometry"].extend(self.quad_odo.rows(self.tick))
+        self._times.append(self.time)
+        self._truth.append(self.poses())
+        self.tick += 1
+
+    def _control(self) -> None:
+        d, team = self.data, self.team
+        dt = self.steps_per_control * self.scenario.physics_dt
+        if len(team.ground):
+            if self._wheel_override is not None:
+                cmd = self._wheel_override
+            else:
+                planar = self.planar_poses()
+                mine = planar[team.ground]
+                goal, final = self.ground.goals(
+                    self.time, mine[:, :2], mine[:, 2], planar[self.leaders]
+                )
+                cmd = go_to_goal(mine[:, :2], mine[:, 2], goal, self.ground.speed, final)
+            d.ctrl[team.wheel_act] = cmd
+        if len(team.air):
+            pos = d.qpos[team.air_pos_idx]
+            vel = d.qvel[team.air_vel_idx]
+            if self._air_override is not None:
+                ref, vref, yaw = self._air_override
+            else:
+                ref, vref, yaw = self.air.setpoints(dt, pos)
+            self.quad.position_step(pos, vel, ref, vref, yaw, dt)
+
+    def _attitude(self) -> None:
+        d, team = self.data, self.team
+        rot = d.xmat[team.air_body].reshape(-1, 3, 3)
+        omega = d.qvel[team.air_omega_idx]
+        d.ctrl[team.motor_act] = self.quad.attitude_step(rot, omega)
+
+    def _advance_to(self, target: int) -> None:
+        """Run events and physics up to physics step ``target`` (events at it not yet run)."""
+        has_air = len(self.team.air) > 0
+        ks, kc, ka = self.steps_per_sense, self.steps_per_control, self.steps_per_attitude
+        m, d = self.model, self.data
+        while self.step_index < target:
+            k = self.step_index
+            if k % ks == 0 and self.tick == k // ks:
+                self._sense()
+            if k % kc == 0:
+                self._control()
+            if has_air and k % ka == 0:
+                self._attitude()
+            nxt = min(target, _next_multiple(k, ks), _next_multiple(k, kc))
+            if has_air:
+                nxt = min(nxt, _next_multiple(k, ka))
+            mujoco.mj_step(m, d, nxt - k)
+            self.step_index = nxt
+
+    def step(self, control_periods: int = 1) -> None:
+        """Advance by whole control periods (the environments' step)."""
+        self._advance_to(
+            min(self.total_steps, self.step_index + control_periods * self.steps_per_control)
+        )
+        self._final_tick()
+
+    def _final_tick(self) -> None:
+        k = self.step_index
+        if k % self.steps_per_sense == 0 and self.tick == k // self.steps_per_sense:
+            self._sense()
+
+    def run(self, progress: Callable[[float], None] | None = None) -> Recording:
+        """Simulate the scenario's whole duration from the current state; returns the
+        recording of every tick so far."""
+        chunk = max(1, round(1.0 / self.scenario.physics_dt))  # report once per simulated second
+        while self.step_index < self.total_steps:
+            self._advance_to(min(self.total_steps, self.step_index + chunk))
+            if progress is not None:
+                progress(self.time)
+        self._final_tick()
+        return self.recording()
+
+    def recording(self) -> Recording:
+        sc = self.scenario
+        n = self.team.n
+        return Recording(
+            times=np.array(self._times),
+            kinds=np.array(sc.kinds),
+            truth=np.array(self._truth, dtype=sc.precision).reshape(len(self._times), n, 7),
+            landmarks=self.team.landmark_pos,
+            bearings=self._buffers["bearings"].array(),
+            ranges=self._buffers["ranges"].array(),
+            landmark_bearings=self._buffers["landmark_bearings"].array(),
+            odometry=self._buffers["odometry"].array(),
+            quad_odometry=self._buffers["quad_odometry"].array(),
+            config=sc.to_dict(),
+            names=np.array([r.name for r in sc.robots]),
+            meta={
+                "source": "teamloc.sim",
+                "mujoco": mujoco.__version__,
+                "eye_offsets": [EYE[k].tolist() for k in sc.kinds],
+            },
+        )
+
+
+def _next_multiple(k: int, period: int) -> int:
+    return (k // period + 1) * period
+
+
+def simulate(scenario: Scenario | str | os.PathLike | dict[str, Any]) -> Recording:
+    """Build the world and run it: the recording of the whole scenario."""
+    return World(scenario).run()

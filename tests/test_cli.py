@@ -1,0 +1,111 @@
+"""The teamloc command line and the rerun log it writes."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from teamloc.cli import main
+from teamloc.sim.recording import Recording
+
+SCENARIO = """
+name = "cli-test"
+seed = 3
+duration = 1.0
+[arena]
+kind = "pillars"
+pillars = [[0.8, 0.8, 0.15]]
+landmarks = [[0.0, 1.5], [1.5, 0.0]]
+[[robots]]
+kind = "epuck"
+count = 3
+motion = "random_waypoints"
+[[robots]]
+kind = "quadrotor"
+count = 1
+"""
+
+RERUN = Path(sys.executable).with_name("rerun")
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cli")
+    (tmp / "s.toml").write_text(SCENARIO)
+    assert main(["simulate", str(tmp / "s.toml"), "--out", str(tmp / "out"), "--quiet"]) == 0
+    return tmp / "out"
+
+
+def test_simulate_writes_recording_and_verified_rrd(run_dir):
+    rec = Recording.load(run_dir)
+    assert rec.n_robots == 4 and rec.n_ticks == 21
+    rrd = run_dir / "run.rrd"
+    assert rrd.stat().st_size > 10_000
+    if not RERUN.exists():
+        pytest.skip("rerun CLI not installed next to the interpreter")
+    res = subprocess.run([str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_rrd_contains_the_logged_entities(run_dir):
+    if not RERUN.exists():
+        pytest.skip("rerun CLI not installed next to the interpreter")
+    res = subprocess.run(
+        [str(RERUN), "rrd", "stats", str(run_dir / "run.rrd")], capture_output=True, text=True
+    )
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run(
+        [str(RERUN), "rrd", "print", str(run_dir / "run.rrd")], capture_output=True, text=True
+    )
+    for entity in (
+        "/world/robots/epuck0",
+        "/world/sensing/bearing_graph",
+        "/world/paths/odometry",
+        "/world/odometry",
+        "/errors/odometry_drift_m/epuck0",
+        "/world/arena/pillars",
+        "/errors/bearing_abs_error_deg",
+    ):
+        assert entity in res.stdout, entity
+
+
+def test_info_and_log_rrd(run_dir, capsys, tmp_path):
+    assert main(["info", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "3 epuck" in out and "bearings" in out
+    target = tmp_path / "again.rrd"
+    assert main(["log-rrd", str(run_dir), "--out", str(target)]) == 0
+    assert target.stat().st_size > 10_000
+
+
+def test_bad_scenario_exits_2_without_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SCENARIO.replace("count = 3", "count = 3\nwheels = 4"))
+    res = subprocess.run(
+        [sys.executable, "-m", "teamloc.cli", "simulate", str(bad), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2
+    assert "robots[0].wheels: unknown key" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_missing_paths_exit_2(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "nothing")]) == 2
+    assert main(["simulate", str(tmp_path / "none.toml"), "--out", str(tmp_path)]) == 2
+    assert "not found" in capsys.readouterr().err
+
+
+def test_help_everywhere():
+    for args in (
+        ["--help"],
+        ["demo", "--help"],
+        ["simulate", "--help"],
+        ["info", "--help"],
+        ["log-rrd", "--help"],
+    ):
+        with pytest.raises(SystemExit) as e:
+            main(args)
+        assert e.value.code == 0
