@@ -117,3 +117,74 @@ def bearing_in_frame(rot: np.ndarray, vec: np.ndarray) -> tuple[np.ndarray, np.n
     az = np.arctan2(body[..., 1], body[..., 0])
     el = np.arctan2(body[..., 2], np.hypot(body[..., 0], body[..., 1]))
     return az, el
+
+
+def _arc(
+    v: np.ndarray, w: np.ndarray, dt: np.ndarray, theta: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Displacement (dx, dy) of a constant (v, w) motion of duration dt from heading theta: a
+    circular arc whose chord ``2 v/w sin(w dt/2) = v dt sinc(w dt/2)`` points along
+    ``theta + w dt/2`` (np.sinc keeps the straight-line limit w -> 0 exact)."""
+    half = 0.5 * w * dt
+    chord = v * dt * np.sinc(half / np.pi)
+    return chord * np.cos(theta + half), chord * np.sin(theta + half)
+
+
+def integrate_unicycle(
+    t: np.ndarray, v: np.ndarray, w: np.ndarray, query: np.ndarray, origin_time: float
+) -> np.ndarray:
+    """Planar pose at ``query`` times from forward/angular velocity samples (dead reckoning).
+
+    Sample ``k``'s ``(v_k, w_k)`` holds on ``[t_k, t_{k+1})`` (zero-order hold); the robot
+    is at rest before ``t_0`` and after the last sample. Each piece is integrated exactly as a
+    circular arc, so the result is exact for piecewise-constant velocities.
+
+    Parameters
+    ----------
+    t : (K,) array_like
+        Sample times [s], non-decreasing.
+    v, w : (K,) array_like
+        Forward [m/s] and angular [rad/s, counter-clockwise] velocities.
+    query : (M,) array_like
+        Times [s], any order and range.
+    origin_time : float
+        The time whose pose defines the frame: the result is ``(0, 0, 0)`` there.
+
+    Returns
+    -------
+    (M, 3) ndarray
+        ``x, y`` [m] and ``theta`` [rad, wrapped to ``[-pi, pi)``] in the robot's body frame
+        at ``origin_time`` (x forward, y left).
+
+    Examples
+    --------
+    >>> pose = integrate_unicycle(np.array([0.0, 2.0]), np.array([0.5, 0.0]),
+    ...                           np.array([0.0, 0.0]), np.array([1.0, 3.0]), 0.0)
+    >>> pose.round(6).tolist()
+    [[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    """
+    t = np.asarray(t, dtype=np.float64)
+    v, w = np.asarray(v, dtype=np.float64), np.asarray(w, dtype=np.float64)
+    query = np.asarray(query, dtype=np.float64)
+    if len(t) == 0:
+        return np.zeros((len(query), 3))
+    dt = np.diff(t)
+    theta_k = np.concatenate([[0.0], np.cumsum(w[:-1] * dt)])
+    dx, dy = _arc(v[:-1], w[:-1], dt, theta_k[:-1])
+    x_k = np.concatenate([[0.0], np.cumsum(dx)])
+    y_k = np.concatenate([[0.0], np.cumsum(dy)])
+
+    def at(q: np.ndarray) -> np.ndarray:
+        k = np.searchsorted(t, q, side="right") - 1  # last sample at or before q
+        kc = np.clip(k, 0, len(t) - 1)
+        moving = (k >= 0) & (k < len(t) - 1)  # at rest before the first and after the last
+        tau = np.where(moving, q - t[kc], 0.0)
+        ex, ey = _arc(v[kc], w[kc], tau, theta_k[kc])
+        return np.stack([x_k[kc] + ex, y_k[kc] + ey, theta_k[kc] + w[kc] * tau], axis=-1)
+
+    pose = at(query)
+    origin = at(np.array([origin_time]))[0]
+    c, s = np.cos(origin[2]), np.sin(origin[2])
+    ddx, ddy = pose[:, 0] - origin[0], pose[:, 1] - origin[1]
+    # R(-theta_o) (p - p_o): re-express in the body frame at origin_time.
+    return np.stack([c * ddx + s * ddy, -s * ddx + c * ddy, wrap_angle(pose[:, 2] - origin[2])], 1)

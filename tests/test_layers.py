@@ -24,7 +24,7 @@ ALLOWED = {
     "models": {"geometry", "models"},
     "sim": {"geometry", "models", "sim"},
     "estimators": {"geometry", "estimators"},
-    "adapters": {"geometry", "sim", "estimators", "adapters"},
+    "adapters": {"geometry", "models", "sim", "estimators", "adapters"},
     "envs": {"geometry", "models", "sim", "estimators", "adapters", "envs"},
     "experiments": {"geometry", "models", "sim", "estimators", "adapters", "experiments"},
     "cli": {"geometry", "models", "sim", "estimators", "adapters", "envs", "experiments", "cli"},

@@ -1,0 +1,404 @@
+"""Adapter from a :class:`~teamloc.sim.recording.Recording` (simulated or MRCLAM) to the team
+localizer's inputs (:mod:`teamloc.estimators.team_localization`).
+
+* :func:`team_model` - robot kinds (e-pucks and MRCLAM robots are ``"ground"``, quadrotors
+  ``"air"``), sensor heights, landmarks;
+* :func:`sensor_noise` - the standard deviations the localizer assumes: from the scenario's
+  sensor settings for simulated runs, from :data:`MRCLAM_NOISE` for MRCLAM data;
+* :func:`team_data` - every stream as localizer rows: odometry as increments with covariances
+  (wheel encoders through the differential-drive model; quadrotor and MRCLAM odometry as
+  dead-reckoned tracks), bearings and ranges with their sigmas and, for data whose rows carry
+  exact measurement times (MRCLAM), the motion of every robot from its tick pose to the
+  measurement instant (motion compensation by its own odometry);
+* :func:`truth` - true positions and headings for evaluation;
+* :func:`parse_without` - the ``--without`` option of ``teamloc localize``.
+
+Examples
+--------
+>>> import numpy as np
+>>> from teamloc.sim.recording import Recording
+>>> rec = Recording(times=[0.0, 0.05], kinds=["epuck"], truth=np.zeros((2, 1, 7)),
+...                 landmarks=np.zeros((0, 3)), bearings=np.zeros(0, BEARINGS),
+...                 ranges=np.zeros(0, RANGES), landmark_bearings=np.zeros(0, LANDMARK_BEARINGS),
+...                 odometry=np.zeros(0, ODOMETRY), config={})
+>>> team_model(rec).kinds
+('ground',)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from teamloc.estimators.odometry import MotionNoise, differential_drive_increments, track_increments
+from teamloc.estimators.team_data import TeamData, TeamModel, empty_rows
+from teamloc.geometry import wrap_angle, yaw_of
+from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION, REST_HEIGHT
+from teamloc.sim.recording import Recording
+
+__all__ = [
+    "MRCLAM_NOISE",
+    "SensorNoise",
+    "parse_without",
+    "sensor_noise",
+    "team_data",
+    "team_model",
+    "truth",
+]
+
+GROUND_KINDS = ("epuck", "ground")
+SIGMA_FLOOR = 1e-4  # [rad] / [m]: noise-free sensors still get a finite weight
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations the localizer assumes for each sensor.
+
+    Attributes
+    ----------
+    bearing, landmark_bearing : float
+        Azimuth and elevation standard deviation [rad].
+    range, landmark_range : tuple of float
+        ``(c0, c1)``: range standard deviation ``c0 + c1 d`` at distance ``d`` [m].
+    tilt : float
+        Extra bearing standard deviation when a quadrotor observes [rad]: its sensor frame
+        tilts with the attitude the localizer does not estimate.
+    wheel_slip : float
+        Variance of each wheel's travel per metre [m^2/m] (encoders).
+    radius_error : float
+        Relative wheel-radius standard deviation (encoders).
+    count_noise : float
+        Standard deviation of the random walk on the encoder readings per tick [counts].
+    track : MotionNoise
+        Increment noise of dead-reckoned tracks of ground robots without encoder counts.
+    quad_track : MotionNoise
+        Increment noise of quadrotor odometry.
+    """
+
+    bearing: float = 0.0087
+    landmark_bearing: float = 0.0087
+    range: tuple[float, float] = (0.02, 0.0)
+    landmark_range: tuple[float, float] = (0.02, 0.0)
+    tilt: float = 0.02
+    wheel_slip: float = 1e-5
+    radius_error: float = 0.0
+    count_noise: float = 0.0
+    track: MotionNoise = field(default_factory=MotionNoise)
+    quad_track: MotionNoise = field(
+        default_factory=lambda: MotionNoise(per_s=3.3e-5, heading_per_s=5e-6, vertical_per_s=3.3e-5)
+    )
+
+
+# Measured on MRCLAM dataset 6 against its Vicon ground truth (first half of the run, robust
+# spreads of the residuals): bearings 0.012 rad to robots, 0.010 rad to landmarks; ranges grow
+# with distance (0.018 + 0.033 d to robots); landmark ranges likewise; odometry (v, omega) from
+# the residual increments between 0.2 s ticks against Vicon's.
+MRCLAM_NOISE = SensorNoise(
+    bearing=0.03,
+    landmark_bearing=0.03,
+    range=(0.018, 0.033),
+    landmark_range=(0.018, 0.033),
+    tilt=0.0,
+    track=MotionNoise(
+        floor=1e-6,
+        along_per_m=2e-3,
+        heading_per_m=2e-2,
+        heading_per_rad=5e-3,
+        per_s=2e-6,
+        heading_per_s=2e-5,
+    ),
+)
+
+
+def _is_ground(kinds: np.ndarray) -> np.ndarray:
+    return np.isin(kinds, GROUND_KINDS)
+
+
+def _simulated(rec: Recording) -> bool:
+    return rec.meta.get("source") == "teamloc.sim"
+
+
+def team_model(rec: Recording, landmarks: bool = True) -> TeamModel:
+    """Kinds, sensor heights and (unless ``landmarks=False``) the landmarks of a recording."""
+    ground = _is_ground(rec.kinds)
+    offsets = np.asarray(rec.meta.get("eye_offsets", np.zeros((rec.n_robots, 3))), dtype=float)
+    offsets = offsets.reshape(rec.n_robots, 3)
+    sim = _simulated(rec)
+    ground_z = np.array([REST_HEIGHT["epuck"] if (sim and g) else 0.0 for g in ground])
+    return TeamModel(
+        kinds=tuple("ground" if g else "air" for g in ground),
+        ground_z=ground_z,
+        eye_dz=offsets[:, 2],
+        landmarks=rec.landmarks if landmarks else np.zeros((0, 3)),
+    )
+
+
+def _noise_std(noise: dict[str, Any] | None) -> float:
+    noise = noise or {}
+    kind = noise.get("kind", "gaussian")
+    if kind == "none":
+        return SIGMA_FLOOR
+    if kind == "uniform":
+        return float(np.deg2rad(noise.get("half_width_deg", 0.0))) / np.sqrt(3.0)
+    return float(np.deg2rad(noise.get("std_deg", 0.5)))
+
+
+def sensor_noise(rec: Recording) -> SensorNoise:
+    """The sensor noise of a recording: the scenario's settings (simulated) or
+    :data:`MRCLAM_NOISE` (real data)."""
+    if not _simulated(rec):
+        return MRCLAM_NOISE
+    s = rec.config.get("sensors", {})
+    odo = s.get("odometry", {})
+    quad = s.get("quad_odometry", {})
+    qv = float(quad.get("velocity_noise_std", 0.02))
+    qw = float(quad.get("yaw_rate_noise_std", 0.01))
+    qb = float(quad.get("velocity_bias_walk", 0.005))
+    rate = float(rec.config.get("sensing_rate", 20.0))
+    dt = 1.0 / rate
+    # Per second: white velocity noise over one tick, plus the bias walk over ~10 s.
+    per_s = qv**2 * dt + qb**2 * 10.0 * dt
+    lr = s.get("landmark_range", {})
+    rg = s.get("range", {})
+    return SensorNoise(
+        bearing=max(_noise_std(s.get("bearing", {}).get("noise")), SIGMA_FLOOR),
+        landmark_bearing=max(_noise_std(s.get("landmark_bearing", {}).get("noise")), SIGMA_FLOOR),
+        range=(max(float(rg.get("noise_std", 0.02)), SIGMA_FLOOR), 0.0),
+        landmark_range=(max(float(lr.get("noise_std", 0.02)), SIGMA_FLOOR), 0.0),
+        count_noise=float(odo.get("tick_noise_std", 0.0)),
+        radius_error=float(odo.get("radius_error_std", 0.0)),
+        quad_track=MotionNoise(per_s=per_s, heading_per_s=qw**2 * dt, vertical_per_s=per_s),
+    )
+
+
+def truth(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
+    """True body-origin positions (T, N, 3) and headings (T, N) (NaN where unknown)."""
+    return rec.truth[..., :3].astype(float), yaw_of(rec.truth[..., 3:7].astype(float))
+
+
+def parse_without(spec: str | None, names: np.ndarray) -> tuple[bool, tuple[int, ...], bool]:
+    """``--without`` of ``teamloc localize``: ``"landmarks"``, ``"landmarks:Robot4,Robot5"``
+    or ``"robots"``.
+
+    Returns
+    -------
+    (drop all landmarks, robots whose landmark sightings are dropped, drop robot-to-robot
+    measurements)
+
+    Raises
+    ------
+    ValueError
+        Anything else, or a robot name not in ``names``.
+    """
+    if not spec:
+        return False, (), False
+    if spec == "robots":
+        return False, (), True
+    if spec == "landmarks":
+        return True, (), False
+    if spec.startswith("landmarks:"):
+        wanted = [w for w in spec[len("landmarks:") :].split(",") if w]
+        index = {str(n): i for i, n in enumerate(names)}
+        unknown = [w for w in wanted if w not in index]
+        if unknown or not wanted:
+            known = ", ".join(index)
+            raise ValueError(
+                f"--without: unknown robot {unknown[0] if unknown else '(none)'!r}; robots: {known}"
+            )
+        return False, tuple(index[w] for w in wanted), False
+    raise ValueError(f"--without: 'landmarks', 'landmarks:NAME,NAME...' or 'robots', got {spec!r}")
+
+
+def team_data(
+    rec: Recording, noise: SensorNoise | None = None, without: str | None = None
+) -> tuple[TeamModel, TeamData]:
+    """The localizer's model and measurement rows for a recording.
+
+    Parameters
+    ----------
+    rec : Recording
+    noise : SensorNoise, optional
+        Default :func:`sensor_noise` ``(rec)``.
+    without : str, optional
+        See :func:`parse_without`.
+
+    Returns
+    -------
+    (TeamModel, TeamData)
+    """
+    noise = sensor_noise(rec) if noise is None else noise
+    drop_landmarks, blind, drop_robots = parse_without(without, rec.names)
+    model = team_model(rec, landmarks=not drop_landmarks and rec.n_landmarks > 0)
+    comp = _Compensation(rec)
+    streams: dict[str, np.ndarray] = {"odometry": _odometry(rec, noise)}
+    air = ~_is_ground(rec.kinds)
+    if not drop_robots:
+        streams["bearings"] = _bearings(rec, noise, air, comp)
+        streams["ranges"] = _ranges(rec, noise, comp)
+    if not drop_landmarks and rec.n_landmarks:
+        streams["landmark_bearings"] = _landmark_bearings(rec, noise, air, comp, blind)
+        streams["landmark_ranges"] = _landmark_ranges(rec, noise, comp, blind)
+    return model, TeamData(times=rec.times, n_robots=rec.n_robots, **streams)
+
+
+# --- odometry --------------------------------------------------------------------------------
+
+
+def _odometry(rec: Recording, noise: SensorNoise) -> np.ndarray:
+    parts = []
+    sim = _simulated(rec)
+    tpr = int(rec.config.get("sensors", {}).get("odometry", {}).get("ticks_per_rev", 1000))
+    for r in range(rec.n_robots):
+        if rec.kinds[r] == "quadrotor":
+            q = rec.quad_odometry[rec.quad_odometry["robot"] == r]
+            if len(q) < 2:
+                continue
+            poses = np.column_stack([q["x"], q["y"], q["z"], q["yaw"]]).astype(float)
+            inc = track_increments(poses, rec.times[q["tick"]], noise.quad_track)
+            ticks = q["tick"][1:]
+        else:
+            o = rec.odometry[rec.odometry["robot"] == r]
+            if len(o) < 2:
+                continue
+            if sim:
+                inc = differential_drive_increments(
+                    np.diff(o["left_ticks"].astype(np.int64)),
+                    np.diff(o["right_ticks"].astype(np.int64)),
+                    ticks_per_rev=tpr,
+                    wheel_radius=EPUCK_WHEEL_RADIUS,
+                    wheel_separation=EPUCK_WHEEL_SEPARATION,
+                    slip_per_m=noise.wheel_slip,
+                    radius_std=noise.radius_error,
+                    count_noise_std=noise.count_noise,
+                )
+            else:
+                poses = np.column_stack([o["x"], o["y"], np.zeros(len(o)), o["theta"]]).astype(
+                    float
+                )
+                inc = track_increments(poses, rec.times[o["tick"]], noise.track)
+            ticks = o["tick"][1:]
+        rows = empty_rows("odometry", len(ticks))
+        rows["tick"], rows["robot"] = ticks, r
+        rows["delta"], rows["covariance"] = inc.delta, inc.covariance
+        parts.append(rows)
+    if not parts:
+        return empty_rows("odometry")
+    out = np.concatenate(parts)
+    return out[np.argsort(out["tick"], kind="stable")]
+
+
+class _Compensation:
+    """Each robot's motion from its tick pose to exact measurement instants, by its own
+    odometry (MRCLAM: the dead-reckoned track interpolated in time; simulated recordings
+    measure at the ticks, so every offset is zero)."""
+
+    def __init__(self, rec: Recording) -> None:
+        self.rec = rec
+        self.exact = "measurement_times" in rec.meta and not _simulated(rec)
+        self.tracks = {}
+        if self.exact:
+            for r in range(rec.n_robots):
+                o = rec.odometry[rec.odometry["robot"] == r]
+                t = rec.times[o["tick"]]
+                self.tracks[r] = (
+                    t,
+                    o["x"].astype(float),
+                    o["y"].astype(float),
+                    np.unwrap(o["theta"].astype(float)),
+                )
+
+    def offsets(self, stream: str, robots: np.ndarray, ticks: np.ndarray) -> np.ndarray:
+        """(m, 3) body-frame motion (dx, dy, dyaw) from each row's tick to its instant."""
+        out = np.zeros((len(robots), 3))
+        if not self.exact or not len(robots):
+            return out
+        from teamloc.sim.datasets import measurement_times
+
+        when = measurement_times(self.rec, stream)
+        tick_t = self.rec.times[ticks]
+        for r in np.unique(robots):
+            sel = robots == r
+            if r not in self.tracks:
+                continue
+            t, x, y, th = self.tracks[r]
+            at = [np.interp(q, t, v) for q in (tick_t[sel], when[sel]) for v in (x, y, th)]
+            x0, y0, th0, x1, y1, th1 = at
+            c, s = np.cos(th0), np.sin(th0)
+            dx, dy = x1 - x0, y1 - y0
+            out[sel, 0] = c * dx + s * dy
+            out[sel, 1] = -s * dx + c * dy
+            out[sel, 2] = th1 - th0
+        return out
+
+
+# --- measurements ----------------------------------------------------------------------------
+
+
+def _bearings(
+    rec: Recording, noise: SensorNoise, air: np.ndarray, comp: _Compensation
+) -> np.ndarray:
+    b = rec.bearings
+    rows = empty_rows("bearings", len(b))
+    rows["tick"], rows["observer"], rows["target"] = b["tick"], b["observer"], b["target"]
+    rows["azimuth"] = wrap_angle(b["azimuth"].astype(float))
+    rows["elevation"] = b["elevation"]
+    obs, tgt = b["observer"].astype(int), b["target"].astype(int)
+    sigma = np.hypot(noise.bearing, np.where(air[obs], noise.tilt, 0.0))
+    rows["sigma_azimuth"] = sigma
+    rows["sigma_elevation"] = np.where(air[obs] | air[tgt], sigma, np.inf)
+    rows["observer_offset"] = comp.offsets("bearings", obs, b["tick"])
+    rows["target_offset"] = comp.offsets("bearings", tgt, b["tick"])
+    return rows
+
+
+def _ranges(rec: Recording, noise: SensorNoise, comp: _Compensation) -> np.ndarray:
+    r = rec.ranges
+    rows = empty_rows("ranges", len(r))
+    rows["tick"], rows["i"], rows["j"] = r["tick"], r["i"], r["j"]
+    rows["range"] = r["range"]
+    rows["sigma"] = noise.range[0] + noise.range[1] * np.abs(r["range"].astype(float))
+    rows["i_offset"] = comp.offsets("ranges", r["i"].astype(int), r["tick"])
+    rows["j_offset"] = comp.offsets("ranges", r["j"].astype(int), r["tick"])
+    return rows
+
+
+def _landmark_bearings(
+    rec: Recording, noise: SensorNoise, air: np.ndarray, comp: _Compensation, blind: tuple[int, ...]
+) -> np.ndarray:
+    b = rec.landmark_bearings
+    keep = ~np.isin(b["observer"], blind)
+    b = b[keep]
+    rows = empty_rows("landmark_bearings", len(b))
+    rows["tick"], rows["observer"], rows["landmark"] = b["tick"], b["observer"], b["landmark"]
+    rows["azimuth"] = wrap_angle(b["azimuth"].astype(float))
+    rows["elevation"] = b["elevation"]
+    obs = b["observer"].astype(int)
+    sigma = np.hypot(noise.landmark_bearing, np.where(air[obs], noise.tilt, 0.0))
+    rows["sigma_azimuth"] = sigma
+    rows["sigma_elevation"] = np.where(air[obs], sigma, np.inf)
+    offsets = comp.offsets(
+        "landmark_bearings",
+        rec.landmark_bearings["observer"].astype(int),
+        rec.landmark_bearings["tick"],
+    )
+    rows["observer_offset"] = offsets[keep]
+    return rows
+
+
+def _landmark_ranges(
+    rec: Recording, noise: SensorNoise, comp: _Compensation, blind: tuple[int, ...]
+) -> np.ndarray:
+    r = rec.landmark_ranges
+    keep = ~np.isin(r["observer"], blind)
+    offsets = comp.offsets("landmark_ranges", r["observer"].astype(int), r["tick"])
+    r = r[keep]
+    rows = empty_rows("landmark_ranges", len(r))
+    rows["tick"], rows["observer"], rows["landmark"] = r["tick"], r["observer"], r["landmark"]
+    rows["range"] = r["range"]
+    rows["sigma"] = noise.landmark_range[0] + noise.landmark_range[1] * np.abs(
+        r["range"].astype(float)
+    )
+    rows["observer_offset"] = offsets[keep]
+    return rows

@@ -1,0 +1,603 @@
+"""Cold start of team localization: placing a robot with no prior from what ties it to the team.
+
+A robot enters the team estimate (:mod:`teamloc.estimators.team_localization`) when its recent
+measurements pin its pose down relative to known things: landmarks at known positions, and
+robots already in the estimate. Its unknown is one pose - where it is *now* - because its own
+odometry carries every earlier measurement of the last ``horizon`` seconds to the present
+(motion compensation). Candidate poses (*seeds*) come from the closed-form and snapshot
+estimators, each suited to one kind of data:
+
+* ``"gauge"`` - the team frame's reference robot at the first tick (no landmarks);
+* ``"landmark_registration"`` / ``"range_bearing_registration"`` - range and bearing
+  sightings of at least two distinct known points (landmarks / placed robots) from the robot:
+  the points in the robot's frame against their known positions, a rigid 2-D alignment
+  (:func:`teamloc.estimators.metrics.align`, Umeyama's closed form);
+* ``"range_bearing_track"`` - placed robots see the robot with range and bearing: its positions
+  against its odometry track, aligned the same way (the robot's heading from its motion);
+* ``"mutual_bearings"`` - the robot and placed robots see each other: relative headings
+  ``theta_j - theta_i = az_ij - az_ji + pi`` (Piovan), synchronized over the mutual-bearing
+  graph by :func:`teamloc.estimators.orientation.synchronize` with the placed robots as the
+  reference, positions from the range or from the bearing lines;
+* ``"bearings"`` - bearings only (to landmarks or between robots): for each heading of a grid,
+  the position that best meets every bearing line (linear least squares);
+* ``"ranges_odometry"`` - ranges only, to placed robots: the global optimum of the relative
+  pose from ranges and odometry (:func:`teamloc.estimators.relpose.relative_pose_from_ranges`,
+  Shames et al. Problem 2), which needs the robots to move;
+* ``"landmark_formation"`` - bearings to two or more landmarks and ranges among the unplaced
+  robots: the formation solutions of Shames et al.
+  (:func:`teamloc.estimators.landmarks.localize_formation`), followed over ticks and
+  disambiguated by :func:`teamloc.estimators.landmarks.track_branches`.
+
+Every seed is refined by robust Gauss-Newton on all of the robot's buffered measurements (the
+known robots' poses fixed, their uncertainty added to the measurement variances) and accepted
+only if the solution is unambiguous (no other seed converges to a distinct pose whose cost is
+within ``ambiguity`` of the best), enough measurements agree with it (inliers within
+``inlier_sigma`` standard deviations, at least ``min_inlier_fraction`` of them) and its
+covariance is tight (``max_position_sigma``, ``max_yaw_sigma``). The placement covariance is the
+inverse Gauss-Newton information, inflated by ``inflation``; these measurements were never
+fused for this robot (it was not in the estimate), so the prior does not count them twice.
+
+Examples
+--------
+>>> import numpy as np
+>>> from teamloc.estimators.team_data import ScalarFactors, TeamModel
+>>> model = TeamModel(kinds=("ground",), landmarks=[[2.0, 0.0], [0.0, 2.0], [-2.0, 0.0]])
+>>> hist = History(1, horizon=5.0)
+>>> az = np.arctan2([0.0 - 1.0, 2.0 - 1.0, 0.0 - 1.0], [2.0 - 1.0, 0.0 - 1.0, -2.0 - 1.0]) - 0.3
+>>> f = ScalarFactors(np.full(3, 3), np.zeros(3, int), np.arange(3), az, np.full(3, 0.01),
+...                   np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3, int))
+>>> hist.push(0, 0.0, {0: (np.zeros(4), np.zeros((4, 4)))}, f)
+>>> cs = ColdStart(model, "world", ColdStartConfig(min_factors=3))
+>>> (p,) = cs.propose(hist, np.zeros((1, 4)), np.zeros(1, bool), np.zeros((1, 4, 4)), True)
+>>> p.method, np.round(p.pose[[0, 1, 3]], 6).tolist()
+('bearings', [1.0, 1.0, 0.3])
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from teamloc.estimators import team_factors as tf
+from teamloc.estimators.metrics import align
+from teamloc.estimators.odometry import between, compose
+from teamloc.estimators.relpose import relative_pose_from_ranges
+from teamloc.estimators.team_data import ScalarFactors, TeamModel
+from teamloc.geometry import wrap_angle
+
+__all__ = ["ColdStart", "ColdStartConfig", "History", "Proposal", "SEED_METHODS"]
+
+SEED_METHODS = (
+    "gauge",
+    "landmark_registration",
+    "range_bearing_registration",
+    "range_bearing_track",
+    "mutual_bearings",
+    "bearings",
+    "ranges_odometry",
+    "landmark_formation",
+)
+_HEADING_GRID = 24
+
+
+@dataclass(frozen=True)
+class ColdStartConfig:
+    """Settings of the cold start (see the module docstring).
+
+    Attributes
+    ----------
+    horizon : float
+        Seconds of measurements and odometry kept for placing a robot (> 0).
+    every : int
+        Try to place unplaced robots every this many ticks (>= 1).
+    min_factors : int
+        Scalar measurements a robot needs before a try (>= 3).
+    max_position_sigma, max_yaw_sigma : float
+        Largest accepted placement standard deviations [m], [rad].
+    inlier_sigma : float
+        Whitened residual within which a measurement agrees with a solution.
+    min_inlier_fraction : float
+        Fraction of the measurements that must agree, in (0, 1].
+    ambiguity : float
+        Cost margin (chi-square units) by which the best solution must beat any distinct one.
+    inflation : float
+        Factor on the placement covariance (>= 1): the odometry that carried the measurements
+        to the present is not in the Gauss-Newton information.
+    gauge_sigma : float
+        Standard deviation of the reference robot's first pose in the team frame (> 0).
+    """
+
+    horizon: float = 10.0
+    every: int = 5
+    min_factors: int = 6
+    max_position_sigma: float = 0.3
+    max_yaw_sigma: float = 0.15
+    inlier_sigma: float = 3.0
+    min_inlier_fraction: float = 0.75
+    ambiguity: float = 9.0
+    inflation: float = 2.0
+    gauge_sigma: float = 1e-4
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("horizon", self.horizon > 0, "> 0"),
+            ("every", self.every >= 1, ">= 1"),
+            ("min_factors", self.min_factors >= 3, ">= 3"),
+            ("max_position_sigma", self.max_position_sigma > 0, "> 0"),
+            ("max_yaw_sigma", self.max_yaw_sigma > 0, "> 0"),
+            ("inlier_sigma", self.inlier_sigma > 0, "> 0"),
+            ("min_inlier_fraction", 0 < self.min_inlier_fraction <= 1, "in (0, 1]"),
+            ("ambiguity", self.ambiguity >= 0, ">= 0"),
+            ("inflation", self.inflation >= 1, ">= 1"),
+            ("gauge_sigma", self.gauge_sigma > 0, "> 0"),
+        )
+        for name, ok, allowed in checks:
+            value = getattr(self, name)
+            if not (ok and np.isfinite(value)):
+                raise ValueError(f"ColdStartConfig.{name}: must be {allowed}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """A placement: robot, pose ``(x, y, z, yaw)`` now, its (4, 4) covariance, the method and
+    the robots it was placed relative to."""
+
+    robot: int
+    pose: np.ndarray
+    covariance: np.ndarray
+    method: str
+    anchors: tuple[int, ...] = ()
+
+
+@dataclass
+class _Tick:
+    tick: int
+    time: float
+    delta: np.ndarray  # (N, 4) odometry increments from the previous tick
+    factors: ScalarFactors
+    X: np.ndarray | None = None  # (N, 4) estimate after the tick's update
+    active: np.ndarray | None = None
+    covs: np.ndarray | None = None
+
+
+class History:
+    """The last ``horizon`` seconds of measurements, odometry and team estimates."""
+
+    def __init__(self, n_robots: int, horizon: float) -> None:
+        self.n, self.horizon = n_robots, horizon
+        self.ticks: deque[_Tick] = deque()
+
+    def push(self, tick: int, time: float, incs: dict, factors: ScalarFactors) -> None:
+        """Add a tick's odometry increments ``{robot: (delta, covariance)}`` and factors."""
+        delta = np.zeros((self.n, 4))
+        for r, (d, _) in incs.items():
+            delta[r] = d
+        self.ticks.append(_Tick(tick=tick, time=time, delta=delta, factors=factors))
+        while self.ticks and self.ticks[0].time < time - self.horizon:
+            self.ticks.popleft()
+
+    def record_estimate(self, X: np.ndarray, active: np.ndarray, covs: np.ndarray) -> None:
+        """The team estimate after the latest tick's update."""
+        last = self.ticks[-1]
+        last.X, last.active, last.covs = X.copy(), active.copy(), covs.copy()
+
+    def tracks(self) -> np.ndarray:
+        """(K, N, 4): each robot's odometry pose at every kept tick in its body frame now."""
+        K = len(self.ticks)
+        fwd = np.zeros((K, self.n, 4))
+        for k in range(1, K):
+            fwd[k] = compose(fwd[k - 1], self.ticks[k].delta)
+        now = np.repeat(fwd[-1][None], K, axis=0).reshape(-1, 4)
+        return between(now, fwd.reshape(-1, 4)).reshape(K, self.n, 4)
+
+
+@dataclass
+class _Resection:
+    """One robot's buffered measurements against known things, for Gauss-Newton in its pose
+    now. ``q`` are its odometry poses (relative to now) at each factor's tick; ``known`` the
+    other end's pose (robots) and ``known_cov`` its covariance; ``observer`` whether the robot
+    is the factor's observer."""
+
+    robot: int
+    f: ScalarFactors
+    q: np.ndarray
+    known: np.ndarray
+    known_cov: np.ndarray
+    observer: np.ndarray
+    anchors: tuple[int, ...] = field(default=())
+
+
+class ColdStart:
+    """Places robots that are not in the estimate (see the module docstring).
+
+    Parameters
+    ----------
+    model : TeamModel
+    frame : str
+        ``"world"`` or ``"team"``.
+    config : ColdStartConfig, optional
+    """
+
+    def __init__(self, model: TeamModel, frame: str, config: ColdStartConfig | None = None) -> None:
+        self.model, self.frame = model, frame
+        self.config = ColdStartConfig() if config is None else config
+        self.air = model.air
+        self.zfix = np.where(self.air, 0.0, model.ground_z)
+        self.eye_dz = model.eye_dz
+        self.landmarks = np.ascontiguousarray(model.landmarks, dtype=float)
+        self._calls = 0
+
+    def propose(
+        self,
+        history: History,
+        X: np.ndarray,
+        active: np.ndarray,
+        covs: np.ndarray,
+        first: bool,
+        reference: int = 0,
+    ) -> list[Proposal]:
+        """Placements for robots not ``active`` at the latest tick of ``history``.
+
+        Parameters
+        ----------
+        history : History
+            Recent measurements and estimates (the latest tick's estimate not yet recorded).
+        X, active, covs : (N, 4), (N,), (N, 4, 4) arrays
+            The current team estimate.
+        first : bool
+            Whether this is the run's first tick (the gauge is placed then).
+        reference : int
+            The team frame's reference robot.
+        """
+        if first and self.frame == "team" and not active[reference]:
+            pose = np.array([0.0, 0.0, self.zfix[reference], 0.0])
+            cov = np.diag(np.array([1.0, 1.0, 1.0 if self.air[reference] else 0.0, 1.0]))
+            return [Proposal(reference, pose, cov * self.config.gauge_sigma**2, "gauge")]
+        self._calls += 1
+        if not first and (self._calls - 1) % self.config.every:
+            return []
+        if not len(history.ticks) or active.all():
+            return []
+        history.record_estimate(X, active, covs)
+        tracks = history.tracks()
+        out = []
+        for r in np.flatnonzero(~active):
+            res = self._resection(history, tracks, int(r))
+            if res is None or len(res.f) < self.config.min_factors:
+                continue
+            best = self._solve(res)
+            if best is not None:
+                out.append(best)
+        return out
+
+    # --- data -----------------------------------------------------------------------------
+    def _resection(self, history: History, tracks: np.ndarray, r: int) -> _Resection | None:
+        parts, q, known, kcov, obs = [], [], [], [], []
+        anchors: set[int] = set()
+        for k, t in enumerate(history.ticks):
+            f = t.factors
+            if not len(f) or t.active is None:
+                continue
+            is_lm = f.kind >= tf.LANDMARK_AZIMUTH
+            as_obs = (f.a == r) & (is_lm | t.active[np.where(is_lm, 0, f.b)])
+            as_tgt = ~is_lm & (f.b == r) & t.active[f.a]
+            sel = np.flatnonzero(as_obs | as_tgt)
+            if not len(sel):
+                continue
+            other = np.where(as_obs[sel], np.where(is_lm[sel], r, f.b[sel]), f.a[sel])
+            parts.append(f.select(sel))
+            q.append(np.repeat(tracks[k, r][None], len(sel), axis=0))
+            known.append(t.X[other])
+            kcov.append(np.where(is_lm[sel][:, None, None], 0.0, t.covs[other]))
+            obs.append(as_obs[sel])
+            anchors |= {int(o) for o, lm in zip(other, is_lm[sel], strict=True) if not lm}
+        if not parts:
+            return None
+        return _Resection(
+            robot=r,
+            f=ScalarFactors.concatenate(parts),
+            q=np.concatenate(q),
+            known=np.concatenate(known),
+            known_cov=np.concatenate(kcov),
+            observer=np.concatenate(obs),
+            anchors=tuple(sorted(anchors)),
+        )
+
+    # --- solving --------------------------------------------------------------------------
+    def _solve(self, res: _Resection) -> Proposal | None:
+        seeds = self._seeds(res)
+        if not seeds:
+            return None
+        solutions = []
+        for pose, method in seeds:
+            sol = self._refine(res, pose)
+            if sol is not None:
+                solutions.append((*sol, method))
+        if not solutions:
+            return None
+        solutions.sort(key=lambda s: s[1])
+        pose, cost, info, inliers, method = solutions[0]
+        cfg = self.config
+        for other, c2, *_ in solutions[1:]:
+            d = other - pose
+            d[3] = wrap_angle(d[3])
+            distinct = (
+                np.hypot(d[0], d[1]) > 3 * cfg.max_position_sigma
+                or abs(d[3]) > 3 * cfg.max_yaw_sigma
+            )
+            if distinct and c2 - cost < cfg.ambiguity:
+                return None
+        if inliers.mean() < cfg.min_inlier_fraction or inliers.sum() < cfg.min_factors:
+            return None
+        dofs = self._dofs(res.robot)
+        try:
+            cov_d = np.linalg.inv(info)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(cov_d)) or np.any(np.diag(cov_d) <= 0):
+            return None
+        sig = np.sqrt(np.diag(cov_d))
+        if max(sig[0], sig[1]) > cfg.max_position_sigma or sig[-1] > cfg.max_yaw_sigma:
+            return None
+        cov = np.zeros((4, 4))
+        cov[np.ix_(dofs, dofs)] = cov_d * cfg.inflation
+        return Proposal(res.robot, pose, cov, method, res.anchors)
+
+    def _dofs(self, r: int) -> np.ndarray:
+        return np.array([0, 1, 2, 3]) if self.air[r] else np.array([0, 1, 3])
+
+    def _poses(self, res: _Resection, pose: np.ndarray) -> np.ndarray:
+        return compose(np.repeat(pose[None], len(res.q), axis=0), res.q)
+
+    def _linearize(self, res: _Resection, pose: np.ndarray):
+        """Whitened residuals (m,), their Jacobian over the robot's pose now (m, dofs) and the
+        effective standard deviations."""
+        f, r = res.f, res.robot
+        mine = self._poses(res, pose)
+        pa = np.where(res.observer[:, None], mine, res.known)
+        pb = np.where(res.observer[:, None], res.known, mine)
+        resid, ja, jb = tf.measurement_jacobians(
+            f.kind,
+            f.a,
+            f.b,
+            f.z,
+            f.oa,
+            f.ob,
+            pa,
+            pb,
+            self.landmarks,
+            self.zfix,
+            self.eye_dz,
+            self.air,
+        )
+        j_mine = np.where(res.observer[:, None], ja, jb)
+        j_known = np.where(res.observer[:, None], jb, ja)
+        var = f.sigma**2 + np.einsum("mi,mij,mj->m", j_known, res.known_cov, j_known)
+        # d pose(t) / d pose_now through compose(pose_now, q): the yaw moves the position.
+        c, s = np.cos(pose[3]), np.sin(pose[3])
+        M = np.repeat(np.eye(4)[None], len(res.q), axis=0)
+        M[:, 0, 3] = -s * res.q[:, 0] - c * res.q[:, 1]
+        M[:, 1, 3] = c * res.q[:, 0] - s * res.q[:, 1]
+        J = np.einsum("mi,mij->mj", j_mine, M)[:, self._dofs(r)]
+        sd = np.sqrt(var)
+        return resid / sd, J / sd[:, None], sd
+
+    def _refine(self, res: _Resection, pose: np.ndarray, iterations: int = 15):
+        """Robust Gauss-Newton from ``pose``: (pose, cost, information, inlier mask) or None."""
+        pose = pose.astype(float).copy()
+        dofs = self._dofs(res.robot)
+        c = self.config.inlier_sigma
+        for _ in range(iterations):
+            u, J, _ = self._linearize(res, pose)
+            if not np.all(np.isfinite(u)):
+                return None
+            w = np.where(np.abs(u) <= c, 1.0, c / np.maximum(np.abs(u), 1e-300))
+            H = J.T @ (w[:, None] * J)
+            try:
+                step = np.linalg.solve(H + 1e-9 * np.eye(len(dofs)), J.T @ (w * u))
+            except np.linalg.LinAlgError:
+                return None
+            # u = (z - h) / sd and J = dh/dpose / sd: u(pose + step) ~ u - J step.
+            pose[dofs] += step
+            pose[3] = wrap_angle(pose[3])
+            if np.linalg.norm(step) < 1e-10:
+                break
+        u, J, _ = self._linearize(res, pose)
+        if not np.all(np.isfinite(u)):
+            return None
+        inliers = np.abs(u) <= c
+        cost = float(np.sum(np.where(inliers, u**2, 2 * c * np.abs(u) - c * c)))
+        info = J[inliers].T @ J[inliers]
+        return pose, cost, info, inliers
+
+    # --- seeds ----------------------------------------------------------------------------
+    def _seeds(self, res: _Resection) -> list[tuple[np.ndarray, str]]:
+        seeds = []
+        z0 = self._z_seed(res)
+        for make in (self._registration_seeds, self._track_seeds, self._mutual_seeds):
+            seeds += make(res, z0)
+        if not seeds:
+            seeds += self._bearing_seeds(res, z0)
+        if not seeds:
+            seeds += self._range_seeds(res, z0)
+        return seeds
+
+    def _z_seed(self, res: _Resection) -> float:
+        r = res.robot
+        if not self.air[r]:
+            return float(self.zfix[r])
+        return 1.0
+
+    def _known_points(self, res: _Resection) -> np.ndarray:
+        """World sensor-origin position (m, 3) of each factor's known end at its instant."""
+        f = res.f
+        lm = f.kind >= tf.LANDMARK_AZIMUTH
+        out = np.zeros((len(f), 3))
+        if lm.any():
+            out[lm] = self.landmarks[f.b[lm]]
+        rob = ~lm
+        if rob.any():
+            other = np.where(res.observer, f.b, f.a)[rob]
+            off = np.where(res.observer[:, None], f.ob, f.oa)[rob]
+            k = res.known[rob]
+            c, s = np.cos(k[:, 3]), np.sin(k[:, 3])
+            out[rob, 0] = k[:, 0] + c * off[:, 0] - s * off[:, 1]
+            out[rob, 1] = k[:, 1] + s * off[:, 0] + c * off[:, 1]
+            out[rob, 2] = np.where(self.air[other], k[:, 2], self.zfix[other]) + self.eye_dz[other]
+        return out
+
+    def _paired(self, res: _Resection, observer: bool):
+        """(azimuth index, range index) pairs: an azimuth with the robot on the given side and
+        a range between the same two ends at the same tick (robot ranges in either order)."""
+        f = res.f
+        az = np.flatnonzero((f.kind % 3 == tf.AZIMUTH) & (res.observer == observer))
+        rg = np.flatnonzero(f.kind % 3 == tf.RANGE)
+        if not len(az) or not len(rg):
+            return np.zeros((0, 2), int)
+
+        def key(i: int) -> tuple:
+            lm = bool(f.kind[i] >= tf.LANDMARK_AZIMUTH)
+            ends = (int(f.a[i]), int(f.b[i])) if lm else tuple(sorted((int(f.a[i]), int(f.b[i]))))
+            return (int(f.tick[i]), lm, ends)
+
+        by_key = {key(i): i for i in rg}
+        pairs = [(i, by_key[key(i)]) for i in az if key(i) in by_key]
+        return np.array(pairs, dtype=int).reshape(-1, 2)
+
+    def _registration_seeds(self, res: _Resection, z0: float):
+        """The robot sights known points with range and bearing: align the points."""
+        pairs = self._paired(res, observer=True)
+        if len(pairs) < 2:
+            return []
+        f = res.f
+        i, j = pairs[:, 0], pairs[:, 1]
+        world = self._known_points(res)[i, :2]
+        if np.ptp(world, axis=0).max() < 0.2:
+            return []
+        # Sighted point in the robot's frame now: q(t) + offset, then range along azimuth.
+        at = compose(res.q[i], np.column_stack([f.oa[i, :2], np.zeros(len(i)), f.oa[i, 2]]))
+        ang = at[:, 3] + f.z[i]
+        local = at[:, :2] + f.z[j][:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+        try:
+            al = align(local, world, scale=False)
+        except ValueError:
+            return []
+        yaw = float(np.arctan2(al.rotation[1, 0], al.rotation[0, 0]))
+        lm = bool(np.all(f.kind[i] >= tf.LANDMARK_AZIMUTH))
+        method = "landmark_registration" if lm else "range_bearing_registration"
+        return [(np.array([*al.translation, z0, yaw]), method)]
+
+    def _track_seeds(self, res: _Resection, z0: float):
+        """Placed robots sight the robot with range and bearing: align its odometry track."""
+        pairs = self._paired(res, observer=False)
+        if len(pairs) < 2:
+            return []
+        f = res.f
+        i, j = pairs[:, 0], pairs[:, 1]
+        k = res.known[i]
+        eye = self._known_points(res)[i, :2]
+        ang = k[:, 3] + f.oa[i, 2] + f.z[i]
+        world = eye + f.z[j][:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+        local = compose(res.q[i], np.column_stack([f.ob[i, :2], np.zeros(len(i)), f.ob[i, 2]]))[
+            :, :2
+        ]
+        if np.ptp(local, axis=0).max() < 0.2:
+            return []
+        try:
+            al = align(local, world, scale=False)
+        except ValueError:
+            return []
+        yaw = float(np.arctan2(al.rotation[1, 0], al.rotation[0, 0]))
+        return [(np.array([*al.translation, z0, yaw]), "range_bearing_track")]
+
+    def _mutual_seeds(self, res: _Resection, z0: float):
+        """The robot and placed robots see each other at one tick: headings synchronized over
+        the mutual pairs, positions along the bearings (with ranges where measured)."""
+        f = res.f
+        az = f.kind == tf.AZIMUTH
+        mine = np.flatnonzero(az & res.observer)
+        theirs = np.flatnonzero(az & ~res.observer)
+        if not len(mine) or not len(theirs):
+            return []
+        index = {(f.tick[i], f.a[i], f.b[i]): i for i in theirs}
+        pairs = [
+            (i, index[(f.tick[i], f.b[i], f.a[i])])
+            for i in mine
+            if (f.tick[i], f.b[i], f.a[i]) in index
+        ]
+        if not pairs:
+            return []
+        i, j = np.array(pairs).T
+        # The robot's heading from each mutual pair: theta_r - theta_b = az_br - az_rb + pi
+        # (Piovan eq. 3.2) with the placed robot's heading known, carried to now by odometry;
+        # the pairs' circular mean is the seed.
+        yaw_b = res.known[i, 3] + f.oa[j, 2]
+        yaw_at = yaw_b + wrap_angle(f.z[j] - f.z[i] + np.pi) - f.ob[j, 2]
+        yaw_now = wrap_angle(yaw_at - res.q[i, 3])
+        yaw = float(np.arctan2(np.sin(yaw_now).sum(), np.cos(yaw_now).sum()))
+        return self._bearing_seeds(res, z0, headings=np.array([yaw]), method="mutual_bearings")
+
+    def _bearing_seeds(self, res: _Resection, z0: float, headings=None, method: str = "bearings"):
+        """For each heading, the position that best meets every azimuth line (linear least
+        squares on the lines' cross products)."""
+        f = res.f
+        az = np.flatnonzero(f.kind % 3 == tf.AZIMUTH)
+        if len(az) < 2:
+            return []
+        pts = self._known_points(res)[az, :2]
+        q, obs = res.q[az], res.observer[az]
+        if headings is None:
+            headings = np.linspace(-np.pi, np.pi, _HEADING_GRID, endpoint=False)
+        seeds = []
+        for yaw in headings:
+            c, s = np.cos(yaw), np.sin(yaw)
+            rq = np.column_stack([c * q[:, 0] - s * q[:, 1], s * q[:, 0] + c * q[:, 1]])
+            off = np.where(obs[:, None], f.oa[az], f.ob[az])
+            yaw_t = yaw + q[:, 3] + off[:, 2]
+            ro = np.column_stack(
+                [
+                    np.cos(yaw_t) * off[:, 0] - np.sin(yaw_t) * off[:, 1],
+                    np.sin(yaw_t) * off[:, 0] + np.cos(yaw_t) * off[:, 1],
+                ]
+            )
+            # Observer: direction from the robot; target: from the known observer.
+            known_yaw = res.known[az, 3] + np.where(obs, 0.0, f.oa[az, 2])
+            ang = np.where(obs, yaw_t + f.z[az], known_yaw + f.z[az])
+            d = np.column_stack([np.cos(ang), np.sin(ang)])
+            # Lines: the robot's eye e = T + R q + R_t o lies on the line through P along d.
+            base = pts - rq - ro
+            A = np.column_stack([-d[:, 1], d[:, 0]])
+            b = -d[:, 1] * base[:, 0] + d[:, 0] * base[:, 1]
+            if np.linalg.matrix_rank(A) < 2:
+                continue
+            t_xy = np.linalg.lstsq(A, b, rcond=None)[0]
+            seeds.append((np.array([t_xy[0], t_xy[1], z0, yaw]), method))
+        return seeds
+
+    def _range_seeds(self, res: _Resection, z0: float):
+        """Ranges only: relative pose from ranges and odometry (global optimum)."""
+        f = res.f
+        rg = np.flatnonzero(f.kind % 3 == tf.RANGE)
+        if len(rg) < 6:
+            return []
+        pts = self._known_points(res)[rg, :2]
+        own = compose(
+            res.q[rg],
+            np.column_stack(
+                [
+                    np.where(res.observer[rg, None], f.oa[rg, :2], f.ob[rg, :2]),
+                    np.zeros(len(rg)),
+                    np.zeros(len(rg)),
+                ]
+            ),
+        )[:, :2]
+        if np.ptp(own, axis=0).max() < 0.2:
+            return []
+        try:
+            rp = relative_pose_from_ranges(pts, own, f.z[rg], sigma=f.sigma[rg], all_solutions=True)
+        except ValueError:
+            return []
+        sols = rp.solutions if rp.solutions is not None else np.array([[*rp.p, rp.phi]])
+        return [(np.array([s[0], s[1], z0, s[2]]), "ranges_odometry") for s in sols]

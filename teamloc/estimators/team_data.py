@@ -1,0 +1,418 @@
+"""Inputs of team localization: the team's description and its measurement streams as arrays.
+
+:class:`TeamModel` says what the robots are (ground or aerial, sensor heights) and where the
+known landmarks are; :class:`TeamData` holds a run's measurements as record arrays, one row per
+measurement, each with the index of the tick it belongs to:
+
+* ``odometry`` (:data:`ODOMETRY_DTYPE`): ``(tick, robot, delta, covariance)`` - the body-frame
+  increment of ``robot`` from tick ``tick - 1`` to ``tick`` (see
+  :mod:`teamloc.estimators.odometry`);
+* ``bearings`` (:data:`BEARING_DTYPE`): ``(tick, observer, target, azimuth, elevation,
+  sigma_azimuth, sigma_elevation, observer_offset, target_offset)`` - the target's sensor
+  origin seen from the observer's, in the observer's level body frame; an infinite
+  ``sigma_elevation`` means the elevation was not measured (planar sensors);
+* ``ranges`` (:data:`RANGE_DTYPE`): ``(tick, i, j, range, sigma, i_offset, j_offset)``;
+* ``landmark_bearings`` and ``landmark_ranges`` likewise, to landmark indices.
+
+Offsets ``(dx, dy, dyaw)`` are each robot's motion, in its body frame, from its pose at the
+tick to its pose at the instant the measurement was taken (zero for sensors that measure at
+the ticks; the motion compensation of sensors that do not).
+
+Examples
+--------
+>>> import numpy as np
+>>> model = TeamModel(kinds=("ground", "ground"))
+>>> data = TeamData(times=np.array([0.0, 0.1]), n_robots=2)
+>>> data.n_ticks, len(data.bearings), model.n_robots
+(2, 0, 2)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "BEARING_DTYPE",
+    "LANDMARK_BEARING_DTYPE",
+    "LANDMARK_RANGE_DTYPE",
+    "ODOMETRY_DTYPE",
+    "RANGE_DTYPE",
+    "ScalarFactors",
+    "TeamData",
+    "TeamModel",
+    "empty_rows",
+]
+
+ODOMETRY_DTYPE = np.dtype(
+    [
+        ("tick", np.int32),
+        ("robot", np.int32),
+        ("delta", np.float64, 4),
+        ("covariance", np.float64, (4, 4)),
+    ]
+)
+BEARING_DTYPE = np.dtype(
+    [
+        ("tick", np.int32),
+        ("observer", np.int32),
+        ("target", np.int32),
+        ("azimuth", np.float64),
+        ("elevation", np.float64),
+        ("sigma_azimuth", np.float64),
+        ("sigma_elevation", np.float64),
+        ("observer_offset", np.float64, 3),
+        ("target_offset", np.float64, 3),
+    ]
+)
+RANGE_DTYPE = np.dtype(
+    [
+        ("tick", np.int32),
+        ("i", np.int32),
+        ("j", np.int32),
+        ("range", np.float64),
+        ("sigma", np.float64),
+        ("i_offset", np.float64, 3),
+        ("j_offset", np.float64, 3),
+    ]
+)
+LANDMARK_BEARING_DTYPE = np.dtype(
+    [
+        ("tick", np.int32),
+        ("observer", np.int32),
+        ("landmark", np.int32),
+        ("azimuth", np.float64),
+        ("elevation", np.float64),
+        ("sigma_azimuth", np.float64),
+        ("sigma_elevation", np.float64),
+        ("observer_offset", np.float64, 3),
+    ]
+)
+LANDMARK_RANGE_DTYPE = np.dtype(
+    [
+        ("tick", np.int32),
+        ("observer", np.int32),
+        ("landmark", np.int32),
+        ("range", np.float64),
+        ("sigma", np.float64),
+        ("observer_offset", np.float64, 3),
+    ]
+)
+STREAMS = {
+    "odometry": ODOMETRY_DTYPE,
+    "bearings": BEARING_DTYPE,
+    "ranges": RANGE_DTYPE,
+    "landmark_bearings": LANDMARK_BEARING_DTYPE,
+    "landmark_ranges": LANDMARK_RANGE_DTYPE,
+}
+KINDS = ("ground", "air")
+
+
+def empty_rows(stream: str, n: int = 0) -> np.ndarray:
+    """A zero-filled record array of ``n`` rows of ``stream`` (offsets zero, sigmas 1)."""
+    if stream not in STREAMS:
+        raise ValueError(f"stream: one of {', '.join(STREAMS)}, got {stream!r}")
+    rows = np.zeros(n, dtype=STREAMS[stream])
+    for name in rows.dtype.names:
+        if name.startswith("sigma"):
+            rows[name] = 1.0
+    return rows
+
+
+@dataclass(frozen=True)
+class TeamModel:
+    """What the robots are and where the landmarks are.
+
+    Attributes
+    ----------
+    kinds : tuple of str
+        ``"ground"`` (planar: state x, y, yaw; height fixed) or ``"air"`` (x, y, z, yaw) per
+        robot.
+    ground_z : (N,) ndarray
+        World height of each ground robot's body origin [m] (ignored for aerial robots).
+    eye_dz : (N,) ndarray
+        Height of each robot's sensor origin above its body origin [m].
+    landmarks : (L, 3) ndarray
+        Known landmark positions in the world frame [m] (empty: none).
+    """
+
+    kinds: tuple[str, ...]
+    ground_z: np.ndarray | None = None
+    eye_dz: np.ndarray | None = None
+    landmarks: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def __post_init__(self) -> None:
+        kinds = tuple(str(k) for k in self.kinds)
+        bad = [k for k in kinds if k not in KINDS]
+        if bad:
+            raise ValueError(f"TeamModel.kinds: each one of {KINDS}, got {bad[0]!r}")
+        if not kinds:
+            raise ValueError("TeamModel.kinds: at least one robot")
+        n = len(kinds)
+        object.__setattr__(self, "kinds", kinds)
+        for name in ("ground_z", "eye_dz"):
+            v = getattr(self, name)
+            arr = np.zeros(n) if v is None else np.asarray(v, dtype=float).reshape(-1)
+            if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+                raise ValueError(f"TeamModel.{name}: {n} finite values, got shape {arr.shape}")
+            object.__setattr__(self, name, arr)
+        lm = np.asarray(self.landmarks, dtype=float)
+        lm = lm.reshape(-1, lm.shape[-1]) if lm.size else np.zeros((0, 3))
+        if lm.shape[1] == 2:
+            lm = np.column_stack([lm, np.zeros(len(lm))])
+        if lm.shape[1] != 3 or not np.all(np.isfinite(lm)):
+            raise ValueError(f"TeamModel.landmarks: (L, 2) or (L, 3) finite, got {lm.shape}")
+        object.__setattr__(self, "landmarks", lm)
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.kinds)
+
+    @property
+    def air(self) -> np.ndarray:
+        """(N,) bool: the aerial robots."""
+        return np.array([k == "air" for k in self.kinds])
+
+    @property
+    def dof(self) -> np.ndarray:
+        """(N,) state dimension of each robot: 3 (ground) or 4 (air)."""
+        return np.where(self.air, 4, 3)
+
+
+@dataclass(frozen=True)
+class TeamData:
+    """A run's measurements (see the module docstring for the streams).
+
+    Attributes
+    ----------
+    times : (T,) ndarray
+        Tick times [s], strictly increasing.
+    n_robots : int
+        Number of robots N (indices 0..N-1).
+    odometry, bearings, ranges, landmark_bearings, landmark_ranges : record arrays
+        Sorted by ``tick``.
+    """
+
+    times: np.ndarray
+    n_robots: int
+    odometry: np.ndarray = field(default_factory=lambda: empty_rows("odometry"))
+    bearings: np.ndarray = field(default_factory=lambda: empty_rows("bearings"))
+    ranges: np.ndarray = field(default_factory=lambda: empty_rows("ranges"))
+    landmark_bearings: np.ndarray = field(default_factory=lambda: empty_rows("landmark_bearings"))
+    landmark_ranges: np.ndarray = field(default_factory=lambda: empty_rows("landmark_ranges"))
+
+    def __post_init__(self) -> None:
+        times = np.asarray(self.times, dtype=float).reshape(-1)
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
+            raise ValueError("TeamData.times: finite and strictly increasing")
+        object.__setattr__(self, "times", times)
+        if not (isinstance(self.n_robots, int | np.integer) and self.n_robots > 0):
+            raise ValueError(f"TeamData.n_robots: a positive integer, got {self.n_robots!r}")
+        for name, dtype in STREAMS.items():
+            rows = np.asarray(getattr(self, name))
+            if rows.dtype != dtype:
+                raise ValueError(f"TeamData.{name}: dtype must be teamloc's {name} layout")
+            object.__setattr__(self, name, rows)
+
+    @property
+    def n_ticks(self) -> int:
+        return len(self.times)
+
+    def validate(self, model: TeamModel) -> None:
+        """Check every stream against the model and the tick grid.
+
+        Raises
+        ------
+        ValueError
+            Unsorted ticks, a tick, robot or landmark index out of range, a robot measuring
+            itself, a non-finite value, or a non-positive sigma; the message names the stream
+            and the field.
+        """
+        if model.n_robots != self.n_robots:
+            raise ValueError(
+                f"TeamData.n_robots: {self.n_robots}, but the model has {model.n_robots} robots"
+            )
+        n, n_lm, t = self.n_robots, len(model.landmarks), self.n_ticks
+        robot_fields = {
+            "odometry": ("robot",),
+            "bearings": ("observer", "target"),
+            "ranges": ("i", "j"),
+            "landmark_bearings": ("observer",),
+            "landmark_ranges": ("observer",),
+        }
+        for name in STREAMS:
+            rows = getattr(self, name)
+            if not len(rows):
+                continue
+            _check_range(rows["tick"], t, f"{name}.tick")
+            if np.any(np.diff(rows["tick"]) < 0):
+                raise ValueError(f"TeamData.{name}.tick: rows must be sorted by tick")
+            for f in robot_fields[name]:
+                _check_range(rows[f], n, f"{name}.{f}")
+            if "landmark" in rows.dtype.names:
+                _check_range(rows["landmark"], n_lm, f"{name}.landmark")
+            for f in rows.dtype.names:
+                if rows.dtype[f].kind == "f":
+                    vals = rows[f]
+                    finite = np.isfinite(vals) | (np.isposinf(vals) & f.startswith("sigma"))
+                    if not np.all(finite):
+                        raise ValueError(f"TeamData.{name}.{f}: values must be finite")
+                    if f.startswith("sigma") and np.any(vals <= 0):
+                        raise ValueError(f"TeamData.{name}.{f}: must be > 0")
+        for name, (a, b) in (("bearings", ("observer", "target")), ("ranges", ("i", "j"))):
+            rows = getattr(self, name)
+            if len(rows) and np.any(rows[a] == rows[b]):
+                raise ValueError(f"TeamData.{name}: a robot cannot measure itself ({a} == {b})")
+        cov = self.odometry["covariance"]
+        if len(cov):
+            diag = np.diagonal(cov, axis1=1, axis2=2)
+            if np.any(diag < 0) or not np.allclose(cov, np.swapaxes(cov, 1, 2)):
+                raise ValueError("TeamData.odometry.covariance: must be symmetric, >= 0 diagonal")
+
+    def at_tick(self, tick: int) -> dict[str, np.ndarray]:
+        """The rows of every stream at one tick, as keyword arguments of
+        :meth:`teamloc.estimators.team_localization.TeamLocalizer.update` (with ``time``)."""
+        out: dict[str, np.ndarray] = {"time": float(self.times[tick])}
+        for name in STREAMS:
+            rows = getattr(self, name)
+            lo, hi = np.searchsorted(rows["tick"], [tick, tick + 1])
+            out[name] = rows[lo:hi]
+        return out
+
+    def without(self, streams: tuple[str, ...] = (), robots: tuple[int, ...] = ()) -> TeamData:
+        """A copy with whole streams emptied, and, when ``robots`` is given, only those robots'
+        rows removed from the ``streams`` named (e.g. landmark sightings of robots 3 and 4)."""
+        kwargs = {name: getattr(self, name) for name in STREAMS}
+        for name in streams:
+            if name not in STREAMS:
+                raise ValueError(f"streams: each one of {', '.join(STREAMS)}, got {name!r}")
+            rows = kwargs[name]
+            if robots:
+                first = rows.dtype.names[1]
+                kwargs[name] = rows[~np.isin(rows[first], robots)]
+            else:
+                kwargs[name] = rows[:0]
+        return TeamData(times=self.times, n_robots=self.n_robots, **kwargs)
+
+
+def _check_range(values: np.ndarray, upper: int, name: str) -> None:
+    if len(values) and (values.min() < 0 or values.max() >= upper):
+        bad = values[(values < 0) | (values >= upper)][0]
+        raise ValueError(f"TeamData.{name}: indices must be in [0, {upper}), got {bad}")
+
+
+@dataclass(frozen=True)
+class ScalarFactors:
+    """Measurements as scalar factors (one row per measured number), the solvers' form.
+
+    Attributes
+    ----------
+    kind : (m,) int
+        :data:`teamloc.estimators.team_factors.FACTOR_KINDS` index.
+    a, b : (m,) int
+        Observer robot; target robot (robot factors) or landmark index.
+    z, sigma : (m,) float
+        Measured value and its standard deviation.
+    oa, ob : (m, 3) float
+        Observer / target motion offsets ``(dx, dy, dyaw)`` to the measurement instant.
+    tick : (m,) int
+        Tick of each factor.
+    """
+
+    kind: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    z: np.ndarray
+    sigma: np.ndarray
+    oa: np.ndarray
+    ob: np.ndarray
+    tick: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.kind)
+
+    @classmethod
+    def empty(cls) -> ScalarFactors:
+        i, f = np.zeros(0, np.int64), np.zeros(0)
+        return cls(i, i, i, f, f, np.zeros((0, 3)), np.zeros((0, 3)), i)
+
+    @classmethod
+    def from_rows(
+        cls,
+        bearings: np.ndarray,
+        ranges: np.ndarray,
+        landmark_bearings: np.ndarray,
+        landmark_ranges: np.ndarray,
+    ) -> ScalarFactors:
+        """One factor per azimuth, measured elevation (finite sigma) and range of the rows."""
+        parts = []
+        for rows, a, b, oa, ob, kinds in (
+            (bearings, "observer", "target", "observer_offset", "target_offset", (0, 1)),
+            (landmark_bearings, "observer", "landmark", "observer_offset", None, (3, 4)),
+        ):
+            if not len(rows):
+                continue
+            for kind, value, sig in zip(
+                kinds, ("azimuth", "elevation"), ("sigma_azimuth", "sigma_elevation"), strict=True
+            ):
+                sel = rows if kind in (0, 3) else rows[np.isfinite(rows[sig])]
+                if len(sel):
+                    parts.append(
+                        (
+                            kind,
+                            sel[a],
+                            sel[b],
+                            sel[value],
+                            sel[sig],
+                            sel[oa],
+                            sel[ob] if ob else np.zeros((len(sel), 3)),
+                            sel["tick"],
+                        )
+                    )
+        for rows, a, b, oa, ob, kind in (
+            (ranges, "i", "j", "i_offset", "j_offset", 2),
+            (landmark_ranges, "observer", "landmark", "observer_offset", None, 5),
+        ):
+            if len(rows):
+                parts.append(
+                    (
+                        kind,
+                        rows[a],
+                        rows[b],
+                        rows["range"],
+                        rows["sigma"],
+                        rows[oa],
+                        rows[ob] if ob else np.zeros((len(rows), 3)),
+                        rows["tick"],
+                    )
+                )
+        if not parts:
+            return cls.empty()
+        return cls(
+            kind=np.concatenate([np.full(len(p[1]), p[0], np.int64) for p in parts]),
+            a=np.concatenate([p[1] for p in parts]).astype(np.int64),
+            b=np.concatenate([p[2] for p in parts]).astype(np.int64),
+            z=np.concatenate([p[3] for p in parts]).astype(float),
+            sigma=np.concatenate([p[4] for p in parts]).astype(float),
+            oa=np.concatenate([p[5] for p in parts]).astype(float).reshape(-1, 3),
+            ob=np.concatenate([p[6] for p in parts]).astype(float).reshape(-1, 3),
+            tick=np.concatenate([p[7] for p in parts]).astype(np.int64),
+        )
+
+    def select(self, mask: np.ndarray) -> ScalarFactors:
+        """The rows where ``mask`` (bool or index array) selects."""
+        return ScalarFactors(
+            *(getattr(self, f)[mask] for f in ("kind", "a", "b", "z", "sigma", "oa", "ob", "tick"))
+        )
+
+    @staticmethod
+    def concatenate(parts: list[ScalarFactors]) -> ScalarFactors:
+        if not parts:
+            return ScalarFactors.empty()
+        names = ("kind", "a", "b", "z", "sigma", "oa", "ob", "tick")
+        return ScalarFactors(*(np.concatenate([getattr(p, f) for p in parts]) for f in names))
+
+    def robots(self) -> np.ndarray:
+        """(m, 2) the robots of each factor (the second is -1 for landmark factors)."""
+        return np.column_stack([self.a, np.where(self.kind < 3, self.b, -1)])

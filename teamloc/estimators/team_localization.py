@@ -1,0 +1,1178 @@
+"""Online cooperative localization of a robot team: a fixed-lag smoother, with a centralized
+EKF and dead reckoning as baselines behind the same interface.
+
+Every robot has a pose at every tick - ``(x, y, yaw)`` for ground robots (their height is
+known), ``(x, y, z, yaw)`` for aerial ones - and the team's measurements tie them together:
+wheel or velocity odometry between a robot's consecutive poses, bearings (azimuth, and
+elevation between ground and air) and ranges between robots, bearings and ranges to landmarks
+at known positions. Inputs are arrays (:class:`~teamloc.estimators.team_data.TeamData`, or one
+tick's rows at a time); nothing here knows about simulators or files.
+
+Streaming use (an environment, an on-line robot)::
+
+    loc = TeamLocalizer(model)
+    for k in range(data.n_ticks):
+        est = loc.update(**data.at_tick(k))      # TeamEstimate at this tick
+
+Batch use: :func:`localize_team` runs the same update over a whole run and, for the smoother,
+then solves the whole run jointly (every tick smoothed with all the data).
+
+Back-end (:class:`TeamLocalizer`)
+---------------------------------
+A nonlinear least-squares problem over a sliding window of the last ``window`` ticks, solved by
+Gauss-Newton on its block-tridiagonal normal equations
+(:func:`~teamloc.estimators.team_factors.solve_block_tridiagonal`: odometry is the only factor
+between ticks, so the sparse system is solved block by block in ``O(window n^3)``). When the
+window is full its oldest tick is marginalized into a Gaussian prior on the next one (the
+Schur complement of the linearized problem: fixed-lag smoothing). Measurements are whitened
+by their standard deviations and weighted by a robust loss (Huber by default) through
+iteratively reweighted least squares, after a gate: a measurement whose innovation against the
+prediction (the last estimate moved by odometry, with its covariance) exceeds the chi-square
+quantile ``gate_probability`` is rejected. The estimate of the newest tick comes with its
+marginal covariance (the last Schur complement's inverse).
+
+Window approximation: the marginalization fixes the linearization point of everything older
+than the window. With a window at least as long as the run, the last update's window is the
+batch solution (to the solver's tolerance); shorter windows trade that for constant cost per
+tick.
+
+Frames and cold start
+---------------------
+With landmarks in the data the estimates are in the world frame; without, in a *team frame*:
+the pose of a reference robot at the first tick is the origin (the gauge). A robot enters the
+estimate only when :mod:`teamloc.estimators.cold_start` places it from the measurements that tie
+it to landmarks or to robots already placed (the papers' snapshot methods: headings from mutual
+bearings, positions from bearing embeddings, frames from ranges and odometry, landmark
+solutions tracked over time); until then it is reported as not localized. Each placement is
+recorded (:class:`Placement`: which robot, when, by which method).
+
+Robots whose measurements keep failing the gate (a kidnapped robot: teleported, or its
+odometry broken) are dropped from the estimate and placed again by the cold start.
+
+Baselines
+---------
+:class:`TeamEKF` - the centralized extended Kalman filter over the joint team state (odometry
+prediction, sequential scalar updates with the same gate), the classical cooperative
+localization baseline. :class:`DeadReckoning` - each robot's odometry from its first placement,
+never corrected. Both share the cold start, so the three differ only in how they fuse.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections import deque
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.stats import chi2
+
+from teamloc.estimators import team_factors as tf
+from teamloc.estimators.cold_start import ColdStart, ColdStartConfig, History, Proposal
+from teamloc.estimators.odometry import compose
+from teamloc.estimators.team_data import STREAMS, ScalarFactors, TeamData, TeamModel, empty_rows
+from teamloc.geometry import wrap_angle
+
+__all__ = [
+    "DeadReckoning",
+    "LocalizationResult",
+    "LocalizerConfig",
+    "METHODS",
+    "Placement",
+    "TeamEKF",
+    "TeamEstimate",
+    "TeamLocalizer",
+    "localize_team",
+]
+
+METHODS = ("smoother", "ekf", "dead-reckoning")
+FRAMES = ("auto", "world", "team")
+
+
+@dataclass(frozen=True)
+class LocalizerConfig:
+    """Settings of the team localizers (defaults suit 5-20 Hz ticks).
+
+    Attributes
+    ----------
+    window : int
+        Ticks in the smoother's sliding window (>= 2).
+    iterations : int
+        Gauss-Newton iterations per update (>= 1).
+    robust : str
+        ``"huber"``, ``"cauchy"`` or ``"none"``: the loss on whitened residuals.
+    robust_scale : float
+        Its scale in standard deviations (> 0).
+    gate_probability : float
+        Chi-square quantile of the innovation gate, in (0, 1); 1 disables the gate.
+    frame : str
+        ``"auto"`` (world when the model has landmarks, else team), ``"world"`` or ``"team"``.
+    reference : int
+        The robot whose first pose is the team frame's origin.
+    fallback_speed : float
+        For a robot with no odometry at a tick: the standard deviation of its motion per
+        second of each position coordinate [m/s] (and ``fallback_speed`` rad/s of yaw).
+    kidnap_window : int
+        Gated measurements per robot looked back on by the kidnap detector (>= 1).
+    kidnap_fraction : float
+        Fraction of them rejected that declares the robot lost, in (0, 1].
+    cold_start : ColdStartConfig
+        Settings of the placement of robots.
+    """
+
+    window: int = 20
+    iterations: int = 2
+    robust: str = "huber"
+    robust_scale: float = 2.5
+    gate_probability: float = 0.999
+    frame: str = "auto"
+    reference: int = 0
+    fallback_speed: float = 0.5
+    kidnap_window: int = 12
+    kidnap_fraction: float = 0.75
+    cold_start: ColdStartConfig = field(default_factory=ColdStartConfig)
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("window", self.window >= 2 and float(self.window).is_integer(), ">= 2 (integer)"),
+            ("iterations", self.iterations >= 1, ">= 1"),
+            ("robust", self.robust in tf.ROBUST_LOSSES, f"one of {tf.ROBUST_LOSSES}"),
+            ("robust_scale", np.isfinite(self.robust_scale) and self.robust_scale > 0, "> 0"),
+            ("gate_probability", 0 < self.gate_probability <= 1, "in (0, 1]"),
+            ("frame", self.frame in FRAMES, f"one of {FRAMES}"),
+            ("reference", self.reference >= 0, ">= 0"),
+            ("fallback_speed", np.isfinite(self.fallback_speed) and self.fallback_speed > 0, "> 0"),
+            ("kidnap_window", self.kidnap_window >= 1, ">= 1"),
+            ("kidnap_fraction", 0 < self.kidnap_fraction <= 1, "in (0, 1]"),
+        )
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(
+                    f"LocalizerConfig.{name}: must be {allowed}, got {getattr(self, name)!r}"
+                )
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A robot entering the estimate.
+
+    Attributes
+    ----------
+    robot, tick : int
+        Which robot, at which tick.
+    time : float
+        That tick's time [s].
+    method : str
+        The cold-start method that placed it (see :mod:`teamloc.estimators.cold_start`).
+    anchors : tuple of int
+        The robots it was placed relative to (empty for landmarks or the gauge).
+    """
+
+    robot: int
+    tick: int
+    time: float
+    method: str
+    anchors: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class TeamEstimate:
+    """The team's estimate at one tick.
+
+    Attributes
+    ----------
+    time : float
+        Tick time [s].
+    positions : (N, 3) ndarray
+        Body-origin positions in the estimate's frame [m] (NaN where not localized).
+    yaw : (N,) ndarray
+        Headings [rad, in [-pi, pi)] (NaN where not localized).
+    covariance : (N, 4, 4) ndarray
+        Covariance over ``(x, y, z, yaw)`` (zero z row and column for ground robots; NaN where
+        not localized).
+    localized : (N,) bool ndarray
+    frame : str
+        ``"world"`` or ``"team"``.
+    """
+
+    time: float
+    positions: np.ndarray
+    yaw: np.ndarray
+    covariance: np.ndarray
+    localized: np.ndarray
+    frame: str
+
+
+@dataclass(frozen=True)
+class LocalizationResult:
+    """A whole run's estimates (see :func:`localize_team`).
+
+    Attributes
+    ----------
+    times : (T,) ndarray
+    positions : (T, N, 3) ndarray
+        On-line estimates: each tick's estimate with the data up to that tick.
+    yaw : (T, N) ndarray
+    covariance : (T, N, 4, 4) ndarray
+    localized : (T, N) bool ndarray
+    frame, method : str
+    placements : tuple of Placement
+    losses : tuple of (robot, tick)
+        Robots dropped by the kidnap detector.
+    accepted, rejected : int
+        Scalar measurements accepted and rejected by the gate.
+    smoothed_positions, smoothed_yaw, smoothed_covariance : ndarray or None
+        The smoother's whole-run solution (every tick with all the data); None for the
+        baselines.
+    runtime_s : float
+        Process time of the run [s].
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    yaw: np.ndarray
+    covariance: np.ndarray
+    localized: np.ndarray
+    frame: str
+    method: str
+    placements: tuple[Placement, ...]
+    losses: tuple[tuple[int, int], ...]
+    accepted: int
+    rejected: int
+    smoothed_positions: np.ndarray | None
+    smoothed_yaw: np.ndarray | None
+    smoothed_covariance: np.ndarray | None
+    runtime_s: float
+
+
+# --------------------------------------------------------------------------------------------
+# shared machinery
+# --------------------------------------------------------------------------------------------
+
+
+class _Team:
+    """Index maps of the model: block layout of the state and per-robot constants."""
+
+    def __init__(self, model: TeamModel) -> None:
+        self.model = model
+        self.n = model.n_robots
+        self.air = model.air
+        self.dof = model.dof
+        self.col = -np.ones((self.n, 4), dtype=np.int64)
+        off = 0
+        for r in range(self.n):
+            coords = (0, 1, 2, 3) if self.air[r] else (0, 1, 3)
+            for c in coords:
+                self.col[r, c] = off
+                off += 1
+        self.size = off
+        self.zfix = np.where(self.air, 0.0, model.ground_z)
+        self.eye_dz = model.eye_dz
+        self.landmarks = np.ascontiguousarray(model.landmarks, dtype=float)
+
+    def robot_cols(self, robots: np.ndarray) -> np.ndarray:
+        """Block indices of the given robots' coordinates."""
+        c = self.col[robots].ravel()
+        return c[c >= 0]
+
+    def cov4(self, block_cov: np.ndarray, r: int) -> np.ndarray:
+        """(4, 4) covariance of robot r from a block covariance (zero z for ground robots)."""
+        out = np.zeros((4, 4))
+        c = self.col[r]
+        ok = np.flatnonzero(c >= 0)
+        out[np.ix_(ok, ok)] = block_cov[np.ix_(c[ok], c[ok])]
+        return out
+
+    def info4(self, cov: np.ndarray, r: int) -> np.ndarray:
+        """(4, 4) information of robot r's (4, 4) covariance over its own coordinates."""
+        out = np.zeros((4, 4))
+        ok = np.flatnonzero(self.col[r] >= 0)
+        out[np.ix_(ok, ok)] = np.linalg.inv(cov[np.ix_(ok, ok)])
+        return out
+
+
+def _odometry_by_robot(
+    team: _Team, odometry: np.ndarray
+) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    out = {}
+    for row in odometry:
+        out[int(row["robot"])] = (row["delta"].astype(float), row["covariance"].astype(float))
+    return out
+
+
+def _fallback_increment(
+    team: _Team, r: int, dt: float, speed: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A zero increment whose covariance lets the robot move at about ``speed``."""
+    cov = np.diag([1.0, 1.0, 1.0 if team.air[r] else 0.0, 1.0]) * (speed * max(dt, 1e-3)) ** 2
+    return np.zeros(4), cov
+
+
+def _propagate_covariance(
+    team: _Team, P: np.ndarray, X: np.ndarray, incs: dict, active: np.ndarray
+) -> np.ndarray:
+    """``F P F^T + G Q G^T`` of a block covariance through each active robot's increment."""
+    n = team.size
+    F = np.eye(n)
+    Q = np.zeros((n, n))
+    for r in np.flatnonzero(active):
+        delta, cov = incs[r]
+        c, s = np.cos(X[r, 3]), np.sin(X[r, 3])
+        cr = team.col[r]
+        # d(position) / d(yaw) of compose(x, delta), and the rotation of the increment noise.
+        F[cr[0], cr[3]] = -s * delta[0] - c * delta[1]
+        F[cr[1], cr[3]] = c * delta[0] - s * delta[1]
+        G = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+        q = G @ cov @ G.T
+        ok = np.flatnonzero(cr >= 0)
+        Q[np.ix_(cr[ok], cr[ok])] = q[np.ix_(ok, ok)]
+    return F @ P @ F.T + Q
+
+
+def _gate(team: _Team, f: ScalarFactors, X: np.ndarray, P: np.ndarray, threshold: float):
+    """Innovation test of factors at one tick: (accepted mask, squared Mahalanobis distances)."""
+    if not len(f):
+        return np.zeros(0, bool), np.zeros(0)
+    has_b = f.kind < tf.LANDMARK_AZIMUTH
+    ib = np.where(has_b, f.b, f.a)
+    r, ja, jb = tf.measurement_jacobians(
+        f.kind,
+        f.a,
+        f.b,
+        f.z,
+        f.oa,
+        f.ob,
+        X[f.a],
+        X[ib],
+        team.landmarks,
+        team.zfix,
+        team.eye_dz,
+        team.air,
+    )
+    m = len(f)
+    J = np.zeros((m, team.size))
+    rows = np.arange(m)
+    for c in range(4):
+        ca = team.col[f.a, c]
+        ok = ca >= 0
+        np.add.at(J, (rows[ok], ca[ok]), ja[ok, c])
+        cb = team.col[ib, c]
+        ok = (cb >= 0) & has_b
+        np.add.at(J, (rows[ok], cb[ok]), jb[ok, c])
+    s = np.einsum("mi,ij,mj->m", J, P, J) + f.sigma**2
+    d2 = r**2 / s
+    return d2 <= threshold, d2
+
+
+class _KidnapMonitor:
+    """Per robot, the outcomes of its last gated measurements."""
+
+    def __init__(self, n: int, length: int, fraction: float) -> None:
+        self.hist = [deque(maxlen=length) for _ in range(n)]
+        self.length, self.fraction = length, fraction
+
+    def record(self, f: ScalarFactors, accepted: np.ndarray) -> None:
+        for a, b, kind, ok in zip(f.a, f.b, f.kind, accepted, strict=True):
+            self.hist[a].append(bool(ok))
+            if kind < tf.LANDMARK_AZIMUTH:
+                self.hist[b].append(bool(ok))
+
+    def lost(self) -> list[int]:
+        out = []
+        for r, h in enumerate(self.hist):
+            if len(h) == self.length and (h.count(False) / self.length) >= self.fraction:
+                out.append(r)
+        return out
+
+    def reset(self, r: int) -> None:
+        self.hist[r].clear()
+
+
+def _as_rows(stream: str, rows: np.ndarray | None) -> np.ndarray:
+    return empty_rows(stream) if rows is None else np.asarray(rows)
+
+
+class _Localizer:
+    """What the three methods share: inputs, cold start, gating, kidnap detection, output."""
+
+    method = ""
+
+    def __init__(self, model: TeamModel, config: LocalizerConfig | None = None) -> None:
+        self.config = LocalizerConfig() if config is None else config
+        self.team = _Team(model)
+        cfg = self.config
+        if cfg.reference >= model.n_robots:
+            raise ValueError(
+                f"LocalizerConfig.reference: must be < {model.n_robots}, got {cfg.reference}"
+            )
+        if cfg.frame == "auto":
+            self.frame = "world" if len(model.landmarks) else "team"
+        else:
+            self.frame = cfg.frame
+        if self.frame == "world" and not len(model.landmarks):
+            raise ValueError("LocalizerConfig.frame: 'world' needs landmarks in the model")
+        self.threshold = (
+            np.inf if cfg.gate_probability >= 1 else float(chi2.ppf(cfg.gate_probability, 1))
+        )
+        self.cold = ColdStart(model, self.frame, cfg.cold_start)
+        n = model.n_robots
+        self.history = History(n, cfg.cold_start.horizon)
+        self.kidnap = _KidnapMonitor(n, cfg.kidnap_window, cfg.kidnap_fraction)
+        self.tick = -1
+        self.time = np.nan
+        self.X = np.zeros((n, 4))
+        self.X[:, 2] = self.team.zfix
+        self.P = np.eye(self.team.size)
+        self.active = np.zeros(n, dtype=bool)
+        self.placements: list[Placement] = []
+        self.losses: list[tuple[int, int]] = []
+        self.accepted = 0
+        self.rejected = 0
+
+    # --- inputs ---------------------------------------------------------------------------
+    def update(
+        self,
+        time: float,
+        odometry: np.ndarray | None = None,
+        bearings: np.ndarray | None = None,
+        ranges: np.ndarray | None = None,
+        landmark_bearings: np.ndarray | None = None,
+        landmark_ranges: np.ndarray | None = None,
+    ) -> TeamEstimate:
+        """Fuse one tick's measurements and return the estimate at that tick.
+
+        Parameters
+        ----------
+        time : float
+            The tick's time [s], later than the previous one.
+        odometry, bearings, ranges, landmark_bearings, landmark_ranges : record arrays
+            This tick's rows (layouts of :mod:`teamloc.estimators.team_data`; their ``tick``
+            column is ignored). Odometry rows are the increments since the previous tick.
+
+        Raises
+        ------
+        ValueError
+            Time not increasing, or rows out of range (indices, non-finite values).
+        """
+        time = float(time)
+        if not np.isfinite(time) or (self.tick >= 0 and not time > self.time):
+            raise ValueError(f"time: must be finite and increase, got {time} after {self.time}")
+        rows = {
+            name: _as_rows(name, v)
+            for name, v in zip(
+                STREAMS,
+                (odometry, bearings, ranges, landmark_bearings, landmark_ranges),
+                strict=True,
+            )
+        }
+        tick_rows = {}
+        for name, r in rows.items():
+            r = r.copy()
+            r["tick"] = 0
+            tick_rows[name] = r
+        TeamData(times=np.array([time]), n_robots=self.team.n, **tick_rows).validate(
+            self.team.model
+        )
+        dt = time - self.time if self.tick >= 0 else 0.0
+        self.tick += 1
+        self.time = time
+        factors = ScalarFactors.from_rows(
+            tick_rows["bearings"],
+            tick_rows["ranges"],
+            tick_rows["landmark_bearings"],
+            tick_rows["landmark_ranges"],
+        )
+        factors = replace(factors, tick=np.full(len(factors), self.tick, np.int64))
+        incs = self._increments(rows["odometry"], dt)
+        self._step(incs, factors)
+        return self.estimate()
+
+    def _increments(self, odometry: np.ndarray, dt: float) -> dict:
+        incs = _odometry_by_robot(self.team, odometry)
+        for r in range(self.team.n):
+            if r not in incs:
+                incs[r] = _fallback_increment(self.team, r, dt, self.config.fallback_speed)
+        return incs
+
+    # --- the per-tick pipeline ------------------------------------------------------------
+    def _step(self, incs: dict, factors: ScalarFactors) -> None:
+        first = self.tick == 0
+        if not first:
+            self._predict(incs)
+        self.history.push(self.tick, self.time, incs, factors)
+        usable = self._usable(factors)
+        accepted, d2 = _gate(self.team, factors.select(usable), self.X, self.P, self.threshold)
+        self.kidnap.record(factors.select(usable), accepted)
+        self.accepted += int(accepted.sum())
+        self.rejected += int((~accepted).sum())
+        self._fuse(factors.select(usable).select(accepted), first)
+        self._place(first)
+        self._drop_lost()
+        self.history.record_estimate(self.X, self.active, self._robot_covariances())
+
+    def _usable(self, f: ScalarFactors) -> np.ndarray:
+        robots = f.robots()
+        ok = self.active[robots[:, 0]]
+        has_b = robots[:, 1] >= 0
+        ok[has_b] &= self.active[robots[has_b, 1]]
+        return ok
+
+    def _place(self, first: bool) -> None:
+        proposals = self.cold.propose(
+            self.history, self.X, self.active, self._robot_covariances(), first
+        )
+        for p in proposals:
+            if self.active[p.robot]:
+                continue
+            self._activate(p)
+            self.placements.append(
+                Placement(
+                    robot=p.robot,
+                    tick=self.tick,
+                    time=self.time,
+                    method=p.method,
+                    anchors=p.anchors,
+                )
+            )
+            self.kidnap.reset(p.robot)
+        if proposals:
+            self._after_placement()
+
+    def _drop_lost(self) -> None:
+        for r in self.kidnap.lost():
+            if self.active[r] and not (self.frame == "team" and r == self.config.reference):
+                self._deactivate(r)
+                self.losses.append((r, self.tick))
+            self.kidnap.reset(r)
+
+    def _robot_covariances(self) -> np.ndarray:
+        return np.array([self.team.cov4(self.P, r) for r in range(self.team.n)])
+
+    def estimate(self) -> TeamEstimate:
+        """The estimate at the latest tick (raises before the first update)."""
+        if self.tick < 0:
+            raise RuntimeError("estimate: no update yet")
+        n = self.team.n
+        pos = np.column_stack(
+            [self.X[:, 0], self.X[:, 1], np.where(self.team.air, self.X[:, 2], self.team.zfix)]
+        )
+        cov = self._robot_covariances()
+        pos[~self.active] = np.nan
+        yaw = np.where(self.active, self.X[:, 3], np.nan)
+        cov[~self.active] = np.nan
+        return TeamEstimate(
+            time=self.time,
+            positions=pos,
+            yaw=yaw,
+            covariance=cov.reshape(n, 4, 4),
+            localized=self.active.copy(),
+            frame=self.frame,
+        )
+
+    # --- to be provided by each method ----------------------------------------------------
+    def _predict(self, incs: dict) -> None:
+        """Move the state and its covariance to the new tick by odometry."""
+        X = self.X.copy()
+        for r in np.flatnonzero(self.active):
+            X[r] = compose(self.X[r][None], incs[r][0][None])[0]
+        self.P = _propagate_covariance(self.team, self.P, self.X, incs, self.active)
+        self.X = X
+
+    def _fuse(self, f: ScalarFactors, first: bool) -> None:
+        raise NotImplementedError
+
+    def _activate(self, p: Proposal) -> None:
+        r = p.robot
+        self.X[r] = p.pose
+        if not self.team.air[r]:
+            self.X[r, 2] = self.team.zfix[r]
+        cr = self.team.robot_cols(np.array([r]))
+        self.P[cr, :] = 0.0
+        self.P[:, cr] = 0.0
+        ok = np.flatnonzero(self.team.col[r] >= 0)
+        self.P[np.ix_(cr, cr)] = p.covariance[np.ix_(ok, ok)]
+        self.active[r] = True
+
+    def _after_placement(self) -> None:
+        pass
+
+    def _deactivate(self, r: int) -> None:
+        self.active[r] = False
+        cr = self.team.robot_cols(np.array([r]))
+        self.P[cr, :] = 0.0
+        self.P[:, cr] = 0.0
+        self.P[cr, cr] = 1.0
+
+
+# --------------------------------------------------------------------------------------------
+# the fixed-lag smoother
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Block:
+    """One tick of the window: poses, which robots are in the estimate, and its factors."""
+
+    tick: int
+    time: float
+    X: np.ndarray
+    active: np.ndarray
+    factors: ScalarFactors
+    # odometry from the previous block: robots, increments, information matrices
+    odo_robot: np.ndarray
+    odo_delta: np.ndarray
+    odo_info: np.ndarray
+    # pose priors (placements, the gauge): robots, means, information matrices
+    prior_robot: np.ndarray
+    prior_mean: np.ndarray
+    prior_info: np.ndarray
+
+
+class TeamLocalizer(_Localizer):
+    """Fixed-lag smoother over the team's poses (see the module docstring).
+
+    Parameters
+    ----------
+    model : TeamModel
+        The robots and the landmarks.
+    config : LocalizerConfig, optional
+    keep_history : bool
+        Keep every tick's factors, so that :meth:`smooth` can solve the whole run jointly.
+
+    Examples
+    --------
+    Two ground robots 1 m apart that see each other, a landmark between them:
+
+    >>> import numpy as np
+    >>> from teamloc.estimators.team_data import TeamModel, empty_rows
+    >>> model = TeamModel(kinds=("ground", "ground"), landmarks=[[0.5, 0.0, 0.0]])
+    >>> loc = TeamLocalizer(model)
+    >>> lb = empty_rows("landmark_bearings", 2)
+    >>> lb["observer"], lb["landmark"], lb["azimuth"] = [0, 1], [0, 0], [0.0, np.pi]
+    >>> lb["sigma_azimuth"], lb["sigma_elevation"] = 0.01, np.inf
+    >>> lr = empty_rows("landmark_ranges", 2)
+    >>> lr["observer"], lr["landmark"], lr["range"], lr["sigma"] = [0, 1], [0, 0], 0.5, 0.01
+    >>> for k in range(3):
+    ...     est = loc.update(0.1 * k, landmark_bearings=lb, landmark_ranges=lr)
+    >>> est.localized.tolist()
+    [True, True]
+    >>> np.round(est.positions[:, :2], 6).tolist()
+    [[0.0, 0.0], [1.0, 0.0]]
+    """
+
+    method = "smoother"
+
+    def __init__(
+        self, model: TeamModel, config: LocalizerConfig | None = None, *, keep_history: bool = False
+    ) -> None:
+        super().__init__(model, config)
+        self.blocks: list[_Block] = []
+        self.prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # x_lin, Lambda, b
+        self.keep_history = keep_history
+        self.archive: list[_Block] = []
+        self.loss = tf.ROBUST_LOSSES.index(self.config.robust)
+
+    # --- per tick -------------------------------------------------------------------------
+    def _predict(self, incs: dict) -> None:
+        super()._predict(incs)
+        self._pending_odometry = incs
+
+    def _fuse(self, f: ScalarFactors, first: bool) -> None:
+        robots = np.flatnonzero(self.active)
+        if first or not self.blocks:
+            odo = (np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros((0, 4, 4)))
+        else:
+            prev = self.blocks[-1].active
+            linked = np.array([r for r in robots if prev[r]], dtype=np.int64)
+            incs = self._pending_odometry
+            odo = (
+                linked,
+                np.array([incs[r][0] for r in linked]).reshape(-1, 4),
+                np.array([self.team.info4(incs[r][1], r) for r in linked]).reshape(-1, 4, 4),
+            )
+        self.blocks.append(
+            _Block(
+                tick=self.tick,
+                time=self.time,
+                X=self.X.copy(),
+                active=self.active.copy(),
+                factors=f,
+                odo_robot=odo[0],
+                odo_delta=odo[1],
+                odo_info=odo[2],
+                prior_robot=np.zeros(0, np.int64),
+                prior_mean=np.zeros((0, 4)),
+                prior_info=np.zeros((0, 4, 4)),
+            )
+        )
+        self._solve(self.config.iterations)
+        if len(self.blocks) > self.config.window:
+            self._marginalize_oldest()
+
+    def _activate(self, p: Proposal) -> None:
+        super()._activate(p)
+        blk = self.blocks[-1]
+        blk.active[p.robot] = True
+        blk.X[p.robot] = self.X[p.robot]
+        info = self.team.info4(p.covariance, p.robot)
+        blk.prior_robot = np.append(blk.prior_robot, p.robot)
+        blk.prior_mean = np.vstack([blk.prior_mean, self.X[p.robot][None]])
+        blk.prior_info = np.concatenate([blk.prior_info, info[None]])
+
+    def _after_placement(self) -> None:
+        self._solve(1)
+
+    def _deactivate(self, r: int) -> None:
+        super()._deactivate(r)
+        for blk in self.blocks:
+            blk.active[r] = False
+            keep = (blk.factors.a != r) & ~(
+                (blk.factors.kind < tf.LANDMARK_AZIMUTH) & (blk.factors.b == r)
+            )
+            blk.factors = blk.factors.select(keep)
+            k = blk.odo_robot != r
+            blk.odo_robot, blk.odo_delta, blk.odo_info = (
+                blk.odo_robot[k],
+                blk.odo_delta[k],
+                blk.odo_info[k],
+            )
+            k = blk.prior_robot != r
+            blk.prior_robot, blk.prior_mean, blk.prior_info = (
+                blk.prior_robot[k],
+                blk.prior_mean[k],
+                blk.prior_info[k],
+            )
+        if self.prior is not None:
+            x_lin, lam, b = self.prior
+            cr = self.team.robot_cols(np.array([r]))
+            lam = lam.copy()
+            b = b.copy()
+            lam[cr, :] = 0.0
+            lam[:, cr] = 0.0
+            b[cr] = 0.0
+            self.prior = (x_lin, lam, b)
+
+    # --- linear algebra over the window --------------------------------------------------
+    def _solve(self, iterations: int) -> None:
+        X = np.stack([b.X for b in self.blocks])
+        system = _System(self.team, self.blocks, self.prior, self.loss, self.config.robust_scale)
+        cost = system.linearize(X)
+        for _ in range(iterations):
+            delta, cov, ok = tf.solve_block_tridiagonal(system.D, system.B, system.g)
+            if not ok:
+                break
+            X_new, cost_new = X, cost
+            step = 1.0
+            for _ in range(4):
+                X_try = system.apply(X, step * delta)
+                cost_try = system.linearize(X_try)
+                if cost_try <= cost * (1 + 1e-9) + 1e-12:
+                    X_new, cost_new = X_try, cost_try
+                    break
+                step *= 0.5
+            else:
+                system.linearize(X)
+            self._set_covariance(cov)
+            if X_new is X:
+                break
+            X, cost = X_new, cost_new
+        else:
+            _, cov, ok = tf.solve_block_tridiagonal(system.D, system.B, system.g)
+            if ok:
+                self._set_covariance(cov)
+        for blk, x in zip(self.blocks, X, strict=True):
+            blk.X = x
+        self.X = X[-1].copy()
+
+    def _set_covariance(self, cov: np.ndarray) -> None:
+        self.P = cov
+
+    def _marginalize_oldest(self) -> None:
+        """Fold the oldest block into a prior on the next one (Schur complement)."""
+        b0, b1 = self.blocks[0], self.blocks[1]
+        X = np.stack([b0.X, b1.X])
+        shell = replace(
+            b1,
+            factors=ScalarFactors.empty(),
+            prior_robot=np.zeros(0, np.int64),
+            prior_mean=np.zeros((0, 4)),
+            prior_info=np.zeros((0, 4, 4)),
+        )
+        system = _System(
+            self.team, [b0, shell], self.prior, self.loss, self.config.robust_scale, pin=False
+        )
+        system.linearize(X)
+        D0, B0, D1, g0, g1 = system.D[0], system.B[0], system.D[1], system.g[0], system.g[1]
+        # Robots not in block 0 would make D0 singular: they have no coupling, pin them.
+        idle = np.setdiff1d(
+            np.arange(self.team.size), self.team.robot_cols(np.flatnonzero(b0.active))
+        )
+        D0 = D0.copy()
+        D0[idle, idle] += 1.0
+        sol = np.linalg.solve(D0, np.column_stack([B0, g0]))
+        lam = D1 - B0.T @ sol[:, :-1]
+        b = g1 - B0.T @ sol[:, -1]
+        lam = 0.5 * (lam + lam.T)
+        self.prior = (b1.X.copy(), lam, b)
+        if self.keep_history:
+            self.archive.append(self.blocks[0])
+        self.blocks.pop(0)
+
+    # --- whole run ------------------------------------------------------------------------
+    def history_blocks(self) -> list[_Block]:
+        """Every block kept (needs ``keep_history``), oldest first."""
+        return [*self.archive, *self.blocks]
+
+
+class _System:
+    """Gauss-Newton normal equations of a run of blocks (block tridiagonal)."""
+
+    def __init__(
+        self, team: _Team, blocks: list[_Block], prior, loss: int, scale: float, pin: bool = True
+    ) -> None:
+        self.team, self.blocks, self.prior = team, blocks, prior
+        self.loss, self.scale, self.pin = loss, scale, pin
+        K, n = len(blocks), team.size
+        self.D = np.zeros((K, n, n))
+        self.B = np.zeros((K, n, n))
+        self.g = np.zeros((K, n))
+        parts = [b.factors for b in blocks]
+        self.blk_f = (
+            np.concatenate([np.full(len(p), k, np.int64) for k, p in enumerate(parts)])
+            if parts
+            else np.zeros(0, np.int64)
+        )
+        self.f = ScalarFactors.concatenate(parts)
+        self.u = np.zeros(len(self.f))
+        self.odo_blk = np.concatenate(
+            [np.full(len(b.odo_robot), k - 1, np.int64) for k, b in enumerate(blocks) if k > 0]
+            or [np.zeros(0, np.int64)]
+        )
+        self.odo_robot = np.concatenate(
+            [b.odo_robot for b in blocks[1:]] or [np.zeros(0, np.int64)]
+        ).astype(np.int64)
+        self.odo_delta = np.concatenate(
+            [b.odo_delta for b in blocks[1:]] or [np.zeros((0, 4))]
+        ).reshape(-1, 4)
+        self.odo_info = np.concatenate(
+            [b.odo_info for b in blocks[1:]] or [np.zeros((0, 4, 4))]
+        ).reshape(-1, 4, 4)
+        self.pr_blk = np.concatenate(
+            [np.full(len(b.prior_robot), k, np.int64) for k, b in enumerate(blocks)]
+        )
+        self.pr_robot = np.concatenate([b.prior_robot for b in blocks]).astype(np.int64)
+        self.pr_mean = np.concatenate([b.prior_mean for b in blocks]).reshape(-1, 4)
+        self.pr_info = np.concatenate([b.prior_info for b in blocks]).reshape(-1, 4, 4)
+        self.idle = []
+        for b in blocks:
+            self.idle.append(np.setdiff1d(np.arange(n), team.robot_cols(np.flatnonzero(b.active))))
+
+    def linearize(self, X: np.ndarray) -> float:
+        """Fill D, B, g at poses X (K, N, 4); return the cost."""
+        t, f = self.team, self.f
+        self.D[:] = 0.0
+        self.B[:] = 0.0
+        self.g[:] = 0.0
+        cost = tf.accumulate_measurements(
+            X,
+            self.blk_f,
+            f.kind,
+            f.a,
+            f.b,
+            f.z,
+            f.sigma,
+            f.oa,
+            f.ob,
+            t.landmarks,
+            t.zfix,
+            t.eye_dz,
+            t.air,
+            t.col,
+            self.loss,
+            self.scale,
+            self.D,
+            self.g,
+            self.u,
+        )
+        cost += tf.accumulate_odometry(
+            X,
+            self.odo_blk,
+            self.odo_robot,
+            self.odo_delta,
+            self.odo_info,
+            t.col,
+            self.D,
+            self.B,
+            self.g,
+            False,
+        )
+        cost += tf.accumulate_pose_priors(
+            X, self.pr_blk, self.pr_robot, self.pr_mean, self.pr_info, t.col, self.D, self.g
+        )
+        if self.prior is not None:
+            x_lin, lam, b = self.prior
+            e = self._vector(X[0]) - self._vector(x_lin)
+            e[t.col[:, 3]] = wrap_angle(e[t.col[:, 3]])
+            self.D[0] += lam
+            self.g[0] += b + lam @ e
+            cost += float(b @ e + 0.5 * e @ lam @ e)
+        if self.pin:
+            for k, idle in enumerate(self.idle):
+                self.D[k, idle, idle] += 1.0
+                self.g[k, idle] = 0.0
+        return float(cost)
+
+    def _vector(self, x: np.ndarray) -> np.ndarray:
+        v = np.zeros(self.team.size)
+        col = self.team.col
+        ok = col >= 0
+        v[col[ok]] = x[ok]
+        return v
+
+    def apply(self, X: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """Poses X moved by the block-layout steps delta (K, n)."""
+        col = self.team.col
+        ok = col >= 0
+        out = X.copy()
+        for k in range(len(X)):
+            out[k][ok] += delta[k][col[ok]]
+        out[:, :, 3] = wrap_angle(out[:, :, 3])
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# baselines
+# --------------------------------------------------------------------------------------------
+
+
+class TeamEKF(_Localizer):
+    """Centralized extended Kalman filter over the joint team state (a baseline).
+
+    Odometry increments predict each placed robot; every gated scalar measurement updates the
+    joint state in turn (the Joseph form keeps the covariance symmetric positive definite).
+    Same inputs, cold start and gate as :class:`TeamLocalizer`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from teamloc.estimators.team_data import TeamModel, empty_rows
+    >>> model = TeamModel(kinds=("ground",), landmarks=[[1.0, 0.0], [0.0, 1.0]])
+    >>> ekf = TeamEKF(model)
+    >>> lb = empty_rows("landmark_bearings", 2)
+    >>> lb["landmark"], lb["azimuth"], lb["sigma_azimuth"] = [0, 1], [0.0, np.pi / 2], 0.01
+    >>> lb["sigma_elevation"] = np.inf
+    >>> lr = empty_rows("landmark_ranges", 2)
+    >>> lr["landmark"], lr["range"], lr["sigma"] = [0, 1], 1.0, 0.01
+    >>> est = [ekf.update(0.1 * k, landmark_bearings=lb, landmark_ranges=lr) for k in range(3)][-1]
+    >>> np.round(est.positions[0, :2], 6).tolist(), round(float(est.yaw[0]), 6)
+    ([0.0, 0.0], 0.0)
+    """
+
+    method = "ekf"
+
+    def _fuse(self, f: ScalarFactors, first: bool) -> None:
+        t = self.team
+        for k in range(len(f)):
+            one = f.select(np.array([k]))
+            has_b = one.kind[0] < tf.LANDMARK_AZIMUTH
+            ib = one.b if has_b else one.a
+            r, ja, jb = tf.measurement_jacobians(
+                one.kind,
+                one.a,
+                one.b,
+                one.z,
+                one.oa,
+                one.ob,
+                self.X[one.a],
+                self.X[ib],
+                t.landmarks,
+                t.zfix,
+                t.eye_dz,
+                t.air,
+            )
+            J = np.zeros(t.size)
+            ca = t.col[one.a[0]]
+            J[ca[ca >= 0]] += ja[0][ca >= 0]
+            if has_b:
+                cb = t.col[one.b[0]]
+                J[cb[cb >= 0]] += jb[0][cb >= 0]
+            PJ = self.P @ J
+            s = J @ PJ + one.sigma[0] ** 2
+            K = PJ / s
+            step = K * r[0]
+            ok = t.col >= 0
+            self.X[ok] += step[t.col[ok]]
+            self.X[:, 3] = wrap_angle(self.X[:, 3])
+            A = np.eye(t.size) - np.outer(K, J)
+            self.P = A @ self.P @ A.T + np.outer(K, K) * one.sigma[0] ** 2
+
+
+class DeadReckoning(_Localizer):
+    """Each robot's odometry from its first placement, never corrected (a baseline).
+
+    Placement is the shared cold start; after it, measurements are ignored.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from teamloc.estimators.team_data import TeamModel, empty_rows
+    >>> dr = DeadReckoning(TeamModel(kinds=("ground",)))  # team frame: robot 0 is the origin
+    >>> odo = empty_rows("odometry", 1)
+    >>> odo["delta"] = [0.1, 0.0, 0.0, 0.0]
+    >>> odo["covariance"] = np.diag([1e-4, 1e-4, 0.0, 1e-4])
+    >>> est = [dr.update(0.1 * k, odometry=odo) for k in range(3)][-1]
+    >>> np.round(est.positions[0], 6).tolist()
+    [0.2, 0.0, 0.0]
+    """
+
+    method = "dead-reckoning"
+
+    def _usable(self, f: ScalarFactors) -> np.ndarray:
+        return np.zeros(len(f), dtype=bool)
+
+    def _fuse(self, f: ScalarFactors, first: bool) -> None:
+        pass
+
+    def _drop_lost(self) -> None:
+        pass
+
+
+_CLASSES = {"smoother": TeamLocalizer, "ekf": TeamEKF, "dead-reckoning": DeadReckoning}
+
+
+def localize_team(
+    model: TeamModel,
+    data: TeamData,
+    method: str = "smoother",
+    config: LocalizerConfig | None = None,
+    *,
+    smooth: bool = True,
+) -> LocalizationResult:
+    """Localize a team over a whole run.
+
+    Parameters
+    ----------
+    model : TeamModel
+    data : TeamData
+        The run's measurements (validated against the model).
+    method : str
+        ``"smoother"`` (:class:`TeamLocalizer`), ``"ekf"`` (:class:`TeamEKF`) or
+        ``"dead-reckoning"`` (:class:`DeadReckoning`).
+    config : LocalizerConfig, optional
+    smooth : bool
+        For the smoother: also solve the whole run jointly (``smoothed_*`` fields), starting
+        from the on-line estimates, with the factors the on-line pass accepted.
+
+    Returns
+    -------
+    LocalizationResult
+        On-line estimates at every tick (what the team knew then), and the smoothed ones.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from teamloc.estimators.team_data import TeamData, TeamModel, empty_rows
+    >>> model = TeamModel(kinds=("ground",))
+    >>> odo = empty_rows("odometry", 4)
+    >>> odo["tick"], odo["delta"] = [1, 2, 3, 4], [0.1, 0.0, 0.0, 0.0]
+    >>> odo["covariance"] = np.diag([1e-4, 1e-4, 0.0, 1e-4])
+    >>> data = TeamData(times=np.arange(5) * 0.1, n_robots=1, odometry=odo)
+    >>> res = localize_team(model, data)
+    >>> np.round(res.positions[:, 0, 0], 6).tolist(), res.frame, res.localized.all()
+    ([0.0, 0.1, 0.2, 0.3, 0.4], 'team', True)
+    """
+    if method not in _CLASSES:
+        raise ValueError(f"method: one of {', '.join(METHODS)}, got {method!r}")
+    data.validate(model)
+    t0 = _time.process_time()
+    kwargs = {"keep_history": smooth} if method == "smoother" else {}
+    loc = _CLASSES[method](model, config, **kwargs)
+    T, n = data.n_ticks, model.n_robots
+    pos = np.full((T, n, 3), np.nan)
+    yaw = np.full((T, n), np.nan)
+    cov = np.full((T, n, 4, 4), np.nan)
+    localized = np.zeros((T, n), dtype=bool)
+    for k in range(T):
+        est = loc.update(**data.at_tick(k))
+        pos[k], yaw[k], cov[k], localized[k] = est.positions, est.yaw, est.covariance, est.localized
+    smoothed = (None, None, None)
+    if method == "smoother" and smooth:
+        smoothed = smooth_run(loc)
+    return LocalizationResult(
+        times=data.times.copy(),
+        positions=pos,
+        yaw=yaw,
+        covariance=cov,
+        localized=localized,
+        frame=loc.frame,
+        method=method,
+        placements=tuple(loc.placements),
+        losses=tuple(loc.losses),
+        accepted=loc.accepted,
+        rejected=loc.rejected,
+        smoothed_positions=smoothed[0],
+        smoothed_yaw=smoothed[1],
+        smoothed_covariance=smoothed[2],
+        runtime_s=_time.process_time() - t0,
+    )
+
+
+def smooth_run(loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9):
+    """The whole run of a :class:`TeamLocalizer` (built with ``keep_history=True``) solved
+    jointly: Gauss-Newton over every tick from the on-line estimates, with every factor the
+    on-line pass accepted, every placement prior and no marginalization.
+
+    Returns
+    -------
+    positions (T, N, 3), yaw (T, N), covariance (T, N, 4, 4) (NaN where not localized).
+    """
+    blocks = loc.history_blocks()
+    team = loc.team
+    system = _System(team, blocks, None, loc.loss, loc.config.robust_scale)
+    X = np.stack([b.X for b in blocks])
+    cost = system.linearize(X)
+    for _ in range(iterations):
+        delta, _, ok = tf.solve_block_tridiagonal(system.D, system.B, system.g)
+        if not ok:
+            break
+        X_try = system.apply(X, delta)
+        cost_try = system.linearize(X_try)
+        if cost_try > cost * (1 + 1e-9) + 1e-12:
+            system.linearize(X)
+            break
+        done = cost - cost_try <= tol * max(cost, 1.0)
+        X, cost = X_try, cost_try
+        if done:
+            break
+    marg = block_tridiagonal_marginals(system.D, system.B)
+    T, n = len(blocks), team.n
+    active = np.stack([b.active for b in blocks])
+    pos = np.stack([X[:, :, 0], X[:, :, 1], np.where(team.air, X[:, :, 2], team.zfix)], axis=-1)
+    pos[~active] = np.nan
+    yaw = np.where(active, X[:, :, 3], np.nan)
+    cov = np.array([[team.cov4(marg[k], r) for r in range(n)] for k in range(T)])
+    cov[~active] = np.nan
+    return pos, yaw, cov
+
+
+def block_tridiagonal_marginals(D: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Diagonal blocks (K, n, n) of ``H^{-1}`` for the block-tridiagonal ``H`` of
+    :func:`~teamloc.estimators.team_factors.solve_block_tridiagonal` (forward Schur sweep,
+    then the backward recursion ``C_k = S_k^{-1} + S_k^{-1} B_k C_{k+1} B_k^T S_k^{-1}``).
+
+    Examples
+    --------
+    >>> D = np.array([[[2.0]], [[2.0]]]); B = np.array([[[-1.0]], [[0.0]]])
+    >>> np.round(block_tridiagonal_marginals(D, B)[:, 0, 0], 6).tolist()  # inv([[2,-1],[-1,2]])
+    [0.666667, 0.666667]
+    """
+    K = len(D)
+    Sinv = np.empty_like(D)
+    for k in range(K):
+        S = D[k] if k == 0 else D[k] - B[k - 1].T @ Sinv[k - 1] @ B[k - 1]
+        Sinv[k] = np.linalg.inv(S)
+    C = np.empty_like(D)
+    C[-1] = Sinv[-1]
+    for k in range(K - 2, -1, -1):
+        G = Sinv[k] @ B[k]
+        C[k] = Sinv[k] + G @ C[k + 1] @ G.T
+    return C
