@@ -92,22 +92,24 @@ class SensorNoise:
 
 
 # Measured on MRCLAM dataset 6 against its Vicon ground truth (first half of the run, robust
-# spreads of the residuals): bearings 0.012 rad to robots, 0.010 rad to landmarks; ranges grow
-# with distance (0.018 + 0.033 d to robots); landmark ranges likewise; odometry (v, omega) from
-# the residual increments between 0.2 s ticks against Vicon's.
+# spreads of the residuals at the exact measurement instants): landmark bearings 0.007-0.010
+# rad, robot bearings 0.004-0.007 rad; ranges grow with distance (landmark ranges 0.036 m at
+# 1-2 m, 0.08 at 2-3 m, 0.13 at 3-4 m, 0.17 at 4-6 m; robot ranges 0.08-0.19 m); odometry
+# increments between 0.2 s ticks against Vicon's: forward 3.5 mm per tick, heading
+# 0.018-0.025 rad per tick (both including Vicon's own noise).
 MRCLAM_NOISE = SensorNoise(
-    bearing=0.03,
-    landmark_bearing=0.03,
-    range=(0.018, 0.033),
-    landmark_range=(0.018, 0.033),
+    bearing=0.008,
+    landmark_bearing=0.01,
+    range=(0.03, 0.035),
+    landmark_range=(0.01, 0.035),
     tilt=0.0,
     track=MotionNoise(
         floor=1e-6,
-        along_per_m=2e-3,
-        heading_per_m=2e-2,
-        heading_per_rad=5e-3,
-        per_s=2e-6,
-        heading_per_s=2e-5,
+        along_per_m=1e-3,
+        heading_per_m=1e-3,
+        heading_per_rad=1e-2,
+        per_s=1e-5,
+        heading_per_s=2e-4,
     ),
 )
 

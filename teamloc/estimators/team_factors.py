@@ -45,10 +45,15 @@ __all__ = [
     "accumulate_measurements",
     "accumulate_odometry",
     "accumulate_pose_priors",
+    "gate",
+    "propagate_covariance",
     "measurement_jacobians",
     "predict",
     "residual",
+    "block_measurements",
+    "factor_blocks",
     "solve_block_tridiagonal",
+    "solve_factored",
 ]
 
 AZIMUTH, ELEVATION, RANGE = 0, 1, 2
@@ -260,17 +265,17 @@ def accumulate_measurements(
 
 
 @njit(cache=True)
-def _odometry_residual(xa, xb, delta):
-    """Residual ``delta - between(xa, xb)`` (4,) and the Jacobians of ``between`` (4, 4)."""
+def _odometry_residual(xa, xb, delta, e, Ja, Jb):
+    """Residual ``e = delta - between(xa, xb)`` (4,) and the Jacobians ``Ja``, ``Jb`` (4, 4)
+    of ``between``, written into the given arrays."""
     c, s = np.cos(xa[3]), np.sin(xa[3])
     dx, dy = xb[0] - xa[0], xb[1] - xa[1]
-    e = np.empty(4)
     e[0] = delta[0] - (c * dx + s * dy)
     e[1] = delta[1] - (-s * dx + c * dy)
     e[2] = delta[2] - (xb[2] - xa[2])
     e[3] = _wrap(delta[3] - (xb[3] - xa[3]))
-    Ja = np.zeros((4, 4))
-    Jb = np.zeros((4, 4))
+    Ja[:, :] = 0.0
+    Jb[:, :] = 0.0
     Ja[0, 0], Ja[0, 1], Ja[1, 0], Ja[1, 1] = -c, -s, s, -c
     Ja[0, 3] = -s * dx + c * dy
     Ja[1, 3] = -c * dx - s * dy
@@ -279,7 +284,6 @@ def _odometry_residual(xa, xb, delta):
     Jb[0, 0], Jb[0, 1], Jb[1, 0], Jb[1, 1] = c, s, -s, c
     Jb[2, 2] = 1.0
     Jb[3, 3] = 1.0
-    return e, Ja, Jb
 
 
 @njit(cache=True)
@@ -291,34 +295,62 @@ def accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second):
     to ``D``/``g`` (what a marginalization keeps of the factor). Returns the cost.
     """
     cost = 0.0
+    e = np.empty(4)
+    oe = np.empty(4)
+    Ja = np.empty((4, 4))
+    Jb = np.empty((4, 4))
+    OJa = np.empty((4, 4))
+    OJb = np.empty((4, 4))
     for k in range(robot.shape[0]):
         t, r = blk[k], robot[k]
-        e, Ja, Jb = _odometry_residual(X[t, r], X[t + 1, r], delta[k])
+        _odometry_residual(X[t, r], X[t + 1, r], delta[k], e, Ja, Jb)
         om = info[k]
-        oe = om @ e
-        cost += 0.5 * (e @ oe)
-        # h = between(xa, xb); e = delta - h: gradient of the cost is -J^T Omega e.
-        ga = Ja.T @ oe
-        gb = Jb.T @ oe
-        Haa = Ja.T @ om @ Ja
-        Hab = Ja.T @ om @ Jb
-        Hbb = Jb.T @ om @ Jb
+        for p in range(4):
+            v = 0.0
+            for q in range(4):
+                v += om[p, q] * e[q]
+            oe[p] = v
+        for p in range(4):
+            cost += 0.5 * e[p] * oe[p]
+        # Omega J_a, Omega J_b
+        for p in range(4):
+            for q in range(4):
+                va = 0.0
+                vb = 0.0
+                for m in range(4):
+                    va += om[p, m] * Ja[m, q]
+                    vb += om[p, m] * Jb[m, q]
+                OJa[p, q] = va
+                OJb[p, q] = vb
         ca = col[r]
         for p in range(4):
             ip = ca[p]
             if ip < 0:
                 continue
-            g[t + 1, ip] -= gb[p]
+            # h = between(xa, xb), e = delta - h: the cost's gradient is -J^T Omega e.
+            ga = 0.0
+            gb = 0.0
+            for m in range(4):
+                ga += Ja[m, p] * oe[m]
+                gb += Jb[m, p] * oe[m]
+            g[t + 1, ip] -= gb
             if not only_second:
-                g[t, ip] -= ga[p]
+                g[t, ip] -= ga
             for q in range(4):
                 iq = ca[q]
                 if iq < 0:
                     continue
-                D[t + 1, ip, iq] += Hbb[p, q]
+                hbb = 0.0
+                haa = 0.0
+                hab = 0.0
+                for m in range(4):
+                    hbb += Jb[m, p] * OJb[m, q]
+                    haa += Ja[m, p] * OJa[m, q]
+                    hab += Ja[m, p] * OJb[m, q]
+                D[t + 1, ip, iq] += hbb
                 if not only_second:
-                    D[t, ip, iq] += Haa[p, q]
-                    B[t, ip, iq] += Hab[p, q]
+                    D[t, ip, iq] += haa
+                    B[t, ip, iq] += hab
     return cost
 
 
@@ -349,12 +381,141 @@ def accumulate_pose_priors(X, blk, robot, mean, info, col, D, g):
 
 
 @njit(cache=True)
-def solve_block_tridiagonal(D, B, g):
+def _cholesky_inplace(S, Lm):
+    """Lower Cholesky factor of S into Lm; False when S is not positive definite."""
+    n = S.shape[0]
+    for j in range(n):
+        d = S[j, j]
+        for k in range(j):
+            d -= Lm[j, k] * Lm[j, k]
+        if not (d > 1e-300):
+            return False
+        Lm[j, j] = np.sqrt(d)
+        inv = 1.0 / Lm[j, j]
+        for i in range(j + 1, n):
+            v = S[i, j]
+            for k in range(j):
+                v -= Lm[i, k] * Lm[j, k]
+            Lm[i, j] = v * inv
+        for i in range(j):
+            Lm[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
+def _inverse_spd(S, out):
+    """Inverse of a symmetric positive definite S into ``out``; False if S is not one."""
+    n = S.shape[0]
+    Lm = np.zeros((n, n))
+    if not _cholesky_inplace(S, Lm):
+        return False
+    Li = np.zeros((n, n))
+    for j in range(n):
+        Li[j, j] = 1.0 / Lm[j, j]
+        for i in range(j + 1, n):
+            v = 0.0
+            for k in range(j, i):
+                v -= Lm[i, k] * Li[k, j]
+            Li[i, j] = v / Lm[i, i]
+    for i in range(n):
+        for j in range(i + 1):
+            v = 0.0
+            for k in range(i, n):
+                v += Li[k, i] * Li[k, j]
+            out[i, j] = v
+            out[j, i] = v
+    return True
+
+
+@njit(cache=True)
+def factor_blocks(D, B, Sinv, start):
+    """Forward Schur sweep of a block-tridiagonal matrix from block ``start`` on.
+
+    ``S_k = D_k - B_{k-1}^T S_{k-1}^{-1} B_{k-1}`` (``S_start`` uses ``Sinv[start - 1]``,
+    kept from an earlier sweep); ``Sinv[k]`` receives ``S_k^{-1}``. ``B`` is sparse (odometry
+    couples a robot to itself only), so only its nonzeros are visited. ``S_k`` is the
+    information of block k given the blocks before it: the sweep is the filter, and
+    ``Sinv[K-1]`` the marginal covariance of the last block. Returns False when some ``S_k``
+    is not positive definite.
+    """
+    K, n = D.shape[0], D.shape[1]
+    S = np.empty((n, n))
+    T = np.empty((n, n))
+    rows = np.empty(n * n, np.int64)
+    cols = np.empty(n * n, np.int64)
+    vals = np.empty(n * n)
+    for k in range(start, K):
+        S[:, :] = D[k]
+        if k > 0:
+            Bp = B[k - 1]
+            nnz = 0
+            for m in range(n):
+                for i in range(n):
+                    if Bp[m, i] != 0.0:
+                        rows[nnz], cols[nnz], vals[nnz] = m, i, Bp[m, i]
+                        nnz += 1
+            # T = S_{k-1}^{-1} B_{k-1}, then S -= B^T T
+            T[:, :] = 0.0
+            Sp = Sinv[k - 1]
+            for q in range(nnz):
+                m, i, v = rows[q], cols[q], vals[q]
+                for r in range(n):
+                    T[r, i] += Sp[r, m] * v
+            for q in range(nnz):
+                m, i, v = rows[q], cols[q], vals[q]
+                for j in range(n):
+                    S[i, j] -= v * T[m, j]
+        if not _inverse_spd(S, Sinv[k]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def solve_factored(B, Sinv, g):
+    """Solve ``H delta = -g`` with the sweep of :func:`factor_blocks` (``O(K n^2)``)."""
+    K, n = g.shape[0], g.shape[1]
+    y = np.empty((K, n))
+    t = np.empty(n)
+    delta = np.zeros((K, n))
+    for k in range(K):
+        for i in range(n):
+            y[k, i] = -g[k, i]
+        if k > 0:
+            Bp = B[k - 1]
+            Sp = Sinv[k - 1]
+            for r in range(n):
+                v = 0.0
+                for m in range(n):
+                    v += Sp[r, m] * y[k - 1, m]
+                t[r] = v
+            for m in range(n):
+                for i in range(n):
+                    if Bp[m, i] != 0.0:
+                        y[k, i] -= Bp[m, i] * t[m]
+    for k in range(K - 1, -1, -1):
+        for i in range(n):
+            t[i] = y[k, i]
+        if k < K - 1:
+            Bk = B[k]
+            for i in range(n):
+                for j in range(n):
+                    if Bk[i, j] != 0.0:
+                        t[i] -= Bk[i, j] * delta[k + 1, j]
+        Sk = Sinv[k]
+        for i in range(n):
+            v = 0.0
+            for j in range(n):
+                v += Sk[i, j] * t[j]
+            delta[k, i] = v
+    return delta
+
+
+def solve_block_tridiagonal(D: np.ndarray, B: np.ndarray, g: np.ndarray):
     """Solve the block-tridiagonal system ``H delta = -g``.
 
     ``H`` has diagonal blocks ``D`` (K, n, n) and super-diagonal blocks ``B`` (K, n, n)
-    (``B[k]`` couples block k to block k + 1; ``B[K-1]`` is unused). Forward sweep
-    ``S_0 = D_0``, ``S_k = D_k - B_{k-1}^T S_{k-1}^{-1} B_{k-1}``, then back substitution.
+    (``B[k]`` couples block k to block k + 1; ``B[K-1]`` is unused): the forward sweep of
+    :func:`factor_blocks`, then :func:`solve_factored`.
 
     Returns
     -------
@@ -364,44 +525,147 @@ def solve_block_tridiagonal(D, B, g):
         the last block.
     ok : bool
         False when a Schur complement was not positive definite (then ``delta`` is zero).
+
+    Examples
+    --------
+    >>> D = np.array([[[2.0]], [[2.0]]]); B = np.array([[[-1.0]], [[0.0]]])
+    >>> delta, cov, ok = solve_block_tridiagonal(D, B, np.array([[1.0], [0.0]]))
+    >>> np.round(delta.ravel(), 6).tolist(), round(float(cov[0, 0]), 6), ok
+    ([-0.666667, -0.333333], 0.666667, True)
     """
-    K, n = D.shape[0], D.shape[1]
-    Sinv = np.empty((K, n, n))
-    y = np.empty((K, n))
-    delta = np.zeros((K, n))
-    for k in range(K):
-        if k == 0:
-            S = D[0].copy()
-            rhs = -g[0]
-        else:
-            Bt = np.ascontiguousarray(B[k - 1].T)
-            S = D[k] - Bt @ (Sinv[k - 1] @ B[k - 1])
-            rhs = -g[k] - Bt @ (Sinv[k - 1] @ y[k - 1])
-        if not _positive_definite(S):
-            return delta, np.zeros((n, n)), False
-        Sinv[k] = np.linalg.inv(S)
-        y[k] = rhs
-    delta[K - 1] = Sinv[K - 1] @ y[K - 1]
-    for k in range(K - 2, -1, -1):
-        delta[k] = Sinv[k] @ (y[k] - B[k] @ delta[k + 1])
-    return delta, Sinv[K - 1].copy(), True
+    D = np.ascontiguousarray(D, dtype=float)
+    B = np.ascontiguousarray(B, dtype=float)
+    g = np.ascontiguousarray(g, dtype=float)
+    Sinv = np.empty_like(D)
+    if not factor_blocks(D, B, Sinv, 0):
+        return np.zeros_like(g), np.zeros_like(D[0]), False
+    return solve_factored(B, Sinv, g), Sinv[-1].copy(), True
 
 
 @njit(cache=True)
-def _positive_definite(S):
-    """Whether S is (numerically) positive definite: its Cholesky factorization completes."""
-    n = S.shape[0]
-    Lm = np.zeros((n, n))
-    for j in range(n):
-        d = S[j, j]
-        for k in range(j):
-            d -= Lm[j, k] * Lm[j, k]
-        if not (d > 1e-300):
-            return False
-        Lm[j, j] = np.sqrt(d)
-        for i in range(j + 1, n):
-            v = S[i, j]
-            for k in range(j):
-                v -= Lm[i, k] * Lm[j, k]
-            Lm[i, j] = v / Lm[j, j]
-    return True
+def block_measurements(
+    X, kind, a, b, z, sigma, oa, ob, landmarks, zfix, eye_dz, air, col, loss, c, D, g
+):
+    """One block's scalar factors at poses X (N, 4): their Hessian added to D (n, n), gradient
+    to g (n,). Returns the robust cost."""
+    ja = np.zeros(4)
+    jb = np.zeros(4)
+    cost = 0.0
+    for k in range(kind.shape[0]):
+        has_b = kind[k] < LANDMARK_AZIMUTH
+        ib = b[k] if has_b else a[k]
+        h = predict(
+            kind[k],
+            X[a[k]],
+            X[ib],
+            oa[k],
+            ob[k],
+            landmarks,
+            b[k],
+            zfix,
+            eye_dz,
+            air,
+            a[k],
+            ib,
+            ja,
+            jb,
+        )
+        u = residual(kind[k], z[k], h) / sigma[k]
+        w = _robust_weight(u, loss, c)
+        cost += _robust_cost(u, loss, c)
+        _scatter_pair(D, g, col[a[k]], col[ib], ja, jb, w, u, sigma[k], has_b)
+    return cost
+
+
+@njit(cache=True)
+def propagate_covariance(P, X, delta, cov, active, col):
+    """Block covariance moved through each active robot's odometry increment:
+    ``F P F^T + G Q G^T`` with ``F`` the Jacobian of ``compose(x, delta)`` in x and ``G`` its
+    Jacobian in delta (the rotation by the robot's yaw)."""
+    n = P.shape[0]
+    F = np.eye(n)
+    Q = np.zeros((n, n))
+    G = np.zeros((4, 4))
+    for r in range(X.shape[0]):
+        if not active[r]:
+            continue
+        c, s = np.cos(X[r, 3]), np.sin(X[r, 3])
+        cr = col[r]
+        F[cr[0], cr[3]] = -s * delta[r, 0] - c * delta[r, 1]
+        F[cr[1], cr[3]] = c * delta[r, 0] - s * delta[r, 1]
+        G[:, :] = 0.0
+        G[0, 0], G[0, 1], G[1, 0], G[1, 1], G[2, 2], G[3, 3] = c, -s, s, c, 1.0, 1.0
+        for p in range(4):
+            if cr[p] < 0:
+                continue
+            for q in range(4):
+                if cr[q] < 0:
+                    continue
+                v = 0.0
+                for a in range(4):
+                    for b in range(4):
+                        v += G[p, a] * cov[r, a, b] * G[q, b]
+                Q[cr[p], cr[q]] = v
+    FP = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
+            if F[i, k] != 0.0:
+                for j in range(n):
+                    FP[i, j] += F[i, k] * P[k, j]
+    out = Q.copy()
+    for i in range(n):
+        for j in range(n):
+            v = 0.0
+            for k in range(n):
+                if F[j, k] != 0.0:
+                    v += FP[i, k] * F[j, k]
+            out[i, j] += v
+    return out
+
+
+@njit(cache=True)
+def gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
+    """Squared Mahalanobis distances of scalar factors' innovations at poses X (N, 4), with
+    the block covariance P (n, n): ``r^2 / (J P J^T + sigma^2)``."""
+    m = kind.shape[0]
+    d2 = np.empty(m)
+    ja = np.zeros(4)
+    jb = np.zeros(4)
+    idx = np.empty(8, np.int64)
+    val = np.empty(8)
+    for k in range(m):
+        has_b = kind[k] < LANDMARK_AZIMUTH
+        ib = b[k] if has_b else a[k]
+        h = predict(
+            kind[k],
+            X[a[k]],
+            X[ib],
+            oa[k],
+            ob[k],
+            landmarks,
+            b[k],
+            zfix,
+            eye_dz,
+            air,
+            a[k],
+            ib,
+            ja,
+            jb,
+        )
+        r = residual(kind[k], z[k], h)
+        cnt = 0
+        for p in range(4):
+            if col[a[k], p] >= 0:
+                idx[cnt] = col[a[k], p]
+                val[cnt] = ja[p]
+                cnt += 1
+            if has_b and col[ib, p] >= 0:
+                idx[cnt] = col[ib, p]
+                val[cnt] = jb[p]
+                cnt += 1
+        s = sigma[k] * sigma[k]
+        for i in range(cnt):
+            for j in range(cnt):
+                s += val[i] * P[idx[i], idx[j]] * val[j]
+        d2[k] = r * r / s
+    return d2

@@ -68,6 +68,7 @@ from scipy.stats import chi2
 
 from teamloc.estimators import team_factors as tf
 from teamloc.estimators.cold_start import ColdStart, ColdStartConfig, History, Proposal
+from teamloc.estimators.fixed_lag import Window
 from teamloc.estimators.odometry import compose
 from teamloc.estimators.team_data import STREAMS, ScalarFactors, TeamData, TeamModel, empty_rows
 from teamloc.geometry import wrap_angle
@@ -98,6 +99,9 @@ class LocalizerConfig:
         Ticks in the smoother's sliding window (>= 2).
     iterations : int
         Gauss-Newton iterations per update (>= 1).
+    relinearize : float
+        A block of the window is linearized again when its estimate has moved more than this
+        from its linearization point (metres or radians, largest coordinate; >= 0, 0: always).
     robust : str
         ``"huber"``, ``"cauchy"`` or ``"none"``: the loss on whitened residuals.
     robust_scale : float
@@ -121,6 +125,7 @@ class LocalizerConfig:
 
     window: int = 20
     iterations: int = 2
+    relinearize: float = 2e-3
     robust: str = "huber"
     robust_scale: float = 2.5
     gate_probability: float = 0.999
@@ -135,6 +140,7 @@ class LocalizerConfig:
         checks = (
             ("window", self.window >= 2 and float(self.window).is_integer(), ">= 2 (integer)"),
             ("iterations", self.iterations >= 1, ">= 1"),
+            ("relinearize", np.isfinite(self.relinearize) and self.relinearize >= 0, ">= 0"),
             ("robust", self.robust in tf.ROBUST_LOSSES, f"one of {tf.ROBUST_LOSSES}"),
             ("robust_scale", np.isfinite(self.robust_scale) and self.robust_scale > 0, "> 0"),
             ("gate_probability", 0 < self.gate_probability <= 1, "in (0, 1]"),
@@ -274,13 +280,61 @@ class _Team:
         c = self.col[robots].ravel()
         return c[c >= 0]
 
+    @property
+    def yaw_cols(self) -> np.ndarray:
+        return self.col[:, 3]
+
+    def idle_cols(self, active: np.ndarray) -> np.ndarray:
+        """Block indices of the robots not in the estimate."""
+        return self.robot_cols(np.flatnonzero(~active))
+
+    def vector(self, X: np.ndarray) -> np.ndarray:
+        """Poses (N, 4) as a block vector (n,)."""
+        ok = self.col >= 0
+        v = np.zeros(self.size)
+        v[self.col[ok]] = X[ok]
+        return v
+
+    def apply(self, X: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """Poses (N, 4) moved by a block step (n,), yaw wrapped."""
+        ok = self.col >= 0
+        out = X.copy()
+        out[ok] += delta[self.col[ok]]
+        out[:, 3] = wrap_angle(out[:, 3])
+        return out
+
+    def apply_all(self, X: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        """Poses (K, N, 4) moved by block steps (K, n), yaw wrapped."""
+        ok = self.col >= 0
+        out = X.copy()
+        out[:, ok] += delta[:, self.col[ok]]
+        out[..., 3] = wrap_angle(out[..., 3])
+        return out
+
+    def infos(self, covs: np.ndarray, robots: np.ndarray) -> np.ndarray:
+        """(m, 4, 4) information matrices of robots' (m, 4, 4) covariances over their own
+        coordinates (zero rows and columns for the fixed z of ground robots)."""
+        out = np.zeros((len(robots), 4, 4))
+        for air in (False, True):
+            sel = np.flatnonzero(self.air[robots] == air)
+            if not len(sel):
+                continue
+            c = np.array([0, 1, 2, 3]) if air else np.array([0, 1, 3])
+            sub = covs[sel][:, c[:, None], c[None, :]]
+            out[np.ix_(sel, c, c)] = np.linalg.inv(sub)
+        return out
+
+    def cov4_all(self, block_cov: np.ndarray) -> np.ndarray:
+        """(..., N, 4, 4) per-robot covariances of block covariances (..., n, n) (zero for the
+        fixed z of ground robots)."""
+        ok = self.col >= 0
+        idx = np.where(ok, self.col, 0)
+        out = block_cov[..., idx[:, :, None], idx[:, None, :]]
+        return out * (ok[:, :, None] & ok[:, None, :])
+
     def cov4(self, block_cov: np.ndarray, r: int) -> np.ndarray:
         """(4, 4) covariance of robot r from a block covariance (zero z for ground robots)."""
-        out = np.zeros((4, 4))
-        c = self.col[r]
-        ok = np.flatnonzero(c >= 0)
-        out[np.ix_(ok, ok)] = block_cov[np.ix_(c[ok], c[ok])]
-        return out
+        return self.cov4_all(block_cov)[r]
 
     def info4(self, cov: np.ndarray, r: int) -> np.ndarray:
         """(4, 4) information of robot r's (4, 4) covariance over its own coordinates."""
@@ -311,55 +365,21 @@ def _propagate_covariance(
     team: _Team, P: np.ndarray, X: np.ndarray, incs: dict, active: np.ndarray
 ) -> np.ndarray:
     """``F P F^T + G Q G^T`` of a block covariance through each active robot's increment."""
-    n = team.size
-    F = np.eye(n)
-    Q = np.zeros((n, n))
+    delta = np.zeros((team.n, 4))
+    cov = np.zeros((team.n, 4, 4))
     for r in np.flatnonzero(active):
-        delta, cov = incs[r]
-        c, s = np.cos(X[r, 3]), np.sin(X[r, 3])
-        cr = team.col[r]
-        # d(position) / d(yaw) of compose(x, delta), and the rotation of the increment noise.
-        F[cr[0], cr[3]] = -s * delta[0] - c * delta[1]
-        F[cr[1], cr[3]] = c * delta[0] - s * delta[1]
-        G = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
-        q = G @ cov @ G.T
-        ok = np.flatnonzero(cr >= 0)
-        Q[np.ix_(cr[ok], cr[ok])] = q[np.ix_(ok, ok)]
-    return F @ P @ F.T + Q
+        delta[r], cov[r] = incs[r]
+    return tf.propagate_covariance(P, X, delta, cov, active, team.col)
 
 
 def _gate(team: _Team, f: ScalarFactors, X: np.ndarray, P: np.ndarray, threshold: float):
     """Innovation test of factors at one tick: (accepted mask, squared Mahalanobis distances)."""
     if not len(f):
         return np.zeros(0, bool), np.zeros(0)
-    has_b = f.kind < tf.LANDMARK_AZIMUTH
-    ib = np.where(has_b, f.b, f.a)
-    r, ja, jb = tf.measurement_jacobians(
-        f.kind,
-        f.a,
-        f.b,
-        f.z,
-        f.oa,
-        f.ob,
-        X[f.a],
-        X[ib],
-        team.landmarks,
-        team.zfix,
-        team.eye_dz,
-        team.air,
-    )
-    m = len(f)
-    J = np.zeros((m, team.size))
-    rows = np.arange(m)
-    for c in range(4):
-        ca = team.col[f.a, c]
-        ok = ca >= 0
-        np.add.at(J, (rows[ok], ca[ok]), ja[ok, c])
-        cb = team.col[ib, c]
-        ok = (cb >= 0) & has_b
-        np.add.at(J, (rows[ok], cb[ok]), jb[ok, c])
-    s = np.einsum("mi,ij,mj->m", J, P, J) + f.sigma**2
-    d2 = r**2 / s
+    d2 = tf.gate(
+        f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, X, P, team.col, team.landmarks, team.zfix,
+        team.eye_dz, team.air,
+    )  # fmt: skip
     return d2 <= threshold, d2
 
 
@@ -371,10 +391,13 @@ class _KidnapMonitor:
         self.length, self.fraction = length, fraction
 
     def record(self, f: ScalarFactors, accepted: np.ndarray) -> None:
-        for a, b, kind, ok in zip(f.a, f.b, f.kind, accepted, strict=True):
-            self.hist[a].append(bool(ok))
-            if kind < tf.LANDMARK_AZIMUTH:
-                self.hist[b].append(bool(ok))
+        if not len(f):
+            return
+        robot_b = f.kind < tf.LANDMARK_AZIMUTH
+        who = np.concatenate([f.a, f.b[robot_b]])
+        ok = np.concatenate([accepted, accepted[robot_b]])
+        for r in np.unique(who):
+            self.hist[r].extend(ok[who == r].tolist())
 
     def lost(self) -> list[int]:
         out = []
@@ -427,6 +450,7 @@ class _Localizer:
         self.losses: list[tuple[int, int]] = []
         self.accepted = 0
         self.rejected = 0
+        self._validate = True  # localize_team validates the whole run once instead
 
     # --- inputs ---------------------------------------------------------------------------
     def update(
@@ -464,14 +488,15 @@ class _Localizer:
                 strict=True,
             )
         }
-        tick_rows = {}
-        for name, r in rows.items():
-            r = r.copy()
-            r["tick"] = 0
-            tick_rows[name] = r
-        TeamData(times=np.array([time]), n_robots=self.team.n, **tick_rows).validate(
-            self.team.model
-        )
+        tick_rows = rows
+        if self._validate:
+            tick_rows = {}
+            for name, r in rows.items():
+                r = r.copy()
+                r["tick"] = 0
+                tick_rows[name] = r
+            one = TeamData(times=np.array([time]), n_robots=self.team.n, **tick_rows)
+            one.validate(self.team.model)
         dt = time - self.time if self.tick >= 0 else 0.0
         self.tick += 1
         self.time = time
@@ -545,7 +570,7 @@ class _Localizer:
             self.kidnap.reset(r)
 
     def _robot_covariances(self) -> np.ndarray:
-        return np.array([self.team.cov4(self.P, r) for r in range(self.team.n)])
+        return self.team.cov4_all(self.P)
 
     def estimate(self) -> TeamEstimate:
         """The estimate at the latest tick (raises before the first update)."""
@@ -572,8 +597,10 @@ class _Localizer:
     def _predict(self, incs: dict) -> None:
         """Move the state and its covariance to the new tick by odometry."""
         X = self.X.copy()
-        for r in np.flatnonzero(self.active):
-            X[r] = compose(self.X[r][None], incs[r][0][None])[0]
+        moving = np.flatnonzero(self.active)
+        if len(moving):
+            deltas = np.array([incs[r][0] for r in moving])
+            X[moving] = compose(self.X[moving], deltas)
         self.P = _propagate_covariance(self.team, self.P, self.X, incs, self.active)
         self.X = X
 
@@ -607,24 +634,74 @@ class _Localizer:
 # the fixed-lag smoother
 # --------------------------------------------------------------------------------------------
 
+_NO_ROBOTS = np.zeros(0, np.int64)
+
 
 @dataclass
 class _Block:
-    """One tick of the window: poses, which robots are in the estimate, and its factors."""
+    """One tick of the window: poses, linearization point, robots in the estimate, factors."""
 
     tick: int
     time: float
     X: np.ndarray
+    X_lin: np.ndarray
     active: np.ndarray
     factors: ScalarFactors
     # odometry from the previous block: robots, increments, information matrices
-    odo_robot: np.ndarray
-    odo_delta: np.ndarray
-    odo_info: np.ndarray
+    odo_robot: np.ndarray = field(default_factory=lambda: _NO_ROBOTS)
+    odo_delta: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    odo_info: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
     # pose priors (placements, the gauge): robots, means, information matrices
-    prior_robot: np.ndarray
-    prior_mean: np.ndarray
-    prior_info: np.ndarray
+    prior_robot: np.ndarray = field(default_factory=lambda: _NO_ROBOTS)
+    prior_mean: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    prior_info: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
+
+
+class _Linearizer:
+    """Hessians and gradients of one block's factors and of odometry links, at given poses."""
+
+    def __init__(self, team: _Team, loss: int, scale: float) -> None:
+        self.team, self.loss, self.scale = team, loss, scale
+
+    def own(self, blk: _Block, X: np.ndarray, prior=None) -> tuple[np.ndarray, np.ndarray, float]:
+        """Measurements, pose priors, the marginalization prior ``(x_p, Lambda, b)`` if given,
+        and unit pins on the coordinates of robots not in the estimate."""
+        t, n = self.team, self.team.size
+        H, g = np.zeros((n, n)), np.zeros(n)
+        f = blk.factors
+        cost = tf.block_measurements(
+            X, f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, t.landmarks, t.zfix, t.eye_dz, t.air,
+            t.col, self.loss, self.scale, H, g,
+        )  # fmt: skip
+        if len(blk.prior_robot):
+            cost += tf.accumulate_pose_priors(
+                X[None], np.zeros(len(blk.prior_robot), np.int64), blk.prior_robot,
+                blk.prior_mean, blk.prior_info, t.col, H[None], g[None],
+            )  # fmt: skip
+        if prior is not None:
+            x_p, lam, b = prior
+            e = t.vector(X) - t.vector(x_p)
+            e[t.yaw_cols] = wrap_angle(e[t.yaw_cols])
+            H += lam
+            g += b + lam @ e
+            cost += float(b @ e + 0.5 * e @ lam @ e)
+        idle = t.idle_cols(blk.active)
+        H[idle, :] = 0.0
+        H[:, idle] = 0.0
+        H[idle, idle] = 1.0
+        g[idle] = 0.0
+        return H, g, float(cost)
+
+    def link(self, prev: _Block, cur: _Block, X_prev: np.ndarray, X_cur: np.ndarray):
+        """The odometry from ``prev`` to ``cur``: (H on prev, g on prev, H on cur, g on cur,
+        coupling, cost)."""
+        t, n = self.team, self.team.size
+        D, B, g = np.zeros((2, n, n)), np.zeros((2, n, n)), np.zeros((2, n))
+        cost = tf.accumulate_odometry(
+            np.stack([X_prev, X_cur]), np.zeros(len(cur.odo_robot), np.int64), cur.odo_robot,
+            cur.odo_delta, cur.odo_info, t.col, D, B, g, False,
+        )  # fmt: skip
+        return D[0], g[0], D[1], g[1], B[0], float(cost)
 
 
 class TeamLocalizer(_Localizer):
@@ -636,27 +713,27 @@ class TeamLocalizer(_Localizer):
         The robots and the landmarks.
     config : LocalizerConfig, optional
     keep_history : bool
-        Keep every tick's factors, so that :meth:`smooth` can solve the whole run jointly.
+        Keep every tick's factors, so that :func:`smooth_run` can solve the whole run jointly.
 
     Examples
     --------
-    Two ground robots 1 m apart that see each other, a landmark between them:
+    Two ground robots that see a landmark between them, with range and bearing:
 
     >>> import numpy as np
     >>> from teamloc.estimators.team_data import TeamModel, empty_rows
-    >>> model = TeamModel(kinds=("ground", "ground"), landmarks=[[0.5, 0.0, 0.0]])
+    >>> model = TeamModel(kinds=("ground", "ground"), landmarks=[[0.5, 0.0], [0.5, 1.0]])
     >>> loc = TeamLocalizer(model)
-    >>> lb = empty_rows("landmark_bearings", 2)
-    >>> lb["observer"], lb["landmark"], lb["azimuth"] = [0, 1], [0, 0], [0.0, np.pi]
+    >>> lb = empty_rows("landmark_bearings", 4)
+    >>> lb["observer"], lb["landmark"] = [0, 0, 1, 1], [0, 1, 0, 1]
+    >>> lb["azimuth"] = [0.0, np.arctan2(1, 0.5), np.pi, np.arctan2(1, -0.5)]
     >>> lb["sigma_azimuth"], lb["sigma_elevation"] = 0.01, np.inf
-    >>> lr = empty_rows("landmark_ranges", 2)
-    >>> lr["observer"], lr["landmark"], lr["range"], lr["sigma"] = [0, 1], [0, 0], 0.5, 0.01
+    >>> lr = empty_rows("landmark_ranges", 4)
+    >>> lr["observer"], lr["landmark"], lr["sigma"] = [0, 0, 1, 1], [0, 1, 0, 1], 0.01
+    >>> lr["range"] = [0.5, np.hypot(0.5, 1), 0.5, np.hypot(0.5, 1)]
     >>> for k in range(3):
     ...     est = loc.update(0.1 * k, landmark_bearings=lb, landmark_ranges=lr)
-    >>> est.localized.tolist()
-    [True, True]
-    >>> np.round(est.positions[:, :2], 6).tolist()
-    [[0.0, 0.0], [1.0, 0.0]]
+    >>> est.localized.tolist(), np.round(est.positions[:, :2], 6).tolist()
+    ([True, True], [[0.0, 0.0], [1.0, 0.0]])
     """
 
     method = "smoother"
@@ -665,11 +742,14 @@ class TeamLocalizer(_Localizer):
         self, model: TeamModel, config: LocalizerConfig | None = None, *, keep_history: bool = False
     ) -> None:
         super().__init__(model, config)
+        cfg = self.config
         self.blocks: list[_Block] = []
-        self.prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # x_lin, Lambda, b
+        self.window = Window(self.team.size, cfg.window)
+        self.prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # x_p, Lambda, b
         self.keep_history = keep_history
         self.archive: list[_Block] = []
-        self.loss = tf.ROBUST_LOSSES.index(self.config.robust)
+        self.loss = tf.ROBUST_LOSSES.index(cfg.robust)
+        self.lin = _Linearizer(self.team, self.loss, cfg.robust_scale)
 
     # --- per tick -------------------------------------------------------------------------
     def _predict(self, incs: dict) -> None:
@@ -677,36 +757,63 @@ class TeamLocalizer(_Localizer):
         self._pending_odometry = incs
 
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
-        robots = np.flatnonzero(self.active)
-        if first or not self.blocks:
-            odo = (np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros((0, 4, 4)))
-        else:
-            prev = self.blocks[-1].active
-            linked = np.array([r for r in robots if prev[r]], dtype=np.int64)
+        blk = _Block(
+            tick=self.tick, time=self.time, X=self.X.copy(), X_lin=self.X.copy(),
+            active=self.active.copy(), factors=f,
+        )  # fmt: skip
+        if self.blocks:
+            prev = self.blocks[-1]
+            linked = np.flatnonzero(self.active & prev.active)
             incs = self._pending_odometry
-            odo = (
-                linked,
-                np.array([incs[r][0] for r in linked]).reshape(-1, 4),
-                np.array([self.team.info4(incs[r][1], r) for r in linked]).reshape(-1, 4, 4),
-            )
-        self.blocks.append(
-            _Block(
-                tick=self.tick,
-                time=self.time,
-                X=self.X.copy(),
-                active=self.active.copy(),
-                factors=f,
-                odo_robot=odo[0],
-                odo_delta=odo[1],
-                odo_info=odo[2],
-                prior_robot=np.zeros(0, np.int64),
-                prior_mean=np.zeros((0, 4)),
-                prior_info=np.zeros((0, 4, 4)),
-            )
-        )
-        self._solve(self.config.iterations)
+            blk.odo_robot = linked.astype(np.int64)
+            blk.odo_delta = np.array([incs[r][0] for r in linked]).reshape(-1, 4)
+            covs = np.array([incs[r][1] for r in linked]).reshape(-1, 4, 4)
+            blk.odo_info = self.team.infos(covs, linked)
+        self.blocks.append(blk)
+        H, g, _ = self.lin.own(blk, blk.X_lin, self._prior_for(len(self.blocks) - 1))
+        if len(self.blocks) > 1:
+            prev = self.blocks[-2]
+            Hp, gp, Hc, gc, Bc, _ = self.lin.link(prev, blk, prev.X_lin, blk.X_lin)
+            self.window.append(H, g, Bc, Hp, Hc, gp, gc)
+        else:
+            self.window.append(H, g, np.zeros_like(H))
+        self._iterate(self.config.iterations)
         if len(self.blocks) > self.config.window:
             self._marginalize_oldest()
+
+    def _prior_for(self, k: int):
+        return self.prior if k == 0 else None
+
+    def _relinearize(self, k: int, X: np.ndarray) -> None:
+        """Linearize block k (its own factors and both odometry links) again at X."""
+        blk = self.blocks[k]
+        blk.X_lin = X.copy()
+        H, g, _ = self.lin.own(blk, blk.X_lin, self._prior_for(k))
+        self.window.set_own(k, H, g)
+        for j in (k, k + 1):
+            if 0 < j < len(self.blocks):
+                a, b = self.blocks[j - 1], self.blocks[j]
+                Hp, gp, Hc, gc, Bc, _ = self.lin.link(a, b, a.X_lin, b.X_lin)
+                self.window.set_link(j, Hp, gp, Hc, gc, Bc)
+
+    def _iterate(self, iterations: int) -> None:
+        thr = self.config.relinearize
+        for it in range(iterations):
+            try:
+                delta = self.window.solve()
+            except np.linalg.LinAlgError:
+                break
+            X_lin = np.stack([blk.X_lin for blk in self.blocks])
+            X = self.team.apply_all(X_lin, delta)
+            for blk, x in zip(self.blocks, X, strict=True):
+                blk.X = x
+            self.P = self.window.last_covariance()
+            moved = np.flatnonzero(np.abs(X - X_lin).max(axis=(1, 2)) > thr)
+            if not len(moved) or it == iterations - 1:
+                break
+            for k in moved:
+                self._relinearize(int(k), self.blocks[k].X)
+        self.X = self.blocks[-1].X.copy()
 
     def _activate(self, p: Proposal) -> None:
         super()._activate(p)
@@ -719,16 +826,16 @@ class TeamLocalizer(_Localizer):
         blk.prior_info = np.concatenate([blk.prior_info, info[None]])
 
     def _after_placement(self) -> None:
-        self._solve(1)
+        self._relinearize(len(self.blocks) - 1, self.blocks[-1].X)
+        self._iterate(1)
 
     def _deactivate(self, r: int) -> None:
         super()._deactivate(r)
         for blk in self.blocks:
             blk.active[r] = False
-            keep = (blk.factors.a != r) & ~(
-                (blk.factors.kind < tf.LANDMARK_AZIMUTH) & (blk.factors.b == r)
-            )
-            blk.factors = blk.factors.select(keep)
+            f = blk.factors
+            keep = (f.a != r) & ~((f.kind < tf.LANDMARK_AZIMUTH) & (f.b == r))
+            blk.factors = f.select(keep)
             k = blk.odo_robot != r
             blk.odo_robot, blk.odo_delta, blk.odo_info = (
                 blk.odo_robot[k],
@@ -742,201 +849,33 @@ class TeamLocalizer(_Localizer):
                 blk.prior_info[k],
             )
         if self.prior is not None:
-            x_lin, lam, b = self.prior
+            x_p, lam, b = self.prior
             cr = self.team.robot_cols(np.array([r]))
-            lam = lam.copy()
-            b = b.copy()
+            lam, b = lam.copy(), b.copy()
             lam[cr, :] = 0.0
             lam[:, cr] = 0.0
             b[cr] = 0.0
-            self.prior = (x_lin, lam, b)
-
-    # --- linear algebra over the window --------------------------------------------------
-    def _solve(self, iterations: int) -> None:
-        X = np.stack([b.X for b in self.blocks])
-        system = _System(self.team, self.blocks, self.prior, self.loss, self.config.robust_scale)
-        cost = system.linearize(X)
-        for _ in range(iterations):
-            delta, cov, ok = tf.solve_block_tridiagonal(system.D, system.B, system.g)
-            if not ok:
-                break
-            X_new, cost_new = X, cost
-            step = 1.0
-            for _ in range(4):
-                X_try = system.apply(X, step * delta)
-                cost_try = system.linearize(X_try)
-                if cost_try <= cost * (1 + 1e-9) + 1e-12:
-                    X_new, cost_new = X_try, cost_try
-                    break
-                step *= 0.5
-            else:
-                system.linearize(X)
-            self._set_covariance(cov)
-            if X_new is X:
-                break
-            X, cost = X_new, cost_new
-        else:
-            _, cov, ok = tf.solve_block_tridiagonal(system.D, system.B, system.g)
-            if ok:
-                self._set_covariance(cov)
-        for blk, x in zip(self.blocks, X, strict=True):
-            blk.X = x
-        self.X = X[-1].copy()
-
-    def _set_covariance(self, cov: np.ndarray) -> None:
-        self.P = cov
+            self.prior = (x_p, lam, b)
+        for k, blk in enumerate(self.blocks):
+            self._relinearize(k, blk.X)
+        self._iterate(1)
 
     def _marginalize_oldest(self) -> None:
         """Fold the oldest block into a prior on the next one (Schur complement)."""
-        b0, b1 = self.blocks[0], self.blocks[1]
-        X = np.stack([b0.X, b1.X])
-        shell = replace(
-            b1,
-            factors=ScalarFactors.empty(),
-            prior_robot=np.zeros(0, np.int64),
-            prior_mean=np.zeros((0, 4)),
-            prior_info=np.zeros((0, 4, 4)),
-        )
-        system = _System(
-            self.team, [b0, shell], self.prior, self.loss, self.config.robust_scale, pin=False
-        )
-        system.linearize(X)
-        D0, B0, D1, g0, g1 = system.D[0], system.B[0], system.D[1], system.g[0], system.g[1]
-        # Robots not in block 0 would make D0 singular: they have no coupling, pin them.
-        idle = np.setdiff1d(
-            np.arange(self.team.size), self.team.robot_cols(np.flatnonzero(b0.active))
-        )
-        D0 = D0.copy()
-        D0[idle, idle] += 1.0
-        sol = np.linalg.solve(D0, np.column_stack([B0, g0]))
-        lam = D1 - B0.T @ sol[:, :-1]
-        b = g1 - B0.T @ sol[:, -1]
-        lam = 0.5 * (lam + lam.T)
-        self.prior = (b1.X.copy(), lam, b)
+        old_prior = self.prior
+        lam, b = self.window.marginalize_first()
+        # The window added (lam, b) to the new first block's own factors, linearized at its
+        # X_lin; the old prior was part of the old block 0 and is inside lam now.
+        del old_prior
         if self.keep_history:
             self.archive.append(self.blocks[0])
         self.blocks.pop(0)
+        self.prior = (self.blocks[0].X_lin.copy(), lam, b)
 
     # --- whole run ------------------------------------------------------------------------
     def history_blocks(self) -> list[_Block]:
         """Every block kept (needs ``keep_history``), oldest first."""
         return [*self.archive, *self.blocks]
-
-
-class _System:
-    """Gauss-Newton normal equations of a run of blocks (block tridiagonal)."""
-
-    def __init__(
-        self, team: _Team, blocks: list[_Block], prior, loss: int, scale: float, pin: bool = True
-    ) -> None:
-        self.team, self.blocks, self.prior = team, blocks, prior
-        self.loss, self.scale, self.pin = loss, scale, pin
-        K, n = len(blocks), team.size
-        self.D = np.zeros((K, n, n))
-        self.B = np.zeros((K, n, n))
-        self.g = np.zeros((K, n))
-        parts = [b.factors for b in blocks]
-        self.blk_f = (
-            np.concatenate([np.full(len(p), k, np.int64) for k, p in enumerate(parts)])
-            if parts
-            else np.zeros(0, np.int64)
-        )
-        self.f = ScalarFactors.concatenate(parts)
-        self.u = np.zeros(len(self.f))
-        self.odo_blk = np.concatenate(
-            [np.full(len(b.odo_robot), k - 1, np.int64) for k, b in enumerate(blocks) if k > 0]
-            or [np.zeros(0, np.int64)]
-        )
-        self.odo_robot = np.concatenate(
-            [b.odo_robot for b in blocks[1:]] or [np.zeros(0, np.int64)]
-        ).astype(np.int64)
-        self.odo_delta = np.concatenate(
-            [b.odo_delta for b in blocks[1:]] or [np.zeros((0, 4))]
-        ).reshape(-1, 4)
-        self.odo_info = np.concatenate(
-            [b.odo_info for b in blocks[1:]] or [np.zeros((0, 4, 4))]
-        ).reshape(-1, 4, 4)
-        self.pr_blk = np.concatenate(
-            [np.full(len(b.prior_robot), k, np.int64) for k, b in enumerate(blocks)]
-        )
-        self.pr_robot = np.concatenate([b.prior_robot for b in blocks]).astype(np.int64)
-        self.pr_mean = np.concatenate([b.prior_mean for b in blocks]).reshape(-1, 4)
-        self.pr_info = np.concatenate([b.prior_info for b in blocks]).reshape(-1, 4, 4)
-        self.idle = []
-        for b in blocks:
-            self.idle.append(np.setdiff1d(np.arange(n), team.robot_cols(np.flatnonzero(b.active))))
-
-    def linearize(self, X: np.ndarray) -> float:
-        """Fill D, B, g at poses X (K, N, 4); return the cost."""
-        t, f = self.team, self.f
-        self.D[:] = 0.0
-        self.B[:] = 0.0
-        self.g[:] = 0.0
-        cost = tf.accumulate_measurements(
-            X,
-            self.blk_f,
-            f.kind,
-            f.a,
-            f.b,
-            f.z,
-            f.sigma,
-            f.oa,
-            f.ob,
-            t.landmarks,
-            t.zfix,
-            t.eye_dz,
-            t.air,
-            t.col,
-            self.loss,
-            self.scale,
-            self.D,
-            self.g,
-            self.u,
-        )
-        cost += tf.accumulate_odometry(
-            X,
-            self.odo_blk,
-            self.odo_robot,
-            self.odo_delta,
-            self.odo_info,
-            t.col,
-            self.D,
-            self.B,
-            self.g,
-            False,
-        )
-        cost += tf.accumulate_pose_priors(
-            X, self.pr_blk, self.pr_robot, self.pr_mean, self.pr_info, t.col, self.D, self.g
-        )
-        if self.prior is not None:
-            x_lin, lam, b = self.prior
-            e = self._vector(X[0]) - self._vector(x_lin)
-            e[t.col[:, 3]] = wrap_angle(e[t.col[:, 3]])
-            self.D[0] += lam
-            self.g[0] += b + lam @ e
-            cost += float(b @ e + 0.5 * e @ lam @ e)
-        if self.pin:
-            for k, idle in enumerate(self.idle):
-                self.D[k, idle, idle] += 1.0
-                self.g[k, idle] = 0.0
-        return float(cost)
-
-    def _vector(self, x: np.ndarray) -> np.ndarray:
-        v = np.zeros(self.team.size)
-        col = self.team.col
-        ok = col >= 0
-        v[col[ok]] = x[ok]
-        return v
-
-    def apply(self, X: np.ndarray, delta: np.ndarray) -> np.ndarray:
-        """Poses X moved by the block-layout steps delta (K, n)."""
-        col = self.team.col
-        ok = col >= 0
-        out = X.copy()
-        for k in range(len(X)):
-            out[k][ok] += delta[k][col[ok]]
-        out[:, :, 3] = wrap_angle(out[:, :, 3])
-        return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -1091,8 +1030,13 @@ def localize_team(
     yaw = np.full((T, n), np.nan)
     cov = np.full((T, n, 4, 4), np.nan)
     localized = np.zeros((T, n), dtype=bool)
+    loc._validate = False
+    bounds = {
+        name: np.searchsorted(getattr(data, name)["tick"], np.arange(T + 1)) for name in STREAMS
+    }
     for k in range(T):
-        est = loc.update(**data.at_tick(k))
+        rows = {name: getattr(data, name)[b[k] : b[k + 1]] for name, b in bounds.items()}
+        est = loc.update(float(data.times[k]), **rows)
         pos[k], yaw[k], cov[k], localized[k] = est.positions, est.yaw, est.covariance, est.localized
     smoothed = (None, None, None)
     if method == "smoother" and smooth:
@@ -1119,37 +1063,55 @@ def localize_team(
 def smooth_run(loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9):
     """The whole run of a :class:`TeamLocalizer` (built with ``keep_history=True``) solved
     jointly: Gauss-Newton over every tick from the on-line estimates, with every factor the
-    on-line pass accepted, every placement prior and no marginalization.
+    on-line pass accepted, every placement prior and no marginalization (every block
+    relinearized at every iteration).
 
     Returns
     -------
     positions (T, N, 3), yaw (T, N), covariance (T, N, 4, 4) (NaN where not localized).
     """
     blocks = loc.history_blocks()
-    team = loc.team
-    system = _System(team, blocks, None, loc.loss, loc.config.robust_scale)
+    team, lin = loc.team, loc.lin
+    T, n = len(blocks), team.size
     X = np.stack([b.X for b in blocks])
-    cost = system.linearize(X)
+
+    def system(X):
+        D, B, g = np.zeros((T, n, n)), np.zeros((T, n, n)), np.zeros((T, n))
+        cost = 0.0
+        for k, blk in enumerate(blocks):
+            H, gk, c = lin.own(blk, X[k])
+            D[k] += H
+            g[k] += gk
+            cost += c
+            if k:
+                Hp, gp, Hc, gc, Bc, c = lin.link(blocks[k - 1], blk, X[k - 1], X[k])
+                D[k - 1] += Hp
+                g[k - 1] += gp
+                D[k] += Hc
+                g[k] += gc
+                B[k - 1] = Bc
+                cost += c
+        return D, B, g, cost
+
+    D, B, g, cost = system(X)
     for _ in range(iterations):
-        delta, _, ok = tf.solve_block_tridiagonal(system.D, system.B, system.g)
+        delta, _, ok = tf.solve_block_tridiagonal(D, B, g)
         if not ok:
             break
-        X_try = system.apply(X, delta)
-        cost_try = system.linearize(X_try)
+        X_try = np.stack([team.apply(X[k], delta[k]) for k in range(T)])
+        D2, B2, g2, cost_try = system(X_try)
         if cost_try > cost * (1 + 1e-9) + 1e-12:
-            system.linearize(X)
             break
         done = cost - cost_try <= tol * max(cost, 1.0)
-        X, cost = X_try, cost_try
+        X, D, B, g, cost = X_try, D2, B2, g2, cost_try
         if done:
             break
-    marg = block_tridiagonal_marginals(system.D, system.B)
-    T, n = len(blocks), team.n
+    marg = block_tridiagonal_marginals(D, B)
     active = np.stack([b.active for b in blocks])
     pos = np.stack([X[:, :, 0], X[:, :, 1], np.where(team.air, X[:, :, 2], team.zfix)], axis=-1)
     pos[~active] = np.nan
     yaw = np.where(active, X[:, :, 3], np.nan)
-    cov = np.array([[team.cov4(marg[k], r) for r in range(n)] for k in range(T)])
+    cov = team.cov4_all(marg)
     cov[~active] = np.nan
     return pos, yaw, cov
 
