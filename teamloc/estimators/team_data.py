@@ -43,6 +43,7 @@ __all__ = [
     "TeamData",
     "TeamModel",
     "empty_rows",
+    "synthesize",
 ]
 
 ODOMETRY_DTYPE = np.dtype(
@@ -416,3 +417,136 @@ class ScalarFactors:
     def robots(self) -> np.ndarray:
         """(m, 2) the robots of each factor (the second is -1 for landmark factors)."""
         return np.column_stack([self.a, np.where(self.kind < 3, self.b, -1)])
+
+
+def synthesize(
+    model: TeamModel,
+    poses: np.ndarray,
+    times: np.ndarray,
+    *,
+    rng: np.random.Generator | None = None,
+    sigma_bearing: float = 0.01,
+    sigma_range: float = 0.02,
+    odometry_sigma: tuple[float, float] = (1e-3, 1e-3),
+    max_range: float = np.inf,
+    streams: tuple[str, ...] = tuple(STREAMS),
+    outlier_rate: float = 0.0,
+) -> TeamData:
+    """Measurements of a team moving along known poses (no physics): the input of tests,
+    bounds and benchmarks that need the exact truth.
+
+    Parameters
+    ----------
+    model : TeamModel
+    poses : (T, N, 4) array_like
+        True ``(x, y, z, yaw)`` of every robot at every tick (a ground robot's z is its
+        model height, whatever is given).
+    times : (T,) array_like
+        Tick times [s].
+    rng : numpy.random.Generator, optional
+        Noise source; None gives noise-free measurements (the sigmas are still reported).
+    sigma_bearing, sigma_range : float
+        Bearing [rad] and range [m] standard deviations (> 0).
+    odometry_sigma : (float, float)
+        Standard deviation of each increment's position coordinates [m] and yaw [rad] (> 0).
+    max_range : float
+        Pairs farther apart than this are not measured [m].
+    streams : tuple of str
+        The streams to fill.
+    outlier_rate : float
+        Fraction of bearings replaced by uniform angles (with the nominal sigma), in [0, 1).
+
+    Returns
+    -------
+    TeamData
+        Every pair within ``max_range`` measured at every tick: azimuths (elevations where an
+        aerial robot is involved), ranges once per unordered pair, landmark bearings and
+        ranges, odometry increments between consecutive ticks.
+
+    Examples
+    --------
+    >>> model = TeamModel(kinds=("ground", "ground"))
+    >>> poses = np.zeros((2, 2, 4)); poses[:, 1, 0] = 1.0
+    >>> data = synthesize(model, poses, np.array([0.0, 0.1]))
+    >>> data.bearings["azimuth"].round(6).tolist(), data.ranges["range"].tolist()
+    ([0.0, -3.141593, 0.0, -3.141593], [1.0, 1.0])
+    """
+    X = np.array(poses, dtype=float)
+    times = np.asarray(times, dtype=float)
+    T, n = X.shape[:2]
+    if X.shape != (T, model.n_robots, 4) or times.shape != (T,):
+        raise ValueError(f"poses: shape (T, {model.n_robots}, 4) with T = len(times)")
+    for name, v in (("sigma_bearing", sigma_bearing), ("sigma_range", sigma_range)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: must be positive and finite, got {v!r}")
+    if not 0 <= outlier_rate < 1:
+        raise ValueError(f"outlier_rate: must be in [0, 1), got {outlier_rate!r}")
+    air = model.air
+    X[..., 2] = np.where(air, X[..., 2], model.ground_z)
+    eye = X[..., :3].copy()
+    eye[..., 2] += model.eye_dz
+    noisy = rng is not None
+    out: dict[str, np.ndarray] = {}
+    if "odometry" in streams and T > 1:
+        out["odometry"] = _synth_odometry(X, air, odometry_sigma, rng)
+    targets = [("robot", eye)]
+    if len(model.landmarks):
+        targets.append(("landmark", np.broadcast_to(model.landmarks, (T, *model.landmarks.shape))))
+    for kind, pts in targets:
+        k, i, j = np.nonzero(np.ones((T, n, pts.shape[1]), bool))
+        if kind == "robot":
+            keep = i != j
+            k, i, j = k[keep], i[keep], j[keep]
+        d = pts[k, j] - eye[k, i]
+        rho = np.hypot(d[:, 0], d[:, 1])
+        dist = np.linalg.norm(d, axis=1)
+        keep = dist <= max_range
+        k, i, j, d, rho, dist = k[keep], i[keep], j[keep], d[keep], rho[keep], dist[keep]
+        az = np.arctan2(d[:, 1], d[:, 0]) - X[k, i, 3]
+        el = np.arctan2(d[:, 2], rho)
+        measured_el = air[i] | (air[j] if kind == "robot" else False)
+        if noisy:
+            az = az + sigma_bearing * rng.standard_normal(len(az))
+            el = el + sigma_bearing * rng.standard_normal(len(el)) * measured_el
+            if outlier_rate > 0:
+                bad = rng.random(len(az)) < outlier_rate
+                az[bad] = rng.uniform(-np.pi, np.pi, int(bad.sum()))
+            dist = dist + sigma_range * rng.standard_normal(len(dist))
+        name = "bearings" if kind == "robot" else "landmark_bearings"
+        if name in streams:
+            rows = empty_rows(name, len(k))
+            rows["tick"], rows["observer"], rows[rows.dtype.names[2]] = k, i, j
+            rows["azimuth"] = (az + np.pi) % (2 * np.pi) - np.pi
+            rows["elevation"] = np.where(measured_el, el, 0.0)
+            rows["sigma_azimuth"] = sigma_bearing
+            rows["sigma_elevation"] = np.where(measured_el, sigma_bearing, np.inf)
+            out[name] = rows
+        name = "ranges" if kind == "robot" else "landmark_ranges"
+        if name in streams:
+            once = i < j if kind == "robot" else np.ones(len(k), bool)
+            rows = empty_rows(name, int(once.sum()))
+            first, second = ("i", "j") if kind == "robot" else ("observer", "landmark")
+            rows["tick"], rows[first], rows[second] = k[once], i[once], j[once]
+            rows["range"], rows["sigma"] = dist[once], sigma_range
+            out[name] = rows
+    return TeamData(times=times, n_robots=n, **out)
+
+
+def _synth_odometry(X, air, sigma, rng) -> np.ndarray:
+    T, n = X.shape[:2]
+    a, b = X[:-1].reshape(-1, 4), X[1:].reshape(-1, 4)
+    c, s = np.cos(a[:, 3]), np.sin(a[:, 3])
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    dyaw = (b[:, 3] - a[:, 3] + np.pi) % (2 * np.pi) - np.pi
+    delta = np.column_stack([c * dx + s * dy, -s * dx + c * dy, b[:, 2] - a[:, 2], dyaw])
+    robot = np.tile(np.arange(n), T - 1)
+    std = np.array([sigma[0], sigma[0], sigma[0], sigma[1]], dtype=float)
+    std = np.repeat(std[None], len(delta), axis=0)
+    std[~air[robot], 2] = 0.0  # a ground robot's height does not change
+    if rng is not None:
+        delta = delta + std * rng.standard_normal(delta.shape)
+    rows = empty_rows("odometry", len(delta))
+    rows["tick"], rows["robot"] = np.repeat(np.arange(1, T), n), robot
+    rows["delta"] = delta
+    rows["covariance"] = np.einsum("ki,ij->kij", std**2, np.eye(4))
+    return rows

@@ -1,0 +1,244 @@
+"""The team localizers on synthetic runs (known trajectories, measurements without physics)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teamloc.estimators.odometry import between
+from teamloc.estimators.team_data import TeamData, TeamModel, empty_rows, synthesize
+from teamloc.estimators.team_localization import (
+    METHODS,
+    LocalizerConfig,
+    TeamEKF,
+    TeamLocalizer,
+    localize_team,
+)
+from teamloc.geometry import wrap_angle
+
+DT = 0.1
+
+
+def _errors(res, X):
+    pos = np.linalg.norm(res.positions[..., :2] - X[..., :2], axis=-1)
+    yaw = np.abs(wrap_angle(res.yaw - X[..., 3]))
+    return pos, yaw
+
+
+def _team_frame(X, ref=0):
+    """Truth in the team frame: robot ``ref``'s first pose is the origin."""
+    origin = np.repeat(X[0, ref][None], X.shape[0] * X.shape[1], axis=0)
+    out = between(origin, X.reshape(-1, 4)).reshape(X.shape)
+    out[..., 2] = X[..., 2]
+    return out
+
+
+def _nees(res, X):
+    ok = res.localized
+    e = np.concatenate(
+        [res.positions[..., :2] - X[..., :2], wrap_angle(res.yaw - X[..., 3])[..., None]], -1
+    )
+    C = res.covariance[..., [0, 1, 3], :][..., [0, 1, 3]]
+    return np.einsum("mi,mij,mj->m", e[ok], np.linalg.inv(C[ok]), e[ok])
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("with_landmarks", [True, False])
+def test_noise_free_measurements_give_the_trajectory(method, with_landmarks, wandering, landmarks):
+    X = wandering(4, 60, DT, seed=1)
+    model = TeamModel(
+        kinds=("ground",) * 4, landmarks=landmarks if with_landmarks else np.zeros((0, 3))
+    )
+    data = synthesize(model, X, np.arange(60) * DT, max_range=3.0)
+    res = localize_team(model, data, method)
+    truth = X if with_landmarks else _team_frame(X)
+    pos, yaw = _errors(res, truth)
+    assert res.frame == ("world" if with_landmarks else "team")
+    assert res.localized[-1].all()
+    assert np.nanmax(pos) < 1e-6 and np.nanmax(yaw) < 1e-6
+    if res.smoothed_positions is not None:
+        assert np.nanmax(np.abs(res.smoothed_positions[..., :2] - truth[..., :2])) < 1e-6
+
+
+def test_noise_free_mixed_ground_and_air_team(wandering, landmarks):
+    X = wandering(4, 50, DT, seed=2, air=(3,))
+    model = TeamModel(kinds=("ground", "ground", "ground", "air"), landmarks=landmarks)
+    data = synthesize(model, X, np.arange(50) * DT, max_range=3.5)
+    res = localize_team(model, data, "smoother")
+    assert res.localized[-1].all()
+    pos, yaw = _errors(res, X)
+    assert np.nanmax(pos) < 1e-6 and np.nanmax(yaw) < 1e-6
+    assert np.nanmax(np.abs(res.positions[:, 3, 2] - X[:, 3, 2])) < 1e-6
+
+
+def test_covariances_are_honest_and_fusion_beats_dead_reckoning(wandering, landmarks):
+    X = wandering(5, 300, DT, seed=3)
+    model = TeamModel(kinds=("ground",) * 5, landmarks=landmarks)
+    data = synthesize(
+        model, X, np.arange(300) * DT, rng=np.random.default_rng(4), sigma_bearing=0.01,
+        sigma_range=0.02, odometry_sigma=(3e-3, 5e-3), max_range=2.5,
+    )  # fmt: skip
+    rmse = {}
+    for method in METHODS:
+        res = localize_team(model, data, method)
+        pos, _ = _errors(res, X)
+        rmse[method] = np.sqrt(np.nanmean(pos**2))
+        if method != "dead-reckoning":
+            # mean NEES over the (x, y, yaw) of every localized robot-tick: 3 when honest
+            assert 0.7 * 3 < _nees(res, X).mean() < 1.5 * 3, method
+    assert rmse["smoother"] < 0.3 * rmse["dead-reckoning"]
+    assert rmse["ekf"] < 0.3 * rmse["dead-reckoning"]
+
+
+def test_streaming_equals_batch_with_a_window_as_long_as_the_run(wandering, landmarks):
+    T = 40
+    X = wandering(3, T, DT, seed=5)
+    model = TeamModel(kinds=("ground",) * 3, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(T) * DT, rng=np.random.default_rng(6), max_range=3.0)
+    cfg = LocalizerConfig(window=T + 5, iterations=5, relinearize=0.0)
+    loc = TeamLocalizer(model, cfg, keep_history=True)
+    for k in range(T):
+        loc.update(**data.at_tick(k))
+    res = localize_team(model, data, "smoother", cfg)
+    window = np.stack([b.X for b in loc.blocks])
+    ok = res.localized
+    assert np.nanmax(np.abs(window[..., :2] - res.smoothed_positions[..., :2])[ok]) < 1e-6
+    # A short window differs from the joint solution only at the level of the noise.
+    short = localize_team(model, data, "smoother", LocalizerConfig(window=5))
+    gap = np.linalg.norm(short.positions[..., :2] - res.positions[..., :2], axis=-1)
+    assert np.nanmax(gap) < 0.02
+
+
+def test_a_robot_that_never_meets_the_team_stays_not_localized(wandering, landmarks):
+    X = wandering(4, 80, DT, seed=7)
+    X[:, 3, :2] += 50.0  # far beyond every sensor's reach
+    model = TeamModel(kinds=("ground",) * 4, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(80) * DT, max_range=3.0)
+    for method in METHODS:
+        res = localize_team(model, data, method)
+        assert not res.localized[:, 3].any(), method
+        assert np.isnan(res.positions[:, 3]).all() and np.isnan(res.covariance[:, 3]).all()
+        assert res.localized[-1, :3].all()
+
+
+def test_outliers_do_not_move_the_estimate_beyond_the_noise(wandering, landmarks):
+    X = wandering(4, 200, DT, seed=8)
+    model = TeamModel(kinds=("ground",) * 4, landmarks=landmarks)
+    kw = dict(sigma_bearing=0.01, sigma_range=0.02, odometry_sigma=(3e-3, 5e-3), max_range=3.0)
+    clean = synthesize(model, X, np.arange(200) * DT, rng=np.random.default_rng(9), **kw)
+    dirty = synthesize(
+        model, X, np.arange(200) * DT, rng=np.random.default_rng(9), outlier_rate=0.1, **kw
+    )
+    e_clean, _ = _errors(localize_team(model, clean, "smoother"), X)
+    res = localize_team(model, dirty, "smoother")
+    e_dirty, _ = _errors(res, X)
+    assert res.rejected > 0.05 * len(dirty.bearings)
+    assert np.sqrt(np.nanmean(e_dirty**2)) < 1.5 * np.sqrt(np.nanmean(e_clean**2)) + 0.005
+
+
+def test_a_kidnapped_robot_is_detected_and_placed_again(wandering, landmarks):
+    T, jump = 200, 100
+    X = wandering(4, T, DT, seed=10)
+    model = TeamModel(kinds=("ground",) * 4, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(T) * DT, rng=np.random.default_rng(11), max_range=3.0)
+    # Robot 2 is carried 1 m away at tick `jump`: its measurements move, its odometry does not.
+    X2 = X.copy()
+    X2[jump:, 2, :2] += np.array([1.0, -0.5])
+    moved = synthesize(model, X2, np.arange(T) * DT, rng=np.random.default_rng(11), max_range=3.0)
+    odo = data.odometry  # the wheels never felt the jump
+    kidnapped = TeamData(
+        times=moved.times, n_robots=4, odometry=odo, bearings=moved.bearings, ranges=moved.ranges,
+        landmark_bearings=moved.landmark_bearings, landmark_ranges=moved.landmark_ranges,
+    )  # fmt: skip
+    res = localize_team(model, kidnapped, "smoother")
+    assert any(r == 2 and k >= jump for r, k in res.losses)
+    later = [p for p in res.placements if p.robot == 2 and p.tick >= jump]
+    assert later, "robot 2 was not placed again"
+    pos, _ = _errors(res, X2)
+    assert np.nanmax(pos[-20:, 2]) < 0.05
+
+
+def test_ekf_and_smoother_agree_in_the_linear_gaussian_limit(wandering, landmarks):
+    X = wandering(3, 40, DT, seed=12)
+    model = TeamModel(kinds=("ground",) * 3, landmarks=landmarks)
+    eps = 1e-5  # noise small enough that every model is linear over its spread
+    data = synthesize(
+        model, X, np.arange(40) * DT, rng=np.random.default_rng(13), sigma_bearing=eps,
+        sigma_range=eps, odometry_sigma=(eps, eps), max_range=3.0,
+    )  # fmt: skip
+    cfg = LocalizerConfig(window=2, relinearize=0.0, iterations=3)
+    a = localize_team(model, data, "smoother", cfg)
+    b = localize_team(model, data, "ekf", cfg)
+    ok = a.localized & b.localized
+    assert ok[-1].all()
+    diff = np.linalg.norm(a.positions[..., :2] - b.positions[..., :2], axis=-1)[ok]
+    assert diff.max() < 0.05 * eps
+    ca, cb = (
+        a.covariance[ok][:, [0, 1, 3]][:, :, [0, 1, 3]],
+        b.covariance[ok][:, [0, 1, 3]][:, :, [0, 1, 3]],
+    )
+    assert np.max(np.abs(ca - cb)) < 0.05 * np.max(np.abs(cb))
+
+
+def test_streaming_update_matches_the_batch_run(wandering, landmarks):
+    X = wandering(3, 30, DT, seed=14)
+    model = TeamModel(kinds=("ground",) * 3, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(30) * DT, rng=np.random.default_rng(15), max_range=3.0)
+    res = localize_team(model, data, "ekf")
+    ekf = TeamEKF(model)
+    for k in range(30):
+        est = ekf.update(**data.at_tick(k))
+        np.testing.assert_array_equal(est.positions, res.positions[k])
+        np.testing.assert_array_equal(est.localized, res.localized[k])
+
+
+def test_placements_record_method_and_time(wandering, landmarks):
+    X = wandering(3, 40, DT, seed=16)
+    model = TeamModel(kinds=("ground",) * 3)
+    data = synthesize(model, X, np.arange(40) * DT, max_range=4.0)
+    res = localize_team(model, data, "smoother")
+    by_robot = {p.robot: p for p in res.placements}
+    assert by_robot[0].method == "gauge" and by_robot[0].tick == 0
+    assert {by_robot[r].method for r in (1, 2)} <= {
+        "mutual_bearings",
+        "range_bearing_registration",
+        "range_bearing_track",
+    }
+    for p in res.placements:
+        assert p.time == pytest.approx(data.times[p.tick])
+        assert res.localized[p.tick :, p.robot].all()
+
+
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (lambda d: d.bearings.__setitem__("tick", d.bearings["tick"][::-1].copy()), "sorted"),
+        (lambda d: d.bearings.__setitem__("target", 7), r"bearings.target.*\[0, 3\)"),
+        (lambda d: d.ranges.__setitem__("range", np.nan), "ranges.range.*finite"),
+        (lambda d: d.odometry.__setitem__("robot", -1), r"odometry.robot.*\[0, 3\)"),
+        (lambda d: d.bearings.__setitem__("sigma_azimuth", 0.0), "sigma_azimuth.*> 0"),
+    ],
+)
+def test_bad_input_is_a_clear_error(mutate, match, wandering):
+    X = wandering(3, 10, DT, seed=17)
+    model = TeamModel(kinds=("ground",) * 3)
+    data = synthesize(model, X, np.arange(10) * DT, max_range=4.0)
+    mutate(data)
+    with pytest.raises(ValueError, match=match):
+        localize_team(model, data)
+
+
+def test_update_rejects_bad_rows_and_time_going_back():
+    model = TeamModel(kinds=("ground", "ground"))
+    loc = TeamLocalizer(model)
+    loc.update(0.0)
+    with pytest.raises(ValueError, match="time"):
+        loc.update(0.0)
+    rows = empty_rows("ranges", 1)
+    rows["i"], rows["j"], rows["range"], rows["sigma"] = 0, 5, 1.0, 0.1
+    with pytest.raises(ValueError, match=r"ranges.j"):
+        loc.update(0.1, ranges=rows)
+    with pytest.raises(ValueError, match="window"):
+        LocalizerConfig(window=1)
+    with pytest.raises(ValueError, match="method"):
+        localize_team(model, TeamData(times=np.array([0.0]), n_robots=2), "magic")
