@@ -1,7 +1,8 @@
 """The ``teamloc`` command line.
 
-    teamloc demo [--out DIR]                 a mixed team in a pillars arena, 30 s
+    teamloc demo [--out DIR]                 simulate a mixed team for 30 s and localize it
     teamloc simulate SCENARIO --out DIR      run a scenario file (recording + .rrd)
+    teamloc localize PATH --out DIR          localize a team: a simulated run or MRCLAM data
     teamloc info PATH                        summary of a recording or an MRCLAM dataset
     teamloc log-rrd PATH [--out FILE]        (re)create the rerun log of a recording/dataset
     teamloc experiment list|run|report ...   paper reproductions and sweeps
@@ -19,6 +20,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from teamloc.experiments.cli import add_subcommand as add_experiment_commands
 from teamloc.sim.recording import FILENAME, Recording
@@ -46,7 +49,8 @@ DEMO_SCENARIO: dict[str, Any] = {
             "altitude": 1.0,
             "motion": "waypoints",
             "waypoints": [
-                [[-1.2, -1.2], [1.2, -1.2], [1.2, 1.2], [-1.2, 1.2]],
+                # a loop that keeps 0.45 m clear of the layout's pillars
+                [[-0.9, -0.6], [0.2, -0.7], [0.8, 0.6], [-0.7, 0.7]],
                 [[1.0, 0.0, 1.4], [-1.0, 0.0, 0.8]],
             ],
         },
@@ -146,7 +150,124 @@ def _load_any(path: Path) -> Recording:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    return _simulate(DEMO_SCENARIO, Path(args.out), rrd=not args.no_rrd)
+    out = Path(args.out)
+    code = _simulate(DEMO_SCENARIO, out, rrd=False)
+    if code:
+        return code
+    print()
+    return _localize(
+        Recording.load(out), out, method="smoother", without=None, rrd=not args.no_rrd, quiet=False
+    )
+
+
+def cmd_localize(args: argparse.Namespace) -> int:
+    rec = _load_any(Path(args.path))
+    return _localize(
+        rec,
+        Path(args.out),
+        method=args.method,
+        without=args.without,
+        rrd=not args.no_rrd,
+        quiet=args.quiet,
+    )
+
+
+def _localize(
+    rec: Recording, out: Path, method: str, without: str | None, rrd: bool, quiet: bool
+) -> int:
+    """Localize a recording's team; write estimates.npz and run.rrd; print the summary."""
+    from teamloc.adapters.localization import save_estimates, team_data, truth
+    from teamloc.estimators.team_data import tie_ticks
+    from teamloc.estimators.team_localization import localize_team
+    from teamloc.estimators.team_metrics import localization_errors, to_team_frame
+
+    model, data = team_data(rec, without=without)
+    t0 = time.perf_counter()
+    res = localize_team(model, data, method)
+    wall = time.perf_counter() - t0
+    baseline = localize_team(model, data, "dead-reckoning") if method != "dead-reckoning" else res
+    true_pos, true_yaw = truth(rec)
+    if res.frame == "team":
+        true_pos, true_yaw = to_team_frame(true_pos, true_yaw)
+    tie = tie_ticks(data, model, res.frame)
+    path = save_estimates(out, res, rec.names, tie)
+    names = [str(n) for n in rec.names]
+    air = model.air
+
+    def errors(r):
+        return localization_errors(
+            r.positions,
+            r.yaw,
+            r.covariance,
+            r.localized,
+            true_pos,
+            true_yaw,
+            air=air,
+            tie=tie,
+            names=names,
+        )
+
+    ours, dr = errors(res), errors(baseline)
+    lines = [f"estimates: {path}"]
+    if rrd:
+        from teamloc.sim.rerun_estimates import log_localization
+
+        t1 = time.perf_counter()
+        est, base = _world_estimates(rec, res), _world_estimates(rec, baseline)
+        log_localization(rec, est, out / RRD_NAME, baseline=base if baseline is not res else None)
+        lines.append(f"rerun log: {out / RRD_NAME}  ({time.perf_counter() - t1:.2f} s)")
+    if not quiet:
+        duration = float(rec.times[-1] - rec.times[0]) if rec.n_ticks > 1 else 0.0
+        _print_localization(res, ours, dr, names, wall, duration, without)
+        print("\n".join(lines))
+    return 0
+
+
+def _world_estimates(rec: Recording, res):
+    """Estimates mapped into the world for display (team frame: through the reference robot's
+    true first pose, which defines that frame)."""
+    from teamloc.adapters.localization import truth
+    from teamloc.sim.rerun_estimates import Estimates
+
+    pos, yaw = res.positions.copy(), res.yaw.copy()
+    if res.frame == "team":
+        true_pos, true_yaw = truth(rec)
+        c, s = np.cos(true_yaw[0, 0]), np.sin(true_yaw[0, 0])
+        x, y = pos[..., 0].copy(), pos[..., 1].copy()
+        pos[..., 0] = true_pos[0, 0, 0] + c * x - s * y
+        pos[..., 1] = true_pos[0, 0, 1] + s * x + c * y
+        yaw = yaw + true_yaw[0, 0]
+    return Estimates(positions=pos, yaw=yaw, covariance=res.covariance, localized=res.localized)
+
+
+def _print_localization(res, ours, dr, names, wall, duration, without) -> None:
+    frame = "world frame" if res.frame == "world" else "team frame (robot 0's start = origin)"
+    setting = f", without {without}" if without else ""
+    print(f"localization: {res.method}, {frame}{setting}")
+    print(
+        f"{'robot':<12}{'RMSE m':>9}{'median':>9}{'p90':>9}{'head deg':>10}   dead reckoning RMSE m"
+    )
+    for name in names:
+        p, m, q, h = ours.per_robot[name]
+        print(
+            f"{name:<12}{p:>9.3f}{m:>9.3f}{q:>9.3f}{np.degrees(h):>10.2f}   {dr.per_robot[name][0]:.3f}"
+        )
+    print(
+        f"{'all':<12}{ours.position_rmse:>9.3f}{ours.position_median:>9.3f}{ours.position_p90:>9.3f}"
+        f"{np.degrees(ours.heading_rmse):>10.2f}   {dr.position_rmse:.3f}"
+    )
+    placed = ", ".join(f"{names[p.robot]} @{p.time:.1f}s {p.method}" for p in res.placements[:12])
+    more = f" (+{len(res.placements) - 12})" if len(res.placements) > 12 else ""
+    print(f"placed: {placed}{more}")
+    if res.losses:
+        print("lost (kidnap detector): " + ", ".join(f"{names[r]} tick {k}" for r, k in res.losses))
+    print(
+        f"coverage: {ours.coverage:.3f} of robot-ticks ({ours.coverage_after_tie:.3f} after each "
+        f"robot's first tie); NEES {ours.nees:.2f} (expected {ours.nees_expected:.2f}); "
+        f"gate: {res.accepted} accepted, {res.rejected} rejected"
+    )
+    rt = duration / wall if wall > 0 else float("inf")
+    print(f"run time: {wall:.2f} s for {duration:.1f} s of data ({rt:.1f}x real time)")
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -197,9 +318,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser(
         "demo",
-        help="simulate the demo team (8 e-pucks + 2 quadrotors, 30 s)",
-        description="Simulate 8 e-pucks and 2 quadrotors among pillars and "
-        "landmarks for 30 s; write the recording and the rerun log.",
+        help="simulate the demo team (8 e-pucks + 2 quadrotors, 30 s) and localize it",
+        description="Simulate 8 e-pucks and 2 quadrotors among pillars and landmarks for 30 s, "
+        "localize the team from its own sensors (fixed-lag smoother), print the errors beside "
+        "dead reckoning; write the recording, the estimates and the rerun log.",
     )
     d.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
     d.add_argument("--no-rrd", action="store_true", help="skip the rerun log")
@@ -215,6 +337,31 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-rrd", action="store_true", help="skip the rerun log")
     s.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     s.set_defaults(func=cmd_simulate)
+
+    loc = sub.add_parser(
+        "localize",
+        help="localize a team: a simulated run or an MRCLAM dataset",
+        description="Fuse odometry, robot-to-robot and landmark measurements into every "
+        "robot's pose at every tick; write DIR/estimates.npz and DIR/run.rrd and print the "
+        "errors against ground truth.",
+    )
+    loc.add_argument("path", help="run directory (recording.npz), or MRCLAM folder/archive")
+    loc.add_argument("--out", required=True, help="output directory")
+    loc.add_argument(
+        "--method",
+        choices=("smoother", "ekf", "dead-reckoning"),
+        default="smoother",
+        help="fixed-lag smoother (default), centralized EKF, or dead reckoning",
+    )
+    loc.add_argument(
+        "--without",
+        metavar="WHAT",
+        help="drop measurements: 'landmarks' (relative-only), 'landmarks:NAME,NAME' (those "
+        "robots' landmark sightings) or 'robots' (robot-to-robot measurements)",
+    )
+    loc.add_argument("--no-rrd", action="store_true", help="skip the rerun log")
+    loc.add_argument("--quiet", action="store_true", help="no summary")
+    loc.set_defaults(func=cmd_localize)
 
     i = sub.add_parser(
         "info",

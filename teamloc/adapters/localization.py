@@ -27,7 +27,9 @@ Examples
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -39,9 +41,12 @@ from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION, RES
 from teamloc.sim.recording import Recording
 
 __all__ = [
+    "ESTIMATES_FILE",
     "MRCLAM_NOISE",
     "SensorNoise",
+    "load_estimates",
     "parse_without",
+    "save_estimates",
     "sensor_noise",
     "team_data",
     "team_model",
@@ -404,3 +409,66 @@ def _landmark_ranges(
     )
     rows["observer_offset"] = offsets[keep]
     return rows
+
+
+# --- results ----------------------------------------------------------------------------------
+
+ESTIMATES_FILE = "estimates.npz"
+
+
+def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = None) -> Path:
+    """Write a :class:`~teamloc.estimators.team_localization.LocalizationResult` as
+    ``estimates.npz`` (no pickles), atomically (a temporary file renamed into place).
+
+    Arrays: ``times`` (T,) [s], ``positions`` (T, N, 3) [m], ``yaw`` (T, N) [rad],
+    ``covariance`` (T, N, 4, 4) over (x, y, z, yaw), ``localized`` (T, N), ``names`` (N,),
+    ``frame`` and ``method`` (strings), the placements (``placement_robot``,
+    ``placement_tick``, ``placement_method``), the kidnap losses (``loss_robot``,
+    ``loss_tick``), ``tie_tick`` (N,) when given, and for the smoother the whole-run solution
+    (``smoothed_positions``, ``smoothed_yaw``, ``smoothed_covariance``).
+    """
+    path = Path(path)
+    if path.suffix != ".npz":
+        path.mkdir(parents=True, exist_ok=True)
+        path = path / ESTIMATES_FILE
+    arrays = {
+        "times": result.times,
+        "positions": result.positions,
+        "yaw": result.yaw,
+        "covariance": result.covariance,
+        "localized": result.localized,
+        "names": np.asarray(names, dtype="<U32"),
+        "frame": np.array(result.frame),
+        "method": np.array(result.method),
+        "placement_robot": np.array([p.robot for p in result.placements], dtype=np.int64),
+        "placement_tick": np.array([p.tick for p in result.placements], dtype=np.int64),
+        "placement_method": np.array([p.method for p in result.placements], dtype="<U32"),
+        "loss_robot": np.array([r for r, _ in result.losses], dtype=np.int64),
+        "loss_tick": np.array([k for _, k in result.losses], dtype=np.int64),
+        "runtime_s": np.array(result.runtime_s),
+    }
+    if tie is not None:
+        arrays["tie_tick"] = np.asarray(tie, dtype=np.int64)
+    if result.smoothed_positions is not None:
+        arrays["smoothed_positions"] = result.smoothed_positions
+        arrays["smoothed_yaw"] = result.smoothed_yaw
+        arrays["smoothed_covariance"] = result.smoothed_covariance
+    tmp = path.with_name(path.name + ".tmp.npz")
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def load_estimates(path) -> dict[str, np.ndarray]:
+    """Read ``estimates.npz`` (a file or the directory holding it) into a dict of arrays."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / ESTIMATES_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"no estimates at {path}")
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}

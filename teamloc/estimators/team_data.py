@@ -44,6 +44,7 @@ __all__ = [
     "TeamModel",
     "empty_rows",
     "synthesize",
+    "tie_ticks",
 ]
 
 ODOMETRY_DTYPE = np.dtype(
@@ -550,3 +551,58 @@ def _synth_odometry(X, air, sigma, rng) -> np.ndarray:
     rows["delta"] = delta
     rows["covariance"] = np.einsum("ki,ij->kij", std**2, np.eye(4))
     return rows
+
+
+def tie_ticks(
+    data: TeamData, model: TeamModel, frame: str = "world", reference: int = 0
+) -> np.ndarray:
+    """Each robot's first tick at which its measurements tie it to the estimate's frame.
+
+    In the world frame a robot is tied by a sighting of a landmark; in either frame, by a
+    robot-to-robot measurement with a robot tied at or before that tick (transitively, at the
+    same tick too); in the team frame the reference robot is tied at tick 0.
+
+    Returns
+    -------
+    (N,) int ndarray
+        The tick, or -1 for robots never tied.
+
+    Examples
+    --------
+    >>> model = TeamModel(kinds=("ground",) * 3)
+    >>> rows = empty_rows("ranges", 2)
+    >>> rows["tick"], rows["i"], rows["j"] = [1, 4], [0, 1], [1, 0]
+    >>> tie_ticks(TeamData(times=np.arange(5.0), n_robots=3, ranges=rows), model, "team").tolist()
+    [0, 1, -1]
+    """
+    n = data.n_robots
+    tie = np.full(n, -1, dtype=np.int64)
+    if frame == "team":
+        tie[reference] = 0
+    first_lm = {}
+    for name in ("landmark_bearings", "landmark_ranges"):
+        rows = getattr(data, name)
+        for r in np.unique(rows["observer"]):
+            t = int(rows["tick"][rows["observer"] == r].min())
+            first_lm[int(r)] = min(first_lm.get(int(r), t), t)
+    if frame == "world":
+        for r, t in first_lm.items():
+            tie[r] = t
+    pairs = [
+        (data.bearings["tick"], data.bearings["observer"], data.bearings["target"]),
+        (data.ranges["tick"], data.ranges["i"], data.ranges["j"]),
+    ]
+    tick = np.concatenate([p[0] for p in pairs])
+    a = np.concatenate([p[1] for p in pairs])
+    b = np.concatenate([p[2] for p in pairs])
+    order = np.argsort(tick, kind="stable")
+    tick, a, b = tick[order], a[order], b[order]
+    changed = True
+    while changed:  # a few passes settle chains within a tick
+        changed = False
+        for t, i, j in zip(tick, a, b, strict=True):
+            for u, v in ((i, j), (j, i)):
+                if 0 <= tie[u] <= t and (tie[v] < 0 or tie[v] > t):
+                    tie[v] = t
+                    changed = True
+    return tie

@@ -208,16 +208,18 @@ def log_recording(
     extras: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
     rays_every: int = 1,
     extra_logging: Callable[[rr.RecordingStream, list[rr.TimeColumn]], None] | None = None,
+    layout: rrb.Blueprint | None = None,
 ) -> Path:
     """Write ``rec`` (and optional estimate tracks) to ``path``; returns the path.
 
     ``rays_every``: draw bearing and landmark rays only at every k-th tick (the graphs are
-    always drawn), to keep files of long runs small.
+    always drawn), to keep files of long runs small. ``layout``: the default blueprint (default
+    :func:`blueprint`).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     stream = rr.RecordingStream(APP_ID, recording_id=f"{APP_ID}-{rec.config.get('name', 'run')}")
-    stream.save(str(path), default_blueprint=blueprint())
+    stream.save(str(path), default_blueprint=blueprint() if layout is None else layout)
     stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     _static_world(stream, rec)
 
