@@ -136,16 +136,19 @@ def _print_summary(s: dict[str, Any]) -> None:
             print(f"{label}: mean {st['mean']:.4f} {unit}, median {st['median']:.4f}{extra}")
 
 
-def _load_any(path: Path) -> Recording:
-    """A saved recording (dir or .npz) or an MRCLAM dataset (folder or archive)."""
+def _load_any(path: Path, start: float | None = None, end: float | None = None) -> Recording:
+    """A saved recording (dir or .npz) or an MRCLAM dataset (folder or archive); ``start`` and
+    ``end`` [s] cut an MRCLAM dataset's time span."""
     from teamloc.sim.datasets import load_mrclam, looks_like_mrclam
 
     if not path.exists():
         raise CliError(f"{path}: no such file or directory")
     if (path.is_dir() and (path / FILENAME).is_file()) or path.suffix == ".npz":
+        if start is not None or end is not None:
+            raise CliError("--start/--end: only for MRCLAM datasets")
         return Recording.load(path)
     if looks_like_mrclam(path):
-        return load_mrclam(path)
+        return load_mrclam(path, start=start, end=end)
     raise CliError(f"{path}: neither a teamloc recording ({FILENAME}) nor an MRCLAM dataset")
 
 
@@ -161,7 +164,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_localize(args: argparse.Namespace) -> int:
-    rec = _load_any(Path(args.path))
+    rec = _load_any(Path(args.path), start=args.start, end=args.end)
     return _localize(
         rec,
         Path(args.out),
@@ -358,6 +361,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="drop measurements: 'landmarks' (relative-only), 'landmarks:NAME,NAME' (those "
         "robots' landmark sightings) or 'robots' (robot-to-robot measurements)",
     )
+    loc.add_argument("--start", type=float, help="MRCLAM: first second of the dataset to use")
+    loc.add_argument("--end", type=float, help="MRCLAM: the second to stop at")
     loc.add_argument("--no-rrd", action="store_true", help="skip the rerun log")
     loc.add_argument("--quiet", action="store_true", help="no summary")
     loc.set_defaults(func=cmd_localize)

@@ -4,9 +4,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from teamloc.cli import main
+from teamloc.sim.datasets import find_dataset, has_dataset
 from teamloc.sim.recording import Recording
 
 SCENARIO = """
@@ -109,3 +111,133 @@ def test_help_everywhere():
         with pytest.raises(SystemExit) as e:
             main(args)
         assert e.value.code == 0
+
+
+# --- teamloc localize ---------------------------------------------------------------------
+
+LOCALIZE_SCENARIO = """
+name = "localize-test"
+seed = 5
+duration = 6.0
+[arena]
+kind = "open"
+landmarks = [[0.0, 1.8], [0.0, -1.8], [1.8, 0.0], [-1.8, 0.0]]
+[[robots]]
+kind = "epuck"
+count = 4
+motion = "random_waypoints"
+poses = [[-0.5, -0.5, 0.0], [0.5, -0.5, 1.5], [0.5, 0.5, 3.0], [-0.5, 0.5, -1.5]]
+[sensors.bearing]
+max_range = 3.0
+[sensors.landmark_bearing]
+max_range = 5.0
+"""
+
+
+@pytest.fixture(scope="module")
+def localize_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("localize")
+    (tmp / "s.toml").write_text(LOCALIZE_SCENARIO)
+    assert (
+        main(["simulate", str(tmp / "s.toml"), "--out", str(tmp / "run"), "--quiet", "--no-rrd"])
+        == 0
+    )
+    return tmp
+
+
+def test_localize_writes_estimates_and_a_verified_log(localize_run, capsys):
+    from teamloc.adapters.localization import load_estimates
+
+    out = localize_run / "loc"
+    assert main(["localize", str(localize_run / "run"), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "localization: smoother, world frame" in text and "dead reckoning" in text
+    assert "coverage:" in text and "NEES" in text and "real time" in text
+    est = load_estimates(out)
+    rec = Recording.load(localize_run / "run")
+    T, N = rec.n_ticks, rec.n_robots
+    assert est["positions"].shape == (T, N, 3) and est["covariance"].shape == (T, N, 4, 4)
+    assert est["yaw"].shape == (T, N) and est["localized"].dtype == bool
+    np.testing.assert_array_equal(est["times"], rec.times)
+    assert str(est["frame"]) == "world" and str(est["method"]) == "smoother"
+    # Every robot localized from early on, to within a few centimetres of the truth.
+    assert est["localized"][-1].all() and est["localized"].mean() > 0.9
+    ok = est["localized"]
+    err = np.linalg.norm(est["positions"][..., :2] - rec.truth[..., :2], axis=-1)[ok]
+    assert np.median(err) < 0.02
+    rrd = out / "run.rrd"
+    assert rrd.stat().st_size > 10_000
+    if RERUN.exists():
+        res = subprocess.run(
+            [str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True
+        )
+        assert res.returncode == 0, res.stderr
+        res = subprocess.run([str(RERUN), "rrd", "print", str(rrd)], capture_output=True, text=True)
+        for entity in ("/world/estimate/", "/world/estimate/covariance", "/errors_m/estimate/",
+                       "/errors_deg/estimate/", "/world/dead_reckoning/paths"):  # fmt: skip
+            assert entity in res.stdout, entity
+
+
+@pytest.mark.parametrize(
+    "extra, frame",
+    [
+        (["--method", "ekf"], "world"),
+        (["--method", "dead-reckoning"], "world"),
+        (["--without", "landmarks"], "team"),
+        (["--without", "robots"], "world"),
+        (["--without", "landmarks:epuck1,epuck2"], "world"),
+    ],
+)
+def test_localize_options(localize_run, extra, frame):
+    from teamloc.adapters.localization import load_estimates
+
+    out = localize_run / ("opt-" + "-".join(extra).replace(":", "_").replace(",", "_"))
+    assert (
+        main(
+            [
+                "localize",
+                str(localize_run / "run"),
+                "--out",
+                str(out),
+                "--no-rrd",
+                "--quiet",
+                *extra,
+            ]
+        )
+        == 0
+    )
+    est = load_estimates(out)
+    assert str(est["frame"]) == frame
+    assert not (out / "run.rrd").exists()
+    assert est["localized"][-1].sum() >= 3
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--without", "walls"], "--without"),
+        (["--without", "landmarks:nobody"], "unknown robot 'nobody'"),
+        (["--start", "3"], "only for MRCLAM"),
+    ],
+)
+def test_localize_bad_input_is_one_line(localize_run, args, message, capsys):
+    code = main(["localize", str(localize_run / "run"), "--out", str(localize_run / "bad"), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_localize_missing_path(tmp_path, capsys):
+    assert main(["localize", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not has_dataset("MRCLAM_Dataset6"), reason="MRCLAM dataset 6 not available")
+def test_localize_an_mrclam_archive(tmp_path, capsys):
+    from teamloc.adapters.localization import load_estimates
+
+    path = find_dataset("MRCLAM_Dataset6")
+    assert main(["localize", str(path), "--out", str(tmp_path), "--end", "120", "--no-rrd"]) == 0
+    assert "Robot1" in capsys.readouterr().out
+    est = load_estimates(tmp_path)
+    assert est["positions"].shape[1] == 5 and str(est["frame"]) == "world"
+    assert est["localized"][-1].all()

@@ -78,6 +78,13 @@ class SensorNoise:
         Standard deviation of the random walk on the encoder readings per tick [counts].
     track : MotionNoise
         Increment noise of dead-reckoned tracks of ground robots without encoder counts.
+    track_lag : float
+        Delay [s] between the logged motion and the robot's actual motion (the logged
+        velocities of the MRCLAM robots lead Vicon and the cameras by about 0.2 s): the track
+        at tick time t is taken at t - lag.
+    track_scale : tuple of float
+        ``(forward, turn)`` factors on the increments of dead-reckoned tracks (odometry
+        calibration: the logged velocities over-state the motion).
     quad_track : MotionNoise
         Increment noise of quadrotor odometry.
     """
@@ -91,17 +98,21 @@ class SensorNoise:
     radius_error: float = 0.0
     count_noise: float = 0.0
     track: MotionNoise = field(default_factory=MotionNoise)
+    track_lag: float = 0.0
+    track_scale: tuple[float, float] = (1.0, 1.0)
     quad_track: MotionNoise = field(
         default_factory=lambda: MotionNoise(per_s=3.3e-5, heading_per_s=5e-6, vertical_per_s=3.3e-5)
     )
 
 
-# Measured on MRCLAM dataset 6 against its Vicon ground truth (first half of the run, robust
+# Measured on MRCLAM dataset 6 against its Vicon ground truth, first half of the run (robust
 # spreads of the residuals at the exact measurement instants): landmark bearings 0.007-0.010
 # rad, robot bearings 0.004-0.007 rad; ranges grow with distance (landmark ranges 0.036 m at
-# 1-2 m, 0.08 at 2-3 m, 0.13 at 3-4 m, 0.17 at 4-6 m; robot ranges 0.08-0.19 m); odometry
-# increments between 0.2 s ticks against Vicon's: forward 3.5 mm per tick, heading
-# 0.018-0.025 rad per tick (both including Vicon's own noise).
+# 1-2 m, 0.08 at 2-3 m, 0.13 at 3-4 m, 0.17 at 4-6 m; robot ranges 0.08-0.19 m). Odometry: the
+# logged (v, omega) lead the motion by 0.16-0.22 s (cross-correlation of omega with Vicon's
+# heading rate) and over-state it (least-squares scale of 1 s increments against Vicon's: 0.91-
+# 0.95 forward, 0.87-0.90 turning); after the lag and scale the 1 s heading increment errs by
+# 0.024-0.03 rad and the forward one by 0.01 m.
 MRCLAM_NOISE = SensorNoise(
     bearing=0.008,
     landmark_bearing=0.01,
@@ -116,6 +127,8 @@ MRCLAM_NOISE = SensorNoise(
         per_s=1e-5,
         heading_per_s=2e-4,
     ),
+    track_lag=0.2,
+    track_scale=(0.93, 0.88),
 )
 
 
@@ -281,10 +294,7 @@ def _odometry(rec: Recording, noise: SensorNoise) -> np.ndarray:
                     count_noise_std=noise.count_noise,
                 )
             else:
-                poses = np.column_stack([o["x"], o["y"], np.zeros(len(o)), o["theta"]]).astype(
-                    float
-                )
-                inc = track_increments(poses, rec.times[o["tick"]], noise.track)
+                inc = _track(rec.times[o["tick"]], o, noise)
             ticks = o["tick"][1:]
         rows = empty_rows("odometry", len(ticks))
         rows["tick"], rows["robot"] = ticks, r
@@ -294,6 +304,23 @@ def _odometry(rec: Recording, noise: SensorNoise) -> np.ndarray:
         return empty_rows("odometry")
     out = np.concatenate(parts)
     return out[np.argsort(out["tick"], kind="stable")]
+
+
+def _track(t: np.ndarray, o: np.ndarray, noise: SensorNoise):
+    """Increments of a dead-reckoned ground track (x, y, theta at times t), delayed by
+    ``noise.track_lag`` and scaled by ``noise.track_scale``."""
+    x, y, th = (o[k].astype(float) for k in ("x", "y", "theta"))
+    if noise.track_lag:
+        q = t - noise.track_lag
+        th = np.unwrap(th)
+        x, y, th = (np.interp(q, t, v) for v in (x, y, th))
+    poses = np.column_stack([x, y, np.zeros(len(t)), wrap_angle(th)])
+    inc = track_increments(poses, t, noise.track)
+    fwd, turn = noise.track_scale
+    if (fwd, turn) == (1.0, 1.0):
+        return inc
+    delta = inc.delta * np.array([fwd, fwd, 1.0, turn])
+    return type(inc)(delta=delta, covariance=noise.track.covariance(delta, np.diff(t)))
 
 
 class _Compensation:
