@@ -16,13 +16,12 @@ localizer's inputs (:mod:`teamloc.estimators.team_localization`).
 Examples
 --------
 >>> import numpy as np
->>> from teamloc.sim.recording import Recording
->>> rec = Recording(times=[0.0, 0.05], kinds=["epuck"], truth=np.zeros((2, 1, 7)),
-...                 landmarks=np.zeros((0, 3)), bearings=np.zeros(0, BEARINGS),
-...                 ranges=np.zeros(0, RANGES), landmark_bearings=np.zeros(0, LANDMARK_BEARINGS),
-...                 odometry=np.zeros(0, ODOMETRY), config={})
+>>> from teamloc.sim.recording import Recording, empty_stream
+>>> streams = {k: empty_stream(k) for k in ("bearings", "ranges", "landmark_bearings", "odometry")}
+>>> rec = Recording(times=[0.0, 0.05], kinds=["epuck", "quadrotor"], truth=np.zeros((2, 2, 7)),
+...                 landmarks=np.zeros((0, 3)), config={}, **streams)
 >>> team_model(rec).kinds
-('ground',)
+('ground', 'air')
 """
 
 from __future__ import annotations

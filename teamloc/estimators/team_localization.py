@@ -69,7 +69,7 @@ from scipy.stats import chi2
 from teamloc.estimators import team_factors as tf
 from teamloc.estimators.cold_start import ColdStart, ColdStartConfig, History, Proposal
 from teamloc.estimators.fixed_lag import Window
-from teamloc.estimators.odometry import compose
+from teamloc.estimators.odometry import between, compose
 from teamloc.estimators.team_data import STREAMS, ScalarFactors, TeamData, TeamModel, empty_rows
 from teamloc.geometry import wrap_angle
 
@@ -82,6 +82,7 @@ __all__ = [
     "TeamEKF",
     "TeamEstimate",
     "TeamLocalizer",
+    "filtering_bound",
     "localize_team",
 ]
 
@@ -730,7 +731,7 @@ class TeamLocalizer(_Localizer):
     >>> lr = empty_rows("landmark_ranges", 4)
     >>> lr["observer"], lr["landmark"], lr["sigma"] = [0, 0, 1, 1], [0, 1, 0, 1], 0.01
     >>> lr["range"] = [0.5, np.hypot(0.5, 1), 0.5, np.hypot(0.5, 1)]
-    >>> for k in range(3):
+    >>> for k in range(6):  # the cold start tries every 5 ticks
     ...     est = loc.update(0.1 * k, landmark_bearings=lb, landmark_ranges=lr)
     >>> est.localized.tolist(), np.round(est.positions[:, :2], 6).tolist()
     ([True, True], [[0.0, 0.0], [1.0, 0.0]])
@@ -901,8 +902,8 @@ class TeamEKF(_Localizer):
     >>> lb["sigma_elevation"] = np.inf
     >>> lr = empty_rows("landmark_ranges", 2)
     >>> lr["landmark"], lr["range"], lr["sigma"] = [0, 1], 1.0, 0.01
-    >>> est = [ekf.update(0.1 * k, landmark_bearings=lb, landmark_ranges=lr) for k in range(3)][-1]
-    >>> np.round(est.positions[0, :2], 6).tolist(), round(float(est.yaw[0]), 6)
+    >>> est = [ekf.update(0.1 * k, landmark_bearings=lb, landmark_ranges=lr) for k in range(6)][-1]
+    >>> (np.round(est.positions[0, :2], 6) + 0.0).tolist(), round(float(est.yaw[0]), 6) + 0.0
     ([0.0, 0.0], 0.0)
     """
 
@@ -1016,7 +1017,7 @@ def localize_team(
     >>> odo["covariance"] = np.diag([1e-4, 1e-4, 0.0, 1e-4])
     >>> data = TeamData(times=np.arange(5) * 0.1, n_robots=1, odometry=odo)
     >>> res = localize_team(model, data)
-    >>> np.round(res.positions[:, 0, 0], 6).tolist(), res.frame, res.localized.all()
+    >>> np.round(res.positions[:, 0, 0], 6).tolist(), res.frame, bool(res.localized.all())
     ([0.0, 0.1, 0.2, 0.3, 0.4], 'team', True)
     """
     if method not in _CLASSES:
@@ -1138,3 +1139,106 @@ def block_tridiagonal_marginals(D: np.ndarray, B: np.ndarray) -> np.ndarray:
         G = Sinv[k] @ B[k]
         C[k] = Sinv[k] + G @ C[k + 1] @ G.T
     return C
+
+
+def filtering_bound(
+    model: TeamModel,
+    data: TeamData,
+    poses: np.ndarray,
+    config: LocalizerConfig | None = None,
+    prior_sigma: tuple[float, float] = (10.0, 3.0),
+) -> np.ndarray:
+    """Cramer-Rao bound of the on-line estimate at every tick, for the same problem at the
+    true poses.
+
+    The localizer's factors (every measurement of ``data``, no gate, no robust loss, the same
+    standard deviations and odometry covariances), linearized at the truth, swept tick by tick
+    with the window's marginalization: ``S_k^{-1}`` of the last block is the inverse Fisher
+    information of tick k's poses given the data up to tick k, a lower bound on the covariance
+    of any unbiased estimator of them from those data. Each robot gets a weak prior at its first
+    tick (``prior_sigma`` metres and radians, negligible beside any measurement) so that robots
+    not yet tied to the frame have a finite bound; in the team frame the reference robot's first
+    pose is fixed (the gauge).
+
+    Parameters
+    ----------
+    model, data : TeamModel, TeamData
+    poses : (T, N, 4) ndarray
+        True poses ``(x, y, z, yaw)`` in the estimate's frame.
+    config : LocalizerConfig, optional
+        Its frame and reference robot are used.
+    prior_sigma : (float, float)
+        The weak first-tick prior [m], [rad].
+
+    Returns
+    -------
+    (T, N, 4, 4) ndarray
+        Bound on each robot's covariance over ``(x, y, z, yaw)``.
+
+    Examples
+    --------
+    One robot ranging a landmark 1 m away along x twice, the bound on x is sigma^2 / 2:
+
+    >>> import numpy as np
+    >>> from teamloc.estimators.team_data import TeamData, TeamModel, empty_rows
+    >>> model = TeamModel(kinds=("ground",), landmarks=[[1.0, 0.0]])
+    >>> lr = empty_rows("landmark_ranges", 2)
+    >>> lr["range"], lr["sigma"] = 1.0, 0.1
+    >>> data = TeamData(times=np.array([0.0]), n_robots=1, landmark_ranges=lr)
+    >>> crb = filtering_bound(model, data, np.zeros((1, 1, 4)))
+    >>> round(float(crb[0, 0, 0, 0]), 6)
+    0.005
+    """
+    cfg = LocalizerConfig() if config is None else config
+    team = _Team(model)
+    data.validate(model)
+    T, n = data.n_ticks, team.n
+    frame = cfg.frame if cfg.frame != "auto" else ("world" if len(model.landmarks) else "team")
+    lin = _Linearizer(team, 0, 1.0)
+    window = Window(team.size, cfg.window)
+    bounds = np.full((T, n, 4, 4), np.nan)
+    odo = {name: np.searchsorted(getattr(data, name)["tick"], np.arange(T + 1)) for name in STREAMS}
+    weak = np.diag(
+        [prior_sigma[0] ** 2, prior_sigma[0] ** 2, prior_sigma[0] ** 2, prior_sigma[1] ** 2]
+    )
+    prev = None
+    for k in range(T):
+        rows = {name: getattr(data, name)[b[k] : b[k + 1]] for name, b in odo.items()}
+        f = ScalarFactors.from_rows(
+            rows["bearings"], rows["ranges"], rows["landmark_bearings"], rows["landmark_ranges"]
+        )
+        X = poses[k].astype(float).copy()
+        X[:, 2] = np.where(team.air, X[:, 2], team.zfix)
+        blk = _Block(
+            tick=k, time=float(data.times[k]), X=X, X_lin=X, active=np.ones(n, bool), factors=f
+        )
+        if k == 0:
+            covs = np.repeat(weak[None], n, axis=0)
+            if frame == "team":
+                covs[cfg.reference] = np.diag([1e-12, 1e-12, 1e-12, 1e-12])
+            robots = np.arange(n)
+            blk.prior_robot, blk.prior_mean = robots.astype(np.int64), X.copy()
+            blk.prior_info = team.infos(covs, robots)
+        else:
+            o = rows["odometry"]
+            incs = {int(r["robot"]): (r["delta"], r["covariance"]) for r in o}
+            dt = float(data.times[k] - data.times[k - 1])
+            for r in range(n):
+                incs.setdefault(r, _fallback_increment(team, r, dt, cfg.fallback_speed))
+            robots = np.arange(n, dtype=np.int64)
+            blk.odo_robot = robots
+            blk.odo_delta = between(prev.X, X)  # at the truth: zero odometry residual
+            blk.odo_info = team.infos(np.array([incs[r][1] for r in range(n)]), robots)
+        H, g, _ = lin.own(blk, X)
+        if prev is None:
+            window.append(H, g, np.zeros_like(H))
+        else:
+            Hp, gp, Hc, gc, Bc, _ = lin.link(prev, blk, prev.X, X)
+            window.append(H, g, Bc, Hp, Hc, gp, gc)
+        if not window.factor():
+            raise np.linalg.LinAlgError("filtering_bound: the information is not positive definite")
+        bounds[k] = team.cov4_all(window.last_covariance())
+        if window.K > cfg.window:
+            window.marginalize_first()
+        prev = blk
+    return bounds
