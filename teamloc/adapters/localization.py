@@ -250,7 +250,7 @@ def team_data(
     noise = sensor_noise(rec) if noise is None else noise
     drop_landmarks, blind, drop_robots = parse_without(without, rec.names)
     model = team_model(rec, landmarks=not drop_landmarks and rec.n_landmarks > 0)
-    comp = _Compensation(rec)
+    comp = _Compensation(rec, noise)
     streams: dict[str, np.ndarray] = {"odometry": _odometry(rec, noise)}
     air = ~_is_ground(rec.kinds)
     if not drop_robots:
@@ -327,8 +327,8 @@ class _Compensation:
     odometry (MRCLAM: the dead-reckoned track interpolated in time; simulated recordings
     measure at the ticks, so every offset is zero)."""
 
-    def __init__(self, rec: Recording) -> None:
-        self.rec = rec
+    def __init__(self, rec: Recording, noise: SensorNoise) -> None:
+        self.rec, self.lag, self.scale = rec, noise.track_lag, noise.track_scale
         self.exact = "measurement_times" in rec.meta and not _simulated(rec)
         self.tracks = {}
         if self.exact:
@@ -356,13 +356,15 @@ class _Compensation:
             if r not in self.tracks:
                 continue
             t, x, y, th = self.tracks[r]
-            at = [np.interp(q, t, v) for q in (tick_t[sel], when[sel]) for v in (x, y, th)]
+            # The same delay and scale as the odometry increments (see SensorNoise).
+            q0, q1 = tick_t[sel] - self.lag, when[sel] - self.lag
+            at = [np.interp(q, t, v) for q in (q0, q1) for v in (x, y, th)]
             x0, y0, th0, x1, y1, th1 = at
             c, s = np.cos(th0), np.sin(th0)
             dx, dy = x1 - x0, y1 - y0
-            out[sel, 0] = c * dx + s * dy
-            out[sel, 1] = -s * dx + c * dy
-            out[sel, 2] = th1 - th0
+            out[sel, 0] = self.scale[0] * (c * dx + s * dy)
+            out[sel, 1] = self.scale[0] * (-s * dx + c * dy)
+            out[sel, 2] = self.scale[1] * (th1 - th0)
         return out
 
 

@@ -307,7 +307,7 @@ class ColdStart:
 
     # --- solving --------------------------------------------------------------------------
     def _solve(self, res: _Resection) -> Proposal | None:
-        seeds = self._seeds(res)
+        seeds = self._screen(res, self._seeds(res))
         if not seeds:
             return None
         solutions = []
@@ -344,6 +344,24 @@ class ColdStart:
         cov = np.zeros((4, 4))
         cov[np.ix_(dofs, dofs)] = cov_d * cfg.inflation
         return Proposal(res.robot, pose, cov, method, res.anchors)
+
+    def _screen(self, res: _Resection, seeds: list, keep: int = 6) -> list:
+        """The ``keep`` seeds of lowest robust cost (a heading grid gives many poor seeds; a
+        few Gauss-Newton steps from the best ones find every basin that matters)."""
+        if len(seeds) <= keep:
+            return seeds
+        c = self.config.inlier_sigma
+        costs = []
+        for pose, _ in seeds:
+            u = self._linearize(res, np.asarray(pose, dtype=float))[0]
+            a = np.abs(u)
+            costs.append(
+                np.sum(np.where(a <= c, a * a, 2 * c * a - c * c))
+                if np.all(np.isfinite(u))
+                else np.inf
+            )
+        order = np.argsort(costs, kind="stable")[:keep]
+        return [seeds[i] for i in order]
 
     def _dofs(self, r: int) -> np.ndarray:
         return np.array([0, 1, 2, 3]) if self.air[r] else np.array([0, 1, 3])

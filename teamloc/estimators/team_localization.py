@@ -126,7 +126,7 @@ class LocalizerConfig:
 
     window: int = 20
     iterations: int = 2
-    relinearize: float = 2e-3
+    relinearize: float = 1e-2
     robust: str = "huber"
     robust_scale: float = 2.5
     gate_probability: float = 0.999
