@@ -1,0 +1,116 @@
+"""Cold start: each seed method places a robot exactly from noise-free data, and ambiguous
+data place nobody."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teamloc.estimators.cold_start import SEED_METHODS, ColdStartConfig
+from teamloc.estimators.team_data import TeamData, TeamModel, synthesize
+from teamloc.estimators.team_localization import LocalizerConfig, localize_team
+from teamloc.estimators.team_metrics import to_team_frame
+from teamloc.geometry import wrap_angle
+
+DT = 0.1
+
+
+def _placed(res, robot):
+    return [p for p in res.placements if p.robot == robot]
+
+
+def _check_exact(res, X, robot, frame_truth=None):
+    truth = X if frame_truth is None else frame_truth
+    ok = res.localized[:, robot]
+    assert ok[-1]
+    err = np.linalg.norm(res.positions[ok, robot, :2] - truth[ok, robot, :2], axis=1)
+    yaw = np.abs(wrap_angle(res.yaw[ok, robot] - truth[ok, robot, 3]))
+    assert err.max() < 1e-6 and yaw.max() < 1e-6
+
+
+def _keep(data: TeamData, **streams) -> TeamData:
+    kw = {
+        name: getattr(data, name)
+        for name in ("odometry", "bearings", "ranges", "landmark_bearings", "landmark_ranges")
+    }
+    for name, keep in streams.items():
+        rows = kw[name]
+        kw[name] = rows[keep(rows)] if callable(keep) else rows[:0]
+    return TeamData(times=data.times, n_robots=data.n_robots, **kw)
+
+
+def test_landmark_registration(wandering, landmarks):
+    X = wandering(1, 30, DT, seed=1, arena=0.5)
+    model = TeamModel(kinds=("ground",), landmarks=landmarks)
+    res = localize_team(model, synthesize(model, X, np.arange(30) * DT), "smoother")
+    assert _placed(res, 0)[0].method == "landmark_registration"
+    _check_exact(res, X, 0)
+
+
+def test_bearings_only_resection(wandering, landmarks):
+    X = wandering(1, 30, DT, seed=2, arena=0.5)
+    model = TeamModel(kinds=("ground",), landmarks=landmarks)
+    data = _keep(synthesize(model, X, np.arange(30) * DT), landmark_ranges=None)
+    res = localize_team(model, data, "smoother")
+    assert _placed(res, 0)[0].method == "bearings"
+    _check_exact(res, X, 0)
+
+
+def test_mutual_bearings_in_the_team_frame(wandering):
+    X = wandering(2, 30, DT, seed=3)
+    model = TeamModel(kinds=("ground", "ground"))
+    res = localize_team(model, synthesize(model, X, np.arange(30) * DT), "smoother")
+    p = _placed(res, 1)[0]
+    assert p.method in ("mutual_bearings", "range_bearing_registration") and p.anchors == (0,)
+    tp, ty = to_team_frame(X[..., :3], X[..., 3])
+    _check_exact(res, X, 1, np.concatenate([tp, ty[..., None]], -1))
+
+
+def test_range_bearing_track_when_only_the_placed_robot_sees(wandering):
+    X = wandering(2, 60, DT, seed=4)
+    model = TeamModel(kinds=("ground", "ground"))
+    data = _keep(
+        synthesize(model, X, np.arange(60) * DT),
+        bearings=lambda b: b["observer"] == 0,
+        ranges=lambda r: r["i"] == 0,
+    )
+    res = localize_team(model, data, "smoother")
+    # Its own sightings of nothing: placed from the placed robot's sightings of it along its
+    # odometry track (aligned positions, or bearing lines once it has moved too little).
+    assert _placed(res, 1)[0].method in ("range_bearing_track", "bearings")
+    tp, ty = to_team_frame(X[..., :3], X[..., 3])
+    _check_exact(res, X, 1, np.concatenate([tp, ty[..., None]], -1))
+
+
+def test_ranges_and_odometry(wandering):
+    X = wandering(2, 120, DT, seed=5, speed=0.2)
+    model = TeamModel(kinds=("ground", "ground"))
+    data = _keep(synthesize(model, X, np.arange(120) * DT), bearings=None)
+    cfg = LocalizerConfig(cold_start=ColdStartConfig(min_factors=20))
+    res = localize_team(model, data, "smoother", cfg)
+    assert _placed(res, 1)[0].method == "ranges_odometry"
+    tp, ty = to_team_frame(X[..., :3], X[..., 3])
+    _check_exact(res, X, 1, np.concatenate([tp, ty[..., None]], -1))
+
+
+def test_two_landmark_bearings_are_not_enough(landmarks):
+    """A robot standing still that sees two landmarks by bearing only could be anywhere on an
+    arc: it must stay not localized."""
+    X = np.zeros((40, 1, 4))
+    X[:, 0, :2] = [0.3, -0.2]
+    model = TeamModel(kinds=("ground",), landmarks=landmarks[:2])
+    data = _keep(synthesize(model, X, np.arange(40) * DT), landmark_ranges=None)
+    res = localize_team(model, data, "smoother")
+    assert not res.localized.any()
+
+
+def test_every_method_is_named():
+    assert set(SEED_METHODS) >= {
+        "gauge",
+        "landmark_registration",
+        "bearings",
+        "mutual_bearings",
+        "ranges_odometry",
+    }
+    with pytest.raises(ValueError, match="horizon"):
+        ColdStartConfig(horizon=0)

@@ -1,0 +1,106 @@
+"""The fixed-lag window: incremental factorization and marginalization."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from teamloc.estimators.fixed_lag import Window
+
+
+def _spd(n, rng):
+    A = rng.normal(size=(n, n))
+    return A @ A.T + n * np.eye(n)
+
+
+def test_window_solution_equals_the_dense_problem_and_marginalization_is_exact():
+    """A chain of blocks with odometry-like couplings: the window's step equals the dense
+    solve; after marginalizing the oldest blocks, the remaining blocks' solution is still the
+    full problem's (marginalization of a linear-Gaussian problem is exact)."""
+    rng = np.random.default_rng(0)
+    n, K = 4, 7
+    own = [(_spd(n, rng), rng.normal(size=n)) for _ in range(K)]
+    links = []
+    for _ in range(K - 1):
+        L = rng.normal(size=(2 * n, 2 * n)) * 0.5
+        H = L @ L.T
+        links.append((H[:n, :n], H[n:, n:], H[:n, n:], rng.normal(size=n), rng.normal(size=n)))
+    Hd = np.zeros((K * n, K * n))
+    gd = np.zeros(K * n)
+    for k, (H, g) in enumerate(own):
+        Hd[k * n : (k + 1) * n, k * n : (k + 1) * n] += H
+        gd[k * n : (k + 1) * n] += g
+    for k, (Hp, Hc, C, gp, gc) in enumerate(links):
+        a, b = slice(k * n, (k + 1) * n), slice((k + 1) * n, (k + 2) * n)
+        Hd[a, a] += Hp
+        Hd[b, b] += Hc
+        Hd[a, b] += C
+        Hd[b, a] += C.T
+        gd[a] += gp
+        gd[b] += gc
+    full = np.linalg.solve(Hd, -gd).reshape(K, n)
+    w = Window(n, window=3)
+    for k in range(K):
+        H, g = own[k]
+        if k == 0:
+            w.append(H, g, np.zeros((n, n)))
+        else:
+            Hp, Hc, C, gp, gc = links[k - 1]
+            w.append(H, g, C, Hp, Hc, gp, gc)
+        if w.K > 3:
+            w.marginalize_first()
+        step = w.solve()
+        # The last block of the window is the filtering solution of the blocks so far.
+        sub = np.linalg.solve(
+            Hd[: (k + 1) * n, : (k + 1) * n] - _later_links(links, k, n), -_g_upto(own, links, k, n)
+        )
+        np.testing.assert_allclose(step[-1], sub.reshape(k + 1, n)[-1], atol=1e-10)
+        cov = np.linalg.inv(Hd[: (k + 1) * n, : (k + 1) * n] - _later_links(links, k, n))[-n:, -n:]
+        np.testing.assert_allclose(w.last_covariance(), cov, atol=1e-10)
+    np.testing.assert_allclose(step, full[-w.K :], atol=1e-10)
+
+
+def _later_links(links, k, n):
+    """The dense Hessian of blocks 0..k includes the first half of link k -> k+1; remove it."""
+    out = np.zeros(((k + 1) * n, (k + 1) * n))
+    if k < len(links):
+        Hp = links[k][0]
+        out[k * n :, k * n :] = Hp
+    return out
+
+
+def _g_upto(own, links, k, n):
+    g = np.zeros((k + 1) * n)
+    for j in range(k + 1):
+        g[j * n : (j + 1) * n] += own[j][1]
+    for j in range(k):
+        _, _, _, gp, gc = links[j]
+        g[j * n : (j + 1) * n] += gp
+        g[(j + 1) * n : (j + 2) * n] += gc
+    return g
+
+
+def test_replacing_a_block_refactors_from_there():
+    rng = np.random.default_rng(1)
+    n = 3
+    w = Window(n, window=5)
+    for k in range(4):
+        C = rng.normal(size=(n, n)) * 0.1
+        if k == 0:
+            w.append(_spd(n, rng), rng.normal(size=n), np.zeros((n, n)))
+        else:
+            w.append(
+                _spd(n, rng), rng.normal(size=n), C, np.eye(n), np.eye(n), np.zeros(n), np.zeros(n)
+            )
+    w.solve()
+    assert w.valid == 4
+    w.set_own(2, _spd(n, rng), rng.normal(size=n))
+    assert w.valid == 2
+    step = w.solve()
+    D, B = w.D[:4].copy(), w.B[:4].copy()
+    Hd = np.zeros((4 * n, 4 * n))
+    for k in range(4):
+        Hd[k * n : (k + 1) * n, k * n : (k + 1) * n] = D[k]
+        if k < 3:
+            Hd[k * n : (k + 1) * n, (k + 1) * n : (k + 2) * n] = B[k]
+            Hd[(k + 1) * n : (k + 2) * n, k * n : (k + 1) * n] = B[k].T
+    np.testing.assert_allclose(step.ravel(), np.linalg.solve(Hd, -w.g[:4].ravel()), atol=1e-10)
