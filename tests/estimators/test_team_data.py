@@ -14,6 +14,7 @@ from teamloc.estimators.team_data import (
     synthesize,
     tie_ticks,
 )
+from teamloc.geometry import wrap_angle
 
 
 def test_model_validation():
