@@ -178,10 +178,11 @@ class History:
         while self.ticks and self.ticks[0].time < time - self.horizon:
             self.ticks.popleft()
 
-    def record_estimate(self, X: np.ndarray, active: np.ndarray, covs: np.ndarray) -> None:
-        """The team estimate after the latest tick's update."""
+    def record_estimate(self, X: np.ndarray, active: np.ndarray, covs) -> None:
+        """The team estimate after the latest tick's update: poses, which robots are in it,
+        and their (N, 4, 4) covariances (an array, or a callable giving it when needed)."""
         last = self.ticks[-1]
-        last.X, last.active, last.covs = X.copy(), active.copy(), covs.copy()
+        last.X, last.active, last.covs = X.copy(), active.copy(), covs
 
     def tracks(self) -> np.ndarray:
         """(K, N, 4): each robot's odometry pose at every kept tick in its body frame now."""
@@ -244,7 +245,7 @@ class ColdStart:
         ----------
         history : History
             Recent measurements and estimates (the latest tick's estimate not yet recorded).
-        X, active, covs : (N, 4), (N,), (N, 4, 4) arrays
+        X, active, covs : (N, 4), (N,) arrays and (N, 4, 4) array or a callable giving it
             The current team estimate.
         first : bool
             Whether this is the run's first tick (the gauge is placed then).
@@ -290,6 +291,8 @@ class ColdStart:
             parts.append(f.select(sel))
             q.append(np.repeat(tracks[k, r][None], len(sel), axis=0))
             known.append(t.X[other])
+            if callable(t.covs):
+                t.covs = t.covs()
             kcov.append(np.where(is_lm[sel][:, None, None], 0.0, t.covs[other]))
             obs.append(as_obs[sel])
             anchors |= {int(o) for o, lm in zip(other, is_lm[sel], strict=True) if not lm}

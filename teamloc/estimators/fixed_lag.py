@@ -57,21 +57,28 @@ class Window:
         Largest number of blocks (the oldest is marginalized beyond it).
     """
 
+    _ARRAYS = ("own_H", "own_g", "in_H", "in_g", "out_H", "out_g", "D", "B", "g", "Sinv")
+
     def __init__(self, size: int, window: int) -> None:
         self.n, self.cap = size, window + 1
-        n, cap = size, self.cap
-        self.own_H = np.zeros((cap, n, n))
-        self.own_g = np.zeros((cap, n))
-        self.in_H = np.zeros((cap, n, n))
-        self.in_g = np.zeros((cap, n))
-        self.out_H = np.zeros((cap, n, n))
-        self.out_g = np.zeros((cap, n))
-        self.D = np.zeros((cap, n, n))
-        self.B = np.zeros((cap, n, n))
-        self.g = np.zeros((cap, n))
-        self.Sinv = np.zeros((cap, n, n))
+        n = size
+        # Storage for two windows: dropping the first block moves the live region's start
+        # instead of shifting ten arrays every tick; it is copied back once per window.
+        vectors = ("own_g", "in_g", "out_g", "g")
+        self._store = {
+            name: np.zeros((2 * self.cap, n) if name in vectors else (2 * self.cap, n, n))
+            for name in self._ARRAYS
+        }
+        self._start = 0
+        self._views()
         self.K = 0
         self.valid = 0  # blocks [0, valid) have a current factorization
+
+    def _views(self) -> None:
+        """The live region of every array (``self.D`` etc.), from the current start."""
+        s = self._start
+        for name, arr in self._store.items():
+            setattr(self, name, arr[s : s + self.cap])
 
     # --- building ---------------------------------------------------------------------------
     def append(
@@ -164,9 +171,12 @@ class Window:
         lam = 0.5 * (lam + lam.T)
         b = self.in_g[1] - Z.T @ self.g[0]
         K = self.K
-        for arr in (self.own_H, self.own_g, self.in_H, self.in_g, self.out_H, self.out_g,
-                    self.D, self.B, self.g, self.Sinv):  # fmt: skip
-            arr[: K - 1] = arr[1:K]
+        if self._start + self.cap >= 2 * self.cap:
+            for arr in self._store.values():  # back to the front, once per window
+                arr[:K] = arr[self._start : self._start + K]
+            self._start = 0
+        self._start += 1
+        self._views()
         self.K -= 1
         self.own_H[0] += lam
         self.own_g[0] += b

@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "BEARING_DTYPE",
@@ -42,6 +43,7 @@ __all__ = [
     "ScalarFactors",
     "TeamData",
     "TeamModel",
+    "check_rows",
     "empty_rows",
     "synthesize",
     "tie_ticks",
@@ -236,13 +238,6 @@ class TeamData:
                 f"TeamData.n_robots: {self.n_robots}, but the model has {model.n_robots} robots"
             )
         n, n_lm, t = self.n_robots, len(model.landmarks), self.n_ticks
-        robot_fields = {
-            "odometry": ("robot",),
-            "bearings": ("observer", "target"),
-            "ranges": ("i", "j"),
-            "landmark_bearings": ("observer",),
-            "landmark_ranges": ("observer",),
-        }
         for name in STREAMS:
             rows = getattr(self, name)
             if not len(rows):
@@ -250,27 +245,7 @@ class TeamData:
             _check_range(rows["tick"], t, f"{name}.tick")
             if np.any(np.diff(rows["tick"]) < 0):
                 raise ValueError(f"TeamData.{name}.tick: rows must be sorted by tick")
-            for f in robot_fields[name]:
-                _check_range(rows[f], n, f"{name}.{f}")
-            if "landmark" in rows.dtype.names:
-                _check_range(rows["landmark"], n_lm, f"{name}.landmark")
-            for f in rows.dtype.names:
-                if rows.dtype[f].kind == "f":
-                    vals = rows[f]
-                    finite = np.isfinite(vals) | (np.isposinf(vals) & f.startswith("sigma"))
-                    if not np.all(finite):
-                        raise ValueError(f"TeamData.{name}.{f}: values must be finite")
-                    if f.startswith("sigma") and np.any(vals <= 0):
-                        raise ValueError(f"TeamData.{name}.{f}: must be > 0")
-        for name, (a, b) in (("bearings", ("observer", "target")), ("ranges", ("i", "j"))):
-            rows = getattr(self, name)
-            if len(rows) and np.any(rows[a] == rows[b]):
-                raise ValueError(f"TeamData.{name}: a robot cannot measure itself ({a} == {b})")
-        cov = self.odometry["covariance"]
-        if len(cov):
-            diag = np.diagonal(cov, axis1=1, axis2=2)
-            if np.any(diag < 0) or not np.allclose(cov, np.swapaxes(cov, 1, 2)):
-                raise ValueError("TeamData.odometry.covariance: must be symmetric, >= 0 diagonal")
+            check_rows(name, rows, n, n_lm)
 
     def at_tick(self, tick: int) -> dict[str, np.ndarray]:
         """The rows of every stream at one tick, as keyword arguments of
@@ -296,6 +271,92 @@ class TeamData:
             else:
                 kwargs[name] = rows[:0]
         return TeamData(times=self.times, n_robots=self.n_robots, **kwargs)
+
+
+_ROBOT_FIELDS = {
+    "odometry": ("robot",),
+    "bearings": ("observer", "target"),
+    "ranges": ("i", "j"),
+    "landmark_bearings": ("observer",),
+    "landmark_ranges": ("observer",),
+}
+_FLOAT_FIELDS = {
+    name: tuple(f for f in dtype.names if dtype[f].kind == "f") for name, dtype in STREAMS.items()
+}
+
+
+def check_rows(stream: str, rows: np.ndarray, n_robots: int, n_landmarks: int) -> None:
+    """Check one stream's rows (not their ticks) against the team's size.
+
+    Raises
+    ------
+    ValueError
+        A robot or landmark index out of range, a robot measuring itself, a non-finite value
+        (an infinite ``sigma_elevation`` is allowed: not measured), a non-positive sigma, or an
+        odometry covariance that is not symmetric with a non-negative diagonal; the message
+        names the stream and the field.
+    """
+    if not len(rows):
+        return
+    for f in _ROBOT_FIELDS[stream]:
+        if _first_outside(rows[f], n_robots) >= 0:
+            _check_range(rows[f], n_robots, f"{stream}.{f}")
+    if stream.startswith("landmark") and _first_outside(rows["landmark"], n_landmarks) >= 0:
+        _check_range(rows["landmark"], n_landmarks, f"{stream}.landmark")
+    for f in _FLOAT_FIELDS[stream]:
+        vals = rows[f].reshape(len(rows), -1)
+        code = _float_problem(vals, f.startswith("sigma"), f == "sigma_elevation")
+        if code == 1:
+            raise ValueError(f"TeamData.{stream}.{f}: values must be finite")
+        if code == 2:
+            raise ValueError(f"TeamData.{stream}.{f}: must be > 0")
+    if stream in ("bearings", "ranges"):
+        a, b = _ROBOT_FIELDS[stream]
+        if np.any(rows[a] == rows[b]):
+            raise ValueError(f"TeamData.{stream}: a robot cannot measure itself ({a} == {b})")
+    if stream == "odometry" and not _covariances_ok(rows["covariance"]):
+        raise ValueError("TeamData.odometry.covariance: must be symmetric, >= 0 diagonal")
+
+
+@njit(cache=True)
+def _first_outside(values, upper):
+    for k in range(values.shape[0]):
+        if values[k] < 0 or values[k] >= upper:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def _float_problem(vals, is_sigma, inf_ok):
+    """0: fine; 1: not finite; 2: a sigma that is not positive."""
+    for k in range(vals.shape[0]):
+        for c in range(vals.shape[1]):
+            v = vals[k, c]
+            if v != v:
+                return 1
+            if is_sigma:
+                if not v > 0:
+                    return 2
+                if v == np.inf and not inf_ok:
+                    return 1
+            elif v == np.inf or v == -np.inf:
+                return 1
+    return 0
+
+
+@njit(cache=True)
+def _covariances_ok(cov):
+    for k in range(cov.shape[0]):
+        scale = 0.0
+        for i in range(4):
+            if cov[k, i, i] < 0 or cov[k, i, i] != cov[k, i, i]:
+                return False
+            scale = max(scale, cov[k, i, i])
+        for i in range(4):
+            for j in range(i + 1, 4):
+                if abs(cov[k, i, j] - cov[k, j, i]) > 1e-9 * max(scale, 1e-300):
+                    return False
+    return True
 
 
 def _check_range(values: np.ndarray, upper: int, name: str) -> None:

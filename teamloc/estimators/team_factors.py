@@ -669,3 +669,65 @@ def gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
                 s += val[i] * P[idx[i], idx[j]] * val[j]
         d2[k] = r * r / s
     return d2
+
+
+@njit(cache=True)
+def ekf_updates(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
+    """Sequential extended-Kalman updates of the team state X (N, 4) and block covariance
+    P (n, n) by scalar factors, in place: each relinearized at the current estimate, gain
+    ``K = P J^T / (J P J^T + sigma^2)``, ``P -= (P J^T)(P J^T)^T / s`` (symmetrized)."""
+    n = P.shape[0]
+    ja = np.zeros(4)
+    jb = np.zeros(4)
+    idx = np.empty(8, np.int64)
+    val = np.empty(8)
+    PJ = np.empty(n)
+    for k in range(kind.shape[0]):
+        has_b = kind[k] < LANDMARK_AZIMUTH
+        ib = b[k] if has_b else a[k]
+        h = predict(
+            kind[k],
+            X[a[k]],
+            X[ib],
+            oa[k],
+            ob[k],
+            landmarks,
+            b[k],
+            zfix,
+            eye_dz,
+            air,
+            a[k],
+            ib,
+            ja,
+            jb,
+        )
+        r = residual(kind[k], z[k], h)
+        cnt = 0
+        for p in range(4):
+            if col[a[k], p] >= 0:
+                idx[cnt] = col[a[k], p]
+                val[cnt] = ja[p]
+                cnt += 1
+            if has_b and col[ib, p] >= 0:
+                idx[cnt] = col[ib, p]
+                val[cnt] = jb[p]
+                cnt += 1
+        for i in range(n):
+            v = 0.0
+            for q in range(cnt):
+                v += P[i, idx[q]] * val[q]
+            PJ[i] = v
+        s = sigma[k] * sigma[k]
+        for q in range(cnt):
+            s += val[q] * PJ[idx[q]]
+        for r_ in range(X.shape[0]):
+            for c in range(4):
+                i = col[r_, c]
+                if i >= 0:
+                    X[r_, c] += PJ[i] / s * r
+            X[r_, 3] = _wrap(X[r_, 3])
+        for i in range(n):
+            for j in range(i, n):
+                v = P[i, j] - PJ[i] * PJ[j] / s
+                P[i, j] = v
+                P[j, i] = v

@@ -60,7 +60,6 @@ never corrected. Both share the cold start, so the three differ only in how they
 from __future__ import annotations
 
 import time as _time
-from collections import deque
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -70,7 +69,14 @@ from teamloc.estimators import team_factors as tf
 from teamloc.estimators.cold_start import ColdStart, ColdStartConfig, History, Proposal
 from teamloc.estimators.fixed_lag import Window
 from teamloc.estimators.odometry import between, compose
-from teamloc.estimators.team_data import STREAMS, ScalarFactors, TeamData, TeamModel, empty_rows
+from teamloc.estimators.team_data import (
+    STREAMS,
+    ScalarFactors,
+    TeamData,
+    TeamModel,
+    check_rows,
+    empty_rows,
+)
 from teamloc.geometry import wrap_angle
 
 __all__ = [
@@ -385,30 +391,37 @@ def _gate(team: _Team, f: ScalarFactors, X: np.ndarray, P: np.ndarray, threshold
 
 
 class _KidnapMonitor:
-    """Per robot, the outcomes of its last gated measurements."""
+    """Per robot, the fraction of its recent gated measurements that the gate rejected: an
+    exponential average over about ``length`` measurements (a measurement between two robots
+    counts for both)."""
 
     def __init__(self, n: int, length: int, fraction: float) -> None:
-        self.hist = [deque(maxlen=length) for _ in range(n)]
-        self.length, self.fraction = length, fraction
+        self.n, self.length, self.fraction = n, length, fraction
+        self.keep = 1.0 - 1.0 / length
+        self.rejected = np.zeros(n)
+        self.count = np.zeros(n, dtype=np.int64)
 
     def record(self, f: ScalarFactors, accepted: np.ndarray) -> None:
         if not len(f):
             return
         robot_b = f.kind < tf.LANDMARK_AZIMUTH
         who = np.concatenate([f.a, f.b[robot_b]])
-        ok = np.concatenate([accepted, accepted[robot_b]])
-        for r in np.unique(who):
-            self.hist[r].extend(ok[who == r].tolist())
+        bad = ~np.concatenate([accepted, accepted[robot_b]])
+        m = np.bincount(who, minlength=self.n)
+        rej = np.bincount(who, weights=bad, minlength=self.n)
+        seen = m > 0
+        decay = self.keep ** m[seen]
+        self.rejected[seen] = decay * self.rejected[seen] + (1 - decay) * rej[seen] / m[seen]
+        self.count += m
 
     def lost(self) -> list[int]:
-        out = []
-        for r, h in enumerate(self.hist):
-            if len(h) == self.length and (h.count(False) / self.length) >= self.fraction:
-                out.append(r)
-        return out
+        return np.flatnonzero(
+            (self.count >= self.length) & (self.rejected >= self.fraction)
+        ).tolist()
 
     def reset(self, r: int) -> None:
-        self.hist[r].clear()
+        self.rejected[r] = 0.0
+        self.count[r] = 0
 
 
 def _as_rows(stream: str, rows: np.ndarray | None) -> np.ndarray:
@@ -489,15 +502,13 @@ class _Localizer:
                 strict=True,
             )
         }
-        tick_rows = rows
         if self._validate:
-            tick_rows = {}
+            n_lm = len(self.team.landmarks)
             for name, r in rows.items():
-                r = r.copy()
-                r["tick"] = 0
-                tick_rows[name] = r
-            one = TeamData(times=np.array([time]), n_robots=self.team.n, **tick_rows)
-            one.validate(self.team.model)
+                if r.dtype != STREAMS[name]:
+                    raise ValueError(f"{name}: dtype must be teamloc's {name} layout")
+                check_rows(name, r, self.team.n, n_lm)
+        tick_rows = rows
         dt = time - self.time if self.tick >= 0 else 0.0
         self.tick += 1
         self.time = time
@@ -525,15 +536,16 @@ class _Localizer:
         if not first:
             self._predict(incs)
         self.history.push(self.tick, self.time, incs, factors)
-        usable = self._usable(factors)
-        accepted, d2 = _gate(self.team, factors.select(usable), self.X, self.P, self.threshold)
-        self.kidnap.record(factors.select(usable), accepted)
+        usable = factors.select(self._usable(factors))
+        accepted, d2 = _gate(self.team, usable, self.X, self.P, self.threshold)
+        self.kidnap.record(usable, accepted)
         self.accepted += int(accepted.sum())
         self.rejected += int((~accepted).sum())
-        self._fuse(factors.select(usable).select(accepted), first)
+        self._fuse(usable.select(accepted), first)
         self._place(first)
         self._drop_lost()
-        self.history.record_estimate(self.X, self.active, self._robot_covariances())
+        P = self.P.copy()
+        self.history.record_estimate(self.X, self.active, lambda: self.team.cov4_all(P))
 
     def _usable(self, f: ScalarFactors) -> np.ndarray:
         robots = f.robots()
@@ -544,7 +556,7 @@ class _Localizer:
 
     def _place(self, first: bool) -> None:
         proposals = self.cold.propose(
-            self.history, self.X, self.active, self._robot_covariances(), first
+            self.history, self.X, self.active, self._robot_covariances, first
         )
         for p in proposals:
             if self.active[p.robot]:
@@ -911,39 +923,11 @@ class TeamEKF(_Localizer):
 
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
         t = self.team
-        for k in range(len(f)):
-            one = f.select(np.array([k]))
-            has_b = one.kind[0] < tf.LANDMARK_AZIMUTH
-            ib = one.b if has_b else one.a
-            r, ja, jb = tf.measurement_jacobians(
-                one.kind,
-                one.a,
-                one.b,
-                one.z,
-                one.oa,
-                one.ob,
-                self.X[one.a],
-                self.X[ib],
-                t.landmarks,
-                t.zfix,
-                t.eye_dz,
-                t.air,
-            )
-            J = np.zeros(t.size)
-            ca = t.col[one.a[0]]
-            J[ca[ca >= 0]] += ja[0][ca >= 0]
-            if has_b:
-                cb = t.col[one.b[0]]
-                J[cb[cb >= 0]] += jb[0][cb >= 0]
-            PJ = self.P @ J
-            s = J @ PJ + one.sigma[0] ** 2
-            K = PJ / s
-            step = K * r[0]
-            ok = t.col >= 0
-            self.X[ok] += step[t.col[ok]]
-            self.X[:, 3] = wrap_angle(self.X[:, 3])
-            A = np.eye(t.size) - np.outer(K, J)
-            self.P = A @ self.P @ A.T + np.outer(K, K) * one.sigma[0] ** 2
+        if len(f):
+            tf.ekf_updates(
+                f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, self.X, self.P, t.col, t.landmarks,
+                t.zfix, t.eye_dz, t.air,
+            )  # fmt: skip
 
 
 class DeadReckoning(_Localizer):
