@@ -37,6 +37,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
+from teamloc.estimators.graphs import validate_edges, validate_node_count, validate_weights
 from teamloc.estimators.rigidity import pebble_game_components
 from teamloc.geometry import rot2
 
@@ -62,32 +63,11 @@ _SPARSE_MAX_MODES = 64
 # --------------------------------------------------------------------------------------------
 
 
-def _check_n(n: int) -> int:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer):
-        raise ValueError(f"n must be an integer number of nodes, got {n!r}")
-    if n < 2:
-        raise ValueError(f"n must be at least 2 nodes, got {n}")
-    return int(n)
-
-
-def _check_edges(n: int, edges, name: str = "edges") -> np.ndarray:
-    e = np.asarray(edges)
-    if e.size == 0:
-        raise ValueError(f"{name} is empty: at least one measured edge is needed")
-    if e.ndim != 2 or e.shape[1] != 2:
-        raise ValueError(f"{name} must have shape (m, 2), got {e.shape}")
-    if not np.issubdtype(e.dtype, np.integer):
-        if not np.all(np.isfinite(e)) or np.any(e != np.round(e)):
-            raise ValueError(f"{name} must hold integer node indices")
-    e = e.astype(np.int64)
-    if e.min() < 0 or e.max() >= n:
-        raise ValueError(
-            f"{name} holds node indices outside [0, {n}): min {e.min()}, max {e.max()}"
-        )
-    loops = np.flatnonzero(e[:, 0] == e[:, 1])
-    if loops.size:
-        raise ValueError(f"{name} has self-loops (i == j) at rows {loops[:5].tolist()}")
-    return e
+def _check_edges(n: int, edges) -> tuple[int, np.ndarray]:
+    """Bearing problems take measured rows, not graph edges: a pair may be measured several
+    times and from both ends, so duplicates (in either sense) are accepted."""
+    e = validate_edges(n, edges, allow_duplicates=True, min_nodes=2)
+    return int(n), e
 
 
 def _check_directions(directions, m: int, d: int) -> np.ndarray:
@@ -104,17 +84,6 @@ def _check_directions(directions, m: int, d: int) -> np.ndarray:
         raise ValueError(f"directions has zero-length rows at {bad[:5].tolist()}")
     # Unit vectors are the contract; normalising also accepts displacement vectors.
     return u / norm[:, None]
-
-
-def _check_weights(weights, m: int, name: str = "weights") -> np.ndarray:
-    if weights is None:
-        return np.ones(m)
-    w = np.asarray(weights, dtype=float)
-    if w.shape != (m,):
-        raise ValueError(f"{name} must have shape ({m},), got {w.shape}")
-    if not np.all(np.isfinite(w)) or np.any(w <= 0):
-        raise ValueError(f"{name} must be finite and positive")
-    return w
 
 
 # --------------------------------------------------------------------------------------------
@@ -147,12 +116,11 @@ def bearing_constraint_matrix(
     scale the rows by ``sqrt(w)``. Shape ``((d-1) m, d n)``, node-major columns.
     """
     if not _checked:
-        n = _check_n(n)
-        e = _check_edges(n, edges)
+        n, e = _check_edges(n, edges)
         u = np.asarray(directions, dtype=float)
         d = u.shape[1] if u.ndim == 2 else -1
         u = _check_directions(u, len(e), d)
-        w = _check_weights(weights, len(e))
+        w = validate_weights(weights, len(e))
     else:
         e, u, w = edges, directions, weights
     m, d = u.shape
@@ -338,10 +306,9 @@ def global_bearing_embedding(
         ``tol`` (about an angle in radians times a relative edge length). Noise-free data give
         about 1e-15; with noisy bearings set ``tol`` above the noise to count the scale mode.
     """
-    n = _check_n(n)
-    e = _check_edges(n, edges)
+    n, e = _check_edges(n, edges)
     u = _check_directions(directions, len(e), d)
-    w = _check_weights(weights, len(e))
+    w = validate_weights(weights, len(e))
     if not np.isfinite(tol) or tol < 0:
         raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
     rng_ = None
@@ -515,8 +482,7 @@ def _sorted(components: list[RigidComponent]) -> list[RigidComponent]:
 
 
 def _validate_components_input(n, edges, directions, tol):
-    n = _check_n(n)
-    e = _check_edges(n, edges)
+    n, e = _check_edges(n, edges)
     u = np.asarray(directions, dtype=float)
     if u.ndim != 2:
         raise ValueError(f"directions must have shape (m, d), got {u.shape}")
@@ -1003,7 +969,7 @@ def _check_angles(n: int, angles, weights):
     th = a[:, 3]
     if np.any(th < -1e-9) or np.any(th >= _TWO_PI + 1e-9):
         raise ValueError("angles theta must be radians in [0, 2 pi) (degrees given?)")
-    w = _check_weights(weights, len(a))
+    w = validate_weights(weights, len(a))
     return ijk, np.mod(th, _TWO_PI), w
 
 
@@ -1141,7 +1107,7 @@ def relative_bearing_embedding(
     tol : a component is ``rigid`` when its third eigenvalue (per constraint, RMS radius 1)
         exceeds ``tol``.
     """
-    n = _check_n(n)
+    n = validate_node_count(n, minimum=2)
     ijk, theta, w = _check_angles(n, angles, weights)
     if not np.isfinite(tol) or tol < 0:
         raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")

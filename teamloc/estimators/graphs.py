@@ -27,6 +27,7 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 __all__ = [
@@ -47,6 +48,8 @@ __all__ = [
     "spanning_forest",
     "triangles",
     "validate_edges",
+    "validate_node_count",
+    "validate_weights",
 ]
 
 
@@ -55,45 +58,190 @@ __all__ = [
 # --------------------------------------------------------------------------------------------
 
 
-def validate_edges(n: int, edges, *, allow_empty: bool = False) -> np.ndarray:
-    """Check a graph given as ``n`` and an edge list; return the edges as ``int64 (m, 2)``.
+def validate_node_count(n: int, *, minimum: int = 1) -> int:
+    """Check a number of nodes.
 
-    Raises ``ValueError`` naming the problem: ``n`` not a positive integer, wrong shape,
-    non-integer or out-of-range indices, self-loops, duplicate edges (``(i, j)`` twice, or both
-    ``(i, j)`` and ``(j, i)``), or an empty graph (no edges) unless ``allow_empty``.
+    Parameters
+    ----------
+    n : int
+        Number of nodes (a Python or numpy integer; ``bool`` is rejected).
+    minimum : int, optional
+        Smallest allowed value (default 1).
+
+    Returns
+    -------
+    int
+        ``n`` as a Python ``int``.
+
+    Raises
+    ------
+    ValueError
+        If ``n`` is not an integer or is below ``minimum``.
+
+    Examples
+    --------
+    >>> validate_node_count(np.int64(4))
+    4
+    >>> validate_node_count(1, minimum=2)
+    Traceback (most recent call last):
+    ...
+    ValueError: n must be an integer number of nodes >= 2, got 1
     """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer):
-        raise ValueError(f"n must be an integer number of nodes, got {n!r}")
-    n = int(n)
-    if n < 1:
-        raise ValueError(f"empty graph: n must be at least 1, got {n}")
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < minimum:
+        raise ValueError(f"n must be an integer number of nodes >= {minimum}, got {n!r}")
+    return int(n)
+
+
+def validate_edges(
+    n: int | None,
+    edges: ArrayLike,
+    *,
+    allow_empty: bool = False,
+    allow_duplicates: bool = False,
+    min_nodes: int = 1,
+    name: str = "edges",
+) -> np.ndarray:
+    """Check a graph given as a node count and an edge list; the one edge check of the package.
+
+    Parameters
+    ----------
+    n : int or None
+        Number of nodes; indices must lie in ``[0, n)``. ``None`` when the caller has no node
+        count (per-edge computations): indices must then only be non-negative.
+    edges : array_like, shape (m, 2)
+        Integer node pairs ``(i, j)``. Floats are accepted when they hold whole numbers.
+    allow_empty : bool, optional
+        Accept ``m = 0`` (returns an empty ``(0, 2)`` array). Default False.
+    allow_duplicates : bool, optional
+        Accept an undirected pair more than once (``(i, j)`` twice, or both ``(i, j)`` and
+        ``(j, i)``), for callers whose rows are measurements rather than graph edges (e.g. both
+        ends of a pair measuring it). Default False.
+    min_nodes : int, optional
+        Smallest allowed ``n`` (default 1).
+    name : str, optional
+        Argument name used in error messages (default ``"edges"``).
+
+    Returns
+    -------
+    ndarray of int64, shape (m, 2)
+        The edges, rows and orientation as given.
+
+    Raises
+    ------
+    ValueError
+        One line naming the argument and the allowed range: ``n`` not an integer ``>=
+        min_nodes``; ``edges`` empty (unless ``allow_empty``), not of shape ``(m, 2)``, not
+        whole numbers, indices outside ``[0, n)``, self-loops, or repeated pairs (unless
+        ``allow_duplicates``).
+
+    Examples
+    --------
+    >>> validate_edges(3, [[0, 1], [2, 1.0]]).tolist()
+    [[0, 1], [2, 1]]
+    >>> validate_edges(3, [[0, 1], [1, 0]], allow_duplicates=True).tolist()
+    [[0, 1], [1, 0]]
+    >>> validate_edges(3, [[0, 1], [1, 0]])
+    Traceback (most recent call last):
+    ...
+    ValueError: edges must list each undirected pair once; duplicates at rows [1]
+    >>> validate_edges(3, [[0, 3]])
+    Traceback (most recent call last):
+    ...
+    ValueError: edges must hold node indices in [0, 3), got min 0, max 3
+    """
+    if n is not None:
+        n = validate_node_count(n, minimum=min_nodes)
     e = np.asarray(edges)
     if e.size == 0:
         if allow_empty:
             return np.zeros((0, 2), dtype=np.int64)
-        raise ValueError("empty graph: edges has no rows")
+        raise ValueError(f"{name} is empty: it must hold at least one edge (m >= 1)")
     if e.ndim != 2 or e.shape[1] != 2:
-        raise ValueError(f"edges must have shape (m, 2), got {e.shape}")
+        raise ValueError(f"{name} must have shape (m, 2), got {e.shape}")
+    span = "[0, n)" if n is None else f"[0, {n})"
     if not np.issubdtype(e.dtype, np.integer):
         if not np.issubdtype(e.dtype, np.number):
-            raise ValueError(f"edges must hold integer node indices, got dtype {e.dtype}")
+            raise ValueError(f"{name} must hold integer node indices in {span}, got {e.dtype}")
         if not np.all(np.isfinite(e)) or np.any(e != np.round(e)):
-            raise ValueError("edges must hold integer node indices (found NaN, inf or fractions)")
+            raise ValueError(
+                f"{name} must hold integer node indices in {span}, found NaN, inf or fractions"
+            )
     e = e.astype(np.int64)
-    if e.min() < 0 or e.max() >= n:
-        raise ValueError(f"edges has node indices outside [0, {n}): min {e.min()}, max {e.max()}")
+    upper = int(e.max()) + 1 if n is None else n
+    if e.min() < 0 or e.max() >= upper:
+        raise ValueError(
+            f"{name} must hold node indices in {span}, got min {e.min()}, max {e.max()}"
+        )
     loops = np.flatnonzero(e[:, 0] == e[:, 1])
     if loops.size:
-        raise ValueError(f"edges has self-loops (i == j) at rows {loops[:5].tolist()}")
-    key = np.sort(e, axis=1) @ np.array([n, 1], dtype=np.int64)
-    order = np.argsort(key, kind="stable")
-    dup = order[1:][key[order[1:]] == key[order[:-1]]]
-    if dup.size:
         raise ValueError(
-            f"edges has duplicate undirected edges at rows {np.sort(dup)[:5].tolist()} "
-            "((i, j) repeated or given as both (i, j) and (j, i))"
+            f"{name} must join two distinct nodes; rows {loops[:5].tolist()} are self-loops"
         )
+    if not allow_duplicates:
+        key = np.sort(e, axis=1) @ np.array([upper, 1], dtype=np.int64)
+        order = np.argsort(key, kind="stable")
+        dup = order[1:][key[order[1:]] == key[order[:-1]]]
+        if dup.size:
+            raise ValueError(
+                f"{name} must list each undirected pair once; duplicates at rows "
+                f"{np.sort(dup)[:5].tolist()}"
+            )
     return e
+
+
+def validate_weights(
+    weights: ArrayLike | None, m: int, *, name: str = "weights", scalar: bool = False
+) -> np.ndarray:
+    """Check positive per-measurement weights (or standard deviations); the one weight check.
+
+    Parameters
+    ----------
+    weights : array_like, shape (m,), or None
+        Positive finite values, one per edge (or measurement row). ``None`` means unweighted.
+    m : int
+        Number of edges (or rows) the weights belong to.
+    name : str, optional
+        Argument name used in error messages (default ``"weights"``).
+    scalar : bool, optional
+        Also accept a scalar, broadcast to all ``m`` entries (e.g. one common ``sigma``).
+
+    Returns
+    -------
+    ndarray of float, shape (m,)
+        The weights as floats; ``np.ones(m)`` for ``None``.
+
+    Raises
+    ------
+    ValueError
+        If the shape is not ``(m,)`` (or scalar, when allowed) or an entry is not finite and
+        positive.
+
+    Examples
+    --------
+    >>> validate_weights(None, 3).tolist()
+    [1.0, 1.0, 1.0]
+    >>> validate_weights(0.5, 2, name="sigma", scalar=True).tolist()
+    [0.5, 0.5]
+    >>> validate_weights([1.0, 0.0], 2)
+    Traceback (most recent call last):
+    ...
+    ValueError: weights must be positive and finite (> 0), got [0.0] at rows [1]
+    """
+    if weights is None:
+        return np.ones(m)
+    w = np.asarray(weights, dtype=float)
+    if scalar and w.ndim == 0:
+        w = np.full(m, float(w))
+    if w.shape != (m,):
+        want = f"be a scalar or have shape ({m},)" if scalar else f"have shape ({m},)"
+        raise ValueError(f"{name} must {want}, got {w.shape}")
+    bad = np.flatnonzero(~(np.isfinite(w) & (w > 0)))
+    if bad.size:
+        raise ValueError(
+            f"{name} must be positive and finite (> 0), got {w[bad[:5]].tolist()} at rows "
+            f"{bad[:5].tolist()}"
+        )
+    return w
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,7 @@ import numpy as np
 import scipy.optimize
 from numba import njit
 
+from teamloc.estimators.graphs import validate_edges
 from teamloc.geometry import rot2, wrap_angle
 
 __all__ = [
@@ -1030,24 +1031,19 @@ def _parse_formation(
     val = A[:, 3]
     if np.any((np.abs(val) <= 0) | (np.abs(val) >= math.pi)):
         raise ValueError("signed subtended angles must satisfy 0 < |angle| < pi")
-    E = np.asarray(edges)
+    # Rows are range measurements, not graph edges: a pair ranged from both ends (or twice)
+    # is two rows, and both enter the cost.
+    E = validate_edges(n_agents, edges, allow_empty=True, allow_duplicates=True)
     D = _finite("distances", distances)
-    if E.ndim != 2 or E.shape[1] != 2:
-        raise ValueError(f"edges must have shape (e, 2), got {E.shape}")
-    if D.shape != (E.shape[0],):
+    if D.shape != (len(E),):
         raise ValueError(
-            f"distances must have one entry per edge: {E.shape[0]} edges, {D.shape} distances"
+            f"distances must have one entry per edge: {len(E)} edges, {D.shape} distances"
         )
-    if E.size and (np.any(E != np.round(E)) or np.any(E < 0)):
-        raise ValueError("edges must hold non-negative integer agent indices")
-    E = E.astype(int).reshape(-1, 2)
-    if np.any(E[:, 0] == E[:, 1]):
-        raise ValueError("edges has self-loops")
     if np.any(D <= 0):
         raise ValueError("distances must be positive")
     n = int(max(agent.max(), E.max(initial=-1)) + 1) if n_agents is None else int(n_agents)
-    if agent.max() >= n or E.max(initial=-1) >= n:
-        raise ValueError(f"an index exceeds n_agents = {n}")
+    if agent.max() >= n:
+        raise ValueError(f"angles must hold agent indices in [0, {n}), got {agent.max()}")
     centre = np.empty((len(val), 2))
     radius = np.empty(len(val))
     for k in range(len(val)):

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from teamloc.estimators.graphs import validate_weights
+
 __all__ = [
     "Alignment",
     "ComponentError",
@@ -95,9 +97,7 @@ def align(
     if weights is None:
         w = np.full(n, 1.0 / n)
     else:
-        w = np.asarray(weights, dtype=float)
-        if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-            raise ValueError(f"weights must be ({n},) finite and positive")
+        w = validate_weights(weights, n)
         w = w / w.sum()
     mx, my = w @ X, w @ Y
     Xc, Yc = X - mx, Y - my

@@ -49,6 +49,7 @@ from teamloc.estimators.graphs import (
     spanning_forest,
     triangles,
     validate_edges,
+    validate_weights,
 )
 from teamloc.geometry import wrap_angle
 
@@ -95,15 +96,6 @@ def _check_vector(x, m: int, name: str) -> np.ndarray:
     return a
 
 
-def _check_weights(weights, m: int, name: str = "weights") -> np.ndarray:
-    if weights is None:
-        return np.ones(m)
-    w = _check_vector(weights, m, name)
-    if np.any(w <= 0):
-        raise ValueError(f"{name} must be positive")
-    return w
-
-
 def _check_units(u, m: int, name: str) -> np.ndarray:
     a = np.asarray(u, dtype=float)
     if a.shape != (m, 3):
@@ -114,17 +106,6 @@ def _check_units(u, m: int, name: str) -> np.ndarray:
     if np.any(norm < 1e-12):
         raise ValueError(f"{name} has zero-length rows at {np.flatnonzero(norm < 1e-12)[:5]}")
     return a / norm[:, None]
-
-
-def _edges_only(edges) -> np.ndarray:
-    e = np.asarray(edges)
-    if e.size == 0:
-        raise ValueError("empty graph: edges has no rows")
-    if e.ndim != 2 or e.shape[1] != 2:
-        raise ValueError(f"edges must have shape (m, 2), got {e.shape}")
-    if not np.issubdtype(e.dtype, np.number) or not np.all(np.isfinite(e)):
-        raise ValueError("edges must hold integer node indices (found NaN, inf or non-numbers)")
-    return validate_edges(int(np.max(e)) + 1, e)
 
 
 # --------------------------------------------------------------------------------------------
@@ -142,7 +123,7 @@ def relative_rotations(edges, az_ij, az_ji) -> np.ndarray:
     end, ``y`` has standard deviation ``sqrt(2) s`` (eq. 4.1). Returns ``(m,)`` in
     ``[-pi, pi)``.
     """
-    e = _edges_only(edges)
+    e = validate_edges(None, edges)
     a = _check_vector(az_ij, len(e), "az_ij")
     b = _check_vector(az_ji, len(e), "az_ji")
     return wrap_angle(a - b + np.pi)
@@ -663,7 +644,7 @@ def synchronize(
     e = validate_edges(n, edges)
     m = len(e)
     yy = _check_vector(y, m, "y")
-    w = _check_weights(weights, m)
+    w = validate_weights(weights, m)
     if not np.isfinite(tol) or tol < 0:
         raise ValueError(f"tol must be finite and non-negative, got {tol!r}")
     comps = connected_components(n, e)
@@ -750,11 +731,9 @@ def orientation_crlb(n: int, edges, sigma) -> np.ndarray:
     """
     e = validate_edges(n, edges)
     m = len(e)
-    s = np.asarray(sigma, dtype=float)
-    s = np.full(m, float(s)) if s.ndim == 0 else s
-    s = _check_vector(s, m, "sigma")
-    if np.any(s <= 0):
-        raise ValueError("sigma must be positive")
+    if sigma is None:
+        raise ValueError("sigma must be given: a positive scalar or one per edge")
+    s = validate_weights(sigma, m, name="sigma", scalar=True)
     comps = connected_components(n, e)
     out = np.full(n, np.inf)
     out[0] = 0.0

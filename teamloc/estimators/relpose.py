@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from teamloc.estimators.graphs import validate_weights
 from teamloc.estimators.landmarks import triangle_on_circles
 from teamloc.geometry import wrap_angle
 
@@ -113,16 +114,8 @@ def _check(a, b, d, min_n: int = 3):
 
 
 def _check_sigma(sigma, n: int) -> np.ndarray | None:
-    if sigma is None:
-        return None
-    s = np.asarray(sigma, dtype=float)
-    if s.ndim == 0:
-        s = np.full(n, float(s))
-    if s.shape != (n,):
-        raise ValueError(f"sigma must be a scalar or have shape ({n},), got {s.shape}")
-    if not np.all(np.isfinite(s)) or np.any(s <= 0):
-        raise ValueError("sigma must be positive and finite")
-    return s
+    """Range standard deviations: None selects the paper's cost (25)."""
+    return None if sigma is None else validate_weights(sigma, n, name="sigma", scalar=True)
 
 
 def relpose_cost(a, b, d, p, phi, sigma=None) -> float:

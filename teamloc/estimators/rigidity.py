@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from teamloc.estimators.graphs import validate_edges
+
 __all__ = ["PebbleComponents", "bar_rigid_components", "pebble_game_components"]
 
 
@@ -132,6 +134,8 @@ def pebble_game_components(
     """
     if not (k <= l < 2 * k) or multiplicity < 1:
         raise ValueError(f"need k <= l < 2k and multiplicity >= 1, got k={k}, l={l}")
+    # A multigraph: repeated pairs are further copies of the edge.
+    edges = validate_edges(n, edges, allow_empty=True, allow_duplicates=True)
     m = len(edges)
     game = _PebbleGame(n, k, l)
     el = edges.tolist()
@@ -199,7 +203,10 @@ def bar_rigid_components(
     validation on up to a few hundred nodes. Returns the node sets of the edges' bodies, one per
     edge, ``(m,)`` list of sorted arrays.
     """
+    edges = validate_edges(n, edges, allow_empty=True, allow_duplicates=True)
     p = np.asarray(positions, dtype=float)
+    if p.shape != (n, 2) or not np.all(np.isfinite(p)):
+        raise ValueError(f"positions must be a finite ({n}, 2) array, got shape {p.shape}")
     m = len(edges)
     dvec = p[edges[:, 1]] - p[edges[:, 0]]
     R = np.zeros((m, 2 * n))

@@ -160,10 +160,10 @@ def test_constraint_matrix_is_eq3_and_brands_matrix():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(n=1), "n must be at least 2"),
+        (dict(n=1), "n must be an integer number of nodes >= 2"),
         (dict(n=2.5), "n must be an integer"),
         (dict(edges=[[0, 1, 2]]), r"edges must have shape \(m, 2\)"),
-        (dict(edges=[[0, 7], [1, 2]]), "outside"),
+        (dict(edges=[[0, 7], [1, 2]]), r"edges must hold node indices in \[0, 3\)"),
         (dict(edges=[[0, 0], [1, 2]]), "self-loops"),
         (dict(edges=np.zeros((0, 2), int)), "empty"),
         (dict(directions=[[1, 0]]), r"directions must have shape"),
@@ -173,7 +173,7 @@ def test_constraint_matrix_is_eq3_and_brands_matrix():
         (dict(ranges=[1.0]), "ranges must have shape"),
         (dict(ranges=[np.nan, np.nan]), "no finite entry"),
         (dict(ranges=[-1.0, np.nan]), "positive"),
-        (dict(weights=[1.0, 0.0]), "weights must be finite and positive"),
+        (dict(weights=[1.0, 0.0]), "weights must be positive and finite"),
         (dict(tol=-1.0), "tol"),
     ],
 )
@@ -330,7 +330,7 @@ def test_noise_keeps_overconstrained_components_whole():
 def test_components_bad_input_names_the_problem(fn):
     with pytest.raises(ValueError, match="directions must have shape"):
         fn(3, [[0, 1], [1, 2]], [1.0, 0.0])
-    with pytest.raises(ValueError, match="outside"):
+    with pytest.raises(ValueError, match=r"in \[0, 3\)"):
         fn(3, [[0, 1], [1, 3]], [[1, 0], [0, 1]])
     with pytest.raises(ValueError, match="tol"):
         fn(3, [[0, 1], [1, 2]], [[1, 0], [0, 1]], tol=np.nan)

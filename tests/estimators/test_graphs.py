@@ -77,9 +77,9 @@ def _brute_mcb_weight(n: int, edges: np.ndarray) -> int:
 
 
 def test_validate_edges_rejects_bad_graphs():
-    with pytest.raises(ValueError, match="empty graph"):
+    with pytest.raises(ValueError, match="edges is empty"):
         g.validate_edges(3, np.zeros((0, 2), dtype=int))
-    with pytest.raises(ValueError, match="empty graph"):
+    with pytest.raises(ValueError, match="n must be an integer number of nodes >= 1"):
         g.validate_edges(0, [[0, 1]])
     with pytest.raises(ValueError, match="self-loops"):
         g.validate_edges(3, [[0, 1], [2, 2]])
@@ -87,7 +87,7 @@ def test_validate_edges_rejects_bad_graphs():
         g.validate_edges(3, [[0, 1], [1, 2], [1, 0]])
     with pytest.raises(ValueError, match="duplicate"):
         g.validate_edges(3, [[0, 1], [0, 1]])
-    with pytest.raises(ValueError, match="outside"):
+    with pytest.raises(ValueError, match=r"in \[0, 3\), got min 0, max 3"):
         g.validate_edges(3, [[0, 3]])
     with pytest.raises(ValueError, match="shape"):
         g.validate_edges(3, [0, 1, 2])
@@ -100,6 +100,114 @@ def test_validate_edges_rejects_bad_graphs():
     e = g.validate_edges(4, np.array([[0, 1.0], [3, 2]]))
     assert e.dtype == np.int64 and e.tolist() == [[0, 1], [3, 2]]
     assert g.validate_edges(4, [], allow_empty=True).shape == (0, 2)
+
+
+def test_validate_edges_duplicates_agree_with_a_set_of_pairs():
+    """The duplicate test equals an independent count of unordered pairs, on random lists."""
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n = int(rng.integers(2, 7))
+        e = rng.integers(0, n, (int(rng.integers(1, 9)), 2))
+        e = e[e[:, 0] != e[:, 1]]
+        if not len(e):
+            continue
+        unique = len({frozenset(map(int, r)) for r in e}) == len(e)
+        if unique:
+            assert g.validate_edges(n, e).tolist() == e.tolist()
+        else:
+            with pytest.raises(ValueError, match="duplicate"):
+                g.validate_edges(n, e)
+        # Accepted either way when duplicates are allowed, rows and orientation untouched.
+        assert g.validate_edges(n, e, allow_duplicates=True).tolist() == e.tolist()
+
+
+def test_validate_edges_options():
+    # n=None: no node count, indices only need to be non-negative whole numbers.
+    assert g.validate_edges(None, [[7, 2]]).tolist() == [[7, 2]]
+    with pytest.raises(ValueError, match=r"in \[0, n\), got min -1"):
+        g.validate_edges(None, [[-1, 2]])
+    with pytest.raises(ValueError, match="duplicate"):
+        g.validate_edges(None, [[7, 2], [2, 7]])
+    # min_nodes and the argument name in the message.
+    with pytest.raises(ValueError, match="n must be an integer number of nodes >= 2, got 1"):
+        g.validate_edges(1, [[0, 0]], min_nodes=2)
+    with pytest.raises(ValueError, match=r"pairs must have shape \(m, 2\)"):
+        g.validate_edges(3, [[0, 1, 2]], name="pairs")
+    with pytest.raises(ValueError, match="edges must hold integer node indices in"):
+        g.validate_edges(3, [["a", "b"]])
+    with pytest.raises(ValueError, match="n must be an integer"):
+        g.validate_edges(True, [[0, 1]])
+    assert g.validate_node_count(np.int32(5)) == 5
+    assert type(g.validate_node_count(np.int32(5))) is int
+
+
+def test_validate_weights():
+    assert g.validate_weights(None, 2).tolist() == [1.0, 1.0]
+    w = g.validate_weights([1, 2, 3], 3)
+    assert w.dtype == float and w.tolist() == [1.0, 2.0, 3.0]
+    assert g.validate_weights(2.0, 3, scalar=True).tolist() == [2.0, 2.0, 2.0]
+    with pytest.raises(ValueError, match=r"weights must have shape \(3,\), got \(\)"):
+        g.validate_weights(2.0, 3)
+    with pytest.raises(ValueError, match=r"sigma must be a scalar or have shape \(3,\)"):
+        g.validate_weights([1.0, 2.0], 3, name="sigma", scalar=True)
+    for bad in (0.0, -1.0, np.nan, np.inf):
+        with pytest.raises(ValueError, match=r"weights must be positive and finite .* rows \[1\]"):
+            g.validate_weights([1.0, bad, 1.0], 3)
+
+
+def _estimator_calls(edges):
+    """Every estimator entry point that takes a node count and an edge list."""
+    from teamloc.estimators import bearing, orientation, rigidity
+
+    m = len(edges)
+    u2 = np.tile([[1.0, 0.0]], (m, 1))
+    u3 = np.tile([[1.0, 0.0, 0.0]], (m, 1))
+    z = np.zeros(m)
+    return {
+        "graphs.validate_edges": lambda: g.validate_edges(3, edges),
+        "bearing.global_bearing_embedding": lambda: bearing.global_bearing_embedding(3, edges, u2),
+        "bearing.rigid_components": lambda: bearing.rigid_components(3, edges, u2),
+        "bearing.rigid_components_reference": lambda: bearing.rigid_components_reference(
+            3, edges, u2
+        ),
+        "bearing.bearing_constraint_matrix": lambda: bearing.bearing_constraint_matrix(
+            3, edges, u2
+        ),
+        "orientation.synchronize": lambda: orientation.synchronize(3, edges, z),
+        "orientation.cycle_distributed": lambda: orientation.cycle_distributed(3, edges, z),
+        "orientation.absolute_orientations": lambda: orientation.absolute_orientations(3, edges, z),
+        "orientation.orientation_crlb": lambda: orientation.orientation_crlb(3, edges, 1.0),
+        "orientation.synchronize_3d": lambda: orientation.synchronize_3d(3, edges, u3, -u3),
+        "orientation.localizability_3d": lambda: orientation.localizability_3d(3, edges),
+        "rigidity.pebble_game_components": lambda: rigidity.pebble_game_components(3, edges, 2, 3),
+    }
+
+
+@pytest.mark.parametrize("name", list(_estimator_calls(np.array([[0, 1]]))))
+def test_every_estimator_uses_the_one_edge_check(name):
+    """Out-of-range and self-loop edges give the validator's message from every entry point."""
+    with pytest.raises(ValueError, match=r"^edges must hold node indices in \[0, 3\), got"):
+        _estimator_calls(np.array([[0, 1], [1, 5]]))[name]()
+    with pytest.raises(ValueError, match=r"^edges must join two distinct nodes; rows \[1\]"):
+        _estimator_calls(np.array([[0, 1], [2, 2]]))[name]()
+
+
+def test_duplicate_policy_per_estimator():
+    """Graph estimators reject a repeated pair; bearing and pebble-game inputs are measurement
+    rows (a pair seen from both ends) and accept it."""
+    from teamloc.estimators import bearing, orientation, rigidity
+
+    e = np.array([[0, 1], [1, 2], [0, 2], [1, 0]])
+    with pytest.raises(ValueError, match="duplicate"):
+        orientation.synchronize(3, e, np.zeros(4))
+    with pytest.raises(ValueError, match="duplicate"):
+        orientation.relative_rotations(e, np.zeros(4), np.zeros(4))
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, 0.8]])
+    d = p[e[:, 1]] - p[e[:, 0]]
+    res = bearing.global_bearing_embedding(3, e, d / np.linalg.norm(d, axis=1)[:, None])
+    once = bearing.global_bearing_embedding(3, e[:3], (d / np.linalg.norm(d, axis=1)[:, None])[:3])
+    np.testing.assert_allclose(res.positions, once.positions, atol=1e-12)
+    assert rigidity.pebble_game_components(3, e, 2, 3).independent.tolist() == [1, 1, 1, 0]
 
 
 def test_orient_edges_low_to_high_and_sign():

@@ -392,6 +392,16 @@ def test_extra_landmark_gives_a_unique_solution_and_noise_is_handled():
         assert r.residual > 0 and r.angle_rms > 0 and r.distance_rms > 0
 
 
+def test_localize_formation_accepts_a_pair_ranged_from_both_ends():
+    """Edges are range measurements: (0, 1) and (1, 0) are two readings of one pair."""
+    L3 = np.array([[0.0, 1.0], [0.0, -1.0], [-1.5, 0.3]])
+    P = np.array([[5.0, -3.0], [2.0, 1.0], [1.0, 4.0]])
+    ang, E, D = _formation_measurements(P, L3, [(0, 1), (0, 2), (1, 2)])
+    E2, D2 = np.vstack([E, E[:1, ::-1]]), np.r_[D, D[:1]]
+    r = lm.localize_formation(L3, ang, E2, D2)
+    assert r.status == "ok" and not r.ambiguous and np.abs(r.positions - P).max() < 1e-9
+
+
 def test_localize_formation_bad_input():
     ang = np.array([[0, 0, 1, 0.5]])
     with pytest.raises(ValueError, match="one entry per edge"):
@@ -402,6 +412,12 @@ def test_localize_formation_bad_input():
         lm.localize_formation(L_PAPER, [[0, 0, 2, 0.5]], [[0, 1]], [1.0])
     with pytest.raises(ValueError, match="cost must be"):
         lm.localize_formation(L_PAPER, ang, [[0, 1]], [1.0], cost="sos")
+    with pytest.raises(ValueError, match="edges must join two distinct nodes"):
+        lm.localize_formation(L_PAPER, ang, [[1, 1]], [1.0])
+    with pytest.raises(ValueError, match=r"edges must hold node indices in \[0, 2\)"):
+        lm.localize_formation(L_PAPER, ang, [[0, 2]], [1.0], n_agents=2)
+    with pytest.raises(ValueError, match=r"angles must hold agent indices in \[0, 1\)"):
+        lm.localize_formation(L_PAPER, [[1, 0, 1, 0.5]], [], [], n_agents=1)
     r = lm.localize_formation(L_PAPER, ang, [[0, 1]], [1.0])
     assert r.status in ("none", "underdetermined") and np.all(np.isnan(r.positions))
 

@@ -575,13 +575,13 @@ def test_bad_input_raises_value_error_naming_the_problem():
             fn(np.vstack([e, [[2, 2]]]), np.zeros(5))
         with pytest.raises(ValueError, match="duplicate"):
             fn(np.vstack([e, [[1, 0]]]), np.zeros(5))
-        with pytest.raises(ValueError, match="empty graph"):
+        with pytest.raises(ValueError, match="edges is empty"):
             fn(np.zeros((0, 2), dtype=int), np.zeros(0))
     with pytest.raises(ValueError, match="az_ji"):
         o.relative_rotations(e, y, y[:3])
     with pytest.raises(ValueError, match="NaN"):
         o.relative_rotations(e, y, np.r_[y[:3], np.nan])
-    with pytest.raises(ValueError, match="empty graph"):
+    with pytest.raises(ValueError, match="edges is empty"):
         o.relative_rotations(np.zeros((0, 2)), [], [])
     with pytest.raises(ValueError, match="duplicate"):
         o.relative_rotations([[0, 1], [1, 0]], [0, 0], [0, 0])
