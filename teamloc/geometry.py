@@ -26,6 +26,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+__all__ = [
+    "bearing_in_frame",
+    "quat_from_yaw",
+    "quat_to_matrix",
+    "rot2",
+    "unit_vectors",
+    "wrap_angle",
+    "wrap_scalar",
+    "wxyz_to_xyzw",
+    "yaw_of",
+]
+
 _TWO_PI = 2.0 * np.pi
 
 

@@ -43,11 +43,16 @@ from teamloc.geometry import rot2
 
 __all__ = [
     "GlobalBearingResult",
+    "RelativeBearingResult",
+    "RelativeComponent",
     "RigidComponent",
+    "angle_constraint_matrix",
     "bearing_constraint_matrix",
     "global_bearing_embedding",
+    "relative_bearing_embedding",
     "rigid_components",
     "rigid_components_reference",
+    "triangle_constraint_matrix",
 ]
 
 # Above this many unknowns the spectral problems switch from dense eigh to sparse shift-invert

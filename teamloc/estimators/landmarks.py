@@ -60,7 +60,7 @@ __all__ = [
     "FormationResult",
     "SubtendedCircle",
     "TrackResult",
-    "TriangleSolutions",
+    "TrianglePlacements",
     "TwoLandmarkResult",
     "jacobian_min_singular_value",
     "localize_formation",
@@ -284,7 +284,7 @@ def relative_bearings_from_azimuths(landmark_azimuths, agent_azimuths) -> np.nda
 
 
 @dataclass(frozen=True)
-class TriangleSolutions:
+class TrianglePlacements:
     """All real placements of a rigid triangle with vertex ``i`` on circle ``i``.
 
     Attributes
@@ -436,7 +436,7 @@ def triangle_on_circles(
     *,
     alpha0: float | None = None,
     root_tol: float = 1e-6,
-) -> TriangleSolutions:
+) -> TrianglePlacements:
     """Every real placement of a rigid triangle ``platform`` (3, 2), moved by a rotation and a
     translation (no reflection), with vertex ``i`` on the circle (``anchors[i]``, ``radii[i]``).
 
@@ -477,14 +477,14 @@ def _fit_pose(S: np.ndarray, T: np.ndarray) -> np.ndarray:
     return np.column_stack([q, theta])
 
 
-def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
+def _solve_triangle(c, R, S, alpha0, root_tol) -> TrianglePlacements:
     """:func:`triangle_on_circles` without input validation."""
     e1, e2 = S[1] - S[0], S[2] - S[0]
     d12, d13 = math.hypot(e1[0], e1[1]), math.hypot(e2[0], e2[1])
     scale = max(float(np.abs(S - S[0]).max()), float(R.max()), float(np.abs(c).max()), 1e-300)
     gamma = math.atan2(e1[0] * e2[1] - e1[1] * e2[0], e1[0] * e2[0] + e1[1] * e2[1])
     base = math.atan2(e1[1], e1[0])
-    empty = TriangleSolutions(
+    empty = TrianglePlacements(
         np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0), False, 0
     )
     tries = [alpha0] if alpha0 is not None else [0.0, 1.0, 2.5]
@@ -493,7 +493,7 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
         size = float(np.sum(np.abs(coef[2:]).max(1) ** 2))
         qmax = float(np.abs(q).max())
         if size == 0.0 or qmax <= 1e-13 * size:
-            return TriangleSolutions(
+            return TrianglePlacements(
                 empty.points, empty.poses, empty.multiplicity, empty.residual, True, 0
             )
         if alpha0 is not None or abs(q[6]) > 1e-9 * qmax:
@@ -512,7 +512,7 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
     near = 2.0 * np.abs(roots.imag) / (1.0 + np.abs(roots) ** 2) <= root_tol
     t = np.sort(roots.real[near])
     if t.size == 0:
-        return TriangleSolutions(
+        return TrianglePlacements(
             empty.points, empty.poses, empty.multiplicity, empty.residual, False, degree
         )
     vals = coef @ (t[None, :] ** np.arange(5)[:, None])
@@ -533,7 +533,7 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TriangleSolutions:
             T = mean.reshape(-1, 3, 2)
             poses = _fit_pose(S, T)
             res = np.max(np.abs(np.sqrt(np.sum((T - c) ** 2, -1)) - R), axis=1)
-    return TriangleSolutions(T, poses, mult, res, False, degree)
+    return TrianglePlacements(T, poses, mult, res, False, degree)
 
 
 # --------------------------------------------------------------------------------------------

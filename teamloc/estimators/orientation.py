@@ -74,7 +74,6 @@ __all__ = [
     "synchronize",
     "synchronize_3d",
     "triangle_solutions",
-    "wrap_angle",
 ]
 
 # Dense linear algebra below this many unknowns (eigvalsh/inverse on a few hundred rows is
