@@ -12,7 +12,7 @@ Two problems, both solved up to the transformations the measurements cannot see:
   triangles give positive semidefinite constraints (Theorem 5) and the embedding of each rigid
   triangulated component comes from the four smallest eigenvectors (eq. 26).
 
-Conventions (``DESIGN.md``): positions are ``(n, d)`` arrays, the stacked vector ``x`` is
+Conventions: positions are ``(n, d)`` arrays, the stacked vector ``x`` is
 node-major (``x[d*i + c]`` is coordinate ``c`` of node ``i``), angles in radians, 2-D
 rotations counter-clockwise. Results are small frozen dataclasses.
 
@@ -36,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike
 
 from teamloc.estimators.graphs import validate_edges, validate_node_count, validate_weights
 from teamloc.estimators.rigidity import pebble_game_components
@@ -109,16 +110,51 @@ def _complement_basis(u: np.ndarray) -> np.ndarray:
 
 
 def bearing_constraint_matrix(
-    n: int, edges, directions, weights=None, *, _checked: bool = False
+    n: int,
+    edges: ArrayLike,
+    directions: ArrayLike,
+    weights: ArrayLike | None = None,
+    *,
+    _checked: bool = False,
 ) -> sp.csr_matrix:
-    """The sparse constraint matrix ``A`` of eq. 2-3: ``A x = 0`` iff every edge vector
-    ``x_j - x_i`` is parallel to its measured direction.
+    """The sparse constraint matrix ``A`` of eq. 2-3.
 
-    The paper stacks the 3 rows of the cross-product matrix ``[d]_x`` per edge (rank 2) in 3-D.
-    Here each edge contributes ``d - 1`` rows, an orthonormal basis of the complement of its
-    direction: the same constraint and the same ``A^T A = sum (I - d d^T)`` (Brand's H_E,
-    Theorem 1), without the redundant row. ``weights`` (one per edge, e.g. inverse variances)
-    scale the rows by ``sqrt(w)``. Shape ``((d-1) m, d n)``, node-major columns.
+    ``A x = 0`` iff every edge vector ``x_j - x_i`` is parallel to its measured direction.
+    The paper stacks the 3 rows of the cross-product matrix ``[d]_x`` per edge (rank 2) in
+    3-D. Here each edge contributes ``d - 1`` rows, an orthonormal basis of the complement of
+    its direction: the same constraint and the same ``A^T A = sum (I - d d^T)`` (Brand's H_E,
+    Theorem 1), without the redundant row.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes, at least 2.
+    edges : array_like, shape (m, 2)
+        Measured pairs ``(i, j)``; a pair may appear more than once and in both senses.
+    directions : array_like, shape (m, d)
+        Directions from ``i`` to ``j`` (normalised here), ``d`` 2 or 3.
+    weights : array_like, shape (m,), optional
+        Positive edge weights (e.g. inverse variances); rows are scaled by ``sqrt(w)``.
+    _checked : bool, optional
+        Internal: the inputs are already validated arrays (skips the checks).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, shape ((d-1) m, d n)
+        ``A``, node-major columns (``x[d*i + c]`` is coordinate ``c`` of node ``i``).
+
+    Raises
+    ------
+    ValueError
+        If ``n``, ``edges``, ``directions`` or ``weights`` are invalid.
+
+    Examples
+    --------
+    >>> P = np.array([[0.0, 0.0], [2.0, 0.0], [0.5, 1.5]])
+    >>> e = np.array([[0, 1], [1, 2], [2, 0]])
+    >>> A = bearing_constraint_matrix(3, e, P[e[:, 1]] - P[e[:, 0]])
+    >>> A.shape, float(np.abs(A @ P.ravel()).max())
+    ((3, 6), 0.0)
     """
     if not _checked:
         n, e = _check_edges(n, edges)
@@ -277,14 +313,39 @@ def _mode_residuals(values: np.ndarray, n: int, m: int) -> np.ndarray:
     return np.sqrt(values * n / m)
 
 
+def _check_bearing_ranges(ranges, m: int) -> np.ndarray | None:
+    """Measured edge lengths, NaN where unmeasured; at least one finite and all positive."""
+    if ranges is None:
+        return None
+    r = np.asarray(ranges, dtype=float)
+    if r.shape != (m,):
+        raise ValueError(f"ranges must have shape ({m},), got {r.shape}")
+    known = np.isfinite(r)
+    if not known.any():
+        raise ValueError("ranges has no finite entry: nothing to fix the scale with")
+    if np.any(r[known] <= 0):
+        raise ValueError("ranges must be positive where given")
+    return r
+
+
+def _range_scale(x: np.ndarray, e: np.ndarray, ranges: np.ndarray) -> float:
+    """Least-squares factor fitting the embedded lengths of the ranged edges to the ranges."""
+    known = np.isfinite(ranges)
+    lengths = np.linalg.norm(x[e[known, 1]] - x[e[known, 0]], axis=1)
+    denom = float(lengths @ lengths)
+    if denom <= 0:
+        raise ValueError("the edges with ranges have zero length in the embedding")
+    return float(lengths @ ranges[known]) / denom
+
+
 def global_bearing_embedding(
     n: int,
-    edges,
-    directions,
+    edges: ArrayLike,
+    directions: ArrayLike,
     d: int = 2,
-    ranges=None,
+    ranges: ArrayLike | None = None,
     *,
-    weights=None,
+    weights: ArrayLike | None = None,
     tol: float = 1e-6,
 ) -> GlobalBearingResult:
     """Positions from bearings measured in a common frame (Kennedy et al. Sec. III).
@@ -299,33 +360,57 @@ def global_bearing_embedding(
 
     Parameters
     ----------
-    n : number of nodes.
-    edges : (m, 2) int, ``edges[k] = (i, j)``; duplicates and both senses are allowed.
-    directions : (m, d) unit vectors from node ``edges[k][0]`` to ``edges[k][1]`` in the common
-        frame (rows are normalised; zero rows are rejected).
-    d : 2 or 3.
-    ranges : optional (m,) measured lengths of the edges, NaN where unmeasured; when given, the
-        scale is the least-squares fit of the embedded lengths to the finite ranges.
-    weights : optional (m,) positive edge weights (e.g. inverse bearing variances).
-    tol : a mode is null when its RMS perpendicular misfit per edge, at RMS radius 1, is at most
+    n : int
+        Number of nodes, at least 2.
+    edges : array_like, shape (m, 2)
+        ``edges[k] = (i, j)``. Rows are measurements: a pair may appear more than once and in
+        both senses (each row is one measured direction).
+    directions : array_like, shape (m, d)
+        Unit vectors from node ``edges[k][0]`` to ``edges[k][1]`` in the common frame (rows
+        are normalised; zero rows are rejected).
+    d : {2, 3}, optional
+        Dimension.
+    ranges : array_like, shape (m,), optional
+        Measured lengths of the edges, NaN where unmeasured; when given, the scale is the
+        least-squares fit of the embedded lengths to the finite ranges.
+    weights : array_like, shape (m,), optional
+        Positive edge weights (e.g. inverse bearing variances).
+    tol : float, optional
+        A mode is null when its RMS perpendicular misfit per edge, at RMS radius 1, is at most
         ``tol`` (about an angle in radians times a relative edge length). Noise-free data give
         about 1e-15; with noisy bearings set ``tol`` above the noise to count the scale mode.
+
+    Returns
+    -------
+    GlobalBearingResult
+        The embedding, its null-space dimension, rigidity and residuals.
+
+    Raises
+    ------
+    ValueError
+        If ``n`` or ``edges`` are invalid (:func:`teamloc.estimators.graphs.validate_edges`),
+        ``directions`` is not a finite (m, d) array without zero rows, ``d`` is not 2 or 3,
+        ``ranges`` or ``weights`` are malformed, or ``tol`` is negative.
+
+    Examples
+    --------
+    A noise-free triangle with one range is recovered up to translation:
+
+    >>> P = np.array([[0.0, 0.0], [2.0, 0.0], [0.5, 1.5]])
+    >>> e = np.array([[0, 1], [1, 2], [2, 0]])
+    >>> u = P[e[:, 1]] - P[e[:, 0]]
+    >>> res = global_bearing_embedding(3, e, u, ranges=[2.0, np.nan, np.nan])
+    >>> res.rigid, res.nullspace_dim, f"{res.scale:.6f}"
+    (True, 3, '1.105542')
+    >>> (np.round(res.positions - res.positions[0], 6) + 0.0).tolist()
+    [[0.0, 0.0], [2.0, 0.0], [0.5, 1.5]]
     """
     n, e = _check_edges(n, edges)
     u = _check_directions(directions, len(e), d)
     w = validate_weights(weights, len(e))
     if not np.isfinite(tol) or tol < 0:
         raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
-    rng_ = None
-    if ranges is not None:
-        rng_ = np.asarray(ranges, dtype=float)
-        if rng_.shape != (len(e),):
-            raise ValueError(f"ranges must have shape ({len(e)},), got {rng_.shape}")
-        known = np.isfinite(rng_)
-        if not known.any():
-            raise ValueError("ranges has no finite entry: nothing to fix the scale with")
-        if np.any(rng_[known] <= 0):
-            raise ValueError("ranges must be positive where given")
+    rng_ = _check_bearing_ranges(ranges, len(e))
 
     m = len(e)
     A = bearing_constraint_matrix(n, e, u, w, _checked=True)
@@ -340,12 +425,7 @@ def global_bearing_embedding(
     x = _orient_and_normalise(modes.vectors[:, 0].reshape(n, d), e, u)
     scale = 1.0
     if rng_ is not None:
-        known = np.isfinite(rng_)
-        lengths = np.linalg.norm(x[e[known, 1]] - x[e[known, 0]], axis=1)
-        denom = float(lengths @ lengths)
-        if denom <= 0:
-            raise ValueError("the edges with ranges have zero length in the embedding")
-        scale = float(lengths @ rng_[known]) / denom
+        scale = _range_scale(x, e, rng_)
         x = x * scale
     dx = x[e[:, 1]] - x[e[:, 0]]
     perp = dx - np.einsum("kc,kc->k", dx, u)[:, None] * u
@@ -497,21 +577,48 @@ def _validate_components_input(n, edges, directions, tol):
     return n, e, u
 
 
-def rigid_components(n: int, edges, directions, tol: float = 1e-6) -> list[RigidComponent]:
+def rigid_components(
+    n: int, edges: ArrayLike, directions: ArrayLike, tol: float = 1e-6
+) -> list[RigidComponent]:
     """Maximal rigid subproblems of a global-bearing problem (Theorems 2-3), fast.
 
     The components' edge sets partition the edges (Theorem 2); each component is embedded up
     to translation and scale. Definition used: a node set ``V`` with its edges is rigid when the
     subproblem restricted to them has exactly the ``d + 1`` trivial solutions.
 
+    Parameters
+    ----------
+    n : int
+        Number of nodes, at least 2.
+    edges : array_like, shape (m, 2)
+        Measured pairs ``(i, j)``; a pair may appear more than once and in both senses (each
+        row is one measured direction and belongs to one component).
+    directions : array_like, shape (m, d)
+        Directions from ``i`` to ``j`` in the common frame, ``d`` 2 or 3.
+    tol : float, optional
+        A component flexes when its second-smallest mode's RMS misfit is at most ``tol`` (as
+        in :func:`global_bearing_embedding`).
+
+    Returns
+    -------
+    list of RigidComponent
+        Sorted by their first edge.
+
+    Raises
+    ------
+    ValueError
+        If ``n``, ``edges`` or ``directions`` are invalid or ``tol`` is negative.
+
+    Notes
+    -----
     Method: (1) the pebble game (:mod:`teamloc.estimators.rigidity`) finds the generic rigid
     components from the graph alone, in about linear time; (2) each component with three or
     more nodes is checked on the actual directions: its second-smallest mode off the
-    translations must have RMS misfit above ``tol`` (``tol`` as in
-    :func:`global_bearing_embedding`); (3) a component that flexes (non-generic geometry) is
-    split with the Theorem-3 method on that subproblem alone (:func:`rigid_components_reference`)
-    and flagged ``degenerate``. Numerically rigid subsets are generically rigid, so they always
-    lie inside one generic component and this refinement finds them all.
+    translations must have RMS misfit above ``tol``; (3) a component that flexes (non-generic
+    geometry) is split with the Theorem-3 method on that subproblem alone
+    (:func:`rigid_components_reference`) and flagged ``degenerate``. Numerically rigid subsets
+    are generically rigid, so they always lie inside one generic component and this
+    refinement finds them all.
 
     This replaces the paper's ``O(k n^3)`` null-space scan of the whole problem. It avoids the
     parallelogram trap: edges whose lengths keep constant ratios in every solution (opposite
@@ -519,6 +626,16 @@ def rigid_components(n: int, edges, directions, tol: float = 1e-6) -> list[Rigid
 
     Under noise a redundantly constrained component has no exact scale mode; it is still one
     component (its flex modes stay large), embedded by least squares.
+
+    Examples
+    --------
+    Two triangles sharing a vertex are two rigid bodies (they can rotate about it):
+
+    >>> P = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 1.0], [0.5, 2.5], [2.0, 2.2]])
+    >>> e = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [3, 4], [2, 4]])
+    >>> comps = rigid_components(5, e, P[e[:, 1]] - P[e[:, 0]])
+    >>> [(c.nodes.tolist(), c.edges.tolist()) for c in comps]
+    [([0, 1, 2], [0, 1, 2]), ([2, 3, 4], [3, 4, 5])]
     """
     n, e, u = _validate_components_input(n, edges, directions, tol)
     d = u.shape[1]
@@ -610,12 +727,37 @@ def _embed_batch(n: int, e: np.ndarray, u: np.ndarray, groups: list[np.ndarray],
 
 
 def rigid_components_reference(
-    n: int, edges, directions, tol: float = 1e-6
+    n: int, edges: ArrayLike, directions: ArrayLike, tol: float = 1e-6
 ) -> list[RigidComponent]:
-    """Maximal rigid subproblems by the paper's Theorem-3 method: the reference (test oracle)
-    for :func:`rigid_components`. Dense; ``O(m n k)`` per connected component here (the paper
-    builds a full ``n x n`` cosine matrix per node, ``O(k n^3)``).
+    """Maximal rigid subproblems by the paper's Theorem-3 method.
 
+    The reference (test oracle) for :func:`rigid_components`. Dense; ``O(m n k)`` per connected
+    component here (the paper builds a full ``n x n`` cosine matrix per node, ``O(k n^3)``).
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes, at least 2.
+    edges : array_like, shape (m, 2)
+        Measured pairs ``(i, j)``; a pair may appear more than once and in both senses.
+    directions : array_like, shape (m, d)
+        Directions from ``i`` to ``j`` in the common frame, ``d`` 2 or 3.
+    tol : float, optional
+        Null-space threshold on the RMS misfit of a mode (as in
+        :func:`global_bearing_embedding`).
+
+    Returns
+    -------
+    list of RigidComponent
+        Sorted by their first edge.
+
+    Raises
+    ------
+    ValueError
+        If ``n``, ``edges`` or ``directions`` are invalid or ``tol`` is negative.
+
+    Notes
+    -----
     For each connected component, ``N`` is an orthonormal basis of the numerical null space of
     ``A`` off the translations (modes with RMS misfit at most ``tol``; under noise at least the
     smallest mode, as the paper prescribes). Anchoring node ``i`` at the origin (eq. 13) gives
@@ -632,6 +774,14 @@ def rigid_components_reference(
     An edge ``(i, j)`` belongs to the component ``{i} U {k : B_k parallel to B_j}`` of anchor
     ``i``. A node whose block vanishes is forced onto ``i`` (contradictory, noisy constraints);
     its edges to ``i`` then form a two-node component.
+
+    Examples
+    --------
+    >>> P = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 1.0], [0.5, 2.5], [2.0, 2.2]])
+    >>> e = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [3, 4], [2, 4]])
+    >>> comps = rigid_components_reference(5, e, P[e[:, 1]] - P[e[:, 0]])
+    >>> [(c.nodes.tolist(), c.edges.tolist()) for c in comps]
+    [([0, 1, 2], [0, 1, 2]), ([2, 3, 4], [3, 4, 5])]
     """
     n, e, u = _validate_components_input(n, edges, directions, tol)
     d = u.shape[1]
@@ -695,15 +845,34 @@ _TWO_PI = 2.0 * np.pi
 _FLAT_SIN = 1e-6
 
 
-def angle_constraint_matrix(theta) -> np.ndarray:
-    """The constraint matrix ``M^i_jk`` of eq. 17-18 for node order ``(i, j, k)``: ``x^T M x =
-    0`` iff the angle at ``i`` from ``x_j - x_i`` to ``x_k - x_i`` (counter-clockwise) is
-    ``theta`` or ``theta + pi``. Shape ``(..., 6, 6)``, vectorised over ``theta``.
+def angle_constraint_matrix(theta: float | ArrayLike) -> np.ndarray:
+    """The constraint matrix ``M^i_jk`` of eq. 17-18 for node order ``(i, j, k)``.
 
-    Sign convention: the paper writes ``R_{theta + pi/2}`` (eq. 16); with counter-clockwise
-    angles that makes Theorem 5's combination negative semidefinite, so this uses
-    ``R_{theta - pi/2} = -R_{theta + pi/2}`` (the same zero set). Then
-    ``x^T M x = 2 |x_j - x_i| |x_k - x_i| sin(theta - gamma)`` with ``gamma`` the embedded angle.
+    ``x^T M x = 0`` iff the angle at ``i`` from ``x_j - x_i`` to ``x_k - x_i``
+    (counter-clockwise) is ``theta`` or ``theta + pi``. Sign convention: the paper writes
+    ``R_{theta + pi/2}`` (eq. 16); with counter-clockwise angles that makes Theorem 5's
+    combination negative semidefinite, so this uses ``R_{theta - pi/2} = -R_{theta + pi/2}``
+    (the same zero set). Then ``x^T M x = 2 |x_j - x_i| |x_k - x_i| sin(theta - gamma)`` with
+    ``gamma`` the embedded angle.
+
+    Parameters
+    ----------
+    theta : float or array_like
+        Angles (rad).
+
+    Returns
+    -------
+    ndarray, shape (..., 6, 6)
+        One matrix per angle, on the stacked ``(x_i, x_j, x_k)``.
+
+    Examples
+    --------
+    >>> M = angle_constraint_matrix(0.7)
+    >>> x = np.array([0.0, 0.0, 1.0, 0.0, 2 * np.cos(0.7), 2 * np.sin(0.7)])
+    >>> M.shape, bool(abs(x @ M @ x) < 1e-12)
+    ((6, 6), True)
+    >>> f"{x @ angle_constraint_matrix(0.2) @ x:.6f}"  # 2 |x_j| |x_k| sin(0.2 - 0.7)
+    '-1.917702'
     """
     th = np.asarray(theta, dtype=float)
     R = rot2(th - np.pi / 2)
@@ -724,19 +893,41 @@ def _permute_blocks(M: np.ndarray, order: tuple[int, int, int]) -> np.ndarray:
     return out
 
 
-def triangle_constraint_matrix(theta_i, theta_j, theta_k=None) -> np.ndarray:
-    """Theorem 5: ``M = sin(t_i) M_i + sin(t_j) M_j + sin(t_k) M_k`` for a counter-clockwise
-    triangle ``(i, j, k)`` with interior angles ``t_i`` (at ``i``, from ``j`` to ``k``), ``t_j``
-    (at ``j``, from ``k`` to ``i``), ``t_k = pi - t_i - t_j`` by default. Node order ``(i, j,
-    k)``, shape ``(..., 6, 6)``.
+def triangle_constraint_matrix(
+    theta_i: float | ArrayLike, theta_j: float | ArrayLike, theta_k: float | ArrayLike | None = None
+) -> np.ndarray:
+    """Theorem 5's triangle matrix ``M = sin(t_i) M_i + sin(t_j) M_j + sin(t_k) M_k``.
 
-    ``M`` is positive semidefinite with a 4-dimensional null space (translations, rotation,
-    scale of the one triangle with these angles) and a double eigenvalue
-    ``3 - cos 2t_i - cos 2t_j - cos(2t_i + 2t_j) = 2 (sin^2 t_i + sin^2 t_j + sin^2 t_k)``.
-    The paper's eq. 24 prints ``cos(2t_i - 2t_j)`` in the last term; the plus sign is the
-    correct one (checked numerically, and it is symmetric in the three angles as it must be).
-    The eigenvalue is non-negative for any ``t_i, t_j`` once ``t_k`` completes the sum to
-    ``pi``, which is why Sec. IV-C can complete noisy pairs of angles to exact triangles.
+    For a counter-clockwise triangle ``(i, j, k)`` with interior angles ``t_i`` (at ``i``, from
+    ``j`` to ``k``), ``t_j`` (at ``j``, from ``k`` to ``i``) and ``t_k``. ``M`` is positive
+    semidefinite with a 4-dimensional null space (translations, rotation, scale of the one
+    triangle with these angles) and a double eigenvalue ``3 - cos 2t_i - cos 2t_j -
+    cos(2t_i + 2t_j) = 2 (sin^2 t_i + sin^2 t_j + sin^2 t_k)``. The paper's eq. 24 prints
+    ``cos(2t_i - 2t_j)`` in the last term; the plus sign is the correct one (checked
+    numerically, and it is symmetric in the three angles as it must be). The eigenvalue is
+    non-negative for any ``t_i, t_j`` once ``t_k`` completes the sum to ``pi``, which is why
+    Sec. IV-C can complete noisy pairs of angles to exact triangles.
+
+    Parameters
+    ----------
+    theta_i, theta_j : float or array_like
+        Interior angles at ``i`` and ``j`` (rad).
+    theta_k : float or array_like, optional
+        Interior angle at ``k``; default ``pi - theta_i - theta_j``.
+
+    Returns
+    -------
+    ndarray, shape (..., 6, 6)
+        Node order ``(i, j, k)``.
+
+    Examples
+    --------
+    >>> ev = np.linalg.eigvalsh(triangle_constraint_matrix(0.9, 1.2))
+    >>> (np.round(ev, 6) + 0.0).tolist()
+    [0.0, 0.0, 0.0, 0.0, 4.454857, 4.454857]
+    >>> t = np.array([0.9, 1.2, np.pi - 2.1])
+    >>> f"{2 * np.sum(np.sin(t) ** 2):.6f}"
+    '4.454857'
     """
     ti = np.asarray(theta_i, dtype=float)
     tj = np.asarray(theta_j, dtype=float)
@@ -991,7 +1182,102 @@ def _lookup(sorted_keys: np.ndarray, keys: np.ndarray) -> tuple[np.ndarray, np.n
     return idx, sorted_keys[idx] == keys
 
 
-def _extension(ang: _Angles, nodes: np.ndarray, P: np.ndarray, n: int):
+@dataclass(frozen=True)
+class _Implied:
+    """Directions ``i -> w`` from nodes ``i`` inside an embedded component to nodes ``w``
+    outside it, in the component's frame: one per (i, w) pair, weighted circular means over
+    the angles that give it. ``sel`` are the angle rows used, ``inverse`` maps each to its
+    pair, ``keys`` are the sorted pair keys ``i * n + w`` (``src`` = i, ``tgt`` = w)."""
+
+    sel: np.ndarray
+    inverse: np.ndarray
+    keys: np.ndarray
+    src: np.ndarray
+    tgt: np.ndarray
+    phi: np.ndarray
+    w: np.ndarray
+
+
+def _implied_bearings(ang: _Angles, inV: np.ndarray, pos: np.ndarray, n: int) -> _Implied:
+    """Every angle a node ``i`` in ``V`` measures between some ``k`` in ``V`` and a node ``w``
+    outside, plus the embedded direction ``i -> k``, gives the direction ``i -> w``."""
+    v, lo, hi = ang.vert, ang.lo, ang.hi
+    sel = np.flatnonzero(inV[v] & (inV[lo] ^ inV[hi]))
+    k = np.where(inV[lo[sel]], lo[sel], hi[sel])
+    wout = np.where(inV[lo[sel]], hi[sel], lo[sel])
+    rel = np.where(k == lo[sel], ang.theta[sel], _TWO_PI - ang.theta[sel])
+    phi = _bearing_from(pos, v[sel], k) + rel
+    bkey = v[sel] * n + wout
+    bu, binv = np.unique(bkey, return_inverse=True)
+    z = np.zeros(len(bu), complex)
+    np.add.at(z, binv, ang.w[sel] * np.exp(1j * phi))
+    return _Implied(
+        sel=sel,
+        inverse=binv,
+        keys=bu,
+        src=bu // n,
+        tgt=bu % n,
+        phi=np.angle(z),
+        w=np.bincount(binv, weights=ang.w[sel], minlength=len(bu)),
+    )
+
+
+class _AngleRecords:
+    """Angle records of candidate triangles, as columns; ``tag`` is the source angle row
+    (``>= 0``) or ``-1 - b`` for implied bearing ``b``."""
+
+    def __init__(self) -> None:
+        self.v, self.lo, self.hi, self.theta, self.w, self.tag = [], [], [], [], [], []
+
+    def add(self, v, lo, hi, theta, w, tag) -> None:
+        for col, x in zip(
+            (self.v, self.lo, self.hi, self.theta, self.w, self.tag),
+            (v, lo, hi, theta, w, tag),
+            strict=True,
+        ):
+            col.append(x)
+
+    def add_implied(self, imp: _Implied, pos: np.ndarray, i, j, w_, idx) -> None:
+        """The angle at ``i`` (in V) from ``j`` (in V) to ``w_`` (outside) of implied bearing
+        ``idx``."""
+        th = np.mod(imp.phi[idx] - _bearing_from(pos, i, j), _TWO_PI)
+        self.add(i, j, w_, th, imp.w[idx], -1 - idx)
+
+
+def _lemma2_records(
+    recs: _AngleRecords, ang: _Angles, inV: np.ndarray, imp: _Implied, pos: np.ndarray, n: int
+) -> None:
+    """Lemma 2: ``w`` outside measures the angle between ``i`` and ``j`` in V; with it, the
+    implied angles at ``i`` and at ``j``."""
+    m1 = np.flatnonzero(~inV[ang.vert] & inV[ang.lo] & inV[ang.hi])
+    if not m1.size:
+        return
+    w1, i1, j1 = ang.vert[m1], ang.lo[m1], ang.hi[m1]
+    for a_, b_ in ((i1, j1), (j1, i1)):
+        idx, has = _lookup(imp.keys, a_ * n + w1)
+        recs.add_implied(imp, pos, a_[has], b_[has], w1[has], idx[has])
+    recs.add(w1, i1, j1, ang.theta[m1], ang.w[m1], m1)
+
+
+def _two_implied_records(recs: _AngleRecords, imp: _Implied, pos: np.ndarray) -> None:
+    """Two implied angles: ``w`` seen from two nodes of V (rigid by Lemma 1 as well)."""
+    if len(imp.tgt) <= 1:
+        return
+    order = np.argsort(imp.tgt, kind="stable")
+    tg = imp.tgt[order]
+    starts = np.flatnonzero(np.r_[True, tg[1:] != tg[:-1]])
+    counts = np.diff(np.r_[starts, len(tg)])
+    for c in np.unique(counts[counts > 1]):
+        grp = order[starts[counts == c][:, None] + np.arange(c)]  # (G, c)
+        ia, ib = np.triu_indices(c, 1)
+        x_, y_ = grp[:, ia].ravel(), grp[:, ib].ravel()
+        recs.add_implied(imp, pos, imp.src[x_], imp.src[y_], imp.tgt[x_], x_)
+        recs.add_implied(imp, pos, imp.src[y_], imp.src[x_], imp.tgt[x_], y_)
+
+
+def _extension(
+    ang: _Angles, nodes: np.ndarray, P: np.ndarray, n: int
+) -> tuple[_Constraints, np.ndarray]:
     """One round of the transitive extension for one embedded component ``V`` (Lemma 2, Sec.
     IV-C): reconcile through the embedding, then add nodes ``w`` outside ``V`` that close a
     rigid triangle ``(i, j, w)`` with ``i, j`` in ``V``.
@@ -1009,117 +1295,31 @@ def _extension(ang: _Angles, nodes: np.ndarray, P: np.ndarray, n: int):
     inV[nodes] = True
     pos = np.full((n, 2), np.nan)
     pos[nodes] = P
-    v, lo, hi = ang.vert, ang.lo, ang.hi
-    # Implied bearings i -> w in V's frame.
-    sel = np.flatnonzero(inV[v] & (inV[lo] ^ inV[hi]))
-    k = np.where(inV[lo[sel]], lo[sel], hi[sel])
-    wout = np.where(inV[lo[sel]], hi[sel], lo[sel])
-    rel = np.where(k == lo[sel], ang.theta[sel], _TWO_PI - ang.theta[sel])
-    phi = _bearing_from(pos, v[sel], k) + rel
-    bkey = v[sel] * n + wout
-    bu, binv = np.unique(bkey, return_inverse=True)
-    z = np.zeros(len(bu), complex)
-    np.add.at(z, binv, ang.w[sel] * np.exp(1j * phi))
-    b_phi = np.angle(z)
-    b_w = np.bincount(binv, weights=ang.w[sel], minlength=len(bu))
-    b_src, b_tgt = bu // n, bu % n
-
-    recs_v, recs_lo, recs_hi, recs_th, recs_w, recs_tag = [], [], [], [], [], []
-
-    def implied(i, j, w_, idx):
-        # Angle at i (in V) from j (in V) to w_ (outside), as a canonical record.
-        th = np.mod(b_phi[idx] - _bearing_from(pos, i, j), _TWO_PI)
-        recs_v.append(i)
-        recs_lo.append(j)
-        recs_hi.append(w_)
-        recs_th.append(th)
-        recs_w.append(b_w[idx])
-        recs_tag.append(-1 - idx)  # negative tags: implied bearing idx
-
-    # Case 1 (Lemma 2): w measures the angle between i and j in V.
-    m1 = np.flatnonzero(~inV[v] & inV[lo] & inV[hi])
-    if m1.size:
-        w1, i1, j1 = v[m1], lo[m1], hi[m1]
-        for a_, b_ in ((i1, j1), (j1, i1)):
-            idx, has = _lookup(bu, a_ * n + w1)
-            implied(a_[has], b_[has], w1[has], idx[has])
-        recs_v.append(w1)
-        recs_lo.append(i1)
-        recs_hi.append(j1)
-        recs_th.append(ang.theta[m1])
-        recs_w.append(ang.w[m1])
-        recs_tag.append(m1)
-    # Case 2: two implied angles (w seen from two nodes of V).
-    if len(bu) > 1:
-        order = np.argsort(b_tgt, kind="stable")
-        tg = b_tgt[order]
-        starts = np.flatnonzero(np.r_[True, tg[1:] != tg[:-1]])
-        counts = np.diff(np.r_[starts, len(tg)])
-        for c in np.unique(counts[counts > 1]):
-            grp = order[starts[counts == c][:, None] + np.arange(c)]  # (G, c)
-            ia, ib = np.triu_indices(c, 1)
-            x_, y_ = grp[:, ia].ravel(), grp[:, ib].ravel()
-            implied(b_src[x_], b_src[y_], b_tgt[x_], x_)
-            implied(b_src[y_], b_src[x_], b_tgt[x_], y_)
-
-    if not recs_v:
-        return _Constraints.empty(), np.zeros(len(v), bool)
+    imp = _implied_bearings(ang, inV, pos, n)
+    recs = _AngleRecords()
+    _lemma2_records(recs, ang, inV, imp, pos, n)
+    _two_implied_records(recs, imp, pos)
+    if not recs.v:
+        return _Constraints.empty(), np.zeros(len(ang.vert), bool)
     cat = np.concatenate
-    tags = cat(recs_tag)
+    tags = cat(recs.tag)
     merged, inv = _merge_angles(
-        cat(recs_v), cat(recs_lo), cat(recs_hi), cat(recs_th), cat(recs_w), n
+        cat(recs.v), cat(recs.lo), cat(recs.hi), cat(recs.theta), cat(recs.w), n
     )
     cons, _, _, used_m, _ = _triangles(merged, n)
-    used = np.zeros(len(v), bool)
+    used = np.zeros(len(ang.vert), bool)
     used_tags = tags[used_m[inv]]
     used[used_tags[used_tags >= 0]] = True
     bidx = -1 - used_tags[used_tags < 0]
-    used[sel[np.isin(binv, bidx)]] = True
+    used[imp.sel[np.isin(imp.inverse, bidx)]] = True
     return cons, used
 
 
-def relative_bearing_embedding(
-    n: int, angles, weights=None, *, extend: bool = True, tol: float = 1e-9
-) -> RelativeBearingResult:
-    """Embedding from relative bearings in 2-D (Kennedy et al. Sec. IV).
-
-    Pipeline: merge duplicate measurements; detect triangles (a node triple with angles at two
-    or more of its vertices, Lemma 1) and turn every pair of their angles into an exact
-    triangle constraint (Sec. IV-C, Theorem 5, ``M`` positive semidefinite); group the
-    triangles into edge-adjacent components (sharing two nodes); embed each by eq. 26 (sparse
-    eigensolver for large components); then, if ``extend``, repeat the transitive extension
-    and merge components that come to share two nodes, until nothing changes.
-
-    Transitive extension (Lemma 2, Sec. IV-C): once a component ``V`` is embedded, every angle
-    a node ``i`` in ``V`` measures between some ``k`` in ``V`` and an outside node ``w`` gives
-    the direction ``i -> w`` in ``V``'s frame; a triangle ``(i, j, w)`` with ``i, j`` in ``V``
-    and two known angles (``w``'s measured angle between ``i`` and ``j`` plus one such implied
-    angle: the paper's Lemma 2; or two implied angles, which the paper does not use but which
-    is rigid by Lemma 1 as well) adds ``w`` with that triangle's constraints, and ``V`` is
-    re-embedded. Angles are not composed at a node (``theta^i_jl`` from ``theta^i_jk +
-    theta^i_kl``) before triangle detection; with every pair of neighbours measured, as in the
-    paper's experiments, that would add nothing. Constraints in no triangle are not used (the
-    paper's scope); the embedding can seed an iterative refinement that uses them.
-
-    Parameters
-    ----------
-    n : number of nodes.
-    angles : (K, 4) rows ``(i, j, k, theta)``: the angle at node ``i`` from the direction of
-        ``j`` to the direction of ``k``, counter-clockwise, in ``[0, 2 pi)``. Duplicates and
-        both orders (``theta`` and ``2 pi - theta``) are merged.
-    weights : optional (K,) positive weights, e.g. inverse angle variances.
-    extend : run the transitive extension.
-    tol : a component is ``rigid`` when its third eigenvalue (per constraint, RMS radius 1)
-        exceeds ``tol``.
-    """
-    n = validate_node_count(n, minimum=2)
-    ijk, theta, w = _check_angles(n, angles, weights)
-    if not np.isfinite(tol) or tol < 0:
-        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
-    ang, row_of = _merge_angles(ijk[:, 0], ijk[:, 1], ijk[:, 2], theta, w, n)
-    cons, cons_tri, tri, used0, n_flat = _triangles(ang, n)
-
-    # Edge-adjacent triangles: triangles and node pairs as one bipartite graph.
+def _triangle_components(
+    cons: _Constraints, cons_tri: np.ndarray, tri: np.ndarray, n: int
+) -> list[dict]:
+    """Edge-adjacent triangles (sharing two nodes) grouped into components, each embedded:
+    triangles and node pairs as one bipartite graph."""
     T = len(tri)
     comps: list[dict] = []
     if T:
@@ -1136,12 +1336,18 @@ def relative_bearing_embedding(
             comps.append({"nodes": np.unique(tri[tlab == c]), "cons": part, "ext": 0})
     for c in comps:
         c["pos"], c["eig"] = _embed_triangulated(c["cons"], c["nodes"], n)
+    return comps
 
-    # Triangle components can share two nodes without sharing a triangle side.
-    comps, _ = _merge_components(comps, n)
-    used = used0.copy()
+
+def _extend_components(
+    comps: list[dict], ang: _Angles, used: np.ndarray, n: int
+) -> tuple[list[dict], int]:
+    """Transitive extension rounds until nothing changes: every component grows by the nodes
+    that close rigid triangles with it (and is re-embedded), components sharing two nodes
+    merge. Marks the angle rows used in ``used`` (in place); returns the components and the
+    number of rounds."""
     rounds = 0
-    while extend and comps:
+    while comps:
         rounds += 1
         changed = False
         for c in comps:
@@ -1158,7 +1364,11 @@ def relative_bearing_embedding(
         comps, merged = _merge_components(comps, n)
         if not (changed or merged):
             break
+    return comps, rounds
 
+
+def _relative_components(comps: list[dict], tol: float) -> list[RelativeComponent]:
+    """The result components, largest first."""
     out = [
         RelativeComponent(
             nodes=c["nodes"],
@@ -1171,13 +1381,108 @@ def relative_bearing_embedding(
         for c in comps
     ]
     out.sort(key=lambda c: (-len(c.nodes), int(c.nodes[0])))
+    return out
+
+
+def relative_bearing_embedding(
+    n: int,
+    angles: ArrayLike,
+    weights: ArrayLike | None = None,
+    *,
+    extend: bool = True,
+    tol: float = 1e-9,
+) -> RelativeBearingResult:
+    """Embedding from relative bearings in 2-D (Kennedy et al. Sec. IV).
+
+    Pipeline: merge duplicate measurements; detect triangles (a node triple with angles at two
+    or more of its vertices, Lemma 1) and turn every pair of their angles into an exact
+    triangle constraint (Sec. IV-C, Theorem 5, ``M`` positive semidefinite); group the
+    triangles into edge-adjacent components (sharing two nodes); embed each by eq. 26 (sparse
+    eigensolver for large components); then, if ``extend``, repeat the transitive extension
+    and merge components that come to share two nodes, until nothing changes.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes, at least 2.
+    angles : array_like, shape (K, 4)
+        Rows ``(i, j, k, theta)``: the angle at node ``i`` from the direction of ``j`` to the
+        direction of ``k``, counter-clockwise, in ``[0, 2 pi)``. Duplicates and both orders
+        (``theta`` and ``2 pi - theta``) are merged.
+    weights : array_like, shape (K,), optional
+        Positive weights, e.g. inverse angle variances.
+    extend : bool, optional
+        Run the transitive extension.
+    tol : float, optional
+        A component is ``rigid`` when its third eigenvalue (per constraint, RMS radius 1)
+        exceeds ``tol``.
+
+    Returns
+    -------
+    RelativeBearingResult
+        The rigid triangulated components and the proportion of angles used.
+
+    Raises
+    ------
+    ValueError
+        If ``n`` is not an integer >= 2, ``angles`` is not a finite (K, 4) array of three
+        distinct node indices in ``[0, n)`` and an angle in ``[0, 2 pi)``, ``weights`` is
+        malformed, or ``tol`` is negative.
+
+    Notes
+    -----
+    Transitive extension (Lemma 2, Sec. IV-C): once a component ``V`` is embedded, every angle
+    a node ``i`` in ``V`` measures between some ``k`` in ``V`` and an outside node ``w`` gives
+    the direction ``i -> w`` in ``V``'s frame; a triangle ``(i, j, w)`` with ``i, j`` in ``V``
+    and two known angles (``w``'s measured angle between ``i`` and ``j`` plus one such implied
+    angle: the paper's Lemma 2; or two implied angles, which the paper does not use but which
+    is rigid by Lemma 1 as well) adds ``w`` with that triangle's constraints, and ``V`` is
+    re-embedded. Angles are not composed at a node (``theta^i_jl`` from ``theta^i_jk +
+    theta^i_kl``) before triangle detection; with every pair of neighbours measured, as in the
+    paper's experiments, that would add nothing. Constraints in no triangle are not used (the
+    paper's scope); the embedding can seed an iterative refinement that uses them.
+
+    Examples
+    --------
+    Every angle of a noise-free quadrilateral: one rigid component, equal to the truth up to
+    a similarity.
+
+    >>> from teamloc.estimators.metrics import align
+    >>> P = np.array([[0.0, 0.0], [2.0, 0.0], [2.5, 1.5], [0.5, 2.0]])
+    >>> rows = []
+    >>> for i in range(4):
+    ...     for j in range(4):
+    ...         for k in range(j + 1, 4):
+    ...             if i not in (j, k):
+    ...                 a = np.arctan2(*(P[k] - P[i])[::-1]) - np.arctan2(*(P[j] - P[i])[::-1])
+    ...                 rows.append((i, j, k, a % (2 * np.pi)))
+    >>> res = relative_bearing_embedding(4, rows)
+    >>> [(c.nodes.tolist(), c.rigid) for c in res.components], res.proportion_triangular
+    ([([0, 1, 2, 3], True)], 1.0)
+    >>> c = res.components[0]
+    >>> bool(align(c.positions, P[c.nodes]).rms < 1e-12)
+    True
+    """
+    n = validate_node_count(n, minimum=2)
+    ijk, theta, w = _check_angles(n, angles, weights)
+    if not np.isfinite(tol) or tol < 0:
+        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
+    ang, row_of = _merge_angles(ijk[:, 0], ijk[:, 1], ijk[:, 2], theta, w, n)
+    cons, cons_tri, tri, used0, n_flat = _triangles(ang, n)
+    comps = _triangle_components(cons, cons_tri, tri, n)
+    # Triangle components can share two nodes without sharing a triangle side.
+    comps, _ = _merge_components(comps, n)
+    used = used0.copy()
+    rounds = 0
+    if extend:
+        comps, rounds = _extend_components(comps, ang, used, n)
     used_rows = used[row_of]
     return RelativeBearingResult(
-        components=out,
+        components=_relative_components(comps, tol),
         proportion_triangular=float(used_rows.mean()),
         used=used_rows,
         proportion_measured_triangles=float(used0[row_of].mean()),
-        n_triangles=T,
+        n_triangles=len(tri),
         n_flat=n_flat,
         rounds=rounds,
     )

@@ -26,7 +26,7 @@ measure their distances to each other. Contents:
 * :func:`track_branches` - temporal disambiguation: follow the finite solution sets over time
   and keep the branch consistent with continuity and odometry (Sec. I and its footnote 1).
 
-Conventions (``DESIGN.md``): world frame x/y, metres, radians, rotations counter-clockwise.
+Conventions: world frame x/y, metres, radians, rotations counter-clockwise.
 Landmarks are numbered 0 and 1 (the paper's ``L_1`` and ``L_2``); agents 0, 1, 2 (the paper's
 ``T_1``, ``T_2``, ``T_3``); ``distances = [d01, d02, d12]``. ``side = +1`` means the agents are
 to the left of the directed line from landmark 0 to landmark 1, ``-1`` to the right. A signed
@@ -43,6 +43,7 @@ orientations are the same in both.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
@@ -52,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 from numba import njit
+from numpy.typing import ArrayLike
 
 from teamloc.estimators.graphs import validate_edges
 from teamloc.geometry import rot2, wrap_angle
@@ -191,9 +193,29 @@ class SubtendedCircle:
     arc_end: np.ndarray
     side: np.ndarray
 
-    def on_valid_arc(self, points, tol: float = 0.0) -> np.ndarray:
-        """Whether ``points`` (..., 2) lie strictly on the valid side of the landmark line
-        (points on the circle then lie on the valid arc). ``tol`` is in metres."""
+    def on_valid_arc(self, points: ArrayLike, tol: float = 0.0) -> np.ndarray:
+        """Whether points lie strictly on the valid side of the landmark line.
+
+        Points on the circle then lie on the valid arc.
+
+        Parameters
+        ----------
+        points : array_like, shape (..., 2)
+            World positions.
+        tol : float, optional
+            Margin in metres: points closer than this to an arc end count as off the arc.
+
+        Returns
+        -------
+        ndarray of bool
+            One entry per point (broadcast against the circles).
+
+        Examples
+        --------
+        >>> c = subtended_circle(np.pi / 2, [[0.0, 1.0], [0.0, -1.0]], side=1)
+        >>> c.on_valid_arc([[1.0, 0.0], [-1.0, 0.0]]).tolist()
+        [True, False]
+        """
         p = np.asarray(points, dtype=float)
         ang = np.arctan2(p[..., 1] - self.centre[..., 1], p[..., 0] - self.centre[..., 0])
         span = (self.arc_end - self.arc_start) % _TWO_PI
@@ -202,10 +224,42 @@ class SubtendedCircle:
         return (rel > margin) & (rel < span - margin)
 
 
-def subtended_circle(subtended, landmarks, side=1) -> SubtendedCircle:
-    """The circle (centre, radius) and valid arc of the points that see ``landmarks`` (2, 2)
-    under ``subtended`` (scalar or array, radians in (0, pi)) on ``side`` (+1 = left of the
-    directed line landmark 0 -> landmark 1). Arbitrary landmark positions (Sec. III, Remark 1).
+def subtended_circle(
+    subtended: float | ArrayLike, landmarks: ArrayLike, side: int | ArrayLike = 1
+) -> SubtendedCircle:
+    """The circle and valid arc of the points that see two landmarks under a given angle.
+
+    Arbitrary landmark positions (Sec. III, Remark 1).
+
+    Parameters
+    ----------
+    subtended : float or array_like
+        Angles ``lambda`` in radians, in ``(0, pi)``.
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+    side : {1, -1} or array_like, optional
+        +1: left of the directed line landmark 0 -> landmark 1; -1: right. Broadcast against
+        ``subtended``.
+
+    Returns
+    -------
+    SubtendedCircle
+        Centres, radii and valid arcs, broadcast over ``subtended`` and ``side``.
+
+    Raises
+    ------
+    ValueError
+        If an angle is outside ``(0, pi)``, the landmarks coincide, or a side is not +1 / -1.
+
+    Examples
+    --------
+    A right angle on the segment from (0, 1) to (0, -1): Thales' circle, the right half.
+
+    >>> c = subtended_circle(np.pi / 2, [[0.0, 1.0], [0.0, -1.0]])
+    >>> np.round(c.centre, 6).tolist(), float(c.radius)
+    ([0.0, 0.0], 1.0)
+    >>> f"{float(c.arc_start):.4f} {float(c.arc_end):.4f}"
+    '-1.5708 1.5708'
     """
     lam = np.asarray(_finite("subtended", subtended))
     if np.any((lam <= 0.0) | (lam >= math.pi)):
@@ -227,9 +281,34 @@ def subtended_circle(subtended, landmarks, side=1) -> SubtendedCircle:
     return SubtendedCircle(centre, radius, start, end, s)
 
 
-def subtended_angles(positions, landmarks) -> tuple[np.ndarray, np.ndarray]:
-    """Unsigned subtended angles (n,) in [0, pi] and sides (n,) (+1, -1; 0 on the landmark line)
-    of agents at ``positions`` (n, 2) for ``landmarks`` (2, 2)."""
+def subtended_angles(positions: ArrayLike, landmarks: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Unsigned subtended angles and sides of agents at known positions.
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Agent positions.
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+
+    Returns
+    -------
+    angles : ndarray, shape (n,)
+        Angle at each agent between its directions to the landmarks, in ``[0, pi]``.
+    sides : ndarray, shape (n,)
+        +1 left of landmark 0 -> landmark 1, -1 right, 0 on the landmark line.
+
+    Raises
+    ------
+    ValueError
+        If the inputs are not finite or the landmarks coincide.
+
+    Examples
+    --------
+    >>> lam, side = subtended_angles([[1.0, 0.0], [-2.0, 0.0]], [[0.0, 1.0], [0.0, -1.0]])
+    >>> np.round(lam, 6).tolist(), side.tolist()
+    ([1.570796, 0.927295], [1.0, -1.0])
+    """
     P = _finite("positions", positions)
     L = _check_landmarks(landmarks)
     a = L[0] - P
@@ -238,12 +317,36 @@ def subtended_angles(positions, landmarks) -> tuple[np.ndarray, np.ndarray]:
     return np.abs(signed), np.sign(signed)
 
 
-def signed_subtended_angles(azimuth_l0, azimuth_l1) -> tuple[np.ndarray, np.ndarray]:
-    """From body-frame azimuths (radians, counter-clockwise) of landmarks 0 and 1: the unsigned
-    subtended angles and each agent's side (+1 = left of landmark 0 -> landmark 1).
+def signed_subtended_angles(
+    azimuth_l0: ArrayLike, azimuth_l1: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
+    """Subtended angles and sides from body-frame azimuths of the two landmarks.
 
     The heading cancels in the difference; its sign is the side, which frees the solver from
     the paper's assumption that all agents are on one known side (they may straddle the line).
+
+    Parameters
+    ----------
+    azimuth_l0, azimuth_l1 : array_like
+        Body-frame azimuths (radians, counter-clockwise) of landmarks 0 and 1, per agent.
+
+    Returns
+    -------
+    angles : ndarray
+        Unsigned subtended angles in ``(0, pi)``.
+    sides : ndarray
+        +1 where the agent is left of landmark 0 -> landmark 1, -1 right.
+
+    Raises
+    ------
+    ValueError
+        If an agent is on the landmark line (angle 0 or pi) or an azimuth is not finite.
+
+    Examples
+    --------
+    >>> lam, side = signed_subtended_angles([np.pi / 4, 0.1], [-np.pi / 4, 0.3])
+    >>> np.round(lam, 6).tolist(), side.tolist()
+    ([1.570796, 0.2], [-1.0, 1.0])
     """
     d = wrap_angle(_finite("azimuth_l1", azimuth_l1) - _finite("azimuth_l0", azimuth_l0))
     if np.any(np.abs(d) < 1e-15) or np.any(np.abs(np.abs(d) - math.pi) < 1e-15):
@@ -252,20 +355,68 @@ def signed_subtended_angles(azimuth_l0, azimuth_l1) -> tuple[np.ndarray, np.ndar
 
 
 def orientation_from_bearings(azimuth_0to1: float, azimuth_0to2: float) -> int:
-    """Orientation of the agent triangle (0, 1, 2) from agent 0's body-frame azimuths to agents
-    1 and 2: +1 counter-clockwise (agent 2 is left of agent 1 as seen from agent 0), -1
-    clockwise. Pass it to :func:`two_landmark_solutions` to remove the mirror family."""
+    """Orientation of the agent triangle (0, 1, 2) from agent 0's azimuths to agents 1 and 2.
+
+    Pass it to :func:`two_landmark_solutions` to remove the mirror family.
+
+    Parameters
+    ----------
+    azimuth_0to1, azimuth_0to2 : float
+        Agent 0's body-frame azimuths (radians) of agents 1 and 2.
+
+    Returns
+    -------
+    int
+        +1 counter-clockwise (agent 2 is left of agent 1 as seen from agent 0), -1 clockwise.
+
+    Raises
+    ------
+    ValueError
+        If the agents are collinear as seen by agent 0 (or an azimuth is not finite).
+
+    Examples
+    --------
+    >>> orientation_from_bearings(0.0, 0.5), orientation_from_bearings(0.0, -0.5)
+    (1, -1)
+    """
     d = float(wrap_angle(azimuth_0to2 - azimuth_0to1))
     if not math.isfinite(d) or abs(d) < 1e-15 or abs(abs(d) - math.pi) < 1e-15:
         raise ValueError("agents are collinear as seen by agent 0: no orientation")
     return 1 if d > 0 else -1
 
 
-def relative_bearings_from_azimuths(landmark_azimuths, agent_azimuths) -> np.ndarray:
-    """Heading-free inter-agent bearings: ``[i, j] = wrap(az(i -> agent j) - az(i -> landmark 0))``
-    from body-frame azimuths ``landmark_azimuths`` (3, 2) and ``agent_azimuths`` (3, 3) (NaN
-    where not seen; the diagonal is ignored). Input for ``relative_bearings`` of
-    :func:`two_landmark_solutions`."""
+def relative_bearings_from_azimuths(
+    landmark_azimuths: ArrayLike, agent_azimuths: ArrayLike
+) -> np.ndarray:
+    """Heading-free inter-agent bearings, measured from each agent's bearing to landmark 0.
+
+    Input for ``relative_bearings`` of :func:`two_landmark_solutions`.
+
+    Parameters
+    ----------
+    landmark_azimuths : array_like, shape (3, 2)
+        Body-frame azimuths of landmarks 0 and 1 seen by each agent.
+    agent_azimuths : array_like, shape (3, 3)
+        ``[i, j]``: agent i's body-frame azimuth of agent j (NaN where not seen; the diagonal
+        is ignored).
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        ``[i, j] = wrap(az(i -> agent j) - az(i -> landmark 0))``, NaN on the diagonal.
+
+    Raises
+    ------
+    ValueError
+        If the shapes are not (3, 2) and (3, 3).
+
+    Examples
+    --------
+    >>> la = [[0.1, 0.2], [0.3, 0.4], [0.5, 0.6]]
+    >>> aa = [[np.nan, 1.0, 2.0], [0.5, np.nan, 1.5], [0.0, 0.2, np.nan]]
+    >>> np.round(relative_bearings_from_azimuths(la, aa), 6).tolist()
+    [[nan, 0.9, 1.9], [0.2, nan, 1.2], [-0.5, -0.3, nan]]
+    """
     la = np.asarray(landmark_azimuths, dtype=float)
     aa = np.asarray(agent_azimuths, dtype=float)
     if la.shape != (3, 2) or aa.shape != (3, 3):
@@ -430,32 +581,66 @@ def _merge(flat: np.ndarray, mult: np.ndarray, tol: float):
 
 
 def triangle_on_circles(
-    anchors,
-    radii,
-    platform,
+    anchors: ArrayLike,
+    radii: ArrayLike,
+    platform: ArrayLike,
     *,
     alpha0: float | None = None,
     root_tol: float = 1e-6,
 ) -> TrianglePlacements:
-    """Every real placement of a rigid triangle ``platform`` (3, 2), moved by a rotation and a
-    translation (no reflection), with vertex ``i`` on the circle (``anchors[i]``, ``radii[i]``).
+    """Every real placement of a rigid triangle with vertex ``i`` on circle ``i``.
 
-    This is Problem 1 with the triangle's chirality fixed: the paper's coupler curve (four-bar
+    The triangle ``platform`` is moved by a rotation and a translation (no reflection). This
+    is Problem 1 with the triangle's chirality fixed: the paper's coupler curve (four-bar
     ``A_0 A_1 T_1 T_0`` with coupler point ``T_2``) intersected with the circle of ``T_2``
     (Sec. IV, eq. 1; the extracted equation (1) is garbled, so the elimination is re-derived in
     :func:`_triangle_polynomial`). The univariate polynomial has degree at most 6; its real
     roots are back-substituted exactly (vertices 1 and 2 from equations linear in them) and
     polished by Gauss-Newton.
 
-    ``alpha0`` is the direction (from its centre) on circle 0 parametrised by ``t = 0``; the
-    point ``t = infinity`` (direction ``alpha0 + pi``) is not representable, so pass a direction
-    whose opposite cannot be a solution (the landmark solver passes the middle of the valid
-    arc). ``None`` picks 0 and rotates if the leading coefficient vanishes.
+    Parameters
+    ----------
+    anchors : array_like, shape (3, 2)
+        Circle centres.
+    radii : array_like, shape (3,)
+        Circle radii, non-negative.
+    platform : array_like, shape (3, 2)
+        The triangle's vertices in its own frame.
+    alpha0 : float, optional
+        The direction (from its centre) on circle 0 parametrised by ``t = 0``; the point
+        ``t = infinity`` (direction ``alpha0 + pi``) is not representable, so pass a direction
+        whose opposite cannot be a solution (the landmark solver passes the middle of the
+        valid arc). ``None`` picks 0 and rotates if the leading coefficient vanishes.
+    root_tol : float, optional
+        Roots whose imaginary part is below this (as an angle on circle 0) count as real;
+        placements closer than ``root_tol`` times the problem's size are merged and their
+        count reported as the multiplicity (a tangency of the coupler curve and the circle is
+        a double root; near-real conjugate pairs are nearly tangent real ones).
 
-    Roots whose imaginary part is below ``root_tol`` (as an angle on circle 0) count as real;
-    placements closer than ``root_tol`` times the problem's size are merged and their count
-    reported as the multiplicity (a tangency of the coupler curve and the circle is a double
-    root; near-real conjugate pairs are nearly tangent real ones).
+    Returns
+    -------
+    TrianglePlacements
+        Vertex positions and poses ``(q_x, q_y, theta)`` of every placement.
+
+    Raises
+    ------
+    ValueError
+        If an input is not finite or of the wrong shape, a radius is negative, or platform
+        vertex 0 coincides with another vertex.
+
+    Examples
+    --------
+    A triangle placed at ``q = (0.5, -0.2)``, ``theta = 0.4`` is among the solutions of the
+    circles through its vertices:
+
+    >>> S = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    >>> T = np.array([0.5, -0.2]) + S @ rot2(0.4).T
+    >>> anchors = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]])
+    >>> sol = triangle_on_circles(anchors, np.linalg.norm(T - anchors, axis=1), S)
+    >>> sol.degree, len(sol.poses), bool(sol.residual.max() < 1e-9)
+    (6, 4, True)
+    >>> [0.5, -0.2, 0.4] in np.round(sol.poses, 6).tolist()
+    True
     """
     c = _finite("anchors", anchors, (3, 2))
     R = _finite("radii", radii, (3,))
@@ -625,84 +810,32 @@ def _jacobian_natural(P: np.ndarray, L: np.ndarray) -> np.ndarray:
     return J.reshape(B, n + m, 2 * n)
 
 
-def _none_result(status, centres, radii, message, continuum_radius=None):
+def _none_result(
+    status: str,
+    circ: _Circles,
+    message: str,
+    continuum_radius: float | None = None,
+) -> TwoLandmarkResult:
+    """A result without solutions (``"none"`` or ``"infinite"``), circles still reported."""
     z = np.zeros(0)
     return TwoLandmarkResult(
-        status,
-        np.zeros((0, 3, 2)),
-        np.zeros(0, int),
-        z,
-        z,
-        np.zeros(0, int),
-        np.zeros(0, int),
-        None,
-        centres,
-        radii,
-        continuum_radius,
-        message,
+        status=status,
+        solutions=np.zeros((0, 3, 2)),
+        multiplicity=np.zeros(0, int),
+        sensitivity=z,
+        residual=z,
+        mirror_index=np.zeros(0, int),
+        orientation=np.zeros(0, int),
+        bearing_residual=None,
+        centres=circ.centre,
+        radii=circ.radius,
+        continuum_radius=continuum_radius,
+        message=message,
     )
 
 
-def two_landmark_solutions(
-    subtended,
-    distances,
-    landmarks,
-    side=1,
-    *,
-    orientation: int | None = None,
-    relative_bearings=None,
-    bearing_tol: float = 0.05,
-    root_tol: float = 1e-6,
-    tol: float = 1e-9,
-) -> TwoLandmarkResult:
-    """Every real localization of three agents from the angles each subtends with two
-    landmarks and their three mutual distances (Problem 1, Theorem 4, Algorithm 1).
-
-    Parameters
-    ----------
-    subtended : (3,) angles ``lambda_i`` in (0, pi) (radians) at agents 0, 1, 2.
-    distances : (3,) ``[d01, d02, d12]`` in metres, positive.
-    landmarks : (2, 2) world positions of landmarks 0 and 1.
-    side : +1 (left of the directed line landmark 0 -> landmark 1) or -1, or a (3,) array of
-        per-agent sides (from signed bearings, :func:`signed_subtended_angles`; the paper
-        assumes one known side for all, Remark 1).
-    orientation : optional +1 / -1, the orientation of the triangle (0, 1, 2) (e.g.
-        :func:`orientation_from_bearings`). Keeps only that family, removing the mirror family.
-    relative_bearings : optional (3, 3) heading-free inter-agent bearings
-        ``wrap(az(i -> j) - az(i -> landmark 0))`` (NaN where not measured;
-        :func:`relative_bearings_from_azimuths`). Solutions whose RMS misfit exceeds
-        ``bearing_tol`` (radians) are dropped and the rest sorted by misfit.
-    root_tol : roots of the univariate polynomial closer than this (radians of T0's angle on its
-        circle, near-real complex pairs included) are one solution with their multiplicity.
-    tol : relative tolerance of the degeneracy tests (triangle inequality, co-circularity).
-
-    Method
-    ------
-    In the canonical frame (module docstring) agent i lies on the circle
-    ``x^2 + y^2 - 2 a_i x - 1 = 0`` with ``a_i = side_i cot(lambda_i)`` through both landmarks.
-    The triangle of agents has a known shape; for the counter-clockwise chirality,
-    :func:`triangle_on_circles` parametrises agent 0's circle rationally with ``t = 0`` at the
-    middle of its valid arc (so the unrepresentable ``t = infinity`` is the middle of the
-    invalid arc), gets agents 1 and 2 from equations linear in them and all real roots of the
-    degree-6 univariate polynomial. The clockwise family is exactly the reflection of the first
-    in the line of centres (the perpendicular bisector; it maps every circle and every valid arc
-    to itself): this is the paper's mirror coupler curve ``K'_C``, hence at most 2 x 6 = 12
-    solutions. Only points on the valid arcs are kept (Remark 1).
-
-    Degenerate cases: distances violating the triangle inequality give ``"none"`` (Remark 3);
-    three coincident circles (all agents co-circular with the landmarks, Fig. 5(b)) give
-    ``"infinite"`` when the triangle's circumradius equals the circle's, else ``"none"``. With
-    collinear agents both chiralities coincide and every solution is reported with
-    multiplicity 2 (the configuration is singular).
-
-    On signed bearings (beyond the paper): the sign of a subtended angle fixes an agent's side
-    of the landmark line, so agents may straddle it (``side`` per agent). It does *not* remove
-    the mirror family: the reflection in the perpendicular bisector swaps the landmarks and
-    keeps every signed subtended angle. What removes it is the orientation of the agent
-    triangle, which one signed inter-agent bearing pair gives (``orientation``), or the
-    heading-free inter-agent bearings (``relative_bearings``), which generically leave one
-    solution.
-    """
+def _check_two_landmark_input(subtended, distances, landmarks, side, orientation, bearings):
+    """Validated ``(lambda, distances, landmarks, sides, relative bearings or None)``."""
     lam = _check_subtended(subtended)
     dist = _finite("distances", distances, (3,))
     if np.any(dist <= 0):
@@ -712,64 +845,59 @@ def two_landmark_solutions(
     if orientation is not None and orientation not in (-1, 1):
         raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
     rb = None
-    if relative_bearings is not None:
-        rb = np.asarray(relative_bearings, dtype=float)
+    if bearings is not None:
+        rb = np.asarray(bearings, dtype=float)
         if rb.shape != (3, 3):
             raise ValueError(f"relative_bearings must have shape (3, 3), got {rb.shape}")
         if np.any(np.isinf(rb)):
             raise ValueError("relative_bearings must be finite or NaN (not measured)")
-    fr = _Frame.of(L[0], L[1])
-    a = sides / np.tan(lam)
-    R = 1.0 / np.sin(lam)
-    circ = _Circles(fr.mid + fr.h * a[:, None] * fr.axes[0], fr.h * R)
-    d01, d02, d12 = dist / fr.h
-    cos_g = (d01**2 + d02**2 - d12**2) / (2.0 * d01 * d02)
-    if abs(cos_g) > 1.0 + tol:
-        return _none_result(
-            "none",
-            circ.centre,
-            circ.radius,
-            f"distances {dist.tolist()} violate the triangle inequality (Remark 3)",
-        )
-    cos_g = min(1.0, max(-1.0, cos_g))
-    if np.ptp(a) <= tol * (1.0 + np.abs(a).max()):
-        # One circle for all three agents: the triangle can slide along it iff it is
-        # inscribed in a circle of that radius.
-        sin_g = math.sqrt(max(0.0, 1.0 - cos_g**2))
-        circum = d12 / (2.0 * sin_g) if sin_g > 0 else math.inf
-        if abs(circum - R[0]) <= max(tol, 1e-7) * R[0]:
-            return _none_result(
-                "infinite",
-                circ.centre,
-                circ.radius,
-                "all agents lie on one circle through both landmarks: a continuum of solutions",
-                float(circ.radius[0]),
-            )
-        return _none_result(
-            "none",
-            circ.centre,
-            circ.radius,
-            "all three circles coincide but the triangle's circumradius differs from theirs",
-        )
-    gamma = math.acos(cos_g)
-    shape = np.array([[0.0, 0.0], [d01, 0.0], [d02 * math.cos(gamma), d02 * math.sin(gamma)]])
-    anchors = np.column_stack([a, np.zeros(3)])
-    core = _solve_triangle(anchors, R, shape, 0.0 if sides[0] > 0 else math.pi, root_tol)
-    if core.continuum:
+    return lam, dist, L, sides, rb
+
+
+def _one_circle_result(
+    circ: _Circles, R: np.ndarray, d12: float, cos_g: float, tol: float
+) -> TwoLandmarkResult:
+    """All three agents on one circle through both landmarks: the triangle can slide along it
+    iff it is inscribed in a circle of that radius (Fig. 5(b)), else there is no solution."""
+    sin_g = math.sqrt(max(0.0, 1.0 - cos_g**2))
+    circum = d12 / (2.0 * sin_g) if sin_g > 0 else math.inf
+    if abs(circum - R[0]) <= max(tol, 1e-7) * R[0]:
         return _none_result(
             "infinite",
-            circ.centre,
-            circ.radius,
-            "the coupler curve contains the third circle: a continuum of solutions",
+            circ,
+            "all agents lie on one circle through both landmarks: a continuum of solutions",
+            float(circ.radius[0]),
         )
-    X, mult, res = core.points, core.multiplicity, core.residual
-    keep = np.all(sides[None, :] * X[..., 0] > 0.0, axis=1)
-    X, mult, res = X[keep], mult[keep], res[keep]
+    return _none_result(
+        "none",
+        circ,
+        "all three circles coincide but the triangle's circumradius differs from theirs",
+    )
+
+
+@dataclass(frozen=True)
+class _Placed:
+    """Solutions of :func:`two_landmark_solutions` being assembled (fields as in the result)."""
+
+    points: np.ndarray
+    multiplicity: np.ndarray
+    residual: np.ndarray
+    orientation: np.ndarray
+    mirror: np.ndarray
+    bearing_residual: np.ndarray | None = None
+
+
+def _with_mirror_family(
+    X: np.ndarray,
+    mult: np.ndarray,
+    res: np.ndarray,
+    orientation: int | None,
+    gamma: float,
+    root_tol: float,
+) -> _Placed:
+    """The counter-clockwise solutions ``X`` (canonical frame) and, unless ``orientation``
+    picks one family, their reflections in the line of centres (the clockwise family)."""
     k = len(X)
-    if k == 0:
-        return _none_result(
-            "none", circ.centre, circ.radius, "no real configuration on the valid arcs"
-        )
     fam = np.ones(k, int)
     mirror = np.full(k, -1)
     flip = np.array([1.0, -1.0])
@@ -788,47 +916,202 @@ def two_landmark_solutions(
             )
             X, res, fam = mean.reshape(-1, 3, 2), res[lead], fam[lead]
             mirror = group[mirror[lead]]
-    P = fr.to_world(X)
-    res = res * fr.h
-    bres = None
-    if rb is not None:
-        i, j = np.nonzero(np.isfinite(rb) & ~np.eye(3, dtype=bool))
-        if i.size:
-            to_j = P[:, j] - P[:, i]
-            to_l0 = L[0] - P[:, i]
-            pred = np.arctan2(_cross(to_l0, to_j), np.sum(to_l0 * to_j, -1))
-            bres = np.sqrt(np.mean(wrap_angle(pred - rb[i, j]) ** 2, axis=1))
-            order = np.argsort(bres, kind="stable")
-            order = order[bres[order] <= bearing_tol]
-            if len(order) == 0:
-                return _none_result(
-                    "none",
-                    circ.centre,
-                    circ.radius,
-                    f"no solution agrees with the inter-agent bearings within {bearing_tol} rad",
-                )
-            inv = np.full(len(P) + 1, -1)
-            inv[order] = np.arange(len(order))
-            P, mult, res, fam, bres = P[order], mult[order], res[order], fam[order], bres[order]
-            mirror = inv[mirror[order]]
-    sv = np.linalg.svd(_jacobian_natural(P, L), compute_uv=False)
+    return _Placed(points=X, multiplicity=mult, residual=res, orientation=fam, mirror=mirror)
+
+
+def _bearing_misfit(P: np.ndarray, L: np.ndarray, rb: np.ndarray) -> np.ndarray | None:
+    """RMS misfit (rad) of each solution (k, 3, 2) to the measured heading-free bearings, or
+    None when none is measured."""
+    i, j = np.nonzero(np.isfinite(rb) & ~np.eye(3, dtype=bool))
+    if not i.size:
+        return None
+    to_j = P[:, j] - P[:, i]
+    to_l0 = L[0] - P[:, i]
+    pred = np.arctan2(_cross(to_l0, to_j), np.sum(to_l0 * to_j, -1))
+    return np.sqrt(np.mean(wrap_angle(pred - rb[i, j]) ** 2, axis=1))
+
+
+def _keep_by_bearings(sol: _Placed, bres: np.ndarray, bearing_tol: float) -> _Placed | None:
+    """The solutions within ``bearing_tol`` of the bearings, best first (None if none)."""
+    order = np.argsort(bres, kind="stable")
+    order = order[bres[order] <= bearing_tol]
+    if len(order) == 0:
+        return None
+    inv = np.full(len(sol.points) + 1, -1)
+    inv[order] = np.arange(len(order))
+    return _Placed(
+        points=sol.points[order],
+        multiplicity=sol.multiplicity[order],
+        residual=sol.residual[order],
+        orientation=sol.orientation[order],
+        mirror=inv[sol.mirror[order]],
+        bearing_residual=bres[order],
+    )
+
+
+def _two_landmark_result(sol: _Placed, L: np.ndarray, circ: _Circles) -> TwoLandmarkResult:
+    """The ``"ok"`` result, with each solution's sensitivity ``1 / sigma_min(J)``."""
+    sv = np.linalg.svd(_jacobian_natural(sol.points, L), compute_uv=False)
     smin = sv[:, -1]
     with np.errstate(divide="ignore"):
         sens = np.where(smin > 1e-14 * sv[:, 0], 1.0 / smin, np.inf)
     return TwoLandmarkResult(
-        "ok",
-        P,
-        mult,
-        sens,
-        res,
-        mirror,
-        fam,
-        bres,
-        circ.centre,
-        circ.radius,
-        None,
-        "",
+        status="ok",
+        solutions=sol.points,
+        multiplicity=sol.multiplicity,
+        sensitivity=sens,
+        residual=sol.residual,
+        mirror_index=sol.mirror,
+        orientation=sol.orientation,
+        bearing_residual=sol.bearing_residual,
+        centres=circ.centre,
+        radii=circ.radius,
+        continuum_radius=None,
+        message="",
     )
+
+
+def two_landmark_solutions(
+    subtended: ArrayLike,
+    distances: ArrayLike,
+    landmarks: ArrayLike,
+    side: int | ArrayLike = 1,
+    *,
+    orientation: int | None = None,
+    relative_bearings: ArrayLike | None = None,
+    bearing_tol: float = 0.05,
+    root_tol: float = 1e-6,
+    tol: float = 1e-9,
+) -> TwoLandmarkResult:
+    """Every real localization of three agents from two landmarks (Problem 1, Theorem 4).
+
+    The data are the angles each agent subtends with the two landmarks and the agents' three
+    mutual distances (Algorithm 1).
+
+    Parameters
+    ----------
+    subtended : array_like, shape (3,)
+        Angles ``lambda_i`` in ``(0, pi)`` (radians) at agents 0, 1, 2.
+    distances : array_like, shape (3,)
+        ``[d01, d02, d12]`` in metres, positive.
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+    side : {1, -1} or array_like of shape (3,), optional
+        +1 (left of the directed line landmark 0 -> landmark 1) or -1, or per-agent sides
+        (from signed bearings, :func:`signed_subtended_angles`; the paper assumes one known
+        side for all, Remark 1).
+    orientation : {1, -1}, optional
+        The orientation of the triangle (0, 1, 2) (e.g. :func:`orientation_from_bearings`).
+        Keeps only that family, removing the mirror family.
+    relative_bearings : array_like, shape (3, 3), optional
+        Heading-free inter-agent bearings ``wrap(az(i -> j) - az(i -> landmark 0))`` (NaN
+        where not measured; :func:`relative_bearings_from_azimuths`). Solutions whose RMS
+        misfit exceeds ``bearing_tol`` are dropped and the rest sorted by misfit.
+    bearing_tol : float, optional
+        Largest RMS bearing misfit (radians) of a kept solution.
+    root_tol : float, optional
+        Roots of the univariate polynomial closer than this (radians of agent 0's angle on its
+        circle, near-real complex pairs included) are one solution with their multiplicity.
+    tol : float, optional
+        Relative tolerance of the degeneracy tests (triangle inequality, co-circularity).
+
+    Returns
+    -------
+    TwoLandmarkResult
+        ``status`` ``"ok"`` with the solutions, or ``"none"`` / ``"infinite"`` with a message.
+
+    Raises
+    ------
+    ValueError
+        If an angle is outside ``(0, pi)``, a distance is not positive, the landmarks coincide,
+        ``side`` or ``orientation`` is not +1 / -1, or ``relative_bearings`` is not (3, 3).
+
+    Notes
+    -----
+    In the canonical frame (module docstring) agent i lies on the circle
+    ``x^2 + y^2 - 2 a_i x - 1 = 0`` with ``a_i = side_i cot(lambda_i)`` through both
+    landmarks. The triangle of agents has a known shape; for the counter-clockwise chirality,
+    :func:`triangle_on_circles` parametrises agent 0's circle rationally with ``t = 0`` at the
+    middle of its valid arc (so the unrepresentable ``t = infinity`` is the middle of the
+    invalid arc), gets agents 1 and 2 from equations linear in them and all real roots of the
+    degree-6 univariate polynomial. The clockwise family is exactly the reflection of the
+    first in the line of centres (the perpendicular bisector; it maps every circle and every
+    valid arc to itself): this is the paper's mirror coupler curve ``K'_C``, hence at most
+    2 x 6 = 12 solutions. Only points on the valid arcs are kept (Remark 1).
+
+    Degenerate cases: distances violating the triangle inequality give ``"none"`` (Remark 3);
+    three coincident circles (all agents co-circular with the landmarks, Fig. 5(b)) give
+    ``"infinite"`` when the triangle's circumradius equals the circle's, else ``"none"``. With
+    collinear agents both chiralities coincide and every solution is reported with
+    multiplicity 2 (the configuration is singular).
+
+    On signed bearings (beyond the paper): the sign of a subtended angle fixes an agent's side
+    of the landmark line, so agents may straddle it (``side`` per agent). It does *not* remove
+    the mirror family: the reflection in the perpendicular bisector swaps the landmarks and
+    keeps every signed subtended angle. What removes it is the orientation of the agent
+    triangle, which one signed inter-agent bearing pair gives (``orientation``), or the
+    heading-free inter-agent bearings (``relative_bearings``), which generically leave one
+    solution.
+
+    Examples
+    --------
+    Noise-free data of three agents are recovered exactly, next to their mirror images:
+
+    >>> L = np.array([[0.0, 1.0], [0.0, -1.0]])
+    >>> P = np.array([[2.0, 0.5], [3.0, -1.0], [1.5, -2.0]])
+    >>> lam, side = subtended_angles(P, L)
+    >>> d = np.linalg.norm(P[[0, 0, 1]] - P[[1, 2, 2]], axis=1)
+    >>> res = two_landmark_solutions(lam, d, L, side)
+    >>> res.status, len(res.solutions) % 2
+    ('ok', 0)
+    >>> float(np.abs(res.solutions - P).max(axis=(1, 2)).min()) < 1e-9
+    True
+    >>> ccw = two_landmark_solutions(lam, d, L, side, orientation=-1)
+    >>> bool(np.all(ccw.orientation == -1)), len(ccw.solutions) == len(res.solutions) // 2
+    (True, True)
+    """
+    lam, dist, L, sides, rb = _check_two_landmark_input(
+        subtended, distances, landmarks, side, orientation, relative_bearings
+    )
+    fr = _Frame.of(L[0], L[1])
+    a = sides / np.tan(lam)
+    R = 1.0 / np.sin(lam)
+    circ = _Circles(fr.mid + fr.h * a[:, None] * fr.axes[0], fr.h * R)
+    d01, d02, d12 = dist / fr.h
+    cos_g = (d01**2 + d02**2 - d12**2) / (2.0 * d01 * d02)
+    if abs(cos_g) > 1.0 + tol:
+        msg = f"distances {dist.tolist()} violate the triangle inequality (Remark 3)"
+        return _none_result("none", circ, msg)
+    cos_g = min(1.0, max(-1.0, cos_g))
+    if np.ptp(a) <= tol * (1.0 + np.abs(a).max()):
+        return _one_circle_result(circ, R, d12, cos_g, tol)
+    gamma = math.acos(cos_g)
+    shape = np.array([[0.0, 0.0], [d01, 0.0], [d02 * math.cos(gamma), d02 * math.sin(gamma)]])
+    anchors = np.column_stack([a, np.zeros(3)])
+    core = _solve_triangle(anchors, R, shape, 0.0 if sides[0] > 0 else math.pi, root_tol)
+    if core.continuum:
+        msg = "the coupler curve contains the third circle: a continuum of solutions"
+        return _none_result("infinite", circ, msg)
+    keep = np.all(sides[None, :] * core.points[..., 0] > 0.0, axis=1)
+    if not keep.any():
+        return _none_result("none", circ, "no real configuration on the valid arcs")
+    sol = _with_mirror_family(
+        core.points[keep],
+        core.multiplicity[keep],
+        core.residual[keep],
+        orientation,
+        gamma,
+        root_tol,
+    )
+    sol = dataclasses.replace(sol, points=fr.to_world(sol.points), residual=sol.residual * fr.h)
+    if rb is not None:
+        bres = _bearing_misfit(sol.points, L, rb)
+        if bres is not None:
+            sol = _keep_by_bearings(sol, bres, bearing_tol)
+            if sol is None:
+                msg = f"no solution agrees with the inter-agent bearings within {bearing_tol} rad"
+                return _none_result("none", circ, msg)
+    return _two_landmark_result(sol, L, circ)
 
 
 # --------------------------------------------------------------------------------------------
@@ -843,15 +1126,40 @@ def _check_positions(positions, min_agents: int = 3) -> np.ndarray:
     return P
 
 
-def measurement_jacobian(positions, landmarks) -> np.ndarray:
-    """The paper's ``J_F`` (eq. 14-15), generalised to n agents: rows ``lambda_0..n-1`` then the
-    squared distances ``D_ij = d_ij^2`` (pairs in lexicographic order), columns
-    ``x0, y0, x1, y1, ...``; shape (n + n(n-1)/2, 2n).
+def measurement_jacobian(positions: ArrayLike, landmarks: ArrayLike) -> np.ndarray:
+    """The paper's ``J_F`` (eq. 14-15), generalised to n agents.
 
-    The angle rows are the gradient of the subtended angle, ``perp(a)/|a|^2 - perp(b)/|b|^2``
-    with ``a, b`` the vectors to the landmarks (sign of the agent's side), which equals the
-    paper's ``-csc(lambda) dg/dx`` of eq. (12)-(13) in its frame; the extracted eq. (11) is
-    garbled, the intended statement is that ``lambda_i`` does not depend on other agents.
+    Rows are ``lambda_0..n-1`` then the squared distances ``D_ij = d_ij^2`` (pairs in
+    lexicographic order), columns ``x0, y0, x1, y1, ...``. The angle rows are the gradient of
+    the subtended angle, ``perp(a)/|a|^2 - perp(b)/|b|^2`` with ``a, b`` the vectors to the
+    landmarks (sign of the agent's side), which equals the paper's ``-csc(lambda) dg/dx`` of
+    eq. (12)-(13) in its frame; the extracted eq. (11) is garbled, the intended statement is
+    that ``lambda_i`` does not depend on other agents.
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Agent positions, ``n >= 3``.
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+
+    Returns
+    -------
+    ndarray, shape (n + n(n-1)/2, 2n)
+        The Jacobian.
+
+    Raises
+    ------
+    ValueError
+        If fewer than three agents are given, an input is not finite, or the landmarks
+        coincide.
+
+    Examples
+    --------
+    >>> P = [[2.0, 0.5], [3.0, -1.0], [1.5, -2.0]]
+    >>> J = measurement_jacobian(P, [[0.0, 1.0], [0.0, -1.0]])
+    >>> J.shape, J[3].tolist()
+    ((6, 6), [-2.0, 3.0, 2.0, -3.0, 0.0, 0.0])
     """
     P = _check_positions(positions)
     L = _check_landmarks(landmarks)
@@ -867,21 +1175,75 @@ def _paper_jacobian(P: np.ndarray, L: np.ndarray) -> np.ndarray:
     return J
 
 
-def jacobian_min_singular_value(positions, landmarks) -> float:
-    """Smallest singular value of ``J_F`` (eq. 15) at ``positions`` (3, 2) (or (n, 2)) for
-    ``landmarks`` (2, 2): near 0 is a bad geometry (Sec. VII). In the units of eq. (14):
-    radians and square metres per metre."""
+def jacobian_min_singular_value(positions: ArrayLike, landmarks: ArrayLike) -> float:
+    """Smallest singular value of ``J_F`` (eq. 15): near 0 is a bad geometry (Sec. VII).
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Agent positions, ``n >= 3``.
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+
+    Returns
+    -------
+    float
+        In the units of eq. (14): radians and square metres per metre.
+
+    Raises
+    ------
+    ValueError
+        As :func:`measurement_jacobian`.
+
+    Examples
+    --------
+    Agents on one circle through both landmarks flex along it: ``J_F`` is singular.
+
+    >>> L = [[0.0, 1.0], [0.0, -1.0]]
+    >>> f"{jacobian_min_singular_value([[1.0, 0.0], [0.6, 0.8], [0.6, -0.8]], L):.6f}"
+    '0.000000'
+    >>> f"{jacobian_min_singular_value([[2.0, 0.5], [3.0, -1.0], [1.5, -2.0]], L):.6f}"
+    '0.025845'
+    """
     return float(np.linalg.svd(measurement_jacobian(positions, landmarks), compute_uv=False)[-1])
 
 
-def singular_geometry_determinant(positions, landmarks) -> float:
-    """The determinant of eq. (16) (Theorem 7), in the paper's frame (landmarks at (0, +-1)):
-    ``det [x_i - a_i; y_i; a_i y_i]`` with ``a_i`` the x-coordinate of agent i's circle centre
-    (the paper's ``cot lambda_i`` for agents with ``x > 0``; signed, so agents on either side
-    work). ``J_F`` is singular exactly when it vanishes, i.e. when the three lines joining each
-    agent to its circle centre are concurrent (or parallel): the instantaneous rotation centre
-    of a flex that keeps every agent on its circle. Equal angles (one common centre) are one
-    instance. Dimensionless (canonical units)."""
+def singular_geometry_determinant(positions: ArrayLike, landmarks: ArrayLike) -> float:
+    """The determinant of eq. (16) (Theorem 7): zero exactly where ``J_F`` is singular.
+
+    In the paper's frame (landmarks at (0, +-1)) it is ``det [x_i - a_i; y_i; a_i y_i]`` with
+    ``a_i`` the x-coordinate of agent i's circle centre (the paper's ``cot lambda_i`` for
+    agents with ``x > 0``; signed, so agents on either side work). It vanishes when the three
+    lines joining each agent to its circle centre are concurrent (or parallel): the
+    instantaneous rotation centre of a flex that keeps every agent on its circle. Equal angles
+    (one common centre) are one instance.
+
+    Parameters
+    ----------
+    positions : array_like, shape (3, 2)
+        Agent positions.
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+
+    Returns
+    -------
+    float
+        The determinant, dimensionless (canonical units).
+
+    Raises
+    ------
+    ValueError
+        If ``positions`` is not (3, 2), an agent lies on the landmark line, or the landmarks
+        coincide.
+
+    Examples
+    --------
+    >>> L = [[0.0, 1.0], [0.0, -1.0]]
+    >>> singular_geometry_determinant([[1.0, 0.0], [0.6, 0.8], [0.6, -0.8]], L)
+    0.0
+    >>> f"{singular_geometry_determinant([[2.0, 0.5], [3.0, -1.0], [1.5, -2.0]], L):.6f}"
+    '2.085938'
+    """
     P = _check_positions(positions)
     if P.shape[0] != 3:
         raise ValueError(f"positions must have shape (3, 2), got {P.shape}")
@@ -895,10 +1257,43 @@ def singular_geometry_determinant(positions, landmarks) -> float:
     return float(np.linalg.det(M))
 
 
-def predicted_position_rms(positions, landmarks, sigma_angle: float, sigma_distance: float):
-    """First-order RMS position error ``sqrt(E[dz^T dz])`` (eq. 3-5) for independent angle noise
-    ``sigma_angle`` (rad) and distance noise ``sigma_distance`` (m); the paper writes it with
-    ``J_G`` for (cos lambda, d^2), identical to first order. ``inf`` at singular geometry."""
+def predicted_position_rms(
+    positions: ArrayLike, landmarks: ArrayLike, sigma_angle: float, sigma_distance: float
+) -> float:
+    """First-order RMS position error ``sqrt(E[dz^T dz])`` (eq. 3-5).
+
+    For independent angle and distance noise; the paper writes it with ``J_G`` for
+    ``(cos lambda, d^2)``, identical to first order.
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Agent positions, ``n >= 3``.
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+    sigma_angle : float
+        Standard deviation of each subtended angle (rad).
+    sigma_distance : float
+        Standard deviation of each distance (m).
+
+    Returns
+    -------
+    float
+        RMS over all position coordinates stacked (m); ``inf`` at singular geometry.
+
+    Raises
+    ------
+    ValueError
+        As :func:`measurement_jacobian`.
+
+    Examples
+    --------
+    >>> L = [[0.0, 1.0], [0.0, -1.0]]
+    >>> f"{predicted_position_rms([[2.0, 0.5], [3.0, -1.0], [1.5, -2.0]], L, 0.01, 0.01):.6f}"
+    '0.401768'
+    >>> predicted_position_rms([[1.0, 0.0], [0.6, 0.8], [0.6, -0.8]], L, 0.01, 0.01)
+    inf
+    """
     P = _check_positions(positions)
     L = _check_landmarks(landmarks)
     J = _jacobian_natural(P[None], L)[0]
@@ -913,10 +1308,43 @@ def predicted_position_rms(positions, landmarks, sigma_angle: float, sigma_dista
     return float(math.sqrt(np.sum(1.0 / sv**2)))
 
 
-def sensitivity_map(landmarks, positions, xs, ys, moving: int = 2) -> np.ndarray:
-    """Smallest singular value of ``J_F`` with agent ``moving`` placed at every grid point
-    (Fig. 9): returns (len(ys), len(xs)); NaN where the agent is on the landmark line or on
-    another agent. ``positions`` (3, 2) gives the fixed agents (the moving row is ignored)."""
+def sensitivity_map(
+    landmarks: ArrayLike,
+    positions: ArrayLike,
+    xs: ArrayLike,
+    ys: ArrayLike,
+    moving: int = 2,
+) -> np.ndarray:
+    """Smallest singular value of ``J_F`` with one agent moved over a grid (Fig. 9).
+
+    Parameters
+    ----------
+    landmarks : array_like, shape (2, 2)
+        World positions of landmarks 0 and 1.
+    positions : array_like, shape (3, 2)
+        The fixed agents (the moving agent's row is ignored).
+    xs, ys : array_like
+        Grid coordinates (m).
+    moving : int, optional
+        Index of the agent placed at every grid point.
+
+    Returns
+    -------
+    ndarray, shape (len(ys), len(xs))
+        NaN where the agent is on the landmark line or on another agent.
+
+    Raises
+    ------
+    ValueError
+        If ``moving`` is not an agent index or an input is not finite.
+
+    Examples
+    --------
+    >>> P = [[2.0, 0.5], [3.0, -1.0], [0.0, 0.0]]
+    >>> m = sensitivity_map([[0.0, 1.0], [0.0, -1.0]], P, [1.0, 2.0, 3.0], [-1.0, 0.0])
+    >>> np.round(m, 6).tolist()
+    [[0.033514, 0.014795, nan], [0.022334, 0.016923, 0.010159]]
+    """
     L = _check_landmarks(landmarks)
     P0 = _check_positions(positions)
     xs = _finite("xs", xs).ravel()
@@ -1211,69 +1639,10 @@ def _extend(pr: _Problem, placed: dict[int, np.ndarray], cap: int) -> list[dict]
     return done
 
 
-def localize_formation(
-    landmarks,
-    angles,
-    edges,
-    distances,
-    *,
-    n_agents: int | None = None,
-    cost: str = "paper",
-    sigma_angle: float = 0.01,
-    sigma_distance: float = 0.01,
-    orientation: int | None = None,
-    max_seeds: int = 48,
-    tie_rtol: float = 1e-6,
-    tie_atol: float = 1e-12,
-) -> FormationResult:
-    """Localize n agents from subtended landmark angles and inter-agent distances.
-
-    Parameters
-    ----------
-    landmarks : (m, 2) world positions, m >= 2.
-    angles : (k, 4) rows ``(agent, j, l, theta)``: the signed angle at ``agent`` from its
-        bearing to landmark ``j`` to its bearing to landmark ``l`` (radians, ``0 < |theta| <
-        pi``; positive = agent left of the directed line ``j -> l``). With unsigned angles and a
-        known side pass ``side * lambda``.
-    edges : (e, 2) agent index pairs with measured ``distances`` (e,) in metres.
-    cost : ``"paper"``: eq. (18), the sum of squared circle residuals
-        ``|T - A|^2 - R^2`` and squared-distance residuals (Sec. VIII-A); ``"ml"``: maximum
-        likelihood for independent Gaussian noise, ``wrap(angle misfit) / sigma_angle`` and
-        ``distance misfit / sigma_distance`` (better conditioned than (18), whose circle
-        residuals weigh agents by their circle radius).
-    sigma_angle, sigma_distance : noise standard deviations (rad, m) of the ML cost; angles
-        within ``3 sigma_angle`` of 0 or pi are not used to reject solutions on the wrong side
-        of their landmark line (their sign is not reliable).
-    orientation : optional sign of the triangle (agents 0, 1, 2): drops the mirror family
-        (Theorem 6) before choosing.
-    max_seeds : cap on starting configurations.
-
-    Method (Sec. V and VIII-A; the paper minimizes (18) by SOS relaxation, Appendix III)
-    --------------------------------------------------------------------------------
-    Seeds are the exact solutions of minimal subsets: triangles of mutually ranged agents
-    that measure a common landmark pair (:func:`two_landmark_solutions`, up to 12 each,
-    Theorem 4; the first three with real solutions), and agents with two angle circles
-    (resection, Sec. V-A; a few circle pairs per agent, preferring pairs that share a
-    landmark). Each seed is
-    extended to the whole formation by placing one agent at a time at the intersection of two
-    of its constraint circles (distances to placed agents, its own angle circles; Theorem 5's
-    globally rigid graph makes this unique generically), then refined by Levenberg-Marquardt on
-    the chosen cost. Refined solutions off the valid arcs are dropped; the rest are merged and
-    sorted. Without noise the exact solutions have zero cost: with 2 landmarks and three
-    angle-measuring agents up to 12 (Theorem 5), with four or more the mirror pair
-    (Theorem 6), with a third landmark one (Sec. V-A). Under noise the lowest minimum among
-    refined seeds is returned; the seeds from every minimal subset are what makes it the global
-    one in practice (the cost is a polynomial with few, well-separated minima near the
-    noise-free solutions).
-    """
-    if cost not in ("paper", "ml"):
-        raise ValueError(f"cost must be 'paper' or 'ml', got {cost!r}")
-    if not (sigma_angle > 0 and sigma_distance > 0):
-        raise ValueError("sigma_angle and sigma_distance must be positive")
-    if orientation is not None and orientation not in (-1, 1):
-        raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
-    pr = _parse_formation(landmarks, angles, edges, distances, n_agents, 3.0 * sigma_angle)
-    n = pr.n
+def _triangle_seeds(pr: _Problem, orientation: int | None, max_seeds: int) -> list[dict]:
+    """Seeds from ranged agent triangles that measure a common landmark pair: every exact
+    solution of :func:`two_landmark_solutions` (the first ``_SEED_TRIANGLES`` triangles with
+    real solutions)."""
     dist_of = {}
     for (i, j), d in zip(pr.edges, pr.dist, strict=True):
         dist_of[(min(i, j), max(i, j))] = d
@@ -1281,10 +1650,9 @@ def localize_formation(
     for a, (j, l_), v in zip(pr.ang_agent, pr.ang_pair, pr.ang_value, strict=True):
         key = (min(j, l_), max(j, l_))
         meas.setdefault(a, {})[key] = v if j < l_ else -v
-
     seeds: list[dict] = []
     triangles = 0
-    for tri in itertools.combinations(range(n), 3):
+    for tri in itertools.combinations(range(pr.n), 3):
         if len(seeds) >= max_seeds or triangles >= _SEED_TRIANGLES:
             break
         pairs = [(tri[0], tri[1]), (tri[0], tri[2]), (tri[1], tri[2])]
@@ -1303,9 +1671,15 @@ def localize_formation(
             triangles += len(sol.solutions) > 0
             for S in sol.solutions:
                 seeds.append({tri[0]: S[0], tri[1]: S[1], tri[2]: S[2]})
-    for a in range(n):
+    return seeds
+
+
+def _resection_seeds(pr: _Problem) -> list[dict]:
+    """Seeds of single agents from two of their angle circles (resection, Sec. V-A); circle
+    pairs that share a landmark first, since they meet there and at the agent."""
+    seeds: list[dict] = []
+    for a in range(pr.n):
         ks = np.flatnonzero(pr.ang_agent == a)
-        # Circles of two angles that share a landmark meet there and at the agent.
         pairs = sorted(
             itertools.combinations(ks, 2),
             key=lambda kk: len(set(pr.ang_pair[kk[0]]) & set(pr.ang_pair[kk[1]])) == 0,
@@ -1314,38 +1688,38 @@ def localize_formation(
             for p in _circle_pairs(pr.centre[k1], pr.radius[k1], pr.centre[k2], pr.radius[k2]):
                 if _valid_for(pr, a, p) and np.min(np.linalg.norm(pr.L - p, axis=1)) > 1e-9:
                     seeds.append({a: p})
-    if not seeds:
-        nan = np.full((n, 2), np.nan)
-        return FormationResult(
-            "none", nan, math.inf, math.inf, math.inf, math.inf, np.zeros((0, n, 2)),
-            np.zeros(0), False, False, 0,
-            "no minimal subset (ranged triangle with a common landmark pair, or agent with two "
-            "angles) has a real solution",
-        )  # fmt: skip
+    return seeds
+
+
+def _complete_seeds(pr: _Problem, seeds: list[dict], max_seeds: int) -> list[dict]:
+    """Seeds extended to the whole formation (:func:`_extend`), without near-copies: seeds that
+    agree to 0.1 % of the scene refine to the same minimum."""
     full = []
     for s in seeds:
         full.extend(_extend(pr, s, cap=4))
         if len(full) >= max_seeds:
             break
     if not full:
-        nan = np.full((n, 2), np.nan)
-        return FormationResult(
-            "underdetermined", nan, math.inf, math.inf, math.inf, math.inf,
-            np.zeros((0, n, 2)), np.zeros(0), False, False, len(seeds),
-            "some agent has fewer than two constraints to localized agents and landmarks",
-        )  # fmt: skip
-    # Seeds that agree to 0.1 % of the scene refine to the same minimum.
+        return full
     scene = float(np.abs(pr.L).max() + pr.dist.max(initial=0.0))
-    flat = np.array([np.concatenate([f[a] for a in range(n)]) for f in full])
+    flat = np.array([np.concatenate([f[a] for a in range(pr.n)]) for f in full])
     keep: list[int] = []
     for i, x in enumerate(flat):
         if all(np.max(np.abs(x - flat[k])) > 1e-3 * scene for k in keep):
             keep.append(i)
-    full = [full[i] for i in keep][:max_seeds]
+    return [full[i] for i in keep][:max_seeds]
+
+
+def _refine_seeds(
+    pr: _Problem, full: list[dict], cost: str, sa: float, sd: float, orientation: int | None
+) -> tuple[list[np.ndarray], list[float], list[bool]]:
+    """Levenberg-Marquardt on the chosen cost from every complete seed: the minima with the
+    given orientation, their costs, and whether they lie on the valid arcs."""
+    n = pr.n
     sols, costs, valid = [], [], []
     for f in full:
         x0 = np.concatenate([f[a] for a in range(n)])
-        res = _CachedResiduals(pr, cost, sigma_angle, sigma_distance)
+        res = _CachedResiduals(pr, cost, sa, sd)
         out = scipy.optimize.least_squares(
             res.fun,
             x0,
@@ -1363,14 +1737,49 @@ def localize_formation(
         sols.append(P)
         costs.append(float(np.sum(out.fun**2)))
         valid.append(all(_valid_for(pr, a, P[a]) for a in range(n)))
-    if not sols:
-        nan = np.full((n, 2), np.nan)
-        return FormationResult(
-            "none", nan, math.inf, math.inf, math.inf, math.inf, np.zeros((0, n, 2)),
-            np.zeros(0), False, False, len(full), "no refined seed has the given orientation",
-        )  # fmt: skip
-    # Solutions on the valid arcs first (Remark 1); (18) does not see the side of a circle, so
-    # under noise its minimum can cross a landmark line: then the best invalid one is reported.
+    return sols, costs, valid
+
+
+def _no_formation(status: str, n: int, n_seeds: int, message: str) -> FormationResult:
+    """A result without a solution: NaN positions, infinite costs."""
+    return FormationResult(
+        status=status,
+        positions=np.full((n, 2), np.nan),
+        cost=math.inf,
+        residual=math.inf,
+        angle_rms=math.inf,
+        distance_rms=math.inf,
+        solutions=np.zeros((0, n, 2)),
+        costs=np.zeros(0),
+        ambiguous=False,
+        valid=False,
+        n_seeds=n_seeds,
+        message=message,
+    )
+
+
+@dataclass(frozen=True)
+class _FormationOptions:
+    """The cost settings of :func:`localize_formation`."""
+
+    cost: str
+    sigma_angle: float
+    sigma_distance: float
+    tie_rtol: float
+    tie_atol: float
+
+
+def _best_formation(
+    pr: _Problem,
+    sols: list[np.ndarray],
+    costs: list[float],
+    valid: list[bool],
+    opt: _FormationOptions,
+    n_seeds: int,
+) -> FormationResult:
+    """Distinct refined minima, those on the valid arcs first (Remark 1), then by cost; the
+    first is the estimate. (18) does not see the side of a circle, so under noise its minimum
+    can cross a landmark line: then the best invalid one is reported."""
     order = np.lexsort((costs, np.logical_not(valid)))
     scale = float(np.abs(pr.L).max() + np.abs(np.array(sols)).max())
     uniq, ucost, uvalid = [], [], []
@@ -1382,28 +1791,155 @@ def localize_formation(
     S = np.array(uniq)
     C = np.array(ucost)
     best = S[0]
-    r, _ = _residuals(pr, best.ravel(), cost, sigma_angle, sigma_distance)
+    r, _ = _residuals(pr, best.ravel(), opt.cost, opt.sigma_angle, opt.sigma_distance)
     k = len(pr.ang_value)
     rr, _ = _residuals(pr, best.ravel(), "ml", 1.0, 1.0)
-    amb = bool(
-        len(C) > 1
-        and uvalid[1] == uvalid[0]
-        and C[1] <= C[0] * (1 + tie_rtol) + tie_atol * scale**4
-    )
+    tied = len(C) > 1 and C[1] <= C[0] * (1 + opt.tie_rtol) + opt.tie_atol * scale**4
     return FormationResult(
-        "ok",
-        best,
-        float(C[0]),
-        float(np.sqrt(np.mean(r**2))),
-        float(np.sqrt(np.mean(rr[:k] ** 2))),
-        float(np.sqrt(np.mean(rr[k:] ** 2))) if len(pr.dist) else 0.0,
-        S,
-        C,
-        amb,
-        bool(uvalid[0]),
-        len(full),
-        "" if uvalid[0] else "no minimum lies on the valid arcs; the best one is reported",
+        status="ok",
+        positions=best,
+        cost=float(C[0]),
+        residual=float(np.sqrt(np.mean(r**2))),
+        angle_rms=float(np.sqrt(np.mean(rr[:k] ** 2))),
+        distance_rms=float(np.sqrt(np.mean(rr[k:] ** 2))) if len(pr.dist) else 0.0,
+        solutions=S,
+        costs=C,
+        ambiguous=bool(tied and uvalid[1] == uvalid[0]),
+        valid=bool(uvalid[0]),
+        n_seeds=n_seeds,
+        message="" if uvalid[0] else "no minimum lies on the valid arcs; the best one is reported",
     )
+
+
+def localize_formation(
+    landmarks: ArrayLike,
+    angles: ArrayLike,
+    edges: ArrayLike,
+    distances: ArrayLike,
+    *,
+    n_agents: int | None = None,
+    cost: str = "paper",
+    sigma_angle: float = 0.01,
+    sigma_distance: float = 0.01,
+    orientation: int | None = None,
+    max_seeds: int = 48,
+    tie_rtol: float = 1e-6,
+    tie_atol: float = 1e-12,
+) -> FormationResult:
+    """Localize n agents from subtended landmark angles and inter-agent distances.
+
+    Parameters
+    ----------
+    landmarks : array_like, shape (m, 2)
+        World positions, ``m >= 2``.
+    angles : array_like, shape (k, 4)
+        Rows ``(agent, j, l, theta)``: the signed angle at ``agent`` from its bearing to
+        landmark ``j`` to its bearing to landmark ``l`` (radians, ``0 < |theta| < pi``;
+        positive = agent left of the directed line ``j -> l``). With unsigned angles and a
+        known side pass ``side * lambda``.
+    edges : array_like, shape (e, 2)
+        Agent index pairs with measured ``distances``. Rows are measurements: a pair may
+        appear more than once (e.g. ranged from both ends) and every row enters the cost.
+    distances : array_like, shape (e,)
+        Measured distances in metres, positive.
+    n_agents : int, optional
+        Number of agents (default: the largest index in ``angles`` and ``edges`` plus one).
+    cost : {"paper", "ml"}, optional
+        ``"paper"``: eq. (18), the sum of squared circle residuals ``|T - A|^2 - R^2`` and
+        squared-distance residuals (Sec. VIII-A); ``"ml"``: maximum likelihood for independent
+        Gaussian noise, ``wrap(angle misfit) / sigma_angle`` and ``distance misfit /
+        sigma_distance`` (better conditioned than (18), whose circle residuals weigh agents by
+        their circle radius).
+    sigma_angle, sigma_distance : float, optional
+        Noise standard deviations (rad, m) of the ML cost; angles within ``3 sigma_angle`` of 0
+        or pi are not used to reject solutions on the wrong side of their landmark line (their
+        sign is not reliable).
+    orientation : {1, -1}, optional
+        Sign of the triangle (agents 0, 1, 2): drops the mirror family (Theorem 6) before
+        choosing.
+    max_seeds : int, optional
+        Cap on starting configurations.
+    tie_rtol, tie_atol : float, optional
+        Another minimum within ``tie_rtol * best + tie_atol * scale**4`` of the best makes the
+        result ``ambiguous`` (``scale`` the size of the scene).
+
+    Returns
+    -------
+    FormationResult
+        The lowest-cost solution and every distinct minimum found (``status`` ``"ok"``), or
+        ``"none"`` / ``"underdetermined"`` with a message.
+
+    Raises
+    ------
+    ValueError
+        If ``cost`` is not ``"paper"`` or ``"ml"``, a sigma is not positive, ``orientation``
+        is not +1 / -1, or ``angles``, ``edges`` or ``distances`` are malformed (shapes,
+        indices, angles outside ``0 < |theta| < pi``, non-positive distances).
+
+    Notes
+    -----
+    Sec. V and VIII-A; the paper minimizes (18) by SOS relaxation (Appendix III). Seeds are the
+    exact solutions of minimal subsets: triangles of mutually ranged agents that measure a
+    common landmark pair (:func:`two_landmark_solutions`, up to 12 each, Theorem 4; the first
+    three with real solutions), and agents with two angle circles (resection, Sec. V-A; a few
+    circle pairs per agent, preferring pairs that share a landmark). Each seed is extended to
+    the whole formation by placing one agent at a time at the intersection of two of its
+    constraint circles (distances to placed agents, its own angle circles; Theorem 5's
+    globally rigid graph makes this unique generically), then refined by Levenberg-Marquardt
+    on the chosen cost. Refined solutions off the valid arcs come last; the rest are merged
+    and sorted. Without noise the exact solutions have zero cost: with 2 landmarks and three
+    angle-measuring agents up to 12 (Theorem 5), with four or more the mirror pair (Theorem
+    6), with a third landmark one (Sec. V-A). Under noise the lowest minimum among refined
+    seeds is returned; the seeds from every minimal subset are what makes it the global one in
+    practice (the cost is a polynomial with few, well-separated minima near the noise-free
+    solutions).
+
+    Examples
+    --------
+    Three agents, three landmarks, noise-free: one solution, the true formation.
+
+    >>> L = np.array([[0.0, 1.0], [0.0, -1.0], [-1.5, 0.3]])
+    >>> P = np.array([[5.0, -3.0], [2.0, 1.0], [1.0, 4.0]])
+    >>> pairs = [(0, 1), (0, 2), (1, 2)]
+    >>> def signed(p, j, k):
+    ...     a, b = L[j] - p, L[k] - p
+    ...     return np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b)
+    >>> angles = [(i, j, k, signed(p, j, k)) for i, p in enumerate(P) for j, k in pairs]
+    >>> edges = [(0, 1), (0, 2), (1, 2)]
+    >>> d = [np.linalg.norm(P[i] - P[j]) for i, j in edges]
+    >>> res = localize_formation(L, angles, edges, d)
+    >>> res.status, res.ambiguous, np.round(res.positions, 6).tolist()
+    ('ok', False, [[5.0, -3.0], [2.0, 1.0], [1.0, 4.0]])
+    """
+    if cost not in ("paper", "ml"):
+        raise ValueError(f"cost must be 'paper' or 'ml', got {cost!r}")
+    if not (sigma_angle > 0 and sigma_distance > 0):
+        raise ValueError("sigma_angle and sigma_distance must be positive")
+    if orientation is not None and orientation not in (-1, 1):
+        raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
+    pr = _parse_formation(landmarks, angles, edges, distances, n_agents, 3.0 * sigma_angle)
+    seeds = _triangle_seeds(pr, orientation, max_seeds) + _resection_seeds(pr)
+    if not seeds:
+        msg = (
+            "no minimal subset (ranged triangle with a common landmark pair, or agent with two "
+            "angles) has a real solution"
+        )
+        return _no_formation("none", pr.n, 0, msg)
+    full = _complete_seeds(pr, seeds, max_seeds)
+    if not full:
+        msg = "some agent has fewer than two constraints to localized agents and landmarks"
+        return _no_formation("underdetermined", pr.n, len(seeds), msg)
+    sols, costs, valid = _refine_seeds(pr, full, cost, sigma_angle, sigma_distance, orientation)
+    if not sols:
+        return _no_formation("none", pr.n, len(full), "no refined seed has the given orientation")
+    opt = _FormationOptions(
+        cost=cost,
+        sigma_angle=sigma_angle,
+        sigma_distance=sigma_distance,
+        tie_rtol=tie_rtol,
+        tie_atol=tie_atol,
+    )
+    return _best_formation(pr, sols, costs, valid, opt, len(full))
 
 
 # --------------------------------------------------------------------------------------------
@@ -1444,47 +1980,232 @@ class TrackResult:
     cost: np.ndarray
 
 
+def _check_solution_sets(solution_sets: Sequence) -> tuple[list[np.ndarray], int]:
+    """The solution sets as (k_t, n, 2) float arrays and the number of agents ``n``."""
+    sets = [np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:]) for s in solution_sets]
+    if len(sets) == 0:
+        raise ValueError("solution_sets is empty")
+    n = next((s.shape[1] for s in sets if s.size), None)
+    if n is None:
+        raise ValueError("every solution set is empty")
+    if any(s.size and s.shape[1:] != (n, 2) for s in sets):
+        raise ValueError("every solution set must have shape (k, n, 2) with the same n")
+    return sets, n
+
+
+def _check_track_sigma(sigma, T: int, n: int) -> np.ndarray:
+    """``sigma`` broadcast to one value per transition and agent, (T-1, n)."""
+    sig = _finite("sigma", sigma)
+    if not np.all(sig > 0):
+        raise ValueError(f"sigma must be positive, got {sigma}")
+    try:
+        return np.broadcast_to(sig, (max(T - 1, 0), n))
+    except ValueError:
+        msg = f"sigma must be a scalar or broadcast to {(T - 1, n)}, got {sig.shape}"
+        raise ValueError(msg) from None
+
+
+def _check_multiplicities(multiplicities, sets: list[np.ndarray]) -> list[np.ndarray]:
+    if multiplicities is None:
+        return [np.ones(len(s), int) for s in sets]
+    mults = [np.asarray(m, dtype=int) for m in multiplicities]
+    if len(mults) != len(sets) or any(len(m) != len(s) for m, s in zip(mults, sets, strict=True)):
+        raise ValueError("multiplicities must match the solution sets in length")
+    return mults
+
+
+@dataclass(frozen=True)
+class _Motion:
+    """The motion model of :func:`track_branches` as cumulative sums over the steps, so that
+    what odometry and the prediction variance give between any two steps is one difference.
+
+    ``var_sum`` (T, n) prediction variances; ``disp_sum`` (T, n, 2) odometry displacements and
+    ``step_sum`` (T, n) travelled lengths, None when not given."""
+
+    var_sum: np.ndarray
+    disp_sum: np.ndarray | None
+    step_sum: np.ndarray | None
+
+    @classmethod
+    def of(cls, sig: np.ndarray, displacements, step_lengths, T: int, n: int) -> _Motion:
+        disp = None if displacements is None else _finite("displacements", displacements)
+        if disp is not None and disp.shape != (T - 1, n, 2):
+            raise ValueError(f"displacements must have shape {(T - 1, n, 2)}, got {disp.shape}")
+        steps = None if step_lengths is None else _finite("step_lengths", step_lengths)
+        if steps is not None and steps.shape != (T - 1, n):
+            raise ValueError(f"step_lengths must have shape {(T - 1, n)}, got {steps.shape}")
+        return cls(
+            var_sum=np.concatenate([np.zeros((1, n)), np.cumsum(sig**2, axis=0)]),
+            disp_sum=None
+            if disp is None
+            else np.concatenate([np.zeros((1, n, 2)), np.cumsum(disp, 0)]),
+            step_sum=None
+            if steps is None
+            else np.concatenate([np.zeros((1, n)), np.cumsum(steps, 0)]),
+        )
+
+    def chi(self, prev: np.ndarray, cand: np.ndarray, last: int, t: int) -> np.ndarray:
+        """Chi-square (H, k) of moving from the hypotheses' positions ``prev`` (H, n, 2) at
+        step ``last`` to the candidates ``cand`` (k, n, 2) at step ``t``."""
+        var = self.var_sum[t] - self.var_sum[last]  # (n,)
+        if self.step_sum is not None:
+            moved = np.linalg.norm(cand[None] - prev[:, None], axis=-1)  # (H, k, n)
+            return np.sum((moved - (self.step_sum[t] - self.step_sum[last])) ** 2 / var, axis=-1)
+        pred = prev if self.disp_sum is None else prev + (self.disp_sum[t] - self.disp_sum[last])
+        return np.sum((cand[None] - pred[:, None]) ** 2 / var[:, None], axis=(-1, -2))
+
+
+# A hypothesis: (accumulated chi-square, history [(step, candidate index, cost so far), ...]).
+_Hypothesis = tuple[float, list[tuple[int, int, float]]]
+
+
+def _start_hypotheses(sets: list[np.ndarray], t: int, prior) -> list[_Hypothesis]:
+    """One hypothesis per candidate of step ``t``, or only the one nearest ``prior``."""
+    k = len(sets[t])
+    if prior is None:
+        return [(0.0, [(t, j, 0.0)]) for j in range(k)]
+    d2 = np.sum((sets[t] - prior) ** 2, axis=(1, 2))
+    return [(0.0, [(t, int(np.argmin(d2)), 0.0)])]
+
+
+def _gated_continuations(
+    hyps: list[_Hypothesis], chi: np.ndarray, gate: float, t: int, merges: list[int]
+) -> dict[int, _Hypothesis]:
+    """Every hypothesis continued into each candidate inside its gate, keyed by candidate;
+    hypotheses reaching one candidate merge into the cheaper history (recorded in
+    ``merges``)."""
+    best_for: dict[int, _Hypothesis] = {}
+    for hi, (c0, hist) in enumerate(hyps):
+        for j in np.flatnonzero(chi[hi] <= gate):
+            c = c0 + float(chi[hi, j])
+            if int(j) in best_for:
+                merges.append(t)
+                if c >= best_for[int(j)][0]:
+                    continue
+            best_for[int(j)] = (c, hist + [(t, int(j), c)])
+    return best_for
+
+
+@dataclass
+class _TrackLog:
+    """What :func:`_follow_branches` records besides the histories (fields of TrackResult)."""
+
+    n_branches: np.ndarray
+    merges: list[int]
+    recovered: list[int]
+    lost: list[int]
+
+
+def _follow_branches(
+    sets: list[np.ndarray],
+    mults: list[np.ndarray],
+    motion: _Motion,
+    init,
+    gate: float,
+    prune: float,
+    max_branches: int,
+) -> tuple[list[list], _TrackLog]:
+    """Multiple-hypothesis tracking over the solution sets; returns the finished segment
+    histories (one per loss, then the best live one) and the log."""
+    T = len(sets)
+    t0 = next(t for t in range(T) if len(sets[t]))
+    hyps = _start_hypotheses(sets, t0, init)
+    log = _TrackLog(n_branches=np.zeros(T, int), merges=[], recovered=[], lost=[])
+    segments: list[list] = []  # finished histories, one per loss
+    log.n_branches[t0] = len(hyps)
+    if any(mults[t0][h[-1][1]] >= 2 for _, h in hyps):
+        log.merges.append(t0)
+    last = t0  # the last step with candidates: every live hypothesis ends there
+    for t in range(t0 + 1, T):
+        cand = sets[t]
+        if len(cand) == 0:
+            log.n_branches[t] = len(hyps)
+            continue
+        prev = np.array([sets[last][h[-1][1]] for _, h in hyps])  # (H, n, 2)
+        best_for = _gated_continuations(hyps, motion.chi(prev, cand, last, t), gate, t, log.merges)
+        if any(mults[t][j] >= 2 for j in best_for):
+            log.merges.append(t)
+        if not best_for:
+            log.lost.append(t)
+            segments.append(min(hyps, key=lambda v: v[0])[1])
+            hyps = _start_hypotheses(sets, t, None)
+        else:
+            cbest = min(c for c, _ in best_for.values())
+            hyps = sorted(
+                [v for v in best_for.values() if v[0] <= cbest + prune], key=lambda v: v[0]
+            )[:max_branches]
+        last = t
+        log.n_branches[t] = len(hyps)
+        if log.n_branches[t] == 1 and log.n_branches[t - 1] > 1:
+            log.recovered.append(t)
+    segments.append(min(hyps, key=lambda v: v[0])[1])
+    return segments, log
+
+
 def track_branches(
-    solution_sets: Sequence,
+    solution_sets: Sequence[ArrayLike],
     *,
-    sigma: float,
-    multiplicities: Sequence | None = None,
-    initial=None,
-    displacements=None,
-    step_lengths=None,
+    sigma: float | ArrayLike,
+    multiplicities: Sequence[ArrayLike] | None = None,
+    initial: ArrayLike | None = None,
+    displacements: ArrayLike | None = None,
+    step_lengths: ArrayLike | None = None,
     gate: float | None = None,
     prune: float = 25.0,
     max_branches: int = 64,
 ) -> TrackResult:
-    """Follow the finite solution sets of successive instants and keep the branch that is
-    consistent with continuous motion and odometry (Sec. I: "there will be a basis for making
-    the correct selection out of a finite number of localization possibilities at subsequent
-    times").
+    """Follow the finite solution sets of successive instants along one branch.
+
+    The branch kept is the one consistent with continuous motion and odometry (Sec. I: "there
+    will be a basis for making the correct selection out of a finite number of localization
+    possibilities at subsequent times").
 
     Parameters
     ----------
-    solution_sets : T arrays (k_t, n, 2) of candidate formations (e.g. ``.solutions`` of
-        :func:`two_landmark_solutions` at each instant; k_t may be 0).
-    sigma : standard deviation (m, per agent and coordinate) of the motion prediction over one
+    solution_sets : sequence of array_like, each (k_t, n, 2)
+        Candidate formations of the T instants (e.g. ``.solutions`` of
+        :func:`two_landmark_solutions` at each instant; ``k_t`` may be 0).
+    sigma : float or array_like
+        Standard deviation (m, per agent and coordinate) of the motion prediction over one
         step: the odometry error per step, or the typical motion per step when only continuity
         is used; a scalar, or an array broadcastable to (T-1, n) for each transition and agent
         (e.g. the odometry error plus both fixes' predicted errors). Across several steps the
         variances add (a random walk: ``sigma * sqrt(g)`` over ``g`` equal steps).
-    multiplicities : T arrays (k_t,) (``.multiplicity``); entries >= 2 are reported as merges.
-    initial : optional (n, 2) known formation at step 0 (e.g. from a last GPS fix): only the
-        nearest candidate starts a hypothesis. Otherwise every candidate does.
-    displacements : optional (T-1, n, 2) world-frame displacements predicted by odometry
-        from step t to t+1 (prediction = previous + the displacements since).
-    step_lengths : optional (T-1, n) heading-free distances travelled per step (wheel odometry):
-        the misfit is ``|p_t - p_s| - (sum of the lengths from s to t)``, ``s`` the last step
-        with candidates (across an empty step the path's length stands in for its chord: exact
-        for straight motion). Without either, the prediction is the previous position
-        (continuity only).
-    gate : chi-square gate per transition (default: 3 sigma per coordinate, ``9 * 2n``).
-    prune : drop hypotheses whose accumulated chi-square exceeds the best by more than this.
+    multiplicities : sequence of array_like, each (k_t,), optional
+        ``.multiplicity`` of each set; entries >= 2 are reported as merges.
+    initial : array_like, shape (n, 2), optional
+        Known formation at step 0 (e.g. from a last GPS fix): only the nearest candidate
+        starts a hypothesis. Otherwise every candidate does.
+    displacements : array_like, shape (T-1, n, 2), optional
+        World-frame displacements predicted by odometry from step t to t+1 (prediction =
+        previous + the displacements since).
+    step_lengths : array_like, shape (T-1, n), optional
+        Heading-free distances travelled per step (wheel odometry): the misfit is ``|p_t - p_s|
+        - (sum of the lengths from s to t)``, ``s`` the last step with candidates (across an
+        empty step the path's length stands in for its chord: exact for straight motion).
+        Without either, the prediction is the previous position (continuity only).
+    gate : float, optional
+        Chi-square gate per transition (default: 3 sigma per coordinate, ``9 * 2n``).
+    prune : float, optional
+        Drop hypotheses whose accumulated chi-square exceeds the best by more than this.
+    max_branches : int, optional
+        Most hypotheses kept alive.
 
-    Method
+    Returns
+    -------
+    TrackResult
+        The retained branch, its per-step candidate indices and costs, and the merges,
+        recoveries, losses and gaps met on the way.
+
+    Raises
     ------
+    ValueError
+        If there are no solution sets or all are empty, the sets disagree in ``n``, ``sigma``
+        is not positive or does not broadcast to (T-1, n), or ``multiplicities``,
+        ``displacements``, ``step_lengths`` or ``initial`` have the wrong shape.
+
+    Notes
+    -----
     Multiple-hypothesis tracking over the discrete solution sets: every hypothesis continues
     into each candidate inside its gate; hypotheses reaching the same candidate are merged
     (kept: the cheaper history), which is how a double solution shows up; after a merge the
@@ -1496,103 +2217,44 @@ def track_branches(
     none is in any gate the track is lost: the best history so far is kept as a finished
     segment and the tracker restarts from the set (beyond the paper, which only states the
     principle).
+
+    Examples
+    --------
+    One agent with two candidate positions per instant, a true one moving slowly and a mirror
+    image jumping about; the known start picks the true branch:
+
+    >>> truth = [[[0.0, 0.0]], [[0.1, 0.0]], [[0.2, 0.1]]]
+    >>> mirror = [[[0.0, 5.0]], [[3.0, -2.0]], [[-4.0, 1.0]]]
+    >>> sets = [np.array([m, t]) for t, m in zip(truth, mirror)]
+    >>> res = track_branches(sets, sigma=0.2, initial=[[0.0, 0.0]])
+    >>> res.branch_index.tolist(), res.n_branches.tolist()
+    ([1, 1, 1], [1, 1, 1])
+    >>> np.round(res.estimate[:, 0], 6).tolist()
+    [[0.0, 0.0], [0.1, 0.0], [0.2, 0.1]]
     """
-    sets = [np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:]) for s in solution_sets]
+    sets, n = _check_solution_sets(solution_sets)
     T = len(sets)
-    if T == 0:
-        raise ValueError("solution_sets is empty")
-    n = next((s.shape[1] for s in sets if s.size), None)
-    if n is None:
-        raise ValueError("every solution set is empty")
-    if any(s.size and s.shape[1:] != (n, 2) for s in sets):
-        raise ValueError("every solution set must have shape (k, n, 2) with the same n")
-    sig = _finite("sigma", sigma)
-    if not np.all(sig > 0):
-        raise ValueError(f"sigma must be positive, got {sigma}")
-    try:
-        sig = np.broadcast_to(sig, (max(T - 1, 0), n))
-    except ValueError:
-        msg = f"sigma must be a scalar or broadcast to {(T - 1, n)}, got {sig.shape}"
-        raise ValueError(msg) from None
-    mults = (
-        [np.ones(len(s), int) for s in sets]
-        if multiplicities is None
-        else [np.asarray(m, dtype=int) for m in multiplicities]
-    )
-    if len(mults) != T or any(len(m) != len(s) for m, s in zip(mults, sets, strict=True)):
-        raise ValueError("multiplicities must match the solution sets in length")
-    disp = None if displacements is None else _finite("displacements", displacements)
-    if disp is not None and disp.shape != (T - 1, n, 2):
-        raise ValueError(f"displacements must have shape {(T - 1, n, 2)}, got {disp.shape}")
-    steps = None if step_lengths is None else _finite("step_lengths", step_lengths)
-    if steps is not None and steps.shape != (T - 1, n):
-        raise ValueError(f"step_lengths must have shape {(T - 1, n)}, got {steps.shape}")
+    sig = _check_track_sigma(sigma, T, n)
+    mults = _check_multiplicities(multiplicities, sets)
+    motion = _Motion.of(sig, displacements, step_lengths, T, n)
     gate = 9.0 * 2 * n if gate is None else float(gate)
-    # Cumulative odometry and variance: what they give between any two steps is one difference.
-    var_sum = np.concatenate([np.zeros((1, n)), np.cumsum(sig**2, axis=0)])
-    disp_sum = None if disp is None else np.concatenate([np.zeros((1, n, 2)), np.cumsum(disp, 0)])
-    step_sum = None if steps is None else np.concatenate([np.zeros((1, n)), np.cumsum(steps, 0)])
-
-    def start(t: int, prior):
-        k = len(sets[t])
-        if prior is None:
-            return [(0.0, [(t, j, 0.0)]) for j in range(k)]
-        d2 = np.sum((sets[t] - prior) ** 2, axis=(1, 2))
-        return [(0.0, [(t, int(np.argmin(d2)), 0.0)])]
-
     init = None if initial is None else _finite("initial", initial, (n, 2))
-    t0 = next(t for t in range(T) if len(sets[t]))
-    hyps = start(t0, init)
-    merges, recovered, lost, gaps = [], [], [], [t for t in range(T) if len(sets[t]) == 0]
-    segments: list[list] = []  # finished histories, one per loss
-    n_branches = np.zeros(T, int)
-    n_branches[t0] = len(hyps)
-    if any(mults[t0][h[-1][1]] >= 2 for _, h in hyps):
-        merges.append(t0)
-    last = t0  # the last step with candidates: every live hypothesis ends there
-    for t in range(t0 + 1, T):
-        cand = sets[t]
-        if len(cand) == 0:
-            n_branches[t] = len(hyps)
-            continue
-        prev = np.array([sets[last][h[-1][1]] for _, h in hyps])  # (H, n, 2)
-        var = var_sum[t] - var_sum[last]  # (n,)
-        if step_sum is not None:
-            moved = np.linalg.norm(cand[None] - prev[:, None], axis=-1)  # (H, k, n)
-            chi = np.sum((moved - (step_sum[t] - step_sum[last])) ** 2 / var, axis=-1)
-        else:
-            pred = prev if disp_sum is None else prev + (disp_sum[t] - disp_sum[last])
-            chi = np.sum((cand[None] - pred[:, None]) ** 2 / var[:, None], axis=(-1, -2))
-        best_for: dict[int, tuple[float, list]] = {}
-        for hi, (c0, hist) in enumerate(hyps):
-            for j in np.flatnonzero(chi[hi] <= gate):
-                c = c0 + float(chi[hi, j])
-                if int(j) in best_for:
-                    merges.append(t)
-                    if c >= best_for[int(j)][0]:
-                        continue
-                best_for[int(j)] = (c, hist + [(t, int(j), c)])
-        if any(mults[t][j] >= 2 for j in best_for):
-            merges.append(t)
-        if not best_for:
-            lost.append(t)
-            segments.append(min(hyps, key=lambda v: v[0])[1])
-            hyps = start(t, None)
-        else:
-            cbest = min(c for c, _ in best_for.values())
-            hyps = sorted(
-                [v for v in best_for.values() if v[0] <= cbest + prune], key=lambda v: v[0]
-            )[:max_branches]
-        last = t
-        n_branches[t] = len(hyps)
-        if n_branches[t] == 1 and n_branches[t - 1] > 1:
-            recovered.append(t)
+    segments, log = _follow_branches(sets, mults, motion, init, gate, prune, max_branches)
     est = np.full((T, n, 2), np.nan)
     idx = np.full(T, -1)
     cost = np.full(T, np.nan)
-    for hist in [*segments, min(hyps, key=lambda v: v[0])[1]]:
+    for hist in segments:
         for t, j, c in hist:
             est[t] = sets[t][j]
             idx[t] = j
             cost[t] = c
-    return TrackResult(est, idx, n_branches, sorted(set(merges)), recovered, lost, gaps, cost)
+    return TrackResult(
+        estimate=est,
+        branch_index=idx,
+        n_branches=log.n_branches,
+        merges=sorted(set(log.merges)),
+        recovered=log.recovered,
+        lost=log.lost,
+        gaps=[t for t in range(T) if len(sets[t]) == 0],
+        cost=cost,
+    )
