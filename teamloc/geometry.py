@@ -55,6 +55,11 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
         ``a`` plus a multiple of ``2 pi``, in ``[-pi, pi)``. The floating-point modulo rounds
         tiny negative inputs (e.g. ``nextafter(-pi, -inf)``) up to ``pi``; those are mapped to
         ``-pi`` so the range holds exactly.
+
+    Examples
+    --------
+    >>> np.round(wrap_angle([np.pi, 3 * np.pi / 2, -4.0]), 6).tolist()
+    [-3.141593, -1.570796, 2.283185]
     """
     w = (np.asarray(a) + np.pi) % _TWO_PI - np.pi
     return np.where(w >= np.pi, w - _TWO_PI, w)
@@ -62,13 +67,47 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray:
 
 @njit(cache=True)
 def wrap_scalar(a: float) -> float:
-    """:func:`wrap_angle` of one float, for numba kernels."""
+    """:func:`wrap_angle` of one float, for numba kernels.
+
+    Parameters
+    ----------
+    a : float
+        Angle [rad].
+
+    Returns
+    -------
+    float
+        The angle wrapped to ``[-pi, pi)``.
+
+    Examples
+    --------
+    >>> wrap_scalar(3 * np.pi / 2), wrap_scalar(np.pi)
+    (-1.5707963267948966, -3.141592653589793)
+    """
     w = (a + np.pi) % _TWO_PI - np.pi
     return w - _TWO_PI if w >= np.pi else w
 
 
 def rot2(theta: np.ndarray | float) -> np.ndarray:
-    """Counter-clockwise 2-D rotation matrices ``(..., 2, 2)`` of angles ``theta`` [rad]."""
+    """Counter-clockwise 2-D rotation matrices.
+
+    Parameters
+    ----------
+    theta : array_like
+        Angles [rad].
+
+    Returns
+    -------
+    ndarray, shape (..., 2, 2)
+        ``[[cos, -sin], [sin, cos]]`` per angle.
+
+    Examples
+    --------
+    >>> (rot2(np.pi / 2) @ [1.0, 0.0]).round(12).tolist()
+    [0.0, 1.0]
+    >>> rot2(np.zeros(3)).shape
+    (3, 2, 2)
+    """
     c, s = np.cos(theta), np.sin(theta)
     out = np.empty(np.shape(theta) + (2, 2))
     out[..., 0, 0] = c
@@ -79,20 +118,67 @@ def rot2(theta: np.ndarray | float) -> np.ndarray:
 
 
 def unit_vectors(azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
-    """Unit vectors ``(m, 3)`` of body-frame azimuths and elevations [rad]:
-    ``(cos el cos az, cos el sin az, sin el)``."""
+    """Unit vectors of body-frame azimuths and elevations.
+
+    Parameters
+    ----------
+    azimuth, elevation : array_like, shape (m,)
+        Angles [rad]; elevation positive towards body z.
+
+    Returns
+    -------
+    ndarray, shape (m, 3)
+        ``(cos el cos az, cos el sin az, sin el)``.
+
+    Examples
+    --------
+    >>> (unit_vectors(np.array([0.0, np.pi / 2]), np.zeros(2)).round(12) + 0.0).tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
+    """
     az, el = np.asarray(azimuth), np.asarray(elevation)
     return np.column_stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
 
 
 def yaw_of(quat: np.ndarray) -> np.ndarray:
-    """Heading (rotation about world z) of w-x-y-z quaternions (..., 4), in [-pi, pi)."""
+    """Heading (rotation about world z) of w-x-y-z quaternions.
+
+    Parameters
+    ----------
+    quat : ndarray, shape (..., 4)
+        Unit quaternions, w-x-y-z.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Yaw [rad] in ``[-pi, pi)``.
+
+    Examples
+    --------
+    >>> np.round(yaw_of(quat_from_yaw(np.array([0.5, -3.0]))), 6).tolist()
+    [0.5, -3.0]
+    """
     w, x, y, z = (quat[..., k] for k in range(4))
     return wrap_angle(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
 
 
 def quat_from_yaw(yaw: np.ndarray) -> np.ndarray:
-    """w-x-y-z quaternions (..., 4) of rotations by ``yaw`` about z."""
+    """w-x-y-z quaternions of rotations about z.
+
+    Parameters
+    ----------
+    yaw : array_like
+        Angles [rad].
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``(cos(yaw/2), 0, 0, sin(yaw/2))``.
+
+    Examples
+    --------
+    >>> np.round(quat_from_yaw(np.pi), 6).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
     yaw = np.asarray(yaw, dtype=float)
     out = np.zeros(yaw.shape + (4,))
     out[..., 0] = np.cos(yaw / 2)
@@ -101,7 +187,23 @@ def quat_from_yaw(yaw: np.ndarray) -> np.ndarray:
 
 
 def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) (body → world) of unit w-x-y-z quaternions (..., 4)."""
+    """Rotation matrices (body -> world) of unit w-x-y-z quaternions.
+
+    Parameters
+    ----------
+    quat : ndarray, shape (..., 4)
+        Unit quaternions, w-x-y-z, used as given (not renormalised).
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        In the quaternions' float precision (at least float32).
+
+    Examples
+    --------
+    >>> (quat_to_matrix(quat_from_yaw(np.pi / 2)).round(12) + 0.0).tolist()
+    [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    """
     w, x, y, z = (quat[..., k] for k in range(4))
     out = np.empty(quat.shape[:-1] + (3, 3), dtype=np.result_type(quat, np.float32))
     xx, yy, zz = x * x, y * y, z * z
@@ -119,12 +221,50 @@ def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
 
 
 def wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:
-    """MuJoCo's w-x-y-z order → rerun's x-y-z-w order."""
+    """MuJoCo's w-x-y-z quaternion order to rerun's x-y-z-w order.
+
+    Parameters
+    ----------
+    quat : ndarray, shape (..., 4)
+        Quaternions, w-x-y-z.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        The same quaternions, x-y-z-w.
+
+    Examples
+    --------
+    >>> wxyz_to_xyzw(np.array([1.0, 2.0, 3.0, 4.0])).tolist()
+    [2.0, 3.0, 4.0, 1.0]
+    """
     return np.concatenate([quat[..., 1:4], quat[..., :1]], axis=-1)
 
 
 def bearing_in_frame(rot: np.ndarray, vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Azimuth and elevation of world vectors ``vec`` (..., 3) in frames ``rot`` (..., 3, 3)."""
+    """Azimuth and elevation of world vectors seen in body frames.
+
+    Parameters
+    ----------
+    rot : ndarray, shape (..., 3, 3)
+        Body -> world rotation matrices.
+    vec : ndarray, shape (..., 3)
+        World-frame vectors.
+
+    Returns
+    -------
+    azimuth, elevation : ndarray, shape (...)
+        Angles [rad] of ``rot^T vec``: azimuth counter-clockwise from body x, elevation
+        towards body z.
+
+    Examples
+    --------
+    A body yawed by 90 degrees sees world +x on its right (azimuth -90 degrees):
+
+    >>> R = quat_to_matrix(quat_from_yaw(np.pi / 2))
+    >>> [f"{np.degrees(a):.1f}" for a in bearing_in_frame(R, np.array([1.0, 0.0, 1.0]))]
+    ['-90.0', '45.0']
+    """
     body = np.einsum("...ji,...j->...i", rot, vec)
     az = np.arctan2(body[..., 1], body[..., 0])
     el = np.arctan2(body[..., 2], np.hypot(body[..., 0], body[..., 1]))
