@@ -261,16 +261,56 @@ class OrientedEdges:
     sign: np.ndarray
 
 
-def orient_edges(edges) -> OrientedEdges:
-    """The orientation of Piovan Sec. 4.2: each edge points from its lower to its higher index."""
+def orient_edges(edges: ArrayLike) -> OrientedEdges:
+    """The orientation of Piovan Sec. 4.2: each edge points from its lower to its higher index.
+
+    Parameters
+    ----------
+    edges : array_like, shape (m, 2)
+        Node pairs in any orientation.
+
+    Returns
+    -------
+    OrientedEdges
+        The re-oriented edges (same row order), which rows were flipped, and the sign that
+        converts an antisymmetric per-edge quantity.
+
+    Examples
+    --------
+    >>> o = orient_edges([[3, 1], [0, 2]])
+    >>> o.edges.tolist(), o.flipped.tolist(), o.sign.tolist()
+    ([[1, 3], [0, 2]], [True, False], [-1.0, 1.0])
+    """
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     flipped = e[:, 0] > e[:, 1]
-    return OrientedEdges(np.sort(e, axis=1), flipped, np.where(flipped, -1.0, 1.0))
+    return OrientedEdges(
+        edges=np.sort(e, axis=1), flipped=flipped, sign=np.where(flipped, -1.0, 1.0)
+    )
 
 
-def edge_ids(n: int, edges: np.ndarray, a, b) -> np.ndarray:
-    """Row index of the undirected edge ``{a[k], b[k]}`` in ``edges`` for each ``k`` (-1 if
-    absent). ``edges`` must be validated (no duplicates)."""
+def edge_ids(n: int, edges: np.ndarray, a: ArrayLike, b: ArrayLike) -> np.ndarray:
+    """Row of the undirected edge ``{a[k], b[k]}`` in ``edges`` for each ``k``.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Validated edges without duplicates (:func:`validate_edges`).
+    a, b : array_like of int
+        End nodes, broadcast together.
+
+    Returns
+    -------
+    ndarray of int64
+        Row indices, ``-1`` where the pair is not an edge.
+
+    Examples
+    --------
+    >>> e = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]])
+    >>> edge_ids(4, e, [2, 3, 1], [1, 1, 0]).tolist()
+    [1, -1, 0]
+    """
     key = np.sort(edges, axis=1) @ np.array([n, 1], dtype=np.int64)
     order = np.argsort(key)
     skey = key[order]
@@ -284,24 +324,82 @@ def edge_ids(n: int, edges: np.ndarray, a, b) -> np.ndarray:
 
 
 def incidence_matrix(n: int, edges: np.ndarray) -> sp.csr_array:
-    """Signed incidence ``B`` (m, n): row ``k`` has ``-1`` at ``edges[k, 0]``, ``+1`` at
-    ``edges[k, 1]``, so ``B @ theta`` gives ``theta_j - theta_i`` per edge."""
+    """Signed incidence matrix ``B`` (m, n), so that ``B @ theta`` gives ``theta_j - theta_i``.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Edges ``(i, j)``; row ``k`` of ``B`` has ``-1`` at ``i`` and ``+1`` at ``j``.
+
+    Returns
+    -------
+    scipy.sparse.csr_array, shape (m, n)
+
+    Examples
+    --------
+    >>> B = incidence_matrix(3, np.array([[0, 1], [2, 1]]))
+    >>> (B @ np.array([0.0, 1.0, 3.0])).tolist()
+    [1.0, -2.0]
+    """
     m = len(edges)
     rows = np.repeat(np.arange(m), 2)
     data = np.tile([-1.0, 1.0], m)
     return sp.csr_array((data, (rows, edges.ravel())), shape=(m, n))
 
 
-def adjacency_matrix(n: int, edges: np.ndarray, weights=None) -> sp.csr_array:
-    """Symmetric adjacency (n, n), entry ``weights[k]`` (default 1) for edge ``k``."""
+def adjacency_matrix(n: int, edges: np.ndarray, weights: ArrayLike | None = None) -> sp.csr_array:
+    """Symmetric adjacency matrix, entry ``weights[k]`` (default 1) for edge ``k``.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Edges.
+    weights : array_like, shape (m,), optional
+        Edge weights (default 1).
+
+    Returns
+    -------
+    scipy.sparse.csr_array, shape (n, n)
+
+    Examples
+    --------
+    >>> adjacency_matrix(3, np.array([[0, 1], [1, 2]]), [2.0, 5.0]).toarray().tolist()
+    [[0.0, 2.0, 0.0], [2.0, 0.0, 5.0], [0.0, 5.0, 0.0]]
+    """
     w = np.ones(len(edges)) if weights is None else np.asarray(weights, dtype=float)
     i, j = edges[:, 0], edges[:, 1]
     return sp.csr_array((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n))
 
 
-def disk_graph(positions, radius: float) -> np.ndarray:
-    """Edges ``(i, j)``, ``i < j``, of the disk (unit-disk) graph of Piovan Sec. 3.1: all pairs
-    closer than ``radius``, sorted lexicographically."""
+def disk_graph(positions: ArrayLike, radius: float) -> np.ndarray:
+    """Edges of the disk (unit-disk) graph of Piovan Sec. 3.1: all pairs closer than a radius.
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, d)
+        Finite node positions.
+    radius : float
+        Sensing radius, positive and finite.
+
+    Returns
+    -------
+    ndarray of int64, shape (m, 2)
+        Pairs ``(i, j)``, ``i < j``, sorted lexicographically.
+
+    Raises
+    ------
+    ValueError
+        If ``positions`` is not a finite 2-D array or ``radius`` is not positive and finite.
+
+    Examples
+    --------
+    >>> disk_graph([[0.0, 0.0], [1.0, 0.0], [2.5, 0.0], [3.0, 0.0]], 1.1).tolist()
+    [[0, 1], [2, 3]]
+    """
     p = np.asarray(positions, dtype=float)
     if p.ndim != 2 or not np.all(np.isfinite(p)):
         raise ValueError("positions must be a finite (n, d) array")
@@ -333,14 +431,33 @@ class Components:
 
 
 def connected_components(n: int, edges: np.ndarray) -> Components:
-    """Connected components (``scipy.sparse.csgraph``), labelled in order of smallest node."""
+    """Connected components, labelled in order of their smallest node.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes (isolated nodes are components of their own).
+    edges : ndarray, shape (m, 2)
+        Edges.
+
+    Returns
+    -------
+    Components
+        Count, label per node and smallest node (root) per component.
+
+    Examples
+    --------
+    >>> c = connected_components(5, np.array([[3, 1], [4, 2]]))
+    >>> c.count, c.labels.tolist(), c.roots.tolist()
+    (3, [0, 1, 2, 1, 2], [0, 1, 2])
+    """
     count, labels = csgraph.connected_components(adjacency_matrix(n, edges), directed=False)
     # Relabel so that component c is the one whose smallest node is the c-th smallest root.
     first = np.full(count, n, dtype=np.int64)
     np.minimum.at(first, labels, np.arange(n))
     rank = np.empty(count, dtype=np.int64)
     rank[np.argsort(first)] = np.arange(count)
-    return Components(int(count), rank[labels], np.sort(first))
+    return Components(count=int(count), labels=rank[labels], roots=np.sort(first))
 
 
 @dataclass(frozen=True)
@@ -403,11 +520,43 @@ def _argmax_per_group(values: np.ndarray, labels: np.ndarray, count: int) -> np.
 
 
 def spanning_forest(
-    n: int, edges: np.ndarray, roots=None, components: Components | None = None
+    n: int,
+    edges: np.ndarray,
+    roots: ArrayLike | None = None,
+    components: Components | None = None,
 ) -> SpanningForest:
-    """A BFS spanning forest. ``roots`` gives one node per component (any order); by default a
-    node near each component's centre (double-sweep BFS), which keeps tree depth about half the
-    diameter."""
+    """A breadth-first spanning forest, one tree per connected component.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Validated edges (:func:`validate_edges`).
+    roots : array_like of int, optional
+        One node per component, in any order. Default: a node near each component's centre
+        (the midpoint of a double-sweep BFS path), which keeps the tree depth about half the
+        diameter.
+    components : Components, optional
+        :func:`connected_components` of the graph, if already known.
+
+    Returns
+    -------
+    SpanningForest
+        Parents, parent edges and their signs, depths, and the tree-edge mask.
+
+    Raises
+    ------
+    ValueError
+        If ``roots`` does not hold exactly one node of every component.
+
+    Examples
+    --------
+    >>> ring = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
+    >>> f = spanning_forest(4, ring, roots=[0])
+    >>> f.parent.tolist(), f.depth.tolist(), f.tree_mask.tolist()
+    ([0, 0, 3, 0], [0, 1, 2, 1], [True, False, True, True])
+    """
     comps = connected_components(n, edges) if components is None else components
     if roots is None:
         r = _central_roots(n, edges, comps)
@@ -426,13 +575,42 @@ def spanning_forest(
     psign[child] = np.where(edges[pe[child], 0] == parent[child], 1.0, -1.0)
     tree = np.zeros(len(edges), dtype=bool)
     tree[pe[child]] = True
-    return SpanningForest(np.sort(r), parent, pe, psign, depth, tree)
+    return SpanningForest(
+        roots=np.sort(r),
+        parent=parent,
+        parent_edge=pe,
+        parent_sign=psign,
+        depth=depth,
+        tree_mask=tree,
+    )
 
 
-def path_sums(forest: SpanningForest, values) -> np.ndarray:
-    """For every node, the sum of ``values`` (one per edge, in the stored orientation) along the
-    tree path from its root, each taken with the sign of traversal root -> node. With
-    ``values = B theta`` this returns ``theta - theta[root]``. Pointer doubling: O(n log depth).
+def path_sums(forest: SpanningForest, values: ArrayLike) -> np.ndarray:
+    """Per node, the sum of edge values along the tree path from its root.
+
+    Each value is taken with the sign of traversal root -> node (values are given in the
+    stored edge orientation). With ``values = B theta`` this returns ``theta - theta[root]``.
+    Pointer doubling: O(n log depth).
+
+    Parameters
+    ----------
+    forest : SpanningForest
+        The tree paths.
+    values : array_like, shape (m,)
+        One value per edge of the graph the forest spans.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        0 at the roots.
+
+    Examples
+    --------
+    >>> ring = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
+    >>> theta = np.array([0.5, 1.0, 3.0, -2.0])
+    >>> f = spanning_forest(4, ring, roots=[0])
+    >>> path_sums(f, incidence_matrix(4, ring) @ theta).tolist()
+    [0.0, 0.5, 2.5, -2.5]
     """
     v = np.asarray(values, dtype=float)
     acc = np.zeros(len(forest.parent))
@@ -446,8 +624,31 @@ def path_sums(forest: SpanningForest, values) -> np.ndarray:
 
 
 def triangles(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All triangles: nodes ``(t, 3)`` with ``a < b < c`` and the rows of ``edges`` for their
-    sides ``(a, b), (b, c), (a, c)`` as ``(t, 3)``. Lexicographic order."""
+    """All triangles of a graph and the rows of their sides.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Validated edges without duplicates (:func:`validate_edges`).
+
+    Returns
+    -------
+    nodes : ndarray of int64, shape (t, 3)
+        Triangles ``a < b < c`` in lexicographic order.
+    sides : ndarray of int64, shape (t, 3)
+        Rows of ``edges`` for the sides ``(a, b), (b, c), (a, c)``.
+
+    Examples
+    --------
+    >>> K4 = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
+    >>> t, s = triangles(4, K4)
+    >>> t.tolist()
+    [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]
+    >>> s[0].tolist()
+    [0, 3, 1]
+    """
     o = np.sort(edges, axis=1)
     up = sp.csr_array((np.ones(len(o)), (o[:, 0], o[:, 1])), shape=(n, n))
     common = up[o[:, 0]].multiply(up[o[:, 1]]).tocoo()
@@ -511,10 +712,35 @@ def _root_paths(forest: SpanningForest, m: int) -> sp.csr_array:
 def fundamental_cycle_basis(
     n: int, edges: np.ndarray, forest: SpanningForest | None = None
 ) -> CycleBasis:
-    """The fundamental cycles of a spanning forest (default: BFS from central roots): for each
-    chord ``(u, v)``, traverse it ``u -> v`` and return along the tree ``v -> u``. Rows follow
-    the chords' order in ``edges``; each chord has entry ``+1`` in its own row only, so
-    ``C C^T = I + N N^T >= I``."""
+    """The fundamental cycles of a spanning forest.
+
+    For each chord ``(u, v)`` the cycle traverses it ``u -> v`` and returns along the tree
+    ``v -> u``. Rows follow the chords' order in ``edges``; each chord has entry ``+1`` in its
+    own row only, so ``C C^T = I + N N^T >= I``.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Validated edges without duplicates (:func:`validate_edges`).
+    forest : SpanningForest, optional
+        Default: :func:`spanning_forest` (BFS from central roots).
+
+    Returns
+    -------
+    CycleBasis
+        ``kind == "fundamental"``, with the forest used.
+
+    Examples
+    --------
+    >>> e = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]])
+    >>> cb = fundamental_cycle_basis(4, e)
+    >>> cb.matrix.shape, cb.lengths.tolist()
+    ((2, 5), [3, 3])
+    >>> float(abs(cb.matrix @ incidence_matrix(4, e)).max())
+    0.0
+    """
     f = spanning_forest(n, edges) if forest is None else forest
     m = len(edges)
     chords = np.flatnonzero(~f.tree_mask)
@@ -524,7 +750,7 @@ def fundamental_cycle_basis(
     C = (own + P[edges[chords, 0]] - P[edges[chords, 1]]).tocsr()
     C.eliminate_zeros()
     C.sort_indices()
-    return CycleBasis(C, np.diff(C.indptr), "fundamental", f)
+    return CycleBasis(matrix=C, lengths=np.diff(C.indptr), kind="fundamental", forest=f)
 
 
 def _first_hops(pred: np.ndarray) -> np.ndarray:
@@ -544,23 +770,87 @@ def _first_hops(pred: np.ndarray) -> np.ndarray:
     return np.where(ok, hop, -1)
 
 
-def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> CycleBasis:
-    """An exact minimum cycle basis (fewest total edges; Piovan Sec. 4.5, where short cycles
-    allow a larger step ``kappa``).
+def _accept_independent(bitsets: list[int], basis: dict[int, int], need: int) -> list[int]:
+    """Matroid greedy step over GF(2): the indices of the candidate cycles (bitsets over the
+    edges) independent of ``basis`` and of each other, at most ``need`` of them; ``basis``
+    (an echelon form keyed by lowest set bit) grows in place."""
+    accepted: list[int] = []
+    for k, bits in enumerate(bitsets):
+        while bits:
+            low = (bits & -bits).bit_length() - 1
+            row = basis.get(low)
+            if row is None:
+                basis[low] = bits
+                accepted.append(k)
+                break
+            bits ^= row
+        if len(accepted) == need:
+            break
+    return accepted
 
-    Horton's theorem: some minimum basis consists of cycles ``P(x, u) + (u, v) + P(v, x)`` built
-    from one fixed shortest-path tree per root ``x``; any cycle is a sum of isometric cycles
-    (every pair of its vertices at cycle distance = graph distance) no longer than itself, so
-    only isometric candidates are kept (which also removes chorded and duplicate candidates).
+
+def _cycle_matrix(n: int, edges: np.ndarray, blocks: list[np.ndarray]) -> CycleBasis:
+    """The signed cycle matrix of vertex-sequence blocks (one (k, L) block per length L), edge
+    signs following each cycle's traversal direction."""
+    m = len(edges)
+    lengths = np.concatenate([np.full(len(blk), blk.shape[1]) for blk in blocks])
+    nodes = np.concatenate([blk.ravel() for blk in blocks])
+    nxt = np.concatenate([np.roll(blk, -1, axis=1).ravel() for blk in blocks])
+    rows = np.repeat(np.arange(len(lengths)), lengths)
+    eid = edge_ids(n, edges, nodes, nxt)
+    sign = np.where(edges[eid, 0] == nodes, 1.0, -1.0)
+    C = sp.csr_array((sign, (rows, eid)), shape=(len(lengths), m))
+    C.sort_indices()
+    return CycleBasis(matrix=C, lengths=lengths.astype(np.int64), kind="minimum", forest=None)
+
+
+def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> CycleBasis:
+    """An exact minimum cycle basis: fewest total edges (Piovan Sec. 4.5).
+
+    Short cycles allow a larger step ``kappa`` in the cycle-distributed iteration. Horton's
+    theorem: some minimum basis consists of cycles ``P(x, u) + (u, v) + P(v, x)`` built from
+    one fixed shortest-path tree per root ``x``; any cycle is a sum of isometric cycles (every
+    pair of its vertices at cycle distance = graph distance) no longer than itself, so only
+    isometric candidates are kept (which also removes chorded and duplicate candidates).
     Candidates are taken by increasing length and accepted greedily when independent over
     GF(2) of those accepted (matroid greedy, hence exact), stopping at rank ``m - n + c``.
 
-    Costs: all-pairs BFS, O(n m) time and O(n^2) memory (so ``n <= max_nodes``); candidates of
-    each length are generated and filtered with numpy; the independence test reduces each
-    candidate against an echelon basis stored as Python integers (bitsets over edges).
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Validated edges (:func:`validate_edges`).
+    max_nodes : int, optional
+        Largest ``n`` accepted (the all-pairs distances take ``O(n^2)`` memory).
 
-    Independence over GF(2) implies independence over the reals, so the matrix has full row
-    rank ``r``. Edge signs follow the cycle's traversal direction.
+    Returns
+    -------
+    CycleBasis
+        ``kind == "minimum"``; the rows have full rank ``r = m - n + c`` (independence over
+        GF(2) implies independence over the reals); edge signs follow each cycle's traversal.
+
+    Raises
+    ------
+    ValueError
+        If ``n > max_nodes``.
+
+    Notes
+    -----
+    Costs: all-pairs BFS, O(n m) time and O(n^2) memory; candidates of each length are
+    generated and filtered with numpy; the independence test reduces each candidate against an
+    echelon basis stored as Python integers (bitsets over edges).
+
+    Examples
+    --------
+    A 3 x 3 grid: four independent cycles, all 4-cycles, each orthogonal to the incidence
+    matrix (``C B = 0``):
+
+    >>> grid = [[3 * r + c, 3 * r + c + 1] for r in range(3) for c in range(2)]
+    >>> grid += [[3 * r + c, 3 * r + c + 3] for r in range(2) for c in range(3)]
+    >>> cb = minimum_cycle_basis(9, np.array(grid))
+    >>> cb.lengths.tolist(), float(abs(cb.matrix @ incidence_matrix(9, np.array(grid))).max())
+    ([4, 4, 4, 4], 0.0)
     """
     m = len(edges)
     if n > max_nodes:
@@ -570,7 +860,12 @@ def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> Cyc
     comps = connected_components(n, edges)
     rank_target = m - n + comps.count
     if rank_target == 0:
-        return CycleBasis(sp.csr_array((0, m)), np.zeros(0, dtype=np.int64), "minimum", None)
+        return CycleBasis(
+            matrix=sp.csr_array((0, m)),
+            lengths=np.zeros(0, dtype=np.int64),
+            kind="minimum",
+            forest=None,
+        )
     A = adjacency_matrix(n, edges)
     dist, pred = csgraph.shortest_path(A, unweighted=True, return_predecessors=True)
     big = n + 1
@@ -599,31 +894,12 @@ def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> Cyc
         _, first = np.unique(np.sort(cyc, axis=1), axis=0, return_index=True)
         cyc = cyc[np.sort(first)]
         eids = edge_ids(n, edges, cyc, np.roll(cyc, -1, axis=1))
-        accepted = []
-        for k, bits in enumerate(_bitsets(eids, m)):
-            while bits:
-                low = (bits & -bits).bit_length() - 1
-                row = basis.get(low)
-                if row is None:
-                    basis[low] = bits
-                    accepted.append(k)
-                    break
-                bits ^= row
-            if found + len(accepted) == rank_target:
-                break
+        accepted = _accept_independent(_bitsets(eids, m), basis, rank_target - found)
         blocks.append(cyc[accepted])
         found += len(accepted)
     if found != rank_target:
         raise RuntimeError(f"minimum cycle basis search found rank {found} < {rank_target} (a bug)")
-    lengths = np.concatenate([np.full(len(blk), blk.shape[1]) for blk in blocks])
-    nodes = np.concatenate([blk.ravel() for blk in blocks])
-    nxt = np.concatenate([np.roll(blk, -1, axis=1).ravel() for blk in blocks])
-    rows = np.repeat(np.arange(rank_target), lengths)
-    eid = edge_ids(n, edges, nodes, nxt)
-    sign = np.where(edges[eid, 0] == nodes, 1.0, -1.0)
-    C = sp.csr_array((sign, (rows, eid)), shape=(rank_target, m))
-    C.sort_indices()
-    return CycleBasis(C, lengths.astype(np.int64), "minimum", None)
+    return _cycle_matrix(n, edges, blocks)
 
 
 def _candidate_cycles(xs, us, vs, dus, pred, L: int) -> np.ndarray:
@@ -667,7 +943,32 @@ def _bitsets(eids: np.ndarray, m: int) -> list[int]:
 def cycle_basis(
     n: int, edges: np.ndarray, kind: Literal["fundamental", "minimum"] = "fundamental"
 ) -> CycleBasis:
-    """A fundamental (spanning-tree) or a minimum cycle basis; see the two functions."""
+    """A fundamental (spanning-tree) or a minimum cycle basis.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : ndarray, shape (m, 2)
+        Validated edges without duplicates (:func:`validate_edges`).
+    kind : {"fundamental", "minimum"}, optional
+        :func:`fundamental_cycle_basis` or :func:`minimum_cycle_basis`.
+
+    Returns
+    -------
+    CycleBasis
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is neither.
+
+    Examples
+    --------
+    >>> e = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]])
+    >>> [int(cycle_basis(4, e, k).lengths.sum()) for k in ("fundamental", "minimum")]
+    [6, 6]
+    """
     if kind == "fundamental":
         return fundamental_cycle_basis(n, edges)
     if kind == "minimum":
