@@ -2,8 +2,8 @@
 Localization for Relative Sensing Networks", MSc thesis, UCSB 2010, chapters 3-5), plus a
 certified least-squares estimator that answers the question the thesis leaves open.
 
-Model and conventions (``DESIGN.md``)
--------------------------------------
+Model and conventions
+---------------------
 Node ``i`` has heading ``theta_i`` (2-D) or rotation ``R_i`` (3-D, body -> world) and measures
 the bearing of each neighbour ``j`` in its own frame: the azimuth ``az_ij = atan2`` of
 ``R(theta_i)^T (p_j - p_i)`` (2-D, counter-clockwise ``R``), or the unit vector
@@ -36,6 +36,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike
 
 from teamloc.estimators.bearing import GlobalBearingResult, global_bearing_embedding
 from teamloc.estimators.graphs import (
@@ -112,15 +113,43 @@ def _check_units(u, m: int, name: str) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
-def relative_rotations(edges, az_ij, az_ji) -> np.ndarray:
-    """Relative rotation angle of every mutual edge from its two azimuths (eq. 3.2):
-    ``y_k = proj(az_ij - az_ji + pi)``, the estimate of ``theta_j - theta_i`` for
-    ``(i, j) = edges[k]``.
+def relative_rotations(edges: ArrayLike, az_ij: ArrayLike, az_ji: ArrayLike) -> np.ndarray:
+    """Relative rotation angle of every mutual edge from its two azimuths (eq. 3.2).
 
-    ``az_ij[k]`` is the azimuth of ``j`` measured by ``i`` in ``i``'s frame, ``az_ji[k]`` the
-    azimuth of ``i`` measured by ``j``. With azimuth noise of standard deviation ``s`` on each
-    end, ``y`` has standard deviation ``sqrt(2) s`` (eq. 4.1). Returns ``(m,)`` in
-    ``[-pi, pi)``.
+    ``y_k = proj(az_ij - az_ji + pi)`` estimates ``theta_j - theta_i`` for
+    ``(i, j) = edges[k]``. With azimuth noise of standard deviation ``s`` on each end, ``y``
+    has standard deviation ``sqrt(2) s`` (eq. 4.1).
+
+    Parameters
+    ----------
+    edges : array_like, shape (m, 2)
+        Mutual edges ``(i, j)``, each undirected pair once.
+    az_ij : array_like, shape (m,)
+        Azimuth of ``j`` measured by ``i`` in ``i``'s frame (rad).
+    az_ji : array_like, shape (m,)
+        Azimuth of ``i`` measured by ``j`` in ``j``'s frame (rad).
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Edge angles in ``[-pi, pi)``.
+
+    Raises
+    ------
+    ValueError
+        If ``edges`` is invalid (:func:`teamloc.estimators.graphs.validate_edges` without a
+        node count) or an azimuth array has the wrong shape or non-finite entries.
+
+    Examples
+    --------
+    >>> theta = np.array([0.0, 1.0, -2.5])
+    >>> P = np.array([[0.0, 0.0], [2.0, 0.5], [1.0, 2.0]])
+    >>> e = np.array([[0, 1], [1, 2], [2, 0]])
+    >>> d = P[e[:, 1]] - P[e[:, 0]]
+    >>> b = np.arctan2(d[:, 1], d[:, 0])
+    >>> y = relative_rotations(e, b - theta[e[:, 0]], b + np.pi - theta[e[:, 1]])
+    >>> np.round(y, 6).tolist(), np.round(wrap_angle(theta[e[:, 1]] - theta[e[:, 0]]), 6).tolist()
+    ([1.0, 2.783185, 2.5], [1.0, 2.783185, 2.5])
     """
     e = validate_edges(None, edges)
     a = _check_vector(az_ij, len(e), "az_ij")
@@ -128,15 +157,35 @@ def relative_rotations(edges, az_ij, az_ji) -> np.ndarray:
     return wrap_angle(a - b + np.pi)
 
 
-def ring_estimate(y) -> np.ndarray:
+def ring_estimate(y: ArrayLike) -> np.ndarray:
     """Least-squares edge angles on a ring (eq. 4.5-4.6; Theorem 20).
 
     ``y[k]`` measures ``theta_{k+1} - theta_k`` on the ring edge ``(k, (k+1) mod n)``, so every
     edge is traversed along the cycle and the cycle vector is all ones. (The thesis stores the
     closing edge as ``y_n^1 = -y[n-1]`` with cycle-vector entry ``-1``; the result is the same.)
-    Returns ``psi = proj(y - proj(sum(y)) / n)``: the orthogonal projection of ``y`` onto the
-    affine subspace ``sum(psi) = 2 pi k'`` nearest to it, which is the exact minimiser of
+    The result ``psi = proj(y - proj(sum(y)) / n)`` is the orthogonal projection of ``y`` onto
+    the affine subspace ``sum(psi) = 2 pi k'`` nearest to it, which is the exact minimiser of
     (4.4) on a ring (each of the ``n`` edges absorbs ``1/n`` of the wrapped cycle error).
+
+    Parameters
+    ----------
+    y : array_like, shape (n,)
+        Measured edge angles around the ring, ``n >= 3``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Consistent edge angles in ``[-pi, pi)``.
+
+    Raises
+    ------
+    ValueError
+        If ``y`` is not a finite 1-D array of at least 3 entries.
+
+    Examples
+    --------
+    >>> np.round(ring_estimate([0.5, 0.7, -0.2, -0.6]), 6).tolist()
+    [0.4, 0.6, -0.3, -0.7]
     """
     yy = np.asarray(y, dtype=float)
     if yy.ndim != 1 or yy.size < 3:
@@ -183,13 +232,45 @@ def _references(comps: Components, reference: int) -> np.ndarray:
     return refs
 
 
-def absolute_orientations(n: int, edges, psi, reference: int = 0) -> Orientations:
-    """Node orientations relative to ``reference`` from consistent edge angles (Theorem 11:
-    ``theta_i^1`` is the sum of the relative angles along any path from the reference).
+def absolute_orientations(
+    n: int, edges: ArrayLike, psi: ArrayLike, reference: int = 0
+) -> Orientations:
+    """Node orientations relative to a reference node from consistent edge angles.
 
-    Every connected component gets its own reference (the given one for its component, the
-    smallest node for the others), and ``localizable`` says which nodes are orientation
-    localizable relative to ``reference``.
+    Theorem 11: ``theta_i^1`` is the sum of the relative angles along any path from the
+    reference. Every connected component gets its own reference (the given one for its
+    component, the smallest node for the others), and ``localizable`` says which nodes are
+    orientation localizable relative to ``reference``.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Edges, each undirected pair once.
+    psi : array_like, shape (m,)
+        Edge angles, ``psi[k] ~ theta[edges[k, 1]] - theta[edges[k, 0]]``.
+    reference : int, optional
+        Reference node, in ``[0, n)``.
+
+    Returns
+    -------
+    Orientations
+        Orientations integrated along a breadth-first spanning forest, per-component
+        references, and the largest inconsistency of ``psi`` around cycles.
+
+    Raises
+    ------
+    ValueError
+        If the graph or ``psi`` is invalid or ``reference`` is not a node index.
+
+    Examples
+    --------
+    Two components, {0, 1, 2} and {3, 4}: node 3 is the second one's reference.
+
+    >>> o = absolute_orientations(5, [[0, 1], [1, 2], [3, 4]], [0.5, -0.2, 1.0])
+    >>> np.round(o.theta, 6).tolist(), o.localizable.tolist(), o.references.tolist()
+    ([0.0, 0.5, 0.3, 0.0, 1.0], [True, True, True, False, False], [0, 3])
     """
     e = validate_edges(n, edges)
     p = _check_vector(psi, len(e), "psi")
@@ -282,10 +363,60 @@ def _spectrum_ends(C: sp.csr_array, need_min: bool) -> tuple[float, float]:
     return float(lmin), lmax
 
 
+def _cycle_set(
+    n: int, e: np.ndarray, cycles: Literal["fundamental", "minimum"] | CycleBasis
+) -> CycleBasis:
+    """The cycles to iterate over: a given basis (checked against the edges) or a new one."""
+    if isinstance(cycles, CycleBasis):
+        if cycles.matrix.shape[1] != len(e):
+            raise ValueError(f"cycles has {cycles.matrix.shape[1]} columns, edges has {len(e)}")
+        return cycles
+    return cycle_basis(n, e, cycles)
+
+
+@dataclass(frozen=True)
+class _CycleRun:
+    """The iteration's end state and its record (see :class:`CycleDistributedResult`)."""
+
+    psi: np.ndarray
+    iterations: int
+    cycle_error_max: list[float]
+    cycle_error_history: list[np.ndarray]
+    psi_history: list[np.ndarray]
+
+
+def _iterate_cycles(
+    C, CT, y: np.ndarray, kappa: float, tol: float, max_iters: int, history: bool
+) -> _CycleRun:
+    """``psi(t+1) = psi(t) - kappa C^T proj(C psi(t))`` from ``psi(0) = y`` until every cycle
+    error is at most ``tol`` or ``max_iters`` updates."""
+    psi = y.copy()
+    eps = wrap_angle(C @ psi)
+    emax = [float(np.max(np.abs(eps), initial=0.0))]
+    eps_hist = [eps] if history else []
+    psi_hist = [psi.copy()] if history else []
+    it = 0
+    while it < max_iters and emax[-1] > tol:
+        psi -= kappa * (CT @ eps)
+        eps = wrap_angle(C @ psi)
+        emax.append(float(np.max(np.abs(eps))))
+        if history:
+            eps_hist.append(eps)
+            psi_hist.append(psi.copy())
+        it += 1
+    return _CycleRun(
+        psi=psi,
+        iterations=it,
+        cycle_error_max=emax,
+        cycle_error_history=eps_hist,
+        psi_history=psi_hist,
+    )
+
+
 def cycle_distributed(
     n: int,
-    edges,
-    y,
+    edges: ArrayLike,
+    y: ArrayLike,
     kappa: float | None = None,
     cycles: Literal["fundamental", "minimum"] | CycleBasis = "fundamental",
     max_iters: int = 10_000,
@@ -293,12 +424,46 @@ def cycle_distributed(
     *,
     history: bool = True,
 ) -> CycleDistributedResult:
-    """The thesis's cycle-distributed estimator (eq. 4.7):
+    """The thesis's cycle-distributed estimator (eq. 4.7).
+
     ``psi(t+1) = psi(t) - kappa C^T proj(C psi(t))``, ``psi(0) = y``, over a set of independent
     cycles (rows of ``C``: a fundamental basis from a BFS spanning forest, a minimum cycle
-    basis, or a given :class:`CycleBasis`). Stops when every cycle error ``|proj(C psi)|`` is
-    at most ``tol`` (then ``converged``) or after ``max_iters`` updates.
+    basis, or a given :class:`~teamloc.estimators.graphs.CycleBasis`). Stops when every cycle
+    error ``|proj(C psi)|`` is at most ``tol`` (then ``converged``) or after ``max_iters``
+    updates.
 
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Edges, each undirected pair once.
+    y : array_like, shape (m,)
+        Measured edge angles: ``y[k]`` estimates ``theta[edges[k, 1]] - theta[edges[k, 0]]``.
+    kappa : float, optional
+        Step; default the optimal fixed step of the linear part (see Notes).
+    cycles : {"fundamental", "minimum"} or CycleBasis, optional
+        The cycle set.
+    max_iters : int, optional
+        Most updates, non-negative.
+    tol : float, optional
+        Convergence threshold on the largest cycle error (rad), positive.
+    history : bool, optional
+        Record the cycle errors and edge angles before each update.
+
+    Returns
+    -------
+    CycleDistributedResult
+        The final edge angles, the orientations they integrate to, and the run's record.
+
+    Raises
+    ------
+    ValueError
+        If the graph or ``y`` is invalid, ``max_iters`` is not a non-negative integer, ``tol``
+        or ``kappa`` is not positive and finite, or a given basis does not match the edges.
+
+    Notes
+    -----
     Convergence (Theorem 21, sharpened). The cycle errors evolve as
     ``eps(t+1) = proj((I - kappa F) eps(t))`` with ``F = C C^T``, and
     ``|eps(t+1)| <= |I - kappa F| |eps(t)|`` (proj never lengthens a vector), so the iteration
@@ -320,6 +485,19 @@ def cycle_distributed(
     subspace is the best one; the subspace is essentially picked by wrapping each basis
     cycle's sum ``C y``, which long cycles get wrong at high noise. :func:`synchronize` selects
     it from a certified global estimate instead.
+
+    Examples
+    --------
+    A ring of four nodes with a cycle error of 0.4 rad: each edge absorbs a quarter of it,
+    as in the closed form :func:`ring_estimate`.
+
+    >>> ring = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
+    >>> y = np.array([0.5, 0.7, -0.2, -0.6])
+    >>> res = cycle_distributed(4, ring, y)
+    >>> res.converged, np.round(res.psi, 6).tolist()
+    (True, [0.4, 0.6, -0.3, -0.7])
+    >>> np.round(ring_estimate(y), 6).tolist()
+    [0.4, 0.6, -0.3, -0.7]
     """
     e = validate_edges(n, edges)
     yy = _check_vector(y, len(e), "y")
@@ -329,12 +507,7 @@ def cycle_distributed(
         raise ValueError(f"max_iters must be non-negative, got {max_iters}")
     if not np.isfinite(tol) or tol <= 0:
         raise ValueError(f"tol must be positive and finite, got {tol!r}")
-    if isinstance(cycles, CycleBasis):
-        basis = cycles
-        if basis.matrix.shape[1] != len(e):
-            raise ValueError(f"cycles has {basis.matrix.shape[1]} columns, edges has {len(e)}")
-    else:
-        basis = cycle_basis(n, e, cycles)
+    basis = _cycle_set(n, e, cycles)
     C = basis.matrix.astype(float).tocsr()
     CT = C.T.tocsr()
     lmin, lam = _spectrum_ends(C, need_min=basis.kind != "fundamental")
@@ -349,30 +522,19 @@ def cycle_distributed(
     if r * m <= _DENSE_LIMIT**2:
         # Below ~1e5 entries a dense matvec is cheaper than scipy.sparse's call overhead.
         C, CT = C.toarray(), CT.toarray()
-    psi = yy.copy()
-    eps = wrap_angle(C @ psi)
-    emax = [float(np.max(np.abs(eps), initial=0.0))]
-    eps_hist = [eps] if history else []
-    psi_hist = [psi.copy()] if history else []
-    it = 0
-    while it < max_iters and emax[-1] > tol:
-        psi -= k * (CT @ eps)
-        eps = wrap_angle(C @ psi)
-        emax.append(float(np.max(np.abs(eps))))
-        if history:
-            eps_hist.append(eps)
-            psi_hist.append(psi.copy())
-        it += 1
-    orient = absolute_orientations(n, e, wrap_angle(psi))
+    run = _iterate_cycles(C, CT, yy, k, tol, max_iters, history)
+    orient = absolute_orientations(n, e, wrap_angle(run.psi))
     return CycleDistributedResult(
-        psi=wrap_angle(psi),
+        psi=wrap_angle(run.psi),
         theta=orient.theta,
-        iterations=it,
-        converged=emax[-1] <= tol,
+        iterations=run.iterations,
+        converged=run.cycle_error_max[-1] <= tol,
         kappa=k,
-        cycle_error_history=np.array(eps_hist).reshape(len(eps_hist), r),
-        psi_history=np.array(psi_hist).reshape(len(psi_hist), m),
-        cycle_error_max=np.array(emax),
+        cycle_error_history=np.array(run.cycle_error_history).reshape(
+            len(run.cycle_error_history), r
+        ),
+        psi_history=np.array(run.psi_history).reshape(len(run.psi_history), m),
+        cycle_error_max=np.array(run.cycle_error_max),
         lambda_min=lmin,
         lambda_max=lam,
         kappa_limit=2.0 / lam if lam > 0 else np.inf,
@@ -527,7 +689,12 @@ def _certify(
         lmin = float(np.linalg.eigvalsh(S.toarray())[0])
     else:
         lmin = _lambda_min_hermitian(S, delta)
-    return _Certificate(lmin >= -delta, lmin, chordal - n * max(0.0, -lmin), chordal)
+    return _Certificate(
+        certified=lmin >= -delta,
+        lam_min=lmin,
+        lower_bound=chordal - n * max(0.0, -lmin),
+        chordal=chordal,
+    )
 
 
 def _lambda_min_hermitian(S: sp.csc_array, delta: float) -> float:
@@ -602,13 +769,85 @@ def _project_44(
     return th, max_rounds
 
 
+@dataclass(frozen=True)
+class _SyncOperators:
+    """The fixed operators of :func:`synchronize`: incidence ``B``, ``B^T W``, the connection
+    matrix and the grounded-Laplacian solver (factored once)."""
+
+    B: sp.csr_array
+    BTw: sp.csr_array
+    W: sp.csr_array
+    lap: Solver
+
+
+def _chordal_estimate(
+    n: int,
+    e: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    comps: Components,
+    ops: _SyncOperators,
+    max_iters: int,
+    tol: float,
+) -> tuple[np.ndarray, _Certificate, int, str]:
+    """Majorize-minimize on the chordal cost from the spanning-forest start, certified; if not
+    certified, also from the anchored relaxation, keeping the better. Returns the estimate,
+    its certificate, the iterations and which start won."""
+    B, BTw, W, lap = ops.B, ops.BTw, ops.W, ops.lap
+    forest = spanning_forest(n, e, components=comps)
+    theta_c, iters = _chordal_mm(path_sums(forest, y), B, BTw, y, w, lap, max_iters)
+    cert = _certify(n, W, B, y, w, theta_c, tol)
+    init = "tree"
+    if not cert.certified:
+        start = _anchored_init(n, W, w, e, comps.roots)
+        alt, alt_iters = _chordal_mm(start, B, BTw, y, w, lap, max_iters)
+        alt_cert = _certify(n, W, B, y, w, alt, tol)
+        iters += alt_iters
+        if alt_cert.certified or alt_cert.chordal < cert.chordal:
+            theta_c, cert, init = alt, alt_cert, "anchored"
+    return theta_c, cert, iters, init
+
+
 def synchronize(
-    n: int, edges, y, weights=None, *, tol: float = 1e-8, max_iters: int = 100
+    n: int,
+    edges: ArrayLike,
+    y: ArrayLike,
+    weights: ArrayLike | None = None,
+    *,
+    tol: float = 1e-8,
+    max_iters: int = 100,
 ) -> SyncResult:
     """Certified least-squares orientations for an arbitrary graph (beyond the thesis).
 
-    Costs. For ``y_e ~ theta_j - theta_i`` with inverse variances ``w_e`` (``weights``,
-    default 1):
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Edges, each undirected pair once.
+    y : array_like, shape (m,)
+        Measured edge angles ``y_e ~ theta_j - theta_i`` (e.g. :func:`relative_rotations`).
+    weights : array_like, shape (m,), optional
+        Inverse variances ``w_e`` of the measurements (default 1).
+    tol : float, optional
+        Relative tolerance of the certificate: certified when the smallest eigenvalue of the
+        dual certificate is at least ``-tol * max(Lambda)``.
+    max_iters : int, optional
+        Most majorize-minimize iterations per start.
+
+    Returns
+    -------
+    SyncResult
+        Orientations, consistent edge angles, the (4.4) cost and the certificate.
+
+    Raises
+    ------
+    ValueError
+        If the graph, ``y`` or ``weights`` are invalid or ``tol`` is negative.
+
+    Notes
+    -----
+    Costs. For ``y_e ~ theta_j - theta_i`` with inverse variances ``w_e``:
 
     * **(4.4)**, the thesis's least squares: ``sum_e w_e (psi_e - y_e)^2`` over consistent
       ``psi`` (zero wrapped error on every cycle), i.e. ``psi = B theta + 2 pi z`` with integer
@@ -639,6 +878,16 @@ def synchronize(
     Each component is solved with its own reference (Theorem 11); ``theta[0] == 0``.
     Cost: a few sparse solves with one real and one complex factorization, O(n log n)-ish for
     planar-like graphs (about 0.2 s for 10,000 nodes, mean degree 8, here).
+
+    Examples
+    --------
+    Noise-free edge angles of a 4-node graph give the orientations relative to node 0:
+
+    >>> theta = np.array([0.0, 1.0, -2.5, 3.0])
+    >>> e = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]])
+    >>> res = synchronize(4, e, wrap_angle(theta[e[:, 1]] - theta[e[:, 0]]))
+    >>> res.certified, np.round(res.theta, 6).tolist(), f"{res.cost:.1e}"
+    (True, [0.0, 1.0, -2.5, 3.0], '0.0e+00')
     """
     e = validate_edges(n, edges)
     m = len(e)
@@ -652,20 +901,8 @@ def synchronize(
     BTw = (B.T @ sp.diags_array(w)).tocsr()
     L = (BTw @ B).tocsr()
     lap = _grounded_laplacian(L, refs)
-    W = _connection_matrix(n, e, yy, w)
-
-    forest = spanning_forest(n, e, components=comps)
-    theta_c, iters = _chordal_mm(path_sums(forest, yy), B, BTw, yy, w, lap, max_iters)
-    cert = _certify(n, W, B, yy, w, theta_c, tol)
-    init = "tree"
-    if not cert.certified:
-        start = _anchored_init(n, W, w, e, refs)
-        alt, alt_iters = _chordal_mm(start, B, BTw, yy, w, lap, max_iters)
-        alt_cert = _certify(n, W, B, yy, w, alt, tol)
-        iters += alt_iters
-        if alt_cert.certified or alt_cert.chordal < cert.chordal:
-            theta_c, cert, init = alt, alt_cert, "anchored"
-
+    ops = _SyncOperators(B=B, BTw=BTw, W=_connection_matrix(n, e, yy, w), lap=lap)
+    theta_c, cert, iters, init = _chordal_estimate(n, e, yy, w, comps, ops, max_iters, tol)
     theta, rounds = _project_44(theta_c, B, BTw, yy, lap)
     theta = wrap_angle(theta - theta[refs][comps.labels])
     psi = wrap_angle(B @ theta)
@@ -712,21 +949,44 @@ def _inverse_diagonal(J: sp.csc_array, block: int = 512) -> np.ndarray:
     return var
 
 
-def orientation_crlb(n: int, edges, sigma) -> np.ndarray:
-    """Cramer-Rao lower bound on the standard deviation of each node's orientation relative to
-    node 0: ``sqrt(diag(J^{-1}))`` with the Fisher information ``J`` the weighted Laplacian
+def orientation_crlb(n: int, edges: ArrayLike, sigma: float | ArrayLike) -> np.ndarray:
+    """Cramer-Rao lower bound on each node's orientation error relative to node 0.
+
+    ``sqrt(diag(J^{-1}))`` with the Fisher information ``J`` the weighted Laplacian
     ``B^T diag(1 / sigma^2) B`` of node 0's component, node 0 removed (small-noise Gaussian
     model ``y_e = theta_j - theta_i + n_e``, ``n_e ~ N(0, sigma_e^2)``). Equivalently the
     square root of the effective resistance between node 0 and each node with conductances
-    ``1 / sigma_e^2``.
+    ``1 / sigma_e^2``. Exact: dense inverse up to 1,600 nodes, otherwise one sparse triangular
+    solve per node with one factorization (about 5 s for 10,000 nodes, mean degree 8, here).
 
-    ``sigma``: standard deviation of each relative-rotation measurement ``y_e`` (scalar or
-    ``(m,)``); with independent azimuth noise of standard deviation ``s`` at both ends,
-    ``sigma = sqrt(2) s``. Returns ``(n,)``: 0 at node 0, ``inf`` outside node 0's component
-    (not localizable, Theorem 11).
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Edges, each undirected pair once.
+    sigma : float or array_like, shape (m,)
+        Standard deviation of each relative-rotation measurement ``y_e``; with independent
+        azimuth noise of standard deviation ``s`` at both ends, ``sigma = sqrt(2) s``.
 
-    Exact: dense inverse up to 1,600 nodes, otherwise one sparse triangular solve per node
-    with one factorization (about 5 s for 10,000 nodes, mean degree 8, here).
+    Returns
+    -------
+    ndarray, shape (n,)
+        Standard deviations (rad): 0 at node 0, ``inf`` outside node 0's component (not
+        localizable, Theorem 11).
+
+    Raises
+    ------
+    ValueError
+        If the graph is invalid or ``sigma`` is missing, not positive, or of the wrong shape.
+
+    Examples
+    --------
+    On a 4-ring the opposite node has effective resistance 1 (two paths of 2 in parallel):
+
+    >>> ring = [[0, 1], [1, 2], [2, 3], [3, 0]]
+    >>> np.round(orientation_crlb(4, ring, 0.1), 6).tolist()
+    [0.0, 0.086603, 0.1, 0.086603]
     """
     e = validate_edges(n, edges)
     m = len(e)
@@ -799,19 +1059,67 @@ def _frame_from_directions(
 
 
 def frame_localization(
-    n: int, edges, az_ij, az_ji, ranges=None, *, weights=None, theta=None
+    n: int,
+    edges: ArrayLike,
+    az_ij: ArrayLike,
+    az_ji: ArrayLike,
+    ranges: ArrayLike | None = None,
+    *,
+    weights: ArrayLike | None = None,
+    theta: ArrayLike | None = None,
 ) -> FrameResult:
-    """Frame localization in 2-D (Problem 7): orientations first (:func:`synchronize`, or the
-    given ``theta`` relative to node 0), then every bearing is rotated into node 0's frame,
-    the two ends of each edge are averaged (``vers(e^{i(theta_i + az_ij)} - e^{i(theta_j +
-    az_ji)})``), and positions come from the linear global-bearing problem
+    """Frame localization in 2-D (Problem 7): every node's position and heading in node 0's frame.
+
+    Orientations first (:func:`synchronize`, or the given ``theta`` relative to node 0), then
+    every bearing is rotated into node 0's frame, the two ends of each edge are averaged
+    (``vers(e^{i(theta_i + az_ij)} - e^{i(theta_j + az_ji)})``), and positions come from the
+    linear global-bearing problem
     (:func:`teamloc.estimators.bearing.global_bearing_embedding`): unique up to translation
     and scale when the graph is bearing rigid, the scale fixed by any measured range
-    (``ranges`` (m,), NaN where unmeasured; Proposition 13).
+    (Proposition 13). The thesis proves Proposition 13 via length/direction constraint
+    counting (Lemma 17); here the same statement is checked numerically (null space of the
+    bearing constraints).
 
-    The thesis proves Proposition 13 via length/direction constraint counting (Lemma 17); here
-    the same statement is checked numerically (null space of the bearing constraints). The
-    sensing graph must be connected (Theorem 11), else ``ValueError``.
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Mutual edges, each undirected pair once; the graph must be connected (Theorem 11).
+    az_ij, az_ji : array_like, shape (m,)
+        Azimuths measured at both ends (see :func:`relative_rotations`).
+    ranges : array_like, shape (m,), optional
+        Measured edge lengths, NaN where unmeasured.
+    weights : array_like, shape (m,), optional
+        Inverse variances of the edge angles, for :func:`synchronize`.
+    theta : array_like, shape (n,), optional
+        Known orientations relative to node 0 (skips :func:`synchronize`).
+
+    Returns
+    -------
+    FrameResult
+        Positions (node 0 at the origin) and orientations in node 0's frame.
+
+    Raises
+    ------
+    ValueError
+        If the inputs are invalid or the sensing graph is not connected.
+
+    Examples
+    --------
+    Noise-free mutual bearings of four robots and one range:
+
+    >>> theta = np.array([0.0, 1.0, -2.5, 3.0])
+    >>> P = np.array([[0.0, 0.0], [2.0, 0.5], [1.0, 2.0], [-1.0, 1.5]])
+    >>> e = np.array([[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]])
+    >>> d = P[e[:, 1]] - P[e[:, 0]]
+    >>> b = np.arctan2(d[:, 1], d[:, 0])
+    >>> rng = np.r_[np.hypot(*d[0]), np.full(4, np.nan)]
+    >>> fr = frame_localization(4, e, b - theta[e[:, 0]], b + np.pi - theta[e[:, 1]], rng)
+    >>> fr.frame_localizable, np.round(fr.theta, 6).tolist()
+    (True, [0.0, 1.0, -2.5, 3.0])
+    >>> (np.round(fr.positions, 6) + 0.0).tolist()
+    [[0.0, 0.0], [2.0, 0.5], [1.0, 2.0], [-1.0, 1.5]]
     """
     e = validate_edges(n, edges)
     m = len(e)
@@ -826,15 +1134,75 @@ def frame_localization(
         th = _check_vector(theta, n, "theta")
     z = np.exp(1j * (th[e[:, 0]] + a)) - np.exp(1j * (th[e[:, 1]] + b))
     pos, emb, fixed = _frame_from_directions(n, e, np.column_stack([z.real, z.imag]), 2, rng)
-    return FrameResult(pos, th, None, emb.rigid, fixed, emb.rigid and fixed, emb)
+    return FrameResult(
+        positions=pos,
+        theta=th,
+        rotations=None,
+        rigid=emb.rigid,
+        scale_fixed=fixed,
+        frame_localizable=emb.rigid and fixed,
+        embedding=emb,
+    )
 
 
-def frame_localization_3d(n: int, edges, u_ij, u_ji, ranges=None, *, rotations=None) -> FrameResult:
-    """Frame localization in 3-D: rotations from :func:`synchronize_3d` (or the given
-    ``rotations`` (n, 3, 3) relative to node 0), bearings rotated into node 0's frame and
-    averaged over both ends (``vers(R_i u_ij - R_j u_ji)``), positions from the global-bearing
-    problem in 3-D, scale from ``ranges``. Nodes whose rotation is not localizable make this
-    raise ``ValueError``."""
+def frame_localization_3d(
+    n: int,
+    edges: ArrayLike,
+    u_ij: ArrayLike,
+    u_ji: ArrayLike,
+    ranges: ArrayLike | None = None,
+    *,
+    rotations: ArrayLike | None = None,
+) -> FrameResult:
+    """Frame localization in 3-D: every node's position and rotation in node 0's frame.
+
+    Rotations from :func:`synchronize_3d` (or the given ``rotations`` relative to node 0),
+    bearings rotated into node 0's frame and averaged over both ends
+    (``vers(R_i u_ij - R_j u_ji)``), positions from the global-bearing problem in 3-D, scale
+    from ``ranges``.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Mutual edges, each undirected pair once.
+    u_ij, u_ji : array_like, shape (m, 3)
+        Unit bearings measured at both ends, each in its own body frame.
+    ranges : array_like, shape (m,), optional
+        Measured edge lengths, NaN where unmeasured.
+    rotations : array_like, shape (n, 3, 3), optional
+        Known rotations relative to node 0 (skips :func:`synchronize_3d`).
+
+    Returns
+    -------
+    FrameResult
+        Positions (node 0 at the origin) and rotations in node 0's frame.
+
+    Raises
+    ------
+    ValueError
+        If the inputs are invalid or some node's rotation is not localizable.
+
+    Examples
+    --------
+    A noise-free tetrahedron of rotated robots (see :func:`synchronize_3d`):
+
+    >>> from teamloc.geometry import quat_to_matrix
+    >>> q = np.array([[1.0, 0, 0, 0], [0.9, 0.1, -0.3, 0.2], [0.5, 0.5, 0.5, -0.5],
+    ...               [0.2, -0.7, 0.1, 0.6]])
+    >>> R = quat_to_matrix(q / np.linalg.norm(q, axis=1)[:, None])
+    >>> P = np.array([[0.0, 0, 0], [2.0, 0.5, 0.3], [1.0, 2.0, -0.4], [0.5, 0.8, 1.5]])
+    >>> e = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
+    >>> v = P[e[:, 1]] - P[e[:, 0]]
+    >>> v /= np.linalg.norm(v, axis=1)[:, None]
+    >>> u_ij = np.einsum("kba,kb->ka", R[e[:, 0]], v)
+    >>> u_ji = np.einsum("kba,kb->ka", R[e[:, 1]], -v)
+    >>> rng = np.r_[np.linalg.norm(P[1]), np.full(5, np.nan)]
+    >>> fr = frame_localization_3d(4, e, u_ij, u_ji, rng)
+    >>> fr.frame_localizable, bool(np.abs(fr.positions - P @ R[0]).max() < 1e-9)
+    (True, True)
+    """
     e = validate_edges(n, edges)
     m = len(e)
     ui = _check_units(u_ij, m, "u_ij")
@@ -852,7 +1220,15 @@ def frame_localization_3d(n: int, edges, u_ij, u_ji, ranges=None, *, rotations=N
             raise ValueError(f"rotations must be a finite ({n}, 3, 3) array")
     dirs = np.einsum("kab,kb->ka", R[e[:, 0]], ui) - np.einsum("kab,kb->ka", R[e[:, 1]], uj)
     pos, emb, fixed = _frame_from_directions(n, e, dirs, 3, rng)
-    return FrameResult(pos, None, R, emb.rigid, fixed, emb.rigid and fixed, emb)
+    return FrameResult(
+        positions=pos,
+        theta=None,
+        rotations=R,
+        rigid=emb.rigid,
+        scale_fixed=fixed,
+        frame_localizable=emb.rigid and fixed,
+        embedding=emb,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -931,11 +1307,38 @@ class FeasibleRotations:
     alpha: np.ndarray
 
 
-def feasible_rotations(u_ij, u_ji) -> FeasibleRotations:
-    """Lemma 10 for each edge: ``e = vers(u_ij x u_ji)`` (any unit vector orthogonal to
-    ``u_ij`` when they are parallel), ``alpha = atan2(|u_ij x u_ji|, -u_ij . u_ji)``,
-    ``H = exp(alpha hat(e))``. ``u_ij`` (m, 3): bearing of ``j`` in ``i``'s frame; ``u_ji``
-    likewise. The reversed edge has ``H_ji = H_ij^T`` and the same ``beta``."""
+def feasible_rotations(u_ij: ArrayLike, u_ji: ArrayLike) -> FeasibleRotations:
+    """Lemma 10 for each edge: the one-parameter family of relative rotations of a bearing pair.
+
+    ``e = vers(u_ij x u_ji)`` (any unit vector orthogonal to ``u_ij`` when they are parallel),
+    ``alpha = atan2(|u_ij x u_ji|, -u_ij . u_ji)``, ``H = exp(alpha hat(e))``. The reversed
+    edge has ``H_ji = H_ij^T`` and the same ``beta``.
+
+    Parameters
+    ----------
+    u_ij : array_like, shape (m, 3)
+        Bearing of ``j`` in ``i``'s frame (rows are normalised).
+    u_ji : array_like, shape (m, 3)
+        Bearing of ``i`` in ``j``'s frame.
+
+    Returns
+    -------
+    FeasibleRotations
+        ``H``, the axis ``u_ij`` and ``alpha``: ``R_j^i = exp(beta hat(u_ij)) H_ij``.
+
+    Raises
+    ------
+    ValueError
+        If the arrays are not finite (m, 3) arrays without zero rows.
+
+    Examples
+    --------
+    ``H`` maps ``u_ji`` onto ``-u_ij``:
+
+    >>> fr = feasible_rotations([[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    >>> (np.round(fr.H[0] @ [0.0, 1.0, 0.0], 6) + 0.0).tolist(), f"{fr.alpha[0]:.6f}"
+    ([-1.0, 0.0, 0.0], '1.570796')
+    """
     a = np.asarray(u_ij, dtype=float)
     m = a.shape[0] if a.ndim == 2 else -1
     ui = _check_units(a, m, "u_ij")
@@ -949,7 +1352,7 @@ def feasible_rotations(u_ij, u_ji) -> FeasibleRotations:
     perp /= np.linalg.norm(perp, axis=1, keepdims=True)
     ok = s > 1e-12
     axis_e = np.where(ok[:, None], cross / np.where(ok, s, 1.0)[:, None], perp)
-    return FeasibleRotations(_rodrigues(axis_e, alpha), ui, alpha)
+    return FeasibleRotations(H=_rodrigues(axis_e, alpha), axis=ui, alpha=alpha)
 
 
 @dataclass(frozen=True)
@@ -993,19 +1396,42 @@ def _mv(M: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("...ab,...b->...a", M, v)
 
 
-def triangle_solutions(n: int, edges, u_ij, u_ji) -> TriangleSolutions:
-    """Solve ``R_b^a R_c^b R_a^c = I`` with ``R_q^p = exp(beta hat(u_pq)) G_pq`` (Lemma 10) for
-    every triangle of the graph.
+def triangle_solutions(
+    n: int, edges: ArrayLike, u_ij: ArrayLike, u_ji: ArrayLike
+) -> TriangleSolutions:
+    """Solve every triangle's rotation closure ``R_b^a R_c^b R_a^c = I`` (Proposition 22).
 
-    Moving the ``G``'s to the right with (2.6) gives Proposition 22's form
-    ``exp(b1 hat r1) exp(b2 hat r2) exp(b3 hat r3) = R`` with ``r1 = u_ab``, ``r2 = G_ab u_bc``,
-    ``r3 = G_ab G_bc u_ca``, ``R = (G_ab G_bc G_ca)^T``. Then ``r1^T exp(b2 hat r2) r3 =
-    r1^T R r3`` reads ``a cos b2 + b sin b2 = c`` with ``a = r1.r3 - (r1.r2)(r2.r3)``,
-    ``b = r1.(r2 x r3)``, ``c = r1^T R r3 - r1.r3 + a`` (eq. 5.2-5.3). The extracted text of the
-    Wittenburg-Lilov formulas for ``b1, b3`` is garbled, so they are derived directly: ``b1``
-    rotates ``exp(b2 hat r2) r3`` onto ``R r3`` about ``r1``, ``b3`` rotates ``R^T r1`` onto
-    ``exp(-b2 hat r2) r1`` about ``r3``.
+    With ``R_q^p = exp(beta hat(u_pq)) G_pq`` (Lemma 10), moving the ``G``'s to the right with
+    (2.6) gives Proposition 22's form ``exp(b1 hat r1) exp(b2 hat r2) exp(b3 hat r3) = R``
+    with ``r1 = u_ab``, ``r2 = G_ab u_bc``, ``r3 = G_ab G_bc u_ca``, ``R = (G_ab G_bc
+    G_ca)^T``. Then ``r1^T exp(b2 hat r2) r3 = r1^T R r3`` reads ``a cos b2 + b sin b2 = c``
+    with ``a = r1.r3 - (r1.r2)(r2.r3)``, ``b = r1.(r2 x r3)``, ``c = r1^T R r3 - r1.r3 + a``
+    (eq. 5.2-5.3). The extracted text of the Wittenburg-Lilov formulas for ``b1, b3`` is
+    garbled, so they are derived directly: ``b1`` rotates ``exp(b2 hat r2) r3`` onto ``R r3``
+    about ``r1``, ``b3`` rotates ``R^T r1`` onto ``exp(-b2 hat r2) r1`` about ``r3``.
 
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Mutual edges, each undirected pair once.
+    u_ij, u_ji : array_like, shape (m, 3)
+        Unit bearings measured at both ends, each in its own body frame.
+
+    Returns
+    -------
+    TriangleSolutions
+        Per triangle: both roots, the discriminant, the estimate ``beta`` and its closure
+        error.
+
+    Raises
+    ------
+    ValueError
+        If the graph or the bearings are invalid.
+
+    Notes
+    -----
     Where the thesis is wrong (Lemma 23). For data from a real triangle the two solutions
     coincide: the closure is singular there, because an infinitesimal change of the three
     free angles rotates the frames about the three sides, which all lie in the triangle's
@@ -1015,6 +1441,26 @@ def triangle_solutions(n: int, edges, u_ij, u_ji) -> TriangleSolutions:
     discriminant takes either sign and the two roots (when real) split by O(sqrt(noise)) about
     the true one; their midpoint ``atan2(b, a)`` (``+ pi`` when ``c < 0``) moves only by
     O(noise), which is why ``beta`` is the midpoint.
+
+    Examples
+    --------
+    A noise-free tetrahedron: four triangles, each a double root that closes exactly.
+
+    >>> from teamloc.geometry import quat_to_matrix
+    >>> q = np.array([[1.0, 0, 0, 0], [0.9, 0.1, -0.3, 0.2], [0.5, 0.5, 0.5, -0.5],
+    ...               [0.2, -0.7, 0.1, 0.6]])
+    >>> R = quat_to_matrix(q / np.linalg.norm(q, axis=1)[:, None])
+    >>> P = np.array([[0.0, 0, 0], [2.0, 0.5, 0.3], [1.0, 2.0, -0.4], [0.5, 0.8, 1.5]])
+    >>> e = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
+    >>> v = P[e[:, 1]] - P[e[:, 0]]
+    >>> v /= np.linalg.norm(v, axis=1)[:, None]
+    >>> u_ij = np.einsum("kba,kb->ka", R[e[:, 0]], v)
+    >>> u_ji = np.einsum("kba,kb->ka", R[e[:, 1]], -v)
+    >>> sol = triangle_solutions(4, e, u_ij, u_ji)
+    >>> sol.triangles.tolist()
+    [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]
+    >>> bool(np.abs(sol.discriminant).max() < 1e-9), bool(sol.closure.max() < 1e-9)
+    (True, True)
     """
     e = validate_edges(n, edges)
     m = len(e)
@@ -1063,7 +1509,9 @@ def triangle_solutions(n: int, edges, u_ij, u_ji) -> TriangleSolutions:
         - np.eye(3),
         axis=(-2, -1),
     )
-    return TriangleSolutions(tri, sides, roots, disc, beta, closure)
+    return TriangleSolutions(
+        triangles=tri, sides=sides, roots=roots, discriminant=disc, beta=beta, closure=closure
+    )
 
 
 @dataclass(frozen=True)
@@ -1098,16 +1546,36 @@ def _reached_from_0(n: int, sub: np.ndarray) -> np.ndarray:
     return lab == lab[0]
 
 
-def localizability_3d(n: int, edges) -> Localizability3D:
-    """Orientation localizability of a 3-D network with mutual bearings (chapter 5), in the
-    thesis's information model: each edge confines ``R_j^i`` to a one-parameter family about
-    ``u_ij`` (Lemma 10), and rotations compose to the identity around cycles (2.3).
+def localizability_3d(n: int, edges: ArrayLike) -> Localizability3D:
+    """Orientation localizability of a 3-D network with mutual bearings (chapter 5).
 
-    Result. A triangle's closure determines the free angles of its three sides uniquely (a
-    double root, see :func:`triangle_solutions`), so every side of a triangle is resolved and
-    a node is localizable when sides of triangles join it to node 0. This is sufficient
-    (longer cycles are not used: a lone k-cycle, k >= 4, leaves a (k - 3)-parameter family).
-    It differs from the thesis in two places (``thesis_localizable`` gives the thesis's own
+    In the thesis's information model each edge confines ``R_j^i`` to a one-parameter family
+    about ``u_ij`` (Lemma 10), and rotations compose to the identity around cycles (2.3).
+    A triangle's closure determines the free angles of its three sides uniquely (a double root,
+    see :func:`triangle_solutions`), so every side of a triangle is resolved and a node is
+    localizable when sides of triangles join it to node 0. This is sufficient (longer cycles
+    are not used: a lone k-cycle, k >= 4, leaves a (k - 3)-parameter family).
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Edges, each undirected pair once.
+
+    Returns
+    -------
+    Localizability3D
+        The verdict per node and overall, the resolved edges, and the thesis's own verdict.
+
+    Raises
+    ------
+    ValueError
+        If the graph is invalid.
+
+    Notes
+    -----
+    This differs from the thesis in two places (``thesis_localizable`` gives the thesis's own
     verdict for comparison):
 
     * Lemma 23 says a 3-node complete network is not localizable (two solutions); for
@@ -1116,6 +1584,15 @@ def localizability_3d(n: int, edges) -> Localizability3D:
       Lemma 25's "at least 4 nodes" falls with it.
     * Lemma 28 (3-D triangulations) ignores bridges and pendant edges: an edge on no cycle
       keeps its free angle, and so does everything beyond it.
+
+    Examples
+    --------
+    >>> K4 = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]
+    >>> loc = localizability_3d(4, K4)
+    >>> loc.localizable, loc.thesis_localizable
+    (True, True)
+    >>> localizability_3d(3, [[0, 1], [1, 2]]).localizable_nodes.tolist()
+    [True, False, False]
     """
     e = validate_edges(n, edges)
     m = len(e)
@@ -1143,7 +1620,14 @@ def localizability_3d(n: int, edges) -> Localizability3D:
             "free angles beta stay undetermined (bridges, pendant edges, or cycles of 4 or "
             "more edges only)"
         )
-    return Localizability3D(ok, nodes, resolved, tri, bool(thesis_ok), reason)
+    return Localizability3D(
+        localizable=ok,
+        localizable_nodes=nodes,
+        resolved_edges=resolved,
+        triangles=tri,
+        thesis_localizable=bool(thesis_ok),
+        reason=reason,
+    )
 
 
 @dataclass(frozen=True)
@@ -1175,7 +1659,13 @@ class Rotations3DResult:
 
 
 def synchronize_3d(
-    n: int, edges, u_ij, u_ji, *, max_iters: int = 50, tol: float = 1e-12
+    n: int,
+    edges: ArrayLike,
+    u_ij: ArrayLike,
+    u_ji: ArrayLike,
+    *,
+    max_iters: int = 50,
+    tol: float = 1e-12,
 ) -> Rotations3DResult:
     """Rotations of a 3-D network from mutual bearings (chapter 5, made an estimator).
 
@@ -1191,6 +1681,46 @@ def synchronize_3d(
 
     Noise-free data on a localizable graph are recovered exactly. Nodes that are not
     localizable (:func:`localizability_3d`) get NaN rotations.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Mutual edges, each undirected pair once.
+    u_ij, u_ji : array_like, shape (m, 3)
+        Unit bearings measured at both ends, each in its own body frame.
+    max_iters : int, optional
+        Most Gauss-Newton iterations.
+    tol : float, optional
+        Convergence threshold on the largest rotation-vector step (rad).
+
+    Returns
+    -------
+    Rotations3DResult
+        Rotations relative to node 0, the resolved free angles and the geodesic cost.
+
+    Raises
+    ------
+    ValueError
+        If the graph or the bearings are invalid or ``max_iters`` is not an integer.
+
+    Examples
+    --------
+    >>> from teamloc.geometry import quat_to_matrix
+    >>> q = np.array([[1.0, 0, 0, 0], [0.9, 0.1, -0.3, 0.2], [0.5, 0.5, 0.5, -0.5],
+    ...               [0.2, -0.7, 0.1, 0.6]])
+    >>> R = quat_to_matrix(q / np.linalg.norm(q, axis=1)[:, None])
+    >>> P = np.array([[0.0, 0, 0], [2.0, 0.5, 0.3], [1.0, 2.0, -0.4], [0.5, 0.8, 1.5]])
+    >>> e = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]])
+    >>> v = P[e[:, 1]] - P[e[:, 0]]
+    >>> v /= np.linalg.norm(v, axis=1)[:, None]
+    >>> u_ij = np.einsum("kba,kb->ka", R[e[:, 0]], v)
+    >>> u_ji = np.einsum("kba,kb->ka", R[e[:, 1]], -v)
+    >>> res = synchronize_3d(4, e, u_ij, u_ji)
+    >>> truth = np.einsum("ba,nbc->nac", R[0], R)  # R_0^T R_i
+    >>> res.converged, bool(np.abs(res.rotations - truth).max() < 1e-9)
+    (True, True)
     """
     e = validate_edges(n, edges)
     m = len(e)
@@ -1213,7 +1743,17 @@ def synchronize_3d(
     rotations[0] = np.eye(3)
     use = np.flatnonzero(resolved & nodes[e[:, 0]] & nodes[e[:, 1]])
     if use.size == 0:
-        return Rotations3DResult(rotations, nodes, resolved, beta, rel, 0.0, 0, True, loc.reason)
+        return Rotations3DResult(
+            rotations=rotations,
+            localizable=nodes,
+            resolved_edges=resolved,
+            beta=beta,
+            relative=rel,
+            cost=0.0,
+            iterations=0,
+            converged=True,
+            reason=loc.reason,
+        )
     idx = np.flatnonzero(nodes)  # idx[0] == 0
     local = np.full(n, -1)
     local[idx] = np.arange(idx.size)
@@ -1239,7 +1779,15 @@ def synchronize_3d(
     phi = _so3_log(ReT @ np.swapaxes(R[ei], 1, 2) @ R[ej])
     rotations[idx] = R
     return Rotations3DResult(
-        rotations, nodes, resolved, beta, rel, float(np.sum(phi**2)), it, converged, loc.reason
+        rotations=rotations,
+        localizable=nodes,
+        resolved_edges=resolved,
+        beta=beta,
+        relative=rel,
+        cost=float(np.sum(phi**2)),
+        iterations=it,
+        converged=converged,
+        reason=loc.reason,
     )
 
 
