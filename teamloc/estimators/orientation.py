@@ -1729,66 +1729,73 @@ def synchronize_3d(
     if isinstance(max_iters, bool) or not isinstance(max_iters, int | np.integer):
         raise ValueError(f"max_iters must be an integer, got {max_iters!r}")
     loc = localizability_3d(n, e)
+    beta, rel = _resolved_relative_rotations(n, e, ui, uj, loc.resolved_edges)
+    nodes = loc.localizable_nodes
+    rotations = np.full((n, 3, 3), np.nan)
+    rotations[0] = np.eye(3)
+    use = np.flatnonzero(loc.resolved_edges & nodes[e[:, 0]] & nodes[e[:, 1]])
+    cost, it, converged = 0.0, 0, True
+    if use.size:
+        idx = np.flatnonzero(nodes)  # idx[0] == 0
+        local = np.full(n, -1)
+        local[idx] = np.arange(idx.size)
+        R, cost, it, converged = _average_rotations(
+            idx.size, local[e[use, 0]], local[e[use, 1]], rel[use], max_iters, tol
+        )
+        rotations[idx] = R
+    return Rotations3DResult(
+        rotations=rotations,
+        localizable=nodes,
+        resolved_edges=loc.resolved_edges,
+        beta=beta,
+        relative=rel,
+        cost=cost,
+        iterations=it,
+        converged=converged,
+        reason=loc.reason,
+    )
+
+
+def _resolved_relative_rotations(
+    n: int, e: np.ndarray, ui: np.ndarray, uj: np.ndarray, resolved: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Free angles ``beta`` (m,) of the triangle sides, the circular mean over their
+    triangles, and the relative rotations ``R_j^i`` (m, 3, 3); NaN on unresolved edges."""
     sol = triangle_solutions(n, e, ui, uj)
-    acc = np.zeros(m, dtype=complex)
+    acc = np.zeros(len(e), dtype=complex)
     np.add.at(acc, sol.sides.ravel(), np.exp(1j * sol.beta).ravel())
-    resolved = loc.resolved_edges
     beta = np.where(resolved, np.angle(acc), np.nan)
     fr = feasible_rotations(ui, uj)
     rel = _rodrigues(fr.axis, np.nan_to_num(beta)) @ fr.H
     rel[~resolved] = np.nan
+    return beta, rel
 
-    nodes = loc.localizable_nodes
-    rotations = np.full((n, 3, 3), np.nan)
-    rotations[0] = np.eye(3)
-    use = np.flatnonzero(resolved & nodes[e[:, 0]] & nodes[e[:, 1]])
-    if use.size == 0:
-        return Rotations3DResult(
-            rotations=rotations,
-            localizable=nodes,
-            resolved_edges=resolved,
-            beta=beta,
-            relative=rel,
-            cost=0.0,
-            iterations=0,
-            converged=True,
-            reason=loc.reason,
-        )
-    idx = np.flatnonzero(nodes)  # idx[0] == 0
-    local = np.full(n, -1)
-    local[idx] = np.arange(idx.size)
-    ei, ej = local[e[use, 0]], local[e[use, 1]]
-    Re = rel[use]
+
+def _average_rotations(
+    k: int, ei: np.ndarray, ej: np.ndarray, Re: np.ndarray, max_iters: int, tol: float
+) -> tuple[np.ndarray, float, int, bool]:
+    """Rotation averaging on SO(3) of ``k`` nodes (node 0 fixed at the identity) from the
+    relative rotations ``Re`` of edges ``(ei, ej)``: chordal initialisation, then Gauss-Newton
+    on the geodesic cost. Returns the rotations, the cost, the iterations and convergence."""
     ReT = np.swapaxes(Re, 1, 2)
     # Rows R_e^T Y_i - Y_j for Y_i = R_i^T; the Gauss-Newton Jacobian is the same matrix.
-    A = _block_incidence(idx.size, ei, ej, ReT)
+    A = _block_incidence(k, ei, ej, ReT)
     N = (A.T @ A).tocsc()
     lu = spla.splu(N[3:, 3:].tocsc(), permc_spec="MMD_AT_PLUS_A")
     Y = np.vstack([np.eye(3), lu.solve(-N[3:, :3].toarray())])
-    R = _project_so3(np.swapaxes(Y.reshape(idx.size, 3, 3), 1, 2))
+    R = _project_so3(np.swapaxes(Y.reshape(k, 3, 3), 1, 2))
     R[0] = np.eye(3)
     converged = False
     it = 0
     while it < max_iters and not converged:
         phi = _so3_log(ReT @ np.swapaxes(R[ei], 1, 2) @ R[ej])
-        omega = np.zeros((idx.size, 3))
+        omega = np.zeros((k, 3))
         omega[1:] = lu.solve(np.asarray(A.T @ phi.ravel())[3:]).reshape(-1, 3)
         R = R @ _rodrigues_vec(omega)
         converged = bool(np.max(np.abs(omega)) < tol)
         it += 1
     phi = _so3_log(ReT @ np.swapaxes(R[ei], 1, 2) @ R[ej])
-    rotations[idx] = R
-    return Rotations3DResult(
-        rotations=rotations,
-        localizable=nodes,
-        resolved_edges=resolved,
-        beta=beta,
-        relative=rel,
-        cost=float(np.sum(phi**2)),
-        iterations=it,
-        converged=converged,
-        reason=loc.reason,
-    )
+    return R, float(np.sum(phi**2)), it, converged
 
 
 def _rodrigues_vec(omega: np.ndarray) -> np.ndarray:
