@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from teamloc.estimators.graphs import validate_weights
 from teamloc.estimators.landmarks import triangle_on_circles
@@ -118,8 +119,49 @@ def _check_sigma(sigma, n: int) -> np.ndarray | None:
     return None if sigma is None else validate_weights(sigma, n, name="sigma", scalar=True)
 
 
-def relpose_cost(a, b, d, p, phi, sigma=None) -> float:
-    """Eq. (25) at (p, phi) (``sigma=None``), else the ML cost ``sum((|a - p - R b| - d)/s)^2``."""
+def relpose_cost(
+    a: ArrayLike,
+    b: ArrayLike,
+    d: ArrayLike,
+    p: ArrayLike,
+    phi: float,
+    sigma: float | ArrayLike | None = None,
+) -> float:
+    """Eq. (25) at ``(p, phi)``, or the ML cost ``sum(((|a - p - R b| - d) / sigma)^2)``.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (n, 2)
+        The robots' odometry positions, each in its own start frame (m).
+    d : array_like, shape (n,)
+        Measured ranges (m).
+    p : array_like, shape (2,)
+        B's start position in A's start frame (m).
+    phi : float
+        B's start heading in A's start frame (rad).
+    sigma : float or array_like, shape (n,), optional
+        Range standard deviations for the ML cost; None for eq. (25).
+
+    Returns
+    -------
+    float
+        ``sum_i (|a_i - p - R b_i|^2 - d_i^2)^2`` (m^4) or the ML cost (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        If the arrays are not finite or of mismatched shapes, or ``sigma`` is not positive.
+
+    Examples
+    --------
+    B's points land at (2, 0) and (2, 1), at distances 2 and ``sqrt(2)`` from A's:
+
+    >>> a, b = [[0.0, 0.0], [1.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]]
+    >>> f"{relpose_cost(a, b, [2.0, 2.0], [2.0, 0.0], 0.0):.6f}"  # (2 - 4)^2
+    '4.000000'
+    >>> f"{relpose_cost(a, b, [2.1, np.sqrt(2)], [2.0, 0.0], 0.0, sigma=0.1):.6f}"
+    '1.000000'
+    """
     A, B, D = _check(a, b, d, min_n=1)
     s = _check_sigma(sigma, len(D))
     c, sn = math.cos(phi), math.sin(phi)
@@ -532,6 +574,106 @@ def _ml_values(data: _Data, x: np.ndarray, phi: np.ndarray, s: np.ndarray, refin
     return np.where(better, f2, f), np.where(better[:, None], x2, x)
 
 
+class _HeadingSearch:
+    """The bounds used by :func:`_branch_and_bound`: the inner problem at sampled headings,
+    the Lipschitz rate of ``sqrt(g)`` and the cut-offs below which a cell survives. Keeps the
+    best ML value seen (ML cost only), on which the ML cut-off depends."""
+
+    def __init__(self, data: _Data, s: np.ndarray | None, margin_fn) -> None:
+        self.data, self.s, self.margin_fn = data, s, margin_fn
+        self.ml_best = math.inf
+
+    def rate(self, h: np.ndarray) -> np.ndarray:
+        return 2.0 * np.sqrt(self.data.lip0 + h * self.data.lip1)
+
+    def evaluate(self, phi: np.ndarray):
+        lo, up, x = _inner(self.data, phi)
+        if self.s is not None:
+            ml = float(_ml_values(self.data, x, phi, self.s, refine=False)[0].min())
+            self.ml_best = min(self.ml_best, ml)
+        return lo, up, x
+
+    def cutoffs(self, best: float) -> tuple[float, float]:
+        """(split below, keep below) on the cells' lower bounds of ``sqrt(g)``."""
+        if self.s is None:
+            return math.sqrt(best), math.sqrt(best + self.margin_fn(best))
+        m = self.ml_best + self.margin_fn(self.ml_best)
+        eps = float(np.max(self.s * (math.sqrt(m) + 1.0) / (2.0 * self.data.d + self.s)))
+        cut = (1.0 + eps) * math.sqrt(m)
+        return cut, cut
+
+
+def _refine_headings(search: _HeadingSearch):
+    """The grid of headings refined level by level: returns every sample's phi, inner
+    minimizer x and upper bound, the sample indices at the ends of surviving (or parked)
+    cells, and whether the cap on cells was hit with the paper cost (a flat cost)."""
+    phis = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
+    lo, up, xs = search.evaluate(phis)
+    P, X = [phis], [xs]
+    count = _GRID
+    # Cells: left and right sample indices and width (the grid is periodic).
+    cl = np.arange(_GRID)
+    cr = np.roll(cl, -1)
+    width = np.full(_GRID, _TWO_PI / _GRID)
+    lo_all, up_all = lo, up
+    best = float(up.min())
+    flat = False
+    parked = []
+    for level in range(_LEVELS + 1):
+        ul, ur = up_all[cl], up_all[cr]
+        k = np.maximum(search.rate(np.sqrt(ul)), search.rate(np.sqrt(ur)))
+        lb = 0.5 * (np.sqrt(lo_all[cl]) + np.sqrt(lo_all[cr]) - k * width)
+        split_cut, keep_cut = search.cutoffs(best)
+        refine = lb <= split_cut
+        park = ~refine & (lb <= keep_cut)
+        parked.append(np.concatenate([cl[park], cr[park]]))
+        cl, cr, width = cl[refine], cr[refine], width[refine]
+        if level == _LEVELS or len(cl) == 0:
+            break
+        if len(cl) * _SPLIT > _MAX_CELLS:
+            # Paper cost: that many cells within the bound means a flat cost. ML: the bound
+            # (1 + eps)^2 is loose when ranges are short compared with sigma; every end of a
+            # surviving cell becomes a start instead.
+            flat = search.s is None
+            break
+        # _SPLIT - 1 new samples inside each cell, evaluated in one batch.
+        frac = np.arange(1, _SPLIT) / _SPLIT
+        sub = width / _SPLIT
+        new = wrap_angle((np.concatenate(P)[cl][:, None] + width[:, None] * frac).ravel())
+        lo_m, up_m, x_m = search.evaluate(new)
+        P.append(new)
+        X.append(x_m)
+        lo_all = np.concatenate([lo_all, lo_m])
+        up_all = np.concatenate([up_all, up_m])
+        best = min(best, float(up_m.min()))
+        im = (count + np.arange(len(new))).reshape(len(cl), _SPLIT - 1)
+        count += len(new)
+        ends = np.column_stack([cl, im, cr])  # (cells, _SPLIT + 1) sample indices
+        cl, cr = ends[:, :-1].ravel(), ends[:, 1:].ravel()
+        width = np.repeat(sub, _SPLIT)
+    ends = np.unique(np.concatenate([cl, cr] + parked))
+    return np.concatenate(P), np.concatenate(X), up_all, ends, flat
+
+
+def _ml_starts(data, s, phi_all, x_all, ends, idx) -> np.ndarray:
+    """ML starts: the ML values after a Gauss-Newton step from the squared-range minimizers at
+    the ends of the surviving cells; their local minima along phi join the starts ``idx``
+    (the two profiles' minima can sit in different cells when some ranges are short compared
+    with sigma), and every start uses its refined point, best ML value first."""
+    ends = ends[np.argsort(phi_all[ends])]
+    ml, xm = _ml_values(data, x_all[ends], phi_all[ends], s)
+    loc = (ml <= np.roll(ml, 1)) & (ml <= np.roll(ml, -1))
+    pick = np.flatnonzero(loc | np.isin(ends, idx))
+    pick = pick[np.argsort(ml[pick])][:64]
+    extra = idx[~np.isin(idx, ends)]
+    return np.concatenate(
+        [
+            np.column_stack([xm[pick], phi_all[ends[pick]]]),
+            np.column_stack([x_all[extra], phi_all[extra]]),
+        ]
+    )
+
+
 def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
     """Certified search over phi of the (weighted) squared-range cost f = sum w r_i^2.
 
@@ -559,75 +701,7 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
     first) and the best samples; the number of samples; and whether the cap on cells was hit
     with the paper cost (a flat cost).
     """
-    lip0, lip1 = data.lip0, data.lip1
-
-    def rate(h):
-        return 2.0 * np.sqrt(lip0 + h * lip1)
-
-    ml_best = math.inf
-
-    def evaluate(phi):
-        nonlocal ml_best
-        lo, up, x = _inner(data, phi)
-        if s is not None:
-            ml_best = min(ml_best, float(_ml_values(data, x, phi, s, refine=False)[0].min()))
-        return lo, up, x
-
-    def cutoffs(best):
-        if s is None:
-            return math.sqrt(best), math.sqrt(best + margin_fn(best))
-        m = ml_best + margin_fn(ml_best)
-        eps = float(np.max(s * (math.sqrt(m) + 1.0) / (2.0 * data.d + s)))
-        cut = (1.0 + eps) * math.sqrt(m)
-        return cut, cut
-
-    phis = np.linspace(-math.pi, math.pi, _GRID, endpoint=False)
-    lo, up, xs = evaluate(phis)
-    P, X = [phis], [xs]
-    count = _GRID
-    # Cells: left and right sample indices and width (the grid is periodic).
-    cl = np.arange(_GRID)
-    cr = np.roll(cl, -1)
-    width = np.full(_GRID, _TWO_PI / _GRID)
-    lo_all, up_all = lo, up
-    best = float(up.min())
-    flat = False
-    parked = []
-    for level in range(_LEVELS + 1):
-        ul, ur = up_all[cl], up_all[cr]
-        k = np.maximum(rate(np.sqrt(ul)), rate(np.sqrt(ur)))
-        lb = 0.5 * (np.sqrt(lo_all[cl]) + np.sqrt(lo_all[cr]) - k * width)
-        split_cut, keep_cut = cutoffs(best)
-        refine = lb <= split_cut
-        park = ~refine & (lb <= keep_cut)
-        parked.append(np.concatenate([cl[park], cr[park]]))
-        cl, cr, width = cl[refine], cr[refine], width[refine]
-        if level == _LEVELS or len(cl) == 0:
-            break
-        if len(cl) * _SPLIT > _MAX_CELLS:
-            # Paper cost: that many cells within the bound means a flat cost. ML: the bound
-            # (1 + eps)^2 is loose when ranges are short compared with sigma; every end of a
-            # surviving cell becomes a start instead.
-            flat = s is None
-            break
-        # _SPLIT - 1 new samples inside each cell, evaluated in one batch.
-        frac = np.arange(1, _SPLIT) / _SPLIT
-        sub = width / _SPLIT
-        new = wrap_angle((np.concatenate(P)[cl][:, None] + width[:, None] * frac).ravel())
-        lo_m, up_m, x_m = evaluate(new)
-        P.append(new)
-        X.append(x_m)
-        lo_all = np.concatenate([lo_all, lo_m])
-        up_all = np.concatenate([up_all, up_m])
-        best = min(best, float(up_m.min()))
-        im = (count + np.arange(len(new))).reshape(len(cl), _SPLIT - 1)
-        count += len(new)
-        ends = np.column_stack([cl, im, cr])  # (cells, _SPLIT + 1) sample indices
-        cl, cr = ends[:, :-1].ravel(), ends[:, 1:].ravel()
-        width = np.repeat(sub, _SPLIT)
-    phi_all = np.concatenate(P)
-    x_all = np.concatenate(X)
-    ends = np.unique(np.concatenate([cl, cr] + parked))
+    phi_all, x_all, up_all, ends, flat = _refine_headings(_HeadingSearch(data, s, margin_fn))
     # Starts: samples at the ends of surviving cells that are local minima along phi.
     order = np.argsort(phi_all)
     rank = np.empty_like(order)
@@ -636,27 +710,11 @@ def _branch_and_bound(data: _Data, s: np.ndarray | None, margin_fn):
     locmin = (us <= np.roll(us, 1)) & (us <= np.roll(us, -1))
     idx = ends[locmin[rank[ends]]] if len(ends) else np.zeros(0, int)
     idx = np.unique(np.append(idx, int(np.argmin(up_all))))
-    if s is None:
-        if len(idx) > 64:
-            idx = idx[np.argsort(up_all[idx])[:64]]
-        return np.column_stack([x_all[idx], phi_all[idx]]), len(phi_all), flat
-    # ML: the ML values after a Gauss-Newton step from the squared-range minimizers at the
-    # ends of the surviving cells; their local minima along phi join the starts (the two
-    # profiles' minima can sit in different cells when some ranges are short compared with
-    # sigma), and every start uses its refined point, best ML value first.
-    ends = ends[np.argsort(phi_all[ends])]
-    ml, xm = _ml_values(data, x_all[ends], phi_all[ends], s)
-    loc = (ml <= np.roll(ml, 1)) & (ml <= np.roll(ml, -1))
-    pick = np.flatnonzero(loc | np.isin(ends, idx))
-    pick = pick[np.argsort(ml[pick])][:64]
-    extra = idx[~np.isin(idx, ends)]
-    starts = np.concatenate(
-        [
-            np.column_stack([xm[pick], phi_all[ends[pick]]]),
-            np.column_stack([x_all[extra], phi_all[extra]]),
-        ]
-    )
-    return starts, len(phi_all), flat
+    if s is not None:
+        return _ml_starts(data, s, phi_all, x_all, ends, idx), len(phi_all), flat
+    if len(idx) > 64:
+        idx = idx[np.argsort(up_all[idx])[:64]]
+    return np.column_stack([x_all[idx], phi_all[idx]]), len(phi_all), flat
 
 
 def _trilateration_starts(data: _Data, y: np.ndarray, s: np.ndarray, keep: int = 2):
@@ -729,35 +787,168 @@ def _distinct(sol: np.ndarray, cost: np.ndarray, scale: float):
     return np.array(keep, dtype=int)
 
 
+def _minimal_case_poses(A: np.ndarray, B: np.ndarray, D: np.ndarray, scale: float):
+    """n = 3: every exact pose from :func:`~teamloc.estimators.landmarks.triangle_on_circles`
+    (anchors a_i, radii d_i, the rigid triangle b), or None when there is none."""
+    # Parametrise the largest range circle (a zero range would be a point, not a circle).
+    o = np.roll(np.arange(3), -int(np.argmax(D)))
+    if min(np.hypot(*(B[o[1]] - B[o[0]])), np.hypot(*(B[o[2]] - B[o[0]]))) > 1e-9 * scale:
+        sol = triangle_on_circles(A[o], D[o], B[o])
+        ok = sol.residual <= 1e-7 * scale
+        if np.any(ok):
+            return sol.poses[ok]
+    return None
+
+
+def _exact_result(A, B, D, exact: np.ndarray, s, all_solutions: bool) -> RelativePoseResult:
+    """The minimal case's exact poses, best cost first; several make the result ambiguous."""
+    costs = np.array([relpose_cost(A, B, D, q[:2], q[2], s) for q in exact])
+    order = np.argsort(costs, kind="stable")
+    exact, costs = exact[order], costs[order]
+    best = exact[0]
+    return RelativePoseResult(
+        p=best[:2].copy(),
+        phi=float(wrap_angle(best[2])),
+        cost=float(costs[0]),
+        ambiguous=bool(len(exact) > 1),
+        solutions=exact if all_solutions else None,
+        solution_costs=costs if all_solutions else None,
+        objective="paper" if s is None else "ml",
+        range_rms=_range_rms(A, B, D, best),
+        evaluations=0,
+    )
+
+
+@dataclass(frozen=True)
+class _TieMargin:
+    """How far above the best cost another minimum still ties it: ``threshold`` noise
+    variances (ML: chi-square units; paper cost: the estimated residual variance
+    ``best / dof``), plus ``atol`` for rounding."""
+
+    threshold: float
+    dof: int
+    atol: float
+    paper: bool
+
+    def __call__(self, best: float) -> float:
+        var = best / self.dof if self.paper else 1.0
+        return self.threshold * var + self.atol
+
+    def prune(self) -> tuple[float, float]:
+        """``(scale, offset)`` with ``best + 2 margin(best) = scale * best + offset``."""
+        if self.paper:
+            return (1.0 + 2.0 * self.threshold / self.dof, 2.0 * self.atol)
+        return (1.0, 2.0 * (self.threshold + self.atol))
+
+
+def _search_starts(data: _Data, s: np.ndarray | None, margin: _TieMargin):
+    """Starts of the polish: the branch and bound's, their reflections, and for ML with short
+    ranges the best circle intersections. Also the number of headings sampled and whether
+    the cost is flat."""
+    starts, nev, flat = _branch_and_bound(data, s, margin)
+    # The search keeps one inner minimizer per heading; a tied one at the same heading (the
+    # mirror of x in the anchors' line when v_i(phi) are nearly collinear, e.g. straight-line
+    # motion at constant speeds) is reached from the reflected start.
+    starts = np.concatenate([starts, _reflect_start(data, starts)])
+    if s is not None and np.max(s / np.maximum(data.d, 1e-300)) > 0.25:
+        # Only ranges within a few sigma make the ML and squared-range inner problems differ
+        # enough to hide an ML basin from the starts above.
+        starts = np.concatenate([starts, _trilateration_starts(data, starts[:2], s)])
+    return starts, nev, flat
+
+
+def _flat_minimum(data: _Data, H: np.ndarray, scale: float) -> bool:
+    """A flat direction of the cost at the minimum (Hessian ``H``, phi scaled by the
+    trajectory size), or a trajectory of B too short to fix phi."""
+    lscale = float(np.sqrt(np.mean(np.sum(data.bt**2, 1)))) + 1e-300
+    Hs = H * np.array([1.0, 1.0, 1.0 / lscale])[:, None] * np.array([1.0, 1.0, 1.0 / lscale])
+    ev = np.linalg.eigvalsh(0.5 * (Hs + Hs.T))
+    return bool(ev[0] <= 1e-9 * max(ev[-1], 1e-300) or lscale < 1e-9 * scale)
+
+
+def _searched_result(
+    A, B, D, s, scale: float, all_solutions: bool, ambiguity_threshold: float
+) -> RelativePoseResult:
+    """The global search of :func:`relative_pose_from_ranges` and the polish of its starts."""
+    n = len(D)
+    # Squared-range weights: 1 for (25); for ML 1 / (s^2 (2 d + s)^2), the first-order
+    # equivalent 1 / (4 s^2 d^2) kept finite for ranges short compared with sigma.
+    w = np.ones(n) if s is None else 1.0 / (s**2 * (2.0 * D + s) ** 2)
+    data = _prepare(A, B, D, w)
+    margin = _TieMargin(
+        threshold=ambiguity_threshold,
+        dof=max(n - 3, 1),
+        atol=1e-20 * n * scale**4 if s is None else 1e-20 * n,
+        paper=s is None,
+    )
+    starts, nev, flat = _search_starts(data, s, margin)
+    y, f, H = _polish(data, starts, s, None if all_solutions else margin.prune())
+    sol = _to_original(data, y)
+    keep = _distinct(sol, f, scale)
+    sol, f, H = sol[keep], f[keep], H[keep]
+    tie = len(f) > 1 and f[1] <= f[0] + margin(float(f[0]))
+    best = sol[0]
+    return RelativePoseResult(
+        p=best[:2].copy(),
+        phi=float(best[2]),
+        cost=float(f[0]),
+        ambiguous=bool(tie or _flat_minimum(data, H[0], scale) or flat),
+        solutions=sol if all_solutions else None,
+        solution_costs=f if all_solutions else None,
+        objective="paper" if s is None else "ml",
+        range_rms=_range_rms(A, B, D, best),
+        evaluations=nev,
+    )
+
+
 def relative_pose_from_ranges(
-    a,
-    b,
-    d,
-    sigma=None,
+    a: ArrayLike,
+    b: ArrayLike,
+    d: ArrayLike,
+    sigma: float | ArrayLike | None = None,
     all_solutions: bool = False,
     *,
     ambiguity_threshold: float = 1.0,
 ) -> RelativePoseResult:
-    """Relative pose (p, phi) of robot B's start frame in robot A's start frame from ranges and
-    both robots' odometry (Problem 2, Sec. VI and VIII-B).
+    """Relative pose of robot B's start frame in robot A's, from ranges and both odometries.
+
+    Problem 2, Sec. VI and VIII-B: the global minimum of the paper's cost (25) or of the
+    maximum-likelihood cost, over ``(p, phi)`` with ``b_in_A = p + R(phi) b``.
 
     Parameters
     ----------
-    a : (n, 2) A's positions in A's start frame (odometry), metres.
-    b : (n, 2) B's positions in B's start frame (odometry), metres.
-    d : (n,) measured ranges between A and B at the same instants, metres.
-    sigma : None for the paper's cost (25); a scalar or (n,) range standard deviation for the
-        maximum-likelihood cost. With odometry noise, use the effective range standard
-        deviation ``sqrt(sigma_range^2 + sigma_odom_a^2 + sigma_odom_b^2)`` (per-axis odometry
+    a : array_like, shape (n, 2)
+        A's positions in A's start frame (odometry), metres.
+    b : array_like, shape (n, 2)
+        B's positions in B's start frame (odometry), metres.
+    d : array_like, shape (n,)
+        Measured ranges between A and B at the same instants, metres, ``n >= 3``.
+    sigma : float or array_like, shape (n,), optional
+        None for the paper's cost (25); a range standard deviation for the maximum-likelihood
+        cost. With odometry noise, use the effective range standard deviation
+        ``sqrt(sigma_range^2 + sigma_odom_a^2 + sigma_odom_b^2)`` (per-axis odometry
         variances; :func:`relpose_crlb` uses the same model).
-    all_solutions : return every distinct minimum found in ``solutions`` (n = 3: every exact
-        solution of the minimal case).
-    ambiguity_threshold : a second minimum whose cost exceeds the best by at most this many
-        noise variances (ML: chi-square units; paper cost: units of the estimated residual
-        variance ``cost / (n - 3)``) makes the result ``ambiguous``.
+    all_solutions : bool, optional
+        Return every distinct minimum found in ``solutions`` (n = 3: every exact solution of
+        the minimal case).
+    ambiguity_threshold : float, optional
+        A second minimum whose cost exceeds the best by at most this many noise variances (ML:
+        chi-square units; paper cost: units of the estimated residual variance
+        ``cost / (n - 3)``) makes the result ``ambiguous``.
 
-    Method
+    Returns
+    -------
+    RelativePoseResult
+        The pose, its cost, the ambiguity flag and (on request) every minimum found.
+
+    Raises
     ------
+    ValueError
+        If ``a``, ``b``, ``d`` are not finite arrays of matching shapes with ``n >= 3``, a
+        range is negative, or ``sigma`` is not positive.
+
+    Notes
+    -----
     The paper minimizes (25) by SOS relaxation (17 s per solve). Here the problem is reduced
     to one dimension: for a fixed heading phi, (25) is a squared-range trilateration in p whose
     global minimum is a generalized trust-region problem solved exactly through its secular
@@ -775,9 +966,9 @@ def relative_pose_from_ranges(
     minima, among the surviving cells' ends, of both profiles (ML values after a Gauss-Newton
     step in p), and, when some range is below four sigma, for the two best headings also from
     the best pairwise intersections of the range circles, because with ranges short
-    compared with sigma the ML trilateration at one heading can have a second basin. That the
-    starts reach the global minimum is checked against a dense reference search in
-    ``benchmarks/`` (the heading bound itself is rigorous).
+    compared with sigma the ML trilateration at one heading can have a second basin. The
+    heading bound itself is rigorous; that the starts reach the global minimum is checked
+    against a dense search over headings in the tests.
 
     n = 3 is the minimal case, the three-agent problem of Sec. IV-C with the anchors a_i, radii
     d_i and the rigid triangle b (chirality fixed, B's frame is not mirrored): every exact
@@ -792,84 +983,28 @@ def relative_pose_from_ranges(
     standing still (phi, or the rotation about A, unobservable). The search keeps one inner
     minimizer per heading, so a tie at the same heading (the second and fourth straight-line
     solutions) is reached from the start reflected in the anchors' principal axis.
+
+    Examples
+    --------
+    Noise-free ranges between two robots on curved paths recover B's start pose exactly:
+
+    >>> from teamloc.geometry import rot2
+    >>> t = np.linspace(0.0, 3.0, 8)
+    >>> a = np.column_stack([t, 0.3 * t**2])
+    >>> b = np.column_stack([np.sin(t), 1.0 - np.cos(t)])
+    >>> p, phi = np.array([4.0, -1.0]), 0.8
+    >>> b_in_a = p + b @ rot2(phi).T
+    >>> res = relative_pose_from_ranges(a, b, np.linalg.norm(a - b_in_a, axis=1))
+    >>> np.round(res.p, 6).tolist(), f"{res.phi:.6f}", res.ambiguous
+    ([4.0, -1.0], '0.800000', False)
     """
     A, B, D = _check(a, b, d)
-    n = len(D)
-    s = _check_sigma(sigma, n)
-    objective = "paper" if s is None else "ml"
+    s = _check_sigma(sigma, len(D))
     scale = float(max(np.abs(A).max(), np.abs(B).max(), D.max(), 1e-12))
-    exact = None
-    if n == 3:
-        # Parametrise the largest range circle (a zero range would be a point, not a circle).
-        o = np.roll(np.arange(3), -int(np.argmax(D)))
-        if min(np.hypot(*(B[o[1]] - B[o[0]])), np.hypot(*(B[o[2]] - B[o[0]]))) > 1e-9 * scale:
-            sol = triangle_on_circles(A[o], D[o], B[o])
-            ok = sol.residual <= 1e-7 * scale
-            if np.any(ok):
-                exact = sol.poses[ok]
+    exact = _minimal_case_poses(A, B, D, scale) if len(D) == 3 else None
     if exact is not None:
-        costs = np.array([relpose_cost(A, B, D, q[:2], q[2], s) for q in exact])
-        order = np.argsort(costs, kind="stable")
-        exact, costs = exact[order], costs[order]
-        best = exact[0]
-        return RelativePoseResult(
-            best[:2].copy(),
-            float(wrap_angle(best[2])),
-            float(costs[0]),
-            bool(len(exact) > 1),
-            exact if all_solutions else None,
-            costs if all_solutions else None,
-            objective,
-            _range_rms(A, B, D, best),
-            0,
-        )
-    # Squared-range weights: 1 for (25); for ML 1 / (s^2 (2 d + s)^2), the first-order
-    # equivalent 1 / (4 s^2 d^2) kept finite for ranges short compared with sigma.
-    w = np.ones(n) if s is None else 1.0 / (s**2 * (2.0 * D + s) ** 2)
-    data = _prepare(A, B, D, w)
-    dof = max(n - 3, 1)
-    atol = 1e-20 * n * scale**4 if s is None else 1e-20 * n
-
-    def margin(best: float) -> float:
-        var = best / dof if s is None else 1.0
-        return ambiguity_threshold * var + atol
-
-    starts, nev, flat = _branch_and_bound(data, s, margin)
-    # The search keeps one inner minimizer per heading; a tied one at the same heading (the
-    # mirror of x in the anchors' line when v_i(phi) are nearly collinear, e.g. straight-line
-    # motion at constant speeds) is reached from the reflected start.
-    starts = np.concatenate([starts, _reflect_start(data, starts)])
-    if s is not None and np.max(s / np.maximum(D, 1e-300)) > 0.25:
-        # Only ranges within a few sigma make the ML and squared-range inner problems differ
-        # enough to hide an ML basin from the starts above.
-        starts = np.concatenate([starts, _trilateration_starts(data, starts[:2], s)])
-    # prune(best) = best + 2 margin(best), margin linear in best (see margin()).
-    if s is None:
-        prune = (1.0 + 2.0 * ambiguity_threshold / dof, 2.0 * atol)
-    else:
-        prune = (1.0, 2.0 * (ambiguity_threshold + atol))
-    y, f, H = _polish(data, starts, s, None if all_solutions else prune)
-    sol = _to_original(data, y)
-    keep = _distinct(sol, f, scale)
-    sol, f, H = sol[keep], f[keep], H[keep]
-    tie = len(f) > 1 and f[1] <= f[0] + margin(float(f[0]))
-    # A flat direction of the cost at the minimum: phi scaled by the trajectory size.
-    lscale = float(np.sqrt(np.mean(np.sum(data.bt**2, 1)))) + 1e-300
-    Hs = H[0] * np.array([1.0, 1.0, 1.0 / lscale])[:, None] * np.array([1.0, 1.0, 1.0 / lscale])
-    ev = np.linalg.eigvalsh(0.5 * (Hs + Hs.T))
-    degenerate = ev[0] <= 1e-9 * max(ev[-1], 1e-300) or lscale < 1e-9 * scale
-    best = sol[0]
-    return RelativePoseResult(
-        best[:2].copy(),
-        float(best[2]),
-        float(f[0]),
-        bool(tie or degenerate or flat),
-        sol if all_solutions else None,
-        f if all_solutions else None,
-        objective,
-        _range_rms(A, B, D, best),
-        nev,
-    )
+        return _exact_result(A, B, D, exact, s, all_solutions)
+    return _searched_result(A, B, D, s, scale, all_solutions, ambiguity_threshold)
 
 
 def _range_rms(A, B, D, q) -> float:
@@ -883,21 +1018,80 @@ def _range_rms(A, B, D, q) -> float:
 # --------------------------------------------------------------------------------------------
 
 
-def linear_relative_pose(a, b, d) -> RelativePoseResult:
-    """Linear baseline in the style of Zhou and Roumeliotis (T-RO 2008): expanding
-    ``|a_i - p - R b_i|^2 = d_i^2`` gives equations linear in
-    ``z = (|p|^2, p, R^T p, cos phi, sin phi)``:
+def linear_relative_pose(a: ArrayLike, b: ArrayLike, d: ArrayLike) -> RelativePoseResult:
+    """Linear baseline in the style of Zhou and Roumeliotis (T-RO 2008).
+
+    Expanding ``|a_i - p - R b_i|^2 = d_i^2`` gives equations linear in
+    ``z = (|p|^2, p, R^T p, cos phi, sin phi)``::
 
         |p|^2 - 2 a_i.p + 2 b_i.(R^T p) - 2 cos(phi) a_i.b_i + 2 sin(phi) a_i x b_i
             = d_i^2 - |a_i|^2 - |b_i|^2,
 
     solved by least squares ignoring the constraints between the entries of z (n >= 7); with
     n = 6 the one-dimensional null space is fixed by ``cos^2 + sin^2 = 1`` (the root with the
-    lower cost (25)). ``phi = atan2(sin, cos)``. ``cost`` is (25) at the estimate; ``ambiguous``
-    flags a rank-deficient system (e.g. straight-line motion); ``solutions`` holds the
-    candidate poses.
+    lower cost (25)). ``phi = atan2(sin, cos)``.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (n, 2)
+        The robots' odometry positions, each in its own start frame (m), ``n >= 6``.
+    d : array_like, shape (n,)
+        Measured ranges (m).
+
+    Returns
+    -------
+    RelativePoseResult
+        ``cost`` is (25) at the estimate; ``ambiguous`` flags a rank-deficient system (e.g.
+        straight-line motion); ``solutions`` holds the candidate poses.
+
+    Raises
+    ------
+    ValueError
+        If the arrays are not finite, of mismatched shapes, or ``n < 6``.
+
+    Examples
+    --------
+    >>> from teamloc.geometry import rot2
+    >>> t = np.linspace(0.0, 3.0, 8)
+    >>> a = np.column_stack([t, 0.3 * t**2])
+    >>> b = np.column_stack([np.sin(t), 1.0 - np.cos(t)])
+    >>> d = np.linalg.norm(a - ([4.0, -1.0] + b @ rot2(0.8).T), axis=1)
+    >>> res = linear_relative_pose(a, b, d)
+    >>> np.round(res.p, 6).tolist(), f"{res.phi:.6f}", res.ambiguous
+    ([4.0, -1.0], '0.800000', False)
     """
     A, B, D = _check(a, b, d, min_n=6)
+    n = len(D)
+    cands, rank = _linear_candidates(A, B, D)
+    poses = np.array([[z[1], z[2], math.atan2(z[6], z[5])] for z in cands])
+    with np.errstate(over="ignore", invalid="ignore"):
+        # An ill-conditioned system can put the estimate far away; its cost is then inf.
+        costs = np.array([relpose_cost(A, B, D, q[:2], q[2]) for q in poses])
+    costs = np.where(np.isfinite(costs), costs, np.inf)
+    order = np.argsort(costs, kind="stable")
+    poses, costs = poses[order], costs[order]
+    best = poses[0]
+    with np.errstate(over="ignore", invalid="ignore"):
+        rms = _range_rms(A, B, D, best)
+    # n = 6: the constraint picks one of two roots; ambiguous only if they fit about as well.
+    tied = len(costs) > 1 and costs[1] <= 2.0 * costs[0] + 1e-20 * n * float(D.max()) ** 4
+    return RelativePoseResult(
+        p=best[:2].copy(),
+        phi=float(wrap_angle(best[2])),
+        cost=float(costs[0]),
+        ambiguous=bool((rank < 7 and n > 6) or tied),
+        solutions=poses,
+        solution_costs=costs,
+        objective="linear",
+        range_rms=rms,
+        evaluations=0,
+    )
+
+
+def _linear_candidates(A: np.ndarray, B: np.ndarray, D: np.ndarray) -> tuple[list[np.ndarray], int]:
+    """Least-squares solutions ``z`` of the linear system of :func:`linear_relative_pose`
+    (columns scaled to unit norm) and its numerical rank; a one-dimensional null space is
+    fixed by ``cos^2 + sin^2 = 1`` (both roots)."""
     n = len(D)
     M = np.column_stack(
         [
@@ -914,58 +1108,70 @@ def linear_relative_pose(a, b, d) -> RelativePoseResult:
     U, sv, Vt = np.linalg.svd(Ms, full_matrices=True)
     rank = int(np.sum(sv > 1e-10 * sv[0]))
     z0 = Vt[:rank].T @ ((U[:, :rank].T @ rhs) / sv[:rank]) / col
-    cands = []
     if rank == 7:
-        cands.append(z0)
-    else:
-        null = (Vt[rank:].T / col[:, None])[:, 0]
-        # (c0 + t nc)^2 + (s0 + t ns)^2 = 1
-        qa = null[5] ** 2 + null[6] ** 2
-        qb = 2 * (z0[5] * null[5] + z0[6] * null[6])
-        qc = z0[5] ** 2 + z0[6] ** 2 - 1.0
-        disc = qb * qb - 4 * qa * qc
-        if qa > 0 and disc >= 0:
-            for sgn in (1.0, -1.0):
-                cands.append(z0 + (-qb + sgn * math.sqrt(disc)) / (2 * qa) * null)
-        else:
-            cands.append(z0)
-    poses = np.array([[z[1], z[2], math.atan2(z[6], z[5])] for z in cands])
-    with np.errstate(over="ignore", invalid="ignore"):
-        # An ill-conditioned system can put the estimate far away; its cost is then inf.
-        costs = np.array([relpose_cost(A, B, D, q[:2], q[2]) for q in poses])
-    costs = np.where(np.isfinite(costs), costs, np.inf)
-    order = np.argsort(costs, kind="stable")
-    poses, costs = poses[order], costs[order]
-    best = poses[0]
-    with np.errstate(over="ignore", invalid="ignore"):
-        rms = _range_rms(A, B, D, best)
-    # n = 6: the constraint picks one of two roots; ambiguous only if they fit about as well.
-    tied = len(costs) > 1 and costs[1] <= 2.0 * costs[0] + 1e-20 * n * float(D.max()) ** 4
-    return RelativePoseResult(
-        best[:2].copy(),
-        float(wrap_angle(best[2])),
-        float(costs[0]),
-        bool((rank < 7 and n > 6) or tied),
-        poses,
-        costs,
-        "linear",
-        rms,
-        0,
-    )
+        return [z0], rank
+    null = (Vt[rank:].T / col[:, None])[:, 0]
+    # (c0 + t nc)^2 + (s0 + t ns)^2 = 1
+    qa = null[5] ** 2 + null[6] ** 2
+    qb = 2 * (z0[5] * null[5] + z0[6] * null[6])
+    qc = z0[5] ** 2 + z0[6] ** 2 - 1.0
+    disc = qb * qb - 4 * qa * qc
+    if qa > 0 and disc >= 0:
+        return [z0 + (-qb + sgn * math.sqrt(disc)) / (2 * qa) * null for sgn in (1.0, -1.0)], rank
+    return [z0], rank
 
 
-def relpose_crlb(a, b, p, phi, sigma_range, sigma_odometry=0.0) -> np.ndarray:
-    """Cramer-Rao bound (3, 3) on the covariance of an unbiased estimate of
-    ``(p_x, p_y, phi)`` for the true trajectories ``a``, ``b`` (n, 2) and pose.
+def relpose_crlb(
+    a: ArrayLike,
+    b: ArrayLike,
+    p: ArrayLike,
+    phi: float,
+    sigma_range: float | ArrayLike,
+    sigma_odometry: float | ArrayLike = 0.0,
+) -> np.ndarray:
+    """Cramer-Rao bound on the covariance of an unbiased estimate of ``(p_x, p_y, phi)``.
 
     Model: ``d_i = |a_i - p - R(phi) b_i| + noise`` with range noise ``sigma_range`` and
     independent isotropic noise of standard deviation ``sigma_odometry`` per axis on every
-    reported position ``a_i`` and ``b_i`` (scalars or (n,); give 0 where a position is exact,
-    such as the start). Eliminating the unknown true positions (nuisance parameters, each seen
-    by one odometry reading) leaves the effective range variance
+    reported position ``a_i`` and ``b_i``. Eliminating the unknown true positions (nuisance
+    parameters, each seen by one odometry reading) leaves the effective range variance
     ``sigma_range^2 + 2 sigma_odometry^2``, because the range's gradient with respect to either
     position is a unit vector. Correlated (integrated) odometry errors are not modelled.
-    Returns ``inf`` entries when the Fisher information is singular.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (n, 2)
+        The true trajectories, each in its own start frame (m).
+    p : array_like, shape (2,)
+        B's start position in A's start frame (m).
+    phi : float
+        B's start heading in A's start frame (rad).
+    sigma_range : float or array_like, shape (n,)
+        Range noise standard deviation (m).
+    sigma_odometry : float or array_like, shape (n,), optional
+        Odometry noise per axis (m); 0 where a position is exact, such as the start.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        The bound (m^2, m rad, rad^2); ``inf`` entries when the Fisher information is
+        singular.
+
+    Raises
+    ------
+    ValueError
+        If ``a`` and ``b`` differ in shape, or a standard deviation is negative, not finite,
+        or gives a zero effective variance.
+
+    Examples
+    --------
+    >>> from teamloc.geometry import rot2
+    >>> t = np.linspace(0.0, 3.0, 8)
+    >>> a = np.column_stack([t, 0.3 * t**2])
+    >>> b = np.column_stack([np.sin(t), 1.0 - np.cos(t)])
+    >>> C = relpose_crlb(a, b, [4.0, -1.0], 0.8, sigma_range=0.01)
+    >>> np.round(np.sqrt(np.diag(C)), 6).tolist()
+    [0.009027, 0.010149, 0.006982]
     """
     A = np.asarray(a, dtype=float)
     B = np.asarray(b, dtype=float)
