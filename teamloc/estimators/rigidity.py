@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from teamloc.estimators.graphs import validate_edges
 
@@ -117,40 +118,89 @@ class _PebbleGame:
 
 
 def pebble_game_components(
-    n: int, edges: np.ndarray, k: int, l: int, multiplicity: int = 1
+    n: int, edges: ArrayLike, k: int, l: int, multiplicity: int = 1
 ) -> PebbleComponents:
-    """Generic rigid components of the ``(k, l)``-sparsity matroid (``k <= l < 2k``) of the
-    multigraph with ``multiplicity`` copies of each edge; for bearing problems in ``R^d`` use
-    ``k = d``, ``l = d + 1``, ``multiplicity = d - 1``.
+    """Generic rigid components of the ``(k, l)``-sparsity matroid by the pebble game.
 
+    The multigraph carries ``multiplicity`` copies of each edge; for bearing problems in
+    ``R^d`` use ``k = d``, ``l = d + 1``, ``multiplicity = d - 1`` (in 2-D: Laman's count).
     After the game has kept a maximal independent set, components are read off as in Jacobs
     and Hendrickson's 2-D cluster decomposition, generalised to ``(k, l)``: with ``l`` pebbles
-    pinned on a base edge ``(u, v)``, a vertex ``w`` is in the base's component iff no pebble can
-    be drawn to ``w`` (its reach is then a tight set containing ``u``, ``v`` and ``w``). Every
-    vertex seen by a failed search is in the component too, and such vertices are never expanded
-    again, so each component costs about one search per vertex plus one per boundary vertex.
+    pinned on a base edge ``(u, v)``, a vertex ``w`` is in the base's component iff no pebble
+    can be drawn to ``w`` (its reach is then a tight set containing ``u``, ``v`` and ``w``).
+    Every vertex seen by a failed search is in the component too, and such vertices are never
+    expanded again, so each component costs about one search per vertex plus one per boundary
+    vertex.
 
-    ``edges`` must be validated ``(m, 2)`` integer pairs without self-loops.
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Node pairs; a repeated pair is a further copy of the edge (a multigraph).
+    k, l : int
+        The sparsity counts, ``k <= l < 2k``: every subgraph on ``n'`` nodes keeps at most
+        ``k n' - l`` independent edge copies.
+    multiplicity : int, optional
+        Copies of each edge, at least 1.
+
+    Returns
+    -------
+    PebbleComponents
+        The component of every edge, the components' nodes, the independent copies per edge
+        and the generic rank.
+
+    Raises
+    ------
+    ValueError
+        If ``k <= l < 2k`` or ``multiplicity >= 1`` fails, or ``n`` or ``edges`` are invalid.
+
+    Examples
+    --------
+    In 2-D (Laman, ``k = 2, l = 3``) the complete graph on four nodes is one rigid body with
+    one redundant edge; a 4-cycle flexes, every edge its own component:
+
+    >>> K4 = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]]
+    >>> pg = pebble_game_components(4, K4, 2, 3)
+    >>> [c.tolist() for c in pg.components], pg.rank, pg.independent.tolist()
+    ([[0, 1, 2, 3]], 5, [1, 1, 1, 1, 1, 0])
+    >>> square = [[0, 1], [1, 2], [2, 3], [3, 0]]
+    >>> [c.tolist() for c in pebble_game_components(4, square, 2, 3).components]
+    [[0, 1], [1, 2], [2, 3], [0, 3]]
     """
     if not (k <= l < 2 * k) or multiplicity < 1:
         raise ValueError(f"need k <= l < 2k and multiplicity >= 1, got k={k}, l={l}")
     # A multigraph: repeated pairs are further copies of the edge.
     edges = validate_edges(n, edges, allow_empty=True, allow_duplicates=True)
-    m = len(edges)
     game = _PebbleGame(n, k, l)
     el = edges.tolist()
-    independent = np.zeros(m, dtype=np.int64)
+    independent = np.zeros(len(el), dtype=np.int64)
     for idx, (a, b) in enumerate(el):
         for _ in range(multiplicity):
             if not game.insert(a, b):
                 break
             independent[idx] += 1
+    edge_component, comps = _read_components(game, n, el)
+    return PebbleComponents(
+        edge_component=edge_component,
+        components=comps,
+        independent=independent,
+        rank=int(independent.sum()),
+    )
 
+
+def _read_components(
+    game: _PebbleGame, n: int, el: list[list[int]]
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The rigid components of a finished game: grow each from a base edge with ``l``
+    pebbles pinned on it, over the vertices to which no pebble can be drawn (those seen by a
+    failed search join too and are never expanded again). Returns every edge's component and
+    the components' sorted nodes."""
+    m = len(el)
     nbr: list[list[tuple[int, int]]] = [[] for _ in range(n)]
     for idx, (a, b) in enumerate(el):
         nbr[a].append((b, idx))
         nbr[b].append((a, idx))
-
     edge_component = np.full(m, -1, dtype=np.int64)
     comps: list[np.ndarray] = []
     rigid = [0] * n
@@ -160,7 +210,7 @@ def pebble_game_components(
         if edge_component[e0] >= 0:
             continue
         u, v = el[e0]
-        if not game.gather(u, v, l):
+        if not game.gather(u, v, game.l):
             raise AssertionError("pebble game invariant broken: cannot pin l pebbles on an edge")
         mark = len(comps) + 1
         rigid[u] = rigid[v] = mark
@@ -186,22 +236,51 @@ def pebble_game_components(
                 if rigid[y] == mark and edge_component[idx] < 0:
                     edge_component[idx] = cid
         comps.append(np.array(sorted(members), dtype=np.int64))
-    return PebbleComponents(edge_component, comps, independent, int(independent.sum()))
+    return edge_component, comps
 
 
 def bar_rigid_components(
-    n: int, edges: np.ndarray, positions: np.ndarray, tol: float = 1e-8
+    n: int, edges: ArrayLike, positions: ArrayLike, tol: float = 1e-8
 ) -> list[np.ndarray]:
-    """Rigid components of the 2-D bar-and-joint framework at ``positions``, computed from its
-    infinitesimal flexes, independently of the pebble game and of the bearing matrices.
+    """Rigid components of a 2-D bar-and-joint framework, from its infinitesimal flexes.
 
-    In 2-D the parallel-drawing constraint ``n_e . (x_j - x_i) = 0`` with ``n_e`` normal to the
-    edge is the length-rigidity row of the configuration rotated by 90 degrees, so both have the
-    same rank and the same rigid components on every configuration; trivial motions differ
-    (scale there, rotation here). A node ``x`` belongs to the body of edge ``(a, b)`` iff every
-    flex moves ``x`` by the rigid motion that the flex gives ``a`` and ``b``. Dense: meant for
-    validation on up to a few hundred nodes. Returns the node sets of the edges' bodies, one per
-    edge, ``(m,)`` list of sorted arrays.
+    Computed independently of the pebble game and of the bearing matrices. In 2-D the
+    parallel-drawing constraint ``n_e . (x_j - x_i) = 0`` with ``n_e`` normal to the edge is
+    the length-rigidity row of the configuration rotated by 90 degrees, so both have the same
+    rank and the same rigid components on every configuration; trivial motions differ (scale
+    there, rotation here). A node ``x`` belongs to the body of edge ``(a, b)`` iff every flex
+    moves ``x`` by the rigid motion that the flex gives ``a`` and ``b``. Dense: meant for
+    validation on up to a few hundred nodes.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : array_like, shape (m, 2)
+        Bars (node pairs).
+    positions : array_like, shape (n, 2)
+        The configuration.
+    tol : float, optional
+        Relative singular-value threshold of the rigidity matrix's null space.
+
+    Returns
+    -------
+    list of ndarray
+        For every edge, the sorted nodes of its rigid body.
+
+    Raises
+    ------
+    ValueError
+        If ``n``, ``edges`` or ``positions`` are invalid.
+
+    Examples
+    --------
+    A triangle with a pendant bar: the triangle's edges share one body, the pendant is its
+    own.
+
+    >>> P = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, 0.9], [2.0, 1.0]])
+    >>> [b.tolist() for b in bar_rigid_components(4, [[0, 1], [1, 2], [0, 2], [1, 3]], P)]
+    [[0, 1, 2], [0, 1, 2], [0, 1, 2], [1, 3]]
     """
     edges = validate_edges(n, edges, allow_empty=True, allow_duplicates=True)
     p = np.asarray(positions, dtype=float)
