@@ -222,7 +222,7 @@ def _smallest_modes(
             k = max(k, above[0] + 1 if above.size else kmax)
         vals, vecs = vals[:k], vecs[:, :k]
         vals = np.maximum(np.einsum("ik,ik->k", vecs, L @ vecs), 0.0)
-        return _Modes(vals, vecs, True)
+        return _Modes(values=vals, vectors=vecs, exact_count=True)
 
     scale = float(L.diagonal().mean()) or 1.0
     delta = 1e-9 * scale
@@ -245,7 +245,7 @@ def _smallest_modes(
         vals, vecs = vals[order], vecs[:, order]
         done = null_level is None or vals[-1] > null_level or k >= kmax
         if done or k >= _SPARSE_MAX_MODES:
-            return _Modes(vals, vecs, done)
+            return _Modes(values=vals, vectors=vecs, exact_count=done)
         k = min(4 * k, kmax, _SPARSE_MAX_MODES)
 
 
@@ -531,12 +531,12 @@ def _pair_components(
             nodes, pos = np.array([b, a]), np.stack([c, -c])
         out.append(
             RigidComponent(
-                nodes,
-                np.sort(groups[g]),
-                pos,
-                float(np.sqrt(sq[g] / counts[g])),
-                np.inf,
-                degenerate,
+                nodes=nodes,
+                edges=np.sort(groups[g]),
+                positions=pos,
+                residual=float(np.sqrt(sq[g] / counts[g])),
+                flex_residual=np.inf,
+                degenerate=degenerate,
             )
         )
     return out
@@ -558,7 +558,16 @@ def _make_components(
             continue
         e_loc = _local_problem(e, nodes, g, n)
         x, r0, r1 = _embed_subproblem(e_loc, u[g], len(nodes), u.shape[1])
-        out.append(RigidComponent(nodes, np.sort(g), x, r0, r1, degenerate))
+        out.append(
+            RigidComponent(
+                nodes=nodes,
+                edges=np.sort(g),
+                positions=x,
+                residual=r0,
+                flex_residual=r1,
+                degenerate=degenerate,
+            )
+        )
     return out + _pair_components(pairs, e, u, degenerate)
 
 
@@ -663,18 +672,22 @@ def rigid_components(
         )
     for g, nodes, x, r0, r1 in checked:
         if r1 > tol:
-            out.append(RigidComponent(nodes, np.sort(g), x, r0, r1))
+            out.append(
+                RigidComponent(
+                    nodes=nodes, edges=np.sort(g), positions=x, residual=r0, flex_residual=r1
+                )
+            )
             continue
         e_loc = _local_problem(e, nodes, g, n)
         for sub in rigid_components_reference(len(nodes), e_loc, u[g], tol=tol):
             out.append(
                 RigidComponent(
-                    nodes[sub.nodes],
-                    np.sort(g[sub.edges]),
-                    sub.positions,
-                    sub.residual,
-                    sub.flex_residual,
-                    True,
+                    nodes=nodes[sub.nodes],
+                    edges=np.sort(g[sub.edges]),
+                    positions=sub.positions,
+                    residual=sub.residual,
+                    flex_residual=sub.flex_residual,
+                    degenerate=True,
                 )
             )
     return _sorted(out + _pair_components(pairs, e, u))

@@ -278,7 +278,7 @@ def subtended_circle(
     # Counter-clockwise from landmark 1 to landmark 0 passes through the left side.
     start = np.where(s > 0, ang1, ang0)
     end = np.where(s > 0, ang0, ang1)
-    return SubtendedCircle(centre, radius, start, end, s)
+    return SubtendedCircle(centre=centre, radius=radius, arc_start=start, arc_end=end, side=s)
 
 
 def subtended_angles(positions: ArrayLike, landmarks: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -662,6 +662,17 @@ def _fit_pose(S: np.ndarray, T: np.ndarray) -> np.ndarray:
     return np.column_stack([q, theta])
 
 
+def _no_placements(continuum: bool, degree: int) -> TrianglePlacements:
+    return TrianglePlacements(
+        points=np.zeros((0, 3, 2)),
+        poses=np.zeros((0, 3)),
+        multiplicity=np.zeros(0, int),
+        residual=np.zeros(0),
+        continuum=continuum,
+        degree=degree,
+    )
+
+
 def _solve_triangle(c, R, S, alpha0, root_tol) -> TrianglePlacements:
     """:func:`triangle_on_circles` without input validation."""
     e1, e2 = S[1] - S[0], S[2] - S[0]
@@ -669,18 +680,13 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TrianglePlacements:
     scale = max(float(np.abs(S - S[0]).max()), float(R.max()), float(np.abs(c).max()), 1e-300)
     gamma = math.atan2(e1[0] * e2[1] - e1[1] * e2[0], e1[0] * e2[0] + e1[1] * e2[1])
     base = math.atan2(e1[1], e1[0])
-    empty = TrianglePlacements(
-        np.zeros((0, 3, 2)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0), False, 0
-    )
     tries = [alpha0] if alpha0 is not None else [0.0, 1.0, 2.5]
     for a0 in tries:
         q, coef = _triangle_polynomial(c, R, d12, d13, gamma, a0)
         size = float(np.sum(np.abs(coef[2:]).max(1) ** 2))
         qmax = float(np.abs(q).max())
         if size == 0.0 or qmax <= 1e-13 * size:
-            return TrianglePlacements(
-                empty.points, empty.poses, empty.multiplicity, empty.residual, True, 0
-            )
+            return _no_placements(continuum=True, degree=0)
         if alpha0 is not None or abs(q[6]) > 1e-9 * qmax:
             break
     nz = np.flatnonzero(np.abs(q) > 1e-14 * qmax)
@@ -697,9 +703,7 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TrianglePlacements:
     near = 2.0 * np.abs(roots.imag) / (1.0 + np.abs(roots) ** 2) <= root_tol
     t = np.sort(roots.real[near])
     if t.size == 0:
-        return TrianglePlacements(
-            empty.points, empty.poses, empty.multiplicity, empty.residual, False, degree
-        )
+        return _no_placements(continuum=False, degree=degree)
     vals = coef @ (t[None, :] ** np.arange(5)[:, None])
     T0 = vals[:2].T / (1.0 + t**2)[:, None]
     e = vals[2:4].T * np.sign(vals[4])[:, None]
@@ -718,7 +722,9 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TrianglePlacements:
             T = mean.reshape(-1, 3, 2)
             poses = _fit_pose(S, T)
             res = np.max(np.abs(np.sqrt(np.sum((T - c) ** 2, -1)) - R), axis=1)
-    return TrianglePlacements(T, poses, mult, res, False, degree)
+    return TrianglePlacements(
+        points=T, poses=poses, multiplicity=mult, residual=res, continuum=False, degree=degree
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -1482,7 +1488,19 @@ def _parse_formation(
         if sign_margin < abs(v) < math.pi - sign_margin:
             checks[a].append((*L[j].tolist(), *L[l_].tolist(), v))
     side = tuple(tuple(c) for c in checks)
-    return _Problem(n, L, agent, pair, val, centre, radius, E, D, sign_margin, side)
+    return _Problem(
+        n=n,
+        L=L,
+        ang_agent=agent,
+        ang_pair=pair,
+        ang_value=val,
+        centre=centre,
+        radius=radius,
+        edges=E,
+        dist=D,
+        sign_margin=sign_margin,
+        side_checks=side,
+    )
 
 
 def _residuals(pr: _Problem, x: np.ndarray, cost: str, sa: float, sd: float):

@@ -21,6 +21,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from teamloc.estimators.graphs import validate_weights
 
@@ -58,8 +59,25 @@ class Alignment:
     rms: float
     reflected: bool
 
-    def apply(self, points) -> np.ndarray:
-        """Map further points of the source frame into the target frame."""
+    def apply(self, points: ArrayLike) -> np.ndarray:
+        """Map further points of the source frame into the target frame.
+
+        Parameters
+        ----------
+        points : array_like, shape (k, d)
+            Points in the source frame.
+
+        Returns
+        -------
+        ndarray, shape (k, d)
+            ``scale * points @ rotation.T + translation``.
+
+        Examples
+        --------
+        >>> a = align([[0.0, 0.0], [1.0, 0.0]], [[1.0, 1.0], [1.0, 3.0]])
+        >>> (np.round(a.apply([[0.5, 0.0], [0.0, 1.0]]), 6) + 0.0).tolist()
+        [[1.0, 2.0], [-1.0, 1.0]]
+        """
         p = np.asarray(points, dtype=float)
         return self.scale * p @ self.rotation.T + self.translation
 
@@ -74,20 +92,56 @@ def _points(x, name: str) -> np.ndarray:
 
 
 def align(
-    source,
-    target,
+    source: ArrayLike,
+    target: ArrayLike,
     *,
     scale: bool = True,
     rotation: bool = True,
     reflection: bool = False,
-    weights=None,
+    weights: ArrayLike | None = None,
 ) -> Alignment:
-    """Least-squares similarity / rigid / translation(+scale) alignment of ``source`` onto
-    ``target`` (both (n, d), rows corresponding), Umeyama's closed form.
+    """Least-squares alignment of ``source`` onto ``target``, Umeyama's closed form.
 
-    Raises ``ValueError`` for mismatched shapes, non-finite values, non-positive weights, or a
-    scale that is undefined (all source points coincide, or a rotation-free fit whose best
-    scale is not positive).
+    Similarity, rigid or translation (plus scale) alignment, as the flags say (module
+    docstring).
+
+    Parameters
+    ----------
+    source, target : array_like, shape (n, d)
+        Corresponding points, ``d`` 2 or 3.
+    scale : bool, optional
+        Estimate a scale (else 1).
+    rotation : bool, optional
+        Estimate a rotation (else the identity).
+    reflection : bool, optional
+        Allow an improper rotation (``det = -1``).
+    weights : array_like, shape (n,), optional
+        Positive point weights.
+
+    Returns
+    -------
+    Alignment
+        The transform, the aligned source and its residuals.
+
+    Raises
+    ------
+    ValueError
+        For mismatched shapes, non-finite values, non-positive weights, or a scale that is
+        undefined (all source points coincide, or a rotation-free fit whose best scale is not
+        positive).
+
+    Examples
+    --------
+    A triangle scaled by 3, rotated by 0.5 rad and shifted is recovered exactly:
+
+    >>> src = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    >>> c, s = np.cos(0.5), np.sin(0.5)
+    >>> tgt = 3.0 * src @ np.array([[c, s], [-s, c]]) + [1.0, -2.0]
+    >>> a = align(src, tgt)
+    >>> f"{a.scale:.6f}", f"{np.arctan2(a.rotation[1, 0], a.rotation[0, 0]):.6f}"
+    ('3.000000', '0.500000')
+    >>> np.round(a.translation, 6).tolist(), bool(a.rms < 1e-12)
+    ([1.0, -2.0], True)
     """
     X = _points(source, "source")
     Y = _points(target, "target")
@@ -160,23 +214,51 @@ class ComponentError:
 
 def component_error(
     components: Iterable,
-    truth,
+    truth: ArrayLike,
     *,
     scale: bool = True,
     rotation: bool = True,
     reflection: bool = False,
 ) -> ComponentError:
-    """Kennedy et al.'s error measure (Sec. V-B): every rigid component's embedding is aligned
-    to the ground truth on its own (Procrustes; a similarity by default, since bearings fix no
-    scale), then point distances are pooled over the components.
+    """Kennedy et al.'s error measure (Sec. V-B): each component aligned to the truth alone.
 
-    The paper says "mean squared distances" but reports millimetres; ``mean`` (the mean
-    distance, in the truth's units) is the quantity with those units and the headline here,
-    ``mean_squared`` and ``rms`` are given too.
+    Every rigid component's embedding is aligned to the ground truth on its own (Procrustes; a
+    similarity by default, since bearings fix no scale), then point distances are pooled over
+    the components. The paper says "mean squared distances" but reports millimetres; ``mean``
+    (the mean distance, in the truth's units) is the quantity with those units and the
+    headline here, ``mean_squared`` and ``rms`` are given too.
 
-    ``components``: objects with ``nodes`` (indices into ``truth``) and ``positions`` (rows
-    aligned with ``nodes``), or ``(nodes, positions)`` pairs. Components of fewer than two
-    points carry no shape and are rejected.
+    Parameters
+    ----------
+    components : iterable
+        Objects with ``nodes`` (indices into ``truth``) and ``positions`` (rows aligned with
+        ``nodes``), or ``(nodes, positions)`` pairs; each with at least two nodes.
+    truth : array_like, shape (n, d)
+        True positions.
+    scale, rotation, reflection : bool, optional
+        As in :func:`align`.
+
+    Returns
+    -------
+    ComponentError
+        Mean, mean squared and RMS distance over all component points.
+
+    Raises
+    ------
+    ValueError
+        If there is no component, a component has fewer than two nodes or indices outside
+        ``truth``, or an alignment fails (:func:`align`).
+
+    Examples
+    --------
+    >>> truth = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0], [5.0, 5.0]])
+    >>> comps = [([0, 1, 2], 2.0 * truth[:3]), ([2, 3], truth[[2, 3]] + [0.0, 0.3])]
+    >>> err = component_error(comps, truth)  # each exact up to a similarity
+    >>> err.n_components, err.n_points, bool(err.mean < 1e-12)
+    (2, 5, True)
+    >>> # Rigid fit: the first component's points sit twice as far from its centroid.
+    >>> f"{component_error(comps, truth, scale=False).rms:.6f}"  # sqrt((10 / 3) / 5)
+    '0.816497'
     """
     P = _points(truth, "truth")
     dists = []
@@ -195,18 +277,65 @@ def component_error(
         raise ValueError("no components to evaluate")
     dist = np.concatenate(dists)
     ms = float(np.mean(dist**2))
-    return ComponentError(float(dist.mean()), ms, float(np.sqrt(ms)), dist, len(dist), count)
+    return ComponentError(
+        mean=float(dist.mean()),
+        mean_squared=ms,
+        rms=float(np.sqrt(ms)),
+        distances=dist,
+        n_points=len(dist),
+        n_components=count,
+    )
 
 
-def rms(x, axis=None) -> float | np.ndarray:
-    """Root mean square of ``x`` (over ``axis``; all entries by default)."""
+def rms(x: ArrayLike, axis: int | tuple[int, ...] | None = None) -> float | np.ndarray:
+    """Root mean square.
+
+    Parameters
+    ----------
+    x : array_like
+        Values.
+    axis : int or tuple of int, optional
+        Axes to average over (default: all entries).
+
+    Returns
+    -------
+    float or ndarray
+        ``sqrt(mean(x^2))``.
+
+    Examples
+    --------
+    >>> float(rms([3.0, 4.0])), rms([[3.0, 4.0], [0.0, 0.0]], axis=1).tolist()
+    (3.5355339059327378, [3.5355339059327378, 0.0])
+    """
     a = np.asarray(x, dtype=float)
     return np.sqrt(np.mean(a**2, axis=axis))
 
 
-def rmse(estimate, truth) -> float:
-    """RMS of the Euclidean row distances between two (n, d) arrays (or of the differences of
-    two 1-D arrays)."""
+def rmse(estimate: ArrayLike, truth: ArrayLike) -> float:
+    """RMS of the Euclidean row distances between two (n, d) arrays.
+
+    For 1-D arrays, the RMS of the differences.
+
+    Parameters
+    ----------
+    estimate, truth : array_like, shape (n, d) or (n,)
+        Arrays of the same shape.
+
+    Returns
+    -------
+    float
+        ``sqrt(mean_i |estimate_i - truth_i|^2)``.
+
+    Raises
+    ------
+    ValueError
+        If the shapes differ.
+
+    Examples
+    --------
+    >>> rmse([[0.0, 0.0], [1.0, 1.0]], [[3.0, 4.0], [1.0, 1.0]])  # distances 5 and 0
+    3.5355339059327378
+    """
     a, b = np.asarray(estimate, dtype=float), np.asarray(truth, dtype=float)
     if a.shape != b.shape:
         raise ValueError(f"shapes differ: {a.shape} vs {b.shape}")
@@ -214,8 +343,24 @@ def rmse(estimate, truth) -> float:
     return float(np.sqrt(np.mean(diff**2) * (diff.shape[1] if diff.ndim == 2 else 1)))
 
 
-def angle_difference(a, b) -> np.ndarray:
-    """``a - b`` wrapped to ``[-pi, pi)``, for angle errors."""
+def angle_difference(a: ArrayLike, b: ArrayLike) -> np.ndarray:
+    """``a - b`` wrapped to ``[-pi, pi)``, for angle errors.
+
+    Parameters
+    ----------
+    a, b : array_like
+        Angles (rad), broadcast together.
+
+    Returns
+    -------
+    ndarray
+        The wrapped differences.
+
+    Examples
+    --------
+    >>> f"{angle_difference(3.0, -3.0):.6f}"  # 6 rad is -0.283 rad the short way round
+    '-0.283185'
+    """
     return (
         np.mod(np.asarray(a, dtype=float) - np.asarray(b, dtype=float) + np.pi, 2 * np.pi) - np.pi
     )

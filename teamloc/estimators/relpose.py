@@ -224,15 +224,15 @@ def _prepare(A: np.ndarray, B: np.ndarray, D: np.ndarray, w: np.ndarray) -> _Dat
     lin = np.array([Ebar[0], Ebar[1], Ebar[2], 0.0, 0.0, 0.0])
     Z = np.column_stack([quad[:, :5], lin, quad[:, 5]])
     return _Data(
-        W,
-        abar,
-        bbar,
-        at,
-        bt,
-        D,
-        Z,
-        float(np.sum(w * D**2 * nb2)),
-        float(np.sum(np.sqrt(w) * nb2)),
+        W=W,
+        abar=abar,
+        bbar=bbar,
+        at=at,
+        bt=bt,
+        d=D,
+        Z=Z,
+        lip0=float(np.sum(w * D**2 * nb2)),
+        lip1=float(np.sum(np.sqrt(w) * nb2)),
     )
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 __all__ = [
@@ -116,10 +117,44 @@ def _segment_point_distance(p0, p1, c: np.ndarray) -> np.ndarray:
     return np.linalg.norm(rel - t[..., None] * d, axis=-1)
 
 
-def segments_blocked(p0, p1, walls=None, pillars=None, *, wall_thickness: float = 0.0):
-    """Whether each segment ``p0[k] -> p1[k]`` (both (P, 2)) meets a wall or a pillar disc.
+def segments_blocked(
+    p0: ArrayLike,
+    p1: ArrayLike,
+    walls: ArrayLike | None = None,
+    pillars: ArrayLike | None = None,
+    *,
+    wall_thickness: float = 0.0,
+) -> np.ndarray:
+    """Whether each segment ``p0[k] -> p1[k]`` meets a wall or a pillar disc.
 
     The primitive behind :func:`visibility_graph`, exposed for comparing against ray casts.
+
+    Parameters
+    ----------
+    p0, p1 : array_like, shape (P, 2)
+        Segment ends.
+    walls : array_like, shape (k, 4), optional
+        Wall centre lines ``x0 y0 x1 y1`` (module docstring).
+    pillars : array_like, shape (k, 3), optional
+        Pillars ``x y r``.
+    wall_thickness : float, optional
+        Wall width (m), finite and >= 0.
+
+    Returns
+    -------
+    ndarray of bool, shape (P,)
+
+    Raises
+    ------
+    ValueError
+        If the shapes differ, the occluders are malformed, or ``wall_thickness`` is negative.
+
+    Examples
+    --------
+    >>> segments_blocked([[0, 0], [0, 0]], [[2, 0], [0, 2]], walls=[[1, -1, 1, 1]]).tolist()
+    [True, False]
+    >>> segments_blocked([[0, 0], [0, 0]], [[2, 0], [0, 2]], pillars=[[0, 1, 0.2]]).tolist()
+    [False, True]
     """
     a = np.atleast_2d(np.asarray(p0, dtype=float))
     b = np.atleast_2d(np.asarray(p1, dtype=float))
@@ -157,19 +192,51 @@ class VisibilityGraph:
 
 
 def visibility_graph(
-    positions,
+    positions: ArrayLike,
     max_range: float = np.inf,
-    walls=None,
-    pillars=None,
+    walls: ArrayLike | None = None,
+    pillars: ArrayLike | None = None,
     *,
     wall_thickness: float = 0.0,
     node_radius: float = 0.0,
 ) -> VisibilityGraph:
     """The visibility graph of 2-D nodes among walls and pillars (Kennedy et al. Fig. 4).
 
-    ``node_radius > 0`` also lets every other node occlude, as a disc of that radius (robot
-    bodies in a simulator's ray casts); it costs ``O(n^3)`` and is off by default, as in the
-    paper.
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Node centres, ``n >= 2``.
+    max_range : float, optional
+        Largest visible distance (m), positive.
+    walls : array_like, shape (k, 4), optional
+        Wall centre lines ``x0 y0 x1 y1``.
+    pillars : array_like, shape (k, 3), optional
+        Pillars ``x y r``.
+    wall_thickness : float, optional
+        Wall width (m), finite and >= 0.
+    node_radius : float, optional
+        With ``node_radius > 0`` every other node occludes too, as a disc of that radius
+        (robot bodies in a simulator's ray casts); it costs ``O(n^3)`` and is off by default,
+        as in the paper.
+
+    Returns
+    -------
+    VisibilityGraph
+        Adjacency, visible pairs and the count of pairs within range.
+
+    Raises
+    ------
+    ValueError
+        If ``positions`` is not a finite (n >= 2, 2) array, ``max_range`` is not positive,
+        ``node_radius`` is negative, or the occluders are malformed.
+
+    Examples
+    --------
+    A wall on x = 1 hides node 1 from nodes 0 and 2; node 3 is out of range:
+
+    >>> vg = visibility_graph([[0, 0], [2, 0], [0, 2], [5, 5]], 3.0, walls=[[1, -1, 1, 1]])
+    >>> vg.edges.tolist(), vg.n_in_range
+    ([[0, 2]], 3)
     """
     p = np.asarray(positions, dtype=float)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
@@ -200,14 +267,42 @@ def visibility_graph(
     adj = np.zeros((n, n), bool)
     adj[i[vis], j[vis]] = True
     adj |= adj.T
-    return VisibilityGraph(adj, np.c_[i[vis], j[vis]].reshape(-1, 2), n_in_range)
+    return VisibilityGraph(
+        adjacency=adj, edges=np.c_[i[vis], j[vis]].reshape(-1, 2), n_in_range=n_in_range
+    )
 
 
 def random_walls(
     rng: np.random.Generator, n_walls: int = 2, arena: float = 4.0, length: float = 2.0
 ) -> np.ndarray:
-    """Walls (k, 4) with centres uniform in the ``arena x arena`` square and uniform
-    orientation. The paper gives no wall size; half the arena side is our default."""
+    """Random walls: centres uniform in the ``arena x arena`` square, orientation uniform.
+
+    The paper gives no wall size; half the arena side is our default.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of randomness.
+    n_walls : int, optional
+        Number of walls.
+    arena : float, optional
+        Side of the square arena (m).
+    length : float, optional
+        Wall length (m).
+
+    Returns
+    -------
+    ndarray, shape (n_walls, 4)
+        Wall centre lines ``x0 y0 x1 y1``.
+
+    Examples
+    --------
+    >>> w = random_walls(np.random.default_rng(0), 3)
+    >>> w.shape, np.round(np.hypot(w[:, 2] - w[:, 0], w[:, 3] - w[:, 1]), 6).tolist()
+    ((3, 4), [2.0, 2.0, 2.0])
+    >>> bool(np.array_equal(w, random_walls(np.random.default_rng(0), 3)))
+    True
+    """
     c = rng.uniform(0, arena, (n_walls, 2))
     a = rng.uniform(0, np.pi, n_walls)
     h = 0.5 * length * np.c_[np.cos(a), np.sin(a)]
@@ -221,8 +316,34 @@ def random_pillars(
     radius: float = 0.15,
     gap: float = 0.6,
 ) -> np.ndarray:
-    """Pairs of pillars (2k, 3): each pair's midpoint uniform in the arena, uniform axis,
-    centres ``gap`` apart. The paper gives no pillar sizes; these defaults are ours."""
+    """Random pairs of pillars: midpoints uniform in the arena, axis uniform.
+
+    The paper gives no pillar sizes; these defaults are ours.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of randomness.
+    n_pairs : int, optional
+        Number of pillar pairs.
+    arena : float, optional
+        Side of the square arena (m).
+    radius : float, optional
+        Pillar radius (m).
+    gap : float, optional
+        Distance between the centres of a pair (m).
+
+    Returns
+    -------
+    ndarray, shape (2 n_pairs, 3)
+        Pillars ``x y r``, the two of each pair consecutive.
+
+    Examples
+    --------
+    >>> pl = random_pillars(np.random.default_rng(0), 1)
+    >>> pl.shape, f"{np.hypot(*(pl[0, :2] - pl[1, :2])):.6f}", pl[:, 2].tolist()
+    ((2, 3), '0.600000', [0.15, 0.15])
+    """
     c = rng.uniform(0, arena, (n_pairs, 2))
     a = rng.uniform(0, np.pi, n_pairs)
     h = 0.5 * gap * np.c_[np.cos(a), np.sin(a)]
@@ -234,17 +355,58 @@ def random_nodes(
     rng: np.random.Generator,
     n: int,
     arena: float = 4.0,
-    walls=None,
-    pillars=None,
+    walls: ArrayLike | None = None,
+    pillars: ArrayLike | None = None,
     *,
     clearance: float = 0.0,
     wall_thickness: float = 0.0,
     min_separation: float = 0.0,
     max_tries: int = 100,
 ) -> np.ndarray:
-    """``n`` positions uniform in the arena, at least ``clearance`` from every wall and pillar
-    and ``min_separation`` from each other (so that a simulator can place bodies there).
-    Rejection sampling in vectorised batches; raises ``ValueError`` if the space is too full."""
+    """Random node positions in the arena, clear of the occluders and of each other.
+
+    Uniform in the arena, at least ``clearance`` from every wall and pillar and
+    ``min_separation`` from each other (so that a simulator can place bodies there).
+    Rejection sampling in vectorised batches.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of randomness.
+    n : int
+        Number of nodes.
+    arena : float, optional
+        Side of the square arena (m).
+    walls : array_like, shape (k, 4), optional
+        Wall centre lines ``x0 y0 x1 y1``.
+    pillars : array_like, shape (k, 3), optional
+        Pillars ``x y r``.
+    clearance : float, optional
+        Smallest distance to a wall (beyond its half-thickness) or a pillar's surface (m).
+    wall_thickness : float, optional
+        Wall width (m).
+    min_separation : float, optional
+        Smallest distance between two nodes (m).
+    max_tries : int, optional
+        Batches drawn before giving up.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+
+    Raises
+    ------
+    ValueError
+        If the space is too full to place the nodes within ``max_tries`` batches, or the
+        occluders are malformed.
+
+    Examples
+    --------
+    >>> p = random_nodes(np.random.default_rng(0), 6, min_separation=0.5)
+    >>> d = np.linalg.norm(p[:, None] - p[None], axis=-1)[np.triu_indices(6, 1)]
+    >>> p.shape, bool(d.min() >= 0.5), bool(((p >= 0) & (p <= 4)).all())
+    ((6, 2), True, True)
+    """
     w, pl = _as_walls(walls), _as_pillars(pillars)
     out = np.zeros((0, 2))
     for _ in range(max_tries):
@@ -296,6 +458,23 @@ class VisibilityLayout:
     arena: float
 
     def graph(self, node_radius: float = 0.0) -> VisibilityGraph:
+        """The layout's visibility graph (:func:`visibility_graph`).
+
+        Parameters
+        ----------
+        node_radius : float, optional
+            Radius of the node discs that occlude other pairs (0: nodes do not occlude).
+
+        Returns
+        -------
+        VisibilityGraph
+
+        Examples
+        --------
+        >>> lay = random_layout("radius", np.random.default_rng(2), n=8, max_range=np.inf)
+        >>> len(lay.graph().edges)  # no occluders, unlimited range: every pair
+        28
+        """
         return visibility_graph(
             self.positions,
             self.max_range,
@@ -317,9 +496,46 @@ def random_layout(
     clearance: float = 0.0,
     min_separation: float = 0.0,
 ) -> VisibilityLayout:
-    """A random layout for one of :data:`MODELS` (Kennedy et al. Fig. 4 / Sec. V): ``radius``
-    (range only), ``walls`` (two random walls plus the range), ``pillars`` (two random pairs of
-    pillars plus the range). Occluders are drawn first, then the nodes around them."""
+    """A random scene for one of the visibility models (Kennedy et al. Fig. 4 / Sec. V).
+
+    ``radius`` (range only), ``walls`` (two random walls plus the range), ``pillars`` (two
+    random pairs of pillars plus the range). Occluders are drawn first, then the nodes around
+    them.
+
+    Parameters
+    ----------
+    model : {"radius", "walls", "pillars"}
+        One of :data:`MODELS`.
+    rng : numpy.random.Generator
+        Source of randomness.
+    n : int, optional
+        Number of nodes.
+    arena : float, optional
+        Side of the square arena (m).
+    max_range : float, optional
+        Sensing range (m).
+    wall_thickness, clearance, min_separation : float, optional
+        As in :func:`random_nodes`.
+
+    Returns
+    -------
+    VisibilityLayout
+        Nodes, occluders and the range; :meth:`VisibilityLayout.graph` gives the graph.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is unknown or the nodes cannot be placed.
+
+    Examples
+    --------
+    >>> lay = random_layout("walls", np.random.default_rng(1), n=12)
+    >>> lay.walls.shape, lay.pillars.shape, lay.positions.shape
+    ((2, 4), (0, 3), (12, 2))
+    >>> g = lay.graph()
+    >>> bool(len(g.edges) <= g.n_in_range)
+    True
+    """
     if model not in MODELS:
         raise ValueError(f"unknown visibility model {model!r}; known: {', '.join(MODELS)}")
     walls = random_walls(rng, 2, arena) if model == "walls" else np.zeros((0, 4))
@@ -334,4 +550,12 @@ def random_layout(
         wall_thickness=wall_thickness,
         min_separation=min_separation,
     )
-    return VisibilityLayout(pos, walls, pillars, float(max_range), wall_thickness, model, arena)
+    return VisibilityLayout(
+        positions=pos,
+        walls=walls,
+        pillars=pillars,
+        max_range=float(max_range),
+        wall_thickness=wall_thickness,
+        model=model,
+        arena=arena,
+    )
