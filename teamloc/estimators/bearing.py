@@ -260,24 +260,34 @@ class GlobalBearingResult:
 
     Attributes
     ----------
-    positions : (n, d) one solution of ``A x = 0`` (least squares under noise): centroid at the
+    positions
+        (n, d) one solution of ``A x = 0`` (least squares under noise): centroid at the
         origin; scaled to metres by ``ranges`` when given, otherwise to RMS distance 1 from the
         centroid. The sign is chosen so that most edges point along their measured direction.
-    nullspace_dim : dimension of the numerical null space of ``A`` including the ``d``
+    nullspace_dim
+        dimension of the numerical null space of ``A`` including the ``d``
         translations: ``d + 1`` for a consistent rigid problem, more when flexible, ``d`` when
         noise leaves no exact scale mode (see ``mode_residuals``).
-    rigid : the graph is connected and at most one non-translation mode is null, i.e. the
+    rigid
+        the graph is connected and at most one non-translation mode is null, i.e. the
         embedding is unique up to translation and scale.
-    residual : RMS over edges of the perpendicular misfit ``|(I - d d^T)(x_j - x_i)|`` of
+    residual
+        RMS over edges of the perpendicular misfit ``|(I - d d^T)(x_j - x_i)|`` of
         ``positions`` (metres when scaled by ``ranges``).
-    eigenvalues : the smallest eigenvalues of ``A^T A`` off the translations (those computed).
-    mode_residuals : the same modes as RMS perpendicular misfit per edge for an embedding of
+    eigenvalues
+        the smallest eigenvalues of ``A^T A`` off the translations (those computed).
+    mode_residuals
+        the same modes as RMS perpendicular misfit per edge for an embedding of
         RMS radius 1, the dimensionless quantity compared with ``tol``.
-    nullspace_exact : False when a large flexible problem's null space was only bounded below.
-    connected : whether the measurement graph is connected.
-    n_reversed : edges whose embedded vector points against the measured direction (only
+    nullspace_exact
+        False when a large flexible problem's null space was only bounded below.
+    connected
+        whether the measurement graph is connected.
+    n_reversed
+        edges whose embedded vector points against the measured direction (only
         possible on flexible or inconsistent problems, since ``A`` sees lines, not senses).
-    scale : the factor applied to the RMS-radius-1 embedding (1.0 without ``ranges``).
+    scale
+        the factor applied to the RMS-radius-1 embedding (1.0 without ``ranges``).
     """
 
     positions: np.ndarray
@@ -457,15 +467,21 @@ class RigidComponent:
 
     Attributes
     ----------
-    nodes : sorted node indices.
-    edges : indices into the input edges (all edges among ``nodes`` that belong to it).
-    positions : (len(nodes), d) its embedding, rows aligned with ``nodes``: centred, RMS radius
+    nodes
+        sorted node indices.
+    edges
+        indices into the input edges (all edges among ``nodes`` that belong to it).
+    positions
+        (len(nodes), d) its embedding, rows aligned with ``nodes``: centred, RMS radius
         1, sign agreeing with the measured senses (translation and scale are free).
-    residual : RMS perpendicular misfit per edge of ``positions`` (0 up to rounding without
+    residual
+        RMS perpendicular misfit per edge of ``positions`` (0 up to rounding without
         noise).
-    flex_residual : the same for the next mode, the smallest flex; a component is rigid when it
+    flex_residual
+        the same for the next mode, the smallest flex; a component is rigid when it
         exceeds ``tol`` (``inf`` for two-node components, which cannot flex).
-    degenerate : the component came from splitting a generically rigid component that flexes
+    degenerate
+        the component came from splitting a generically rigid component that flexes
         on the actual directions (collinear nodes, concurrent connecting lines, ...).
     """
 
@@ -1096,16 +1112,22 @@ class RelativeComponent:
 
     Attributes
     ----------
-    nodes : sorted node indices.
-    positions : (len(nodes), 2) embedding, rows aligned with ``nodes``: centred, RMS radius 1,
+    nodes
+        sorted node indices.
+    positions
+        (len(nodes), 2) embedding, rows aligned with ``nodes``: centred, RMS radius 1,
         rotation arbitrary (relative bearings cannot see it), handedness fixed by the angles.
-    triangles : (T, 3) counter-clockwise node triples whose constraints the embedding uses
+    triangles
+        (T, 3) counter-clockwise node triples whose constraints the embedding uses
         (measured triangles and those created by the transitive extension).
-    eigenvalues : the three smallest eigenvalues of the combined matrix off the translations,
+    eigenvalues
+        the three smallest eigenvalues of the combined matrix off the translations,
         for the embedding at RMS radius 1 and per constraint: the first two (the embedding and
         its 90-degree rotation) are 0 without noise, the third measures how rigid it is.
-    rigid : the third eigenvalue exceeds ``tol``.
-    n_extended : nodes added by the transitive extension (Lemma 2), not by measured triangles.
+    rigid
+        the third eigenvalue exceeds ``tol``.
+    n_extended
+        nodes added by the transitive extension (Lemma 2), not by measured triangles.
     """
 
     nodes: np.ndarray
@@ -1122,14 +1144,21 @@ class RelativeBearingResult:
 
     Attributes
     ----------
-    components : the rigid triangulated components, largest first.
-    proportion_triangular : fraction of the input angle rows used in some triangle constraint
+    components
+        the rigid triangulated components, largest first.
+    proportion_triangular
+        fraction of the input angle rows used in some triangle constraint
         (measured triangles or transitive extension), the last row of the paper's Table I.
-    used : (K,) bool, which input rows those are.
-    proportion_measured_triangles : the same counting only triangles present in the data.
-    n_triangles : measured triangles (triples with at least two angles).
-    n_flat : triangles dropped as flat (collinear nodes): reported, they fix no shape.
-    rounds : transitive-extension rounds until nothing more could be added.
+    used
+        (K,) bool, which input rows those are.
+    proportion_measured_triangles
+        the same counting only triangles present in the data.
+    n_triangles
+        measured triangles (triples with at least two angles).
+    n_flat
+        triangles dropped as flat (collinear nodes): reported, they fix no shape.
+    rounds
+        transitive-extension rounds until nothing more could be added.
     """
 
     components: list[RelativeComponent]

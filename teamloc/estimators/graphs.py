@@ -250,9 +250,12 @@ class OrientedEdges:
 
     Attributes
     ----------
-    edges : (m, 2) with ``edges[:, 0] < edges[:, 1]``, same row order as the input.
-    flipped : (m,) bool, rows whose input orientation was reversed.
-    sign : (m,) float, ``-1`` where flipped, else ``+1``: a quantity antisymmetric in the edge
+    edges
+        (m, 2) with ``edges[:, 0] < edges[:, 1]``, same row order as the input.
+    flipped
+        (m,) bool, rows whose input orientation was reversed.
+    sign
+        (m,) float, ``-1`` where flipped, else ``+1``: a quantity antisymmetric in the edge
         orientation (a relative angle ``theta_j - theta_i``) converts as ``sign * value``.
     """
 
@@ -420,9 +423,12 @@ class Components:
 
     Attributes
     ----------
-    count : number of components (isolated nodes are components).
-    labels : (n,) component of each node, numbered by their smallest node.
-    roots : (count,) smallest node of each component (``roots[labels[i]] <= i``).
+    count
+        number of components (isolated nodes are components).
+    labels
+        (n,) component of each node, numbered by their smallest node.
+    roots
+        (count,) smallest node of each component (``roots[labels[i]] <= i``).
     """
 
     count: int
@@ -466,13 +472,19 @@ class SpanningForest:
 
     Attributes
     ----------
-    roots : (c,) root of each tree.
-    parent : (n,) parent node (a root is its own parent).
-    parent_edge : (n,) row of ``edges`` joining a node to its parent (-1 at roots).
-    parent_sign : (n,) ``+1`` if that edge is stored as ``(parent, node)``, ``-1`` if as
+    roots
+        (c,) root of each tree.
+    parent
+        (n,) parent node (a root is its own parent).
+    parent_edge
+        (n,) row of ``edges`` joining a node to its parent (-1 at roots).
+    parent_sign
+        (n,) ``+1`` if that edge is stored as ``(parent, node)``, ``-1`` if as
         ``(node, parent)``, 0 at roots.
-    depth : (n,) hops from the root.
-    tree_mask : (m,) bool, edges of the forest; the others are the chords.
+    depth
+        (n,) hops from the root.
+    tree_mask
+        (m,) bool, edges of the forest; the others are the chords.
     """
 
     roots: np.ndarray
@@ -676,11 +688,15 @@ class CycleBasis:
 
     Attributes
     ----------
-    matrix : (r, m) ``scipy.sparse.csr_array`` of ``-1, 0, +1`` (the cycle matrix ``C_f`` of
+    matrix
+        (r, m) ``scipy.sparse.csr_array`` of ``-1, 0, +1`` (the cycle matrix ``C_f`` of
         Definition 4), ``r = m - n + components`` (Theorem 5 per component), ``matrix @ B = 0``.
-    lengths : (r,) number of edges of each cycle (``|l_i|``).
-    kind : ``"fundamental"`` or ``"minimum"``.
-    forest : the spanning forest of a fundamental basis (its chords index the rows, in edge
+    lengths
+        (r,) number of edges of each cycle (``|l_i|``).
+    kind
+        ``"fundamental"`` or ``"minimum"``.
+    forest
+        the spanning forest of a fundamental basis (its chords index the rows, in edge
         order); ``None`` for a minimum basis.
     """
 

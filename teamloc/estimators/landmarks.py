@@ -176,15 +176,19 @@ class SubtendedCircle:
 
     Attributes
     ----------
-    centre : (..., 2) circle centres, on the perpendicular bisector of the landmarks at signed
+    centre
+        (..., 2) circle centres, on the perpendicular bisector of the landmarks at signed
         distance ``side * h * cot(lambda)`` along the left normal (``h`` = half the separation;
         the paper's ``A_i = (d / (2 tan lambda_i), 0)``).
-    radius : (...) ``h / sin(lambda)`` (the paper's ``R_i = d / (2 sin lambda_i)``).
-    arc_start, arc_end : (...) world-frame angles, seen from the centre, of the ends of the
+    radius
+        (...) ``h / sin(lambda)`` (the paper's ``R_i = d / (2 sin lambda_i)``).
+    arc_start, arc_end
+        (...) world-frame angles, seen from the centre, of the ends of the
         valid arc (Remark 1): the arc runs counter-clockwise from ``arc_start`` to ``arc_end``
         and excludes the landmarks themselves. The rest of the circle sees the landmarks under
         ``pi - lambda``.
-    side : (...) +1 or -1, as given.
+    side
+        (...) +1 or -1, as given.
     """
 
     centre: np.ndarray
@@ -440,14 +444,20 @@ class TrianglePlacements:
 
     Attributes
     ----------
-    points : (k, 3, 2) vertex positions ``q + R(theta) platform_i``.
-    poses : (k, 3) ``(q_x, q_y, theta)``, theta in [-pi, pi).
-    multiplicity : (k,) how many roots of the univariate polynomial (counted with multiplicity,
+    points
+        (k, 3, 2) vertex positions ``q + R(theta) platform_i``.
+    poses
+        (k, 3) ``(q_x, q_y, theta)``, theta in [-pi, pi).
+    multiplicity
+        (k,) how many roots of the univariate polynomial (counted with multiplicity,
         merged within ``root_tol``) give this placement.
-    residual : (k,) max over vertices of ``| |vertex - anchor| - radius |``.
-    continuum : True when the polynomial vanishes identically (a one-parameter family of
+    residual
+        (k,) max over vertices of ``| |vertex - anchor| - radius |``.
+    continuum
+        True when the polynomial vanishes identically (a one-parameter family of
         placements; ``points`` is then empty).
-    degree : degree of the univariate polynomial (at most 6).
+    degree
+        degree of the univariate polynomial (at most 6).
     """
 
     points: np.ndarray
@@ -744,29 +754,40 @@ class TwoLandmarkResult:
 
     Attributes
     ----------
-    status : ``"ok"`` (finite set, ``k >= 1``), ``"none"`` (no real configuration on the valid
+    status
+        ``"ok"`` (finite set, ``k >= 1``), ``"none"`` (no real configuration on the valid
         arcs: e.g. distances that violate the triangle inequality, Remark 3) or ``"infinite"``
         (agents and landmarks on one circle: a continuum, Fig. 5(b); no point of it is
         returned).
-    solutions : (k, 3, 2) agent positions, world frame. Without ``orientation`` they come in
+    solutions
+        (k, 3, 2) agent positions, world frame. Without ``orientation`` they come in
         mirror pairs about the landmarks' perpendicular bisector (Theorem 6).
-    multiplicity : (k,) root multiplicity (2 at a tangency of the coupler curve and the third
+    multiplicity
+        (k,) root multiplicity (2 at a tangency of the coupler curve and the third
         circle, i.e. a double solution where ``J_F`` is singular; merged within ``root_tol``).
-    sensitivity : (k,) spectral norm of d(positions) / d(lambda_0..2, d01, d02, d12) in metres
+    sensitivity
+        (k,) spectral norm of d(positions) / d(lambda_0..2, d01, d02, d12) in metres
         per radian-or-metre (``1 / sigma_min`` of the Jacobian; ``inf`` at singular geometry).
         The first-order position error of a noisy solution is at most this times the
         measurement error norm.
-    residual : (k,) max equation misfit in metres after polishing (0 up to rounding; larger for
+    residual
+        (k,) max equation misfit in metres after polishing (0 up to rounding; larger for
         near-double roots of noisy data, which may not be exactly real).
-    mirror_index : (k,) index of each solution's mirror image in ``solutions`` (-1 if absent,
+    mirror_index
+        (k,) index of each solution's mirror image in ``solutions`` (-1 if absent,
         e.g. removed by ``orientation`` or bearings).
-    orientation : (k,) +1 where the triangle (0, 1, 2) is counter-clockwise, -1 clockwise.
-    bearing_residual : (k,) RMS misfit (radians) of the inter-agent bearings when given, else
+    orientation
+        (k,) +1 where the triangle (0, 1, 2) is counter-clockwise, -1 clockwise.
+    bearing_residual
+        (k,) RMS misfit (radians) of the inter-agent bearings when given, else
         None; solutions are then sorted by it.
-    centres, radii : the three circles (world frame), as :func:`subtended_circle`.
-    continuum_radius : the common circle's radius when ``status == "infinite"``, else None
+    centres, radii
+        the three circles (world frame), as :func:`subtended_circle`.
+    continuum_radius
+        the common circle's radius when ``status == "infinite"``, else None
         (its centre is ``centres[0]``).
-    message : human-readable reason for ``"none"`` / ``"infinite"``.
+    message
+        human-readable reason for ``"none"`` / ``"infinite"``.
     """
 
     status: str
@@ -1384,24 +1405,35 @@ class FormationResult:
 
     Attributes
     ----------
-    status : ``"ok"``, ``"none"`` (no seed from any minimal subset) or ``"underdetermined"``
+    status
+        ``"ok"``, ``"none"`` (no seed from any minimal subset) or ``"underdetermined"``
         (some agent cannot be reached with two constraints).
-    positions : (n, 2) the lowest-cost solution (world frame); NaN unless ``"ok"``.
-    cost : its cost: eq. (18) (square metres squared) for ``cost="paper"``, the weighted sum
+    positions
+        (n, 2) the lowest-cost solution (world frame); NaN unless ``"ok"``.
+    cost
+        its cost: eq. (18) (square metres squared) for ``cost="paper"``, the weighted sum
         of squared angle and distance residuals (dimensionless) for ``cost="ml"``.
-    residual : RMS of the raw residuals at ``positions`` (m^2 for the paper cost; the ML
+    residual
+        RMS of the raw residuals at ``positions`` (m^2 for the paper cost; the ML
         residuals are split into ``angle_rms`` and ``distance_rms``).
-    angle_rms, distance_rms : RMS angle misfit (rad) and distance misfit (m) at ``positions``.
-    solutions : (k, n, 2) the distinct refined minima, ascending cost.
-    costs : (k,) their costs.
-    ambiguous : True when another distinct minimum ties the best (cost within
+    angle_rms, distance_rms
+        RMS angle misfit (rad) and distance misfit (m) at ``positions``.
+    solutions
+        (k, n, 2) the distinct refined minima, ascending cost.
+    costs
+        (k,) their costs.
+    ambiguous
+        True when another distinct minimum ties the best (cost within
         ``tie_rtol * best + tie_atol``): the mirror pair of Theorem 6 with two landmarks, or the
         up-to-12 solutions of Theorem 5.
-    valid : whether ``positions`` lie on the valid arcs (every agent on the measured side of
+    valid
+        whether ``positions`` lie on the valid arcs (every agent on the measured side of
         each landmark pair). Minima on the valid arcs come first; the paper cost (18) cannot
         see the side of a circle, so under noise its only minima may cross a landmark line.
-    n_seeds : number of starting configurations refined.
-    message : reason when not ``"ok"``.
+    n_seeds
+        number of starting configurations refined.
+    message
+        reason when not ``"ok"``.
     """
 
     status: str
@@ -1971,20 +2003,28 @@ class TrackResult:
 
     Attributes
     ----------
-    estimate : (T, n, 2) the positions of the retained branch at every step: in each segment
+    estimate
+        (T, n, 2) the positions of the retained branch at every step: in each segment
         between losses, the history of the lowest-cost hypothesis alive at the segment's end;
         NaN at steps with an empty solution set.
-    branch_index : (T,) index into ``solution_sets[t]`` of that branch (-1 at empty steps).
-    n_branches : (T,) hypotheses alive after each step (1 = unique branch; at an empty step,
+    branch_index
+        (T,) index into ``solution_sets[t]`` of that branch (-1 at empty steps).
+    n_branches
+        (T,) hypotheses alive after each step (1 = unique branch; at an empty step,
         the hypotheses coasting through it).
-    merges : steps where distinct hypotheses reached the same solution or the solution had
+    merges
+        steps where distinct hypotheses reached the same solution or the solution had
         multiplicity >= 2 (a double solution: afterwards the branches must be re-split, the
         paper's footnote 1).
-    recovered : steps where the number of hypotheses dropped to 1 from more.
-    lost : steps where candidates existed but none was inside any hypothesis's gate: the
+    recovered
+        steps where the number of hypotheses dropped to 1 from more.
+    lost
+        steps where candidates existed but none was inside any hypothesis's gate: the
         segment so far is kept and tracking restarts from that step's set.
-    gaps : steps with an empty solution set, coasted through.
-    cost : (T,) accumulated normalised motion misfit (chi-square) of the retained branch
+    gaps
+        steps with an empty solution set, coasted through.
+    cost
+        (T,) accumulated normalised motion misfit (chi-square) of the retained branch
         within its segment.
     """
 

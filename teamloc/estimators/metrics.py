@@ -42,13 +42,20 @@ class Alignment:
 
     Attributes
     ----------
-    rotation : (d, d) orthogonal (proper unless ``reflection=True`` allowed otherwise).
-    translation : (d,)
-    scale : positive scale (1.0 when not estimated).
-    aligned : (n, d) the transformed source.
-    residuals : (n,) Euclidean distances between ``aligned`` and the target.
-    rms : weighted RMS of ``residuals``.
-    reflected : ``det(rotation) < 0``.
+    rotation
+        (d, d) orthogonal (proper unless ``reflection=True`` allowed otherwise).
+    translation
+        (d,)
+    scale
+        positive scale (1.0 when not estimated).
+    aligned
+        (n, d) the transformed source.
+    residuals
+        (n,) Euclidean distances between ``aligned`` and the target.
+    rms
+        weighted RMS of ``residuals``.
+    reflected
+        ``det(rotation) < 0``.
     """
 
     rotation: np.ndarray
@@ -195,13 +202,19 @@ class ComponentError:
 
     Attributes
     ----------
-    mean : mean point distance after alignment over all component nodes (a node shared by two
+    mean
+        mean point distance after alignment over all component nodes (a node shared by two
         components counts once per component), the headline number of Kennedy et al. Table I.
-    mean_squared : mean squared point distance.
-    rms : ``sqrt(mean_squared)``.
-    distances : (total,) the point distances, component after component.
-    n_points : total points counted.
-    n_components : components aligned.
+    mean_squared
+        mean squared point distance.
+    rms
+        ``sqrt(mean_squared)``.
+    distances
+        (total,) the point distances, component after component.
+    n_points
+        total points counted.
+    n_components
+        components aligned.
     """
 
     mean: float

@@ -207,15 +207,20 @@ class Orientations:
 
     Attributes
     ----------
-    theta : (n,) orientation of each node relative to its component's reference, in
+    theta
+        (n,) orientation of each node relative to its component's reference, in
         ``[-pi, pi)``; 0 at the references.
-    localizable : (n,) bool, nodes in the reference node's component. The others are not
+    localizable
+        (n,) bool, nodes in the reference node's component. The others are not
         orientation localizable relative to it (Theorem 11); their ``theta`` is relative to the
         reference of their own component.
-    components : (n,) component label of each node.
-    references : (c,) reference node of each component (the chosen reference for its own
+    components
+        (n,) component label of each node.
+    references
+        (c,) reference node of each component (the chosen reference for its own
         component, the smallest node for the others).
-    consistency : largest ``|proj(theta_j - theta_i - psi_e)|`` over edges; 0 for consistent
+    consistency
+        largest ``|proj(theta_j - theta_i - psi_e)|`` over edges; 0 for consistent
         angles, otherwise ``theta`` integrates ``psi`` along a breadth-first spanning forest.
     """
 
@@ -303,24 +308,38 @@ class CycleDistributedResult:
 
     Attributes
     ----------
-    psi : (m,) final edge angles, wrapped to ``[-pi, pi)``.
-    theta : (n,) node orientations integrated from ``psi`` (see :class:`Orientations`).
-    iterations : number of updates performed.
-    converged : the largest cycle error fell to ``tol`` or below.
-    kappa : the step used.
-    cycle_error_history : (iterations + 1, r) cycle errors (4.2) of the chosen cycles before
+    psi
+        (m,) final edge angles, wrapped to ``[-pi, pi)``.
+    theta
+        (n,) node orientations integrated from ``psi`` (see :class:`Orientations`).
+    iterations
+        number of updates performed.
+    converged
+        the largest cycle error fell to ``tol`` or below.
+    kappa
+        the step used.
+    cycle_error_history
+        (iterations + 1, r) cycle errors (4.2) of the chosen cycles before
         each update (Fig. 4.2); ``(0, r)`` when ``history=False``.
-    psi_history : (iterations + 1, m) edge angles before each update, continuous from ``y``
+    psi_history
+        (iterations + 1, m) edge angles before each update, continuous from ``y``
         (not wrapped, so the curves of Fig. 4.1 have no jumps); ``(0, m)`` when
         ``history=False``.
-    cycle_error_max : (iterations + 1,) largest absolute cycle error before each update.
-    lambda_min : smallest eigenvalue of ``F = C C^T``; for fundamental bases not computed but
+    cycle_error_max
+        (iterations + 1,) largest absolute cycle error before each update.
+    lambda_min
+        smallest eigenvalue of ``F = C C^T``; for fundamental bases not computed but
         its lower bound 1 (``F = I + N N^T``).
-    lambda_max : largest eigenvalue of ``F``.
-    kappa_limit : ``2 / lambda_max``, the exact stability limit of the step.
-    cycles : the cycle set used.
-    components : (n,) component labels.
-    localizable : (n,) nodes in node 0's component.
+    lambda_max
+        largest eigenvalue of ``F``.
+    kappa_limit
+        ``2 / lambda_max``, the exact stability limit of the step.
+    cycles
+        the cycle set used.
+    components
+        (n,) component labels.
+    localizable
+        (n,) nodes in node 0's component.
     """
 
     psi: np.ndarray
@@ -555,24 +574,40 @@ class SyncResult:
 
     Attributes
     ----------
-    theta : (n,) orientations relative to node 0 (``theta[0] == 0``; other components relative
+    theta
+        (n,) orientations relative to node 0 (``theta[0] == 0``; other components relative
         to their smallest node), in ``[-pi, pi)``.
-    psi : (m,) consistent edge angles ``proj(theta_j - theta_i)``.
-    cost : the (4.4) cost ``sum_e w_e proj(psi_e - y_e)^2`` (``|psi - y|^2`` unweighted).
-    certified : the chordal estimate is a certified global optimum (``certificate >= -tol *
+    psi
+        (m,) consistent edge angles ``proj(theta_j - theta_i)``.
+    cost
+        the (4.4) cost ``sum_e w_e proj(psi_e - y_e)^2`` (``|psi - y|^2`` unweighted).
+    certified
+        the chordal estimate is a certified global optimum (``certificate >= -tol *
         max(Lambda)``).
-    certificate : smallest eigenvalue of the dual certificate ``Lambda - W`` (about 0 when
+    certificate
+        smallest eigenvalue of the dual certificate ``Lambda - W`` (about 0 when
         certified, clearly negative when the relaxation is not tight there).
-    lower_bound : certified lower bound on the global minima of the chordal cost and of (4.4).
-    gap : ``cost - lower_bound`` (>= 0), a bound on how far ``cost`` can be above (4.4)'s global
+    lower_bound
+        certified lower bound on the global minima of the chordal cost and of (4.4).
+    gap
+        ``cost - lower_bound`` (>= 0), a bound on how far ``cost`` can be above (4.4)'s global
         minimum.
-    chordal_cost : chordal cost of the chordal estimate.
-    residual : (m,) ``proj(psi - y)``.
-    components : (n,) component labels; ``localizable`` (n,) nodes in node 0's component;
-        ``references`` (c,) reference node per component.
-    iterations : majorize-minimize iterations on the chordal cost.
-    projections : alternations of the (4.4) projection step.
-    init : ``"tree"`` or ``"anchored"`` (the fallback initialisation, used when the tree start
+    chordal_cost
+        chordal cost of the chordal estimate.
+    residual
+        (m,) ``proj(psi - y)``.
+    components
+        (n,) component labels.
+    localizable
+        (n,) nodes in node 0's component.
+    references
+        (c,) reference node per component.
+    iterations
+        majorize-minimize iterations on the chordal cost.
+    projections
+        alternations of the (4.4) projection step.
+    init
+        ``"tree"`` or ``"anchored"`` (the fallback initialisation, used when the tree start
         was not certified and the anchored one did better).
     """
 
@@ -1020,13 +1055,21 @@ class FrameResult:
 
     Attributes
     ----------
-    positions : (n, d) positions in node 0's frame with node 0 at the origin (``p_i^1``);
+    positions
+        (n, d) positions in node 0's frame with node 0 at the origin (``p_i^1``);
         metres when ranges fixed the scale, otherwise unit RMS spread about the centroid.
-    theta : (n,) orientations relative to node 0 (2-D); ``rotations`` (n, 3, 3) in 3-D.
-    rigid : the bearing problem has a unique solution up to translation and scale.
-    scale_fixed : at least one range fixed the scale (Proposition 13).
-    frame_localizable : ``rigid and scale_fixed`` (Proposition 13's conclusion).
-    embedding : the :class:`~teamloc.estimators.bearing.GlobalBearingResult` of the position
+    theta
+        (n,) orientations relative to node 0 (2-D; None in 3-D).
+    rotations
+        (n, 3, 3) rotations relative to node 0 (3-D; None in 2-D).
+    rigid
+        the bearing problem has a unique solution up to translation and scale.
+    scale_fixed
+        at least one range fixed the scale (Proposition 13).
+    frame_localizable
+        ``rigid and scale_fixed`` (Proposition 13's conclusion).
+    embedding
+        the :class:`~teamloc.estimators.bearing.GlobalBearingResult` of the position
         step (centroid at the origin, before the shift to node 0).
     """
 
@@ -1297,9 +1340,12 @@ class FeasibleRotations:
 
     Attributes
     ----------
-    H : (m, 3, 3) the particular solution ``exp(alpha hat(e))``, ``H u_ji = -u_ij``.
-    axis : (m, 3) ``u_ij``, the axis of the free rotation.
-    alpha : (m,) angle of ``H`` in ``[0, pi]``.
+    H
+        (m, 3, 3) the particular solution ``exp(alpha hat(e))``, ``H u_ji = -u_ij``.
+    axis
+        (m, 3) ``u_ij``, the axis of the free rotation.
+    alpha
+        (m,) angle of ``H`` in ``[0, pi]``.
     """
 
     H: np.ndarray
@@ -1361,14 +1407,20 @@ class TriangleSolutions:
 
     Attributes
     ----------
-    triangles : (t, 3) nodes ``a < b < c``; the cycle is traversed ``a -> b -> c -> a``.
-    sides : (t, 3) rows of ``edges`` for the sides ``(a, b), (b, c), (a, c)``.
-    roots : (t, 2, 3) Proposition 22's two solutions: the free angles (Lemma 10) of the three
+    triangles
+        (t, 3) nodes ``a < b < c``; the cycle is traversed ``a -> b -> c -> a``.
+    sides
+        (t, 3) rows of ``edges`` for the sides ``(a, b), (b, c), (a, c)``.
+    roots
+        (t, 2, 3) Proposition 22's two solutions: the free angles (Lemma 10) of the three
         sides; the ``beta`` of an edge does not depend on the direction it is traversed.
-    discriminant : (t,) ``(a^2 + b^2 - c^2) / (a^2 + b^2)`` of eq. 5.3; negative: no real
+    discriminant
+        (t,) ``(a^2 + b^2 - c^2) / (a^2 + b^2)`` of eq. 5.3; negative: no real
         solution. It is exactly 0 for noise-free data of a real triangle (see below).
-    beta : (t, 3) the estimate: the double root, i.e. the midpoint of the two roots.
-    closure : (t,) ``|R_b^a R_c^b R_a^c - I|_F`` at ``beta``.
+    beta
+        (t, 3) the estimate: the double root, i.e. the midpoint of the two roots.
+    closure
+        (t,) ``|R_b^a R_c^b R_a^c - I|_F`` at ``beta``.
     """
 
     triangles: np.ndarray
@@ -1520,15 +1572,21 @@ class Localizability3D:
 
     Attributes
     ----------
-    localizable : every node's rotation is determined relative to node 0.
-    localizable_nodes : (n,) bool, nodes whose rotation is determined relative to node 0.
-    resolved_edges : (m,) bool, edges whose free angle ``beta`` is determined: the sides of
+    localizable
+        every node's rotation is determined relative to node 0.
+    localizable_nodes
+        (n,) bool, nodes whose rotation is determined relative to node 0.
+    resolved_edges
+        (m,) bool, edges whose free angle ``beta`` is determined: the sides of
         triangles.
-    triangles : (t, 3) all triangles.
-    thesis_localizable : the thesis's verdict (Lemmas 25, 28 with Definition 27, read
+    triangles
+        (t, 3) all triangles.
+    thesis_localizable
+        the thesis's verdict (Lemmas 25, 28 with Definition 27, read
         literally): at least 4 nodes, connected, and a cycle space spanned by triangles that
         each share an edge with another triangle.
-    reason : why ``localizable`` is False ("" when it is True).
+    reason
+        why ``localizable`` is False ("" when it is True).
     """
 
     localizable: bool
@@ -1636,15 +1694,25 @@ class Rotations3DResult:
 
     Attributes
     ----------
-    rotations : (n, 3, 3) ``R_i^1 = R_1^T R_i`` (node i's frame into node 0's), identity at
+    rotations
+        (n, 3, 3) ``R_i^1 = R_1^T R_i`` (node i's frame into node 0's), identity at
         node 0, NaN for nodes that are not localizable.
-    localizable : (n,) bool, see :class:`Localizability3D`.
-    resolved_edges : (m,) bool, edges on a triangle (their ``beta`` is determined).
-    beta : (m,) the free angles (NaN where unresolved); ``relative`` (m, 3, 3) the resulting
-        ``R_j^i`` (NaN where unresolved).
-    cost : ``sum |log(R_e^T R_i^T R_j)|^2`` over the edges used, at the estimate (rad^2).
-    iterations : Gauss-Newton iterations; ``converged``: the last step was below ``tol``.
-    reason : from the localizability test ("" when all nodes are localizable).
+    localizable
+        (n,) bool, see :class:`Localizability3D`.
+    resolved_edges
+        (m,) bool, edges on a triangle (their ``beta`` is determined).
+    beta
+        (m,) the free angles (NaN where unresolved).
+    relative
+        (m, 3, 3) the resulting ``R_j^i`` (NaN where unresolved).
+    cost
+        ``sum |log(R_e^T R_i^T R_j)|^2`` over the edges used, at the estimate (rad^2).
+    iterations
+        Gauss-Newton iterations.
+    converged
+        the last step was below ``tol``.
+    reason
+        from the localizability test ("" when all nodes are localizable).
     """
 
     rotations: np.ndarray

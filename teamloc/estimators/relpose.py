@@ -62,20 +62,29 @@ class RelativePoseResult:
 
     Attributes
     ----------
-    p : (2,) B's start position in A's start frame (m).
-    phi : B's start heading in A's start frame (rad, [-pi, pi)); ``b_in_A = p + R(phi) b``.
-    cost : the minimized cost at (p, phi): eq. (25) in m^4 (``objective == "paper"``), the
+    p
+        (2,) B's start position in A's start frame (m).
+    phi
+        B's start heading in A's start frame (rad, [-pi, pi)); ``b_in_A = p + R(phi) b``.
+    cost
+        the minimized cost at (p, phi): eq. (25) in m^4 (``objective == "paper"``), the
         weighted sum of squared range residuals (``"ml"``), or eq. (25) for the linear baseline.
-    ambiguous : True when the data do not single out one pose: another distinct minimum ties
+    ambiguous
+        True when the data do not single out one pose: another distinct minimum ties
         the best (the two solutions of straight-line motion, several solutions of the minimal
         case n = 3), or the cost is flat along a direction (e.g. equal displacements of both
         robots, a robot standing still).
-    solutions : (k, 3) rows ``(p_x, p_y, phi)`` of all distinct minima found, ascending cost
+    solutions
+        (k, 3) rows ``(p_x, p_y, phi)`` of all distinct minima found, ascending cost
         (n = 3: every exact solution), when requested; else None.
-    solution_costs : (k,) their costs, or None.
-    objective : ``"paper"``, ``"ml"`` or ``"linear"``.
-    range_rms : RMS of ``|a_i - p - R b_i| - d_i`` at the estimate (m).
-    evaluations : phi values examined by the branch and bound (0 for closed forms).
+    solution_costs
+        (k,) their costs, or None.
+    objective
+        ``"paper"``, ``"ml"`` or ``"linear"``.
+    range_rms
+        RMS of ``|a_i - p - R b_i| - d_i`` at the estimate (m).
+    evaluations
+        phi values examined by the branch and bound (0 for closed forms).
     """
 
     p: np.ndarray

@@ -37,11 +37,15 @@ class PebbleComponents:
 
     Attributes
     ----------
-    edge_component : (m,) component index of every input edge.
-    components : node arrays, one per component (sorted node indices).
-    independent : (m,) number of independent copies of each edge (``< multiplicity`` marks a
+    edge_component
+        (m,) component index of every input edge.
+    components
+        node arrays, one per component (sorted node indices).
+    independent
+        (m,) number of independent copies of each edge (``< multiplicity`` marks a
         redundant, i.e. over-constraining, edge).
-    rank : generic rank of the constraint system (number of independent copies).
+    rank
+        generic rank of the constraint system (number of independent copies).
     """
 
     edge_component: np.ndarray

@@ -182,9 +182,18 @@ def segments_blocked(
 
 @dataclass(frozen=True)
 class VisibilityGraph:
-    """Attributes: ``adjacency`` (n, n) symmetric bool, no self-loops; ``edges`` (m, 2) the
-    visible pairs ``i < j`` in lexicographic order; ``n_in_range`` pairs within ``max_range``
-    before occlusion (so ``n_in_range - m`` pairs were occluded)."""
+    """The visibility graph of a layout (:func:`visibility_graph`).
+
+    Attributes
+    ----------
+    adjacency
+        (n, n) symmetric bool, no self-loops.
+    edges
+        (m, 2) the visible pairs ``i < j`` in lexicographic order.
+    n_in_range
+        pairs within ``max_range`` before occlusion (so ``n_in_range - m`` pairs were
+        occluded).
+    """
 
     adjacency: np.ndarray
     edges: np.ndarray
@@ -445,9 +454,28 @@ def random_nodes(
 
 @dataclass(frozen=True)
 class VisibilityLayout:
-    """A random scene for one visibility model: ``positions`` (n, 2), ``walls`` (k, 4),
-    ``pillars`` (k, 3), ``max_range``, ``wall_thickness``, ``model``, ``arena`` (side, m).
-    :meth:`graph` gives its visibility graph; the arrays build the same arena elsewhere."""
+    """A random scene for one visibility model (:func:`random_layout`).
+
+    :meth:`graph` gives its visibility graph; the arrays build the same arena elsewhere (e.g.
+    in a simulator).
+
+    Attributes
+    ----------
+    positions
+        (n, 2) node positions.
+    walls
+        (k, 4) wall centre lines ``x0 y0 x1 y1``.
+    pillars
+        (k, 3) pillars ``x y r``.
+    max_range
+        sensing range (m).
+    wall_thickness
+        wall width (m).
+    model
+        one of :data:`MODELS`.
+    arena
+        side of the square arena (m).
+    """
 
     positions: np.ndarray
     walls: np.ndarray

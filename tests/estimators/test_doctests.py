@@ -7,6 +7,7 @@ without a leading underscore of the public classes.
 
 from __future__ import annotations
 
+import dataclasses
 import doctest
 import importlib
 import inspect
@@ -94,6 +95,28 @@ def test_public_function_is_documented(module, name, fn):
         assert re.search(rf"^\s*{p.name}\b.*:", doc, re.M) or re.search(
             rf"\b{p.name}\b(, \w+)* :", doc
         ), f"{module}.{name}: parameter {p.name} not described"
+
+
+CLASSES = [
+    (m, n, obj)
+    for m in MODULES
+    for n in _public_names(importlib.import_module(m))
+    if dataclasses.is_dataclass(obj := getattr(importlib.import_module(m), n))
+]
+
+
+@pytest.mark.parametrize("module, name, cls", CLASSES, ids=[f"{m}.{n}" for m, n, _ in CLASSES])
+def test_public_dataclass_documents_every_field(module, name, cls):
+    doc = cls.__doc__ or ""
+    assert "Attributes" in _sections(doc), f"{module}.{name} has no Attributes section"
+    listed = {
+        w
+        for line in inspect.cleandoc(doc).splitlines()
+        if line and not line[0].isspace()
+        for w in re.findall(r"\w+", line)
+    }
+    missing = [f.name for f in dataclasses.fields(cls) if f.name not in listed]
+    assert not missing, f"{module}.{name}: fields {missing} not in its Attributes section"
 
 
 @pytest.mark.parametrize("name", MODULES)
