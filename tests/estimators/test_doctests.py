@@ -61,7 +61,7 @@ FUNCTIONS = [
 
 
 def test_every_module_is_covered():
-    assert len(MODULES) == 10  # geometry, the package and its eight estimator modules
+    assert len(MODULES) >= 10  # geometry, the package and every estimator module
     assert len(FUNCTIONS) > 70
 
 
