@@ -452,8 +452,9 @@ def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = Non
     ``covariance`` (T, N, 4, 4) over (x, y, z, yaw), ``localized`` (T, N), ``names`` (N,),
     ``frame`` and ``method`` (strings), the placements (``placement_robot``,
     ``placement_tick``, ``placement_method``), the kidnap losses (``loss_robot``,
-    ``loss_tick``), ``tie_tick`` (N,) when given, and for the smoother the whole-run solution
-    (``smoothed_positions``, ``smoothed_yaw``, ``smoothed_covariance``).
+    ``loss_tick``), ``tie_tick`` (N,) when given, and for the smoother its fixed-lag estimates
+    (``lagged_positions``, ``lagged_yaw``) and the whole-run solution (``smoothed_positions``,
+    ``smoothed_yaw``, ``smoothed_covariance``).
     """
     path = Path(path)
     if path.suffix != ".npz":
@@ -477,6 +478,9 @@ def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = Non
     }
     if tie is not None:
         arrays["tie_tick"] = np.asarray(tie, dtype=np.int64)
+    if result.lagged_positions is not None:
+        arrays["lagged_positions"] = result.lagged_positions
+        arrays["lagged_yaw"] = result.lagged_yaw
     if result.smoothed_positions is not None:
         arrays["smoothed_positions"] = result.smoothed_positions
         arrays["smoothed_yaw"] = result.smoothed_yaw

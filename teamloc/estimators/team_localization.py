@@ -233,6 +233,9 @@ class LocalizationResult:
         Robots dropped by the kidnap detector.
     accepted, rejected : int
         Scalar measurements accepted and rejected by the gate.
+    lagged_positions, lagged_yaw : ndarray or None
+        The smoother's fixed-lag estimates: each tick's poses when it left the window
+        (``window - 1`` ticks later, with the data up to then); None for the baselines.
     smoothed_positions, smoothed_yaw, smoothed_covariance : ndarray or None
         The smoother's whole-run solution (every tick with all the data); None for the
         baselines.
@@ -255,6 +258,8 @@ class LocalizationResult:
     smoothed_yaw: np.ndarray | None
     smoothed_covariance: np.ndarray | None
     runtime_s: float
+    lagged_positions: np.ndarray | None = None
+    lagged_yaw: np.ndarray | None = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -1024,7 +1029,9 @@ def localize_team(
         est = loc.update(float(data.times[k]), **rows)
         pos[k], yaw[k], cov[k], localized[k] = est.positions, est.yaw, est.covariance, est.localized
     smoothed = (None, None, None)
+    lagged = (None, None)
     if method == "smoother" and smooth:
+        lagged = _lagged(loc)
         smoothed = smooth_run(loc)
     return LocalizationResult(
         times=data.times.copy(),
@@ -1041,8 +1048,22 @@ def localize_team(
         smoothed_positions=smoothed[0],
         smoothed_yaw=smoothed[1],
         smoothed_covariance=smoothed[2],
+        lagged_positions=lagged[0],
+        lagged_yaw=lagged[1],
         runtime_s=_time.process_time() - t0,
     )
+
+
+def _lagged(loc: TeamLocalizer) -> tuple[np.ndarray, np.ndarray]:
+    """Each kept block's poses as they were when it left the window (the last window's blocks:
+    as they are now)."""
+    blocks = loc.history_blocks()
+    X = np.stack([b.X for b in blocks])
+    active = np.stack([b.active for b in blocks])
+    team = loc.team
+    pos = np.stack([X[..., 0], X[..., 1], np.where(team.air, X[..., 2], team.zfix)], axis=-1)
+    pos[~active] = np.nan
+    return pos, np.where(active, X[..., 3], np.nan)
 
 
 def smooth_run(loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9):
