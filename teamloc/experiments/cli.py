@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 import teamloc.experiments.registry as registry
+import teamloc.experiments.reporting as reporting
 import teamloc.experiments.runner as runner
 
 _EPILOG = """\
@@ -169,7 +170,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    print(runner.write_report(args.dir))
+    print(reporting.write_report(args.dir))
     return 0
 
 

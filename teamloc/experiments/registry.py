@@ -11,9 +11,12 @@ An :class:`Experiment` declares
 * ``paper`` (optional): the paper's own numbers, a :class:`PaperTable`, shown beside ours in
   ``teamloc experiment report``.
 
-Modules of ``teamloc.experiments`` register experiments with :func:`register` at import
-time; :func:`get` and :func:`names` import every module of the package once (lazily), so a new
-reproduction only has to live in ``experiments/`` and call :func:`register`.
+The paper reproductions live in :mod:`teamloc.experiments.papers`, one module per study; each
+registers its experiments with :func:`register` at import time. :func:`get` and :func:`names`
+import every module of that package once (lazily), so a new reproduction only has to live in
+``experiments/papers/`` and call :func:`register`. The infrastructure (this registry, the
+runner, the command line, the reporting and the helpers the studies share) sits beside it in
+``teamloc.experiments`` and registers nothing.
 """
 
 from __future__ import annotations
@@ -79,14 +82,12 @@ def register(exp: Experiment) -> Experiment:
 
 
 def _load_all() -> None:
-    import teamloc.experiments as pkg
+    """Import every paper module once, so that their experiments are registered."""
+    import teamloc.experiments.papers as pkg
 
     for info in pkgutil.iter_modules(pkg.__path__):
-        if not info.name.startswith("_") and info.name not in _INFRASTRUCTURE:
+        if not info.name.startswith("_"):
             importlib.import_module(f"{pkg.__name__}.{info.name}")
-
-
-_INFRASTRUCTURE = {"registry", "runner", "cli", "reporting", "adapters"}
 
 
 def names() -> list[str]:

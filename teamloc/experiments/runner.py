@@ -23,7 +23,8 @@ A run folder ``DIR`` holds
     trial's record is its identity (``point``, ``trial``): a resumed run skips those present,
     error records included, and drops a partially written last line left by a killed run.
 ``report.md``, ``results.csv`` and the experiment's own tables and plots
-    Written by :func:`write_report` (``teamloc experiment report DIR``).
+    Written by :func:`teamloc.experiments.reporting.write_report`
+    (``teamloc experiment report DIR``).
 
 This module imports only the standard library at load time; tqdm, Ray and the experiments'
 dependencies are imported where they are used, so pool workers stay light.
@@ -35,10 +36,8 @@ import contextlib
 import dataclasses
 import itertools
 import json
-import math
 import multiprocessing
 import os
-import statistics
 import sys
 import time
 import traceback
@@ -49,8 +48,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from teamloc.experiments.registry import Experiment, PaperTable, Row, get, trial_seed
-from teamloc.experiments.reporting import write_csv
+from teamloc.experiments.registry import Experiment, Row, trial_seed
 
 MANIFEST = "manifest.json"
 RESULTS = "results.jsonl"
@@ -673,15 +671,15 @@ def load_records(out_dir: str | os.PathLike[str]) -> list[dict[str, Any]]:
     order = _point_order(manifest)
     records = _read_records(out / RESULTS)
     return sorted(
-        records, key=lambda r: (order.get(_point_key(r["point"]), len(order)), r["trial"])
+        records, key=lambda r: (order.get(point_key(r["point"]), len(order)), r["trial"])
     )
 
 
-def _point_key(point: dict[str, Any]) -> str:
+def point_key(point: dict[str, Any]) -> str:
     return json.dumps(point, sort_keys=True, default=_to_json)
 
 
-def _points(manifest: dict[str, Any]) -> list[dict[str, Any]]:
+def grid_points(manifest: dict[str, Any]) -> list[dict[str, Any]]:
     grid = manifest["grid"]
     keys = list(grid)
     return [
@@ -691,189 +689,9 @@ def _points(manifest: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _point_order(manifest: dict[str, Any]) -> dict[str, int]:
-    return {_point_key(p): i for i, p in enumerate(_points(manifest))}
+    return {point_key(p): i for i, p in enumerate(grid_points(manifest))}
 
 
 def rows_of(records: Iterable[dict[str, Any]]) -> list[Row]:
     """Flat rows of the successful trials, as :func:`registry.run_serial` makes them."""
     return [{**r["point"], "trial": r["trial"], **r["row"]} for r in records if r["status"] == "ok"]
-
-
-# ---------------------------------------------------------------------------------------------
-# The report: report.md with a mean ± std table (the paper's numbers beside it), the
-# experiment's own tables and plots, the failures; results.csv for spreadsheets.
-
-
-def write_report(out_dir: str | os.PathLike[str]) -> Path:
-    """Write ``report.md`` and ``results.csv`` for a (possibly unfinished) run folder.
-
-    The summary table is written even when the experiment's own report fails; the failure is
-    then raised as a :class:`RunError` after ``report.md`` is written.
-    """
-    out = Path(out_dir)
-    manifest = read_manifest(out)
-    exp = get(manifest["experiment"])
-    records = load_records(out)
-    total = math.prod(len(v) for v in manifest["grid"].values()) * manifest["trials"]
-    ok = sum(r["status"] == "ok" for r in records)
-    _write_csv(out / RESULTS_CSV, records)
-
-    lines = [f"# {exp.name}", "", exp.description.strip(), ""]
-    lines += _run_facts(manifest, total, len(records), ok)
-    lines += ["", "## Summary", ""]
-    lines += _summary_table(manifest, records, exp.paper)
-
-    failure = None
-    try:
-        outputs = exp.report(rows_of(records), out)
-    except Exception as exc:  # still write what we have; say why the rest is missing
-        failure = f"{type(exc).__name__}: {exc}"
-        outputs = []
-        lines += ["", f"**The experiment's report failed:** `{failure}`"]
-    if outputs:
-        lines += ["", "## Tables and figures", ""]
-    for path in outputs:
-        lines += _embed(Path(path), out)
-    lines += _failures(records)
-    report = out / REPORT
-    report.write_text("\n".join(lines).rstrip() + "\n", encoding="utf-8")
-    if failure:
-        raise RunError(f"{exp.name}'s report failed ({failure}); wrote the summary to {report}")
-    return report
-
-
-def _run_facts(manifest: dict[str, Any], total: int, done: int, ok: int) -> list[str]:
-    grid = ", ".join(f"`{k}` ∈ {{{', '.join(map(str, v))}}}" for k, v in manifest["grid"].items())
-    fixed = ", ".join(f"`{k}` = {v}" for k, v in manifest["fixed"].items())
-    facts = [
-        f"- Grid: {grid or '(none)'}; {manifest['trials']} trials per grid point.",
-        f"- Fixed: {fixed or '(none)'}.",
-        f"- Trials: {done} of {total} done, {ok} ok, {done - ok} failed.",
-    ]
-    if manifest.get("overrides"):
-        facts.append(
-            "- Overrides: " + " ".join(f"`--set {s}`" for s in manifest["overrides"]) + "."
-        )
-    return facts
-
-
-def _summary_table(
-    manifest: dict[str, Any], records: list[dict[str, Any]], paper: PaperTable | None
-) -> list[str]:
-    """Mean ± std (sample std over trials) of every numeric column, one line per grid point."""
-    by_point: dict[str, list[dict[str, Any]]] = {}
-    for r in records:
-        by_point.setdefault(_point_key(r["point"]), []).append(r)
-    metrics: dict[str, None] = {}  # numeric columns in first-seen order
-    for r in records:
-        if r["status"] == "ok":
-            for k, v in r["row"].items():
-                if _is_number(v):
-                    metrics.setdefault(k)
-    params = set(manifest["grid"]) | set(manifest["fixed"])
-    paper_metrics: list[str] = []
-    if paper is not None:
-        paper_metrics = list(dict.fromkeys(k for row in paper.rows for k in row if k not in params))
-    columns: list[tuple[str, Callable[[dict[str, Any], list[dict[str, Any]]], str]]] = []
-    for key in manifest["grid"]:
-        columns.append((key, lambda p, rs, key=key: str(p[key])))
-    # '#' keeps these apart from result columns named ok/failed.
-    columns.append(("#ok", lambda p, rs: str(sum(r["status"] == "ok" for r in rs))))
-    columns.append(("#failed", lambda p, rs: str(sum(r["status"] != "ok" for r in rs))))
-    for m in list(metrics) + [m for m in paper_metrics if m not in metrics]:
-        if m in metrics:
-            columns.append((m, lambda p, rs, m=m: _mean_std(rs, m)))
-        if m in paper_metrics:
-            columns.append((f"{m} (paper)", lambda p, rs, m=m: _paper_value(paper, params, p, m)))
-    table = ["| " + " | ".join(name for name, _ in columns) + " |"]
-    table.append("|" + "---|" * len(columns))
-    for point in _points(manifest):
-        rs = by_point.get(_point_key(point), [])
-        table.append("| " + " | ".join(cell(point, rs) for _, cell in columns) + " |")
-    notes = ["", "Cells are mean ± sample standard deviation over the successful trials."]
-    if paper is not None:
-        notes.append(f"Columns marked (paper): {paper.source}.")
-    return table + notes
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float)  # bools count: their mean is a rate
-
-
-def _mean_std(records: list[dict[str, Any]], metric: str) -> str:
-    values = [
-        float(r["row"][metric])
-        for r in records
-        if r["status"] == "ok" and _is_number(r["row"].get(metric))
-    ]
-    finite = [v for v in values if math.isfinite(v)]
-    if not finite:
-        return "–" if not values else f"({len(values)} non-finite)"
-    mean = statistics.fmean(finite)
-    text = _mean_pm_std(mean, statistics.stdev(finite)) if len(finite) > 1 else f"{mean:.4g}"
-    if len(finite) < len(values):
-        text += f" ({len(values) - len(finite)} non-finite)"
-    return text
-
-
-def _mean_pm_std(mean: float, std: float) -> str:
-    """``mean ± std`` as papers print them: std to 2 significant digits, mean to match."""
-    if 1e-3 <= std < 1e5:
-        decimals = max(0, 1 - math.floor(math.log10(std)))
-        return f"{mean:.{decimals}f} ± {std:.{decimals}f}"
-    return f"{mean:.3g} ± {std:.2g}"
-
-
-def _paper_value(paper: PaperTable, params: set[str], point: dict[str, Any], metric: str) -> str:
-    for row in paper.rows:
-        keys = [k for k in row if k in params]
-        if metric in row and all(_same(row[k], point.get(k)) for k in keys):
-            value = row[metric]
-            return f"{value:.4g}" if isinstance(value, float) else str(value)
-    return "–"
-
-
-def _same(a: Any, b: Any) -> bool:
-    if _is_number(a) and _is_number(b):
-        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
-    return a == b
-
-
-def _embed(path: Path, out: Path) -> list[str]:
-    rel = Path(os.path.relpath(path.resolve(), out.resolve())).as_posix()
-    if path.suffix.lower() == ".md":
-        return [f"### {path.stem}", "", path.read_text(encoding="utf-8").strip(), ""]
-    if path.suffix.lower() in (".png", ".svg", ".jpg", ".jpeg"):
-        return [f"![{path.stem}]({rel})", ""]
-    return [f"- [{path.name}]({rel})", ""]
-
-
-def _failures(records: list[dict[str, Any]], limit: int = 20) -> list[str]:
-    failed = [r for r in records if r["status"] != "ok"]
-    if not failed:
-        return []
-    lines = ["", "## Failed trials", "", "| point | trial | seed | error |", "|---|---|---|---|"]
-    for r in failed[:limit]:
-        point = ", ".join(f"{k}={v}" for k, v in r["point"].items())
-        error = r["error"].replace("|", "\\|").replace("\n", " ")
-        lines.append(f"| {point} | {r['trial']} | {r['seed']} | {error} |")
-    if len(failed) > limit:
-        lines.append(f"\n{len(failed) - limit} more: see {RESULTS} (tracebacks there too).")
-    return lines
-
-
-def _write_csv(path: Path, records: list[dict[str, Any]]) -> None:
-    """Flat CSV of all records: parameters, trial, seed, status, duration, row, error."""
-    flat = [
-        {
-            **r["point"],
-            "trial": r["trial"],
-            "seed": r["seed"],
-            "status": r["status"],
-            "duration_s": r.get("duration_s"),
-            **r.get("row", {}),
-            "error": r.get("error", ""),
-        }
-        for r in records
-    ]
-    write_csv(path, flat)

@@ -47,13 +47,19 @@ from teamloc.estimators.relpose import (
     relpose_crlb,
 )
 from teamloc.experiments.registry import Experiment, Row, register
-from teamloc.experiments.reporting import write_csv
-from teamloc.experiments.shames_relpose import (
+from teamloc.experiments.relpose_setup import (
     ARENA,
     CASES,
     FIG11_SIGMAS,
-    _summary,
-    _table,
+    relpose_summary,
+    relpose_table,
+)
+from teamloc.experiments.reporting import (
+    markdown_table,
+    pyplot,
+    save_figure,
+    write_csv,
+    write_markdown,
 )
 from teamloc.sim.world import World
 
@@ -69,8 +75,29 @@ TICK_NOISE = {0.01: 0.35, round(math.sqrt(0.1), 4): 16.5}
 
 
 def tick_noise_for(sigma_odom: float) -> float:
-    """``sensors.odometry.tick_noise_std`` giving a per-axis dead-reckoning RMS of
-    ``sigma_odom`` [m] on these paths (the calibrated values of :data:`TICK_NOISE`)."""
+    """The encoder noise that gives a per-axis dead-reckoning RMS of ``sigma_odom`` on these
+    paths (the calibrated values of :data:`TICK_NOISE`).
+
+    Parameters
+    ----------
+    sigma_odom : float
+        Odometry standard deviation [m] (0.01 or sqrt(0.1)).
+
+    Returns
+    -------
+    float
+        ``sensors.odometry.tick_noise_std`` [ticks].
+
+    Raises
+    ------
+    ValueError
+        If there is no calibration for ``sigma_odom``.
+
+    Examples
+    --------
+    >>> tick_noise_for(0.01)
+    0.35
+    """
     key = round(float(sigma_odom), 4)
     if key not in TICK_NOISE:
         raise ValueError(f"no calibration for sigma_odom = {sigma_odom}; known: {list(TICK_NOISE)}")
@@ -78,7 +105,29 @@ def tick_noise_for(sigma_odom: float) -> float:
 
 
 def pair_scenario(seed: int, sigma_range: float, tick_noise: float, n: int = N_RANGES) -> dict:
-    """Two e-pucks on random waypoints for ``(n - 1) * 2`` s with the given sensor noise."""
+    """Two e-pucks on random waypoints for ``(n - 1) * 2`` s with the given sensor noise.
+
+    Parameters
+    ----------
+    seed : int
+        The simulator's seed.
+    sigma_range : float
+        Range noise standard deviation [m].
+    tick_noise : float
+        Encoder noise (:func:`tick_noise_for`).
+    n : int, default 10
+        Range instants, 2 s apart.
+
+    Returns
+    -------
+    dict
+        A scenario for :class:`~teamloc.sim.world.World`.
+
+    Examples
+    --------
+    >>> pair_scenario(1, 0.1, 0.35)["duration"]
+    18.0
+    """
     return {
         "seed": int(seed),
         "duration": (n - 1) * EVERY / 20.0,
@@ -153,10 +202,21 @@ def _medians(sel: list[Row]) -> str:
     )
 
 
+def _odometry_rms(sel: list[Row]) -> str:
+    return f"{float(np.sqrt(np.mean([r['odom_rms'] ** 2 for r in sel]))):.4f}"
+
+
 def _noise_report(rows: list[Row], out_dir: Path) -> list[Path]:
+    """The Sec. IX-B-1 table of the two noise cases, with the realised odometry noise and
+    the median errors."""
     out_dir = Path(out_dir)
     cases = [c for c in CASES if any(r["case"] == c for r in rows)]
-    summaries = [_summary([r for r in rows if r["case"] == c]) for c in cases]
+    groups = [[r for r in rows if r["case"] == c] for c in cases]
+    summaries = [relpose_summary(g) for g in groups]
+    extra = markdown_table(
+        ["case", "realised odometry RMS per axis [m]", "median |Δp| ML / (25) / linear [m]"],
+        ([c, _odometry_rms(g), _medians(g)] for c, g in zip(cases, groups, strict=True)),
+    )
     lines = [
         (
             "Relative pose, Sec. IX-B-1 on MuJoCo e-pucks: 'range' = range variance 0.1 m² "
@@ -166,32 +226,25 @@ def _noise_report(rows: list[Row], out_dir: Path) -> list[Path]:
             "the true paths (it ignores that the simulated odometry errors are integrated)."
         ),
         "",
-        *_table("case", cases, summaries, str),
+        *relpose_table("case", cases, summaries, str),
         "",
-        "| case | realised odometry RMS per axis [m] | median |Δp| ML / (25) / linear [m] |",
-        "|---|---|---|",
+        *extra,
     ]
-    for c in cases:
-        sel = [r for r in rows if r["case"] == c]
-        rms = float(np.sqrt(np.mean([r["odom_rms"] ** 2 for r in sel])))
-        lines.append(f"| {c} | {rms:.4f} | {_medians(sel)} |")
-    md = out_dir / f"{NOISE}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{NOISE}.csv"
-    write_csv(csv_path, rows)
-    return [md, csv_path]
+    md = write_markdown(out_dir / f"{NOISE}.md", lines)
+    return [md, write_csv(out_dir / f"{NOISE}.csv", rows)]
 
 
 def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Fig. 11 on the simulator: the table per range-noise level, medians, and the median
+    errors against the CRLB."""
     out_dir = Path(out_dir)
     sig = sorted({r["sigma_range"] for r in rows})
     groups = [[r for r in rows if r["sigma_range"] == s] for s in sig]
-    summaries = [_summary(g) for g in groups]
+    summaries = [relpose_summary(g) for g in groups]
+    extra = markdown_table(
+        ["σ_range [m]", "median |Δp| ML / (25) / linear [m]", "realised odometry RMS [m]"],
+        ([f"{s:g}", _medians(g), _odometry_rms(g)] for s, g in zip(sig, groups, strict=True)),
+    )
     lines = [
         (
             "Fig. 11 on MuJoCo e-pucks: relative pose vs the simulated range sensor's noise "
@@ -200,24 +253,22 @@ def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
             "dominated by the linear method's failures; the medians are in the second table."
         ),
         "",
-        *_table("σ_range [m]", sig, summaries, lambda s: f"{s:g}"),
+        *relpose_table("σ_range [m]", sig, summaries, lambda s: f"{s:g}"),
         "",
-        "| σ_range [m] | median |Δp| ML / (25) / linear [m] | realised odometry RMS [m] |",
-        "|---|---|---|",
+        *extra,
     ]
-    for s, g in zip(sig, groups, strict=True):
-        rms = float(np.sqrt(np.mean([r["odom_rms"] ** 2 for r in g])))
-        lines.append(f"| {s:g} | {_medians(g)} | {rms:.4f} |")
     le = all(
         s["mean_p_ml"] <= s["mean_p_linear"] and s["mean_phi_ml"] <= s["mean_phi_linear"]
         for s in summaries
     )
     lines += ["", f"ML mean errors <= linear at every level: {'yes' if le else 'no'}."]
-    md = out_dir / f"{VS_LINEAR}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{VS_LINEAR}.csv"
-    write_csv(csv_path, rows)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    md = write_markdown(out_dir / f"{VS_LINEAR}.md", lines)
+    csv_path = write_csv(out_dir / f"{VS_LINEAR}.csv", rows)
+    return [md, csv_path, _fig11_png(sig, groups, summaries, out_dir / f"{VS_LINEAR}.png")]
+
+
+def _fig11_png(sig, groups, summaries, path: Path) -> Path:
+    fig, axes = pyplot().subplots(1, 2, figsize=(11, 4.5))
     for ax, key, unit in ((axes[0], "p", "m"), (axes[1], "phi", "rad")):
         for m, label, mk in (
             ("ml", "ML (ours)", "o-"),
@@ -231,11 +282,7 @@ def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
         ax.set_ylabel(f"error in {'p' if key == 'p' else 'φ'} [{unit}]")
         ax.legend(fontsize=8)
     fig.suptitle("Fig. 11 in MuJoCo: relative pose from the simulated range sensor and encoders")
-    fig.tight_layout()
-    png = out_dir / f"{VS_LINEAR}.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return [md, csv_path, png]
+    return save_figure(fig, path)
 
 
 EXPERIMENTS = {

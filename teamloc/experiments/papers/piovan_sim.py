@@ -8,14 +8,15 @@ observer's body frame; line of sight blocked by pillars and robot bodies), read 
 :func:`~teamloc.adapters.edge_rotations`.
 
 ``piovan_sim_ring``
-    Ring teams (``scenarios/ring.toml`` generalised): ``n`` static e-pucks evenly on a circle,
-    ``SPACING`` metres between neighbours, uniformly random headings; the bearing range reaches
-    the ``hops`` nearest neighbours on each side (halfway between the ``hops``-th and the next
-    chord), so the mutual graph is the ring (``hops = 1``: one cycle, where the ring closed form
-    eq. 4.5/4.6 applies) or a circulant graph with ``(hops - 1) n + 1`` independent cycles.
+    Ring teams (the shipped ``ring`` scenario generalised): ``n`` static e-pucks evenly on a
+    circle, ``SPACING`` metres between neighbours, uniformly random headings; the bearing range
+    reaches the ``hops`` nearest neighbours on each side (halfway between the ``hops``-th and
+    the next chord), so the mutual graph is the ring (``hops = 1``: one cycle, where the ring
+    closed form eq. 4.5/4.6 applies) or a circulant graph with ``(hops - 1) n + 1``
+    independent cycles.
 ``piovan_sim_cycles``
     Random teams: ``n`` static e-pucks at random poses (the scenario's own layout draw) in a
-    4 x 4 m open arena or one with 4 random pillars (as ``scenarios/pillars.toml``), the
+    4 x 4 m open arena or one with 4 random pillars (as the shipped ``pillars`` scenario), the
     bearing ``max_range`` grown to grow the number of independent cycles ``m - n + 1``.
 ``piovan_sim_3d``
     Quadrotor teams (chapter 5): ``n`` quadrotors take off to altitudes in [0.5, 1.5] m and
@@ -55,12 +56,19 @@ from teamloc.estimators.graphs import (
 from teamloc.estimators.orientation import (
     cycle_distributed,
     orientation_crlb,
-    ring_estimate,
     synchronize,
     synchronize_3d,
 )
 from teamloc.experiments.registry import Experiment, Row, register
-from teamloc.experiments.reporting import write_csv
+from teamloc.experiments.reporting import (
+    fmt,
+    markdown_table,
+    pyplot,
+    save_figure,
+    write_csv,
+    write_markdown,
+)
+from teamloc.experiments.rings import ring_edge_angles
 from teamloc.geometry import quat_to_matrix, wrap_angle, yaw_of
 from teamloc.sim.recording import Recording
 from teamloc.sim.scenario import load_scenario
@@ -71,13 +79,12 @@ __all__ = [
     "planar_row",
     "quad_team_scenario",
     "random_team_scenario",
-    "ring_order",
     "ring_scenario",
 ]
 
 SENSING_RATE = 20.0  # Hz, the simulator's default
 SPACING = 0.6  # m between ring neighbours
-ARENA = 4.0  # m, side of the random teams' arena (as scenarios/open.toml, pillars.toml)
+ARENA = 4.0  # m, side of the random teams' arena (as the shipped open and pillars scenarios)
 MAX_DRAWS = 20  # random layouts tried for a connected mutual graph
 CD_TOL = 1e-9
 CD_MAX_ITERS = 200_000
@@ -109,9 +116,39 @@ def _scenario_seed(seed: int, draw: int = 0) -> int:
 
 
 def ring_scenario(n: int, hops: int, sigma_deg: float, seed: int, ticks: int = 1) -> dict:
-    """``n`` static e-pucks on a circle of radius ``SPACING / (2 sin(pi / n))`` with uniform
-    random headings; bearing range halfway between the ``hops``-th and the next chord
-    ``2 R sin(pi k / n)`` (just beyond the diameter when ``hops = n / 2``)."""
+    """A ring team: ``n`` static e-pucks on a circle of radius ``SPACING / (2 sin(pi / n))``
+    with uniform random headings.
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+    hops : int
+        Neighbours seen on each side, in ``[1, n // 2]``: the bearing range is halfway between
+        the ``hops``-th and the next chord ``2 R sin(pi k / n)`` (just beyond the diameter
+        when ``hops = n / 2``).
+    sigma_deg : float
+        Azimuth noise [deg] (0: none).
+    seed : int
+        The trial's seed (headings and the simulator's streams).
+    ticks : int, default 1
+        Sensing ticks simulated.
+
+    Returns
+    -------
+    dict
+        A scenario for :class:`~teamloc.sim.world.World`.
+
+    Raises
+    ------
+    ValueError
+        If ``hops`` is out of range.
+
+    Examples
+    --------
+    >>> ring_scenario(6, 1, 1.0, seed=3)["robots"][0]["count"]
+    6
+    """
     if not 1 <= hops <= n // 2:
         raise ValueError(f"hops must be in [1, n // 2] = [1, {n // 2}], got {hops}")
     radius = SPACING / (2 * np.sin(np.pi / n))
@@ -138,9 +175,40 @@ def ring_scenario(n: int, hops: int, sigma_deg: float, seed: int, ticks: int = 1
 def random_team_scenario(
     arena: str, n: int, max_range: float, sigma_deg: float, seed: int, ticks: int = 1
 ) -> dict:
-    """``n`` static e-pucks at random poses in a ``ARENA`` x ``ARENA`` m open arena or one with 4
-    random pillars of radius 0.15-0.3 m (``scenarios/pillars.toml``); the poses and pillars
-    are drawn by the scenario loader from the scenario seed."""
+    """A random team: ``n`` static e-pucks at random poses in an ``ARENA`` x ``ARENA`` m open
+    arena or one with 4 random pillars of radius 0.15-0.3 m (as the shipped ``pillars``
+    scenario); the poses and pillars are drawn by the scenario loader from the seed.
+
+    Parameters
+    ----------
+    arena : {"open", "pillars"}
+        The arena.
+    n : int
+        Number of robots.
+    max_range : float
+        Bearing range [m].
+    sigma_deg : float
+        Azimuth noise [deg].
+    seed : int
+        The scenario's seed.
+    ticks : int, default 1
+        Sensing ticks simulated.
+
+    Returns
+    -------
+    dict
+        A scenario for :class:`~teamloc.sim.world.World`.
+
+    Raises
+    ------
+    ValueError
+        On an unknown arena.
+
+    Examples
+    --------
+    >>> random_team_scenario("pillars", 10, 2.0, 1.0, seed=1)["arena"]["n_pillars"]
+    4
+    """
     if arena not in ("open", "pillars"):
         raise ValueError(f"arena must be 'open' or 'pillars', got {arena!r}")
     table: dict = {"kind": arena, "size": [ARENA, ARENA]}
@@ -158,10 +226,41 @@ def random_team_scenario(
 
 
 def quad_team_scenario(n: int, max_range: float, sigma_deg: float, motion: str, seed: int) -> dict:
-    """``n`` quadrotors at random positions (0.5 m apart) and headings that take off to random
-    altitudes in ``QUAD_ALTITUDE``; ``"hover"`` holds there, ``"cruise"`` shuttles at 0.8 m/s
-    between two waypoints 1.2 m apart. The run lasts until the highest one has been at its
-    altitude for ``QUAD_SETTLE[motion]`` seconds."""
+    """A quadrotor team: ``n`` quadrotors at random positions (0.5 m apart) and headings that
+    take off to random altitudes in ``QUAD_ALTITUDE``.
+
+    The run lasts until the highest one has been at its altitude for ``QUAD_SETTLE[motion]``
+    seconds.
+
+    Parameters
+    ----------
+    n : int
+        Number of quadrotors.
+    max_range : float
+        Bearing range [m].
+    sigma_deg : float
+        Azimuth and elevation noise [deg].
+    motion : {"hover", "cruise"}
+        ``"hover"`` holds the altitude; ``"cruise"`` shuttles at 0.8 m/s between two
+        waypoints 1.2 m apart (bodies tilt while they accelerate).
+    seed : int
+        The trial's seed.
+
+    Returns
+    -------
+    dict
+        A scenario for :class:`~teamloc.sim.world.World`.
+
+    Raises
+    ------
+    ValueError
+        On an unknown motion.
+
+    Examples
+    --------
+    >>> len(quad_team_scenario(4, 3.0, 0.5, "hover", seed=2)["robots"])
+    4
+    """
     if motion not in QUAD_SETTLE:
         raise ValueError(f"motion must be one of {sorted(QUAD_SETTLE)}, got {motion!r}")
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
@@ -198,25 +297,6 @@ def quad_team_scenario(n: int, max_range: float, sigma_deg: float, motion: str, 
 # --------------------------------------------------------------------------------------------
 
 
-def ring_order(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """If the graph is one cycle through all ``n >= 3`` nodes: the edge row of each step
-    ``order[k] -> order[k + 1 mod n]`` of a walk from node 0, and its sign (+1 where the row is
-    stored in that direction). ``None`` otherwise."""
-    e = np.asarray(edges)
-    if n < 3 or len(e) != n or np.any(np.bincount(e.ravel(), minlength=n) != 2):
-        return None
-    rows, signs = np.zeros(n, dtype=np.int64), np.zeros(n)
-    node, prev = 0, -1
-    for k in range(n):
-        cand = np.flatnonzero((e[:, 0] == node) | (e[:, 1] == node))
-        row = cand[0] if cand[0] != prev else cand[1]
-        rows[k], signs[k] = row, 1.0 if e[row, 0] == node else -1.0
-        node, prev = int(e[row, 1] if e[row, 0] == node else e[row, 0]), row
-        if node == 0 and k < n - 1:
-            return None  # a shorter cycle: the graph has several
-    return rows, signs
-
-
 def _mse(est: np.ndarray, truth: np.ndarray) -> float:
     return float(np.mean(wrap_angle(est - truth) ** 2))
 
@@ -237,13 +317,38 @@ def _largest_component(n: int, edges: np.ndarray) -> np.ndarray:
 def planar_row(
     n: int, edges: np.ndarray, y: np.ndarray, sigma_y: np.ndarray, yaw: np.ndarray
 ) -> Row:
-    """Fig. 4.3's quantities for one connected graph: MSE per edge of ``y``, of the ring
-    formula (NaN unless the graph is one cycle), of (4.7) with both bases and of
-    ``synchronize`` against the true edge angles ``yaw_j - yaw_i``; the edge CRLB; node MSE
-    relative to node 0 against the node CRLB; the (4.4) costs (weights ``1 / sigma_y^2``;
-    unit weights when noise-free) and the estimators' wall time.
+    """Fig. 4.3's quantities for one connected graph.
 
-    ``sigma_y``: (m,) standard deviation of each ``y`` [rad] (all zero: noise-free)."""
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : numpy.ndarray
+        (m, 2) edges ``i < j``.
+    y : numpy.ndarray
+        (m,) measured relative rotations [rad].
+    sigma_y : numpy.ndarray
+        (m,) standard deviation of each ``y`` [rad] (all zero: noise-free).
+    yaw : numpy.ndarray
+        (n,) true headings [rad].
+
+    Returns
+    -------
+    dict
+        MSE per edge of ``y``, of the ring formula (NaN unless the graph is one cycle), of
+        (4.7) with both bases and of ``synchronize`` against the true edge angles
+        ``yaw_j - yaw_i``; the edge CRLB; node MSE relative to node 0 against the node CRLB;
+        the (4.4) costs (weights ``1 / sigma_y^2``, unit weights when noise-free), whether
+        ``synchronize`` certified and was not worse, iteration counts and wall times.
+
+    Examples
+    --------
+    >>> e = np.array([[0, 1], [1, 2], [0, 2]])
+    >>> yaw = np.array([0.0, 0.5, 1.0])
+    >>> row = planar_row(3, e, yaw[e[:, 1]] - yaw[e[:, 0]], np.zeros(3), yaw)
+    >>> row["is_ring"], row["mse_ring"] < 1e-20
+    (True, True)
+    """
     m = len(edges)
     y_true = wrap_angle(yaw[edges[:, 1]] - yaw[edges[:, 0]])
     noisy = bool(np.all(sigma_y > 0))
@@ -257,13 +362,8 @@ def planar_row(
     cdm = cycle_distributed(
         n, edges, y, cycles="minimum", max_iters=CD_MAX_ITERS, tol=CD_TOL, history=False
     )
-    ring = ring_order(n, edges)
-    mse_ring = np.nan
-    if ring is not None:
-        rows, signs = ring
-        psi = np.empty(m)
-        psi[rows] = signs * ring_estimate(signs * y[rows])
-        mse_ring = _mse(psi, y_true)
+    ring = ring_edge_angles(n, edges, y)
+    mse_ring = np.nan if ring is None else _mse(ring, y_true)
     B = incidence_matrix(n, edges)
     cost_cd = float(np.sum(w * wrap_angle(B @ cd.theta - y) ** 2))
     node_crlb = orientation_crlb(n, edges, sigma_y) if noisy else np.zeros(n)
@@ -328,7 +428,31 @@ SIM3D = "piovan_sim_3d"
 
 
 def ring_trial(seed: int, n: int, hops: int, sigma_deg: float, ticks: int = 1) -> Row:
-    """One ring team: Fig. 4.3's row (see :func:`planar_row`) and the simulation time."""
+    """One ring team: Fig. 4.3's row and the simulation time.
+
+    Parameters
+    ----------
+    seed : int
+        The trial's seed.
+    n, hops, sigma_deg, ticks
+        As :func:`ring_scenario`.
+
+    Returns
+    -------
+    dict
+        :func:`planar_row` on the largest component of the mutual graph, ``n_robots``,
+        ``connected``, ``hops``, ``draws`` (1) and ``sim_s``.
+
+    Raises
+    ------
+    ValueError
+        If the team has no mutual pair.
+
+    Examples
+    --------
+    >>> ring_trial(1, 6, 1, 0.0)["is_ring"]  # doctest: +SKIP
+    True
+    """
     rec, sim_s = _simulate(ring_scenario(n, hops, sigma_deg, seed, ticks))
     return {**_planar_trial(rec, ticks, sigma_deg), "hops": hops, "draws": 1, "sim_s": sim_s}
 
@@ -336,9 +460,34 @@ def ring_trial(seed: int, n: int, hops: int, sigma_deg: float, ticks: int = 1) -
 def random_team_trial(
     seed: int, arena: str, max_range: float, sigma_deg: float, n: int = 10, ticks: int = 1
 ) -> Row:
-    """One random team: layouts are drawn until the disk graph of ``max_range`` is connected
-    (cheap, before simulating) and then the simulated mutual graph, which occlusion can cut,
-    is connected too; after ``MAX_DRAWS`` the last draw's largest component is used."""
+    """One random team: Fig. 4.3's row on a connected mutual graph.
+
+    Layouts are drawn until the disk graph of ``max_range`` is connected (cheap, before
+    simulating) and then the simulated mutual graph, which occlusion can cut, is connected
+    too; after ``MAX_DRAWS`` the last draw's largest component is used.
+
+    Parameters
+    ----------
+    seed : int
+        The trial's seed.
+    arena, max_range, sigma_deg, n, ticks
+        As :func:`random_team_scenario`.
+
+    Returns
+    -------
+    dict
+        :func:`planar_row`, ``n_robots``, ``connected``, ``draws`` and the total ``sim_s``.
+
+    Raises
+    ------
+    ValueError
+        On an unknown arena, or a team without mutual pairs.
+
+    Examples
+    --------
+    >>> random_team_trial(11, "open", 2.0, 0.0)["connected"]  # doctest: +SKIP
+    True
+    """
     sim_total = 0.0
     for draw in range(MAX_DRAWS):
         sc = random_team_scenario(arena, n, max_range, sigma_deg, _scenario_seed(seed, draw), ticks)
@@ -361,10 +510,33 @@ def _geodesic(R: np.ndarray) -> np.ndarray:
 
 
 def quad_trial(seed: int, n: int, max_range: float, sigma_deg: float, motion: str) -> Row:
-    """One quadrotor team at its last tick: 3-D rotations (``synchronize_3d``) against the
-    truth ``R_0^T R_i``, edge rotations before (triangle-resolved, Lemma 10 + Proposition 22)
-    and after averaging, and the yaw error of the 3-D estimate and of planar ``synchronize``
-    on the azimuths (which assumes level bodies)."""
+    """One quadrotor team at its last tick.
+
+    Parameters
+    ----------
+    seed : int
+        The trial's seed.
+    n, max_range, sigma_deg, motion
+        As :func:`quad_team_scenario`.
+
+    Returns
+    -------
+    dict
+        Graph facts; 3-D rotations (``synchronize_3d``) against the truth ``R_0^T R_i``; edge
+        rotations before (triangle-resolved, Lemma 10 + Proposition 22) and after averaging;
+        the yaw error of the 3-D estimate and of planar ``synchronize`` on the azimuths (which
+        assumes level bodies); tilt and altitude spread; solver time and ``sim_s``.
+
+    Raises
+    ------
+    ValueError
+        On an unknown motion, or a team without mutual pairs.
+
+    Examples
+    --------
+    >>> quad_trial(5, 4, 6.0, 0.0, "hover")["localizable"]  # doctest: +SKIP
+    True
+    """
     rec, sim_s = _simulate(quad_team_scenario(n, max_range, sigma_deg, motion, seed))
     tick = rec.n_ticks - 1
     mb = mutual_bearings(rec, tick)
@@ -373,19 +545,12 @@ def quad_trial(seed: int, n: int, max_range: float, sigma_deg: float, motion: st
     e = mb.edges
     R = quat_to_matrix(rec.truth[tick, :, 3:7].astype(float))
     yaw = yaw_of(rec.truth[tick, :, 3:7])
-    rel_true = np.einsum("ba,nbc->nac", R[0], R)  # R_0^T R_i
     u_ij, u_ji = mb.directions()
     start = time.perf_counter()
     res = synchronize_3d(n, e, u_ij, u_ji)
     est_ms = 1e3 * (time.perf_counter() - start)
-    loc = res.localizable
-    others = loc & (np.arange(n) > 0)
-    node_err = _geodesic(np.swapaxes(res.rotations[others], 1, 2) @ rel_true[others])
-    edge_true = np.swapaxes(R[e[:, 0]], 1, 2) @ R[e[:, 1]]  # R_i^T R_j
-    used = res.resolved_edges & loc[e[:, 0]] & loc[e[:, 1]]
-    meas_err = _geodesic(np.swapaxes(res.relative[used], 1, 2) @ edge_true[used])
-    est_edge = np.swapaxes(res.rotations[e[used, 0]], 1, 2) @ res.rotations[e[used, 1]]
-    sync_err = _geodesic(np.swapaxes(est_edge, 1, 2) @ edge_true[used])
+    err = _rotation_errors(n, e, R, res)
+    others = res.localizable & (np.arange(n) > 0)
     world = R[0] @ res.rotations[others]  # estimated body -> world, given node 0's attitude
     yaw3 = np.arctan2(world[:, 1, 0], world[:, 0, 0])
     er = edge_rotations(mb)
@@ -393,28 +558,44 @@ def quad_trial(seed: int, n: int, max_range: float, sigma_deg: float, motion: st
     in0 = flat.localizable & (np.arange(n) > 0)
     tilt = np.degrees(np.arccos(np.clip(R[:, 2, 2], -1.0, 1.0)))  # body z from world z
     comps = connected_components(n, e)
-
-    def rms_deg(x: np.ndarray) -> float:
-        return float(np.degrees(np.sqrt(np.mean(x**2)))) if len(x) else np.nan
-
     return {
         "n_edges": len(e),
         "n_triangles": len(triangles(n, e)[0]),
         "n_cycles": len(e) - n + comps.count,
-        "localizable": bool(loc.all()),
-        "frac_localizable": float(loc.mean()),
-        "rot_rms_deg": rms_deg(node_err),
-        "rot_max_deg": float(np.degrees(node_err.max())) if len(node_err) else np.nan,
-        "edge_mse_meas": float(np.mean(meas_err**2)) if len(meas_err) else np.nan,
-        "edge_mse_sync": float(np.mean(sync_err**2)) if len(sync_err) else np.nan,
-        "yaw_rms_deg_3d": rms_deg(wrap_angle(yaw3 - yaw[others])),
-        "yaw_rms_deg_planar": rms_deg(wrap_angle(flat.theta[in0] - (yaw[in0] - yaw[0]))),
+        "localizable": bool(res.localizable.all()),
+        "frac_localizable": float(res.localizable.mean()),
+        "rot_rms_deg": _rms_deg(err["node"]),
+        "rot_max_deg": float(np.degrees(err["node"].max())) if len(err["node"]) else np.nan,
+        "edge_mse_meas": float(np.mean(err["meas"] ** 2)) if len(err["meas"]) else np.nan,
+        "edge_mse_sync": float(np.mean(err["sync"] ** 2)) if len(err["sync"]) else np.nan,
+        "yaw_rms_deg_3d": _rms_deg(wrap_angle(yaw3 - yaw[others])),
+        "yaw_rms_deg_planar": _rms_deg(wrap_angle(flat.theta[in0] - (yaw[in0] - yaw[0]))),
         "tilt_max_deg": float(tilt.max()),
         "altitude_spread": float(np.ptp(rec.truth[tick, :, 2])),
         "gn_converged": res.converged,
         "est_ms": est_ms,
         "sim_s": sim_s,
     }
+
+
+def _rotation_errors(n: int, e: np.ndarray, R: np.ndarray, res) -> dict[str, np.ndarray]:
+    """Geodesic errors [rad] of ``synchronize_3d``: ``node`` (R_i^1 against R_0^T R_i over
+    the localizable nodes but node 0), ``meas`` (the triangle-resolved edge rotations) and
+    ``sync`` (the estimate's edge rotations), both against R_i^T R_j on the resolved edges."""
+    loc = res.localizable
+    others = loc & (np.arange(n) > 0)
+    rel_true = np.einsum("ba,nbc->nac", R[0], R)  # R_0^T R_i
+    node_err = _geodesic(np.swapaxes(res.rotations[others], 1, 2) @ rel_true[others])
+    edge_true = np.swapaxes(R[e[:, 0]], 1, 2) @ R[e[:, 1]]  # R_i^T R_j
+    used = res.resolved_edges & loc[e[:, 0]] & loc[e[:, 1]]
+    meas_err = _geodesic(np.swapaxes(res.relative[used], 1, 2) @ edge_true[used])
+    est_edge = np.swapaxes(res.rotations[e[used, 0]], 1, 2) @ res.rotations[e[used, 1]]
+    sync_err = _geodesic(np.swapaxes(est_edge, 1, 2) @ edge_true[used])
+    return {"node": node_err, "meas": meas_err, "sync": sync_err}
+
+
+def _rms_deg(x: np.ndarray) -> float:
+    return float(np.degrees(np.sqrt(np.mean(x**2)))) if len(x) else np.nan
 
 
 # --------------------------------------------------------------------------------------------
@@ -453,7 +634,25 @@ def _order(v) -> tuple:
 
 def planar_summary(rows: list[Row], keys: list[str]) -> list[Row]:
     """Per group of ``keys``: trials, mean number of cycles, the mean of every MSE series
-    (the ring's over ring graphs only) and counts of certified / not-worse / connected."""
+    (the ring's over ring graphs only) and counts of certified / not-worse / connected.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Planar trial rows (:func:`ring_trial`, :func:`random_team_trial`).
+    keys : list of str
+        The grouping parameters.
+
+    Returns
+    -------
+    list of dict
+        One summary per group, numbers before strings, each in natural order.
+
+    Examples
+    --------
+    >>> planar_summary([], ["n"])
+    []
+    """
     out = []
     for values, sel in _groups(rows, keys):
         s: Row = dict(zip(keys, values, strict=True))
@@ -467,85 +666,74 @@ def planar_summary(rows: list[Row], keys: list[str]) -> list[Row]:
     return out
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return "–" if np.isnan(v) else f"{v:.4g}"
-    return str(v)
-
-
-def _markdown_table(summary: list[Row], columns: list[str]) -> list[str]:
-    lines = ["| " + " | ".join(columns) + " |", "|---" * len(columns) + "|"]
-    lines += ["| " + " | ".join(_fmt(s[c]) for c in columns) + " |" for s in summary]
-    return lines
+def _table(summary: list[Row], columns: list[str]) -> list[str]:
+    return markdown_table(columns, ([fmt(s[c], ".4g") for c in columns] for s in summary))
 
 
 def _planar_report(
     name: str, title: str, keys: list[str], panel_keys: list[str]
 ) -> Callable[[list[Row], Path], list[Path]]:
+    """The report of a planar study: a summary table per group of ``keys`` and MSE panels
+    against the number of cycles, one per group of ``panel_keys``."""
+
     def report(rows: list[Row], out_dir: Path) -> list[Path]:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
         out_dir = Path(out_dir)
         summary = planar_summary(rows, keys)
-        total = len(rows)
-        lines = [
-            f"{title} MSE per edge [rad²] (means over trials) against the number of independent "
-            "cycles m - n + 1 of the mutual graph (its largest component). node_mse: "
-            "orientations relative to the component's first robot against the node CRLB. "
-            "sigma_deg: the simulated sensor's azimuth noise (one tick: y has variance "
-            "2 sigma²). certified / sync_not_worse / connected: trial counts.",
-            "",
-            f"Over all {total} trials: synchronize certified on "
-            f"{sum(bool(r['certified']) for r in rows)}, its (4.4) cost ≤ that of (4.7)'s "
-            f"consistent angles on {sum(bool(r['sync_not_worse']) for r in rows)}, (4.7) "
-            f"converged on {sum(bool(r['cd_converged']) for r in rows)}, whole team connected "
-            f"on {sum(bool(r['connected']) for r in rows)}.",
-            "",
-        ]
-        columns = [*keys, "trials"]
-        if "n_cycles" not in keys:
-            columns.append("n_cycles")
-        series = [k for k, *_ in _PLANAR_SERIES]
-        columns += [k for k in series if np.isfinite([s[k] for s in summary]).any()]
-        columns += _PLANAR_EXTRA
-        columns += ["certified", "sync_not_worse", "connected"]
-        lines += _markdown_table(summary, columns)
-        md = out_dir / f"{name}.md"
-        md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        csv_path = out_dir / f"{name}.csv"
-        write_csv(csv_path, rows)
-
-        panels = _groups(summary, panel_keys)
-        cols = min(2, len(panels))
-        rows_ = -(-len(panels) // cols)
-        fig, axes = plt.subplots(rows_, cols, figsize=(6.5 * cols, 4.5 * rows_), squeeze=False)
-        for ax, (values, part) in zip(axes.ravel(), panels, strict=False):
-            part = sorted(part, key=lambda s: s["n_cycles"])
-            x = np.array([s["n_cycles"] for s in part])
-            for key, label, marker, face, size, color in _PLANAR_SERIES:
-                yv = np.array([s[key] for s in part])
-                if not np.isfinite(yv).any():
-                    continue
-                mew = 1.5 if key == "mse_crlb" else 1.0
-                ax.plot(x, yv, marker, ls="", color=color, mfc=face, ms=size, mew=mew, label=label)
-            ax.set_xlabel("number of independent cycles m - n + 1")
-            ax.set_ylabel("mean squared error per edge [rad²]")
-            what = ", ".join(f"{k} = {v}" for k, v in zip(panel_keys, values, strict=True))
-            ax.set_title(f"{title} {what}", fontsize=10)
-            ax.set_ylim(bottom=0)
-            ax.legend(fontsize=7)
-        for ax in axes.ravel()[len(panels) :]:
-            ax.set_visible(False)
-        fig.tight_layout()
-        png = out_dir / f"{name}.png"
-        fig.savefig(png, dpi=120)
-        plt.close(fig)
-        return [md, csv_path, png]
+        md = write_markdown(out_dir / f"{name}.md", _planar_lines(title, keys, rows, summary))
+        csv_path = write_csv(out_dir / f"{name}.csv", rows)
+        return [md, csv_path, _planar_png(title, summary, panel_keys, out_dir / f"{name}.png")]
 
     return report
+
+
+def _planar_lines(title: str, keys: list[str], rows: list[Row], summary: list[Row]) -> list[str]:
+    columns = [*keys, "trials"]
+    if "n_cycles" not in keys:
+        columns.append("n_cycles")
+    series = [k for k, *_ in _PLANAR_SERIES]
+    columns += [k for k in series if np.isfinite([s[k] for s in summary]).any()]
+    columns += _PLANAR_EXTRA
+    columns += ["certified", "sync_not_worse", "connected"]
+    return [
+        f"{title} MSE per edge [rad²] (means over trials) against the number of independent "
+        "cycles m - n + 1 of the mutual graph (its largest component). node_mse: "
+        "orientations relative to the component's first robot against the node CRLB. "
+        "sigma_deg: the simulated sensor's azimuth noise (one tick: y has variance "
+        "2 sigma²). certified / sync_not_worse / connected: trial counts.",
+        "",
+        f"Over all {len(rows)} trials: synchronize certified on "
+        f"{sum(bool(r['certified']) for r in rows)}, its (4.4) cost ≤ that of (4.7)'s "
+        f"consistent angles on {sum(bool(r['sync_not_worse']) for r in rows)}, (4.7) "
+        f"converged on {sum(bool(r['cd_converged']) for r in rows)}, whole team connected "
+        f"on {sum(bool(r['connected']) for r in rows)}.",
+        "",
+        *_table(summary, columns),
+    ]
+
+
+def _planar_png(title: str, summary: list[Row], panel_keys: list[str], path: Path) -> Path:
+    panels = _groups(summary, panel_keys)
+    cols = min(2, len(panels))
+    n_rows = -(-len(panels) // cols)
+    fig, axes = pyplot().subplots(n_rows, cols, figsize=(6.5 * cols, 4.5 * n_rows), squeeze=False)
+    for ax, (values, part) in zip(axes.ravel(), panels, strict=False):
+        part = sorted(part, key=lambda s: s["n_cycles"])
+        x = np.array([s["n_cycles"] for s in part])
+        for key, label, marker, face, size, color in _PLANAR_SERIES:
+            yv = np.array([s[key] for s in part])
+            if not np.isfinite(yv).any():
+                continue
+            mew = 1.5 if key == "mse_crlb" else 1.0
+            ax.plot(x, yv, marker, ls="", color=color, mfc=face, ms=size, mew=mew, label=label)
+        ax.set_xlabel("number of independent cycles m - n + 1")
+        ax.set_ylabel("mean squared error per edge [rad²]")
+        what = ", ".join(f"{k} = {v}" for k, v in zip(panel_keys, values, strict=True))
+        ax.set_title(f"{title} {what}", fontsize=10)
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize=7)
+    for ax in axes.ravel()[len(panels) :]:
+        ax.set_visible(False)
+    return save_figure(fig, path)
 
 
 _QUAD_COLUMNS = [
@@ -569,7 +757,23 @@ _QUAD_KEYS = ["motion", "n", "max_range", "sigma_deg"]
 
 def quad_summary(rows: list[Row]) -> list[Row]:
     """Per (motion, n, max_range, sigma_deg): trials, how many teams were localizable, and
-    the mean of every numeric column (errors over the localizable nodes and resolved edges)."""
+    the mean of every numeric column (errors over the localizable nodes and resolved edges).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of ``piovan_sim_3d`` (:func:`quad_trial`).
+
+    Returns
+    -------
+    list of dict
+        One summary per group, in natural order of the group values.
+
+    Examples
+    --------
+    >>> quad_summary([])
+    []
+    """
     out = []
     for values, sel in _groups(rows, _QUAD_KEYS):
         s: Row = dict(zip(_QUAD_KEYS, values, strict=True))
@@ -582,11 +786,8 @@ def quad_summary(rows: list[Row]) -> list[Row]:
 
 
 def _quad_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """The quadrotor study's table (means per group) and a PNG per motion: edge rotation MSE
+    and heading errors against the number of cycles."""
     out_dir = Path(out_dir)
     summary = quad_summary(rows)
     lines = [
@@ -599,15 +800,16 @@ def _quad_report(rows: list[Row], out_dir: Path) -> list[Path]:
         "level bodies); tilt_max_deg: the team's largest body tilt; localizable: trials whose "
         "whole team was localizable (triangles joining every node to node 0).",
         "",
-        *_markdown_table(summary, [*_QUAD_KEYS, "trials", "localizable", *_QUAD_COLUMNS]),
+        *_table(summary, [*_QUAD_KEYS, "trials", "localizable", *_QUAD_COLUMNS]),
     ]
-    md = out_dir / "piovan_sim_3d.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / "piovan_sim_3d.csv"
-    write_csv(csv_path, rows)
+    md = write_markdown(out_dir / "piovan_sim_3d.md", lines)
+    csv_path = write_csv(out_dir / "piovan_sim_3d.csv", rows)
+    return [md, csv_path, _quad_png(rows, summary, out_dir / "piovan_sim_3d.png")]
 
+
+def _quad_png(rows: list[Row], summary: list[Row], path: Path) -> Path:
     motions = sorted({r["motion"] for r in rows})
-    fig, axes = plt.subplots(len(motions), 2, figsize=(12, 4.2 * len(motions)), squeeze=False)
+    fig, axes = pyplot().subplots(len(motions), 2, figsize=(12, 4.2 * len(motions)), squeeze=False)
     for (a1, a2), motion in zip(axes, motions, strict=True):
         for k, sig in enumerate(sorted({r["sigma_deg"] for r in rows})):
             part = sorted(
@@ -622,25 +824,26 @@ def _quad_report(rows: list[Row], out_dir: Path) -> list[Path]:
             a2.plot(x, [s["yaw_rms_deg_planar"] for s in part], "o", mfc="none", color=c, ms=8)
             a2.plot(x, [s["yaw_rms_deg_3d"] for s in part], "x", color=c, ms=7)
             a2.plot([], [], "s", color=c, label=f"σ = {sig:g}°")
-        a1.plot([], [], "o", mfc="none", color="k", label="per triangle (before averaging)")
-        a1.plot([], [], "x", color="k", label="synchronize_3d")
-        a2.plot([], [], "o", mfc="none", color="k", label="planar synchronize on azimuths")
-        a2.plot([], [], "x", color="k", label="synchronize_3d")
-        a1.set_yscale("log")
-        a1.set_xlabel("number of independent cycles m - n + 1")
-        a1.set_ylabel("edge rotation MSE [rad²]")
-        a1.set_title(f"{motion}: edge rotations R_i^T R_j", fontsize=10)
-        a2.set_yscale("log")
-        a2.set_xlabel("number of independent cycles m - n + 1")
-        a2.set_ylabel("heading RMS error [deg]")
-        a2.set_title(f"{motion}: headings relative to node 0", fontsize=10)
-        for ax in (a1, a2):
-            ax.legend(fontsize=7)
-    fig.tight_layout()
-    png = out_dir / "piovan_sim_3d.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return [md, csv_path, png]
+        _quad_axes(a1, a2, motion)
+    return save_figure(fig, path)
+
+
+def _quad_axes(a1, a2, motion: str) -> None:
+    """Legend entries, scales and titles of one motion's two panels."""
+    a1.plot([], [], "o", mfc="none", color="k", label="per triangle (before averaging)")
+    a1.plot([], [], "x", color="k", label="synchronize_3d")
+    a2.plot([], [], "o", mfc="none", color="k", label="planar synchronize on azimuths")
+    a2.plot([], [], "x", color="k", label="synchronize_3d")
+    a1.set_yscale("log")
+    a1.set_xlabel("number of independent cycles m - n + 1")
+    a1.set_ylabel("edge rotation MSE [rad²]")
+    a1.set_title(f"{motion}: edge rotations R_i^T R_j", fontsize=10)
+    a2.set_yscale("log")
+    a2.set_xlabel("number of independent cycles m - n + 1")
+    a2.set_ylabel("heading RMS error [deg]")
+    a2.set_title(f"{motion}: headings relative to node 0", fontsize=10)
+    for ax in (a1, a2):
+        ax.legend(fontsize=7)
 
 
 RING_KEYS = ("n", "hops", "sigma_deg")

@@ -24,11 +24,12 @@ azimuths are averaged (circular mean) and eq. 3.2 gives ``y = theta_j - theta_i`
 ``"none"``
     As measured, as if simultaneous (Piovan's static model).
 ``"odometry"``
-    With dead reckoning of the logged (v, omega) (exact arcs,
-    :meth:`~teamloc.sim.datasets.MrclamData.dead_reckoning`), see :func:`compensate`: the
-    observer's motion between the sighting and ``t_ref`` exactly, the target's rotated into the
-    observer's frame by the pair's relative heading from a first pass (its error, about 0.01 rad,
-    times a displacement of at most 0.09 m/s times the offset, is negligible).
+    With dead reckoning of the logged (v, omega) (exact arcs), by the motion-compensated
+    windows of :func:`~teamloc.adapters.windows.windowed_rows` (mutual rows, motion
+    ``"odometry"``): the observer's motion between the sighting and ``t_ref`` exactly, the
+    target's rotated into the observer's frame by the pair's relative heading from a first pass
+    (its error, about 0.01 rad, times a displacement of at most 0.09 m/s times the offset, is
+    negligible).
 ``"odometry_lag"``
     The same with the logged velocities delayed by ``odometry_lag`` seconds (0.2 s): in
     dataset 6 the logged (v, omega) lead the Vicon motion by 0.16-0.22 s depending on the robot
@@ -56,7 +57,6 @@ at 771.9 s).
 
 from __future__ import annotations
 
-import csv
 import functools
 import math
 import time
@@ -65,32 +65,42 @@ from pathlib import Path
 
 import numpy as np
 
-from teamloc.adapters import MutualBearings, edge_rotations
-from teamloc.estimators.graphs import connected_components
-from teamloc.estimators.orientation import (
-    absolute_orientations,
-    cycle_distributed,
-    ring_estimate,
-    synchronize,
+from teamloc.adapters import (
+    MutualBearings,
+    edge_rotations,
+    mutual_bearings_per_window,
+    truth_poses,
+    truth_samples,
+    velocity_samples,
+    windowed_rows,
 )
-from teamloc.experiments._mrclam import DEFAULT_DATASET, load_dataset
-from teamloc.experiments.piovan_sim import ring_order
+from teamloc.estimators.graphs import connected_components
+from teamloc.estimators.orientation import absolute_orientations, cycle_distributed, synchronize
+from teamloc.experiments.datasets import DEFAULT_DATASET, ODOMETRY_LAG, load_dataset
 from teamloc.experiments.registry import Experiment, Row, register
+from teamloc.experiments.reporting import (
+    fmt,
+    markdown_table,
+    pyplot,
+    save_figure,
+    write_csv,
+    write_markdown,
+)
+from teamloc.experiments.rings import ring_edge_angles
 from teamloc.geometry import wrap_angle
-from teamloc.sim.datasets import MrclamData, measurement_times, mrclam_recording
+from teamloc.sim.datasets import MrclamData, mrclam_recording
 
 __all__ = [
     "DEFAULT_DATASET",
     "WINDOW_RULE",
-    "chosen_window",
     "WindowSet",
-    "compensate",
+    "chosen_window",
+    "evaluate_window",
     "mutual_windows",
     "odometry_latency",
 ]
 
 WINDOW_RULE = 1.5  # p90 growth over the shortest window accepted for a longer one
-ODOMETRY_LAG = 0.2  # s, the logged velocities lead the motion (odometry_latency)
 BEARING_SIGMA_DEG = 0.4  # robot-to-robot bearing noise of MRCLAM (Leung et al. 2011)
 MOTIONS = ("none", "odometry", "odometry_lag")
 METHODS = ("tree", "sync", "cd", "cd_min", "ring")
@@ -98,54 +108,33 @@ CD_TOL = 1e-9
 CD_MAX_ITERS = 100_000
 
 
-# --------------------------------------------------------------------------------------------
-# motion compensation
-# --------------------------------------------------------------------------------------------
-
-
-def _rotate(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]])
-
-
-def relative_motion(pose: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """(k, 3) pose of the frame at ``pose`` expressed in the frame at ``ref`` (both (k, 3)
-    planar poses x, y, theta in one common frame): ``(R(-theta_r)(p - p_r), theta - theta_r)``."""
-    d = _rotate(pose[:, :2] - ref[:, :2], -ref[:, 2])
-    return np.column_stack([d, wrap_angle(pose[:, 2] - ref[:, 2])])
-
-
-def compensate(
-    azimuth: np.ndarray,
-    distance: np.ndarray,
-    observer_motion: np.ndarray,
-    target_motion: np.ndarray | None = None,
-    phi: np.ndarray | None = None,
-) -> np.ndarray:
-    """Azimuth at ``t_ref`` of a target seen at ``t`` (all arrays per sighting).
-
-    The sighting puts the target at ``q = r (cos b, sin b)`` in the observer's frame at ``t``.
-    ``observer_motion`` (k, 3) is the pose of that frame in the observer's frame at ``t_ref``,
-    so the target at ``t`` is at ``T q`` there. ``target_motion`` (k, 3) is the target's pose at
-    ``t`` in its own frame at ``t_ref``; rotated by ``phi`` = theta_target - theta_observer at
-    ``t_ref`` into the observer's frame it is the target's displacement to remove. Without
-    ``target_motion`` only the observer's motion is compensated. Returns (k,) [rad]."""
-    q = distance[:, None] * np.column_stack([np.cos(azimuth), np.sin(azimuth)])
-    p = observer_motion[:, :2] + _rotate(q, observer_motion[:, 2])
-    if target_motion is not None:
-        p = p - _rotate(target_motion[:, :2], phi)
-    return np.arctan2(p[:, 1], p[:, 0])
-
-
 def odometry_latency(data: MrclamData, lags: np.ndarray | None = None) -> np.ndarray:
-    """(robots,) lag [s] that best aligns each robot's logged omega with Vicon's heading rate
-    (least squares over a 50 ms grid of the Vicon span; positive: the log leads)."""
+    """How far each robot's logged velocities lead its ground-truth motion.
+
+    Parameters
+    ----------
+    data : MrclamData
+        The parsed dataset.
+    lags : numpy.ndarray, optional
+        Candidate lags [s]; default -0.1 to 0.5 s in 20 ms steps.
+
+    Returns
+    -------
+    numpy.ndarray
+        (robots,) the lag [s] that best aligns each robot's logged omega with Vicon's heading
+        rate (least squares over a 50 ms grid of the Vicon span; positive: the log leads).
+
+    Examples
+    --------
+    >>> odometry_latency(load_dataset(DEFAULT_DATASET))  # doctest: +SKIP
+    array([0.2 , 0.16, 0.22, 0.18, 0.2 ])
+    """
     lags = np.arange(-0.1, 0.5, 0.02) if lags is None else lags
     out = np.empty(data.n_robots)
     for r in range(data.n_robots):
-        g, o = data.groundtruth[r], data.odometry[r]
+        g, o = truth_samples(data, r), velocity_samples(data, r)
         t = np.arange(max(g[0, 0], o[0, 0]) + 1.0, min(g[-1, 0], o[-1, 0]) - 1.0, 0.05)
-        rate = np.gradient(np.unwrap(data.truth_at(r, t)[:, 2]), t)
+        rate = np.gradient(np.unwrap(truth_poses(data, r, t)[:, 2]), t)
         cost = [np.mean((np.interp(t - lag, o[:, 0], o[:, 2]) - rate) ** 2) for lag in lags]
         out[r] = lags[int(np.argmin(cost))]
     return out
@@ -156,47 +145,40 @@ def odometry_latency(data: MrclamData, lags: np.ndarray | None = None) -> np.nda
 # --------------------------------------------------------------------------------------------
 
 
-def _circular_means(key: np.ndarray, angle: np.ndarray, size: int) -> np.ndarray:
-    c = np.bincount(key, weights=np.cos(angle), minlength=size)
-    s = np.bincount(key, weights=np.sin(angle), minlength=size)
-    return np.arctan2(s, c)
-
-
 @dataclass(frozen=True)
 class WindowSet:
     """The windows of a run that hold mutual pairs, with the azimuths brought to ``t_ref``.
 
-    Attributes:
-        window: window length [s]. n_windows: number of windows in the run (with or without
-            mutual pairs).
-        ticks: (w,) index of each window with mutual pairs (the Recording's tick).
-        t_ref: (w,) reference instant of each [s, dataset clock]: the mean time of its mutual
-            sightings.
-        pairs: (w,) :class:`MutualBearings` per window (azimuths at ``t_ref``; ``counts`` the
-            sightings behind each direction).
-        max_offset: (w,) largest ``|t - t_ref|`` over the window's mutual sightings [s].
-        compensation_s: wall time spent on motion compensation [s].
+    Attributes
+    ----------
+    window : float
+        Window length [s].
+    n_windows : int
+        Number of windows in the run (with or without mutual pairs).
+    n_robots : int
+        Number of robots.
+    ticks : numpy.ndarray
+        (w,) index of each window with mutual pairs (the Recording's tick).
+    t_ref : numpy.ndarray
+        (w,) reference instant of each [s, dataset clock]: the mean time of its mutual
+        sightings.
+    pairs : list of MutualBearings
+        (w,) mutual pairs per window (azimuths at ``t_ref``; ``counts`` the sightings behind
+        each direction).
+    max_offset : numpy.ndarray
+        (w,) largest ``|t - t_ref|`` over the window's mutual sightings [s].
+    compensation_s : float
+        Wall time spent on windowing and motion compensation [s].
     """
 
     window: float
     n_windows: int
+    n_robots: int
     ticks: np.ndarray
     t_ref: np.ndarray
     pairs: list[MutualBearings]
     max_offset: np.ndarray
     compensation_s: float
-
-
-def _motion(data: MrclamData, robot: np.ndarray, t: np.ndarray, t_ref: np.ndarray) -> np.ndarray:
-    """(k, 3) dead-reckoned pose of ``robot[k]``'s frame at ``t[k]`` in its frame at ``t_ref[k]``
-    (one integration per robot, in the frame of the dataset clock's zero)."""
-    out = np.empty((len(robot), 3))
-    for r in np.unique(robot):
-        sel = robot == r
-        k = int(sel.sum())
-        pose = data.dead_reckoning(int(r), np.concatenate([t[sel], t_ref[sel]]), 0.0)
-        out[sel] = relative_motion(pose[:k], pose[k:])
-    return out
 
 
 def mutual_windows(
@@ -207,55 +189,62 @@ def mutual_windows(
     start: float | None = None,
     end: float | None = None,
 ) -> WindowSet:
-    """Cut the run into windows of ``window`` seconds and assemble each one's mutual pairs
-    (see the module docstring for ``motion``)."""
+    """Cut the run into windows and assemble each one's mutual pairs (module docstring).
+
+    Parameters
+    ----------
+    data : MrclamData
+        The parsed dataset.
+    window : float
+        Window length [s].
+    motion : {"none", "odometry", "odometry_lag"}, default "odometry_lag"
+        How sightings are brought to each window's reference instant.
+    lag : float, default 0.2
+        Delay of the logged velocities with ``"odometry_lag"`` [s].
+    start, end : float, optional
+        The span of the run [s, dataset clock]; default all of it.
+
+    Returns
+    -------
+    WindowSet
+        The windows with mutual pairs.
+
+    Raises
+    ------
+    ValueError
+        On an unknown motion, or a span shorter than one window.
+
+    Examples
+    --------
+    >>> ws = mutual_windows(load_dataset(DEFAULT_DATASET), 2.0, start=100.0, end=300.0)
+    ... # doctest: +SKIP
+    >>> ws.n_windows  # doctest: +SKIP
+    100
+    """
     if motion not in MOTIONS:
         raise ValueError(f"motion must be one of {MOTIONS}, got {motion!r}")
     rec = mrclam_recording(data, tick=window, start=start, end=end)
-    n = rec.n_robots
-    b = rec.bearings
-    if not np.array_equal(rec.ranges["i"], b["observer"]):
-        raise ValueError("ranges are not row-aligned with bearings")
-    t = measurement_times(rec, "bearings")
-    obs, tgt = b["observer"].astype(np.int64), b["target"].astype(np.int64)
-    tick = b["tick"].astype(np.int64)
-    seen = np.zeros((rec.n_ticks, n * n), dtype=bool)
-    seen[tick, obs * n + tgt] = True
-    rows = np.flatnonzero(seen[tick, tgt * n + obs])  # sightings whose reverse is in the window
-    ticks, win = np.unique(tick[rows], return_inverse=True)
-    t_ref = np.bincount(win, weights=t[rows], minlength=len(ticks)) / np.bincount(win)
-    o, g, ts, tr = obs[rows], tgt[rows], t[rows], t_ref[win]
-    az, dist = b["azimuth"][rows].astype(float), rec.ranges["range"][rows].astype(float)
-    key, rev = win * n * n + o * n + g, win * n * n + g * n + o
-    size = len(ticks) * n * n
+    model = "none" if motion == "none" else "odometry"
+    shift = lag if motion == "odometry_lag" else 0.0
     start_s = time.perf_counter()
-    if motion != "none":
-        shift = lag if motion == "odometry_lag" else 0.0
-        mine = _motion(data, o, ts - shift, tr - shift)
-        theirs = _motion(data, g, ts - shift, tr - shift)
-        first = _circular_means(key, compensate(az, dist, mine), size)
-        phi = wrap_angle(first[key] - first[rev] + np.pi)  # theta_g - theta_o (eq. 3.2)
-        az = compensate(az, dist, mine, theirs, phi)
+    rows = windowed_rows(
+        rec, data, "bearings", motion=model, lag=shift, reference="mean", mutual=True
+    )
     comp_s = time.perf_counter() - start_s
-    mean = _circular_means(key, az, size).reshape(-1, n, n)
-    count = np.bincount(key, minlength=size).reshape(-1, n, n)
-    pairs = []
-    for w in range(len(ticks)):
-        i, j = np.nonzero(np.triu((count[w] > 0) & (count[w].T > 0), 1))
-        pairs.append(
-            MutualBearings(
-                n=n,
-                edges=np.column_stack([i, j]).astype(np.int64),
-                az_ij=mean[w, i, j],
-                az_ji=mean[w, j, i],
-                el_ij=np.zeros(len(i)),
-                el_ji=np.zeros(len(i)),
-                counts=np.column_stack([count[w, i, j], count[w, j, i]]),
-            )
-        )
-    offset = np.zeros(len(ticks))
-    np.maximum.at(offset, win, np.abs(ts - tr))
-    return WindowSet(float(window), rec.n_ticks, ticks, t_ref, pairs, offset, comp_s)
+    ticks, pairs = mutual_bearings_per_window(rows)
+    bounds = rows.bounds()
+    gap = np.abs(rows.time - rows.t_ref)
+    offset = np.array([gap[bounds[w] : bounds[w + 1]].max() for w in ticks]).reshape(-1)
+    return WindowSet(
+        window=float(window),
+        n_windows=rec.n_ticks,
+        n_robots=rec.n_robots,
+        ticks=ticks,
+        t_ref=rows.t_ref[bounds[ticks]],
+        pairs=pairs,
+        max_offset=offset,
+        compensation_s=comp_s,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -281,21 +270,56 @@ def _ring_psi(n: int, edges: np.ndarray, y: np.ndarray, labels: np.ndarray, c: i
     nodes = np.unique(edges[rows])
     local = np.full(n, -1)
     local[nodes] = np.arange(len(nodes))
-    walk = ring_order(len(nodes), local[edges[rows]])
-    if walk is None:
+    psi = ring_edge_angles(len(nodes), local[edges[rows]], y[rows])
+    return None if psi is None else (rows, psi)
+
+
+def _ring_errors(n, e, y, labels, ring_components, truth) -> list | None:
+    """Heading errors of the ring formula on the components that are one cycle (None when
+    none is)."""
+    psi = y.copy()
+    ring_nodes = np.zeros(n, dtype=bool)
+    for c in ring_components:
+        ring = _ring_psi(n, e, y, labels, int(c))
+        if ring is not None:
+            psi[ring[0]] = ring[1]
+            ring_nodes |= labels == c
+    if not ring_nodes.any():
         return None
-    order, signs = walk
-    psi = np.empty(len(rows))
-    psi[order] = signs * ring_estimate(signs * y[rows][order])
-    return rows, psi
+    theta = absolute_orientations(n, e, psi).theta
+    return _errors(theta, truth, labels, ring_nodes)
+
+
+def _timed(f, *args, **kwargs):
+    start = time.perf_counter()
+    out = f(*args, **kwargs)
+    return out, 1e3 * (time.perf_counter() - start)
 
 
 def evaluate_window(mb: MutualBearings, truth: np.ndarray, sigma: float) -> dict:
-    """Every method's heading errors [rad] on one window, its runtime [ms] and graph facts.
+    """Every method's heading errors on one window, its runtime and graph facts.
 
-    ``truth`` (n,) Vicon headings at ``t_ref`` (NaN where missing); ``sigma`` the bearing noise
-    [rad] (for the weights). ``sync_cyc`` / ``tree_cyc``: ``sync`` / ``tree`` on the
-    components with cycles only, the windows and robots where ``cd`` runs."""
+    Parameters
+    ----------
+    mb : MutualBearings
+        The window's mutual pairs.
+    truth : numpy.ndarray
+        (n,) Vicon headings at ``t_ref`` [rad] (NaN where missing).
+    sigma : float
+        The bearing noise [rad] (for the weights).
+
+    Returns
+    -------
+    dict
+        ``errors`` {method: list of heading errors [rad]} for ``tree``, ``sync`` and, on the
+        components with cycles, ``cd``, ``cd_min``, ``ring`` (one-cycle components),
+        ``sync_cyc`` and ``tree_cyc`` (``sync`` / ``tree`` on the robots where ``cd`` runs);
+        ``ms`` {method: runtime}; ``all_joined``, ``cycles``, ``ring`` flags and ``edges``.
+
+    Examples
+    --------
+    >>> res = evaluate_window(mb, truth, np.deg2rad(0.4))  # doctest: +SKIP
+    """
     n, e = mb.n, mb.edges
     er = edge_rotations(mb, sigma)
     comps = connected_components(n, e)
@@ -306,35 +330,22 @@ def evaluate_window(mb: MutualBearings, truth: np.ndarray, sigma: float) -> dict
     joined = size[labels] >= 2
     cyclic = cyclic_c[labels]
     out: dict = {"errors": {}, "ms": {}}
-    start = time.perf_counter()
-    tree = absolute_orientations(n, e, er.y).theta
-    out["ms"]["tree"] = 1e3 * (time.perf_counter() - start)
-    start = time.perf_counter()
-    sync = synchronize(n, e, er.y, weights=er.weights).theta
-    out["ms"]["sync"] = 1e3 * (time.perf_counter() - start)
+    tree, out["ms"]["tree"] = _timed(lambda: absolute_orientations(n, e, er.y).theta)
+    sync, out["ms"]["sync"] = _timed(lambda: synchronize(n, e, er.y, weights=er.weights).theta)
     out["errors"]["tree"] = _errors(tree, truth, labels, joined)
     out["errors"]["sync"] = _errors(sync, truth, labels, joined)
     if cyclic.any():
-        start = time.perf_counter()
-        cd = cycle_distributed(n, e, er.y, max_iters=CD_MAX_ITERS, tol=CD_TOL, history=False)
-        out["ms"]["cd"] = 1e3 * (time.perf_counter() - start)
-        cdm = cycle_distributed(
-            n, e, er.y, cycles="minimum", max_iters=CD_MAX_ITERS, tol=CD_TOL, history=False
-        )
+        kw = {"max_iters": CD_MAX_ITERS, "tol": CD_TOL, "history": False}
+        cd, out["ms"]["cd"] = _timed(cycle_distributed, n, e, er.y, **kw)
+        cdm = cycle_distributed(n, e, er.y, cycles="minimum", **kw)
         out["errors"]["cd"] = _errors(cd.theta, truth, labels, cyclic)
         out["errors"]["cd_min"] = _errors(cdm.theta, truth, labels, cyclic)
         out["errors"]["sync_cyc"] = _errors(sync, truth, labels, cyclic)
         out["errors"]["tree_cyc"] = _errors(tree, truth, labels, cyclic)
-        psi = er.y.copy()
-        ring_nodes = np.zeros(n, dtype=bool)
-        for c in np.flatnonzero(cyclic_c & (m_c == size)):
-            ring = _ring_psi(n, e, er.y, labels, int(c))
-            if ring is not None:
-                psi[ring[0]] = ring[1]
-                ring_nodes |= labels == c
-        if ring_nodes.any():
-            theta = absolute_orientations(n, e, psi).theta
-            out["errors"]["ring"] = _errors(theta, truth, labels, ring_nodes)
+        rings = np.flatnonzero(cyclic_c & (m_c == size))
+        ring = _ring_errors(n, e, er.y, labels, rings, truth)
+        if ring is not None:
+            out["errors"]["ring"] = ring
     out["all_joined"] = comps.count == 1
     out["cycles"] = bool(cyclic.any())
     out["ring"] = "ring" in out["errors"]
@@ -365,14 +376,47 @@ def orientation_trial(
     end: float = math.inf,
     bearing_sigma_deg: float = BEARING_SIGMA_DEG,
 ) -> Row:
-    """The whole run (or ``[start, end)``) cut into windows: median and 90th percentile of
-    each method's heading errors [deg], the fraction of windows where it could run, runtimes.
-    Deterministic: ``seed`` is unused (real data)."""
+    """The whole run (or ``[start, end)``) cut into windows, every method on every window.
+
+    Parameters
+    ----------
+    seed : int
+        Unused: real data has no randomness (deterministic).
+    window : float
+        Window length [s].
+    motion : {"none", "odometry", "odometry_lag"}
+        How sightings are brought to each window's reference instant.
+    dataset : str, default "MRCLAM_Dataset6"
+        Dataset name or path.
+    odometry_lag : float, default 0.2
+        Delay of the logged velocities with ``"odometry_lag"`` [s].
+    start, end : float
+        The span [s, dataset clock] (``end = inf``: to the end).
+    bearing_sigma_deg : float, default 0.4
+        Bearing noise for the weights [deg].
+
+    Returns
+    -------
+    dict
+        Window counts and fractions (with pairs, all robots joined, cycles, a ring,
+        evaluated), edges and sightings per window, the median offset, per method the count,
+        median and 90th percentile of the heading errors [deg], runtimes [ms] and the
+        measured latency of the log [s].
+
+    Raises
+    ------
+    ValueError
+        On an unknown motion.
+
+    Examples
+    --------
+    >>> orientation_trial(0, 2.0, "odometry_lag", end=300.0)["sync_n"] > 0  # doctest: +SKIP
+    True
+    """
     del seed
     data = load_dataset(str(dataset))
     ws = mutual_windows(data, window, motion, odometry_lag, start, None if math.isinf(end) else end)
-    n = data.n_robots
-    truth = np.column_stack([data.truth_at(r, ws.t_ref)[:, 2] for r in range(n)])
+    truth = np.column_stack([truth_poses(data, r, ws.t_ref)[:, 2] for r in range(ws.n_robots)])
     errors: dict[str, list] = {k: [] for k in SERIES}
     ms: dict[str, list] = {"tree": [], "sync": [], "cd": []}
     flags = {"all_joined": 0, "cycles": 0, "ring": 0, "evaluated": 0}
@@ -388,8 +432,22 @@ def orientation_trial(
         flags["evaluated"] += bool(res["errors"]["sync"])
         edges.append(res["edges"])
         counts += mb.counts.ravel().tolist()
+    row = _coverage_row(ws, flags, edges, counts)
+    for k in SERIES:
+        e = np.degrees(np.abs(errors[k]))
+        row[f"{k}_n"] = len(e)
+        row[f"{k}_med_deg"] = float(np.median(e)) if len(e) else np.nan
+        row[f"{k}_p90_deg"] = float(np.percentile(e, 90)) if len(e) else np.nan
+    row["compensation_ms"] = 1e3 * ws.compensation_s / max(len(ws.pairs), 1)
+    for k, v in ms.items():
+        row[f"{k}_ms"] = float(np.median(v)) if v else np.nan
+    row["measured_latency_s"] = _latency(str(dataset))
+    return row
+
+
+def _coverage_row(ws: WindowSet, flags: dict, edges: list, counts: list) -> Row:
     total = max(ws.n_windows, 1)
-    row: Row = {
+    return {
         "n_windows": ws.n_windows,
         "windows_with_pairs": len(ws.pairs),
         "frac_pairs": len(ws.pairs) / total,
@@ -401,16 +459,6 @@ def orientation_trial(
         "sightings_per_direction": float(np.mean(counts)) if counts else 0.0,
         "max_offset_med_s": float(np.median(ws.max_offset)) if len(ws.pairs) else np.nan,
     }
-    for k in SERIES:
-        e = np.degrees(np.abs(errors[k]))
-        row[f"{k}_n"] = len(e)
-        row[f"{k}_med_deg"] = float(np.median(e)) if len(e) else np.nan
-        row[f"{k}_p90_deg"] = float(np.percentile(e, 90)) if len(e) else np.nan
-    row["compensation_ms"] = 1e3 * ws.compensation_s / max(len(ws.pairs), 1)
-    for k, v in ms.items():
-        row[f"{k}_ms"] = float(np.median(v)) if v else np.nan
-    row["measured_latency_s"] = _latency(str(dataset))
-    return row
 
 
 # --------------------------------------------------------------------------------------------
@@ -450,24 +498,32 @@ _CYCLIC = [
 ]
 
 
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        return "–" if math.isnan(v) else f"{v:.3g}"
-    return str(v)
-
-
 def _table(rows: list[Row], columns: list[str]) -> list[str]:
-    head = ["window_s", "motion", *columns]
-    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
-    for r in rows:
-        cells = [_fmt(r["window"]), r["motion"], *(_fmt(r[c]) for c in columns)]
-        lines.append("| " + " | ".join(cells) + " |")
-    return lines
+    cells = ([fmt(r["window"]), r["motion"], *(fmt(r[c]) for c in columns)] for r in rows)
+    return markdown_table(["window_s", "motion", *columns], cells)
 
 
 def chosen_window(rows: list[Row]) -> Row | None:
-    """The row of the longest ``"odometry_lag"`` window whose synchronize p90 error is within
-    ``WINDOW_RULE`` times that of the shortest window (``None`` without such rows)."""
+    """The window the report recommends.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Trial rows (``window``, ``motion``, ``sync_p90_deg``).
+
+    Returns
+    -------
+    dict or None
+        The row of the longest ``"odometry_lag"`` window whose synchronize p90 error is
+        within :data:`WINDOW_RULE` times that of the shortest window; None without such rows.
+
+    Examples
+    --------
+    >>> rows = [{"window": w, "motion": "odometry_lag", "sync_p90_deg": p}
+    ...         for w, p in ((0.5, 2.0), (2.0, 2.9), (5.0, 3.5))]
+    >>> chosen_window(rows)["window"]
+    2.0
+    """
     lag = sorted((r for r in rows if r["motion"] == "odometry_lag"), key=lambda r: r["window"])
     lag = [r for r in lag if math.isfinite(r["sync_p90_deg"])]
     if not lag:
@@ -508,17 +564,11 @@ def _headline(rows: list[Row]) -> list[str]:
     ]
 
 
-def _report(rows: list[Row], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    out_dir = Path(out_dir)
-    rows = sorted(rows, key=lambda r: (MOTIONS.index(r["motion"]), r["window"]))
-    chosen = chosen_window(rows)
-    source = Path(str(rows[0]["dataset"])).name if rows else ""
-    lines = [
+def _caption(rows: list[Row]) -> str:
+    if not rows:
+        return ""
+    source = Path(str(rows[0]["dataset"])).name
+    return (
         f"Orientation localization from mutual bearings on {source}: windows of `window_s` "
         "seconds tiling the run, heading errors of every robot relative to the first robot of "
         "its mutual-graph component that has Vicon truth, wrapped, in degrees (median / 90th "
@@ -528,8 +578,17 @@ def _report(rows: list[Row], out_dir: Path) -> list[Path]:
         "are brought to a common instant (none / dead reckoning / dead reckoning with the "
         f"logged velocities delayed by the lag; measured latency of the log: "
         f"{rows[0]['measured_latency_s']:.2f} s)."
-        if rows
-        else "",
+    )
+
+
+def _report(rows: list[Row], out_dir: Path) -> list[Path]:
+    """The coverage and synchronize table, the table of windows with cycles, the chosen
+    window, and three panels: errors against the window length, where the estimators can
+    run, and the cycle methods."""
+    out_dir = Path(out_dir)
+    rows = sorted(rows, key=lambda r: (MOTIONS.index(r["motion"]), r["window"]))
+    lines = [
+        _caption(rows),
         "",
         *_headline(rows),
         "### Coverage and synchronize",
@@ -541,31 +600,35 @@ def _report(rows: list[Row], out_dir: Path) -> list[Path]:
         "",
         *_table([r for r in rows if r["frac_cycles"] > 0], _CYCLIC),
     ]
-    md = out_dir / f"{NAME}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{NAME}.csv"
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with csv_path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    md = write_markdown(out_dir / f"{NAME}.md", lines)
+    csv_path = write_csv(out_dir / f"{NAME}.csv", rows)
+    fig, (a1, a2, a3) = pyplot().subplots(1, 3, figsize=(17, 4.6))
+    chosen = chosen_window(rows)
+    _errors_panel(a1, rows, chosen)
+    _coverage_panel(a2, rows, chosen)
+    _cycles_panel(a3, rows)
+    return [md, csv_path, save_figure(fig, out_dir / f"{NAME}.png")]
 
-    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(17, 4.6))
+
+def _errors_panel(ax, rows: list[Row], chosen: Row | None) -> None:
     for k, motion in enumerate(m for m in MOTIONS if any(r["motion"] == m for r in rows)):
         part = [r for r in rows if r["motion"] == motion]
         x = np.array([r["window"] for r in part])
-        a1.plot(
+        ax.plot(
             x, [r["sync_med_deg"] for r in part], "o-", color=f"C{k}", label=f"{motion}: median"
         )
-        a1.plot(x, [r["sync_p90_deg"] for r in part], "s--", color=f"C{k}", label=f"{motion}: p90")
-    a1.set_xscale("log")
-    a1.set_yscale("log")
-    a1.set_xlabel("window [s]")
-    a1.set_ylabel("heading error [deg]")
-    a1.set_title("synchronize on mutual pairs vs window length", fontsize=10)
+        ax.plot(x, [r["sync_p90_deg"] for r in part], "s--", color=f"C{k}", label=f"{motion}: p90")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("window [s]")
+    ax.set_ylabel("heading error [deg]")
+    ax.set_title("synchronize on mutual pairs vs window length", fontsize=10)
     if chosen:
-        a1.axvline(chosen["window"], color="0.6", lw=0.8)
-    a1.legend(fontsize=7)
+        ax.axvline(chosen["window"], color="0.6", lw=0.8)
+    ax.legend(fontsize=7)
+
+
+def _coverage_panel(ax, rows: list[Row], chosen: Row | None) -> None:
     part = [r for r in rows if r["motion"] == rows[0]["motion"]] if rows else []
     x = np.array([r["window"] for r in part])
     for key, label in (
@@ -574,14 +637,17 @@ def _report(rows: list[Row], out_dir: Path) -> list[Path]:
         ("frac_cycles", "a cycle ((4.7))"),
         ("frac_ring", "a ring component (ring formula)"),
     ):
-        a2.plot(x, [r[key] for r in part], "o-", label=label)
-    a2.set_xscale("log")
-    a2.set_xlabel("window [s]")
-    a2.set_ylabel("fraction of windows")
-    a2.set_title("where the estimators can run", fontsize=10)
+        ax.plot(x, [r[key] for r in part], "o-", label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel("window [s]")
+    ax.set_ylabel("fraction of windows")
+    ax.set_title("where the estimators can run", fontsize=10)
     if chosen:
-        a2.axvline(chosen["window"], color="0.6", lw=0.8)
-    a2.legend(fontsize=7)
+        ax.axvline(chosen["window"], color="0.6", lw=0.8)
+    ax.legend(fontsize=7)
+
+
+def _cycles_panel(ax, rows: list[Row]) -> None:
     cyc = [r for r in rows if r["motion"] == "odometry_lag" and r["cd_n"] > 0]
     names = ["tree_cyc", "cd", "cd_min", "ring", "sync_cyc"]
     labels = ["tree (no cycles)", "(4.7) fund.", "(4.7) min.", "ring formula", "synchronize"]
@@ -589,18 +655,13 @@ def _report(rows: list[Row], out_dir: Path) -> list[Path]:
     for k, r in enumerate(cyc):
         pos = np.arange(len(names)) + (k - (len(cyc) - 1) / 2) * width
         med = [r[f"{m}_med_deg"] for m in names]
-        a3.bar(pos, med, width, color=f"C{k}", label=f"{r['window']:g} s (median)")
-        a3.plot(pos, [r[f"{m}_p90_deg"] for m in names], "k_", ms=12)
-    a3.set_xticks(np.arange(len(names)), labels, fontsize=8)
-    a3.set_ylabel("heading error [deg] (bars: median, ticks: p90)")
-    a3.set_title("windows with cycles (odometry_lag)", fontsize=10)
+        ax.bar(pos, med, width, color=f"C{k}", label=f"{r['window']:g} s (median)")
+        ax.plot(pos, [r[f"{m}_p90_deg"] for m in names], "k_", ms=12)
+    ax.set_xticks(np.arange(len(names)), labels, fontsize=8)
+    ax.set_ylabel("heading error [deg] (bars: median, ticks: p90)")
+    ax.set_title("windows with cycles (odometry_lag)", fontsize=10)
     if cyc:
-        a3.legend(fontsize=7)
-    fig.tight_layout()
-    png = out_dir / f"{NAME}.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return [md, csv_path, png]
+        ax.legend(fontsize=7)
 
 
 register(

@@ -10,9 +10,10 @@ out of that window: their headings are unknown and their positions cannot be sco
 
 ``method = "global"`` (Sec. III, d = 2; the "compass" upper bound): each bearing is rotated
 into the Vicon frame by the observer's ground-truth heading interpolated at the bearing's own
-time stamp (the robots turn at up to 0.57 rad/s, so the window centre's heading would be off
-by degrees); the sightings of each ordered pair are averaged on the circle; the maximal rigid
-components (Theorems 2-3, :func:`~teamloc.estimators.bearing.rigid_components`) are embedded.
+time stamp (motion ``"true_heading"`` of :func:`~teamloc.adapters.windows.windowed_rows`; the
+robots turn at up to 0.57 rad/s, so the window centre's heading would be off by degrees); the
+sightings of each ordered pair are averaged on the circle; the maximal rigid components
+(Theorems 2-3, :func:`~teamloc.estimators.bearing.rigid_components`) are embedded.
 The estimator "can run" in a window when a component of three or more robots exists (two
 robots carry no shape); the whole team is localized when one component holds every robot
 with ground truth (:func:`~teamloc.estimators.bearing.global_bearing_embedding` then gives
@@ -20,9 +21,9 @@ the same positions).
 
 ``method = "relative"`` (Sec. IV, 2-D relative bearings): no heading reference at all. Each
 bearing is carried into the observer's body frame at the window centre with the observer's
-own odometry (the heading change between the time stamp and the centre,
-:meth:`~teamloc.sim.datasets.MrclamData.dead_reckoning`); the angles at each robot between
-every pair it saw become the rows of
+own odometry (the dead-reckoned heading change between the time stamp and the centre: motion
+``"heading"`` of :func:`~teamloc.adapters.windows.windowed_rows`); the angles at each robot
+between every pair it saw (:func:`~teamloc.adapters.bearings.pair_angles`) become the rows of
 :func:`~teamloc.estimators.bearing.relative_bearing_embedding` (triangles, with the noise
 completion of Sec. IV-C). It can run when a triangle-constrained component exists.
 
@@ -40,30 +41,61 @@ The grid runs 0.5, 1, 2 and 4 s.
 
 from __future__ import annotations
 
-import csv
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from teamloc.adapters import pair_angles, pair_bearings, windowed_rows
 from teamloc.estimators.bearing import relative_bearing_embedding, rigid_components
 from teamloc.estimators.metrics import component_error
-from teamloc.experiments._mrclam import DEFAULT_DATASET, load_dataset
+from teamloc.experiments.datasets import DEFAULT_DATASET, load_dataset
 from teamloc.experiments.registry import Experiment, Row, register
-from teamloc.geometry import wrap_angle
+from teamloc.experiments.reporting import (
+    fmt,
+    markdown_table,
+    plot_cdf,
+    pyplot,
+    save_figure,
+    write_markdown,
+    write_table_csv,
+)
+from teamloc.experiments.stats import finite_mean, percentile
+from teamloc.sim.datasets import mrclam_recording
 
 METHODS = ["global", "relative"]
 WINDOWS = [0.5, 1.0, 2.0, 4.0, 8.0]
+# The motion model that carries each method's bearings (module docstring).
+_MOTION = {"global": "true_heading", "relative": "heading"}
 
 
 @dataclass(frozen=True)
 class WindowResults:
-    """Per window (arrays of length K): centre ``times`` [s], whether the estimator ``ran``,
-    its ``error_mm`` and ``error_fixed_rotation_mm`` (NaN where it did not run; the second
-    NaN for ``relative``), ``runtime_s``, ``n_robots`` with ground truth, ``n_embedded``
-    robots in components, ``whole`` (one component holds every robot with ground truth),
-    ``n_bearings`` used, ``proportion_triangular`` (``relative``; else NaN)."""
+    """Per window (arrays of length K) of one method over a run.
+
+    Attributes
+    ----------
+    times : numpy.ndarray
+        Window centres [s].
+    ran : numpy.ndarray
+        Whether the estimator ran (a component of three or more robots).
+    error_mm, error_fixed_rotation_mm : numpy.ndarray
+        Mean point error after a similarity (or translation and scale) alignment [mm]; NaN
+        where it did not run (the second always NaN for ``relative``).
+    runtime_s : numpy.ndarray
+        Estimator wall time [s].
+    n_robots : numpy.ndarray
+        Robots with ground truth.
+    n_embedded : numpy.ndarray
+        Robots in components.
+    whole : numpy.ndarray
+        One component holds every robot with ground truth.
+    n_bearings : numpy.ndarray
+        Bearings used.
+    proportion_triangular : numpy.ndarray
+        Proportion of angles in triangles (``relative``; else NaN).
+    """
 
     times: np.ndarray
     ran: np.ndarray
@@ -77,47 +109,59 @@ class WindowResults:
     proportion_triangular: np.ndarray
 
 
-def _pair_means(obs: np.ndarray, tgt: np.ndarray, angle: np.ndarray, n: int):
-    """Circular mean angle per ordered pair seen: (observers, targets, angles)."""
-    key = obs.astype(np.int64) * n + tgt
-    keys, inv = np.unique(key, return_inverse=True)
-    c = np.bincount(inv, weights=np.cos(angle))
-    s = np.bincount(inv, weights=np.sin(angle))
-    return keys // n, keys % n, np.arctan2(s, c)
+def _components(method: str, n: int, obs, tgt, angle) -> tuple[list, float]:
+    """The method's components of one window's bearings (of three or more robots for
+    ``global``), and the proportion triangular (``relative``; else NaN)."""
+    if method == "global":
+        edges, a = pair_bearings(n, obs, tgt, angle)
+        comps = rigid_components(n, edges, np.column_stack([np.cos(a), np.sin(a)]))
+        return [c for c in comps if len(c.nodes) >= 3], np.nan
+    rows = pair_angles(n, obs, tgt, angle)
+    if not len(rows):
+        return [], np.nan
+    res = relative_bearing_embedding(n, rows)
+    return res.components, res.proportion_triangular
 
 
 def evaluate_windows(
     path: str, method: str, window: float, start: float = 0.0, end: float = 0.0
 ) -> WindowResults:
-    """Run ``method`` on every window of ``[start, end)`` (``end = 0``: the dataset's end)."""
-    from teamloc.sim.datasets import measurement_times, mrclam_recording
+    """Run ``method`` on every window of ``[start, end)``.
 
+    Parameters
+    ----------
+    path : str
+        Dataset name or path.
+    method : {"global", "relative"}
+        The estimator (module docstring).
+    window : float
+        Window length [s].
+    start, end : float, default 0.0
+        The span [s, dataset clock] (``end = 0``: the dataset's end).
+
+    Returns
+    -------
+    WindowResults
+        Per-window results.
+
+    Raises
+    ------
+    ValueError
+        On an unknown method.
+
+    Examples
+    --------
+    >>> res = evaluate_windows(DEFAULT_DATASET, "global", 2.0, end=60.0)  # doctest: +SKIP
+    >>> len(res.times)  # doctest: +SKIP
+    30
+    """
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     data = load_dataset(str(path))
     rec = mrclam_recording(data, tick=window, start=start, end=end if end > 0 else None)
+    rows = windowed_rows(rec, data, "bearings", motion=_MOTION[method])
     n, k_max = rec.n_robots, rec.n_ticks
-    b = rec.bearings
-    t_row = measurement_times(rec, "bearings")
-    obs, tgt = b["observer"].astype(np.int64), b["target"].astype(np.int64)
-    if method == "global":
-        heading = np.full(len(b), np.nan)
-        for r in range(n):
-            sel = obs == r
-            heading[sel] = data.truth_at(r, t_row[sel])[:, 2]
-        angle = b["azimuth"] + heading  # bearing in the Vicon frame at its own time stamp
-    else:
-        # Body frame at the window centre: add the heading the observer's odometry turned
-        # through from the centre to the time stamp (headings add, so one integration from
-        # the recording's origin serves every window).
-        turn = np.zeros(len(b))
-        for r in range(n):
-            sel = obs == r
-            t_all = np.concatenate([t_row[sel], rec.times[b["tick"][sel]]])
-            theta = data.dead_reckoning(r, t_all, float(rec.times[0]))[:, 2]
-            turn[sel] = wrap_angle(theta[: sel.sum()] - theta[sel.sum() :])
-        angle = b["azimuth"] + turn
-    bounds = np.searchsorted(b["tick"], np.arange(k_max + 1))
+    bounds = rows.bounds()
     out = {
         f: np.full(k_max, np.nan)
         for f in ("error_mm", "error_fixed_rotation_mm", "runtime_s", "proportion_triangular")
@@ -128,39 +172,23 @@ def evaluate_windows(
         truth = rec.truth[k, :, :2]
         has = np.all(np.isfinite(truth), axis=1)
         n_truth[k] = has.sum()
-        lo, hi = bounds[k], bounds[k + 1]
-        keep = has[obs[lo:hi]] & has[tgt[lo:hi]] & np.isfinite(angle[lo:hi])
+        sl = slice(bounds[k], bounds[k + 1])
+        obs, tgt, angle = rows.observer[sl], rows.target[sl], rows.azimuth[sl]
+        keep = has[obs] & has[tgt] & np.isfinite(angle)
         n_used[k] = keep.sum()
         if not keep.any():
             continue
-        i, j, a = _pair_means(obs[lo:hi][keep], tgt[lo:hi][keep], angle[lo:hi][keep], n)
-        score = np.where(has[:, None], truth, 0.0)  # rows without truth are never in a component
         t0 = time.perf_counter()
-        if method == "global":
-            comps = rigid_components(
-                n, np.column_stack([i, j]), np.column_stack([np.cos(a), np.sin(a)])
-            )
-            comps = [c for c in comps if len(c.nodes) >= 3]
-        else:
-            az = np.full((n, n), np.nan)
-            az[i, j] = a
-            seen = np.isfinite(az)
-            ii, jj, kk = np.nonzero(
-                seen[:, :, None] & seen[:, None, :] & np.triu(np.ones((n, n), bool), 1)[None]
-            )
-            comps = []
-            if len(ii):
-                rows = np.column_stack([ii, jj, kk, np.mod(az[ii, kk] - az[ii, jj], 2 * np.pi)])
-                res = relative_bearing_embedding(n, rows)
-                comps = res.components
-                out["proportion_triangular"][k] = res.proportion_triangular
+        comps, out["proportion_triangular"][k] = _components(
+            method, n, obs[keep], tgt[keep], angle[keep]
+        )
         out["runtime_s"][k] = time.perf_counter() - t0
         if not comps:
             continue
         ran[k] = True
-        nodes = np.unique(np.concatenate([c.nodes for c in comps]))
-        n_emb[k] = len(nodes)
+        n_emb[k] = len(np.unique(np.concatenate([c.nodes for c in comps])))
         whole[k] = any(len(c.nodes) == n_truth[k] for c in comps)
+        score = np.where(has[:, None], truth, 0.0)  # rows without truth are never in a component
         out["error_mm"][k] = 1000 * component_error(comps, score).mean
         if method == "global":
             out["error_fixed_rotation_mm"][k] = (
@@ -177,16 +205,6 @@ def evaluate_windows(
     )
 
 
-def _quantile(x: np.ndarray, q: float) -> float:
-    x = x[np.isfinite(x)]
-    return float(np.percentile(x, q)) if len(x) else float("nan")
-
-
-def _mean(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(x.mean()) if len(x) else float("nan")
-
-
 def mrclam_bearing_trial(
     seed: int,
     method: str,
@@ -195,60 +213,100 @@ def mrclam_bearing_trial(
     start: float = 0.0,
     end: float = 0.0,
 ) -> Row:
-    """One method and window length over ``[start, end)`` of the dataset (deterministic: the
-    seed is unused, real data has no randomness)."""
+    """One method and window length over ``[start, end)`` of the dataset.
+
+    Parameters
+    ----------
+    seed : int
+        Unused: real data has no randomness (deterministic).
+    method : {"global", "relative"}
+        The estimator.
+    window : float
+        Window length [s].
+    dataset : str, default "MRCLAM_Dataset6"
+        Dataset name or path.
+    start, end : float, default 0.0
+        The span [s, dataset clock] (``end = 0``: the dataset's end).
+
+    Returns
+    -------
+    dict
+        Windows, fractions that ran and held the whole team, median / p90 errors (and with
+        the rotation fixed), runtimes, robots embedded, bearings per window, proportion
+        triangular.
+
+    Raises
+    ------
+    ValueError
+        On an unknown method.
+
+    Examples
+    --------
+    >>> mrclam_bearing_trial(0, "global", 4.0, end=60.0)["n_windows"]  # doctest: +SKIP
+    15
+    """
     res = evaluate_windows(dataset, method, window, start, end)
     ran = res.ran
     return {
         "n_windows": len(ran),
         "fraction_run": float(ran.mean()),
         "fraction_whole_team": float(res.whole.mean()),
-        "median_error_mm": _quantile(res.error_mm, 50),
-        "p90_error_mm": _quantile(res.error_mm, 90),
-        "median_error_fixed_rotation_mm": _quantile(res.error_fixed_rotation_mm, 50),
-        "p90_error_fixed_rotation_mm": _quantile(res.error_fixed_rotation_mm, 90),
-        "median_runtime_ms": 1000 * _quantile(res.runtime_s, 50),
-        "p90_runtime_ms": 1000 * _quantile(res.runtime_s, 90),
+        "median_error_mm": percentile(res.error_mm, 50),
+        "p90_error_mm": percentile(res.error_mm, 90),
+        "median_error_fixed_rotation_mm": percentile(res.error_fixed_rotation_mm, 50),
+        "p90_error_fixed_rotation_mm": percentile(res.error_fixed_rotation_mm, 90),
+        "median_runtime_ms": 1000 * percentile(res.runtime_s, 50),
+        "p90_runtime_ms": 1000 * percentile(res.runtime_s, 90),
         "mean_robots_embedded": float(res.n_embedded[ran].mean()) if ran.any() else 0.0,
         "mean_bearings_per_window": float(res.n_bearings.mean()),
-        "mean_proportion_triangular": _mean(res.proportion_triangular),
+        "mean_proportion_triangular": finite_mean(res.proportion_triangular),
     }
 
 
 _COLUMNS = [
-    ("n_windows", "windows", "{:d}"),
-    ("mean_bearings_per_window", "bearings / window", "{:.1f}"),
-    ("fraction_run", "could run", "{:.3f}"),
-    ("fraction_whole_team", "whole team", "{:.3f}"),
-    ("mean_robots_embedded", "robots embedded", "{:.2f}"),
-    ("median_error_mm", "median error (mm)", "{:.1f}"),
-    ("p90_error_mm", "p90 error (mm)", "{:.1f}"),
-    ("median_error_fixed_rotation_mm", "median, rotation fixed (mm)", "{:.1f}"),
-    ("p90_error_fixed_rotation_mm", "p90, rotation fixed (mm)", "{:.1f}"),
-    ("median_runtime_ms", "median runtime (ms)", "{:.2f}"),
-    ("p90_runtime_ms", "p90 runtime (ms)", "{:.2f}"),
-    ("mean_proportion_triangular", "proportion triangular", "{:.3f}"),
+    ("n_windows", "windows", "d"),
+    ("mean_bearings_per_window", "bearings / window", ".1f"),
+    ("fraction_run", "could run", ".3f"),
+    ("fraction_whole_team", "whole team", ".3f"),
+    ("mean_robots_embedded", "robots embedded", ".2f"),
+    ("median_error_mm", "median error (mm)", ".1f"),
+    ("p90_error_mm", "p90 error (mm)", ".1f"),
+    ("median_error_fixed_rotation_mm", "median, rotation fixed (mm)", ".1f"),
+    ("p90_error_fixed_rotation_mm", "p90, rotation fixed (mm)", ".1f"),
+    ("median_runtime_ms", "median runtime (ms)", ".2f"),
+    ("p90_runtime_ms", "p90 runtime (ms)", ".2f"),
+    ("mean_proportion_triangular", "proportion triangular", ".3f"),
 ]
-
-
-def _fmt(fmt: str, value) -> str:
-    if isinstance(value, float) and not np.isfinite(value):
-        return "–"
-    return fmt.format(value)
 
 
 def mrclam_bearing_report(rows: list[Row], out_dir: Path) -> list[Path]:
     """A table per method and window (markdown and CSV) and a PNG: how often each estimator
-    could run, and the error distributions over the windows."""
-    import matplotlib
+    could run, and the error distributions over the windows.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Parameters
+    ----------
+    rows : list of dict
+        The run's rows (:func:`mrclam_bearing_trial`).
+    out_dir : Path
+        Where to write.
 
+    Returns
+    -------
+    list of Path
+        ``mrclam_bearing.md``, ``.csv`` and ``.png``.
+
+    Examples
+    --------
+    >>> paths = mrclam_bearing_report(rows, Path("runs/mb"))  # doctest: +SKIP
+    """
     out_dir = Path(out_dir)
     rows = sorted(rows, key=lambda r: (METHODS.index(r["method"]), r["window"]))
     first = rows[0] if rows else {}
     span = f"[{first.get('start', 0.0)}, {first.get('end', 0.0) or 'end'}) s"
+    table = [
+        [r["method"], f"{r['window']:g}", *(fmt(r[key], spec) for key, _, spec in _COLUMNS)]
+        for r in rows
+    ]
     lines = [
         f"MRCLAM {Path(str(first.get('dataset', DEFAULT_DATASET))).name}, time span {span}, "
         "cut into consecutive windows. global: bearings rotated by the ground-truth heading "
@@ -256,22 +314,19 @@ def mrclam_bearing_report(rows: list[Row], out_dir: Path) -> list[Path]:
         "relative: odometry-compensated relative bearings, triangle components. Errors after "
         "a similarity alignment per component, over the windows that ran.",
         "",
-        "| method | window (s) | " + " | ".join(c[1] for c in _COLUMNS) + " |",
-        "|---" * (2 + len(_COLUMNS)) + "|",
+        *markdown_table(["method", "window (s)", *(c[1] for c in _COLUMNS)], table),
     ]
-    for r in rows:
-        cells = [_fmt(fmt, r[key]) for key, _, fmt in _COLUMNS]
-        lines.append(f"| {r['method']} | {r['window']:g} | " + " | ".join(cells) + " |")
-    md = out_dir / "mrclam_bearing.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / "mrclam_bearing.csv"
-    with csv_path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["method", "window_s"] + [key for key, _, _ in _COLUMNS])
-        for r in rows:
-            w.writerow([r["method"], r["window"]] + [r[key] for key, _, _ in _COLUMNS])
+    md = write_markdown(out_dir / "mrclam_bearing.md", lines)
+    csv_path = write_table_csv(
+        out_dir / "mrclam_bearing.csv",
+        ["method", "window_s"] + [key for key, _, _ in _COLUMNS],
+        ([r["method"], r["window"]] + [r[key] for key, _, _ in _COLUMNS] for r in rows),
+    )
+    return [md, csv_path, _bearing_png(rows, out_dir / "mrclam_bearing.png")]
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+
+def _bearing_png(rows: list[Row], path: Path) -> Path:
+    fig, axes = pyplot().subplots(1, 3, figsize=(15, 4.2))
     for method, marker in zip(METHODS, ("o", "s"), strict=True):
         rs = [r for r in rows if r["method"] == method]
         if not rs:
@@ -283,10 +338,8 @@ def mrclam_bearing_report(rows: list[Row], out_dir: Path) -> list[Path]:
             axes[2].plot(win, [r[key] for r in rs], marker=marker, ls=ls, label=label)
     for r in (r for r in rows if r["method"] == "global"):
         res = evaluate_windows(r["dataset"], "global", r["window"], r["start"], r["end"])
-        e = np.sort(res.error_mm[np.isfinite(res.error_mm)])
-        if len(e):
-            frac = np.arange(1, len(e) + 1) / len(e)
-            axes[1].step(e, frac, where="post", label=f"{r['window']:g} s ({len(e)} ran)")
+        e = res.error_mm[np.isfinite(res.error_mm)]
+        plot_cdf(axes[1], e, label=f"{r['window']:g} s ({len(e)} ran)")
     axes[0].set(xscale="log", xlabel="window (s)", ylabel="fraction of windows")
     axes[0].set_title("could run")
     axes[1].set(xscale="log", xlabel="error (mm)", ylabel="fraction of the windows that ran")
@@ -303,11 +356,7 @@ def mrclam_bearing_report(rows: list[Row], out_dir: Path) -> list[Path]:
         "Kennedy et al. bearing localization on MRCLAM (5 real robots, Vicon ground truth)",
         fontsize=11,
     )
-    fig.tight_layout()
-    png = out_dir / "mrclam_bearing.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return [md, csv_path, png]
+    return save_figure(fig, path)
 
 
 register(

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -73,7 +74,15 @@ from teamloc.estimators.landmarks import (
     two_landmark_solutions,
 )
 from teamloc.experiments.registry import Experiment, Row, register
-from teamloc.experiments.reporting import write_csv
+from teamloc.experiments.reporting import (
+    fmt,
+    markdown_table,
+    pyplot,
+    save_figure,
+    write_csv,
+    write_markdown,
+)
+from teamloc.experiments.stats import percentile
 from teamloc.sim.recording import Recording
 from teamloc.sim.world import World
 
@@ -235,107 +244,96 @@ def _instant_errors(rows: list[Row], method: str) -> np.ndarray:
     return np.array([r.get(f"err_{method}_{k}", math.nan) for r in rows for k in range(5)])
 
 
-def _stat(x: np.ndarray, q: float) -> float:
-    x = x[np.isfinite(x)]
-    return float(np.percentile(x, q)) if len(x) else math.nan
-
-
-def _fmt(x: float, f: str = "{:.3f}") -> str:
-    return "–" if not math.isfinite(x) else f.format(x)
-
-
 def _static_report(name: str, key: str, label: str):
+    """The report of a per-instant study grouped by ``key``: a table per group and noise
+    level, and median errors against the noise."""
+
     def report(rows: list[Row], out_dir: Path) -> list[Path]:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
         out_dir = Path(out_dir)
         groups = sorted({r[key] for r in rows})
         noises = sorted({r["noise_deg"] for r in rows})
         methods = [m for m in ("exact", "ml") if np.isfinite(_instant_errors(rows, m)).any()]
-        lines = [
-            (
-                f"{name}: e-puck formations in MuJoCo, {label}; azimuth noise sigma (deg), range "
-                f"noise {RANGE_STD} m; errors = mean over agents of |p_hat - p| at five instants "
-                "per run (every 2 s of 8 s). exact: closest of all solutions of "
-                "two_landmark_solutions (3 agents, signed sides); ml: localize_formation (ML) with "
-                "the orientation from inter-robot bearings (two landmarks), as returned. 'ran': "
-                "instants where every needed sighting existed (ray-cast occlusion) and the solver "
-                "returned a solution. ml ambiguous: instants where another minimum tied the best "
-                "(e.g. an agent that missed a landmark, placed by ranges alone: Theorem 5's "
-                "finite set), which the single-instant estimate cannot resolve."
-            ),
-            "",
-            f"| {key} | noise [deg] | runs | "
-            + " | ".join(f"{m}: ran / median / p90 [m]" for m in methods)
-            + " | median time "
-            + " / ".join(methods)
-            + " [ms] | mean solutions (exact) | ml: ambiguous | ml unambiguous: median / p90 [m] |",
-            "|---" * (7 + len(methods)) + "|",
-        ]
+        table = []
         for g in groups:
             for s in noises:
                 sel = [r for r in rows if r[key] == g and r["noise_deg"] == s]
-                if not sel:
-                    continue
-                cells = []
-                for m in methods:
-                    e = _instant_errors(sel, m)
-                    cells.append(
-                        f"{np.isfinite(e).mean():.2f} / {_fmt(_stat(e, 50))} / {_fmt(_stat(e, 90))}"
-                    )
-                tm = " / ".join(
-                    _fmt(float(np.nanmedian([r[f"time_{m}_ms"] for r in sel])), "{:.1f}")
-                    if any(math.isfinite(r[f"time_{m}_ms"]) for r in sel)
-                    else "–"
-                    for m in methods
-                )
-                ms = [
-                    r["mean_solutions_exact"]
-                    for r in sel
-                    if math.isfinite(r["mean_solutions_exact"])
-                ]
-                e = _instant_errors(sel, "ml")
-                amb = np.array([r[f"amb_ml_{k}"] for r in sel for k in range(5)], bool)
-                ran = np.isfinite(e)
-                lines.append(
-                    f"| {g} | {s:g} | {len(sel)} | "
-                    + " | ".join(cells)
-                    + f" | {tm} | {_fmt(float(np.mean(ms)), '{:.2f}') if ms else '–'} | "
-                    + f"{_fmt(float(amb[ran].mean()) if ran.any() else math.nan, '{:.2f}')} | "
-                    + f"{_fmt(_stat(e[~amb], 50))} / {_fmt(_stat(e[~amb], 90))} |"
-                )
-        md = out_dir / f"{name}.md"
-        md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        csv_path = out_dir / f"{name}.csv"
-        write_csv(csv_path, rows)
-        fig, axes = plt.subplots(1, len(methods), figsize=(5.5 * len(methods), 4.2), squeeze=False)
-        for ax, m in zip(axes[0], methods, strict=True):
-            for g in groups:
-                med = [
-                    _stat(
-                        _instant_errors(
-                            [r for r in rows if r[key] == g and r["noise_deg"] == s], m
-                        ),
-                        50,
-                    )
-                    for s in noises
-                ]
-                if np.isfinite(med).any():
-                    ax.loglog(noises, med, "o-", label=f"{key} = {g}")
-            ax.set(xlabel="azimuth noise [deg]", ylabel="median error [m]", title=m)
-            ax.legend(fontsize=8)
-            ax.grid(alpha=0.3)
-        fig.suptitle(f"{name}: localization from subtended angles in MuJoCo")
-        fig.tight_layout()
-        png = out_dir / f"{name}.png"
-        fig.savefig(png, dpi=120)
-        plt.close(fig)
+                if sel:
+                    table.append(_static_cells(g, s, sel, methods))
+        header = [key, "noise [deg]", "runs"]
+        header += [f"{m}: ran / median / p90 [m]" for m in methods]
+        header += [f"median time {' / '.join(methods)} [ms]", "mean solutions (exact)"]
+        header += ["ml: ambiguous", "ml unambiguous: median / p90 [m]"]
+        lines = [_static_caption(name, label), "", *markdown_table(header, table)]
+        md = write_markdown(out_dir / f"{name}.md", lines)
+        csv_path = write_csv(out_dir / f"{name}.csv", rows)
+        png = _static_png(rows, name, key, groups, noises, methods, out_dir / f"{name}.png")
         return [md, csv_path, png]
 
     return report
+
+
+def _static_caption(name: str, label: str) -> str:
+    return (
+        f"{name}: e-puck formations in MuJoCo, {label}; azimuth noise sigma (deg), range "
+        f"noise {RANGE_STD} m; errors = mean over agents of |p_hat - p| at five instants "
+        "per run (every 2 s of 8 s). exact: closest of all solutions of "
+        "two_landmark_solutions (3 agents, signed sides); ml: localize_formation (ML) with "
+        "the orientation from inter-robot bearings (two landmarks), as returned. 'ran': "
+        "instants where every needed sighting existed (ray-cast occlusion) and the solver "
+        "returned a solution. ml ambiguous: instants where another minimum tied the best "
+        "(e.g. an agent that missed a landmark, placed by ranges alone: Theorem 5's "
+        "finite set), which the single-instant estimate cannot resolve."
+    )
+
+
+def _static_cells(g, s: float, sel: list[Row], methods: list[str]) -> list[str]:
+    """One table row: per method how often it ran and its errors; times; solution counts;
+    the ML estimate's ambiguity and its errors without the ambiguous instants."""
+    cells = []
+    for m in methods:
+        e = _instant_errors(sel, m)
+        ran = f"{np.isfinite(e).mean():.2f}"
+        cells.append(f"{ran} / {fmt(percentile(e, 50), '.3f')} / {fmt(percentile(e, 90), '.3f')}")
+    tm = " / ".join(
+        fmt(float(np.nanmedian([r[f"time_{m}_ms"] for r in sel])), ".1f")
+        if any(math.isfinite(r[f"time_{m}_ms"]) for r in sel)
+        else "–"
+        for m in methods
+    )
+    ms = [r["mean_solutions_exact"] for r in sel if math.isfinite(r["mean_solutions_exact"])]
+    e = _instant_errors(sel, "ml")
+    amb = np.array([r[f"amb_ml_{k}"] for r in sel for k in range(5)], bool)
+    ran = np.isfinite(e)
+    return [
+        str(g),
+        f"{s:g}",
+        str(len(sel)),
+        *cells,
+        tm,
+        fmt(float(np.mean(ms)), ".2f") if ms else "–",
+        fmt(float(amb[ran].mean()) if ran.any() else math.nan, ".2f"),
+        f"{fmt(percentile(e[~amb], 50), '.3f')} / {fmt(percentile(e[~amb], 90), '.3f')}",
+    ]
+
+
+def _static_png(rows, name, key, groups, noises, methods, path: Path) -> Path:
+    fig, axes = pyplot().subplots(1, len(methods), figsize=(5.5 * len(methods), 4.2), squeeze=False)
+    for ax, m in zip(axes[0], methods, strict=True):
+        for g in groups:
+            med = [
+                percentile(
+                    _instant_errors([r for r in rows if r[key] == g and r["noise_deg"] == s], m),
+                    50,
+                )
+                for s in noises
+            ]
+            if np.isfinite(med).any():
+                ax.loglog(noises, med, "o-", label=f"{key} = {g}")
+        ax.set(xlabel="azimuth noise [deg]", ylabel="median error [m]", title=m)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{name}: localization from subtended angles in MuJoCo")
+    return save_figure(fig, path)
 
 
 def _agents_trial(seed: int, agents: int, noise_deg: float) -> Row:
@@ -361,47 +359,90 @@ def track_sigma(noise_deg: float) -> float:
 
 def _tracking_trial(seed: int, noise_deg: float) -> Row:
     rec = simulate_formation(seed, 3, 2, noise_deg, TRACK_DURATION)
-    L = rec.landmarks[:, :2]
     ticks = np.arange(0, rec.n_ticks, TRACK_EVERY)
-    sets = {o: [] for o in OPTIONS}
-    mults = {o: [] for o in OPTIONS}
-    used, same_side, t_solve = [], [], []
+    seq = _solution_sequence(rec, ticks)
+    row: Row = {
+        "instants": len(ticks),
+        "fraction_used": len(seq.used) / len(ticks),
+        "fraction_same_side": float(np.mean(seq.same_side)) if seq.same_side else math.nan,
+        "time_solve_ms": 1e3 * float(np.median(seq.t_solve)) if seq.t_solve else math.nan,
+    }
+    if len(seq.used) < 2:
+        return row
+    used = np.array(seq.used)
+    truth = rec.truth[used, :3, :2]
+    steps, disp = _agent_motion(rec, used)
+    sigma = track_sigma(noise_deg)
+    for o in OPTIONS:
+        err = [
+            np.mean(np.linalg.norm(S - T, axis=-1), axis=-1)
+            for S, T in zip(seq.sets[o], truth, strict=True)
+        ]
+        row[f"solutions_{o}"] = float(np.mean([len(s) for s in seq.sets[o]]))
+        row[f"oracle_err_{o}"] = float(np.median([e.min() for e in err]))
+        for m in MOTIONS:
+            kw = {"step_lengths": steps} if m == "steps" else {}
+            if m == "displacements":
+                kw = {"displacements": disp}
+            tr = track_branches(seq.sets[o], sigma=sigma, multiplicities=seq.mults[o], **kw)
+            row.update(_tracking_stats(f"{o}_{m}", tr, err))
+    return row
+
+
+@dataclass(frozen=True)
+class _Sequence:
+    """The instants where every option has solutions, and each option's solution sets."""
+
+    used: list[int]
+    same_side: list[bool]
+    t_solve: list[float]
+    sets: dict[str, list[np.ndarray]]
+    mults: dict[str, list[np.ndarray]]
+
+
+def _solution_sequence(rec: Recording, ticks: np.ndarray) -> _Sequence:
+    """Solve every instant under every option; keep the instants where all have solutions
+    (one sequence of instants for every option)."""
+    L = rec.landmarks[:, :2]
+    seq = _Sequence([], [], [], {o: [] for o in OPTIONS}, {o: [] for o in OPTIONS})
     for tick in ticks:
         sa = subtended_angles(rec, int(tick))
         if len(sa.agents) < 3:
             continue
-        D = sa.distances
-        d = [D[0, 1], D[0, 2], D[1, 2]]
-        ori = triangle_orientation(rec, int(tick))
-        rb = heading_free_bearings(rec, int(tick))
-        found = {}
-        for o in OPTIONS:
-            kw = {}
-            if o == "orientation" and ori is not None:
-                kw["orientation"] = ori
-            if o == "bearings":
-                kw.update(relative_bearings=rb, bearing_tol=BEARING_TOL)
-            t0 = time.perf_counter()
-            r = two_landmark_solutions(sa.subtended, d, L, sa.side, **kw)
-            t_solve.append(time.perf_counter() - t0)
-            found[o] = r
+        found = _instant_solutions(rec, int(tick), sa, L, seq.t_solve)
         if any(len(found[o].solutions) == 0 for o in OPTIONS):
-            continue  # keep one sequence of instants for every option
-        used.append(int(tick))
-        same_side.append(bool(np.all(sa.side == sa.side[0])))
+            continue
+        seq.used.append(int(tick))
+        seq.same_side.append(bool(np.all(sa.side == sa.side[0])))
         for o in OPTIONS:
-            sets[o].append(found[o].solutions)
-            mults[o].append(found[o].multiplicity)
-    row: Row = {
-        "instants": len(ticks),
-        "fraction_used": len(used) / len(ticks),
-        "fraction_same_side": float(np.mean(same_side)) if same_side else math.nan,
-        "time_solve_ms": 1e3 * float(np.median(t_solve)) if t_solve else math.nan,
-    }
-    if len(used) < 2:
-        return row
-    used_arr = np.array(used)
-    truth = rec.truth[used_arr, :3, :2]
+            seq.sets[o].append(found[o].solutions)
+            seq.mults[o].append(found[o].multiplicity)
+    return seq
+
+
+def _instant_solutions(rec: Recording, tick: int, sa, L: np.ndarray, t_solve: list) -> dict:
+    """``two_landmark_solutions`` of one instant under each option (solve times appended)."""
+    D = sa.distances
+    d = [D[0, 1], D[0, 2], D[1, 2]]
+    ori = triangle_orientation(rec, tick)
+    rb = heading_free_bearings(rec, tick)
+    found = {}
+    for o in OPTIONS:
+        kw = {}
+        if o == "orientation" and ori is not None:
+            kw["orientation"] = ori
+        if o == "bearings":
+            kw.update(relative_bearings=rb, bearing_tol=BEARING_TOL)
+        t0 = time.perf_counter()
+        found[o] = two_landmark_solutions(sa.subtended, d, L, sa.side, **kw)
+        t_solve.append(time.perf_counter() - t0)
+    return found
+
+
+def _agent_motion(rec: Recording, used: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each agent's odometry between consecutive used instants: the chord lengths (T - 1, 3)
+    and the displacements (T - 1, 3, 2) rotated into the world frame by the true initial
+    headings (a compass at the start)."""
     odo = rec.odometry
     xy = np.stack(
         [
@@ -409,100 +450,98 @@ def _tracking_trial(seed: int, noise_deg: float) -> Row:
             for a in range(3)
         ],
         axis=1,
-    )[used_arr]  # (T, 3, 2) each agent's dead reckoning in its start frame
+    )[used]  # (T, 3, 2) each agent's dead reckoning in its start frame
     steps = np.linalg.norm(np.diff(xy, axis=0), axis=-1)
     yaw0 = rec.yaw()[0, :3]
     rot = np.stack(
         [np.array([[math.cos(y), -math.sin(y)], [math.sin(y), math.cos(y)]]) for y in yaw0]
     )
-    disp = np.einsum("aij,taj->tai", rot, np.diff(xy, axis=0))
-    sigma = track_sigma(noise_deg)
-    for o in OPTIONS:
-        err = [
-            np.mean(np.linalg.norm(S - T, axis=-1), axis=-1)
-            for S, T in zip(sets[o], truth, strict=True)
-        ]
-        best = np.array([int(np.argmin(e)) for e in err])
-        row[f"solutions_{o}"] = float(np.mean([len(s) for s in sets[o]]))
-        row[f"oracle_err_{o}"] = float(np.median([e.min() for e in err]))
-        for m in MOTIONS:
-            kw = {"step_lengths": steps} if m == "steps" else {}
-            if m == "displacements":
-                kw = {"displacements": disp}
-            tr = track_branches(sets[o], sigma=sigma, multiplicities=mults[o], **kw)
-            ok = tr.branch_index >= 0
-            tracked_err = np.array(
-                [err[t][tr.branch_index[t]] if ok[t] else math.nan for t in range(len(used))]
-            )
-            p = f"{o}_{m}"
-            unique = tr.n_branches == 1
-            row[f"true_{p}"] = float(np.mean(unique & (tr.branch_index == best)))
-            row[f"wrong_{p}"] = float(np.mean(unique & (tr.branch_index != best)))
-            row[f"err_{p}"] = _stat(tracked_err, 50)
-            row[f"p90_{p}"] = _stat(tracked_err, 90)
-            row[f"merges_{p}"] = len(tr.merges)
-            row[f"recovered_{p}"] = len(tr.recovered)
-            row[f"lost_{p}"] = len(tr.lost)
-            row[f"branches_end_{p}"] = int(tr.n_branches[-1])
-    return row
+    return steps, np.einsum("aij,taj->tai", rot, np.diff(xy, axis=0))
+
+
+def _tracking_stats(p: str, tr, err: list[np.ndarray]) -> Row:
+    """How a tracking ``tr`` did: unique and true / wrong fractions, the retained branch's
+    median and p90 error, merges, recoveries, losses and branches at the end."""
+    best = np.array([int(np.argmin(e)) for e in err])
+    ok = tr.branch_index >= 0
+    tracked_err = np.array(
+        [err[t][tr.branch_index[t]] if ok[t] else math.nan for t in range(len(err))]
+    )
+    unique = tr.n_branches == 1
+    return {
+        f"true_{p}": float(np.mean(unique & (tr.branch_index == best))),
+        f"wrong_{p}": float(np.mean(unique & (tr.branch_index != best))),
+        f"err_{p}": percentile(tracked_err, 50),
+        f"p90_{p}": percentile(tracked_err, 90),
+        f"merges_{p}": len(tr.merges),
+        f"recovered_{p}": len(tr.recovered),
+        f"lost_{p}": len(tr.lost),
+        f"branches_end_{p}": int(tr.n_branches[-1]),
+    }
 
 
 def _tracking_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """The tracking table per noise level, option and motion model, and the fraction of
+    instants with a unique, true hypothesis against the noise."""
     out_dir = Path(out_dir)
     noises = sorted({r["noise_deg"] for r in rows})
-    lines = [
-        (
-            f"{TRACKING}: three e-pucks around two landmarks in MuJoCo, {TRACK_DURATION:g} s "
-            f"runs, an instant every {TRACK_EVERY / 20:g} s; track_branches over the solution "
-            "sets of two_landmark_solutions. unique + true: fraction of instants where one "
-            "hypothesis is left and it is the solution closest to the truth; unique + wrong: "
-            "one is left and it is another solution; the rest are ambiguous (two or more "
-            "hypotheses alive, e.g. the mirror pair). Tracked error: median over runs of the "
-            "median error of the retained branch (ties broken by order). Merges / recoveries "
-            "/ losses: mean per run; unique at end: fraction of runs ending with one branch. "
-            "used: instants where every agent saw both landmarks and every option had a "
-            "solution; one side: of those, all agents on one side of the landmark line (the "
-            "paper's Remark 1 assumption)."
-        ),
-        "",
-        (
-            "| noise [deg] | runs | used | one side | option | solutions | oracle error [m] | "
-            "motion | unique + true | unique + wrong | tracked error [m] | merges | "
-            "recoveries | losses | unique at end |"
-        ),
-        "|---" * 15 + "|",
-    ]
+    table = []
     for s in noises:
         sel = [r for r in rows if r["noise_deg"] == s and "solutions_signed" in r]
-        if not sel:
-            continue
-        used = np.mean([r["fraction_used"] for r in sel])
-        side = np.nanmean([r["fraction_same_side"] for r in sel])
-        for o in OPTIONS:
-            for m in MOTIONS:
-                p = f"{o}_{m}"
-                lines.append(
-                    f"| {s:g} | {len(sel)} | {used:.2f} | {side:.2f} | {o} | "
-                    f"{np.mean([r[f'solutions_{o}'] for r in sel]):.2f} | "
-                    f"{np.median([r[f'oracle_err_{o}'] for r in sel]):.3f} | {m} | "
-                    f"{np.mean([r[f'true_{p}'] for r in sel]):.2f} | "
-                    f"{np.mean([r[f'wrong_{p}'] for r in sel]):.2f} | "
-                    f"{_fmt(float(np.nanmedian([r[f'err_{p}'] for r in sel])))} | "
-                    f"{np.mean([r[f'merges_{p}'] for r in sel]):.1f} | "
-                    f"{np.mean([r[f'recovered_{p}'] for r in sel]):.1f} | "
-                    f"{np.mean([r[f'lost_{p}'] for r in sel]):.1f} | "
-                    f"{np.mean([r[f'branches_end_{p}'] == 1 for r in sel]):.2f} |"
-                )
-    md = out_dir / f"{TRACKING}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{TRACKING}.csv"
-    write_csv(csv_path, rows)
-    fig, axes = plt.subplots(1, len(OPTIONS), figsize=(15, 4.2), sharey=True)
+        table += [_tracking_cells(s, sel, o, m) for o in OPTIONS for m in MOTIONS if sel]
+    header = ["noise [deg]", "runs", "used", "one side", "option", "solutions"]
+    header += ["oracle error [m]", "motion", "unique + true", "unique + wrong"]
+    header += ["tracked error [m]", "merges", "recoveries", "losses", "unique at end"]
+    md = write_markdown(
+        out_dir / f"{TRACKING}.md", [_tracking_caption(), "", *markdown_table(header, table)]
+    )
+    csv_path = write_csv(out_dir / f"{TRACKING}.csv", rows)
+    return [md, csv_path, _tracking_png(rows, noises, out_dir / f"{TRACKING}.png")]
+
+
+def _tracking_caption() -> str:
+    return (
+        f"{TRACKING}: three e-pucks around two landmarks in MuJoCo, {TRACK_DURATION:g} s "
+        f"runs, an instant every {TRACK_EVERY / 20:g} s; track_branches over the solution "
+        "sets of two_landmark_solutions. unique + true: fraction of instants where one "
+        "hypothesis is left and it is the solution closest to the truth; unique + wrong: "
+        "one is left and it is another solution; the rest are ambiguous (two or more "
+        "hypotheses alive, e.g. the mirror pair). Tracked error: median over runs of the "
+        "median error of the retained branch (ties broken by order). Merges / recoveries "
+        "/ losses: mean per run; unique at end: fraction of runs ending with one branch. "
+        "used: instants where every agent saw both landmarks and every option had a "
+        "solution; one side: of those, all agents on one side of the landmark line (the "
+        "paper's Remark 1 assumption)."
+    )
+
+
+def _tracking_cells(s: float, sel: list[Row], o: str, m: str) -> list[str]:
+    p = f"{o}_{m}"
+
+    def mean(key: str, spec: str) -> str:
+        return format(np.mean([r[key] for r in sel]), spec)
+
+    return [
+        f"{s:g}",
+        str(len(sel)),
+        f"{np.mean([r['fraction_used'] for r in sel]):.2f}",
+        f"{np.nanmean([r['fraction_same_side'] for r in sel]):.2f}",
+        o,
+        mean(f"solutions_{o}", ".2f"),
+        f"{np.median([r[f'oracle_err_{o}'] for r in sel]):.3f}",
+        m,
+        mean(f"true_{p}", ".2f"),
+        mean(f"wrong_{p}", ".2f"),
+        fmt(float(np.nanmedian([r[f"err_{p}"] for r in sel])), ".3f"),
+        mean(f"merges_{p}", ".1f"),
+        mean(f"recovered_{p}", ".1f"),
+        mean(f"lost_{p}", ".1f"),
+        f"{np.mean([r[f'branches_end_{p}'] == 1 for r in sel]):.2f}",
+    ]
+
+
+def _tracking_png(rows: list[Row], noises: list[float], path: Path) -> Path:
+    fig, axes = pyplot().subplots(1, len(OPTIONS), figsize=(15, 4.2), sharey=True)
     for ax, o in zip(axes, OPTIONS, strict=True):
         for m, mk in zip(MOTIONS, ("o", "s", "^"), strict=True):
             y = [
@@ -521,11 +560,7 @@ def _tracking_report(rows: list[Row], out_dir: Path) -> list[Path]:
     axes[0].set_ylabel("fraction of instants: unique and true")
     axes[0].legend(fontsize=8)
     fig.suptitle("Temporal disambiguation (track_branches) in MuJoCo")
-    fig.tight_layout()
-    png = out_dir / f"{TRACKING}.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return [md, csv_path, png]
+    return save_figure(fig, path)
 
 
 EXPERIMENTS = {

@@ -56,7 +56,7 @@ from teamloc.estimators.landmarks import (
     two_landmark_solutions,
 )
 from teamloc.experiments.registry import Experiment, Row, register
-from teamloc.experiments.reporting import write_csv
+from teamloc.experiments.reporting import pyplot, save_figure, write_csv, write_markdown
 
 __all__ = ["LANDMARKS", "PAPER_AGENTS", "formation_measurements"]
 
@@ -74,15 +74,6 @@ def _dists(T: np.ndarray) -> np.ndarray:
 def _std(x: np.ndarray) -> float:
     x = x[np.isfinite(x)]
     return float(np.std(x)) if len(x) > 1 else math.nan
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 # --------------------------------------------------------------------------------------------
@@ -157,8 +148,18 @@ def _draw_solutions(ax, T, title: str) -> None:
 
 
 def tangency_instance() -> np.ndarray:
-    """A configuration where J_F is singular (eq. 16): T2 on y = -1 where the determinant
-    changes sign, found by bisection (a double solution, Fig. 5(a))."""
+    """A configuration where J_F is singular (eq. 16), a double solution (Fig. 5(a)).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 2) agents; T2 on y = -1 where the determinant changes sign (found by bisection).
+
+    Examples
+    --------
+    >>> float(tangency_instance()[2, 1])
+    -1.0
+    """
     T0, T1 = np.array([2.0, 2.5]), np.array([3.0, -1.5])
 
     def det(x):
@@ -171,13 +172,26 @@ def tangency_instance() -> np.ndarray:
 
 
 def cocircular_instance() -> np.ndarray:
+    """Three agents on one circle through both landmarks: a continuum of solutions (Fig. 5(b)).
+
+    Returns
+    -------
+    numpy.ndarray
+        (3, 2) agents.
+
+    Examples
+    --------
+    >>> c = np.array([0.7, 0.0])
+    >>> bool(np.allclose(np.linalg.norm(cocircular_instance() - c, axis=1), np.hypot(0.7, 1)))
+    True
+    """
     a = 0.7
     ang = np.array([-0.6, 0.3, 1.1])
     return np.column_stack([a + math.hypot(a, 1) * np.cos(ang), math.hypot(a, 1) * np.sin(ang)])
 
 
 def _counts_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    plt = _plt()
+    plt = pyplot()
     out_dir = Path(out_dir)
     lines = [
         "Solutions of the three-agent two-landmark problem (Theorem 4), noise-free random "
@@ -207,10 +221,8 @@ def _counts_report(rows: list[Row], out_dir: Path) -> list[Path]:
         "Twelve distinct solutions are possible (Theorem 4) but, as in the paper, rare: "
         f"{sum(r['n_solutions'] == 12 for r in rows)} here.",
     ]
-    md = out_dir / f"{COUNTS}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{COUNTS}.csv"
-    write_csv(csv_path, rows)
+    md = write_markdown(out_dir / f"{COUNTS}.md", lines)
+    csv_path = write_csv(out_dir / f"{COUNTS}.csv", rows)
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 10))
     for ax, want in zip(axes[0], (4, 8), strict=True):
@@ -224,11 +236,7 @@ def _counts_report(rows: list[Row], out_dir: Path) -> list[Path]:
     _draw_solutions(axes[1, 0], tangency_instance(), "Fig. 5(a): tangency")
     _draw_solutions(axes[1, 1], cocircular_instance(), "Fig. 5(b): co-circular")
     axes[1, 0].legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    png = out_dir / f"{COUNTS}.png"
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
-    return [md, csv_path, png]
+    return [md, csv_path, save_figure(fig, out_dir / f"{COUNTS}.png", dpi=110)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -240,8 +248,38 @@ LANDMARKS_EXP = "shames_landmarks_noise"
 
 
 def formation_measurements(P, L, pairs, rng, sigma_angle):
-    """Signed subtended angles (k, 4) of every agent for every landmark pair, with
-    independent N(0, sigma_angle^2) noise, and every pairwise (exact) distance."""
+    """What a formation measures: the signed angle of every landmark pair at every agent,
+    with independent noise, and every pairwise distance (exact).
+
+    Parameters
+    ----------
+    P : numpy.ndarray
+        (n, 2) agent positions.
+    L : numpy.ndarray
+        (m, 2) landmark positions.
+    pairs : list of tuple
+        Landmark pairs ``(j, k)``.
+    rng : numpy.random.Generator
+        The noise stream.
+    sigma_angle : float
+        Angle noise standard deviation [rad].
+
+    Returns
+    -------
+    angles : numpy.ndarray
+        (n * len(pairs), 4) rows ``(agent, j, k, theta)``.
+    edges : numpy.ndarray
+        (e, 2) every agent pair ``i < j``.
+    distances : numpy.ndarray
+        (e,) their distances.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> ang, E, D = formation_measurements(PAPER_AGENTS, L_PAPER, [(0, 1)], rng, 0.0)
+    >>> ang.shape, E.tolist()
+    ((3, 4), [[0, 1], [0, 2], [1, 2]])
+    """
     ang = []
     for i, p in enumerate(P):
         for j, k in pairs:
@@ -300,7 +338,7 @@ def _landmarks_trial(seed: int, n_landmarks: int, sigma_angle: float) -> Row:
 
 def _noise_report(name: str, key: str, label: str, title: str):
     def report(rows: list[Row], out_dir: Path) -> list[Path]:
-        plt = _plt()
+        plt = pyplot()
         out_dir = Path(out_dir)
         groups = sorted({r[key] for r in rows})
         sigmas = sorted({r["sigma_angle"] for r in rows})
@@ -335,15 +373,9 @@ def _noise_report(name: str, key: str, label: str, title: str):
         ax.set_ylabel("mean position error [m]")
         ax.set_title(title, fontsize=10)
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        png = out_dir / f"{name}.png"
-        fig.savefig(png, dpi=120)
-        plt.close(fig)
-        md = out_dir / f"{name}.md"
-        md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        csv_path = out_dir / f"{name}.csv"
-        write_csv(csv_path, rows)
-        return [md, csv_path, png]
+        png = save_figure(fig, out_dir / f"{name}.png")
+        md = write_markdown(out_dir / f"{name}.md", lines)
+        return [md, write_csv(out_dir / f"{name}.csv", rows), png]
 
     return report
 
@@ -397,7 +429,7 @@ def _sensitivity_trial(seed: int, setup: str) -> Row:
 
 
 def _sensitivity_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    plt = _plt()
+    plt = pyplot()
     out_dir = Path(out_dir)
     setups = [s for s in FIG9_SETUPS if any(r["setup"] == s for r in rows)]
     lines = [
@@ -418,10 +450,8 @@ def _sensitivity_report(rows: list[Row], out_dir: Path) -> list[Path]:
             f"{r['line_median_sv']:.3g} | {r['lambda_0']:.4f}, {r['lambda_1']:.4f} | "
             f"{r['lambda_2_at_min']:.4f} | {r['grid_max_sv']:.3g} | {r['grid_median_sv']:.3g} |"
         )
-    md = out_dir / f"{SENSITIVITY}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{SENSITIVITY}.csv"
-    write_csv(csv_path, rows)
+    md = write_markdown(out_dir / f"{SENSITIVITY}.md", lines)
+    csv_path = write_csv(out_dir / f"{SENSITIVITY}.csv", rows)
     fig, axes = plt.subplots(len(setups), 2, figsize=(12, 4.5 * len(setups)), squeeze=False)
     for (a1, a2), setup in zip(axes, setups, strict=True):
         fixed = _fixed(setup)
@@ -439,11 +469,7 @@ def _sensitivity_report(rows: list[Row], out_dir: Path) -> list[Path]:
         a2.axhline(y, color="w", lw=0.6, ls=":")
         a2.set_aspect("equal")
         a2.set_title(f"Fig. 9(b), {setup}: T3 over the square", fontsize=10)
-    fig.tight_layout()
-    png = out_dir / f"{SENSITIVITY}.png"
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
-    return [md, csv_path, png]
+    return [md, csv_path, save_figure(fig, out_dir / f"{SENSITIVITY}.png", dpi=110)]
 
 
 EXPERIMENTS = {

@@ -42,7 +42,6 @@ line, such as a grid's rows, hide each other).
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +57,17 @@ from teamloc.estimators.bearing import (
 from teamloc.estimators.metrics import align, component_error
 from teamloc.estimators.visibility import random_pillars, random_walls
 from teamloc.experiments.registry import Experiment, Row, register
+from teamloc.experiments.reporting import (
+    draw_components,
+    log_bars,
+    markdown_table,
+    ordered,
+    pyplot,
+    save_figure,
+    summary_stats,
+    write_markdown,
+    write_table_csv,
+)
 from teamloc.geometry import quat_to_matrix
 
 N_QUADS = 12
@@ -81,7 +91,7 @@ NOISE_LABEL = {
 
 
 def formation_slots(name: str) -> np.ndarray:
-    """The 12 slots (12, 3) of a formation [m]: x, y centred on the origin, z the altitude.
+    """The 12 slots of a formation.
 
     ``grid`` 4 x 3 at 0.8 m, rows stepped 0.8 / 1.1 / 1.4 m; ``ring`` of radius 1.3 m,
     alternately at 0.9 and 1.3 m; ``two_rings`` an outer hexagon (1.4 m, at 0.8 m) around an
@@ -89,6 +99,26 @@ def formation_slots(name: str) -> np.ndarray:
     apart along each arm, 35 deg off the axis, climbing 0.1 m per slot from 0.8 m; ``helix``
     one turn of radius 1.1 m from 0.5 to 1.6 m; ``lattice`` two 3 x 2 layers 1 m apart (0.8 and
     1.5 m), the upper one offset by half a cell.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`FORMATIONS`.
+
+    Returns
+    -------
+    numpy.ndarray
+        (12, 3) slots [m]: x, y centred on the origin, z the altitude.
+
+    Raises
+    ------
+    ValueError
+        If the formation is unknown.
+
+    Examples
+    --------
+    >>> formation_slots("ring")[:, 2].min()
+    0.9
     """
     if name == "grid":
         x, y = np.meshgrid([-1.2, -0.4, 0.4, 1.2], [-0.8, 0.0, 0.8])
@@ -135,8 +165,42 @@ def _segment_distance(points: np.ndarray, walls: np.ndarray) -> np.ndarray:
 def draw_scene(
     name: str, visibility: str, rng: np.random.Generator, max_tries: int = 1000
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Slots (12, 3), headings (12,), walls (k, 4) and pillars (k, 3) of one trial, in the
-    world frame (arena centred on the origin); see the module docstring."""
+    """The scene of one trial (module docstring): the formation turned and shifted at random,
+    random headings, and the occluders, clear of every slot.
+
+    Parameters
+    ----------
+    name : str
+        The formation.
+    visibility : str
+        A range in metres, ``"walls"`` or ``"pillars"``.
+    rng : numpy.random.Generator
+        The scene's random stream.
+    max_tries : int, default 1000
+        Draws before giving up.
+
+    Returns
+    -------
+    slots : numpy.ndarray
+        (12, 3) positions in the world frame (arena centred on the origin).
+    yaw : numpy.ndarray
+        (12,) headings [rad].
+    walls : numpy.ndarray
+        (k, 4) wall segments.
+    pillars : numpy.ndarray
+        (k, 3) pillars ``x, y, radius``.
+
+    Raises
+    ------
+    ValueError
+        If no placement clear of the occluders is found.
+
+    Examples
+    --------
+    >>> slots, yaw, walls, pillars = draw_scene("grid", "walls", np.random.default_rng(0))
+    >>> slots.shape, walls.shape
+    ((12, 3), (2, 4))
+    """
     slots = formation_slots(name)
     room = ARENA / 2 - EDGE_MARGIN
     for _ in range(max_tries):
@@ -175,8 +239,30 @@ def _sensor_noise(noise: str) -> dict[str, Any]:
 
 
 def bearing_range(visibility: str, occluded_range: float) -> float:
-    """The sensor range of a visibility label: a range in metres, or ``occluded_range`` with
-    walls or pillars."""
+    """The sensor range of a visibility label.
+
+    Parameters
+    ----------
+    visibility : str
+        A range in metres, ``"walls"`` or ``"pillars"``.
+    occluded_range : float
+        The range with walls or pillars [m].
+
+    Returns
+    -------
+    float
+        The range [m].
+
+    Raises
+    ------
+    ValueError
+        If ``visibility`` is neither a number nor ``"walls"`` / ``"pillars"``.
+
+    Examples
+    --------
+    >>> bearing_range("2", 1.5), bearing_range("walls", 1.5)
+    (2.0, 1.5)
+    """
     if visibility in ("walls", "pillars"):
         return occluded_range
     try:
@@ -197,8 +283,38 @@ def scenario(
     duration: float,
     seed: int,
 ) -> dict[str, Any]:
-    """The scenario dict of one trial: 12 quadrotors taking off below their slots and hovering
-    at their altitudes; bearings only (no ranges, landmarks or odometry)."""
+    """The scenario of one trial: 12 quadrotors taking off below their slots and hovering at
+    their altitudes; bearings only (no ranges, landmarks or odometry).
+
+    Parameters
+    ----------
+    slots, yaw, walls, pillars : numpy.ndarray
+        The scene (:func:`draw_scene`).
+    max_range : float
+        Bearing sensor range [m].
+    noise : str
+        ``"none"``, ``"U1"`` or ``"N<sigma in degrees>"`` (on azimuth and elevation).
+    duration : float
+        Simulated time [s].
+    seed : int
+        The simulator's seed.
+
+    Returns
+    -------
+    dict
+        A scenario for :class:`~teamloc.sim.world.World`.
+
+    Raises
+    ------
+    ValueError
+        On an unknown noise level.
+
+    Examples
+    --------
+    >>> sc = scenario(*draw_scene("ring", "2", np.random.default_rng(0)), 2.0, "U1", 5.0, 1)
+    >>> len(sc["robots"]), sc["sensors"]["bearing"]["noise"]["kind"]
+    (12, 'uniform')
+    """
     extent = max(
         ARENA / 2,
         float(np.abs(walls).max(initial=0.0)) + 0.05,
@@ -239,7 +355,29 @@ def scenario(
 def simulate_trial(
     seed: int, formation_name: str, visibility: str, noise: str, duration: float, max_range: float
 ):
-    """The trial's scene and recording: ``(rec, walls, pillars)`` (deterministic in ``seed``)."""
+    """The trial's scene and simulated run.
+
+    Parameters
+    ----------
+    seed : int
+        The trial's seed (scene and simulator streams).
+    formation_name, visibility, noise : str
+        As :func:`quadrotors_trial`.
+    duration : float
+        Simulated time [s].
+    max_range : float
+        Bearing sensor range [m].
+
+    Returns
+    -------
+    tuple
+        ``(rec, walls, pillars)``, deterministic in ``seed``.
+
+    Examples
+    --------
+    >>> rec, walls, pillars = simulate_trial(1, "grid", "walls", "none", 5.0, 1.5)
+    ... # doctest: +SKIP
+    """
     from teamloc.sim.world import World  # MuJoCo only where a trial simulates
 
     scene_seq, sim_seq = np.random.SeedSequence(seed).spawn(2)
@@ -260,11 +398,34 @@ def _shape_error(comps: list, truth: np.ndarray, rotation: bool = True) -> float
 
 
 def level_angles(n: int, edges: np.ndarray, directions: np.ndarray) -> np.ndarray:
-    """Rows (i, j, k, theta) of relative bearings in the levelled frames: theta the
-    counter-clockwise angle at i from the horizontal projection of the direction to j to that
-    of k, in [0, 2 pi), for every observer i and pair j < k it saw (the input of
-    :func:`~teamloc.estimators.bearing.relative_bearing_embedding`). Azimuths are taken in the
-    world frame; their difference does not depend on i's heading."""
+    """Relative bearings in the levelled frames, from world-frame directions.
+
+    Azimuths are taken in the world frame; their difference does not depend on the observer's
+    heading, so the angles are those measured in its levelled frame (roll and pitch removed).
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+    edges : numpy.ndarray
+        (m, 2) (observer, target), one per ordered pair.
+    directions : numpy.ndarray
+        (m, 3) world-frame unit vectors from observer to target.
+
+    Returns
+    -------
+    numpy.ndarray
+        (r, 4) rows ``(i, j, k, theta)``: the counter-clockwise angle at ``i`` from the
+        horizontal projection of the direction to ``j`` to that of ``k``, in [0, 2 pi), for
+        every observer and pair ``j < k`` it saw (the input of
+        :func:`~teamloc.estimators.bearing.relative_bearing_embedding`).
+
+    Examples
+    --------
+    >>> d = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.5]])
+    >>> np.round(level_angles(3, np.array([[0, 1], [0, 2]]), d), 4).tolist()
+    [[0.0, 1.0, 2.0, 1.5708]]
+    """
     az = np.full((n, n), np.nan)
     az[edges[:, 0], edges[:, 1]] = np.arctan2(directions[:, 1], directions[:, 0])
     seen = np.isfinite(az)
@@ -274,9 +435,32 @@ def level_angles(n: int, edges: np.ndarray, directions: np.ndarray) -> np.ndarra
 
 
 def evaluate(rec, tick: int, max_range: float) -> tuple[Row, list[RigidComponent], np.ndarray]:
-    """The statistics of one tick (see the module docstring), its rigid components and edges.
-    ``max_range``: the sensor's, to count the pairs in range (``n_in_range``) that walls,
-    pillars or hulls occluded."""
+    """The statistics of one tick (module docstring), its rigid components and edges.
+
+    Parameters
+    ----------
+    rec : Recording
+        The simulated run.
+    tick : int
+        The tick evaluated.
+    max_range : float
+        The sensor's range, to count the pairs in range (``n_in_range``) that walls, pillars
+        or hulls occluded.
+
+    Returns
+    -------
+    row : dict
+        Pair counts, tilt, rigidity, components, coverage, null-space dimension and errors of
+        the global (3-D) and relative (2-D) problems.
+    components : list of RigidComponent
+        The global problem's maximal rigid components.
+    edges : numpy.ndarray
+        (m, 2) its (observer, target) pairs.
+
+    Examples
+    --------
+    >>> row, comps, edges = evaluate(rec, rec.n_ticks - 1, 1.5)  # doctest: +SKIP
+    """
     n = rec.n_robots
     truth = rec.truth[tick, :, :3].astype(float)
     quat = rec.truth[tick, :, 3:7].astype(float)
@@ -339,25 +523,42 @@ def quadrotors_trial(
     duration: float = 5.0,
     occluded_range: float = 1.5,
 ) -> Row:
-    """One trial (module docstring): simulate, then evaluate the last tick."""
+    """One trial (module docstring): simulate, then evaluate the last tick.
+
+    Parameters
+    ----------
+    seed : int
+        The trial's seed.
+    formation : str
+        One of :data:`FORMATIONS`.
+    visibility : str
+        A range in metres, ``"walls"`` or ``"pillars"``.
+    noise : str
+        ``"none"``, ``"U1"`` or ``"N<sigma in degrees>"``.
+    duration : float, default 5.0
+        Simulated time [s] (the team hovers at the end).
+    occluded_range : float, default 1.5
+        Sensor range with walls or pillars [m].
+
+    Returns
+    -------
+    dict
+        ``seed`` and the row of :func:`evaluate`.
+
+    Raises
+    ------
+    ValueError
+        On an unknown formation, visibility model or noise level.
+
+    Examples
+    --------
+    >>> quadrotors_trial(1, "grid", "2", "none")["n_components"]  # doctest: +SKIP
+    1
+    """
     max_range = bearing_range(visibility, occluded_range)
     rec, _, _ = simulate_trial(seed, formation, visibility, noise, duration, max_range)
     row, _, _ = evaluate(rec, rec.n_ticks - 1, max_range)
     return {"seed": seed, **row}
-
-
-def _summary(values) -> tuple[float, float, float, int]:
-    """Mean, std (ddof 1), median and count of the finite values."""
-    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
-    if not len(v):
-        return float("nan"), float("nan"), float("nan"), 0
-    std = float(v.std(ddof=1)) if len(v) > 1 else 0.0
-    return float(v.mean()), std, float(np.median(v)), len(v)
-
-
-def _ordered(rows: list[Row], key: str, order: list[str]) -> list[str]:
-    present = {r[key] for r in rows}
-    return [v for v in order if v in present] + sorted(present - set(order))
 
 
 def _label(v: str) -> str:
@@ -365,136 +566,152 @@ def _label(v: str) -> str:
 
 
 def _cell(values) -> str:
-    m, sd, med, k = _summary(values)
+    m, sd, med, k = summary_stats(values)
     if not k:
         return "–"
     return f"{m:.3g} ± {sd:.2g} ({med:.3g})"
 
 
+def _select(rows: list[Row], **kw) -> list[Row]:
+    return [r for r in rows if all(r[k] == v for k, v in kw.items())]
+
+
 def quadrotors_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    """Markdown tables (global bearings in 3-D; relative bearings in 2-D as the paper's
-    Table I for quadrotors; structure per formation), a CSV of the cells, and two PNGs: the
-    errors, and the rigid components of one trial per visibility model (Fig. 5 bottom row)."""
+    """The quadrotor variant's tables and figures.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The run's rows (:func:`quadrotors_trial`).
+    out_dir : Path
+        Where to write.
+
+    Returns
+    -------
+    list of Path
+        ``kennedy_quadrotors.md`` (global bearings in 3-D; relative bearings in 2-D as the
+        paper's Table I for quadrotors; structure per formation), a CSV of the cells, and two
+        PNGs: the errors, and the rigid components of one trial per visibility model (Fig. 5
+        bottom row).
+
+    Examples
+    --------
+    >>> paths = quadrotors_report(rows, Path("runs/kq"))  # doctest: +SKIP
+    """
     out_dir = Path(out_dir)
-    vis = _ordered(rows, "visibility", VISIBILITY)
-    noises = _ordered(rows, "noise", NOISE)
-    forms = _ordered(rows, "formation", FORMATIONS)
+    vis = ordered((r["visibility"] for r in rows), VISIBILITY)
+    noises = ordered((r["noise"] for r in rows), NOISE)
+    forms = ordered((r["formation"] for r in rows), FORMATIONS)
+    lines = _global_lines(rows, vis, noises) + [""] + _relative_lines(rows, vis, noises)
+    lines += [""] + _structure_lines(rows, vis, forms)
+    md = write_markdown(out_dir / "kennedy_quadrotors.md", lines)
+    csv_path = _cells_csv(rows, forms, vis, noises, out_dir / "kennedy_quadrotors.csv")
+    return [md, csv_path, _errors_png(rows, vis, noises, out_dir), _components_png(rows, out_dir)]
 
-    def sel(**kw) -> list[Row]:
-        return [r for r in rows if all(r[k] == v for k, v in kw.items())]
 
-    head = "| noise | " + " | ".join(_label(v) for v in vis) + " |"
-    rule = "|---" * (len(vis) + 1) + "|"
-    lines = [
+def _noise_rows(rows, vis, noises, key) -> list[list[str]]:
+    return [
+        [NOISE_LABEL.get(z, z)]
+        + [_cell([r[key] for r in _select(rows, visibility=v, noise=z)]) for v in vis]
+        for z in noises
+    ]
+
+
+def _global_lines(rows: list[Row], vis: list[str], noises: list[str]) -> list[str]:
+    table = _noise_rows(rows, vis, noises, "error_mm")
+    for name, key in (
+        ("whole team rigid", "rigid"),
+        ("nodes in components of ≥ 3", "node_coverage"),
+    ):
+        values = [np.mean([float(r[key]) for r in _select(rows, visibility=v)]) for v in vis]
+        table.append([name] + [f"{x:.3f}" for x in values])
+    occluded = [
+        1
+        - sum(r["n_pairs"] for r in _select(rows, visibility=v))
+        / max(1, sum(r["n_in_range"] for r in _select(rows, visibility=v)))
+        for v in vis
+    ]
+    table.append(
+        ["pairs in range occluded (walls, pillars, hulls)"] + [f"{o:.3f}" for o in occluded]
+    )
+    return [
         "### Global bearings in 3-D (true attitude), maximal rigid components",
         "",
         "Reconstruction error (mm, mean ± std (median) over trials, all formations) of the "
         "rigid components with three or more nodes, each aligned to the truth by a similarity.",
         "",
-        head,
-        rule,
+        *markdown_table(["noise"] + [_label(v) for v in vis], table),
     ]
-    for z in noises:
-        cells = [_cell([r["error_mm"] for r in sel(visibility=v, noise=z)]) for v in vis]
-        lines.append(f"| {NOISE_LABEL.get(z, z)} | " + " | ".join(cells) + " |")
-    for name, key in (
-        ("whole team rigid", "rigid"),
-        ("nodes in components of ≥ 3", "node_coverage"),
-    ):
-        cells = [f"{np.mean([float(r[key]) for r in sel(visibility=v)]):.3f}" for v in vis]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    occluded = [
-        1
-        - sum(r["n_pairs"] for r in sel(visibility=v))
-        / max(1, sum(r["n_in_range"] for r in sel(visibility=v)))
-        for v in vis
+
+
+def _relative_lines(rows: list[Row], vis: list[str], noises: list[str]) -> list[str]:
+    table = _noise_rows(rows, vis, noises, "rel_error_mm")
+    prop = [
+        np.mean([r["rel_proportion_triangular"] for r in _select(rows, visibility=v)]) for v in vis
     ]
-    lines.append(
-        "| pairs in range occluded (walls, pillars, hulls) | "
-        + " | ".join(f"{o:.3f}" for o in occluded)
-        + " |"
-    )
-    lines += [
-        "",
+    table.append(["proportion triangular"] + [f"{x:.3f}" for x in prop])
+    return [
         "### Relative bearings in 2-D (levelled frames), triangle components",
         "",
         "As Kennedy et al. Table I for quadrotors: error (mm) of the triangle-constrained "
         "components in the horizontal plane after a similarity alignment; last row: the "
         "proportion of angle constraints in triangles.",
         "",
-        head,
-        rule,
+        *markdown_table(["noise"] + [_label(v) for v in vis], table),
     ]
-    for z in noises:
-        cells = [_cell([r["rel_error_mm"] for r in sel(visibility=v, noise=z)]) for v in vis]
-        lines.append(f"| {NOISE_LABEL.get(z, z)} | " + " | ".join(cells) + " |")
-    cells = [
-        f"{np.mean([r['rel_proportion_triangular'] for r in sel(visibility=v)]):.3f}" for v in vis
-    ]
-    lines.append("| proportion triangular | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "### Structure per formation (global bearings; all noise levels)",
-        "",
-        "Fraction of trials where the whole team is one rigid component / mean size of the "
-        "largest component.",
-        "",
-        "| formation | " + " | ".join(_label(v) for v in vis) + " |",
-        rule,
-    ]
+
+
+def _structure_lines(rows: list[Row], vis: list[str], forms: list[str]) -> list[str]:
+    table = []
     for f in forms:
         cells = []
         for v in vis:
-            rs = sel(formation=f, visibility=v)
+            rs = _select(rows, formation=f, visibility=v)
             cells.append(
                 f"{np.mean([float(r['rigid']) for r in rs]):.2f} / "
                 f"{np.mean([r['largest_component'] for r in rs]):.1f}"
                 if rs
                 else "–"
             )
-        lines.append(f"| {f} | " + " | ".join(cells) + " |")
-    md = out_dir / "kennedy_quadrotors.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
+        table.append([f] + cells)
+    return [
+        "### Structure per formation (global bearings; all noise levels)",
+        "",
+        "Fraction of trials where the whole team is one rigid component / mean size of the "
+        "largest component.",
+        "",
+        *markdown_table(["formation"] + [_label(v) for v in vis], table),
+    ]
 
-    csv_path = out_dir / "kennedy_quadrotors.csv"
-    with csv_path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(
-            ["formation", "visibility", "noise", "trials", "rigid", "node_coverage"]
-            + [f"{k}_{s}" for k in ("error_mm", "rel_error_mm") for s in ("mean", "std", "median")]
-            + ["rel_proportion_triangular"]
-        )
-        for f in forms:
-            for v in vis:
-                for z in noises:
-                    rs = sel(formation=f, visibility=v, noise=z)
-                    if not rs:
-                        continue
-                    stats = [
-                        f"{x:.6g}"
-                        for k in ("error_mm", "rel_error_mm")
-                        for x in _summary([r[k] for r in rs])[:3]
-                    ]
-                    w.writerow(
-                        [f, v, z, len(rs)]
-                        + [
-                            f"{np.mean([float(r[k]) for r in rs]):.6g}"
-                            for k in ("rigid", "node_coverage")
-                        ]
-                        + stats
-                        + [f"{np.mean([r['rel_proportion_triangular'] for r in rs]):.6g}"]
-                    )
-    return [md, csv_path, _errors_png(rows, vis, noises, out_dir), _components_png(rows, out_dir)]
+
+def _cells_csv(rows, forms, vis, noises, path: Path) -> Path:
+    """Per (formation, visibility, noise): trials, rigid / coverage means, error statistics."""
+    header = ["formation", "visibility", "noise", "trials", "rigid", "node_coverage"]
+    header += [f"{k}_{s}" for k in ("error_mm", "rel_error_mm") for s in ("mean", "std", "median")]
+    header += ["rel_proportion_triangular"]
+    lines = []
+    for f in forms:
+        for v in vis:
+            for z in noises:
+                rs = _select(rows, formation=f, visibility=v, noise=z)
+                if not rs:
+                    continue
+                stats = [
+                    f"{x:.6g}"
+                    for k in ("error_mm", "rel_error_mm")
+                    for x in summary_stats([r[k] for r in rs])[:3]
+                ]
+                means = [
+                    f"{np.mean([float(r[k]) for r in rs]):.6g}" for k in ("rigid", "node_coverage")
+                ]
+                prop = f"{np.mean([r['rel_proportion_triangular'] for r in rs]):.6g}"
+                lines.append([f, v, z, len(rs), *means, *stats, prop])
+    return write_table_csv(path, header, lines)
 
 
 def _errors_png(rows: list[Row], vis: list[str], noises: list[str], out_dir: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     noisy = [z for z in noises if z != "none"]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
+    fig, axes = pyplot().subplots(1, 2, figsize=(12, 4.2), sharey=True)
     x = np.arange(len(vis))
     width = 0.8 / max(len(noisy), 1)
     for ax, key, title in (
@@ -503,15 +720,11 @@ def _errors_png(rows: list[Row], vis: list[str], noises: list[str], out_dir: Pat
     ):
         for q, z in enumerate(noisy):
             stats = [
-                _summary([r[key] for r in rows if r["visibility"] == v and r["noise"] == z])
-                for v in vis
+                summary_stats([r[key] for r in _select(rows, visibility=v, noise=z)]) for v in vis
             ]
-            means = np.array([s[0] for s in stats])
-            stds = np.array([s[1] for s in stats])
-            xq = x + (q - (len(noisy) - 1) / 2) * width
-            yerr = np.vstack([np.minimum(stds, 0.9 * means), stds])  # log axis: stop above 0
-            ax.bar(xq, means, width, yerr=yerr, capsize=2, label=NOISE_LABEL.get(z, z))
-            ax.scatter(xq, [s[2] for s in stats], marker="_", s=60, color="k", zorder=3)
+            log_bars(
+                ax, x + (q - (len(noisy) - 1) / 2) * width, stats, width, NOISE_LABEL.get(z, z)
+            )
         ax.set_yscale("log")
         ax.set_xticks(x, [_label(v) for v in vis])
         ax.set_title(title, fontsize=10)
@@ -521,74 +734,55 @@ def _errors_png(rows: list[Row], vis: list[str], noises: list[str], out_dir: Pat
         "12 simulated quadrotors in formation, 4 x 4 m: mean ± std over trials; ticks: median",
         fontsize=11,
     )
-    fig.tight_layout()
-    png = out_dir / "kennedy_quadrotors_errors.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return png
+    return save_figure(fig, out_dir / "kennedy_quadrotors_errors.png")
 
 
 def _components_png(rows: list[Row], out_dir: Path) -> Path:
     """Fig. 5 bottom row: one trial per visibility model (1.5 m, walls, pillars, or the first
     three run) of the formation with the most components on average (the least trivial
     picture), with the quietest noise run, re-simulated from its seed; altitude as colour."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from teamloc.experiments.kennedy_table1 import draw_components
-
-    quiet = _ordered(rows, "noise", NOISE)[0]
+    quiet = ordered((r["noise"] for r in rows), NOISE)[0]
     form = max(
-        _ordered(rows, "formation", FORMATIONS),
+        ordered((r["formation"] for r in rows), FORMATIONS),
         key=lambda f: np.mean([r["n_components"] for r in rows if r["formation"] == f]),
     )
     wanted = [v for v in ("1.5", "walls", "pillars") if any(r["visibility"] == v for r in rows)]
     panels = []
-    for v in wanted or _ordered(rows, "visibility", VISIBILITY)[:3]:
-        cand = [
-            r
-            for r in rows
-            if r["visibility"] == v and r["noise"] == quiet and r["formation"] == form
-        ]
+    for v in wanted or ordered((r["visibility"] for r in rows), VISIBILITY)[:3]:
+        cand = _select(rows, visibility=v, noise=quiet, formation=form)
         if cand:
             panels.append(min(cand, key=lambda r: r["trial"]))
-    fig, axes = plt.subplots(
+    fig, axes = pyplot().subplots(
         1, max(len(panels), 1), figsize=(4.6 * max(len(panels), 1), 4.6), squeeze=False
     )
     for ax, r in zip(axes[0], panels, strict=False):
-        max_range = bearing_range(r["visibility"], float(r["occluded_range"]))
-        rec, walls, pillars = simulate_trial(
-            int(r["seed"]),
-            r["formation"],
-            r["visibility"],
-            r["noise"],
-            float(r["duration"]),
-            max_range,
-        )
-        tick = rec.n_ticks - 1
-        _, comps, edges = evaluate(rec, tick, max_range)
-        p = rec.truth[tick, :, :3]
-        dots = draw_components(ax, p, edges, comps, walls, pillars, node_values=p[:, 2])
-        half = ARENA / 2
-        ax.set_xlim(-half - 0.1, half + 0.1)
-        ax.set_ylim(-half - 0.1, half + 0.1)
-        ax.set_aspect("equal")
-        ax.set_title(
-            f"{r['formation']}, {_label(r['visibility'])}: {len(comps)} component(s)", fontsize=10
-        )
-        fig.colorbar(dots, ax=ax, shrink=0.7, label="altitude (m)")
+        _components_panel(fig, ax, r)
     fig.suptitle(
         "Maximal rigid components of 12 hovering quadrotors, 3-D global bearings (top view; "
         "grey: two-node components)",
         fontsize=10,
     )
-    fig.tight_layout()
-    png = out_dir / "kennedy_quadrotors_components.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return png
+    return save_figure(fig, out_dir / "kennedy_quadrotors_components.png")
+
+
+def _components_panel(fig, ax, r: Row) -> None:
+    """Re-simulate a row's trial and draw its last tick's components."""
+    max_range = bearing_range(r["visibility"], float(r["occluded_range"]))
+    rec, walls, pillars = simulate_trial(
+        int(r["seed"]), r["formation"], r["visibility"], r["noise"], float(r["duration"]), max_range
+    )
+    tick = rec.n_ticks - 1
+    _, comps, edges = evaluate(rec, tick, max_range)
+    p = rec.truth[tick, :, :3]
+    dots = draw_components(ax, p, edges, comps, walls, pillars, node_values=p[:, 2])
+    half = ARENA / 2
+    ax.set_xlim(-half - 0.1, half + 0.1)
+    ax.set_ylim(-half - 0.1, half + 0.1)
+    ax.set_aspect("equal")
+    ax.set_title(
+        f"{r['formation']}, {_label(r['visibility'])}: {len(comps)} component(s)", fontsize=10
+    )
+    fig.colorbar(dots, ax=ax, shrink=0.7, label="altitude (m)")
 
 
 register(

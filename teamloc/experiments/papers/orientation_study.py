@@ -35,7 +35,7 @@ from teamloc.estimators.orientation import (
     synchronize,
 )
 from teamloc.experiments.registry import Experiment, Row, register, trial_seed
-from teamloc.experiments.reporting import write_csv
+from teamloc.experiments.reporting import pyplot, save_figure, write_csv, write_markdown
 from teamloc.geometry import wrap_angle
 
 __all__ = ["SyntheticNetwork", "synthetic_network"]
@@ -71,10 +71,44 @@ def synthetic_network(
     connected: bool = True,
     max_draws: int = 1000,
 ) -> SyntheticNetwork:
-    """Nodes uniform in the unit square with uniform headings, the disk graph of ``radius``,
+    """A random planar network with mutual azimuth sensing.
+
+    Nodes uniform in the unit square with uniform headings, the disk graph of ``radius``,
     azimuths with independent ``N(0, sigma^2)`` noise on both ends. The geometry, the headings
     and the noise come from separate child generators of ``rng``, so ``sigma`` does not change
-    the geometry. With ``connected`` the positions are redrawn until the graph is connected."""
+    the geometry.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    radius : float
+        Sensing disk radius.
+    sigma : float
+        Azimuth noise [rad] on each end.
+    rng : numpy.random.Generator
+        The random stream.
+    connected : bool, default True
+        Redraw the positions until the disk graph is connected.
+    max_draws : int, default 1000
+        Draws before giving up.
+
+    Returns
+    -------
+    SyntheticNetwork
+        The network.
+
+    Raises
+    ------
+    ValueError
+        If no (connected) disk graph is drawn in ``max_draws``.
+
+    Examples
+    --------
+    >>> net = synthetic_network(10, 0.6, 0.1, np.random.default_rng(0))
+    >>> net.y.shape == (len(net.edges),)
+    True
+    """
     geo, head, noise = rng.spawn(3)
     for _ in range(max_draws):
         p = geo.random((n, 2))
@@ -134,7 +168,23 @@ def _fig412_trial(seed: int, n: int, sigma: float, cycles: str) -> Row:
 
 
 def sync_weight(sigma: float) -> float:
-    """Weight ``1 / sigma_y^2`` of every edge for azimuth noise ``sigma`` on both ends."""
+    """Weight of every edge for azimuth noise on both ends.
+
+    Parameters
+    ----------
+    sigma : float
+        Azimuth noise [rad].
+
+    Returns
+    -------
+    float
+        ``1 / sigma_y^2 = 1 / (2 sigma^2)``.
+
+    Examples
+    --------
+    >>> sync_weight(0.1)
+    50.0
+    """
     return 1.0 / (2.0 * sigma**2)
 
 
@@ -145,17 +195,29 @@ def _edge_crlb(n: int, edges: np.ndarray, sigma_y: float) -> np.ndarray:
     return np.sqrt(np.clip(np.diag(cov), 0.0, None))
 
 
+_FIG412_KEYS = ["iterations", "final_cycle_error", "kappa", "lambda_max", "mse_meas", "mse_cd"]
+_FIG412_KEYS += ["mse_sync", "cost_cd", "cost_sync"]
+
+
 def _fig412_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """The table over trials per cycle basis, and Fig. 4.1 / 4.2 redrawn from trial 0 of
+    each grid point."""
     out_dir = Path(out_dir)
     exp = _EXPERIMENTS[FIG412]
-    keys = ["iterations", "final_cycle_error", "kappa", "lambda_max", "mse_meas", "mse_cd"]
-    keys += ["mse_sync", "cost_cd", "cost_sync"]
     groups = sorted({r["cycles"] for r in rows})
+    md = write_markdown(out_dir / "piovan_fig4_1_2.md", _fig412_lines(rows, groups))
+    outputs = [md, write_csv(out_dir / "piovan_fig4_1_2.csv", rows)]
+    for c in groups:
+        first = min((r for r in rows if r["cycles"] == c), key=lambda r: r["trial"])
+        point = {k: first[k] for k in (*exp.fixed, *exp.grid)}
+        net, cd, sync = _fig412_run(trial_seed(FIG412, point, 0), **point)
+        outputs.append(_fig41_png(net, cd, sync, point, out_dir / f"piovan_fig4_1_{c}.png"))
+        outputs.append(_fig42_png(cd, c, out_dir / f"piovan_fig4_2_{c}.png"))
+    return outputs
+
+
+def _fig412_lines(rows: list[Row], groups: list[str]) -> list[str]:
+    keys = _FIG412_KEYS
     lines = [
         "Cycle-distributed iteration (4.7) on the complete graph K10, azimuth noise variance "
         f"0.01 (mean ± std over trials; tol {CD_TOL:g}). MSE: mean squared error per edge.",
@@ -171,73 +233,65 @@ def _fig412_report(rows: list[Row], out_dir: Path) -> list[Path]:
         conv = sum(bool(r["converged"]) for r in sel)
         cert = sum(bool(r["certified"]) for r in sel)
         lines.append(f"| {c} | {len(sel)} | {conv} | " + " | ".join(cells) + f" | {cert} |")
-    md = out_dir / "piovan_fig4_1_2.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / "piovan_fig4_1_2.csv"
-    write_csv(csv_path, rows)
-    outputs = [md, csv_path]
+    return lines
 
-    for c in groups:
-        first = min((r for r in rows if r["cycles"] == c), key=lambda r: r["trial"])
-        point = {k: first[k] for k in (*exp.fixed, *exp.grid)}
-        net, cd, sync = _fig412_run(trial_seed(FIG412, point, 0), **point)
-        n = len(net.theta)
-        t = np.arange(cd.iterations + 1)
-        crlb = _edge_crlb(n, net.edges, np.sqrt(2) * point["sigma"])
 
-        fig, ax = plt.subplots(figsize=(7, 4.5))
-        ax.plot(t, cd.psi_history, lw=0.8)
-        # Truth and synchronize unwrapped next to the final iterate, at the right edge.
-        end = cd.psi_history[-1]
-        truth = end + wrap_angle(net.y_true - end)
-        ax.errorbar(
-            np.full(len(truth), t[-1] * 1.03),
-            truth,
-            yerr=crlb,
-            fmt="o",
-            ms=3,
-            color="k",
-            elinewidth=0.8,
-            label="truth ± CRLB std",
-        )
-        ax.plot(
-            np.full(len(truth), t[-1] * 1.06),
-            end + wrap_angle(sync.psi - end),
-            "x",
-            color="C3",
-            ms=4,
-            label="synchronize",
-        )
-        ax.set_xlabel("iteration t")
-        ax.set_ylabel("edge angle estimate ψ_e(t) [rad]")
-        ax.set_title(f"Fig. 4.1: angle estimates, K{n}, σ² = {point['sigma'] ** 2:g}, {c} cycles")
-        ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
-        png = out_dir / f"piovan_fig4_1_{c}.png"
-        fig.savefig(png, dpi=120)
-        plt.close(fig)
-        outputs.append(png)
+def _fig41_png(net, cd, sync, point: dict, path: Path) -> Path:
+    """Fig. 4.1: the edge angles over the iterations, with the truth (± the CRLB) and
+    ``synchronize`` beside the final iterate."""
+    n = len(net.theta)
+    t = np.arange(cd.iterations + 1)
+    crlb = _edge_crlb(n, net.edges, np.sqrt(2) * point["sigma"])
+    fig, ax = pyplot().subplots(figsize=(7, 4.5))
+    ax.plot(t, cd.psi_history, lw=0.8)
+    # Truth and synchronize unwrapped next to the final iterate, at the right edge.
+    end = cd.psi_history[-1]
+    truth = end + wrap_angle(net.y_true - end)
+    ax.errorbar(
+        np.full(len(truth), t[-1] * 1.03),
+        truth,
+        yerr=crlb,
+        fmt="o",
+        ms=3,
+        color="k",
+        elinewidth=0.8,
+        label="truth ± CRLB std",
+    )
+    ax.plot(
+        np.full(len(truth), t[-1] * 1.06),
+        end + wrap_angle(sync.psi - end),
+        "x",
+        color="C3",
+        ms=4,
+        label="synchronize",
+    )
+    ax.set_xlabel("iteration t")
+    ax.set_ylabel("edge angle estimate ψ_e(t) [rad]")
+    cycles = point["cycles"]
+    ax.set_title(f"Fig. 4.1: angle estimates, K{n}, σ² = {point['sigma'] ** 2:g}, {cycles} cycles")
+    ax.legend(loc="best", fontsize=8)
+    return save_figure(fig, path)
 
-        C = cd.cycles.matrix.toarray()
-        ev = np.linalg.eigvalsh(C @ C.T)
-        rate = max(abs(1 - cd.kappa * ev[0]), abs(1 - cd.kappa * ev[-1]))
-        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-        a1.plot(t, cd.cycle_error_history, lw=0.8)
-        a1.set_xlabel("iteration t")
-        a1.set_ylabel("cycle error ε_ℓ(t) [rad]")
-        a1.set_title(f"Fig. 4.2: cycle errors ({c} cycles)")
-        norms = np.linalg.norm(cd.cycle_error_history, axis=1)
-        a2.semilogy(t, np.maximum(norms, 1e-300), label="|ε(t)|")
-        a2.semilogy(t, norms[0] * rate**t, "--", label=f"|ε(0)| ρ^t, ρ = |I - κF| = {rate:.3f}")
-        a2.set_xlabel("iteration t")
-        a2.set_ylabel("|ε(t)|")
-        a2.legend(fontsize=8)
-        fig.tight_layout()
-        png = out_dir / f"piovan_fig4_2_{c}.png"
-        fig.savefig(png, dpi=120)
-        plt.close(fig)
-        outputs.append(png)
-    return outputs
+
+def _fig42_png(cd, cycles: str, path: Path) -> Path:
+    """Fig. 4.2: the cycle errors over the iterations, and their norm against the contraction
+    factor ``|I - kappa C C^T|``."""
+    t = np.arange(cd.iterations + 1)
+    C = cd.cycles.matrix.toarray()
+    ev = np.linalg.eigvalsh(C @ C.T)
+    rate = max(abs(1 - cd.kappa * ev[0]), abs(1 - cd.kappa * ev[-1]))
+    fig, (a1, a2) = pyplot().subplots(1, 2, figsize=(10, 4))
+    a1.plot(t, cd.cycle_error_history, lw=0.8)
+    a1.set_xlabel("iteration t")
+    a1.set_ylabel("cycle error ε_ℓ(t) [rad]")
+    a1.set_title(f"Fig. 4.2: cycle errors ({cycles} cycles)")
+    norms = np.linalg.norm(cd.cycle_error_history, axis=1)
+    a2.semilogy(t, np.maximum(norms, 1e-300), label="|ε(t)|")
+    a2.semilogy(t, norms[0] * rate**t, "--", label=f"|ε(0)| ρ^t, ρ = |I - κF| = {rate:.3f}")
+    a2.set_xlabel("iteration t")
+    a2.set_ylabel("|ε(t)|")
+    a2.legend(fontsize=8)
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------------------------
@@ -291,7 +345,23 @@ _FIG43_SERIES = [
 
 def fig43_summary(rows: list[Row]) -> list[dict[str, float]]:
     """Per noise level and number of independent cycles: trial count and mean of every MSE
-    column."""
+    column.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows of ``piovan_fig4_3``.
+
+    Returns
+    -------
+    list of dict
+        ``sigma``, ``n_cycles``, ``trials`` and the means, ascending in (sigma, cycles).
+
+    Examples
+    --------
+    >>> fig43_summary([])
+    []
+    """
     out = []
     for sig, r in sorted({(float(x["sigma"]), int(x["n_cycles"])) for x in rows}):
         sel = [x for x in rows if float(x["sigma"]) == sig and int(x["n_cycles"]) == r]
@@ -305,14 +375,17 @@ def fig43_summary(rows: list[Row]) -> list[dict[str, float]]:
 
 
 def _fig43_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Per noise level the cost comparison and summed MSE, the table of :func:`fig43_summary`
+    and Fig. 4.3 (MSE against the number of cycles)."""
     out_dir = Path(out_dir)
     summary = fig43_summary(rows)
     sigmas = sorted({s["sigma"] for s in summary})
+    md = write_markdown(out_dir / "piovan_fig4_3.md", _fig43_lines(rows, summary, sigmas))
+    csv_path = write_csv(out_dir / "piovan_fig4_3.csv", rows)
+    return [md, csv_path, _fig43_png(summary, sigmas, out_dir / "piovan_fig4_3.png")]
+
+
+def _fig43_lines(rows: list[Row], summary: list[dict], sigmas: list[float]) -> list[str]:
     keys = [k for k, *_ in _FIG43_SERIES] + ["node_mse_sync", "node_mse_crlb"]
     lines = [
         "MSE per edge (rad²) against the number of independent cycles m - n + 1 (Fig. 4.3), "
@@ -340,12 +413,11 @@ def _fig43_report(rows: list[Row], out_dir: Path) -> list[Path]:
     for s in summary:
         cells = " | ".join(f"{s[k]:.4g}" for k in keys)
         lines.append(f"| {s['sigma']:g} | {s['n_cycles']} | {s['trials']} | {cells} |")
-    md = out_dir / "piovan_fig4_3.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / "piovan_fig4_3.csv"
-    write_csv(csv_path, rows)
+    return lines
 
-    fig, axes = plt.subplots(1, len(sigmas), figsize=(6.5 * len(sigmas), 4.5), squeeze=False)
+
+def _fig43_png(summary: list[dict], sigmas: list[float], path: Path) -> Path:
+    fig, axes = pyplot().subplots(1, len(sigmas), figsize=(6.5 * len(sigmas), 4.5), squeeze=False)
     for ax, sig in zip(axes[0], sigmas, strict=True):
         part = [s for s in summary if s["sigma"] == sig]
         x = np.array([s["n_cycles"] for s in part])
@@ -360,11 +432,7 @@ def _fig43_report(rows: list[Row], out_dir: Path) -> list[Path]:
         ax.set_title(f"Fig. 4.3: MSE, σ² = {sig**2:g} per azimuth")
         ax.set_ylim(bottom=0)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    png = out_dir / "piovan_fig4_3.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return [md, csv_path, png]
+    return save_figure(fig, path)
 
 
 _EXPERIMENTS = {

@@ -38,16 +38,21 @@ from teamloc.estimators.relpose import (
     relpose_crlb,
 )
 from teamloc.experiments.registry import Experiment, Row, register
-from teamloc.experiments.reporting import write_csv
+from teamloc.experiments.relpose_setup import (
+    ARENA,
+    CASES,
+    FIG11_SIGMAS,
+    METHODS,
+    relpose_summary,
+    relpose_table,
+)
+from teamloc.experiments.reporting import pyplot, save_figure, write_csv, write_markdown
 from teamloc.geometry import rot2
 
-__all__ = ["ARENA", "epuck_pair"]
+__all__ = ["epuck_pair"]
 
-ARENA = (3.2, 2.5)  # the paper's 320 cm x 250 cm
 NOISE = "shames_relpose_noise"
 VS_LINEAR = "shames_relpose_vs_linear"
-CASES = {"range": (0.1, 1e-4), "odometry": (1e-4, 0.1)}  # (range, odometry) variances [m^2]
-FIG11_SIGMAS = [float(s) for s in np.round(np.geomspace(0.01, 0.5, 10), 4)]
 
 
 def _unicycle(rng: np.random.Generator, start: np.ndarray, heading: float, n: int, dt: float):
@@ -70,8 +75,34 @@ def _unicycle(rng: np.random.Generator, start: np.ndarray, heading: float, n: in
 
 
 def epuck_pair(rng: np.random.Generator, n: int = 10, dt: float = 2.0):
-    """True trajectories of A (in A's start frame = world) and B (in B's start frame) and B's
-    start pose (p, phi) in A's frame."""
+    """Two e-puck-like paths in the arena (module docstring).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The geometry's random stream.
+    n : int, default 10
+        Instants (range measurements).
+    dt : float, default 2.0
+        Time between instants [s].
+
+    Returns
+    -------
+    a : numpy.ndarray
+        (n, 2) A's true positions in A's start frame (the world frame).
+    b : numpy.ndarray
+        (n, 2) B's true positions in B's start frame.
+    p : numpy.ndarray
+        (2,) B's start position in A's frame.
+    phi : float
+        B's start heading in A's frame [rad].
+
+    Examples
+    --------
+    >>> a, b, p, phi = epuck_pair(np.random.default_rng(0))
+    >>> a.shape, bool(np.allclose(a[0], 0) and np.allclose(b[0], 0))
+    ((10, 2), True)
+    """
     a_start = rng.uniform(-0.6, 0.6, 2) * np.array(ARENA)
     a_head = rng.uniform(-math.pi, math.pi)
     for _ in range(100):
@@ -132,104 +163,51 @@ def _fig11_trial(seed: int, sigma_range: float, sigma_odom: float, n: int) -> Ro
     return _trial(seed, sigma_range, sigma_odom, n)
 
 
-_METHODS = (("ml", "ML (ours)"), ("paper", "cost (25) (ours)"), ("linear", "linear [25]"))
-
-
-def _summary(sel: list[Row]) -> dict[str, float]:
-    out = {"trials": len(sel)}
-    for m, _ in _METHODS:
-        ep = np.array([r[f"err_p_{m}"] for r in sel])
-        ef = np.array([r[f"err_phi_{m}"] for r in sel])
-        out[f"mean_p_{m}"] = float(ep.mean())
-        out[f"mean_phi_{m}"] = float(ef.mean())
-        out[f"rms_p_{m}"] = float(np.sqrt(np.mean(ep**2)))
-        out[f"rms_phi_{m}"] = float(np.sqrt(np.mean(ef**2)))
-        out[f"time_{m}_ms"] = float(np.median([r[f"time_{m}_ms"] for r in sel]))
-        out[f"ambiguous_{m}"] = int(sum(bool(r[f"ambiguous_{m}"]) for r in sel))
-    out["crlb_p"] = float(np.sqrt(np.mean([r["crlb_p"] ** 2 for r in sel])))
-    out["crlb_phi"] = float(np.sqrt(np.mean([r["crlb_phi"] ** 2 for r in sel])))
-    return out
-
-
-def _table(label: str, groups: list, summaries: list[dict], fmt) -> list[str]:
-    head = (
-        f"| {label} | trials | mean |Δp| ML / (25) / linear [m] | mean |Δφ| ML / (25) / linear "
-        "[rad] | RMS |Δp| ML / CRLB | RMS Δφ ML / CRLB | median time ML / (25) / linear [ms] |"
-        " ambiguous ML / (25) / linear |"
-    )
-    lines = [head, "|---" * 8 + "|"]
-    for g, s in zip(groups, summaries, strict=True):
-        trip = [
-            " / ".join(f"{s[f'{k}_{m}']:.4g}" for m, _ in _METHODS) for k in ("mean_p", "mean_phi")
-        ]
-        times = " / ".join(f"{s[f'time_{m}_ms']:.2f}" for m, _ in _METHODS)
-        amb = " / ".join(str(s[f"ambiguous_{m}"]) for m, _ in _METHODS)
-        lines.append(
-            f"| {fmt(g)} | {s['trials']} | {trip[0]} | {trip[1]} | "
-            f"{s['rms_p_ml']:.4g} / {s['crlb_p']:.4g} = {s['rms_p_ml'] / s['crlb_p']:.2f} | "
-            f"{s['rms_phi_ml']:.4g} / {s['crlb_phi']:.4g} = "
-            f"{s['rms_phi_ml'] / s['crlb_phi']:.2f} | {times} | {amb} |"
-        )
-    return lines
-
-
 def _noise_report(rows: list[Row], out_dir: Path) -> list[Path]:
+    """The Sec. IX-B-1 table of the two noise cases."""
     out_dir = Path(out_dir)
     cases = [c for c in CASES if any(r["case"] == c for r in rows)]
-    summaries = [_summary([r for r in rows if r["case"] == c]) for c in cases]
+    summaries = [relpose_summary([r for r in rows if r["case"] == c]) for c in cases]
     lines = [
         "Relative pose, Sec. IX-B-1: 'range' = range variance 0.1 m² with odometry variance "
         "1e-4 m², 'odometry' = the reverse (n = 10 ranges 2 s apart, e-puck-like paths in "
         "3.2 x 2.5 m). CRLB: RMS over trials of sqrt(trace) for p and sqrt for φ.",
         "",
-        *_table("case", cases, summaries, str),
+        *relpose_table("case", cases, summaries, str),
     ]
-    md = out_dir / f"{NOISE}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{NOISE}.csv"
-    write_csv(csv_path, rows)
-    return [md, csv_path]
+    md = write_markdown(out_dir / f"{NOISE}.md", lines)
+    return [md, write_csv(out_dir / f"{NOISE}.csv", rows)]
 
 
 def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """Fig. 11: the table per range-noise level and RMS errors against the CRLB."""
     out_dir = Path(out_dir)
     sig = sorted({r["sigma_range"] for r in rows})
-    summaries = [_summary([r for r in rows if r["sigma_range"] == s]) for s in sig]
+    summaries = [relpose_summary([r for r in rows if r["sigma_range"] == s]) for s in sig]
     lines = [
         "Fig. 11: relative pose vs range noise (odometry variance 1e-4 m², n = 10). Ours: the "
         "global minima of the ML cost and of the paper's cost (25); linear: Zhou-Roumeliotis "
         "style. CRLB: RMS over trials of the bound of each geometry.",
         "",
-        *_table("σ_range [m]", sig, summaries, lambda s: f"{s:g}"),
+        *relpose_table("σ_range [m]", sig, summaries, lambda s: f"{s:g}"),
     ]
     le = all(
         s["mean_p_ml"] <= s["mean_p_linear"] and s["mean_phi_ml"] <= s["mean_phi_linear"]
         for s in summaries
     )
     lines += ["", f"ML mean errors <= linear at every level: {'yes' if le else 'no'}."]
-    md = out_dir / f"{VS_LINEAR}.md"
-    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    csv_path = out_dir / f"{VS_LINEAR}.csv"
-    write_csv(csv_path, rows)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    md = write_markdown(out_dir / f"{VS_LINEAR}.md", lines)
+    csv_path = write_csv(out_dir / f"{VS_LINEAR}.csv", rows)
+    fig, axes = pyplot().subplots(1, 2, figsize=(11, 4.5))
     for ax, key, unit in ((axes[0], "p", "m"), (axes[1], "phi", "rad")):
-        for (m, label), mk in zip(_METHODS, ("o-", "s--", "^:"), strict=True):
+        for (m, label), mk in zip(METHODS, ("o-", "s--", "^:"), strict=True):
             ax.loglog(sig, [s[f"rms_{key}_{m}"] for s in summaries], mk, label=f"RMS, {label}")
         ax.loglog(sig, [s[f"crlb_{key}"] for s in summaries], "k-", lw=2, label="CRLB")
         ax.set_xlabel("range noise σ [m]")
         ax.set_ylabel(f"error in {'p' if key == 'p' else 'φ'} [{unit}]")
         ax.legend(fontsize=8)
     fig.suptitle("Fig. 11: relative pose from ranges and odometry, 100 rounds per level")
-    fig.tight_layout()
-    png = out_dir / f"{VS_LINEAR}.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
-    return [md, csv_path, png]
+    return [md, csv_path, save_figure(fig, out_dir / f"{VS_LINEAR}.png")]
 
 
 EXPERIMENTS = {
