@@ -191,6 +191,41 @@ def windowed_rows(
     ... # doctest: +SKIP
     """
     _check(stream, motion, lag, reference, mutual, starts, length)
+    sel = _select(rec, stream, mutual, starts, length)
+    t_ref = _reference(reference, sel.windows, sel.window, sel.time)
+    azimuth, own, their = _carried(rec.n_robots, source, stream, motion, lag, mutual, sel, t_ref)
+    return WindowedRows(
+        n_robots=rec.n_robots,
+        n_windows=sel.windows.n,
+        index=sel.index,
+        window=sel.window,
+        observer=sel.observer,
+        target=sel.target,
+        time=sel.time,
+        t_ref=t_ref,
+        azimuth=azimuth,
+        distance=sel.distance,
+        observer_motion=own,
+        target_motion=their,
+    )
+
+
+@dataclass(frozen=True)
+class _Selection:
+    """The rows kept, each with its window, observer, target, instant and measurements."""
+
+    windows: _Windows
+    index: np.ndarray
+    window: np.ndarray
+    observer: np.ndarray
+    target: np.ndarray
+    time: np.ndarray
+    azimuth: np.ndarray
+    distance: np.ndarray
+
+
+def _select(rec: Recording, stream: str, mutual: bool, starts, length) -> _Selection:
+    """Assign the stream's rows to windows (keeping only mutual ones with ``mutual``)."""
     range_stream, target_field = _STREAMS[stream]
     rows, ranges = getattr(rec, stream), getattr(rec, range_stream)
     _check_aligned(rows, ranges, stream)
@@ -202,36 +237,33 @@ def windowed_rows(
     if mutual:
         keep = _mutual(rec.n_robots, win.n, window, observer, target)
         index, window, observer, target = index[keep], window[keep], observer[keep], target[keep]
-    t = time[index]
-    t_ref = _reference(reference, win, window, t)
-    azimuth = rows["azimuth"][index].astype(float)
-    distance = ranges["range"][index].astype(float)
-    own = their = None
-    if motion in ("odometry", "heading"):
-        carry = _Carry(source, lag, win.explicit, window, t, t_ref)
-        own = carry.motion(observer)
-        their = carry.motion(target) if stream == "bearings" else None
-    if motion == "odometry":
-        keys = (rec.n_robots, win.n, window, observer, target) if mutual else None
-        azimuth = _compensated(azimuth, distance, own, their, keys)
-    elif motion == "heading":
-        azimuth = azimuth + own[:, 2]
-    elif motion == "true_heading":
-        azimuth = azimuth + _true_headings(source, observer, t)
-    return WindowedRows(
-        n_robots=rec.n_robots,
-        n_windows=win.n,
+    return _Selection(
+        windows=win,
         index=index,
         window=window,
         observer=observer,
         target=target,
-        time=t,
-        t_ref=t_ref,
-        azimuth=azimuth,
-        distance=distance,
-        observer_motion=own,
-        target_motion=their,
+        time=time[index],
+        azimuth=rows["azimuth"][index].astype(float),
+        distance=ranges["range"][index].astype(float),
     )
+
+
+def _carried(n: int, source, stream, motion, lag, mutual, sel: _Selection, t_ref: np.ndarray):
+    """The rows' azimuths under the motion model, and the observers' (targets') motions."""
+    azimuth, own, their = sel.azimuth, None, None
+    if motion in ("odometry", "heading"):
+        carry = _Carry(source, lag, sel.windows.explicit, sel.window, sel.time, t_ref)
+        own = carry.motion(sel.observer)
+        their = carry.motion(sel.target) if stream == "bearings" else None
+    if motion == "odometry":
+        keys = (n, sel.windows.n, sel.window, sel.observer, sel.target) if mutual else None
+        azimuth = _compensated(azimuth, sel.distance, own, their, keys)
+    elif motion == "heading":
+        azimuth = azimuth + own[:, 2]
+    elif motion == "true_heading":
+        azimuth = azimuth + _true_headings(source, sel.observer, sel.time)
+    return azimuth, own, their
 
 
 def _check(stream, motion, lag, reference, mutual, starts, length) -> None:
@@ -250,8 +282,14 @@ def _check(stream, motion, lag, reference, mutual, starts, length) -> None:
 
 
 def _check_aligned(rows: np.ndarray, ranges: np.ndarray, stream: str) -> None:
-    observer = ranges["i"] if "i" in ranges.dtype.names else ranges["observer"]
-    if len(rows) != len(ranges) or not np.array_equal(rows["observer"], observer):
+    robots = "i" in ranges.dtype.names
+    observer, target = (ranges["i"], ranges["j"]) if robots else (ranges["observer"], None)
+    aligned = len(rows) == len(ranges) and np.array_equal(rows["observer"], observer)
+    if aligned and robots:
+        aligned = np.array_equal(rows["target"], target)
+    elif aligned:
+        aligned = np.array_equal(rows["landmark"], ranges["landmark"])
+    if not aligned:
         raise ValueError(f"{stream}: the range stream is not row-aligned with the bearings")
 
 
@@ -324,11 +362,21 @@ class _Carry:
     t_ref: np.ndarray
 
     def motion(self, robots: np.ndarray) -> np.ndarray:
-        """(k, 3) pose of ``robots[k]``'s frame at ``t[k]`` in its frame at ``t_ref[k]``.
+        """How each row's robot moved between the row's instant and its reference instant.
 
         Tick windows (many, short): both instants of every row are dead-reckoned from the
         clock's zero, one integration per robot, and differenced. Explicit windows (few,
         long): each window's rows are integrated from its reference instant.
+
+        Parameters
+        ----------
+        robots : numpy.ndarray
+            (k,) the robot of each row (its observer, or its target).
+
+        Returns
+        -------
+        numpy.ndarray
+            (k, 3) pose of ``robots[k]``'s frame at ``t[k]`` in its frame at ``t_ref[k]``.
         """
         out = np.empty((len(robots), 3))
         if not self.explicit:

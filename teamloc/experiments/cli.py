@@ -29,7 +29,20 @@ Rerunning the same command with the same --out resumes an interrupted run.
 
 
 def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``experiment`` (with ``list``, ``run``, ``report``) to the main CLI's subparsers."""
+    """Add ``experiment`` (with ``list``, ``run``, ``report``) to the main CLI's subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The main parser's subcommands.
+
+    Examples
+    --------
+    >>> parser = argparse.ArgumentParser(prog="teamloc")
+    >>> add_subcommand(parser.add_subparsers())
+    >>> parser.parse_args(["experiment", "list"]).experiment_command
+    'list'
+    """
     parser = subparsers.add_parser(
         "experiment",
         help="list, run and report paper reproductions (Monte Carlo sweeps)",
@@ -41,7 +54,23 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Standalone entry point: ``python -m teamloc.experiments.cli list|run|report ...``."""
+    """Standalone entry point: ``python -m teamloc.experiments.cli list|run|report ...``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 2 after a one-line error on stderr (130 when interrupted).
+
+    Examples
+    --------
+    >>> main(["list"])  # doctest: +SKIP
+    0
+    """
     parser = argparse.ArgumentParser(
         prog="python -m teamloc.experiments.cli",
         description="List, run (locally or on Ray) and report the registered experiments.",

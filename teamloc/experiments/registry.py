@@ -43,6 +43,13 @@ class PaperTable:
     parameters) and, under the same names as the trial's result columns, the paper's values:
     numbers, or text such as ``"0.12 ± 0.03"`` when the paper gives a spread. The report puts
     each such column beside our mean ± std for the matching grid points.
+
+    Attributes
+    ----------
+    source : str
+        Where the numbers come from (paper, table or figure).
+    rows : list of dict
+        Parameter values and the paper's values, one dict per reported grid point.
     """
 
     source: str
@@ -51,6 +58,28 @@ class PaperTable:
 
 @dataclass(frozen=True)
 class Experiment:
+    """A registered experiment: a Monte Carlo sweep of seeded trials (module docstring).
+
+    Attributes
+    ----------
+    name : str
+        Unique name (``teamloc experiment run NAME``).
+    description : str
+        What it reproduces; the first line is the one ``list`` shows.
+    grid : dict
+        ``parameter -> list of values``; the sweep is their cartesian product.
+    trial : callable
+        ``trial(seed, **point) -> dict`` of scalars.
+    report : callable
+        ``report(rows, out_dir) -> list of Path`` (tables and figures).
+    trials : int, default 100
+        Trials per grid point.
+    fixed : dict
+        Parameters every trial gets (overridable with ``--set``).
+    paper : PaperTable, optional
+        The paper's own numbers.
+    """
+
     name: str
     description: str
     grid: dict[str, list[Any]]
@@ -61,7 +90,24 @@ class Experiment:
     paper: PaperTable | None = None
 
     def points(self, grid: dict[str, list[Any]] | None = None) -> Iterator[dict[str, Any]]:
-        """Grid points in a deterministic order (the grid's key order, then list order)."""
+        """Grid points in a deterministic order (the grid's key order, then list order).
+
+        Parameters
+        ----------
+        grid : dict, optional
+            Another grid to expand (default the experiment's own).
+
+        Returns
+        -------
+        iterator of dict
+            Every point with the fixed parameters, as the trial's keyword arguments.
+
+        Examples
+        --------
+        >>> exp = Experiment("e", "", {"a": [1, 2], "b": ["x"]}, print, print, fixed={"c": 0})
+        >>> list(exp.points())
+        [{'c': 0, 'a': 1, 'b': 'x'}, {'c': 0, 'a': 2, 'b': 'x'}]
+        """
         g = self.grid if grid is None else grid
         keys = list(g)
         for values in itertools.product(*(g[k] for k in keys)):
@@ -69,12 +115,55 @@ class Experiment:
 
 
 def trial_seed(name: str, point: dict[str, Any], index: int) -> int:
-    """A seed from (experiment, grid point, trial index), independent of engine and order."""
+    """A seed from (experiment, grid point, trial index), independent of engine and order.
+
+    Parameters
+    ----------
+    name : str
+        The experiment.
+    point : dict
+        All the trial's parameters (their order does not matter).
+    index : int
+        The trial's index at the point.
+
+    Returns
+    -------
+    int
+        A 64-bit seed (SHA-256 of the three).
+
+    Examples
+    --------
+    >>> trial_seed("e", {"a": 1, "b": 2}, 0) == trial_seed("e", {"b": 2, "a": 1}, 0)
+    True
+    """
     key = repr((name, sorted((k, repr(v)) for k, v in point.items()), index))
     return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little")
 
 
 def register(exp: Experiment) -> Experiment:
+    """Add an experiment to the registry (paper modules do this at import time).
+
+    Parameters
+    ----------
+    exp : Experiment
+        The experiment.
+
+    Returns
+    -------
+    Experiment
+        ``exp`` (registering the same object again is a no-op).
+
+    Raises
+    ------
+    ValueError
+        If another experiment has the same name.
+
+    Examples
+    --------
+    >>> exp = register(Experiment("_doc_example", "", {}, print, print))
+    >>> get("_doc_example") is exp
+    True
+    """
     if exp.name in _REGISTRY and _REGISTRY[exp.name] is not exp:
         raise ValueError(f"experiment {exp.name!r} registered twice")
     _REGISTRY[exp.name] = exp
@@ -91,11 +180,45 @@ def _load_all() -> None:
 
 
 def names() -> list[str]:
+    """The names of every registered experiment.
+
+    Returns
+    -------
+    list of str
+        Sorted names (the paper modules are imported first).
+
+    Examples
+    --------
+    >>> "kennedy_table1" in names()
+    True
+    """
     _load_all()
     return sorted(_REGISTRY)
 
 
 def get(name: str) -> Experiment:
+    """A registered experiment by name.
+
+    Parameters
+    ----------
+    name : str
+        Its name.
+
+    Returns
+    -------
+    Experiment
+        The experiment.
+
+    Raises
+    ------
+    ValueError
+        If no experiment has that name (the message lists the known ones).
+
+    Examples
+    --------
+    >>> get("kennedy_fig5").trials
+    1
+    """
     _load_all()
     if name not in _REGISTRY:
         raise ValueError(f"unknown experiment {name!r}; known: {', '.join(sorted(_REGISTRY))}")
@@ -103,7 +226,25 @@ def get(name: str) -> Experiment:
 
 
 def run_serial(exp: Experiment, trials: int | None = None) -> list[Row]:
-    """Run every trial in this process (reference engine; the runner adds pools and Ray)."""
+    """Run every trial in this process (the reference engine; the runner adds pools and Ray).
+
+    Parameters
+    ----------
+    exp : Experiment
+        The experiment.
+    trials : int, optional
+        Trials per grid point (default the experiment's).
+
+    Returns
+    -------
+    list of dict
+        One row per trial: its parameters, ``trial`` (the index) and the trial's results.
+
+    Examples
+    --------
+    >>> len(run_serial(get("shames_sensitivity"), trials=1))  # doctest: +SKIP
+    3
+    """
     rows = []
     for point in exp.points():
         for k in range(exp.trials if trials is None else trials):

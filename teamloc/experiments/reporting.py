@@ -159,9 +159,7 @@ def fmt(value: Any, spec: str = ".3g") -> str:
     >>> fmt(3.14159), fmt(2.0, ".1f"), fmt(float("nan")), fmt(1800), fmt("open")
     ('3.14', '2.0', '–', '1800', 'open')
     """
-    if isinstance(value, bool | np.bool_ | numbers.Integral) or not isinstance(
-        value, numbers.Real
-    ):
+    if isinstance(value, bool | np.bool_ | numbers.Integral) or not isinstance(value, numbers.Real):
         return str(value)
     if not math.isfinite(value):
         return MISSING

@@ -78,7 +78,17 @@ class WorkerDiedError(RuntimeError):
 
 @dataclass(frozen=True)
 class Task:
-    """One trial: all its parameters, its index at that grid point, and its seed."""
+    """One trial.
+
+    Attributes
+    ----------
+    point : dict
+        All its parameters (grid and fixed).
+    trial : int
+        Its index at that grid point.
+    seed : int
+        Its seed (:func:`~teamloc.experiments.registry.trial_seed`).
+    """
 
     point: dict[str, Any]
     trial: int
@@ -86,12 +96,36 @@ class Task:
 
     @property
     def key(self) -> str:
+        """The trial's identity in ``results.jsonl`` (its point and index, as JSON).
+
+        Returns
+        -------
+        str
+            The key.
+
+        Examples
+        --------
+        >>> Task({"a": 1}, 2, 99).key
+        '[{"a": 1}, 2]'
+        """
         return _record_key(self.point, self.trial)
 
 
 @dataclass(frozen=True)
 class Sweep:
-    """An experiment with its grid, fixed parameters and trial count as this run uses them."""
+    """An experiment with its grid, fixed parameters and trial count as this run uses them.
+
+    Attributes
+    ----------
+    experiment : Experiment
+        The declared experiment.
+    grid, fixed : dict
+        The effective grid and fixed parameters (after ``--set``).
+    trials : int
+        Trials per grid point.
+    overrides : list of str
+        The ``--set`` arguments as given.
+    """
 
     experiment: Experiment
     grid: dict[str, list[Any]]
@@ -100,7 +134,19 @@ class Sweep:
     overrides: list[str]
 
     def tasks(self) -> list[Task]:
-        """Every trial in a deterministic order: grid points (as the grid lists), then index."""
+        """Every trial in a deterministic order: grid points (as the grid lists), then index.
+
+        Returns
+        -------
+        list of Task
+            The sweep's trials.
+
+        Examples
+        --------
+        >>> from teamloc.experiments.registry import get
+        >>> len(make_sweep(get("kennedy_fig5")).tasks())
+        3
+        """
         exp = dataclasses.replace(self.experiment, grid=self.grid, fixed=self.fixed)
         return [
             Task(point, k, trial_seed(exp.name, point, k))
@@ -109,6 +155,19 @@ class Sweep:
         ]
 
     def manifest(self) -> dict[str, Any]:
+        """What ``manifest.json`` holds for this sweep (as it reads back from JSON).
+
+        Returns
+        -------
+        dict
+            ``experiment``, ``grid``, ``fixed``, ``trials``, ``overrides``.
+
+        Examples
+        --------
+        >>> from teamloc.experiments.registry import get
+        >>> make_sweep(get("kennedy_fig5"), trials=2).manifest()["trials"]
+        2
+        """
         return _json_roundtrip(
             {
                 "experiment": self.experiment.name,
@@ -121,7 +180,35 @@ class Sweep:
 
 
 def make_sweep(exp: Experiment, trials: int | None = None, sets: Sequence[str] = ()) -> Sweep:
-    """Apply ``--trials`` and ``--set key=value`` overrides to an experiment's declaration."""
+    """Apply ``--trials`` and ``--set key=value`` overrides to an experiment's declaration.
+
+    Parameters
+    ----------
+    exp : Experiment
+        The experiment.
+    trials : int, optional
+        Trials per grid point (default the experiment's).
+    sets : sequence of str
+        ``key=value`` overrides: a grid parameter takes a comma-separated list, a fixed one a
+        value; values are parsed to the declared values' types.
+
+    Returns
+    -------
+    Sweep
+        The effective sweep.
+
+    Raises
+    ------
+    RunError
+        On ``trials < 1``, a malformed or repeated override, an unknown parameter or a value
+        of the wrong type (each naming the parameter).
+
+    Examples
+    --------
+    >>> from teamloc.experiments.registry import get
+    >>> make_sweep(get("kennedy_table1"), sets=["noise=U1,N0.1"]).grid["noise"]
+    ['U1', 'N0.1']
+    """
     n = exp.trials if trials is None else trials
     if n < 1:
         raise RunError(f"--trials must be at least 1 (got {n})")
@@ -224,7 +311,25 @@ _PARSERS: dict[type, Callable[[str], Any]] = {
 
 
 def execute(trial: Callable[..., Row], task: Task) -> tuple[str, str]:
-    """Run one trial and return ``(status, JSON line)``; an exception becomes an error record."""
+    """Run one trial; an exception becomes an error record.
+
+    Parameters
+    ----------
+    trial : callable
+        The experiment's trial.
+    task : Task
+        What to run.
+
+    Returns
+    -------
+    tuple of str
+        ``(status, JSON line)``: ``"ok"`` or ``"error"``, and the record.
+
+    Examples
+    --------
+    >>> execute(lambda seed, k: {"k": k}, Task({"k": 2}, 0, 7))[0]
+    'ok'
+    """
     record: dict[str, Any] = {"point": task.point, "trial": task.trial, "seed": task.seed}
     start = time.perf_counter()
     try:
@@ -238,7 +343,27 @@ def execute(trial: Callable[..., Row], task: Task) -> tuple[str, str]:
 
 
 def error_line(task: Task, exc: BaseException, duration: float | None) -> str:
-    """The record of a failed trial: error text and the last lines of its traceback."""
+    """The record of a failed trial: error text and the last lines of its traceback.
+
+    Parameters
+    ----------
+    task : Task
+        The trial.
+    exc : BaseException
+        What it raised.
+    duration : float or None
+        Its run time [s] (None when unknown).
+
+    Returns
+    -------
+    str
+        The JSON line.
+
+    Examples
+    --------
+    >>> '"status": "error"' in error_line(Task({}, 0, 1), ValueError("x"), None)
+    True
+    """
     tb = "".join(traceback.format_exception(exc)).rstrip().splitlines()
     return _dumps(
         {
@@ -434,6 +559,29 @@ def ray_session(workers: int, address: str | None) -> Iterator[Any]:
 
     A Ray this process already joined (a notebook, a test, a benchmark) is reused and left
     running; one started here is shut down on exit.
+
+    Parameters
+    ----------
+    workers : int
+        CPUs of a local Ray started here.
+    address : str or None
+        A cluster to join instead (``auto``, ``HOST:PORT``, ``ray://HOST:10001``).
+
+    Returns
+    -------
+    contextmanager
+        Yields the ``ray`` module.
+
+    Raises
+    ------
+    RunError
+        If Ray is not installed.
+
+    Examples
+    --------
+    >>> with ray_session(2, None) as ray:  # doctest: +SKIP
+    ...     ray.cluster_resources()["CPU"]
+    2.0
     """
     ray = _import_ray()
     started = not ray.is_initialized()
@@ -458,7 +606,25 @@ def _import_ray() -> Any:
 
 
 def execute_chunk(trial: Callable[..., Row], tasks: Sequence[Task]) -> list[tuple[str, str]]:
-    """Several trials in one Ray task (see :func:`_run_ray`)."""
+    """Several trials in one Ray task (see :func:`_run_ray`).
+
+    Parameters
+    ----------
+    trial : callable
+        The experiment's trial.
+    tasks : sequence of Task
+        The trials.
+
+    Returns
+    -------
+    list of tuple
+        :func:`execute` of each.
+
+    Examples
+    --------
+    >>> [s for s, _ in execute_chunk(lambda seed: {}, [Task({}, 0, 1), Task({}, 1, 2)])]
+    ['ok', 'ok']
+    """
     return [execute(trial, task) for task in tasks]
 
 
@@ -508,10 +674,24 @@ def _run_ray(
 
 @dataclass(frozen=True)
 class RunSummary:
-    total: int  # trials in the sweep
-    skipped: int  # already in results.jsonl when this run started
-    computed: int  # run now
-    errors: int  # of those computed now
+    """What a run did.
+
+    Attributes
+    ----------
+    total : int
+        Trials in the sweep.
+    skipped : int
+        Already in ``results.jsonl`` when this run started.
+    computed : int
+        Run now.
+    errors : int
+        Of those computed now, how many failed.
+    """
+
+    total: int
+    skipped: int
+    computed: int
+    errors: int
 
 
 def run(
@@ -525,19 +705,46 @@ def run(
     ray_address: str | None = None,
     progress: bool = True,
 ) -> RunSummary:
-    """Run (or resume) a sweep of ``exp`` into ``out_dir``; see the module docstring for files.
+    """Run (or resume) a sweep of ``exp`` into ``out_dir`` (module docstring for the files).
 
-    ``workers`` is the local pool's size, or the CPUs of a local Ray started on the fly; with
-    ``ray_address`` (or a Ray this process already joined) the cluster sets the parallelism.
+    Parameters
+    ----------
+    exp : Experiment
+        The experiment.
+    out_dir : str or path-like
+        The run folder (created if missing; a folder of the same sweep resumes).
+    trials : int, optional
+        Trials per grid point (default the experiment's).
+    sets : sequence of str
+        ``--set key=value`` overrides (:func:`make_sweep`).
+    workers : int, default 1
+        The local pool's size, or the CPUs of a local Ray started on the fly; with
+        ``ray_address`` (or a Ray this process already joined) the cluster sets the
+        parallelism.
+    engine : {"local", "ray"}, default "local"
+        Where trials run.
+    ray_address : str, optional
+        A Ray cluster to join (``--engine ray`` only).
+    progress : bool, default True
+        Show a progress bar.
+
+    Returns
+    -------
+    RunSummary
+        Trials in the sweep, skipped, computed and failed.
+
+    Raises
+    ------
+    RunError
+        On a bad engine, worker count, Ray address or override, Ray missing, a folder that
+        holds another sweep, or a second run writing to the same folder.
+
+    Examples
+    --------
+    >>> run(get("kennedy_fig5"), "runs/f5", progress=False)  # doctest: +SKIP
+    RunSummary(total=3, skipped=0, computed=3, errors=0)
     """
-    if engine not in ENGINES:
-        raise RunError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
-    if workers < 1:
-        raise RunError(f"--workers must be at least 1 (got {workers})")
-    if ray_address and engine != "ray":
-        raise RunError("--ray-address needs --engine ray")
-    if engine == "ray":
-        _import_ray()  # before anything is written to out_dir
+    _check_engine(engine, workers, ray_address)
     sweep = make_sweep(exp, trials, sets)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -554,23 +761,43 @@ def run(
             stream = _run_ray(ray, exp.trial, todo)
         else:
             stream = iter(())
-        errors = 0
-        with _progress_bar()(
+        bar = _progress_bar()(
             total=len(tasks),
             initial=len(tasks) - len(todo),
             unit="trial",
             desc=exp.name,
             disable=not progress,
             dynamic_ncols=True,
-        ) as bar:
-            for status, line in stream:
-                results.write(line.encode() + b"\n")
-                results.flush()  # a killed run keeps every finished trial
-                errors += status == "error"
-                bar.update()
-                if errors:
-                    bar.set_postfix(errors=errors, refresh=False)
-    return RunSummary(len(tasks), len(tasks) - len(todo), len(todo), errors)
+        )
+        with bar:
+            errors = _write_records(stream, results, bar)
+    return RunSummary(
+        total=len(tasks), skipped=len(tasks) - len(todo), computed=len(todo), errors=errors
+    )
+
+
+def _check_engine(engine: str, workers: int, ray_address: str | None) -> None:
+    if engine not in ENGINES:
+        raise RunError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    if workers < 1:
+        raise RunError(f"--workers must be at least 1 (got {workers})")
+    if ray_address and engine != "ray":
+        raise RunError("--ray-address needs --engine ray")
+    if engine == "ray":
+        _import_ray()  # before anything is written to out_dir
+
+
+def _write_records(stream: Iterable[tuple[str, str]], results: BinaryIO, bar) -> int:
+    """Append each finished trial's record as it comes; the number of failed ones."""
+    errors = 0
+    for status, line in stream:
+        results.write(line.encode() + b"\n")
+        results.flush()  # a killed run keeps every finished trial
+        errors += status == "error"
+        bar.update()
+        if errors:
+            bar.set_postfix(errors=errors, refresh=False)
+    return errors
 
 
 def _progress_bar() -> type:
@@ -636,6 +863,28 @@ def _locked_results(path: Path) -> Iterator[BinaryIO]:
 
 
 def read_manifest(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
+    """The manifest of a run folder.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        The run folder.
+
+    Returns
+    -------
+    dict
+        ``manifest.json`` (:meth:`Sweep.manifest`).
+
+    Raises
+    ------
+    RunError
+        If the folder has no manifest or it is not valid JSON.
+
+    Examples
+    --------
+    >>> read_manifest("runs/f5")["experiment"]  # doctest: +SKIP
+    'kennedy_fig5'
+    """
     path = Path(out_dir) / MANIFEST
     try:
         return json.loads(path.read_text())
@@ -665,21 +914,74 @@ def _read_records(path: Path) -> list[dict[str, Any]]:
 
 
 def load_records(out_dir: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """The records of a run folder in sweep order (grid point, then trial index)."""
+    """The records of a run folder in sweep order (grid point, then trial index).
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+        The run folder.
+
+    Returns
+    -------
+    list of dict
+        The ``results.jsonl`` records (a partial last line is left out).
+
+    Raises
+    ------
+    RunError
+        If the folder is not a run folder or a record is malformed.
+
+    Examples
+    --------
+    >>> [r["status"] for r in load_records("runs/f5")]  # doctest: +SKIP
+    ['ok', 'ok', 'ok']
+    """
     out = Path(out_dir)
     manifest = read_manifest(out)
     order = _point_order(manifest)
     records = _read_records(out / RESULTS)
-    return sorted(
-        records, key=lambda r: (order.get(point_key(r["point"]), len(order)), r["trial"])
-    )
+    return sorted(records, key=lambda r: (order.get(point_key(r["point"]), len(order)), r["trial"]))
 
 
 def point_key(point: dict[str, Any]) -> str:
+    """A grid point as a key that does not depend on the parameters' order.
+
+    Parameters
+    ----------
+    point : dict
+        All of a trial's parameters.
+
+    Returns
+    -------
+    str
+        Sorted-key JSON.
+
+    Examples
+    --------
+    >>> point_key({"b": 1, "a": 0.5})
+    '{"a": 0.5, "b": 1}'
+    """
     return json.dumps(point, sort_keys=True, default=_to_json)
 
 
 def grid_points(manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    """The grid points of a run, in sweep order, with the fixed parameters.
+
+    Parameters
+    ----------
+    manifest : dict
+        A run's manifest (:func:`read_manifest`).
+
+    Returns
+    -------
+    list of dict
+        Every point.
+
+    Examples
+    --------
+    >>> grid_points({"grid": {"a": [1, 2]}, "fixed": {"b": 0}})
+    [{'b': 0, 'a': 1}, {'b': 0, 'a': 2}]
+    """
     grid = manifest["grid"]
     keys = list(grid)
     return [
@@ -693,5 +995,21 @@ def _point_order(manifest: dict[str, Any]) -> dict[str, int]:
 
 
 def rows_of(records: Iterable[dict[str, Any]]) -> list[Row]:
-    """Flat rows of the successful trials, as :func:`registry.run_serial` makes them."""
+    """Flat rows of the successful trials, as :func:`registry.run_serial` makes them.
+
+    Parameters
+    ----------
+    records : iterable of dict
+        Records of a run folder (:func:`load_records`).
+
+    Returns
+    -------
+    list of dict
+        Parameters, ``trial`` and the trial's results, of each ``"ok"`` record.
+
+    Examples
+    --------
+    >>> rows_of([{"point": {"a": 1}, "trial": 0, "status": "ok", "row": {"x": 2}}])
+    [{'a': 1, 'trial': 0, 'x': 2}]
+    """
     return [{**r["point"], "trial": r["trial"], **r["row"]} for r in records if r["status"] == "ok"]

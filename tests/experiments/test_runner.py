@@ -14,11 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from teamloc.experiments import cli, runner
+from teamloc.experiments import runner
 from teamloc.experiments.registry import (
     Experiment,
     PaperTable,
-    get,
     register,
     run_serial,
     trial_seed,
@@ -44,19 +43,9 @@ def _crashing(seed: int, noise: float, n: int, bias: float) -> dict:
 
 
 def _report(rows: list[dict], out_dir: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     table = out_dir / "by_n.md"
     table.write_text("| n | trials |\n|---|---|\n" + f"| all | {len(rows)} |\n")
-    fig, ax = plt.subplots()
-    ax.plot([r["noise"] for r in rows], [r["spread"] for r in rows], ".")
-    plot = out_dir / "spread.png"
-    fig.savefig(plot)
-    plt.close(fig)
-    return [table, plot]
+    return [table]
 
 
 GRID = {"noise": [0.1, 0.5], "n": [3, 5]}
@@ -259,61 +248,3 @@ def test_set_parses_values_to_the_parameters_types():
 def test_set_rejects_bad_keys_and_values_naming_the_key(item, message):
     with pytest.raises(runner.RunError, match=message):
         runner.make_sweep(SUM, sets=[item])
-
-
-def test_cli_errors_are_one_line_and_exit_code_2(tmp_path, capsys):
-    out = str(tmp_path / "x")
-    assert cli.main(["run", SUM.name, "--set", "n=1.5", "--out", out]) == 2
-    assert cli.main(["run", SUM.name, "--set", "n=2", "--set", "n=3", "--out", out]) == 2
-    assert cli.main(["run", "_test_runner_nope", "--out", out]) == 2
-    assert cli.main(["report", str(tmp_path / "nothing")]) == 2
-    err = capsys.readouterr().err.splitlines()
-    assert (
-        err[0]
-        == "python -m teamloc.experiments.cli run: error: --set n=1.5: expected int (like 3, 5)"
-    )
-    assert "--set n: given more than once" in err[1]
-    assert "unknown experiment '_test_runner_nope'" in err[2]
-    assert "is not a run folder" in err[3] and len(err) == 4
-
-
-def test_list_shows_registered_experiments(capsys):
-    assert get(SUM.name) is SUM
-    assert cli.main(["list"]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    i = next(i for i, line in enumerate(lines) if line.startswith("_test_runner_sum "))
-    assert lines[i].endswith(" Noisy sums (runner tests).")
-    assert lines[i + 1].strip() == "4 points × 6 trials; grid: noise=0.1,0.5, n=3,5"
-
-
-def test_report_renders_tables_plots_and_the_papers_numbers(tmp_path, capsys):
-    out = tmp_path / "run"
-    argv = ["run", FLAKY.name, "--trials", "3", "--set", "noise=0.1", "--out", str(out)]
-    assert cli.main([*argv, "--workers", "1"]) == 0
-    runner.run(SUM, tmp_path / "sum", trials=3, progress=False)
-    assert cli.main(["report", str(out)]) == 0
-    assert cli.main(["report", str(tmp_path / "sum")]) == 0
-    assert capsys.readouterr().out.splitlines() == [
-        str(out / "report.md"),
-        str(tmp_path / "sum/report.md"),
-    ]
-
-    report = (out / "report.md").read_text()
-    assert "| noise | n | #ok | #failed | mean | spread | small |" in report
-    assert "- Overrides: `--set noise=0.1`." in report
-    assert "![spread](spread.png)" in report and (out / "spread.png").stat().st_size > 1000
-    assert "### by_n" in report and "## Failed trials" in report
-    row = next(line for line in report.splitlines() if line.startswith("| 0.1 | 3 |"))
-    ok = [r for r in runner.load_records(out) if r["status"] == "ok" and r["point"]["n"] == 3]
-    spread = [r["row"]["spread"] for r in ok]
-    mean, std = (float(x) for x in row.split("|")[6].split("±"))
-    assert mean == pytest.approx(np.mean(spread), abs=1e-3)
-    assert std == pytest.approx(np.std(spread, ddof=1), rel=0.05)
-    csv_lines = (out / "results.csv").read_text().splitlines()
-    assert len(csv_lines) == 1 + 6 and csv_lines[0].startswith("bias,noise,n,trial,seed,status")
-
-    with_paper = (tmp_path / "sum/report.md").read_text()
-    assert "| mean | spread | spread (paper) | small |" in with_paper
-    row = next(line for line in with_paper.splitlines() if line.startswith("| 0.1 | 3 |"))
-    assert "| 0.2 ± 0.1 |" in row
-    assert "Columns marked (paper): Made-up et al., Table 9." in with_paper

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from teamloc.estimators.visibility import random_layout
-from teamloc.experiments.kennedy_table1 import visible
-from teamloc.experiments.sim_visibility import mujoco_adjacency
+from teamloc.experiments.sim_visibility import layout_scenario, mujoco_adjacency
+from teamloc.experiments.visibility import make_layout, visible
 from teamloc.models.scene import EPUCK_RADIUS
 
 
@@ -35,3 +35,14 @@ def test_backend_is_registered():
     rng = np.random.default_rng(3)
     layout = random_layout("pillars", rng, n=10, max_range=3.0, clearance=0.05, min_separation=0.09)
     np.testing.assert_array_equal(visible(layout, "mujoco"), mujoco_adjacency(layout))
+
+
+def test_layout_scenario_centres_the_arena_and_keeps_the_obstacles():
+    lay = make_layout("walls", np.random.default_rng(5), 8, 4.0, 1.5, bodies=True)
+    sc = layout_scenario(lay)
+    poses = np.array(sc["robots"][0]["poses"])
+    np.testing.assert_allclose(poses[:, :2], lay.positions - 2.0)
+    assert len(sc["arena"]["walls"]) == len(lay.walls) and sc["arena"]["kind"] == "walls"
+    assert sc["sensors"]["bearing"]["noise"] == {"kind": "none"}
+    half = sc["arena"]["size"][0] / 2
+    assert np.abs(poses[:, :2]).max() < half and np.abs(sc["arena"]["walls"]).max() < half

@@ -117,8 +117,8 @@ def formation_slots(name: str) -> np.ndarray:
 
     Examples
     --------
-    >>> formation_slots("ring")[:, 2].min()
-    0.9
+    >>> sorted(set(formation_slots("ring")[:, 2].tolist()))
+    [0.9, 1.3]
     """
     if name == "grid":
         x, y = np.meshgrid([-1.2, -0.4, 0.4, 1.2], [-0.8, 0.0, 0.8])

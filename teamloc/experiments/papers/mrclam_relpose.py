@@ -271,7 +271,18 @@ class PairWindow:
 
     @property
     def scored(self) -> bool:
-        """Whether Vicon has both robots at ``t0`` (the window's error can be scored)."""
+        """Whether Vicon has both robots at ``t0`` (the window's error can be scored).
+
+        Returns
+        -------
+        bool
+            True when the true relative pose is finite.
+
+        Examples
+        --------
+        >>> pair_windows(DEFAULT_DATASET, 60.0, 0.2)[0][0].scored  # doctest: +SKIP
+        True
+        """
         return bool(np.all(np.isfinite(self.truth_p)))
 
 

@@ -48,9 +48,20 @@ CD_MAX_ITERS = 200_000
 class SyntheticNetwork:
     """A planar network with mutual azimuth sensing (Piovan Sec. 3.1 and 4.2).
 
-    ``positions`` (n, 2), ``theta`` (n,) headings, ``edges`` (m, 2) of the disk graph,
-    ``az_ij``/``az_ji`` (m,) noisy azimuths (each end measures the other in its own frame),
-    ``y`` (m,) their relative rotations (eq. 4.1) and ``y_true`` the noise-free ones.
+    Attributes
+    ----------
+    positions : numpy.ndarray
+        (n, 2) node positions.
+    theta : numpy.ndarray
+        (n,) headings [rad].
+    edges : numpy.ndarray
+        (m, 2) the disk graph's edges.
+    az_ij, az_ji : numpy.ndarray
+        (m,) noisy azimuths: each end measures the other in its own frame [rad].
+    y : numpy.ndarray
+        (m,) their relative rotations (eq. 4.1) [rad].
+    y_true : numpy.ndarray
+        (m,) the noise-free relative rotations [rad].
     """
 
     positions: np.ndarray
@@ -182,8 +193,8 @@ def sync_weight(sigma: float) -> float:
 
     Examples
     --------
-    >>> sync_weight(0.1)
-    50.0
+    >>> sync_weight(0.5)
+    2.0
     """
     return 1.0 / (2.0 * sigma**2)
 

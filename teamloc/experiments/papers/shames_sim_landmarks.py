@@ -117,10 +117,61 @@ def formation_scenario(
     noise_deg: float,
     duration: float,
 ) -> dict:
-    """A scenario dict: the leader's loop (random phase and direction), the followers in
-    formation, the first ``n_landmarks`` of :data:`LANDMARKS`, the sensor noise."""
+    """The team's scenario (module docstring).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Draws the leader's phase and direction and the simulator's seed.
+    n_agents : int
+        Robots, 1 to ``len(OFFSETS) + 1`` (the leader and its followers).
+    n_landmarks : int
+        The first 2 to ``len(LANDMARKS)`` of :data:`LANDMARKS`.
+    noise_deg : float
+        Azimuth noise of the landmark and inter-robot bearing sensors [deg].
+    duration : float
+        Simulated time [s].
+
+    Returns
+    -------
+    dict
+        A scenario for :class:`~teamloc.sim.world.World`: the leader's loop, the followers in
+        formation, the landmarks, the sensors.
+
+    Raises
+    ------
+    ValueError
+        If ``n_agents`` or ``n_landmarks`` is out of range.
+
+    Examples
+    --------
+    >>> sc = formation_scenario(np.random.default_rng(3), 4, 3, 0.5, 2.0)
+    >>> len(sc["arena"]["landmarks"]), sc["robots"][1]["count"]
+    (3, 3)
+    """
     if not (1 <= n_agents <= len(OFFSETS) + 1 and 2 <= n_landmarks <= len(LANDMARKS)):
         raise ValueError(f"1-{len(OFFSETS) + 1} agents and 2-{len(LANDMARKS)} landmarks")
+    robots = _team(rng, n_agents)
+    noise = {"kind": "gaussian", "std_deg": noise_deg} if noise_deg > 0 else {"kind": "none"}
+    return {
+        "seed": int(rng.integers(2**63)),
+        "duration": duration,
+        "arena": {
+            "kind": "open",
+            "size": [5.0, 5.0],
+            "landmarks": LANDMARKS[:n_landmarks].tolist(),
+        },
+        "robots": robots,
+        "sensors": {
+            "landmark_bearing": {"max_range": 6.0, "noise": noise},
+            "bearing": {"max_range": 4.0, "noise": noise},
+            "range": {"max_range": 4.0, "noise_std": RANGE_STD},
+        },
+    }
+
+
+def _team(rng: np.random.Generator, n_agents: int) -> list[dict]:
+    """The leader on its loop (random phase and direction) and the followers in formation."""
     psi = rng.uniform(-math.pi, math.pi)
     turn = float(rng.choice([-1.0, 1.0]))
     ang = psi + turn * np.arange(1, 13) * math.pi / 6
@@ -151,28 +202,30 @@ def formation_scenario(
                 "offsets": OFFSETS[: n_agents - 1].tolist(),
             }
         )
-    noise = {"kind": "gaussian", "std_deg": noise_deg} if noise_deg > 0 else {"kind": "none"}
-    return {
-        "seed": int(rng.integers(2**63)),
-        "duration": duration,
-        "arena": {
-            "kind": "open",
-            "size": [5.0, 5.0],
-            "landmarks": LANDMARKS[:n_landmarks].tolist(),
-        },
-        "robots": robots,
-        "sensors": {
-            "landmark_bearing": {"max_range": 6.0, "noise": noise},
-            "bearing": {"max_range": 4.0, "noise": noise},
-            "range": {"max_range": 4.0, "noise_std": RANGE_STD},
-        },
-    }
+    return robots
 
 
 def simulate_formation(
     seed: int, n_agents: int, n_landmarks: int, noise_deg: float, duration: float
 ) -> Recording:
-    """Simulate :func:`formation_scenario` drawn from ``seed``."""
+    """Simulate the team of :func:`formation_scenario` drawn from ``seed``.
+
+    Parameters
+    ----------
+    seed : int
+        The trial's seed.
+    n_agents, n_landmarks, noise_deg, duration
+        As :func:`formation_scenario`.
+
+    Returns
+    -------
+    Recording
+        The simulated run.
+
+    Examples
+    --------
+    >>> rec = simulate_formation(1, 3, 2, 0.1, 1.0)  # doctest: +SKIP
+    """
     rng = np.random.default_rng(seed)
     return World(formation_scenario(rng, n_agents, n_landmarks, noise_deg, duration)).run()
 
@@ -350,10 +403,28 @@ def _landmarks_trial(seed: int, landmarks: int, noise_deg: float) -> Row:
 
 
 def track_sigma(noise_deg: float) -> float:
-    """Per-step standard deviation [m] of the tracker's motion misfit, per agent and
-    coordinate: the per-instant localization error of this geometry, heavy-tailed (median
-    about 0.02 m at 0.1 deg and 0.09 m at 1 deg, several times that near singular
-    geometry), plus the 2 cm the team moves in 0.25 s (the continuity model's misfit)."""
+    """The tracker's per-step standard deviation of the motion misfit, per agent and
+    coordinate.
+
+    The per-instant localization error of this geometry, heavy-tailed (median about 0.02 m at
+    0.1 deg and 0.09 m at 1 deg, several times that near singular geometry), plus the 2 cm the
+    team moves in 0.25 s (the continuity model's misfit).
+
+    Parameters
+    ----------
+    noise_deg : float
+        Azimuth noise [deg].
+
+    Returns
+    -------
+    float
+        The standard deviation [m].
+
+    Examples
+    --------
+    >>> round(track_sigma(1.0), 6)
+    0.15
+    """
     return 0.05 + 0.1 * noise_deg
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from teamloc.experiments import kennedy_quadrotors as kq
+from teamloc.experiments.papers import kennedy_quadrotors as kq
 from teamloc.experiments.registry import get, trial_seed
 
 SHORT = 1.5  # s of flight: the quadrotors are still climbing, at different altitudes

@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from teamloc.experiments import mrclam_landmarks as ml
+from teamloc.adapters import truth_poses
+from teamloc.experiments.datasets import load_dataset
+from teamloc.experiments.papers import mrclam_landmarks as ml
 from teamloc.experiments.registry import get
 from teamloc.geometry import wrap_angle
 from teamloc.sim.datasets import has_dataset
@@ -25,11 +27,11 @@ def test_registered_with_the_shared_archive():
 def test_compensated_azimuths_agree_with_vicon():
     insts, truth = ml.instants(ml.DEFAULT_DATASET, 2.0, **SHORT)
     assert len(insts) == 60 and truth.shape == (60, 5, 2)
-    data = ml.load_dataset(ml.DEFAULT_DATASET)
+    data = load_dataset(ml.DEFAULT_DATASET)
     err = []
     for inst in insts:
         for r, seen in enumerate(inst.azimuths):
-            pose = data.truth_at(r, np.array([inst.t]))[0]
+            pose = truth_poses(data, r, np.array([inst.t]))[0]
             for lm, az in seen.items():
                 d = data.landmarks[lm] - pose[:2]
                 err.append(wrap_angle(az - (math.atan2(d[1], d[0]) - pose[2])))

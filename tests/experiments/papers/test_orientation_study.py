@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from teamloc.experiments import orientation_study as os_
+from teamloc.experiments.papers import orientation_study as os_
 from teamloc.experiments.registry import get, run_serial, trial_seed
 from teamloc.geometry import wrap_angle
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from teamloc.experiments import mrclam_relpose as mr
+from teamloc.experiments.papers import mrclam_relpose as mr
 from teamloc.experiments.registry import get
 from teamloc.sim.datasets import has_dataset
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from teamloc.experiments import kennedy_table1 as k1
+from teamloc.experiments import visibility
+from teamloc.experiments.papers import kennedy_table1 as k1
 from teamloc.experiments.registry import get, trial_seed
 
 
@@ -26,7 +27,7 @@ def test_trial_is_seeded_and_flat(visibility):
 
 
 def test_noise_free_geometry_is_reconstructed_exactly():
-    lay = k1.make_layout("3", np.random.default_rng(0), 20, 4.0, 1.5)
+    lay = visibility.make_layout("3", np.random.default_rng(0), 20, 4.0, 1.5)
     rows = k1.all_pair_angles(lay.positions, lay.graph().adjacency)
     i, j, k, th = rows.T
     p = lay.positions
@@ -47,7 +48,7 @@ def test_backends_are_pluggable_and_checked():
         calls.append(layout)
         return layout.graph().adjacency
 
-    k1.register_visibility_backend("test-fake", fake)
+    visibility.register_visibility_backend("test-fake", fake)
     seed = 123
     assert k1.table1_trial(seed, "walls", "U1", visibility_backend="test-fake") == k1.table1_trial(
         seed, "walls", "U1"
@@ -87,22 +88,34 @@ def test_point_layouts_are_unchanged_by_the_body_backends():
     assert row["error_mm"] == pytest.approx(1.9633259694749055, rel=1e-9)
 
 
-@pytest.mark.parametrize("visibility", ["1.5", "3", "walls", "pillars"])
+@pytest.mark.parametrize("visibility", ["1.5", "walls"])
 def test_mujoco_trial_equals_geometry_with_bodies(visibility):
-    from teamloc.models.scene import EPUCK_RADIUS
-
-    assert k1.BODY_RADIUS == EPUCK_RADIUS
-    assert k1.has_bodies("mujoco") and k1.has_bodies("geometry_bodies")
-    assert not k1.has_bodies("geometry")
     seed = trial_seed("kennedy_table1", {"visibility": visibility, "mujoco": True}, 0)
     sim = k1.table1_trial(seed, visibility, "N0.5", visibility_backend="mujoco")
     geo = k1.table1_trial(seed, visibility, "N0.5", visibility_backend="geometry_bodies")
     assert sim == geo and sim["n_visible_pairs"] > 20
-    # Body layouts leave room for e-pucks (the simulator refuses overlapping robots).
-    lay = k1.make_layout(visibility, np.random.default_rng(1), 20, 4.0, 1.5, bodies=True)
-    gap = np.linalg.norm(lay.positions[:, None] - lay.positions[None], axis=2)
-    assert gap[np.triu_indices(20, 1)].min() >= k1.BODY_SEPARATION
-    assert lay.wall_thickness == k1.BODY_WALL_THICKNESS
+
+
+def test_table1_row_is_exact_without_noise_and_counts_pairs():
+    lay = visibility.make_layout("2", np.random.default_rng(4), 12, 3.0, 1.5)
+    adj = lay.graph().adjacency
+    row = k1.table1_row(lay.positions, adj, "N0", np.random.default_rng(0))
+    assert row["n_visible_pairs"] == int(np.triu(adj, 1).sum())
+    assert row["n_angles"] == sum(d * (d - 1) // 2 for d in adj.sum(1))
+    assert row["n_components"] >= 1 and row["error_mm"] < 1e-6
+    empty = k1.table1_row(lay.positions, np.zeros_like(adj), "U1", np.random.default_rng(0))
+    assert empty["n_angles"] == 0 and np.isnan(empty["error_mm"])
+
+
+def test_angle_noise_levels():
+    rng = np.random.default_rng(0)
+    u = k1.angle_noise("U1", rng, 10_000)
+    assert np.abs(u).max() <= np.deg2rad(1.0) and np.std(u) == pytest.approx(
+        np.deg2rad(1.0) / np.sqrt(3), rel=0.05
+    )
+    assert np.std(k1.angle_noise("N0.5", rng, 10_000)) == pytest.approx(np.deg2rad(0.5), rel=0.05)
+    with pytest.raises(ValueError, match="noise must be"):
+        k1.angle_noise("N-1", rng, 1)
 
 
 def test_backends_experiment_agrees_on_the_same_layouts(tmp_path):

@@ -1,4 +1,4 @@
-"""Orientation localization on MRCLAM: motion compensation, per-window estimates, real data."""
+"""Orientation localization on MRCLAM: per-window estimates, mutual windows, real data."""
 
 import math
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from teamloc.adapters import MutualBearings
-from teamloc.experiments import mrclam_orientation as mo
+from teamloc.experiments.datasets import load_dataset
+from teamloc.experiments.papers import mrclam_orientation as mo
 from teamloc.experiments.registry import get
 from teamloc.geometry import wrap_angle
 from teamloc.sim.datasets import has_dataset
@@ -14,31 +15,6 @@ from teamloc.sim.datasets import has_dataset
 needs_data = pytest.mark.skipif(
     not has_dataset(mo.DEFAULT_DATASET), reason=f"MRCLAM archive missing: {mo.DEFAULT_DATASET}"
 )
-
-
-def _bearing(p_obs: np.ndarray, p_tgt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Azimuth and range of the target in the observer's frame (poses x, y, theta)."""
-    d = p_tgt[:, :2] - p_obs[:, :2]
-    return wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - p_obs[:, 2]), np.linalg.norm(d, axis=1)
-
-
-def test_compensation_is_exact_for_known_motion():
-    rng = np.random.default_rng(0)
-    k = 50
-    obs_t, tgt_t = rng.uniform(-2, 2, (k, 3)), rng.uniform(-2, 2, (k, 3))
-    # Both robots move (up to 10 cm and 0.5 rad) between the sighting and t_ref.
-    obs_ref = obs_t + rng.uniform(-0.1, 0.1, (k, 3)) * [1, 1, 5]
-    tgt_ref = tgt_t + rng.uniform(-0.1, 0.1, (k, 3)) * [1, 1, 5]
-    az, dist = _bearing(obs_t, tgt_t)
-    want, _ = _bearing(obs_ref, tgt_ref)
-    phi = wrap_angle(tgt_ref[:, 2] - obs_ref[:, 2])
-    got = mo.compensate(
-        az, dist, mo.relative_motion(obs_t, obs_ref), mo.relative_motion(tgt_t, tgt_ref), phi
-    )
-    np.testing.assert_allclose(wrap_angle(got - want), 0, atol=1e-12)
-    # Observer-only compensation leaves the target's displacement (a few degrees here).
-    part = mo.compensate(az, dist, mo.relative_motion(obs_t, obs_ref))
-    assert np.abs(wrap_angle(part - want)).max() > 1e-3
 
 
 def _mutual(n, edges, theta, noise=0.0, rng=None):
@@ -84,7 +60,7 @@ def test_window_methods_on_a_ring_and_a_pendant_pair():
 
 @pytest.fixture(scope="module")
 def data():
-    return mo.load_dataset(str(mo.DEFAULT_DATASET))
+    return load_dataset(str(mo.DEFAULT_DATASET))
 
 
 @needs_data
@@ -97,6 +73,11 @@ def test_mutual_windows_on_real_data(data):
     for mb in ws.pairs:
         assert len(mb.edges) >= 1 and np.all(mb.counts >= 1)
         assert np.all(mb.edges[:, 0] < mb.edges[:, 1])
+    assert ws.n_robots == 5 and all(mb.n == 5 for mb in ws.pairs)
+    # Compensation moves azimuths but not which pairs are mutual in which window.
+    raw = mo.mutual_windows(data, 2.0, "none", start=100.0, end=300.0)
+    np.testing.assert_array_equal(raw.ticks, ws.ticks)
+    assert [len(mb.edges) for mb in raw.pairs] == [len(mb.edges) for mb in ws.pairs]
     with pytest.raises(ValueError, match="motion"):
         mo.mutual_windows(data, 2.0, "teleport")
 

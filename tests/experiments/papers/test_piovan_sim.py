@@ -5,7 +5,7 @@ import pytest
 
 from teamloc.adapters import mutual_bearings
 from teamloc.estimators.graphs import disk_graph
-from teamloc.experiments import piovan_sim as ps
+from teamloc.experiments.papers import piovan_sim as ps
 from teamloc.experiments.registry import get, trial_seed
 from teamloc.geometry import quat_to_matrix
 from teamloc.sim.world import World
@@ -13,18 +13,18 @@ from teamloc.sim.world import World
 EXACT = 1e-20  # rad^2: noise-free static e-pucks are level, so headings agree to round-off
 
 
-def test_ring_order_walks_one_cycle_only():
-    # A 5-ring stored in scrambled row order and directions.
-    edges = np.array([[3, 4], [1, 0], [2, 3], [0, 4], [2, 1]])
-    rows, signs = ps.ring_order(5, edges)
-    theta = np.array([0.3, -1.0, 2.0, 0.5, -2.5])
-    step = signs * (theta[edges[rows, 1]] - theta[edges[rows, 0]])  # along the walk
-    nodes = np.where(signs > 0, edges[rows, 0], edges[rows, 1])
-    assert nodes[0] == 0 and sorted(nodes) == list(range(5))
-    np.testing.assert_allclose(np.sum(step), 0.0, atol=1e-12)  # a closed walk
-    two_triangles = np.array([[0, 1], [1, 2], [0, 2], [3, 4], [4, 5], [3, 5]])
-    assert ps.ring_order(6, two_triangles) is None
-    assert ps.ring_order(4, np.array([[0, 1], [1, 2], [2, 3], [0, 2]])) is None
+def test_planar_row_on_a_noisy_ring():
+    rng = np.random.default_rng(0)
+    edges = np.array([[0, 1], [1, 2], [2, 3], [0, 3]])  # the ring 0-1-2-3, one edge reversed
+    yaw = rng.uniform(-np.pi, np.pi, 4)
+    y_true = yaw[edges[:, 1]] - yaw[edges[:, 0]]
+    sigma = np.full(4, 0.05)
+    row = ps.planar_row(4, edges, y_true + sigma * rng.standard_normal(4), sigma, yaw)
+    assert row["is_ring"] and row["n_cycles"] == 1
+    # On one cycle the ring formula, (4.7) and synchronize are the same least squares.
+    assert row["mse_ring"] == pytest.approx(row["mse_sync"], rel=1e-6)
+    assert row["mse_cd"] == pytest.approx(row["mse_sync"], rel=1e-6)
+    assert row["mse_crlb"] == pytest.approx(0.05**2 * 3 / 4)
 
 
 @pytest.mark.parametrize(("n", "hops", "cycles"), [(8, 1, 1), (6, 3, 10), (12, 2, 13)])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from teamloc.estimators.bearing import RigidComponent
-from teamloc.experiments import kennedy_components as kc
+from teamloc.experiments.papers import kennedy_components as kc
 from teamloc.experiments.registry import get, trial_seed
 
 RERUN = Path(sys.executable).with_name("rerun")

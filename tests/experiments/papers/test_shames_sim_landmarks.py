@@ -1,15 +1,15 @@
-"""Shames et al. on MuJoCo e-pucks: seeded flat trials, sane errors, tracking, reports."""
+"""Shames et al. landmark localization on MuJoCo e-pucks: seeded flat trials, sane errors,
+tracking, reports."""
 
 import math
 
 import numpy as np
 import pytest
 
-from teamloc.experiments import shames_sim_landmarks as sl
-from teamloc.experiments import shames_sim_relpose as sr
+from teamloc.experiments.papers import shames_sim_landmarks as sl
 from teamloc.experiments.registry import get, trial_seed
 
-NAMES = [sl.AGENTS, sl.LANDMARKS_EXP, sl.TRACKING, sr.NOISE, sr.VS_LINEAR]
+NAMES = [sl.AGENTS, sl.LANDMARKS_EXP, sl.TRACKING]
 
 
 def _untimed(row):
@@ -33,7 +33,7 @@ def test_trials_are_seeded_and_flat(name, first_rows):
     point, seed, row = first_rows[name]
     assert all(isinstance(v, int | float | bool | str) for v in row.values())
     # Same seed, same physics and noise: the same row (timings aside).
-    if name in (sl.AGENTS, sr.NOISE):
+    if name == sl.AGENTS:
         assert _untimed(get(name).trial(seed, **point)) == _untimed(row)
 
 
@@ -59,6 +59,10 @@ def test_static_errors_are_small_at_low_noise(first_rows):
     assert np.nanmedian([row[f"err_ml_{k}"] for k in range(5)]) < 0.15
 
 
+def test_track_sigma_grows_with_the_noise():
+    assert sl.track_sigma(0.1) < sl.track_sigma(1.0) and sl.track_sigma(0.0) == pytest.approx(0.05)
+
+
 def test_tracking_mirror_pair_needs_a_heading(first_rows):
     _, _, row = first_rows[sl.TRACKING]  # 0.1 deg
     assert row["fraction_used"] > 0.3
@@ -70,16 +74,6 @@ def test_tracking_mirror_pair_needs_a_heading(first_rows):
     assert row["solutions_orientation"] <= row["solutions_signed"] / 2 + 1e-9
     assert row["true_orientation_steps"] > 0.5 and row["true_bearings_steps"] > 0.5
     assert row["oracle_err_signed"] < 0.1
-
-
-def test_relpose_is_accurate_at_low_range_noise(first_rows):
-    _, _, row = first_rows[sr.VS_LINEAR]  # sigma_range 0.01 m, odometry 0.01 m
-    assert row["ranges"] == sr.N_RANGES and row["odom_rms"] < 0.05
-    assert row["err_p_ml"] < 0.2 and row["err_p_ml"] < row["err_p_linear"]
-    assert row["crlb_p"] < 0.2
-    assert sr.tick_noise_for(math.sqrt(0.1)) == sr.TICK_NOISE[0.3162]
-    with pytest.raises(ValueError, match="calibration"):
-        sr.tick_noise_for(0.05)
 
 
 def test_reports_render(tmp_path, first_rows):

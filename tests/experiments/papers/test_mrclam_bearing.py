@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from teamloc.experiments import mrclam_bearing as mb
+from teamloc.experiments.papers import mrclam_bearing as mb
 from teamloc.experiments.registry import get
 from teamloc.sim.datasets import has_dataset
 

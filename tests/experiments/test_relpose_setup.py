@@ -1,0 +1,41 @@
+"""The Shames Sec. IX-B set-up shared by the synthetic and simulated relative-pose studies."""
+
+import math
+
+import numpy as np
+import pytest
+
+from teamloc.experiments.relpose_setup import (
+    CASES,
+    FIG11_SIGMAS,
+    METHODS,
+    relpose_summary,
+    relpose_table,
+)
+
+
+def _row(err: float, crlb: float, amb: bool) -> dict:
+    row = {f"{k}_{m}": err for m, _ in METHODS for k in ("err_p", "err_phi")}
+    row |= {f"time_{m}_ms": 1.0 for m, _ in METHODS}
+    row |= {f"ambiguous_{m}": amb for m, _ in METHODS}
+    return row | {"crlb_p": crlb, "crlb_phi": crlb}
+
+
+def test_setup_matches_the_paper():
+    assert CASES["range"] == (0.1, 1e-4) and CASES["odometry"] == (1e-4, 0.1)
+    assert len(FIG11_SIGMAS) == 10 and FIG11_SIGMAS[0] == 0.01 and FIG11_SIGMAS[-1] == 0.5
+    assert np.all(np.diff(FIG11_SIGMAS) > 0)
+
+
+def test_summary_means_rms_and_counts():
+    s = relpose_summary([_row(1.0, 3.0, True), _row(3.0, 4.0, False)])
+    assert s["trials"] == 2 and s["mean_p_ml"] == 2.0
+    assert s["rms_p_ml"] == pytest.approx(math.sqrt(5.0))
+    assert s["crlb_p"] == pytest.approx(math.sqrt(12.5)) and s["ambiguous_linear"] == 1
+
+
+def test_table_has_one_line_per_group():
+    s = relpose_summary([_row(1.0, 0.5, False)])
+    lines = relpose_table("case", ["range", "odometry"], [s, s], str)
+    assert len(lines) == 4 and lines[1].count("---") == 8
+    assert lines[2].startswith("| range | 1 | 1 / 1 / 1 |") and "= 2.00" in lines[2]
