@@ -113,3 +113,29 @@ def _cells(group: str, s: dict) -> list[str]:
         " / ".join(f"{s[f'time_{m}_ms']:.2f}" for m, _ in METHODS),
         " / ".join(str(s[f"ambiguous_{m}"]) for m, _ in METHODS),
     ]
+
+
+def ml_verdict(summaries: Sequence[dict]) -> str:
+    """Whether the ML estimate's mean errors are at most the linear method's at every level.
+
+    Parameters
+    ----------
+    summaries : sequence of dict
+        :func:`relpose_summary` of each group.
+
+    Returns
+    -------
+    str
+        The report's sentence.
+
+    Examples
+    --------
+    >>> s = {"mean_p_ml": 1, "mean_p_linear": 2, "mean_phi_ml": 0.1, "mean_phi_linear": 0.1}
+    >>> ml_verdict([s])
+    'ML mean errors <= linear at every level: yes.'
+    """
+    le = all(
+        s["mean_p_ml"] <= s["mean_p_linear"] and s["mean_phi_ml"] <= s["mean_phi_linear"]
+        for s in summaries
+    )
+    return f"ML mean errors <= linear at every level: {'yes' if le else 'no'}."

@@ -9,6 +9,7 @@ from teamloc.experiments.relpose_setup import (
     CASES,
     FIG11_SIGMAS,
     METHODS,
+    ml_verdict,
     relpose_summary,
     relpose_table,
 )
@@ -39,3 +40,9 @@ def test_table_has_one_line_per_group():
     lines = relpose_table("case", ["range", "odometry"], [s, s], str)
     assert len(lines) == 4 and lines[1].count("---") == 8
     assert lines[2].startswith("| range | 1 | 1 / 1 / 1 |") and "= 2.00" in lines[2]
+
+
+def test_verdict_needs_every_level():
+    good = {"mean_p_ml": 1.0, "mean_p_linear": 2.0, "mean_phi_ml": 0.1, "mean_phi_linear": 0.2}
+    bad = good | {"mean_phi_ml": 0.3}
+    assert ml_verdict([good, good]).endswith("yes.") and ml_verdict([good, bad]).endswith("no.")

@@ -43,6 +43,7 @@ from teamloc.experiments.relpose_setup import (
     CASES,
     FIG11_SIGMAS,
     METHODS,
+    ml_verdict,
     relpose_summary,
     relpose_table,
 )
@@ -191,11 +192,7 @@ def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
         "",
         *relpose_table("σ_range [m]", sig, summaries, lambda s: f"{s:g}"),
     ]
-    le = all(
-        s["mean_p_ml"] <= s["mean_p_linear"] and s["mean_phi_ml"] <= s["mean_phi_linear"]
-        for s in summaries
-    )
-    lines += ["", f"ML mean errors <= linear at every level: {'yes' if le else 'no'}."]
+    lines += ["", ml_verdict(summaries)]
     md = write_markdown(out_dir / f"{VS_LINEAR}.md", lines)
     csv_path = write_csv(out_dir / f"{VS_LINEAR}.csv", rows)
     fig, axes = pyplot().subplots(1, 2, figsize=(11, 4.5))

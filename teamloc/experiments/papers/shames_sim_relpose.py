@@ -51,6 +51,7 @@ from teamloc.experiments.relpose_setup import (
     ARENA,
     CASES,
     FIG11_SIGMAS,
+    ml_verdict,
     relpose_summary,
     relpose_table,
 )
@@ -257,11 +258,7 @@ def _fig11_report(rows: list[Row], out_dir: Path) -> list[Path]:
         "",
         *extra,
     ]
-    le = all(
-        s["mean_p_ml"] <= s["mean_p_linear"] and s["mean_phi_ml"] <= s["mean_phi_linear"]
-        for s in summaries
-    )
-    lines += ["", f"ML mean errors <= linear at every level: {'yes' if le else 'no'}."]
+    lines += ["", ml_verdict(summaries)]
     md = write_markdown(out_dir / f"{VS_LINEAR}.md", lines)
     csv_path = write_csv(out_dir / f"{VS_LINEAR}.csv", rows)
     return [md, csv_path, _fig11_png(sig, groups, summaries, out_dir / f"{VS_LINEAR}.png")]
