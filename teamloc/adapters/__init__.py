@@ -10,7 +10,9 @@ them, one module per problem:
 * :mod:`~teamloc.adapters.ranges`: pair ranges, and ranges with dead reckoning (relative pose);
 * :mod:`~teamloc.adapters.windows`: motion-compensated windows of real measurements, with the
   geometry in :mod:`~teamloc.adapters.motion` and the poses at exact instants in
-  :mod:`~teamloc.adapters.sources`.
+  :mod:`~teamloc.adapters.sources`;
+* :mod:`~teamloc.adapters.localization`: the team localizer's model and measurement rows
+  (odometry increments, sigmas, motion compensation), and its estimates on disk.
 
 The tick-window adapters work on ticks ``[tick, tick + window)``: ``window = 1`` is a single
 sensing tick; a longer window pools measurements of robots that do not move (or, for real
