@@ -184,7 +184,7 @@ class History:
         last = self.ticks[-1]
         last.X, last.active, last.covs = X.copy(), active.copy(), covs
 
-    def tracks(self) -> np.ndarray:
+    def _tracks(self) -> np.ndarray:
         """(K, N, 4): each robot's odometry pose at every kept tick in its body frame now."""
         K = len(self.ticks)
         fwd = np.zeros((K, self.n, 4))
@@ -262,7 +262,7 @@ class ColdStart:
         if not len(history.ticks) or active.all():
             return []
         history.record_estimate(X, active, covs)
-        tracks = history.tracks()
+        tracks = history._tracks()
         out = []
         for r in np.flatnonzero(~active):
             res = self._resection(history, tracks, int(r))

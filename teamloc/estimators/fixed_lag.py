@@ -13,7 +13,7 @@ updates rather than rebuilt:
   when its estimate has moved from ``X_lin`` by more than ``relinearize`` (metres / radians,
   the largest coordinate), as in iSAM2's fluid relinearization; 0 relinearizes every time.
 * The forward sweep ``S_k = D_k - B_{k-1}^T S_{k-1}^{-1} B_{k-1}``
-  (:func:`~teamloc.estimators.team_factors.factor_blocks`) is kept as ``S_k^{-1}`` per block and
+  (``team_factors._factor_blocks``) is kept as ``S_k^{-1}`` per block and
   redone only from the first block that changed: a new tick changes the last two blocks.
 * ``S_k`` is the information of block k given everything before it, so ``S_{K-1}^{-1}`` is the
   marginal covariance of the newest tick, and marginalizing the oldest block is free: its
@@ -140,7 +140,7 @@ class Window:
         K = self.K
         if self.valid >= K:
             return True
-        ok = tf.factor_blocks(self.D[:K], self.B[:K], self.Sinv[:K], self.valid)
+        ok = tf._factor_blocks(self.D[:K], self.B[:K], self.Sinv[:K], self.valid)
         self.valid = K if ok else 0
         return ok
 
@@ -150,7 +150,7 @@ class Window:
             raise np.linalg.LinAlgError(
                 "Window.solve: the normal equations are not positive definite"
             )
-        return tf.solve_factored(self.B[: self.K], self.Sinv[: self.K], self.g[: self.K])
+        return tf._solve_factored(self.B[: self.K], self.Sinv[: self.K], self.g[: self.K])
 
     def last_covariance(self) -> np.ndarray:
         """Marginal covariance (n, n) of the last block (after :meth:`factor`)."""

@@ -42,18 +42,8 @@ __all__ = [
     "LANDMARK_RANGE",
     "RANGE",
     "ROBUST_LOSSES",
-    "accumulate_measurements",
-    "accumulate_odometry",
-    "accumulate_pose_priors",
-    "gate",
-    "propagate_covariance",
     "measurement_jacobians",
-    "predict",
-    "residual",
-    "block_measurements",
-    "factor_blocks",
     "solve_block_tridiagonal",
-    "solve_factored",
 ]
 
 AZIMUTH, ELEVATION, RANGE = 0, 1, 2
@@ -103,7 +93,7 @@ def _eye(pose, off, zfix, eye_dz, air):
 
 
 @njit(cache=True)
-def predict(kind, pa, pb, oa, ob, landmarks, b, zfix, eye_dz, air, ia, ib, ja, jb):
+def _predict(kind, pa, pb, oa, ob, landmarks, b, zfix, eye_dz, air, ia, ib, ja, jb):
     """Prediction h of one scalar factor and its Jacobians ``ja``, ``jb`` (4,) with respect to
     the (x, y, z, yaw) poses ``pa`` of observer ``ia`` and ``pb`` of target robot ``ib``
     (``jb`` zero for a landmark ``b``)."""
@@ -140,7 +130,7 @@ def predict(kind, pa, pb, oa, ob, landmarks, b, zfix, eye_dz, air, ia, ib, ja, j
 
 
 @njit(cache=True)
-def residual(kind, z, h):
+def _residual(kind, z, h):
     """``z - h``, wrapped for angles."""
     d = z - h
     return _wrap(d) if kind % 3 != RANGE else d
@@ -178,7 +168,7 @@ def measurement_jacobians(kind, a, b, z, oa, ob, pa, pb, landmarks, zfix, eye_dz
     ja = np.zeros((m, 4))
     jb = np.zeros((m, 4))
     for k in range(m):
-        h = predict(
+        h = _predict(
             kind[k],
             pa[k],
             pb[k],
@@ -194,7 +184,7 @@ def measurement_jacobians(kind, a, b, z, oa, ob, pa, pb, landmarks, zfix, eye_dz
             ja[k],
             jb[k],
         )
-        r[k] = residual(kind[k], z[k], h)
+        r[k] = _residual(kind[k], z[k], h)
     return r, ja, jb
 
 
@@ -227,7 +217,7 @@ def _scatter_pair(H, g, col_a, col_b, ja, jb, w, u, sigma, has_b):
 
 
 @njit(cache=True)
-def accumulate_measurements(
+def _accumulate_measurements(
     X, blk, kind, a, b, z, sigma, oa, ob, landmarks, zfix, eye_dz, air, col, loss, c, D, g, u_out
 ):
     """Add the scalar factors to the blocks' Hessians ``D`` (K, n, n) and gradients ``g``
@@ -240,7 +230,7 @@ def accumulate_measurements(
         t = blk[k]
         has_b = kind[k] < LANDMARK_AZIMUTH
         ib = b[k] if has_b else a[k]
-        h = predict(
+        h = _predict(
             kind[k],
             X[t, a[k]],
             X[t, ib],
@@ -256,7 +246,7 @@ def accumulate_measurements(
             ja,
             jb,
         )
-        u = residual(kind[k], z[k], h) / sigma[k]
+        u = _residual(kind[k], z[k], h) / sigma[k]
         u_out[k] = u
         w = _robust_weight(u, loss, c)
         cost += _robust_cost(u, loss, c)
@@ -287,7 +277,7 @@ def _odometry_residual(xa, xb, delta, e, Ja, Jb):
 
 
 @njit(cache=True)
-def accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second):
+def _accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second):
     """Add odometry factors linking block ``blk[k]`` to ``blk[k] + 1`` for ``robot[k]``.
 
     ``info`` (m, 4, 4) are the increments' information matrices (zero rows/columns for the
@@ -355,7 +345,7 @@ def accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second):
 
 
 @njit(cache=True)
-def accumulate_pose_priors(X, blk, robot, mean, info, col, D, g):
+def _accumulate_pose_priors(X, blk, robot, mean, info, col, D, g):
     """Add priors ``0.5 e^T info e`` with ``e = X[blk, robot] - mean`` (yaw wrapped) to the
     blocks. Returns the cost."""
     cost = 0.0
@@ -428,7 +418,7 @@ def _inverse_spd(S, out):
 
 
 @njit(cache=True)
-def factor_blocks(D, B, Sinv, start):
+def _factor_blocks(D, B, Sinv, start):
     """Forward Schur sweep of a block-tridiagonal matrix from block ``start`` on.
 
     ``S_k = D_k - B_{k-1}^T S_{k-1}^{-1} B_{k-1}`` (``S_start`` uses ``Sinv[start - 1]``,
@@ -471,8 +461,8 @@ def factor_blocks(D, B, Sinv, start):
 
 
 @njit(cache=True)
-def solve_factored(B, Sinv, g):
-    """Solve ``H delta = -g`` with the sweep of :func:`factor_blocks` (``O(K n^2)``)."""
+def _solve_factored(B, Sinv, g):
+    """Solve ``H delta = -g`` with the sweep of :func:`_factor_blocks` (``O(K n^2)``)."""
     K, n = g.shape[0], g.shape[1]
     y = np.empty((K, n))
     t = np.empty(n)
@@ -515,7 +505,7 @@ def solve_block_tridiagonal(D: np.ndarray, B: np.ndarray, g: np.ndarray):
 
     ``H`` has diagonal blocks ``D`` (K, n, n) and super-diagonal blocks ``B`` (K, n, n)
     (``B[k]`` couples block k to block k + 1; ``B[K-1]`` is unused): the forward sweep of
-    :func:`factor_blocks`, then :func:`solve_factored`.
+    :func:`_factor_blocks`, then :func:`_solve_factored`.
 
     Returns
     -------
@@ -537,13 +527,13 @@ def solve_block_tridiagonal(D: np.ndarray, B: np.ndarray, g: np.ndarray):
     B = np.ascontiguousarray(B, dtype=float)
     g = np.ascontiguousarray(g, dtype=float)
     Sinv = np.empty_like(D)
-    if not factor_blocks(D, B, Sinv, 0):
+    if not _factor_blocks(D, B, Sinv, 0):
         return np.zeros_like(g), np.zeros_like(D[0]), False
-    return solve_factored(B, Sinv, g), Sinv[-1].copy(), True
+    return _solve_factored(B, Sinv, g), Sinv[-1].copy(), True
 
 
 @njit(cache=True)
-def block_measurements(
+def _block_measurements(
     X, kind, a, b, z, sigma, oa, ob, landmarks, zfix, eye_dz, air, col, loss, c, D, g
 ):
     """One block's scalar factors at poses X (N, 4): their Hessian added to D (n, n), gradient
@@ -554,7 +544,7 @@ def block_measurements(
     for k in range(kind.shape[0]):
         has_b = kind[k] < LANDMARK_AZIMUTH
         ib = b[k] if has_b else a[k]
-        h = predict(
+        h = _predict(
             kind[k],
             X[a[k]],
             X[ib],
@@ -570,7 +560,7 @@ def block_measurements(
             ja,
             jb,
         )
-        u = residual(kind[k], z[k], h) / sigma[k]
+        u = _residual(kind[k], z[k], h) / sigma[k]
         w = _robust_weight(u, loss, c)
         cost += _robust_cost(u, loss, c)
         _scatter_pair(D, g, col[a[k]], col[ib], ja, jb, w, u, sigma[k], has_b)
@@ -578,7 +568,7 @@ def block_measurements(
 
 
 @njit(cache=True)
-def propagate_covariance(P, X, delta, cov, active, col):
+def _propagate_covariance(P, X, delta, cov, active, col):
     """Block covariance moved through each active robot's odometry increment:
     ``F P F^T + G Q G^T`` with ``F`` the Jacobian of ``compose(x, delta)`` in x and ``G`` its
     Jacobian in delta (the rotation by the robot's yaw)."""
@@ -624,7 +614,7 @@ def propagate_covariance(P, X, delta, cov, active, col):
 
 
 @njit(cache=True)
-def gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
+def _gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
     """Squared Mahalanobis distances of scalar factors' innovations at poses X (N, 4), with
     the block covariance P (n, n): ``r^2 / (J P J^T + sigma^2)``."""
     m = kind.shape[0]
@@ -636,7 +626,7 @@ def gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
     for k in range(m):
         has_b = kind[k] < LANDMARK_AZIMUTH
         ib = b[k] if has_b else a[k]
-        h = predict(
+        h = _predict(
             kind[k],
             X[a[k]],
             X[ib],
@@ -652,7 +642,7 @@ def gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
             ja,
             jb,
         )
-        r = residual(kind[k], z[k], h)
+        r = _residual(kind[k], z[k], h)
         cnt = 0
         for p in range(4):
             if col[a[k], p] >= 0:
@@ -672,7 +662,7 @@ def gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
 
 
 @njit(cache=True)
-def ekf_updates(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
+def _ekf_updates(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
     """Sequential extended-Kalman updates of the team state X (N, 4) and block covariance
     P (n, n) by scalar factors, in place: each relinearized at the current estimate, gain
     ``K = P J^T / (J P J^T + sigma^2)``, ``P -= (P J^T)(P J^T)^T / s`` (symmetrized)."""
@@ -685,7 +675,7 @@ def ekf_updates(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz
     for k in range(kind.shape[0]):
         has_b = kind[k] < LANDMARK_AZIMUTH
         ib = b[k] if has_b else a[k]
-        h = predict(
+        h = _predict(
             kind[k],
             X[a[k]],
             X[ib],
@@ -701,7 +691,7 @@ def ekf_updates(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz
             ja,
             jb,
         )
-        r = residual(kind[k], z[k], h)
+        r = _residual(kind[k], z[k], h)
         cnt = 0
         for p in range(4):
             if col[a[k], p] >= 0:

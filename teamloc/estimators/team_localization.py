@@ -376,14 +376,14 @@ def _propagate_covariance(
     cov = np.zeros((team.n, 4, 4))
     for r in np.flatnonzero(active):
         delta[r], cov[r] = incs[r]
-    return tf.propagate_covariance(P, X, delta, cov, active, team.col)
+    return tf._propagate_covariance(P, X, delta, cov, active, team.col)
 
 
 def _gate(team: _Team, f: ScalarFactors, X: np.ndarray, P: np.ndarray, threshold: float):
     """Innovation test of factors at one tick: (accepted mask, squared Mahalanobis distances)."""
     if not len(f):
         return np.zeros(0, bool), np.zeros(0)
-    d2 = tf.gate(
+    d2 = tf._gate(
         f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, X, P, team.col, team.landmarks, team.zfix,
         team.eye_dz, team.air,
     )  # fmt: skip
@@ -548,7 +548,7 @@ class _Localizer:
         self.history.record_estimate(self.X, self.active, lambda: self.team.cov4_all(P))
 
     def _usable(self, f: ScalarFactors) -> np.ndarray:
-        robots = f.robots()
+        robots = f._robots()
         ok = self.active[robots[:, 0]]
         has_b = robots[:, 1] >= 0
         ok[has_b] &= self.active[robots[has_b, 1]]
@@ -682,12 +682,12 @@ class _Linearizer:
         t, n = self.team, self.team.size
         H, g = np.zeros((n, n)), np.zeros(n)
         f = blk.factors
-        cost = tf.block_measurements(
+        cost = tf._block_measurements(
             X, f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, t.landmarks, t.zfix, t.eye_dz, t.air,
             t.col, self.loss, self.scale, H, g,
         )  # fmt: skip
         if len(blk.prior_robot):
-            cost += tf.accumulate_pose_priors(
+            cost += tf._accumulate_pose_priors(
                 X[None], np.zeros(len(blk.prior_robot), np.int64), blk.prior_robot,
                 blk.prior_mean, blk.prior_info, t.col, H[None], g[None],
             )  # fmt: skip
@@ -710,7 +710,7 @@ class _Linearizer:
         coupling, cost)."""
         t, n = self.team, self.team.size
         D, B, g = np.zeros((2, n, n)), np.zeros((2, n, n)), np.zeros((2, n))
-        cost = tf.accumulate_odometry(
+        cost = tf._accumulate_odometry(
             np.stack([X_prev, X_cur]), np.zeros(len(cur.odo_robot), np.int64), cur.odo_robot,
             cur.odo_delta, cur.odo_info, t.col, D, B, g, False,
         )  # fmt: skip
@@ -886,7 +886,7 @@ class TeamLocalizer(_Localizer):
         self.prior = (self.blocks[0].X_lin.copy(), lam, b)
 
     # --- whole run ------------------------------------------------------------------------
-    def history_blocks(self) -> list[_Block]:
+    def _history_blocks(self) -> list[_Block]:
         """Every block kept (needs ``keep_history``), oldest first."""
         return [*self.archive, *self.blocks]
 
@@ -924,7 +924,7 @@ class TeamEKF(_Localizer):
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
         t = self.team
         if len(f):
-            tf.ekf_updates(
+            tf._ekf_updates(
                 f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, self.X, self.P, t.col, t.landmarks,
                 t.zfix, t.eye_dz, t.air,
             )  # fmt: skip
@@ -1055,7 +1055,7 @@ def smooth_run(loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9):
     -------
     positions (T, N, 3), yaw (T, N), covariance (T, N, 4, 4) (NaN where not localized).
     """
-    blocks = loc.history_blocks()
+    blocks = loc._history_blocks()
     team, lin = loc.team, loc.lin
     T, n = len(blocks), team.size
     X = np.stack([b.X for b in blocks])

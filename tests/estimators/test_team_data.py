@@ -61,7 +61,7 @@ def test_scalar_factors_count_measured_numbers():
     lb["sigma_elevation"] = np.inf
     f = ScalarFactors.from_rows(b, r, lb, empty_rows("landmark_ranges"))
     assert len(f) == 2 + 1 + 1 + 1  # two azimuths, one elevation, one range, one landmark azimuth
-    assert f.robots()[f.kind == 3].tolist() == [[0, -1]]  # landmark factors have no second robot
+    assert f._robots()[f.kind == 3].tolist() == [[0, -1]]  # landmark factors have no second robot
 
 
 def test_tie_ticks_in_world_and_team_frames():

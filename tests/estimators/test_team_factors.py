@@ -24,7 +24,7 @@ def _poses(rng):
 
 def _h(kind, X, a, ib, b, oa, ob):
     j = np.zeros(4)
-    return tf.predict(
+    return tf._predict(
         kind, X[a], X[ib], oa, ob, LANDMARKS, b, ZFIX, EYE_DZ, AIR, a, ib, j, j.copy()
     )
 
@@ -39,7 +39,7 @@ def test_jacobians_match_finite_differences(kind):
         ib = b if kind < 3 else a
         oa, ob = rng.normal(0, 0.05, 3), rng.normal(0, 0.05, 3)
         ja, jb = np.zeros(4), np.zeros(4)
-        tf.predict(kind, X[a], X[ib], oa, ob, LANDMARKS, b, ZFIX, EYE_DZ, AIR, a, ib, ja, jb)
+        tf._predict(kind, X[a], X[ib], oa, ob, LANDMARKS, b, ZFIX, EYE_DZ, AIR, a, ib, ja, jb)
         for robot, jac in ((a, ja), (ib, jb)):
             if robot == ib and kind >= 3:
                 assert not jb.any()
@@ -51,7 +51,7 @@ def test_jacobians_match_finite_differences(kind):
                 Xp[robot, c] += eps
                 Xm[robot, c] -= eps
                 hp, hm = _h(kind, Xp, a, ib, b, oa, ob), _h(kind, Xm, a, ib, b, oa, ob)
-                fd = tf.residual(kind, hp, hm) / (2 * eps)
+                fd = tf._residual(kind, hp, hm) / (2 * eps)
                 assert fd == pytest.approx(jac[c], abs=1e-7), (robot, c)
 
 
@@ -61,17 +61,21 @@ def test_predictions_are_the_geometry():
     air = np.array([False, True, False])
     j = np.zeros(4)
     z0 = np.zeros(3)
-    az = tf.predict(tf.AZIMUTH, X[0], X[1], z0, z0, LANDMARKS, 1, zfix, eye, air, 0, 1, j, j.copy())
-    el = tf.predict(
+    az = tf._predict(
+        tf.AZIMUTH, X[0], X[1], z0, z0, LANDMARKS, 1, zfix, eye, air, 0, 1, j, j.copy()
+    )
+    el = tf._predict(
         tf.ELEVATION, X[0], X[1], z0, z0, LANDMARKS, 1, zfix, eye, air, 0, 1, j, j.copy()
     )
-    rg = tf.predict(tf.RANGE, X[0], X[1], z0, z0, LANDMARKS, 1, zfix, eye, air, 0, 1, j, j.copy())
+    rg = tf._predict(tf.RANGE, X[0], X[1], z0, z0, LANDMARKS, 1, zfix, eye, air, 0, 1, j, j.copy())
     assert az == pytest.approx(np.pi / 4 - np.pi / 2)  # 45 deg in the world, the robot faces +y
     assert el == pytest.approx(np.arctan2(1.0, np.sqrt(2.0)))
     assert rg == pytest.approx(np.sqrt(3.0))
     # A motion offset moves the observer before it measures: 1 m forward along +y.
     off = np.array([1.0, 0.0, 0.0])
-    rg2 = tf.predict(tf.RANGE, X[0], X[1], off, z0, LANDMARKS, 1, zfix, eye, air, 0, 1, j, j.copy())
+    rg2 = tf._predict(
+        tf.RANGE, X[0], X[1], off, z0, LANDMARKS, 1, zfix, eye, air, 0, 1, j, j.copy()
+    )
     assert rg2 == pytest.approx(np.sqrt(1 + 0 + 1))
 
 
@@ -115,16 +119,16 @@ def test_block_tridiagonal_solve_equals_the_dense_solve(K, n, sparse_b):
 def test_a_partial_sweep_equals_a_full_one():
     D, B, g = _random_system(8, 6, np.random.default_rng(3))
     full = np.empty_like(D)
-    assert tf.factor_blocks(D, B, full, 0)
+    assert tf._factor_blocks(D, B, full, 0)
     part = full.copy()
     D2 = D.copy()
     D2[5] += np.eye(6)  # change block 5: blocks 0-4 of the sweep stay valid
-    assert tf.factor_blocks(D2, B, part, 5)
+    assert tf._factor_blocks(D2, B, part, 5)
     again = np.empty_like(D)
-    assert tf.factor_blocks(D2, B, again, 0)
+    assert tf._factor_blocks(D2, B, again, 0)
     np.testing.assert_allclose(part, again, atol=1e-13)
     np.testing.assert_allclose(
-        tf.solve_factored(B, part, g).ravel(),
+        tf._solve_factored(B, part, g).ravel(),
         np.linalg.solve(_dense(D2, B), -g.ravel()),
         atol=1e-12,
     )
@@ -148,7 +152,7 @@ def test_gate_is_the_innovation_mahalanobis_distance():
     z = np.array([0.3, 1.0, -0.2])
     sigma = np.array([0.01, 0.02, 0.01])
     o = np.zeros((3, 3))
-    d2 = tf.gate(kind, a, b, z, sigma, o, o, X, P, col, LANDMARKS, ZFIX, EYE_DZ, AIR)
+    d2 = tf._gate(kind, a, b, z, sigma, o, o, X, P, col, LANDMARKS, ZFIX, EYE_DZ, AIR)
     pa, pb = X[a], X[np.where(kind < 3, b, a)]
     r, ja, jb = tf.measurement_jacobians(kind, a, b, z, o, o, pa, pb, LANDMARKS, ZFIX, EYE_DZ, AIR)
     for k in range(3):
@@ -168,7 +172,7 @@ def test_odometry_factor_is_zero_at_the_measured_increment():
     col = np.array([[0, 1, -1, 2]])
     D, B, g = np.zeros((2, 3, 3)), np.zeros((2, 3, 3)), np.zeros((2, 3))
     info = np.diag([1e4, 1e4, 0.0, 1e3])[None]
-    cost = tf.accumulate_odometry(
+    cost = tf._accumulate_odometry(
         X, np.array([0]), np.array([0]), np.array([[0.1, 0.0, 0.0, 0.0]]), info, col, D, B, g, False
     )
     assert cost == pytest.approx(0.0, abs=1e-20) and np.abs(g).max() < 1e-9
