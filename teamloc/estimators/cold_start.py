@@ -56,6 +56,7 @@ Examples
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -142,7 +143,22 @@ class ColdStartConfig:
 @dataclass(frozen=True)
 class Proposal:
     """A placement: robot, pose ``(x, y, z, yaw)`` now, its (4, 4) covariance, the method and
-    the robots it was placed relative to."""
+    the robots it was placed relative to.
+
+    Attributes
+    ----------
+    robot : int
+        The robot placed.
+    pose : (4,) ndarray
+        Its pose ``(x, y, z, yaw)`` at the latest tick, in the estimate's frame (z: the model
+        height for ground robots).
+    covariance : (4, 4) ndarray
+        The placement covariance (zero z row and column for ground robots).
+    method : str
+        The seed method that found it, one of :data:`SEED_METHODS`.
+    anchors : tuple of int
+        The placed robots whose measurements tied it (empty for landmarks or the gauge).
+    """
 
     robot: int
     pose: np.ndarray
@@ -163,14 +179,66 @@ class _Tick:
 
 
 class History:
-    """The last ``horizon`` seconds of measurements, odometry and team estimates."""
+    """The last ``horizon`` seconds of measurements, odometry and team estimates.
+
+    The cold start's input: a localizer pushes every tick's odometry and factors, then
+    records its estimate after the tick's update (:meth:`ColdStart.propose` reads the
+    measurements of ticks with a recorded estimate only).
+
+    Parameters
+    ----------
+    n_robots : int
+        Team size N.
+    horizon : float
+        Seconds kept [s]: ticks older than ``horizon`` before the latest are dropped.
+
+    Attributes
+    ----------
+    ticks : collections.deque
+        The kept ticks, oldest first.
+
+    Examples
+    --------
+    >>> h = History(1, horizon=1.0)
+    >>> odo = {0: (np.array([0.1, 0.0, 0.0, 0.0]), 1e-4 * np.eye(4))}
+    >>> for k in range(4):
+    ...     h.push(k, 0.5 * k, odo, ScalarFactors.empty())
+    >>> [t.tick for t in h.ticks]  # tick 0 (t = 0 s) is more than 1 s before t = 1.5 s
+    [1, 2, 3]
+    """
 
     def __init__(self, n_robots: int, horizon: float) -> None:
         self.n, self.horizon = n_robots, horizon
         self.ticks: deque[_Tick] = deque()
 
-    def push(self, tick: int, time: float, incs: dict, factors: ScalarFactors) -> None:
-        """Add a tick's odometry increments ``{robot: (delta, covariance)}`` and factors."""
+    def push(
+        self,
+        tick: int,
+        time: float,
+        incs: dict[int, tuple[np.ndarray, np.ndarray]],
+        factors: ScalarFactors,
+    ) -> None:
+        """Add a tick's odometry increments ``{robot: (delta, covariance)}`` and factors.
+
+        Parameters
+        ----------
+        tick : int
+            The tick's index.
+        time : float
+            Its time [s], not earlier than the previous tick's.
+        incs : dict
+            ``{robot: (delta, covariance)}``: each robot's (4,) increment from the previous
+            tick and its (4, 4) covariance (robots left out: no motion).
+        factors : ScalarFactors
+            The tick's measurements.
+
+        Examples
+        --------
+        >>> h = History(2, horizon=5.0)
+        >>> h.push(0, 0.0, {1: (np.array([0.1, 0.0, 0.0, 0.2]), np.eye(4))}, ScalarFactors.empty())
+        >>> len(h.ticks), h.ticks[-1].delta.tolist()
+        (1, [[0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.2]])
+        """
         delta = np.zeros((self.n, 4))
         for r, (d, _) in incs.items():
             delta[r] = d
@@ -178,9 +246,30 @@ class History:
         while self.ticks and self.ticks[0].time < time - self.horizon:
             self.ticks.popleft()
 
-    def record_estimate(self, X: np.ndarray, active: np.ndarray, covs) -> None:
+    def record_estimate(
+        self, X: np.ndarray, active: np.ndarray, covs: np.ndarray | Callable[[], np.ndarray]
+    ) -> None:
         """The team estimate after the latest tick's update: poses, which robots are in it,
-        and their (N, 4, 4) covariances (an array, or a callable giving it when needed)."""
+        and their (N, 4, 4) covariances (an array, or a callable giving it when needed).
+
+        Parameters
+        ----------
+        X : (N, 4) ndarray
+            Poses ``(x, y, z, yaw)`` (copied).
+        active : (N,) bool ndarray
+            The robots in the estimate (copied).
+        covs : (N, 4, 4) ndarray or callable
+            Their covariances, or a function of no arguments returning them (evaluated only
+            if a placement needs them).
+
+        Examples
+        --------
+        >>> h = History(1, horizon=5.0)
+        >>> h.push(0, 0.0, {}, ScalarFactors.empty())
+        >>> h.record_estimate(np.ones((1, 4)), np.ones(1, bool), np.zeros((1, 4, 4)))
+        >>> h.ticks[-1].X.tolist(), h.ticks[-1].active.tolist()
+        ([[1.0, 1.0, 1.0, 1.0]], [True])
+        """
         last = self.ticks[-1]
         last.X, last.active, last.covs = X.copy(), active.copy(), covs
 
@@ -235,11 +324,14 @@ class ColdStart:
         history: History,
         X: np.ndarray,
         active: np.ndarray,
-        covs: np.ndarray,
+        covs: np.ndarray | Callable[[], np.ndarray],
         first: bool,
         reference: int = 0,
     ) -> list[Proposal]:
         """Placements for robots not ``active`` at the latest tick of ``history``.
+
+        Tries every ``config.every`` calls (and at the first tick); the current estimate is
+        recorded into ``history`` for the latest tick when it tries.
 
         Parameters
         ----------
@@ -251,6 +343,23 @@ class ColdStart:
             Whether this is the run's first tick (the gauge is placed then).
         reference : int
             The team frame's reference robot.
+
+        Returns
+        -------
+        list of Proposal
+            At most one per unplaced robot; at the first tick in the team frame, only the
+            gauge (the reference robot at the origin).
+
+        Examples
+        --------
+        In the team frame the first tick places the reference robot at the origin:
+
+        >>> cs = ColdStart(TeamModel(kinds=("ground", "ground")), "team")
+        >>> hist = History(2, horizon=5.0)
+        >>> hist.push(0, 0.0, {}, ScalarFactors.empty())
+        >>> (p,) = cs.propose(hist, np.zeros((2, 4)), np.zeros(2, bool), np.zeros((2, 4, 4)), True)
+        >>> p.robot, p.method, p.pose.tolist(), np.sqrt(np.diag(p.covariance)).tolist()
+        (0, 'gauge', [0.0, 0.0, 0.0, 0.0], [0.0001, 0.0001, 0.0, 0.0001])
         """
         if first and self.frame == "team" and not active[reference]:
             pose = np.array([0.0, 0.0, self.zfix[reference], 0.0])

@@ -12,9 +12,10 @@ updates rather than rebuilt:
   and of the odometry links to its neighbours are cached. A block is linearized again only
   when its estimate has moved from ``X_lin`` by more than ``relinearize`` (metres / radians,
   the largest coordinate), as in iSAM2's fluid relinearization; 0 relinearizes every time.
-* The forward sweep ``S_k = D_k - B_{k-1}^T S_{k-1}^{-1} B_{k-1}``
-  (``team_factors._factor_blocks``) is kept as ``S_k^{-1}`` per block and
-  redone only from the first block that changed: a new tick changes the last two blocks.
+* The forward sweep ``S_k = D_k - B_{k-1}^T S_{k-1}^{-1} B_{k-1}`` (the one of
+  :func:`~teamloc.estimators.team_factors.solve_block_tridiagonal`) is kept as ``S_k^{-1}`` per
+  block and redone only from the first block that changed: a new tick changes the last two
+  blocks.
 * ``S_k`` is the information of block k given everything before it, so ``S_{K-1}^{-1}`` is the
   marginal covariance of the newest tick, and marginalizing the oldest block is free: its
   Schur complement onto the next block is ``S_1`` itself. The prior it leaves
@@ -54,7 +55,31 @@ class Window:
     size : int
         Dimension n of a block.
     window : int
-        Largest number of blocks (the oldest is marginalized beyond it).
+        Largest number of blocks (the oldest is marginalized beyond it); the window holds
+        ``window + 1`` blocks at most, between an append and the marginalization it calls for.
+
+    Attributes
+    ----------
+    K : int
+        Number of blocks now.
+    D, B, g : ndarray
+        Views of the assembled system: diagonal blocks (K, n, n), couplings (K, n, n) and
+        gradients (K, n) in their first K entries (read them; change the factors through
+        :meth:`set_own` and :meth:`set_link`, which keep them and the factorization current).
+    Sinv : ndarray
+        ``S_k^{-1}`` of the forward sweep (current for blocks ``[0, valid)``).
+    valid : int
+        Number of leading blocks whose factorization is current.
+
+    Examples
+    --------
+    Two scalar blocks: a prior pulls x0 to 1, another pulls x1 to 0, odometry says x1 = x0:
+
+    >>> w = Window(size=1, window=3)
+    >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+    >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+    >>> w.K, np.round(w.solve().ravel(), 6).tolist()
+    (2, [0.666667, 0.333333])
     """
 
     _ARRAYS = ("own_H", "own_g", "in_H", "in_g", "out_H", "out_g", "D", "B", "g", "Sinv")
@@ -93,7 +118,33 @@ class Window:
     ) -> None:
         """A new last block: its own factors, and the odometry link from the previous block
         (``coupling_prev``/``grad_prev`` on the previous block, ``coupling_cur``/``grad_cur``
-        on the new one, ``cross`` between them)."""
+        on the new one, ``cross`` between them).
+
+        Parameters
+        ----------
+        own_H, own_g : (n, n), (n,) ndarray
+            Hessian and gradient of the new block's own factors.
+        cross : (n, n) ndarray
+            Hessian block coupling the previous block to the new one (``B[K-2]`` after the
+            call); ignored for the first block.
+        coupling_prev, grad_prev : (n, n), (n,) ndarray, optional
+            The link's Hessian and gradient on the previous block (None: zero).
+        coupling_cur, grad_cur : (n, n), (n,) ndarray, optional
+            The link's Hessian and gradient on the new block (None: zero).
+
+        Raises
+        ------
+        RuntimeError
+            The window already holds ``window + 1`` blocks (marginalize first).
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> w.K, np.round(w.D[:2].ravel(), 6).tolist(), np.round(w.B[:2].ravel(), 6).tolist()
+        (2, [2.0, 2.0], [-1.0, 0.0])
+        """
         if self.K == self.cap:
             raise RuntimeError("Window.append: full; marginalize first")
         k = self.K
@@ -105,12 +156,60 @@ class Window:
             self._refresh(k)
 
     def set_own(self, k: int, H: np.ndarray, g: np.ndarray) -> None:
-        """Replace block k's own factors' Hessian and gradient."""
+        """Replace block k's own factors' Hessian and gradient.
+
+        Parameters
+        ----------
+        k : int
+            The block, in ``[0, K)``.
+        H, g : (n, n), (n,) ndarray
+            Hessian and gradient of its own factors. They replace what
+            :meth:`marginalize_first` added to the first block, so there they must include
+            the marginalization prior.
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> w.set_own(1, np.zeros((1, 1)), np.zeros(1))  # drop the prior on x1
+        >>> np.round(w.solve().ravel(), 6).tolist()
+        [1.0, 1.0]
+        """
         self.own_H[k], self.own_g[k] = H, g
         self._refresh(k)
 
-    def set_link(self, k: int, H_prev, g_prev, H_cur, g_cur, cross) -> None:
-        """Replace the odometry link from block k - 1 to block k."""
+    def set_link(
+        self,
+        k: int,
+        H_prev: np.ndarray | None,
+        g_prev: np.ndarray | None,
+        H_cur: np.ndarray | None,
+        g_cur: np.ndarray | None,
+        cross: np.ndarray,
+    ) -> None:
+        """Replace the odometry link from block k - 1 to block k.
+
+        Parameters
+        ----------
+        k : int
+            The later block, in ``[1, K)``.
+        H_prev, g_prev : (n, n), (n,) ndarray or None
+            The link's Hessian and gradient on block k - 1 (None: zero).
+        H_cur, g_cur : (n, n), (n,) ndarray or None
+            The link's Hessian and gradient on block k (None: zero).
+        cross : (n, n) ndarray
+            The coupling ``B[k-1]``.
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> w.set_link(1, np.eye(1), np.ones(1), np.eye(1), -np.ones(1), -np.eye(1))  # x1 ~ x0 + 1
+        >>> np.round(w.solve().ravel(), 6).tolist()
+        [0.333333, 0.666667]
+        """
         n = self.n
         z = np.zeros((n, n))
         self.out_H[k - 1] = z if H_prev is None else H_prev
@@ -131,12 +230,47 @@ class Window:
         self.valid = min(self.valid, k)
 
     def invalidate(self, k: int = 0) -> None:
-        """Force a new factorization from block k on."""
+        """Force a new factorization from block k on: the next :meth:`factor` redoes the sweep
+        from there.
+
+        Parameters
+        ----------
+        k : int
+            The first block to factor again.
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> w.factor(), w.valid
+        (True, 2)
+        >>> w.invalidate(1); w.valid
+        1
+        """
         self.valid = min(self.valid, k)
 
     # --- solving ----------------------------------------------------------------------------
     def factor(self) -> bool:
-        """Bring the forward sweep up to date; False if the system is not positive definite."""
+        """Bring the forward sweep up to date, from the first block that changed.
+
+        Returns
+        -------
+        bool
+            False if the system is not positive definite (then nothing counts as factored).
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> w.factor(), np.round(w.Sinv[:2].ravel(), 6).tolist()
+        (True, [0.5, 0.666667])
+        >>> bad = Window(size=1, window=3)
+        >>> bad.append(-np.eye(1), np.zeros(1), np.zeros((1, 1)))
+        >>> bad.factor()
+        False
+        """
         K = self.K
         if self.valid >= K:
             return True
@@ -145,7 +279,26 @@ class Window:
         return ok
 
     def solve(self) -> np.ndarray:
-        """The Gauss-Newton step (K, n) of the window (raises if not positive definite)."""
+        """The Gauss-Newton step of the window: the solution of ``H delta = -g``.
+
+        Returns
+        -------
+        (K, n) ndarray
+            The step of every block from its linearization point.
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            The normal equations are not positive definite.
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> np.round(w.solve(), 6).tolist()
+        [[0.666667], [0.333333]]
+        """
         if not self.factor():
             raise np.linalg.LinAlgError(
                 "Window.solve: the normal equations are not positive definite"
@@ -153,14 +306,54 @@ class Window:
         return tf._solve_factored(self.B[: self.K], self.Sinv[: self.K], self.g[: self.K])
 
     def last_covariance(self) -> np.ndarray:
-        """Marginal covariance (n, n) of the last block (after :meth:`factor`)."""
+        """Marginal covariance of the last block (after :meth:`factor` or :meth:`solve`).
+
+        Returns
+        -------
+        (n, n) ndarray
+            ``S_{K-1}^{-1}``, a copy.
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> w.factor(), np.round(w.last_covariance(), 6).tolist()  # of inv([[2, -1], [-1, 2]])
+        (True, [[0.666667]])
+        """
         return self.Sinv[self.K - 1].copy()
 
     # --- marginalization --------------------------------------------------------------------
     def marginalize_first(self) -> tuple[np.ndarray, np.ndarray]:
         """Drop block 0; return the prior ``(Lambda, b)`` it leaves on the new block 0 (the
         Schur complement of its linearized factors), already added to that block's own
-        factors."""
+        factors.
+
+        Returns
+        -------
+        Lambda : (n, n) ndarray
+            Information of the prior (symmetric).
+        b : (n,) ndarray
+            Its gradient at the new block 0's linearization point.
+
+        Raises
+        ------
+        RuntimeError
+            Fewer than two blocks.
+        numpy.linalg.LinAlgError
+            The normal equations are not positive definite.
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> lam, b = w.marginalize_first()
+        >>> np.round(lam, 6).tolist(), np.round(b, 6).tolist()
+        ([[0.5]], [-0.5])
+        >>> w.K, np.round(w.solve(), 6).tolist()  # x1 as before: marginalization is exact
+        (1, [[0.333333]])
+        """
         if self.K < 2:
             raise RuntimeError("Window.marginalize_first: needs two blocks")
         if not self.factor():

@@ -78,16 +78,19 @@ class Increments:
 class MotionNoise:
     """Variance model of one odometry increment.
 
-    The variances of the forward and lateral displacement, the vertical displacement and the
-    heading change are ``a + b |ds| + c ds^2 + e dt`` with per-coordinate coefficients, ``ds``
-    the distance travelled and ``dt`` the elapsed time, plus ``rot_per_rad * |dyaw|`` on the
-    heading (wheel slip while turning on the spot).
+    The variances grow linearly with the distance travelled ``ds`` (horizontal), the angle
+    turned ``|dyaw|`` and the time elapsed ``dt``; the covariance is diagonal:
+
+    * forward and lateral displacement: ``floor + along_per_m ds + per_s dt``;
+    * vertical displacement: ``floor + vertical_per_s dt``;
+    * heading change: ``floor + heading_per_m ds + heading_per_rad |dyaw| + heading_per_s dt``
+      (the ``|dyaw|`` term: wheel slip while turning on the spot).
 
     Attributes
     ----------
     floor : float
-        Variance added to every displacement coordinate per increment [m^2] (a numerical
-        floor: a stationary robot still has a non-singular increment covariance).
+        Variance added to every coordinate per increment [m^2 or rad^2] (a numerical floor: a
+        stationary robot still has a non-singular increment covariance).
     along_per_m : float
         Displacement variance per metre travelled [m^2/m].
     heading_per_m : float
@@ -124,8 +127,29 @@ class MotionNoise:
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"MotionNoise.{name}: must be finite and >= 0, got {v!r}")
 
-    def covariance(self, delta: np.ndarray, dt: np.ndarray) -> np.ndarray:
-        """(K, 4, 4) diagonal covariances of increments ``delta`` (K, 4) over ``dt`` (K,) [s]."""
+    def covariance(self, delta: np.ndarray, dt: np.ndarray | float) -> np.ndarray:
+        """Diagonal covariances of increments under this model.
+
+        Parameters
+        ----------
+        delta : (K, 4) array_like
+            Increments ``(dx, dy, dz, dyaw)`` [m, m, m, rad].
+        dt : (K,) array_like or float
+            Time each increment took [s].
+
+        Returns
+        -------
+        (K, 4, 4) ndarray
+            Their covariances over ``(dx, dy, dz, dyaw)``.
+
+        Examples
+        --------
+        >>> noise = MotionNoise(floor=0.0, along_per_m=0.01, heading_per_rad=0.02, per_s=1e-3,
+        ...                     heading_per_m=0.0)
+        >>> cov = noise.covariance(np.array([[0.3, 0.4, 0.0, 0.5]]), 2.0)  # 0.5 m, 0.5 rad, 2 s
+        >>> np.round(np.diag(cov[0]), 6).tolist()
+        [0.007, 0.007, 0.0, 0.01]
+        """
         delta = np.asarray(delta, dtype=float)
         dt = np.broadcast_to(np.asarray(dt, dtype=float), delta.shape[:1])
         ds = np.hypot(delta[:, 0], delta[:, 1])
@@ -184,6 +208,17 @@ def compose(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
 
 def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The increments (K, 4) that take poses ``a`` to poses ``b`` (inverse of :func:`compose`).
+
+    Parameters
+    ----------
+    a, b : (K, 4) array_like
+        Poses ``(x, y, z, yaw)`` in one frame.
+
+    Returns
+    -------
+    (K, 4) ndarray
+        Increments ``(dx, dy, dz, dyaw)`` in the level body frames of ``a``, yaw wrapped to
+        ``[-pi, pi)``: ``compose(a, between(a, b))`` is ``b``.
 
     Examples
     --------
@@ -366,6 +401,16 @@ def track_increments(
         The ticks' times [s], increasing.
     noise : MotionNoise, optional
         Covariance model (default :class:`MotionNoise` ``()``).
+
+    Returns
+    -------
+    Increments
+        K increments: :func:`between` consecutive poses, with the covariances of ``noise``.
+
+    Raises
+    ------
+    ValueError
+        Poses not (K + 1, 4) or not finite, times not increasing or of another length.
 
     Examples
     --------

@@ -114,7 +114,33 @@ KINDS = ("ground", "air")
 
 
 def empty_rows(stream: str, n: int = 0) -> np.ndarray:
-    """A zero-filled record array of ``n`` rows of ``stream`` (offsets zero, sigmas 1)."""
+    """A zero-filled record array of ``n`` rows of ``stream`` (offsets zero, sigmas 1).
+
+    Parameters
+    ----------
+    stream : str
+        One of ``"odometry"``, ``"bearings"``, ``"ranges"``, ``"landmark_bearings"``,
+        ``"landmark_ranges"``.
+    n : int
+        Number of rows.
+
+    Returns
+    -------
+    ndarray
+        Rows of the stream's dtype (:data:`ODOMETRY_DTYPE` etc.), to be filled in.
+
+    Raises
+    ------
+    ValueError
+        An unknown stream.
+
+    Examples
+    --------
+    >>> rows = empty_rows("ranges", 2)
+    >>> rows["i"], rows["j"], rows["range"] = 0, [1, 2], [1.5, 2.5]
+    >>> rows.dtype.names, rows["sigma"].tolist()
+    (('tick', 'i', 'j', 'range', 'sigma', 'i_offset', 'j_offset'), [1.0, 1.0])
+    """
     if stream not in STREAMS:
         raise ValueError(f"stream: one of {', '.join(STREAMS)}, got {stream!r}")
     rows = np.zeros(n, dtype=STREAMS[stream])
@@ -226,12 +252,27 @@ class TeamData:
     def validate(self, model: TeamModel) -> None:
         """Check every stream against the model and the tick grid.
 
+        Parameters
+        ----------
+        model : TeamModel
+            The team the data are of (its robot count and landmarks).
+
         Raises
         ------
         ValueError
             Unsorted ticks, a tick, robot or landmark index out of range, a robot measuring
             itself, a non-finite value, or a non-positive sigma; the message names the stream
             and the field.
+
+        Examples
+        --------
+        >>> model = TeamModel(kinds=("ground", "ground"))
+        >>> rows = empty_rows("ranges", 1)
+        >>> rows["i"], rows["j"], rows["range"], rows["tick"] = 0, 1, 2.0, 5
+        >>> TeamData(times=np.array([0.0, 0.1]), n_robots=2, ranges=rows).validate(model)
+        Traceback (most recent call last):
+        ...
+        ValueError: TeamData.ranges.tick: indices must be in [0, 2), got 5
         """
         if model.n_robots != self.n_robots:
             raise ValueError(
@@ -247,9 +288,31 @@ class TeamData:
                 raise ValueError(f"TeamData.{name}.tick: rows must be sorted by tick")
             check_rows(name, rows, n, n_lm)
 
-    def at_tick(self, tick: int) -> dict[str, np.ndarray]:
+    def at_tick(self, tick: int) -> dict[str, np.ndarray | float]:
         """The rows of every stream at one tick, as keyword arguments of
-        :meth:`teamloc.estimators.team_localization.TeamLocalizer.update` (with ``time``)."""
+        :meth:`teamloc.estimators.team_localization.TeamLocalizer.update` (with ``time``).
+
+        Parameters
+        ----------
+        tick : int
+            Index into ``times``.
+
+        Returns
+        -------
+        dict
+            ``time`` (float) and each stream's rows at the tick (views).
+
+        Examples
+        --------
+        >>> rows = empty_rows("ranges", 1)
+        >>> rows["i"], rows["j"], rows["range"] = 0, 1, 2.0
+        >>> data = TeamData(times=np.array([0.0, 0.1]), n_robots=2, ranges=rows)
+        >>> kw = data.at_tick(0)
+        >>> sorted(kw)
+        ['bearings', 'landmark_bearings', 'landmark_ranges', 'odometry', 'ranges', 'time']
+        >>> kw["time"], len(kw["ranges"]), len(data.at_tick(1)["ranges"])
+        (0.0, 1, 0)
+        """
         out: dict[str, np.ndarray] = {"time": float(self.times[tick])}
         for name in STREAMS:
             rows = getattr(self, name)
@@ -259,7 +322,37 @@ class TeamData:
 
     def without(self, streams: tuple[str, ...] = (), robots: tuple[int, ...] = ()) -> TeamData:
         """A copy with whole streams emptied, and, when ``robots`` is given, only those robots'
-        rows removed from the ``streams`` named (e.g. landmark sightings of robots 3 and 4)."""
+        rows removed from the ``streams`` named (e.g. landmark sightings of robots 3 and 4).
+
+        Parameters
+        ----------
+        streams : tuple of str
+            The streams to empty or thin out.
+        robots : tuple of int
+            If given, only the rows whose first robot field (``robot``, ``observer`` or
+            ``i``) is one of these are removed; a range measured by another robot to one of
+            them stays.
+
+        Returns
+        -------
+        TeamData
+            The copy (the other streams shared, not copied).
+
+        Raises
+        ------
+        ValueError
+            An unknown stream name.
+
+        Examples
+        --------
+        >>> rows = empty_rows("ranges", 2)
+        >>> rows["i"], rows["j"], rows["range"] = [0, 1], [1, 2], 2.0
+        >>> data = TeamData(times=np.array([0.0]), n_robots=3, ranges=rows)
+        >>> len(data.without(("ranges",)).ranges)
+        0
+        >>> data.without(("ranges",), robots=(1,)).ranges["i"].tolist()  # robot 1's range gone
+        [0]
+        """
         kwargs = {name: getattr(self, name) for name in STREAMS}
         for name in streams:
             if name not in STREAMS:
@@ -288,6 +381,18 @@ _FLOAT_FIELDS = {
 def check_rows(stream: str, rows: np.ndarray, n_robots: int, n_landmarks: int) -> None:
     """Check one stream's rows (not their ticks) against the team's size.
 
+    What :meth:`TeamData.validate` and the localizers' streaming ``update`` check of every
+    stream.
+
+    Parameters
+    ----------
+    stream : str
+        The stream's name (a key of the layouts, see :func:`empty_rows`).
+    rows : ndarray
+        Its rows, of the stream's dtype.
+    n_robots, n_landmarks : int
+        The team's size and the number of known landmarks.
+
     Raises
     ------
     ValueError
@@ -295,6 +400,16 @@ def check_rows(stream: str, rows: np.ndarray, n_robots: int, n_landmarks: int) -
         (an infinite ``sigma_elevation`` is allowed: not measured), a non-positive sigma, or an
         odometry covariance that is not symmetric with a non-negative diagonal; the message
         names the stream and the field.
+
+    Examples
+    --------
+    >>> rows = empty_rows("ranges", 1)
+    >>> rows["i"], rows["j"], rows["range"] = 0, 1, 2.0
+    >>> check_rows("ranges", rows, n_robots=2, n_landmarks=0)  # fine: no output
+    >>> check_rows("ranges", rows, n_robots=1, n_landmarks=0)
+    Traceback (most recent call last):
+    ...
+    ValueError: TeamData.ranges.j: indices must be in [0, 1), got 1
     """
     if not len(rows):
         return
@@ -464,7 +579,28 @@ class ScalarFactors:
         )
 
     def select(self, mask: np.ndarray) -> ScalarFactors:
-        """The rows where ``mask`` (bool or index array) selects."""
+        """The rows where ``mask`` (bool or index array) selects.
+
+        Parameters
+        ----------
+        mask : (m,) bool ndarray or int ndarray
+            Which factors to keep (a boolean mask, or indices).
+
+        Returns
+        -------
+        ScalarFactors
+            The selected factors, in the order of ``mask``.
+
+        Examples
+        --------
+        >>> lb = empty_rows("landmark_bearings", 1)  # sigma_elevation 1: elevation measured
+        >>> rg = empty_rows("ranges", 1)
+        >>> rg["i"], rg["j"], rg["range"] = 0, 1, 2.0
+        >>> none = empty_rows("bearings"), empty_rows("landmark_ranges")
+        >>> f = ScalarFactors.from_rows(none[0], rg, lb, none[1])
+        >>> f.kind.tolist(), f.select(f.kind == 2).z.tolist(), f.select(np.array([1])).kind.tolist()
+        ([3, 4, 2], [2.0], [4])
+        """
         return ScalarFactors(
             *(getattr(self, f)[mask] for f in ("kind", "a", "b", "z", "sigma", "oa", "ob", "tick"))
         )
@@ -622,6 +758,17 @@ def tie_ticks(
     In the world frame a robot is tied by a sighting of a landmark; in either frame, by a
     robot-to-robot measurement with a robot tied at or before that tick (transitively, at the
     same tick too); in the team frame the reference robot is tied at tick 0.
+
+    Parameters
+    ----------
+    data : TeamData
+        The run's measurements.
+    model : TeamModel
+        The team the data are of (the ties depend on the data only).
+    frame : str
+        ``"world"`` or ``"team"`` (the estimate's frame).
+    reference : int
+        The team frame's reference robot.
 
     Returns
     -------

@@ -137,8 +137,25 @@ def _residual(kind, z, h):
 
 
 @njit(cache=True)
-def measurement_jacobians(kind, a, b, z, oa, ob, pa, pb, landmarks, zfix, eye_dz, air):
+def measurement_jacobians(
+    kind: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    z: np.ndarray,
+    oa: np.ndarray,
+    ob: np.ndarray,
+    pa: np.ndarray,
+    pb: np.ndarray,
+    landmarks: np.ndarray,
+    zfix: np.ndarray,
+    eye_dz: np.ndarray,
+    air: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Residuals ``z - h`` (angles wrapped) and Jacobians of ``h`` for scalar factors.
+
+    Each factor is evaluated at the poses given for it (no block layout): the building block
+    for a solver of one's own over these factors. Numba-compiled: pass NumPy arrays of the
+    dtypes below.
 
     Parameters
     ----------
@@ -153,6 +170,7 @@ def measurement_jacobians(kind, a, b, z, oa, ob, pa, pb, landmarks, zfix, eye_dz
         Poses ``(x, y, z, yaw)`` of each factor's observer and target robot at its tick
         (``pb`` unused for landmark factors).
     landmarks : (L, 3) float array
+        Known landmark positions [m], indexed by ``b`` in landmark factors.
     zfix, eye_dz : (N,) float arrays
         Height of each ground robot's body origin, and of each sensor origin above its body
         origin [m].
@@ -161,7 +179,30 @@ def measurement_jacobians(kind, a, b, z, oa, ob, pa, pb, landmarks, zfix, eye_dz
 
     Returns
     -------
-    r : (m,) residuals; ja, jb : (m, 4) Jacobians of ``h`` over observer / target (x, y, z, yaw).
+    r : (m,) ndarray
+        Residuals ``z - h``, wrapped to ``[-pi, pi)`` for angles.
+    ja, jb : (m, 4) ndarray
+        Jacobians of ``h`` with respect to the observer's and the target robot's
+        ``(x, y, z, yaw)`` at the tick (``jb`` zero for landmark factors). The z entries are
+        given for every robot; a ground robot's z is not a state (its height is ``zfix``),
+        so its z entry is to be ignored.
+
+    Examples
+    --------
+    Robot 1 stands 2 m ahead of robot 0; robot 0 measures its azimuth as 0.5 rad and its
+    range as 2 m:
+
+    >>> kind = np.array([AZIMUTH, RANGE]); a, b = np.zeros(2, np.int64), np.ones(2, np.int64)
+    >>> z = np.array([0.5, 2.0]); o = np.zeros((2, 3))
+    >>> pa, pb = np.zeros((2, 4)), np.tile([2.0, 0.0, 0.0, 0.0], (2, 1))
+    >>> ground = np.zeros(2), np.zeros(2), np.zeros(2, bool)  # zfix, eye_dz, air
+    >>> r, ja, jb = measurement_jacobians(kind, a, b, z, o, o, pa, pb, np.zeros((0, 3)), *ground)
+    >>> (np.round(r, 6) + 0.0).tolist()
+    [0.5, 0.0]
+    >>> (np.round(ja, 6) + 0.0).tolist()
+    [[0.0, -0.5, 0.0, -1.0], [-1.0, 0.0, 0.0, 0.0]]
+    >>> (np.round(jb, 6) + 0.0).tolist()
+    [[0.0, 0.5, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]]
     """
     m = kind.shape[0]
     r = np.empty(m)
@@ -500,21 +541,34 @@ def _solve_factored(B, Sinv, g):
     return delta
 
 
-def solve_block_tridiagonal(D: np.ndarray, B: np.ndarray, g: np.ndarray):
+def solve_block_tridiagonal(
+    D: np.ndarray, B: np.ndarray, g: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, bool]:
     """Solve the block-tridiagonal system ``H delta = -g``.
 
-    ``H`` has diagonal blocks ``D`` (K, n, n) and super-diagonal blocks ``B`` (K, n, n)
-    (``B[k]`` couples block k to block k + 1; ``B[K-1]`` is unused): the forward sweep of
-    :func:`_factor_blocks`, then :func:`_solve_factored`.
+    ``H`` is symmetric with diagonal blocks ``D``, super-diagonal blocks ``B`` and
+    sub-diagonal blocks ``B^T``: the forward Schur sweep ``S_k = D_k - B_{k-1}^T S_{k-1}^{-1}
+    B_{k-1}`` (block Cholesky), then forward and back substitution, in ``O(K n^3)``.
+
+    Parameters
+    ----------
+    D : (K, n, n) array_like
+        Diagonal blocks (symmetric).
+    B : (K, n, n) array_like
+        ``B[k]`` couples block k to block k + 1 (``B[K-1]`` is unused).
+    g : (K, n) array_like
+        Gradient blocks.
 
     Returns
     -------
     delta : (K, n) ndarray
+        The solution, block by block.
     last_cov : (n, n) ndarray
         ``S_{K-1}^{-1}``, the last diagonal block of ``H^{-1}``: the marginal covariance of
         the last block.
     ok : bool
-        False when a Schur complement was not positive definite (then ``delta`` is zero).
+        False when a Schur complement was not positive definite (then ``delta`` and
+        ``last_cov`` are zero).
 
     Examples
     --------

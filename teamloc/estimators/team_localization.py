@@ -88,8 +88,10 @@ __all__ = [
     "TeamEKF",
     "TeamEstimate",
     "TeamLocalizer",
+    "block_tridiagonal_marginals",
     "filtering_bound",
     "localize_team",
+    "smooth_run",
 ]
 
 METHODS = ("smoother", "ekf", "dead-reckoning")
@@ -486,10 +488,23 @@ class _Localizer:
             This tick's rows (layouts of :mod:`teamloc.estimators.team_data`; their ``tick``
             column is ignored). Odometry rows are the increments since the previous tick.
 
+        Returns
+        -------
+        TeamEstimate
+            The estimate at this tick (as :meth:`estimate` gives it).
+
         Raises
         ------
         ValueError
             Time not increasing, or rows out of range (indices, non-finite values).
+
+        Examples
+        --------
+        >>> from teamloc.estimators.team_data import TeamModel
+        >>> loc = TeamLocalizer(TeamModel(kinds=("ground", "ground")))  # team frame
+        >>> est = loc.update(0.0)  # no measurements: only the reference robot is placed
+        >>> est.localized.tolist(), est.positions[1].tolist()
+        ([True, False], [nan, nan, nan])
         """
         time = float(time)
         if not np.isfinite(time) or (self.tick >= 0 and not time > self.time):
@@ -586,7 +601,26 @@ class _Localizer:
         return self.team.cov4_all(self.P)
 
     def estimate(self) -> TeamEstimate:
-        """The estimate at the latest tick (raises before the first update)."""
+        """The estimate at the latest tick (raises before the first update).
+
+        Returns
+        -------
+        TeamEstimate
+            Poses and covariances of the robots in the estimate, NaN for the others.
+
+        Raises
+        ------
+        RuntimeError
+            No update yet.
+
+        Examples
+        --------
+        >>> from teamloc.estimators.team_data import TeamModel
+        >>> ekf = TeamEKF(TeamModel(kinds=("ground",)))
+        >>> _ = ekf.update(0.5)
+        >>> ekf.estimate().time, ekf.estimate().frame
+        (0.5, 'team')
+        """
         if self.tick < 0:
             raise RuntimeError("estimate: no update yet")
         n = self.team.n
@@ -1045,15 +1079,49 @@ def localize_team(
     )
 
 
-def smooth_run(loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9):
+def smooth_run(
+    loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The whole run of a :class:`TeamLocalizer` (built with ``keep_history=True``) solved
     jointly: Gauss-Newton over every tick from the on-line estimates, with every factor the
     on-line pass accepted, every placement prior and no marginalization (every block
     relinearized at every iteration).
 
+    Parameters
+    ----------
+    loc : TeamLocalizer
+        A localizer after its run's updates (without ``keep_history``, only the ticks still
+        in its window are solved, and without the prior of the ticks marginalized).
+    iterations : int
+        Most Gauss-Newton iterations (it stops earlier, without the step, when a step would
+        raise the cost).
+    tol : float
+        It stops once a step lowers the cost by at most ``tol * max(cost, 1)``.
+
     Returns
     -------
-    positions (T, N, 3), yaw (T, N), covariance (T, N, 4, 4) (NaN where not localized).
+    positions : (T, N, 3) ndarray
+        Smoothed positions in the localizer's frame (NaN where not localized).
+    yaw : (T, N) ndarray
+        Smoothed headings.
+    covariance : (T, N, 4, 4) ndarray
+        Marginal covariances over ``(x, y, z, yaw)`` given all the data.
+
+    Examples
+    --------
+    One robot driving 0.1 m per tick by odometry; the window holds two ticks, the whole run is
+    solved again at the end:
+
+    >>> from teamloc.estimators.team_data import TeamModel, empty_rows
+    >>> loc = TeamLocalizer(TeamModel(kinds=("ground",)), LocalizerConfig(window=2),
+    ...                     keep_history=True)
+    >>> odo = empty_rows("odometry", 1)
+    >>> odo["delta"], odo["covariance"] = [0.1, 0.0, 0.0, 0.0], np.diag([1e-4, 1e-4, 0.0, 1e-4])
+    >>> for k in range(4):
+    ...     _ = loc.update(0.1 * k, odometry=odo)
+    >>> pos, yaw, cov = smooth_run(loc)
+    >>> np.round(pos[:, 0, 0], 6).tolist(), np.round(cov[:, 0, 0, 0] * 1e4, 4).tolist()
+    ([0.0, 0.1, 0.2, 0.3], [0.0001, 1.0001, 2.0001, 3.0001])
     """
     blocks = loc._history_blocks()
     team, lin = loc.team, loc.lin
@@ -1105,6 +1173,23 @@ def block_tridiagonal_marginals(D: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Diagonal blocks (K, n, n) of ``H^{-1}`` for the block-tridiagonal ``H`` of
     :func:`~teamloc.estimators.team_factors.solve_block_tridiagonal` (forward Schur sweep,
     then the backward recursion ``C_k = S_k^{-1} + S_k^{-1} B_k C_{k+1} B_k^T S_k^{-1}``).
+
+    Parameters
+    ----------
+    D : (K, n, n) ndarray
+        Diagonal blocks of ``H`` (symmetric).
+    B : (K, n, n) ndarray
+        ``B[k]`` couples block k to block k + 1 (``B[K-1]`` is unused).
+
+    Returns
+    -------
+    (K, n, n) ndarray
+        ``C_k``, the marginal covariance of each block.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        A Schur complement is singular.
 
     Examples
     --------

@@ -73,8 +73,37 @@ class LocalizationErrors:
         return self.nees / self.nees_expected if self.nees_expected else float("nan")
 
 
-def to_team_frame(positions: np.ndarray, yaw: np.ndarray, reference: int = 0):
-    """True poses (T, N, 3), (T, N) in the frame of robot ``reference``'s first pose."""
+def to_team_frame(
+    positions: np.ndarray, yaw: np.ndarray, reference: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """True poses (T, N, 3), (T, N) in the frame of robot ``reference``'s first pose.
+
+    The team frame of a localizer run without landmarks: its origin is the reference robot's
+    position at tick 0 (horizontally; heights are kept) and its x axis that robot's heading.
+
+    Parameters
+    ----------
+    positions : (T, N, 3) ndarray
+        True positions in the world frame [m].
+    yaw : (T, N) ndarray
+        True headings [rad].
+    reference : int
+        The team frame's reference robot.
+
+    Returns
+    -------
+    positions : (T, N, 3) ndarray
+        The positions in the team frame (z unchanged).
+    yaw : (T, N) ndarray
+        The headings relative to the reference's first heading, wrapped to ``[-pi, pi)``.
+
+    Examples
+    --------
+    >>> pos = np.array([[[1.0, 1.0, 0.0], [1.0, 2.0, 0.5]]]); yaw = np.array([[np.pi / 2, 0.0]])
+    >>> tp, ty = to_team_frame(pos, yaw)  # robot 1 is 1 m ahead of robot 0, facing its right
+    >>> (np.round(tp, 6) + 0.0).tolist(), (np.round(ty, 6) + 0.0).tolist()
+    ([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.5]]], [[0.0, -1.570796]])
+    """
     origin, heading = positions[0, reference, :2], yaw[0, reference]
     c, s = np.cos(heading), np.sin(heading)
     d = positions[..., :2] - origin
@@ -122,6 +151,21 @@ def localization_errors(
     Returns
     -------
     LocalizationErrors
+        Position errors are horizontal for ground robots and 3-D for aerial ones.
+
+    Examples
+    --------
+    Robot 1 is tied to the frame at tick 1 but localized only at tick 2, 0.2 m off:
+
+    >>> truth, yaw = np.zeros((3, 2, 3)), np.zeros((3, 2))
+    >>> est = truth.copy(); est[:, 1, 1] = 0.2
+    >>> cov = np.broadcast_to(np.diag([0.01, 0.01, 0.0, 0.01]), (3, 2, 4, 4))
+    >>> localized = np.array([[True, False], [True, False], [True, True]])
+    >>> m = localization_errors(est, yaw, cov, localized, truth, yaw, tie=np.array([0, 1]))
+    >>> m.n, round(m.coverage, 6), round(m.coverage_after_tie, 6), m.per_robot["robot1"][0]
+    (4, 0.666667, 0.8, 0.2)
+    >>> round(m.position_rmse, 6), m.nees, m.nees_expected  # NEES: (0 + 0 + 0 + 4) / 4
+    (0.1, 1.0, 3.0)
     """
     T, N = localized.shape
     air = np.zeros(N, bool) if air is None else np.asarray(air, bool)
@@ -177,6 +221,15 @@ def relative_pose_errors(
     """Errors [m] of every robot pair's relative position at every tick: the distance between
     the estimated and the true position of robot j in robot i's frame, for every ordered pair
     (i, j), i != j, both localized with known truth.
+
+    Parameters
+    ----------
+    positions, yaw : (T, N, 3), (T, N) ndarray
+        Estimated positions and headings, in any frame.
+    localized : (T, N) bool ndarray
+        Where the estimates exist.
+    true_positions, true_yaw : (T, N, 3), (T, N) ndarray
+        Truth, in any frame (NaN where unknown).
 
     Returns
     -------
