@@ -88,8 +88,10 @@ __all__ = [
     "TeamEKF",
     "TeamEstimate",
     "TeamLocalizer",
+    "block_tridiagonal_marginals",
     "filtering_bound",
     "localize_team",
+    "smooth_run",
 ]
 
 METHODS = ("smoother", "ekf", "dead-reckoning")
@@ -381,14 +383,14 @@ def _propagate_covariance(
     cov = np.zeros((team.n, 4, 4))
     for r in np.flatnonzero(active):
         delta[r], cov[r] = incs[r]
-    return tf.propagate_covariance(P, X, delta, cov, active, team.col)
+    return tf._propagate_covariance(P, X, delta, cov, active, team.col)
 
 
 def _gate(team: _Team, f: ScalarFactors, X: np.ndarray, P: np.ndarray, threshold: float):
     """Innovation test of factors at one tick: (accepted mask, squared Mahalanobis distances)."""
     if not len(f):
         return np.zeros(0, bool), np.zeros(0)
-    d2 = tf.gate(
+    d2 = tf._gate(
         f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, X, P, team.col, team.landmarks, team.zfix,
         team.eye_dz, team.air,
     )  # fmt: skip
@@ -491,10 +493,23 @@ class _Localizer:
             This tick's rows (layouts of :mod:`teamloc.estimators.team_data`; their ``tick``
             column is ignored). Odometry rows are the increments since the previous tick.
 
+        Returns
+        -------
+        TeamEstimate
+            The estimate at this tick (as :meth:`estimate` gives it).
+
         Raises
         ------
         ValueError
             Time not increasing, or rows out of range (indices, non-finite values).
+
+        Examples
+        --------
+        >>> from teamloc.estimators.team_data import TeamModel
+        >>> loc = TeamLocalizer(TeamModel(kinds=("ground", "ground")))  # team frame
+        >>> est = loc.update(0.0)  # no measurements: only the reference robot is placed
+        >>> est.localized.tolist(), est.positions[1].tolist()
+        ([True, False], [nan, nan, nan])
         """
         time = float(time)
         if not np.isfinite(time) or (self.tick >= 0 and not time > self.time):
@@ -553,7 +568,7 @@ class _Localizer:
         self.history.record_estimate(self.X, self.active, lambda: self.team.cov4_all(P))
 
     def _usable(self, f: ScalarFactors) -> np.ndarray:
-        robots = f.robots()
+        robots = f._robots()
         ok = self.active[robots[:, 0]]
         has_b = robots[:, 1] >= 0
         ok[has_b] &= self.active[robots[has_b, 1]]
@@ -561,7 +576,12 @@ class _Localizer:
 
     def _place(self, first: bool) -> None:
         proposals = self.cold.propose(
-            self.history, self.X, self.active, self._robot_covariances, first
+            self.history,
+            self.X,
+            self.active,
+            self._robot_covariances,
+            first,
+            reference=self.config.reference,
         )
         for p in proposals:
             if self.active[p.robot]:
@@ -591,7 +611,26 @@ class _Localizer:
         return self.team.cov4_all(self.P)
 
     def estimate(self) -> TeamEstimate:
-        """The estimate at the latest tick (raises before the first update)."""
+        """The estimate at the latest tick (raises before the first update).
+
+        Returns
+        -------
+        TeamEstimate
+            Poses and covariances of the robots in the estimate, NaN for the others.
+
+        Raises
+        ------
+        RuntimeError
+            No update yet.
+
+        Examples
+        --------
+        >>> from teamloc.estimators.team_data import TeamModel
+        >>> ekf = TeamEKF(TeamModel(kinds=("ground",)))
+        >>> _ = ekf.update(0.5)
+        >>> ekf.estimate().time, ekf.estimate().frame
+        (0.5, 'team')
+        """
         if self.tick < 0:
             raise RuntimeError("estimate: no update yet")
         n = self.team.n
@@ -687,12 +726,12 @@ class _Linearizer:
         t, n = self.team, self.team.size
         H, g = np.zeros((n, n)), np.zeros(n)
         f = blk.factors
-        cost = tf.block_measurements(
+        cost = tf._block_measurements(
             X, f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, t.landmarks, t.zfix, t.eye_dz, t.air,
             t.col, self.loss, self.scale, H, g,
         )  # fmt: skip
         if len(blk.prior_robot):
-            cost += tf.accumulate_pose_priors(
+            cost += tf._accumulate_pose_priors(
                 X[None], np.zeros(len(blk.prior_robot), np.int64), blk.prior_robot,
                 blk.prior_mean, blk.prior_info, t.col, H[None], g[None],
             )  # fmt: skip
@@ -715,7 +754,7 @@ class _Linearizer:
         coupling, cost)."""
         t, n = self.team, self.team.size
         D, B, g = np.zeros((2, n, n)), np.zeros((2, n, n)), np.zeros((2, n))
-        cost = tf.accumulate_odometry(
+        cost = tf._accumulate_odometry(
             np.stack([X_prev, X_cur]), np.zeros(len(cur.odo_robot), np.int64), cur.odo_robot,
             cur.odo_delta, cur.odo_info, t.col, D, B, g, False,
         )  # fmt: skip
@@ -891,7 +930,7 @@ class TeamLocalizer(_Localizer):
         self.prior = (self.blocks[0].X_lin.copy(), lam, b)
 
     # --- whole run ------------------------------------------------------------------------
-    def history_blocks(self) -> list[_Block]:
+    def _history_blocks(self) -> list[_Block]:
         """Every block kept (needs ``keep_history``), oldest first."""
         return [*self.archive, *self.blocks]
 
@@ -929,7 +968,7 @@ class TeamEKF(_Localizer):
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
         t = self.team
         if len(f):
-            tf.ekf_updates(
+            tf._ekf_updates(
                 f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, self.X, self.P, t.col, t.landmarks,
                 t.zfix, t.eye_dz, t.air,
             )  # fmt: skip
@@ -1057,7 +1096,7 @@ def localize_team(
 def _lagged(loc: TeamLocalizer) -> tuple[np.ndarray, np.ndarray]:
     """Each kept block's poses as they were when it left the window (the last window's blocks:
     as they are now)."""
-    blocks = loc.history_blocks()
+    blocks = loc._history_blocks()
     X = np.stack([b.X for b in blocks])
     active = np.stack([b.active for b in blocks])
     team = loc.team
@@ -1066,17 +1105,51 @@ def _lagged(loc: TeamLocalizer) -> tuple[np.ndarray, np.ndarray]:
     return pos, np.where(active, X[..., 3], np.nan)
 
 
-def smooth_run(loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9):
+def smooth_run(
+    loc: TeamLocalizer, iterations: int = 10, tol: float = 1e-9
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The whole run of a :class:`TeamLocalizer` (built with ``keep_history=True``) solved
     jointly: Gauss-Newton over every tick from the on-line estimates, with every factor the
     on-line pass accepted, every placement prior and no marginalization (every block
     relinearized at every iteration).
 
+    Parameters
+    ----------
+    loc : TeamLocalizer
+        A localizer after its run's updates (without ``keep_history``, only the ticks still
+        in its window are solved, and without the prior of the ticks marginalized).
+    iterations : int
+        Most Gauss-Newton iterations (it stops earlier, without the step, when a step would
+        raise the cost).
+    tol : float
+        It stops once a step lowers the cost by at most ``tol * max(cost, 1)``.
+
     Returns
     -------
-    positions (T, N, 3), yaw (T, N), covariance (T, N, 4, 4) (NaN where not localized).
+    positions : (T, N, 3) ndarray
+        Smoothed positions in the localizer's frame (NaN where not localized).
+    yaw : (T, N) ndarray
+        Smoothed headings.
+    covariance : (T, N, 4, 4) ndarray
+        Marginal covariances over ``(x, y, z, yaw)`` given all the data.
+
+    Examples
+    --------
+    One robot driving 0.1 m per tick by odometry; the window holds two ticks, the whole run is
+    solved again at the end:
+
+    >>> from teamloc.estimators.team_data import TeamModel, empty_rows
+    >>> loc = TeamLocalizer(TeamModel(kinds=("ground",)), LocalizerConfig(window=2),
+    ...                     keep_history=True)
+    >>> odo = empty_rows("odometry", 1)
+    >>> odo["delta"], odo["covariance"] = [0.1, 0.0, 0.0, 0.0], np.diag([1e-4, 1e-4, 0.0, 1e-4])
+    >>> for k in range(4):
+    ...     _ = loc.update(0.1 * k, odometry=odo)
+    >>> pos, yaw, cov = smooth_run(loc)
+    >>> np.round(pos[:, 0, 0], 6).tolist(), np.round(cov[:, 0, 0, 0] * 1e4, 4).tolist()
+    ([0.0, 0.1, 0.2, 0.3], [0.0001, 1.0001, 2.0001, 3.0001])
     """
-    blocks = loc.history_blocks()
+    blocks = loc._history_blocks()
     team, lin = loc.team, loc.lin
     T, n = len(blocks), team.size
     X = np.stack([b.X for b in blocks])
@@ -1126,6 +1199,23 @@ def block_tridiagonal_marginals(D: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Diagonal blocks (K, n, n) of ``H^{-1}`` for the block-tridiagonal ``H`` of
     :func:`~teamloc.estimators.team_factors.solve_block_tridiagonal` (forward Schur sweep,
     then the backward recursion ``C_k = S_k^{-1} + S_k^{-1} B_k C_{k+1} B_k^T S_k^{-1}``).
+
+    Parameters
+    ----------
+    D : (K, n, n) ndarray
+        Diagonal blocks of ``H`` (symmetric).
+    B : (K, n, n) ndarray
+        ``B[k]`` couples block k to block k + 1 (``B[K-1]`` is unused).
+
+    Returns
+    -------
+    (K, n, n) ndarray
+        ``C_k``, the marginal covariance of each block.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        A Schur complement is singular.
 
     Examples
     --------

@@ -242,3 +242,13 @@ def test_update_rejects_bad_rows_and_time_going_back():
         LocalizerConfig(window=1)
     with pytest.raises(ValueError, match="method"):
         localize_team(model, TeamData(times=np.array([0.0]), n_robots=2), "magic")
+
+
+def test_the_team_frame_is_the_reference_robots_start(wandering):
+    X = wandering(3, 30, DT, seed=18)
+    model = TeamModel(kinds=("ground",) * 3)
+    data = synthesize(model, X, np.arange(30) * DT, max_range=4.0)
+    res = localize_team(model, data, "smoother", LocalizerConfig(reference=2))
+    assert [p.method for p in res.placements if p.robot == 2] == ["gauge"]
+    pos, yaw = _errors(res, _team_frame(X, ref=2))
+    assert np.nanmax(pos) < 1e-6 and np.nanmax(yaw) < 1e-6
