@@ -433,10 +433,27 @@ def _cholesky_inplace(S, Lm):
     return True
 
 
+_LAPACK_SIZE = 40  # from this block size on LAPACK's factorization beats the loops below
+
+
 @njit(cache=True)
 def _inverse_spd(S, out):
-    """Inverse of a symmetric positive definite S into ``out``; False if S is not one."""
+    """Inverse of a symmetric positive definite S into ``out``; False if S is not one.
+    Small blocks: Cholesky, the inverse of the factor and its Gram matrix in plain loops (no
+    call overhead); large ones: LAPACK (``np.linalg.cholesky`` as the test, then ``inv``)."""
     n = S.shape[0]
+    if n >= _LAPACK_SIZE:
+        try:
+            np.linalg.cholesky(S)
+        except Exception:  # noqa: BLE001 - numba raises a generic LinAlgError
+            return False
+        inv = np.linalg.inv(S)
+        for i in range(n):
+            for j in range(i + 1):
+                v = 0.5 * (inv[i, j] + inv[j, i])
+                out[i, j] = v
+                out[j, i] = v
+        return True
     Lm = np.zeros((n, n))
     if not _cholesky_inplace(S, Lm):
         return False
@@ -650,19 +667,27 @@ def _propagate_covariance(P, X, delta, cov, active, col):
                     for b in range(4):
                         v += G[p, a] * cov[r, a, b] * G[q, b]
                 Q[cr[p], cr[q]] = v
-    FP = np.zeros((n, n))
+    # F is the identity plus, per robot, d x / d yaw and d y / d yaw: rows and columns of
+    # F P F^T in O(n^2) with ``yaw_of[i]`` the yaw column that row i depends on (or -1).
+    yaw_of = -np.ones(n, np.int64)
+    for r in range(X.shape[0]):
+        if active[r]:
+            cr = col[r]
+            yaw_of[cr[0]] = cr[3]
+            yaw_of[cr[1]] = cr[3]
+    FP = P.copy()
     for i in range(n):
-        for k in range(n):
-            if F[i, k] != 0.0:
-                for j in range(n):
-                    FP[i, j] += F[i, k] * P[k, j]
+        k = yaw_of[i]
+        if k >= 0:
+            for j in range(n):
+                FP[i, j] += F[i, k] * P[k, j]
     out = Q.copy()
     for i in range(n):
         for j in range(n):
-            v = 0.0
-            for k in range(n):
-                if F[j, k] != 0.0:
-                    v += FP[i, k] * F[j, k]
+            v = FP[i, j]
+            k = yaw_of[j]
+            if k >= 0:
+                v += FP[i, k] * F[j, k]
             out[i, j] += v
     return out
 

@@ -107,7 +107,8 @@ class LocalizerConfig:
     window : int
         Ticks in the smoother's sliding window (>= 2).
     iterations : int
-        Gauss-Newton iterations per update (>= 1).
+        Gauss-Newton iterations per update (>= 1); blocks that the last iteration moved
+        beyond ``relinearize`` are linearized again at the start of the next update.
     relinearize : float
         A block of the window is linearized again when its estimate has moved more than this
         from its linearization point (metres or radians, largest coordinate; >= 0, 0: always).
@@ -133,7 +134,7 @@ class LocalizerConfig:
     """
 
     window: int = 20
-    iterations: int = 2
+    iterations: int = 1
     relinearize: float = 1e-2
     robust: str = "huber"
     robust_scale: float = 2.5
@@ -806,6 +807,7 @@ class TeamLocalizer(_Localizer):
         self.keep_history = keep_history
         self.archive: list[_Block] = []
         self.loss = tf.ROBUST_LOSSES.index(cfg.robust)
+        self._stale: list[int] = []  # blocks to linearize again at the next update
         self.lin = _Linearizer(self.team, self.loss, cfg.robust_scale)
 
     # --- per tick -------------------------------------------------------------------------
@@ -814,6 +816,12 @@ class TeamLocalizer(_Localizer):
         self._pending_odometry = incs
 
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
+        # Blocks that the last solve moved beyond the threshold are linearized again first
+        # (iSAM2's fluid relinearization, one update late): one solve per tick suffices.
+        for k in self._stale:
+            if k < len(self.blocks):
+                self._relinearize(int(k), self.blocks[k].X)
+        self._stale = []
         blk = _Block(
             tick=self.tick, time=self.time, X=self.X.copy(), X_lin=self.X.copy(),
             active=self.active.copy(), factors=f,
@@ -866,7 +874,10 @@ class TeamLocalizer(_Localizer):
                 blk.X = x
             self.P = self.window.last_covariance()
             moved = np.flatnonzero(np.abs(X - X_lin).max(axis=(1, 2)) > thr)
-            if not len(moved) or it == iterations - 1:
+            if not len(moved):
+                break
+            if it == iterations - 1:
+                self._stale = moved.tolist()
                 break
             for k in moved:
                 self._relinearize(int(k), self.blocks[k].X)
@@ -927,6 +938,7 @@ class TeamLocalizer(_Localizer):
         if self.keep_history:
             self.archive.append(self.blocks[0])
         self.blocks.pop(0)
+        self._stale = [k - 1 for k in self._stale if k > 0]
         self.prior = (self.blocks[0].X_lin.copy(), lam, b)
 
     # --- whole run ------------------------------------------------------------------------
