@@ -127,7 +127,8 @@ def bench_sensing(repeats: int) -> None:
     world.step(100)  # quadrotors airborne, robots spread
     s = world.sensors
     ticks = [median_time(lambda: s.measure(0, world.data), 1) for _ in range(repeats)]
-    b, r, lb = s.measure(0, world.data)
+    meas = s.measure(0, world.data)
+    b, r, lb = meas["bearings"], meas["ranges"], meas["landmark_bearings"]
     print(f"[sensing] 24 robots (552 ordered pairs) + 4 landmarks, median of {repeats}")
     print(
         f"  one sensing tick (bearing + range + landmark bearing, ray cast): "

@@ -99,37 +99,24 @@ def _simulate(scenario: Any, out: Path, rrd: bool, quiet: bool = False) -> int:
 
 
 def _print_summary(s: dict[str, Any]) -> None:
+    """Print a :func:`~teamloc.sim.analysis.summary_metrics` dict: team, the rows of every
+    stream that has some, and each stream's error figures (registry order)."""
+    from teamloc.sim.registry import STREAMS
+
     robots = ", ".join(f"{n} {k}" for k, n in s["robots"].items())
     print(
         f"robots: {robots}; landmarks: {s['landmarks']}; ticks: {s['ticks']} "
         f"({s['duration_s']:.1f} s)"
     )
-    print(
-        "measurements: "
-        + ", ".join(
-            f"{k} {s[k]}"
-            for k in (
-                "bearings",
-                "ranges",
-                "landmark_bearings",
-                "landmark_ranges",
-                "odometry",
-                "quad_odometry",
-            )
-            if s.get(k)
-        )
-    )
-    for key, label, unit in (
-        ("bearing_abs_error_deg", "bearing |error| vs truth", "deg"),
-        ("landmark_bearing_abs_error_deg", "landmark bearing |error|", "deg"),
-        ("range_error_m", "range error", "m"),
-        ("odometry_final_drift_m", "odometry drift at the end", "m"),
-        ("odometry_final_heading_error_deg", "odometry heading error at the end", "deg"),
-    ):
-        st = s.get(key)
-        if st and st.get("n"):
-            extra = f", std {st['std']:.4f}" if "std" in st else f", p90 {st['p90']:.4f}"
-            print(f"{label}: mean {st['mean']:.4f} {unit}, median {st['median']:.4f}{extra}")
+    print("measurements: " + ", ".join(f"{k} {s[k]}" for k in STREAMS if s.get(k)))
+    for stream in STREAMS.values():
+        for m in stream.metrics:
+            st = s.get(m.key)
+            if st and st.get("n"):
+                extra = f", std {st['std']:.4f}" if "std" in st else f", p90 {st['p90']:.4f}"
+                print(
+                    f"{m.label}: mean {st['mean']:.4f} {m.unit}, median {st['median']:.4f}{extra}"
+                )
 
 
 def _load_any(path: Path) -> Recording:

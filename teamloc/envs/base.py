@@ -21,6 +21,8 @@ import numpy as np
 
 from teamloc.geometry import yaw_of
 from teamloc.sim.scenario import Scenario, load_scenario
+from teamloc.sim.sensors.odometry import odometry_high
+from teamloc.sim.sensors.range import range_high
 from teamloc.sim.world import World
 
 ScenarioLike = Scenario | str | os.PathLike | dict[str, Any]
@@ -32,14 +34,12 @@ def odometry_bound(scenario: Scenario) -> float:
     Dead reckoning stays within the arena plus its drift; the bound is never reached in
     practice, and values beyond it are clipped so that observations stay inside the space.
     """
-    lay = scenario.layout
-    return 2.0 * float(max(np.hypot(*lay.size), lay.height))
+    return odometry_high(scenario.layout)
 
 
 def range_bound(scenario: Scenario) -> float:
     """Upper end [m] of the range box: the sensor's reach plus bias and six noise sigmas."""
-    r = scenario.sensors.range
-    return float(r.max_range + abs(r.bias) + 6.0 * r.noise_std)
+    return range_high(scenario.sensors.range)
 
 
 class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):

@@ -12,19 +12,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from teamloc.envs.team import TeamLocalizationEnv
-
-# Per-robot rows of the team observation, in the team observation's key order.
-_ROW_KEYS = (
-    "azimuth",
-    "elevation",
-    "bearing_mask",
-    "range",
-    "range_mask",
-    "landmark_azimuth",
-    "landmark_elevation",
-    "landmark_mask",
-    "odometry",
-)
+from teamloc.sim.recording import is_ground
 
 
 class TeamParallelEnv(ParallelEnv):
@@ -54,14 +42,14 @@ class TeamParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.render_mode = self.env.render_mode
         self.metadata = {**type(self).metadata, "render_fps": self.env.metadata["render_fps"]}
-        kinds = team.kinds
         # Position of each robot within its kind's action array.
         self._slot = np.zeros(team.n, dtype=int)
         self._slot[team.ground] = np.arange(len(team.ground))
         self._slot[team.air] = np.arange(len(team.air))
-        self._is_air = kinds == "quadrotor"
+        self._is_air = ~is_ground(team.kinds)
         team_obs = self.env.observation_space
-        self._keys = [k for k in _ROW_KEYS if k in team_obs.spaces]
+        # Every array of the team observation is per robot: agent i gets row i of each.
+        self._keys = list(team_obs.spaces)
         # Built once: PettingZoo wants the same space object on every call.
         self._obs_spaces = {}
         self._act_spaces = {}

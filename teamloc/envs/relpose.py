@@ -166,7 +166,7 @@ class RelativePoseEnv(WorldEnv):
 
     def _record(self) -> None:
         """Keep this tick's odometry positions and range (when measured) for the estimator."""
-        ranges = self.world.last_measurement[1]
+        ranges = self.world.last_measurement["ranges"]
         if len(ranges):
             pose = self.world.wheels.pose
             self._a.append(pose[0, :2].copy())
@@ -178,7 +178,7 @@ class RelativePoseEnv(WorldEnv):
         self.world.command(wheels=np.stack([own, self._partner]))
 
     def _observation(self) -> dict[str, np.ndarray]:
-        ranges = self.world.last_measurement[1]
+        ranges = self.world.last_measurement["ranges"]
         rng = np.zeros(1, np.float32)
         mask = np.zeros(1, np.int8)
         if len(ranges):

@@ -10,7 +10,7 @@ Default scenario (:data:`TEAM_SCENARIO`): 10 e-pucks at fixed random start poses
 noise), range 2 m (2 cm), control and sensing at 20 Hz, 20 s episodes (400 steps). The team
 starts connected; random driving splits it, a policy that keeps neighbours in sight does not
 (``examples/evaluate.py``). Its physics step is 10 ms (5 MuJoCo steps per env step) instead of the
-simulator's default 2 ms, for speed. Measured with the same wheel commands for 30 s
+simulator's default 5 ms, for speed. Measured with the same wheel commands for 30 s
 (10 e-pucks, turning at up to 1 rad/s): dead-reckoning drift against the robots' true paths
 was 2.0 mm / 0.15 deg (mean) at 2 ms, 5.6 mm / 0.58 deg at 10 ms, 9.8 mm / 1.1 deg at 12.5 ms
 and 66 mm / 5.9 deg (max 28 deg) at 25 ms, so 10 ms is the largest step that keeps the
@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from numba import njit
 
-from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound, range_bound
+from teamloc.envs.base import ScenarioLike, WorldEnv
+from teamloc.envs.observation import SensorObservation, mutual_bearing_edges
 from teamloc.envs.rewards import (
     connected_component_count,
     largest_rigid_component,
@@ -81,7 +81,9 @@ class TeamLocalizationEnv(WorldEnv):
     Values outside [-1, 1] are clipped.
 
     Observation (``Dict``), all ``float32`` except the ``int8`` masks; row ``i`` is what robot
-    ``i`` measured at the last sensing tick, in its own body frame (x forward, y left, z up):
+    ``i`` measured at the last sensing tick, in its own body frame (x forward, y left, z up).
+    Each enabled sensor of the registry contributes its keys (:mod:`teamloc.envs.observation`);
+    with the shipped sensors:
 
     * ``"azimuth"`` (N, N) [rad, -pi..pi]: bearing of robot j, counter-clockwise;
       ``"elevation"`` (N, N) [rad, -pi/2..pi/2] (0 between two e-pucks: planar sensors);
@@ -90,10 +92,12 @@ class TeamLocalizationEnv(WorldEnv):
     * ``"range"`` (N, N) [m, 0..max_range + |bias| + 6 sigma]: symmetric two-way ranging;
       ``"range_mask"`` (N, N).
     * ``"landmark_azimuth"``, ``"landmark_elevation"``, ``"landmark_mask"`` (N, L): the same for
-      the landmarks (only when the scenario has landmarks).
+      the landmarks (only when the scenario has landmarks); ``"landmark_range"`` and
+      ``"landmark_range_mask"`` (N, L) when the landmark range sensor is enabled.
     * ``"odometry"`` (N, 4) [m, m, m, rad]: dead-reckoned x, y, z, yaw in each robot's own
       start frame — wheel encoders for e-pucks (z = 0), integrated body velocity for
-      quadrotors; rows of robots whose odometry the scenario disables are 0.
+      quadrotors; rows of robots whose odometry the scenario disables are 0 (the key is
+      there while either odometry is enabled).
 
     Reward (``reward=``), computed on the mutual-bearing graph of the last tick:
 
@@ -131,8 +135,8 @@ class TeamLocalizationEnv(WorldEnv):
         )
         self.reward_kind = reward
         team, sc = self.world.team, self.scenario
-        self.n = n = team.n
-        self.n_landmarks = n_lm = len(team.landmark_pos)
+        self.n = team.n
+        self.n_landmarks = len(team.landmark_pos)
         self._ground, self._air = team.ground, team.air
         self._dim = 3 if len(team.air) else 2
 
@@ -143,25 +147,8 @@ class TeamLocalizationEnv(WorldEnv):
             act["quad_velocity"] = spaces.Box(-1.0, 1.0, (len(self._air), 3), np.float32)
         self.action_space = spaces.Dict(act)
 
-        pi = np.float32(np.pi)
-        self._range_high = np.float32(range_bound(sc))
-        row = np.array([odometry_bound(sc)] * 3 + [np.pi], dtype=np.float32)
-        self._odo_high = np.broadcast_to(row, (n, 4)).copy()
-        obs: dict[str, spaces.Space] = {
-            "azimuth": spaces.Box(-pi, pi, (n, n), np.float32),
-            "elevation": spaces.Box(-pi / 2, pi / 2, (n, n), np.float32),
-            "bearing_mask": spaces.MultiBinary((n, n)),
-            "range": spaces.Box(0.0, self._range_high, (n, n), np.float32),
-            "range_mask": spaces.MultiBinary((n, n)),
-        }
-        if n_lm:
-            obs["landmark_azimuth"] = spaces.Box(-pi, pi, (n, n_lm), np.float32)
-            obs["landmark_elevation"] = spaces.Box(-pi / 2, pi / 2, (n, n_lm), np.float32)
-            obs["landmark_mask"] = spaces.MultiBinary((n, n_lm))
-        obs["odometry"] = spaces.Box(-self._odo_high, self._odo_high, (n, 4), np.float32)
-        self.observation_space = spaces.Dict(obs)
-        self._wheel_odo = sc.sensors.odometry.enabled
-        self._quad_odo = sc.sensors.quad_odometry.enabled
+        self._sensing = SensorObservation(sc)
+        self.observation_space = spaces.Dict(self._sensing.spaces())
         self._set_point = np.zeros((len(self._air), 3))
 
     # --- hooks ---------------------------------------------------------------------------
@@ -197,41 +184,9 @@ class TeamLocalizationEnv(WorldEnv):
             self.world.command(wheels=wheels, quad_position=self._set_point, quad_velocity=velocity)
 
     def _observation(self) -> dict[str, np.ndarray]:
-        n, n_lm = self.n, self.n_landmarks
-        bearings, ranges, landmarks = self.world.last_measurement
-        # Fresh buffers every step (observations are never reused across steps).
-        angles, masks, lang, lmask, self._edges = _sensor_arrays(
-            n,
-            n_lm,
-            bearings["observer"],
-            bearings["target"],
-            bearings["azimuth"],
-            bearings["elevation"],
-            ranges["i"],
-            ranges["j"],
-            ranges["range"],
-            self._range_high,
-            landmarks["observer"],
-            landmarks["landmark"],
-            landmarks["azimuth"],
-            landmarks["elevation"],
-        )
-        obs = {
-            "azimuth": angles[0],
-            "elevation": angles[1],
-            "bearing_mask": masks[0],
-            "range": angles[2],
-            "range_mask": masks[1],
-        }
-        if n_lm:
-            obs.update(landmark_azimuth=lang[0], landmark_elevation=lang[1], landmark_mask=lmask)
-        odo = np.zeros((n, 4), np.float32)
-        if self._wheel_odo and len(self._ground):
-            odo[self._ground[:, None], [0, 1, 3]] = self.world.wheels.pose
-        if self._quad_odo and len(self._air):
-            odo[self._air] = self.world.quad_odo.pose
-        obs["odometry"] = np.minimum(np.maximum(odo, -self._odo_high), self._odo_high)
-        return obs
+        meas = self.world.last_measurement
+        self._edges = mutual_bearing_edges(self.n, meas["bearings"])
+        return self._sensing.observe(meas)
 
     def _reward(self) -> float:
         n, edges = self.n, self._edges
@@ -242,7 +197,7 @@ class TeamLocalizationEnv(WorldEnv):
             return float(cycles)
         if self.reward_kind == "rigid":
             return float(largest_rigid_component(n, edges, self._dim))
-        b = self.world.last_measurement[0]
+        b = self.world.last_measurement["bearings"]
         az = np.zeros((n, n))
         az[b["observer"], b["target"]] = b["azimuth"]
         rms, err = orientation_error(
@@ -264,39 +219,3 @@ class TeamLocalizationEnv(WorldEnv):
             self._stats = {"cycles": len(edges) - self.n + components, "components": components}
         info.update(self._stats)
         return info
-
-
-@njit(cache=True)
-def _sensor_arrays(n, n_lm, b_i, b_j, b_az, b_el, r_i, r_j, r_val, r_high, l_o, l_k, l_az, l_el):
-    """One tick's measurement rows as the observation's dense arrays: (3, N, N) float32
-    azimuth, elevation, range (symmetric, clipped to [0, r_high]); (2, N, N) int8 bearing and
-    range masks; (2, N, L) landmark azimuth and elevation, (N, L) landmark mask; and the
-    mutual-bearing edges (m, 2) with i < j in row-major order (as
-    :func:`teamloc.envs.rewards.mutual_edges`)."""
-    angles = np.zeros((3, n, n), np.float32)
-    masks = np.zeros((2, n, n), np.int8)
-    lang = np.zeros((2, n, n_lm), np.float32)
-    lmask = np.zeros((n, n_lm), np.int8)
-    for k in range(b_i.shape[0]):
-        i, j = b_i[k], b_j[k]
-        angles[0, i, j], angles[1, i, j], masks[0, i, j] = b_az[k], b_el[k], 1
-    for k in range(r_i.shape[0]):
-        a, b = r_i[k], r_j[k]
-        r = min(max(r_val[k], 0.0), r_high)
-        angles[2, a, b] = angles[2, b, a] = r
-        masks[1, a, b] = masks[1, b, a] = 1
-    for k in range(l_o.shape[0]):
-        o, lm = l_o[k], l_k[k]
-        lang[0, o, lm], lang[1, o, lm], lmask[o, lm] = l_az[k], l_el[k], 1
-    m = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            m += masks[0, i, j] & masks[0, j, i]
-    edges = np.empty((m, 2), np.int64)
-    m = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            if masks[0, i, j] and masks[0, j, i]:
-                edges[m, 0], edges[m, 1] = i, j
-                m += 1
-    return angles, masks, lang, lmask, edges

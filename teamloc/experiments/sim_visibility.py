@@ -74,7 +74,7 @@ def mujoco_adjacency(layout: VisibilityLayout) -> np.ndarray:
     """
     world = World(layout_scenario(layout))
     mujoco.mj_kinematics(world.model, world.data)
-    bearings = world.sensors.measure(0, world.data)[0]
+    bearings = world.sensors.measure(0, world.data)["bearings"]
     n = len(layout.positions)
     adj = np.zeros((n, n), dtype=bool)
     adj[bearings["observer"], bearings["target"]] = True

@@ -41,14 +41,8 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 
 from teamloc.geometry import wrap_angle
-from teamloc.sim.recording import (
-    BEARING_DTYPE,
-    LANDMARK_BEARING_DTYPE,
-    LANDMARK_RANGE_DTYPE,
-    ODOMETRY_DTYPE,
-    RANGE_DTYPE,
-    Recording,
-)
+from teamloc.sim.recording import Recording, stream_dtype
+from teamloc.sim.registry import STREAMS
 
 BARCODES = "Barcodes.dat"
 LANDMARKS = "Landmark_Groundtruth.dat"
@@ -487,12 +481,51 @@ def _repeats(values: np.ndarray) -> np.ndarray:
 
 
 # --- the Recording -------------------------------------------------------------------------
-_TIME_KEYS = {
-    "bearings": "robot",
-    "ranges": "robot",
-    "landmark_bearings": "landmark",
-    "landmark_ranges": "landmark",
-}
+@dataclass(frozen=True)
+class TickGrid:
+    """The tick windows of a loaded time span, in integer microseconds of the dataset clock.
+
+    Tick k covers ``[start_us + k tick_us, start_us + (k+1) tick_us)``; ``times[k]`` [s] is its
+    centre.
+    """
+
+    start_us: int
+    tick_us: int
+    n_ticks: int
+    times: np.ndarray
+
+    @classmethod
+    def over(cls, data: MrclamData, tick: float, start: float | None, end: float | None):
+        """The whole windows of ``tick`` seconds in ``[start, end)`` (defaults: the dataset's
+        first and last stamp).
+
+        Raises
+        ------
+        ValueError
+            ``tick`` not finite or below 1 ms; ``start >= end``; a span shorter than a tick.
+        """
+        if not (math.isfinite(tick) and tick >= 1e-3):
+            raise ValueError(f"tick: {tick!r} s, must be a finite value >= 0.001 s")
+        start = 0.0 if start is None else float(start)
+        stop = data.end_time if end is None else float(end)
+        if not (math.isfinite(start) and math.isfinite(stop) and start < stop):
+            raise ValueError(f"start/end: need start < end, got [{start}, {stop})")
+        start_us, stop_us, tick_us = (round(v * CLOCK_TICKS_PER_S) for v in (start, stop, tick))
+        n_ticks = (stop_us - start_us) // tick_us
+        if n_ticks < 1:
+            raise ValueError(f"start/end: [{start}, {stop}) is shorter than one tick ({tick} s)")
+        # (2 start + (2k + 1) tick) / 2 in integer microseconds: one correctly rounded division.
+        times = (2 * start_us + (2 * np.arange(n_ticks) + 1) * tick_us) / (2 * CLOCK_TICKS_PER_S)
+        return cls(start_us=start_us, tick_us=tick_us, n_ticks=int(n_ticks), times=times)
+
+    def tick_of(self, t: np.ndarray) -> np.ndarray:
+        """The tick index of each time [s] (outside ``[0, n_ticks)`` when outside the span)."""
+        return (np.round(t * CLOCK_TICKS_PER_S).astype(np.int64) - self.start_us) // self.tick_us
+
+    @property
+    def end(self) -> float:
+        """End of the last whole window [s]."""
+        return (self.start_us + self.n_ticks * self.tick_us) / CLOCK_TICKS_PER_S
 
 
 def mrclam_recording(
@@ -510,17 +543,16 @@ def mrclam_recording(
     membership is decided in integer microseconds, so it is exact. Each measurement goes to
     the tick whose window contains its time stamp; the real robots do not measure synchronously,
     so a tick gathers the camera frames of all robots within ``tick`` seconds. Ground truth
-    and dead reckoning are sampled at the centre ``times[k]``, not at the measurement
-    instants: the exact instant of each measurement row is kept in
-    ``meta["measurement_times"]`` (read it with :func:`measurement_times`) and the pose at
-    any instant comes from :meth:`MrclamData.truth_at` / :meth:`MrclamData.dead_reckoning`.
-    With a tick longer than a camera frame interval (~0.23 s) one robot can report the same
-    target twice in a tick; ``meta["repeated_in_tick"]`` counts such rows.
+    and dead reckoning are sampled at the centre ``times[k]``; the exact instant of each
+    measurement row is its ``time`` column (also :func:`measurement_times`), and the pose at any
+    instant comes from the raw streams: :func:`truth_at` and :func:`dead_reckoning`. With a tick
+    longer than a camera frame interval (~0.23 s) one robot can report the same target twice in
+    a tick; ``meta["repeated_in_tick"]`` counts such rows.
 
     What goes where:
 
-    * ``kinds`` all ``"epuck"`` (the project's differential-drive kind; these are MRCLAM
-      robots, see ``meta["platform"]``), ``names`` ``Robot1..RobotN`` (robot i = subject i+1).
+    * ``kinds`` all ``"ground"`` (a generic differential-drive ground robot without a MuJoCo
+      model; see ``meta["platform"]``), ``names`` ``Robot1..RobotN`` (robot i = subject i+1).
     * ``truth`` (T, N, 7): Vicon pose interpolated at ``times`` (heading on the circle),
       z = 0, yaw-only quaternion (w, 0, 0, z). NaN rows outside a robot's Vicon span (dataset
       6's Robot1 track ends about 128 s early); ``meta["truth_missing_ticks"]`` counts them.
@@ -535,115 +567,216 @@ def mrclam_recording(
       one-way (observer -> target), so ``i < j`` does not hold and (i, j), (j, i) are
       independent measurements.
     * ``landmark_bearings`` / ``landmark_ranges`` (row-aligned) from landmark sightings.
+    * ``velocity_odometry`` (the logged v, omega samples) and ``truth_samples`` (the Vicon
+      samples) of the window, plus each robot's last sample before it and first after it
+      (in the first and last tick).
     * Barcodes not in ``Barcodes.dat``, or naming the observer itself or a subject that is
       neither a robot nor a landmark of the dataset, are dropped and counted in
       ``meta["spurious"]``.
 
-    Streams are sorted by (tick, exact time, observer, target).
+    Measurement streams are sorted by (tick, exact time, observer, target), the raw sample
+    streams by (tick, time, robot).
 
-    Args:
-        data: from :func:`read_mrclam`.
-        tick: window length Delta t [s], >= 1 ms.
-        start, end: the time window [start, end) to load, on the dataset clock (seconds
-            since ``data.t0_unix``); defaults: the first and the last stamp of the dataset.
-            ``config["end"]`` records the end of the last whole window.
+    Parameters
+    ----------
+    data : MrclamData
+        From :func:`read_mrclam`.
+    tick : float
+        Window length [s], >= 1 ms.
+    start, end : float, optional
+        The time window [start, end) to load, on the dataset clock (seconds since
+        ``data.t0_unix``); defaults: the first and the last stamp of the dataset.
+        ``config["end"]`` records the end of the last whole window.
 
-    Raises:
-        ValueError: bad tick or window.
+    Returns
+    -------
+    Recording
+        The dataset on the tick grid.
+
+    Raises
+    ------
+    ValueError
+        Bad tick or window.
     """
-    if not (math.isfinite(tick) and tick >= 1e-3):
-        raise ValueError(f"tick: {tick!r} s, must be a finite value >= 0.001 s")
-    start = 0.0 if start is None else float(start)
-    stop = data.end_time if end is None else float(end)
-    if not (math.isfinite(start) and math.isfinite(stop) and start < stop):
-        raise ValueError(f"start/end: need start < end, got [{start}, {stop})")
-    start_us, stop_us, tick_us = (round(v * CLOCK_TICKS_PER_S) for v in (start, stop, tick))
-    n_ticks = (stop_us - start_us) // tick_us
-    if n_ticks < 1:
-        raise ValueError(f"start/end: [{start}, {stop}) is shorter than one tick ({tick} s)")
-    # (2 start + (2k + 1) tick) / 2 in integer microseconds: one correctly rounded division.
-    times = (2 * start_us + (2 * np.arange(n_ticks) + 1) * tick_us) / (2 * CLOCK_TICKS_PER_S)
+    grid = TickGrid.over(data, tick, start, end)
+    truth, missing = _truth_on_grid(data, grid.times)
+    robot_rows, landmark_rows, spurious = _sightings(data, grid)
+    bearings, ranges, robot_repeats = _pair_streams(robot_rows, "bearings", "ranges")
+    lbearings, lranges, landmark_repeats = _pair_streams(
+        landmark_rows, "landmark_bearings", "landmark_ranges"
+    )
     n = data.n_robots
-    names = [f"Robot{k + 1}" for k in range(n)]
+    return Recording(
+        times=grid.times,
+        kinds=np.full(n, "ground"),
+        truth=truth,
+        landmarks=np.column_stack([data.landmarks, np.zeros(len(data.landmarks))]),
+        config=_config(data, grid),
+        names=np.array(_names(n)),
+        landmark_sigma=data.landmark_sigma,
+        meta=_meta(data, grid, missing, spurious, robot_repeats, landmark_repeats),
+        bearings=bearings,
+        ranges=ranges,
+        landmark_bearings=lbearings,
+        landmark_ranges=lranges,
+        odometry=_odometry_rows(data, grid.times),
+        velocity_odometry=_sample_rows(data.odometry, grid, "velocity_odometry", ("v", "w")),
+        truth_samples=_sample_rows(data.groundtruth, grid, "truth_samples", ("x", "y", "theta")),
+    )
 
-    truth = np.empty((n_ticks, n, 7))
-    odometry = np.zeros(n_ticks * n, dtype=ODOMETRY_DTYPE)
-    odometry["tick"] = np.repeat(np.arange(n_ticks), n)
-    odometry["robot"] = np.tile(np.arange(n), n_ticks)
+
+def _names(n: int) -> list[str]:
+    return [f"Robot{k + 1}" for k in range(n)]
+
+
+def _truth_on_grid(data: MrclamData, times: np.ndarray) -> tuple[np.ndarray, dict[str, int]]:
+    """(T, N, 7) Vicon poses at ``times`` (NaN outside a robot's span) and, per robot name,
+    the number of ticks without truth."""
+    n = data.n_robots
+    truth = np.empty((len(times), n, 7))
     missing = {}
-    for r in range(n):
+    for r, name in enumerate(_names(n)):
         x, y, theta = data.truth_at(r, times).T  # NaN outside the Vicon span stays NaN
         half = 0.5 * theta
         zero = np.where(np.isnan(x), np.nan, 0.0)
         truth[:, r] = np.stack([x, y, zero, np.cos(half), zero, zero, np.sin(half)], axis=1)
-        missing[names[r]] = int(np.isnan(x).sum())
+        missing[name] = int(np.isnan(x).sum())
+    return truth, missing
+
+
+def _odometry_rows(data: MrclamData, times: np.ndarray) -> np.ndarray:
+    """One ``odometry`` row per tick and robot: the dead-reckoned pose at ``times`` in each
+    robot's body frame at ``times[0]`` (no encoder ticks)."""
+    n, n_ticks = data.n_robots, len(times)
+    odometry = np.zeros(n_ticks * n, dtype=stream_dtype("odometry"))
+    odometry["tick"] = np.repeat(np.arange(n_ticks), n)
+    odometry["robot"] = np.tile(np.arange(n), n_ticks)
+    for r in range(n):
         dr = data.dead_reckoning(r, times, times[0])
         for c, field in enumerate(("x", "y", "theta")):
             odometry[field][r::n] = dr[:, c]
+    return odometry
 
+
+def _sightings(data: MrclamData, grid: TickGrid) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The measurements inside the grid as (6, M) columns (tick, time, observer, target,
+    range, bearing), split into robot and landmark sightings (target: robot or landmark
+    index), and the ``meta["spurious"]`` counts of the dropped ones."""
     codes = np.array(sorted(data.barcode_subject), dtype=np.float64)
     subjects = np.array([data.barcode_subject[int(c)] for c in codes], dtype=np.int64)
-    n_landmarks = len(data.landmark_subjects)
+    n, n_landmarks = data.n_robots, len(data.landmark_subjects)
     robot_parts, landmark_parts = [], []
-    spurious_by_robot: dict[str, int] = {}
-    spurious_by_code: dict[str, int] = {}
-    for r in range(n):
+    by_robot: dict[str, int] = {}
+    by_code: dict[str, int] = {}
+    for r, name in enumerate(_names(n)):
         m = data.measurements[r]
-        k = (np.round(m[:, 0] * CLOCK_TICKS_PER_S).astype(np.int64) - start_us) // tick_us
-        inside = (k >= 0) & (k < n_ticks)
+        k = grid.tick_of(m[:, 0])
+        inside = (k >= 0) & (k < grid.n_ticks)
         m, k = m[inside], k[inside]
         subject = _lookup(codes, subjects, m[:, 1], missing=0)
         landmark = _lookup(data.landmark_subjects, np.arange(n_landmarks), subject, missing=-1)
         is_robot = (subject >= 1) & (subject <= n) & (subject != r + 1)
         is_landmark = landmark >= 0  # landmark subjects are > n (checked by read_mrclam)
         spurious = ~(is_robot | is_landmark)
-        spurious_by_robot[names[r]] = int(spurious.sum())
+        by_robot[name] = int(spurious.sum())
         for code in m[spurious, 1].astype(np.int64):
-            spurious_by_code[str(code)] = spurious_by_code.get(str(code), 0) + 1
-        # Columns: tick, time, observer, target (robot or landmark index), range, bearing.
+            by_code[str(code)] = by_code.get(str(code), 0) + 1
         columns = np.stack([k, m[:, 0], np.full(len(m), r), subject - 1, m[:, 2], m[:, 3]])
         robot_parts.append(columns[:, is_robot])  # a copy: safe to reuse columns below
         columns[3] = landmark
         landmark_parts.append(columns[:, is_landmark])
-
-    bearings, ranges, robot_times, robot_repeats = _streams(
-        np.concatenate(robot_parts, axis=1), BEARING_DTYPE, RANGE_DTYPE, ("i", "j")
-    )
-    lbearings, lranges, landmark_times, landmark_repeats = _streams(
+    spurious_counts = {
+        "total": sum(by_robot.values()),
+        "by_barcode": dict(sorted(by_code.items(), key=lambda kv: int(kv[0]))),
+        "by_robot": by_robot,
+    }
+    return (
+        np.concatenate(robot_parts, axis=1),
         np.concatenate(landmark_parts, axis=1),
-        LANDMARK_BEARING_DTYPE,
-        LANDMARK_RANGE_DTYPE,
-        ("observer", "landmark"),
+        (spurious_counts),
     )
-    config = {
+
+
+def _pair_streams(columns: np.ndarray, bearing: str, ranging: str) -> tuple:
+    """Row-aligned bearing and range streams from (6, M) sighting columns.
+
+    ``columns`` rows: tick, time, observer, target, range, bearing. Returns the two record
+    arrays sorted by (tick, time, observer, target) and how many rows repeat an earlier row's
+    (tick, observer, target).
+    """
+    k, t, obs, tgt, rng, brg = columns[:, np.lexsort(columns[[3, 2, 1, 0]])]
+    b_stream, r_stream = STREAMS[bearing], STREAMS[ranging]
+    bearings = np.zeros(len(k), dtype=b_stream.dtype())
+    ranges = np.zeros(len(k), dtype=r_stream.dtype())
+    for rows, stream in ((bearings, b_stream), (ranges, r_stream)):
+        rows["tick"], rows["time"] = k, t
+        rows[stream.ends[0]], rows[stream.ends[1]] = obs, tgt
+    bearings["azimuth"] = wrap_angle(brg)
+    ranges["range"] = rng
+    repeats = len(k) - len(np.unique(np.stack([k, obs, tgt], axis=1), axis=0))
+    return bearings, ranges, int(repeats)
+
+
+def _sample_rows(
+    tables: list[np.ndarray], grid: TickGrid, name: str, values: tuple[str, ...]
+) -> np.ndarray:
+    """Raw samples (time, values...) per robot as stream ``name``: those inside the grid, plus
+    each robot's last one before and first one after it (in the first and last tick)."""
+    parts = []
+    for r, table in enumerate(tables):
+        k = grid.tick_of(table[:, 0])
+        inside = np.flatnonzero((k >= 0) & (k < grid.n_ticks))
+        if len(inside):
+            lo, hi = inside[0], inside[-1] + 1
+        else:  # none inside: the samples on either side of the window
+            lo = hi = int(np.searchsorted(k, 0))
+        keep = slice(max(lo - 1, 0), min(hi + 1, len(table)))
+        rows = np.zeros(keep.stop - keep.start, dtype=stream_dtype(name))
+        rows["tick"] = np.clip(k[keep], 0, grid.n_ticks - 1)
+        rows["robot"], rows["time"] = r, table[keep, 0]
+        for c, field in enumerate(values, start=1):
+            rows[field] = table[keep, c]
+        parts.append(rows)
+    out = np.concatenate(parts)
+    return out[np.lexsort((out["robot"], out["time"], out["tick"]))]
+
+
+def _config(data: MrclamData, grid: TickGrid) -> dict:
+    return {
         "dataset": data.name,
         "format": "MRCLAM",
         "source": data.source,
-        "tick": tick_us / CLOCK_TICKS_PER_S,
-        "start": start_us / CLOCK_TICKS_PER_S,
-        "end": (start_us + n_ticks * tick_us) / CLOCK_TICKS_PER_S,
+        "tick": grid.tick_us / CLOCK_TICKS_PER_S,
+        "start": grid.start_us / CLOCK_TICKS_PER_S,
+        "end": grid.end,
     }
-    meta = {
-        "platform": "MRCLAM differential-drive robots (kind 'epuck' is the generic ground kind)",
+
+
+def _meta(
+    data: MrclamData,
+    grid: TickGrid,
+    missing: dict[str, int],
+    spurious: dict,
+    robot_repeats: int,
+    landmark_repeats: int,
+) -> dict:
+    names = _names(data.n_robots)
+    return {
+        "platform": "MRCLAM differential-drive robots (kind 'ground': no MuJoCo model)",
         "t0_unix": data.t0_unix,
         "clock": "seconds since t0_unix (earliest stamp in the dataset), microsecond resolution",
         "tick_window": "tick k covers [start + k*tick, start + (k+1)*tick), whole windows "
         "only; times[k] is its centre; truth and odometry are sampled at times[k]",
-        "robot_subjects": list(range(1, n + 1)),
-        "robot_barcodes": [_code_of(data, k) for k in range(1, n + 1)],
+        "robot_subjects": list(range(1, data.n_robots + 1)),
+        "robot_barcodes": [_code_of(data, k) for k in range(1, data.n_robots + 1)],
         "landmark_subjects": [int(s) for s in data.landmark_subjects],
         "landmark_barcodes": [_code_of(data, int(s)) for s in data.landmark_subjects],
-        "odometry_origin_time": float(times[0]),
+        "odometry_origin_time": float(grid.times[0]),
         "odometry_model": "zero-order-hold (v, omega) between samples, exact arc integration; "
         "at rest before the first and after the last sample",
         "odometry_ticks": "none: MRCLAM logs (v, omega), left_ticks/right_ticks are 0",
-        "measurement_times": {"robot": robot_times, "landmark": landmark_times},
         "repeated_in_tick": {"robot": robot_repeats, "landmark": landmark_repeats},
-        "spurious": {
-            "total": sum(spurious_by_robot.values()),
-            "by_barcode": dict(sorted(spurious_by_code.items(), key=lambda kv: int(kv[0]))),
-            "by_robot": spurious_by_robot,
-        },
+        "spurious": spurious,
         "truth_missing_ticks": missing,
         "groundtruth_span": {
             names[r]: [float(g[0, 0]), float(g[-1, 0])] for r, g in enumerate(data.groundtruth)
@@ -654,21 +787,6 @@ def mrclam_recording(
         },
         "groundtruth_repeats_dropped": dict(zip(names, data.groundtruth_repeats, strict=True)),
     }
-    return Recording(
-        times=times,
-        kinds=np.full(n, "epuck"),
-        truth=truth,
-        landmarks=np.column_stack([data.landmarks, np.zeros(len(data.landmarks))]),
-        bearings=bearings,
-        ranges=ranges,
-        landmark_bearings=lbearings,
-        odometry=odometry,
-        config=config,
-        names=np.array(names),
-        landmark_ranges=lranges,
-        landmark_sigma=data.landmark_sigma,
-        meta=meta,
-    )
 
 
 def _on_clock(t: np.ndarray) -> np.ndarray:
@@ -690,28 +808,6 @@ def _code_of(data: MrclamData, subject: int) -> int | None:
     return codes[0] if codes else None
 
 
-def _streams(
-    columns: np.ndarray, bearing_dtype: np.dtype, range_dtype: np.dtype, range_ids: tuple
-) -> tuple[np.ndarray, np.ndarray, list[float], int]:
-    """Row-aligned bearing and range record arrays from (6, M) measurement columns.
-
-    ``columns`` rows: tick, time, observer, target, range, bearing (target in the bearing
-    dtype's third field; ``range_ids`` names the range dtype's observer and target fields).
-    Returns the two arrays sorted by (tick, time, observer, target), each row's exact time,
-    and how many rows repeat an earlier row's (tick, observer, target).
-    """
-    k, t, obs, tgt, rng, brg = columns[:, np.lexsort(columns[[3, 2, 1, 0]])]
-    bearings = np.zeros(len(k), dtype=bearing_dtype)
-    bearings["tick"] = k
-    bearings["observer"] = obs
-    bearings[bearing_dtype.names[2]] = tgt
-    bearings["azimuth"] = wrap_angle(brg)
-    ranges = np.zeros(len(k), dtype=range_dtype)
-    ranges["tick"], ranges[range_ids[0]], ranges[range_ids[1]], ranges["range"] = k, obs, tgt, rng
-    repeats = len(k) - len(np.unique(np.stack([k, obs, tgt], axis=1), axis=0))
-    return bearings, ranges, t.tolist(), int(repeats)
-
-
 def load_mrclam(
     path: str | os.PathLike,
     tick: float = DEFAULT_TICK,
@@ -721,26 +817,120 @@ def load_mrclam(
     """Load an ``MRCLAM_DatasetN`` folder or a ``.tar.xz``/``.tar.gz`` archive as a Recording.
 
     ``read_mrclam(path)`` followed by ``mrclam_recording(data, tick, start, end)``; see those
-    for validation, the tick grid and what goes where. Keep the :class:`MrclamData` (call the
-    two yourself) when you need poses at exact measurement instants.
+    for validation, the tick grid and what goes where. Poses at exact measurement instants
+    come from the recording itself (:func:`truth_at`, :func:`dead_reckoning`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The dataset folder or archive.
+    tick : float
+        Window length [s].
+    start, end : float, optional
+        The span to load [s on the dataset clock].
+
+    Returns
+    -------
+    Recording
+        The dataset on the tick grid.
+
+    Raises
+    ------
+    FileNotFoundError
+        Nothing at ``path``.
+    ValueError
+        Malformed data, or a bad tick or window.
     """
     return mrclam_recording(read_mrclam(path), tick=tick, start=start, end=end)
 
 
 def measurement_times(rec: Recording, stream: str) -> np.ndarray:
-    """Exact time [s] of each row of a measurement ``stream`` of ``rec``.
+    """Exact time [s] of each row of ``stream`` of ``rec``.
 
-    For MRCLAM recordings these are the camera time stamps (``meta["measurement_times"]``);
-    for recordings without them (the simulator measures at the ticks) the tick times.
+    Parameters
+    ----------
+    rec : Recording
+        The recording.
+    stream : str
+        A stream name, e.g. ``"bearings"``, ``"ranges"``, ``"landmark_bearings"`` or
+        ``"landmark_ranges"``.
 
-    Args:
-        stream: ``"bearings"``, ``"ranges"``, ``"landmark_bearings"`` or ``"landmark_ranges"``.
+    Returns
+    -------
+    numpy.ndarray
+        (M,) float64: the rows' ``time`` column (the camera time stamps for MRCLAM, the tick
+        times for simulated rows); the tick times for streams without one.
     """
     rows = getattr(rec, stream)
-    times = rec.meta.get("measurement_times", {}).get(_TIME_KEYS[stream])
-    if times is None:
-        return rec.times[rows["tick"]]
-    times = np.asarray(times, dtype=np.float64)
-    if len(times) != len(rows):
-        raise ValueError(f"meta['measurement_times']: {len(times)} times for {len(rows)} {stream}")
-    return times
+    if STREAMS[stream].has_time:
+        return np.asarray(rows["time"], dtype=np.float64)
+    return rec.times[rows["tick"]]
+
+
+def _samples_of(rec: Recording, stream: str, robot: int) -> np.ndarray:
+    rows = getattr(rec, stream)
+    mine = rows[rows["robot"] == robot]
+    if len(mine) == 0:
+        raise ValueError(f"{stream}: no samples of robot {robot} (simulated recordings have none)")
+    return mine
+
+
+def truth_at(rec: Recording, robot: int, times: np.ndarray) -> np.ndarray:
+    """Ground truth of ``robot`` at arbitrary ``times``, from the recording's ``truth_samples``.
+
+    The same interpolation as :meth:`MrclamData.truth_at` (positions linear, heading on the
+    circle, NaN outside the Vicon span), on the samples the recording kept.
+
+    Parameters
+    ----------
+    rec : Recording
+        A real-data recording (with ``truth_samples``).
+    robot : int
+        Robot index.
+    times : numpy.ndarray
+        (M,) instants [s] within the recording's window.
+
+    Returns
+    -------
+    numpy.ndarray
+        (M, 3) x, y, theta.
+
+    Raises
+    ------
+    ValueError
+        The recording holds no samples of ``robot``.
+    """
+    s = _samples_of(rec, "truth_samples", robot)
+    return interpolate_pose(s["time"], s["x"], s["y"], s["theta"], times)
+
+
+def dead_reckoning(rec: Recording, robot: int, times: np.ndarray, origin_time: float) -> np.ndarray:
+    """Dead-reckoned pose of ``robot`` at arbitrary ``times``, from ``velocity_odometry``.
+
+    The model of :meth:`MrclamData.dead_reckoning` (:func:`integrate_odometry`) on the samples
+    the recording kept; ``origin_time=rec.meta["odometry_origin_time"]`` matches the
+    recording's ``odometry`` stream.
+
+    Parameters
+    ----------
+    rec : Recording
+        A real-data recording (with ``velocity_odometry``).
+    robot : int
+        Robot index.
+    times : numpy.ndarray
+        (M,) instants [s] within the recording's window.
+    origin_time : float
+        The instant [s] whose body frame the poses are in (within the window).
+
+    Returns
+    -------
+    numpy.ndarray
+        (M, 3) x, y, theta.
+
+    Raises
+    ------
+    ValueError
+        The recording holds no samples of ``robot``.
+    """
+    s = _samples_of(rec, "velocity_odometry", robot)
+    return integrate_odometry(s["time"], s["v"], s["w"], times, origin_time)

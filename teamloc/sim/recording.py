@@ -3,212 +3,206 @@
 The simulator writes it, real-data loaders produce it, and every downstream consumer
 (estimator adapters, experiments, environments, rerun logging) reads it.
 
-Conventions (see DESIGN.md):
+Conventions:
 
-* ``times`` (T,) are the sensing tick times in seconds; every stream refers to a tick index.
+* ``times`` (T,) are the sensing tick times in seconds; every stream row refers to a tick
+  index, and the pair streams carry the measurement's own instant in a ``time`` column (the
+  tick's time for simulated rows, the sensor's time stamp for real data).
 * ``truth`` (T, N, 7) is the world pose ``x y z qw qx qy qz`` of each robot's body frame
-  (x forward, y left, z up) at each tick; quaternions in MuJoCo's w-x-y-z order.
+  (x forward, y left, z up) at each tick; quaternions in MuJoCo's w-x-y-z order. A pose is
+  either finite or all NaN (truth missing, e.g. outside a motion-capture track); the NaN
+  poses of each robot are counted in ``meta["truth_missing_ticks"][name]``.
 * Angles are radians. Azimuth is ``atan2(y, x)`` of the target in the observer's body frame
   (counter-clockwise positive, in [-pi, pi)); elevation is the angle above the observer's
   body x-y plane, in [-pi/2, pi/2].
-* ``odometry`` holds, for ground robots, cumulative wheel-encoder ticks and the pose
-  dead-reckoned from them in the robot's own start frame (x, y, theta).
-* ``quad_odometry`` holds, for quadrotors, the pose integrated from noisy body velocities in
-  the quadrotor's start frame (x, y, z, yaw).
+* The streams are the ones of :data:`teamloc.sim.registry.STREAMS`, one attribute each
+  (``rec.bearings``, ``rec.odometry``, ...), every one sorted by tick.
+
+Contract, checked on construction and load (one-line ``ValueError`` naming the stream, the
+field and the allowed range): times strictly increasing and finite; every stream sorted by
+tick, ticks in [0, T), robot indices in [0, N), landmark indices in [0, L), float fields
+finite; truth finite but for the declared missing poses; kinds from :data:`KINDS`.
 
 Storage: one uncompressed ``.npz`` file (``recording.npz``), no pickles. ``config`` and
-``meta`` are stored as JSON text. ``save``/``load`` round-trip exactly.
+``meta`` are stored as JSON text. ``save``/``load`` round-trip exactly; :meth:`Recording.load`
+also reads format-1 files (no ``time`` columns: filled from the tick times, or from
+``meta["measurement_times"]`` where real data kept them there).
 
 Precision: by default every floating-point field is float64. A recording may instead hold
 ``truth`` and all stream floats in float32 (``precision = "float32"`` in a scenario's
-``[recording]`` table) to halve the memory of long runs; ``times`` stay float64. One
-recording uses one precision throughout, the one of ``truth``.
+``[recording]`` table) to halve the memory of long runs; ``times`` and the ``time`` columns
+stay float64. One recording uses one precision throughout, the one of ``truth``.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from teamloc.geometry import yaw_of
+from teamloc.sim.registry import STREAMS
+from teamloc.sim.streams import LANDMARK, PRECISIONS, ROBOT, TICK, TIME
 
 FILENAME = "recording.npz"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_FORMATS = (1, 2)
+# "ground": a generic differential-drive ground robot without a MuJoCo model (real data).
+KINDS = ("epuck", "quadrotor", "ground")
+GROUND_KINDS = ("epuck", "ground")
+AIR_KINDS = ("quadrotor",)
 
-BEARING_DTYPE = np.dtype(
-    [
-        ("tick", np.int32),
-        ("observer", np.int16),
-        ("target", np.int16),
-        ("azimuth", np.float64),
-        ("elevation", np.float64),
-    ]
-)
-RANGE_DTYPE = np.dtype(
-    [("tick", np.int32), ("i", np.int16), ("j", np.int16), ("range", np.float64)]
-)
-LANDMARK_BEARING_DTYPE = np.dtype(
-    [
-        ("tick", np.int32),
-        ("observer", np.int16),
-        ("landmark", np.int16),
-        ("azimuth", np.float64),
-        ("elevation", np.float64),
-    ]
-)
-LANDMARK_RANGE_DTYPE = np.dtype(
-    [("tick", np.int32), ("observer", np.int16), ("landmark", np.int16), ("range", np.float64)]
-)
-ODOMETRY_DTYPE = np.dtype(
-    [
-        ("tick", np.int32),
-        ("robot", np.int16),
-        ("left_ticks", np.int32),
-        ("right_ticks", np.int32),
-        ("x", np.float64),
-        ("y", np.float64),
-        ("theta", np.float64),
-    ]
-)
-QUAD_ODOMETRY_DTYPE = np.dtype(
-    [
-        ("tick", np.int32),
-        ("robot", np.int16),
-        ("x", np.float64),
-        ("y", np.float64),
-        ("z", np.float64),
-        ("yaw", np.float64),
-    ]
-)
-
-PRECISIONS = ("float64", "float32")
+__all__ = [
+    "FILENAME",
+    "FORMAT_VERSION",
+    "GROUND_KINDS",
+    "KINDS",
+    "PRECISIONS",
+    "Recording",
+    "empty_stream",
+    "is_ground",
+    "stream_dtype",
+]
 
 
-def _with_floats(dtype: np.dtype, float_type: type) -> np.dtype:
-    return np.dtype([(n, float_type if dtype[n].kind == "f" else dtype[n]) for n in dtype.names])
+def is_ground(kinds: Any) -> np.ndarray:
+    """Which robots are planar ground robots (kinds in :data:`GROUND_KINDS`).
 
+    Parameters
+    ----------
+    kinds : array_like of str
+        Robot kinds, e.g. ``rec.kinds``.
 
-_STREAMS: dict[str, np.dtype] = {
-    "bearings": BEARING_DTYPE,
-    "ranges": RANGE_DTYPE,
-    "landmark_bearings": LANDMARK_BEARING_DTYPE,
-    "landmark_ranges": LANDMARK_RANGE_DTYPE,
-    "odometry": ODOMETRY_DTYPE,
-    "quad_odometry": QUAD_ODOMETRY_DTYPE,
-}
-KINDS = ("epuck", "quadrotor")
+    Returns
+    -------
+    numpy.ndarray
+        (N,) bool.
+
+    Examples
+    --------
+    >>> is_ground(["epuck", "quadrotor", "ground"]).tolist()
+    [True, False, True]
+    """
+    return np.isin(np.asarray(kinds), GROUND_KINDS)
 
 
 def stream_dtype(name: str, precision: str = "float64") -> np.dtype:
-    """The record dtype of a stream; ``precision="float32"`` stores its floating-point fields
-    in single precision (long runs: half the memory, ~7 significant digits)."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-    base = _STREAMS[name]
-    return base if precision == "float64" else _with_floats(base, np.float32)
+    """The record dtype of stream ``name``; ``precision="float32"`` stores its floats (but
+    ``time``) in single precision (long runs: less memory, ~7 significant digits)."""
+    return STREAMS[name].dtype(precision)
 
 
 def empty_stream(name: str, precision: str = "float64") -> np.ndarray:
-    """An empty record array of the named stream's dtype."""
-    return np.zeros(0, dtype=stream_dtype(name, precision))
+    """An empty record array of stream ``name``."""
+    return STREAMS[name].empty(precision)
 
 
-@dataclass(eq=False)
+# The record dtypes by their historical names (float64 layout).
+BEARING_DTYPE = stream_dtype("bearings")
+RANGE_DTYPE = stream_dtype("ranges")
+LANDMARK_BEARING_DTYPE = stream_dtype("landmark_bearings")
+LANDMARK_RANGE_DTYPE = stream_dtype("landmark_ranges")
+ODOMETRY_DTYPE = stream_dtype("odometry")
+QUAD_ODOMETRY_DTYPE = stream_dtype("quad_odometry")
+
+# Non-stream arrays of a Recording, in storage order.
+_ARRAYS = ("times", "kinds", "truth", "landmarks", "names", "landmark_sigma")
+
+
 class Recording:
-    """Every sensor stream of one run, with ground truth.
+    """Every sensor stream of one run, with ground truth (see the module docstring).
 
-    Attributes:
-        times: (T,) sensing tick times [s], strictly increasing.
-        kinds: (N,) robot kinds, ``"epuck"`` or ``"quadrotor"``.
-        truth: (T, N, 7) world pose of each robot at each tick (x y z qw qx qy qz).
-        landmarks: (L, 3) landmark positions in the world frame [m].
-        bearings: record array (tick, observer, target, azimuth, elevation).
-        ranges: record array (tick, i, j, range); one row per measured pair, ``i < j``
-            for symmetric (two-way) ranging.
-        landmark_bearings: record array (tick, observer, landmark, azimuth, elevation).
-        odometry: record array (tick, robot, left_ticks, right_ticks, x, y, theta), ground
-            robots only; pose dead-reckoned in the robot's start frame.
-        config: the scenario (or dataset description) as a plain dict.
-        names: (N,) robot names.
-        landmark_ranges: record array (tick, observer, landmark, range) (real data; the
-            simulator leaves it empty).
-        landmark_sigma: (L, 2) standard deviation of the landmark positions (x, y) [m]
-            (zero when landmarks are known exactly).
-        quad_odometry: record array (tick, robot, x, y, z, yaw), quadrotors only.
-        meta: free-form JSON-serialisable provenance (source, dropped counts, ...).
+    Parameters
+    ----------
+    times : array_like
+        (T,) sensing tick times [s], strictly increasing.
+    kinds : array_like of str
+        (N,) robot kinds, from :data:`KINDS`.
+    truth : array_like
+        (T, N, 7) world pose of each robot at each tick (x y z qw qx qy qz); float64 or
+        float32 (the recording's precision).
+    landmarks : array_like
+        (L, 3) landmark positions in the world frame [m].
+    config : dict, optional
+        The scenario (or dataset description) as a plain dict.
+    names : array_like of str, optional
+        (N,) robot names (default ``<kind><index>``).
+    landmark_sigma : array_like, optional
+        (L, 2) standard deviation of the landmark positions (x, y) [m] (default zeros).
+    meta : dict, optional
+        Free-form JSON-serialisable provenance (source, dropped counts, ...).
+    **streams : numpy.ndarray
+        One record array per stream of :data:`teamloc.sim.registry.STREAMS` (by name; absent
+        streams are empty), in the precision of ``truth``.
+
+    Raises
+    ------
+    TypeError
+        An unknown stream name.
+    ValueError
+        A broken contract (see the module docstring), naming the field.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> truth = np.zeros((2, 1, 7)); truth[..., 3] = 1.0
+    >>> rec = Recording(times=[0.0, 0.05], kinds=["epuck"], truth=truth, landmarks=[])
+    >>> rec.n_ticks, rec.n_robots, len(rec.bearings)
+    (2, 1, 0)
     """
 
-    times: np.ndarray
-    kinds: np.ndarray
-    truth: np.ndarray
-    landmarks: np.ndarray
-    bearings: np.ndarray
-    ranges: np.ndarray
-    landmark_bearings: np.ndarray
-    odometry: np.ndarray
-    config: dict[str, Any]
-    names: np.ndarray | None = None
-    landmark_ranges: np.ndarray = field(default_factory=lambda: empty_stream("landmark_ranges"))
-    landmark_sigma: np.ndarray | None = None
-    quad_odometry: np.ndarray = field(default_factory=lambda: empty_stream("quad_odometry"))
-    meta: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        self.times = np.asarray(self.times, dtype=np.float64)
-        self.kinds = np.asarray(self.kinds, dtype="<U16")
-        self.truth = np.asarray(self.truth)
+    def __init__(
+        self,
+        *,
+        times: Any,
+        kinds: Any,
+        truth: Any,
+        landmarks: Any,
+        config: dict[str, Any] | None = None,
+        names: Any = None,
+        landmark_sigma: Any = None,
+        meta: dict[str, Any] | None = None,
+        **streams: np.ndarray,
+    ) -> None:
+        unknown = sorted(set(streams) - set(STREAMS))
+        if unknown:
+            raise TypeError(f"Recording: unknown stream {unknown[0]!r} (streams: {list(STREAMS)})")
+        self.times = np.asarray(times, dtype=np.float64)
+        self.kinds = np.asarray(kinds, dtype="<U16")
+        self.truth = np.asarray(truth)
         if self.truth.dtype not in (np.float64, np.float32):
             self.truth = self.truth.astype(np.float64)
-        precision = str(self.truth.dtype)
-        self.landmarks = np.asarray(self.landmarks, dtype=np.float64).reshape(-1, 3)
-        n = len(self.kinds)
-        if self.names is None:
-            self.names = np.array([f"{k}{i}" for i, k in enumerate(self.kinds)], dtype="<U32")
-        self.names = np.asarray(self.names, dtype="<U32")
-        if self.landmark_sigma is None:
-            self.landmark_sigma = np.zeros((len(self.landmarks), 2))
-        self.landmark_sigma = np.asarray(self.landmark_sigma, dtype=np.float64)
-        for name in _STREAMS:
-            arr = np.asarray(getattr(self, name))
-            dtype = stream_dtype(name, precision)
-            if arr.dtype != dtype:
-                if len(arr) == 0 and arr.dtype.names == dtype.names:
-                    arr = arr.astype(dtype)
-                else:
-                    raise ValueError(
-                        f"Recording.{name}: dtype {arr.dtype} is not {dtype} "
-                        f"(the {precision} layout, as for truth)"
-                    )
-            setattr(self, name, arr)
-        t = len(self.times)
-        if self.truth.shape != (t, n, 7):
-            raise ValueError(f"Recording.truth: shape {self.truth.shape}, expected {(t, n, 7)}")
-        if t > 1 and not np.all(np.diff(self.times) > 0):
-            raise ValueError("Recording.times: must be strictly increasing")
-        if len(self.names) != n:
-            raise ValueError("Recording.names: one name per robot")
-        if self.landmark_sigma.shape != (len(self.landmarks), 2):
-            raise ValueError("Recording.landmark_sigma: shape must be (L, 2)")
-        bad = [k for k in self.kinds if k not in KINDS]
-        if bad:
-            raise ValueError(f"Recording.kinds: unknown kind {bad[0]!r}")
+        self.landmarks = np.asarray(landmarks, dtype=np.float64).reshape(-1, 3)
+        if names is None:
+            names = [f"{k}{i}" for i, k in enumerate(self.kinds)]
+        self.names = np.asarray(names, dtype="<U32")
+        if landmark_sigma is None:
+            landmark_sigma = np.zeros((len(self.landmarks), 2))
+        self.landmark_sigma = np.asarray(landmark_sigma, dtype=np.float64)
+        self.config = {} if config is None else config
+        self.meta = {} if meta is None else meta
+        for name, stream in STREAMS.items():
+            arr = streams.get(name)
+            setattr(self, name, _as_stream(name, stream.empty() if arr is None else arr, self))
+        _check_contract(self)
 
     # --- sizes -------------------------------------------------------------------------
     @property
     def n_robots(self) -> int:
+        """N, the number of robots."""
         return len(self.kinds)
 
     @property
     def n_ticks(self) -> int:
+        """T, the number of sensing ticks."""
         return len(self.times)
 
     @property
     def n_landmarks(self) -> int:
+        """L, the number of landmarks."""
         return len(self.landmarks)
 
     @property
@@ -217,13 +211,18 @@ class Recording:
         return str(self.truth.dtype)
 
     @property
+    def streams(self) -> dict[str, np.ndarray]:
+        """Every stream by name, in registry order."""
+        return {name: getattr(self, name) for name in STREAMS}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array of the recording by name (the non-stream ones, then the streams)."""
+        return {**{name: getattr(self, name) for name in _ARRAYS}, **self.streams}
+
+    @property
     def nbytes(self) -> int:
         """Memory held by the arrays [bytes]."""
-        return sum(
-            getattr(self, f.name).nbytes
-            for f in fields(self)
-            if isinstance(getattr(self, f.name), np.ndarray)
-        )
+        return sum(a.nbytes for a in self.arrays().values())
 
     # --- derived views -----------------------------------------------------------------
     def yaw(self) -> np.ndarray:
@@ -238,16 +237,18 @@ class Recording:
 
     # --- storage -----------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
-        """Write to ``path`` (a ``.npz`` file, or a directory that gets ``recording.npz``)."""
+        """Write to ``path`` (a ``.npz`` file, or a directory that gets ``recording.npz``).
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+        """
         path = Path(path)
         if path.suffix != ".npz":
             path.mkdir(parents=True, exist_ok=True)
             path = path / FILENAME
-        arrays = {
-            f.name: getattr(self, f.name)
-            for f in fields(self)
-            if isinstance(getattr(self, f.name), np.ndarray)
-        }
+        arrays = self.arrays()
         arrays["config_json"] = np.array(json.dumps(self.config, sort_keys=True))
         arrays["meta_json"] = np.array(json.dumps(self.meta, sort_keys=True))
         arrays["format_version"] = np.array(FORMAT_VERSION)
@@ -258,7 +259,15 @@ class Recording:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Recording:
-        """Read a recording saved by :meth:`save` (file or directory)."""
+        """Read a recording saved by :meth:`save` (file or directory), format 1 or 2.
+
+        Raises
+        ------
+        FileNotFoundError
+            Nothing at ``path``.
+        ValueError
+            An unknown format version, or a broken contract.
+        """
         path = Path(path)
         if path.is_dir():
             path = path / FILENAME
@@ -266,37 +275,165 @@ class Recording:
             raise FileNotFoundError(f"no recording at {path}")
         with np.load(path, allow_pickle=False) as z:
             version = int(z["format_version"]) if "format_version" in z else -1
-            if version != FORMAT_VERSION:
-                raise ValueError(f"{path}: recording format {version}, expected {FORMAT_VERSION}")
-            kwargs: dict[str, Any] = {f.name: z[f.name] for f in fields(cls) if f.name in z.files}
+            if version not in READABLE_FORMATS:
+                raise ValueError(
+                    f"{path}: recording format {version}, readable: {READABLE_FORMATS}"
+                )
+            kwargs: dict[str, Any] = {k: z[k] for k in (*_ARRAYS, *STREAMS) if k in z.files}
             kwargs["config"] = json.loads(str(z["config_json"]))
             kwargs["meta"] = json.loads(str(z["meta_json"]))
+        if version == 1:
+            _upgrade_format1(kwargs)
         return cls(**kwargs)
 
     def equals(self, other: Recording) -> bool:
-        """Exact equality of every array and of config/meta."""
-        for f in fields(self):
-            a, b = getattr(self, f.name), getattr(other, f.name)
-            if isinstance(a, np.ndarray):
-                if a.dtype != b.dtype or a.shape != b.shape or a.tobytes() != b.tobytes():
-                    return False
-            elif a != b:
+        """Exact equality of every array (dtype, shape, bytes) and of config/meta."""
+        mine, theirs = self.arrays(), other.arrays()
+        for name, a in mine.items():
+            b = theirs[name]
+            if a.dtype != b.dtype or a.shape != b.shape or a.tobytes() != b.tobytes():
                 return False
-        return True
+        return self.config == other.config and self.meta == other.meta
 
     def summary(self) -> dict[str, Any]:
-        """Counts and spans, for ``teamloc info``."""
+        """Counts and spans, for ``teamloc info``: robots per kind, landmarks, ticks,
+        duration [s], the rows of every stream, memory [MB]."""
         kinds, counts = np.unique(self.kinds, return_counts=True)
-        return {
+        out: dict[str, Any] = {
             "robots": {str(k): int(c) for k, c in zip(kinds, counts, strict=True)},
             "landmarks": self.n_landmarks,
             "ticks": self.n_ticks,
             "duration_s": float(self.times[-1] - self.times[0]) if self.n_ticks else 0.0,
-            "bearings": len(self.bearings),
-            "ranges": len(self.ranges),
-            "landmark_bearings": len(self.landmark_bearings),
-            "landmark_ranges": len(self.landmark_ranges),
-            "odometry": len(self.odometry),
-            "quad_odometry": len(self.quad_odometry),
-            "memory_MB": round(self.nbytes / 1e6, 3),
         }
+        out.update({name: len(rows) for name, rows in self.streams.items()})
+        out["memory_MB"] = round(self.nbytes / 1e6, 3)
+        return out
+
+    def __repr__(self) -> str:
+        rows = ", ".join(f"{k}={len(v)}" for k, v in self.streams.items() if len(v))
+        return (
+            f"Recording({self.n_ticks} ticks, {self.n_robots} robots, "
+            f"{self.n_landmarks} landmarks, {self.precision}; {rows or 'no rows'})"
+        )
+
+
+# --- the contract ---------------------------------------------------------------------------
+def _as_stream(name: str, arr: Any, rec: Recording) -> np.ndarray:
+    """``arr`` as stream ``name`` in the recording's precision (an empty array of another
+    layout with the same fields is converted)."""
+    arr = np.asarray(arr)
+    dtype = STREAMS[name].dtype(rec.precision)
+    if arr.dtype == dtype:
+        return arr
+    if len(arr) == 0 and arr.dtype.names == dtype.names:
+        return arr.astype(dtype)
+    raise ValueError(
+        f"Recording.{name}: dtype {arr.dtype} is not {dtype} "
+        f"(the {rec.precision} layout, as for truth)"
+    )
+
+
+def _check_contract(rec: Recording) -> None:
+    """Raise ``ValueError`` naming the first broken rule (vectorised checks only)."""
+    _check_shapes(rec)
+    _check_truth(rec)
+    bounds = {TICK: rec.n_ticks, ROBOT: rec.n_robots, LANDMARK: rec.n_landmarks}
+    for name, stream in STREAMS.items():
+        _check_stream(name, getattr(rec, name), stream, bounds)
+
+
+def _check_shapes(rec: Recording) -> None:
+    t, n = rec.n_ticks, rec.n_robots
+    if rec.truth.shape != (t, n, 7):
+        raise ValueError(f"Recording.truth: shape {rec.truth.shape}, expected {(t, n, 7)}")
+    if not np.isfinite(rec.times).all():
+        raise ValueError("Recording.times: must be finite")
+    if t > 1 and not np.all(np.diff(rec.times) > 0):
+        raise ValueError("Recording.times: must be strictly increasing")
+    if rec.names.shape != (n,):
+        raise ValueError(f"Recording.names: one name per robot, {rec.names.shape} for {n}")
+    if rec.landmark_sigma.shape != (rec.n_landmarks, 2):
+        raise ValueError("Recording.landmark_sigma: shape must be (L, 2)")
+    if not (np.isfinite(rec.landmarks).all() and np.isfinite(rec.landmark_sigma).all()):
+        raise ValueError("Recording.landmarks: positions and sigmas must be finite")
+    bad = [k for k in rec.kinds if k not in KINDS]
+    if bad:
+        raise ValueError(f"Recording.kinds: unknown kind {bad[0]!r}, allowed {KINDS}")
+
+
+def _check_truth(rec: Recording) -> None:
+    """Poses finite, or all NaN where ``meta["truth_missing_ticks"]`` says truth is missing."""
+    finite = np.isfinite(rec.truth)
+    missing = np.isnan(rec.truth).all(axis=2)
+    partial = ~(finite.all(axis=2) | missing)
+    if partial.any():
+        t, r = np.argwhere(partial)[0]
+        raise ValueError(
+            f"Recording.truth[{t}, {r}]: a pose is finite or all NaN (missing), "
+            f"got {rec.truth[t, r]}"
+        )
+    declared = rec.meta.get("truth_missing_ticks", {})
+    counts = missing.sum(axis=0)
+    for r in np.flatnonzero(counts != [declared.get(str(nm), 0) for nm in rec.names]):
+        name = str(rec.names[r])
+        raise ValueError(
+            f"Recording.truth: robot {name} has {counts[r]} ticks without truth, "
+            f"meta['truth_missing_ticks'] declares {declared.get(name, 0)}"
+        )
+
+
+def _check_stream(name: str, arr: np.ndarray, stream: Any, bounds: dict[str, int]) -> None:
+    if len(arr) == 0:
+        return
+    tick = arr["tick"]
+    back = np.flatnonzero(tick[1:] < tick[:-1])
+    if len(back):
+        k = int(back[0]) + 1
+        raise ValueError(
+            f"Recording.{name}.tick: rows must be sorted by tick, row {k} has tick "
+            f"{tick[k]} after {tick[k - 1]}"
+        )
+    for field, kind in stream.index.items():
+        values, bound = arr[field], bounds[kind]
+        lo, hi = values.min(), values.max()
+        if lo < 0 or hi >= bound:
+            bad = lo if lo < 0 else hi
+            raise ValueError(
+                f"Recording.{name}.{field}: {bad} is outside [0, {bound}) ({kind} indices)"
+            )
+    for field in stream.value_fields:
+        ok = np.isfinite(arr[field])
+        if not ok.all():
+            k = int(np.argmin(ok))
+            raise ValueError(
+                f"Recording.{name}.{field}: row {k} is {arr[field][k]}, values must be finite"
+            )
+
+
+# --- format 1 -------------------------------------------------------------------------------
+# Where format 1 kept real data's measurement instants: meta["measurement_times"][key].
+_FORMAT1_TIME_KEYS = {
+    "bearings": "robot",
+    "ranges": "robot",
+    "landmark_bearings": "landmark",
+    "landmark_ranges": "landmark",
+}
+
+
+def _upgrade_format1(kwargs: dict[str, Any]) -> None:
+    """Add the ``time`` column to format-1 streams (from ``meta["measurement_times"]``
+    where present, else the tick times) and drop that meta entry, in place."""
+    meta = kwargs["meta"]
+    kept = meta.pop("measurement_times", {})
+    precision = str(np.asarray(kwargs["truth"]).dtype)
+    times = np.asarray(kwargs["times"], dtype=np.float64)
+    for name, stream in STREAMS.items():
+        old = kwargs.get(name)
+        if old is None or not stream.has_time or TIME in (old.dtype.names or ()):
+            continue
+        new = np.zeros(len(old), dtype=stream.dtype(precision))
+        for field in old.dtype.names:
+            new[field] = old[field]
+        t = kept.get(_FORMAT1_TIME_KEYS.get(name, ""))
+        new[TIME] = times[old["tick"]] if t is None else np.asarray(t, dtype=np.float64)
+        kwargs[name] = new

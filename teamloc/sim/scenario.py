@@ -14,10 +14,9 @@ randomness. The keys and their meaning are documented in the README ("Scenario f
 from __future__ import annotations
 
 import importlib.resources
-import math
 import os
 import tomllib
-from collections.abc import Callable
+from collections.abc import Iterator, Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -31,7 +30,35 @@ from teamloc.models.scene import (
     ArenaLayout,
     RobotPlacement,
 )
-from teamloc.sim.recording import PRECISIONS
+from teamloc.sim.config import (
+    NoiseConfig,
+    ScenarioError,
+    Table,
+    boolean,
+    choice,
+    integer,
+    nonnegative,
+    positive,
+    positive_int,
+    read_settings,
+    rows,
+    string,
+    vector,
+)
+from teamloc.sim.registry import SEED_STREAMS, SENSORS
+from teamloc.sim.streams import PRECISIONS
+
+__all__ = [
+    "NoiseConfig",
+    "RobotConfig",
+    "Scenario",
+    "ScenarioError",
+    "SensorsConfig",
+    "load_scenario",
+    "scenario_names",
+    "scenario_path",
+    "seed_streams",
+]
 
 ROBOT_KINDS = ("epuck", "quadrotor")
 MOTIONS = {
@@ -46,263 +73,105 @@ ARENA_KINDS = ("open", "walls", "pillars")
 # wheel-speed kinematics within 0.1 %, dead reckoning 3 mm / 0.6 deg off after 10 s, quadrotor
 # hover within 1 mm); 2 ms is a third as far off but costs 2.5x the physics.
 DEFAULT_PHYSICS_DT = 0.005
-# Streams of the scenario seed (SeedSequence.spawn order): adding one never shifts another.
-SEED_STREAMS = ("layout", "motion", "bearing", "range", "landmark_bearing", "odometry")
 
 
 def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    """One independent seed sequence per component (``SEED_STREAMS``) from one seed."""
+    """One independent seed sequence per component from one seed.
+
+    The components are :data:`teamloc.sim.registry.SEED_STREAMS`: ``layout``, ``motion``, then
+    one per distinct sensor generator, in ``SeedSequence.spawn`` order (append-only, so adding
+    a sensor never changes another component's draws).
+
+    Parameters
+    ----------
+    seed : int
+        The scenario seed.
+
+    Returns
+    -------
+    dict
+        Component name -> :class:`numpy.random.SeedSequence`.
+    """
     children = np.random.SeedSequence(seed).spawn(len(SEED_STREAMS))
     return dict(zip(SEED_STREAMS, children, strict=True))
 
 
-class ScenarioError(ValueError):
-    """A scenario key is missing, unknown, of the wrong type or out of range."""
-
-
-_REQUIRED = object()
-
-
-class _Table:
-    """Reads one TOML table, checking types, and rejects keys nobody asked for."""
-
-    def __init__(self, data: Any, path: str) -> None:
-        if not isinstance(data, dict):
-            raise ScenarioError(f"{path or 'scenario'}: must be a table, got {_tname(data)}")
-        self.data, self.path, self.used = data, path, set()
-
-    def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
-
-    def get(self, name: str, conv: Callable[[Any, str], Any], default: Any = _REQUIRED) -> Any:
-        self.used.add(name)
-        if name not in self.data:
-            if default is _REQUIRED:
-                raise ScenarioError(f"{self.key(name)}: required key is missing")
-            return default
-        return conv(self.data[name], self.key(name))
-
-    def has(self, name: str) -> bool:
-        return name in self.data
-
-    def table(self, name: str) -> _Table:
-        self.used.add(name)
-        return _Table(self.data.get(name, {}), self.key(name))
-
-    def done(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise ScenarioError(f"{self.key(unknown[0])}: unknown key")
-
-
-def _tname(v: Any) -> str:
-    return type(v).__name__
-
-
-def _float(v: Any, key: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ScenarioError(f"{key}: expected a number, got {_tname(v)} {v!r}")
-    if not math.isfinite(v):
-        raise ScenarioError(f"{key}: must be finite, got {v!r}")
-    return float(v)
-
-
-def _positive(v: Any, key: str) -> float:
-    x = _float(v, key)
-    if x <= 0:
-        raise ScenarioError(f"{key}: must be > 0, got {v!r}")
-    return x
-
-
-def _nonneg(v: Any, key: str) -> float:
-    x = _float(v, key)
-    if x < 0:
-        raise ScenarioError(f"{key}: must be >= 0, got {v!r}")
-    return x
-
-
-def _probability(v: Any, key: str) -> float:
-    x = _float(v, key)
-    if not 0.0 <= x < 1.0:
-        raise ScenarioError(f"{key}: must be in [0, 1), got {v!r}")
-    return x
-
-
-def _int(v: Any, key: str) -> int:
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise ScenarioError(f"{key}: expected an integer, got {_tname(v)} {v!r}")
-    return v
-
-
-def _pos_int(v: Any, key: str) -> int:
-    x = _int(v, key)
-    if x < 1:
-        raise ScenarioError(f"{key}: must be >= 1, got {v!r}")
-    return x
-
-
-def _bool(v: Any, key: str) -> bool:
-    if not isinstance(v, bool):
-        raise ScenarioError(f"{key}: expected true or false, got {_tname(v)} {v!r}")
-    return v
-
-
-def _str(v: Any, key: str) -> str:
-    if not isinstance(v, str):
-        raise ScenarioError(f"{key}: expected a string, got {_tname(v)} {v!r}")
-    return v
-
-
-def _choice(options: tuple[str, ...]) -> Callable[[Any, str], str]:
-    def conv(v: Any, key: str) -> str:
-        s = _str(v, key)
-        if s not in options:
-            raise ScenarioError(f"{key}: must be one of {', '.join(options)}; got {s!r}")
-        return s
-
-    return conv
-
-
-def _rows(widths: tuple[int, ...]) -> Callable[[Any, str], np.ndarray]:
-    """A list of number rows, each of one of the allowed widths (padded to the largest)."""
-
-    def conv(v: Any, key: str) -> np.ndarray:
-        if not isinstance(v, list):
-            raise ScenarioError(f"{key}: expected a list of rows, got {_tname(v)}")
-        out = np.zeros((len(v), max(widths)))
-        for k, row in enumerate(v):
-            if not isinstance(row, list) or len(row) not in widths:
-                want = " or ".join(str(w) for w in widths)
-                raise ScenarioError(f"{key}[{k}]: expected a list of {want} numbers, got {row!r}")
-            out[k, : len(row)] = [_float(x, f"{key}[{k}]") for x in row]
-            if len(row) < max(widths):
-                out[k, len(row) :] = np.nan
-        return out
-
-    return conv
-
-
-def _vector(n: int, check: Callable[[Any, str], float] = _float) -> Callable[[Any, str], tuple]:
-    def conv(v: Any, key: str) -> tuple:
-        if not isinstance(v, list) or len(v) != n:
-            raise ScenarioError(f"{key}: expected a list of {n} numbers, got {v!r}")
-        return tuple(check(x, key) for x in v)
-
-    return conv
-
-
 # --- configuration records -----------------------------------------------------------------
+class SensorsConfig(Mapping[str, Any]):
+    """The resolved ``[sensors.<section>]`` tables, one settings record per registered sensor.
 
+    Read a sensor's settings as an attribute or by section: ``cfg.range.max_range`` or
+    ``cfg["range"].max_range``. Iterating gives the sections in registry order.
 
-@dataclass(frozen=True)
-class NoiseConfig:
-    """Angular noise: ``gaussian`` (std_deg), ``uniform`` (half_width_deg) or ``none``."""
+    Parameters
+    ----------
+    settings : mapping, optional
+        Section -> settings record; sections not given get their defaults.
 
-    kind: str = "gaussian"
-    std_deg: float = 0.5
-    half_width_deg: float = 0.0
-
-    def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """n noise draws in radians."""
-        if self.kind == "gaussian":
-            return rng.normal(0.0, np.deg2rad(self.std_deg), n)
-        if self.kind == "uniform":
-            w = np.deg2rad(self.half_width_deg)
-            return rng.uniform(-w, w, n)
-        return np.zeros(n)
-
-    @property
-    def std_rad(self) -> float:
-        """Standard deviation of one draw [rad]."""
-        if self.kind == "gaussian":
-            return float(np.deg2rad(self.std_deg))
-        if self.kind == "uniform":
-            return float(np.deg2rad(self.half_width_deg) / np.sqrt(3.0))
-        return 0.0
-
-
-def _noise(v: Any, key: str) -> NoiseConfig:
-    t = _Table(v, key)
-    kind = t.get("kind", _choice(("gaussian", "uniform", "none")))
-    std = t.get("std_deg", _nonneg, 0.0)
-    half = t.get("half_width_deg", _nonneg, 0.0)
-    if kind == "gaussian" and not t.has("std_deg"):
-        raise ScenarioError(f"{t.key('std_deg')}: required for gaussian noise")
-    if kind == "uniform" and not t.has("half_width_deg"):
-        raise ScenarioError(f"{t.key('half_width_deg')}: required for uniform noise")
-    t.done()
-    return NoiseConfig(kind, std, half)
-
-
-@dataclass(frozen=True)
-class BearingConfig:
-    enabled: bool = True
-    max_range: float = 2.0
-    fov_deg: float = 360.0
-    noise: NoiseConfig = NoiseConfig()
-    dropout: float = 0.0
-    outlier_rate: float = 0.0
-    line_of_sight: bool = True
-
-
-@dataclass(frozen=True)
-class RangeConfig:
-    enabled: bool = True
-    max_range: float = 3.0
-    noise_std: float = 0.02
-    bias: float = 0.0
-    dropout: float = 0.0
-    line_of_sight: bool = False
-
-
-@dataclass(frozen=True)
-class LandmarkBearingConfig:
-    enabled: bool = True
-    max_range: float = 10.0
-    fov_deg: float = 360.0
-    noise: NoiseConfig = NoiseConfig()
-    dropout: float = 0.0
-
-
-@dataclass(frozen=True)
-class OdometryConfig:
-    """Wheel encoders; errors come from the physics plus these optional terms.
-
-    ``radius_error_std``: per-wheel relative radius error drawn once per robot (calibration
-    error: dead reckoning uses the nominal radius). ``tick_noise_std``: a Gaussian random walk
-    on each wheel's tick reading, one step per sensing tick [ticks] (errors accumulate along
-    the path, as slip does).
+    Raises
+    ------
+    KeyError
+        A section no registered sensor has.
     """
 
-    enabled: bool = True
-    ticks_per_rev: int = 1000
-    radius_error_std: float = 0.0
-    tick_noise_std: float = 0.0
+    def __init__(self, settings: Mapping[str, Any] | None = None) -> None:
+        given = dict(settings or {})
+        unknown = sorted(set(given) - {cls.section for cls in SENSORS})
+        if unknown:
+            raise KeyError(f"SensorsConfig: no sensor with section {unknown[0]!r}")
+        self._settings = {cls.section: given.get(cls.section, cls.settings()) for cls in SENSORS}
 
+    def __getitem__(self, section: str) -> Any:
+        return self._settings[section]
 
-@dataclass(frozen=True)
-class QuadOdometryConfig:
-    """Quadrotor odometry: integrated body velocity and yaw rate, each measured with white
-    noise plus a random-walk bias (std of the bias increment per sqrt(second))."""
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._settings)
 
-    enabled: bool = True
-    velocity_noise_std: float = 0.02  # m/s
-    yaw_rate_noise_std: float = 0.01  # rad/s
-    velocity_bias_walk: float = 0.005  # m/s/sqrt(s)
+    def __len__(self) -> int:
+        return len(self._settings)
 
+    def __getattr__(self, section: str) -> Any:
+        try:
+            return self.__dict__["_settings"][section]
+        except KeyError:
+            raise AttributeError(f"SensorsConfig has no sensor {section!r}") from None
 
-@dataclass(frozen=True)
-class SensorsConfig:
-    bearing: BearingConfig = BearingConfig()
-    range: RangeConfig = RangeConfig()
-    landmark_bearing: LandmarkBearingConfig = LandmarkBearingConfig()
-    odometry: OdometryConfig = OdometryConfig()
-    quad_odometry: QuadOdometryConfig = QuadOdometryConfig()
+    def __repr__(self) -> str:
+        return f"SensorsConfig({self._settings!r})"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The tables as plain dicts. A sensor that is off by default is written only when
+        its settings differ from the defaults, so that the resolved scenario (and with it a
+        recording's ``config``) of a scenario that never mentions it is what it was before
+        the sensor existed."""
+        out = {}
+        for cls in SENSORS:
+            cfg = self._settings[cls.section]
+            default = cls.settings()
+            if default.enabled or cfg != default:
+                out[cls.section] = asdict(cfg)
+        return out
 
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """One robot, resolved from its ``[[robots]]`` group."""
+    """One robot, resolved from its ``[[robots]]`` group.
+
+    Attributes
+    ----------
+    index, kind, name : int, str, str
+        Position in the team, ``"epuck"`` or ``"quadrotor"``, unique name.
+    pose : tuple of float
+        Start pose x [m], y [m], yaw [rad].
+    motion : str
+        Motion mode; ``speed`` its cruise speed [m/s].
+    waypoints : numpy.ndarray
+        (k, 2) or (k, 3) points; empty unless ``motion == "waypoints"``; ``loop`` over them.
+    altitude : float
+        Quadrotors: cruise height [m] (0 for e-pucks).
+    leader : int
+        Formation: the leader's index, else -1; ``offset`` (dx, dy) in the leader's body frame.
+    """
 
     index: int
     kind: str
@@ -310,15 +179,57 @@ class RobotConfig:
     pose: tuple[float, float, float]
     motion: str
     speed: float
-    waypoints: np.ndarray  # (k, 2) or (k, 3); empty unless motion == "waypoints"
+    waypoints: np.ndarray
     loop: bool
-    altitude: float  # quadrotors: cruise height [m]
-    leader: int  # formation: leader's index, else -1
-    offset: tuple[float, float]  # formation: (dx, dy) in the leader's body frame
+    altitude: float
+    leader: int
+    offset: tuple[float, float]
+
+    def to_group(self) -> dict[str, Any]:
+        """This robot as a one-robot ``[[robots]]`` group (explicit pose and name)."""
+        g: dict[str, Any] = {
+            "kind": self.kind,
+            "count": 1,
+            "name": self.name,
+            "poses": [list(self.pose)],
+            "motion": self.motion,
+            "speed": self.speed,
+        }
+        if self.kind == "quadrotor":
+            g["altitude"] = self.altitude
+        if self.motion == "waypoints":
+            g["waypoints"] = [[float(x) for x in w if not np.isnan(x)] for w in self.waypoints]
+            g["loop"] = self.loop
+        if self.motion == "formation":
+            g["leader"] = self.leader
+            g["offsets"] = [list(self.offset)]
+        return g
 
 
 @dataclass(frozen=True)
 class Scenario:
+    """A validated, fully resolved scenario (see :func:`load_scenario`).
+
+    Attributes
+    ----------
+    seed : int
+        The one seed (split per component by :func:`seed_streams`).
+    duration, physics_dt : float
+        Simulated time and MuJoCo step [s].
+    control_rate, sensing_rate : float
+        Controller and sensing rates [Hz] (whole numbers of physics steps per period).
+    layout : ArenaLayout
+        The arena's concrete geometry; ``arena_kind`` its kind.
+    robots : tuple of RobotConfig
+        The team.
+    sensors : SensorsConfig
+        The sensors' settings.
+    name : str
+        Run name.
+    precision : str
+        Storage precision of the recording, ``"float64"`` or ``"float32"``.
+    """
+
     seed: int
     duration: float
     physics_dt: float
@@ -333,44 +244,27 @@ class Scenario:
 
     @property
     def placements(self) -> list[RobotPlacement]:
+        """The robots as scene placements (kind, name, start pose)."""
         return [RobotPlacement(r.kind, r.name, r.pose) for r in self.robots]
 
     @property
     def kinds(self) -> list[str]:
+        """The robots' kinds, in team order."""
         return [r.kind for r in self.robots]
 
     @property
     def n_ticks(self) -> int:
+        """Sensing ticks of a whole run (tick 0 at the start, the last at ``duration``)."""
         return int(round(self.duration * self.sensing_rate)) + 1
 
     def seeds(self) -> dict[str, np.random.SeedSequence]:
-        """One independent seed sequence per component."""
+        """One independent seed sequence per component (:func:`seed_streams`)."""
         return seed_streams(self.seed)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as a scenario dict (explicit layout and poses, no randomness);
         ``load_scenario(s.to_dict())`` gives an equal scenario."""
         lay = self.layout
-        groups = []
-        for r in self.robots:
-            g: dict[str, Any] = {
-                "kind": r.kind,
-                "count": 1,
-                "name": r.name,
-                "poses": [list(r.pose)],
-                "motion": r.motion,
-                "speed": r.speed,
-            }
-            if r.kind == "quadrotor":
-                g["altitude"] = r.altitude
-            if r.motion == "waypoints":
-                g["waypoints"] = [[float(x) for x in w if not np.isnan(x)] for w in r.waypoints]
-                g["loop"] = r.loop
-            if r.motion == "formation":
-                g["leader"] = r.leader
-                g["offsets"] = [list(r.offset)]
-            groups.append(g)
-        sensors = asdict(self.sensors)
         return {
             "name": self.name,
             "seed": self.seed,
@@ -387,15 +281,13 @@ class Scenario:
                 "landmarks": lay.landmarks.tolist(),
                 "wall_thickness": lay.wall_thickness,
             },
-            "robots": groups,
-            "sensors": sensors,
+            "robots": [r.to_group() for r in self.robots],
+            "sensors": self.sensors.to_dict(),
             "recording": {"precision": self.precision},
         }
 
 
 # --- loading ---------------------------------------------------------------------------------
-
-
 def scenario_names() -> list[str]:
     """Names of the example scenarios shipped with teamloc (``load_scenario(name)`` reads
     them)."""
@@ -404,11 +296,23 @@ def scenario_names() -> list[str]:
 
 
 def scenario_path(source: str | os.PathLike) -> Path:
-    """The TOML file of ``source``: an existing path, or the name of a shipped scenario
-    (:func:`scenario_names`), with or without ``.toml``.
+    """The TOML file of ``source``.
 
-    Raises:
-        FileNotFoundError: neither a file nor a shipped scenario's name.
+    Parameters
+    ----------
+    source : str or os.PathLike
+        An existing path, or the name of a shipped scenario (:func:`scenario_names`), with or
+        without ``.toml``.
+
+    Returns
+    -------
+    pathlib.Path
+        The file.
+
+    Raises
+    ------
+    FileNotFoundError
+        Neither a file nor a shipped scenario's name.
     """
     path = Path(source)
     if path.exists() or path.parent != Path("."):
@@ -422,43 +326,39 @@ def scenario_path(source: str | os.PathLike) -> Path:
 
 
 def load_scenario(source: str | os.PathLike | dict[str, Any]) -> Scenario:
-    """Parse and validate a scenario from a TOML file path, a shipped scenario's name (see
-    :func:`scenario_names`) or a dict.
+    """Parse and validate a scenario.
 
-    Raises:
-        ScenarioError: naming the offending key.
-        FileNotFoundError: when the path does not exist.
+    Parameters
+    ----------
+    source : str, os.PathLike or dict
+        A TOML file path, a shipped scenario's name (see :func:`scenario_names`) or a dict.
+
+    Returns
+    -------
+    Scenario
+        Resolved: random layout parts and poses drawn from the seed's ``layout`` stream.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the offending key.
+    FileNotFoundError
+        When the path does not exist.
+
+    Examples
+    --------
+    >>> sc = load_scenario({"robots": [{"kind": "epuck", "count": 3}]})
+    >>> len(sc.robots), sc.sensors.range.max_range
+    (3, 3.0)
     """
-    if isinstance(source, dict):
-        data = source
-    else:
-        path = scenario_path(source)
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise FileNotFoundError(f"scenario file not found: {path}") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise ScenarioError(f"{path}: not valid TOML: {e}") from None
-    top = _Table(data, "")
-    seed = top.get("seed", _int, 0)
+    top = Table(_scenario_data(source), "")
+    seed = top.get("seed", integer, 0)
     if seed < 0:
         raise ScenarioError(f"seed: must be >= 0, got {seed}")
-    name = top.get("name", _str, "scenario")
-    duration = top.get("duration", _positive, 20.0)
-    physics_dt = top.get("physics_dt", _positive, DEFAULT_PHYSICS_DT)
-    control_rate = top.get("control_rate", _positive, 50.0)
-    sensing_rate = top.get("sensing_rate", _positive, 20.0)
-    for key, rate in (("control_rate", control_rate), ("sensing_rate", sensing_rate)):
-        steps = 1.0 / (rate * physics_dt)
-        if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
-            raise ScenarioError(
-                f"{key}: its period 1/{rate:g} s must be a whole number of physics_dt "
-                f"({physics_dt:g} s) steps"
-            )
+    name = top.get("name", string, "scenario")
+    duration = top.get("duration", positive, 20.0)
+    physics_dt, control_rate, sensing_rate = _rates(top)
     layout_rng = np.random.default_rng(seed_streams(seed)["layout"])
-
     arena_kind, layout = _arena(top.table("arena"), layout_rng)
     sensors = _sensors(top.table("sensors"))
     groups = top.get("robots", lambda v, k: v, [])
@@ -466,7 +366,7 @@ def load_scenario(source: str | os.PathLike | dict[str, Any]) -> Scenario:
         raise ScenarioError("robots: expected a non-empty array of [[robots]] tables")
     robots = _robots(groups, layout, layout_rng)
     rec = top.table("recording")
-    precision = rec.get("precision", _choice(PRECISIONS), "float64")
+    precision = rec.get("precision", choice(PRECISIONS), "float64")
     rec.done()
     top.done()
     return Scenario(
@@ -484,53 +384,48 @@ def load_scenario(source: str | os.PathLike | dict[str, Any]) -> Scenario:
     )
 
 
-def _arena(t: _Table, rng: np.random.Generator) -> tuple[str, ArenaLayout]:
-    kind = t.get("kind", _choice(ARENA_KINDS), "open")
-    size = np.array(t.get("size", _vector(2, _positive), (4.0, 4.0)))
-    height = t.get("height", _positive, 2.0)
-    thickness = t.get("wall_thickness", _positive, 0.02)
-    n_walls = t.get("n_walls", _int, 2)
-    n_pillars = t.get("n_pillars", _int, 4)
-    pillar_radius = t.get("pillar_radius", _vector(2, _positive), (0.1, 0.2))
-    wall_length = t.get("wall_length", _vector(2, _positive), (1.0, 2.0))
-    landmark_z = t.get("landmark_height", _nonneg, None)
-    for key, lo, hi in (("pillar_radius", *pillar_radius), ("wall_length", *wall_length)):
-        if lo > hi:
-            raise ScenarioError(f"{t.key(key)}: [min, max] with min <= max, got [{lo}, {hi}]")
-    for key, n in (("n_walls", n_walls), ("n_pillars", n_pillars)):
-        if n < 0:
-            raise ScenarioError(f"{t.key(key)}: must be >= 0, got {n}")
+def _scenario_data(source: str | os.PathLike | dict[str, Any]) -> dict[str, Any]:
+    """The scenario as a dict: ``source`` itself, or its TOML file parsed."""
+    if isinstance(source, dict):
+        return source
+    path = scenario_path(source)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"scenario file not found: {path}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+
+
+def _rates(top: Table) -> tuple[float, float, float]:
+    """``physics_dt``, ``control_rate`` and ``sensing_rate``; each period a whole number of
+    physics steps."""
+    physics_dt = top.get("physics_dt", positive, DEFAULT_PHYSICS_DT)
+    control_rate = top.get("control_rate", positive, 50.0)
+    sensing_rate = top.get("sensing_rate", positive, 20.0)
+    for key, rate in (("control_rate", control_rate), ("sensing_rate", sensing_rate)):
+        steps = 1.0 / (rate * physics_dt)
+        if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+            raise ScenarioError(
+                f"{key}: its period 1/{rate:g} s must be a whole number of physics_dt "
+                f"({physics_dt:g} s) steps"
+            )
+    return physics_dt, control_rate, sensing_rate
+
+
+def _arena(t: Table, rng: np.random.Generator) -> tuple[str, ArenaLayout]:
+    """The ``[arena]`` table: kind and concrete layout (random walls/pillars drawn from
+    ``rng`` when the kind asks for them and none are listed)."""
+    kind = t.get("kind", choice(ARENA_KINDS), "open")
+    size = np.array(t.get("size", vector(2, positive), (4.0, 4.0)))
+    height = t.get("height", positive, 2.0)
+    thickness = t.get("wall_thickness", positive, 0.02)
     half = size / 2
-
-    walls = t.get("walls", _rows((4,)), None)
-    if walls is None:
-        walls = _random_walls(rng, half, n_walls, wall_length) if kind == "walls" else None
-    walls = np.zeros((0, 4)) if walls is None else walls
-    for k, w in enumerate(walls):
-        if np.any(np.abs(w.reshape(2, 2)) > half):
-            raise ScenarioError(f"{t.key('walls')}[{k}]: wall end outside the arena")
-        if np.hypot(w[2] - w[0], w[3] - w[1]) == 0:
-            raise ScenarioError(f"{t.key('walls')}[{k}]: wall has zero length")
-
-    pillars = t.get("pillars", _rows((3,)), None)
-    if pillars is None:
-        pillars = (
-            _random_pillars(rng, half, n_pillars, pillar_radius) if kind == "pillars" else None
-        )
-    pillars = np.zeros((0, 3)) if pillars is None else pillars
-    for k, p in enumerate(pillars):
-        if p[2] <= 0:
-            raise ScenarioError(f"{t.key('pillars')}[{k}]: radius must be > 0")
-        if np.any(np.abs(p[:2]) + p[2] > half):
-            raise ScenarioError(f"{t.key('pillars')}[{k}]: pillar outside the arena")
-
-    default_z = EPUCK_REST_HEIGHT + EPUCK_EYE[2] if landmark_z is None else landmark_z
-    landmarks = t.get("landmarks", _rows((2, 3)), np.zeros((0, 3)))
-    landmarks = landmarks.reshape(-1, 3)
-    landmarks[np.isnan(landmarks[:, 2]), 2] = default_z
-    for k, lm in enumerate(landmarks):
-        if np.any(np.abs(lm[:2]) > half) or not 0 <= lm[2] <= height:
-            raise ScenarioError(f"{t.key('landmarks')}[{k}]: landmark outside the arena")
+    walls = _walls(t, rng, half, kind == "walls")
+    pillars = _pillars(t, rng, half, kind == "pillars")
+    landmarks = _landmarks(t, half, height)
     t.done()
     return kind, ArenaLayout(
         size=size,
@@ -540,6 +435,59 @@ def _arena(t: _Table, rng: np.random.Generator) -> tuple[str, ArenaLayout]:
         landmarks=landmarks,
         wall_thickness=thickness,
     )
+
+
+def _count_and_range(t: Table, count_key: str, n: int, range_key: str, default: tuple):
+    """A random-obstacle count (>= 0) and its [min, max] size range (min <= max)."""
+    count = t.get(count_key, integer, n)
+    lo, hi = t.get(range_key, vector(2, positive), default)
+    if lo > hi:
+        raise ScenarioError(f"{t.key(range_key)}: [min, max] with min <= max, got [{lo}, {hi}]")
+    if count < 0:
+        raise ScenarioError(f"{t.key(count_key)}: must be >= 0, got {count}")
+    return count, (lo, hi)
+
+
+def _walls(t: Table, rng: np.random.Generator, half: np.ndarray, random: bool) -> np.ndarray:
+    """``arena.walls`` (k, 4), or ``n_walls`` random ones when ``random`` and none are listed."""
+    n, length = _count_and_range(t, "n_walls", 2, "wall_length", (1.0, 2.0))
+    walls = t.get("walls", rows((4,)), None)
+    if walls is None:
+        walls = _random_walls(rng, half, n, length) if random else np.zeros((0, 4))
+    for k, w in enumerate(walls):
+        if np.any(np.abs(w.reshape(2, 2)) > half):
+            raise ScenarioError(f"{t.key('walls')}[{k}]: wall end outside the arena")
+        if np.hypot(w[2] - w[0], w[3] - w[1]) == 0:
+            raise ScenarioError(f"{t.key('walls')}[{k}]: wall has zero length")
+    return walls
+
+
+def _pillars(t: Table, rng: np.random.Generator, half: np.ndarray, random: bool) -> np.ndarray:
+    """``arena.pillars`` (k, 3), or ``n_pillars`` random ones when ``random`` and none are
+    listed."""
+    n, radius = _count_and_range(t, "n_pillars", 4, "pillar_radius", (0.1, 0.2))
+    pillars = t.get("pillars", rows((3,)), None)
+    if pillars is None:
+        pillars = _random_pillars(rng, half, n, radius) if random else np.zeros((0, 3))
+    for k, p in enumerate(pillars):
+        if p[2] <= 0:
+            raise ScenarioError(f"{t.key('pillars')}[{k}]: radius must be > 0")
+        if np.any(np.abs(p[:2]) + p[2] > half):
+            raise ScenarioError(f"{t.key('pillars')}[{k}]: pillar outside the arena")
+    return pillars
+
+
+def _landmarks(t: Table, half: np.ndarray, height: float) -> np.ndarray:
+    """``arena.landmarks`` (L, 3); ``[x, y]`` ones at ``landmark_height`` (default: the
+    e-puck's sensor height)."""
+    landmark_z = t.get("landmark_height", nonnegative, None)
+    default_z = EPUCK_REST_HEIGHT + EPUCK_EYE[2] if landmark_z is None else landmark_z
+    landmarks = t.get("landmarks", rows((2, 3)), np.zeros((0, 3))).reshape(-1, 3)
+    landmarks[np.isnan(landmarks[:, 2]), 2] = default_z
+    for k, lm in enumerate(landmarks):
+        if np.any(np.abs(lm[:2]) > half) or not 0 <= lm[2] <= height:
+            raise ScenarioError(f"{t.key('landmarks')}[{k}]: landmark outside the arena")
+    return landmarks
 
 
 def _random_walls(rng, half, n, length_range) -> np.ndarray:
@@ -573,69 +521,18 @@ def _random_pillars(rng, half, n, radius_range) -> np.ndarray:
     return np.array(pillars).reshape(-1, 3)
 
 
-def _sensors(t: _Table) -> SensorsConfig:
-    b = t.table("bearing")
-    bearing = BearingConfig(
-        enabled=b.get("enabled", _bool, True),
-        max_range=b.get("max_range", _positive, 2.0),
-        fov_deg=b.get("fov_deg", _fov, 360.0),
-        noise=b.get("noise", _noise, NoiseConfig()),
-        dropout=b.get("dropout", _probability, 0.0),
-        outlier_rate=b.get("outlier_rate", _probability, 0.0),
-        line_of_sight=b.get("line_of_sight", _bool, True),
-    )
-    b.done()
-    r = t.table("range")
-    rng_cfg = RangeConfig(
-        enabled=r.get("enabled", _bool, True),
-        max_range=r.get("max_range", _positive, 3.0),
-        noise_std=r.get("noise_std", _nonneg, 0.02),
-        bias=r.get("bias", _float, 0.0),
-        dropout=r.get("dropout", _probability, 0.0),
-        line_of_sight=r.get("line_of_sight", _bool, False),
-    )
-    r.done()
-    lb = t.table("landmark_bearing")
-    landmark = LandmarkBearingConfig(
-        enabled=lb.get("enabled", _bool, True),
-        max_range=lb.get("max_range", _positive, 10.0),
-        fov_deg=lb.get("fov_deg", _fov, 360.0),
-        noise=lb.get("noise", _noise, NoiseConfig()),
-        dropout=lb.get("dropout", _probability, 0.0),
-    )
-    lb.done()
-    o = t.table("odometry")
-    odometry = OdometryConfig(
-        enabled=o.get("enabled", _bool, True),
-        ticks_per_rev=o.get("ticks_per_rev", _pos_int, 1000),
-        radius_error_std=o.get("radius_error_std", _nonneg, 0.0),
-        tick_noise_std=o.get("tick_noise_std", _nonneg, 0.0),
-    )
-    o.done()
-    q = t.table("quad_odometry")
-    quad = QuadOdometryConfig(
-        enabled=q.get("enabled", _bool, True),
-        velocity_noise_std=q.get("velocity_noise_std", _nonneg, 0.02),
-        yaw_rate_noise_std=q.get("yaw_rate_noise_std", _nonneg, 0.01),
-        velocity_bias_walk=q.get("velocity_bias_walk", _nonneg, 0.005),
-    )
-    q.done()
+def _sensors(t: Table) -> SensorsConfig:
+    """The ``[sensors]`` table: one ``[sensors.<section>]`` per registered sensor."""
+    settings = {cls.section: read_settings(cls.settings, t.table(cls.section)) for cls in SENSORS}
     t.done()
-    return SensorsConfig(bearing, rng_cfg, landmark, odometry, quad)
-
-
-def _fov(v: Any, key: str) -> float:
-    x = _positive(v, key)
-    if x > 360.0:
-        raise ScenarioError(f"{key}: must be in (0, 360], got {v!r}")
-    return x
+    return SensorsConfig(settings)
 
 
 @dataclass(frozen=True)
 class _Group:
     """One ``[[robots]]`` table, parsed but not yet placed."""
 
-    table: _Table
+    table: Table
     kind: str
     count: int
     prefix: str | None
@@ -650,99 +547,122 @@ class _Group:
 
 
 def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) -> list[RobotConfig]:
-    half = np.asarray(layout.size) / 2
-    parsed = []
-    total = 0
-    for g_index, g in enumerate(groups):
-        t = _Table(g, f"robots[{g_index}]")
-        kind = t.get("kind", _choice(ROBOT_KINDS))
-        count = t.get("count", _pos_int, 1)
-        prefix = t.get("name", _str, None)
-        motion = t.get("motion", _choice(MOTIONS[kind]), DEFAULT_MOTION[kind])
-        speed = t.get("speed", _positive, DEFAULT_SPEED[kind])
-        if speed > MAX_SPEED[kind]:
-            raise ScenarioError(f"{t.key('speed')}: at most {MAX_SPEED[kind]} m/s for {kind}")
-        poses = t.get("poses", _rows((2, 3)), None)
-        if poses is not None:
-            if len(poses) != count:
-                raise ScenarioError(f"{t.key('poses')}: {len(poses)} poses for count = {count}")
-            poses[np.isnan(poses[:, 2]), 2] = 0.0
-        altitude = t.get("altitude", _positive, 1.0) if kind == "quadrotor" else 0.0
-        if kind == "quadrotor" and altitude > layout.height - 0.1:
-            raise ScenarioError(
-                f"{t.key('altitude')}: {altitude} m is above the arena's height "
-                f"({layout.height} m, less 0.1 m clearance)"
-            )
-        waypoints = _waypoints(t, count, motion, kind, layout)
-        loop = t.get("loop", _bool, True)
-        leader = t.get("leader", _int, None)
-        offsets = t.get("offsets", _rows((2,)), None)
-        if motion == "formation":
-            if leader is None or offsets is None:
-                raise ScenarioError(f"{t.path}: motion = 'formation' needs leader and offsets")
-            if len(offsets) != count:
-                raise ScenarioError(f"{t.key('offsets')}: {len(offsets)} offsets, count {count}")
-        t.done()
-        parsed.append(
-            _Group(
-                t,
-                kind,
-                count,
-                prefix,
-                motion,
-                speed,
-                poses,
-                altitude,
-                waypoints,
-                loop,
-                leader,
-                offsets,
-            )
-        )
-        total += count
-
+    """Every ``[[robots]]`` group parsed, then its robots placed (given or random poses)."""
+    parsed = [_group(g, f"robots[{k}]", layout) for k, g in enumerate(groups)]
+    total = sum(g.count for g in parsed)
     robots: list[RobotConfig] = []
     placed: list[tuple[float, float, float]] = []  # x, y, footprint radius
     for g in parsed:
-        t, kind, count, poses, leader = g.table, g.kind, g.count, g.poses, g.leader
-        if leader is not None and not 0 <= leader < total:
-            raise ScenarioError(f"{t.key('leader')}: no robot with index {leader}")
-        radius = FOOTPRINT_RADIUS[kind]
-        for k in range(count):
-            index = len(robots)
-            if leader is not None and leader == index:
-                raise ScenarioError(f"{t.key('leader')}: robot {index} cannot lead itself")
-            if poses is not None:
-                pose = tuple(float(v) for v in poses[k])
-                problem = _placement_problem(pose[:2], radius, half, layout, placed)
-                if problem:
-                    raise ScenarioError(f"{t.key('poses')}[{k}]: {problem}")
-            else:
-                pose = _random_pose(rng, radius, half, layout, placed, t.key("count"))
-            placed.append((pose[0], pose[1], radius))
-            prefix = g.prefix
-            name = (prefix if count == 1 else f"{prefix}{k}") if prefix else f"{kind}{index}"
-            if any(r.name == name for r in robots):
-                raise ScenarioError(f"{t.key('name')}: robot name {name!r} used twice")
-            robots.append(
-                RobotConfig(
-                    index=index,
-                    kind=kind,
-                    name=name,
-                    pose=pose,
-                    motion=g.motion,
-                    speed=g.speed,
-                    waypoints=g.waypoints[k] if g.waypoints is not None else np.zeros((0, 2)),
-                    loop=g.loop,
-                    altitude=g.altitude,
-                    leader=-1 if leader is None else leader,
-                    offset=tuple(g.offsets[k]) if g.offsets is not None else (0.0, 0.0),
+        if g.leader is not None and not 0 <= g.leader < total:
+            raise ScenarioError(f"{g.table.key('leader')}: no robot with index {g.leader}")
+        for k in range(g.count):
+            robots.append(_place(g, k, len(robots), layout, placed, rng))
+            if any(r.name == robots[-1].name for r in robots[:-1]):
+                raise ScenarioError(
+                    f"{g.table.key('name')}: robot name {robots[-1].name!r} used twice"
                 )
-            )
     return robots
 
 
-def _waypoints(t: _Table, count: int, motion: str, kind: str, layout: ArenaLayout):
+def _group(data: Any, path: str, layout: ArenaLayout) -> _Group:
+    """One ``[[robots]]`` table, checked (kind, count, motion, speed, poses, altitude,
+    waypoints, formation)."""
+    t = Table(data, path)
+    kind = t.get("kind", choice(ROBOT_KINDS))
+    count = t.get("count", positive_int, 1)
+    prefix = t.get("name", string, None)
+    motion = t.get("motion", choice(MOTIONS[kind]), DEFAULT_MOTION[kind])
+    speed = t.get("speed", positive, DEFAULT_SPEED[kind])
+    if speed > MAX_SPEED[kind]:
+        raise ScenarioError(f"{t.key('speed')}: at most {MAX_SPEED[kind]} m/s for {kind}")
+    poses = t.get("poses", rows((2, 3)), None)
+    if poses is not None:
+        if len(poses) != count:
+            raise ScenarioError(f"{t.key('poses')}: {len(poses)} poses for count = {count}")
+        poses[np.isnan(poses[:, 2]), 2] = 0.0
+    altitude = _altitude(t, kind, layout)
+    waypoints = _waypoints(t, count, motion, kind, layout)
+    loop = t.get("loop", boolean, True)
+    leader = t.get("leader", integer, None)
+    offsets = t.get("offsets", rows((2,)), None)
+    if motion == "formation":
+        if leader is None or offsets is None:
+            raise ScenarioError(f"{t.path}: motion = 'formation' needs leader and offsets")
+        if len(offsets) != count:
+            raise ScenarioError(f"{t.key('offsets')}: {len(offsets)} offsets, count {count}")
+    t.done()
+    return _Group(
+        table=t,
+        kind=kind,
+        count=count,
+        prefix=prefix,
+        motion=motion,
+        speed=speed,
+        poses=poses,
+        altitude=altitude,
+        waypoints=waypoints,
+        loop=loop,
+        leader=leader,
+        offsets=offsets,
+    )
+
+
+def _altitude(t: Table, kind: str, layout: ArenaLayout) -> float:
+    """A quadrotor group's cruise altitude (0.1 m below the arena's height at most); 0 for
+    ground robots."""
+    if kind != "quadrotor":
+        return 0.0
+    altitude = t.get("altitude", positive, 1.0)
+    if altitude > layout.height - 0.1:
+        raise ScenarioError(
+            f"{t.key('altitude')}: {altitude} m is above the arena's height "
+            f"({layout.height} m, less 0.1 m clearance)"
+        )
+    return altitude
+
+
+def _place(
+    g: _Group,
+    k: int,
+    index: int,
+    layout: ArenaLayout,
+    placed: list[tuple[float, float, float]],
+    rng: np.random.Generator,
+) -> RobotConfig:
+    """Robot ``k`` of group ``g`` (team index ``index``) at its given pose or a random free
+    one; appends its footprint to ``placed``."""
+    t, radius = g.table, FOOTPRINT_RADIUS[g.kind]
+    half = np.asarray(layout.size) / 2
+    if g.leader is not None and g.leader == index:
+        raise ScenarioError(f"{t.key('leader')}: robot {index} cannot lead itself")
+    if g.poses is not None:
+        pose = tuple(float(v) for v in g.poses[k])
+        problem = _placement_problem(pose[:2], radius, half, layout, placed)
+        if problem:
+            raise ScenarioError(f"{t.key('poses')}[{k}]: {problem}")
+    else:
+        pose = _random_pose(rng, radius, half, layout, placed, t.key("count"))
+    placed.append((pose[0], pose[1], radius))
+    if g.prefix:
+        name = g.prefix if g.count == 1 else f"{g.prefix}{k}"
+    else:
+        name = f"{g.kind}{index}"
+    return RobotConfig(
+        index=index,
+        kind=g.kind,
+        name=name,
+        pose=pose,
+        motion=g.motion,
+        speed=g.speed,
+        waypoints=g.waypoints[k] if g.waypoints is not None else np.zeros((0, 2)),
+        loop=g.loop,
+        altitude=g.altitude,
+        leader=-1 if g.leader is None else g.leader,
+        offset=tuple(g.offsets[k]) if g.offsets is not None else (0.0, 0.0),
+    )
+
+
+def _waypoints(t: Table, count: int, motion: str, kind: str, layout: ArenaLayout):
     """``waypoints``: one list of points shared by the group, or one list per robot."""
     if not t.has("waypoints"):
         if motion == "waypoints":
@@ -765,7 +685,7 @@ def _waypoints(t: _Table, count: int, motion: str, kind: str, layout: ArenaLayou
     out = []
     for k, lst in enumerate(lists):
         sub = f"{key}[{k}]" if per_robot else key
-        w = _rows(widths)(lst, sub)
+        w = rows(widths)(lst, sub)
         if len(w) == 0:
             raise ScenarioError(f"{sub}: needs at least one waypoint")
         if np.any(np.abs(w[:, :2]) > half):

@@ -28,8 +28,9 @@ from teamloc.models.scene import EYE, build_scene
 from teamloc.sim.control import QuadController, go_to_goal
 from teamloc.sim.motion import AirMotion, GroundMotion
 from teamloc.sim.recording import Recording, stream_dtype
+from teamloc.sim.registry import SENSORS
 from teamloc.sim.scenario import Scenario, load_scenario, seed_streams
-from teamloc.sim.sensors import QuadOdometry, Sensors, TeamIndex, WheelOdometry
+from teamloc.sim.sensing import Sensors, TeamIndex
 
 # s, quadrotor inner loop (100 Hz): flights matched those at 250 Hz to a millimetre, for 2.5x
 # fewer loop events
@@ -91,30 +92,18 @@ class World:
         self.quad = QuadController(len(team.air))
         self.quad.armed[:] = self.air.armed
         self.leaders = np.array([max(sc.robots[i].leader, 0) for i in team.ground], dtype=int)
-        self.sensors = Sensors(self.model, team, sc.sensors, rngs)
-        cfg = sc.sensors.odometry
-        self.wheels = WheelOdometry(
-            team, cfg.ticks_per_rev, rngs["odometry"], cfg.radius_error_std, cfg.tick_noise_std
-        )
-        q = sc.sensors.quad_odometry
-        self.quad_odo = QuadOdometry(
-            team,
-            rngs["odometry"],
-            q.velocity_noise_std,
-            q.yaw_rate_noise_std,
-            q.velocity_bias_walk,
-        )
+        self.sensors = Sensors(self.model, team, sc.sensors, rngs, 1.0 / sc.sensing_rate)
+        # The odometry sensors' state (dead-reckoned poses), read by the environments.
+        self.wheels = self.sensors["odometry"]
+        self.quad_odo = self.sensors["quad_odometry"]
         self.step_index = 0
         self.tick = 0
         self._wheel_override: np.ndarray | None = None
         self._air_override: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._buffers = {
-            k: _Buffer(k, sc.precision)
-            for k in ("bearings", "ranges", "landmark_bearings", "odometry", "quad_odometry")
-        }
+        self._buffers = {cls.stream.name: _Buffer(cls.stream.name, sc.precision) for cls in SENSORS}
         self._times: list[float] = []
         self._truth: list[np.ndarray] = []
-        self.last_measurement: tuple[np.ndarray, ...] | None = None
+        self.last_measurement: dict[str, np.ndarray] | None = None
 
     @property
     def time(self) -> float:
@@ -159,22 +148,14 @@ class World:
 
     # --- events ----------------------------------------------------------------------------
     def _sense(self) -> None:
-        d, team, sc = self.data, self.team, self.scenario
+        d = self.data
         # mj_step leaves positions integrated but derived quantities (site, body and geom
         # poses, which the sensors and ray casts use) one step behind: refresh them.
         mujoco.mj_kinematics(self.model, d)
-        if len(team.ground):
-            self.wheels.update(d)
-        if len(team.air) and self.tick > 0:
-            self.quad_odo.update(d, 1.0 / sc.sensing_rate)
-        meas = self.sensors.measure(self.tick, d)
+        meas = self.sensors.measure(self.tick, d, self.time)
         self.last_measurement = meas
-        for name, rows in zip(("bearings", "ranges", "landmark_bearings"), meas, strict=True):
+        for name, rows in meas.items():
             self._buffers[name].extend(rows)
-        if len(team.ground) and sc.sensors.odometry.enabled:
-            self._buffers["odometry"].extend(self.wheels.rows(self.tick))
-        if len(team.air) and sc.sensors.quad_odometry.enabled:
-            self._buffers["quad_odometry"].extend(self.quad_odo.rows(self.tick))
         self._times.append(self.time)
         self._truth.append(self.poses())
         self.tick += 1
@@ -251,6 +232,7 @@ class World:
         return self.recording()
 
     def recording(self) -> Recording:
+        """The recording of every tick sensed so far."""
         sc = self.scenario
         n = self.team.n
         return Recording(
@@ -258,11 +240,6 @@ class World:
             kinds=np.array(sc.kinds),
             truth=np.array(self._truth, dtype=sc.precision).reshape(len(self._times), n, 7),
             landmarks=self.team.landmark_pos,
-            bearings=self._buffers["bearings"].array(),
-            ranges=self._buffers["ranges"].array(),
-            landmark_bearings=self._buffers["landmark_bearings"].array(),
-            odometry=self._buffers["odometry"].array(),
-            quad_odometry=self._buffers["quad_odometry"].array(),
             config=sc.to_dict(),
             names=np.array([r.name for r in sc.robots]),
             meta={
@@ -270,6 +247,7 @@ class World:
                 "mujoco": mujoco.__version__,
                 "eye_offsets": [EYE[k].tolist() for k in sc.kinds],
             },
+            **{name: buf.array() for name, buf in self._buffers.items()},
         )
 
 

@@ -234,7 +234,7 @@ def test_real_dataset_facts(real: tuple) -> None:
     data, rec, _ = real
     assert rec.n_robots == 5 and rec.n_landmarks == 15
     assert list(rec.names) == [f"Robot{k}" for k in range(1, 6)]
-    assert np.all(rec.kinds == "epuck")
+    assert np.all(rec.kinds == "ground")
     assert rec.meta["t0_unix"] == 1248444175.103
     assert data.end_time == 900.0
     assert rec.landmark_sigma[0].tolist() == [0.0000457, 0.00027395]
@@ -485,7 +485,7 @@ def test_cli_info_and_rerun_log_of_a_dataset(synthetic: Path, tmp_path: Path, ca
 
     archive = make_archive(synthetic, tmp_path / "MRCLAM_Dataset9.tar.gz", "w:gz")
     assert main(["info", str(archive)]) == 0
-    assert "3 epuck" in capsys.readouterr().out
+    assert "3 ground" in capsys.readouterr().out
     rrd = tmp_path / "real.rrd"
     assert main(["log-rrd", str(archive), "--out", str(rrd)]) == 0
     rerun = Path(sys.executable).with_name("rerun")

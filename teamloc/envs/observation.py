@@ -1,0 +1,215 @@
+"""Sensor rows as an environment observation, from the sensors' own declarations.
+
+Every registered sensor (:data:`teamloc.sim.registry.SENSORS`) that the scenario enables and
+that declares an observation contributes its arrays:
+
+* a pair sensor (:class:`~teamloc.sim.sensors.base.PairObservation`) one float32 array per
+  declared value, (N, N) for robot targets or (N, L) for landmarks (left out without
+  landmarks), entry [i, j] being what robot i measured of target j at the last tick (0 where
+  nothing was measured), and an int8 mask (1 where measured);
+* a proprioceptive sensor (:class:`~teamloc.sim.sensors.base.RowObservation`) its fields in
+  the declared columns of the robots' rows of an (N, width) float32 array, shared by the
+  sensors that declare the same key (wheel and quadrotor odometry fill ``"odometry"``).
+
+Nothing comes from the simulator's true state: only the rows the sensors reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from gymnasium import spaces
+from numba import njit
+
+from teamloc.sim.registry import SENSORS
+from teamloc.sim.scenario import Scenario
+from teamloc.sim.sensors.base import ROBOTS, PairObservation, RowObservation
+
+
+@dataclass(frozen=True)
+class _PairPart:
+    stream: str
+    spec: PairObservation
+    ends: tuple[str, str]
+    shape: tuple[int, int]
+
+
+@dataclass
+class _RowPart:
+    high: np.ndarray
+    sources: list[tuple[str, RowObservation]]
+
+
+class SensorObservation:
+    """The observation arrays of a scenario's enabled sensors.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its sensors' settings, arena and team).
+
+    Raises
+    ------
+    ValueError
+        Two sensors declare the same row key with different bounds or widths.
+
+    Examples
+    --------
+    >>> from teamloc.sim.scenario import load_scenario
+    >>> sc = load_scenario({"robots": [{"kind": "epuck", "count": 3}]})
+    >>> sorted(SensorObservation(sc).spaces())  # doctest: +NORMALIZE_WHITESPACE
+    ['azimuth', 'bearing_mask', 'elevation', 'odometry', 'range', 'range_mask']
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        n, n_lm = len(scenario.robots), len(scenario.layout.landmarks)
+        self.n = n
+        self._pairs: list[_PairPart] = []
+        self._rows: dict[str, _RowPart] = {}
+        for cls in SENSORS:
+            cfg = scenario.sensors[cls.section]
+            spec = cls.observation(cfg, scenario.layout) if cfg.enabled else None
+            if isinstance(spec, PairObservation):
+                width = n if cls.targets == ROBOTS else n_lm
+                if width:
+                    self._pairs.append(
+                        _PairPart(cls.stream.name, spec, cls.stream.ends, (n, width))
+                    )
+            elif isinstance(spec, RowObservation):
+                self._add_rows(cls.stream.name, spec)
+
+    def _add_rows(self, stream: str, spec: RowObservation) -> None:
+        high = np.broadcast_to(np.array(spec.high, dtype=np.float32), (self.n, len(spec.high)))
+        part = self._rows.get(spec.key)
+        if part is None:
+            self._rows[spec.key] = _RowPart(high.copy(), [(stream, spec)])
+        elif part.high.shape != high.shape or not np.array_equal(part.high, high):
+            raise ValueError(f"observation {spec.key!r}: sensors declare different bounds")
+        else:
+            part.sources.append((stream, spec))
+
+    def spaces(self) -> dict[str, spaces.Space]:
+        """Key -> space: ``Box`` (float32) per value, ``MultiBinary`` per mask."""
+        out: dict[str, spaces.Space] = {}
+        for part in self._pairs:
+            for v in part.spec.values:
+                out[v.key] = spaces.Box(
+                    np.float32(v.low), np.float32(v.high), part.shape, np.float32
+                )
+            out[part.spec.mask] = spaces.MultiBinary(part.shape)
+        for key, rows in self._rows.items():
+            out[key] = spaces.Box(-rows.high, rows.high, rows.high.shape, np.float32)
+        return out
+
+    def observe(self, measurement: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The arrays of one tick's rows (``World.last_measurement``); fresh arrays each call.
+
+        Parameters
+        ----------
+        measurement : dict
+            Stream name -> rows of the tick.
+
+        Returns
+        -------
+        dict
+            Key -> array, in the order of :meth:`spaces`.
+        """
+        obs: dict[str, np.ndarray] = {}
+        for part in self._pairs:
+            obs.update(_dense_pairs(part, measurement[part.stream]))
+        for key, rows in self._rows.items():
+            obs[key] = _robot_rows(rows, measurement)
+        return obs
+
+
+def _dense_pairs(part: _PairPart, rows: np.ndarray) -> dict[str, np.ndarray]:
+    spec = part.spec
+    values = np.empty((len(spec.values), len(rows)))
+    for f, v in enumerate(spec.values):
+        values[f] = rows[v.field]
+    low = np.array([v.low for v in spec.values])
+    high = np.array([v.high for v in spec.values])
+    clip = np.array([v.clip for v in spec.values])
+    arrays, mask = _densify(
+        part.shape[0],
+        part.shape[1],
+        rows[part.ends[0]],
+        rows[part.ends[1]],
+        values,
+        low,
+        high,
+        clip,
+        spec.symmetric,
+    )
+    out = {v.key: arrays[f] for f, v in enumerate(spec.values)}
+    out[spec.mask] = mask
+    return out
+
+
+def _robot_rows(part: _RowPart, measurement: dict[str, np.ndarray]) -> np.ndarray:
+    out = np.zeros(part.high.shape, np.float32)
+    for stream, spec in part.sources:
+        rows = measurement[stream]
+        for field, col in spec.columns:
+            out[rows["robot"], col] = rows[field]
+    return np.minimum(np.maximum(out, -part.high), part.high)
+
+
+@njit(cache=True)
+def _densify(n_rows, n_cols, observer, target, values, low, high, clip, symmetric):
+    """(F, n_rows, n_cols) float32 arrays with ``values[f]`` at [observer, target] (clipped to
+    [low, high] where ``clip``; mirrored when ``symmetric``) and the int8 mask."""
+    n_fields = values.shape[0]
+    out = np.zeros((n_fields, n_rows, n_cols), np.float32)
+    mask = np.zeros((n_rows, n_cols), np.int8)
+    for k in range(observer.shape[0]):
+        i, j = observer[k], target[k]
+        for f in range(n_fields):
+            v = values[f, k]
+            if clip[f]:
+                v = min(max(v, low[f]), high[f])
+            out[f, i, j] = v
+            if symmetric:
+                out[f, j, i] = v
+        mask[i, j] = 1
+        if symmetric:
+            mask[j, i] = 1
+    return out, mask
+
+
+def mutual_bearing_edges(n: int, bearings: np.ndarray) -> np.ndarray:
+    """(m, 2) robot pairs ``i < j`` (row-major order) where both measured the other's bearing.
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+    bearings : numpy.ndarray
+        One tick's bearing rows.
+
+    Returns
+    -------
+    numpy.ndarray
+        int64 edges.
+    """
+    return _mutual_edges(n, bearings["observer"], bearings["target"])
+
+
+@njit(cache=True)
+def _mutual_edges(n, observer, target):
+    seen = np.zeros((n, n), np.bool_)
+    for k in range(observer.shape[0]):
+        seen[observer[k], target[k]] = True
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            m += seen[i, j] and seen[j, i]
+    edges = np.empty((m, 2), np.int64)
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if seen[i, j] and seen[j, i]:
+                edges[m, 0], edges[m, 1] = i, j
+                m += 1
+    return edges

@@ -1,0 +1,127 @@
+"""Quadrotor odometry: ``[sensors.quad_odometry]`` -> the ``quad_odometry`` stream.
+
+The horizontal body velocity (in the yawed, level frame), the vertical velocity and the yaw rate
+are measured with white noise, the velocities also with a random-walk bias, and integrated in
+the quadrotor's start frame (x, y, z, yaw) at every sensing tick after the first. Shares the
+``odometry`` generator with the wheel odometry (drawn after it within a tick).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from teamloc.sim.config import boolean, nonnegative, setting
+from teamloc.sim.sensors.base import RowObservation, SenseFrame, Sensor
+from teamloc.sim.sensors.odometry import odometry_high
+from teamloc.sim.streams import Stream
+
+QUAD_ODOMETRY = Stream(
+    name="quad_odometry",
+    fields=(
+        ("tick", np.int32),
+        ("robot", np.int16),
+        ("x", np.float64),
+        ("y", np.float64),
+        ("z", np.float64),
+        ("yaw", np.float64),
+    ),
+    index={"tick": "tick", "robot": "robot"},
+    meaning="quadrotors: integrated noisy velocity, start frame",
+)
+
+
+@dataclass(frozen=True)
+class QuadOdometrySettings:
+    """``[sensors.quad_odometry]``: white noise on the velocity [m/s] and yaw rate [rad/s], and
+    the random-walk bias of the velocity (std of its increment per sqrt(second))."""
+
+    enabled: bool = setting(True, boolean)
+    velocity_noise_std: float = setting(0.02, nonnegative)
+    yaw_rate_noise_std: float = setting(0.01, nonnegative)
+    velocity_bias_walk: float = setting(0.005, nonnegative)
+
+
+class QuadOdometry(Sensor):
+    """Integrated noisy body velocity of the team's quadrotors (see the module docstring).
+
+    ``pose`` (N_a, 4) is x, y, z, yaw in each quadrotor's start frame; ``bias`` (N_a, 3) the
+    current velocity bias.
+    """
+
+    section = "quad_odometry"
+    settings = QuadOdometrySettings
+    stream = QUAD_ODOMETRY
+    seed_stream = "odometry"
+
+    def __init__(self, settings: QuadOdometrySettings, team: Any, rng: np.random.Generator) -> None:
+        super().__init__(settings, team, rng)
+        n = len(team.air)
+        self.sv, self.sw = settings.velocity_noise_std, settings.yaw_rate_noise_std
+        self.walk = settings.velocity_bias_walk
+        self.bias = np.zeros((n, 3))
+        self.pose = np.zeros((n, 4))
+
+    def update(self, data: Any, dt: float) -> None:
+        """Integrate ``dt`` seconds of the measured velocities (no-op for ``dt <= 0``)."""
+        if dt <= 0:
+            return
+        team = self.team
+        n = len(team.air)
+        self.bias += self.walk * np.sqrt(dt) * self.rng.standard_normal((n, 3))
+        noise = self.sv * self.rng.standard_normal((n, 3))
+        rate_noise = self.sw * self.rng.standard_normal(n)
+        _integrate_body_velocity(
+            data.qvel[team.air_vel_idx],
+            data.qvel[team.air_omega_idx],
+            data.xmat[team.air_body],
+            self.bias + noise,
+            rate_noise,
+            dt,
+            self.pose,
+        )
+
+    def rows(self, tick: int) -> np.ndarray:
+        """One row per quadrotor: the current pose."""
+        out = np.zeros(len(self.team.air), dtype=QUAD_ODOMETRY.dtype())
+        out["tick"], out["robot"] = tick, self.team.air
+        out["x"], out["y"], out["z"], out["yaw"] = self.pose.T
+        return out
+
+    def measure(self, frame: SenseFrame) -> np.ndarray:
+        if len(self.team.air) == 0:
+            return self.empty()
+        if frame.tick > 0:
+            self.update(frame.data, frame.period)
+        return self.rows(frame.tick) if self.enabled else self.empty()
+
+    @classmethod
+    def observation(cls, settings: QuadOdometrySettings, layout: Any) -> RowObservation:
+        b = odometry_high(layout)
+        return RowObservation(
+            "odometry", (("x", 0), ("y", 1), ("z", 2), ("yaw", 3)), (b, b, b, np.pi)
+        )
+
+
+@njit(cache=True)
+def _integrate_body_velocity(v_world, w_body, xmat, v_error, rate_error, dt, pose):
+    """Quadrotor odometry step: the velocity in the yawed level frame plus its error, and the
+    yaw rate about world z (z row of R times the body rate) plus its error, integrated in the
+    start frame (x y z yaw) in place."""
+    for q in range(pose.shape[0]):
+        r = xmat[q]
+        yaw = np.arctan2(r[3], r[0])  # heading of the body x axis
+        c, s = np.cos(yaw), np.sin(yaw)
+        vx = c * v_world[q, 0] + s * v_world[q, 1] + v_error[q, 0]
+        vy = -s * v_world[q, 0] + c * v_world[q, 1] + v_error[q, 1]
+        vz = v_world[q, 2] + v_error[q, 2]
+        rate = r[6] * w_body[q, 0] + r[7] * w_body[q, 1] + r[8] * w_body[q, 2] + rate_error[q]
+        mid = pose[q, 3] + 0.5 * rate * dt
+        cm, sm = np.cos(mid), np.sin(mid)
+        pose[q, 0] += (cm * vx - sm * vy) * dt
+        pose[q, 1] += (sm * vx + cm * vy) * dt
+        pose[q, 2] += vz * dt
+        pose[q, 3] = (pose[q, 3] + rate * dt + np.pi) % (2.0 * np.pi) - np.pi
