@@ -133,10 +133,12 @@ def _load_any(path: Path) -> Recording:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """``teamloc demo``: simulate :data:`DEMO_SCENARIO`."""
     return _simulate(DEMO_SCENARIO, Path(args.out), rrd=not args.no_rrd)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """``teamloc simulate``: run a scenario file."""
     from teamloc.sim.scenario import load_scenario
 
     return _simulate(
@@ -145,6 +147,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    """``teamloc info``: summary of a recording or an MRCLAM dataset."""
     from teamloc.sim.analysis import summary_metrics
 
     rec = _load_any(Path(args.path))
@@ -160,6 +163,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_log_rrd(args: argparse.Namespace) -> int:
+    """``teamloc log-rrd``: (re)create the rerun log."""
     from teamloc.sim.rerun_log import log_recording
 
     src = Path(args.path)
@@ -176,6 +180,7 @@ def cmd_log_rrd(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``teamloc`` argument parser (experiment commands included)."""
     p = argparse.ArgumentParser(
         prog="teamloc",
         description="Physics-simulated testbed for robot teams localizing from relative sensing.",
@@ -233,6 +238,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit code: 0, 2 for bad input (one line on stderr), 130 when interrupted.
+    """
     from teamloc.sim.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)

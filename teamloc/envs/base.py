@@ -45,20 +45,32 @@ def range_bound(scenario: Scenario) -> float:
 class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
     """Base class: a scenario's world stepped one control period per env step.
 
-    Args:
-        scenario: scenario file, dict or :class:`Scenario` (``None``: the subclass default).
-        render_mode: ``None``, ``"rgb_array"`` (an (H, W, 3) ``uint8`` frame from MuJoCo's
-            offscreen renderer; needs ``MUJOCO_GL=egl`` or ``osmesa`` without a display) or
-            ``"rerun"`` (every episode is written to ``rrd_dir`` as a rerun ``.rrd`` file when it
-            ends, or at the next ``reset``/``close``; ``render()`` returns ``None``).
-        terminate_on_collision: end the episode when a robot touches another robot, a wall, a
-            pillar or a landmark beacon (any contact not with the floor).
-        terminate_on_exit: end the episode when a robot leaves the arena's box (floor extent,
-            from the floor to the arena's height).
-        render_size: (height, width) of ``rgb_array`` frames in pixels (at most 960 x 1280).
-        rrd_dir: folder for the ``"rerun"`` episode logs.
-
     Episodes are truncated when the scenario's ``duration`` is reached.
+
+    Parameters
+    ----------
+    scenario : Scenario, str, os.PathLike or dict, optional
+        Scenario file, dict or :class:`Scenario` (``None``: the subclass default).
+    render_mode : str, optional
+        ``None``, ``"rgb_array"`` (an (H, W, 3) ``uint8`` frame from MuJoCo's offscreen
+        renderer; needs ``MUJOCO_GL=egl`` or ``osmesa`` without a display) or ``"rerun"``
+        (every episode is written to ``rrd_dir`` as a rerun ``.rrd`` file when it ends, or at
+        the next ``reset``/``close``; ``render()`` returns ``None``).
+    terminate_on_collision : bool
+        End the episode when a robot touches another robot, a wall, a pillar or a landmark
+        beacon (any contact not with the floor).
+    terminate_on_exit : bool
+        End the episode when a robot leaves the arena's box (floor extent, from the floor to
+        the arena's height).
+    render_size : tuple of int
+        (height, width) of ``rgb_array`` frames in pixels (at most 960 x 1280).
+    rrd_dir : str or os.PathLike
+        Folder for the ``"rerun"`` episode logs.
+
+    Raises
+    ------
+    ValueError
+        An unknown ``render_mode``.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "rerun"], "render_fps": 20}
@@ -107,8 +119,25 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Start an episode. The scenario fixes the arena and the start poses; the episode's
-        seed (drawn from ``np_random``) drives the sensor noise and any scripted motion."""
+        """Start an episode.
+
+        The scenario fixes the arena and the start poses; the episode's seed (drawn from
+        ``np_random``) drives the sensor noise and any scripted motion.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds ``np_random`` (gymnasium semantics: only the first reset needs one).
+        options : dict, optional
+            Unused.
+
+        Returns
+        -------
+        observation : dict
+            Sensor arrays of tick 0.
+        info : dict
+            Ground truth (``time``, ``true_poses``) and the subclass's figures.
+        """
         super().reset(seed=seed)
         self._flush_rerun()
         self.world.reset(seed=int(self.np_random.integers(2**63 - 1)))
@@ -119,6 +148,14 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         return self._observation(), self._info()
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """One control period: apply ``action``, advance the world, sense.
+
+        Returns
+        -------
+        tuple
+            ``(observation, reward, terminated, truncated, info)``; ``info`` adds
+            ``collided`` and ``outside`` (N,) bool.
+        """
         self._apply_action(action)
         self.world.step()
         self.steps += 1
@@ -139,6 +176,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
+        """The current frame (``"rgb_array"``), else ``None``."""
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
@@ -148,6 +186,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         return self._renderer.render()
 
     def close(self) -> None:
+        """Write a pending rerun episode and release the renderer."""
         self._flush_rerun()
         if self._renderer is not None:
             self._renderer.close()

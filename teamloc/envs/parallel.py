@@ -61,19 +61,23 @@ class TeamParallelEnv(ParallelEnv):
             self._act_spaces[name] = spaces.Box(-1.0, 1.0, (dim,), np.float32)
 
     def observation_space(self, agent: str) -> spaces.Dict:
+        """The agent's rows of the team observation space."""
         return self._obs_spaces[agent]
 
     def action_space(self, agent: str) -> spaces.Box:
+        """Wheel speeds (e-puck) or a velocity set-point (quadrotor), in [-1, 1]."""
         return self._act_spaces[agent]
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, Any]]]:
+        """Reset the team env; every agent is live again."""
         obs, info = self.env.reset(seed=seed, options=options)
         self.agents = list(self.possible_agents)
         return self._split(obs), self._split_info(info)
 
     def step(self, actions: dict[str, np.ndarray]):
+        """Step the team with each agent's action (zeros for a live agent without one)."""
         team = self.env.world.team
         act: dict[str, np.ndarray] = {}
         if len(team.ground):
@@ -98,9 +102,11 @@ class TeamParallelEnv(ParallelEnv):
         return out
 
     def render(self) -> np.ndarray | None:
+        """The team env's frame."""
         return self.env.render()
 
     def close(self) -> None:
+        """Close the team env."""
         self.env.close()
 
     def _split(self, obs: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:

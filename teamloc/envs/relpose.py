@@ -50,8 +50,20 @@ RELPOSE_SCENARIO: dict[str, Any] = {
 
 
 def partner_position_error(estimate: np.ndarray, truth: np.ndarray, b: np.ndarray) -> float:
-    """Distance [m] between where ``estimate`` and ``truth`` (each ``(px, py, phi)``) put
-    robot 1's current odometry position ``b`` (2,) in robot 0's start frame."""
+    """How far apart two relative poses put robot 1's current position.
+
+    Parameters
+    ----------
+    estimate, truth : numpy.ndarray
+        (3,) relative poses ``(px, py, phi)`` of robot 1's start frame in robot 0's.
+    b : numpy.ndarray
+        (2,) robot 1's current odometry position in its own start frame [m].
+
+    Returns
+    -------
+    float
+        The distance [m] between ``p + R(phi) b`` of the two, in robot 0's start frame.
+    """
     q_est = estimate[:2] + rot2(estimate[2]) @ b
     q_true = truth[:2] + rot2(truth[2]) @ b
     return float(np.hypot(*(q_est - q_true)))
@@ -60,12 +72,28 @@ def partner_position_error(estimate: np.ndarray, truth: np.ndarray, b: np.ndarra
 def partner_position_crlb(
     theta: np.ndarray, a: np.ndarray, b: np.ndarray, sigma: float, b_now: np.ndarray
 ) -> float:
-    """Cramer-Rao bound [m] (RMS) on robot 1's position ``p + R(phi) b_now`` in frame 0, from
-    ranges of standard deviation ``sigma`` at odometry positions ``a``, ``b`` (T, 2), at the
-    relative pose ``theta = (px, py, phi)``: the bound on ``(p, phi)`` of
-    :func:`teamloc.estimators.relpose.relpose_crlb` mapped through the Jacobian of that
-    position. ``inf`` when the ranges do not fix all three parameters (fewer than three, or a
-    degenerate path)."""
+    """Cramer-Rao bound [m] (RMS) on robot 1's position ``p + R(phi) b_now`` in frame 0.
+
+    The bound on ``(p, phi)`` of :func:`teamloc.estimators.relpose.relpose_crlb` mapped
+    through the Jacobian of that position.
+
+    Parameters
+    ----------
+    theta : numpy.ndarray
+        (3,) the relative pose ``(px, py, phi)``.
+    a, b : numpy.ndarray
+        (T, 2) odometry positions of robots 0 and 1 at the range instants [m].
+    sigma : float
+        Standard deviation of a range [m].
+    b_now : numpy.ndarray
+        (2,) robot 1's current odometry position [m].
+
+    Returns
+    -------
+    float
+        The bound [m]; ``inf`` when the ranges do not fix all three parameters (fewer than
+        three, or a degenerate path).
+    """
     if len(a) < 3:
         return float("inf")
     cov = relpose_crlb(a, b, theta[:2], theta[2], sigma)

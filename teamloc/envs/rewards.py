@@ -37,7 +37,20 @@ def mutual_edges(mask: np.ndarray) -> np.ndarray:
 
 
 def connected_component_count(n: int, edges: np.ndarray) -> int:
-    """Connected components of a graph on ``n`` nodes (isolated nodes count)."""
+    """Connected components of a graph on ``n`` nodes (isolated nodes count).
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : numpy.ndarray
+        (m, 2) node pairs.
+
+    Returns
+    -------
+    int
+        The number of components.
+    """
     # Union-find in plain Python: for the few dozen edges of a team it is ~10x faster than
     # building a sparse matrix for scipy.sparse.csgraph.
     parent = list(range(n))
@@ -54,13 +67,34 @@ def connected_component_count(n: int, edges: np.ndarray) -> int:
 
 
 def independent_cycles(n: int, edges: np.ndarray) -> int:
-    """Cycle rank ``m - n + c`` of the graph (0 for a forest)."""
+    """Cycle rank ``m - n + c`` of the graph on ``n`` nodes with ``edges`` (m, 2); 0 for a
+    forest.
+
+    Examples
+    --------
+    >>> independent_cycles(3, np.array([[0, 1], [1, 2], [0, 2]]))
+    1
+    """
     return len(edges) - n + connected_component_count(n, edges)
 
 
 def largest_rigid_component(n: int, edges: np.ndarray, dim: int = 2) -> int:
-    """Nodes in the largest generically bearing-rigid component in ``R^dim`` (1 without
-    edges: a single robot is trivially rigid)."""
+    """Nodes in the largest generically bearing-rigid component.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : numpy.ndarray
+        (m, 2) node pairs.
+    dim : int
+        Dimension of the space (2 or 3).
+
+    Returns
+    -------
+    int
+        Its node count (1 without edges: a single robot is trivially rigid).
+    """
     if len(edges) == 0:
         return 1
     comps = pebble_game_components(
@@ -76,12 +110,28 @@ def orientation_error(
     az_ji: np.ndarray,
     true_yaw: np.ndarray,
 ) -> tuple[float, np.ndarray]:
-    """RMS heading error [rad] of :func:`teamloc.estimators.orientation.synchronize` on the
-    mutual bearings ``edges`` (m, 2) with azimuths ``az_ij`` (i's bearing of j) and ``az_ji``.
+    """Heading error of :func:`teamloc.estimators.orientation.synchronize` on mutual bearings.
 
     The estimate is relative to robot 0 and compared with ``true_yaw - true_yaw[0]``; robots
     outside robot 0's component of the graph count with :data:`UNINFORMED_HEADING_RMS`.
-    Returns the RMS over the N robots and the (N,) per-robot absolute errors.
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+    edges : numpy.ndarray
+        (m, 2) mutual-bearing pairs ``i < j``.
+    az_ij, az_ji : numpy.ndarray
+        (m,) i's azimuth of j and j's of i [rad].
+    true_yaw : numpy.ndarray
+        (N,) true headings [rad].
+
+    Returns
+    -------
+    rms : float
+        RMS error over the N robots [rad].
+    errors : numpy.ndarray
+        (N,) per-robot absolute errors [rad].
     """
     err = np.full(n, UNINFORMED_HEADING_RMS)
     err[0] = 0.0

@@ -66,16 +66,24 @@ FOOTPRINT_RADIUS = {"epuck": EPUCK_RADIUS, "quadrotor": QUAD_RADIUS}
 class ArenaLayout:
     """Concrete arena geometry, all in metres in the world frame.
 
-    Attributes:
-        size: (2,) floor extent (x, y), centred on the origin; boundary walls stand just
-            outside it.
-        height: wall and pillar height (the arena's ceiling for quadrotors).
-        walls: (k, 4) interior wall segments x0 y0 x1 y1 (centre lines).
-        pillars: (k, 3) cylindrical pillars x y radius.
-        landmarks: (L, 3) landmark points; each stands on a thin beacon pole.
-        wall_thickness: interior wall thickness.
-        boundary: whether to build boundary walls.
-        landmark_radius: beacon pole radius.
+    Attributes
+    ----------
+    size : numpy.ndarray
+        (2,) floor extent (x, y), centred on the origin; boundary walls stand just outside it.
+    height : float
+        Wall and pillar height (the arena's ceiling for quadrotors).
+    walls : numpy.ndarray
+        (k, 4) interior wall segments x0 y0 x1 y1 (centre lines).
+    pillars : numpy.ndarray
+        (k, 3) cylindrical pillars x y radius.
+    landmarks : numpy.ndarray
+        (L, 3) landmark points; each stands on a thin beacon pole.
+    wall_thickness : float
+        Interior wall thickness.
+    boundary : bool
+        Whether to build boundary walls.
+    landmark_radius : float
+        Beacon pole radius.
     """
 
     size: np.ndarray
@@ -90,7 +98,8 @@ class ArenaLayout:
 
 @dataclass(frozen=True)
 class RobotPlacement:
-    """One robot of the scene: kind, unique name, initial planar pose (x, y, yaw)."""
+    """One robot of the scene: kind (a key of :data:`ROBOT_FILES`), unique name, initial planar
+    pose (x [m], y [m], yaw [rad])."""
 
     kind: str
     name: str
@@ -102,6 +111,7 @@ def _quat_yaw(yaw: float) -> list[float]:
 
 
 def _add_static_box(body, name, pos, size, yaw, rgba, group=GROUP_STATIC) -> None:
+    """A static box geom (walls) that collides with robot bodies and quadrotors."""
     body.add_geom(
         name=name,
         type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -109,6 +119,20 @@ def _add_static_box(body, name, pos, size, yaw, rgba, group=GROUP_STATIC) -> Non
         quat=_quat_yaw(yaw),
         size=list(size),
         group=group,
+        contype=BIT_STATIC,
+        conaffinity=BIT_BODY | BIT_AIR,
+        rgba=rgba,
+    )
+
+
+def _add_static_cylinder(body, name, pos, radius, half_height, rgba) -> None:
+    """A static upright cylinder geom (pillars, beacon poles)."""
+    body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        pos=list(pos),
+        size=[radius, half_height, 0],
+        group=GROUP_STATIC,
         contype=BIT_STATIC,
         conaffinity=BIT_BODY | BIT_AIR,
         rgba=rgba,
@@ -124,10 +148,54 @@ def build_scene(
 
     Robots are attached from the package's MJCF files under the prefix ``"<name>/"`` at
     their rest height, each with a free joint named ``"<name>/root"``.
+
+    Parameters
+    ----------
+    layout : ArenaLayout
+        The arena.
+    robots : sequence of RobotPlacement
+        The team (unique names).
+    physics_dt : float
+        MuJoCo time step [s].
+
+    Returns
+    -------
+    mujoco.MjSpec
+        The scene; ``.compile()`` gives the model.
+
+    Raises
+    ------
+    ValueError
+        Duplicate robot names or an unknown robot kind.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> spec = build_scene(ArenaLayout(size=np.array([2.0, 2.0])),
+    ...                    [RobotPlacement("epuck", "e0", (0.0, 0.0, 0.0))])
+    >>> spec.compile().body("e0/epuck").name
+    'e0/epuck'
     """
     names = [r.name for r in robots]
     if len(set(names)) != len(names):
         raise ValueError("build_scene: robot names must be unique")
+    bad = [r.kind for r in robots if r.kind not in ROBOT_FILES]
+    if bad:
+        raise ValueError(f"build_scene: unknown robot kind {bad[0]!r}, allowed {list(ROBOT_FILES)}")
+    spec = _new_spec(physics_dt)
+    world = spec.worldbody
+    _add_floor(world, layout)
+    if layout.boundary:
+        _add_boundary(world, layout)
+    _add_obstacles(world, layout)
+    _add_landmarks(world, layout)
+    for robot in robots:
+        _attach_robot(world, robot)
+    return spec
+
+
+def _new_spec(physics_dt: float) -> mujoco.MjSpec:
+    """An empty spec with the simulator's options and offscreen buffer size."""
     spec = mujoco.MjSpec()
     spec.modelname = "teamloc_arena"
     spec.option.timestep = physics_dt
@@ -140,13 +208,15 @@ def build_scene(
     )
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
-    world = spec.worldbody
-    sx, sy = (float(v) for v in layout.size)
-    h = float(layout.height)
+    return spec
 
+
+def _add_floor(world, layout: ArenaLayout) -> None:
+    """The sun and the floor plane (half a metre beyond the arena on each side)."""
+    sx, sy = (float(v) for v in layout.size)
     world.add_light(
         name="sun",
-        pos=[0, 0, 2.0 * h + 2.0],
+        pos=[0, 0, 2.0 * float(layout.height) + 2.0],
         dir=[0, 0, -1],
         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
     )
@@ -159,26 +229,33 @@ def build_scene(
         conaffinity=BIT_WHEELS | BIT_AIR,
         rgba=[0.55, 0.6, 0.55, 1],
     )
-    grey = [0.6, 0.6, 0.65, 1]
-    if layout.boundary:
-        t = 0.05
-        for k, (cx, cy, hx, hy) in enumerate(
-            [
-                (0.0, sy / 2 + t, sx / 2 + 2 * t, t),
-                (0.0, -sy / 2 - t, sx / 2 + 2 * t, t),
-                (sx / 2 + t, 0.0, t, sy / 2),
-                (-sx / 2 - t, 0.0, t, sy / 2),
-            ]
-        ):
-            _add_static_box(
-                world,
-                f"boundary{k}",
-                (cx, cy, h / 2),
-                (hx, hy, h / 2),
-                0.0,
-                grey,
-                group=GROUP_BOUNDARY,
-            )
+
+
+def _add_boundary(world, layout: ArenaLayout) -> None:
+    """Four walls just outside the floor extent (group 5: never ray-cast)."""
+    sx, sy = (float(v) for v in layout.size)
+    h, t = float(layout.height), 0.05
+    sides = [
+        (0.0, sy / 2 + t, sx / 2 + 2 * t, t),
+        (0.0, -sy / 2 - t, sx / 2 + 2 * t, t),
+        (sx / 2 + t, 0.0, t, sy / 2),
+        (-sx / 2 - t, 0.0, t, sy / 2),
+    ]
+    for k, (cx, cy, hx, hy) in enumerate(sides):
+        _add_static_box(
+            world,
+            f"boundary{k}",
+            (cx, cy, h / 2),
+            (hx, hy, h / 2),
+            0.0,
+            [0.6, 0.6, 0.65, 1],
+            group=GROUP_BOUNDARY,
+        )
+
+
+def _add_obstacles(world, layout: ArenaLayout) -> None:
+    """Interior walls (boxes along their centre lines) and pillars, full height."""
+    h = float(layout.height)
     for k, (x0, y0, x1, y1) in enumerate(np.asarray(layout.walls, dtype=float)):
         length = float(np.hypot(x1 - x0, y1 - y0))
         _add_static_box(
@@ -190,38 +267,31 @@ def build_scene(
             [0.75, 0.55, 0.4, 1],
         )
     for k, (x, y, r) in enumerate(np.asarray(layout.pillars, dtype=float)):
-        world.add_geom(
-            name=f"pillar{k}",
-            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-            pos=[x, y, h / 2],
-            size=[r, h / 2, 0],
-            group=GROUP_STATIC,
-            contype=BIT_STATIC,
-            conaffinity=BIT_BODY | BIT_AIR,
-            rgba=[0.45, 0.45, 0.7, 1],
-        )
+        _add_static_cylinder(world, f"pillar{k}", (x, y, h / 2), r, h / 2, [0.45, 0.45, 0.7, 1])
+
+
+def _add_landmarks(world, layout: ArenaLayout) -> None:
+    """A beacon pole (geom ``landmark<k>``, an occluder) up to just above each landmark
+    point, and the point itself as site ``landmark<k>``."""
     for k, (x, y, z) in enumerate(np.asarray(layout.landmarks, dtype=float)):
         pole = max(z, 0.02) + 0.02
-        world.add_geom(
-            name=f"landmark{k}",
-            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-            pos=[x, y, pole / 2],
-            size=[layout.landmark_radius, pole / 2, 0],
-            group=GROUP_STATIC,
-            contype=BIT_STATIC,
-            conaffinity=BIT_BODY | BIT_AIR,
-            rgba=[0.95, 0.75, 0.1, 1],
+        _add_static_cylinder(
+            world,
+            f"landmark{k}",
+            (x, y, pole / 2),
+            layout.landmark_radius,
+            pole / 2,
+            [0.95, 0.75, 0.1, 1],
         )
         world.add_site(name=f"landmark{k}", pos=[x, y, z], size=[0.01, 0, 0], group=GROUP_VISUAL)
 
-    for robot in robots:
-        if robot.kind not in ROBOT_FILES:
-            raise ValueError(f"build_scene: unknown robot kind {robot.kind!r}")
-        child = mujoco.MjSpec.from_file(
-            str(resources.files("teamloc.models").joinpath(ROBOT_FILES[robot.kind]))
-        )
-        x, y, yaw = robot.pose
-        frame = world.add_frame(pos=[x, y, REST_HEIGHT[robot.kind]], quat=_quat_yaw(yaw))
-        body = frame.attach_body(child.body(robot.kind), f"{robot.name}/", "")
-        body.add_freejoint(name=f"{robot.name}/root")
-    return spec
+
+def _attach_robot(world, robot: RobotPlacement) -> None:
+    """Attach the robot's MJCF under ``"<name>/"`` at its rest height, with a free joint."""
+    child = mujoco.MjSpec.from_file(
+        str(resources.files("teamloc.models").joinpath(ROBOT_FILES[robot.kind]))
+    )
+    x, y, yaw = robot.pose
+    frame = world.add_frame(pos=[x, y, REST_HEIGHT[robot.kind]], quat=_quat_yaw(yaw))
+    body = frame.attach_body(child.body(robot.kind), f"{robot.name}/", "")
+    body.add_freejoint(name=f"{robot.name}/root")

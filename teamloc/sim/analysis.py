@@ -56,7 +56,8 @@ def summary_metrics(rec: Recording) -> dict[str, Any]:
     Examples
     --------
     >>> from teamloc.sim.world import simulate
-    >>> s = summary_metrics(simulate({"duration": 0.2, "robots": [{"kind": "epuck", "count": 2}]}))
+    >>> team = [{"kind": "epuck", "count": 2, "poses": [[0, 0], [0.5, 0]]}]
+    >>> s = summary_metrics(simulate({"duration": 0.2, "robots": team}))
     >>> s["robots"], s["bearing_abs_error_deg"]["n"]
     ({'epuck': 2}, 10)
     """

@@ -31,8 +31,28 @@ GRAVITY = 9.81
 
 
 def unicycle_to_wheels(v: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """(N,) forward speed [m/s] and turn rate [rad/s, CCW] → (N, 2) left/right wheel speeds
-    [rad/s], scaled down together (keeping the curvature) to the e-puck's wheel limit."""
+    """Left/right wheel speeds of a unicycle command, within the e-puck's wheel limit.
+
+    Both wheels are scaled down together when one would exceed the limit, so the curvature
+    (turn rate over speed) is kept.
+
+    Parameters
+    ----------
+    v : array_like
+        (N,) forward speed [m/s].
+    omega : array_like
+        (N,) turn rate [rad/s], counter-clockwise.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 2) left and right wheel speeds [rad/s].
+
+    Examples
+    --------
+    >>> unicycle_to_wheels([0.041], [0.0]).round(3).tolist()
+    [[2.0, 2.0]]
+    """
     v, omega = np.broadcast_arrays(np.asarray(v, dtype=float), np.asarray(omega, dtype=float))
     out = np.empty(v.shape + (2,))
     _unicycle_batch(v.ravel(), omega.ravel(), out.reshape(-1, 2))
@@ -62,11 +82,31 @@ def go_to_goal(
     final_yaw: np.ndarray | None = None,
     arrive: float = 0.02,
 ) -> np.ndarray:
-    """Wheel speeds (N, 2) that drive each robot to ``goal`` (N, 2) at up to ``speed`` m/s.
+    """Wheel speeds that drive each robot to its goal point.
 
     Turns on the spot when the goal is behind (|heading error| > 90 deg), slows down over the
     last 10 cm, and — within ``arrive`` of the goal — turns to ``final_yaw`` where given
     (NaN entries: stop). Gains are chosen for the e-puck's 0.129 m/s and 4.9 rad/s limits.
+
+    Parameters
+    ----------
+    xy : numpy.ndarray
+        (N, 2) positions [m].
+    yaw : numpy.ndarray
+        (N,) headings [rad].
+    goal : numpy.ndarray
+        (N, 2) goal points [m].
+    speed : array_like
+        Cruise speed [m/s], (N,) or one for all.
+    final_yaw : numpy.ndarray, optional
+        (N,) heading to turn to on arrival [rad] (NaN or ``None``: none).
+    arrive : float
+        Distance [m] within which a robot has arrived.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 2) left and right wheel speeds [rad/s].
     """
     n = len(xy)
     final = np.full(n, np.nan) if final_yaw is None else np.asarray(final_yaw, dtype=float)
@@ -112,7 +152,9 @@ class QuadGains:
 
 
 def _mixer() -> np.ndarray:
-    """Inverse of the map from the four motor thrusts to (total thrust, body torques)."""
+    """Inverse of the map from the four motor thrusts to (total thrust, body torques): motor
+    k at (x_k, y_k) gives roll torque y_k f, pitch torque -x_k f and yaw torque
+    ``QUAD_YAW_COEFF * sign_k * f``."""
     x = QUAD_ARM * np.array([1.0, -1.0, -1.0, 1.0])
     y = QUAD_ARM * np.array([-1.0, -1.0, 1.0, 1.0])
     a = np.stack([np.ones(4), y, -x, QUAD_YAW_COEFF * QUAD_YAW_SIGNS])
@@ -151,6 +193,19 @@ class QuadController:
         yaw_ref: np.ndarray,
         dt: float,
     ) -> None:
+        """One position-loop step: the desired force and attitude for the attitude loop.
+
+        Parameters
+        ----------
+        pos, vel : numpy.ndarray
+            (Q, 3) world positions [m] and velocities [m/s].
+        pos_ref, vel_ref : numpy.ndarray
+            (Q, 3) set-points [m] and velocity feed-forward [m/s].
+        yaw_ref : numpy.ndarray
+            (Q,) heading set-points [rad].
+        dt : float
+            Control period [s] (for the integral, which only runs while armed).
+        """
         g = self.g
         _position_step(
             pos,
@@ -170,7 +225,20 @@ class QuadController:
         )
 
     def attitude_step(self, rot: np.ndarray, omega: np.ndarray) -> np.ndarray:
-        """(Q, 3, 3) body rotations and (Q, 3) body angular velocities → (Q, 4) motor thrusts."""
+        """One attitude-loop step: motor thrusts that track the desired attitude and thrust.
+
+        Parameters
+        ----------
+        rot : numpy.ndarray
+            (Q, 3, 3) body-to-world rotations.
+        omega : numpy.ndarray
+            (Q, 3) body angular velocities [rad/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            (Q, 4) motor thrusts [N], each in [0, 0.149]; zeros for quadrotors not armed.
+        """
         motors = np.empty((len(omega), 4))
         _attitude_step(
             rot, omega, self.r_des, self.force, self.armed, self._kr, self._kw, MIXER, motors

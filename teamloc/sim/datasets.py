@@ -21,6 +21,34 @@ Time base ("dataset clock"): every time in the returned objects is in seconds si
 microsecond (MRCLAM stamps have millisecond resolution, so the rounding only removes the
 float error of subtracting two ~1.2e9 s numbers). ``start``/``end`` arguments use this clock.
 
+What goes where in the Recording (:func:`mrclam_recording`):
+
+* ``kinds`` all ``"ground"`` (a generic differential-drive ground robot without a MuJoCo
+  model; see ``meta["platform"]``), ``names`` ``Robot1..RobotN`` (robot i = subject i+1).
+* ``truth`` (T, N, 7): Vicon pose interpolated at ``times`` (heading on the circle),
+  z = 0, yaw-only quaternion (w, 0, 0, z). NaN rows outside a robot's Vicon span (dataset
+  6's Robot1 track ends about 128 s early); ``meta["truth_missing_ticks"]`` counts them.
+* ``landmarks`` (L, 3) with z = 0, ``landmark_sigma`` (L, 2), in ascending subject order
+  (``meta["landmark_subjects"]``).
+* ``odometry``: one row per tick and robot, the pose dead-reckoned from (v, omega) by
+  exact arc integration (:func:`integrate_odometry`) in the robot's body frame at
+  ``times[0]`` (``meta["odometry_origin_time"]``). MRCLAM has no wheel-encoder counts:
+  ``left_ticks``/``right_ticks`` are 0; use x, y, theta.
+* ``bearings`` (azimuth = MRCLAM bearing, elevation 0) and ``ranges`` (i = observer,
+  j = target) from robot-to-robot sightings, row-aligned with each other. They are
+  one-way (observer -> target), so ``i < j`` does not hold and (i, j), (j, i) are
+  independent measurements.
+* ``landmark_bearings`` / ``landmark_ranges`` (row-aligned) from landmark sightings.
+* ``velocity_odometry`` (the logged v, omega samples) and ``truth_samples`` (the Vicon
+  samples) of the window, plus each robot's last sample before it and first after it
+  (in the first and last tick).
+* Barcodes not in ``Barcodes.dat``, or naming the observer itself or a subject that is
+  neither a robot nor a landmark of the dataset, are dropped and counted in
+  ``meta["spurious"]``.
+
+Measurement streams are sorted by (tick, exact time, observer, target), the raw sample
+streams by (tick, time, robot).
+
 Measured on dataset 6 against its own ground truth (not used by the loader): the bearing
 convention is the project's one (counter-clockwise positive, target's azimuth in the
 observer's body frame); robot-to-robot bearing errors have a robust sigma of about
@@ -64,10 +92,21 @@ def interpolate_pose(
 
     Positions are interpolated linearly; the heading on the circle (unwrapped, interpolated,
     wrapped back to [-pi, pi)), so a pass through +-pi does not swing the long way round.
-    Outside [t[0], t[-1]] the pose is NaN (no extrapolation). ``t`` must be increasing.
+    Outside [t[0], t[-1]] the pose is NaN (no extrapolation).
 
-    Returns:
-        (M, 3) array of x [m], y [m], theta [rad].
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (K,) sample times [s], increasing.
+    x, y, theta : numpy.ndarray
+        (K,) sampled positions [m] and headings [rad].
+    query : numpy.ndarray
+        (M,) times [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        (M, 3) x [m], y [m], theta [rad].
     """
     query = np.asarray(query, dtype=np.float64)
     if len(t) == 0:
@@ -103,13 +142,23 @@ def integrate_odometry(
     piecewise-constant velocities. The pose is expressed in the robot's body frame at
     ``origin_time`` (x forward, y left), i.e. it is (0, 0, 0) at ``origin_time``.
 
-    Args:
-        t: (K,) sample times [s], non-decreasing. v: (K,) [m/s]. w: (K,) [rad/s], CCW positive.
-        query: (M,) times [s] (any order, any range).
-        origin_time: time [s] whose pose defines the frame.
+    Parameters
+    ----------
+    t : numpy.ndarray
+        (K,) sample times [s], non-decreasing.
+    v : numpy.ndarray
+        (K,) forward velocities [m/s].
+    w : numpy.ndarray
+        (K,) angular velocities [rad/s], counter-clockwise positive.
+    query : numpy.ndarray
+        (M,) times [s] (any order, any range).
+    origin_time : float
+        Time [s] whose pose defines the frame.
 
-    Returns:
-        (M, 3) array of x [m], y [m], theta [rad] (theta wrapped to [-pi, pi)).
+    Returns
+    -------
+    numpy.ndarray
+        (M, 3) x [m], y [m], theta [rad] (theta wrapped to [-pi, pi)).
     """
     t = np.asarray(t, dtype=np.float64)
     query = np.asarray(query, dtype=np.float64)
@@ -175,8 +224,24 @@ def parse_table(data: bytes, name: str, ncols: int) -> np.ndarray:
     The normal path is numpy's C parser; only when it fails (or the result holds non-finite
     values) is the text scanned line by line to name the first bad line.
 
-    Raises:
-        ValueError: ``"<name> line <n>: <what>"`` for the first malformed line.
+    Parameters
+    ----------
+    data : bytes
+        The file's contents.
+    name : str
+        The file's name, for error messages.
+    ncols : int
+        Columns per data line.
+
+    Returns
+    -------
+    numpy.ndarray
+        (M, ncols) float64.
+
+    Raises
+    ------
+    ValueError
+        ``"<name> line <n>: <what>"`` for the first malformed line.
     """
     try:
         with warnings.catch_warnings():
@@ -295,8 +360,20 @@ def find_dataset(name: str | os.PathLike) -> Path:
     :func:`data_dirs`, as ``NAME``, ``NAME.tar.xz``, ``NAME.tar.gz`` or ``NAME.tgz``, directly
     or under ``mrclam/``. Nothing is downloaded.
 
-    Raises:
-        FileNotFoundError: nothing found; the message lists where it looked.
+    Parameters
+    ----------
+    name : str or os.PathLike
+        A path, or a dataset name.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder or archive.
+
+    Raises
+    ------
+    FileNotFoundError
+        Nothing found; the message lists where it looked.
     """
     path = Path(name)
     if path.exists():
@@ -331,19 +408,31 @@ class MrclamData:
     Robot k (0-based) is ``Robot{k+1}`` and MRCLAM subject k+1. Landmark l is subject
     ``landmark_subjects[l]`` (ascending subject order).
 
-    Attributes:
-        name: dataset name (folder name, e.g. ``"MRCLAM_Dataset6"``).
-        source: basename of the path it was read from.
-        t0_unix: Unix time [s] of the dataset clock's zero (earliest stamp in any file).
-        barcode_subject: {barcode: subject} from ``Barcodes.dat``.
-        landmark_subjects: (L,) subject numbers of the landmarks.
-        landmarks: (L, 2) landmark positions x, y [m] (world frame = Vicon frame).
-        landmark_sigma: (L, 2) their standard deviations [m].
-        groundtruth: per robot, (M, 4) time [s], x [m], y [m], theta [rad], strictly
-            increasing times (exact repeats of a stamp are dropped, first kept).
-        odometry: per robot, (M, 3) time [s], v [m/s], omega [rad/s].
-        measurements: per robot, (M, 4) time [s], barcode, range [m], bearing [rad].
-        groundtruth_repeats: per robot, number of repeated ground-truth stamps dropped.
+    Attributes
+    ----------
+    name : str
+        Dataset name (folder name, e.g. ``"MRCLAM_Dataset6"``).
+    source : str
+        Basename of the path it was read from.
+    t0_unix : float
+        Unix time [s] of the dataset clock's zero (earliest stamp in any file).
+    barcode_subject : dict
+        {barcode: subject} from ``Barcodes.dat``.
+    landmark_subjects : numpy.ndarray
+        (L,) subject numbers of the landmarks.
+    landmarks : numpy.ndarray
+        (L, 2) landmark positions x, y [m] (world frame = Vicon frame).
+    landmark_sigma : numpy.ndarray
+        (L, 2) their standard deviations [m].
+    groundtruth : list of numpy.ndarray
+        Per robot, (M, 4) time [s], x [m], y [m], theta [rad], strictly increasing times
+        (exact repeats of a stamp are dropped, first kept).
+    odometry : list of numpy.ndarray
+        Per robot, (M, 3) time [s], v [m/s], omega [rad/s].
+    measurements : list of numpy.ndarray
+        Per robot, (M, 4) time [s], barcode, range [m], bearing [rad].
+    groundtruth_repeats : list of int
+        Per robot, number of repeated ground-truth stamps dropped.
     """
 
     name: str
@@ -360,6 +449,7 @@ class MrclamData:
 
     @property
     def n_robots(self) -> int:
+        """N, the number of robots."""
         return len(self.groundtruth)
 
     @property
@@ -369,16 +459,43 @@ class MrclamData:
         return float(max(ends))
 
     def truth_at(self, robot: int, times: np.ndarray) -> np.ndarray:
-        """(M, 3) ground-truth x, y, theta of ``robot`` at ``times`` (NaN outside Vicon's span)."""
+        """Ground truth of ``robot`` at arbitrary ``times`` (:func:`interpolate_pose`).
+
+        Parameters
+        ----------
+        robot : int
+            Robot index (0-based).
+        times : numpy.ndarray
+            (M,) instants [s].
+
+        Returns
+        -------
+        numpy.ndarray
+            (M, 3) x, y, theta (NaN outside Vicon's span).
+        """
         g = self.groundtruth[robot]
         return interpolate_pose(g[:, 0], g[:, 1], g[:, 2], g[:, 3], times)
 
     def dead_reckoning(self, robot: int, times: np.ndarray, origin_time: float) -> np.ndarray:
-        """(M, 3) odometry pose of ``robot`` at arbitrary ``times`` in its frame at ``origin_time``.
+        """Dead-reckoned pose of ``robot`` at arbitrary ``times`` (:func:`integrate_odometry`).
 
-        Same model as the Recording's ``odometry`` stream (:func:`integrate_odometry`); pass
+        Same model as the Recording's ``odometry`` stream; pass
         ``origin_time=rec.meta["odometry_origin_time"]`` to match a loaded Recording, or a
         measurement's own time to get motion relative to that instant.
+
+        Parameters
+        ----------
+        robot : int
+            Robot index (0-based).
+        times : numpy.ndarray
+            (M,) instants [s].
+        origin_time : float
+            The instant [s] whose body frame the poses are in.
+
+        Returns
+        -------
+        numpy.ndarray
+            (M, 3) x, y, theta.
         """
         o = self.odometry[robot]
         return integrate_odometry(o[:, 0], o[:, 1], o[:, 2], times, origin_time)
@@ -387,59 +504,34 @@ class MrclamData:
 def read_mrclam(path: str | os.PathLike) -> MrclamData:
     """Read and validate an ``MRCLAM_DatasetN`` folder or a ``.tar.xz``/``.tar.gz`` of one.
 
-    Raises:
-        ValueError: missing files, malformed lines (naming file and line), decreasing time
-            stamps, duplicate barcodes, unsafe archive members.
-        FileNotFoundError: ``path`` does not exist.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The folder or archive.
+
+    Returns
+    -------
+    MrclamData
+        The parsed files on the dataset clock.
+
+    Raises
+    ------
+    ValueError
+        Missing files, malformed lines (naming file and line), decreasing time stamps,
+        duplicate barcodes, unsafe archive members.
+    FileNotFoundError
+        ``path`` does not exist.
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no MRCLAM dataset at {path}")
     name, files = _read_archive(path) if path.is_file() else _read_folder(path)
-
-    robots = sorted({int(m.group(1)) for f in files if (m := _ROBOT_FILE.fullmatch(f))})
-    n = max(robots, default=0)
-    required = [BARCODES, LANDMARKS] + [
-        f"Robot{k}_{kind}.dat" for k in range(1, n + 1) for kind in _ROBOT_KINDS
-    ]
-    missing = [f for f in required if f not in files] or ([] if n else ["Robot1_*.dat"])
-    if missing:
-        raise ValueError(f"{path.name}: not a complete MRCLAM dataset, missing {missing}")
-
+    n = _robot_count(path, files)
     tables = {f: parse_table(data, f, _COLUMNS[_kind(f)]) for f, data in files.items()}
-    for f, table in tables.items():
-        if _ROBOT_FILE.fullmatch(f) and len(table):
-            _check_rows(files[f], f, np.diff(table[:, 0], prepend=-np.inf) < 0, "time goes back")
-    for k in range(1, n + 1):
-        for kind in ("Odometry", "Groundtruth"):
-            if len(tables[f"Robot{k}_{kind}.dat"]) == 0:
-                raise ValueError(f"Robot{k}_{kind}.dat: no data lines")
-
-    starts = [t[0, 0] for f, t in tables.items() if _ROBOT_FILE.fullmatch(f) and len(t)]
-    t0 = float(min(starts))
-    for f, table in tables.items():
-        if _ROBOT_FILE.fullmatch(f):
-            # Exact difference of two doubles, then snapped to the microsecond clock.
-            table[:, 0] = _on_clock(table[:, 0] - t0)
-
-    barcodes = tables[BARCODES]
-    not_int = (barcodes != np.round(barcodes)).any(axis=1)
-    _check_rows(files[BARCODES], BARCODES, not_int, "not an integer")
-    _check_rows(files[BARCODES], BARCODES, _repeats(barcodes[:, 1]), "barcode listed twice")
-    _check_rows(files[BARCODES], BARCODES, _repeats(barcodes[:, 0]), "subject listed twice")
-    barcode_subject = {int(b): int(s) for s, b in barcodes}
-    missing_codes = [k for k in range(1, n + 1) if k not in barcode_subject.values()]
-    if missing_codes:
-        raise ValueError(f"{BARCODES}: no barcode for robot subject(s) {missing_codes}")
-
-    lm = tables[LANDMARKS]
-    lm_file = files[LANDMARKS]
-    _check_rows(lm_file, LANDMARKS, lm[:, 0] != np.round(lm[:, 0]), "subject not an integer")
-    _check_rows(lm_file, LANDMARKS, lm[:, 0] <= n, f"subject is a robot (1..{n})")
-    _check_rows(lm_file, LANDMARKS, _repeats(lm[:, 0]), "subject listed twice")
-    _check_rows(lm_file, LANDMARKS, (lm[:, 3:5] < 0).any(axis=1), "negative std-dev")
-    lm = lm[np.argsort(lm[:, 0], kind="stable")]
-
+    _check_robot_tables(tables, files, n)
+    t0 = _to_dataset_clock(tables)
+    barcode_subject = _barcodes(tables[BARCODES], files[BARCODES], n)
+    lm = _landmark_table(tables[LANDMARKS], files[LANDMARKS], n)
     groundtruth, repeats, odometry, measurements = [], [], [], []
     for k in range(1, n + 1):
         g = tables[f"Robot{k}_Groundtruth.dat"]
@@ -447,8 +539,8 @@ def read_mrclam(path: str | os.PathLike) -> MrclamData:
         groundtruth.append(g[keep])
         repeats.append(int((~keep).sum()))
         odometry.append(tables[f"Robot{k}_Odometry.dat"])
-        m = tables[f"Robot{k}_Measurement.dat"]
         m_name = f"Robot{k}_Measurement.dat"
+        m = tables[m_name]
         _check_rows(files[m_name], m_name, m[:, 1] != np.round(m[:, 1]), "barcode not integer")
         _check_rows(files[m_name], m_name, m[:, 2] < 0, "negative range")
         measurements.append(m)
@@ -465,6 +557,65 @@ def read_mrclam(path: str | os.PathLike) -> MrclamData:
         measurements=measurements,
         groundtruth_repeats=repeats,
     )
+
+
+def _robot_count(path: Path, files: dict[str, bytes]) -> int:
+    """N, the highest robot number; every robot's three files and the two shared ones must
+    be there."""
+    robots = sorted({int(m.group(1)) for f in files if (m := _ROBOT_FILE.fullmatch(f))})
+    n = max(robots, default=0)
+    required = [BARCODES, LANDMARKS] + [
+        f"Robot{k}_{kind}.dat" for k in range(1, n + 1) for kind in _ROBOT_KINDS
+    ]
+    missing = [f for f in required if f not in files] or ([] if n else ["Robot1_*.dat"])
+    if missing:
+        raise ValueError(f"{path.name}: not a complete MRCLAM dataset, missing {missing}")
+    return n
+
+
+def _check_robot_tables(tables: dict[str, np.ndarray], files: dict[str, bytes], n: int) -> None:
+    """Robot files: time never goes back; odometry and ground truth are not empty."""
+    for f, table in tables.items():
+        if _ROBOT_FILE.fullmatch(f) and len(table):
+            _check_rows(files[f], f, np.diff(table[:, 0], prepend=-np.inf) < 0, "time goes back")
+    for k in range(1, n + 1):
+        for kind in ("Odometry", "Groundtruth"):
+            if len(tables[f"Robot{k}_{kind}.dat"]) == 0:
+                raise ValueError(f"Robot{k}_{kind}.dat: no data lines")
+
+
+def _to_dataset_clock(tables: dict[str, np.ndarray]) -> float:
+    """Shift the robot files' times to the dataset clock in place; returns ``t0_unix``."""
+    starts = [t[0, 0] for f, t in tables.items() if _ROBOT_FILE.fullmatch(f) and len(t)]
+    t0 = float(min(starts))
+    for f, table in tables.items():
+        if _ROBOT_FILE.fullmatch(f):
+            # Exact difference of two doubles, then snapped to the microsecond clock.
+            table[:, 0] = _on_clock(table[:, 0] - t0)
+    return t0
+
+
+def _barcodes(barcodes: np.ndarray, data: bytes, n: int) -> dict[int, int]:
+    """``Barcodes.dat`` as {barcode: subject}: integers, no repeats, one per robot."""
+    not_int = (barcodes != np.round(barcodes)).any(axis=1)
+    _check_rows(data, BARCODES, not_int, "not an integer")
+    _check_rows(data, BARCODES, _repeats(barcodes[:, 1]), "barcode listed twice")
+    _check_rows(data, BARCODES, _repeats(barcodes[:, 0]), "subject listed twice")
+    barcode_subject = {int(b): int(s) for s, b in barcodes}
+    missing_codes = [k for k in range(1, n + 1) if k not in barcode_subject.values()]
+    if missing_codes:
+        raise ValueError(f"{BARCODES}: no barcode for robot subject(s) {missing_codes}")
+    return barcode_subject
+
+
+def _landmark_table(lm: np.ndarray, data: bytes, n: int) -> np.ndarray:
+    """``Landmark_Groundtruth.dat`` checked (integer subjects above the robots', listed once,
+    non-negative sigmas) and sorted by subject."""
+    _check_rows(data, LANDMARKS, lm[:, 0] != np.round(lm[:, 0]), "subject not an integer")
+    _check_rows(data, LANDMARKS, lm[:, 0] <= n, f"subject is a robot (1..{n})")
+    _check_rows(data, LANDMARKS, _repeats(lm[:, 0]), "subject listed twice")
+    _check_rows(data, LANDMARKS, (lm[:, 3:5] < 0).any(axis=1), "negative std-dev")
+    return lm[np.argsort(lm[:, 0], kind="stable")]
 
 
 def _kind(filename: str) -> str:
@@ -549,33 +700,7 @@ def mrclam_recording(
     longer than a camera frame interval (~0.23 s) one robot can report the same target twice in
     a tick; ``meta["repeated_in_tick"]`` counts such rows.
 
-    What goes where:
-
-    * ``kinds`` all ``"ground"`` (a generic differential-drive ground robot without a MuJoCo
-      model; see ``meta["platform"]``), ``names`` ``Robot1..RobotN`` (robot i = subject i+1).
-    * ``truth`` (T, N, 7): Vicon pose interpolated at ``times`` (heading on the circle),
-      z = 0, yaw-only quaternion (w, 0, 0, z). NaN rows outside a robot's Vicon span (dataset
-      6's Robot1 track ends about 128 s early); ``meta["truth_missing_ticks"]`` counts them.
-    * ``landmarks`` (L, 3) with z = 0, ``landmark_sigma`` (L, 2), in ascending subject order
-      (``meta["landmark_subjects"]``).
-    * ``odometry``: one row per tick and robot, the pose dead-reckoned from (v, omega) by
-      exact arc integration (:func:`integrate_odometry`) in the robot's body frame at
-      ``times[0]`` (``meta["odometry_origin_time"]``). MRCLAM has no wheel-encoder counts:
-      ``left_ticks``/``right_ticks`` are 0; use x, y, theta.
-    * ``bearings`` (azimuth = MRCLAM bearing, elevation 0) and ``ranges`` (i = observer,
-      j = target) from robot-to-robot sightings, row-aligned with each other. They are
-      one-way (observer -> target), so ``i < j`` does not hold and (i, j), (j, i) are
-      independent measurements.
-    * ``landmark_bearings`` / ``landmark_ranges`` (row-aligned) from landmark sightings.
-    * ``velocity_odometry`` (the logged v, omega samples) and ``truth_samples`` (the Vicon
-      samples) of the window, plus each robot's last sample before it and first after it
-      (in the first and last tick).
-    * Barcodes not in ``Barcodes.dat``, or naming the observer itself or a subject that is
-      neither a robot nor a landmark of the dataset, are dropped and counted in
-      ``meta["spurious"]``.
-
-    Measurement streams are sorted by (tick, exact time, observer, target), the raw sample
-    streams by (tick, time, robot).
+    What goes where in the Recording: see the module docstring.
 
     Parameters
     ----------
@@ -722,7 +847,7 @@ def _sample_rows(
 ) -> np.ndarray:
     """Raw samples (time, values...) per robot as stream ``name``: those inside the grid, plus
     each robot's last one before and first one after it (in the first and last tick)."""
-    parts = []
+    ticks, robots, cols = [], [], []
     for r, table in enumerate(tables):
         k = grid.tick_of(table[:, 0])
         inside = np.flatnonzero((k >= 0) & (k < grid.n_ticks))
@@ -731,14 +856,17 @@ def _sample_rows(
         else:  # none inside: the samples on either side of the window
             lo = hi = int(np.searchsorted(k, 0))
         keep = slice(max(lo - 1, 0), min(hi + 1, len(table)))
-        rows = np.zeros(keep.stop - keep.start, dtype=stream_dtype(name))
-        rows["tick"] = np.clip(k[keep], 0, grid.n_ticks - 1)
-        rows["robot"], rows["time"] = r, table[keep, 0]
-        for c, field in enumerate(values, start=1):
-            rows[field] = table[keep, c]
-        parts.append(rows)
-    out = np.concatenate(parts)
-    return out[np.lexsort((out["robot"], out["time"], out["tick"]))]
+        ticks.append(np.clip(k[keep], 0, grid.n_ticks - 1))
+        robots.append(np.full(keep.stop - keep.start, r))
+        cols.append(table[keep, : 1 + len(values)])
+    tick, robot, col = np.concatenate(ticks), np.concatenate(robots), np.concatenate(cols)
+    order = np.lexsort((robot, col[:, 0], tick))
+    # Fields filled from sorted plain columns: copying packed record arrays is far slower.
+    rows = np.zeros(len(order), dtype=stream_dtype(name))
+    rows["tick"], rows["robot"], rows["time"] = tick[order], robot[order], col[order, 0]
+    for c, field in enumerate(values, start=1):
+        rows[field] = col[order, c]
+    return rows
 
 
 def _config(data: MrclamData, grid: TickGrid) -> dict:

@@ -29,7 +29,24 @@ CLIMB_RATE = 0.5  # m/s
 def free_points(
     rng: np.random.Generator, layout: ArenaLayout, n: int, clearance: float
 ) -> np.ndarray:
-    """n points (x, y) uniformly in the arena's free space, ``clearance`` from every obstacle."""
+    """Points drawn uniformly in the arena's free space.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The generator (the motion stream).
+    layout : ArenaLayout
+        The arena.
+    n : int
+        Number of points.
+    clearance : float
+        Minimum distance [m] from the arena's edge, every pillar and every wall.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 2) points x, y [m].
+    """
     half = np.asarray(layout.size) / 2 - clearance
     out = np.zeros((0, 2))
     walls = np.asarray(layout.walls, dtype=float).reshape(-1, 4)
@@ -92,10 +109,31 @@ class GroundMotion(_Motion):
     def goals(
         self, t: float, xy: np.ndarray, yaw: np.ndarray, leader_pose: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Goal points (n, 2) and final headings (n,) (NaN: any).
+        """Advance the planners to time ``t``: the goal of each robot now.
 
-        ``xy``/``yaw``: these robots' true planar state; ``leader_pose`` (n, 3): the true
-        planar pose of each robot's formation leader (ignored for other modes).
+        Waypoint robots move on to their next waypoint on arrival (or stop after the last
+        without ``loop``); random-waypoint robots draw a new goal on arrival or after
+        ``STUCK_WINDOW`` s without progress; formation robots aim at their offset point in the
+        leader's body frame and at its heading.
+
+        Parameters
+        ----------
+        t : float
+            Simulated time [s].
+        xy : numpy.ndarray
+            (n, 2) these robots' true positions [m].
+        yaw : numpy.ndarray
+            (n,) their true headings [rad].
+        leader_pose : numpy.ndarray
+            (n, 3) true planar pose of each robot's formation leader (ignored for other
+            modes).
+
+        Returns
+        -------
+        goal : numpy.ndarray
+            (n, 2) goal points [m].
+        final : numpy.ndarray
+            (n,) heading to turn to on arrival [rad] (NaN: any).
         """
         flags = np.zeros(len(xy), dtype=np.int8)
         _ground_update(
@@ -151,7 +189,28 @@ class AirMotion(_Motion):
         return np.array([w[0], w[1], z])
 
     def setpoints(self, dt: float, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance the carrots by one control period; returns (pos_ref, vel_ref, yaw_ref)."""
+        """Advance the carrots by one control period.
+
+        Quadrotors climb straight up at ``CLIMB_RATE`` until within ``ARRIVE_AIR`` of their
+        altitude, then the set-point travels to the current waypoint at the cruise speed;
+        on arrival the next waypoint (or a random one) becomes the target.
+
+        Parameters
+        ----------
+        dt : float
+            Control period [s].
+        pos : numpy.ndarray
+            (n, 3) the quadrotors' true positions [m].
+
+        Returns
+        -------
+        pos_ref : numpy.ndarray
+            (n, 3) position set-points [m].
+        vel_ref : numpy.ndarray
+            (n, 3) velocity feed-forward [m/s] (zero once a carrot reached its target).
+        yaw_ref : numpy.ndarray
+            (n,) heading set-points [rad] (the start headings).
+        """
         flags = np.zeros(len(pos), dtype=np.int8)
         _air_events(pos, self.target, self.altitude, self.airborne, self.armed, flags)
         if flags.any():

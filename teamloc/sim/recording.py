@@ -230,7 +230,20 @@ class Recording:
         return yaw_of(self.truth[..., 3:7])
 
     def at_tick(self, name: str, tick: int) -> np.ndarray:
-        """Rows of stream ``name`` at one tick (streams are sorted by tick)."""
+        """Rows of stream ``name`` at one tick (a slice: streams are sorted by tick).
+
+        Parameters
+        ----------
+        name : str
+            Stream name.
+        tick : int
+            Tick index.
+
+        Returns
+        -------
+        numpy.ndarray
+            The rows (a view).
+        """
         arr = getattr(self, name)
         lo, hi = np.searchsorted(arr["tick"], [tick, tick + 1])
         return arr[lo:hi]
@@ -363,15 +376,16 @@ def _check_shapes(rec: Recording) -> None:
 
 def _check_truth(rec: Recording) -> None:
     """Poses finite, or all NaN where ``meta["truth_missing_ticks"]`` says truth is missing."""
-    finite = np.isfinite(rec.truth)
-    missing = np.isnan(rec.truth).all(axis=2)
-    partial = ~(finite.all(axis=2) | missing)
-    if partial.any():
-        t, r = np.argwhere(partial)[0]
-        raise ValueError(
-            f"Recording.truth[{t}, {r}]: a pose is finite or all NaN (missing), "
-            f"got {rec.truth[t, r]}"
-        )
+    missing = ~np.isfinite(rec.truth).all(axis=2)
+    if missing.any():  # only the few poses without truth are looked at closely
+        t, r = np.nonzero(missing)
+        partial = ~np.isnan(rec.truth[t, r]).all(axis=1)
+        if partial.any():
+            k = int(np.argmax(partial))
+            raise ValueError(
+                f"Recording.truth[{t[k]}, {r[k]}]: a pose is finite or all NaN (missing), "
+                f"got {rec.truth[t[k], r[k]]}"
+            )
     declared = rec.meta.get("truth_missing_ticks", {})
     counts = missing.sum(axis=0)
     for r in np.flatnonzero(counts != [declared.get(str(nm), 0) for nm in rec.names]):

@@ -29,7 +29,7 @@ from numba import njit
 from teamloc.models.scene import RAY_GEOMGROUP
 from teamloc.sim.recording import is_ground
 from teamloc.sim.registry import SENSORS
-from teamloc.sim.sensors.base import ROBOTS, PairSensor, SenseFrame, Sensor
+from teamloc.sim.sensors.base import LANDMARKS, ROBOTS, PairSensor, SenseFrame, Sensor
 
 
 class TeamIndex:
@@ -106,10 +106,27 @@ class RayCaster:
         dist: np.ndarray,
         mask: np.ndarray,
     ) -> np.ndarray:
-        """Which masked (observer, target) pairs see each other: (N, N + L) bool.
+        """Which masked (observer, target) pairs see each other.
 
-        ``rel`` (N, N + L, 3) are the world vectors from each eye to each target point and
-        ``dist`` their lengths. A ray is clear when its first hit is a geom of its target.
+        A ray is clear when its first hit is a geom of its target.
+
+        Parameters
+        ----------
+        data : mujoco.MjData
+            The state (kinematics up to date).
+        eye : numpy.ndarray
+            (N, 3) ray origins.
+        rel : numpy.ndarray
+            (N, N + L, 3) world vectors from each eye to each target point.
+        dist : numpy.ndarray
+            (N, N + L) their lengths.
+        mask : numpy.ndarray
+            (N, N + L) bool, the rays to cast.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N, N + L) bool, True where a cast ray reached its target.
         """
         rows, starts, cutoff, tgt, flat = _ray_list(rel, dist, mask)
         total = len(tgt)
@@ -214,6 +231,13 @@ class Sensors:
         self.sensors: dict[str, Sensor] = {
             cls.section: cls(cfg[cls.section], team, rngs[cls.seed_stream]) for cls in SENSORS
         }
+        # Settings are fixed for the world's life: which pair sensors run, and which of them
+        # need a clear line (robot targets, landmark targets), decided once.
+        self._pairs = [s for s in self.sensors.values() if isinstance(s, PairSensor) and s.enabled]
+        self._sight = {
+            kind: [s for s in self._pairs if s.line_of_sight and s.targets == kind]
+            for kind in (ROBOTS, LANDMARKS)
+        }
 
     def __getitem__(self, section: str) -> Sensor:
         """The sensor of scenario section ``section``."""
@@ -266,9 +290,9 @@ class Sensors:
         )
         pairs = self._visible_pairs(frame, data)
         out = {}
-        for section, sensor in self.sensors.items():
+        for sensor in self.sensors.values():
             if isinstance(sensor, PairSensor):
-                got = pairs.get(section)
+                got = pairs.get(sensor)
                 rows = sensor.empty() if got is None else sensor.measure_pairs(frame, got)
             else:
                 rows = sensor.measure(frame)
@@ -277,32 +301,25 @@ class Sensors:
 
     def _visible_pairs(
         self, frame: SenseFrame, data: mujoco.MjData
-    ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    ) -> dict[PairSensor, tuple[np.ndarray, np.ndarray]]:
         """(observers, targets) each enabled pair sensor can measure: within its reach, and in
         sight where it needs line of sight (one ray cast for all of them)."""
         n = self.n
-        reach = {s: sensor.reach(frame) for s, sensor in self._enabled_pairs()}
-        need_robots = np.zeros((n, n), dtype=bool)
-        need_landmarks = np.zeros((n, self.n_lm), dtype=bool)
-        for s, sensor in self._enabled_pairs():
-            if sensor.line_of_sight:
-                need = need_robots if sensor.targets == ROBOTS else need_landmarks
-                need |= reach[s]
-        seen = self.rays.cast(
-            data, frame.eye, frame.rel, frame.dist, _ray_mask(need_robots, need_landmarks)
-        )
-        clear = {ROBOTS: seen[:, :n] | seen[:, :n].T, "landmarks": seen[:, n:]}
+        reach = {sensor: sensor.reach(frame) for sensor in self._pairs}
+        need = {}
+        for kind, width in ((ROBOTS, n), (LANDMARKS, self.n_lm)):
+            need[kind] = np.zeros((n, width), dtype=bool)
+            for sensor in self._sight[kind]:
+                need[kind] |= reach[sensor]
+        mask = _ray_mask(need[ROBOTS], need[LANDMARKS])
+        seen = self.rays.cast(data, frame.eye, frame.rel, frame.dist, mask)
+        clear = {ROBOTS: seen[:, :n] | seen[:, :n].T, LANDMARKS: seen[:, n:]}
         return {
-            s: np.nonzero(reach[s] & clear[sensor.targets] if sensor.line_of_sight else reach[s])
-            for s, sensor in self._enabled_pairs()
+            sensor: np.nonzero(
+                reach[sensor] & clear[sensor.targets] if sensor.line_of_sight else reach[sensor]
+            )
+            for sensor in self._pairs
         }
-
-    def _enabled_pairs(self):
-        return (
-            (s, sensor)
-            for s, sensor in self.sensors.items()
-            if isinstance(sensor, PairSensor) and sensor.enabled
-        )
 
 
 @njit(cache=True)

@@ -45,6 +45,7 @@ class _Buffer:
         self.n = 0
 
     def extend(self, rows: np.ndarray) -> None:
+        """Append ``rows`` (cast to the buffer's layout field by field)."""
         k = len(rows)
         if self.n + k > len(self.data):
             grown = np.zeros(max(2 * len(self.data), self.n + k), dtype=self.data.dtype)
@@ -54,6 +55,7 @@ class _Buffer:
         self.n += k
 
     def array(self) -> np.ndarray:
+        """A copy of the rows so far."""
         return self.data[: self.n].copy()
 
 
@@ -107,10 +109,12 @@ class World:
 
     @property
     def time(self) -> float:
+        """Simulated time [s] (whole physics steps)."""
         return self.step_index * self.scenario.physics_dt
 
     @property
     def done(self) -> bool:
+        """Whether the scenario's duration is reached."""
         return self.step_index >= self.total_steps
 
     def poses(self) -> np.ndarray:
@@ -132,9 +136,18 @@ class World:
     ) -> None:
         """External commands for the next control periods (replacing the motion planners).
 
-        ``wheels`` (N_ground, 2) left/right wheel speeds [rad/s], clipped to the e-puck's
-        limit by the actuators; ``quad_position``/``quad_velocity`` (N_air, 3) set-points
-        [m, m/s] and ``quad_yaw`` (N_air,) [rad]. ``None`` returns that part to its planner.
+        Parameters
+        ----------
+        wheels : numpy.ndarray, optional
+            (N_ground, 2) left/right wheel speeds [rad/s], clipped to the e-puck's limit by
+            the actuators; ``None`` returns the e-pucks to their planners.
+        quad_position : numpy.ndarray, optional
+            (N_air, 3) position set-points [m] (arms every quadrotor); ``None`` returns the
+            quadrotors to their planners.
+        quad_velocity : numpy.ndarray, optional
+            (N_air, 3) velocity feed-forward [m/s] (default zero).
+        quad_yaw : numpy.ndarray, optional
+            (N_air,) heading set-points [rad] (default the planners' ones).
         """
         self._wheel_override = None if wheels is None else np.asarray(wheels, dtype=float)
         if quad_position is None:

@@ -148,7 +148,20 @@ class Sensor:
 
     @classmethod
     def observation(cls, settings: Any, layout: ArenaLayout) -> Observation | None:
-        """How an environment shows this sensor's rows (``None``: not at all)."""
+        """How an environment shows this sensor's rows.
+
+        Parameters
+        ----------
+        settings : object
+            The sensor's settings (bounds may depend on them).
+        layout : ArenaLayout
+            The arena (bounds may depend on its size).
+
+        Returns
+        -------
+        PairObservation, RowObservation or None
+            ``None``: not shown.
+        """
         return None
 
 
@@ -167,7 +180,21 @@ class PairSensor(Sensor):
         raise NotImplementedError
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """The rows of the measurable pairs ``(observers, targets)``; override."""
+        """The rows of the measurable pairs; override.
+
+        Parameters
+        ----------
+        frame : SenseFrame
+            The tick.
+        pairs : tuple of numpy.ndarray
+            ``(observers, targets)``: the pairs within reach and, for line-of-sight sensors,
+            in sight, in row-major order (target columns of the sensor's block).
+
+        Returns
+        -------
+        numpy.ndarray
+            The rows (the stream's float64 layout).
+        """
         raise NotImplementedError
 
 
@@ -182,8 +209,11 @@ def half_fov(fov_deg: float) -> float:
 
 @njit(cache=True)
 def reach_mask(dist, az, max_range, half_fov, pairs):
-    """(N, M) bool: ``dist <= max_range`` and ``|az| <= half_fov``; ``pairs`` drops the
-    diagonal (OTHER_ROBOTS) or keeps only i < j (UPPER_PAIRS, one row per unordered pair)."""
+    """(N, M) bool: ``dist <= max_range`` and ``|az| <= half_fov``.
+
+    ``pairs`` is ALL_PAIRS, OTHER_ROBOTS (the diagonal dropped) or UPPER_PAIRS (only i < j,
+    one row per unordered pair). Compiled: one call per sensor and tick.
+    """
     n, m = dist.shape
     out = np.zeros((n, m), np.bool_)
     for i in range(n):
@@ -260,11 +290,29 @@ def distance_rows(
     cfg: Any,
     rng: np.random.Generator,
 ) -> np.ndarray:
-    """Range rows (tick, observer, target, time, range) of ``pairs``: the true eye-to-target
-    distance plus ``cfg.bias`` and Gaussian noise of ``cfg.noise_std``, after ``cfg.dropout``;
-    never negative (a ranging radio does not report one).
+    """Range rows (tick, observer, target, time, range) of ``pairs``.
 
-    Draws from ``rng``: dropout (when > 0), then one standard normal per kept row.
+    The true eye-to-target distance plus ``cfg.bias`` and Gaussian noise of ``cfg.noise_std``,
+    after ``cfg.dropout``; never negative (a ranging radio does not report one). Draws from
+    ``rng``: dropout (when > 0), then one standard normal per kept row.
+
+    Parameters
+    ----------
+    stream : Stream
+        The range stream (robot or landmark targets).
+    frame : SenseFrame
+        The tick.
+    pairs : tuple of numpy.ndarray
+        Observer and target indices.
+    cfg : object
+        Settings with ``bias``, ``noise_std`` and ``dropout``.
+    rng : numpy.random.Generator
+        The sensor's generator.
+
+    Returns
+    -------
+    numpy.ndarray
+        The rows, in the order of ``pairs``.
     """
     i, j = pairs
     if cfg.dropout > 0:

@@ -123,12 +123,14 @@ class BearingSensor(PairSensor):
         self._half_fov = half_fov(settings.fov_deg)
 
     def reach(self, frame: SenseFrame) -> np.ndarray:
+        """The robot pairs within ``max_range`` and the field of view (not a robot and itself)."""
         cols = frame.targets(ROBOTS)
         return reach_mask(
             frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, self._half_fov, OTHER_ROBOTS
         )
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The rows of the measurable ``pairs``, with noise and dropout."""
         c = self.cfg
         return angle_rows(
             BEARINGS,
@@ -143,6 +145,7 @@ class BearingSensor(PairSensor):
 
     @classmethod
     def observation(cls, settings: BearingSettings, layout: Any) -> PairObservation:
+        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
         pi = float(np.float32(np.pi))
         return PairObservation(
             values=(

@@ -122,12 +122,14 @@ class LandmarkBearingSensor(PairSensor):
         return True
 
     def reach(self, frame: SenseFrame) -> np.ndarray:
+        """The (robot, landmark) pairs within ``max_range`` and the field of view."""
         cols = frame.targets(LANDMARKS)
         return reach_mask(
             frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, self._half_fov, ALL_PAIRS
         )
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The rows of the measurable ``pairs``, with noise and dropout."""
         c = self.cfg
         return angle_rows(
             LANDMARK_BEARINGS,
@@ -142,6 +144,7 @@ class LandmarkBearingSensor(PairSensor):
 
     @classmethod
     def observation(cls, settings: LandmarkBearingSettings, layout: Any) -> PairObservation:
+        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
         pi = float(np.float32(np.pi))
         return PairObservation(
             values=(

@@ -99,16 +99,19 @@ class LandmarkRangeSensor(PairSensor):
     targets = LANDMARKS
 
     def reach(self, frame: SenseFrame) -> np.ndarray:
+        """The (robot, landmark) pairs within ``max_range``."""
         cols = frame.targets(LANDMARKS)
         return reach_mask(
             frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, np.inf, ALL_PAIRS
         )
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The rows of the measurable ``pairs``, with noise and dropout."""
         return distance_rows(LANDMARK_RANGES, frame, pairs, self.cfg, self.rng)
 
     @classmethod
     def observation(cls, settings: LandmarkRangeSettings, layout: Any) -> PairObservation:
+        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
         high = float(np.float32(range_high(settings)))
         return PairObservation(
             values=(ObsValue("landmark_range", "range", 0.0, high, clip=True),),

@@ -172,6 +172,7 @@ class WheelOdometry(Sensor):
         return out
 
     def measure(self, frame: SenseFrame) -> np.ndarray:
+        """Advance the state to this tick; its rows when enabled."""
         if len(self.team.ground) == 0:
             return self.empty()
         self.update(frame.data)
@@ -179,6 +180,7 @@ class WheelOdometry(Sensor):
 
     @classmethod
     def observation(cls, settings: OdometrySettings, layout: Any) -> RowObservation:
+        """The robots\' rows of the ``"odometry"`` array (x, y, z, yaw columns)."""
         b = odometry_high(layout)
         return RowObservation("odometry", (("x", 0), ("y", 1), ("theta", 3)), (b, b, b, np.pi))
 

@@ -66,7 +66,15 @@ class QuadOdometry(Sensor):
         self.pose = np.zeros((n, 4))
 
     def update(self, data: Any, dt: float) -> None:
-        """Integrate ``dt`` seconds of the measured velocities (no-op for ``dt <= 0``)."""
+        """Integrate ``dt`` seconds of the measured velocities (no-op for ``dt <= 0``).
+
+        Parameters
+        ----------
+        data : mujoco.MjData
+            The state (velocities and orientations of the quadrotors).
+        dt : float
+            Time since the last update [s].
+        """
         if dt <= 0:
             return
         team = self.team
@@ -92,6 +100,7 @@ class QuadOdometry(Sensor):
         return out
 
     def measure(self, frame: SenseFrame) -> np.ndarray:
+        """Advance the state to this tick; its rows when enabled."""
         if len(self.team.air) == 0:
             return self.empty()
         if frame.tick > 0:
@@ -100,6 +109,7 @@ class QuadOdometry(Sensor):
 
     @classmethod
     def observation(cls, settings: QuadOdometrySettings, layout: Any) -> RowObservation:
+        """The robots\' rows of the ``"odometry"`` array (x, y, z, yaw columns)."""
         b = odometry_high(layout)
         return RowObservation(
             "odometry", (("x", 0), ("y", 1), ("z", 2), ("yaw", 3)), (b, b, b, np.pi)

@@ -96,16 +96,19 @@ class RangeSensor(PairSensor):
     targets = ROBOTS
 
     def reach(self, frame: SenseFrame) -> np.ndarray:
+        """The unordered robot pairs (i < j) within ``max_range``."""
         cols = frame.targets(ROBOTS)
         return reach_mask(
             frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, np.inf, UPPER_PAIRS
         )
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The rows of the measurable ``pairs``, with noise and dropout."""
         return distance_rows(RANGES, frame, pairs, self.cfg, self.rng)
 
     @classmethod
     def observation(cls, settings: RangeSettings, layout: Any) -> PairObservation:
+        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
         high = float(np.float32(range_high(settings)))
         return PairObservation(
             values=(ObsValue("range", "range", 0.0, high, clip=True),),
