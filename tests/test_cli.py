@@ -109,3 +109,27 @@ def test_help_everywhere():
         with pytest.raises(SystemExit) as e:
             main(args)
         assert e.value.code == 0
+
+
+def test_summary_prints_every_stream_and_its_figures(tmp_path, capsys):
+    """The summary lines come from the registry: a sensor added there (landmark range) shows
+    up with its count and its error figures."""
+    (tmp_path / "s.toml").write_text(
+        SCENARIO + "[sensors.landmark_range]\nenabled = true\nnoise_std = 0.0\n"
+    )
+    out_dir = tmp_path / "out"
+    assert main(["simulate", str(tmp_path / "s.toml"), "--out", str(out_dir), "--no-rrd"]) == 0
+    capsys.readouterr()
+    assert main(["info", str(out_dir)]) == 0
+    out = capsys.readouterr().out
+    counts = next(line for line in out.splitlines() if line.startswith("measurements: "))
+    rec = Recording.load(out_dir)
+    for name, rows in rec.streams.items():
+        assert (f"{name} {len(rows)}" in counts) == bool(len(rows)), name
+    assert "landmark range error: mean 0.0000 m" in out
+    assert "bearing |error| vs truth" in out and "odometry drift at the end" in out
+    assert main(["info", str(out_dir), "--json"]) == 0
+    import json
+
+    s = json.loads(capsys.readouterr().out)
+    assert s["landmark_range_error_m"]["n"] == len(rec.landmark_ranges)

@@ -369,7 +369,7 @@ def _check_shapes(rec: Recording) -> None:
         raise ValueError("Recording.landmark_sigma: shape must be (L, 2)")
     if not (np.isfinite(rec.landmarks).all() and np.isfinite(rec.landmark_sigma).all()):
         raise ValueError("Recording.landmarks: positions and sigmas must be finite")
-    bad = [k for k in rec.kinds if k not in KINDS]
+    bad = [str(k) for k in rec.kinds if k not in KINDS]
     if bad:
         raise ValueError(f"Recording.kinds: unknown kind {bad[0]!r}, allowed {KINDS}")
 

@@ -276,3 +276,19 @@ def test_observation_is_invariant_to_turning_the_whole_world(small):
     turned = info_a["true_poses"][:, :2] @ np.array([[0.0, 1.0], [-1.0, 0.0]])
     np.testing.assert_allclose(info_b["true_poses"][:, :2], turned, atol=1e-3)
     assert np.abs(info_b["true_poses"][:, :2] - info_a["true_poses"][:, :2]).max() > 0.3
+
+
+def test_an_enabled_landmark_range_sensor_joins_the_observation(small):
+    assert "landmark_range" not in TeamLocalizationEnv(scenario=small).observation_space.spaces
+    small["sensors"]["landmark_range"] = {"enabled": True, "noise_std": 0.0}
+    env = TeamLocalizationEnv(scenario=small)
+    assert env.observation_space["landmark_range"].shape == (4, 2)
+    obs_list = rollout(env, seed=1, steps=3)
+    rec = env.world.recording()
+    for tick, obs in enumerate(obs_list):
+        lr = rec.at_tick("landmark_ranges", tick)
+        assert len(lr) and obs["landmark_range_mask"].sum() == len(lr)
+        np.testing.assert_array_equal(
+            obs["landmark_range"][lr["observer"], lr["landmark"]], lr["range"].astype(np.float32)
+        )
+        assert env.observation_space.contains(obs)

@@ -17,6 +17,7 @@ import pytest
 
 from teamloc.geometry import wrap_angle
 from teamloc.sim.datasets import (
+    dead_reckoning,
     find_dataset,
     has_dataset,
     integrate_odometry,
@@ -25,6 +26,7 @@ from teamloc.sim.datasets import (
     measurement_times,
     mrclam_recording,
     read_mrclam,
+    truth_at,
 )
 from teamloc.sim.recording import Recording
 
@@ -494,3 +496,120 @@ def test_cli_info_and_rerun_log_of_a_dataset(synthetic: Path, tmp_path: Path, ca
             [str(rerun), "rrd", "verify", str(rrd)], capture_output=True, text=True
         )
         assert res.returncode == 0, res.stderr
+
+
+# --- raw streams, time columns, poses at exact instants from the Recording ------------------
+def test_raw_streams_hold_the_logged_samples(synthetic: Path) -> None:
+    data = read_mrclam(synthetic)
+    rec = mrclam_recording(data, tick=0.1)
+    assert np.all(np.diff(rec.truth_samples["tick"]) >= 0)
+    for r in range(3):
+        vel = rec.velocity_odometry[rec.velocity_odometry["robot"] == r]
+        o = data.odometry[r]
+        np.testing.assert_array_equal(np.column_stack([vel["time"], vel["v"], vel["w"]]), o)
+        gt = rec.truth_samples[rec.truth_samples["robot"] == r]
+        g = data.groundtruth[r]
+        np.testing.assert_array_equal(
+            np.column_stack([gt["time"], gt["x"], gt["y"], gt["theta"]]), g
+        )
+        inside = (g[:, 0] >= 0.0) & (g[:, 0] < rec.config["end"])
+        np.testing.assert_array_equal(
+            gt["tick"][inside], np.floor(g[inside, 0] / 0.1 + 1e-9).astype(int)
+        )
+
+
+def test_a_window_keeps_one_sample_either_side(synthetic: Path) -> None:
+    data = read_mrclam(synthetic)
+    rec = mrclam_recording(data, tick=0.1, start=2.0, end=3.0)
+    for stream, tables in (
+        ("truth_samples", data.groundtruth),
+        ("velocity_odometry", data.odometry),
+    ):
+        rows = getattr(rec, stream)
+        for r in range(3):
+            t = rows["time"][rows["robot"] == r]
+            all_t = tables[r][:, 0]
+            inside = all_t[(all_t >= 2.0) & (all_t < 3.0)]
+            assert t[0] < 2.0 <= t[1] and t[-2] < 3.0 <= t[-1]
+            np.testing.assert_array_equal(t[1:-1], inside)
+        assert rows["tick"].min() == 0 and rows["tick"].max() == rec.n_ticks - 1
+
+
+def test_time_columns_are_the_sensor_stamps(synthetic: Path) -> None:
+    rec = load_mrclam(synthetic, tick=0.25)
+    raw = np.sort(
+        np.concatenate(
+            [np.loadtxt(synthetic / f"Robot{k}_Measurement.dat")[:, 0] for k in (1, 2, 3)]
+        )
+    )
+    stamps = np.sort(np.concatenate([rec.bearings["time"], rec.landmark_bearings["time"]]))
+    kept = np.round((raw - T0) * 1e6) / 1e6
+    assert set(stamps.tolist()) <= set(kept.tolist())
+    np.testing.assert_array_equal(measurement_times(rec, "ranges"), rec.ranges["time"])
+    np.testing.assert_array_equal(
+        measurement_times(rec, "odometry"), rec.times[rec.odometry["tick"]]
+    )
+
+
+def test_format1_recording_of_the_same_data_equals_a_fresh_load(synthetic: Path) -> None:
+    """tests/sim/data/format1_mrclam.npz holds this synthetic dataset loaded (tick 0.25 s) before
+    the reshaping; loaded now it has the same streams, with the same instants in ``time``."""
+    old = Recording.load(Path(__file__).parent / "data" / "format1_mrclam.npz")
+    fresh = load_mrclam(synthetic, tick=0.25)
+    for name in ("bearings", "ranges", "landmark_bearings", "landmark_ranges", "odometry"):
+        assert getattr(old, name).tobytes() == getattr(fresh, name).tobytes(), name
+    for name in ("times", "truth", "landmarks", "landmark_sigma", "names"):
+        np.testing.assert_array_equal(getattr(old, name), getattr(fresh, name))
+    assert len(old.truth_samples) == 0 and len(fresh.truth_samples) > 0
+    assert old.config == fresh.config
+    changed = {
+        k for k in old.meta.keys() | fresh.meta.keys() if old.meta.get(k) != fresh.meta.get(k)
+    }
+    assert changed == {"platform"}
+
+
+def test_poses_at_measurement_instants_from_the_recording(synthetic: Path) -> None:
+    data = read_mrclam(synthetic)
+    for window in ({}, {"start": 1.3, "end": 2.4}):
+        rec = mrclam_recording(data, tick=0.1, **window)
+        t = measurement_times(rec, "landmark_bearings")
+        origin = rec.meta["odometry_origin_time"]
+        for r in range(3):
+            np.testing.assert_allclose(truth_at(rec, r, t), data.truth_at(r, t), atol=1e-12)
+            np.testing.assert_allclose(
+                dead_reckoning(rec, r, t, origin), data.dead_reckoning(r, t, origin), atol=1e-12
+            )
+        # The odometry stream is the dead reckoning at the tick times.
+        o = rec.odometry[rec.odometry["robot"] == 1]
+        np.testing.assert_allclose(
+            dead_reckoning(rec, 1, rec.times, origin),
+            np.column_stack([o["x"], o["y"], o["theta"]]),
+            atol=1e-12,
+        )
+
+
+def test_poses_need_recorded_samples() -> None:
+    from teamloc.sim.world import simulate
+
+    rec = simulate({"duration": 0.2, "robots": [{"kind": "epuck"}]})
+    with pytest.raises(ValueError, match="truth_samples: no samples of robot 0"):
+        truth_at(rec, 0, np.array([0.1]))
+
+
+def test_real_poses_at_instants_and_memory(real: tuple) -> None:
+    data, rec, _ = real
+    t = measurement_times(rec, "bearings")
+    for r in range(5):
+        sel = rec.bearings["observer"] == r
+        np.testing.assert_allclose(truth_at(rec, r, t[sel]), data.truth_at(r, t[sel]), atol=1e-9)
+    part = mrclam_recording(data, tick=0.5, start=100, end=400)
+    tp = measurement_times(part, "ranges")
+    origin = part.meta["odometry_origin_time"]
+    np.testing.assert_allclose(
+        dead_reckoning(part, 2, tp, origin), data.dead_reckoning(2, tp, origin), atol=1e-9
+    )
+    # The raw streams keep the samples at about the size the parsed files take.
+    parsed = sum(a.nbytes for a in (*data.groundtruth, *data.odometry))
+    raw = rec.truth_samples.nbytes + rec.velocity_odometry.nbytes
+    assert raw < 1.3 * parsed and rec.nbytes < 25e6
+    assert rec.kinds.tolist() == ["ground"] * 5

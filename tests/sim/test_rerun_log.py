@@ -1,11 +1,26 @@
-"""The geometry the rerun log draws: graph edges between the true sensor origins, rays along the
-measured directions, and the bearing-error series against an independent computation."""
+"""The rerun log: graph edges between the true sensor origins, rays along the measured
+directions, the bearing-error series against an independent computation, and every stream's
+declared views in the written file."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from teamloc.sim.analysis import frames, true_bearings
-from teamloc.sim.rerun_log import _measured_rays, _segments
+from teamloc.sim.recording import KINDS
+from teamloc.sim.registry import STREAMS
+from teamloc.sim.rerun_log import (
+    BODY_CENTER,
+    BODY_HALF,
+    KIND_COLORS,
+    _measured_rays,
+    _segments,
+    log_recording,
+)
 from teamloc.sim.world import simulate
 
 SCENARIO = {
@@ -72,3 +87,41 @@ def test_landmark_rays_end_near_the_landmark(rec):
     # A ray of length d off by the angle noise e misses its landmark by 2 d sin(e / 2) <= d e;
     # 0.5 deg default noise, 6 sigma.
     assert len(lb) > 0 and np.all(miss <= dist * np.deg2rad(6 * 0.5 * np.sqrt(2)) + 1e-6)
+
+
+RERUN = Path(sys.executable).with_name("rerun")
+
+
+def entities(path):
+    """Entity paths in an .rrd file, from ``rerun rrd print``."""
+    out = subprocess.run(
+        [str(RERUN), "rrd", "print", str(path)], capture_output=True, text=True, check=True
+    ).stdout
+    return set(re.findall(r"(/(?:world|errors)[^\s,\]]*)", out))
+
+
+@pytest.mark.skipif(not RERUN.exists(), reason="no rerun executable beside the interpreter")
+def test_every_declared_view_is_drawn(tmp_path):
+    sc = dict(SCENARIO, sensors={**SCENARIO["sensors"], "landmark_range": {"enabled": True}})
+    rec = simulate(sc)
+    path = log_recording(rec, tmp_path / "run.rrd", rays_every=2)
+    got = entities(path)
+    for stream in STREAMS.values():
+        for view in stream.views if len(getattr(rec, stream.name)) else ():
+            names = [getattr(view, k) for k in ("entity", "paths", "points") if hasattr(view, k)]
+            assert {"/" + n for n in names} <= got, stream.name
+    assert "/world/sensing/landmark_range_graph" in got and "/errors/bearing_abs_error_deg" in got
+    assert {f"/world/robots/{n}" for n in rec.names} <= got
+    verify = subprocess.run([str(RERUN), "rrd", "verify", str(path)], capture_output=True)
+    assert verify.returncode == 0
+    plain = log_recording(simulate(SCENARIO), tmp_path / "plain.rrd")
+    assert "/world/sensing/landmark_range_graph" not in entities(plain)
+
+
+def test_ground_robots_of_real_data_have_a_body():
+    assert set(KIND_COLORS) == set(BODY_HALF) == set(BODY_CENTER) == set(KINDS)
+
+
+def test_rays_every_must_be_positive(rec, tmp_path):
+    with pytest.raises(ValueError, match="rays_every: must be >= 1"):
+        log_recording(rec, tmp_path / "x.rrd", rays_every=0)

@@ -161,3 +161,35 @@ def test_shipped_scenarios_by_name():
     assert load_scenario("pillars").to_dict() == load_scenario(path).to_dict()
     with pytest.raises(FileNotFoundError, match="shipped scenarios: .*pillars"):
         scenario_path("no_such_scenario")
+
+
+def test_sensor_tables_come_from_the_registry():
+    from teamloc.sim.registry import SENSORS
+
+    sc = load_scenario(base(sensors={"range": {"noise_std": 0.1}}))
+    assert list(sc.sensors) == [cls.section for cls in SENSORS]
+    assert sc.sensors.range.noise_std == 0.1 and sc.sensors["range"] is sc.sensors.range
+    assert sc.sensors.bearing == SENSORS[0].settings()
+    with pytest.raises(ScenarioError, match="sensors.sonar: unknown key"):
+        load_scenario(base(sensors={"sonar": {"enabled": True}}))
+    with pytest.raises(AttributeError, match="no sensor 'sonar'"):
+        getattr(sc.sensors, "sonar")  # noqa: B009
+
+
+def test_an_off_by_default_sensor_is_written_only_when_configured():
+    plain = load_scenario(base()).to_dict()["sensors"]
+    assert set(plain) == {"bearing", "range", "landmark_bearing", "odometry", "quad_odometry"}
+    on = load_scenario(base(sensors={"landmark_range": {"enabled": True}}))
+    assert on.to_dict()["sensors"]["landmark_range"]["enabled"] is True
+    tuned = load_scenario(base(sensors={"landmark_range": {"max_range": 4.0}}))
+    assert tuned.to_dict()["sensors"]["landmark_range"]["max_range"] == 4.0
+    assert load_scenario(tuned.to_dict()).sensors == tuned.sensors
+
+
+def test_seed_streams_split_the_seed_per_component():
+    from teamloc.sim.scenario import seed_streams
+
+    seeds = seed_streams(3)
+    assert list(seeds)[:2] == ["layout", "motion"] and "landmark_range" in seeds
+    draws = {k: np.random.default_rng(v).random() for k, v in seeds.items()}
+    assert len(set(draws.values())) == len(draws)

@@ -1,11 +1,11 @@
-"""Kinematics, odometry, quadrotor control and determinism of the simulated world."""
+"""Kinematics, quadrotor control, the event clock, the recording and determinism of the
+simulated world."""
 
 import numpy as np
 import pytest
 
 from teamloc.geometry import wrap_angle
 from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION
-from teamloc.sim.analysis import odometry_errors
 from teamloc.sim.world import World
 
 
@@ -44,28 +44,6 @@ def test_wheel_speeds_give_forward_speed_and_spin_rate(wheels):
     arc = chord if abs(a) < 1e-6 else chord * (a / 2) / np.sin(a / 2)
     if abs(v_expected) > 1e-9 and abs(a) < 2 * np.pi:
         assert arc / dt == pytest.approx(abs(v_expected), rel=0.03)
-
-
-def test_encoder_ticks_match_joint_angles():
-    w = World(one_epuck())
-    drive(w, (2.0, 5.0), 60)
-    angles = w.data.qpos[w.team.wheel_qpos[0]]
-    expected = np.floor(angles * 1000 / (2 * np.pi)).astype(int)
-    np.testing.assert_array_equal(w.wheels.read_ticks(w.data)[0], expected)
-    rec = w.recording()
-    last = rec.odometry[-1]
-    assert (last["left_ticks"], last["right_ticks"]) == tuple(w.wheels.ticks[0])
-
-
-def test_dead_reckoning_on_a_10s_path_within_bound():
-    """Waypoint path with turns: dead reckoning within 2 cm and 1 deg after 10 s."""
-    sc = one_epuck(motion="waypoints", loop=True, waypoints=[[0.5, 0.0], [0.5, 0.5], [0.0, 0.4]])
-    rec = World(sc).run()
-    pos, head = odometry_errors(rec)
-    assert rec.times[-1] == pytest.approx(10.0)
-    assert np.hypot(*(rec.truth[-1, 0, :2] - rec.truth[0, 0, :2])) > 0.2  # it did move
-    assert pos.max() < 0.02
-    assert np.rad2deg(np.abs(head)).max() < 1.0
 
 
 def test_robot_cannot_drive_through_a_wall():
@@ -178,3 +156,16 @@ def test_tick_times_cover_the_duration():
     sc = one_epuck(duration=1.0)
     rec = World(sc).run()
     np.testing.assert_allclose(rec.times, np.arange(21) * 0.05, atol=1e-12)
+
+
+def test_last_measurement_is_the_tick_rows_by_stream():
+    w = World(one_epuck(duration=1.0))
+    w.step(3)
+    meas = w.last_measurement
+    assert set(meas) >= {"bearings", "ranges", "landmark_bearings", "odometry"}
+    odo = meas["odometry"]
+    assert odo["tick"][0] == w.tick - 1
+    np.testing.assert_array_equal(odo["x"], w.wheels.pose[:, 0])
+    rec = w.recording()
+    assert rec.n_ticks == w.tick and rec.odometry[-1].tobytes() == odo[-1].tobytes()
+    assert w.quad_odo is w.sensors["quad_odometry"]

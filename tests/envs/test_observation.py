@@ -1,0 +1,98 @@
+"""Sensor rows as observation arrays, from the registry's declarations."""
+
+import numpy as np
+import pytest
+
+from teamloc.envs.observation import SensorObservation, mutual_bearing_edges
+from teamloc.envs.rewards import mutual_edges
+from teamloc.sim.scenario import load_scenario
+from teamloc.sim.world import World
+
+SCENARIO = {
+    "seed": 4,
+    "duration": 1.0,
+    "physics_dt": 0.01,
+    "control_rate": 20.0,
+    "arena": {"kind": "open", "size": [3.0, 3.0], "landmarks": [[1.2, 0.0], [0.0, 1.2]]},
+    "robots": [
+        {"kind": "epuck", "count": 3, "poses": [[0, 0, 0], [0.8, 0.2, 1], [-0.6, -0.6, 2]]},
+        {"kind": "quadrotor", "count": 1, "poses": [[0.5, -1.0, 0]], "altitude": 0.8},
+    ],
+    "sensors": {"range": {"max_range": 1.0}, "landmark_range": {"enabled": True}},
+}
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = World(SCENARIO)
+    w.step(15)
+    return w
+
+
+def test_keys_follow_the_enabled_sensors():
+    sc = load_scenario(SCENARIO)
+    keys = set(SensorObservation(sc).spaces())
+    assert keys == {
+        "azimuth",
+        "elevation",
+        "bearing_mask",
+        "range",
+        "range_mask",
+        "landmark_azimuth",
+        "landmark_elevation",
+        "landmark_mask",
+        "landmark_range",
+        "landmark_range_mask",
+        "odometry",
+    }
+    off = load_scenario({**SCENARIO, "sensors": {"range": {"enabled": False}}})
+    keys = set(SensorObservation(off).spaces())
+    assert "range" not in keys and "landmark_range" not in keys and "azimuth" in keys
+    bare = load_scenario({**SCENARIO, "arena": {"kind": "open", "size": [3.0, 3.0]}})
+    assert not any(k.startswith("landmark") for k in SensorObservation(bare).spaces())
+
+
+def test_arrays_are_the_rows_of_the_tick(world):
+    sensing = SensorObservation(world.scenario)
+    meas = world.last_measurement
+    obs = sensing.observe(meas)
+    spaces = sensing.spaces()
+    for key, space in spaces.items():
+        assert space.contains(obs[key]), key
+    b = meas["bearings"]
+    az = np.zeros((4, 4), np.float32)
+    az[b["observer"], b["target"]] = b["azimuth"]
+    np.testing.assert_array_equal(obs["azimuth"], az)
+    assert obs["bearing_mask"].sum() == len(b) and obs["elevation"][:3, :3].max() == 0
+    r = meas["ranges"]
+    assert obs["range_mask"].sum() == 2 * len(r)  # two-way: both directions
+    np.testing.assert_array_equal(obs["range"][r["j"], r["i"]], r["range"].astype(np.float32))
+    lr = meas["landmark_ranges"]
+    assert len(lr) and obs["landmark_range_mask"].sum() == len(lr)
+    np.testing.assert_array_equal(
+        obs["landmark_range"][lr["observer"], lr["landmark"]], lr["range"].astype(np.float32)
+    )
+    odo = np.zeros((4, 4), np.float32)
+    odo[:3, [0, 1, 3]] = world.wheels.pose
+    odo[3] = world.quad_odo.pose
+    np.testing.assert_array_equal(obs["odometry"], odo)
+
+
+def test_values_are_clipped_to_their_bounds(world):
+    sensing = SensorObservation(world.scenario)
+    meas = dict(world.last_measurement)
+    far = meas["ranges"].copy()
+    far["range"] = 50.0
+    meas["ranges"] = far
+    high = sensing.spaces()["range"].high.max()
+    obs = sensing.observe(meas)
+    assert len(far) and obs["range"][far["i"], far["j"]].max() == high
+
+
+def test_mutual_edges_match_the_reward_helper(world):
+    b = world.last_measurement["bearings"]
+    mask = np.zeros((4, 4), bool)
+    mask[b["observer"], b["target"]] = True
+    edges = mutual_bearing_edges(4, b)
+    np.testing.assert_array_equal(edges, mutual_edges(mask))
+    assert edges.dtype == np.int64 and len(edges) > 0
