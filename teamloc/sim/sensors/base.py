@@ -112,6 +112,10 @@ class RowObservation:
 Observation = PairObservation | RowObservation
 
 
+# Which pairs of a robot-to-robot block a sensor may measure (reach_mask's ``pairs``).
+ALL_PAIRS, OTHER_ROBOTS, UPPER_PAIRS = 0, 1, 2
+
+
 class Sensor:
     """Base class of the simulated sensors (see the module docstring).
 
@@ -198,8 +202,106 @@ class PairSensor(Sensor):
         raise NotImplementedError
 
 
-# Which pairs of a robot-to-robot block a sensor may measure (reach_mask's ``pairs``).
-ALL_PAIRS, OTHER_ROBOTS, UPPER_PAIRS = 0, 1, 2
+class AngleSensor(PairSensor):
+    """A bearing sensor: the azimuth of each target within ``max_range`` and the field of view
+    (``fov_deg``), with angular ``noise``, ``dropout`` and (where the settings have it)
+    ``outlier_rate``; the elevation too where the observer or a robot target is a quadrotor
+    (e-pucks carry planar sensors: 0 between them and to landmarks).
+
+    A subclass declares ``pair_rule`` (which pairs of the block count, see :func:`reach_mask`)
+    and ``obs_keys``, the observation keys of azimuth, elevation and mask.
+    """
+
+    pair_rule: ClassVar[int]
+    obs_keys: ClassVar[tuple[str, str, str]]
+
+    def __init__(self, settings: Any, team: TeamIndex, rng: np.random.Generator) -> None:
+        super().__init__(settings, team, rng)
+        air = np.zeros(team.n, dtype=bool)
+        air[team.air] = True
+        targets = air if self.targets == ROBOTS else np.zeros(len(team.landmark_pos), bool)
+        self.measures_elevation = air[:, None] | targets[None, :]
+        self._half_fov = half_fov(settings.fov_deg)
+
+    def reach(self, frame: SenseFrame) -> np.ndarray:
+        """The pairs within ``max_range`` and the field of view."""
+        cols = frame.targets(self.targets)
+        return reach_mask(
+            frame.dist[:, cols],
+            frame.az[:, cols],
+            self.cfg.max_range,
+            self._half_fov,
+            self.pair_rule,
+        )
+
+    def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The rows of the measurable ``pairs`` (:func:`angle_rows`)."""
+        c = self.cfg
+        outliers = getattr(c, "outlier_rate", 0.0)
+        return angle_rows(
+            self.stream,
+            frame,
+            pairs,
+            self.measures_elevation,
+            c.noise,
+            c.dropout,
+            outliers,
+            self.rng,
+        )
+
+    @classmethod
+    def observation(cls, settings: Any, layout: ArenaLayout) -> PairObservation:
+        """Azimuth in [-pi, pi], elevation in [-pi/2, pi/2] and the mask."""
+        pi = float(np.float32(np.pi))
+        azimuth, elevation, mask = cls.obs_keys
+        return PairObservation(
+            values=(
+                ObsValue(azimuth, "azimuth", -pi, pi),
+                ObsValue(elevation, "elevation", -pi / 2, pi / 2),
+            ),
+            mask=mask,
+        )
+
+
+class DistanceSensor(PairSensor):
+    """A ranging sensor: the distance to each target within ``max_range`` with ``bias``,
+    Gaussian noise (``noise_std``) and ``dropout``, clipped at 0 (:func:`distance_rows`).
+
+    A subclass declares ``pair_rule`` (see :func:`reach_mask`), ``obs_keys`` (the observation
+    keys of the range and its mask) and ``symmetric`` (two-way ranging: one row per unordered
+    pair, shown in both directions).
+    """
+
+    pair_rule: ClassVar[int]
+    obs_keys: ClassVar[tuple[str, str]]
+    symmetric: ClassVar[bool] = False
+
+    def reach(self, frame: SenseFrame) -> np.ndarray:
+        """The pairs within ``max_range`` (any direction)."""
+        cols = frame.targets(self.targets)
+        return reach_mask(
+            frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, np.inf, self.pair_rule
+        )
+
+    def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """The rows of the measurable ``pairs`` (:func:`distance_rows`)."""
+        return distance_rows(self.stream, frame, pairs, self.cfg, self.rng)
+
+    @classmethod
+    def observation(cls, settings: Any, layout: ArenaLayout) -> PairObservation:
+        """The range in [0, :func:`range_high`] (clipped there) and the mask."""
+        value, mask = cls.obs_keys
+        high = float(np.float32(range_high(settings)))
+        return PairObservation(
+            values=(ObsValue(value, "range", 0.0, high, clip=True),),
+            mask=mask,
+            symmetric=cls.symmetric,
+        )
+
+
+def range_high(settings: Any) -> float:
+    """Upper end [m] of a range reading in practice: reach plus bias and six noise sigmas."""
+    return float(settings.max_range + abs(settings.bias) + 6.0 * settings.noise_std)
 
 
 def half_fov(fov_deg: float) -> float:

@@ -24,17 +24,7 @@ from teamloc.sim.config import (
     setting,
 )
 from teamloc.sim.frames import frames
-from teamloc.sim.sensors.base import (
-    OTHER_ROBOTS,
-    ROBOTS,
-    ObsValue,
-    PairObservation,
-    PairSensor,
-    SenseFrame,
-    angle_rows,
-    half_fov,
-    reach_mask,
-)
+from teamloc.sim.sensors.base import OTHER_ROBOTS, ROBOTS, AngleSensor
 from teamloc.sim.streams import Graph, Metric, Rays, Stream
 
 
@@ -106,7 +96,7 @@ class BearingSettings:
     line_of_sight: bool = setting(True, boolean)
 
 
-class BearingSensor(PairSensor):
+class BearingSensor(AngleSensor):
     """Angle of arrival between robots (see the module docstring)."""
 
     section = "bearing"
@@ -114,43 +104,5 @@ class BearingSensor(PairSensor):
     stream = BEARINGS
     seed_stream = "bearing"
     targets = ROBOTS
-
-    def __init__(self, settings: BearingSettings, team: Any, rng: np.random.Generator) -> None:
-        super().__init__(settings, team, rng)
-        air = np.zeros(team.n, dtype=bool)
-        air[team.air] = True
-        self.measures_elevation = air[:, None] | air[None, :]
-        self._half_fov = half_fov(settings.fov_deg)
-
-    def reach(self, frame: SenseFrame) -> np.ndarray:
-        """The robot pairs within ``max_range`` and the field of view (not a robot and itself)."""
-        cols = frame.targets(ROBOTS)
-        return reach_mask(
-            frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, self._half_fov, OTHER_ROBOTS
-        )
-
-    def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """The rows of the measurable ``pairs``, with noise and dropout."""
-        c = self.cfg
-        return angle_rows(
-            BEARINGS,
-            frame,
-            pairs,
-            self.measures_elevation,
-            c.noise,
-            c.dropout,
-            c.outlier_rate,
-            self.rng,
-        )
-
-    @classmethod
-    def observation(cls, settings: BearingSettings, layout: Any) -> PairObservation:
-        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
-        pi = float(np.float32(np.pi))
-        return PairObservation(
-            values=(
-                ObsValue("azimuth", "azimuth", -pi, pi),
-                ObsValue("elevation", "elevation", -pi / 2, pi / 2),
-            ),
-            mask="bearing_mask",
-        )
+    pair_rule = OTHER_ROBOTS
+    obs_keys = ("azimuth", "elevation", "bearing_mask")

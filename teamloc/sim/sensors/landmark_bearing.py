@@ -15,17 +15,7 @@ import numpy as np
 from teamloc.geometry import bearing_in_frame, wrap_angle
 from teamloc.sim.config import NoiseConfig, boolean, fov, noise, positive, probability, setting
 from teamloc.sim.frames import frames
-from teamloc.sim.sensors.base import (
-    ALL_PAIRS,
-    LANDMARKS,
-    ObsValue,
-    PairObservation,
-    PairSensor,
-    SenseFrame,
-    angle_rows,
-    half_fov,
-    reach_mask,
-)
+from teamloc.sim.sensors.base import ALL_PAIRS, LANDMARKS, AngleSensor
 from teamloc.sim.streams import Metric, Rays, Stream
 
 
@@ -98,7 +88,7 @@ class LandmarkBearingSettings:
     dropout: float = setting(0.0, probability)
 
 
-class LandmarkBearingSensor(PairSensor):
+class LandmarkBearingSensor(AngleSensor):
     """Bearings from robots to landmarks (see the module docstring)."""
 
     section = "landmark_bearing"
@@ -106,50 +96,10 @@ class LandmarkBearingSensor(PairSensor):
     stream = LANDMARK_BEARINGS
     seed_stream = "landmark_bearing"
     targets = LANDMARKS
-
-    def __init__(
-        self, settings: LandmarkBearingSettings, team: Any, rng: np.random.Generator
-    ) -> None:
-        super().__init__(settings, team, rng)
-        air = np.zeros(team.n, dtype=bool)
-        air[team.air] = True
-        self.measures_elevation = np.repeat(air[:, None], len(team.landmark_pos), axis=1)
-        self._half_fov = half_fov(settings.fov_deg)
+    pair_rule = ALL_PAIRS
+    obs_keys = ("landmark_azimuth", "landmark_elevation", "landmark_mask")
 
     @property
     def line_of_sight(self) -> bool:
         """Always: a landmark bearing needs a clear line to the beacon."""
         return True
-
-    def reach(self, frame: SenseFrame) -> np.ndarray:
-        """The (robot, landmark) pairs within ``max_range`` and the field of view."""
-        cols = frame.targets(LANDMARKS)
-        return reach_mask(
-            frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, self._half_fov, ALL_PAIRS
-        )
-
-    def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """The rows of the measurable ``pairs``, with noise and dropout."""
-        c = self.cfg
-        return angle_rows(
-            LANDMARK_BEARINGS,
-            frame,
-            pairs,
-            self.measures_elevation,
-            c.noise,
-            c.dropout,
-            0.0,
-            self.rng,
-        )
-
-    @classmethod
-    def observation(cls, settings: LandmarkBearingSettings, layout: Any) -> PairObservation:
-        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
-        pi = float(np.float32(np.pi))
-        return PairObservation(
-            values=(
-                ObsValue("landmark_azimuth", "azimuth", -pi, pi),
-                ObsValue("landmark_elevation", "elevation", -pi / 2, pi / 2),
-            ),
-            mask="landmark_mask",
-        )

@@ -18,17 +18,7 @@ import numpy as np
 
 from teamloc.sim.config import boolean, nonnegative, number, positive, probability, setting
 from teamloc.sim.frames import eye_positions
-from teamloc.sim.sensors.base import (
-    ALL_PAIRS,
-    LANDMARKS,
-    ObsValue,
-    PairObservation,
-    PairSensor,
-    SenseFrame,
-    distance_rows,
-    reach_mask,
-)
-from teamloc.sim.sensors.range import range_high
+from teamloc.sim.sensors.base import ALL_PAIRS, LANDMARKS, DistanceSensor
 from teamloc.sim.streams import Graph, Metric, Stream
 
 
@@ -89,7 +79,7 @@ class LandmarkRangeSettings:
     line_of_sight: bool = setting(True, boolean)
 
 
-class LandmarkRangeSensor(PairSensor):
+class LandmarkRangeSensor(DistanceSensor):
     """Ranges from robots to landmarks (see the module docstring)."""
 
     section = "landmark_range"
@@ -97,23 +87,5 @@ class LandmarkRangeSensor(PairSensor):
     stream = LANDMARK_RANGES
     seed_stream = "landmark_range"
     targets = LANDMARKS
-
-    def reach(self, frame: SenseFrame) -> np.ndarray:
-        """The (robot, landmark) pairs within ``max_range``."""
-        cols = frame.targets(LANDMARKS)
-        return reach_mask(
-            frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, np.inf, ALL_PAIRS
-        )
-
-    def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """The rows of the measurable ``pairs``, with noise and dropout."""
-        return distance_rows(LANDMARK_RANGES, frame, pairs, self.cfg, self.rng)
-
-    @classmethod
-    def observation(cls, settings: LandmarkRangeSettings, layout: Any) -> PairObservation:
-        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
-        high = float(np.float32(range_high(settings)))
-        return PairObservation(
-            values=(ObsValue("landmark_range", "range", 0.0, high, clip=True),),
-            mask="landmark_range_mask",
-        )
+    pair_rule = ALL_PAIRS
+    obs_keys = ("landmark_range", "landmark_range_mask")

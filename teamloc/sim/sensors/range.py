@@ -14,17 +14,10 @@ import numpy as np
 
 from teamloc.sim.config import boolean, nonnegative, number, positive, probability, setting
 from teamloc.sim.frames import eye_positions
-from teamloc.sim.sensors.base import (
-    ROBOTS,
-    UPPER_PAIRS,
-    ObsValue,
-    PairObservation,
-    PairSensor,
-    SenseFrame,
-    distance_rows,
-    reach_mask,
-)
+from teamloc.sim.sensors.base import ROBOTS, UPPER_PAIRS, DistanceSensor, range_high
 from teamloc.sim.streams import Graph, Metric, Stream
+
+__all__ = ["RANGES", "RangeSensor", "RangeSettings", "range_errors", "range_high", "true_ranges"]
 
 
 def true_ranges(rec: Any, rows: np.ndarray | None = None) -> np.ndarray:
@@ -81,12 +74,7 @@ class RangeSettings:
     line_of_sight: bool = setting(False, boolean)
 
 
-def range_high(settings: Any) -> float:
-    """Upper end [m] of a range reading in practice: reach plus bias and six noise sigmas."""
-    return float(settings.max_range + abs(settings.bias) + 6.0 * settings.noise_std)
-
-
-class RangeSensor(PairSensor):
+class RangeSensor(DistanceSensor):
     """Two-way ranging between robots (see the module docstring)."""
 
     section = "range"
@@ -94,24 +82,6 @@ class RangeSensor(PairSensor):
     stream = RANGES
     seed_stream = "range"
     targets = ROBOTS
-
-    def reach(self, frame: SenseFrame) -> np.ndarray:
-        """The unordered robot pairs (i < j) within ``max_range``."""
-        cols = frame.targets(ROBOTS)
-        return reach_mask(
-            frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, np.inf, UPPER_PAIRS
-        )
-
-    def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-        """The rows of the measurable ``pairs``, with noise and dropout."""
-        return distance_rows(RANGES, frame, pairs, self.cfg, self.rng)
-
-    @classmethod
-    def observation(cls, settings: RangeSettings, layout: Any) -> PairObservation:
-        """The dense arrays an environment shows (see :mod:`teamloc.envs.observation`)."""
-        high = float(np.float32(range_high(settings)))
-        return PairObservation(
-            values=(ObsValue("range", "range", 0.0, high, clip=True),),
-            mask="range_mask",
-            symmetric=True,
-        )
+    pair_rule = UPPER_PAIRS
+    obs_keys = ("range", "range_mask")
+    symmetric = True

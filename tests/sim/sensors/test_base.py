@@ -128,3 +128,21 @@ def test_distance_rows_add_bias_and_noise_and_clip_at_zero():
     assert np.all(
         distance_rows(STREAMS["ranges"], f, pairs, far, np.random.default_rng(3))["range"] == 0
     )
+
+
+def test_angle_sensors_measure_elevation_only_with_a_quadrotor():
+    from types import SimpleNamespace
+
+    from teamloc.sim.sensors.bearing import BearingSensor, BearingSettings
+    from teamloc.sim.sensors.landmark_bearing import (
+        LandmarkBearingSensor,
+        LandmarkBearingSettings,
+    )
+
+    team = SimpleNamespace(n=3, air=np.array([2]), landmark_pos=np.zeros((2, 3)))
+    b = BearingSensor(BearingSettings(), team, np.random.default_rng(0))
+    expected = np.zeros((3, 3), bool)
+    expected[2, :] = expected[:, 2] = True
+    np.testing.assert_array_equal(b.measures_elevation, expected)
+    lb = LandmarkBearingSensor(LandmarkBearingSettings(), team, np.random.default_rng(0))
+    np.testing.assert_array_equal(lb.measures_elevation, [[False] * 2, [False] * 2, [True] * 2])
