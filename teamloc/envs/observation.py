@@ -29,10 +29,29 @@ from teamloc.sim.sensors.base import ROBOTS, PairObservation, RowObservation
 
 @dataclass(frozen=True)
 class _PairPart:
+    """A pair sensor's arrays, with the per-value bounds as arrays (built once)."""
+
     stream: str
     spec: PairObservation
     ends: tuple[str, str]
     shape: tuple[int, int]
+    fields: tuple[str, ...]
+    low: np.ndarray
+    high: np.ndarray
+    clip: np.ndarray
+
+    @classmethod
+    def of(cls, stream: str, spec: PairObservation, ends: tuple[str, str], shape: tuple):
+        return cls(
+            stream=stream,
+            spec=spec,
+            ends=ends,
+            shape=shape,
+            fields=tuple(v.field for v in spec.values),
+            low=np.array([v.low for v in spec.values]),
+            high=np.array([v.high for v in spec.values]),
+            clip=np.array([v.clip for v in spec.values]),
+        )
 
 
 @dataclass
@@ -74,7 +93,7 @@ class SensorObservation:
                 width = n if cls.targets == ROBOTS else n_lm
                 if width:
                     self._pairs.append(
-                        _PairPart(cls.stream.name, spec, cls.stream.ends, (n, width))
+                        _PairPart.of(cls.stream.name, spec, cls.stream.ends, (n, width))
                     )
             elif isinstance(spec, RowObservation):
                 self._add_rows(cls.stream.name, spec)
@@ -124,26 +143,23 @@ class SensorObservation:
 
 
 def _dense_pairs(part: _PairPart, rows: np.ndarray) -> dict[str, np.ndarray]:
-    spec = part.spec
-    values = np.empty((len(spec.values), len(rows)))
-    for f, v in enumerate(spec.values):
-        values[f] = rows[v.field]
-    low = np.array([v.low for v in spec.values])
-    high = np.array([v.high for v in spec.values])
-    clip = np.array([v.clip for v in spec.values])
-    arrays, mask = _densify(
-        part.shape[0],
-        part.shape[1],
+    values = np.array([rows[f] for f in part.fields], dtype=np.float64).reshape(-1, len(rows))
+    # Allocated here: arrays made inside a compiled kernel cost more to hand back than to fill.
+    arrays = np.zeros((len(part.fields), *part.shape), np.float32)
+    mask = np.zeros(part.shape, np.int8)
+    _densify(
+        arrays,
+        mask,
         rows[part.ends[0]],
         rows[part.ends[1]],
         values,
-        low,
-        high,
-        clip,
-        spec.symmetric,
+        part.low,
+        part.high,
+        part.clip,
+        part.spec.symmetric,
     )
-    out = {v.key: arrays[f] for f, v in enumerate(spec.values)}
-    out[spec.mask] = mask
+    out = {v.key: arrays[f] for f, v in enumerate(part.spec.values)}
+    out[part.spec.mask] = mask
     return out
 
 
@@ -151,21 +167,19 @@ def _robot_rows(part: _RowPart, measurement: dict[str, np.ndarray]) -> np.ndarra
     out = np.zeros(part.high.shape, np.float32)
     for stream, spec in part.sources:
         rows = measurement[stream]
-        for field, col in spec.columns:
-            out[rows["robot"], col] = rows[field]
+        if len(rows):
+            fields, cols = zip(*spec.columns, strict=True)
+            out[rows["robot"][:, None], cols] = np.array([rows[f] for f in fields]).T
     return np.minimum(np.maximum(out, -part.high), part.high)
 
 
 @njit(cache=True)
-def _densify(n_rows, n_cols, observer, target, values, low, high, clip, symmetric):
-    """(F, n_rows, n_cols) float32 arrays with ``values[f]`` at [observer, target] (clipped to
-    [low, high] where ``clip``; mirrored when ``symmetric``) and the int8 mask."""
-    n_fields = values.shape[0]
-    out = np.zeros((n_fields, n_rows, n_cols), np.float32)
-    mask = np.zeros((n_rows, n_cols), np.int8)
+def _densify(out, mask, observer, target, values, low, high, clip, symmetric):
+    """Fill ``out`` (F, rows, cols) with ``values[f]`` at [observer, target] (clipped to
+    [low, high] where ``clip``; mirrored when ``symmetric``) and ``mask`` with 1 there."""
     for k in range(observer.shape[0]):
         i, j = observer[k], target[k]
-        for f in range(n_fields):
+        for f in range(values.shape[0]):
             v = values[f, k]
             if clip[f]:
                 v = min(max(v, low[f]), high[f])
@@ -175,7 +189,6 @@ def _densify(n_rows, n_cols, observer, target, values, low, high, clip, symmetri
         mask[i, j] = 1
         if symmetric:
             mask[j, i] = 1
-    return out, mask
 
 
 def mutual_bearing_edges(n: int, bearings: np.ndarray) -> np.ndarray:

@@ -306,20 +306,18 @@ class Sensors:
         sight where it needs line of sight (one ray cast for all of them)."""
         n = self.n
         reach = {sensor: sensor.reach(frame) for sensor in self._pairs}
-        need = {}
-        for kind, width in ((ROBOTS, n), (LANDMARKS, self.n_lm)):
-            need[kind] = np.zeros((n, width), dtype=bool)
-            for sensor in self._sight[kind]:
+        need = {ROBOTS: np.zeros((n, n), bool), LANDMARKS: np.zeros((n, self.n_lm), bool)}
+        for kind, sensors in self._sight.items():
+            for sensor in sensors:
                 need[kind] |= reach[sensor]
         mask = _ray_mask(need[ROBOTS], need[LANDMARKS])
         seen = self.rays.cast(data, frame.eye, frame.rel, frame.dist, mask)
         clear = {ROBOTS: seen[:, :n] | seen[:, :n].T, LANDMARKS: seen[:, n:]}
-        return {
-            sensor: np.nonzero(
-                reach[sensor] & clear[sensor.targets] if sensor.line_of_sight else reach[sensor]
-            )
-            for sensor in self._pairs
-        }
+        out = {}
+        for sensor in self._pairs:
+            ok = reach[sensor] & clear[sensor.targets] if sensor.line_of_sight else reach[sensor]
+            out[sensor] = np.nonzero(ok)
+        return out
 
 
 @njit(cache=True)

@@ -168,7 +168,8 @@ class World:
         meas = self.sensors.measure(self.tick, d, self.time)
         self.last_measurement = meas
         for name, rows in meas.items():
-            self._buffers[name].extend(rows)
+            if len(rows):
+                self._buffers[name].extend(rows)
         self._times.append(self.time)
         self._truth.append(self.poses())
         self.tick += 1

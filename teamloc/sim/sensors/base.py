@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 ROBOTS, LANDMARKS = "robots", "landmarks"
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SenseFrame:
     """The state of one sensing tick, as the sensors see it.
 
