@@ -36,18 +36,22 @@ class _PairPart:
     ends: tuple[str, str]
     shape: tuple[int, int]
     fields: tuple[str, ...]
+    keys: tuple[str, ...]
     low: np.ndarray
     high: np.ndarray
     clip: np.ndarray
 
     @classmethod
     def of(cls, stream: str, spec: PairObservation, ends: tuple[str, str], shape: tuple):
+        if not 1 <= len(spec.values) <= 2:
+            raise ValueError(f"observation {spec.mask!r}: one or two values per pair sensor")
         return cls(
             stream=stream,
             spec=spec,
             ends=ends,
             shape=shape,
             fields=tuple(v.field for v in spec.values),
+            keys=tuple(v.key for v in spec.values),
             low=np.array([v.low for v in spec.values]),
             high=np.array([v.high for v in spec.values]),
             clip=np.array([v.clip for v in spec.values]),
@@ -143,22 +147,24 @@ class SensorObservation:
 
 
 def _dense_pairs(part: _PairPart, rows: np.ndarray) -> dict[str, np.ndarray]:
-    values = np.array([rows[f] for f in part.fields], dtype=np.float64).reshape(-1, len(rows))
     # Allocated here: arrays made inside a compiled kernel cost more to hand back than to fill.
     arrays = np.zeros((len(part.fields), *part.shape), np.float32)
     mask = np.zeros(part.shape, np.int8)
+    first = rows[part.fields[0]]
+    second = rows[part.fields[-1]]
     _densify(
         arrays,
         mask,
         rows[part.ends[0]],
         rows[part.ends[1]],
-        values,
+        first,
+        second,
         part.low,
         part.high,
         part.clip,
         part.spec.symmetric,
     )
-    out = {v.key: arrays[f] for f, v in enumerate(part.spec.values)}
+    out = dict(zip(part.keys, arrays, strict=True))
     out[part.spec.mask] = mask
     return out
 
@@ -174,13 +180,14 @@ def _robot_rows(part: _RowPart, measurement: dict[str, np.ndarray]) -> np.ndarra
 
 
 @njit(cache=True)
-def _densify(out, mask, observer, target, values, low, high, clip, symmetric):
-    """Fill ``out`` (F, rows, cols) with ``values[f]`` at [observer, target] (clipped to
-    [low, high] where ``clip``; mirrored when ``symmetric``) and ``mask`` with 1 there."""
+def _densify(out, mask, observer, target, first, second, low, high, clip, symmetric):
+    """Fill ``out`` (F, rows, cols), F being 1 or 2, with the values ``first`` (and ``second``)
+    at [observer, target] (clipped to [low, high] where ``clip``; mirrored when
+    ``symmetric``) and ``mask`` with 1 there."""
     for k in range(observer.shape[0]):
         i, j = observer[k], target[k]
-        for f in range(values.shape[0]):
-            v = values[f, k]
+        for f in range(out.shape[0]):
+            v = first[k] if f == 0 else second[k]
             if clip[f]:
                 v = min(max(v, low[f]), high[f])
             out[f, i, j] = v

@@ -89,9 +89,9 @@ class ObsValue:
 
 @dataclass(frozen=True)
 class PairObservation:
-    """A pair sensor's observation: one (N, N) or (N, L) float32 array per value and an int8
-    ``mask`` (1 where measured); ``symmetric`` also fills [target, observer] (two-way
-    ranging)."""
+    """A pair sensor's observation: one (N, N) or (N, L) float32 array per value (one or two
+    values) and an int8 ``mask`` (1 where measured); ``symmetric`` also fills
+    [target, observer] (two-way ranging)."""
 
     values: tuple[ObsValue, ...]
     mask: str
