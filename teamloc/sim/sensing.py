@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from teamloc.models.scene import RAY_GEOMGROUP
-from teamloc.sim.recording import is_ground
+from teamloc.sim.recording import AIR_KINDS, is_ground
 from teamloc.sim.registry import SENSORS
 from teamloc.sim.sensors.base import LANDMARKS, ROBOTS, PairSensor, SenseFrame, Sensor
 
@@ -44,7 +44,7 @@ class TeamIndex:
         self.qpos = np.array([j.qposadr[0] for j in jnt])
         self.qvel = np.array([j.dofadr[0] for j in jnt])
         self.ground = np.flatnonzero(is_ground(self.kinds))
-        self.air = np.flatnonzero(self.kinds == "quadrotor")
+        self.air = np.flatnonzero(np.isin(self.kinds, AIR_KINDS))
         # Index arrays into qpos/qvel, built once (the hot paths only gather).
         self.pose_idx = self.qpos[:, None] + np.arange(7)  # x y z qw qx qy qz
         self.air_pos_idx = self.qpos[self.air][:, None] + np.arange(3)

@@ -96,3 +96,12 @@ def test_mutual_edges_match_the_reward_helper(world):
     edges = mutual_bearing_edges(4, b)
     np.testing.assert_array_equal(edges, mutual_edges(mask))
     assert edges.dtype == np.int64 and len(edges) > 0
+
+
+def test_a_pair_observation_has_one_or_two_values():
+    from teamloc.envs.observation import _PairPart
+    from teamloc.sim.sensors.base import ObsValue, PairObservation
+
+    three = PairObservation(tuple(ObsValue(k, k, 0.0, 1.0) for k in "abc"), mask="m")
+    with pytest.raises(ValueError, match="'m': one or two values"):
+        _PairPart.of("bearings", three, ("observer", "target"), (2, 2))
