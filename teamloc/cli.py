@@ -103,37 +103,24 @@ def _simulate(scenario: Any, out: Path, rrd: bool, quiet: bool = False) -> int:
 
 
 def _print_summary(s: dict[str, Any]) -> None:
+    """Print a :func:`~teamloc.sim.analysis.summary_metrics` dict: team, the rows of every
+    stream that has some, and each stream's error figures (registry order)."""
+    from teamloc.sim.registry import STREAMS
+
     robots = ", ".join(f"{n} {k}" for k, n in s["robots"].items())
     print(
         f"robots: {robots}; landmarks: {s['landmarks']}; ticks: {s['ticks']} "
         f"({s['duration_s']:.1f} s)"
     )
-    print(
-        "measurements: "
-        + ", ".join(
-            f"{k} {s[k]}"
-            for k in (
-                "bearings",
-                "ranges",
-                "landmark_bearings",
-                "landmark_ranges",
-                "odometry",
-                "quad_odometry",
-            )
-            if s.get(k)
-        )
-    )
-    for key, label, unit in (
-        ("bearing_abs_error_deg", "bearing |error| vs truth", "deg"),
-        ("landmark_bearing_abs_error_deg", "landmark bearing |error|", "deg"),
-        ("range_error_m", "range error", "m"),
-        ("odometry_final_drift_m", "odometry drift at the end", "m"),
-        ("odometry_final_heading_error_deg", "odometry heading error at the end", "deg"),
-    ):
-        st = s.get(key)
-        if st and st.get("n"):
-            extra = f", std {st['std']:.4f}" if "std" in st else f", p90 {st['p90']:.4f}"
-            print(f"{label}: mean {st['mean']:.4f} {unit}, median {st['median']:.4f}{extra}")
+    print("measurements: " + ", ".join(f"{k} {s[k]}" for k in STREAMS if s.get(k)))
+    for stream in STREAMS.values():
+        for m in stream.metrics:
+            st = s.get(m.key)
+            if st and st.get("n"):
+                extra = f", std {st['std']:.4f}" if "std" in st else f", p90 {st['p90']:.4f}"
+                print(
+                    f"{m.label}: mean {st['mean']:.4f} {m.unit}, median {st['median']:.4f}{extra}"
+                )
 
 
 def _load_any(path: Path, start: float | None = None, end: float | None = None) -> Recording:
@@ -153,6 +140,7 @@ def _load_any(path: Path, start: float | None = None, end: float | None = None) 
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    """``teamloc demo``: simulate :data:`DEMO_SCENARIO`, then localize the team."""
     out = Path(args.out)
     code = _simulate(DEMO_SCENARIO, out, rrd=False)
     if code:
@@ -164,6 +152,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_localize(args: argparse.Namespace) -> int:
+    """``teamloc localize``: localize a team from a recording or an MRCLAM dataset."""
     rec = _load_any(Path(args.path), start=args.start, end=args.end)
     return _localize(
         rec,
@@ -273,6 +262,7 @@ def _print_localization(res, ours, dr, names, wall, duration, without) -> None:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """``teamloc simulate``: run a scenario file."""
     from teamloc.sim.scenario import load_scenario
 
     return _simulate(
@@ -281,6 +271,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    """``teamloc info``: summary of a recording or an MRCLAM dataset."""
     from teamloc.sim.analysis import summary_metrics
 
     rec = _load_any(Path(args.path))
@@ -296,6 +287,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_log_rrd(args: argparse.Namespace) -> int:
+    """``teamloc log-rrd``: (re)create the rerun log."""
     from teamloc.sim.rerun_log import log_recording
 
     src = Path(args.path)
@@ -312,6 +304,7 @@ def cmd_log_rrd(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``teamloc`` argument parser (experiment commands included)."""
     p = argparse.ArgumentParser(
         prog="teamloc",
         description="Physics-simulated testbed for robot teams localizing from relative sensing.",
@@ -397,6 +390,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit code: 0, 2 for bad input (one line on stderr), 130 when interrupted.
+    """
     from teamloc.sim.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)

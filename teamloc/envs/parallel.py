@@ -12,19 +12,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from teamloc.envs.team import TeamLocalizationEnv
-
-# Per-robot rows of the team observation, in the team observation's key order.
-_ROW_KEYS = (
-    "azimuth",
-    "elevation",
-    "bearing_mask",
-    "range",
-    "range_mask",
-    "landmark_azimuth",
-    "landmark_elevation",
-    "landmark_mask",
-    "odometry",
-)
+from teamloc.sim.recording import is_ground
 
 
 class TeamParallelEnv(ParallelEnv):
@@ -54,14 +42,14 @@ class TeamParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.render_mode = self.env.render_mode
         self.metadata = {**type(self).metadata, "render_fps": self.env.metadata["render_fps"]}
-        kinds = team.kinds
         # Position of each robot within its kind's action array.
         self._slot = np.zeros(team.n, dtype=int)
         self._slot[team.ground] = np.arange(len(team.ground))
         self._slot[team.air] = np.arange(len(team.air))
-        self._is_air = kinds == "quadrotor"
+        self._is_air = ~is_ground(team.kinds)
         team_obs = self.env.observation_space
-        self._keys = [k for k in _ROW_KEYS if k in team_obs.spaces]
+        # Every array of the team observation is per robot: agent i gets row i of each.
+        self._keys = list(team_obs.spaces)
         # Built once: PettingZoo wants the same space object on every call.
         self._obs_spaces = {}
         self._act_spaces = {}
@@ -73,19 +61,23 @@ class TeamParallelEnv(ParallelEnv):
             self._act_spaces[name] = spaces.Box(-1.0, 1.0, (dim,), np.float32)
 
     def observation_space(self, agent: str) -> spaces.Dict:
+        """The agent's rows of the team observation space."""
         return self._obs_spaces[agent]
 
     def action_space(self, agent: str) -> spaces.Box:
+        """Wheel speeds (e-puck) or a velocity set-point (quadrotor), in [-1, 1]."""
         return self._act_spaces[agent]
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, Any]]]:
+        """Reset the team env; every agent is live again."""
         obs, info = self.env.reset(seed=seed, options=options)
         self.agents = list(self.possible_agents)
         return self._split(obs), self._split_info(info)
 
     def step(self, actions: dict[str, np.ndarray]):
+        """Step the team with each agent's action (zeros for a live agent without one)."""
         team = self.env.world.team
         act: dict[str, np.ndarray] = {}
         if len(team.ground):
@@ -110,9 +102,11 @@ class TeamParallelEnv(ParallelEnv):
         return out
 
     def render(self) -> np.ndarray | None:
+        """The team env's frame."""
         return self.env.render()
 
     def close(self) -> None:
+        """Close the team env."""
         self.env.close()
 
     def _split(self, obs: dict[str, np.ndarray]) -> dict[str, dict[str, np.ndarray]]:
