@@ -329,7 +329,7 @@ class _Compensation:
 
     def __init__(self, rec: Recording, noise: SensorNoise) -> None:
         self.rec, self.lag, self.scale = rec, noise.track_lag, noise.track_scale
-        self.exact = "measurement_times" in rec.meta and not _simulated(rec)
+        self.exact = not _simulated(rec)  # simulated rows are measured at their ticks
         self.tracks = {}
         if self.exact:
             for r in range(rec.n_robots):

@@ -189,6 +189,44 @@ class Recording:
             setattr(self, name, _as_stream(name, stream.empty() if arr is None else arr, self))
         _check_contract(self)
 
+    def replace(self, **changes: Any) -> Recording:
+        """A copy with some fields or streams replaced (validated like a new recording).
+
+        Parameters
+        ----------
+        **changes
+            Constructor arguments to change: ``times``, ``kinds``, ``truth``, ``landmarks``,
+            ``config``, ``names``, ``landmark_sigma``, ``meta`` or a stream's name.
+
+        Returns
+        -------
+        Recording
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> truth = np.zeros((2, 1, 7)); truth[..., 3] = 1.0
+        >>> rec = Recording(times=[0.0, 0.05], kinds=["epuck"], truth=truth, landmarks=[])
+        >>> rec.replace(names=["alpha"]).names.tolist(), rec.names.tolist()
+        (['alpha'], ['epuck0'])
+        """
+        kwargs: dict[str, Any] = {
+            "times": self.times,
+            "kinds": self.kinds,
+            "truth": self.truth,
+            "landmarks": self.landmarks,
+            "config": self.config,
+            "names": self.names,
+            "landmark_sigma": self.landmark_sigma,
+            "meta": self.meta,
+            **self.streams,
+        }
+        unknown = sorted(set(changes) - set(kwargs))
+        if unknown:
+            raise TypeError(f"Recording.replace: unknown field {unknown[0]!r}")
+        kwargs.update(changes)
+        return Recording(**kwargs)
+
     # --- sizes -------------------------------------------------------------------------
     @property
     def n_robots(self) -> int:

@@ -76,7 +76,7 @@ def test_explicit_windows_overlap_and_carry_to_their_start(exact, real):
     )
     assert rows.n_windows == 3 and np.all(np.diff(rows.window) >= 0)
     counts = np.bincount(rows.window, minlength=3)
-    t = real.meta["measurement_times"]["robot"]
+    t = real.bearings["time"]
     assert counts.tolist() == [
         sum(1.0 <= x < 4.0 for x in t),
         sum(2.0 <= x < 5.0 for x in t),
@@ -114,16 +114,13 @@ def test_bad_arguments_name_the_field(exact, real):
 
 
 def test_range_streams_must_be_row_aligned(exact, real):
-    import dataclasses
 
     shuffled = real.ranges.copy()
     shuffled["j"] = shuffled["j"][::-1]
     for ranges in (real.ranges[1:], shuffled):
         with pytest.raises(ValueError, match="bearings: the range stream is not row-aligned"):
-            windowed_rows(dataclasses.replace(real, ranges=ranges), exact.data)
+            windowed_rows(real.replace(ranges=ranges), exact.data)
     lm = real.landmark_ranges.copy()
     lm["landmark"] = (lm["landmark"] + 1) % 4
     with pytest.raises(ValueError, match="landmark_bearings: the range stream"):
-        windowed_rows(
-            dataclasses.replace(real, landmark_ranges=lm), exact.data, "landmark_bearings"
-        )
+        windowed_rows(real.replace(landmark_ranges=lm), exact.data, "landmark_bearings")
