@@ -35,7 +35,7 @@ import numpy as np
 
 from teamloc.estimators.odometry import MotionNoise, differential_drive_increments, track_increments
 from teamloc.estimators.team_data import TeamData, TeamModel, empty_rows
-from teamloc.geometry import wrap_angle, yaw_of
+from teamloc.geometry import integrate_unicycle, wrap_angle, yaw_of
 from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION, REST_HEIGHT
 from teamloc.sim.recording import Recording
 
@@ -293,7 +293,7 @@ def _odometry(rec: Recording, noise: SensorNoise) -> np.ndarray:
                     count_noise_std=noise.count_noise,
                 )
             else:
-                inc = _track(rec.times[o["tick"]], o, noise)
+                inc = _GroundTrack(rec, r, noise).increments(noise)
             ticks = o["tick"][1:]
         rows = empty_rows("odometry", len(ticks))
         rows["tick"], rows["robot"] = ticks, r
@@ -305,66 +305,73 @@ def _odometry(rec: Recording, noise: SensorNoise) -> np.ndarray:
     return out[np.argsort(out["tick"], kind="stable")]
 
 
-def _track(t: np.ndarray, o: np.ndarray, noise: SensorNoise):
-    """Increments of a dead-reckoned ground track (x, y, theta at times t), delayed by
-    ``noise.track_lag`` and scaled by ``noise.track_scale``."""
-    x, y, th = (o[k].astype(float) for k in ("x", "y", "theta"))
-    if noise.track_lag:
-        q = t - noise.track_lag
-        th = np.unwrap(th)
-        x, y, th = (np.interp(q, t, v) for v in (x, y, th))
-    poses = np.column_stack([x, y, np.zeros(len(t)), wrap_angle(th)])
-    inc = track_increments(poses, t, noise.track)
-    fwd, turn = noise.track_scale
-    if (fwd, turn) == (1.0, 1.0):
-        return inc
-    delta = inc.delta * np.array([fwd, fwd, 1.0, turn])
-    return type(inc)(delta=delta, covariance=noise.track.covariance(delta, np.diff(t)))
+class _GroundTrack:
+    """A ground robot's dead-reckoned pose at any instant, delayed by ``noise.track_lag``:
+    exact arcs of the logged velocity samples (``velocity_odometry``) when the recording has
+    them, else the ``odometry`` stream's tick poses interpolated."""
+
+    def __init__(self, rec: Recording, robot: int, noise: SensorNoise) -> None:
+        self.rec, self.robot, self.lag = rec, robot, noise.track_lag
+        v = rec.velocity_odometry
+        self.samples = v[v["robot"] == robot] if len(v) else v[:0]
+        o = rec.odometry[rec.odometry["robot"] == robot]
+        self.t = rec.times[o["tick"]]
+        self.xyt = (o["x"].astype(float), o["y"].astype(float), np.unwrap(o["theta"].astype(float)))
+
+    def at(self, times: np.ndarray) -> np.ndarray:
+        """(M, 3) x, y, theta (theta unwrapped) at ``times - lag`` in one fixed frame."""
+        q = np.asarray(times, dtype=float) - self.lag
+        if len(self.samples):
+            s = self.samples
+            pose = integrate_unicycle(s["time"], s["v"], s["w"], q, float(self.t[0]))
+            pose[:, 2] = np.unwrap(pose[:, 2]) if len(pose) > 1 else pose[:, 2]
+            return pose
+        return np.column_stack([np.interp(q, self.t, v) for v in self.xyt])
+
+    def increments(self, noise: SensorNoise):
+        """Increments between the robot's ticks, scaled by ``noise.track_scale``."""
+        p = self.at(self.t)
+        poses = np.column_stack([p[:, 0], p[:, 1], np.zeros(len(p)), wrap_angle(p[:, 2])])
+        inc = track_increments(poses, self.t, noise.track)
+        fwd, turn = noise.track_scale
+        if (fwd, turn) == (1.0, 1.0):
+            return inc
+        delta = inc.delta * np.array([fwd, fwd, 1.0, turn])
+        return type(inc)(delta=delta, covariance=noise.track.covariance(delta, np.diff(self.t)))
 
 
 class _Compensation:
     """Each robot's motion from its tick pose to exact measurement instants, by its own
-    odometry (MRCLAM: the dead-reckoned track interpolated in time; simulated recordings
-    measure at the ticks, so every offset is zero)."""
+    odometry (delayed and scaled like the increments; simulated recordings measure at the
+    ticks, so every offset is zero there)."""
 
     def __init__(self, rec: Recording, noise: SensorNoise) -> None:
-        self.rec, self.lag, self.scale = rec, noise.track_lag, noise.track_scale
+        self.rec, self.scale = rec, noise.track_scale
         self.exact = not _simulated(rec)  # simulated rows are measured at their ticks
         self.tracks = {}
         if self.exact:
             for r in range(rec.n_robots):
-                o = rec.odometry[rec.odometry["robot"] == r]
-                t = rec.times[o["tick"]]
-                self.tracks[r] = (
-                    t,
-                    o["x"].astype(float),
-                    o["y"].astype(float),
-                    np.unwrap(o["theta"].astype(float)),
-                )
+                if _is_ground(rec.kinds[r : r + 1])[0] and np.any(rec.odometry["robot"] == r):
+                    self.tracks[r] = _GroundTrack(rec, r, noise)
 
     def offsets(self, stream: str, robots: np.ndarray, ticks: np.ndarray) -> np.ndarray:
         """(m, 3) body-frame motion (dx, dy, dyaw) from each row's tick to its instant."""
         out = np.zeros((len(robots), 3))
         if not self.exact or not len(robots):
             return out
-        from teamloc.sim.datasets import measurement_times
-
-        when = measurement_times(self.rec, stream)
+        rows = getattr(self.rec, stream)
+        when = rows["time"].astype(float)
         tick_t = self.rec.times[ticks]
         for r in np.unique(robots):
             sel = robots == r
             if r not in self.tracks:
                 continue
-            t, x, y, th = self.tracks[r]
-            # The same delay and scale as the odometry increments (see SensorNoise).
-            q0, q1 = tick_t[sel] - self.lag, when[sel] - self.lag
-            at = [np.interp(q, t, v) for q in (q0, q1) for v in (x, y, th)]
-            x0, y0, th0, x1, y1, th1 = at
-            c, s = np.cos(th0), np.sin(th0)
-            dx, dy = x1 - x0, y1 - y0
+            a, b = self.tracks[r].at(tick_t[sel]), self.tracks[r].at(when[sel])
+            c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+            dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
             out[sel, 0] = self.scale[0] * (c * dx + s * dy)
             out[sel, 1] = self.scale[0] * (-s * dx + c * dy)
-            out[sel, 2] = self.scale[1] * (th1 - th0)
+            out[sel, 2] = self.scale[1] * (b[:, 2] - a[:, 2])
         return out
 
 
