@@ -43,6 +43,7 @@ __all__ = [
     "ESTIMATES_FILE",
     "MRCLAM_NOISE",
     "SensorNoise",
+    "TeamStream",
     "load_estimates",
     "parse_without",
     "save_estimates",
@@ -169,13 +170,18 @@ def sensor_noise(rec: Recording) -> SensorNoise:
     :data:`MRCLAM_NOISE` (real data)."""
     if not _simulated(rec):
         return MRCLAM_NOISE
-    s = rec.config.get("sensors", {})
+    return _simulated_noise(rec.config)
+
+
+def _simulated_noise(config: dict[str, Any]) -> SensorNoise:
+    """The noise a scenario's sensor settings declare (see :class:`SensorNoise`)."""
+    s = config.get("sensors", {})
     odo = s.get("odometry", {})
     quad = s.get("quad_odometry", {})
     qv = float(quad.get("velocity_noise_std", 0.02))
     qw = float(quad.get("yaw_rate_noise_std", 0.01))
     qb = float(quad.get("velocity_bias_walk", 0.005))
-    rate = float(rec.config.get("sensing_rate", 20.0))
+    rate = float(config.get("sensing_rate", 20.0))
     dt = 1.0 / rate
     # Per second: white velocity noise over one tick, plus the bias walk over ~10 s.
     per_s = qv**2 * dt + qb**2 * 10.0 * dt
@@ -254,11 +260,13 @@ def team_data(
     streams: dict[str, np.ndarray] = {"odometry": _odometry(rec, noise)}
     air = ~_is_ground(rec.kinds)
     if not drop_robots:
-        streams["bearings"] = _bearings(rec, noise, air, comp)
-        streams["ranges"] = _ranges(rec, noise, comp)
+        streams["bearings"] = _bearings(rec.bearings, noise, air, comp)
+        streams["ranges"] = _ranges(rec.ranges, noise, comp)
     if not drop_landmarks and rec.n_landmarks:
-        streams["landmark_bearings"] = _landmark_bearings(rec, noise, air, comp, blind)
-        streams["landmark_ranges"] = _landmark_ranges(rec, noise, comp, blind)
+        streams["landmark_bearings"] = _landmark_bearings(
+            rec.landmark_bearings, noise, air, comp, blind
+        )
+        streams["landmark_ranges"] = _landmark_ranges(rec.landmark_ranges, noise, comp, blind)
     return model, TeamData(times=rec.times, n_robots=rec.n_robots, **streams)
 
 
@@ -378,10 +386,11 @@ class _Compensation:
 # --- measurements ----------------------------------------------------------------------------
 
 
-def _bearings(
-    rec: Recording, noise: SensorNoise, air: np.ndarray, comp: _Compensation
-) -> np.ndarray:
-    b = rec.bearings
+def _offsets(comp: _Compensation | None, stream: str, robots: np.ndarray, ticks: np.ndarray):
+    return np.zeros((len(robots), 3)) if comp is None else comp.offsets(stream, robots, ticks)
+
+
+def _bearings(b: np.ndarray, noise: SensorNoise, air: np.ndarray, comp=None) -> np.ndarray:
     rows = empty_rows("bearings", len(b))
     rows["tick"], rows["observer"], rows["target"] = b["tick"], b["observer"], b["target"]
     rows["azimuth"] = wrap_angle(b["azimuth"].astype(float))
@@ -390,26 +399,25 @@ def _bearings(
     sigma = np.hypot(noise.bearing, np.where(air[obs], noise.tilt, 0.0))
     rows["sigma_azimuth"] = sigma
     rows["sigma_elevation"] = np.where(air[obs] | air[tgt], sigma, np.inf)
-    rows["observer_offset"] = comp.offsets("bearings", obs, b["tick"])
-    rows["target_offset"] = comp.offsets("bearings", tgt, b["tick"])
+    rows["observer_offset"] = _offsets(comp, "bearings", obs, b["tick"])
+    rows["target_offset"] = _offsets(comp, "bearings", tgt, b["tick"])
     return rows
 
 
-def _ranges(rec: Recording, noise: SensorNoise, comp: _Compensation) -> np.ndarray:
-    r = rec.ranges
+def _ranges(r: np.ndarray, noise: SensorNoise, comp=None) -> np.ndarray:
     rows = empty_rows("ranges", len(r))
     rows["tick"], rows["i"], rows["j"] = r["tick"], r["i"], r["j"]
     rows["range"] = r["range"]
     rows["sigma"] = noise.range[0] + noise.range[1] * np.abs(r["range"].astype(float))
-    rows["i_offset"] = comp.offsets("ranges", r["i"].astype(int), r["tick"])
-    rows["j_offset"] = comp.offsets("ranges", r["j"].astype(int), r["tick"])
+    rows["i_offset"] = _offsets(comp, "ranges", r["i"].astype(int), r["tick"])
+    rows["j_offset"] = _offsets(comp, "ranges", r["j"].astype(int), r["tick"])
     return rows
 
 
 def _landmark_bearings(
-    rec: Recording, noise: SensorNoise, air: np.ndarray, comp: _Compensation, blind: tuple[int, ...]
+    b: np.ndarray, noise: SensorNoise, air: np.ndarray, comp=None, blind: tuple[int, ...] = ()
 ) -> np.ndarray:
-    b = rec.landmark_bearings
+    offsets = _offsets(comp, "landmark_bearings", b["observer"].astype(int), b["tick"])
     keep = ~np.isin(b["observer"], blind)
     b = b[keep]
     rows = empty_rows("landmark_bearings", len(b))
@@ -420,30 +428,164 @@ def _landmark_bearings(
     sigma = np.hypot(noise.landmark_bearing, np.where(air[obs], noise.tilt, 0.0))
     rows["sigma_azimuth"] = sigma
     rows["sigma_elevation"] = np.where(air[obs], sigma, np.inf)
-    offsets = comp.offsets(
-        "landmark_bearings",
-        rec.landmark_bearings["observer"].astype(int),
-        rec.landmark_bearings["tick"],
-    )
     rows["observer_offset"] = offsets[keep]
     return rows
 
 
 def _landmark_ranges(
-    rec: Recording, noise: SensorNoise, comp: _Compensation, blind: tuple[int, ...]
+    r: np.ndarray, noise: SensorNoise, comp=None, blind: tuple[int, ...] = ()
 ) -> np.ndarray:
-    r = rec.landmark_ranges
+    offsets = _offsets(comp, "landmark_ranges", r["observer"].astype(int), r["tick"])
     keep = ~np.isin(r["observer"], blind)
-    offsets = comp.offsets("landmark_ranges", r["observer"].astype(int), r["tick"])
     r = r[keep]
     rows = empty_rows("landmark_ranges", len(r))
     rows["tick"], rows["observer"], rows["landmark"] = r["tick"], r["observer"], r["landmark"]
     rows["range"] = r["range"]
-    rows["sigma"] = noise.landmark_range[0] + noise.landmark_range[1] * np.abs(
-        r["range"].astype(float)
-    )
+    c0, c1 = noise.landmark_range
+    rows["sigma"] = c0 + c1 * np.abs(r["range"].astype(float))
     rows["observer_offset"] = offsets[keep]
     return rows
+
+
+class TeamStream:
+    """Tick-by-tick inputs of a :class:`~teamloc.estimators.team_localization.TeamLocalizer`
+    from a simulated team's own measurements (``World.last_measurement``): what an environment
+    feeds its on-line localizer.
+
+    Parameters
+    ----------
+    config : dict
+        The resolved scenario (``Scenario.to_dict()``, as a recording's ``config``).
+    kinds, names : sequence of str
+        Robot kinds (``"epuck"``, ``"quadrotor"``) and names.
+    eye_offsets : (N, 3) array_like
+        Sensor origins in the body frames.
+    landmarks : (L, 3) array_like
+        Landmark positions.
+    noise : SensorNoise, optional
+        Default: from the scenario's sensor settings (:func:`sensor_noise`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from teamloc.sim.recording import stream_dtype
+    >>> ts = TeamStream({"sensing_rate": 20.0}, ["epuck"], ["epuck0"], np.zeros((1, 3)),
+    ...                 np.zeros((0, 3)))
+    >>> odo = np.zeros(1, dtype=stream_dtype("odometry"))
+    >>> odo["left_ticks"], odo["right_ticks"] = 100, 100
+    >>> _ = ts.update_args({"odometry": odo}, 0.0)          # the first reading
+    >>> odo["left_ticks"], odo["right_ticks"] = 200, 200   # 100 ticks of both wheels later
+    >>> args = ts.update_args({"odometry": odo}, 0.05)
+    >>> round(float(args["odometry"]["delta"][0, 0]), 6)  # 100 ticks of a 20.5 mm wheel
+    0.012881
+    """
+
+    def __init__(
+        self,
+        config: dict[str, Any],
+        kinds,
+        names,
+        eye_offsets,
+        landmarks,
+        noise: SensorNoise | None = None,
+    ) -> None:
+        self.kinds = np.asarray(kinds, dtype="<U16")
+        self.names = np.asarray(names, dtype="<U32")
+        n = len(self.kinds)
+        self.air = ~_is_ground(self.kinds)
+        self.landmarks = np.asarray(landmarks, dtype=float).reshape(-1, 3)
+        offsets = np.asarray(eye_offsets, dtype=float).reshape(n, 3)
+        self.model = TeamModel(
+            kinds=tuple("air" if a else "ground" for a in self.air),
+            ground_z=np.where(self.air, 0.0, REST_HEIGHT["epuck"]),
+            eye_dz=offsets[:, 2],
+            landmarks=self.landmarks,
+        )
+        self.config = config
+        self.noise = _simulated_noise(config) if noise is None else noise
+        self.tpr = int(config.get("sensors", {}).get("odometry", {}).get("ticks_per_rev", 1000))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous readings (a new episode)."""
+        self._ticks: dict[int, np.ndarray] = {}
+        self._quad: dict[int, np.ndarray] = {}
+        self._time = None
+
+    def update_args(self, measurements: dict[str, np.ndarray], time: float) -> dict[str, Any]:
+        """Keyword arguments of ``TeamLocalizer.update`` for one tick's measurement rows.
+
+        Parameters
+        ----------
+        measurements : dict
+            ``{stream: rows}`` in the recording's layouts (missing streams: none).
+        time : float
+            The tick's time [s].
+
+        Returns
+        -------
+        dict
+            ``time`` and the five localizer streams.
+        """
+        get = measurements.get
+        args: dict[str, Any] = {"time": float(time)}
+        args["odometry"] = self._odometry(get("odometry"), get("quad_odometry"), time)
+        b, r = get("bearings"), get("ranges")
+        lb, lr = get("landmark_bearings"), get("landmark_ranges")
+        args["bearings"] = _bearings(b, self.noise, self.air) if b is not None else None
+        args["ranges"] = _ranges(r, self.noise) if r is not None else None
+        if len(self.landmarks):
+            args["landmark_bearings"] = (
+                _landmark_bearings(lb, self.noise, self.air) if lb is not None else None
+            )
+            args["landmark_ranges"] = _landmark_ranges(lr, self.noise) if lr is not None else None
+        self._time = float(time)
+        return args
+
+    def _odometry(self, wheels, quads, time: float) -> np.ndarray:
+        parts = []
+        dt = 0.0 if self._time is None else float(time) - self._time
+        if wheels is not None and len(wheels):
+            now = np.column_stack([wheels["left_ticks"], wheels["right_ticks"]]).astype(np.int64)
+            robots = wheels["robot"].astype(int)
+            known = np.array([r in self._ticks for r in robots])
+            if known.any():
+                prev = np.array([self._ticks[r] for r in robots[known]])
+                d = now[known] - prev
+                inc = differential_drive_increments(
+                    d[:, 0], d[:, 1], ticks_per_rev=self.tpr, wheel_radius=EPUCK_WHEEL_RADIUS,
+                    wheel_separation=EPUCK_WHEEL_SEPARATION, slip_per_m=self.noise.wheel_slip,
+                    radius_std=self.noise.radius_error, count_noise_std=self.noise.count_noise,
+                )  # fmt: skip
+                parts.append((robots[known], inc.delta, inc.covariance))
+            for r, t in zip(robots, now, strict=True):
+                self._ticks[r] = t
+        if quads is not None and len(quads):
+            now = np.column_stack([quads["x"], quads["y"], quads["z"], quads["yaw"]]).astype(float)
+            robots = quads["robot"].astype(int)
+            known = np.array([r in self._quad for r in robots])
+            if known.any() and dt > 0:
+                prev = np.array([self._quad[r] for r in robots[known]])
+                deltas = [
+                    track_increments(np.stack([p, q]), np.array([0.0, dt]), self.noise.quad_track)
+                    for p, q in zip(prev, now[known], strict=True)
+                ]
+                parts.append(
+                    (
+                        robots[known],
+                        np.concatenate([d.delta for d in deltas]),
+                        np.concatenate([d.covariance for d in deltas]),
+                    )
+                )
+            for r, q in zip(robots, now, strict=True):
+                self._quad[r] = q
+        n = sum(len(p[0]) for p in parts)
+        rows = empty_rows("odometry", n)
+        if n:
+            rows["robot"] = np.concatenate([p[0] for p in parts])
+            rows["delta"] = np.concatenate([p[1] for p in parts])
+            rows["covariance"] = np.concatenate([p[2] for p in parts])
+        return rows
 
 
 # --- results ----------------------------------------------------------------------------------
