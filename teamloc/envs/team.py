@@ -25,18 +25,21 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from teamloc.envs.base import ScenarioLike, WorldEnv
+from teamloc.adapters.localization import TeamStream
+from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound
 from teamloc.envs.observation import SensorObservation, mutual_bearing_edges
 from teamloc.envs.rewards import (
     connected_component_count,
     largest_rigid_component,
     orientation_error,
 )
+from teamloc.estimators.team_localization import TeamLocalizer
 from teamloc.geometry import yaw_of
-from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED
+from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED, EYE
 from teamloc.sim.scenario import MAX_SPEED
 
-REWARDS = ("cycles", "rigid", "orientation")
+REWARDS = ("cycles", "rigid", "orientation", "localization")
+UNLOCALIZED_ERROR = 1.0  # m: what a robot not (yet) in the estimate costs the localization reward
 QUAD_MAX_SPEED = MAX_SPEED["quadrotor"]  # m/s, the scale of quadrotor velocity actions
 QUAD_LEASH = 0.25  # m: the set-point never runs further than this ahead of the quadrotor
 QUAD_MARGIN = 0.2  # m: set-points keep this far from the arena's walls, floor and ceiling
@@ -106,11 +109,26 @@ class TeamLocalizationEnv(WorldEnv):
     * ``"rigid"``: the number of robots in its largest bearing-rigid component (1..N);
     * ``"orientation"``: minus the RMS heading error [rad] of the certified synchroniser
       (:func:`teamloc.estimators.orientation.synchronize`) against the truth, robots not
-      connected to robot 0 counting as an uninformed guess (pi / sqrt(3) rad).
+      connected to robot 0 counting as an uninformed guess (pi / sqrt(3) rad);
+    * ``"localization"``: minus the mean position error [m] of the team localizer
+      (:class:`~teamloc.estimators.team_localization.TeamLocalizer`) running on-line on the
+      env's own measurements (horizontal error for e-pucks, 3-D for quadrotors; a robot not yet
+      localized costs ``UNLOCALIZED_ERROR`` = 1 m): active localization proper. Without
+      landmarks the estimate is in the team frame (robot 0's start pose), and so is the truth
+      it is scored against.
+
+    With ``observe_estimate=True`` (or the ``"localization"`` reward) the localizer runs every
+    step, and ``observe_estimate=True`` adds its current estimate to the observation - never
+    the truth: ``"estimate_position"`` (N, 3) [m] (world or team frame),
+    ``"estimate_yaw"`` (N,) [rad], ``"estimate_std"`` (N, 4) standard deviations of
+    x, y, z, yaw (0 for a ground robot's fixed z) and ``"estimate_mask"`` (N,) int8 (1 where
+    localized; the other entries of unlocalized robots are 0). One localizer update costs about
+    1.5 ms for 10 robots on top of the env step.
 
     ``info``: ``time`` [s], ``true_poses`` (N, 3) true x, y, yaw, ``cycles``, ``components``
-    (of the mutual-bearing graph), ``collided`` / ``outside`` (N,) bool after a step, and
-    ``orientation_error`` [rad] (N,) with the orientation reward.
+    (of the mutual-bearing graph), ``collided`` / ``outside`` (N,) bool after a step,
+    ``orientation_error`` [rad] (N,) with the orientation reward, and ``localization_error``
+    [m] (N,; inf where not localized) and ``localized`` (N,) bool while the localizer runs.
 
     Other arguments: see :class:`~teamloc.envs.base.WorldEnv` (render modes, termination on
     collision or leaving the arena).
@@ -127,6 +145,7 @@ class TeamLocalizationEnv(WorldEnv):
         terminate_on_exit: bool = True,
         render_size: tuple[int, int] = (360, 480),
         rrd_dir: str = "rerun_episodes",
+        observe_estimate: bool = False,
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
@@ -148,7 +167,20 @@ class TeamLocalizationEnv(WorldEnv):
         self.action_space = spaces.Dict(act)
 
         self._sensing = SensorObservation(sc)
-        self.observation_space = spaces.Dict(self._sensing.spaces())
+        obs_spaces = self._sensing.spaces()
+        self.observe_estimate = bool(observe_estimate)
+        self._localizing = self.observe_estimate or reward == "localization"
+        if self._localizing:
+            self._stream = TeamStream(
+                sc.to_dict(),
+                sc.kinds,
+                [r.name for r in sc.robots],
+                np.array([EYE[k] for k in sc.kinds]),
+                team.landmark_pos,
+            )
+        if self.observe_estimate:
+            obs_spaces.update(_estimate_spaces(self.n, odometry_bound(sc), sc.layout.height))
+        self.observation_space = spaces.Dict(obs_spaces)
         self._set_point = np.zeros((len(self._air), 3))
 
     # --- hooks ---------------------------------------------------------------------------
@@ -157,6 +189,12 @@ class TeamLocalizationEnv(WorldEnv):
         alt = np.array([self.scenario.robots[i].altitude for i in self._air])
         self._set_point = np.column_stack([start[:, :2], alt])
         self._stats: dict[str, Any] = {}
+        if self._localizing:
+            self._stream.reset()
+            self._localizer = TeamLocalizer(self._stream.model)
+            self._localized_tick = -1
+            self._estimate = None
+            self._reference = self._truth[0].copy()  # the team frame's origin, if no landmarks
 
     def _apply_action(self, action: dict[str, np.ndarray]) -> None:
         wheels = velocity = None
@@ -186,13 +224,49 @@ class TeamLocalizationEnv(WorldEnv):
     def _observation(self) -> dict[str, np.ndarray]:
         meas = self.world.last_measurement
         self._edges = mutual_bearing_edges(self.n, meas["bearings"])
-        return self._sensing.observe(meas)
+        obs = self._sensing.observe(meas)
+        if self._localizing:
+            self._localize(meas)
+            if self.observe_estimate:
+                obs.update(_estimate_observation(self._estimate))
+        return obs
+
+    def _localize(self, meas: dict[str, np.ndarray]) -> None:
+        """Feed the latest sensing tick to the on-line localizer (once per tick)."""
+        tick = self.world.tick - 1
+        if tick == self._localized_tick:
+            return
+        time = tick / self.scenario.sensing_rate
+        self._estimate = self._localizer.update(**self._stream.update_args(meas, time))
+        self._localized_tick = tick
+        self._stats["localization_error"] = self._localization_error()
+        self._stats["localized"] = self._estimate.localized.copy()
+
+    def _localization_error(self) -> np.ndarray:
+        """(N,) position error of the estimate against the truth in its frame (inf where not
+        localized)."""
+        est = self._estimate
+        true = self._truth[:, :3].astype(float).copy()
+        if est.frame == "team":
+            ref = self._reference
+            yaw0 = float(yaw_of(ref[3:7]))
+            c, s_ = np.cos(yaw0), np.sin(yaw0)
+            d = true[:, :2] - ref[:2]
+            true[:, 0], true[:, 1] = c * d[:, 0] + s_ * d[:, 1], -s_ * d[:, 0] + c * d[:, 1]
+        diff = est.positions - true
+        air = np.isin(np.arange(self.n), self._air)
+        err = np.where(air, np.linalg.norm(diff, axis=1), np.linalg.norm(diff[:, :2], axis=1))
+        # inf rather than NaN where not localized: infos compare equal across equal episodes
+        return np.where(est.localized, err, np.inf)
 
     def _reward(self) -> float:
         n, edges = self.n, self._edges
         components = connected_component_count(n, edges)
         cycles = len(edges) - n + components
-        self._stats = {"cycles": cycles, "components": components}
+        self._stats.update({"cycles": cycles, "components": components})
+        if self.reward_kind == "localization":
+            err = self._stats["localization_error"]
+            return -float(np.mean(np.where(np.isfinite(err), err, UNLOCALIZED_ERROR)))
         if self.reward_kind == "cycles":
             return float(cycles)
         if self.reward_kind == "rigid":
@@ -216,6 +290,32 @@ class TeamLocalizationEnv(WorldEnv):
             # Reset: the graph statistics of tick 0 (no reward is computed at reset).
             edges = self._edges
             components = connected_component_count(self.n, edges)
-            self._stats = {"cycles": len(edges) - self.n + components, "components": components}
+            self._stats.update(
+                {"cycles": len(edges) - self.n + components, "components": components}
+            )
         info.update(self._stats)
         return info
+
+
+def _estimate_spaces(n: int, bound: float, height: float) -> dict[str, spaces.Space]:
+    """Observation spaces of the localizer's estimate (see :class:`TeamLocalizationEnv`)."""
+    lo = np.array([-bound, -bound, -1.0], dtype=np.float32)
+    hi = np.array([bound, bound, height + 1.0], dtype=np.float32)
+    return {
+        "estimate_position": spaces.Box(np.tile(lo, (n, 1)), np.tile(hi, (n, 1)), dtype=np.float32),
+        "estimate_yaw": spaces.Box(-np.pi, np.pi, (n,), np.float32),
+        "estimate_std": spaces.Box(0.0, bound, (n, 4), np.float32),
+        "estimate_mask": spaces.Box(0, 1, (n,), np.int8),
+    }
+
+
+def _estimate_observation(est) -> dict[str, np.ndarray]:
+    """The estimate as observation arrays: zeros where not localized, clipped to the spaces."""
+    ok = est.localized
+    std = np.sqrt(np.clip(np.diagonal(est.covariance, axis1=1, axis2=2), 0.0, None))
+    return {
+        "estimate_position": np.where(ok[:, None], est.positions, 0.0).astype(np.float32),
+        "estimate_yaw": np.clip(np.where(ok, est.yaw, 0.0), -np.pi, np.pi).astype(np.float32),
+        "estimate_std": np.where(ok[:, None], std, 0.0).astype(np.float32),
+        "estimate_mask": ok.astype(np.int8),
+    }

@@ -23,10 +23,13 @@ estimators, each suited to one kind of data:
 * ``"ranges_odometry"`` - ranges only, to placed robots: the global optimum of the relative
   pose from ranges and odometry (:func:`teamloc.estimators.relpose.relative_pose_from_ranges`,
   Shames et al. Problem 2), which needs the robots to move;
-* ``"landmark_formation"`` - bearings to two or more landmarks and ranges among the unplaced
-  robots: the formation solutions of Shames et al.
-  (:func:`teamloc.estimators.landmarks.localize_formation`), followed over ticks and
-  disambiguated by :func:`teamloc.estimators.landmarks.track_branches`.
+* ``"landmark_formation"`` - two or more unplaced robots with bearings to two or more
+  landmarks and ranges among them at one tick: every formation solution of Shames et al.
+  (:func:`teamloc.estimators.landmarks.localize_formation`, all minima of the ML cost), each
+  refined jointly on all of the tick's measurements among these robots (their bearings to
+  each other break the mirror symmetry of two landmarks); when several survive, they are
+  followed over the tries and disambiguated by
+  :func:`teamloc.estimators.landmarks.track_branches` (odometry path lengths).
 
 Every seed is refined by robust Gauss-Newton on all of the robot's buffered measurements (the
 known robots' poses fixed, their uncertainty added to the measurement variances) and accepted
@@ -62,6 +65,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from teamloc.estimators import team_factors as tf
+from teamloc.estimators.landmarks import localize_formation, track_branches
 from teamloc.estimators.metrics import align
 from teamloc.estimators.odometry import between, compose
 from teamloc.estimators.relpose import relative_pose_from_ranges
@@ -318,6 +322,8 @@ class ColdStart:
         self.eye_dz = model.eye_dz
         self.landmarks = np.ascontiguousarray(model.landmarks, dtype=float)
         self._calls = 0
+        # Formation candidates of recent tries: (agents, tick, solutions (k, n, 2)).
+        self._formations: list[tuple[tuple[int, ...], int, np.ndarray]] = []
 
     def propose(
         self,
@@ -372,14 +378,137 @@ class ColdStart:
             return []
         history.record_estimate(X, active, covs)
         tracks = history._tracks()
-        out = []
+        out = self._formation(history, active)
+        placed = {p.robot for p in out}
         for r in np.flatnonzero(~active):
+            if r in placed:
+                continue
             res = self._resection(history, tracks, int(r))
             if res is None or len(res.f) < self.config.min_factors:
                 continue
             best = self._solve(res)
             if best is not None:
                 out.append(best)
+        return out
+
+    # --- the formation of unplaced robots (Shames et al.) ----------------------------------
+    def _formation(self, history: History, active: np.ndarray) -> list[Proposal]:
+        """Two or more unplaced robots that see two or more landmarks by bearing at the latest
+        tick, tied by ranges among them: the formation solutions of
+        :func:`~teamloc.estimators.landmarks.localize_formation` (all minima of the ML cost);
+        a unique one is used at once, several are followed over tries by
+        :func:`~teamloc.estimators.landmarks.track_branches` until one branch remains."""
+        if len(self.landmarks) < 2:
+            return []
+        last = history.ticks[-1]
+        problem = _formation_problem(last.factors, active, self.landmarks)
+        if problem is None:
+            self._formations = []
+            return []
+        agents, angles, edges, dist, sa, sd = problem
+        try:
+            res = localize_formation(
+                self.landmarks[:, :2], angles, edges, dist, n_agents=len(agents), cost="ml",
+                sigma_angle=sa, sigma_distance=sd,
+            )  # fmt: skip
+        except ValueError:
+            return []
+        if res.status != "ok":
+            return []
+        keep = res.costs <= res.costs[0] + self.config.ambiguity
+        sols = self._consistent(last.factors, agents, res.solutions[keep])
+        if self._formations and self._formations[-1][0] != agents:
+            self._formations = []
+        self._formations.append((agents, last.tick, sols))
+        if len(sols) > 1:
+            sols = self._track_formation(history, agents)
+            if sols is None:
+                return []
+        self._formations = []
+        return self._place_formation(last.factors, agents, sols[0], edges, dist, sd)
+
+    def _consistent(
+        self, f: ScalarFactors, agents: tuple[int, ...], sols: np.ndarray
+    ) -> np.ndarray:
+        """The candidate formations whose poses also fit this tick's other measurements among
+        the agents (their bearings to each other break the mirror symmetry of two landmarks),
+        within ``ambiguity`` of the best."""
+        if len(sols) < 2:
+            return sols
+        refined, costs = [], []
+        for sol in sols:
+            out = _refine_formation(
+                f, agents, self._headings(f, agents, sol), self.landmarks, self.zfix,
+                self.eye_dz, self.air, self.config.inlier_sigma,
+            )  # fmt: skip
+            if out is not None:
+                refined.append(out[0][:, :2])
+                costs.append(out[3])
+        if not refined:
+            return sols[:0]
+        costs = np.array(costs)
+        keep = costs <= costs.min() + self.config.ambiguity
+        # Minima that refine to the same formation are one candidate.
+        uniq: list[np.ndarray] = []
+        for k in np.flatnonzero(keep)[np.argsort(costs[keep])]:
+            if all(np.abs(refined[k] - u).max() > 3 * self.config.max_position_sigma for u in uniq):
+                uniq.append(refined[k])
+        return np.array(uniq)
+
+    def _headings(self, f: ScalarFactors, agents: tuple[int, ...], positions: np.ndarray):
+        """(n, 4) poses: the positions with each agent's heading from its landmark bearings."""
+        lm = f.kind == tf.LANDMARK_AZIMUTH
+        poses = np.zeros((len(agents), 4))
+        for k, r in enumerate(agents):
+            sel = lm & (f.a == r)
+            d = self.landmarks[f.b[sel], :2] - positions[k]
+            yaw = np.arctan2(d[:, 1], d[:, 0]) - f.z[sel]
+            heading = np.arctan2(np.sin(yaw).sum(), np.cos(yaw).sum())
+            poses[k] = [positions[k, 0], positions[k, 1], self.zfix[r], heading]
+        return poses
+
+    def _track_formation(self, history: History, agents: tuple[int, ...]) -> np.ndarray | None:
+        """The last positions of the one branch left, or None while several remain."""
+        sets = [s for _, _, s in self._formations]
+        if len(sets) < 3:
+            return None
+        ticks = [t for _, t, _ in self._formations]
+        steps = _path_lengths(history, ticks, agents)
+        try:
+            tr = track_branches(sets, sigma=0.02 + 0.1 * steps, step_lengths=steps)
+        except ValueError:
+            return None
+        if tr.n_branches[-1] != 1 or tr.branch_index[-1] < 0:
+            return None
+        return tr.estimate[-1][None]
+
+    def _place_formation(self, f, agents, positions, edges, dist, sd) -> list[Proposal]:
+        """Headings from each agent's landmark bearings, then a joint robust Gauss-Newton of
+        the agents' poses on this tick's measurements among them; placed if enough of them
+        agree and the information (its inverse, inflated, is the covariance) is tight."""
+        cfg = self.config
+        seed = self._headings(f, agents, positions)
+        sol = _refine_formation(
+            f, agents, seed, self.landmarks, self.zfix, self.eye_dz, self.air, cfg.inlier_sigma
+        )
+        if sol is None:
+            return []
+        poses, info, inliers, _ = sol
+        if inliers.mean() < cfg.min_inlier_fraction:
+            return []
+        try:
+            cov = np.linalg.inv(info)
+        except np.linalg.LinAlgError:
+            return []
+        out = []
+        for k, r in enumerate(agents):
+            c = cov[3 * k : 3 * k + 3, 3 * k : 3 * k + 3]
+            sig = np.sqrt(np.clip(np.diag(c), 0, None))
+            if max(sig[0], sig[1]) > cfg.max_position_sigma or sig[2] > cfg.max_yaw_sigma:
+                return []
+            full = np.zeros((4, 4))
+            full[np.ix_([0, 1, 3], [0, 1, 3])] = c * cfg.inflation
+            out.append(Proposal(int(r), poses[k], full, "landmark_formation", ()))
         return out
 
     # --- data -----------------------------------------------------------------------------
@@ -731,3 +860,92 @@ class ColdStart:
             return []
         sols = rp.solutions if rp.solutions is not None else np.array([[*rp.p, rp.phi]])
         return [(np.array([s[0], s[1], z0, s[2]]), "ranges_odometry") for s in sols]
+
+
+def _formation_problem(f: ScalarFactors, active: np.ndarray, landmarks: np.ndarray):
+    """The inputs of ``localize_formation`` for this tick's unplaced ground robots that see
+    two or more landmarks by bearing: (agents, angle rows, edges, distances, sigma_angle,
+    sigma_distance), or None."""
+    lm = (f.kind == tf.LANDMARK_AZIMUTH) & ~active[f.a]
+    seen: dict[int, dict[int, tuple[float, float]]] = {}
+    for a, b, z, s in zip(f.a[lm], f.b[lm], f.z[lm], f.sigma[lm], strict=True):
+        seen.setdefault(int(a), {})[int(b)] = (float(z), float(s))
+    agents = tuple(sorted(r for r, d in seen.items() if len(d) >= 2))
+    if len(agents) < 2:  # one robot alone: the per-robot resection covers it
+        return None
+    index = {r: k for k, r in enumerate(agents)}
+    rows, sig = [], []
+    for r in agents:
+        marks = sorted(seen[r])
+        for i, j in zip(marks, marks[1:], strict=False):  # neighbours: independent angles
+            rows.append((index[r], i, j, float(wrap_angle(seen[r][j][0] - seen[r][i][0]))))
+            sig.append(np.hypot(seen[r][i][1], seen[r][j][1]))
+    rg = (f.kind == tf.RANGE) & np.isin(f.a, agents) & np.isin(f.b, agents)
+    edges = np.array(
+        [[index[int(a)], index[int(b)]] for a, b in zip(f.a[rg], f.b[rg], strict=True)],
+        dtype=np.int64,
+    ).reshape(-1, 2)
+    dist = f.z[rg].astype(float)
+    sd = float(np.median(f.sigma[rg])) if rg.any() else 1.0
+    if len(agents) > 1 and not len(edges):
+        return None
+    return agents, np.array(rows, dtype=float), edges, dist, float(np.median(sig)), sd
+
+
+def _path_lengths(history: History, ticks: list[int], agents: tuple[int, ...]) -> np.ndarray:
+    """(T-1, n) distance each agent's odometry travelled between consecutive tries."""
+    by_tick = {t.tick: t.delta for t in history.ticks}
+    out = np.zeros((len(ticks) - 1, len(agents)))
+    for k in range(len(ticks) - 1):
+        for t in range(ticks[k] + 1, ticks[k + 1] + 1):
+            d = by_tick.get(t)
+            if d is not None:
+                out[k] += np.hypot(d[list(agents), 0], d[list(agents), 1])
+    return out
+
+
+def _formation_system(f, agents, poses, landmarks, zfix, eye_dz, air):
+    """Whitened residuals (m,) and Jacobian (m, 3n) over the agents' (x, y, yaw) of this
+    tick's measurements among them (landmark bearings and ranges, their bearings and ranges
+    to each other), at ``poses`` (n, 4)."""
+    n = len(agents)
+    index = {r: k for k, r in enumerate(agents)}
+    inside = np.isin(f.a, agents) & ((f.kind >= tf.LANDMARK_AZIMUTH) | np.isin(f.b, agents))
+    g = f.select(inside)
+    X = np.zeros((len(zfix), 4))
+    X[list(agents)] = poses
+    robot_b = g.kind < tf.LANDMARK_AZIMUTH
+    ib = np.where(robot_b, g.b, g.a)
+    r, ja, jb = tf.measurement_jacobians(
+        g.kind, g.a, g.b, g.z, g.oa, g.ob, X[g.a], X[ib], landmarks, zfix, eye_dz, air
+    )
+    J = np.zeros((len(g), 3 * n))
+    for m in range(len(g)):
+        k = index[int(g.a[m])]
+        J[m, 3 * k : 3 * k + 3] += ja[m, [0, 1, 3]] / g.sigma[m]
+        if robot_b[m]:
+            k = index[int(g.b[m])]
+            J[m, 3 * k : 3 * k + 3] += jb[m, [0, 1, 3]] / g.sigma[m]
+    return r / g.sigma, J
+
+
+def _refine_formation(f, agents, poses, landmarks, zfix, eye_dz, air, c: float, iters: int = 20):
+    """Robust Gauss-Newton of the agents' poses on this tick's measurements among them:
+    (poses, information (3n, 3n), inlier mask, robust cost) or None."""
+    poses = poses.copy()
+    for _ in range(iters):
+        u, J = _formation_system(f, agents, poses, landmarks, zfix, eye_dz, air)
+        if not np.all(np.isfinite(u)):
+            return None
+        w = np.where(np.abs(u) <= c, 1.0, c / np.maximum(np.abs(u), 1e-300))
+        H = J.T @ (w[:, None] * J) + 1e-12 * np.eye(J.shape[1])
+        step = np.linalg.solve(H, J.T @ (w * u))
+        poses[:, [0, 1, 3]] += step.reshape(-1, 3)
+        poses[:, 3] = wrap_angle(poses[:, 3])
+        if np.abs(step).max() < 1e-10:
+            break
+    u, J = _formation_system(f, agents, poses, landmarks, zfix, eye_dz, air)
+    inliers = np.abs(u) <= c
+    cost = float(np.sum(np.where(inliers, u**2, 2 * c * np.abs(u) - c * c)))
+    info = J[inliers].T @ J[inliers] + 1e-12 * np.eye(J.shape[1])
+    return poses, info, inliers, cost

@@ -292,3 +292,67 @@ def test_an_enabled_landmark_range_sensor_joins_the_observation(small):
             obs["landmark_range"][lr["observer"], lr["landmark"]], lr["range"].astype(np.float32)
         )
         assert env.observation_space.contains(obs)
+
+
+# --- the on-line localizer -----------------------------------------------------------------
+
+
+def _drive(env, steps, seed=0):
+    obs, info = env.reset(seed=seed)
+    rewards = []
+    for _ in range(steps):
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        rewards.append(r)
+        if term or trunc:
+            break
+    return obs, info, np.array(rewards)
+
+
+def test_localization_reward_is_minus_the_online_error(small):
+    small["duration"] = 2.0
+    small["sensors"]["landmark_bearing"] = {"max_range": 5.0}
+    env = TeamLocalizationEnv(small, reward="localization", terminate_on_collision=False)
+    env.action_space.seed(1)
+    obs, info, rewards = _drive(env, 40)
+    # A robot not yet placed costs 1 m: the reward starts near -1 * (unplaced fraction).
+    assert np.all((rewards >= -1.0) & (rewards <= 0.0)) and rewards[0] < rewards[-1]
+    assert info["localized"].all()
+    err = info["localization_error"]
+    # Two landmarks seen by bearing only: a weak geometry (a few centimetres here).
+    assert np.all(np.isfinite(err)) and err.max() < 0.15
+    assert rewards[-1] == pytest.approx(-err.mean())
+    # The estimate is the localizer's, not the truth: it is close to, not equal to it.
+    assert err.min() > 0
+
+
+def test_observe_estimate_adds_the_estimate_within_its_spaces(small, mixed):
+    # The mixed team sees one landmark only: the world frame is not observable and nobody is
+    # localized (reported as such, never guessed); the small team is placed at once.
+    for sc, placed in ((small, True), (mixed, False)):
+        env = TeamLocalizationEnv(sc, observe_estimate=True)
+        check_env(env, skip_render_check=True)
+        env.action_space.seed(2)
+        obs, info, _ = _drive(env, 15)
+        assert env.observation_space.contains(obs)
+        mask = obs["estimate_mask"].astype(bool)
+        assert np.array_equal(mask, info["localized"]) and mask.any() == placed
+        if not placed:
+            assert not obs["estimate_position"].any() and np.isinf(info["localization_error"]).all()
+            continue
+        true = info["true_poses"]
+        err = np.linalg.norm(obs["estimate_position"][mask, :2] - true[mask, :2], axis=1)
+        assert err.max() < 0.1
+        assert (
+            np.all(obs["estimate_std"][mask, 0] > 0) and not obs["estimate_position"][~mask].any()
+        )
+
+
+def test_localization_reward_in_the_team_frame_without_landmarks(small):
+    small["arena"]["landmarks"] = []
+    small["duration"] = 2.0
+    env = TeamLocalizationEnv(small, reward="localization", terminate_on_collision=False)
+    env.action_space.seed(3)
+    _, info, rewards = _drive(env, 30)
+    loc = info["localized"]
+    assert loc[0] and np.isfinite(info["localization_error"][loc]).all()
+    assert info["localization_error"][loc].max() < 0.05 and rewards[-1] > -1.0

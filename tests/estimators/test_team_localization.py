@@ -252,3 +252,33 @@ def test_the_team_frame_is_the_reference_robots_start(wandering):
     assert [p.method for p in res.placements if p.robot == 2] == ["gauge"]
     pos, yaw = _errors(res, _team_frame(X, ref=2))
     assert np.nanmax(pos) < 1e-6 and np.nanmax(yaw) < 1e-6
+
+
+@pytest.mark.parametrize("n_landmarks", [2, 4])
+def test_covariance_equals_the_cramer_rao_bound_on_noise_free_data(
+    n_landmarks, wandering, landmarks
+):
+    """Linearized at the truth (noise-free data), the on-line covariance of the smoother and of
+    the EKF is the filtering Cramer-Rao bound of the same problem: nothing is counted twice
+    (placements, marginalization) and nothing is lost."""
+    from teamloc.estimators.team_localization import filtering_bound
+
+    X = wandering(4, 40, DT, seed=19)
+    lms = np.array([[0.0, 0.9, 0.0], [0.9, 0.0, 0.0]]) if n_landmarks == 2 else landmarks
+    model = TeamModel(kinds=("ground",) * 4, landmarks=lms)
+    data = synthesize(
+        model,
+        X,
+        np.arange(40) * DT,
+        max_range=5.0,
+        sigma_bearing=0.0175,
+        odometry_sigma=(3e-3, 5e-3),
+    )
+    crb = filtering_bound(model, data, X)
+    for method in ("smoother", "ekf"):
+        res = localize_team(model, data, method, LocalizerConfig(relinearize=0.0))
+        ok = res.localized
+        assert ok[-1].all()
+        c = res.covariance[ok][:, [0, 1, 3]][:, :, [0, 1, 3]]
+        b = crb[ok][:, [0, 1, 3]][:, :, [0, 1, 3]]
+        np.testing.assert_allclose(c[-4:], b[-4:], rtol=1e-3, atol=1e-12)
