@@ -401,7 +401,7 @@ class ColdStart:
         if len(self.landmarks) < 2:
             return []
         last = history.ticks[-1]
-        problem = _formation_problem(last.factors, active, self.landmarks)
+        problem = _formation_problem(last.factors, active | self.air, self.landmarks)
         if problem is None:
             self._formations = []
             return []
@@ -862,11 +862,11 @@ class ColdStart:
         return [(np.array([s[0], s[1], z0, s[2]]), "ranges_odometry") for s in sols]
 
 
-def _formation_problem(f: ScalarFactors, active: np.ndarray, landmarks: np.ndarray):
-    """The inputs of ``localize_formation`` for this tick's unplaced ground robots that see
-    two or more landmarks by bearing: (agents, angle rows, edges, distances, sigma_angle,
-    sigma_distance), or None."""
-    lm = (f.kind == tf.LANDMARK_AZIMUTH) & ~active[f.a]
+def _formation_problem(f: ScalarFactors, excluded: np.ndarray, landmarks: np.ndarray):
+    """The inputs of ``localize_formation`` for this tick's robots not in ``excluded`` (placed
+    robots, aerial robots: the formation is planar) that see two or more landmarks by bearing:
+    (agents, angle rows, edges, distances, sigma_angle, sigma_distance), or None."""
+    lm = (f.kind == tf.LANDMARK_AZIMUTH) & ~excluded[f.a]
     seen: dict[int, dict[int, tuple[float, float]]] = {}
     for a, b, z, s in zip(f.a[lm], f.b[lm], f.z[lm], f.sigma[lm], strict=True):
         seen.setdefault(int(a), {})[int(b)] = (float(z), float(s))
