@@ -124,12 +124,16 @@ def _print_summary(s: dict[str, Any]) -> None:
 
 
 def _load_any(path: Path, start: float | None = None, end: float | None = None) -> Recording:
-    """A saved recording (dir or .npz) or an MRCLAM dataset (folder or archive); ``start`` and
-    ``end`` [s] cut an MRCLAM dataset's time span."""
-    from teamloc.sim.datasets import load_mrclam, looks_like_mrclam
+    """A saved recording (dir or .npz) or an MRCLAM dataset (folder, archive or name such as
+    ``MRCLAM_Dataset6``); ``start`` and ``end`` [s] cut an MRCLAM dataset's time span."""
+    from teamloc.sim.datasets import find_dataset, load_mrclam, looks_like_mrclam
 
     if not path.exists():
-        raise CliError(f"{path}: no such file or directory")
+        # Not a path: an MRCLAM dataset's name, looked up in TEAMLOC_DATA and the data dir.
+        try:
+            path = find_dataset(path)
+        except FileNotFoundError as exc:
+            raise CliError(str(exc)) from None
     if (path.is_dir() and (path / FILENAME).is_file()) or path.suffix == ".npz":
         if start is not None or end is not None:
             raise CliError("--start/--end: only for MRCLAM datasets")
@@ -186,10 +190,10 @@ def _localize(
     names = [str(n) for n in rec.names]
     air = model.air
 
-    def errors(r):
+    def errors(r, positions=None, yaw=None):
         return localization_errors(
-            r.positions,
-            r.yaw,
+            r.positions if positions is None else positions,
+            r.yaw if yaw is None else yaw,
             r.covariance,
             r.localized,
             true_pos,
@@ -200,6 +204,12 @@ def _localize(
         )
 
     ours, dr = errors(res), errors(baseline)
+    # The smoother's later looks at the same ticks (positions and headings only).
+    later = {}
+    if res.lagged_positions is not None:
+        later["fixed-lag"] = errors(res, res.lagged_positions, res.lagged_yaw)
+    if res.smoothed_positions is not None:
+        later["whole run"] = errors(res, res.smoothed_positions, res.smoothed_yaw)
     lines = [f"estimates: {path}"]
     if rrd:
         from teamloc.sim.rerun_estimates import log_localization
@@ -210,7 +220,7 @@ def _localize(
         lines.append(f"rerun log: {out / RRD_NAME}  ({time.perf_counter() - t1:.2f} s)")
     if not quiet:
         duration = float(rec.times[-1] - rec.times[0]) if rec.n_ticks > 1 else 0.0
-        _print_localization(res, ours, dr, names, wall, duration, without)
+        _print_localization(res, ours, dr, names, wall, duration, without, later)
         print("\n".join(lines))
     return 0
 
@@ -232,7 +242,7 @@ def _world_estimates(rec: Recording, res):
     return Estimates(positions=pos, yaw=yaw, covariance=res.covariance, localized=res.localized)
 
 
-def _print_localization(res, ours, dr, names, wall, duration, without) -> None:
+def _print_localization(res, ours, dr, names, wall, duration, without, later) -> None:
     frame = "world frame" if res.frame == "world" else "team frame (robot 0's start = origin)"
     setting = f", without {without}" if without else ""
     print(f"localization: {res.method}, {frame}{setting}")
@@ -244,9 +254,14 @@ def _print_localization(res, ours, dr, names, wall, duration, without) -> None:
         base = dr.per_robot[name][0]
         print(f"{name:<12}{p:>9.3f}{m:>9.3f}{q:>9.3f}{np.degrees(h):>10.2f}   {base:.3f}")
     print(
-        f"{'all':<12}{ours.position_rmse:>9.3f}{ours.position_median:>9.3f}{ours.position_p90:>9.3f}"
+        f"{'all, online':<12}{ours.position_rmse:>9.3f}{ours.position_median:>9.3f}{ours.position_p90:>9.3f}"
         f"{np.degrees(ours.heading_rmse):>10.2f}   {dr.position_rmse:.3f}"
     )
+    for label, e in later.items():
+        print(
+            f"{label:<12}{e.position_rmse:>9.3f}{e.position_median:>9.3f}{e.position_p90:>9.3f}"
+            f"{np.degrees(e.heading_rmse):>10.2f}   (the same ticks, estimated later)"
+        )
     placed = ", ".join(f"{names[p.robot]} @{p.time:.1f}s {p.method}" for p in res.placements[:12])
     more = f" (+{len(res.placements) - 12})" if len(res.placements) > 12 else ""
     print(f"placed: {placed}{more}")
