@@ -254,7 +254,8 @@ def _print_localization(res, ours, dr, names, wall, duration, without, later) ->
         base = dr.per_robot[name][0]
         print(f"{name:<12}{p:>9.3f}{m:>9.3f}{q:>9.3f}{np.degrees(h):>10.2f}   {base:.3f}")
     print(
-        f"{'all, online':<12}{ours.position_rmse:>9.3f}{ours.position_median:>9.3f}{ours.position_p90:>9.3f}"
+        f"{'all, online':<12}{ours.position_rmse:>9.3f}{ours.position_median:>9.3f}"
+        f"{ours.position_p90:>9.3f}"
         f"{np.degrees(ours.heading_rmse):>10.2f}   {dr.position_rmse:.3f}"
     )
     for label, e in later.items():
