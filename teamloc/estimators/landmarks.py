@@ -1644,19 +1644,30 @@ def _valid_for(pr: _Problem, agent: int, p: np.ndarray) -> bool:
     return True
 
 
-def _constraints(pr: _Problem, agent: int, placed: dict[int, np.ndarray]):
-    cons = [(pr.centre[k], pr.radius[k], "angle") for k in np.flatnonzero(pr.ang_agent == agent)]
+def _constraint_lists(pr: _Problem) -> tuple[list[list], list[list]]:
+    """Per agent: its angle circles ``(centre, radius)`` and its ranged neighbours
+    ``(other, distance)``, both in the problem's order."""
+    circles = [[] for _ in range(pr.n)]
+    for k, a in enumerate(pr.ang_agent):
+        circles[int(a)].append((pr.centre[k], pr.radius[k]))
+    ranged = [[] for _ in range(pr.n)]
     for (i, j), d in zip(pr.edges, pr.dist, strict=True):
-        other = j if i == agent else i if j == agent else None
-        if other is not None and other in placed:
-            cons.append((placed[other], d, "distance"))
-    return cons
+        ranged[int(i)].append((int(j), d))
+        ranged[int(j)].append((int(i), d))
+    return circles, ranged
+
+
+def _constraints(circles: list, ranged: list, placed: dict[int, np.ndarray]) -> list:
+    """An agent's constraint circles: its angle circles, then a range circle around every
+    placed neighbour."""
+    return [*circles, *((placed[o], d) for o, d in ranged if o in placed)]
 
 
 def _extend(pr: _Problem, placed: dict[int, np.ndarray], cap: int) -> list[dict]:
     """Place the remaining agents one at a time from pairs of constraint circles (trilateration
     and angle circles), best candidate by total circle misfit; branch only when an agent has
     just two constraints (its two intersection points both fit)."""
+    circles, ranged = _constraint_lists(pr)
     stack, done = [placed], []
     while stack and len(done) < cap:
         cur = stack.pop()
@@ -1664,19 +1675,19 @@ def _extend(pr: _Problem, placed: dict[int, np.ndarray], cap: int) -> list[dict]
         if not todo:
             done.append(cur)
             continue
-        cons = {a: _constraints(pr, a, cur) for a in todo}
+        cons = {a: _constraints(circles[a], ranged[a], cur) for a in todo}
         agent = max(todo, key=lambda a: len(cons[a]))
         cs = cons[agent]
         if len(cs) < 2:
             continue
         cands = []
-        for (c1, r1, _), (c2, r2, _) in itertools.combinations(cs[:4], 2):
+        for (c1, r1), (c2, r2) in itertools.combinations(cs[:4], 2):
             cands.extend(_circle_pairs(c1, r1, c2, r2))
         cands = [p for p in cands if _valid_for(pr, agent, p)]
         if not cands:
             continue
-        P, C = np.array(cands), np.array([c for c, _, _ in cs])
-        R = np.array([r for _, r, _ in cs])
+        P, C = np.array(cands), np.array([c for c, _ in cs])
+        R = np.array([r for _, r in cs])
         off = np.hypot(P[:, None, 0] - C[None, :, 0], P[:, None, 1] - C[None, :, 1]) - R
         order = np.argsort(np.sum(off**2, axis=1))
         picks = [order[0]]
