@@ -210,15 +210,46 @@ class Window:
         >>> np.round(w.solve().ravel(), 6).tolist()
         [0.333333, 0.666667]
         """
-        n = self.n
-        z = np.zeros((n, n))
-        self.out_H[k - 1] = z if H_prev is None else H_prev
-        self.out_g[k - 1] = 0.0 if g_prev is None else g_prev
-        self.in_H[k] = z if H_cur is None else H_cur
-        self.in_g[k] = 0.0 if g_cur is None else g_cur
-        self.B[k - 1] = cross
+        self._store_link(k, H_prev, g_prev, H_cur, g_cur, cross)
         self._refresh(k - 1)
         self._refresh(k)
+
+    def replace(self, own: dict, links: dict) -> None:
+        """Replace several blocks' own factors and several odometry links at once, each
+        block's sums made once (what :meth:`set_own` and :meth:`set_link` do one at a time).
+
+        Parameters
+        ----------
+        own : dict
+            ``{k: (H, g)}`` as in :meth:`set_own`.
+        links : dict
+            ``{k: (H_prev, g_prev, H_cur, g_cur, cross)}`` as in :meth:`set_link`.
+
+        Examples
+        --------
+        >>> w = Window(size=1, window=3)
+        >>> w.append(np.eye(1), np.array([-1.0]), np.zeros((1, 1)))  # x0: a prior pulling it to 1
+        >>> w.append(np.eye(1), np.zeros(1), -np.eye(1), np.eye(1), np.eye(1))  # x1 ~ 0, x1 ~ x0
+        >>> one = (np.eye(1), np.ones(1), np.eye(1), -np.ones(1), -np.eye(1))  # x1 ~ x0 + 1
+        >>> w.replace({1: (np.zeros((1, 1)), np.zeros(1))}, {1: one})  # and no prior on x1
+        >>> np.round(w.solve().ravel(), 6).tolist()
+        [1.0, 2.0]
+        """
+        touched = set(own)
+        for k, (H, g) in own.items():
+            self.own_H[k], self.own_g[k] = H, g
+        for k, (H_prev, g_prev, H_cur, g_cur, cross) in links.items():
+            self._store_link(k, H_prev, g_prev, H_cur, g_cur, cross)
+            touched.update((k - 1, k))
+        for k in sorted(touched):
+            self._refresh(k)
+
+    def _store_link(self, k, H_prev, g_prev, H_cur, g_cur, cross) -> None:
+        self.out_H[k - 1] = 0.0 if H_prev is None else H_prev
+        self.out_g[k - 1] = 0.0 if g_prev is None else g_prev
+        self.in_H[k] = 0.0 if H_cur is None else H_cur
+        self.in_g[k] = 0.0 if g_cur is None else g_cur
+        self.B[k - 1] = cross
 
     def _refresh(self, k: int) -> None:
         out_H = self.out_H[k] if k < self.K - 1 else 0.0

@@ -289,6 +289,7 @@ class _Team:
         self.zfix = np.where(self.air, 0.0, model.ground_z)
         self.eye_dz = model.eye_dz
         self.landmarks = np.ascontiguousarray(model.landmarks, dtype=float)
+        self._idle: dict[bytes, np.ndarray] = {}
 
     def robot_cols(self, robots: np.ndarray) -> np.ndarray:
         """Block indices of the given robots' coordinates."""
@@ -300,8 +301,12 @@ class _Team:
         return self.col[:, 3]
 
     def idle_cols(self, active: np.ndarray) -> np.ndarray:
-        """Block indices of the robots not in the estimate."""
-        return self.robot_cols(np.flatnonzero(~active))
+        """Block indices of the robots not in the estimate (kept per pattern: few occur)."""
+        key = active.tobytes()
+        cols = self._idle.get(key)
+        if cols is None:
+            cols = self._idle[key] = self.robot_cols(np.flatnonzero(~active))
+        return cols
 
     def vector(self, X: np.ndarray) -> np.ndarray:
         """Poses (N, 4) as a block vector (n,)."""
@@ -755,8 +760,10 @@ class _Linearizer:
         coupling, cost)."""
         t, n = self.team, self.team.size
         D, B, g = np.zeros((2, n, n)), np.zeros((2, n, n)), np.zeros((2, n))
+        X = np.empty((2, *X_cur.shape))
+        X[0], X[1] = X_prev, X_cur
         cost = tf._accumulate_odometry(
-            np.stack([X_prev, X_cur]), np.zeros(len(cur.odo_robot), np.int64), cur.odo_robot,
+            X, np.zeros(len(cur.odo_robot), np.int64), cur.odo_robot,
             cur.odo_delta, cur.odo_info, t.col, D, B, g, False,
         )  # fmt: skip
         return D[0], g[0], D[1], g[1], B[0], float(cost)
@@ -818,9 +825,7 @@ class TeamLocalizer(_Localizer):
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
         # Blocks that the last solve moved beyond the threshold are linearized again first
         # (iSAM2's fluid relinearization, one update late): one solve per tick suffices.
-        for k in self._stale:
-            if k < len(self.blocks):
-                self._relinearize(int(k), self.blocks[k].X)
+        self._relinearize_blocks([k for k in self._stale if k < len(self.blocks)])
         self._stale = []
         blk = _Block(
             tick=self.tick, time=self.time, X=self.X.copy(), X_lin=self.X.copy(),
@@ -849,17 +854,24 @@ class TeamLocalizer(_Localizer):
     def _prior_for(self, k: int):
         return self.prior if k == 0 else None
 
-    def _relinearize(self, k: int, X: np.ndarray) -> None:
-        """Linearize block k (its own factors and both odometry links) again at X."""
-        blk = self.blocks[k]
-        blk.X_lin = X.copy()
-        H, g, _ = self.lin.own(blk, blk.X_lin, self._prior_for(k))
-        self.window.set_own(k, H, g)
-        for j in (k, k + 1):
-            if 0 < j < len(self.blocks):
-                a, b = self.blocks[j - 1], self.blocks[j]
-                Hp, gp, Hc, gc, Bc, _ = self.lin.link(a, b, a.X_lin, b.X_lin)
-                self.window.set_link(j, Hp, gp, Hc, gc, Bc)
+    def _relinearize_blocks(self, ks) -> None:
+        """Linearize blocks ``ks`` again at their current estimates: their own factors, and
+        each odometry link that touches one of them once (neighbouring blocks share one)."""
+        if not len(ks):
+            return
+        ks = sorted({int(k) for k in ks})
+        own = {}
+        for k in ks:
+            blk = self.blocks[k]
+            blk.X_lin = blk.X.copy()
+            H, g, _ = self.lin.own(blk, blk.X_lin, self._prior_for(k))
+            own[k] = (H, g)
+        links = {}
+        for j in sorted({j for k in ks for j in (k, k + 1) if 0 < j < len(self.blocks)}):
+            a, b = self.blocks[j - 1], self.blocks[j]
+            Hp, gp, Hc, gc, Bc, _ = self.lin.link(a, b, a.X_lin, b.X_lin)
+            links[j] = (Hp, gp, Hc, gc, Bc)
+        self.window.replace(own, links)
 
     def _iterate(self, iterations: int) -> None:
         thr = self.config.relinearize
@@ -879,8 +891,7 @@ class TeamLocalizer(_Localizer):
             if it == iterations - 1:
                 self._stale = moved.tolist()
                 break
-            for k in moved:
-                self._relinearize(int(k), self.blocks[k].X)
+            self._relinearize_blocks(moved)
         self.X = self.blocks[-1].X.copy()
 
     def _activate(self, p: Proposal) -> None:
@@ -894,7 +905,7 @@ class TeamLocalizer(_Localizer):
         blk.prior_info = np.concatenate([blk.prior_info, info[None]])
 
     def _after_placement(self) -> None:
-        self._relinearize(len(self.blocks) - 1, self.blocks[-1].X)
+        self._relinearize_blocks([len(self.blocks) - 1])
         self._iterate(1)
 
     def _deactivate(self, r: int) -> None:
@@ -924,8 +935,7 @@ class TeamLocalizer(_Localizer):
             lam[:, cr] = 0.0
             b[cr] = 0.0
             self.prior = (x_p, lam, b)
-        for k, blk in enumerate(self.blocks):
-            self._relinearize(k, blk.X)
+        self._relinearize_blocks(range(len(self.blocks)))
         self._iterate(1)
 
     def _marginalize_oldest(self) -> None:
