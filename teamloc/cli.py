@@ -319,6 +319,40 @@ def cmd_log_rrd(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_localize_command(sub) -> None:
+    """The ``localize`` subcommand."""
+    loc = sub.add_parser(
+        "localize",
+        help="localize a team: a simulated run or an MRCLAM dataset",
+        description="Fuse odometry, robot-to-robot and landmark measurements into every "
+        "robot's pose at every tick; write DIR/estimates.npz and DIR/run.rrd and print the "
+        "errors against ground truth.",
+    )
+    loc.add_argument(
+        "path",
+        help="run directory (recording.npz), or MRCLAM folder/archive or dataset name "
+        "(looked up in TEAMLOC_DATA)",
+    )
+    loc.add_argument("--out", required=True, help="output directory")
+    loc.add_argument(
+        "--method",
+        choices=("smoother", "ekf", "dead-reckoning"),
+        default="smoother",
+        help="fixed-lag smoother (default), centralized EKF, or dead reckoning",
+    )
+    loc.add_argument(
+        "--without",
+        metavar="WHAT",
+        help="drop measurements: 'landmarks' (relative-only), 'landmarks:NAME,NAME' (those "
+        "robots' landmark sightings) or 'robots' (robot-to-robot measurements)",
+    )
+    loc.add_argument("--start", type=float, help="MRCLAM: first second of the dataset to use")
+    loc.add_argument("--end", type=float, help="MRCLAM: the second to stop at")
+    loc.add_argument("--no-rrd", action="store_true", help="skip the rerun log")
+    loc.add_argument("--quiet", action="store_true", help="no summary")
+    loc.set_defaults(func=cmd_localize)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``teamloc`` argument parser (experiment commands included)."""
     p = argparse.ArgumentParser(
@@ -349,32 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     s.set_defaults(func=cmd_simulate)
 
-    loc = sub.add_parser(
-        "localize",
-        help="localize a team: a simulated run or an MRCLAM dataset",
-        description="Fuse odometry, robot-to-robot and landmark measurements into every "
-        "robot's pose at every tick; write DIR/estimates.npz and DIR/run.rrd and print the "
-        "errors against ground truth.",
-    )
-    loc.add_argument("path", help="run directory (recording.npz), or MRCLAM folder/archive")
-    loc.add_argument("--out", required=True, help="output directory")
-    loc.add_argument(
-        "--method",
-        choices=("smoother", "ekf", "dead-reckoning"),
-        default="smoother",
-        help="fixed-lag smoother (default), centralized EKF, or dead reckoning",
-    )
-    loc.add_argument(
-        "--without",
-        metavar="WHAT",
-        help="drop measurements: 'landmarks' (relative-only), 'landmarks:NAME,NAME' (those "
-        "robots' landmark sightings) or 'robots' (robot-to-robot measurements)",
-    )
-    loc.add_argument("--start", type=float, help="MRCLAM: first second of the dataset to use")
-    loc.add_argument("--end", type=float, help="MRCLAM: the second to stop at")
-    loc.add_argument("--no-rrd", action="store_true", help="skip the rerun log")
-    loc.add_argument("--quiet", action="store_true", help="no summary")
-    loc.set_defaults(func=cmd_localize)
+    _add_localize_command(sub)
 
     i = sub.add_parser(
         "info",

@@ -265,3 +265,15 @@ def test_localize_an_mrclam_archive(tmp_path, capsys):
     est = load_estimates(tmp_path)
     assert est["positions"].shape[1] == 5 and str(est["frame"]) == "world"
     assert est["localized"][-1].all()
+
+
+@pytest.mark.skipif(not has_dataset("MRCLAM_Dataset6"), reason="MRCLAM dataset 6 not available")
+def test_localize_a_dataset_by_name_prints_the_later_estimates(tmp_path, capsys):
+    # The name is looked up where find_dataset looks (TEAMLOC_DATA); the smoother's
+    # fixed-lag and whole-run estimates of the same ticks are better than the on-line ones.
+    args = ["localize", "MRCLAM_Dataset6", "--out", str(tmp_path), "--end", "120", "--no-rrd"]
+    assert main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rmse = {line[:12].strip(): line[12:].split()[0] for line in lines if line[12:].strip()}
+    online, lagged, whole = (float(rmse[k]) for k in ("all, online", "fixed-lag", "whole run"))
+    assert whole < online and lagged <= online * 1.05
