@@ -70,6 +70,10 @@ class Window:
         ``S_k^{-1}`` of the forward sweep (current for blocks ``[0, valid)``).
     valid : int
         Number of leading blocks whose factorization is current.
+    Y, y_valid : ndarray, int
+        The forward substitution ``y_k`` of the last solve, current for blocks
+        ``[0, y_valid)`` (so a solve redoes it only from the first block that changed; the
+        back substitution runs over the whole window).
 
     Examples
     --------
@@ -82,14 +86,14 @@ class Window:
     (2, [0.666667, 0.333333])
     """
 
-    _ARRAYS = ("own_H", "own_g", "in_H", "in_g", "out_H", "out_g", "D", "B", "g", "Sinv")
+    _ARRAYS = ("own_H", "own_g", "in_H", "in_g", "out_H", "out_g", "D", "B", "g", "Sinv", "Y")
 
     def __init__(self, size: int, window: int) -> None:
         self.n, self.cap = size, window + 1
         n = size
         # Storage for two windows: dropping the first block moves the live region's start
         # instead of shifting ten arrays every tick; it is copied back once per window.
-        vectors = ("own_g", "in_g", "out_g", "g")
+        vectors = ("own_g", "in_g", "out_g", "g", "Y")
         self._store = {
             name: np.zeros((2 * self.cap, n) if name in vectors else (2 * self.cap, n, n))
             for name in self._ARRAYS
@@ -98,6 +102,7 @@ class Window:
         self._views()
         self.K = 0
         self.valid = 0  # blocks [0, valid) have a current factorization
+        self.y_valid = 0  # and a current forward substitution
 
     def _views(self) -> None:
         """The live region of every array (``self.D`` etc.), from the current start."""
@@ -280,6 +285,7 @@ class Window:
         1
         """
         self.valid = min(self.valid, k)
+        self.y_valid = min(self.y_valid, k)
 
     # --- solving ----------------------------------------------------------------------------
     def factor(self) -> bool:
@@ -306,6 +312,8 @@ class Window:
         if self.valid >= K:
             return True
         ok = tf._factor_blocks(self.D[:K], self.B[:K], self.Sinv[:K], self.valid)
+        # The forward substitution from the first refactored block on is stale too.
+        self.y_valid = min(self.y_valid, self.valid)
         self.valid = K if ok else 0
         return ok
 
@@ -334,7 +342,10 @@ class Window:
             raise np.linalg.LinAlgError(
                 "Window.solve: the normal equations are not positive definite"
             )
-        return tf._solve_factored(self.B[: self.K], self.Sinv[: self.K], self.g[: self.K])
+        K = self.K
+        tf._forward_substitute(self.B[:K], self.Sinv[:K], self.g[:K], self.Y[:K], self.y_valid)
+        self.y_valid = K
+        return tf._back_substitute(self.B[:K], self.Sinv[:K], self.Y[:K])
 
     def last_covariance(self) -> np.ndarray:
         """Marginal covariance of the last block (after :meth:`factor` or :meth:`solve`).
@@ -410,4 +421,6 @@ class Window:
         self.D[0] = self.own_H[0] + (self.out_H[0] if self.K > 1 else 0.0)
         self.g[0] = self.own_g[0] + (self.out_g[0] if self.K > 1 else 0.0)
         self.valid = max(self.valid - 1, 0)
+        # y of the new block 0 is -g[0]: the old y_1, so the kept substitution holds too.
+        self.y_valid = max(self.y_valid - 1, 0)
         return lam, b

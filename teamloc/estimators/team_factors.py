@@ -437,22 +437,46 @@ _LAPACK_SIZE = 40  # from this block size on LAPACK's factorization beats the lo
 
 
 @njit(cache=True)
+def _inverse_from_factor(L, out):
+    """``(L L^T)^{-1}`` into ``out`` from a lower Cholesky factor: ``M = L^{-T}`` row by row,
+    then ``out = M M^T`` (both loops run along rows, contiguous in memory)."""
+    n = L.shape[0]
+    M = np.zeros((n, n))
+    d = np.empty(n)
+    for i in range(n):
+        d[i] = 1.0 / L[i, i]
+    for j in range(n):
+        Mj = M[j]
+        Mj[j] = d[j]
+        for i in range(j + 1, n):
+            Li = L[i]
+            v = 0.0
+            for k in range(j, i):
+                v += Li[k] * Mj[k]
+            Mj[i] = -v * d[i]
+    for i in range(n):
+        Mi = M[i]
+        for j in range(i + 1):
+            Mj = M[j]
+            v = 0.0
+            for k in range(i, n):
+                v += Mi[k] * Mj[k]
+            out[i, j] = v
+            out[j, i] = v
+
+
+@njit(cache=True)
 def _inverse_spd(S, out):
     """Inverse of a symmetric positive definite S into ``out``; False if S is not one.
     Small blocks: Cholesky, the inverse of the factor and its Gram matrix in plain loops (no
-    call overhead); large ones: LAPACK (``np.linalg.cholesky`` as the test, then ``inv``)."""
+    call overhead); large ones: LAPACK's Cholesky, then the same loops along rows."""
     n = S.shape[0]
     if n >= _LAPACK_SIZE:
         try:
-            np.linalg.cholesky(S)
+            L = np.linalg.cholesky(S)
         except Exception:  # noqa: BLE001 - numba raises a generic LinAlgError
             return False
-        inv = np.linalg.inv(S)
-        for i in range(n):
-            for j in range(i + 1):
-                v = 0.5 * (inv[i, j] + inv[j, i])
-                out[i, j] = v
-                out[j, i] = v
+        _inverse_from_factor(L, out)
         return True
     Lm = np.zeros((n, n))
     if not _cholesky_inplace(S, Lm):
@@ -519,30 +543,38 @@ def _factor_blocks(D, B, Sinv, start):
 
 
 @njit(cache=True)
-def _solve_factored(B, Sinv, g):
-    """Solve ``H delta = -g`` with the sweep of :func:`_factor_blocks` (``O(K n^2)``)."""
+def _forward_substitute(B, Sinv, g, Y, start):
+    """``y_k = -g_k - B_{k-1}^T S_{k-1}^{-1} y_{k-1}`` into ``Y[k]`` from block ``start`` on
+    (``Y[start - 1]`` kept from an earlier pass): like the sweep, a block's ``y`` changes only
+    when it or an earlier block does."""
     K, n = g.shape[0], g.shape[1]
-    y = np.empty((K, n))
     t = np.empty(n)
-    delta = np.zeros((K, n))
-    for k in range(K):
+    for k in range(start, K):
         for i in range(n):
-            y[k, i] = -g[k, i]
+            Y[k, i] = -g[k, i]
         if k > 0:
-            Bp = B[k - 1]
             Sp = Sinv[k - 1]
             for r in range(n):
                 v = 0.0
                 for m in range(n):
-                    v += Sp[r, m] * y[k - 1, m]
+                    v += Sp[r, m] * Y[k - 1, m]
                 t[r] = v
+            Bp = B[k - 1]
             for m in range(n):
                 for i in range(n):
                     if Bp[m, i] != 0.0:
-                        y[k, i] -= Bp[m, i] * t[m]
+                        Y[k, i] -= Bp[m, i] * t[m]
+
+
+@njit(cache=True)
+def _back_substitute(B, Sinv, Y):
+    """``delta_k = S_k^{-1} (y_k - B_k delta_{k+1})`` from the last block back."""
+    K, n = Y.shape[0], Y.shape[1]
+    t = np.empty(n)
+    delta = np.zeros((K, n))
     for k in range(K - 1, -1, -1):
         for i in range(n):
-            t[i] = y[k, i]
+            t[i] = Y[k, i]
         if k < K - 1:
             Bk = B[k]
             for i in range(n):
@@ -556,6 +588,14 @@ def _solve_factored(B, Sinv, g):
                 v += Sk[i, j] * t[j]
             delta[k, i] = v
     return delta
+
+
+@njit(cache=True)
+def _solve_factored(B, Sinv, g):
+    """Solve ``H delta = -g`` with the sweep of :func:`_factor_blocks` (``O(K n^2)``)."""
+    Y = np.empty(g.shape)
+    _forward_substitute(B, Sinv, g, Y, 0)
+    return _back_substitute(B, Sinv, Y)
 
 
 def solve_block_tridiagonal(

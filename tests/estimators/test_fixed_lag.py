@@ -104,3 +104,39 @@ def test_replacing_a_block_refactors_from_there():
             Hd[k * n : (k + 1) * n, (k + 1) * n : (k + 2) * n] = B[k]
             Hd[(k + 1) * n : (k + 2) * n, k * n : (k + 1) * n] = B[k].T
     np.testing.assert_allclose(step.ravel(), np.linalg.solve(Hd, -w.g[:4].ravel()), atol=1e-10)
+
+
+def test_kept_substitutions_equal_a_fresh_solve_through_any_sequence_of_changes():
+    """Appends, replaced blocks and links (Window.replace), marginalizations in random order:
+    every step equals solve_block_tridiagonal on the window's current system from scratch."""
+    from teamloc.estimators.team_factors import solve_block_tridiagonal
+
+    rng = np.random.default_rng(7)
+    n = 4
+    w = Window(n, window=6)
+
+    def link():
+        L = rng.normal(size=(2 * n, 2 * n)) * 0.5
+        H = L @ L.T
+        return H[:n, :n], rng.normal(size=n), H[n:, n:], rng.normal(size=n), H[:n, n:]
+
+    w.append(_spd(n, rng), rng.normal(size=n), np.zeros((n, n)))
+    for _ in range(60):
+        op = rng.integers(3)
+        if op == 0 or w.K < 2:
+            if w.K == w.cap:
+                w.marginalize_first()
+            Hp, gp, Hc, gc, C = link()
+            w.append(_spd(n, rng), rng.normal(size=n), C, Hp, Hc, gp, gc)
+        elif op == 1:
+            ks = rng.choice(w.K, size=min(w.K, 2), replace=False)
+            own = {int(k): (_spd(n, rng), rng.normal(size=n)) for k in ks}
+            links = {int(j): link() for j in range(1, w.K) if rng.random() < 0.3}
+            w.replace(own, links)
+        else:
+            w.marginalize_first()
+        step = w.solve()
+        fresh, cov, ok = solve_block_tridiagonal(w.D[: w.K], w.B[: w.K], w.g[: w.K])
+        assert ok
+        np.testing.assert_allclose(step, fresh, atol=1e-9)
+        np.testing.assert_allclose(w.last_covariance(), cov, atol=1e-9)
