@@ -15,9 +15,12 @@ estimators, each suited to one kind of data:
 * ``"range_bearing_track"`` - placed robots see the robot with range and bearing: its positions
   against its odometry track, aligned the same way (the robot's heading from its motion);
 * ``"mutual_bearings"`` - the robot and placed robots see each other: relative headings
-  ``theta_j - theta_i = az_ij - az_ji + pi`` (Piovan), synchronized over the mutual-bearing
-  graph by :func:`teamloc.estimators.orientation.synchronize` with the placed robots as the
-  reference, positions from the range or from the bearing lines;
+  ``theta_j - theta_i = az_ij - az_ji + pi`` (Piovan). At the latest tick with mutual pairs,
+  :func:`teamloc.estimators.orientation.frame_localization` (headings by ``synchronize``,
+  positions by the global bearing embedding, scale from a range or from two placed robots)
+  in a placed robot's frame; and over every buffered pair, the headings' circular mean (the
+  synchronization of a star whose other ends are known) with the position along the bearing
+  lines;
 * ``"bearings"`` - bearings only (to landmarks or between robots): for each heading of a grid,
   the position that best meets every bearing line (linear least squares);
 * ``"ranges_odometry"`` - ranges only, to placed robots: the global optimum of the relative
@@ -68,6 +71,7 @@ from teamloc.estimators import team_factors as tf
 from teamloc.estimators.landmarks import localize_formation, track_branches
 from teamloc.estimators.metrics import align
 from teamloc.estimators.odometry import between, compose
+from teamloc.estimators.orientation import frame_localization
 from teamloc.estimators.relpose import relative_pose_from_ranges
 from teamloc.estimators.team_data import ScalarFactors, TeamModel
 from teamloc.geometry import wrap_angle
@@ -772,8 +776,11 @@ class ColdStart:
         return [(np.array([*al.translation, z0, yaw]), "range_bearing_track")]
 
     def _mutual_seeds(self, res: _Resection, z0: float):
-        """The robot and placed robots see each other at one tick: headings synchronized over
-        the mutual pairs, positions along the bearings (with ranges where measured)."""
+        """The robot and placed robots see each other: at the latest tick with mutual pairs,
+        :func:`~teamloc.estimators.orientation.frame_localization` (headings synchronized
+        over the mutual pairs, positions from the global bearing embedding, scale from a
+        range or from two placed robots) in a placed robot's frame; over all the buffered
+        pairs, the synchronized heading with the position along the bearing lines."""
         f = res.f
         az = f.kind == tf.AZIMUTH
         mine = np.flatnonzero(az & res.observer)
@@ -789,14 +796,73 @@ class ColdStart:
         if not pairs:
             return []
         i, j = np.array(pairs).T
-        # The robot's heading from each mutual pair: theta_r - theta_b = az_br - az_rb + pi
-        # (Piovan eq. 3.2) with the placed robot's heading known, carried to now by odometry;
-        # the pairs' circular mean is the seed.
+        seeds = self._frame_seed(res, z0, i, j)
+        return seeds + self._bearing_seeds(
+            res, z0, headings=np.array([self._mutual_heading(res, i, j)]), method="mutual_bearings"
+        )
+
+    def _mutual_heading(self, res: _Resection, i: np.ndarray, j: np.ndarray) -> float:
+        """The robot's heading now from mutual pairs (``i`` its azimuths, ``j`` the placed
+        robots'), each placed robot's heading known: the synchronization of a star graph
+        whose other ends are fixed, which is the circular mean of the pairs' headings
+        ``theta_r = theta_b + az_br - az_rb + pi`` (Piovan eq. 3.2), each carried to now by
+        the robot's odometry."""
+        f = res.f
         yaw_b = res.known[i, 3] + f.oa[j, 2]
         yaw_at = yaw_b + wrap_angle(f.z[j] - f.z[i] + np.pi) - f.ob[j, 2]
         yaw_now = wrap_angle(yaw_at - res.q[i, 3])
-        yaw = float(np.arctan2(np.sin(yaw_now).sum(), np.cos(yaw_now).sum()))
-        return self._bearing_seeds(res, z0, headings=np.array([yaw]), method="mutual_bearings")
+        return float(np.arctan2(np.sin(yaw_now).sum(), np.cos(yaw_now).sum()))
+
+    def _frame_seed(self, res: _Resection, z0: float, i: np.ndarray, j: np.ndarray):
+        """Frame localization of the robot and the placed robots it sees mutually at the
+        latest such tick (ground robots; a star graph, bearing rigid), mapped into the
+        estimate's frame through the placed robots' poses and carried to now by odometry."""
+        f = res.f
+        if self.air[res.robot]:
+            return []
+        last = f.tick[i] == f.tick[i].max()
+        i, j = i[last], j[last]
+        others = f.b[i]
+        if self.air[others].any():
+            return []
+        k = len(others)
+        # Nodes 0..k-1: the placed robots; node k: this robot. Each edge (m, k): az at m is
+        # the placed robot's azimuth of the robot, az at k the robot's azimuth of it.
+        edges = np.column_stack([np.arange(k), np.full(k, k)])
+        rg = np.flatnonzero((f.kind == tf.RANGE) & (f.tick == f.tick[i[0]]))
+        ranges = np.full(k, np.nan)
+        for m, b in enumerate(others):
+            hit = rg[((f.a[rg] == b) | (f.b[rg] == b))]
+            if len(hit):
+                ranges[m] = float(np.mean(f.z[hit]))
+        if np.isnan(ranges).all() and k < 2:
+            return []  # no scale
+        try:
+            fr = frame_localization(k + 1, edges, f.z[j], f.z[i], ranges)
+        except ValueError:
+            return []
+        if not fr.rigid:
+            return []
+        known = res.known[i]
+        if fr.scale_fixed:
+            # node 0's frame -> the estimate's frame through node 0's pose
+            c, s_ = np.cos(known[0, 3]), np.sin(known[0, 3])
+            R = np.array([[c, -s_], [s_, c]])
+            xy = known[0, :2] + R @ fr.positions[k]
+            yaw = known[0, 3] + fr.theta[k]
+        else:
+            # unit scale: the similarity that puts the placed robots where they are
+            try:
+                fit = align(fr.positions[:k], known[:, :2], scale=True)
+            except ValueError:
+                return []
+            xy = fit.apply(fr.positions[k][None])[0]
+            yaw = np.arctan2(fit.rotation[1, 0], fit.rotation[0, 0]) + fr.theta[k]
+        at = np.array([[xy[0], xy[1], z0, wrap_angle(yaw)]])
+        q = res.q[i[0]][None]
+        now = compose(at, between(q, np.zeros((1, 4))))[0]
+        now[2] = z0
+        return [(now, "mutual_bearings")]
 
     def _bearing_seeds(self, res: _Resection, z0: float, headings=None, method: str = "bearings"):
         """For each heading, the position that best meets every azimuth line (linear least

@@ -114,3 +114,48 @@ def test_every_method_is_named():
     }
     with pytest.raises(ValueError, match="horizon"):
         ColdStartConfig(horizon=0)
+
+
+def _mutual_resection(poses, robot, ranged):
+    """Noise-free mutual azimuths between ``robot`` and each other robot at one tick (and
+    their ranges if ``ranged``), as the cold start buffers them for ``robot``."""
+    from teamloc.estimators import team_factors as tf
+    from teamloc.estimators.cold_start import _Resection
+    from teamloc.estimators.team_data import ScalarFactors
+
+    rows = []  # kind, a, b, z, observer-is-robot
+    for b in range(len(poses)):
+        if b == robot:
+            continue
+        for a, t in ((robot, b), (b, robot)):
+            d = poses[t, :2] - poses[a, :2]
+            rows.append((tf.AZIMUTH, a, t, wrap_angle(np.arctan2(d[1], d[0]) - poses[a, 3])))
+        if ranged:
+            rows.append((tf.RANGE, b, robot, np.hypot(*(poses[b, :2] - poses[robot, :2]))))
+    m = len(rows)
+    kind, a, b, z = (np.array(c) for c in zip(*rows, strict=True))
+    f = ScalarFactors(kind, a, b, z.astype(float), np.full(m, 0.01), np.zeros((m, 3)),
+                      np.zeros((m, 3)), np.zeros(m, int))  # fmt: skip
+    other = np.where(a == robot, b, a)
+    return _Resection(robot=robot, f=f, q=np.zeros((m, 4)), known=poses[other],
+                      known_cov=np.zeros((m, 4, 4)), observer=a == robot)  # fmt: skip
+
+
+@pytest.mark.parametrize("n_placed, ranged", [(1, True), (2, False), (3, True)])
+def test_mutual_bearings_seed_is_frame_localization_exact(n_placed, ranged):
+    """The mutual-bearing seed (frame localization of the robot with the placed robots it
+    sees: synchronized headings, bearing embedding, scale from a range or from two placed
+    robots) is the robot's pose on noise-free data."""
+    from teamloc.estimators.cold_start import ColdStart
+
+    rng = np.random.default_rng(n_placed)
+    poses = np.zeros((n_placed + 1, 4))
+    poses[:, :2] = rng.uniform(-2, 2, (n_placed + 1, 2))
+    poses[:, 3] = rng.uniform(-np.pi, np.pi, n_placed + 1)
+    robot = n_placed
+    cs = ColdStart(TeamModel(kinds=("ground",) * (n_placed + 1)), "team")
+    res = _mutual_resection(poses, robot, ranged)
+    seeds = [pose for pose, method in cs._mutual_seeds(res, 0.0) if method == "mutual_bearings"]
+    frame = seeds[0]  # frame localization first, then the bearing lines
+    np.testing.assert_allclose(frame[:2], poses[robot, :2], atol=1e-9)
+    assert abs(wrap_angle(frame[3] - poses[robot, 3])) < 1e-9

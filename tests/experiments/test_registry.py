@@ -14,6 +14,8 @@ NAMES = {
     "kennedy_quadrotors",
     "kennedy_table1",
     "kennedy_table1_backends",
+    "localization_mrclam",
+    "localization_sim",
     "mrclam_bearing",
     "mrclam_landmarks",
     "mrclam_orientation",
