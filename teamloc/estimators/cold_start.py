@@ -116,6 +116,13 @@ class ColdStartConfig:
         to the present is not in the Gauss-Newton information.
     gauge_sigma : float
         Standard deviation of the reference robot's first pose in the team frame (> 0).
+    min_parallax : float
+        Azimuths alone (no range, no elevation) to fewer than three distinct known points fix
+        a pose only through motion: the direction to some point must turn by at least this
+        much [rad] over the buffered measurements. Two landmarks seen from a robot that
+        barely moves leave it anywhere on an arc, and there the Gauss-Newton covariance of
+        a wrong point of the arc looks tight (measured: 2 m off with sigma 0.12 m after 7 cm of
+        motion), so the test is geometric.
     """
 
     horizon: float = 10.0
@@ -128,6 +135,7 @@ class ColdStartConfig:
     ambiguity: float = 9.0
     inflation: float = 2.0
     gauge_sigma: float = 1e-4
+    min_parallax: float = 0.2
 
     def __post_init__(self) -> None:
         checks = (
@@ -141,6 +149,7 @@ class ColdStartConfig:
             ("ambiguity", self.ambiguity >= 0, ">= 0"),
             ("inflation", self.inflation >= 1, ">= 1"),
             ("gauge_sigma", self.gauge_sigma > 0, "> 0"),
+            ("min_parallax", 0 <= self.min_parallax <= np.pi, "in [0, pi]"),
         )
         for name, ok, allowed in checks:
             value = getattr(self, name)
@@ -576,6 +585,8 @@ class ColdStart:
                 return None
         if inliers.mean() < cfg.min_inlier_fraction or inliers.sum() < cfg.min_factors:
             return None
+        if not self._observable(res, pose):
+            return None
         dofs = self._dofs(res.robot)
         try:
             cov_d = np.linalg.inv(info)
@@ -589,6 +600,27 @@ class ColdStart:
         cov = np.zeros((4, 4))
         cov[np.ix_(dofs, dofs)] = cov_d * cfg.inflation
         return Proposal(res.robot, pose, cov, method, res.anchors)
+
+    def _observable(self, res: _Resection, pose: np.ndarray) -> bool:
+        """Whether the measurements fix the pose by their geometry (``min_parallax``): some
+        range or elevation, three distinct known points, or enough parallax."""
+        f = res.f
+        if np.any(f.kind % 3 != tf.AZIMUTH):
+            return True
+        lm = f.kind >= tf.LANDMARK_AZIMUTH
+        point = np.where(lm, f.b, np.where(res.observer, f.b, f.a) + len(self.landmarks))
+        keys = np.unique(point)
+        if len(keys) >= 3:
+            return True
+        d = self._known_points(res)[:, :2] - self._poses(res, pose)[:, :2]
+        ang = np.arctan2(d[:, 1], d[:, 0])
+        turn = 0.0
+        for key in keys:
+            a = ang[point == key]
+            mean = np.arctan2(np.sin(a).sum(), np.cos(a).sum())
+            dev = wrap_angle(a - mean)
+            turn = max(turn, float(dev.max() - dev.min()))
+        return turn >= self.config.min_parallax
 
     def _screen(self, res: _Resection, seeds: list, keep: int = 6) -> list:
         """The ``keep`` seeds of lowest robust cost (a heading grid gives many poor seeds; a

@@ -104,6 +104,34 @@ def test_two_landmark_bearings_are_not_enough(landmarks):
     assert not res.localized.any()
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_two_landmark_bearings_with_little_motion_place_nobody(landmarks, seed):
+    """Turning on the spot with 5 cm of drift between two landmarks, noisy azimuths: a wrong
+    point of the arc can fit them better than the truth with a tight-looking covariance, so
+    nothing may be placed until the robot's motion gives parallax; then it is placed right."""
+    T = 200
+    X = np.zeros((T, 1, 4))
+    s = np.minimum(np.arange(T) * DT / 5.0, 1.0)  # 5 s of turning in place, then driving
+    X[:, 0, 0] = 0.3 + 0.05 * s + 1.5 * np.clip(np.arange(T) * DT - 5.0, 0, None) / 15.0
+    X[:, 0, 1] = -0.2
+    X[:, 0, 3] = wrap_angle(0.6 * np.minimum(np.arange(T) * DT, 5.0))
+    model = TeamModel(kinds=("ground",), landmarks=landmarks[:2])
+    data = _keep(
+        synthesize(model, X, np.arange(T) * DT, rng=np.random.default_rng(seed)),
+        landmark_ranges=None,
+    )
+    res = localize_team(model, data, "smoother")
+    turning = np.arange(T) * DT < 5.0
+    assert not res.localized[turning].any()
+    ok = res.localized[:, 0]
+    if ok.any():  # placed once it moved: near the truth, never far along the arc
+        err = np.linalg.norm(res.positions[ok, 0, :2] - X[ok, 0, :2], axis=1)
+        sigma = np.sqrt(res.covariance[ok, 0, 0, 0] + res.covariance[ok, 0, 1, 1])
+        # Two landmarks remain weak geometry (up to 4 sigma seen): far from the 16 sigma of a
+        # point along the arc.
+        assert err.max() < 0.3 and (err / sigma).max() < 5
+
+
 def test_every_method_is_named():
     assert set(SEED_METHODS) >= {
         "gauge",
