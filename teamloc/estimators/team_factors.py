@@ -318,12 +318,14 @@ def _odometry_residual(xa, xb, delta, e, Ja, Jb):
 
 
 @njit(cache=True)
-def _accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second):
+def _accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second, c):
     """Add odometry factors linking block ``blk[k]`` to ``blk[k] + 1`` for ``robot[k]``.
 
     ``info`` (m, 4, 4) are the increments' information matrices (zero rows/columns for the
     fixed z of ground robots). With ``only_second`` only the terms on the later pose are added
-    to ``D``/``g`` (what a marginalization keeps of the factor). Returns the cost.
+    to ``D``/``g`` (what a marginalization keeps of the factor). ``c`` > 0 is a Huber scale on
+    the increment's Mahalanobis norm (wheels that spin while the robot is blocked;
+    ``inf``: least squares), applied as an iteratively reweighted factor. Returns the cost.
     """
     cost = 0.0
     e = np.empty(4)
@@ -341,9 +343,19 @@ def _accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second):
             for q in range(4):
                 v += om[p, q] * e[q]
             oe[p] = v
+        m2 = 0.0
         for p in range(4):
-            cost += 0.5 * e[p] * oe[p]
-        # Omega J_a, Omega J_b
+            m2 += e[p] * oe[p]
+        w = 1.0
+        if m2 > c * c:
+            norm = np.sqrt(m2)
+            w = c / norm
+            cost += c * norm - 0.5 * c * c
+            for p in range(4):
+                oe[p] *= w
+        else:
+            cost += 0.5 * m2
+        # Omega J_a, Omega J_b (reweighted)
         for p in range(4):
             for q in range(4):
                 va = 0.0
@@ -351,8 +363,8 @@ def _accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second):
                 for m in range(4):
                     va += om[p, m] * Ja[m, q]
                     vb += om[p, m] * Jb[m, q]
-                OJa[p, q] = va
-                OJb[p, q] = vb
+                OJa[p, q] = w * va
+                OJb[p, q] = w * vb
         ca = col[r]
         for p in range(4):
             ip = ca[p]

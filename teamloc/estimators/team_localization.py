@@ -116,6 +116,10 @@ class LocalizerConfig:
         ``"huber"``, ``"cauchy"`` or ``"none"``: the loss on whitened residuals.
     robust_scale : float
         Its scale in standard deviations (> 0).
+    odometry_robust_scale : float
+        Huber scale on each odometry increment's Mahalanobis norm (> 0; ``inf``: least
+        squares) in the smoother: a robot pushing against an obstacle reports wheel motion
+        it does not make, and its other measurements should win then.
     gate_probability : float
         Chi-square quantile of the innovation gate, in (0, 1); 1 disables the gate.
     frame : str
@@ -138,6 +142,7 @@ class LocalizerConfig:
     relinearize: float = 1e-2
     robust: str = "huber"
     robust_scale: float = 2.5
+    odometry_robust_scale: float = 3.0
     gate_probability: float = 0.999
     frame: str = "auto"
     reference: int = 0
@@ -153,6 +158,7 @@ class LocalizerConfig:
             ("relinearize", np.isfinite(self.relinearize) and self.relinearize >= 0, ">= 0"),
             ("robust", self.robust in tf.ROBUST_LOSSES, f"one of {tf.ROBUST_LOSSES}"),
             ("robust_scale", np.isfinite(self.robust_scale) and self.robust_scale > 0, "> 0"),
+            ("odometry_robust_scale", self.odometry_robust_scale > 0, "> 0 (inf: none)"),
             ("gate_probability", 0 < self.gate_probability <= 1, "in (0, 1]"),
             ("frame", self.frame in FRAMES, f"one of {FRAMES}"),
             ("reference", self.reference >= 0, ">= 0"),
@@ -723,8 +729,9 @@ class _Block:
 class _Linearizer:
     """Hessians and gradients of one block's factors and of odometry links, at given poses."""
 
-    def __init__(self, team: _Team, loss: int, scale: float) -> None:
+    def __init__(self, team: _Team, loss: int, scale: float, odometry_scale: float) -> None:
         self.team, self.loss, self.scale = team, loss, scale
+        self.odometry_scale = float(odometry_scale)
 
     def own(self, blk: _Block, X: np.ndarray, prior=None) -> tuple[np.ndarray, np.ndarray, float]:
         """Measurements, pose priors, the marginalization prior ``(x_p, Lambda, b)`` if given,
@@ -764,7 +771,7 @@ class _Linearizer:
         X[0], X[1] = X_prev, X_cur
         cost = tf._accumulate_odometry(
             X, np.zeros(len(cur.odo_robot), np.int64), cur.odo_robot,
-            cur.odo_delta, cur.odo_info, t.col, D, B, g, False,
+            cur.odo_delta, cur.odo_info, t.col, D, B, g, False, self.odometry_scale,
         )  # fmt: skip
         return D[0], g[0], D[1], g[1], B[0], float(cost)
 
@@ -815,7 +822,7 @@ class TeamLocalizer(_Localizer):
         self.archive: list[_Block] = []
         self.loss = tf.ROBUST_LOSSES.index(cfg.robust)
         self._stale: list[int] = []  # blocks to linearize again at the next update
-        self.lin = _Linearizer(self.team, self.loss, cfg.robust_scale)
+        self.lin = _Linearizer(self.team, self.loss, cfg.robust_scale, cfg.odometry_robust_scale)
 
     # --- per tick -------------------------------------------------------------------------
     def _predict(self, incs: dict) -> None:
@@ -1311,7 +1318,7 @@ def filtering_bound(
     data.validate(model)
     T, n = data.n_ticks, team.n
     frame = cfg.frame if cfg.frame != "auto" else ("world" if len(model.landmarks) else "team")
-    lin = _Linearizer(team, 0, 1.0)
+    lin = _Linearizer(team, 0, 1.0, np.inf)  # the bound: least squares at the truth
     window = Window(team.size, cfg.window)
     bounds = np.full((T, n, 4, 4), np.nan)
     odo = {name: np.searchsorted(getattr(data, name)["tick"], np.arange(T + 1)) for name in STREAMS}

@@ -173,7 +173,17 @@ def test_odometry_factor_is_zero_at_the_measured_increment():
     D, B, g = np.zeros((2, 3, 3)), np.zeros((2, 3, 3)), np.zeros((2, 3))
     info = np.diag([1e4, 1e4, 0.0, 1e3])[None]
     cost = tf._accumulate_odometry(
-        X, np.array([0]), np.array([0]), np.array([[0.1, 0.0, 0.0, 0.0]]), info, col, D, B, g, False
+        X,
+        np.array([0]),
+        np.array([0]),
+        np.array([[0.1, 0.0, 0.0, 0.0]]),
+        info,
+        col,
+        D,
+        B,
+        g,
+        False,
+        np.inf,
     )
     assert cost == pytest.approx(0.0, abs=1e-20) and np.abs(g).max() < 1e-9
     # The Hessian couples the poses (information of the increment) and is PSD.

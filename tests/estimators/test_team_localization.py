@@ -136,6 +136,38 @@ def test_outliers_do_not_move_the_estimate_beyond_the_noise(wandering, landmarks
     assert np.sqrt(np.nanmean(e_dirty**2)) < 1.5 * np.sqrt(np.nanmean(e_clean**2)) + 0.005
 
 
+def test_a_blocked_robot_spinning_its_wheels_is_held_by_its_measurements(wandering, landmarks):
+    """Robot 1 is stuck against an obstacle for 4 s while its wheels report 0.2 m/s ahead: the
+    Huber loss on odometry lets its landmark sightings hold it; plain least squares follows
+    the wheels further. (The gate is off to isolate the loss: with it, the sightings of a
+    robot whose confident prediction ran away are rejected until the kidnap detector drops
+    it and the cold start places it again.)"""
+    T, stuck = 150, slice(50, 90)
+    X = wandering(2, T, DT, seed=12)
+    X[stuck.start :, 1] = X[stuck.start, 1]  # it stays where it got stuck
+    X[stuck.stop :, 1, 3] = X[stuck.start, 1, 3]
+    model = TeamModel(kinds=("ground",) * 2, landmarks=landmarks)
+    # Sightings precise enough to hold a pose against the wheels' claimed millimetre (the
+    # Huber pull of each increment is bounded, the sightings' grows with the error).
+    data = synthesize(
+        model, X, np.arange(T) * DT, rng=np.random.default_rng(13), sigma_bearing=0.003,
+        sigma_range=0.005, max_range=4.0,
+    )  # fmt: skip
+    odo = data.odometry.copy()
+    spin = (odo["robot"] == 1) & (odo["tick"] >= stuck.start + 1) & (odo["tick"] < stuck.stop)
+    odo["delta"][spin] = [0.2 * DT, 0.0, 0.0, 0.0]
+    blocked = TeamData(
+        times=data.times, n_robots=2, odometry=odo, bearings=data.bearings, ranges=data.ranges,
+        landmark_bearings=data.landmark_bearings, landmark_ranges=data.landmark_ranges,
+    )  # fmt: skip
+    errs = {}
+    for c in (3.0, np.inf):
+        cfg = LocalizerConfig(odometry_robust_scale=c, gate_probability=1.0)
+        res = localize_team(model, blocked, "smoother", cfg)
+        errs[c] = _errors(res, X)[0][stuck, 1]
+    assert np.sqrt(np.mean(errs[3.0] ** 2)) < 0.7 * np.sqrt(np.mean(errs[np.inf] ** 2))
+
+
 def test_a_kidnapped_robot_is_detected_and_placed_again(wandering, landmarks):
     T, jump = 200, 100
     X = wandering(4, T, DT, seed=10)
