@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -143,9 +144,38 @@ def _load_any(path: Path, start: float | None = None, end: float | None = None) 
     raise CliError(f"{path}: neither a teamloc recording ({FILENAME}) nor an MRCLAM dataset")
 
 
+def _output_dir(value: str) -> Path:
+    """``--out`` as a directory that exists and is writable, checked before a long run."""
+    if not str(value).strip():
+        raise CliError("--out: an empty path")
+    out = Path(value)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot create it ({exc.strerror or exc})") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise CliError(f"--out {out}: not writable")
+    return out
+
+
+def _output_file(value: str) -> Path:
+    """An output file's path whose folder exists and is writable (not created)."""
+    out = Path(value)
+    if not str(value).strip() or out.is_dir():
+        raise CliError(f"--out {value!r}: must name a file")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise CliError(f"--out {out}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise CliError(f"--out {out}: folder {parent} is not writable")
+    return out
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """``teamloc demo``: simulate :data:`DEMO_SCENARIO`, then localize the team."""
-    out = Path(args.out)
+    out = _output_dir(args.out)
     code = _simulate(DEMO_SCENARIO, out, rrd=False)
     if code:
         return code
@@ -158,9 +188,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_localize(args: argparse.Namespace) -> int:
     """``teamloc localize``: localize a team from a recording or an MRCLAM dataset."""
     rec = _load_any(Path(args.path), start=args.start, end=args.end)
+    out = _output_dir(args.out)
     return _localize(
         rec,
-        Path(args.out),
+        out,
         method=args.method,
         without=args.without,
         rrd=not args.no_rrd,
@@ -175,7 +206,11 @@ def _localize(
     from teamloc.adapters.localization import save_estimates, team_data, truth
     from teamloc.estimators.team_data import tie_ticks
     from teamloc.estimators.team_localization import localize_team
-    from teamloc.estimators.team_metrics import localization_errors, to_team_frame
+    from teamloc.estimators.team_metrics import (
+        localization_errors,
+        relative_pose_errors,
+        to_team_frame,
+    )
 
     model, data = team_data(rec, without=without)
     t0 = time.perf_counter()
@@ -204,6 +239,12 @@ def _localize(
         )
 
     ours, dr = errors(res), errors(baseline)
+    # Without landmarks the frame is the team's own: pairs' relative positions are the measure.
+    rel = (
+        relative_pose_errors(res.positions, res.yaw, res.localized, true_pos, true_yaw)
+        if res.frame == "team"
+        else None
+    )
     # The smoother's later looks at the same ticks (positions and headings only).
     later = {}
     if res.lagged_positions is not None:
@@ -220,7 +261,7 @@ def _localize(
         lines.append(f"rerun log: {out / RRD_NAME}  ({time.perf_counter() - t1:.2f} s)")
     if not quiet:
         duration = float(rec.times[-1] - rec.times[0]) if rec.n_ticks > 1 else 0.0
-        _print_localization(res, ours, dr, names, wall, duration, without, later)
+        _print_localization(res, ours, dr, names, wall, duration, without, later, rel)
         print("\n".join(lines))
     return 0
 
@@ -242,10 +283,15 @@ def _world_estimates(rec: Recording, res):
     return Estimates(positions=pos, yaw=yaw, covariance=res.covariance, localized=res.localized)
 
 
-def _print_localization(res, ours, dr, names, wall, duration, without, later) -> None:
+def _print_localization(res, ours, dr, names, wall, duration, without, later, rel) -> None:
     frame = "world frame" if res.frame == "world" else "team frame (robot 0's start = origin)"
     setting = f", without {without}" if without else ""
     print(f"localization: {res.method}, {frame}{setting}")
+    if ours.n == 0:
+        print(
+            "no robot was localized against ground truth: nothing tied the robots to landmarks or "
+            "to each other in this span (or there is no ground truth)"
+        )
     print(
         f"{'robot':<12}{'RMSE m':>9}{'median':>9}{'p90':>9}{'head deg':>10}   dead reckoning RMSE m"
     )
@@ -262,6 +308,11 @@ def _print_localization(res, ours, dr, names, wall, duration, without, later) ->
         print(
             f"{label:<12}{e.position_rmse:>9.3f}{e.position_median:>9.3f}{e.position_p90:>9.3f}"
             f"{np.degrees(e.heading_rmse):>10.2f}   (the same ticks, estimated later)"
+        )
+    if rel is not None and len(rel):
+        print(
+            f"relative positions of robot pairs (frame-free): median {np.median(rel):.3f} m, "
+            f"p90 {np.percentile(rel, 90):.3f} m"
         )
     placed = ", ".join(f"{names[p.robot]} @{p.time:.1f}s {p.method}" for p in res.placements[:12])
     more = f" (+{len(res.placements) - 12})" if len(res.placements) > 12 else ""
@@ -281,9 +332,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """``teamloc simulate``: run a scenario file."""
     from teamloc.sim.scenario import load_scenario
 
-    return _simulate(
-        load_scenario(args.scenario), Path(args.out), rrd=not args.no_rrd, quiet=args.quiet
-    )
+    scenario = load_scenario(args.scenario)
+    return _simulate(scenario, _output_dir(args.out), rrd=not args.no_rrd, quiet=args.quiet)
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -296,7 +346,8 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(json.dumps(s, indent=2))
         return 0
     name = rec.config.get("name") or rec.config.get("dataset") or Path(args.path).name
-    print(f"{name}  (source: {rec.meta.get('source', '?')})")
+    source = rec.meta.get("source") or rec.config.get("source") or "?"
+    print(f"{name}  (source: {source})")
     _print_summary(s)
     print(f"memory: {s['memory_MB']} MB")
     return 0
@@ -309,7 +360,7 @@ def cmd_log_rrd(args: argparse.Namespace) -> int:
     src = Path(args.path)
     rec = _load_any(src)
     if args.out:
-        out = Path(args.out)
+        out = _output_file(args.out)
     elif src.is_dir():
         out = src / RRD_NAME
     else:
@@ -425,7 +476,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit code: 0, 2 for bad input (one line on stderr), 130 when interrupted.
+        Exit code: 0, 2 for bad input (one line on stderr), 130 when interrupted, 141 when
+        the output pipe closed.
     """
     from teamloc.sim.scenario import ScenarioError
 
@@ -438,6 +490,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (``teamloc info ... | head``): stop quietly, as Unix tools do.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

@@ -277,3 +277,64 @@ def test_localize_a_dataset_by_name_prints_the_later_estimates(tmp_path, capsys)
     rmse = {line[:12].strip(): line[12:].split()[0] for line in lines if line[12:].strip()}
     online, lagged, whole = (float(rmse[k]) for k in ("all, online", "fixed-lag", "whole run"))
     assert whole < online and lagged <= online * 1.05
+
+
+def test_output_locations_are_checked_before_the_run(localize_run, tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    run = str(localize_run / "run")
+    cases = [
+        (["localize", run, "--out", str(afile)], "exists and is not a directory"),
+        (["localize", run, "--out", str(afile / "sub")], "cannot create it"),
+        (["localize", run, "--out", ""], "empty path"),
+        (["demo", "--out", str(afile)], "exists and is not a directory"),
+        (["simulate", "open", "--out", str(afile)], "exists and is not a directory"),
+        (["log-rrd", run, "--out", str(tmp_path / "no" / "x.rrd")], "does not exist"),
+    ]
+    for args, message in cases:
+        assert main(args) == 2, args
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, (args, err)
+
+
+def test_a_damaged_recording_is_one_line(localize_run, tmp_path, capsys):
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    data = (localize_run / "run" / "recording.npz").read_bytes()
+    (bad / "recording.npz").write_bytes(data[: len(data) // 2])
+    for command in (["info", str(bad)], ["localize", str(bad), "--out", str(tmp_path / "o")]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert "not a readable teamloc recording" in err and err.count("\n") == 1
+
+
+def test_without_names_are_stripped_and_an_empty_list_is_named(localize_run, capsys):
+    out = str(localize_run / "names")
+    run = str(localize_run / "run")
+    args = ["localize", run, "--out", out, "--no-rrd", "--quiet"]
+    assert main([*args, "--without", "landmarks:epuck1, epuck2"]) == 0
+    assert main([*args, "--without", "landmarks:"]) == 2
+    assert "no robot named" in capsys.readouterr().err
+
+
+def test_relative_only_prints_the_frame_free_pair_errors(localize_run, capsys):
+    out = str(localize_run / "rel")
+    assert main(["localize", str(localize_run / "run"), "--out", out, "--no-rrd",
+                 "--without", "landmarks"]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    assert "team frame" in text and "relative positions of robot pairs" in text
+
+
+@pytest.mark.skipif(not has_dataset("MRCLAM_Dataset6"), reason="MRCLAM dataset 6 not available")
+@pytest.mark.parametrize("span", [["--start", "-5", "--end", "50"], ["--end", "5000"]])
+def test_a_span_outside_the_dataset_is_rejected(tmp_path, span, capsys):
+    assert main(["localize", "MRCLAM_Dataset6", "--out", str(tmp_path), *span]) == 2
+    assert "outside the dataset" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not has_dataset("MRCLAM_Dataset6"), reason="MRCLAM dataset 6 not available")
+def test_a_span_where_nobody_is_tied_says_so(tmp_path, capsys):
+    assert (
+        main(["localize", "MRCLAM_Dataset6", "--out", str(tmp_path), "--end", "5", "--no-rrd"]) == 0
+    )
+    assert "no robot was localized" in capsys.readouterr().out

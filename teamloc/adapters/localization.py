@@ -224,14 +224,14 @@ def parse_without(spec: str | None, names: np.ndarray) -> tuple[bool, tuple[int,
     if spec == "landmarks":
         return True, (), False
     if spec.startswith("landmarks:"):
-        wanted = [w for w in spec[len("landmarks:") :].split(",") if w]
+        wanted = [w.strip() for w in spec[len("landmarks:") :].split(",") if w.strip()]
         index = {str(n): i for i, n in enumerate(names)}
+        known = ", ".join(index)
+        if not wanted:
+            raise ValueError(f"--without landmarks:NAMES: no robot named; robots: {known}")
         unknown = [w for w in wanted if w not in index]
-        if unknown or not wanted:
-            known = ", ".join(index)
-            raise ValueError(
-                f"--without: unknown robot {unknown[0] if unknown else '(none)'!r}; robots: {known}"
-            )
+        if unknown:
+            raise ValueError(f"--without: unknown robot {unknown[0]!r}; robots: {known}")
         return False, tuple(index[w] for w in wanted), False
     raise ValueError(f"--without: 'landmarks', 'landmarks:NAME,NAME...' or 'robots', got {spec!r}")
 

@@ -293,7 +293,11 @@ class TeamLocalizationEnv(WorldEnv):
             self._stats.update(
                 {"cycles": len(edges) - self.n + components, "components": components}
             )
-        info.update(self._stats)
+        # Fresh arrays each call: users keep infos, and a tick without a new estimate must not
+        # hand out the same object twice.
+        info.update(
+            {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._stats.items()}
+        )
         return info
 
 

@@ -653,7 +653,8 @@ class TickGrid:
         Raises
         ------
         ValueError
-            ``tick`` not finite or below 1 ms; ``start >= end``; a span shorter than a tick.
+            ``tick`` not finite or below 1 ms; ``start >= end``; a span outside the dataset or
+            shorter than a tick.
         """
         if not (math.isfinite(tick) and tick >= 1e-3):
             raise ValueError(f"tick: {tick!r} s, must be a finite value >= 0.001 s")
@@ -661,6 +662,10 @@ class TickGrid:
         stop = data.end_time if end is None else float(end)
         if not (math.isfinite(start) and math.isfinite(stop) and start < stop):
             raise ValueError(f"start/end: need start < end, got [{start}, {stop})")
+        if start < 0 or stop > data.end_time:
+            raise ValueError(
+                f"start/end: [{start}, {stop}) s is outside the dataset's [0, {data.end_time}] s"
+            )
         start_us, stop_us, tick_us = (round(v * CLOCK_TICKS_PER_S) for v in (start, stop, tick))
         n_ticks = (stop_us - start_us) // tick_us
         if n_ticks < 1:

@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -324,15 +326,12 @@ class Recording:
             path = path / FILENAME
         if not path.is_file():
             raise FileNotFoundError(f"no recording at {path}")
-        with np.load(path, allow_pickle=False) as z:
-            version = int(z["format_version"]) if "format_version" in z else -1
-            if version not in READABLE_FORMATS:
-                raise ValueError(
-                    f"{path}: recording format {version}, readable: {READABLE_FORMATS}"
-                )
-            kwargs: dict[str, Any] = {k: z[k] for k in (*_ARRAYS, *STREAMS) if k in z.files}
-            kwargs["config"] = json.loads(str(z["config_json"]))
-            kwargs["meta"] = json.loads(str(z["meta_json"]))
+        try:
+            kwargs, version = _read_npz(path)
+        except (OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            # Truncated, empty, bit-flipped or foreign files: name the file, not the zip layer.
+            reason = str(exc) or type(exc).__name__
+            raise ValueError(f"{path}: not a readable teamloc recording ({reason})") from None
         if version == 1:
             _upgrade_format1(kwargs)
         return cls(**kwargs)
@@ -470,6 +469,28 @@ _FORMAT1_TIME_KEYS = {
     "landmark_bearings": "landmark",
     "landmark_ranges": "landmark",
 }
+
+
+def _read_npz(path: Path) -> tuple[dict[str, Any], int]:
+    """The arrays, config and meta of a recording file, and its format version."""
+    try:
+        z = np.load(path, allow_pickle=False)
+    except ValueError:  # not numpy's format at all (numpy's message suggests unpickling)
+        raise ValueError(f"{path}: not a .npz archive, so not a teamloc recording") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path}: a single array, not a teamloc recording (.npz archive)")
+    with z:
+        if "format_version" not in z.files:
+            raise ValueError(f"{path}: no format_version entry: not a teamloc recording")
+        version = int(z["format_version"])
+        if version not in READABLE_FORMATS:
+            raise ValueError(f"{path}: recording format {version}, readable: {READABLE_FORMATS}")
+        kwargs: dict[str, Any] = {k: z[k] for k in (*_ARRAYS, *STREAMS) if k in z.files}
+        config, meta = json.loads(str(z["config_json"])), json.loads(str(z["meta_json"]))
+    if not isinstance(config, dict) or not isinstance(meta, dict):
+        raise ValueError(f"{path}: config_json and meta_json must be JSON objects")
+    kwargs["config"], kwargs["meta"] = config, meta
+    return kwargs, version
 
 
 def _upgrade_format1(kwargs: dict[str, Any]) -> None:

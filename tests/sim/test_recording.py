@@ -218,6 +218,49 @@ def test_unknown_format_rejected(tmp_path):
         Recording.load(path)
 
 
+def _flip(b: bytes) -> bytes:
+    return b[: len(b) // 2] + bytes(8) + b[len(b) // 2 + 8 :]
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda b: b[: len(b) // 2], "not a readable teamloc recording"),
+        (lambda b: b[:-10], "not a readable teamloc recording"),
+        (lambda b: b"", "not a readable teamloc recording"),
+        (_flip, "not a readable teamloc recording"),
+        (lambda b: bytes(range(256)) * 20, "not a .npz archive"),
+    ],
+    ids=["half", "tail", "empty", "bit-flip", "random"],
+)
+def test_a_damaged_file_is_a_value_error_naming_it(tmp_path, damage, message):
+    path = _tiny().save(tmp_path)
+    path.write_bytes(damage(path.read_bytes()))
+    with pytest.raises(ValueError, match=message) as exc:
+        Recording.load(path)
+    assert str(path) in str(exc.value)
+
+
+def test_foreign_npz_and_npy_files_are_named(tmp_path):
+    np.savez(tmp_path / "other.npz", a=np.zeros(2))
+    with pytest.raises(ValueError, match="no format_version entry"):
+        Recording.load(tmp_path / "other.npz")
+    np.save(tmp_path / "one.npy", np.zeros(2))
+    with pytest.raises(ValueError, match="a single array"):
+        Recording.load(tmp_path / "one.npy")
+    path = _tiny().save(tmp_path / "r")
+    with np.load(path) as z:
+        arrays = dict(z)
+    arrays["config_json"] = np.array("[1, 2]")
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError, match="JSON objects"):
+        Recording.load(path)
+    del arrays["config_json"]
+    np.savez(path, **arrays)
+    with pytest.raises(ValueError, match="not a readable teamloc recording"):
+        Recording.load(path)
+
+
 # --- format 1 ---------------------------------------------------------------------------------
 def test_format1_simulated_recording_loads_as_the_same_run():
     """tests/sim/data/format1_sim.npz was written by the simulator before the reshaping (format
