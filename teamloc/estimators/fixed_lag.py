@@ -257,10 +257,11 @@ class Window:
         self.B[k - 1] = cross
 
     def _refresh(self, k: int) -> None:
-        out_H = self.out_H[k] if k < self.K - 1 else 0.0
-        out_g = self.out_g[k] if k < self.K - 1 else 0.0
-        self.D[k] = self.own_H[k] + self.in_H[k] + out_H
-        self.g[k] = self.own_g[k] + self.in_g[k] + out_g
+        np.add(self.own_H[k], self.in_H[k], out=self.D[k])
+        np.add(self.own_g[k], self.in_g[k], out=self.g[k])
+        if k < self.K - 1:
+            self.D[k] += self.out_H[k]
+            self.g[k] += self.out_g[k]
         if k == self.K - 1:
             self.B[k] = 0.0
         self.valid = min(self.valid, k)
@@ -401,10 +402,7 @@ class Window:
         if not self.factor():
             raise np.linalg.LinAlgError("Window.marginalize_first: not positive definite")
         # D_0^{-1} = Sinv[0] (the first block's S is its D).
-        Z = self.Sinv[0] @ self.B[0]
-        lam = self.in_H[1] - self.B[0].T @ Z
-        lam = 0.5 * (lam + lam.T)
-        b = self.in_g[1] - Z.T @ self.g[0]
+        lam, b = tf._marginal_prior(self.Sinv[0], self.B[0], self.in_H[1], self.in_g[1], self.g[0])
         K = self.K
         if self._start + self.cap >= 2 * self.cap:
             for arr in self._store.values():  # back to the front, once per window

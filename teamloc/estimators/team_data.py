@@ -601,6 +601,9 @@ class ScalarFactors:
         >>> f.kind.tolist(), f.select(f.kind == 2).z.tolist(), f.select(np.array([1])).kind.tolist()
         ([3, 4, 2], [2.0], [4])
         """
+        mask = np.asarray(mask) if not isinstance(mask, slice) else mask
+        if isinstance(mask, np.ndarray) and mask.dtype == bool and mask.all():
+            return self  # frozen: sharing the arrays is safe
         return ScalarFactors(
             *(getattr(self, f)[mask] for f in ("kind", "a", "b", "z", "sigma", "oa", "ob", "tick"))
         )

@@ -555,6 +555,59 @@ def _factor_blocks(D, B, Sinv, start):
 
 
 @njit(cache=True)
+def _marginal_prior(Sinv0, B0, H1, g1, g0):
+    """Prior on block 1 left by eliminating block 0: ``(H1 - B0^T S0^{-1} B0,
+    g1 - (S0^{-1} B0)^T g0)`` (``H1``, ``g1``: the link's terms on block 1), visiting only
+    the nonzeros of the sparse coupling ``B0``."""
+    n = Sinv0.shape[0]
+    Z = np.zeros((n, n))
+    for m in range(n):
+        for i in range(n):
+            v = B0[m, i]
+            if v != 0.0:
+                for r in range(n):
+                    Z[r, i] += Sinv0[r, m] * v
+    lam = H1.copy()
+    for m in range(n):
+        for i in range(n):
+            v = B0[m, i]
+            if v != 0.0:
+                for j in range(n):
+                    lam[i, j] -= v * Z[m, j]
+    for i in range(n):
+        for j in range(i + 1, n):
+            s = 0.5 * (lam[i, j] + lam[j, i])
+            lam[i, j] = s
+            lam[j, i] = s
+    b = g1.copy()
+    for r in range(n):
+        v = g0[r]
+        for i in range(n):
+            b[i] -= Z[r, i] * v
+    return lam, b
+
+
+@njit(cache=True)
+def _robot_infos(covs, air):
+    """(m, 4, 4) inverses of robots' (m, 4, 4) covariances over their own coordinates (x, y,
+    z, yaw for air robots; x, y, yaw for ground ones, whose z rows and columns stay zero)."""
+    m = covs.shape[0]
+    out = np.zeros((m, 4, 4))
+    for k in range(m):
+        c = np.array([0, 1, 2, 3]) if air[k] else np.array([0, 1, 3])
+        d = len(c)
+        sub = np.empty((d, d))
+        for i in range(d):
+            for j in range(d):
+                sub[i, j] = covs[k, c[i], c[j]]
+        inv = np.linalg.inv(sub)
+        for i in range(d):
+            for j in range(d):
+                out[k, c[i], c[j]] = inv[i, j]
+    return out
+
+
+@njit(cache=True)
 def _forward_substitute(B, Sinv, g, Y, start):
     """``y_k = -g_k - B_{k-1}^T S_{k-1}^{-1} y_{k-1}`` into ``Y[k]`` from block ``start`` on
     (``Y[start - 1]`` kept from an earlier pass): like the sweep, a block's ``y`` changes only

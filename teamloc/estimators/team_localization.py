@@ -340,15 +340,8 @@ class _Team:
     def infos(self, covs: np.ndarray, robots: np.ndarray) -> np.ndarray:
         """(m, 4, 4) information matrices of robots' (m, 4, 4) covariances over their own
         coordinates (zero rows and columns for the fixed z of ground robots)."""
-        out = np.zeros((len(robots), 4, 4))
-        for air in (False, True):
-            sel = np.flatnonzero(self.air[robots] == air)
-            if not len(sel):
-                continue
-            c = np.array([0, 1, 2, 3]) if air else np.array([0, 1, 3])
-            sub = covs[sel][:, c[:, None], c[None, :]]
-            out[np.ix_(sel, c, c)] = np.linalg.inv(sub)
-        return out
+        covs = np.ascontiguousarray(covs, dtype=float).reshape(-1, 4, 4)
+        return tf._robot_infos(covs, self.air[robots])
 
     def cov4_all(self, block_cov: np.ndarray) -> np.ndarray:
         """(..., N, 4, 4) per-robot covariances of block covariances (..., n, n) (zero for the
@@ -373,10 +366,9 @@ class _Team:
 def _odometry_by_robot(
     team: _Team, odometry: np.ndarray
 ) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    out = {}
-    for row in odometry:
-        out[int(row["robot"])] = (row["delta"].astype(float), row["covariance"].astype(float))
-    return out
+    delta = np.asarray(odometry["delta"], dtype=float)
+    cov = np.asarray(odometry["covariance"], dtype=float)
+    return {r: (delta[i], cov[i]) for i, r in enumerate(odometry["robot"].tolist())}
 
 
 def _fallback_increment(
@@ -540,18 +532,20 @@ class _Localizer:
                 if r.dtype != STREAMS[name]:
                     raise ValueError(f"{name}: dtype must be teamloc's {name} layout")
                 check_rows(name, r, self.team.n, n_lm)
-        tick_rows = rows
+        factors = ScalarFactors.from_rows(
+            rows["bearings"], rows["ranges"], rows["landmark_bearings"], rows["landmark_ranges"]
+        )
+        return self._update(time, rows["odometry"], factors)
+
+    def _update(self, time: float, odometry: np.ndarray, factors: ScalarFactors) -> TeamEstimate:
+        """:meth:`update` after validation, with the tick's factors already built (a whole
+        run builds them once: :func:`localize_team`)."""
         dt = time - self.time if self.tick >= 0 else 0.0
         self.tick += 1
         self.time = time
-        factors = ScalarFactors.from_rows(
-            tick_rows["bearings"],
-            tick_rows["ranges"],
-            tick_rows["landmark_bearings"],
-            tick_rows["landmark_ranges"],
-        )
-        factors = replace(factors, tick=np.full(len(factors), self.tick, np.int64))
-        incs = self._increments(rows["odometry"], dt)
+        if len(factors) and not (factors.tick == self.tick).all():
+            factors = replace(factors, tick=np.full(len(factors), self.tick, np.int64))
+        incs = self._increments(odometry, dt)
         self._step(incs, factors)
         return self.estimate()
 
@@ -1089,12 +1083,16 @@ def localize_team(
     cov = np.full((T, n, 4, 4), np.nan)
     localized = np.zeros((T, n), dtype=bool)
     loc._validate = False
-    bounds = {
-        name: np.searchsorted(getattr(data, name)["tick"], np.arange(T + 1)) for name in STREAMS
-    }
+    # The factors of the whole run at once, in each tick's order (stable sort by tick).
+    f = ScalarFactors.from_rows(
+        data.bearings, data.ranges, data.landmark_bearings, data.landmark_ranges
+    )
+    f = f.select(np.argsort(f.tick, kind="stable"))
+    fb = np.searchsorted(f.tick, np.arange(T + 1))
+    ob = np.searchsorted(data.odometry["tick"], np.arange(T + 1))
     for k in range(T):
-        rows = {name: getattr(data, name)[b[k] : b[k + 1]] for name, b in bounds.items()}
-        est = loc.update(float(data.times[k]), **rows)
+        ticks = f.select(slice(fb[k], fb[k + 1]))
+        est = loc._update(float(data.times[k]), data.odometry[ob[k] : ob[k + 1]], ticks)
         pos[k], yaw[k], cov[k], localized[k] = est.positions, est.yaw, est.covariance, est.localized
     smoothed = (None, None, None)
     lagged = (None, None)
