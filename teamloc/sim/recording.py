@@ -180,7 +180,7 @@ class Recording:
         self.landmarks = np.asarray(landmarks, dtype=np.float64).reshape(-1, 3)
         if names is None:
             names = [f"{k}{i}" for i, k in enumerate(self.kinds)]
-        self.names = np.asarray(names, dtype="<U32")
+        self.names = np.asarray([str(n) for n in names], dtype=str)  # any length: no cut
         if landmark_sigma is None:
             landmark_sigma = np.zeros((len(self.landmarks), 2))
         self.landmark_sigma = np.asarray(landmark_sigma, dtype=np.float64)

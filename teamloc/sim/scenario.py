@@ -73,6 +73,15 @@ ARENA_KINDS = ("open", "walls", "pillars")
 # wheel-speed kinematics within 0.1 %, dead reckoning 3 mm / 0.6 deg off after 10 s, quadrotor
 # hover within 1 mm); 2 ms is a third as far off but costs 2.5x the physics.
 DEFAULT_PHYSICS_DT = 0.005
+# Above this step the e-puck's wheel contacts sink into the floor (measured: 2 mm at
+# 0.02 s, 24 mm - through the floor - at 0.05 s; at 0.01 s the motion equals the default's).
+MAX_PHYSICS_DT = 0.01
+MAX_SCENARIO_BYTES = 1 << 20  # a scenario is a few kB; anything near this is not one
+MAX_ROBOTS = 1000
+MAX_OBSTACLES = 1000  # random walls / pillars each
+# Random sequential placement of disks jams near 55 % of the area; beyond half, placing
+# fails after a long search, so such scenarios are refused before it starts.
+MAX_PACKING = 0.5
 
 
 def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
@@ -389,20 +398,47 @@ def _scenario_data(source: str | os.PathLike | dict[str, Any]) -> dict[str, Any]
     if isinstance(source, dict):
         return source
     path = scenario_path(source)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise FileNotFoundError(f"scenario file not found: {path}") from None
+    text = _read_scenario_text(path)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not a scenario (tables or arrays nested too deep)") from None
+
+
+def _read_scenario_text(path: Path) -> str:
+    """The file's text: a regular file of at most :data:`MAX_SCENARIO_BYTES`, UTF-8."""
+    try:
+        if path.is_dir():
+            raise ScenarioError(f"{path}: is a directory, not a scenario file")
+        if not path.is_file():
+            if not path.exists():
+                raise FileNotFoundError(f"scenario file not found: {path}")
+            raise ScenarioError(f"{path}: not a regular file")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_SCENARIO_BYTES + 1)
+    except OSError as e:
+        if isinstance(e, FileNotFoundError):
+            raise FileNotFoundError(f"scenario file not found: {path}") from None
+        raise ScenarioError(f"{path}: cannot be read ({e.strerror or e})") from None
+    if len(raw) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"{path}: larger than {MAX_SCENARIO_BYTES} bytes: not a scenario")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {e.start})") from None
 
 
 def _rates(top: Table) -> tuple[float, float, float]:
     """``physics_dt``, ``control_rate`` and ``sensing_rate``; each period a whole number of
     physics steps."""
     physics_dt = top.get("physics_dt", positive, DEFAULT_PHYSICS_DT)
+    if physics_dt > MAX_PHYSICS_DT:
+        raise ScenarioError(
+            f"physics_dt: at most {MAX_PHYSICS_DT} s (the wheel contacts sink into the floor "
+            f"above it), got {physics_dt}"
+        )
     control_rate = top.get("control_rate", positive, 50.0)
     sensing_rate = top.get("sensing_rate", positive, 20.0)
     for key, rate in (("control_rate", control_rate), ("sensing_rate", sensing_rate)):
@@ -443,8 +479,8 @@ def _count_and_range(t: Table, count_key: str, n: int, range_key: str, default: 
     lo, hi = t.get(range_key, vector(2, positive), default)
     if lo > hi:
         raise ScenarioError(f"{t.key(range_key)}: [min, max] with min <= max, got [{lo}, {hi}]")
-    if count < 0:
-        raise ScenarioError(f"{t.key(count_key)}: must be >= 0, got {count}")
+    if not 0 <= count <= MAX_OBSTACLES:
+        raise ScenarioError(f"{t.key(count_key)}: must be in [0, {MAX_OBSTACLES}], got {count}")
     return count, (lo, hi)
 
 
@@ -491,6 +527,8 @@ def _landmarks(t: Table, half: np.ndarray, height: float) -> np.ndarray:
 
 
 def _random_walls(rng, half, n, length_range) -> np.ndarray:
+    if n and (np.any(half <= 0.1) or length_range[0] > 2 * np.hypot(*(half - 0.1))):
+        raise ScenarioError("arena.n_walls: the arena is too small for walls of that length")
     walls = []
     for _ in range(1000 * max(n, 1)):
         if len(walls) == n:
@@ -508,6 +546,14 @@ def _random_walls(rng, half, n, length_range) -> np.ndarray:
 
 
 def _random_pillars(rng, half, n, radius_range) -> np.ndarray:
+    r0 = radius_range[0]
+    if n and np.any(half <= r0 + 0.1):
+        raise ScenarioError("arena.n_pillars: the arena is too small for pillars of that radius")
+    # Each pillar keeps a disk of radius r + 0.1 clear of the next one's (0.2 m apart).
+    if n * np.pi * (r0 + 0.1) ** 2 > MAX_PACKING * np.prod(2 * half):
+        raise ScenarioError(
+            f"arena.n_pillars: {n} pillars of radius >= {r0} m do not fit in the arena"
+        )
     pillars: list[np.ndarray] = []
     for _ in range(1000 * max(n, 1)):
         if len(pillars) == n:
@@ -550,6 +596,7 @@ def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) ->
     """Every ``[[robots]]`` group parsed, then its robots placed (given or random poses)."""
     parsed = [_group(g, f"robots[{k}]", layout) for k, g in enumerate(groups)]
     total = sum(g.count for g in parsed)
+    _check_room(parsed, layout)
     robots: list[RobotConfig] = []
     placed: list[tuple[float, float, float]] = []  # x, y, footprint radius
     for g in parsed:
@@ -562,6 +609,30 @@ def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) ->
                     f"{g.table.key('name')}: robot name {robots[-1].name!r} used twice"
                 )
     return robots
+
+
+def _check_room(groups: list[_Group], layout: ArenaLayout) -> None:
+    """Refuse teams that cannot fit before placing anyone: at most :data:`MAX_ROBOTS`, no
+    robot wider than the arena, footprints covering at most :data:`MAX_PACKING` of the area
+    left free by the pillars."""
+    total = sum(g.count for g in groups)
+    key = groups[-1].table.key("count")
+    if total > MAX_ROBOTS:
+        raise ScenarioError(f"{key}: at most {MAX_ROBOTS} robots in all, got {total}")
+    half = np.asarray(layout.size) / 2
+    for g in groups:
+        if np.any(half <= FOOTPRINT_RADIUS[g.kind] + 0.02):
+            raise ScenarioError(
+                f"arena.size: {[float(v) for v in layout.size]} m is too small for robots "
+                f"of kind {g.kind!r} (footprint radius {FOOTPRINT_RADIUS[g.kind]} m)"
+            )
+    free = np.prod(layout.size) - np.sum(np.pi * np.asarray(layout.pillars)[:, 2] ** 2)
+    used = sum(g.count * np.pi * (FOOTPRINT_RADIUS[g.kind] + 0.01) ** 2 for g in groups)
+    if used > MAX_PACKING * free:
+        raise ScenarioError(
+            f"{key}: {total} robots cover {used:.2f} m^2 of the arena's {free:.2f} m^2 free "
+            f"floor; at most {MAX_PACKING:.0%} can be placed"
+        )
 
 
 def _group(data: Any, path: str, layout: ArenaLayout) -> _Group:

@@ -193,3 +193,96 @@ def test_seed_streams_split_the_seed_per_component():
     assert list(seeds)[:2] == ["layout", "motion"] and "landmark_range" in seeds
     draws = {k: np.random.default_rng(v).random() for k, v in seeds.items()}
     assert len(set(draws.values())) == len(draws)
+
+
+# --- impossible or hostile inputs fail fast with a one-line error ---------------------------
+
+
+def _team(count=2, **arena):
+    return {
+        "duration": 0.2,
+        "arena": {"kind": "open", "size": [4.0, 4.0], **arena},
+        "robots": [{"kind": "epuck", "count": count}],
+    }
+
+
+@pytest.mark.parametrize("count", [10000, 9223372036854775807, 400])
+def test_teams_that_cannot_fit_fail_before_placing(count):
+    # 400 e-pucks would cover 2.6 of 16 m^2 - fine; 10000 cannot fit at all; the largest
+    # int64 must not start a placement loop either.
+    import time
+
+    t0 = time.perf_counter()
+    if count == 400:
+        assert len(load_scenario(_team(count)).robots) == 400
+        return
+    with pytest.raises(ScenarioError, match=r"robots\[0\]\.count"):
+        load_scenario(_team(count))
+    assert time.perf_counter() - t0 < 1.0
+
+
+def test_packing_bound_counts_the_area():
+    # 1000 e-pucks (footprint radius 0.035 m + 0.01 clearance) cover 6.4 m^2: too many for a
+    # 3 x 3 m arena (half of 9 m^2), fine in 4 x 4.
+    with pytest.raises(ScenarioError, match="at most 50%"):
+        load_scenario(_team(1000, size=[3.0, 3.0]))
+
+
+@pytest.mark.parametrize(
+    "arena, key",
+    [
+        ({"kind": "pillars", "n_pillars": 100000}, "arena.n_pillars"),
+        ({"kind": "walls", "n_walls": 100000}, "arena.n_walls"),
+        ({"kind": "pillars", "n_pillars": 300}, "arena.n_pillars"),
+        ({"kind": "pillars", "size": [0.4, 0.4]}, "arena.n_pillars"),
+        ({"size": [0.05, 0.05]}, "arena.size"),
+    ],
+)
+def test_obstacle_counts_and_tiny_arenas_are_bounded(arena, key):
+    with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
+        load_scenario(_team(**arena))
+
+
+def test_physics_dt_above_the_contact_limit_is_refused():
+    with pytest.raises(ScenarioError, match="physics_dt: at most 0.01"):
+        load_scenario({**_team(), "physics_dt": 0.02, "control_rate": 50.0})
+    assert load_scenario({**_team(), "physics_dt": 0.01}).physics_dt == 0.01
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: p.mkdir(), "is a directory"),
+        (lambda p: p.write_bytes(b'name = "\xff\xfe"\n'), "not UTF-8"),
+        (lambda p: p.write_text("a = " + "[" * 3000 + "]" * 3000), "nested too deep"),
+        (lambda p: p.write_text("# " + "x" * (1 << 20)), "larger than"),
+    ],
+)
+def test_unreadable_scenario_files_name_the_file(tmp_path, make, message):
+    path = tmp_path / "s.toml"
+    make(path)
+    with pytest.raises(ScenarioError, match=message) as err:
+        load_scenario(path)
+    assert str(path) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_device_is_not_a_scenario():
+    import os
+
+    if not os.path.exists("/dev/zero"):
+        pytest.skip("no /dev/zero")
+    with pytest.raises(ScenarioError, match="not a regular file"):
+        load_scenario("/dev/zero")
+
+
+def test_long_robot_names_are_kept_whole(tmp_path):
+    # They were cut to 32 characters, so two robots could end up with one name.
+    from teamloc.sim import World
+    from teamloc.sim.recording import Recording
+
+    long = "r" * 40
+    sc = {**_team(2), "robots": [{"kind": "epuck", "count": 2, "name": long}]}
+    rec = World(sc).run()
+    assert list(rec.names) == [f"{long}0", f"{long}1"]
+    rec.save(tmp_path / "recording.npz")
+    assert list(Recording.load(tmp_path / "recording.npz").names) == list(rec.names)
