@@ -80,6 +80,7 @@ _COLUMNS = {BARCODES: 2, LANDMARKS: 5, "Odometry": 3, "Measurement": 4, "Groundt
 _ARCHIVE_SUFFIXES = (".tar.xz", ".txz", ".tar.gz", ".tgz", ".tar")
 # A guard against decompression bombs: dataset 6's largest file is 3.4 MB.
 MAX_FILE_BYTES = 256 * 2**20
+MAX_ROBOTS = 64  # the MRCLAM datasets have 5; a larger number is a stray or hostile file
 CLOCK_TICKS_PER_S = 1e6  # the dataset clock is rounded to the microsecond
 DEFAULT_TICK = 0.2  # [s] just under the cameras' ~0.23 s frame interval
 
@@ -564,12 +565,16 @@ def _robot_count(path: Path, files: dict[str, bytes]) -> int:
     be there."""
     robots = sorted({int(m.group(1)) for f in files if (m := _ROBOT_FILE.fullmatch(f))})
     n = max(robots, default=0)
+    if n > MAX_ROBOTS:
+        odd = next(f for f in sorted(files) if (m := _ROBOT_FILE.fullmatch(f)) and int(m[1]) == n)
+        raise ValueError(f"{path.name}: {odd}: robot numbers go up to {MAX_ROBOTS}, got {n}")
     required = [BARCODES, LANDMARKS] + [
         f"Robot{k}_{kind}.dat" for k in range(1, n + 1) for kind in _ROBOT_KINDS
     ]
     missing = [f for f in required if f not in files] or ([] if n else ["Robot1_*.dat"])
     if missing:
-        raise ValueError(f"{path.name}: not a complete MRCLAM dataset, missing {missing}")
+        more = f" and {len(missing) - 5} more" if len(missing) > 5 else ""
+        raise ValueError(f"{path.name}: not a complete MRCLAM dataset, missing {missing[:5]}{more}")
     return n
 
 

@@ -306,8 +306,12 @@ class Recording:
         arrays["meta_json"] = np.array(json.dumps(self.meta, sort_keys=True))
         arrays["format_version"] = np.array(FORMAT_VERSION)
         tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
+        try:
+            np.savez(tmp, **arrays)
+            os.replace(tmp, path)  # a complete file or none under the final name
+        finally:
+            if tmp.exists():  # a failed write (a full disk) leaves nothing behind
+                tmp.unlink()
         return path
 
     @classmethod

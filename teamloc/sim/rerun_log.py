@@ -118,6 +118,19 @@ def log_recording(
         raise ValueError(f"rays_every: must be >= 1, got {rays_every}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    # Written under a temporary name and renamed when complete: a killed or failed run never
+    # leaves a truncated file under the final name.
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        _write(rec, tmp, extras, rays_every, extra_logging, layout)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _write(rec, path, extras, rays_every, extra_logging, layout) -> None:
     stream = rr.RecordingStream(APP_ID, recording_id=f"{APP_ID}-{rec.config.get('name', 'run')}")
     stream.save(str(path), default_blueprint=blueprint() if layout is None else layout)
     stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -133,7 +146,6 @@ def log_recording(
         extra_logging(stream, scene.time_columns)
     stream.flush()
     stream.disconnect()
-    return path
 
 
 class _Scene:

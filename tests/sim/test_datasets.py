@@ -451,6 +451,20 @@ def test_missing_file_and_not_an_archive(synthetic: Path, tmp_path: Path) -> Non
         read_mrclam(tmp_path / "nowhere")
 
 
+def test_stray_robot_number_gives_a_short_error(synthetic: Path) -> None:
+    # A copied Robot1000000_Odometry.dat listed ~3 million missing files in one line.
+    (synthetic / "Robot1000000_Odometry.dat").write_bytes(
+        (synthetic / "Robot1_Odometry.dat").read_bytes()
+    )
+    with pytest.raises(ValueError, match="Robot1000000_Odometry.dat.*up to 64") as err:
+        read_mrclam(synthetic)
+    assert len(str(err.value)) < 200
+    (synthetic / "Robot1000000_Odometry.dat").rename(synthetic / "Robot40_Odometry.dat")
+    with pytest.raises(ValueError, match=r"missing \[.*\] and \d+ more") as err:
+        read_mrclam(synthetic)
+    assert len(str(err.value)) < 400
+
+
 def _corrupt(path: Path, line: int, text: str) -> None:
     lines = path.read_text().splitlines(keepends=True)
     lines[line - 1] = text + "\n"

@@ -315,3 +315,20 @@ def test_float32_precision_roundtrip(tmp_path):
     assert rec.nbytes < 0.75 * full.nbytes
     np.testing.assert_allclose(rec.bearings["azimuth"], full.bearings["azimuth"], atol=1e-6)
     np.testing.assert_array_equal(rec.bearings["time"], full.bearings["time"])
+
+
+def test_a_failed_save_leaves_nothing(tmp_path, monkeypatch):
+    # A full disk during np.savez left recording.tmp.npz behind.
+    from teamloc.sim import recording as recording_module
+    from teamloc.sim.world import simulate
+
+    rec = simulate({"duration": 0.1, "robots": [{"kind": "epuck", "count": 2}]})
+
+    def full_disk(file, **arrays):
+        Path(file).write_bytes(b"PK\x03\x04partial")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(recording_module.np, "savez", full_disk)
+    with pytest.raises(OSError, match="No space"):
+        rec.save(tmp_path / "recording.npz")
+    assert list(tmp_path.iterdir()) == []

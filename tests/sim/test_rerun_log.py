@@ -125,3 +125,26 @@ def test_ground_robots_of_real_data_have_a_body():
 def test_rays_every_must_be_positive(rec, tmp_path):
     with pytest.raises(ValueError, match="rays_every: must be >= 1"):
         log_recording(rec, tmp_path / "x.rrd", rays_every=0)
+
+
+def test_the_file_appears_only_when_complete(rec, tmp_path):
+    # While the stream is written, the final name does not exist (a kill then leaves no
+    # truncated run.rrd); a failure leaves neither the file nor its partial.
+    final = tmp_path / "run.rrd"
+    seen = []
+
+    def during(stream, times):
+        seen.append((final.exists(), sorted(p.name for p in tmp_path.iterdir())))
+
+    log_recording(rec, final, extra_logging=during)
+    assert seen == [(False, [".run.rrd.partial"])]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]
+    verify = subprocess.run([str(RERUN), "rrd", "verify", str(final)], capture_output=True)
+    assert verify.returncode == 0
+
+    def fail(stream, times):
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError, match="No space"):
+        log_recording(rec, tmp_path / "full.rrd", extra_logging=fail)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]
