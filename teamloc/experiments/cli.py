@@ -2,7 +2,8 @@
 
 The main CLI adds these with :func:`add_subcommand`; ``python -m teamloc.experiments.cli``
 offers the same three commands on their own (see :func:`main`). Each leaf parser sets
-``func(args) -> int``; user errors print one line on stderr and return 2.
+``func(args) -> int``; user errors print one line on stderr and return 2, a sweep with failed
+trials returns 1, and an interrupted one 130 (Ctrl-C) or 143 (SIGTERM).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ examples:
   teamloc experiment run kennedy_table1 --engine ray --ray-address auto --out runs/k3
   teamloc experiment report runs/k1
 
-Rerunning the same command with the same --out resumes an interrupted run.
+Rerunning the same command with the same --out resumes an interrupted run (Ctrl-C, kill).
 """
 
 
@@ -64,7 +65,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0, or 2 after a one-line error on stderr (130 when interrupted).
+        The exit code: 0; 1 if trials of the sweep failed; 2 after a one-line error on stderr;
+        130 when interrupted (Ctrl-C), 143 when terminated (SIGTERM).
 
     Examples
     --------
@@ -93,7 +95,8 @@ def _add_commands(parser: argparse.ArgumentParser) -> None:
         help="run (or resume) a sweep into a folder",
         description="Run every trial of an experiment's grid, streaming results to "
         "DIR/results.jsonl. Rerunning with the same settings and --out resumes: finished "
-        "trials are kept. Failed trials are recorded and the run goes on (exit code 0).",
+        "trials are kept. Failed trials are recorded and the run goes on; the exit code is then 1 "
+        "(the report lists them; a resume does not rerun them).",
     )
     p.add_argument("name", help="experiment name (see `list`)")
     p.add_argument("--trials", type=int, help="trials per grid point (default: the experiment's)")
@@ -148,9 +151,11 @@ def _guarded(cmd: Callable[[argparse.Namespace], int], prog: str):
         except (runner.RunError, ValueError, OSError, ImportError) as exc:
             print(f"{prog}: error: {exc}", file=sys.stderr)
             return 2
-        except KeyboardInterrupt:
-            print(f"{prog}: interrupted; rerun the same command to resume", file=sys.stderr)
-            return 130
+        except KeyboardInterrupt as exc:
+            terminated = isinstance(exc, runner.Terminated)  # SIGTERM (kill PID)
+            how = "terminated" if terminated else "interrupted"
+            print(f"{prog}: {how}; rerun the same command to resume", file=sys.stderr)
+            return 143 if terminated else 130
 
     return func
 
@@ -189,13 +194,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         progress=not args.no_progress,
     )
-    already = f", {summary.skipped} were already done" if summary.skipped else ""
+    already = ""
+    if summary.skipped:
+        before = f" ({summary.failed_before} failed)" if summary.failed_before else ""
+        already = f", {summary.skipped} were already done{before}"
     print(
         f"{exp.name}: {summary.computed} trials run ({summary.errors} failed){already}; "
         f"{summary.total} in {args.out}. Report: teamloc experiment report {args.out}",
         file=sys.stderr,
     )
-    return 0
+    # Failed trials are data (the report lists them), but a script or CI job that runs the
+    # sweep must not take a partial one for a success.
+    return 1 if summary.errors or summary.failed_before else 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

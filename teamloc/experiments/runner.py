@@ -26,6 +26,11 @@ A run folder ``DIR`` holds
     Written by :func:`teamloc.experiments.reporting.write_report`
     (``teamloc experiment report DIR``).
 
+Only this process holds ``results.jsonl``'s lock: forked pool workers close their copy of it
+at once, and die with this process (``PR_SET_PDEATHSIG`` on Linux, a watchdog thread
+elsewhere), so a run killed with ``kill -9`` can be resumed at once. SIGTERM stops a run as
+Ctrl-C does (:class:`Terminated`).
+
 This module imports only the standard library at load time; tqdm, Ray and the experiments'
 dependencies are imported where they are used, so pool workers stay light.
 """
@@ -38,7 +43,9 @@ import itertools
 import json
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -66,6 +73,18 @@ _TRACEBACK_LINES = 30
 
 class RunError(Exception):
     """A user-facing problem (bad override, mismatched run folder, missing Ray...)."""
+
+
+class ManifestError(RunError, ValueError):
+    """A run folder's ``manifest.json`` that is not valid JSON or not shaped as one."""
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread when SIGTERM arrives during :func:`run`.
+
+    A subclass of KeyboardInterrupt, so that ``kill PID`` stops a run exactly as Ctrl-C does:
+    workers stopped, finished trials kept, the folder resumable.
+    """
 
 
 class WorkerDiedError(RuntimeError):
@@ -427,7 +446,7 @@ def _run_local(
         try:
             crashed = yield from _drain_pool(pool, todo, workers)
         except BaseException:  # interrupted, or the consumer stopped: don't wait for trials
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop_pool(pool)
             raise
         if not crashed:
             pool.shutdown(wait=False)  # all done; idle workers exit on their own
@@ -448,17 +467,84 @@ def _pool(
     # and closures work too), not pickled with every task. The BLAS libraries are looked up
     # here, once, rather than in every worker.
     return ProcessPoolExecutor(
-        workers, mp_context=ctx, initializer=_start_worker, initargs=(trial, _native_libs())
+        workers,
+        mp_context=ctx,
+        initializer=_start_worker,
+        initargs=(trial, _native_libs(), os.getpid()),
     )
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued trials and kill the workers now.
+
+    Their running trials would be dropped anyway, and without the kill the interpreter's exit
+    waits for each of them to end: a SIGTERM, or a SIGINT sent with ``kill``, reaches only
+    this process, not the workers as a terminal's Ctrl-C does.
+    """
+    # The pool has no public way to reach its workers before Python 3.14 (kill_workers), and
+    # shutdown() drops its list of them.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.kill()
 
 
 _worker_trial: Callable[..., Row] | None = None
 
 
-def _start_worker(trial: Callable[..., Row], native_libs: list[str]) -> None:
+def _start_worker(trial: Callable[..., Row], native_libs: list[str], parent: int) -> None:
     global _worker_trial
     _worker_trial = trial
+    _die_with_parent(parent)
+    # The parent handles both signals for the whole run and kills the workers (_stop_pool); a
+    # worker only needs to stay quiet meanwhile. Forked workers inherit the parent's SIGTERM
+    # handler (Terminated), which must not run here; SIGINT (a terminal's Ctrl-C reaches the
+    # whole process group) gets a no-op Python handler rather than SIG_IGN, which programs a
+    # trial starts would inherit.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, _ignore_signal)
     _one_native_thread(native_libs)
+
+
+def _ignore_signal(signum: int, frame: Any) -> None:
+    pass
+
+
+# prctl(2) option: the signal this process gets when its parent dies (linux/prctl.h).
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this pool worker when the run's process ``parent`` dies, even by ``kill -9``.
+
+    An orphaned worker would go on computing trials nobody records, keep the run's stdout and
+    stderr open (a ``| tee`` never ends) and block the resume. On Linux the kernel sends
+    SIGKILL (nothing in a worker needs cleaning up: results go through the parent); elsewhere,
+    or if prctl fails, a daemon thread watches for the parent to go.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0:
+            # The parent may have died between the fork and the prctl call.
+            if os.getppid() != parent:
+                os._exit(1)
+            return
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    """Exit once the parent is gone: this process is reparented (POSIX), or the parent's
+    sentinel, a pipe or process handle multiprocessing gives each child, says it ended
+    (also on Windows, where a process is never reparented)."""
+    process = multiprocessing.parent_process()
+    while os.getppid() == parent and (process is None or process.is_alive()):
+        if process is None:
+            time.sleep(1.0)
+        else:
+            process.join(timeout=1.0)  # wakes as soon as the sentinel says it ended
+    os._exit(1)
 
 
 # Thread-count setters of the BLAS/OpenMP builds that numpy and scipy wheels ship.
@@ -686,12 +772,15 @@ class RunSummary:
         Run now.
     errors : int
         Of those computed now, how many failed.
+    failed_before : int
+        Of those skipped, how many are error records (a resume does not rerun them).
     """
 
     total: int
     skipped: int
     computed: int
     errors: int
+    failed_before: int = 0
 
 
 def run(
@@ -738,11 +827,18 @@ def run(
     RunError
         On a bad engine, worker count, Ray address or override, Ray missing, a folder that
         holds another sweep, or a second run writing to the same folder.
+    ManifestError
+        If the folder's ``manifest.json`` is not valid JSON or not shaped as one (also a
+        ValueError).
+    Terminated
+        On SIGTERM (a KeyboardInterrupt, as Ctrl-C raises; both leave the folder
+        resumable). Only when called from the main thread of a process whose SIGTERM is
+        left at its default.
 
     Examples
     --------
     >>> run(get("kennedy_fig5"), "runs/f5", progress=False)  # doctest: +SKIP
-    RunSummary(total=3, skipped=0, computed=3, errors=0)
+    RunSummary(total=3, skipped=0, computed=3, errors=0, failed_before=0)
     """
     _check_engine(engine, workers, ray_address)
     sweep = make_sweep(exp, trials, sets)
@@ -751,16 +847,10 @@ def run(
     _write_or_check_manifest(out, sweep)
     tasks = sweep.tasks()
     with contextlib.ExitStack() as stack:
+        stack.enter_context(_sigterm_as_interrupt())
         results = stack.enter_context(_locked_results(out / RESULTS))
-        done = {_record_key(r["point"], r["trial"]) for r in _read_records(out / RESULTS)}
-        todo = [t for t in tasks if t.key not in done]
-        if engine == "local":
-            stream = _run_local(exp.trial, todo, workers)
-        elif todo:  # Ray starts before the progress bar, so its rate and ETA are the trials'
-            ray = stack.enter_context(ray_session(workers, ray_address))
-            stream = _run_ray(ray, exp.trial, todo)
-        else:
-            stream = iter(())
+        todo, failed_before = _still_to_run(out / RESULTS, tasks)
+        stream = _trial_stream(stack, exp, todo, engine, workers, ray_address)
         bar = _progress_bar()(
             total=len(tasks),
             initial=len(tasks) - len(todo),
@@ -771,9 +861,63 @@ def run(
         )
         with bar:
             errors = _write_records(stream, results, bar)
-    return RunSummary(
-        total=len(tasks), skipped=len(tasks) - len(todo), computed=len(todo), errors=errors
-    )
+    skipped = len(tasks) - len(todo)
+    return RunSummary(len(tasks), skipped, len(todo), errors, failed_before)
+
+
+def _still_to_run(results: Path, tasks: Sequence[Task]) -> tuple[list[Task], int]:
+    """The tasks with no record in ``results`` yet, and how many of the others failed."""
+    records = _read_records(results)
+    status = {_record_key(r["point"], r["trial"]): r.get("status") for r in records}
+    todo = [t for t in tasks if t.key not in status]
+    return todo, sum(status.get(t.key) == "error" for t in tasks)
+
+
+def _trial_stream(
+    stack: contextlib.ExitStack,
+    exp: Experiment,
+    todo: Sequence[Task],
+    engine: str,
+    workers: int,
+    ray_address: str | None,
+) -> Iterator[tuple[str, str]]:
+    """The engine's stream of finished trials, closed when ``stack`` ends."""
+    if engine == "local":
+        stream = _run_local(exp.trial, todo, workers)
+    elif todo:  # Ray starts before the progress bar, so its rate and ETA are the trials'
+        ray = stack.enter_context(ray_session(workers, ray_address))
+        stream = _run_ray(ray, exp.trial, todo)
+    else:
+        return iter(())
+    # Closing the stream stops the pool however the run ends, also when the exception
+    # (Ctrl-C, SIGTERM) comes while a record is being written rather than in the pool.
+    stack.callback(stream.close)
+    return stream
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` in the main thread while the context lasts.
+
+    By default SIGTERM ends Python at once: no cleanup, so pool workers were left behind and
+    a Ray started here kept running. As an exception it unwinds like Ctrl-C. A handler the
+    program set itself is left alone, and only the main thread can set one.
+    """
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL
+    ):
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated(f"terminated by signal {signum}")
 
 
 def _check_engine(engine: str, workers: int, ray_address: str | None) -> None:
@@ -845,21 +989,60 @@ def _cli_overrides(manifest: dict[str, Any]) -> list[str]:
 def _locked_results(path: Path) -> Iterator[BinaryIO]:
     """``results.jsonl`` opened for appending, locked against a second run into the same
     folder, with a partial last line (left by a killed run) cut off first."""
-    with path.open("a+b") as f:
-        try:
-            import fcntl
-        except ImportError:  # Windows: no advisory locks; don't run twice into one folder
-            pass
-        else:
-            try:
-                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError as exc:
-                raise RunError(f"another run is writing to {path.parent}") from exc
+    with path.open("a+b") as f, _run_lock(path):
         f.seek(0)
         data = f.read()
         if data and not data.endswith(b"\n"):
             f.truncate(data.rfind(b"\n") + 1)
         yield f
+
+
+@contextlib.contextmanager
+def _run_lock(path: Path) -> Iterator[None]:
+    """An exclusive flock on ``path`` for as long as the context lasts, held by this process
+    alone.
+
+    A flock belongs to the open file description, which forked children share: a pool worker
+    that kept its copy would hold the lock after this process died, and a resume would find
+    the folder busy. So the lock has a descriptor of its own, no Python file object owns it,
+    and every child forked meanwhile closes it at once (:func:`_close_run_locks`); O_CLOEXEC
+    keeps it from programs started with exec.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows: no advisory locks; don't run twice into one folder
+        yield
+        return
+    fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as exc:
+            raise RunError(f"another run is writing to {path.parent}") from exc
+        _RUN_LOCKS.add(fd)
+        try:
+            yield
+        finally:
+            _RUN_LOCKS.discard(fd)
+    finally:
+        os.close(fd)
+
+
+# Descriptors of the run locks this process holds (see _run_lock).
+_RUN_LOCKS: set[int] = set()
+
+
+def _close_run_locks() -> None:
+    """In a freshly forked child: let go of the parent's run locks. Closing (never LOCK_UN,
+    which would release the parent's lock too) drops only this process's reference."""
+    for fd in _RUN_LOCKS:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _RUN_LOCKS.clear()
+
+
+if hasattr(os, "register_at_fork"):  # POSIX
+    os.register_at_fork(after_in_child=_close_run_locks)
 
 
 def read_manifest(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
@@ -878,7 +1061,10 @@ def read_manifest(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     Raises
     ------
     RunError
-        If the folder has no manifest or it is not valid JSON.
+        If the folder has no manifest.
+    ManifestError
+        If it is not valid JSON, or not an object with each key of :meth:`Sweep.manifest`
+        of the right type (one line naming the file and the key; also a ValueError).
 
     Examples
     --------
@@ -887,11 +1073,68 @@ def read_manifest(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     """
     path = Path(out_dir) / MANIFEST
     try:
-        return json.loads(path.read_text())
+        manifest = json.loads(path.read_bytes())
     except FileNotFoundError as exc:
         raise RunError(f"{out_dir} is not a run folder (no {MANIFEST})") from exc
+    except UnicodeDecodeError as exc:
+        raise ManifestError(f"{path}: not valid JSON (not UTF-8 text: {exc.reason})") from exc
     except json.JSONDecodeError as exc:
-        raise RunError(f"{path} is not valid JSON: {exc}") from exc
+        raise ManifestError(f"{path}: not valid JSON: {exc}") from exc
+    _check_manifest(path, manifest)
+    return manifest
+
+
+# What each key of manifest.json holds (Sweep.manifest), as error messages name it.
+_MANIFEST_KEYS = {
+    "experiment": "an experiment name (a string)",
+    "grid": "an object mapping each grid parameter to a list of values",
+    "fixed": "an object mapping each fixed parameter to its value",
+    "trials": "an integer >= 1",
+    "overrides": "a list of --set strings",
+}
+
+
+def _check_manifest(path: Path, manifest: Any) -> None:
+    """Raise ManifestError, naming the key, unless ``manifest`` has the shape that
+    :meth:`Sweep.manifest` writes; the runner and the report index it without checks."""
+    if not isinstance(manifest, dict):
+        raise ManifestError(
+            f"{path}: expected a JSON object with keys {', '.join(_MANIFEST_KEYS)}, "
+            f"got {_json_kind(manifest)}"
+        )
+    missing = [k for k in _MANIFEST_KEYS if k not in manifest]
+    if missing:
+        keys = "key" if len(missing) == 1 else "keys"
+        raise ManifestError(
+            f"{path}: missing {keys} {', '.join(map(repr, missing))} "
+            f"(a manifest has {', '.join(_MANIFEST_KEYS)})"
+        )
+    valid = {
+        "experiment": lambda v: isinstance(v, str) and v != "",
+        "grid": lambda v: isinstance(v, dict),
+        "fixed": lambda v: isinstance(v, dict),
+        "trials": lambda v: type(v) is int and v >= 1,  # bool is an int; true is no count
+        "overrides": lambda v: isinstance(v, list) and all(isinstance(s, str) for s in v),
+    }
+    for key, ok in valid.items():
+        if not ok(manifest[key]):
+            raise ManifestError(
+                f"{path}: {key!r} must be {_MANIFEST_KEYS[key]}, got {_json_kind(manifest[key])}"
+            )
+    for name, values in manifest["grid"].items():
+        if not isinstance(values, list):
+            raise ManifestError(
+                f"{path}: grid parameter {name!r} must be a list of values, "
+                f"got {_json_kind(values)}"
+            )
+
+
+def _json_kind(value: Any) -> str:
+    """A JSON value's type and a short excerpt, for error messages: ``string "20"``."""
+    kinds = {dict: "object", list: "array", str: "string", bool: "boolean", type(None): "null"}
+    kind = kinds.get(type(value), "number")
+    text = json.dumps(value)
+    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
 
 
 def _read_records(path: Path) -> list[dict[str, Any]]:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -248,3 +250,196 @@ def test_set_parses_values_to_the_parameters_types():
 def test_set_rejects_bad_keys_and_values_naming_the_key(item, message):
     with pytest.raises(runner.RunError, match=message):
         runner.make_sweep(SUM, sets=[item])
+
+
+# ---------------------------------------------------------------------------------------------
+# Faults: the parent killed or terminated, the lock and the workers it leaves, bad manifests.
+
+# A registered experiment that is cheap but not instant: 240 trials of a few ms to 0.2 s.
+_FAULT_RUN = ["run", "kennedy_table1", "--trials", "10", "--workers", "2", "--no-progress"]
+_FAULT_TOTAL = 24 * 10
+_HAS_PROC = Path("/proc/self/stat").exists()
+
+
+def _stat(pid: int) -> list[str] | None:
+    """Fields of /proc/PID/stat after the command name (state first), or None if gone."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return text[text.rindex(")") + 2 :].split()
+
+
+def _children(pid: int) -> set[tuple[int, str]]:
+    """(pid, start time) of each child of ``pid``: the start time tells a reused pid apart."""
+    kids = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and (fields := _stat(int(entry.name))) and int(fields[1]) == pid:
+            kids.add((int(entry.name), fields[19]))
+    return kids
+
+
+def _alive(kids: set[tuple[int, str]]) -> set[tuple[int, str]]:
+    """Those still running: not gone, not a zombie, not a new process under the same pid."""
+    return {
+        (pid, start)
+        for pid, start in kids
+        if (fields := _stat(pid)) and fields[19] == start and fields[0] not in "ZX"
+    }
+
+
+def _start_and_stop(out: Path, sig: signal.Signals):
+    """Start the fault sweep into ``out`` with 2 workers, wait for its first records, send
+    ``sig`` to the parent alone; its output (which must reach EOF) and the worker processes
+    it had. The workers still alive after 5 s are killed, so a failing test leaves none."""
+    cmd = [sys.executable, "-m", "teamloc.experiments.cli", *_FAULT_RUN, "--out", str(out)]
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    results = out / runner.RESULTS
+    kids: set[tuple[int, str]] = set()
+    try:
+        deadline = time.monotonic() + 30
+        while not (results.exists() and results.read_bytes().count(b"\n") >= 4):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.01)
+        kids = _children(proc.pid)
+        assert len(kids) == 2  # the pool's workers, forked before the first trial
+        os.kill(proc.pid, sig)
+        # EOF on the pipes: no worker holds them (a `| tee` of an orphaned run never ended).
+        try:
+            _, stderr = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            stderr = None
+        deadline = time.monotonic() + 5
+        while _alive(kids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        left = _alive(kids)
+    finally:
+        proc.kill()
+        for pid, _ in _alive(kids):
+            os.kill(pid, signal.SIGKILL)
+    assert not left, f"workers {sorted(left)} outlived their parent"
+    assert stderr is not None, "the run's output pipes stayed open after it ended"
+    return cmd, proc.returncode, stderr
+
+
+def _assert_resumes(cmd: list[str], out: Path) -> None:
+    before = (out / runner.RESULTS).read_text()
+    kept = before[: before.rfind("\n") + 1]
+    n_before = kept.count("\n")
+    assert 4 <= n_before < _FAULT_TOTAL
+    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert rerun.returncode == 0, rerun.stderr  # not "another run is writing to ..."
+    done = f"{_FAULT_TOTAL - n_before} trials run (0 failed), {n_before} were already done"
+    assert done in rerun.stderr
+    text = (out / runner.RESULTS).read_text()
+    assert text.startswith(kept)
+    records = [json.loads(line) for line in text.splitlines()]
+    keys = [runner._record_key(r["point"], r["trial"]) for r in records]
+    assert len(keys) == len(set(keys)) == _FAULT_TOTAL
+    assert all(r["status"] == "ok" for r in records)
+
+
+@pytest.mark.skipif(not _HAS_PROC, reason="needs /proc to find the worker processes")
+def test_kill_9_of_the_parent_takes_its_workers_and_the_rerun_resumes(tmp_path):
+    out = tmp_path / "run"
+    cmd, code, _ = _start_and_stop(out, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    _assert_resumes(cmd, out)
+
+
+@pytest.mark.skipif(not _HAS_PROC, reason="needs /proc to find the worker processes")
+def test_sigterm_stops_a_run_like_ctrl_c_and_it_resumes(tmp_path):
+    out = tmp_path / "run"
+    cmd, code, stderr = _start_and_stop(out, signal.SIGTERM)
+    assert code == 143, stderr  # 128 + SIGTERM, as a shell reports it; Ctrl-C gives 130
+    assert stderr.splitlines()[-1].endswith(": terminated; rerun the same command to resume")
+    assert "Traceback" not in stderr
+    _assert_resumes(cmd, out)
+
+
+def _set_and_sleep(event) -> None:
+    event.set()
+    time.sleep(60)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="fork and flock")
+def test_a_forked_child_does_not_keep_the_run_lock(tmp_path):
+    path = tmp_path / runner.RESULTS
+    ctx = multiprocessing.get_context("fork")
+    started = ctx.Event()
+    with runner._locked_results(path):
+        child = ctx.Process(target=_set_and_sleep, args=(started,))
+        child.start()
+        assert started.wait(10)  # past the fork's own clean-up
+    try:
+        # The parent let go: the folder is free although the child it forked lives on.
+        with runner._locked_results(path):
+            pass
+    finally:
+        child.kill()
+        child.join()
+
+
+_WATCHDOG = """
+    import multiprocessing, os, sys, time
+    from pathlib import Path
+    from teamloc.experiments import runner
+
+    def worker(parent):
+        runner._watch_parent(parent)  # the fallback where prctl is missing
+
+    child = multiprocessing.get_context("fork").Process(target=worker, args=(os.getpid(),))
+    child.start()
+    time.sleep(0.5)
+    start = Path(f"/proc/{child.pid}/stat").read_text().rsplit(")")[1].split()[19]
+    Path(sys.argv[1]).write_text(f"{child.pid} {child.is_alive()} {start}")
+    os._exit(0)  # as abruptly as kill -9
+"""
+
+
+@pytest.mark.skipif(not _HAS_PROC, reason="needs /proc to watch the worker")
+def test_the_watchdog_ends_a_worker_whose_parent_died(tmp_path):
+    script = tmp_path / "watchdog.py"
+    script.write_text(textwrap.dedent(_WATCHDOG))
+    info = tmp_path / "child"
+    subprocess.run([sys.executable, str(script), str(info)], timeout=60, check=True)
+    pid, alive, start = info.read_text().split()
+    assert alive == "True"  # it waited while its parent lived
+    kid = {(int(pid), start)}
+    deadline = time.monotonic() + 5
+    while _alive(kid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = _alive(kid)
+    for p, _ in left:
+        os.kill(p, signal.SIGKILL)
+    assert not left, "the watchdog left its worker running"
+
+
+@pytest.mark.parametrize(
+    ("wrong", "problem"),
+    [
+        (
+            lambda m: [m],
+            "expected a JSON object with keys experiment, grid, fixed, trials, overrides",
+        ),
+        (lambda m: {"experiment": m["experiment"]}, "missing keys 'grid', 'fixed', 'trials', 'o"),
+        (lambda m: {**m, "trials": True}, "'trials' must be an integer >= 1, got boolean true"),
+        (lambda m: {**m, "overrides": ["n=3", 4]}, "'overrides' must be a list of --set strings"),
+        (lambda m: {**m, "experiment": 7}, "'experiment' must be an experiment name"),
+        (lambda m: json.dumps(m)[:-1], "not valid JSON: Expecting ',' delimiter"),
+    ],
+    ids=["list", "missing-keys", "trials-bool", "overrides-int", "experiment-number", "cut-off"],
+)
+def test_a_wrong_shaped_manifest_is_a_value_error_naming_file_and_key(tmp_path, wrong, problem):
+    runner.run(SUM, tmp_path, trials=1, progress=False)
+    manifest = tmp_path / runner.MANIFEST
+    content = wrong(json.loads(manifest.read_text()))
+    manifest.write_text(content if isinstance(content, str) else json.dumps(content))
+    for call in (runner.read_manifest, runner.load_records):
+        with pytest.raises(ValueError, match=f"^{re.escape(str(manifest))}: ") as info:
+            call(tmp_path)
+        assert problem in str(info.value) and isinstance(info.value, runner.RunError)
+    with pytest.raises(runner.ManifestError, match=re.escape(problem)):
+        runner.run(SUM, tmp_path, trials=1, progress=False)
