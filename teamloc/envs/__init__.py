@@ -12,6 +12,10 @@ Importing this package registers
 ``gym.make("teamloc.envs:teamloc/TeamLocalization-v0")`` (gymnasium 1.x imports the module
 named before the colon; it has no plugin entry points any more).
 
+For RL libraries that take one ``Box`` each way (Stable-Baselines3), pass
+``flat_actions=True, flat_observations=True``: their layouts are in the env docstrings and in
+``env.action_slices`` / ``env.observation_slices``. The envs pickle and ``copy.deepcopy``.
+
 :func:`parallel_env` gives the PettingZoo ``ParallelEnv`` view (one agent per robot; needs
 the ``pettingzoo`` extra).
 

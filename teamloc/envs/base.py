@@ -1,25 +1,37 @@
 """Machinery shared by the environments: one :class:`~teamloc.sim.world.World` per env, seeding,
 termination checks, offscreen rendering and rerun episode logs.
 
-A subclass defines its spaces in ``__init__`` (after calling ``super().__init__``) and three
-hooks: :meth:`WorldEnv._apply_action` (commands for one control period),
-:meth:`WorldEnv._observation` and :meth:`WorldEnv._reward`. One env step is one control period
-of the scenario (``1 / control_rate`` seconds). Observations are built from the sensing tick at
-the end of the step (``World.last_measurement`` and the odometry), never from the simulator's
-true state, which only feeds ``info``, rewards and the termination checks.
+A subclass defines its spaces in ``__init__`` (after calling ``super().__init__``), then calls
+:meth:`WorldEnv._finish_spaces` with its action fields (which checks actions and builds the
+flat spaces), and defines three hooks: :meth:`WorldEnv._apply_action` (commands for one control
+period), :meth:`WorldEnv._observation` and :meth:`WorldEnv._reward`. One env step is one control
+period of the scenario (``1 / control_rate`` seconds). Observations are built from the sensing
+tick at the end of the step (``World.last_measurement`` and the odometry), never from the
+simulator's true state, which only feeds ``info``, rewards and the termination checks.
+
+The environments pickle and ``copy.deepcopy`` (see :meth:`WorldEnv.__getstate__`).
 """
 
 from __future__ import annotations
 
+import inspect
+import io
 import os
+import pickle
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from teamloc.geometry import yaw_of
+from teamloc.models.scene import build_scene
 from teamloc.sim.scenario import Scenario, load_scenario
 from teamloc.sim.sensors.odometry import odometry_high
 from teamloc.sim.sensors.range import range_high
@@ -40,6 +52,38 @@ def odometry_bound(scenario: Scenario) -> float:
 def range_bound(scenario: Scenario) -> float:
     """Upper end [m] of the range box: the sensor's reach plus bias and six noise sigmas."""
     return range_high(scenario.sensors.range)
+
+
+@dataclass(frozen=True)
+class ActionField:
+    """One array of an environment's action, as :meth:`WorldEnv._finish_spaces` checks it.
+
+    Parameters
+    ----------
+    key : str or None
+        Its key in the ``Dict`` action space; ``None`` when the action space is this one Box.
+    shape : tuple of int
+        ``(rows, columns)``, one row per robot, or ``(columns,)`` for a single robot.
+    robots : tuple of str
+        The robot each row commands (one name for a 1-D field).
+    columns : str
+        What the columns are, for error messages (e.g. ``"left/right wheel speeds"``).
+    """
+
+    key: str | None
+    shape: tuple[int, ...]
+    robots: tuple[str, ...]
+    columns: str
+
+    @property
+    def name(self) -> str:
+        """How error messages name it."""
+        return "action" if self.key is None else f"action {self.key!r}"
+
+    @property
+    def size(self) -> int:
+        """Number of entries."""
+        return int(np.prod(self.shape))
 
 
 class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
@@ -66,11 +110,40 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         (height, width) of ``rgb_array`` frames in pixels (at most 960 x 1280).
     rrd_dir : str or os.PathLike
         Folder for the ``"rerun"`` episode logs.
+    flat_actions : bool
+        One float32 ``Box(-1, 1)`` action: the native action's arrays concatenated in its key
+        order (sorted by name), each flattened row-major (layout in ``action_slices``; equal to
+        ``gymnasium.spaces.flatten(env.dict_action_space, action)``).
+    flat_observations : bool
+        One float32 ``Box`` observation: the ``Dict`` observation's arrays in its key order
+        (sorted by name), each flattened row-major, masks as 0.0 / 1.0 (layout in
+        ``observation_slices``; equal to ``gymnasium.spaces.flatten`` of the ``Dict``
+        observation; :meth:`unflatten_observation` inverts it).
+
+    Attributes
+    ----------
+    dict_observation_space : gymnasium.spaces.Dict
+        The structured observation space (also with ``flat_observations``).
+    dict_action_space : gymnasium.spaces.Space
+        The native action space (also with ``flat_actions``).
+    observation_slices : dict
+        Key -> ``(slice, shape)`` of that array in the flat observation (computed either way).
+    action_slices : dict
+        Action field key -> ``(slice, shape)`` in the flat action (computed either way).
 
     Raises
     ------
     ValueError
         An unknown ``render_mode``.
+
+    Notes
+    -----
+    Actions are checked before anything is commanded: a missing or unknown key, a wrong shape
+    or a NaN / inf entry raises ``ValueError`` naming the field (and the robot), and the env is
+    left as it was (the step can be retried). ``step`` before the first ``reset``, or after
+    a step that returned ``terminated`` or ``truncated``, raises
+    :class:`gymnasium.error.ResetNeeded` (as gymnasium's ``OrderEnforcing`` wrapper does for
+    a step before reset).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array", "rerun"], "render_fps": 20}
@@ -84,6 +157,9 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         terminate_on_exit: bool = True,
         render_size: tuple[int, int] = (360, 480),
         rrd_dir: str | os.PathLike = "rerun_episodes",
+        *,
+        flat_actions: bool = False,
+        flat_observations: bool = False,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -114,11 +190,125 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self._episode = 0
         self._unlogged_steps = 0
         self.steps = 0
+        self.flat_actions = bool(flat_actions)
+        self.flat_observations = bool(flat_observations)
+        self._action_fields: tuple[ActionField, ...] | None = None
+        self._started = False  # reset has been called
+        self._ended = False  # the last step terminated or truncated the episode
+
+    def _finish_spaces(self, fields: list[ActionField] | None) -> None:
+        """Record the action fields and build the flat spaces; call at the end of
+        ``__init__``, once ``action_space`` and ``observation_space`` (a ``Dict``) are set.
+
+        Parameters
+        ----------
+        fields : list of ActionField or None
+            The action's arrays, each with a ``[-1, 1]`` ``Box`` in ``action_space`` (the
+            whole space when its ``key`` is ``None``); the flat action concatenates them in the
+            ``Dict``'s key order (sorted), as ``gymnasium.spaces.flatten`` does. ``None``:
+            actions are passed to :meth:`_apply_action` unchecked.
+        """
+        if fields is not None and isinstance(self.action_space, spaces.Dict):
+            order = list(self.action_space.spaces)  # gymnasium sorts a Dict's keys
+            fields = sorted(fields, key=lambda f: order.index(f.key))
+        self._action_fields = None if fields is None else tuple(fields)
+        self.dict_action_space = self.action_space
+        self.action_slices = _layout((f.key, f.shape) for f in self._action_fields or ())
+        self.dict_observation_space = self.observation_space
+        self.observation_slices = _layout(
+            (k, s.shape) for k, s in self.dict_observation_space.spaces.items()
+        )
+        self._obs_dtypes = {k: s.dtype for k, s in self.dict_observation_space.spaces.items()}
+        if self.flat_actions and self._action_fields is not None:
+            size = sum(f.size for f in self._action_fields)
+            self.action_space = spaces.Box(-1.0, 1.0, (size,), np.float32)
+        if self.flat_observations:
+            low, high = [], []
+            for space in self.dict_observation_space.spaces.values():
+                if isinstance(space, spaces.MultiBinary):
+                    low.append(np.zeros(space.shape, np.float32).ravel())
+                    high.append(np.ones(space.shape, np.float32).ravel())
+                else:
+                    low.append(np.asarray(space.low, np.float32).ravel())
+                    high.append(np.asarray(space.high, np.float32).ravel())
+            self.observation_space = spaces.Box(
+                np.concatenate(low), np.concatenate(high), dtype=np.float32
+            )
+
+    # --- flat layouts ----------------------------------------------------------------------
+    def flatten_observation(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """The flat observation of a ``Dict`` one (see ``flat_observations``).
+
+        Parameters
+        ----------
+        obs : dict
+            Arrays of ``dict_observation_space``.
+
+        Returns
+        -------
+        numpy.ndarray
+            (D,) float32: the arrays in key order, each row-major (``observation_slices``).
+        """
+        return np.concatenate(
+            [np.asarray(obs[k], np.float32).ravel() for k in self.observation_slices]
+        )
+
+    def unflatten_observation(self, flat: np.ndarray) -> dict[str, np.ndarray]:
+        """The ``Dict`` observation of a flat one (inverse of :meth:`flatten_observation`).
+
+        Parameters
+        ----------
+        flat : numpy.ndarray
+            (D,) flat observation.
+
+        Returns
+        -------
+        dict
+            Key -> array of the ``dict_observation_space`` shape and dtype.
+
+        Raises
+        ------
+        ValueError
+            ``flat`` is not of the flat observation's shape.
+        """
+        flat = np.asarray(flat)
+        size = sum(s.stop - s.start for s, _ in self.observation_slices.values())
+        if flat.shape != (size,):
+            raise ValueError(f"flat observation must have shape ({size},), got {flat.shape}")
+        return {
+            k: flat[s].reshape(shape).astype(self._obs_dtypes[k])
+            for k, (s, shape) in self.observation_slices.items()
+        }
+
+    def flatten_action(self, action: Any) -> np.ndarray:
+        """The flat action (see ``flat_actions``) of a native one.
+
+        Parameters
+        ----------
+        action : dict or array_like
+            An action of ``dict_action_space`` (e.g. from a policy written for the ``Dict``).
+
+        Returns
+        -------
+        numpy.ndarray
+            (D,) float32: the fields in key order, each row-major (``action_slices``).
+
+        Raises
+        ------
+        ValueError
+            The action is not a valid native action (see :meth:`step`).
+        """
+        if self._action_fields is None:
+            raise ValueError(f"{type(self).__name__} declares no action fields to flatten")
+        parts = self._check_native_action(action)
+        return np.concatenate([parts[f.key].ravel() for f in self._action_fields]).astype(
+            np.float32
+        )
 
     # --- gymnasium API ---------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    ) -> tuple[Any, dict[str, Any]]:
         """Start an episode.
 
         The scenario fixes the arena and the start poses; the episode's seed (drawn from
@@ -133,8 +323,8 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
         Returns
         -------
-        observation : dict
-            Sensor arrays of tick 0.
+        observation : dict or numpy.ndarray
+            Sensor arrays of tick 0 (flat with ``flat_observations``).
         info : dict
             Ground truth (``time``, ``true_poses``) and the subclass's figures.
         """
@@ -145,17 +335,43 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.steps = 0
         self._truth = self.world.poses()
         self._episode_reset()
-        return self._observation(), self._info()
+        self._started, self._ended = True, False
+        return self._present(self._observation()), self._info()
 
-    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         """One control period: apply ``action``, advance the world, sense.
+
+        Parameters
+        ----------
+        action : dict or numpy.ndarray
+            An element of ``action_space``: the subclass's native action, or the flat ``Box``
+            vector with ``flat_actions``.
 
         Returns
         -------
         tuple
             ``(observation, reward, terminated, truncated, info)``; ``info`` adds
             ``collided`` and ``outside`` (N,) bool.
+
+        Raises
+        ------
+        gymnasium.error.ResetNeeded
+            Before the first :meth:`reset`, or after the episode ended (a step returned
+            ``terminated`` or ``truncated``) without a reset since.
+        ValueError
+            A malformed action: not the action space's structure (missing or unknown key),
+            a wrong shape, or a NaN / inf entry (named with its robot). Nothing is applied and
+            the env is unchanged.
         """
+        if not self._started:
+            raise ResetNeeded("Cannot call env.step() before calling env.reset()")
+        if self._ended:
+            raise ResetNeeded(
+                "Cannot call env.step() after the episode terminated or truncated: "
+                "call env.reset() first"
+            )
+        if self._action_fields is not None:
+            action = self._check_action(action)
         self._apply_action(action)
         self.world.step()
         self.steps += 1
@@ -172,8 +388,9 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         info = self._info()
         info["collided"], info["outside"] = collided, outside
         if terminated or truncated:
+            self._ended = True
             self._flush_rerun()
-        return obs, reward, terminated, truncated, info
+        return self._present(obs), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """The current frame (``"rgb_array"``), else ``None``."""
@@ -192,11 +409,81 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             self._renderer.close()
             self._renderer = None
 
+    # --- pickling --------------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        """The env's state for ``pickle`` and ``copy`` (``copy.copy`` copies deeply too).
+
+        Everything is kept, so a copy continues exactly like the original (same observations,
+        rewards and infos for the same actions): the scenario and options, the episode so far
+        (step count, recording, estimator state), every random generator (``np_random`` and
+        the world's noise and motion streams) and the MuJoCo state (``MjModel`` and ``MjData``
+        through MuJoCo's own pickling, warm starts included). Left out: the ``MjSpec`` (MuJoCo
+        cannot pickle it; :meth:`__setstate__` rebuilds it from the scenario), the offscreen
+        renderer (made again on the next ``render()``) and the camera (rebuilt). Values that
+        the estimators compute lazily (zero-argument local functions) are stored computed.
+        In ``"rerun"`` mode a copy writes its episodes under the same ``rrd_dir`` and names as
+        the original: give it its own ``rrd_dir``.
+
+        Returns
+        -------
+        dict
+            ``{"pickled": bytes}``: the attribute dict, pickled by :class:`_EnvPickler`.
+        """
+        buffer = io.BytesIO()
+        _EnvPickler(buffer, pickle.HIGHEST_PROTOCOL).dump(self.__dict__)
+        return {"pickled": buffer.getvalue()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`__getstate__`'s state, rebuilding the ``MjSpec`` and the camera."""
+        self.__dict__.update(pickle.loads(state["pickled"]))
+        sc = self.scenario
+        self.world.spec = build_scene(sc.layout, sc.placements, sc.physics_dt)
+        self._camera = self._overview_camera()
+
+    # --- actions ---------------------------------------------------------------------------
+    def _check_action(self, action: Any) -> dict[str | None, np.ndarray]:
+        """Field key -> float64 array of a flat or native action, every entry checked."""
+        if not self.flat_actions:
+            return self._check_native_action(action)
+        fields = self._action_fields
+        size = sum(f.size for f in fields)
+        arr = _numeric(action, "flat action", (size,))
+        if arr.shape != (size,):
+            layout = ", ".join(f"{f.key or 'action'} {f.shape}" for f in fields)
+            raise ValueError(f"flat action must have shape ({size},) ({layout}), got {arr.shape}")
+        out = {}
+        for f in fields:
+            s = self.action_slices[f.key][0]
+            out[f.key] = _finite(
+                f, arr[s].reshape(f.shape), f" (flat entries {s.start}..{s.stop - 1})"
+            )
+        return out
+
+    def _check_native_action(self, action: Any) -> dict[str | None, np.ndarray]:
+        fields = self._action_fields
+        if len(fields) == 1 and fields[0].key is None:
+            return {None: _checked_field(fields[0], action)}
+        keys = [f.key for f in fields]
+        if not isinstance(action, Mapping):
+            raise ValueError(
+                f"action must be a dict with keys {keys} (or use flat_actions=True), "
+                f"got {type(action).__name__}"
+            )
+        unknown = [k for k in action if k not in keys]
+        if unknown:
+            raise ValueError(f"action has unknown key {unknown[0]!r}; its keys are {keys}")
+        missing = [k for k in keys if k not in action]
+        if missing:
+            raise ValueError(f"action is missing key {missing[0]!r}; its keys are {keys}")
+        return {f.key: _checked_field(f, action[f.key]) for f in fields}
+
     # --- hooks for subclasses --------------------------------------------------------------
     def _episode_reset(self) -> None:
         """Reset subclass state after the world has been reset (tick 0 sensed)."""
 
     def _apply_action(self, action: Any) -> None:
+        """Command one control period. With action fields, ``action`` is the checked dict
+        field key -> float64 array (key ``None`` for a single-Box action)."""
         raise NotImplementedError
 
     def _observation(self) -> dict[str, np.ndarray]:
@@ -212,6 +499,10 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         return {"time": self.world.time, "true_poses": planar}
 
     # --- helpers ---------------------------------------------------------------------------
+    def _present(self, obs: dict[str, np.ndarray]) -> Any:
+        """The observation as the observation space has it (flat or ``Dict``)."""
+        return self.flatten_observation(obs) if self.flat_observations else obs
+
     def _failures(self) -> tuple[np.ndarray, np.ndarray]:
         """(N,) robots in a contact other than with the floor; (N,) robots outside the arena."""
         d = self.world.data
@@ -246,3 +537,78 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         cam.elevation = -70.0
         cam.azimuth = 90.0
         return cam
+
+
+class _EnvPickler(pickle.Pickler):
+    """Pickles an env's attributes: the MuJoCo objects that cannot be pickled (``MjSpec``, the
+    renderer, the camera) as ``None``, lazily computed values (zero-argument local functions,
+    which pickle cannot store) as their values."""
+
+    def reducer_override(self, obj: Any) -> Any:
+        if isinstance(obj, mujoco.MjSpec | mujoco.Renderer | mujoco.MjvCamera):
+            return _none, ()
+        if isinstance(obj, types.FunctionType) and "<" in obj.__qualname__:  # <locals>, <lambda>
+            if not inspect.signature(obj).parameters:
+                return _Constant, (obj(),)
+        return NotImplemented
+
+
+def _none() -> None:
+    return None
+
+
+class _Constant:
+    """A picklable zero-argument function returning ``value``."""
+
+    def __init__(self, value: Any) -> None:
+        self.value = value
+
+    def __call__(self) -> Any:
+        return self.value
+
+
+def _layout(items) -> dict[Any, tuple[slice, tuple[int, ...]]]:
+    """Key -> (slice, shape) of arrays concatenated flat in the given order."""
+    out, start = {}, 0
+    for key, shape in items:
+        size = int(np.prod(shape))
+        out[key] = (slice(start, start + size), tuple(shape))
+        start += size
+    return out
+
+
+def _numeric(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{name} must be a numeric array of shape {shape}, got {type(value).__name__}"
+        ) from None
+
+
+def _checked_field(field: ActionField, value: Any) -> np.ndarray:
+    """``value`` as a float64 array of the field's shape with finite entries."""
+    arr = _numeric(value, field.name, field.shape)
+    if arr.shape != field.shape:
+        raise ValueError(
+            f"{field.name} must have shape {field.shape} ({field.columns} of "
+            f"{_robots(field)}), got {arr.shape}"
+        )
+    return _finite(field, arr, "")
+
+
+def _finite(field: ActionField, arr: np.ndarray, where: str) -> np.ndarray:
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        row = int(np.argwhere(bad)[0][0]) if arr.ndim == 2 else 0
+        values = (arr[row] if arr.ndim == 2 else arr).tolist()
+        raise ValueError(
+            f"{field.name}{where} of robot {field.robots[row]!r} is not finite ({values}): "
+            f"{field.columns} must be finite (values outside [-1, 1] are clipped)"
+        )
+    return arr
+
+
+def _robots(field: ActionField) -> str:
+    names = field.robots
+    return f"robot {names[0]!r}" if len(names) == 1 else f"robots {', '.join(names)}"

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound, range_bound
+from teamloc.envs.base import ActionField, ScenarioLike, WorldEnv, odometry_bound, range_bound
 from teamloc.estimators.relpose import relative_pose_from_ranges, relpose_crlb
 from teamloc.geometry import rot2, wrap_angle
 from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED
@@ -107,7 +107,9 @@ class RelativePoseEnv(WorldEnv):
     """Range + odometry relative pose of two e-pucks (see the module docstring).
 
     Action: ``Box(-1, 1, (2,), float32)``, robot 0's left/right wheel speeds as a fraction of
-    the maximum (2 pi rad/s); values outside are clipped.
+    the maximum (2 pi rad/s); values outside are clipped, a NaN / inf entry or another shape
+    raises ``ValueError`` (nothing is commanded, the partner keeps circling on the next valid
+    step). ``flat_actions=True`` is accepted and changes nothing (the action is one ``Box``).
 
     Observation (``Dict``, ``float32`` and an ``int8`` mask), from the last sensing tick:
 
@@ -115,6 +117,11 @@ class RelativePoseEnv(WorldEnv):
       two-way range between the robots, when measured;
     * ``"odometry"`` (2, 3) [m, m, rad]: dead-reckoned x, y, theta of robot 0 (row 0) and of
       robot 1 (row 1, as if communicated), each in its own start frame.
+
+    With ``flat_observations=True`` the observation is one float32 ``Box`` of 8 entries, in the
+    ``Dict``'s key order: ``odometry`` (entries 0-2 robot 0's x, y, theta, 3-5 robot 1's),
+    ``range`` (6) and ``range_mask`` (7, 0.0 or 1.0); ``env.observation_slices`` and
+    :meth:`unflatten_observation` as in :class:`~teamloc.envs.team.TeamLocalizationEnv`.
 
     Reward (``reward=``), after every step from the ranges of the episode so far:
 
@@ -135,6 +142,13 @@ class RelativePoseEnv(WorldEnv):
     ``info``: ``time``, ``true_poses`` (2, 3), ``true_relative_pose`` (3,) ``(px, py, phi)``;
     after a step ``collided`` / ``outside``, and ``error`` [m] with ``estimate`` (3,) and
     ``ambiguous`` (once there is an estimate) for the ``"error"`` reward, or ``crlb`` [m].
+
+    Episode end: ``terminated`` when a robot collides or leaves the arena (unless disabled),
+    ``truncated`` at the scenario's ``duration``; stepping again before ``reset`` raises
+    :class:`gymnasium.error.ResetNeeded`. The env pickles and ``copy.deepcopy``-s with its
+    whole state (see :meth:`~teamloc.envs.base.WorldEnv.__getstate__`).
+
+    Other arguments: see :class:`~teamloc.envs.base.WorldEnv`.
     """
 
     default_scenario = RELPOSE_SCENARIO
@@ -149,11 +163,21 @@ class RelativePoseEnv(WorldEnv):
         terminate_on_exit: bool = True,
         render_size: tuple[int, int] = (360, 480),
         rrd_dir: str = "rerun_episodes",
+        *,
+        flat_actions: bool = False,
+        flat_observations: bool = False,
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
         super().__init__(
-            scenario, render_mode, terminate_on_collision, terminate_on_exit, render_size, rrd_dir
+            scenario,
+            render_mode,
+            terminate_on_collision,
+            terminate_on_exit,
+            render_size,
+            rrd_dir,
+            flat_actions=flat_actions,
+            flat_observations=flat_observations,
         )
         sc = self.scenario
         if sc.kinds != ["epuck", "epuck"]:
@@ -179,6 +203,8 @@ class RelativePoseEnv(WorldEnv):
         self.true_relative_pose = np.array(
             [*(rot2(x0[2]).T @ (x1[:2] - x0[:2])), wrap_angle(x1[2] - x0[2])]
         )
+        own = (sc.robots[0].name,)
+        self._finish_spaces([ActionField(None, (2,), own, "left/right wheel speeds")])
 
     # --- hooks ---------------------------------------------------------------------------
     def _episode_reset(self) -> None:
@@ -201,8 +227,8 @@ class RelativePoseEnv(WorldEnv):
             self._b.append(pose[1, :2].copy())
             self._d.append(float(ranges["range"][0]))
 
-    def _apply_action(self, action: np.ndarray) -> None:
-        own = np.clip(np.asarray(action, dtype=float), -1.0, 1.0) * EPUCK_MAX_WHEEL_SPEED
+    def _apply_action(self, action: dict[None, np.ndarray]) -> None:
+        own = np.clip(action[None], -1.0, 1.0) * EPUCK_MAX_WHEEL_SPEED
         self.world.command(wheels=np.stack([own, self._partner]))
 
     def _observation(self) -> dict[str, np.ndarray]:

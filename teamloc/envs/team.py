@@ -26,7 +26,7 @@ import numpy as np
 from gymnasium import spaces
 
 from teamloc.adapters.localization import TeamStream
-from teamloc.envs.base import ScenarioLike, WorldEnv, odometry_bound
+from teamloc.envs.base import ActionField, ScenarioLike, WorldEnv, odometry_bound
 from teamloc.envs.observation import SensorObservation, mutual_bearing_edges
 from teamloc.envs.rewards import (
     connected_component_count,
@@ -81,7 +81,16 @@ class TeamLocalizationEnv(WorldEnv):
       robot's cruise altitude above its start) that stays inside the arena and horizontally
       within 0.25 m of the quadrotor; the simulator's cascaded controller tracks it.
 
-    Values outside [-1, 1] are clipped.
+    Values outside [-1, 1] are clipped; a NaN or inf entry, a missing or unknown key or a wrong
+    shape raises ``ValueError`` naming the field and the robot (nothing is commanded).
+
+    With ``flat_actions=True`` the action is one ``Box(-1, 1, (3 N_a + 2 N_g,), float32)``
+    (what Stable-Baselines3 and most RL libraries take): the ``Dict``'s arrays in its key
+    order, each row-major, so ``"quad_velocity"`` first (entries ``3 k .. 3 k + 2`` are the
+    k-th quadrotor's x, y, z) and then ``"wheels"`` (entries ``3 N_a + 2 k`` and
+    ``3 N_a + 2 k + 1`` the k-th e-puck's left and right wheel), the same vector as
+    ``gymnasium.spaces.flatten(env.dict_action_space, action)``. ``env.action_slices`` maps
+    each key to its ``(slice, shape)``; :meth:`flatten_action` converts a ``Dict`` action.
 
     Observation (``Dict``), all ``float32`` except the ``int8`` masks; row ``i`` is what robot
     ``i`` measured at the last sensing tick, in its own body frame (x forward, y left, z up).
@@ -125,13 +134,33 @@ class TeamLocalizationEnv(WorldEnv):
     localized; the other entries of unlocalized robots are 0). One localizer update costs about
     1.5 ms for 10 robots on top of the env step.
 
+    With ``flat_observations=True`` the observation is one float32 ``Box`` (no (N, N) arrays,
+    which Stable-Baselines3 warns about): the arrays above in the ``Dict``'s key order (sorted
+    by name), each flattened row-major (entry [i, j] of an (N, M) array at ``start + i M + j``),
+    masks as 0.0 / 1.0, the same vector as
+    ``gymnasium.spaces.flatten(env.dict_observation_space, obs)``. ``env.observation_slices``
+    maps each key to its ``(slice, shape)`` and :meth:`unflatten_observation` gives the
+    ``Dict`` back. With the shipped sensors (landmark range off) the order and sizes are
+    ``azimuth``, ``bearing_mask``, ``elevation`` N² each; with ``observe_estimate``
+    ``estimate_mask`` N, ``estimate_position`` 3 N, ``estimate_std`` 4 N, ``estimate_yaw`` N;
+    with landmarks ``landmark_azimuth``, ``landmark_elevation``, ``landmark_mask`` N L each;
+    ``odometry`` 4 N; ``range``, ``range_mask`` N² each: 5 N² + 3 N L + 4 N entries (660 in
+    the default scenario, N = 10 and L = 4). The bounds are those of the ``Dict`` spaces.
+
     ``info``: ``time`` [s], ``true_poses`` (N, 3) true x, y, yaw, ``cycles``, ``components``
     (of the mutual-bearing graph), ``collided`` / ``outside`` (N,) bool after a step,
     ``orientation_error`` [rad] (N,) with the orientation reward, and ``localization_error``
     [m] (N,; inf where not localized) and ``localized`` (N,) bool while the localizer runs.
 
+    Episode end: ``terminated`` when a robot collides or leaves the arena (unless disabled),
+    ``truncated`` at the scenario's ``duration``; stepping again before ``reset`` raises
+    :class:`gymnasium.error.ResetNeeded`.
+
+    The env pickles and ``copy.deepcopy``-s with its whole state: a copy continues exactly
+    like the original (see :meth:`~teamloc.envs.base.WorldEnv.__getstate__`).
+
     Other arguments: see :class:`~teamloc.envs.base.WorldEnv` (render modes, termination on
-    collision or leaving the arena).
+    collision or leaving the arena, ``flat_actions``, ``flat_observations``).
     """
 
     default_scenario = TEAM_SCENARIO
@@ -146,11 +175,21 @@ class TeamLocalizationEnv(WorldEnv):
         render_size: tuple[int, int] = (360, 480),
         rrd_dir: str = "rerun_episodes",
         observe_estimate: bool = False,
+        *,
+        flat_actions: bool = False,
+        flat_observations: bool = False,
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
         super().__init__(
-            scenario, render_mode, terminate_on_collision, terminate_on_exit, render_size, rrd_dir
+            scenario,
+            render_mode,
+            terminate_on_collision,
+            terminate_on_exit,
+            render_size,
+            rrd_dir,
+            flat_actions=flat_actions,
+            flat_observations=flat_observations,
         )
         self.reward_kind = reward
         team, sc = self.world.team, self.scenario
@@ -160,10 +199,20 @@ class TeamLocalizationEnv(WorldEnv):
         self._dim = 3 if len(team.air) else 2
 
         act: dict[str, spaces.Space] = {}
+        fields = []
+        names = team.names
         if len(self._ground):
             act["wheels"] = spaces.Box(-1.0, 1.0, (len(self._ground), 2), np.float32)
+            robots = tuple(names[i] for i in self._ground)
+            fields.append(
+                ActionField("wheels", (len(robots), 2), robots, "left/right wheel speeds")
+            )
         if len(self._air):
             act["quad_velocity"] = spaces.Box(-1.0, 1.0, (len(self._air), 3), np.float32)
+            robots = tuple(names[i] for i in self._air)
+            fields.append(
+                ActionField("quad_velocity", (len(robots), 3), robots, "x/y/z velocity set-points")
+            )
         self.action_space = spaces.Dict(act)
 
         self._sensing = SensorObservation(sc)
@@ -182,6 +231,7 @@ class TeamLocalizationEnv(WorldEnv):
             obs_spaces.update(_estimate_spaces(self.n, odometry_bound(sc), sc.layout.height))
         self.observation_space = spaces.Dict(obs_spaces)
         self._set_point = np.zeros((len(self._air), 3))
+        self._finish_spaces(fields)
 
     # --- hooks ---------------------------------------------------------------------------
     def _episode_reset(self) -> None:
@@ -199,10 +249,9 @@ class TeamLocalizationEnv(WorldEnv):
     def _apply_action(self, action: dict[str, np.ndarray]) -> None:
         wheels = velocity = None
         if len(self._ground):
-            wheels = np.asarray(action["wheels"], dtype=float)
-            wheels = np.minimum(np.maximum(wheels, -1.0), 1.0) * EPUCK_MAX_WHEEL_SPEED
+            wheels = np.minimum(np.maximum(action["wheels"], -1.0), 1.0) * EPUCK_MAX_WHEEL_SPEED
         if len(self._air):
-            velocity = np.clip(np.asarray(action["quad_velocity"], dtype=float), -1.0, 1.0)
+            velocity = np.clip(action["quad_velocity"], -1.0, 1.0)
             velocity = velocity * QUAD_MAX_SPEED
             pos = self._truth[self._air, :3]
             lo = np.array([*(-self._half + QUAD_MARGIN), QUAD_MARGIN])
