@@ -18,7 +18,9 @@ data.
    the same problem at the true poses (target <= 1.2x) and the mean NEES against its expected
    value (target in [0.7, 1.5]).
 3. Speed: 20 e-pucks + 4 quadrotors at 20 Hz sensing, the localizer alone against real time
-   (target >= 20x); one streaming update for 10 e-pucks (target <= 2 ms).
+   (target >= 20x), with a window block at every tick and at every 2nd and 3rd tick
+   (``keyframe_every``: the ticks between blocks join the next one), with the accuracy of
+   each; one streaming update for 10 e-pucks (target <= 2 ms).
 
 The dataset is found through TEAMLOC_DATA (or pass a path); without it part 1 is skipped.
 
@@ -42,6 +44,7 @@ import numpy as np  # noqa: E402
 from teamloc.adapters.localization import team_data, truth  # noqa: E402
 from teamloc.estimators.team_data import tie_ticks  # noqa: E402
 from teamloc.estimators.team_localization import (  # noqa: E402
+    LocalizerConfig,
     TeamLocalizer,
     filtering_bound,
     localize_team,
@@ -202,15 +205,26 @@ def speed(quick: bool) -> None:
     }
     rec = World(big).run()
     model, data = team_data(rec)
-    t0 = time.process_time()
-    localize_team(model, data, "smoother", smooth=False)
-    secs = time.process_time() - t0
+    pos, yaw = truth(rec)
     dur = float(rec.times[-1] - rec.times[0])
     print("3. speed")
-    print(
-        f"  20 e-pucks + 4 quadrotors at 20 Hz: {secs:.2f} s for {dur:.0f} s "
-        f"({dur / secs:.1f}x real time; target >= 20x)"
-    )
+    localize_team(model, data, "smoother", smooth=False)  # compiled kernels warm
+    for k in (1, 2, 3):
+        cfg = LocalizerConfig(keyframe_every=k)
+        secs = []
+        for _ in range(3):
+            t0 = time.process_time()
+            res = localize_team(model, data, "smoother", cfg, smooth=False)
+            secs.append(time.process_time() - t0)
+        s = float(np.median(secs))
+        m = localization_errors(res.positions, res.yaw, res.covariance, res.localized, pos, yaw)
+        first = res.placements[-1].tick  # the last robot placed: the cold start is over
+        print(
+            f"  20 e-pucks + 4 quadrotors at 20 Hz, one block every {k} tick(s): "
+            f"{s:.2f} s for {dur:.0f} s ({dur / s:.1f}x real time; target >= 20x); "
+            f"RMSE {m.position_rmse * 1000:.2f} mm, heading {np.degrees(m.heading_rmse):.3f} deg, "
+            f"NEES {m.nees:.2f} (expected {m.nees_expected:.0f}); all placed at tick {first}"
+        )
     ten = World(dict(SIM_SCENARIO, duration=20.0)).run()
     model, data = team_data(ten)
     ticks = [data.at_tick(k) for k in range(data.n_ticks)]

@@ -1036,8 +1036,14 @@ def _refine_formation(f, agents, poses, landmarks, zfix, eye_dz, air, c: float, 
         if not np.all(np.isfinite(u)):
             return None
         w = np.where(np.abs(u) <= c, 1.0, c / np.maximum(np.abs(u), 1e-300))
-        H = J.T @ (w[:, None] * J) + 1e-12 * np.eye(J.shape[1])
-        step = np.linalg.solve(H, J.T @ (w * u))
+        H = J.T @ (w[:, None] * J)
+        # Relative damping: an agent without measurements among the others leaves zero
+        # columns, and an absolute 1e-12 vanishes beside the 1/sigma^2 of the others.
+        H += (1e-12 * max(float(np.max(np.diag(H), initial=0.0)), 1.0)) * np.eye(len(H))
+        try:
+            step = np.linalg.solve(H, J.T @ (w * u))
+        except np.linalg.LinAlgError:  # degenerate: this formation cannot be refined
+            return None
         poses[:, [0, 1, 3]] += step.reshape(-1, 3)
         poses[:, 3] = wrap_angle(poses[:, 3])
         if np.abs(step).max() < 1e-10:

@@ -50,6 +50,7 @@ __all__ = [
     "MotionNoise",
     "between",
     "compose",
+    "compose_increments",
     "differential_drive_increments",
     "track_increments",
     "unicycle_increments",
@@ -233,6 +234,53 @@ def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.column_stack(
         [c * dx + s * dy, -s * dx + c * dy, b[:, 2] - a[:, 2], wrap_angle(b[:, 3] - a[:, 3])]
     )
+
+
+def compose_increments(
+    delta_a: np.ndarray, cov_a: np.ndarray, delta_b: np.ndarray, cov_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Two independent increments in a row, and the covariance of the result (first order).
+
+    ``compose(compose(p, a), b) == compose(p, c)`` for every pose ``p``, with ``c`` the
+    returned increment; its covariance is ``F A F^T + G B G^T``, ``F`` and ``G`` the
+    Jacobians of ``c`` in ``a`` and in ``b`` (``G`` rotates ``b`` by ``a``'s yaw change). A
+    pose with a covariance followed by an increment is the same computation.
+
+    Parameters
+    ----------
+    delta_a, delta_b : (K, 4) array_like
+        Increments ``(dx, dy, dz, dyaw)``, ``delta_b`` in the body frame reached by
+        ``delta_a``.
+    cov_a, cov_b : (K, 4, 4) array_like
+        Their covariances.
+
+    Returns
+    -------
+    delta : (K, 4) ndarray
+        The composed increment (yaw wrapped to ``[-pi, pi)``).
+    covariance : (K, 4, 4) ndarray
+
+    Examples
+    --------
+    Two 1 m steps straight ahead, each with 0.01 rad^2 of heading variance: the second step's
+    end moves sideways with the first step's heading error.
+
+    >>> step, cov = np.array([[1.0, 0, 0, 0]]), np.diag([0.0, 0, 0, 0.01])[None]
+    >>> d, c = compose_increments(step, cov, step, cov)
+    >>> d.round(6).tolist(), np.round(c[0].diagonal(), 6).tolist()
+    ([[2.0, 0.0, 0.0, 0.0]], [0.0, 0.01, 0.0, 0.02])
+    """
+    a, b = _poses(delta_a, "delta_a"), _poses(delta_b, "delta_b")
+    ca, cb = np.asarray(cov_a, dtype=float), np.asarray(cov_b, dtype=float)
+    c, s = np.cos(a[:, 3]), np.sin(a[:, 3])
+    K = len(a)
+    F = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
+    F[:, 0, 3] = -s * b[:, 0] - c * b[:, 1]
+    F[:, 1, 3] = c * b[:, 0] - s * b[:, 1]
+    G = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
+    G[:, 0, 0], G[:, 0, 1], G[:, 1, 0], G[:, 1, 1] = c, -s, s, c
+    cov = F @ ca @ F.transpose(0, 2, 1) + G @ cb @ G.transpose(0, 2, 1)
+    return compose(a, b), cov
 
 
 def differential_drive_increments(

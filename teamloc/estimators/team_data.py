@@ -492,8 +492,10 @@ class ScalarFactors:
         Observer robot; target robot (robot factors) or landmark index.
     z, sigma : (m,) float
         Measured value and its standard deviation.
-    oa, ob : (m, 3) float
-        Observer / target motion offsets ``(dx, dy, dyaw)`` to the measurement instant.
+    oa, ob : (m, 4) float
+        Observer / target motion offsets ``(dx, dy, dyaw, dz)`` from the factor's tick pose
+        to the measurement instant (body frame, level); ``(m, 3)`` arrays are taken as
+        ``dz = 0``.
     tick : (m,) int
         Tick of each factor.
     """
@@ -506,6 +508,12 @@ class ScalarFactors:
     oa: np.ndarray
     ob: np.ndarray
     tick: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("oa", "ob"):
+            off = getattr(self, name)
+            if off.ndim == 2 and off.shape[1] == 3:  # no vertical motion given
+                object.__setattr__(self, name, np.column_stack([off, np.zeros(len(off))]))
 
     def __len__(self) -> int:
         return len(self.kind)

@@ -88,7 +88,7 @@ def _eye(pose, off, zfix, eye_dz, air):
     ox, oy = off[0], off[1]
     ex = pose[0] + c * ox - s * oy
     ey = pose[1] + s * ox + c * oy
-    ez = (pose[2] if air else zfix) + eye_dz
+    ez = (pose[2] + (off[3] if off.shape[0] > 3 else 0.0) if air else zfix) + eye_dz
     return ex, ey, ez, pose[3] + off[2], -s * ox - c * oy, c * ox - s * oy
 
 
@@ -585,6 +585,25 @@ def _marginal_prior(Sinv0, B0, H1, g1, g0):
         for i in range(n):
             b[i] -= Z[r, i] * v
     return lam, b
+
+
+@njit(cache=True)
+def _accumulate_increments(acc, acc_cov, delta, cov):
+    """In place: ``acc[r]`` followed by ``delta[r]`` for every robot r, and the covariance
+    ``F acc_cov F^T + G cov G^T`` (:func:`teamloc.estimators.odometry.compose_increments`)."""
+    F = np.eye(4)
+    G = np.eye(4)
+    for r in range(acc.shape[0]):
+        c, s = np.cos(acc[r, 3]), np.sin(acc[r, 3])
+        dx, dy = delta[r, 0], delta[r, 1]
+        F[0, 3] = -s * dx - c * dy
+        F[1, 3] = c * dx - s * dy
+        G[0, 0], G[0, 1], G[1, 0], G[1, 1] = c, -s, s, c
+        acc_cov[r] = F @ acc_cov[r] @ F.T + G @ cov[r] @ G.T
+        acc[r, 0] += c * dx - s * dy
+        acc[r, 1] += s * dx + c * dy
+        acc[r, 2] += delta[r, 2]
+        acc[r, 3] = _wrap(acc[r, 3] + delta[r, 3])
 
 
 @njit(cache=True)

@@ -68,7 +68,7 @@ from scipy.stats import chi2
 from teamloc.estimators import team_factors as tf
 from teamloc.estimators.cold_start import ColdStart, ColdStartConfig, History, Proposal
 from teamloc.estimators.fixed_lag import Window
-from teamloc.estimators.odometry import between, compose
+from teamloc.estimators.odometry import between, compose, compose_increments
 from teamloc.estimators.team_data import (
     STREAMS,
     ScalarFactors,
@@ -133,6 +133,13 @@ class LocalizerConfig:
         Gated measurements per robot looked back on by the kidnap detector (>= 1).
     kidnap_fraction : float
         Fraction of them rejected that declares the robot lost, in (0, 1].
+    keyframe_every : int
+        Smoother only: ticks per block of its window (>= 1). With k > 1 the measurements of
+        the ticks between two blocks join the later block, moved to its instant by each
+        robot's odometry (an exact motion offset: the odometry's noise over those ticks is
+        neglected), and the estimate at those ticks is the prediction from the last block;
+        the window then spans ``window * k`` ticks. A placement or a loss makes a block at
+        once. For large teams at high sensing rates: most of the smoother's cost is per block.
     cold_start : ColdStartConfig
         Settings of the placement of robots.
     """
@@ -149,6 +156,7 @@ class LocalizerConfig:
     fallback_speed: float = 0.5
     kidnap_window: int = 12
     kidnap_fraction: float = 0.75
+    keyframe_every: int = 1
     cold_start: ColdStartConfig = field(default_factory=ColdStartConfig)
 
     def __post_init__(self) -> None:
@@ -165,6 +173,11 @@ class LocalizerConfig:
             ("fallback_speed", np.isfinite(self.fallback_speed) and self.fallback_speed > 0, "> 0"),
             ("kidnap_window", self.kidnap_window >= 1, ">= 1"),
             ("kidnap_fraction", 0 < self.kidnap_fraction <= 1, "in (0, 1]"),
+            (
+                "keyframe_every",
+                self.keyframe_every >= 1 and float(self.keyframe_every).is_integer(),
+                ">= 1 (integer)",
+            ),
         )
         for name, ok, allowed in checks:
             if not ok:
@@ -718,6 +731,9 @@ class _Block:
     prior_robot: np.ndarray = field(default_factory=lambda: _NO_ROBOTS)
     prior_mean: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     prior_info: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
+    # ticks after this block and before the next (keyframes): (tick, odometry since this
+    # block (N, 4), its covariance (N, 4, 4))
+    after: list = field(default_factory=list)
 
 
 class _Linearizer:
@@ -817,17 +833,36 @@ class TeamLocalizer(_Localizer):
         self.loss = tf.ROBUST_LOSSES.index(cfg.robust)
         self._stale: list[int] = []  # blocks to linearize again at the next update
         self.lin = _Linearizer(self.team, self.loss, cfg.robust_scale, cfg.odometry_robust_scale)
+        n = model.n_robots
+        # Each robot's odometry since the last block, and the factors of the ticks since then
+        # with that odometry at their tick (keyframe_every > 1).
+        self._acc = (np.zeros((n, 4)), np.zeros((n, 4, 4)))
+        self._buffer: list[tuple[ScalarFactors, np.ndarray]] = []
 
     # --- per tick -------------------------------------------------------------------------
     def _predict(self, incs: dict) -> None:
         super()._predict(incs)
-        self._pending_odometry = incs
+        n = self.team.n
+        delta = np.array([incs[r][0] for r in range(n)]).reshape(n, 4)
+        cov = np.array([incs[r][1] for r in range(n)]).reshape(n, 4, 4)
+        tf._accumulate_increments(*self._acc, delta, cov)
 
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
+        if self.blocks and self.tick - self.blocks[-1].tick < self.config.keyframe_every:
+            self._buffer.append((f, self._acc[0].copy()))
+            self.blocks[-1].after.append((self.tick, self._acc[0].copy(), self._acc[1].copy()))
+            return
+        self._add_block(f)
+
+    def _add_block(self, f: ScalarFactors) -> None:
+        """A block at this tick with its factors and those buffered since the last block."""
         # Blocks that the last solve moved beyond the threshold are linearized again first
         # (iSAM2's fluid relinearization, one update late): one solve per tick suffices.
         self._relinearize_blocks([k for k in self._stale if k < len(self.blocks)])
         self._stale = []
+        if self._buffer:
+            f = ScalarFactors.concatenate([self._moved(*b) for b in self._buffer] + [f])
+            self._buffer = []
         blk = _Block(
             tick=self.tick, time=self.time, X=self.X.copy(), X_lin=self.X.copy(),
             active=self.active.copy(), factors=f,
@@ -835,11 +870,11 @@ class TeamLocalizer(_Localizer):
         if self.blocks:
             prev = self.blocks[-1]
             linked = np.flatnonzero(self.active & prev.active)
-            incs = self._pending_odometry
             blk.odo_robot = linked.astype(np.int64)
-            blk.odo_delta = np.array([incs[r][0] for r in linked]).reshape(-1, 4)
-            covs = np.array([incs[r][1] for r in linked]).reshape(-1, 4, 4)
-            blk.odo_info = self.team.infos(covs, linked)
+            blk.odo_delta = self._acc[0][linked]
+            blk.odo_info = self.team.infos(self._acc[1][linked], linked)
+        n = self.team.n
+        self._acc = (np.zeros((n, 4)), np.zeros((n, 4, 4)))
         self.blocks.append(blk)
         H, g, _ = self.lin.own(blk, blk.X_lin, self._prior_for(len(self.blocks) - 1))
         if len(self.blocks) > 1:
@@ -851,6 +886,34 @@ class TeamLocalizer(_Localizer):
         self._iterate(self.config.iterations)
         if len(self.blocks) > self.config.window:
             self._marginalize_oldest()
+
+    def _moved(self, f: ScalarFactors, odometry_then: np.ndarray) -> ScalarFactors:
+        """Factors of an earlier tick (when each robot's odometry since the last block was
+        ``odometry_then``) with their motion offsets from this tick's poses instead."""
+        back = between(between(odometry_then, self._acc[0]), np.zeros_like(odometry_then))
+
+        def offsets(robots, off):
+            p = back[robots]
+            c, s = np.cos(p[:, 3]), np.sin(p[:, 3])
+            return np.column_stack([
+                p[:, 0] + c * off[:, 0] - s * off[:, 1],
+                p[:, 1] + s * off[:, 0] + c * off[:, 1],
+                p[:, 3] + off[:, 2],
+                p[:, 2] + off[:, 3],
+            ])  # fmt: skip
+
+        ob = f.ob.copy()
+        robot_b = f.kind < tf.LANDMARK_AZIMUTH
+        ob[robot_b] = offsets(f.b[robot_b], f.ob[robot_b])
+        tick = np.full(len(f), self.tick, np.int64)
+        return replace(f, oa=offsets(f.a, f.oa), ob=ob, tick=tick)
+
+    def _keyframe_now(self) -> None:
+        """A block at this tick if the last one is older (placements and losses change the
+        robots in the estimate, which only happens at a block)."""
+        if self.blocks and self.blocks[-1].tick != self.tick:
+            self.blocks[-1].after.pop()  # this tick gets a block instead
+            self._add_block(ScalarFactors.empty())  # its factors are the buffer's last
 
     def _prior_for(self, k: int):
         return self.prior if k == 0 else None
@@ -896,6 +959,7 @@ class TeamLocalizer(_Localizer):
         self.X = self.blocks[-1].X.copy()
 
     def _activate(self, p: Proposal) -> None:
+        self._keyframe_now()
         super()._activate(p)
         blk = self.blocks[-1]
         blk.active[p.robot] = True
@@ -910,6 +974,7 @@ class TeamLocalizer(_Localizer):
         self._iterate(1)
 
     def _deactivate(self, r: int) -> None:
+        self._keyframe_now()
         super()._deactivate(r)
         for blk in self.blocks:
             blk.active[r] = False
@@ -1124,12 +1189,31 @@ def _lagged(loc: TeamLocalizer) -> tuple[np.ndarray, np.ndarray]:
     """Each kept block's poses as they were when it left the window (the last window's blocks:
     as they are now)."""
     blocks = loc._history_blocks()
-    X = np.stack([b.X for b in blocks])
-    active = np.stack([b.active for b in blocks])
+    X, active, _ = _every_tick(blocks, np.stack([b.X for b in blocks]))
     team = loc.team
     pos = np.stack([X[..., 0], X[..., 1], np.where(team.air, X[..., 2], team.zfix)], axis=-1)
     pos[~active] = np.nan
     return pos, np.where(active, X[..., 3], np.nan)
+
+
+def _every_tick(blocks: list[_Block], X: np.ndarray, cov: np.ndarray | None = None):
+    """Per-block poses (K, N, 4) (and per-robot covariances (K, N, 4, 4)) at every tick: the
+    ticks between two blocks (``keyframe_every`` > 1) are the earlier block moved by each
+    robot's odometry since it. Returns (poses, robots in the estimate, covariances)."""
+    if not any(b.after for b in blocks):
+        return X, np.stack([b.active for b in blocks]), cov
+    xs, act, covs = [], [], []
+    for k, blk in enumerate(blocks):
+        xs.append(X[k])
+        act.append(blk.active)
+        covs.append(None if cov is None else cov[k])
+        for _, delta, q in blk.after:
+            c0 = np.zeros_like(q) if cov is None else np.nan_to_num(cov[k])
+            x, c = compose_increments(X[k], c0, delta, q)
+            xs.append(np.where(blk.active[:, None], x, X[k]))
+            act.append(blk.active)
+            covs.append(None if cov is None else np.where(blk.active[:, None, None], c, np.nan))
+    return np.stack(xs), np.stack(act), None if cov is None else np.stack(covs)
 
 
 def smooth_run(
@@ -1213,11 +1297,10 @@ def smooth_run(
         if done:
             break
     marg = block_tridiagonal_marginals(D, B)
-    active = np.stack([b.active for b in blocks])
+    X, active, cov = _every_tick(blocks, X, team.cov4_all(marg))
     pos = np.stack([X[:, :, 0], X[:, :, 1], np.where(team.air, X[:, :, 2], team.zfix)], axis=-1)
     pos[~active] = np.nan
     yaw = np.where(active, X[:, :, 3], np.nan)
-    cov = team.cov4_all(marg)
     cov[~active] = np.nan
     return pos, yaw, cov
 

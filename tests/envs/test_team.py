@@ -356,3 +356,15 @@ def test_localization_reward_in_the_team_frame_without_landmarks(small):
     loc = info["localized"]
     assert loc[0] and np.isfinite(info["localization_error"][loc]).all()
     assert info["localization_error"][loc].max() < 0.05 and rewards[-1] > -1.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_observe_estimate_survives_every_seed(small, seed):
+    # Seed 1 raised LinAlgError in the cold start: a candidate formation with an agent that
+    # had no measurement among the others made a singular Gauss-Newton system.
+    env = TeamLocalizationEnv(small, observe_estimate=True)
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    for _ in range(15):
+        obs, *_ = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs)

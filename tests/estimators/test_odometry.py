@@ -128,3 +128,25 @@ def test_track_increments_and_noise_model():
 def test_bad_input_names_the_argument(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_compose_increments_matches_composition_and_monte_carlo():
+    from teamloc.estimators.odometry import compose, compose_increments
+    from teamloc.geometry import wrap_angle
+
+    rng = np.random.default_rng(4)
+    a = np.array([[0.3, -0.1, 0.05, 0.7]])
+    b = np.array([[0.2, 0.15, -0.02, -0.4]])
+    ca = np.diag([1e-4, 4e-4, 1e-4, 9e-4])[None]
+    cb = np.diag([2e-4, 1e-4, 1e-4, 4e-4])[None]
+    d, cov = compose_increments(a, ca, b, cb)
+    p = np.array([[1.0, 2.0, 0.5, -2.0]])
+    np.testing.assert_allclose(compose(compose(p, a), b), compose(p, d), atol=1e-12)
+    # Monte Carlo of the composed increment (additive errors on its components, the
+    # convention of increment covariances): first order holds for small noise.
+    n = 200_000
+    sa = a + rng.multivariate_normal(np.zeros(4), ca[0], n)
+    sb = b + rng.multivariate_normal(np.zeros(4), cb[0], n)
+    err = compose(sa, sb) - d
+    err[:, 3] = wrap_angle(err[:, 3])
+    np.testing.assert_allclose(np.cov(err.T), cov[0], rtol=0.05, atol=2e-6)

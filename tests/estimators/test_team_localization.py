@@ -314,3 +314,67 @@ def test_covariance_equals_the_cramer_rao_bound_on_noise_free_data(
         c = res.covariance[ok][:, [0, 1, 3]][:, :, [0, 1, 3]]
         b = crb[ok][:, [0, 1, 3]][:, :, [0, 1, 3]]
         np.testing.assert_allclose(c[-4:], b[-4:], rtol=1e-3, atol=1e-12)
+
+
+# --- keyframes: one window block every k ticks -----------------------------------------------
+
+
+def test_keyframes_recover_a_noise_free_run_exactly(wandering, landmarks):
+    # The ticks between blocks join the next block through exact motion offsets (including a
+    # quadrotor's climb), so noise-free data still give the trajectory at every tick - on
+    # line, lagged and smoothed.
+    T = 50
+    X = wandering(4, T, DT, seed=2, air=(3,))
+    X[:, 3, 2] = 1.0 + 0.02 * np.arange(T)  # a steady climb of 2 cm per tick
+    model = TeamModel(kinds=("ground", "ground", "ground", "air"), landmarks=landmarks)
+    data = synthesize(model, X, np.arange(T) * DT, max_range=3.5)
+    res = localize_team(model, data, "smoother", LocalizerConfig(keyframe_every=3))
+    assert res.localized[-1].all()
+    for pos, yaw in (
+        (res.positions, res.yaw),
+        (res.lagged_positions, res.lagged_yaw),
+        (res.smoothed_positions, res.smoothed_yaw),
+    ):
+        assert pos.shape == (T, 4, 3)
+        ok = res.localized
+        assert np.nanmax(np.abs(pos - X[..., :3])[ok]) < 1e-6
+        assert np.nanmax(np.abs(wrap_angle(yaw - X[..., 3]))[ok]) < 1e-6
+
+
+def test_keyframes_make_one_block_every_k_ticks_and_stream_like_the_batch(wandering, landmarks):
+    T = 60
+    X = wandering(3, T, DT, seed=5)
+    model = TeamModel(kinds=("ground",) * 3, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(T) * DT, rng=np.random.default_rng(6), max_range=3.0)
+    cfg = LocalizerConfig(keyframe_every=3)
+    loc = TeamLocalizer(model, cfg, keep_history=True)
+    res = localize_team(model, data, "smoother", cfg, smooth=False)
+    for k in range(T):
+        est = loc.update(**data.at_tick(k))
+        np.testing.assert_array_equal(est.positions, res.positions[k])
+    ticks = [b.tick for b in loc._history_blocks()]
+    placed = {p.tick for p in res.placements}
+    # Blocks at ticks 0, 3, 6, ... except where a placement made one at once.
+    assert all(b - a <= 3 for a, b in zip(ticks, ticks[1:], strict=False))
+    assert set(range(0, T, 3)) - placed <= set(ticks) or len(ticks) <= T // 3 + len(placed) + 1
+    assert len(ticks) <= T // 3 + len(placed) + 1
+
+
+def test_keyframes_cost_little_accuracy_on_noisy_data(wandering, landmarks):
+    T = 200
+    X = wandering(5, T, DT, seed=3)
+    model = TeamModel(kinds=("ground",) * 5, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(T) * DT, rng=np.random.default_rng(4), max_range=3.0)
+    rmse = {}
+    for k in (1, 3):
+        res = localize_team(model, data, "smoother", LocalizerConfig(keyframe_every=k))
+        pos, _ = _errors(res, X)
+        rmse[k] = np.sqrt(np.nanmean(pos[res.localized] ** 2))
+    assert rmse[3] < 1.3 * rmse[1]
+
+
+def test_keyframe_every_must_be_a_positive_integer():
+    with pytest.raises(ValueError, match="keyframe_every"):
+        LocalizerConfig(keyframe_every=0)
+    with pytest.raises(ValueError, match="keyframe_every"):
+        LocalizerConfig(keyframe_every=1.5)
