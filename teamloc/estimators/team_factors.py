@@ -607,6 +607,40 @@ def _accumulate_increments(acc, acc_cov, delta, cov):
 
 
 @njit(cache=True)
+def _offsets_from_later_pose(then, now, kind, a, b, oa, ob):
+    """Motion offsets ``(dx, dy, dyaw, dz)`` of factors measured when each robot's odometry
+    since a pose was ``then`` (N, 4), re-expressed from its later pose, where it is ``now``:
+    the motion back from now to then, followed by the old offset."""
+    n = then.shape[0]
+    back = np.empty((n, 4))
+    for r in range(n):
+        # The motion from then to now in then's frame, inverted.
+        c, s = np.cos(then[r, 3]), np.sin(then[r, 3])
+        dx, dy = now[r, 0] - then[r, 0], now[r, 1] - then[r, 1]
+        mx, my = c * dx + s * dy, -s * dx + c * dy
+        myaw = _wrap(now[r, 3] - then[r, 3])
+        cb, sb = np.cos(myaw), np.sin(myaw)
+        back[r, 0] = -(cb * mx + sb * my)
+        back[r, 1] = -(-sb * mx + cb * my)
+        back[r, 2] = -(now[r, 2] - then[r, 2])
+        back[r, 3] = -myaw
+    new_a, new_b = oa.copy(), ob.copy()
+    for k in range(kind.shape[0]):
+        for which in range(2):
+            if which == 1 and kind[k] >= LANDMARK_AZIMUTH:
+                continue
+            r = a[k] if which == 0 else b[k]
+            off = oa[k] if which == 0 else ob[k]
+            out = new_a[k] if which == 0 else new_b[k]
+            c, s = np.cos(back[r, 3]), np.sin(back[r, 3])
+            out[0] = back[r, 0] + c * off[0] - s * off[1]
+            out[1] = back[r, 1] + s * off[0] + c * off[1]
+            out[2] = back[r, 3] + off[2]
+            out[3] = back[r, 2] + off[3]
+    return new_a, new_b
+
+
+@njit(cache=True)
 def _robot_infos(covs, air):
     """(m, 4, 4) inverses of robots' (m, 4, 4) covariances over their own coordinates (x, y,
     z, yaw for air robots; x, y, yaw for ground ones, whose z rows and columns stay zero)."""

@@ -890,23 +890,10 @@ class TeamLocalizer(_Localizer):
     def _moved(self, f: ScalarFactors, odometry_then: np.ndarray) -> ScalarFactors:
         """Factors of an earlier tick (when each robot's odometry since the last block was
         ``odometry_then``) with their motion offsets from this tick's poses instead."""
-        back = between(between(odometry_then, self._acc[0]), np.zeros_like(odometry_then))
-
-        def offsets(robots, off):
-            p = back[robots]
-            c, s = np.cos(p[:, 3]), np.sin(p[:, 3])
-            return np.column_stack([
-                p[:, 0] + c * off[:, 0] - s * off[:, 1],
-                p[:, 1] + s * off[:, 0] + c * off[:, 1],
-                p[:, 3] + off[:, 2],
-                p[:, 2] + off[:, 3],
-            ])  # fmt: skip
-
-        ob = f.ob.copy()
-        robot_b = f.kind < tf.LANDMARK_AZIMUTH
-        ob[robot_b] = offsets(f.b[robot_b], f.ob[robot_b])
-        tick = np.full(len(f), self.tick, np.int64)
-        return replace(f, oa=offsets(f.a, f.oa), ob=ob, tick=tick)
+        oa, ob = tf._offsets_from_later_pose(
+            odometry_then, self._acc[0], f.kind, f.a, f.b, f.oa, f.ob
+        )
+        return replace(f, oa=oa, ob=ob, tick=np.full(len(f), self.tick, np.int64))
 
     def _keyframe_now(self) -> None:
         """A block at this tick if the last one is older (placements and losses change the
