@@ -187,6 +187,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_localize(args: argparse.Namespace) -> int:
     """``teamloc localize``: localize a team from a recording or an MRCLAM dataset."""
+    from teamloc.estimators.team_localization import LocalizerConfig
+
+    config = LocalizerConfig(window=args.window, keyframe_every=args.keyframe_every)
     rec = _load_any(Path(args.path), start=args.start, end=args.end)
     out = _output_dir(args.out)
     return _localize(
@@ -196,11 +199,18 @@ def cmd_localize(args: argparse.Namespace) -> int:
         without=args.without,
         rrd=not args.no_rrd,
         quiet=args.quiet,
+        config=config,
     )
 
 
 def _localize(
-    rec: Recording, out: Path, method: str, without: str | None, rrd: bool, quiet: bool
+    rec: Recording,
+    out: Path,
+    method: str,
+    without: str | None,
+    rrd: bool,
+    quiet: bool,
+    config=None,
 ) -> int:
     """Localize a recording's team; write estimates.npz and run.rrd; print the summary."""
     from teamloc.adapters.localization import save_estimates, team_data, truth
@@ -214,7 +224,7 @@ def _localize(
 
     model, data = team_data(rec, without=without)
     t0 = time.perf_counter()
-    res = localize_team(model, data, method)
+    res = localize_team(model, data, method, config)
     wall = time.perf_counter() - t0
     baseline = localize_team(model, data, "dead-reckoning") if method != "dead-reckoning" else res
     true_pos, true_yaw = truth(rec)
@@ -396,6 +406,17 @@ def _add_localize_command(sub) -> None:
         metavar="WHAT",
         help="drop measurements: 'landmarks' (relative-only), 'landmarks:NAME,NAME' (those "
         "robots' landmark sightings) or 'robots' (robot-to-robot measurements)",
+    )
+    loc.add_argument(
+        "--window", type=int, default=20, help="smoother: blocks in its window (default 20)"
+    )
+    loc.add_argument(
+        "--keyframe-every",
+        type=int,
+        default=1,
+        metavar="K",
+        help="smoother: one window block every K ticks, the ticks between joining the next "
+        "(default 1; 2-3 for large teams at high sensing rates)",
     )
     loc.add_argument("--start", type=float, help="MRCLAM: first second of the dataset to use")
     loc.add_argument("--end", type=float, help="MRCLAM: the second to stop at")

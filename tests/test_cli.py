@@ -210,6 +210,7 @@ def test_localize_writes_estimates_and_a_verified_log(localize_run, capsys):
         (["--without", "landmarks"], "team"),
         (["--without", "robots"], "world"),
         (["--without", "landmarks:epuck1,epuck2"], "world"),
+        (["--keyframe-every", "2", "--window", "10"], "world"),
     ],
 )
 def test_localize_options(localize_run, extra, frame):
@@ -242,6 +243,8 @@ def test_localize_options(localize_run, extra, frame):
         (["--without", "walls"], "--without"),
         (["--without", "landmarks:nobody"], "unknown robot 'nobody'"),
         (["--start", "3"], "only for MRCLAM"),
+        (["--keyframe-every", "0"], "keyframe_every: must be >= 1"),
+        (["--window", "1"], "window: must be >= 2"),
     ],
 )
 def test_localize_bad_input_is_one_line(localize_run, args, message, capsys):

@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 from scipy.stats import chi2
@@ -584,7 +585,7 @@ class _Localizer:
         self._place(first)
         self._drop_lost()
         P = self.P.copy()
-        self.history.record_estimate(self.X, self.active, lambda: self.team.cov4_all(P))
+        self.history.record_estimate(self.X, self.active, partial(self.team.cov4_all, P))
 
     def _usable(self, f: ScalarFactors) -> np.ndarray:
         robots = f._robots()
