@@ -38,7 +38,12 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike
 
-from teamloc.estimators.graphs import validate_edges, validate_node_count, validate_weights
+from teamloc.estimators.graphs import (
+    validate_edges,
+    validate_node_count,
+    validate_number,
+    validate_weights,
+)
 from teamloc.estimators.rigidity import pebble_game_components
 from teamloc.geometry import rot2
 
@@ -77,7 +82,7 @@ def _check_edges(n: int, edges) -> tuple[int, np.ndarray]:
 
 
 def _check_directions(directions, m: int, d: int) -> np.ndarray:
-    if d not in (2, 3):
+    if isinstance(d, bool) or not isinstance(d, int | np.integer) or d not in (2, 3):
         raise ValueError(f"d must be 2 or 3, got {d!r}")
     u = np.asarray(directions, dtype=float)
     if u.shape != (m, d):
@@ -389,6 +394,7 @@ def global_bearing_embedding(
         A mode is null when its RMS perpendicular misfit per edge, at RMS radius 1, is at most
         ``tol`` (about an angle in radians times a relative edge length). Noise-free data give
         about 1e-15; with noisy bearings set ``tol`` above the noise to count the scale mode.
+        A finite number ``>= 0``.
 
     Returns
     -------
@@ -400,7 +406,7 @@ def global_bearing_embedding(
     ValueError
         If ``n`` or ``edges`` are invalid (:func:`teamloc.estimators.graphs.validate_edges`),
         ``directions`` is not a finite (m, d) array without zero rows, ``d`` is not 2 or 3,
-        ``ranges`` or ``weights`` are malformed, or ``tol`` is negative.
+        ``ranges`` or ``weights`` are malformed, or ``tol`` is not a finite number ``>= 0``.
 
     Examples
     --------
@@ -418,8 +424,7 @@ def global_bearing_embedding(
     n, e = _check_edges(n, edges)
     u = _check_directions(directions, len(e), d)
     w = validate_weights(weights, len(e))
-    if not np.isfinite(tol) or tol < 0:
-        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
+    tol = validate_number(tol, "tol", at_least=0.0)
     rng_ = _check_bearing_ranges(ranges, len(e))
 
     m = len(e)
@@ -597,8 +602,7 @@ def _validate_components_input(n, edges, directions, tol):
     if u.ndim != 2:
         raise ValueError(f"directions must have shape (m, d), got {u.shape}")
     u = _check_directions(u, len(e), u.shape[1])
-    if not np.isfinite(tol) or tol < 0:
-        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
+    tol = validate_number(tol, "tol", at_least=0.0)
     return n, e, u
 
 
@@ -622,7 +626,7 @@ def rigid_components(
         Directions from ``i`` to ``j`` in the common frame, ``d`` 2 or 3.
     tol : float, optional
         A component flexes when its second-smallest mode's RMS misfit is at most ``tol`` (as
-        in :func:`global_bearing_embedding`).
+        in :func:`global_bearing_embedding`), a finite number ``>= 0``.
 
     Returns
     -------
@@ -632,7 +636,8 @@ def rigid_components(
     Raises
     ------
     ValueError
-        If ``n``, ``edges`` or ``directions`` are invalid or ``tol`` is negative.
+        If ``n``, ``edges`` or ``directions`` are invalid or ``tol`` is not a finite number
+        ``>= 0``.
 
     Notes
     -----
@@ -773,7 +778,7 @@ def rigid_components_reference(
         Directions from ``i`` to ``j`` in the common frame, ``d`` 2 or 3.
     tol : float, optional
         Null-space threshold on the RMS misfit of a mode (as in
-        :func:`global_bearing_embedding`).
+        :func:`global_bearing_embedding`), a finite number ``>= 0``.
 
     Returns
     -------
@@ -783,7 +788,8 @@ def rigid_components_reference(
     Raises
     ------
     ValueError
-        If ``n``, ``edges`` or ``directions`` are invalid or ``tol`` is negative.
+        If ``n``, ``edges`` or ``directions`` are invalid or ``tol`` is not a finite number
+        ``>= 0``.
 
     Notes
     -----
@@ -874,6 +880,13 @@ _TWO_PI = 2.0 * np.pi
 _FLAT_SIN = 1e-6
 
 
+def _finite_angles(theta, name: str) -> np.ndarray:
+    th = np.asarray(theta, dtype=float)
+    if not np.all(np.isfinite(th)):
+        raise ValueError(f"{name}: must hold finite angles (rad), found NaN or inf")
+    return th
+
+
 def angle_constraint_matrix(theta: float | ArrayLike) -> np.ndarray:
     """The constraint matrix ``M^i_jk`` of eq. 17-18 for node order ``(i, j, k)``.
 
@@ -887,12 +900,17 @@ def angle_constraint_matrix(theta: float | ArrayLike) -> np.ndarray:
     Parameters
     ----------
     theta : float or array_like
-        Angles (rad).
+        Angles (rad), finite.
 
     Returns
     -------
     ndarray, shape (..., 6, 6)
         One matrix per angle, on the stacked ``(x_i, x_j, x_k)``.
+
+    Raises
+    ------
+    ValueError
+        If an angle is NaN or infinite.
 
     Examples
     --------
@@ -903,7 +921,7 @@ def angle_constraint_matrix(theta: float | ArrayLike) -> np.ndarray:
     >>> f"{x @ angle_constraint_matrix(0.2) @ x:.6f}"  # 2 |x_j| |x_k| sin(0.2 - 0.7)
     '-1.917702'
     """
-    th = np.asarray(theta, dtype=float)
+    th = _finite_angles(theta, "theta")
     R = rot2(th - np.pi / 2)
     Rt = np.swapaxes(R, -1, -2)
     Z = np.zeros_like(R)
@@ -940,14 +958,19 @@ def triangle_constraint_matrix(
     Parameters
     ----------
     theta_i, theta_j : float or array_like
-        Interior angles at ``i`` and ``j`` (rad).
+        Interior angles at ``i`` and ``j`` (rad), finite.
     theta_k : float or array_like, optional
-        Interior angle at ``k``; default ``pi - theta_i - theta_j``.
+        Interior angle at ``k`` (finite); default ``pi - theta_i - theta_j``.
 
     Returns
     -------
     ndarray, shape (..., 6, 6)
         Node order ``(i, j, k)``.
+
+    Raises
+    ------
+    ValueError
+        If an angle is NaN or infinite.
 
     Examples
     --------
@@ -958,9 +981,9 @@ def triangle_constraint_matrix(
     >>> f"{2 * np.sum(np.sin(t) ** 2):.6f}"
     '4.454857'
     """
-    ti = np.asarray(theta_i, dtype=float)
-    tj = np.asarray(theta_j, dtype=float)
-    tk = np.pi - ti - tj if theta_k is None else np.asarray(theta_k, dtype=float)
+    ti = _finite_angles(theta_i, "theta_i")
+    tj = _finite_angles(theta_j, "theta_j")
+    tk = np.pi - ti - tj if theta_k is None else _finite_angles(theta_k, "theta_k")
     Mi = angle_constraint_matrix(ti)
     Mj = _permute_blocks(angle_constraint_matrix(tj), (1, 2, 0))
     Mk = _permute_blocks(angle_constraint_matrix(tk), (2, 0, 1))
@@ -1457,7 +1480,7 @@ def relative_bearing_embedding(
         Run the transitive extension.
     tol : float, optional
         A component is ``rigid`` when its third eigenvalue (per constraint, RMS radius 1)
-        exceeds ``tol``.
+        exceeds ``tol``, a finite number ``>= 0``.
 
     Returns
     -------
@@ -1469,7 +1492,7 @@ def relative_bearing_embedding(
     ValueError
         If ``n`` is not an integer >= 2, ``angles`` is not a finite (K, 4) array of three
         distinct node indices in ``[0, n)`` and an angle in ``[0, 2 pi)``, ``weights`` is
-        malformed, or ``tol`` is negative.
+        malformed, or ``tol`` is not a finite number ``>= 0``.
 
     Notes
     -----
@@ -1507,8 +1530,7 @@ def relative_bearing_embedding(
     """
     n = validate_node_count(n, minimum=2)
     ijk, theta, w = _check_angles(n, angles, weights)
-    if not np.isfinite(tol) or tol < 0:
-        raise ValueError(f"tol must be a finite non-negative number, got {tol!r}")
+    tol = validate_number(tol, "tol", at_least=0.0)
     ang, row_of = _merge_angles(ijk[:, 0], ijk[:, 1], ijk[:, 2], theta, w, n)
     cons, cons_tri, tri, used0, n_flat = _triangles(ang, n)
     comps = _triangle_components(cons, cons_tri, tri, n)

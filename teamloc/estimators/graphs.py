@@ -1,5 +1,6 @@
 """Sensing-graph utilities shared by the estimators: edge lists, incidence, components, spanning
-forests, cycle bases and the cycle matrix.
+forests, cycle bases and the cycle matrix; and the package's input checks (edges, weights,
+node counts and scalar settings: :func:`validate_number`, :func:`validate_count`).
 
 A graph is ``n`` nodes ``0..n-1`` and an ``(m, 2)`` integer array of undirected edges. The row
 order of ``edges`` and the orientation of each row (``edges[k] = (i, j)`` read as ``i -> j``)
@@ -21,6 +22,8 @@ depth, pointer-doubling rounds, cycle lengths, or (in the greedy independence te
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 from typing import Literal
 
@@ -47,15 +50,165 @@ __all__ = [
     "path_sums",
     "spanning_forest",
     "triangles",
+    "validate_count",
     "validate_edges",
     "validate_node_count",
+    "validate_number",
     "validate_weights",
 ]
 
 
 # --------------------------------------------------------------------------------------------
+# scalar settings: tolerances, sigmas, thresholds, iteration and seed counts
+# --------------------------------------------------------------------------------------------
+
+
+def _shown(value) -> str:
+    """``value`` for an error message: numpy scalars as plain numbers, arrays by shape."""
+    if isinstance(value, np.ndarray) and value.ndim > 0:
+        return f"an array of shape {value.shape}"
+    if isinstance(value, np.ndarray | np.generic):
+        value = value.item()
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def validate_number(
+    value: float,
+    name: str,
+    *,
+    above: float | None = None,
+    at_least: float | None = None,
+    at_most: float | None = None,
+) -> float:
+    """Check a real scalar setting (a tolerance, standard deviation, threshold, angle).
+
+    The one scalar check of the package: every estimator passes its numeric settings through
+    it (or :func:`validate_count`), so a NaN, an infinity or a value outside the meaningful
+    range fails at once with one line that names the argument.
+
+    Parameters
+    ----------
+    value : float
+        A Python or numpy real number, or a 0-d array (``bool`` is rejected).
+    name : str
+        Argument name used in the error message.
+    above : float, optional
+        Exclusive lower bound (``value > above``).
+    at_least : float, optional
+        Inclusive lower bound (``value >= at_least``).
+    at_most : float, optional
+        Inclusive upper bound (``value <= at_most``).
+
+    Returns
+    -------
+    float
+        ``value`` as a Python ``float``.
+
+    Raises
+    ------
+    ValueError
+        ``"<name>: must be a finite number <range>, got <value>"`` if ``value`` is not a real
+        number, is NaN or infinite, or lies outside the range.
+
+    Examples
+    --------
+    >>> validate_number(np.float64(1e-6), "root_tol", above=0.0)
+    1e-06
+    >>> validate_number(-1, "root_tol", above=0)
+    Traceback (most recent call last):
+    ...
+    ValueError: root_tol: must be a finite number > 0, got -1
+    >>> validate_number(float("nan"), "tol", at_least=0)
+    Traceback (most recent call last):
+    ...
+    ValueError: tol: must be a finite number >= 0, got nan
+    >>> validate_number(2.0, "p", at_least=0, at_most=1)
+    Traceback (most recent call last):
+    ...
+    ValueError: p: must be a finite number in [0, 1], got 2.0
+    """
+    x = value.item() if isinstance(value, np.ndarray) and value.ndim == 0 else value
+    ok = isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
+    v = float(x) if ok else math.nan
+    ok = ok and math.isfinite(v)
+    ok = ok and (above is None or v > above) and (at_least is None or v >= at_least)
+    ok = ok and (at_most is None or v <= at_most)
+    if ok:
+        return v
+    low = above if above is not None else at_least
+    if low is not None and at_most is not None:
+        span = f" in {'(' if above is not None else '['}{low:g}, {at_most:g}]"
+    elif low is not None:
+        span = f" {'>' if above is not None else '>='} {low:g}"
+    elif at_most is not None:
+        span = f" <= {at_most:g}"
+    else:
+        span = ""
+    raise ValueError(f"{name}: must be a finite number{span}, got {_shown(value)}")
+
+
+def validate_count(value: int, name: str, *, minimum: int = 0, maximum: int | None = None) -> int:
+    """Check an integer setting (an iteration, seed or branch count, an index).
+
+    Parameters
+    ----------
+    value : int
+        A Python or numpy integer (``bool`` and floats, even whole ones, are rejected).
+    name : str
+        Argument name used in the error message.
+    minimum : int, optional
+        Smallest allowed value (default 0).
+    maximum : int, optional
+        Largest allowed value (default: none).
+
+    Returns
+    -------
+    int
+        ``value`` as a Python ``int``.
+
+    Raises
+    ------
+    ValueError
+        ``"<name>: must be an integer >= <minimum>, got <value>"`` (or ``in [min, max]``).
+
+    Examples
+    --------
+    >>> validate_count(np.int32(48), "max_seeds", minimum=1)
+    48
+    >>> validate_count(-5, "max_iters")
+    Traceback (most recent call last):
+    ...
+    ValueError: max_iters: must be an integer >= 0, got -5
+    >>> validate_count(2.0, "moving", maximum=2)
+    Traceback (most recent call last):
+    ...
+    ValueError: moving: must be an integer in [0, 2], got 2.0
+    """
+    x = value.item() if isinstance(value, np.ndarray) and value.ndim == 0 else value
+    ok = isinstance(x, numbers.Integral) and not isinstance(x, bool | np.bool_)
+    ok = ok and x >= minimum and (maximum is None or x <= maximum)
+    if ok:
+        return int(x)
+    span = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+    raise ValueError(f"{name}: must be an integer {span}, got {_shown(value)}")
+
+
+# --------------------------------------------------------------------------------------------
 # edge lists
 # --------------------------------------------------------------------------------------------
+
+
+# Largest node index + 1 accepted without a node count (exactly representable as a float).
+_MAX_INDEX = 2**53
+
+
+def _index_shown(x) -> str:
+    """A node index for an error message: whole numbers as integers, others as floats."""
+    v = x.item()
+    if float(v).is_integer() and abs(v) < _MAX_INDEX:
+        return str(int(v))
+    return f"{v:g}"
 
 
 def validate_node_count(n: int, *, minimum: int = 1) -> int:
@@ -107,9 +260,11 @@ def validate_edges(
     ----------
     n : int or None
         Number of nodes; indices must lie in ``[0, n)``. ``None`` when the caller has no node
-        count (per-edge computations): indices must then only be non-negative.
+        count (per-edge computations): indices must then only be non-negative (and below
+        ``2**53``).
     edges : array_like, shape (m, 2)
-        Integer node pairs ``(i, j)``. Floats are accepted when they hold whole numbers.
+        Integer node pairs ``(i, j)``. Floats are accepted when they hold whole numbers;
+        strings, booleans, complex numbers and objects are not.
     allow_empty : bool, optional
         Accept ``m = 0`` (returns an empty ``(0, 2)`` array). Default False.
     allow_duplicates : bool, optional
@@ -130,9 +285,10 @@ def validate_edges(
     ------
     ValueError
         One line naming the argument and the allowed range: ``n`` not an integer ``>=
-        min_nodes``; ``edges`` empty (unless ``allow_empty``), not of shape ``(m, 2)``, not
-        whole numbers, indices outside ``[0, n)``, self-loops, or repeated pairs (unless
-        ``allow_duplicates``).
+        min_nodes``; ``edges`` empty (unless ``allow_empty``), not of shape ``(m, 2)`` (ragged
+        rows included), not numbers (strings, objects) or not whole numbers (NaN, inf,
+        fractions), indices outside ``[0, n)`` (however large: no integer overflow),
+        self-loops, or repeated pairs (unless ``allow_duplicates``).
 
     Examples
     --------
@@ -148,10 +304,18 @@ def validate_edges(
     Traceback (most recent call last):
     ...
     ValueError: edges must hold node indices in [0, 3), got min 0, max 3
+    >>> validate_edges(3, [[0, 1e20]])
+    Traceback (most recent call last):
+    ...
+    ValueError: edges must hold node indices in [0, 3), got min 0, max 1e+20
     """
     if n is not None:
         n = validate_node_count(n, minimum=min_nodes)
-    e = np.asarray(edges)
+    try:
+        e = np.asarray(edges)
+    except (ValueError, TypeError) as exc:  # ragged rows, objects numpy cannot stack
+        msg = f"{name} must have shape (m, 2), got rows numpy cannot stack ({exc})"
+        raise ValueError(msg) from None
     if e.size == 0:
         if allow_empty:
             return np.zeros((0, 2), dtype=np.int64)
@@ -159,28 +323,32 @@ def validate_edges(
     if e.ndim != 2 or e.shape[1] != 2:
         raise ValueError(f"{name} must have shape (m, 2), got {e.shape}")
     span = "[0, n)" if n is None else f"[0, {n})"
-    if not np.issubdtype(e.dtype, np.integer):
-        if not np.issubdtype(e.dtype, np.number):
-            raise ValueError(f"{name} must hold integer node indices in {span}, got {e.dtype}")
-        if not np.all(np.isfinite(e)) or np.any(e != np.round(e)):
-            raise ValueError(
-                f"{name} must hold integer node indices in {span}, found NaN, inf or fractions"
-            )
-    e = e.astype(np.int64)
-    upper = int(e.max()) + 1 if n is None else n
-    if e.min() < 0 or e.max() >= upper:
+    # Only integers and whole floats: not strings, objects, booleans or complex numbers.
+    if e.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold integer node indices in {span}, got {e.dtype}")
+    if e.dtype.kind == "f" and (not np.all(np.isfinite(e)) or np.any(e != np.round(e))):
         raise ValueError(
-            f"{name} must hold node indices in {span}, got min {e.min()}, max {e.max()}"
+            f"{name} must hold integer node indices in {span}, found NaN, inf or fractions"
         )
+    # The range test runs on the values as given: casting 1e20 (or a uint64 above 2^63) to
+    # int64 first would wrap it round to a negative index, with a numpy RuntimeWarning.
+    lo, hi = e.min(), e.max()
+    if lo < 0 or hi >= (_MAX_INDEX if n is None else n):
+        raise ValueError(
+            f"{name} must hold node indices in {span}, got min {_index_shown(lo)}, "
+            f"max {_index_shown(hi)}"
+        )
+    e = e.astype(np.int64)
     loops = np.flatnonzero(e[:, 0] == e[:, 1])
     if loops.size:
         raise ValueError(
             f"{name} must join two distinct nodes; rows {loops[:5].tolist()} are self-loops"
         )
     if not allow_duplicates:
-        key = np.sort(e, axis=1) @ np.array([upper, 1], dtype=np.int64)
-        order = np.argsort(key, kind="stable")
-        dup = order[1:][key[order[1:]] == key[order[:-1]]]
+        pair = np.sort(e, axis=1)
+        order = np.lexsort((pair[:, 1], pair[:, 0]))  # stable: first occurrences lead
+        same = np.all(pair[order[1:]] == pair[order[:-1]], axis=1)
+        dup = order[1:][same]
         if dup.size:
             raise ValueError(
                 f"{name} must list each undirected pair once; duplicates at rows "
@@ -396,7 +564,7 @@ def disk_graph(positions: ArrayLike, radius: float) -> np.ndarray:
     Raises
     ------
     ValueError
-        If ``positions`` is not a finite 2-D array or ``radius`` is not positive and finite.
+        If ``positions`` is not a finite 2-D array or ``radius`` is not a finite number > 0.
 
     Examples
     --------
@@ -406,8 +574,7 @@ def disk_graph(positions: ArrayLike, radius: float) -> np.ndarray:
     p = np.asarray(positions, dtype=float)
     if p.ndim != 2 or not np.all(np.isfinite(p)):
         raise ValueError("positions must be a finite (n, d) array")
-    if not np.isfinite(radius) or radius <= 0:
-        raise ValueError(f"radius must be positive and finite, got {radius!r}")
+    radius = validate_number(radius, "radius", above=0.0)
     pairs = cKDTree(p).query_pairs(radius, output_type="ndarray").astype(np.int64)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
@@ -838,7 +1005,8 @@ def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> Cyc
     edges : ndarray, shape (m, 2)
         Validated edges (:func:`validate_edges`).
     max_nodes : int, optional
-        Largest ``n`` accepted (the all-pairs distances take ``O(n^2)`` memory).
+        Largest ``n`` accepted (the all-pairs distances take ``O(n^2)`` memory), an integer
+        ``>= 1``.
 
     Returns
     -------
@@ -849,7 +1017,7 @@ def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> Cyc
     Raises
     ------
     ValueError
-        If ``n > max_nodes``.
+        If ``n > max_nodes`` or ``max_nodes`` is not an integer ``>= 1``.
 
     Notes
     -----
@@ -869,6 +1037,7 @@ def minimum_cycle_basis(n: int, edges: np.ndarray, max_nodes: int = 3000) -> Cyc
     ([4, 4, 4, 4], 0.0)
     """
     m = len(edges)
+    max_nodes = validate_count(max_nodes, "max_nodes", minimum=1)
     if n > max_nodes:
         raise ValueError(
             f"minimum_cycle_basis needs O(n^2) memory; n = {n} > max_nodes = {max_nodes}"

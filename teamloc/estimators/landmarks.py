@@ -55,7 +55,7 @@ import scipy.optimize
 from numba import njit
 from numpy.typing import ArrayLike
 
-from teamloc.estimators.graphs import validate_edges
+from teamloc.estimators.graphs import validate_count, validate_edges, validate_number
 from teamloc.geometry import rot2, wrap_angle
 
 __all__ = [
@@ -207,12 +207,18 @@ class SubtendedCircle:
         points : array_like, shape (..., 2)
             World positions.
         tol : float, optional
-            Margin in metres: points closer than this to an arc end count as off the arc.
+            Margin in metres (a finite number ``>= 0``): points closer than this to an arc end
+            count as off the arc.
 
         Returns
         -------
         ndarray of bool
             One entry per point (broadcast against the circles).
+
+        Raises
+        ------
+        ValueError
+            If ``tol`` is not a finite number ``>= 0``.
 
         Examples
         --------
@@ -220,6 +226,7 @@ class SubtendedCircle:
         >>> c.on_valid_arc([[1.0, 0.0], [-1.0, 0.0]]).tolist()
         [True, False]
         """
+        tol = validate_number(tol, "tol", at_least=0.0)
         p = np.asarray(points, dtype=float)
         ang = np.arctan2(p[..., 1] - self.centre[..., 1], p[..., 0] - self.centre[..., 0])
         span = (self.arc_end - self.arc_start) % _TWO_PI
@@ -376,15 +383,17 @@ def orientation_from_bearings(azimuth_0to1: float, azimuth_0to2: float) -> int:
     Raises
     ------
     ValueError
-        If the agents are collinear as seen by agent 0 (or an azimuth is not finite).
+        If an azimuth is not a finite number, or the agents are collinear as seen by agent 0.
 
     Examples
     --------
     >>> orientation_from_bearings(0.0, 0.5), orientation_from_bearings(0.0, -0.5)
     (1, -1)
     """
-    d = float(wrap_angle(azimuth_0to2 - azimuth_0to1))
-    if not math.isfinite(d) or abs(d) < 1e-15 or abs(abs(d) - math.pi) < 1e-15:
+    a1 = validate_number(azimuth_0to1, "azimuth_0to1")
+    a2 = validate_number(azimuth_0to2, "azimuth_0to2")
+    d = float(wrap_angle(a2 - a1))
+    if abs(d) < 1e-15 or abs(abs(d) - math.pi) < 1e-15:
         raise ValueError("agents are collinear as seen by agent 0: no orientation")
     return 1 if d > 0 else -1
 
@@ -412,7 +421,8 @@ def relative_bearings_from_azimuths(
     Raises
     ------
     ValueError
-        If the shapes are not (3, 2) and (3, 3).
+        If the shapes are not (3, 2) and (3, 3), a landmark azimuth is not finite, or an agent
+        azimuth is infinite.
 
     Examples
     --------
@@ -428,6 +438,10 @@ def relative_bearings_from_azimuths(
             f"landmark_azimuths must be (3, 2) and agent_azimuths (3, 3), got {la.shape}, "
             f"{aa.shape}"
         )
+    if not np.all(np.isfinite(la)):
+        raise ValueError("landmark_azimuths: must be finite (rad), got NaN or inf")
+    if np.any(np.isinf(aa)):
+        raise ValueError("agent_azimuths: must be finite or NaN (not seen), got inf")
     out = wrap_angle(aa - la[:, :1])
     np.fill_diagonal(out, np.nan)
     return out
@@ -617,13 +631,15 @@ def triangle_on_circles(
     platform : array_like, shape (3, 2)
         The triangle's vertices in its own frame.
     alpha0 : float, optional
-        The direction (from its centre) on circle 0 parametrised by ``t = 0``; the point
+        The direction (from its centre, a finite angle) on circle 0 parametrised by ``t = 0``;
+        the point
         ``t = infinity`` (direction ``alpha0 + pi``) is not representable, so pass a direction
         whose opposite cannot be a solution (the landmark solver passes the middle of the
         valid arc). ``None`` picks 0 and rotates if the leading coefficient vanishes.
     root_tol : float, optional
-        Roots whose imaginary part is below this (as an angle on circle 0) count as real;
-        placements closer than ``root_tol`` times the problem's size are merged and their
+        A finite number ``> 0``. Roots whose imaginary part is below this (as an angle on
+        circle 0) count as real; placements closer than ``root_tol`` times the problem's size
+        are merged and their
         count reported as the multiplicity (a tangency of the coupler curve and the circle is
         a double root; near-real conjugate pairs are nearly tangent real ones).
 
@@ -635,8 +651,9 @@ def triangle_on_circles(
     Raises
     ------
     ValueError
-        If an input is not finite or of the wrong shape, a radius is negative, or platform
-        vertex 0 coincides with another vertex.
+        If an input is not finite or of the wrong shape, a radius is negative, platform
+        vertex 0 coincides with another vertex, ``alpha0`` is not finite or ``root_tol`` is not
+        a finite number ``> 0``.
 
     Examples
     --------
@@ -657,6 +674,8 @@ def triangle_on_circles(
     S = _finite("platform", platform, (3, 2))
     if np.any(R < 0):
         raise ValueError(f"radii must be non-negative, got {R.tolist()}")
+    alpha0 = None if alpha0 is None else validate_number(alpha0, "alpha0")
+    root_tol = validate_number(root_tol, "root_tol", above=0.0)
     scale = max(float(np.abs(S - S[0]).max()), float(R.max()), float(np.abs(c).max()), 1e-300)
     if min(np.hypot(*(S[1] - S[0])), np.hypot(*(S[2] - S[0]))) <= 1e-12 * scale:
         raise ValueError("platform vertex 0 coincides with another vertex")
@@ -1035,12 +1054,14 @@ def two_landmark_solutions(
         where not measured; :func:`relative_bearings_from_azimuths`). Solutions whose RMS
         misfit exceeds ``bearing_tol`` are dropped and the rest sorted by misfit.
     bearing_tol : float, optional
-        Largest RMS bearing misfit (radians) of a kept solution.
+        Largest RMS bearing misfit (radians) of a kept solution, a finite number ``>= 0``.
     root_tol : float, optional
         Roots of the univariate polynomial closer than this (radians of agent 0's angle on its
-        circle, near-real complex pairs included) are one solution with their multiplicity.
+        circle, near-real complex pairs included) are one solution with their multiplicity;
+        a finite number ``> 0``.
     tol : float, optional
-        Relative tolerance of the degeneracy tests (triangle inequality, co-circularity).
+        Relative tolerance of the degeneracy tests (triangle inequality, co-circularity), a
+        finite number ``>= 0``.
 
     Returns
     -------
@@ -1051,7 +1072,9 @@ def two_landmark_solutions(
     ------
     ValueError
         If an angle is outside ``(0, pi)``, a distance is not positive, the landmarks coincide,
-        ``side`` or ``orientation`` is not +1 / -1, or ``relative_bearings`` is not (3, 3).
+        ``side`` or ``orientation`` is not +1 / -1, ``relative_bearings`` is not (3, 3), or
+        ``bearing_tol``, ``root_tol`` or ``tol`` is NaN, infinite or out of its range (one
+        line naming it).
 
     Notes
     -----
@@ -1100,6 +1123,9 @@ def two_landmark_solutions(
     lam, dist, L, sides, rb = _check_two_landmark_input(
         subtended, distances, landmarks, side, orientation, relative_bearings
     )
+    bearing_tol = validate_number(bearing_tol, "bearing_tol", at_least=0.0)
+    root_tol = validate_number(root_tol, "root_tol", above=0.0)
+    tol = validate_number(tol, "tol", at_least=0.0)
     fr = _Frame.of(L[0], L[1])
     a = sides / np.tan(lam)
     R = 1.0 / np.sin(lam)
@@ -1299,9 +1325,9 @@ def predicted_position_rms(
     landmarks : array_like, shape (2, 2)
         World positions of landmarks 0 and 1.
     sigma_angle : float
-        Standard deviation of each subtended angle (rad).
+        Standard deviation of each subtended angle (rad), a finite number ``> 0``.
     sigma_distance : float
-        Standard deviation of each distance (m).
+        Standard deviation of each distance (m), a finite number ``> 0``.
 
     Returns
     -------
@@ -1311,7 +1337,7 @@ def predicted_position_rms(
     Raises
     ------
     ValueError
-        As :func:`measurement_jacobian`.
+        As :func:`measurement_jacobian`, or if a sigma is not a finite number ``> 0``.
 
     Examples
     --------
@@ -1323,6 +1349,8 @@ def predicted_position_rms(
     """
     P = _check_positions(positions)
     L = _check_landmarks(landmarks)
+    sigma_angle = validate_number(sigma_angle, "sigma_angle", above=0.0)
+    sigma_distance = validate_number(sigma_distance, "sigma_distance", above=0.0)
     J = _jacobian_natural(P[None], L)[0]
     n = P.shape[0]
     if J.shape[0] < J.shape[1]:
@@ -1353,7 +1381,7 @@ def sensitivity_map(
     xs, ys : array_like
         Grid coordinates (m).
     moving : int, optional
-        Index of the agent placed at every grid point.
+        Index of the agent placed at every grid point, an integer in ``[0, len(positions))``.
 
     Returns
     -------
@@ -1376,8 +1404,7 @@ def sensitivity_map(
     P0 = _check_positions(positions)
     xs = _finite("xs", xs).ravel()
     ys = _finite("ys", ys).ravel()
-    if not 0 <= moving < P0.shape[0]:
-        raise ValueError(f"moving must index an agent in [0, {P0.shape[0]}), got {moving}")
+    moving = validate_count(moving, "moving", maximum=P0.shape[0] - 1)
     gx, gy = np.meshgrid(xs, ys)
     B = gx.size
     P = np.broadcast_to(P0, (B,) + P0.shape).copy()
@@ -1486,12 +1513,13 @@ def _parse_formation(
     idx = A[:, :3]
     if np.any(idx != np.round(idx)) or np.any(idx < 0):
         raise ValueError("angles: agent and landmark indices must be non-negative integers")
-    agent = idx[:, 0].astype(int)
-    pair = idx[:, 1:].astype(int)
-    if pair.max() >= L.shape[0]:
+    # Index bounds are tested on the floats: casting 1e20 to int first would wrap it round.
+    if idx[:, 1:].max() >= L.shape[0]:
         raise ValueError(
-            f"angles reference landmark {pair.max()} but only {L.shape[0]} landmarks are given"
+            f"angles reference landmark {idx[:, 1:].max():g} but only {L.shape[0]} landmarks "
+            "are given"
         )
+    pair = idx[:, 1:].astype(np.int64)
     if np.any(pair[:, 0] == pair[:, 1]):
         raise ValueError("angles: an angle needs two different landmarks")
     val = A[:, 3]
@@ -1507,9 +1535,27 @@ def _parse_formation(
         )
     if np.any(D <= 0):
         raise ValueError("distances must be positive")
-    n = int(max(agent.max(), E.max(initial=-1)) + 1) if n_agents is None else int(n_agents)
-    if agent.max() >= n:
-        raise ValueError(f"angles must hold agent indices in [0, {n}), got {agent.max()}")
+    if n_agents is None:
+        # Without a count the largest index sets it; beyond one agent per measurement (row of
+        # angles, end of an edge) some agent has none, so such an index is a mistake, and
+        # would allocate per agent.
+        most = len(A) + 2 * len(E)
+        if E.max(initial=-1) >= most:
+            raise ValueError(
+                f"edges must hold agent indices in [0, {most}) when n_agents is not given "
+                f"(one agent per measured angle or edge end), got {E.max()}"
+            )
+        if idx[:, 0].max() >= most:
+            raise ValueError(
+                f"angles must hold agent indices in [0, {most}) when n_agents is not given "
+                f"(one agent per measured angle or edge end), got {idx[:, 0].max():g}"
+            )
+        n = int(max(idx[:, 0].max(), E.max(initial=-1)) + 1)
+    else:
+        n = int(n_agents)
+    if idx[:, 0].max() >= n:
+        raise ValueError(f"angles must hold agent indices in [0, {n}), got {idx[:, 0].max():g}")
+    agent = idx[:, 0].astype(np.int64)
     centre = np.empty((len(val), 2))
     radius = np.empty(len(val))
     for k in range(len(val)):
@@ -1904,7 +1950,8 @@ def localize_formation(
     distances : array_like, shape (e,)
         Measured distances in metres, positive.
     n_agents : int, optional
-        Number of agents (default: the largest index in ``angles`` and ``edges`` plus one).
+        Number of agents, an integer ``>= 1`` (default: the largest index in ``angles`` and
+        ``edges`` plus one).
     cost : {"paper", "ml"}, optional
         ``"paper"``: eq. (18), the sum of squared circle residuals ``|T - A|^2 - R^2`` and
         squared-distance residuals (Sec. VIII-A); ``"ml"``: maximum likelihood for independent
@@ -1912,17 +1959,18 @@ def localize_formation(
         sigma_distance`` (better conditioned than (18), whose circle residuals weigh agents by
         their circle radius).
     sigma_angle, sigma_distance : float, optional
-        Noise standard deviations (rad, m) of the ML cost; angles within ``3 sigma_angle`` of 0
-        or pi are not used to reject solutions on the wrong side of their landmark line (their
-        sign is not reliable).
+        Noise standard deviations (rad, m) of the ML cost, finite numbers ``> 0``; angles
+        within ``3 sigma_angle`` of 0 or pi are not used to reject solutions on the wrong side
+        of their landmark line (their sign is not reliable).
     orientation : {1, -1}, optional
         Sign of the triangle (agents 0, 1, 2): drops the mirror family (Theorem 6) before
         choosing.
     max_seeds : int, optional
-        Cap on starting configurations.
+        Cap on starting configurations, an integer ``>= 1``.
     tie_rtol, tie_atol : float, optional
-        Another minimum within ``tie_rtol * best + tie_atol * scale**4`` of the best makes the
-        result ``ambiguous`` (``scale`` the size of the scene).
+        Finite numbers ``>= 0``: another minimum within ``tie_rtol * best + tie_atol *
+        scale**4`` of the best makes the result ``ambiguous`` (``scale`` the size of the
+        scene).
 
     Returns
     -------
@@ -1933,9 +1981,13 @@ def localize_formation(
     Raises
     ------
     ValueError
-        If ``cost`` is not ``"paper"`` or ``"ml"``, a sigma is not positive, ``orientation``
-        is not +1 / -1, or ``angles``, ``edges`` or ``distances`` are malformed (shapes,
-        indices, angles outside ``0 < |theta| < pi``, non-positive distances).
+        One line naming the argument: ``cost`` is not ``"paper"`` or ``"ml"``, a sigma is
+        not a finite number ``> 0``, ``max_seeds`` or ``n_agents`` is not an integer ``>= 1``,
+        ``tie_rtol`` or ``tie_atol`` is not a finite number ``>= 0``, ``orientation`` is not
+        +1 / -1, or ``angles``, ``edges`` or ``distances`` are malformed (shapes, indices that
+        are not whole numbers (NaN, inf) or out of range (e.g. ``1e20``; without ``n_agents``,
+        above one agent per measured angle or edge end), angles outside
+        ``0 < |theta| < pi``, non-positive distances).
 
     Notes
     -----
@@ -1974,8 +2026,13 @@ def localize_formation(
     """
     if cost not in ("paper", "ml"):
         raise ValueError(f"cost must be 'paper' or 'ml', got {cost!r}")
-    if not (sigma_angle > 0 and sigma_distance > 0):
-        raise ValueError("sigma_angle and sigma_distance must be positive")
+    sigma_angle = validate_number(sigma_angle, "sigma_angle", above=0.0)
+    sigma_distance = validate_number(sigma_distance, "sigma_distance", above=0.0)
+    max_seeds = validate_count(max_seeds, "max_seeds", minimum=1)
+    tie_rtol = validate_number(tie_rtol, "tie_rtol", at_least=0.0)
+    tie_atol = validate_number(tie_atol, "tie_atol", at_least=0.0)
+    if n_agents is not None:
+        n_agents = validate_count(n_agents, "n_agents", minimum=1)
     if orientation is not None and orientation not in (-1, 1):
         raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
     pr = _parse_formation(landmarks, angles, edges, distances, n_agents, 3.0 * sigma_angle)
@@ -2254,11 +2311,13 @@ def track_branches(
         empty step the path's length stands in for its chord: exact for straight motion).
         Without either, the prediction is the previous position (continuity only).
     gate : float, optional
-        Chi-square gate per transition (default: 3 sigma per coordinate, ``9 * 2n``).
+        Chi-square gate per transition, a finite number ``> 0`` (default: 3 sigma per
+        coordinate, ``9 * 2n``).
     prune : float, optional
-        Drop hypotheses whose accumulated chi-square exceeds the best by more than this.
+        Drop hypotheses whose accumulated chi-square exceeds the best by more than this, a
+        finite number ``>= 0``.
     max_branches : int, optional
-        Most hypotheses kept alive.
+        Most hypotheses kept alive, an integer ``>= 1``.
 
     Returns
     -------
@@ -2271,7 +2330,9 @@ def track_branches(
     ValueError
         If there are no solution sets or all are empty, the sets disagree in ``n``, ``sigma``
         is not positive or does not broadcast to (T-1, n), or ``multiplicities``,
-        ``displacements``, ``step_lengths`` or ``initial`` have the wrong shape.
+        ``displacements``, ``step_lengths`` or ``initial`` have the wrong shape; or, in one
+        line naming it, ``gate`` is not a finite number ``> 0``, ``prune`` not a finite number
+        ``>= 0`` or ``max_branches`` not an integer ``>= 1``.
 
     Notes
     -----
@@ -2306,7 +2367,9 @@ def track_branches(
     sig = _check_track_sigma(sigma, T, n)
     mults = _check_multiplicities(multiplicities, sets)
     motion = _Motion.of(sig, displacements, step_lengths, T, n)
-    gate = 9.0 * 2 * n if gate is None else float(gate)
+    gate = 9.0 * 2 * n if gate is None else validate_number(gate, "gate", above=0.0)
+    prune = validate_number(prune, "prune", at_least=0.0)
+    max_branches = validate_count(max_branches, "max_branches", minimum=1)
     init = None if initial is None else _finite("initial", initial, (n, 2))
     segments, log = _follow_branches(sets, mults, motion, init, gate, prune, max_branches)
     est = np.full((T, n, 2), np.nan)

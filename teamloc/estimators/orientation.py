@@ -49,7 +49,9 @@ from teamloc.estimators.graphs import (
     path_sums,
     spanning_forest,
     triangles,
+    validate_count,
     validate_edges,
+    validate_number,
     validate_weights,
 )
 from teamloc.geometry import wrap_angle
@@ -279,10 +281,7 @@ def absolute_orientations(
     """
     e = validate_edges(n, edges)
     p = _check_vector(psi, len(e), "psi")
-    if isinstance(reference, bool) or not isinstance(reference, int | np.integer):
-        raise ValueError(f"reference must be a node index, got {reference!r}")
-    if not 0 <= reference < n:
-        raise ValueError(f"reference {reference} is not a node of a graph with n = {n}")
+    reference = validate_count(reference, "reference", maximum=n - 1)
     comps = connected_components(n, e)
     refs = _references(comps, int(reference))
     forest = spanning_forest(n, e, roots=refs, components=comps)
@@ -460,13 +459,14 @@ def cycle_distributed(
     y : array_like, shape (m,)
         Measured edge angles: ``y[k]`` estimates ``theta[edges[k, 1]] - theta[edges[k, 0]]``.
     kappa : float, optional
-        Step; default the optimal fixed step of the linear part (see Notes).
+        Step, a finite number ``> 0``; default the optimal fixed step of the linear part (see
+        Notes).
     cycles : {"fundamental", "minimum"} or CycleBasis, optional
         The cycle set.
     max_iters : int, optional
-        Most updates, non-negative.
+        Most updates, an integer ``>= 0``.
     tol : float, optional
-        Convergence threshold on the largest cycle error (rad), positive.
+        Convergence threshold on the largest cycle error (rad), a finite number ``> 0``.
     history : bool, optional
         Record the cycle errors and edge angles before each update.
 
@@ -478,8 +478,9 @@ def cycle_distributed(
     Raises
     ------
     ValueError
-        If the graph or ``y`` is invalid, ``max_iters`` is not a non-negative integer, ``tol``
-        or ``kappa`` is not positive and finite, or a given basis does not match the edges.
+        If the graph or ``y`` is invalid, ``max_iters`` is not an integer ``>= 0``, ``tol``
+        or ``kappa`` is not a finite number ``> 0`` (one line naming it), or a given basis does
+        not match the edges.
 
     Notes
     -----
@@ -520,12 +521,10 @@ def cycle_distributed(
     """
     e = validate_edges(n, edges)
     yy = _check_vector(y, len(e), "y")
-    if isinstance(max_iters, bool) or not isinstance(max_iters, int | np.integer):
-        raise ValueError(f"max_iters must be an integer, got {max_iters!r}")
-    if max_iters < 0:
-        raise ValueError(f"max_iters must be non-negative, got {max_iters}")
-    if not np.isfinite(tol) or tol <= 0:
-        raise ValueError(f"tol must be positive and finite, got {tol!r}")
+    max_iters = validate_count(max_iters, "max_iters")
+    tol = validate_number(tol, "tol", above=0.0)
+    if kappa is not None:
+        kappa = validate_number(kappa, "kappa", above=0.0)
     basis = _cycle_set(n, e, cycles)
     C = basis.matrix.astype(float).tocsr()
     CT = C.T.tocsr()
@@ -533,9 +532,7 @@ def cycle_distributed(
     # Optimal fixed step 2 / (lambda_min + lambda_max), with lambda_min >= 1 replaced by
     # Theorem 21's 1 (exact for fundamental bases) and a singular F falling back to it too.
     low = lmin if 0.0 < lmin < 1.0 else 1.0
-    k = 2.0 / (low + lam) if kappa is None else float(kappa)
-    if not np.isfinite(k) or k <= 0:
-        raise ValueError(f"kappa must be positive and finite, got {kappa!r}")
+    k = 2.0 / (low + lam) if kappa is None else kappa
 
     r, m = C.shape
     if r * m <= _DENSE_LIMIT**2:
@@ -865,10 +862,10 @@ def synchronize(
     weights : array_like, shape (m,), optional
         Inverse variances ``w_e`` of the measurements (default 1).
     tol : float, optional
-        Relative tolerance of the certificate: certified when the smallest eigenvalue of the
-        dual certificate is at least ``-tol * max(Lambda)``.
+        Relative tolerance of the certificate, a finite number ``>= 0``: certified when the
+        smallest eigenvalue of the dual certificate is at least ``-tol * max(Lambda)``.
     max_iters : int, optional
-        Most majorize-minimize iterations per start.
+        Most majorize-minimize iterations per start, an integer ``>= 0``.
 
     Returns
     -------
@@ -878,7 +875,8 @@ def synchronize(
     Raises
     ------
     ValueError
-        If the graph, ``y`` or ``weights`` are invalid or ``tol`` is negative.
+        If the graph, ``y`` or ``weights`` are invalid, ``tol`` is not a finite number ``>= 0``
+        or ``max_iters`` is not an integer ``>= 0`` (one line naming it).
 
     Notes
     -----
@@ -928,8 +926,8 @@ def synchronize(
     m = len(e)
     yy = _check_vector(y, m, "y")
     w = validate_weights(weights, m)
-    if not np.isfinite(tol) or tol < 0:
-        raise ValueError(f"tol must be finite and non-negative, got {tol!r}")
+    tol = validate_number(tol, "tol", at_least=0.0)
+    max_iters = validate_count(max_iters, "max_iters")
     comps = connected_components(n, e)
     refs = comps.roots
     B = incidence_matrix(n, e)
@@ -1759,9 +1757,10 @@ def synchronize_3d(
     u_ij, u_ji : array_like, shape (m, 3)
         Unit bearings measured at both ends, each in its own body frame.
     max_iters : int, optional
-        Most Gauss-Newton iterations.
+        Most Gauss-Newton iterations, an integer ``>= 0``.
     tol : float, optional
-        Convergence threshold on the largest rotation-vector step (rad).
+        Convergence threshold on the largest rotation-vector step (rad), a finite number
+        ``>= 0``.
 
     Returns
     -------
@@ -1771,7 +1770,8 @@ def synchronize_3d(
     Raises
     ------
     ValueError
-        If the graph or the bearings are invalid or ``max_iters`` is not an integer.
+        If the graph or the bearings are invalid, ``max_iters`` is not an integer ``>= 0`` or
+        ``tol`` is not a finite number ``>= 0`` (one line naming it).
 
     Examples
     --------
@@ -1794,8 +1794,8 @@ def synchronize_3d(
     m = len(e)
     ui = _check_units(u_ij, m, "u_ij")
     uj = _check_units(u_ji, m, "u_ji")
-    if isinstance(max_iters, bool) or not isinstance(max_iters, int | np.integer):
-        raise ValueError(f"max_iters must be an integer, got {max_iters!r}")
+    max_iters = validate_count(max_iters, "max_iters")
+    tol = validate_number(tol, "tol", at_least=0.0)
     loc = localizability_3d(n, e)
     beta, rel = _resolved_relative_rotations(n, e, ui, uj, loc.resolved_edges)
     nodes = loc.localizable_nodes

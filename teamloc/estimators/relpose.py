@@ -15,7 +15,9 @@ the transpose: its angle is ``-phi`` here. The heading of B's start frame is ``p
   ``sum_i ((|a_i - p - R b_i| - d_i) / sigma_i)^2``; all solutions of the minimal case n = 3;
   ambiguity flags for the non-generic cases of Corollary 1 (straight-line motion, equal
   displacements, Fig. 3(b)).
-* :func:`linear_relative_pose` - the linear baseline in the style of Zhou and Roumeliotis.
+* :func:`linear_relative_pose` - the linear baseline in the style of Zhou and Roumeliotis;
+  ``status == "degenerate"`` (NaN pose) where its linear system cannot determine the pose
+  (e.g. both robots driving straight).
 * :func:`relpose_crlb` - the Cramer-Rao bound of (p, phi) for the geometry.
 
 Units: metres and radians; ``phi`` in [-pi, pi).
@@ -34,7 +36,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from teamloc.estimators.graphs import validate_weights
+from teamloc.estimators.graphs import validate_number, validate_weights
 from teamloc.estimators.landmarks import triangle_on_circles
 from teamloc.geometry import wrap_angle
 
@@ -85,6 +87,15 @@ class RelativePoseResult:
         RMS of ``|a_i - p - R b_i| - d_i`` at the estimate (m).
     evaluations
         phi values examined by the branch and bound (0 for closed forms).
+    status
+        ``"ok"``: ``p`` and ``phi`` are an estimate (``ambiguous`` says whether it is the
+        only one). ``"degenerate"`` (:func:`linear_relative_pose` only): its linear system
+        is rank-deficient or so ill-conditioned that its solution lies beyond the ranges'
+        reach (e.g. both robots driving straight, where the relative pose is unobservable to
+        it); then ``p``, ``phi``, ``cost`` and ``range_rms`` are NaN, ``ambiguous`` is True and
+        ``solutions`` is empty.
+    message
+        why the status is not ``"ok"`` ("" otherwise).
     """
 
     p: np.ndarray
@@ -96,6 +107,8 @@ class RelativePoseResult:
     objective: str
     range_rms: float
     evaluations: int
+    status: str = "ok"
+    message: str = ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -123,6 +136,26 @@ def _check(a, b, d, min_n: int = 3):
     return A, B, D
 
 
+def _check_p(p) -> np.ndarray:
+    P = np.asarray(p, dtype=float)
+    if P.shape != (2,) or not np.all(np.isfinite(P)):
+        raise ValueError(f"p: must be a finite (2,) position, got {P.tolist()}")
+    return P
+
+
+def _check_std(sigma, n: int, name: str) -> np.ndarray:
+    """Non-negative standard deviations, a scalar or one per measurement, as an (n,) array."""
+    s = np.asarray(sigma, dtype=float)
+    try:
+        s = np.broadcast_to(s, (n,))
+    except ValueError:
+        raise ValueError(f"{name}: must be a scalar or have shape ({n},), got {s.shape}") from None
+    if not np.all(np.isfinite(s) & (s >= 0)):
+        bad = s[~(np.isfinite(s) & (s >= 0))]
+        raise ValueError(f"{name}: must be finite numbers >= 0, got {bad[:5].tolist()}")
+    return s
+
+
 def _check_sigma(sigma, n: int) -> np.ndarray | None:
     """Range standard deviations: None selects the paper's cost (25)."""
     return None if sigma is None else validate_weights(sigma, n, name="sigma", scalar=True)
@@ -145,11 +178,11 @@ def relpose_cost(
     d : array_like, shape (n,)
         Measured ranges (m).
     p : array_like, shape (2,)
-        B's start position in A's start frame (m).
+        B's start position in A's start frame (m), finite.
     phi : float
-        B's start heading in A's start frame (rad).
+        B's start heading in A's start frame (rad), finite.
     sigma : float or array_like, shape (n,), optional
-        Range standard deviations for the ML cost; None for eq. (25).
+        Range standard deviations for the ML cost (finite, ``> 0``); None for eq. (25).
 
     Returns
     -------
@@ -159,7 +192,8 @@ def relpose_cost(
     Raises
     ------
     ValueError
-        If the arrays are not finite or of mismatched shapes, or ``sigma`` is not positive.
+        If the arrays are not finite or of mismatched shapes, ``p`` is not a finite (2,)
+        array, ``phi`` is not a finite number, or ``sigma`` is not finite and positive.
 
     Examples
     --------
@@ -173,8 +207,10 @@ def relpose_cost(
     """
     A, B, D = _check(a, b, d, min_n=1)
     s = _check_sigma(sigma, len(D))
+    P = _check_p(p)
+    phi = validate_number(phi, "phi")
     c, sn = math.cos(phi), math.sin(phi)
-    e = A - np.asarray(p, dtype=float) - B @ np.array([[c, sn], [-sn, c]])
+    e = A - P - B @ np.array([[c, sn], [-sn, c]])
     rng = np.hypot(e[:, 0], e[:, 1])
     if s is None:
         return float(np.sum((rng**2 - D**2) ** 2))
@@ -943,7 +979,7 @@ def relative_pose_from_ranges(
     ambiguity_threshold : float, optional
         A second minimum whose cost exceeds the best by at most this many noise variances (ML:
         chi-square units; paper cost: units of the estimated residual variance
-        ``cost / (n - 3)``) makes the result ``ambiguous``.
+        ``cost / (n - 3)``) makes the result ``ambiguous``; a finite number ``>= 0``.
 
     Returns
     -------
@@ -954,7 +990,8 @@ def relative_pose_from_ranges(
     ------
     ValueError
         If ``a``, ``b``, ``d`` are not finite arrays of matching shapes with ``n >= 3``, a
-        range is negative, or ``sigma`` is not positive.
+        range is negative, ``sigma`` is not finite and positive, or ``ambiguity_threshold`` is
+        not a finite number ``>= 0`` (one line naming it).
 
     Notes
     -----
@@ -1009,6 +1046,7 @@ def relative_pose_from_ranges(
     """
     A, B, D = _check(a, b, d)
     s = _check_sigma(sigma, len(D))
+    ambiguity_threshold = validate_number(ambiguity_threshold, "ambiguity_threshold", at_least=0.0)
     scale = float(max(np.abs(A).max(), np.abs(B).max(), D.max(), 1e-12))
     exact = _minimal_case_poses(A, B, D, scale) if len(D) == 3 else None
     if exact is not None:
@@ -1037,8 +1075,11 @@ def linear_relative_pose(a: ArrayLike, b: ArrayLike, d: ArrayLike) -> RelativePo
             = d_i^2 - |a_i|^2 - |b_i|^2,
 
     solved by least squares ignoring the constraints between the entries of z (n >= 7); with
-    n = 6 the one-dimensional null space is fixed by ``cos^2 + sin^2 = 1`` (the root with the
-    lower cost (25)). ``phi = atan2(sin, cos)``.
+    n = 6, or another one-dimensional null space that moves the heading, the null direction
+    is fixed by ``cos^2 + sin^2 = 1`` (the root with the lower cost (25)).
+    ``phi = atan2(sin, cos)``. When one robot drives straight (or along an axis of its frame)
+    the system loses rank but the heading and ``p`` (or ``R^T p``, then ``p = R (R^T p)``)
+    stay determined.
 
     Parameters
     ----------
@@ -1051,7 +1092,13 @@ def linear_relative_pose(a: ArrayLike, b: ArrayLike, d: ArrayLike) -> RelativePo
     -------
     RelativePoseResult
         ``cost`` is (25) at the estimate; ``ambiguous`` flags a rank-deficient system (e.g.
-        straight-line motion); ``solutions`` holds the candidate poses.
+        straight-line motion); ``solutions`` holds the candidate poses. ``status`` is
+        ``"degenerate"`` when the system cannot determine the pose: it is rank-deficient and
+        its null directions leave the heading, or both ``p`` and ``R^T p``, free (both robots
+        driving straight: rank 3 or 4; a robot standing still), or it is so ill-conditioned
+        that its solution lies beyond the ranges' reach (``|p| > 10 max_i (|a_i| + |b_i| +
+        d_i)``). ``p``, ``phi``, ``cost`` and ``range_rms`` are then NaN, ``solutions`` is
+        empty and ``message`` says why.
 
     Raises
     ------
@@ -1066,22 +1113,44 @@ def linear_relative_pose(a: ArrayLike, b: ArrayLike, d: ArrayLike) -> RelativePo
     >>> b = np.column_stack([np.sin(t), 1.0 - np.cos(t)])
     >>> d = np.linalg.norm(a - ([4.0, -1.0] + b @ rot2(0.8).T), axis=1)
     >>> res = linear_relative_pose(a, b, d)
-    >>> np.round(res.p, 6).tolist(), f"{res.phi:.6f}", res.ambiguous
-    ([4.0, -1.0], '0.800000', False)
+    >>> res.status, np.round(res.p, 6).tolist(), f"{res.phi:.6f}", res.ambiguous
+    ('ok', [4.0, -1.0], '0.800000', False)
+
+    Both robots driving straight (B at a varying speed): the linear system has rank 4 and
+    the pose is not observable from it.
+
+    >>> line_a = np.column_stack([t, 0.0 * t])
+    >>> line_b = np.column_stack([0.5 * t**1.5, 0.0 * t])
+    >>> d = np.linalg.norm(line_a - ([4.0, -1.0] + line_b @ rot2(0.8).T), axis=1)
+    >>> res = linear_relative_pose(line_a, line_b, d)
+    >>> res.status, res.p.tolist(), res.ambiguous
+    ('degenerate', [nan, nan], True)
+    >>> res.message.startswith("the linear system has rank 4")
+    True
     """
     A, B, D = _check(a, b, d, min_n=6)
     n = len(D)
-    cands, rank = _linear_candidates(A, B, D)
+    cands, rank, why = _linear_candidates(A, B, D)
+    if not cands:
+        return _degenerate_linear(why)
     poses = np.array([[z[1], z[2], math.atan2(z[6], z[5])] for z in cands])
+    # |a_i - p - R b_i| = d_i bounds |p| by |a_i| + |b_i| + d_i: a solution far beyond is the
+    # ill-conditioned system's amplified noise, not a pose.
+    reach = float(np.max(np.hypot(A[:, 0], A[:, 1]) + np.hypot(B[:, 0], B[:, 1]) + D))
     with np.errstate(over="ignore", invalid="ignore"):
-        # An ill-conditioned system can put the estimate far away; its cost is then inf.
-        costs = np.array([relpose_cost(A, B, D, q[:2], q[2]) for q in poses])
-    costs = np.where(np.isfinite(costs), costs, np.inf)
+        dist = np.where(np.isfinite(poses).all(1), np.hypot(poses[:, 0], poses[:, 1]), np.inf)
+    near = dist <= 10.0 * reach
+    if not near.any():
+        return _degenerate_linear(
+            f"the linear system (rank {rank}) is ill-conditioned: its solution |p| = "
+            f"{dist.min():.3g} m lies beyond the ranges' reach of {reach:.3g} m"
+        )
+    poses = poses[near]
+    costs = np.array([relpose_cost(A, B, D, q[:2], q[2]) for q in poses])
     order = np.argsort(costs, kind="stable")
     poses, costs = poses[order], costs[order]
     best = poses[0]
-    with np.errstate(over="ignore", invalid="ignore"):
-        rms = _range_rms(A, B, D, best)
+    rms = _range_rms(A, B, D, best)
     # n = 6: the constraint picks one of two roots; ambiguous only if they fit about as well.
     tied = len(costs) > 1 and costs[1] <= 2.0 * costs[0] + 1e-20 * n * float(D.max()) ** 4
     return RelativePoseResult(
@@ -1094,13 +1163,41 @@ def linear_relative_pose(a: ArrayLike, b: ArrayLike, d: ArrayLike) -> RelativePo
         objective="linear",
         range_rms=rms,
         evaluations=0,
+        status="ok",
+        message="",
     )
 
 
-def _linear_candidates(A: np.ndarray, B: np.ndarray, D: np.ndarray) -> tuple[list[np.ndarray], int]:
+def _degenerate_linear(message: str) -> RelativePoseResult:
+    """The result of :func:`linear_relative_pose` when its system cannot fix the pose."""
+    return RelativePoseResult(
+        p=np.full(2, np.nan),
+        phi=math.nan,
+        cost=math.nan,
+        ambiguous=True,
+        solutions=np.zeros((0, 3)),
+        solution_costs=np.zeros(0),
+        objective="linear",
+        range_rms=math.nan,
+        evaluations=0,
+        status="degenerate",
+        message=message,
+    )
+
+
+def _linear_candidates(
+    A: np.ndarray, B: np.ndarray, D: np.ndarray
+) -> tuple[list[np.ndarray], int, str]:
     """Least-squares solutions ``z`` of the linear system of :func:`linear_relative_pose`
-    (columns scaled to unit norm) and its numerical rank; a one-dimensional null space is
-    fixed by ``cos^2 + sin^2 = 1`` (both roots)."""
+    (columns scaled to unit norm), its numerical rank, and why there is none.
+
+    With full rank 7 the solution is unique. A one-dimensional null space that moves
+    ``(cos, sin)`` is fixed by ``cos^2 + sin^2 = 1`` (both roots). Otherwise only the entries
+    of ``z`` that no null direction moves are known: enough when ``(cos, sin)`` and either
+    ``p`` or ``R^T p`` are among them (one robot driving straight, or along an axis of its
+    frame: its column of the system vanishes), with ``p = R (R^T p)`` in the latter case;
+    else (e.g. both robots driving straight, rank 3 or 4) the pose is not observable.
+    """
     n = len(D)
     M = np.column_stack(
         [
@@ -1112,22 +1209,39 @@ def _linear_candidates(A: np.ndarray, B: np.ndarray, D: np.ndarray) -> tuple[lis
         ]
     )
     rhs = D**2 - np.sum(A**2, 1) - np.sum(B**2, 1)
-    col = np.maximum(np.linalg.norm(M, axis=0), 1e-300)
-    Ms = M / col
-    U, sv, Vt = np.linalg.svd(Ms, full_matrices=True)
+    norm = np.linalg.norm(M, axis=0)
+    # A zero column (e.g. a path along an axis) is an unknown the data never see.
+    col = np.where(norm > 0, norm, 1.0)
+    U, sv, Vt = np.linalg.svd(M / col, full_matrices=True)
     rank = int(np.sum(sv > 1e-10 * sv[0]))
     z0 = Vt[:rank].T @ ((U[:, :rank].T @ rhs) / sv[:rank]) / col
     if rank == 7:
-        return [z0], rank
-    null = (Vt[rank:].T / col[:, None])[:, 0]
-    # (c0 + t nc)^2 + (s0 + t ns)^2 = 1
-    qa = null[5] ** 2 + null[6] ** 2
-    qb = 2 * (z0[5] * null[5] + z0[6] * null[6])
-    qc = z0[5] ** 2 + z0[6] ** 2 - 1.0
-    disc = qb * qb - 4 * qa * qc
-    if qa > 0 and disc >= 0:
-        return [z0 + (-qb + sgn * math.sqrt(disc)) / (2 * qa) * null for sgn in (1.0, -1.0)], rank
-    return [z0], rank
+        return [z0], rank, ""
+    known = np.linalg.norm(Vt[rank:], axis=0) < 1e-8  # entries no null direction moves
+    if rank == 6 and not (known[5] and known[6]):
+        null = Vt[6] / col
+        # (c0 + t nc)^2 + (s0 + t ns)^2 = 1
+        qa = null[5] ** 2 + null[6] ** 2
+        qb = 2 * (z0[5] * null[5] + z0[6] * null[6])
+        qc = z0[5] ** 2 + z0[6] ** 2 - 1.0
+        disc = qb * qb - 4 * qa * qc
+        if disc >= 0:
+            roots = [(-qb + sgn * math.sqrt(disc)) / (2 * qa) for sgn in (1.0, -1.0)]
+            return [z0 + t * null for t in roots], rank, ""
+        # No root: the point of the null line closest to the unit circle.
+        return [z0 - qb / (2 * qa) * null], rank, ""
+    if known[5] and known[6] and known[1] and known[2]:
+        return [z0], rank, ""
+    if known[5] and known[6] and known[3] and known[4]:
+        z = z0.copy()
+        c, sn = z[5], z[6]
+        z[1:3] = [c * z[3] - sn * z[4], sn * z[3] + c * z[4]]
+        return [z], rank, ""
+    why = (
+        f"the linear system has rank {rank} < 7 and leaves the heading or the position free "
+        "(e.g. both robots driving straight): the relative pose is not observable from it"
+    )
+    return [], rank, why
 
 
 def relpose_crlb(
@@ -1169,8 +1283,9 @@ def relpose_crlb(
     Raises
     ------
     ValueError
-        If ``a`` and ``b`` differ in shape, or a standard deviation is negative, not finite,
-        or gives a zero effective variance.
+        If ``a`` and ``b`` differ in shape or are not finite, ``p`` or ``phi`` is not finite,
+        or a standard deviation is negative, not finite (one line naming it), or gives a zero
+        effective variance.
 
     Examples
     --------
@@ -1186,17 +1301,19 @@ def relpose_crlb(
     B = np.asarray(b, dtype=float)
     if A.ndim != 2 or A.shape[1] != 2 or B.shape != A.shape:
         raise ValueError(f"a and b must have the same shape (n, 2), got {A.shape}, {B.shape}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("a and b must be finite")
     n = len(A)
-    sr = np.broadcast_to(np.asarray(sigma_range, dtype=float), (n,))
-    so = np.broadcast_to(np.asarray(sigma_odometry, dtype=float), (n,))
-    if np.any(sr < 0) or np.any(so < 0) or not np.all(np.isfinite(sr) & np.isfinite(so)):
-        raise ValueError("sigma_range and sigma_odometry must be finite and non-negative")
+    P = _check_p(p)
+    phi = validate_number(phi, "phi")
+    sr = _check_std(sigma_range, n, "sigma_range")
+    so = _check_std(sigma_odometry, n, "sigma_odometry")
     var = sr**2 + 2.0 * so**2
     if np.any(var <= 0):
         raise ValueError("every range needs a positive effective variance")
     c, sn = math.cos(phi), math.sin(phi)
     rb = B @ np.array([[c, sn], [-sn, c]])
-    e = A - np.asarray(p, dtype=float) - rb
+    e = A - P - rb
     u = e / np.maximum(np.hypot(e[:, 0], e[:, 1]), 1e-300)[:, None]
     jrb = np.column_stack([-rb[:, 1], rb[:, 0]])
     J = np.column_stack([-u, -np.sum(u * jrb, 1)])

@@ -26,7 +26,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
-from teamloc.estimators.graphs import validate_edges
+from teamloc.estimators.graphs import validate_count, validate_edges, validate_number
 
 __all__ = ["PebbleComponents", "bar_rigid_components", "pebble_game_components"]
 
@@ -143,10 +143,10 @@ def pebble_game_components(
     edges : array_like, shape (m, 2)
         Node pairs; a repeated pair is a further copy of the edge (a multigraph).
     k, l : int
-        The sparsity counts, ``k <= l < 2k``: every subgraph on ``n'`` nodes keeps at most
-        ``k n' - l`` independent edge copies.
+        The sparsity counts, integers with ``1 <= k <= l < 2k``: every subgraph on ``n'``
+        nodes keeps at most ``k n' - l`` independent edge copies.
     multiplicity : int, optional
-        Copies of each edge, at least 1.
+        Copies of each edge, an integer ``>= 1``.
 
     Returns
     -------
@@ -157,7 +157,8 @@ def pebble_game_components(
     Raises
     ------
     ValueError
-        If ``k <= l < 2k`` or ``multiplicity >= 1`` fails, or ``n`` or ``edges`` are invalid.
+        If ``k``, ``l`` or ``multiplicity`` is not an integer, ``k <= l < 2k`` or
+        ``multiplicity >= 1`` fails (one line naming it), or ``n`` or ``edges`` are invalid.
 
     Examples
     --------
@@ -172,8 +173,11 @@ def pebble_game_components(
     >>> [c.tolist() for c in pebble_game_components(4, square, 2, 3).components]
     [[0, 1], [1, 2], [2, 3], [0, 3]]
     """
-    if not (k <= l < 2 * k) or multiplicity < 1:
-        raise ValueError(f"need k <= l < 2k and multiplicity >= 1, got k={k}, l={l}")
+    k = validate_count(k, "k", minimum=1)
+    l = validate_count(l, "l", minimum=0)
+    multiplicity = validate_count(multiplicity, "multiplicity", minimum=1)
+    if not k <= l < 2 * k:
+        raise ValueError(f"k, l: need k <= l < 2k, got k={k}, l={l}")
     # A multigraph: repeated pairs are further copies of the edge.
     edges = validate_edges(n, edges, allow_empty=True, allow_duplicates=True)
     game = _PebbleGame(n, k, l)
@@ -265,7 +269,8 @@ def bar_rigid_components(
     positions : array_like, shape (n, 2)
         The configuration.
     tol : float, optional
-        Relative singular-value threshold of the rigidity matrix's null space.
+        Relative singular-value threshold of the rigidity matrix's null space, a finite
+        number ``>= 0``.
 
     Returns
     -------
@@ -275,7 +280,8 @@ def bar_rigid_components(
     Raises
     ------
     ValueError
-        If ``n``, ``edges`` or ``positions`` are invalid.
+        If ``n``, ``edges`` or ``positions`` are invalid, or ``tol`` is not a finite number
+        ``>= 0``.
 
     Examples
     --------
@@ -287,6 +293,7 @@ def bar_rigid_components(
     [[0, 1, 2], [0, 1, 2], [0, 1, 2], [1, 3]]
     """
     edges = validate_edges(n, edges, allow_empty=True, allow_duplicates=True)
+    tol = validate_number(tol, "tol", at_least=0.0)
     p = np.asarray(positions, dtype=float)
     if p.shape != (n, 2) or not np.all(np.isfinite(p)):
         raise ValueError(f"positions must be a finite ({n}, 2) array, got shape {p.shape}")

@@ -528,3 +528,89 @@ def test_relative_bad_input_names_the_problem(angles, match):
         relative_bearing_embedding(4, angles)
     with pytest.raises(ValueError, match="weights"):
         relative_bearing_embedding(4, [[0, 1, 2, 0.5]], weights=[-1.0])
+
+
+# --- reliability: numeric settings fail fast, with one line naming the argument ---------------
+
+
+def test_integral_float_dimension_and_nan_angles_are_rejected():
+    """d = 2.0 passed ``d in (2, 3)`` and then shaped arrays with a float; NaN angles gave NaN
+    constraint matrices."""
+    with pytest.raises(ValueError, match=r"^d must be 2 or 3, got 2\.0$"):
+        global_bearing_embedding(3, [[0, 1], [1, 2]], [[1, 0], [0, 1]], d=2.0)
+    with pytest.raises(ValueError, match=r"^theta: must hold finite angles"):
+        angle_constraint_matrix(np.nan)
+    with pytest.raises(ValueError, match=r"^theta_k: must hold finite angles"):
+        triangle_constraint_matrix(0.9, 1.2, [np.inf])
+
+
+_E2 = [[0, 1], [1, 2]]
+_U2 = [[1.0, 0.0], [0.0, 1.0]]
+_ROWS = [(0, 1, 2, 0.5), (1, 2, 0, 1.0), (2, 0, 1, 1.6)]
+BEARING_CASES = [
+    pytest.param(call, name, bad, id=f"{fn}-{name}-{bad}")
+    for fn, name, bads, call in [
+        (
+            "global_bearing_embedding",
+            "tol",
+            (np.nan, np.inf, -1.0),
+            lambda v: global_bearing_embedding(3, _E2, _U2, tol=v),
+        ),
+        (
+            "global_bearing_embedding",
+            "d",
+            (np.nan, np.inf, -1.0),
+            lambda v: global_bearing_embedding(3, _E2, _U2, d=v),
+        ),
+        (
+            "rigid_components",
+            "tol",
+            (np.nan, np.inf, -1.0),
+            lambda v: rigid_components(3, _E2, _U2, tol=v),
+        ),
+        (
+            "rigid_components_reference",
+            "tol",
+            (np.nan, np.inf, -1.0),
+            lambda v: rigid_components_reference(3, _E2, _U2, tol=v),
+        ),
+        (
+            "relative_bearing_embedding",
+            "tol",
+            (np.nan, np.inf, -1.0),
+            lambda v: relative_bearing_embedding(3, _ROWS, tol=v),
+        ),
+        (
+            "angle_constraint_matrix",
+            "theta",
+            (np.nan, np.inf, -np.inf),
+            lambda v: angle_constraint_matrix(v),
+        ),
+        (
+            "triangle_constraint_matrix",
+            "theta_i",
+            (np.nan, np.inf, -np.inf),
+            lambda v: triangle_constraint_matrix(v, 1.2),
+        ),
+        (
+            "triangle_constraint_matrix",
+            "theta_j",
+            (np.nan, np.inf, -np.inf),
+            lambda v: triangle_constraint_matrix(0.9, v),
+        ),
+        (
+            "triangle_constraint_matrix",
+            "theta_k",
+            (np.nan, np.inf, -np.inf),
+            lambda v: triangle_constraint_matrix(0.9, 1.2, v),
+        ),
+    ]
+    for bad in bads
+]
+
+
+@pytest.mark.parametrize(("call", "name", "bad"), BEARING_CASES)
+def test_every_numeric_setting_rejects_nan_inf_and_negatives(call, name, bad):
+    with pytest.raises(ValueError, match=rf"^{name}:? must ") as info:
+        call(bad)
+    assert "\n" not in str(info.value)

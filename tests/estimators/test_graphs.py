@@ -362,3 +362,98 @@ def test_minimum_cycle_basis_scales_to_large_sparse_graphs():
     assert cb.matrix.shape == fb.matrix.shape
     assert cb.lengths.sum() < 0.7 * fb.lengths.sum()
     assert np.abs(cb.matrix @ g.incidence_matrix(n, e)).max() == 0
+
+
+# --------------------------------------------------------------------------------------------
+# reliability: indices however large, and the shared scalar checks
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", [3, None])
+@pytest.mark.parametrize(
+    "bad",
+    [1e20, -1e20, 2.0**63, np.inf, -np.inf],
+    ids=["1e20", "-1e20", "2^63", "inf", "-inf"],
+)
+def test_validate_edges_huge_indices_fail_on_the_value_not_after_a_wrapping_cast(n, bad, recwarn):
+    """Casting 1e20 to int64 wrapped it round to -2^63 (with a numpy RuntimeWarning) and the
+    message showed that number; the range test now runs on the values as given."""
+    with pytest.raises(ValueError, match=r"^edges must hold (integer )?node indices in \[0, ") as e:
+        g.validate_edges(n, [[0, 1], [1, bad]])
+    assert "9223372036854775808" not in str(e.value)
+    if np.isfinite(bad):
+        assert f"{bad:g}" in str(e.value)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_validate_edges_rejects_every_non_index_type_with_a_value_error(recwarn):
+    cases = [
+        (np.array([[0, 2**63 + 5]], dtype=np.uint64), r"got min 0, max 9\.22337e\+18"),
+        ([[0, 1 + 0j]], "got complex128"),
+        ([[True, False]], "got bool"),
+        ([["0", "1"]], "got <U1"),
+        ([[0, None]], "got object"),
+        ([[0, 1], [2]], r"must have shape \(m, 2\), got rows numpy cannot stack"),
+    ]
+    for edges, match in cases:
+        with pytest.raises(ValueError, match=r"^edges .*" + match):
+            g.validate_edges(3, edges)
+    # without a node count the indices must stay below 2^53 (exact as floats)
+    assert g.validate_edges(None, [[0, 2**53 - 1]]).tolist() == [[0, 2**53 - 1]]
+    with pytest.raises(ValueError, match=r"^edges must hold node indices in \[0, n\)"):
+        g.validate_edges(None, [[0, 2**53]])
+    assert len(recwarn) == 0  # no cast warnings (RuntimeWarning, ComplexWarning)
+
+
+def test_validate_number_and_count():
+    assert g.validate_number(np.float32(0.5), "tol", above=0) == 0.5
+    assert g.validate_number(np.array(2.0), "x") == 2.0
+    assert g.validate_number(0, "tol", at_least=0) == 0.0
+    assert g.validate_number(1, "p", at_least=0, at_most=1) == 1.0
+    for value, kw, msg in [
+        (-1, dict(above=0), "root_tol: must be a finite number > 0, got -1"),
+        (0.0, dict(above=0), "root_tol: must be a finite number > 0, got 0.0"),
+        (np.float64(np.nan), {}, "root_tol: must be a finite number, got nan"),
+        (np.inf, dict(at_least=0), "root_tol: must be a finite number >= 0, got inf"),
+        (True, {}, "root_tol: must be a finite number, got True"),
+        ("1e-3", {}, "root_tol: must be a finite number, got '1e-3'"),
+        (None, {}, "root_tol: must be a finite number, got None"),
+        ([0.1], {}, "root_tol: must be a finite number, got [0.1]"),
+        (np.ones(3), {}, "root_tol: must be a finite number, got an array of shape (3,)"),
+        (2.0, dict(above=0, at_most=1), "root_tol: must be a finite number in (0, 1], got 2.0"),
+        (2.0, dict(at_most=1), "root_tol: must be a finite number <= 1, got 2.0"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            g.validate_number(value, "root_tol", **kw)
+        assert str(e.value) == msg
+    assert g.validate_count(np.int64(3), "k", minimum=1) == 3
+    assert g.validate_count(np.array(4), "k") == 4
+    for value, kw, msg in [
+        (-5, {}, "max_iters: must be an integer >= 0, got -5"),
+        (0, dict(minimum=1), "max_iters: must be an integer >= 1, got 0"),
+        (3, dict(maximum=2), "max_iters: must be an integer in [0, 2], got 3"),
+        (10.0, {}, "max_iters: must be an integer >= 0, got 10.0"),
+        (np.nan, {}, "max_iters: must be an integer >= 0, got nan"),
+        (False, {}, "max_iters: must be an integer >= 0, got False"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            g.validate_count(value, "max_iters", **kw)
+        assert str(e.value) == msg
+
+
+RING = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
+GRAPH_CASES = [
+    pytest.param(call, name, bad, id=f"{fn}-{name}-{bad}")
+    for fn, name, call in [
+        ("disk_graph", "radius", lambda v: g.disk_graph([[0.0, 0.0], [1.0, 0.0]], v)),
+        ("minimum_cycle_basis", "max_nodes", lambda v: g.minimum_cycle_basis(4, RING, v)),
+    ]
+    for bad in (np.nan, np.inf, -1.0)
+]
+
+
+@pytest.mark.parametrize(("call", "name", "bad"), GRAPH_CASES)
+def test_every_numeric_setting_rejects_nan_inf_and_negatives(call, name, bad):
+    with pytest.raises(ValueError, match=rf"^{name}: must be ") as info:
+        call(bad)
+    assert "\n" not in str(info.value)

@@ -559,3 +559,170 @@ def test_ml_residuals_at_a_landmark_are_infinite_not_an_exception():
     assert not np.all(np.isfinite(r)) or not np.all(np.isfinite(J))
     r, J = lm._residuals(pr, x + 0.1, "ml", 0.01, 0.01)
     assert np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+
+
+# --------------------------------------------------------------------------------------------
+# reliability: numeric settings and indices fail fast, with one line naming the argument
+# --------------------------------------------------------------------------------------------
+
+# Three agents with four exact solutions (two mirror pairs) from the paper's two landmarks.
+P_FOUR = np.array([[1.4, -0.5], [0.4, -2.3], [2.8, 0.9]])
+L3 = np.array([[0.0, 1.0], [0.0, -1.0], [-1.5, 0.3]])
+P3 = np.array([[5.0, -3.0], [2.0, 1.0], [1.0, 4.0]])
+
+
+def _four_solution_data():
+    lam, side = lm.subtended_angles(P_FOUR, L_PAPER)
+    return lam, _dists(P_FOUR), L_PAPER, side
+
+
+def test_negative_root_tol_raises_instead_of_reporting_no_solution():
+    lam, d, L, side = _four_solution_data()
+    assert len(lm.two_landmark_solutions(lam, d, L, side).solutions) == 4
+    # formerly status "none": no root passed the test |imag| <= -1
+    with pytest.raises(ValueError, match=r"^root_tol: must be a finite number > 0, got -1$"):
+        lm.two_landmark_solutions(lam, d, L, side, root_tol=-1)
+
+
+def test_nan_tol_sigma_inf_and_no_seeds_are_rejected():
+    lam, d, L, side = _four_solution_data()
+    with pytest.raises(ValueError, match=r"^tol: must be a finite number >= 0, got nan$"):
+        lm.two_landmark_solutions(lam, d, L, side, tol=math.nan)
+    ang, E, D = _formation_measurements(P3, L3, [(0, 1), (0, 2), (1, 2)])
+    for seeds in (0, -3):
+        with pytest.raises(ValueError, match=rf"^max_seeds: must be an integer >= 1, got {seeds}"):
+            lm.localize_formation(L3, ang, E, D, max_seeds=seeds)
+    with pytest.raises(ValueError, match=r"^sigma_angle: must be a finite number > 0, got inf"):
+        lm.localize_formation(L3, ang, E, D, cost="ml", sigma_angle=math.inf)
+    with pytest.raises(ValueError, match=r"^sigma_angle: must be a finite number > 0, got inf"):
+        lm.predicted_position_rms(P3, L_PAPER, math.inf, 0.01)
+
+
+@pytest.mark.parametrize("bad", [math.inf, 1e20, -1e20, 2.0**63])
+def test_huge_or_infinite_edge_indices_name_edges_without_a_cast_warning(bad, recwarn):
+    ang, E, D = _formation_measurements(P3, L3, [(0, 1), (0, 2), (1, 2)])
+    edges = E.astype(float)
+    edges[2, 1] = bad
+    with pytest.raises(ValueError, match=r"^edges must hold"):
+        lm.localize_formation(L3, ang, edges, D)
+    with pytest.raises(ValueError, match=r"^edges must hold"):
+        lm.localize_formation(L3, ang, edges, D, n_agents=3)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_string_edges_and_angle_indices_fail_with_value_errors_naming_them(recwarn):
+    ang, E, D = _formation_measurements(P3, L3, [(0, 1), (0, 2), (1, 2)])
+    with pytest.raises(ValueError, match=r"^edges must hold integer node indices"):
+        lm.localize_formation(L3, ang, E.astype(str), D)
+    with pytest.raises(ValueError, match=r"^edges must hold integer node indices"):
+        lm.localize_formation(L3, ang, [["a", "b"], ["a", "c"], ["b", "c"]], D)
+    with pytest.raises(ValueError, match=r"^edges must have shape \(m, 2\)"):
+        lm.localize_formation(L3, ang, [[0, 1], [0, 2], [1]], D)
+    big = ang.copy()
+    big[0, 0] = 1e20  # an agent index that int64 cannot hold
+    with pytest.raises(
+        ValueError, match=r"^angles must hold agent indices in \[0, 3\), got 1e\+20"
+    ):
+        lm.localize_formation(L3, big, E, D, n_agents=3)
+    big[0, 0], big[0, 2] = 0, 1e20
+    with pytest.raises(ValueError, match=r"^angles reference landmark 1e\+20 but only 3"):
+        lm.localize_formation(L3, big, E, D)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_without_n_agents_an_index_beyond_the_measurements_is_an_error():
+    """The largest index sets the team size; one past every measurement is a mistake (and
+    formerly allocated per agent: 1e15 would exhaust memory)."""
+    ang, E, D = _formation_measurements(P3, L3, [(0, 1), (0, 2), (1, 2)])
+    far = E.copy()
+    far[2, 1] = 1000
+    with pytest.raises(ValueError, match=r"^edges must hold agent indices in \[0, 15\) when"):
+        lm.localize_formation(L3, ang, far, D)
+    far[2, 1] = 10**15
+    with pytest.raises(ValueError, match=r"^edges must hold agent indices"):
+        lm.localize_formation(L3, ang, far, D)
+    hi = ang.copy()
+    hi[-1, 0] = 1000
+    with pytest.raises(ValueError, match=r"^angles must hold agent indices in \[0, 15\) when"):
+        lm.localize_formation(L3, hi, E, D)
+    # with the count given the index is checked against it
+    with pytest.raises(ValueError, match=r"^edges must hold node indices in \[0, 3\)"):
+        lm.localize_formation(L3, ang, far, D, n_agents=3)
+
+
+def test_azimuth_inputs_must_be_finite():
+    with pytest.raises(ValueError, match=r"^landmark_azimuths: must be finite"):
+        lm.relative_bearings_from_azimuths(np.full((3, 2), np.nan), np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"^agent_azimuths: must be finite or NaN"):
+        lm.relative_bearings_from_azimuths(np.zeros((3, 2)), np.full((3, 3), np.inf))
+
+
+def _landmark_calls():
+    """(function, parameter, call with that parameter set, bad values) for every numeric
+    setting of the module's public functions; negatives only where they are meaningless."""
+    lam, d, L, side = _four_solution_data()
+    ang, E, D = _formation_measurements(P3, L3, [(0, 1), (0, 2), (1, 2)])
+    S = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]])
+    anchors = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]])
+    radii = np.array([1.0, 2.5, 2.2])
+    circle = lm.subtended_circle(np.pi / 2, L_PAPER)
+    sets = [np.zeros((2, 1, 2)), np.ones((2, 1, 2))]
+    signed = (math.nan, math.inf, -math.inf)
+    unsigned = (math.nan, math.inf, -1.0)
+    return [
+        ("two_landmark_solutions", "bearing_tol", unsigned,
+         lambda v: lm.two_landmark_solutions(lam, d, L, side, bearing_tol=v)),
+        ("two_landmark_solutions", "root_tol", unsigned,
+         lambda v: lm.two_landmark_solutions(lam, d, L, side, root_tol=v)),
+        ("two_landmark_solutions", "tol", unsigned,
+         lambda v: lm.two_landmark_solutions(lam, d, L, side, tol=v)),
+        ("triangle_on_circles", "root_tol", unsigned,
+         lambda v: lm.triangle_on_circles(anchors, radii, S, root_tol=v)),
+        ("triangle_on_circles", "alpha0", signed,
+         lambda v: lm.triangle_on_circles(anchors, radii, S, alpha0=v)),
+        ("SubtendedCircle.on_valid_arc", "tol", unsigned,
+         lambda v: circle.on_valid_arc([[1.0, 0.0]], tol=v)),
+        ("orientation_from_bearings", "azimuth_0to1", signed,
+         lambda v: lm.orientation_from_bearings(v, 0.5)),
+        ("orientation_from_bearings", "azimuth_0to2", signed,
+         lambda v: lm.orientation_from_bearings(0.0, v)),
+        ("predicted_position_rms", "sigma_angle", unsigned,
+         lambda v: lm.predicted_position_rms(P3, L_PAPER, v, 0.01)),
+        ("predicted_position_rms", "sigma_distance", unsigned,
+         lambda v: lm.predicted_position_rms(P3, L_PAPER, 0.01, v)),
+        ("sensitivity_map", "moving", unsigned,
+         lambda v: lm.sensitivity_map(L_PAPER, P3, [1.0], [0.0], moving=v)),
+        *[
+            ("localize_formation", name, unsigned,
+             lambda v, name=name: lm.localize_formation(L3, ang, E, D, **{name: v}))
+            for name in (
+                "sigma_angle", "sigma_distance", "max_seeds", "tie_rtol", "tie_atol", "n_agents"
+            )
+        ],
+        *[
+            ("track_branches", name, unsigned,
+             lambda v, name=name: lm.track_branches(sets, sigma=0.2, **{name: v}))
+            for name in ("gate", "prune", "max_branches")
+        ],
+    ]  # fmt: skip
+
+
+LANDMARK_CASES = [
+    pytest.param(call, name, bad, id=f"{fn}-{name}-{bad}")
+    for fn, name, bads, call in _landmark_calls()
+    for bad in bads
+]
+
+
+@pytest.mark.parametrize(("call", "name", "bad"), LANDMARK_CASES)
+def test_every_numeric_setting_rejects_nan_inf_and_negatives(call, name, bad):
+    with pytest.raises(ValueError, match=rf"^{name}: must be ") as info:
+        call(bad)
+    assert "\n" not in str(info.value)
+
+
+def test_every_numeric_setting_accepts_its_default_range():
+    """The same calls with valid values run (so the cases above test the setting alone)."""
+    good = {"moving": 2, "max_seeds": 4, "max_branches": 2, "n_agents": 3, "azimuth_0to1": 0.0}
+    for _fn, name, _bads, call in _landmark_calls():
+        call(good.get(name, 0.5))

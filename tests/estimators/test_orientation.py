@@ -595,3 +595,65 @@ def test_bad_input_raises_value_error_naming_the_problem():
         o.feasible_rotations(np.ones((4, 3)), np.zeros((4, 3)))
     with pytest.raises(ValueError, match="ranges"):
         o.frame_localization(4, e, y, y, ranges=np.ones(3))
+
+
+# --------------------------------------------------------------------------------------------
+# reliability: numeric settings fail fast, with one line naming the argument
+# --------------------------------------------------------------------------------------------
+
+
+def test_synchronize_rejects_a_negative_iteration_count():
+    """``max_iters=-5`` ran no iteration and returned the spanning-tree start silently."""
+    _, _, e, y = network(20, 0.5, 0.05, 1)
+    with pytest.raises(ValueError, match=r"^max_iters: must be an integer >= 0, got -5$"):
+        o.synchronize(20, e, y, max_iters=-5)
+    with pytest.raises(ValueError, match=r"^tol: must be a finite number >= 0, got nan$"):
+        o.synchronize(20, e, y, tol=np.nan)
+    e3 = np.array([[0, 1], [1, 2], [0, 2]])
+    _, _, uij, uji = network3(3, e3, seed=3)
+    with pytest.raises(ValueError, match=r"^tol: must be a finite number >= 0, got nan$"):
+        o.synchronize_3d(3, e3, uij, uji, tol=np.nan)
+    with pytest.raises(ValueError, match=r"^max_iters: must be an integer >= 0, got -5$"):
+        o.synchronize_3d(3, e3, uij, uji, max_iters=-5)
+
+
+def _orientation_calls():
+    """(function, parameter, call with that parameter set) for every numeric setting."""
+    _, _, e, y = network(20, 0.5, 0.05, 1)
+    ring = ring_graph(4)
+    yr = np.array([0.5, 0.7, -0.2, -0.6])
+    e3 = np.array([[0, 1], [1, 2], [0, 2]])
+    _, _, uij, uji = network3(3, e3, seed=3)
+    return [
+        ("cycle_distributed", "kappa", lambda v: o.cycle_distributed(4, ring, yr, kappa=v)),
+        ("cycle_distributed", "max_iters", lambda v: o.cycle_distributed(4, ring, yr, max_iters=v)),
+        ("cycle_distributed", "tol", lambda v: o.cycle_distributed(4, ring, yr, tol=v)),
+        ("synchronize", "tol", lambda v: o.synchronize(20, e, y, tol=v)),
+        ("synchronize", "max_iters", lambda v: o.synchronize(20, e, y, max_iters=v)),
+        ("synchronize_3d", "tol", lambda v: o.synchronize_3d(3, e3, uij, uji, tol=v)),
+        ("synchronize_3d", "max_iters", lambda v: o.synchronize_3d(3, e3, uij, uji, max_iters=v)),
+        ("absolute_orientations", "reference",
+         lambda v: o.absolute_orientations(4, ring, yr, reference=v)),
+        ("orientation_crlb", "sigma", lambda v: o.orientation_crlb(4, ring, v)),
+    ]  # fmt: skip
+
+
+ORIENTATION_CASES = [
+    pytest.param(call, name, bad, id=f"{fn}-{name}-{bad}")
+    for fn, name, call in _orientation_calls()
+    for bad in (np.nan, np.inf, -1.0)
+]
+
+
+@pytest.mark.parametrize(("call", "name", "bad"), ORIENTATION_CASES)
+def test_every_numeric_setting_rejects_nan_inf_and_negatives(call, name, bad):
+    # (orientation_crlb's sigma is a per-edge array check: "sigma must be positive ...")
+    with pytest.raises(ValueError, match=rf"^{name}:? must be ") as info:
+        call(bad)
+    assert "\n" not in str(info.value)
+
+
+def test_every_numeric_setting_accepts_a_valid_value():
+    good = {"max_iters": 10, "reference": 1, "kappa": 0.3, "tol": 1e-6, "sigma": 0.1}
+    for _fn, name, call in _orientation_calls():
+        call(good[name])

@@ -219,3 +219,111 @@ def test_bad_sigma():
         rp.relative_pose_from_ranges(a, b, d, sigma=0.0)
     with pytest.raises(ValueError, match=r"sigma must be a scalar or have shape \(5,\)"):
         rp.relative_pose_from_ranges(a, b, d, sigma=[0.1, 0.1])
+
+
+# --- reliability: degenerate linear systems and numeric settings ------------------------------
+
+
+def _straight_lines(noise=0.0, seed=0):
+    """Both robots drive straight (irregular speeds); A along its x axis, B at a slant."""
+    p, phi = np.array([1.5, -0.7]), 0.8
+    s_a = np.array([0, 0.3, 0.5, 1.1, 1.6, 2.0, 2.6, 3.0])
+    s_b = np.array([0, 0.5, 0.7, 0.9, 1.5, 2.2, 2.3, 3.1])
+    a = np.column_stack([s_a, 0 * s_a])
+    b_world = np.column_stack([0.5 + 0.3 * s_b, 2.0 + 0.6 * s_b])
+    b = (b_world - p) @ _R(phi)
+    d = np.linalg.norm(a - b_world, axis=1)
+    return a, b, d + noise * np.random.default_rng(seed).normal(size=len(d))
+
+
+@pytest.mark.parametrize("turn", [0.0, 0.3])
+@pytest.mark.parametrize("noise", [0.0, 0.01])
+def test_linear_baseline_reports_straight_line_motion_as_degenerate(turn, noise, recwarn):
+    """Formerly p = [-2.26, 8.5e299] (A along its x axis: a zero column scaled by 1e-300) or a
+    finite pose 20 m off with cost 7e5 (A's line turned): the system has rank 4 of 7."""
+    a, b, d = _straight_lines(noise)
+    r = rp.linear_relative_pose(a @ _R(turn).T, b, d)
+    assert r.status == "degenerate" and "rank 4" in r.message and "\n" not in r.message
+    assert np.isnan(r.p).all() and math.isnan(r.phi) and math.isnan(r.cost)
+    assert math.isnan(r.range_rms) and r.ambiguous and r.objective == "linear"
+    assert r.solutions.shape == (0, 3) and r.solution_costs.shape == (0,)
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+@pytest.mark.parametrize("straight", ["a", "b"])
+@pytest.mark.parametrize("turn", [0.0, 0.3])
+def test_linear_baseline_with_one_robot_straight_still_finds_the_pose(straight, turn, recwarn):
+    """Rank 6, the null direction in p (A straight) or in R^T p (B straight): the heading and
+    the other one stay determined. Formerly A along its x axis gave p_y = -2.6e302."""
+    t = np.linspace(0.0, 3.0, 8)
+    curve = np.column_stack([np.sin(t), 1.0 - np.cos(t)])
+    line = np.column_stack([t, 0.0 * t]) @ _R(turn).T
+    a, b = (line, curve) if straight == "a" else (curve, line)
+    p, phi = np.array([4.0, -1.0]), 0.8
+    d = np.linalg.norm(a - (p + b @ _R(phi).T), axis=1)
+    r = rp.linear_relative_pose(a, b, d)
+    assert r.status == "ok" and r.message == ""
+    assert np.abs(r.p - p).max() < 1e-9 and abs(wrap_angle(r.phi - phi)) < 1e-9
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_results_of_every_estimator_say_ok():
+    a, b, d, _, _ = _instance(np.random.default_rng(8), 8)
+    for r in (
+        rp.relative_pose_from_ranges(a, b, d),
+        rp.relative_pose_from_ranges(a[:3], b[:3], d[:3]),
+        rp.relative_pose_from_ranges(a, b, d, sigma=0.1),
+        rp.linear_relative_pose(a, b, d),
+    ):
+        assert r.status == "ok" and r.message == "" and np.isfinite(r.p).all()
+
+
+def test_nan_ambiguity_threshold_is_rejected():
+    """A NaN threshold made every tie test false: never ambiguous, without a word."""
+    a, b, d = _straight_lines()
+    with pytest.raises(ValueError, match=r"^ambiguity_threshold: must be a finite number >= 0"):
+        rp.relative_pose_from_ranges(a, b, d, ambiguity_threshold=np.nan)
+
+
+def _relpose_calls():
+    a, b, d, p, phi = _instance(np.random.default_rng(9), 6)
+    return [
+        ("relative_pose_from_ranges", "sigma", (np.nan, np.inf, -1.0),
+         lambda v: rp.relative_pose_from_ranges(a, b, d, sigma=v)),
+        ("relative_pose_from_ranges", "ambiguity_threshold", (np.nan, np.inf, -1.0),
+         lambda v: rp.relative_pose_from_ranges(a, b, d, ambiguity_threshold=v)),
+        ("relpose_cost", "phi", (np.nan, np.inf, -np.inf),
+         lambda v: rp.relpose_cost(a, b, d, p, v)),
+        ("relpose_cost", "sigma", (np.nan, np.inf, -1.0),
+         lambda v: rp.relpose_cost(a, b, d, p, phi, sigma=v)),
+        ("relpose_cost", "p", (np.nan, np.inf, -np.inf),
+         lambda v: rp.relpose_cost(a, b, d, [v, 0.0], phi)),
+        ("relpose_crlb", "phi", (np.nan, np.inf, -np.inf),
+         lambda v: rp.relpose_crlb(a, b, p, v, 0.1)),
+        ("relpose_crlb", "p", (np.nan, np.inf, -np.inf),
+         lambda v: rp.relpose_crlb(a, b, [0.0, v], phi, 0.1)),
+        ("relpose_crlb", "sigma_range", (np.nan, np.inf, -1.0),
+         lambda v: rp.relpose_crlb(a, b, p, phi, v)),
+        ("relpose_crlb", "sigma_odometry", (np.nan, np.inf, -1.0),
+         lambda v: rp.relpose_crlb(a, b, p, phi, 0.1, v)),
+    ]  # fmt: skip
+
+
+RELPOSE_CASES = [
+    pytest.param(call, name, bad, id=f"{fn}-{name}-{bad}")
+    for fn, name, bads, call in _relpose_calls()
+    for bad in bads
+]
+
+
+@pytest.mark.parametrize(("call", "name", "bad"), RELPOSE_CASES)
+def test_every_numeric_setting_rejects_nan_inf_and_negatives(call, name, bad):
+    # (sigma is the per-range array check: "sigma must be positive and finite ...")
+    with pytest.raises(ValueError, match=rf"^{name}:? must be ") as info:
+        call(bad)
+    assert "\n" not in str(info.value)
+
+
+def test_every_numeric_setting_accepts_a_valid_value():
+    for _fn, name, _bads, call in _relpose_calls():
+        call(0.0 if name in ("p", "sigma_odometry", "ambiguity_threshold") else 0.1)

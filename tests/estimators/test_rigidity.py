@@ -200,7 +200,7 @@ def test_bar_rigid_components_known_frameworks():
 def test_bad_input_names_the_problem():
     with pytest.raises(ValueError, match="k <= l < 2k"):
         pebble_game_components(3, [[0, 1]], 2, 4)
-    with pytest.raises(ValueError, match="multiplicity >= 1"):
+    with pytest.raises(ValueError, match="multiplicity: must be an integer >= 1"):
         pebble_game_components(3, [[0, 1]], 2, 3, multiplicity=0)
     with pytest.raises(ValueError, match=r"edges must hold node indices in \[0, 3\)"):
         pebble_game_components(3, [[0, 3]], 2, 3)
@@ -208,3 +208,41 @@ def test_bad_input_names_the_problem():
         pebble_game_components(3, [[1, 1]], 2, 3)
     with pytest.raises(ValueError, match=r"positions must be a finite \(3, 2\) array"):
         bar_rigid_components(3, [[0, 1]], np.zeros((2, 2)))
+
+
+# --- reliability: numeric settings fail fast, with one line naming the argument ---------------
+
+
+_P3 = np.array([[0.0, 0.0], [1.0, 0.0], [0.3, 0.9]])
+
+
+def test_fractional_sparsity_counts_and_nan_tolerance_are_rejected():
+    """k = 1.5, l = 2 satisfied k <= l < 2k and ran the pebble game on half pebbles; a NaN
+    tol reached scipy's null_space as its rcond."""
+    with pytest.raises(ValueError, match=r"^k: must be an integer >= 1, got 1\.5$"):
+        pebble_game_components(3, [[0, 1]], 1.5, 2)
+    with pytest.raises(ValueError, match=r"^tol: must be a finite number >= 0, got nan$"):
+        bar_rigid_components(3, [[0, 1]], _P3, tol=np.nan)
+
+
+RIGIDITY_CASES = [
+    pytest.param(call, name, bad, id=f"{fn}-{name}-{bad}")
+    for fn, name, call in [
+        ("pebble_game_components", "k", lambda v: pebble_game_components(3, [[0, 1]], v, 3)),
+        ("pebble_game_components", "l", lambda v: pebble_game_components(3, [[0, 1]], 2, v)),
+        (
+            "pebble_game_components",
+            "multiplicity",
+            lambda v: pebble_game_components(3, [[0, 1]], 2, 3, multiplicity=v),
+        ),
+        ("bar_rigid_components", "tol", lambda v: bar_rigid_components(3, [[0, 1]], _P3, tol=v)),
+    ]
+    for bad in (np.nan, np.inf, -1.0)
+]
+
+
+@pytest.mark.parametrize(("call", "name", "bad"), RIGIDITY_CASES)
+def test_every_numeric_setting_rejects_nan_inf_and_negatives(call, name, bad):
+    with pytest.raises(ValueError, match=rf"^{name}: must be ") as info:
+        call(bad)
+    assert "\n" not in str(info.value)
