@@ -35,8 +35,11 @@ def relpose_summary(sel: list[Row]) -> dict[str, float]:
     -------
     dict
         ``trials``; per estimator ``m`` the mean and RMS errors ``mean_p_m``, ``mean_phi_m``,
-        ``rms_p_m``, ``rms_phi_m``, the median time ``time_m_ms`` and the count
-        ``ambiguous_m``; and the RMS bounds ``crlb_p``, ``crlb_phi``.
+        ``rms_p_m``, ``rms_phi_m`` over the trials where it gave an estimate, the count
+        ``degenerate_m`` of those where it did not (NaN errors: an estimator that reports its
+        geometry degenerate - e.g. the linear method when both robots drive straight), the
+        median time ``time_m_ms`` and the count ``ambiguous_m``; and the RMS bounds
+        ``crlb_p``, ``crlb_phi``.
 
     Examples
     --------
@@ -48,12 +51,16 @@ def relpose_summary(sel: list[Row]) -> dict[str, float]:
     """
     out: dict[str, Any] = {"trials": len(sel)}
     for m, _ in METHODS:
-        ep = np.array([r[f"err_p_{m}"] for r in sel])
-        ef = np.array([r[f"err_phi_{m}"] for r in sel])
-        out[f"mean_p_{m}"] = float(ep.mean())
-        out[f"mean_phi_{m}"] = float(ef.mean())
-        out[f"rms_p_{m}"] = float(np.sqrt(np.mean(ep**2)))
-        out[f"rms_phi_{m}"] = float(np.sqrt(np.mean(ef**2)))
+        ep = np.array([r[f"err_p_{m}"] for r in sel], dtype=float)
+        ef = np.array([r[f"err_phi_{m}"] for r in sel], dtype=float)
+        ok = np.isfinite(ep) & np.isfinite(ef)
+        ep, ef = ep[ok], ef[ok]
+        some = bool(ok.any())
+        out[f"mean_p_{m}"] = float(ep.mean()) if some else float("nan")
+        out[f"mean_phi_{m}"] = float(ef.mean()) if some else float("nan")
+        out[f"rms_p_{m}"] = float(np.sqrt(np.mean(ep**2))) if some else float("nan")
+        out[f"rms_phi_{m}"] = float(np.sqrt(np.mean(ef**2))) if some else float("nan")
+        out[f"degenerate_{m}"] = int((~ok).sum())
         out[f"time_{m}_ms"] = float(np.median([r[f"time_{m}_ms"] for r in sel]))
         out[f"ambiguous_{m}"] = int(sum(bool(r[f"ambiguous_{m}"]) for r in sel))
     out["crlb_p"] = float(np.sqrt(np.mean([r["crlb_p"] ** 2 for r in sel])))
@@ -96,6 +103,7 @@ def relpose_table(
         "RMS Δφ ML / CRLB",
         "median time ML / (25) / linear [ms]",
         "ambiguous ML / (25) / linear",
+        "degenerate ML / (25) / linear",
     ]
     return markdown_table(
         header, [_cells(name(g), s) for g, s in zip(groups, summaries, strict=True)]
@@ -112,6 +120,7 @@ def _cells(group: str, s: dict) -> list[str]:
         f"{s['rms_phi_ml']:.4g} / {s['crlb_phi']:.4g} = {s['rms_phi_ml'] / s['crlb_phi']:.2f}",
         " / ".join(f"{s[f'time_{m}_ms']:.2f}" for m, _ in METHODS),
         " / ".join(str(s[f"ambiguous_{m}"]) for m, _ in METHODS),
+        " / ".join(str(s.get(f"degenerate_{m}", 0)) for m, _ in METHODS),
     ]
 
 

@@ -38,7 +38,7 @@ def test_summary_means_rms_and_counts():
 def test_table_has_one_line_per_group():
     s = relpose_summary([_row(1.0, 0.5, False)])
     lines = relpose_table("case", ["range", "odometry"], [s, s], str)
-    assert len(lines) == 4 and lines[1].count("---") == 8
+    assert len(lines) == 4 and lines[1].count("---") == 9
     assert lines[2].startswith("| range | 1 | 1 / 1 / 1 |") and "= 2.00" in lines[2]
 
 
@@ -46,3 +46,20 @@ def test_verdict_needs_every_level():
     good = {"mean_p_ml": 1.0, "mean_p_linear": 2.0, "mean_phi_ml": 0.1, "mean_phi_linear": 0.2}
     bad = good | {"mean_phi_ml": 0.3}
     assert ml_verdict([good, good]).endswith("yes.") and ml_verdict([good, bad]).endswith("no.")
+
+
+def test_degenerate_trials_are_counted_not_averaged():
+    # The linear method reports straight-line motion as degenerate (NaN errors): one such
+    # trial must not turn the group's mean into NaN.
+    from teamloc.experiments.relpose_setup import METHODS, relpose_summary
+
+    def row(err):
+        r = {f"{k}_{m}": 1.0 for m, _ in METHODS for k in ("err_p", "err_phi")}
+        r |= {f"time_{m}_ms": 2.0 for m, _ in METHODS}
+        r |= {f"ambiguous_{m}": False for m, _ in METHODS}
+        r |= {"err_p_linear": err, "err_phi_linear": err, "crlb_p": 0.5, "crlb_phi": 0.1}
+        return r
+
+    s = relpose_summary([row(3.0), row(float("nan"))])
+    assert s["mean_p_linear"] == 3.0 and s["degenerate_linear"] == 1 and s["degenerate_ml"] == 0
+    assert np.isnan(relpose_summary([row(float("nan"))])["rms_p_linear"])
