@@ -209,14 +209,19 @@ def speed(quick: bool) -> None:
     dur = float(rec.times[-1] - rec.times[0])
     print("3. speed")
     localize_team(model, data, "smoother", smooth=False)  # compiled kernels warm
-    for k in (1, 2, 3):
-        cfg = LocalizerConfig(keyframe_every=k)
-        secs = []
-        for _ in range(3):
+    # Rounds over the three settings (a shared machine drifts in speed: each setting sees
+    # the same drift), the median of each.
+    secs: dict[int, list[float]] = {1: [], 2: [], 3: []}
+    results = {}
+    for _ in range(3):
+        for k in secs:
             t0 = time.process_time()
-            res = localize_team(model, data, "smoother", cfg, smooth=False)
-            secs.append(time.process_time() - t0)
-        s = float(np.median(secs))
+            results[k] = localize_team(
+                model, data, "smoother", LocalizerConfig(keyframe_every=k), smooth=False
+            )
+            secs[k].append(time.process_time() - t0)
+    for k, res in results.items():
+        s = float(np.median(secs[k]))
         m = localization_errors(res.positions, res.yaw, res.covariance, res.localized, pos, yaw)
         first = res.placements[-1].tick  # the last robot placed: the cold start is over
         print(

@@ -34,7 +34,11 @@ def percentile(x: np.ndarray, q: float, keep_inf: bool = False) -> float:
     """
     x = np.asarray(x)
     x = x[~np.isnan(x)] if keep_inf else x[np.isfinite(x)]
-    return float(np.percentile(x, q)) if len(x) else math.nan
+    if not len(x):
+        return math.nan
+    with np.errstate(invalid="ignore"):  # interpolating between two infinities: inf - inf
+        v = float(np.percentile(x, q))
+    return math.inf if math.isnan(v) else v
 
 
 def finite_mean(x: np.ndarray) -> float:

@@ -19,3 +19,11 @@ def test_percentile_skips_nan_and_optionally_infinity():
 def test_finite_mean():
     assert finite_mean(np.array([1.0, np.inf, 3.0, np.nan])) == 2.0
     assert math.isnan(finite_mean(np.array([np.nan])))
+
+
+def test_percentile_between_two_infinities_is_infinite():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy warned "invalid value" and returned NaN
+        assert percentile(np.array([1.0, np.inf, np.inf]), 90, keep_inf=True) == np.inf
