@@ -123,6 +123,10 @@ class ColdStartConfig:
         barely moves leave it anywhere on an arc, and there the Gauss-Newton covariance of
         a wrong point of the arc looks tight (measured: 2 m off with sigma 0.12 m after 7 cm of
         motion), so the test is geometric.
+    formation_merge : float
+        ``merge_seeds`` of the landmark-formation solve (fraction of the scene, >= 0): seeds
+        already in a found minimum's basin are skipped (24 robots: the cold start's formation
+        solve several times cheaper; 0 tries every seed).
     """
 
     horizon: float = 10.0
@@ -136,6 +140,7 @@ class ColdStartConfig:
     inflation: float = 2.0
     gauge_sigma: float = 1e-4
     min_parallax: float = 0.2
+    formation_merge: float = 0.02
 
     def __post_init__(self) -> None:
         checks = (
@@ -150,6 +155,7 @@ class ColdStartConfig:
             ("inflation", self.inflation >= 1, ">= 1"),
             ("gauge_sigma", self.gauge_sigma > 0, "> 0"),
             ("min_parallax", 0 <= self.min_parallax <= np.pi, "in [0, pi]"),
+            ("formation_merge", self.formation_merge >= 0, ">= 0"),
         )
         for name, ok, allowed in checks:
             value = getattr(self, name)
@@ -422,7 +428,7 @@ class ColdStart:
         try:
             res = localize_formation(
                 self.landmarks[:, :2], angles, edges, dist, n_agents=len(agents), cost="ml",
-                sigma_angle=sa, sigma_distance=sd,
+                sigma_angle=sa, sigma_distance=sd, merge_seeds=self.config.formation_merge,
             )  # fmt: skip
         except ValueError:
             return []

@@ -1798,17 +1798,27 @@ def _resection_seeds(pr: _Problem) -> list[dict]:
     return seeds
 
 
-def _complete_seeds(pr: _Problem, seeds: list[dict], max_seeds: int) -> list[dict]:
+def _scene(pr: _Problem) -> float:
+    return float(np.abs(pr.L).max() + pr.dist.max(initial=0.0))
+
+
+def _complete_seeds(
+    pr: _Problem, seeds: list[dict], max_seeds: int, merge: float = 0.0
+) -> list[dict]:
     """Seeds extended to the whole formation (:func:`_extend`), without near-copies: seeds that
-    agree to 0.1 % of the scene refine to the same minimum."""
+    agree to 0.1 % of the scene refine to the same minimum. With ``merge`` > 0 a seed whose
+    agents all lie within ``merge`` scenes of a formation completed before is not extended."""
     full = []
+    near = merge * _scene(pr)
     for s in seeds:
+        if near > 0 and any(all(np.max(np.abs(s[a] - f[a])) <= near for a in s) for f in full):
+            continue
         full.extend(_extend(pr, s, cap=4))
         if len(full) >= max_seeds:
             break
     if not full:
         return full
-    scene = float(np.abs(pr.L).max() + pr.dist.max(initial=0.0))
+    scene = _scene(pr)
     flat = np.array([np.concatenate([f[a] for a in range(pr.n)]) for f in full])
     keep: list[int] = []
     for i, x in enumerate(flat):
@@ -1818,14 +1828,24 @@ def _complete_seeds(pr: _Problem, seeds: list[dict], max_seeds: int) -> list[dic
 
 
 def _refine_seeds(
-    pr: _Problem, full: list[dict], cost: str, sa: float, sd: float, orientation: int | None
+    pr: _Problem,
+    full: list[dict],
+    cost: str,
+    sa: float,
+    sd: float,
+    orientation: int | None,
+    merge: float = 0.0,
 ) -> tuple[list[np.ndarray], list[float], list[bool]]:
     """Levenberg-Marquardt on the chosen cost from every complete seed: the minima with the
-    given orientation, their costs, and whether they lie on the valid arcs."""
+    given orientation, their costs, and whether they lie on the valid arcs (with ``merge`` >
+    0, seeds within ``merge`` scenes of a minimum found before are not refined again)."""
     n = pr.n
     sols, costs, valid = [], [], []
+    near = merge * _scene(pr)
     for f in full:
         x0 = np.concatenate([f[a] for a in range(n)])
+        if near > 0 and any(np.max(np.abs(x0 - P.ravel())) <= near for P in sols):
+            continue
         res = _CachedResiduals(pr, cost, sa, sd)
         out = scipy.optimize.least_squares(
             res.fun,
@@ -1932,6 +1952,7 @@ def localize_formation(
     max_seeds: int = 48,
     tie_rtol: float = 1e-6,
     tie_atol: float = 1e-12,
+    merge_seeds: float = 0.0,
 ) -> FormationResult:
     """Localize n agents from subtended landmark angles and inter-agent distances.
 
@@ -1971,6 +1992,12 @@ def localize_formation(
         Finite numbers ``>= 0``: another minimum within ``tie_rtol * best + tie_atol *
         scale**4`` of the best makes the result ``ambiguous`` (``scale`` the size of the
         scene).
+    merge_seeds : float, optional
+        A finite number ``>= 0``: a seed within this fraction of the scene's size (largest
+        coordinate difference) of a formation already completed, or of a minimum already
+        found, is not tried again - it lies in that minimum's basin. ``0`` (default) tries
+        every seed; a few per cent makes large formations several times cheaper (an on-line
+        cold start) at the small risk of missing a distinct minimum that close.
 
     Returns
     -------
@@ -2031,6 +2058,7 @@ def localize_formation(
     max_seeds = validate_count(max_seeds, "max_seeds", minimum=1)
     tie_rtol = validate_number(tie_rtol, "tie_rtol", at_least=0.0)
     tie_atol = validate_number(tie_atol, "tie_atol", at_least=0.0)
+    merge_seeds = validate_number(merge_seeds, "merge_seeds", at_least=0.0)
     if n_agents is not None:
         n_agents = validate_count(n_agents, "n_agents", minimum=1)
     if orientation is not None and orientation not in (-1, 1):
@@ -2043,11 +2071,13 @@ def localize_formation(
             "angles) has a real solution"
         )
         return _no_formation("none", pr.n, 0, msg)
-    full = _complete_seeds(pr, seeds, max_seeds)
+    full = _complete_seeds(pr, seeds, max_seeds, merge_seeds)
     if not full:
         msg = "some agent has fewer than two constraints to localized agents and landmarks"
         return _no_formation("underdetermined", pr.n, len(seeds), msg)
-    sols, costs, valid = _refine_seeds(pr, full, cost, sigma_angle, sigma_distance, orientation)
+    sols, costs, valid = _refine_seeds(
+        pr, full, cost, sigma_angle, sigma_distance, orientation, merge_seeds
+    )
     if not sols:
         return _no_formation("none", pr.n, len(full), "no refined seed has the given orientation")
     opt = _FormationOptions(

@@ -392,6 +392,47 @@ def test_extra_landmark_gives_a_unique_solution_and_noise_is_handled():
         assert r.residual > 0 and r.angle_rms > 0 and r.distance_rms > 0
 
 
+@pytest.mark.parametrize("seed", [8, 9])
+def test_merging_seeds_keeps_every_distinct_minimum(seed):
+    # Theorems 5 and 6's exact solution sets (2 and up to 12 formations) are found whether
+    # near seeds are merged or not: distinct minima lie far apart, seeds in one basin close.
+    rng = np.random.default_rng(seed)
+    P = np.column_stack([rng.uniform(0.3, 3, 4), rng.uniform(-2, 2, 4)])
+    ang, E, D = _formation_measurements(P, L_PAPER, [(0, 1)])
+    if seed == 9:
+        ang = ang[ang[:, 0] < 3]
+    full = lm.localize_formation(L_PAPER, ang, E, D)
+    merged = lm.localize_formation(L_PAPER, ang, E, D, merge_seeds=0.02)
+    exact = full.solutions[full.costs < 1e-20]
+    exact_m = merged.solutions[merged.costs < 1e-20]
+    assert len(exact_m) == len(exact) >= 2 and merged.ambiguous
+    for S in exact:
+        assert min(np.abs(S - T).max() for T in exact_m) < 1e-9
+    assert merged.n_seeds <= full.n_seeds
+
+
+def test_merging_seeds_on_a_large_noisy_formation_finds_the_same_minimum():
+    L4 = np.array([[0.0, 2.9], [0.0, -2.9], [2.9, 0.0], [-2.9, 0.0]])
+    rng = np.random.default_rng(11)
+    P = rng.uniform(-2.5, 2.5, (16, 2))
+    ang, E, D = _formation_measurements(P, L4, [(0, 1), (0, 2), (1, 3)], rng, sa=0.005, sd=0.01)
+    kw = dict(cost="ml", sigma_angle=0.005, sigma_distance=0.01)
+    full = lm.localize_formation(L4, ang, E, D, **kw)
+    merged = lm.localize_formation(L4, ang, E, D, merge_seeds=0.02, **kw)
+    assert merged.status == full.status == "ok"
+    assert np.abs(merged.positions - full.positions).max() < 1e-6
+    assert merged.cost == pytest.approx(full.cost, rel=1e-9)
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf")])
+def test_merge_seeds_must_be_a_finite_fraction(bad):
+    P = np.array([[5.0, -3.0], [2.0, 1.0], [1.0, 4.0]])
+    L3 = np.array([[0.0, 1.0], [0.0, -1.0], [-1.5, 0.3]])
+    ang, E, D = _formation_measurements(P, L3, [(0, 1), (0, 2), (1, 2)])
+    with pytest.raises(ValueError, match="merge_seeds"):
+        lm.localize_formation(L3, ang, E, D, merge_seeds=bad)
+
+
 def test_localize_formation_accepts_a_pair_ranged_from_both_ends():
     """Edges are range measurements: (0, 1) and (1, 0) are two readings of one pair."""
     L3 = np.array([[0.0, 1.0], [0.0, -1.0], [-1.5, 0.3]])
