@@ -24,7 +24,7 @@ data.
 
 The dataset is found through TEAMLOC_DATA (or pass a path); without it part 1 is skipped.
 
-Usage: python benchmarks/bench_localization.py [--dataset PATH] [--quick]
+Usage: python benchmarks/bench_localization.py [--dataset PATH] [--quick] [--only PART]
 """
 
 from __future__ import annotations
@@ -253,10 +253,16 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--dataset", help="MRCLAM dataset path or name (default MRCLAM_Dataset6)")
     p.add_argument("--quick", action="store_true", help="shorter simulated runs")
+    p.add_argument(
+        "--only", choices=("mrclam", "simulation", "speed"), help="run one part of the three"
+    )
     args = p.parse_args()
-    mrclam(args.dataset)
-    simulation(args.quick)
-    speed(args.quick)
+    if args.only in (None, "mrclam"):
+        mrclam(args.dataset)
+    if args.only in (None, "simulation"):
+        simulation(args.quick)
+    if args.only in (None, "speed"):
+        speed(args.quick)
 
 
 if __name__ == "__main__":

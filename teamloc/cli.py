@@ -346,6 +346,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return _simulate(scenario, _output_dir(args.out), rrd=not args.no_rrd, quiet=args.quiet)
 
 
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    """``teamloc scenarios``: the shipped scenarios, one per line with its robots and arena."""
+    from teamloc.sim.scenario import load_scenario, scenario_names
+
+    for name in scenario_names():
+        sc = load_scenario(name)
+        kinds: dict[str, int] = {}
+        for r in sc.robots:
+            kinds[r.kind] = kinds.get(r.kind, 0) + 1
+        team = ", ".join(f"{n} {k}" for k, n in kinds.items())
+        print(f"{name:<16} {team}; {sc.arena_kind} arena, {sc.duration:g} s")
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     """``teamloc info``: summary of a recording or an MRCLAM dataset."""
     from teamloc.sim.analysis import summary_metrics
@@ -449,11 +463,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a scenario file",
         description="Run a TOML scenario; write DIR/recording.npz and DIR/run.rrd.",
     )
-    s.add_argument("scenario", help="scenario file (TOML)")
+    s.add_argument(
+        "scenario", help="scenario file (TOML) or a shipped scenario's name (teamloc scenarios)"
+    )
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--no-rrd", action="store_true", help="skip the rerun log")
     s.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     s.set_defaults(func=cmd_simulate)
+
+    sc = sub.add_parser(
+        "scenarios",
+        help="list the shipped scenarios",
+        description="The scenarios shipped with teamloc, by name (teamloc simulate NAME).",
+    )
+    sc.set_defaults(func=cmd_scenarios)
 
     _add_localize_command(sub)
 

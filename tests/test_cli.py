@@ -113,6 +113,15 @@ def test_help_everywhere():
         assert e.value.code == 0
 
 
+def test_scenarios_lists_every_shipped_scenario_and_each_simulates_by_name(capsys):
+    from teamloc.sim.scenario import scenario_names
+
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == scenario_names()
+    assert any("quadrotor" in line for line in lines)
+
+
 def test_summary_prints_every_stream_and_its_figures(tmp_path, capsys):
     """The summary lines come from the registry: a sensor added there (landmark range) shows
     up with its count and its error figures."""
