@@ -73,7 +73,6 @@ def _simulate(scenario: Any, out: Path, rrd: bool, quiet: bool = False) -> int:
     from tqdm import tqdm
 
     from teamloc.sim.analysis import summary_metrics
-    from teamloc.sim.rerun_log import log_recording
     from teamloc.sim.world import World
 
     t0 = time.perf_counter()
@@ -91,6 +90,8 @@ def _simulate(scenario: Any, out: Path, rrd: bool, quiet: bool = False) -> int:
     path = rec.save(out)
     lines = [f"recording: {path}"]
     if rrd:
+        from teamloc.sim.rerun_log import log_recording  # only when the log is written
+
         t1 = time.perf_counter()
         log_recording(rec, out / RRD_NAME)
         lines.append(f"rerun log: {out / RRD_NAME}  ({time.perf_counter() - t1:.2f} s)")
@@ -189,6 +190,12 @@ def cmd_localize(args: argparse.Namespace) -> int:
     """``teamloc localize``: localize a team from a recording or an MRCLAM dataset."""
     from teamloc.estimators.team_localization import LocalizerConfig
 
+    if not 1 <= args.keyframe_every <= 10:
+        raise CliError(f"--keyframe-every: an integer in [1, 10], got {args.keyframe_every}")
+    if args.window < 2:
+        raise CliError(f"--window: an integer >= 2, got {args.window}")
+    if args.method != "smoother" and (args.keyframe_every != 1 or args.window != 20):
+        raise CliError("--window / --keyframe-every: options of --method smoother only")
     config = LocalizerConfig(window=args.window, keyframe_every=args.keyframe_every)
     rec = _load_any(Path(args.path), start=args.start, end=args.end)
     out = _output_dir(args.out)
@@ -324,9 +331,16 @@ def _print_localization(res, ours, dr, names, wall, duration, without, later, re
             f"relative positions of robot pairs (frame-free): median {np.median(rel):.3f} m, "
             f"p90 {np.percentile(rel, 90):.3f} m"
         )
-    placed = ", ".join(f"{names[p.robot]} @{p.time:.1f}s {p.method}" for p in res.placements[:12])
+    placed = ", ".join(f"{names[p.robot]} @{p.time:.2f}s {p.method}" for p in res.placements[:12])
     more = f" (+{len(res.placements) - 12})" if len(res.placements) > 12 else ""
     print(f"placed: {placed}{more}")
+    never = [n for r, n in enumerate(names) if not res.localized[:, r].any()]
+    if never:
+        print(
+            f"never placed: {', '.join(never)} (no measurements tied them to landmarks or to "
+            "placed robots: too few, or not enough geometry, e.g. bearings alone without motion "
+            "or range)"
+        )
     if res.losses:
         print("lost (kidnap detector): " + ", ".join(f"{names[r]} tick {k}" for r, k in res.losses))
     print(
@@ -335,7 +349,10 @@ def _print_localization(res, ours, dr, names, wall, duration, without, later, re
         f"gate: {res.accepted} accepted, {res.rejected} rejected"
     )
     rt = duration / wall if wall > 0 else float("inf")
-    print(f"run time: {wall:.2f} s for {duration:.1f} s of data ({rt:.1f}x real time)")
+    print(
+        f"run time (wall clock): {wall:.2f} s for {duration:.1f} s of data ({rt:.1f}x real "
+        f"time; estimates.npz runtime_s is CPU time: {res.runtime_s:.2f} s)"
+    )
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:

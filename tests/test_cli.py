@@ -252,8 +252,9 @@ def test_localize_options(localize_run, extra, frame):
         (["--without", "walls"], "--without"),
         (["--without", "landmarks:nobody"], "unknown robot 'nobody'"),
         (["--start", "3"], "only for MRCLAM"),
-        (["--keyframe-every", "0"], "keyframe_every: must be >= 1"),
-        (["--window", "1"], "window: must be >= 2"),
+        (["--keyframe-every", "0"], "--keyframe-every: an integer in [1, 10]"),
+        (["--method", "ekf", "--keyframe-every", "2"], "options of --method smoother only"),
+        (["--window", "1"], "--window: an integer >= 2"),
     ],
 )
 def test_localize_bad_input_is_one_line(localize_run, args, message, capsys):

@@ -641,6 +641,30 @@ def _offsets_from_later_pose(then, now, kind, a, b, oa, ob):
 
 
 @njit(cache=True)
+def _offset_variance(jac, robots, X, motion_cov):
+    """First-order variance that uncertain motion offsets add to scalar measurements:
+    ``j C j^T`` with ``j`` (m, 4) the Jacobian of each measurement in its robot's pose and
+    ``C`` the robot's (4, 4) motion covariance (its level body frame, yaw now) rotated into
+    the world frame."""
+    m = jac.shape[0]
+    out = np.zeros(m)
+    for k in range(m):
+        r = robots[k]
+        c, s = np.cos(X[r, 3]), np.sin(X[r, 3])
+        C = motion_cov[r]
+        # g = j R, with R the rotation of (x, y) by the robot's yaw; z and yaw unrotated.
+        g0 = jac[k, 0] * c + jac[k, 1] * s
+        g1 = -jac[k, 0] * s + jac[k, 1] * c
+        g = (g0, g1, jac[k, 2], jac[k, 3])
+        v = 0.0
+        for i in range(4):
+            for j in range(4):
+                v += g[i] * C[i, j] * g[j]
+        out[k] = max(v, 0.0)
+    return out
+
+
+@njit(cache=True)
 def _robot_infos(covs, air):
     """(m, 4, 4) inverses of robots' (m, 4, 4) covariances over their own coordinates (x, y,
     z, yaw for air robots; x, y, yaw for ground ones, whose z rows and columns stay zero)."""

@@ -373,8 +373,31 @@ def test_keyframes_cost_little_accuracy_on_noisy_data(wandering, landmarks):
     assert rmse[3] < 1.3 * rmse[1]
 
 
-def test_keyframe_every_must_be_a_positive_integer():
+@pytest.mark.parametrize("k", [0, 1.5, 11, 100000])
+def test_keyframe_every_must_be_an_integer_up_to_ten(k):
     with pytest.raises(ValueError, match="keyframe_every"):
-        LocalizerConfig(keyframe_every=0)
-    with pytest.raises(ValueError, match="keyframe_every"):
-        LocalizerConfig(keyframe_every=1.5)
+        LocalizerConfig(keyframe_every=k)
+
+
+def test_keyframes_widen_the_carried_measurements_by_the_odometry_since(wandering, landmarks):
+    # The buffered measurements' sigmas grow with the odometry's uncertainty between their
+    # tick and the block (first order, through each measurement's Jacobian): the on-line
+    # covariance stays closer to honest than with the motion taken as exact.
+    import teamloc.estimators.team_factors as tf
+
+    T = 200
+    X = wandering(5, T, DT, seed=3)
+    model = TeamModel(kinds=("ground",) * 5, landmarks=landmarks)
+    data = synthesize(
+        model, X, np.arange(T) * DT, rng=np.random.default_rng(4), max_range=3.0,
+        odometry_sigma=(3e-3, 3e-3),
+    )  # fmt: skip
+    cfg = LocalizerConfig(keyframe_every=5)
+    widened = np.mean(_nees(localize_team(model, data, "smoother", cfg, smooth=False), X))
+    exact = tf._offset_variance
+    try:
+        tf._offset_variance = lambda jac, robots, X, cov: np.zeros(len(jac))
+        plain = np.mean(_nees(localize_team(model, data, "smoother", cfg, smooth=False), X))
+    finally:
+        tf._offset_variance = exact
+    assert widened < 0.9 * plain
