@@ -31,13 +31,24 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from teamloc.geometry import yaw_of
-from teamloc.models.scene import build_scene
+from teamloc.models.scene import (
+    FOOTPRINT_RADIUS,
+    GROUP_BOUNDARY,
+    TOP_CAMERA,
+    build_scene,
+    top_camera_extent,
+)
 from teamloc.sim.scenario import Scenario, load_scenario
 from teamloc.sim.sensors.odometry import odometry_high
 from teamloc.sim.sensors.range import range_high
 from teamloc.sim.world import World
 
 ScenarioLike = Scenario | str | os.PathLike | dict[str, Any]
+# render_camera values (see WorldEnv).
+RENDER_CAMERAS = ("overview", "top")
+# The top view's robot markers, per kind (the rerun logs' colours, 0-1).
+MARKER_COLORS = {"epuck": (0.90, 0.47, 0.16), "quadrotor": (0.16, 0.47, 0.90)}
+LANDMARK_COLOR = (0.95, 0.75, 0.1, 1.0)
 
 
 def odometry_bound(scenario: Scenario) -> float:
@@ -108,6 +119,12 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         the arena's height).
     render_size : tuple of int
         (height, width) of ``rgb_array`` frames in pixels (at most 960 x 1280).
+    render_camera : str
+        The ``rgb_array`` view: ``"overview"`` (perspective, looking down on the arena at 70
+        degrees from the -y side) or ``"top"`` (the model's orthographic ``top`` camera: the
+        whole arena straight from above, world +y up, each robot on a disc in its kind's
+        colour with a dark arrowhead along its heading, sized to stay visible on a 480 x 480
+        frame; see :meth:`_draw_markers`).
     rrd_dir : str or os.PathLike
         Folder for the ``"rerun"`` episode logs.
     flat_actions : bool
@@ -134,7 +151,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
     Raises
     ------
     ValueError
-        An unknown ``render_mode``.
+        An unknown ``render_mode`` or ``render_camera``.
 
     Notes
     -----
@@ -160,12 +177,18 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         *,
         flat_actions: bool = False,
         flat_observations: bool = False,
+        render_camera: str = "overview",
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, "
                 f"got {render_mode!r}"
             )
+        if render_camera not in RENDER_CAMERAS:
+            raise ValueError(
+                f"render_camera must be one of {list(RENDER_CAMERAS)}, got {render_camera!r}"
+            )
+        self.render_camera = render_camera
         source = self.default_scenario if scenario is None else scenario
         self.scenario = source if isinstance(source, Scenario) else load_scenario(source)
         self.world = World(self.scenario)
@@ -186,7 +209,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         # The arena's box (floor extent, a little below the floor up to the arena's height).
         self._box = np.array([[*-self._half, -0.05], [*self._half, self.scenario.layout.height]])
         self._renderer: mujoco.Renderer | None = None
-        self._camera = self._overview_camera()
+        self._camera = self._make_camera()
         self._episode = 0
         self._unlogged_steps = 0
         self.steps = 0
@@ -393,14 +416,61 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         return self._present(obs), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
-        """The current frame (``"rgb_array"``), else ``None``."""
+        """The current frame (``"rgb_array"``; ``render_camera`` picks the view), else
+        ``None``. MuJoCo's default geom groups are shown (the robots' visual geoms; not the
+        collision-only wheel spheres); the ``top`` view also shows the boundary walls and
+        draws a marker at every robot (:meth:`_draw_markers`)."""
         if self.render_mode != "rgb_array":
             return None
+        top = self.render_camera == "top"
         if self._renderer is None:
             h, w = self.render_size
             self._renderer = mujoco.Renderer(self.world.model, h, w)
-        self._renderer.update_scene(self.world.data, self._camera)
+            if top:
+                # The model's camera frames the arena's larger side vertically; a frame
+                # narrower than tall needs a taller view to keep the arena's width in it.
+                extent = top_camera_extent(self.scenario.layout)
+                self.world.model.cam_fovy[self._camera] = extent * max(1.0, h / w)
+        option = mujoco.MjvOption()
+        if top:
+            option.geomgroup[GROUP_BOUNDARY] = 1
+        self._renderer.update_scene(self.world.data, self._camera, option)
+        if top:
+            self._draw_markers(self._renderer.scene)
         return self._renderer.render()
+
+    def _draw_markers(self, scene: mujoco.MjvScene) -> None:
+        """Top view: per robot, a translucent floor disc of radius ``r`` in its kind's
+        colour and a darker arrowhead along its heading reaching ``1.8 r`` ahead of its
+        centre, on the floor under the robot (which stays visible on top). ``r`` is at least
+        1/45 of the view's extent (about 11 px on a 480 px frame; an e-puck alone is 7 px
+        across in a 5 m arena). Landmarks get a yellow disc of at least 1/90 of the extent
+        (their beacon poles are 1.5 cm thin)."""
+        planar = self.world.planar_poses()
+        extent = top_camera_extent(self.scenario.layout)
+        cylinder = mujoco.mjtGeom.mjGEOM_CYLINDER
+        for x, y, _ in self.world.team.landmark_pos:
+            if scene.ngeom + 1 > scene.maxgeom:
+                return
+            size = (max(0.04, extent / 90.0), 0.001, 0.0)
+            _decor(scene, cylinder, size, (x, y, 0.003), LANDMARK_COLOR)
+        for i, kind in enumerate(self.scenario.kinds):
+            if scene.ngeom + 3 > scene.maxgeom:
+                return
+            radius = max(1.5 * FOOTPRINT_RADIUS[kind], extent / 45.0)
+            rgb = MARKER_COLORS[kind]
+            x, y, yaw = planar[i]
+            c, n = np.cos(yaw), np.sin(yaw)
+            _decor(scene, cylinder, (radius, 0.001, 0.0), (x, y, 0.002), (*rgb, 0.4))
+            # A dark arrowhead: two right triangles on the heading's axis, from 0.3 r behind
+            # the centre to 1.8 r ahead, 1.6 r wide.
+            fwd, left, up = np.array([c, n, 0.0]), np.array([-n, c, 0.0]), np.array([0, 0, 1.0])
+            base = np.array([x, y, 0.004]) - 0.3 * radius * fwd
+            dark = (*(0.45 * v for v in rgb), 1.0)
+            tri, length = mujoco.mjtGeom.mjGEOM_TRIANGLE, 2.1 * radius
+            halfw = 0.8 * radius
+            _decor(scene, tri, (length, halfw, 0), base, dark, np.column_stack([fwd, left, up]))
+            _decor(scene, tri, (halfw, length, 0), base, dark, np.column_stack([-left, fwd, up]))
 
     def close(self) -> None:
         """Write a pending rerun episode and release the renderer."""
@@ -438,7 +508,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.__dict__.update(pickle.loads(state["pickled"]))
         sc = self.scenario
         self.world.spec = build_scene(sc.layout, sc.placements, sc.physics_dt)
-        self._camera = self._overview_camera()
+        self._camera = self._make_camera()
 
     # --- actions ---------------------------------------------------------------------------
     def _check_action(self, action: Any) -> dict[str | None, np.ndarray]:
@@ -526,6 +596,13 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self._episode += 1
         self._unlogged_steps = 0
 
+    def _make_camera(self) -> mujoco.MjvCamera | int:
+        """The ``render_camera``'s camera: the overview free camera or the ``top`` model
+        camera's id."""
+        if self.render_camera == "top":
+            return int(self.world.model.camera(TOP_CAMERA).id)
+        return self._overview_camera()
+
     def _overview_camera(self) -> mujoco.MjvCamera:
         """A free camera looking down on the arena at 70 degrees from the -y side. From 1.3
         arena widths away it stays horizontally inside the walls (1.3 cos 70 = 0.44 < 0.5), so
@@ -551,6 +628,29 @@ class _EnvPickler(pickle.Pickler):
             if not inspect.signature(obj).parameters:
                 return _Constant, (obj(),)
         return NotImplemented
+
+
+def _decor(
+    scene: mujoco.MjvScene, kind: mujoco.mjtGeom, size, pos, rgba, frame=None
+) -> mujoco.MjvGeom:
+    """Append a decoration geom (no model object) to ``scene``; returns it. Size and position
+    must be given here: set on the geom afterwards, MuJoCo 4.0.1 did not draw it. ``frame``:
+    the geom's axes as the columns of a rotation matrix (default the world's)."""
+    geom = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(
+        geom,
+        kind,
+        np.asarray(size, float),
+        np.asarray(pos, float),
+        (np.eye(3) if frame is None else np.asarray(frame, float)).ravel(),
+        np.asarray(rgba, np.float32),
+    )
+    # mjv_initGeom leaves these unset.
+    geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+    geom.transparent = rgba[3] < 1.0
+    geom.objtype, geom.objid = mujoco.mjtObj.mjOBJ_UNKNOWN, -1
+    scene.ngeom += 1
+    return geom
 
 
 def _none() -> None:

@@ -159,8 +159,9 @@ class TeamLocalizationEnv(WorldEnv):
     The env pickles and ``copy.deepcopy``-s with its whole state: a copy continues exactly
     like the original (see :meth:`~teamloc.envs.base.WorldEnv.__getstate__`).
 
-    Other arguments: see :class:`~teamloc.envs.base.WorldEnv` (render modes, termination on
-    collision or leaving the arena, ``flat_actions``, ``flat_observations``).
+    Other arguments: see :class:`~teamloc.envs.base.WorldEnv` (render modes and
+    ``render_camera="overview" | "top"``, termination on collision or leaving the arena,
+    ``flat_actions``, ``flat_observations``).
     """
 
     default_scenario = TEAM_SCENARIO
@@ -178,6 +179,7 @@ class TeamLocalizationEnv(WorldEnv):
         *,
         flat_actions: bool = False,
         flat_observations: bool = False,
+        render_camera: str = "overview",
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
@@ -190,6 +192,7 @@ class TeamLocalizationEnv(WorldEnv):
             rrd_dir,
             flat_actions=flat_actions,
             flat_observations=flat_observations,
+            render_camera=render_camera,
         )
         self.reward_kind = reward
         team, sc = self.world.team, self.scenario

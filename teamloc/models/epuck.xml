@@ -14,9 +14,11 @@
   soft contact, which showed up as ~18 deg of odometry heading error in 10 s. The tyre contact
   is stiffer than MuJoCo's default (solref 0.004 s, clamped by MuJoCo to 2 physics steps).
 
-  Geom groups: 2 chassis (seen by ray-cast sensors), 3 wheels and sliders (never ray-cast),
-  4 visual only.  contype/conaffinity bits: 1 floor, 2 wheels/sliders, 4 static obstacles,
-  8 e-puck chassis, 16 quadrotor hulls.
+  Geom groups: 2 chassis (seen by ray-cast sensors), 3 wheels and sliders (never ray-cast,
+  hidden by MuJoCo's renderers by default), 0 visual only (never ray-cast, shown by default):
+  the orange top plate, the dark nose stripe from the centre to the front edge (the heading)
+  and the wheels.  Sites (the sensor origin) are in group 4, hidden.  contype/conaffinity
+  bits: 1 floor, 2 wheels/sliders, 4 static obstacles, 8 e-puck chassis, 16 quadrotor hulls.
 -->
 <mujoco model="epuck">
   <worldbody>
@@ -27,8 +29,10 @@
       <geom name="chassis" type="cylinder" size="0.035 0.025" pos="0 0 0.0075" mass="0"
             group="2" contype="8" conaffinity="28" friction="0.3 0.005 0.0001"
             rgba="0.85 0.85 0.80 1"/>
-      <geom name="front_marker" type="box" size="0.008 0.004 0.001" pos="0.024 0 0.0330"
-            contype="0" conaffinity="0" group="4" mass="0" rgba="0.9 0.2 0.1 1"/>
+      <geom name="top_plate" type="cylinder" size="0.034 0.001" pos="0 0 0.0335"
+            contype="0" conaffinity="0" group="0" mass="0" rgba="0.90 0.47 0.16 1"/>
+      <geom name="front_marker" type="box" size="0.016 0.005 0.0008" pos="0.017 0 0.0350"
+            contype="0" conaffinity="0" group="0" mass="0" rgba="0.12 0.1 0.1 1"/>
       <site name="eye" pos="0 0 0.0075" size="0.004" group="4"/>
       <body name="left_wheel" pos="0 0.0265 0">
         <joint name="left" type="hinge" axis="0 1 0" damping="1e-6" armature="5e-5"/>
@@ -37,7 +41,7 @@
               priority="1" solref="0.004 1" solimp="0.99 0.999 0.001"
               rgba="0 0 0 0"/>
         <geom name="left_wheel_visual" type="cylinder" size="0.0205 0.0015" zaxis="0 1 0"
-              contype="0" conaffinity="0" mass="0" group="4" rgba="0.15 0.15 0.15 1"/>
+              contype="0" conaffinity="0" mass="0" group="0" rgba="0.15 0.15 0.15 1"/>
       </body>
       <body name="right_wheel" pos="0 -0.0265 0">
         <joint name="right" type="hinge" axis="0 1 0" damping="1e-6" armature="5e-5"/>
@@ -46,7 +50,7 @@
               priority="1" solref="0.004 1" solimp="0.99 0.999 0.001"
               rgba="0 0 0 0"/>
         <geom name="right_wheel_visual" type="cylinder" size="0.0205 0.0015" zaxis="0 1 0"
-              contype="0" conaffinity="0" mass="0" group="4" rgba="0.15 0.15 0.15 1"/>
+              contype="0" conaffinity="0" mass="0" group="0" rgba="0.15 0.15 0.15 1"/>
       </body>
       <geom name="front_slider" type="sphere" size="0.004" pos="0.025 0 -0.0155" mass="0.001"
             group="3" contype="2" conaffinity="1" condim="1" priority="1" rgba="0.3 0.3 0.3 1"/>

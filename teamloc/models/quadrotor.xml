@@ -10,28 +10,34 @@
   m4 (+x,+y); m1 and m3 spin clockwise seen from above (reaction moment +z), m2 and m4
   counter-clockwise (reaction -z).
 
-  Geom groups: 2 body (collides; seen by ray-cast sensors), 4 visual only.
+  Geom groups: 2 hull (collides; seen by ray-cast sensors; drawn faint: a fully transparent
+  geom would be skipped by MuJoCo's ray casts), 0 visual only (never ray-cast, shown by MuJoCo's
+  renderers by default): arms, the blue board with a dark nose stripe towards +x (the heading),
+  and the rotors, the front pair (m1, m4) red and the rear pair grey.  Sites (sensor origin,
+  motors) are in group 4, hidden.
 -->
 <mujoco model="quadrotor">
   <worldbody>
     <body name="quadrotor">
       <inertial pos="0 0 0" mass="0.027" diaginertia="1.4e-5 1.4e-5 2.2e-5"/>
       <geom name="hull" type="box" size="0.046 0.046 0.012" mass="0" group="2" contype="16"
-            conaffinity="29" friction="0.5 0.005 0.0001" rgba="0.2 0.4 0.9 0.25"/>
+            conaffinity="29" friction="0.5 0.005 0.0001" rgba="0.2 0.4 0.9 0.12"/>
       <geom name="arm_a" type="box" size="0.046 0.003 0.002" euler="0 0 45" mass="0"
-            contype="0" conaffinity="0" group="4" rgba="0.1 0.1 0.1 1"/>
+            contype="0" conaffinity="0" group="0" rgba="0.1 0.1 0.1 1"/>
       <geom name="arm_b" type="box" size="0.046 0.003 0.002" euler="0 0 -45" mass="0"
-            contype="0" conaffinity="0" group="4" rgba="0.1 0.1 0.1 1"/>
+            contype="0" conaffinity="0" group="0" rgba="0.1 0.1 0.1 1"/>
       <geom name="pcb" type="box" size="0.015 0.015 0.004" mass="0" contype="0"
-            conaffinity="0" group="4" rgba="0.1 0.5 0.1 1"/>
+            conaffinity="0" group="0" rgba="0.16 0.47 0.90 1"/>
+      <geom name="front_marker" type="box" size="0.009 0.004 0.0008" pos="0.006 0 0.0045"
+            mass="0" contype="0" conaffinity="0" group="0" rgba="0.12 0.1 0.1 1"/>
       <geom name="prop1" type="cylinder" size="0.023 0.001" pos="0.0325 -0.0325 0.006"
-            mass="0" contype="0" conaffinity="0" group="4" rgba="0.9 0.9 0.9 0.6"/>
+            mass="0" contype="0" conaffinity="0" group="0" rgba="0.9 0.2 0.1 0.8"/>
       <geom name="prop2" type="cylinder" size="0.023 0.001" pos="-0.0325 -0.0325 0.006"
-            mass="0" contype="0" conaffinity="0" group="4" rgba="0.9 0.9 0.9 0.6"/>
+            mass="0" contype="0" conaffinity="0" group="0" rgba="0.75 0.75 0.75 0.8"/>
       <geom name="prop3" type="cylinder" size="0.023 0.001" pos="-0.0325 0.0325 0.006"
-            mass="0" contype="0" conaffinity="0" group="4" rgba="0.9 0.9 0.9 0.6"/>
+            mass="0" contype="0" conaffinity="0" group="0" rgba="0.75 0.75 0.75 0.8"/>
       <geom name="prop4" type="cylinder" size="0.023 0.001" pos="0.0325 0.0325 0.006"
-            mass="0" contype="0" conaffinity="0" group="4" rgba="0.9 0.9 0.9 0.6"/>
+            mass="0" contype="0" conaffinity="0" group="0" rgba="0.9 0.2 0.1 0.8"/>
       <site name="eye" pos="0 0 0" size="0.004" group="4"/>
       <site name="m1" pos="0.0325 -0.0325 0" size="0.003" group="4"/>
       <site name="m2" pos="-0.0325 -0.0325 0" size="0.003" group="4"/>

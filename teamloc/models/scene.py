@@ -9,17 +9,26 @@ Geom groups, shared by every piece so sensors can select what their rays see:
 ====== ===========================================================
 group  contents
 ====== ===========================================================
-0      floor (never ray-cast)
+0      floor and visual-only geoms (contype 0: robot top plates, nose stripes, wheels,
+       quadrotor arms, board and rotors); never ray-cast
 1      static occluders: walls, pillars, landmark beacons
 2      robot bodies: e-puck chassis, quadrotor hull (ray-cast)
 3      wheels and sliders (never ray-cast: a robot's own wheels must not block its rays)
-4      visual only (no collision)
+4      sites only: sensor origins, motor sites, landmark points (no geoms)
 5      boundary walls (never ray-cast: a segment between two points inside the convex
        arena cannot reach them, so casting against them is wasted work)
 ====== ===========================================================
 
-MuJoCo's renderers show groups 0-2 by default; enable 3-5 in ``mjvOption.geomgroup`` to see
-the visual details and the boundary.
+MuJoCo's viewer, :class:`mujoco.Renderer` and the environments' ``rgb_array`` frames show
+groups 0-2 by default, so a frame shows the robots as they look (the e-pucks' orange plate
+with a dark nose stripe, the quadrotors' rotors, the front pair red) and hides the
+collision-only wheel spheres and sliders; enable 3 and 5 in ``mjvOption.geomgroup`` for
+those and the boundary.
+
+Cameras: ``top`` looks straight down with an orthographic projection whose image height is
+the arena's larger side plus a margin (the environments' ``render_camera="top"``; MuJoCo's
+viewer lists it). Lighting: a sun straight above (soft specular, so the floor does not
+glare) and a brighter headlight than MuJoCo's default, so vertical faces are not black.
 """
 
 from __future__ import annotations
@@ -31,7 +40,11 @@ from importlib import resources
 import mujoco
 import numpy as np
 
-GROUP_FLOOR, GROUP_STATIC, GROUP_BODY, GROUP_WHEELS, GROUP_VISUAL, GROUP_BOUNDARY = range(6)
+GROUP_FLOOR, GROUP_STATIC, GROUP_BODY, GROUP_WHEELS, GROUP_SITES, GROUP_BOUNDARY = range(6)
+# Visual-only geoms share the floor's group: never ray-cast and shown by MuJoCo by default.
+GROUP_VISUAL = GROUP_FLOOR
+# The groups MuJoCo's renderers show unless told otherwise (mjvOption's default).
+DEFAULT_VISIBLE_GROUPS = (0, 1, 2)
 # Rays see static occluders and robot bodies only.
 RAY_GEOMGROUP = np.array([0, 1, 1, 0, 0, 0], dtype=np.uint8)
 
@@ -60,6 +73,8 @@ QUAD_EYE = np.zeros(3)
 EYE = {"epuck": EPUCK_EYE, "quadrotor": QUAD_EYE}
 REST_HEIGHT = {"epuck": EPUCK_REST_HEIGHT, "quadrotor": QUAD_HALF_HEIGHT}
 FOOTPRINT_RADIUS = {"epuck": EPUCK_RADIUS, "quadrotor": QUAD_RADIUS}
+TOP_CAMERA = "top"
+TOP_CAMERA_MARGIN = 0.3  # m added to the arena's larger side: the boundary walls and a border
 
 
 @dataclass(frozen=True)
@@ -189,6 +204,7 @@ def build_scene(
         _add_boundary(world, layout)
     _add_obstacles(world, layout)
     _add_landmarks(world, layout)
+    _add_top_camera(world, layout)
     for robot in robots:
         _attach_robot(world, robot)
     return spec
@@ -208,6 +224,10 @@ def _new_spec(physics_dt: float) -> mujoco.MjSpec:
     )
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
+    # MuJoCo's default headlight (ambient 0.1) leaves faces the sun does not reach nearly black.
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.45, 0.45, 0.45]
+    spec.visual.headlight.specular = [0.1, 0.1, 0.1]
     return spec
 
 
@@ -219,6 +239,8 @@ def _add_floor(world, layout: ArenaLayout) -> None:
         pos=[0, 0, 2.0 * float(layout.height) + 2.0],
         dir=[0, 0, -1],
         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        diffuse=[0.55, 0.55, 0.55],
+        specular=[0.08, 0.08, 0.08],
     )
     world.add_geom(
         name="floor",
@@ -283,7 +305,24 @@ def _add_landmarks(world, layout: ArenaLayout) -> None:
             pole / 2,
             [0.95, 0.75, 0.1, 1],
         )
-        world.add_site(name=f"landmark{k}", pos=[x, y, z], size=[0.01, 0, 0], group=GROUP_VISUAL)
+        world.add_site(name=f"landmark{k}", pos=[x, y, z], size=[0.01, 0, 0], group=GROUP_SITES)
+
+
+def top_camera_extent(layout: ArenaLayout) -> float:
+    """Image height [m] of the ``top`` camera: the arena's larger side plus the margin."""
+    return float(max(layout.size)) + TOP_CAMERA_MARGIN
+
+
+def _add_top_camera(world, layout: ArenaLayout) -> None:
+    """Camera ``top``: straight down over the arena's centre (image up = world +y),
+    orthographic, framing the whole arena."""
+    world.add_camera(
+        name=TOP_CAMERA,
+        pos=[0.0, 0.0, float(layout.height) + 1.0],
+        quat=[1.0, 0.0, 0.0, 0.0],
+        proj=mujoco.mjtProjection.mjPROJ_ORTHOGRAPHIC,
+        fovy=top_camera_extent(layout),
+    )
 
 
 def _attach_robot(world, robot: RobotPlacement) -> None:

@@ -11,7 +11,9 @@ log_recording` draws (arena, true poses and paths, measurements), plus
 * ``world/dead_reckoning/paths`` and ``world/dead_reckoning/points``: the dead-reckoning
   baseline from the same placements;
 * ``errors_m/<estimate|dead_reckoning>/<name>`` (metres) and ``errors_deg/<...>/<name>``
-  (degrees): error time series, one plot per unit.
+  (degrees): error time series, named per robot and quantity (e.g. "epuck0 estimate
+  heading error"), in the default blueprint's "position error [m]" and "angle error [deg]"
+  panels beside the recording's own series (odometry drift, bearing error).
 
 Estimates in a team frame (runs without landmarks) are drawn mapped into the world through the
 reference robot's true first pose (the team frame's definition), so that they overlay the
@@ -26,13 +28,12 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 
 from teamloc.geometry import quat_from_yaw, wrap_angle, wxyz_to_xyzw, yaw_of
 from teamloc.sim.recording import Recording
-from teamloc.sim.rerun_log import log_recording
+from teamloc.sim.rerun_log import log_recording, time_columns
 
-__all__ = ["Estimates", "localization_blueprint", "log_localization"]
+__all__ = ["Estimates", "log_localization"]
 
 ESTIMATE_COLOR = (250, 200, 40)
 BASELINE_COLOR = (150, 150, 150)
@@ -57,34 +58,8 @@ class Estimates:
     localized: np.ndarray
 
 
-def localization_blueprint() -> rrb.Blueprint:
-    """3-D view, top view, position errors [m] and heading errors [deg]."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="3-D"),
-            rrb.Vertical(
-                rrb.Spatial3DView(
-                    origin="world",
-                    name="top view",
-                    eye_controls=rrb.EyeControls3D(
-                        position=[0.0, 0.0, 9.0], look_target=[0.0, 0.0, 0.0], eye_up=[0, 1, 0]
-                    ),
-                ),
-                rrb.TimeSeriesView(origin="errors_m", name="position error [m]"),
-                rrb.TimeSeriesView(origin="errors_deg", name="heading error [deg]"),
-                row_shares=[3, 2, 2],
-            ),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=True,
-    )
-
-
 def _cols(rec: Recording, ticks: np.ndarray) -> list[rr.TimeColumn]:
-    return [
-        rr.TimeColumn("tick", sequence=ticks),
-        rr.TimeColumn("sim_time", duration=rec.times[ticks]),
-    ]
+    return time_columns(rec, ticks)
 
 
 def _ellipses(pos: np.ndarray, cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -125,7 +100,7 @@ def _log_estimate(stream, rec: Recording, est: Estimates, prefix: str, color, el
             )
     stream.log(
         f"{prefix}/paths",
-        rr.LineStrips3D(paths, colors=[color], labels=names, radii=0.003),
+        rr.LineStrips3D(paths, colors=[color], labels=names, radii=0.003, show_labels=False),
         static=True,
     )
     flat_ok = est.localized & np.all(np.isfinite(est.positions), axis=2)
@@ -152,7 +127,9 @@ def _log_estimate(stream, rec: Recording, est: Estimates, prefix: str, color, el
         )
 
 
-def _log_errors(stream, rec: Recording, est: Estimates, label: str) -> None:
+def _log_errors(series, rec: Recording, est: Estimates, label: str) -> None:
+    """Position and heading error series per robot (``series``: the logger's stream, whose
+    ``scalars`` names each series)."""
     true_pos, true_yaw = rec.truth[..., :3].astype(float), yaw_of(rec.truth[..., 3:7].astype(float))
     air = rec.kinds == "quadrotor"
     diff = est.positions - true_pos
@@ -163,11 +140,16 @@ def _log_errors(stream, rec: Recording, est: Estimates, label: str) -> None:
         if not ok.any():
             continue
         ticks = np.flatnonzero(ok)
-        for root, values in (("errors_m", pos_err), ("errors_deg", head_err)):
-            stream.send_columns(
+        quantity = label.replace("_", " ")
+        for root, values, what in (
+            ("errors_m", pos_err, "position error"),
+            ("errors_deg", head_err, "heading error"),
+        ):
+            series.scalars(
                 f"{root}/{label}/{name}",
-                indexes=_cols(rec, ticks),
-                columns=rr.Scalars.columns(scalars=values[ok, r]),
+                _cols(rec, ticks),
+                values[ok, r],
+                f"{name} {quantity} {what}",
             )
 
 
@@ -190,6 +172,4 @@ def log_localization(
             )
             _log_errors(stream, rec, baseline, "dead_reckoning")
 
-    return log_recording(
-        rec, path, rays_every=rays_every, extra_logging=extra, layout=localization_blueprint()
-    )
+    return log_recording(rec, path, rays_every=rays_every, extra_logging=extra)

@@ -4,8 +4,11 @@ Entities (world frame, z up, metres):
 
 * ``world/arena/...`` (static): floor, walls, pillars, landmarks — from ``rec.config["arena"]``
   when the recording is simulated; landmarks always.
-* ``world/robots/<name>``: the true pose over time (``Transform3D`` columns), with a static
-  body shape below it; ``world/paths/truth`` the whole true paths (static line strips).
+* ``world/robots/<name>``: the true pose over time (``Transform3D`` columns), with static
+  shapes below it: an e-puck is a cylinder, a quadrotor an ellipsoid hull, two capsule arms
+  and four rotor discs (the front pair red), a robot of real data a generic cylinder; every
+  robot has a heading arrow (``.../heading``). ``world/paths/truth``: the whole true paths
+  (static line strips).
 * Every stream of :data:`teamloc.sim.registry.STREAMS` with rows, drawn as its declaration
   says (:mod:`teamloc.sim.streams`): :class:`~teamloc.sim.streams.Graph` views as edges
   between the sensor origins (or to the landmark) per tick (``world/sensing/bearing_graph``,
@@ -20,15 +23,28 @@ Entities (world frame, z up, metres):
   ``extra_logging(stream, time_columns)`` may log any further entities (e.g. rigid components
   coloured) into the same stream.
 
+Time series carry a legend name per robot and quantity (``rr.SeriesLines``) and the default
+blueprint (:func:`blueprint`) plots them one unit per panel ("position error [m]", "angle
+error [deg]", ...), the unit read from the entity path (a ``_m`` / ``_mm`` / ``_deg`` suffix
+of a path segment, e.g. ``errors/odometry_drift_m`` or ``errors_deg/...``); the top view's
+camera frames the arena.
+
 Everything time-varying goes through ``send_columns`` (one call per entity): per-call
 ``rr.log`` would cost ~100x more for long runs. Timelines: ``tick`` (sequence) and
-``sim_time`` (duration, seconds).
+``sim_time`` (duration: the recording's times rounded to whole nanoseconds, exactly).
+
+Each file is its own rerun recording: a fresh random recording id (uuid4) under the
+scenario's name as application id, so runs of one scenario open side by side instead of
+merging. The simulation and every other output stay byte-identical for a seed; an ``.rrd``
+differs from run to run by its ids and log times.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+import re
+import uuid
+from collections.abc import Callable, Iterable
 from functools import cached_property
 from pathlib import Path
 
@@ -44,21 +60,114 @@ from teamloc.sim.recording import Recording
 from teamloc.sim.registry import STREAMS
 from teamloc.sim.streams import DeadReckoning, Graph, Rays, Stream
 
-APP_ID = "teamloc"
-# Per robot kind: colour, and the box drawn for its body (half sizes and centre, body frame).
-# "ground" (real data) is a generic box, not to the scale of any platform.
+APP_ID = "teamloc"  # application id of recordings without a scenario name
+# Per robot kind: colour. "ground" (real data) is drawn as a generic robot, not to the scale of
+# any platform.
 KIND_COLORS = {"epuck": (230, 120, 40), "quadrotor": (40, 120, 230), "ground": (200, 90, 90)}
-BODY_HALF = {
-    "epuck": (0.035, 0.035, 0.025),
-    "quadrotor": (0.046, 0.046, 0.012),
-    "ground": (0.1, 0.1, 0.05),
-}
-BODY_CENTER = {"epuck": (0.0, 0.0, 0.0075), "quadrotor": (0.0, 0.0, 0.0), "ground": (0, 0, 0.05)}
+HEADING_COLOR = (40, 30, 30)
+RAY_COLOR, LANDMARK_RAY_COLOR = (40, 110, 40, 150), (200, 150, 20, 150)
+FRONT_ROTOR_COLOR, REAR_ROTOR_COLOR = (230, 60, 40), (200, 200, 200)
+# Cylinder bodies (body frame): radius, length, centre height. The e-puck's is its chassis
+# (teamloc/models/epuck.xml), the ground robot's a generic 0.1 m x 0.1 m drum.
+CYLINDER_BODY = {"epuck": (0.035, 0.05, 0.0075), "ground": (0.1, 0.1, 0.05)}
+# The quadrotor (teamloc/models/quadrotor.xml): motors on the diagonals at +-QUAD_ARM,
+# 23 mm rotor radius, a flat ellipsoid for the board and battery.
+QUAD_ARM, QUAD_ROTOR_RADIUS = 0.0325, 0.023
+QUAD_HULL_HALF = (0.022, 0.016, 0.008)
+# Heading arrow: from the body's top, this long (m).
+HEADING_LENGTH = {"epuck": 0.09, "quadrotor": 0.11, "ground": 0.22}
+BODY_TOP = {"epuck": 0.035, "quadrotor": 0.01, "ground": 0.11}
+# A time series' unit, from its entity path: a path segment ending in _m, _mm or _deg.
+UNIT_TITLES = {"m": "position error [m]", "mm": "error [mm]", "deg": "angle error [deg]"}
+_UNIT_RE = re.compile(r"(?:^|_)(m|mm|deg)$")
+# Flat copies of the walls and pillars, drawn in the top view instead of the full-height ones.
+FOOTPRINTS = "world/arena/footprints"
+# rerun's 3-D views have a 55 degree vertical field of view.
+RERUN_FOV_Y = np.deg2rad(55.0)
 TimeColumns = list[rr.TimeColumn]
 
 
-def blueprint() -> rrb.Blueprint:
-    """3-D view, top view, and the error time series."""
+def series_unit(entity: str) -> str | None:
+    """The unit of a time series entity by the naming convention: the last path segment
+    ending in ``_m``, ``_mm`` or ``_deg`` (``errors/odometry_drift_m/epuck0`` -> ``"m"``,
+    ``errors_deg/estimate/epuck0`` -> ``"deg"``); ``None`` without one."""
+    for part in reversed(entity.strip("/").split("/")):
+        found = _UNIT_RE.search(part)
+        if found:
+            return found.group(1)
+    return None
+
+
+def top_view_eye(rec: Recording, aspect: float = 1.0) -> rrb.EyeControls3D:
+    """A camera straight above the arena (world +y up in the image) at the height where the
+    floor (arena, true paths, landmarks) fills the 55 degree vertical field of view of a
+    panel of width/height ``aspect`` with a 5 % margin."""
+    (x0, y0), (x1, y1) = _extent(rec)
+    half = 0.5 * max(y1 - y0, (x1 - x0) / aspect) * 1.05
+    distance = half / np.tan(RERUN_FOV_Y / 2)
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    return rrb.EyeControls3D(
+        position=[cx, cy, distance], look_target=[cx, cy, 0.0], eye_up=[0.0, 1.0, 0.0]
+    )
+
+
+def _extent(rec: Recording) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper x-y corners of what the top view shows: the floor (simulated runs),
+    the true paths and the landmarks, at least a metre across."""
+    arena = rec.config.get("arena", {}) if isinstance(rec.config, dict) else {}
+    pts = [rec.truth[..., :2].reshape(-1, 2).astype(float), rec.landmarks[:, :2]]
+    if "size" in arena:
+        half = np.asarray(arena["size"], dtype=float) / 2
+        pts.append(np.array([-half, half]))
+    pts = np.concatenate(pts)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if not len(pts):
+        return np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = np.maximum(0.5 - (hi - lo) / 2, 0.0)
+    return lo - pad, hi + pad
+
+
+def _ray_entities() -> list[str]:
+    """The entities of every registered stream's :class:`~teamloc.sim.streams.Rays` view."""
+    return [v.entity for st in STREAMS.values() for v in st.views if isinstance(v, Rays)]
+
+
+def blueprint(rec: Recording | None = None, series: Iterable[str] = ()) -> rrb.Blueprint:
+    """3-D view, top view (a map: camera fitted to the floor, flat footprints instead of the
+    full-height walls and pillars, no boundary walls, no labels), and one time-series panel
+    per unit.
+
+    Parameters
+    ----------
+    rec : Recording, optional
+        Frames the top view (without: a camera 9 m above the origin).
+    series : iterable of str
+        The time series entities; each panel holds those of one unit (:func:`series_unit`),
+        titled by ``UNIT_TITLES`` (e.g. "position error [m]") and in its order; series
+        without a unit get a panel per top-level entity, after those.
+    """
+    eye = (
+        top_view_eye(rec, aspect=1.6)
+        if rec is not None
+        else rrb.EyeControls3D(position=[0.0, 0.0, 9.0], look_target=[0, 0, 0], eye_up=[0, 1, 0])
+    )
+    panels: dict[str, list[str]] = {title: [] for title in UNIT_TITLES.values()}
+    for entity in series:
+        unit = series_unit(entity)
+        title = UNIT_TITLES[unit] if unit else entity.strip("/").split("/")[0]
+        panels.setdefault(title, []).append("+ /" + entity.strip("/"))
+    plots = [
+        # Errors grow from zero: the top-left corner is where a legend hides the least.
+        rrb.TimeSeriesView(
+            origin="/",
+            contents=contents,
+            name=title,
+            plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop),
+        )
+        for title, contents in panels.items()
+        if contents
+    ]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="3-D"),
@@ -66,11 +175,27 @@ def blueprint() -> rrb.Blueprint:
                 rrb.Spatial3DView(
                     origin="world",
                     name="top view",
-                    eye_controls=rrb.EyeControls3D(
-                        position=[0.0, 0.0, 9.0], look_target=[0.0, 0.0, 0.0], eye_up=[0, 1, 0]
-                    ),
+                    # a map: footprints instead of full-height walls and pillars, no boundary
+                    # walls (they would hide the floor's edge), no labels (they would crowd it)
+                    contents=[
+                        "+ $origin/**",
+                        "- /world/arena/boundary",
+                        "- /world/arena/walls",
+                        "- /world/arena/pillars",
+                        # rays follow the graph edges: at map scale they only thicken them
+                        *(f"- /{ray}" for ray in _ray_entities()),
+                    ],
+                    eye_controls=eye,
+                    defaults=[
+                        rr.Cylinders3D.from_fields(show_labels=False),
+                        rr.Ellipsoids3D.from_fields(show_labels=False),
+                        rr.Points3D.from_fields(show_labels=False),
+                        rr.LineStrips3D.from_fields(show_labels=False),
+                        rr.Arrows3D.from_fields(show_labels=False),
+                    ],
                 ),
-                rrb.TimeSeriesView(origin="errors", name="errors"),
+                *plots,
+                row_shares=[3] + [2] * len(plots),
             ),
             column_shares=[3, 2],
         ),
@@ -85,8 +210,11 @@ def log_recording(
     rays_every: int = 1,
     extra_logging: Callable[[rr.RecordingStream, TimeColumns], None] | None = None,
     layout: rrb.Blueprint | None = None,
+    recording_id: str | None = None,
 ) -> Path:
     """Write ``rec`` (and optional estimate tracks) to a rerun file.
+
+    The application id is the scenario's name (``rec.config["name"]``, else ``"teamloc"``).
 
     Parameters
     ----------
@@ -102,7 +230,10 @@ def log_recording(
     extra_logging : callable, optional
         ``extra_logging(stream, time_columns)`` logs further entities into the same stream.
     layout : rerun.blueprint.Blueprint, optional
-        The file's default blueprint (default :func:`blueprint`).
+        The file's default blueprint (default :func:`blueprint` of the recording and of every
+        time series logged, also by ``extra_logging``).
+    recording_id : str, optional
+        The rerun recording id (default a fresh uuid4: each file is its own recording).
 
     Returns
     -------
@@ -122,7 +253,7 @@ def log_recording(
     # leaves a truncated file under the final name.
     tmp = path.with_name(f".{path.name}.partial")
     try:
-        _write(rec, tmp, extras, rays_every, extra_logging, layout)
+        _write(rec, tmp, extras, rays_every, extra_logging, layout, recording_id)
         os.replace(tmp, path)
     finally:
         if tmp.exists():
@@ -130,22 +261,68 @@ def log_recording(
     return path
 
 
-def _write(rec, path, extras, rays_every, extra_logging, layout) -> None:
-    stream = rr.RecordingStream(APP_ID, recording_id=f"{APP_ID}-{rec.config.get('name', 'run')}")
-    stream.save(str(path), default_blueprint=blueprint() if layout is None else layout)
-    stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+def _write(rec, path, extras, rays_every, extra_logging, layout, recording_id) -> None:
+    name = rec.config.get("name") if isinstance(rec.config, dict) else None
+    stream = rr.RecordingStream(str(name or APP_ID), recording_id=recording_id or str(uuid.uuid4()))
+    stream.save(str(path))
+    series = _Series(stream)
+    series.stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     _static_world(stream, rec)
     scene = _Scene(rec, rays_every)
     _log_truth(stream, rec, scene.time_columns)
     for s in STREAMS.values():
         rows = getattr(rec, s.name)
         for view in s.views if len(rows) else ():
-            VIEWS[type(view)](stream, scene, s, rows, view)
+            VIEWS[type(view)](series, scene, s, rows, view)
     _log_extras(stream, rec, extras or {})
     if extra_logging is not None:
-        extra_logging(stream, scene.time_columns)
+        extra_logging(series, scene.time_columns)
+    # Sent last, so that its plots hold every series logged (extra_logging's too).
+    stream.send_blueprint(
+        blueprint(rec, series.entities) if layout is None else layout,
+        make_active=True,
+        make_default=True,
+    )
     stream.flush()
     stream.disconnect()
+
+
+class _Series:
+    """The recording stream, noting the entities that get time series (``rr.Scalars``) for
+    the blueprint's plots; everything else is forwarded. ``extra_logging`` receives this."""
+
+    def __init__(self, stream: rr.RecordingStream) -> None:
+        self.stream = stream
+        self.entities: list[str] = []
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)
+
+    def _note(self, entity: str) -> None:
+        if entity not in self.entities:
+            self.entities.append(entity)
+
+    def send_columns(self, entity: str, indexes, columns, **kwargs) -> None:
+        """``RecordingStream.send_columns``, noting scalar series."""
+        if any(_is_scalar(c) for c in columns):
+            self._note(entity)
+        self.stream.send_columns(entity, indexes=indexes, columns=columns, **kwargs)
+
+    def log(self, entity: str, *entities, **kwargs) -> None:
+        """``RecordingStream.log``, noting scalar series."""
+        if any(isinstance(e, rr.Scalars) for e in entities):
+            self._note(entity)
+        self.stream.log(entity, *entities, **kwargs)
+
+    def scalars(self, entity: str, times: TimeColumns, values: np.ndarray, name: str) -> None:
+        """One time series with its legend name."""
+        self.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values))
+        self.stream.log(entity, rr.SeriesLines(names=[name]), static=True)
+
+
+def _is_scalar(column) -> bool:
+    descriptor = getattr(column, "component_descriptor", None)
+    return descriptor is not None and str(descriptor()).startswith("Scalars:")
 
 
 class _Scene:
@@ -187,23 +364,38 @@ class _Scene:
         stream.send_columns(entity, indexes=self.time_columns, columns=columns.partition(counts))
 
 
-def _time_columns(rec: Recording, ticks: np.ndarray) -> TimeColumns:
+def sim_time_ns(times: np.ndarray) -> np.ndarray:
+    """Times [s] as whole nanoseconds (int64), rounded: rerun's own conversion of float
+    seconds truncates, which put 8 of 601 ticks of a 30 s run 1 ns early."""
+    return np.round(np.asarray(times, dtype=float) * 1e9).astype(np.int64)
+
+
+def time_columns(rec: Recording, ticks: np.ndarray) -> TimeColumns:
+    """The ``tick`` and ``sim_time`` index columns of the given ticks."""
+    ticks = np.asarray(ticks, dtype=np.int64)
     return [
         rr.TimeColumn("tick", sequence=ticks),
-        rr.TimeColumn("sim_time", duration=rec.times[ticks]),
+        rr.TimeColumn("sim_time", duration=sim_time_ns(rec.times[ticks]).astype("m8[ns]")),
     ]
+
+
+_time_columns = time_columns
 
 
 def _log_truth(stream: rr.RecordingStream, rec: Recording, times: TimeColumns) -> None:
     """True paths (static), each robot's body shape (static) and pose over time."""
     truth = rec.truth
     finite = np.all(np.isfinite(truth), axis=2)
+    lo, hi = _extent(rec)
+    # Heading arrows at least 1/30 of the floor's extent: about 10 px in the top view.
+    arrow = float(np.max(hi - lo)) / 30
     stream.log(
         "world/paths/truth",
         rr.LineStrips3D(
             [truth[finite[:, r], r, :3] for r in range(rec.n_robots)],
             colors=[KIND_COLORS[str(k)] for k in rec.kinds],
             labels=[str(n) for n in rec.names],
+            show_labels=False,  # labels at a path's middle would crowd the robots' own
             radii=0.004,
         ),
         static=True,
@@ -211,17 +403,7 @@ def _log_truth(stream: rr.RecordingStream, rec: Recording, times: TimeColumns) -
     for r, name in enumerate(rec.names):
         kind = str(rec.kinds[r])
         ok = finite[:, r]
-        stream.log(
-            f"world/robots/{name}/body",
-            rr.Boxes3D(
-                centers=[BODY_CENTER[kind]],
-                half_sizes=[BODY_HALF[kind]],
-                colors=[KIND_COLORS[kind]],
-                labels=[str(name)],
-                fill_mode="solid",
-            ),
-            static=True,
-        )
+        _log_body(stream, f"world/robots/{name}", kind, str(name), arrow)
         stream.send_columns(
             f"world/robots/{name}",
             indexes=_time_columns(rec, np.flatnonzero(ok)),
@@ -229,6 +411,84 @@ def _log_truth(stream: rr.RecordingStream, rec: Recording, times: TimeColumns) -
                 translation=truth[ok, r, :3], quaternion=wxyz_to_xyzw(truth[ok, r, 3:7])
             ),
         )
+
+
+def _log_body(stream: rr.RecordingStream, path: str, kind: str, label: str, arrow: float) -> None:
+    """A robot's static shapes in its body frame (module docstring), a dot of constant
+    screen size at its origin (``.../marker``: visible at any zoom) and its heading arrow,
+    at least ``arrow`` long."""
+    color = KIND_COLORS[kind]
+    stream.log(
+        f"{path}/marker",
+        rr.Points3D(
+            [[0, 0, BODY_TOP[kind]]], radii=rr.components.Radius.ui_points(4.0), colors=[color]
+        ),
+        static=True,
+    )
+    if kind == "quadrotor":
+        stream.log(
+            f"{path}/body",
+            rr.Ellipsoids3D(
+                centers=[[0, 0, 0]],
+                half_sizes=[QUAD_HULL_HALF],
+                colors=[color],
+                labels=[label],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+        diag = QUAD_ARM * np.array([[1, -1], [-1, -1], [-1, 1], [1, 1]])  # motors m1..m4
+        stream.log(
+            f"{path}/arms",
+            rr.Capsules3D(
+                lengths=[2 * QUAD_ARM * np.sqrt(2)] * 2,
+                radii=[0.003] * 2,
+                translations=[[*diag[1], 0], [*diag[2], 0]],
+                # each capsule's axis (z) turned onto its diagonal: m2 -> m4, m3 -> m1
+                rotation_axis_angles=[
+                    rr.RotationAxisAngle(axis=[-1, 1, 0], degrees=90),
+                    rr.RotationAxisAngle(axis=[1, 1, 0], degrees=90),
+                ],
+                colors=[(30, 30, 30)],
+            ),
+            static=True,
+        )
+        stream.log(
+            f"{path}/rotors",
+            rr.Cylinders3D(
+                centers=np.column_stack([diag, np.full(4, 0.006)]),
+                radii=[QUAD_ROTOR_RADIUS] * 4,
+                lengths=[0.002] * 4,
+                colors=[FRONT_ROTOR_COLOR, REAR_ROTOR_COLOR, REAR_ROTOR_COLOR, FRONT_ROTOR_COLOR],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+    else:
+        radius, length, centre = CYLINDER_BODY[kind]
+        stream.log(
+            f"{path}/body",
+            rr.Cylinders3D(
+                centers=[[0, 0, centre]],
+                radii=[radius],
+                lengths=[length],
+                colors=[color],
+                labels=[label],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+    top = BODY_TOP[kind]
+    stream.log(
+        f"{path}/heading",
+        rr.Arrows3D(
+            origins=[[0, 0, top]],
+            vectors=[[max(HEADING_LENGTH[kind], arrow), 0, 0]],
+            colors=[HEADING_COLOR],
+            radii=rr.components.Radius.ui_points(1.5),
+        ),
+        static=True,
+    )
 
 
 def _log_graph(stream, scene: _Scene, s: Stream, rows: np.ndarray, view: Graph) -> None:
@@ -253,21 +513,25 @@ def _log_rays(stream, scene: _Scene, s: Stream, rows: np.ndarray, view: Rays) ->
     )
     tk = rows["tick"]
     if view.error_series is not None:
-        _log_mean_error(stream, scene.rec, view.error_series, tk, rows["azimuth"] - az_true)
+        label = f"{s.name}: mean |azimuth error|"
+        _log_mean_error(stream, scene.rec, view.error_series, tk, rows["azimuth"] - az_true, label)
     keep = tk % scene.rays_every == 0
     arrows = rr.Arrows3D.columns(origins=scene.points[src[keep]], vectors=vec[keep])
     scene.per_tick(stream, view.entity, tk[keep], arrows)
+    # Thin and see-through: unstyled, rerun's default arrows hid the graph edges they follow.
+    color = LANDMARK_RAY_COLOR if s.target_kind == "landmark" else RAY_COLOR
+    stream.log(view.entity, rr.Arrows3D.from_fields(colors=[color], radii=[0.0012]), static=True)
 
 
-def _log_mean_error(stream, rec: Recording, entity: str, ticks: np.ndarray, err: np.ndarray):
+def _log_mean_error(
+    series: _Series, rec: Recording, entity: str, ticks: np.ndarray, err: np.ndarray, label: str
+) -> None:
     """Mean |wrapped angle error| [deg] per tick, at the ticks with rows."""
     deg = np.rad2deg(np.abs(wrap_angle(err)))
     counts = np.bincount(ticks, minlength=rec.n_ticks)
     mean = np.bincount(ticks, weights=deg, minlength=rec.n_ticks) / np.maximum(counts, 1)
     has = np.flatnonzero(counts > 0)
-    stream.send_columns(
-        entity, indexes=_time_columns(rec, has), columns=rr.Scalars.columns(scalars=mean[has])
-    )
+    series.scalars(entity, _time_columns(rec, has), mean[has], label)
 
 
 def _log_dead_reckoning(
@@ -284,6 +548,7 @@ def _log_dead_reckoning(
         rr.LineStrips3D(
             [pts[odo["robot"] == r] for r in robots],
             labels=[str(rec.names[r]) for r in robots],
+            show_labels=False,
             colors=[(120, 120, 120)],
             radii=0.003,
         ),
@@ -292,10 +557,11 @@ def _log_dead_reckoning(
     scene.per_tick(stream, view.points, odo["tick"], rr.Points3D.columns(positions=pts))
     for r in robots:
         sel = odo["robot"] == r
-        stream.send_columns(
+        stream.scalars(
             f"{view.errors}/{rec.names[r]}",
-            indexes=_time_columns(rec, odo["tick"][sel]),
-            columns=rr.Scalars.columns(scalars=pos_err[sel]),
+            _time_columns(rec, odo["tick"][sel]),
+            pos_err[sel],
+            f"{rec.names[r]} {s.name} drift",
         )
 
 
@@ -320,21 +586,25 @@ def _static_world(stream: rr.RecordingStream, rec: Recording) -> None:
     if "size" in arena:
         _log_floor(stream, *arena["size"], h)
     walls = np.asarray(arena.get("walls", []), dtype=float).reshape(-1, 4)
-    if len(walls):
-        _log_walls(stream, walls, float(arena.get("wall_thickness", 0.02)), h)
     pillars = np.asarray(arena.get("pillars", []), dtype=float).reshape(-1, 3)
-    if len(pillars):
-        stream.log(
-            "world/arena/pillars",
-            rr.Cylinders3D(
-                centers=np.column_stack([pillars[:, :2], np.full(len(pillars), h / 2)]),
-                radii=pillars[:, 2],
-                lengths=np.full(len(pillars), h),
-                colors=[(115, 115, 180)],
-                fill_mode="solid",
-            ),
-            static=True,
-        )
+    # Full height for the 3-D view; 1 cm footprints for the top view, where full-height
+    # walls and pillars would lean out of the floor in perspective.
+    for root, height in (("world/arena", h), (FOOTPRINTS, 0.01)):
+        if len(walls):
+            th = float(arena.get("wall_thickness", 0.02))
+            _log_walls(stream, f"{root}/walls", walls, th, height)
+        if len(pillars):
+            stream.log(
+                f"{root}/pillars",
+                rr.Cylinders3D(
+                    centers=np.column_stack([pillars[:, :2], np.full(len(pillars), height / 2)]),
+                    radii=pillars[:, 2],
+                    lengths=np.full(len(pillars), height),
+                    colors=[(115, 115, 180)],
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
     if rec.n_landmarks:
         stream.log(
             "world/arena/landmarks",
@@ -376,12 +646,14 @@ def _log_floor(stream: rr.RecordingStream, sx: float, sy: float, h: float) -> No
     )
 
 
-def _log_walls(stream: rr.RecordingStream, walls: np.ndarray, th: float, h: float) -> None:
+def _log_walls(
+    stream: rr.RecordingStream, path: str, walls: np.ndarray, th: float, h: float
+) -> None:
     mid = (walls[:, :2] + walls[:, 2:]) / 2
     length = np.hypot(*(walls[:, 2:] - walls[:, :2]).T)
     ang = np.arctan2(walls[:, 3] - walls[:, 1], walls[:, 2] - walls[:, 0])
     stream.log(
-        "world/arena/walls",
+        path,
         rr.Boxes3D(
             centers=np.column_stack([mid, np.full(len(walls), h / 2)]),
             half_sizes=np.column_stack(

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -64,7 +65,15 @@ class World:
 
     Use :meth:`run` for a whole scenario, or :meth:`reset` / :meth:`step` for a step-wise
     interface (one control period per step; external commands via :meth:`command`).
-    ``model`` and ``data`` are the MuJoCo objects.
+
+    Attributes
+    ----------
+    spec : mujoco.MjSpec
+        The scene as :func:`teamloc.models.scene.build_scene` composed it (arena, robots
+        attached under ``"<name>/"``, cameras, lights); edit it and ``spec.compile()`` for a
+        changed model, or write it out with :meth:`save_xml`.
+    model, data : mujoco.MjModel, mujoco.MjData
+        The compiled model and the simulation state.
     """
 
     def __init__(self, scenario: Scenario | str | os.PathLike | dict[str, Any]) -> None:
@@ -106,6 +115,29 @@ class World:
         self._times: list[float] = []
         self._truth: list[np.ndarray] = []
         self.last_measurement: dict[str, np.ndarray] | None = None
+
+    def save_xml(self, path: str | os.PathLike) -> Path:
+        """Write the scene as MJCF (``spec.to_xml()``), loadable on its own with
+        ``mujoco.MjModel.from_xml_path`` (same bodies, geoms, joints and actuators; physics
+        equal to within the XML's number formatting, about 1e-9 after one step).
+
+        ``mujoco.mj_saveLastXML`` does not work here: it saves the last model *loaded from
+        XML*, and this one was built with :class:`mujoco.MjSpec`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.xml`` file (its folder is created).
+
+        Returns
+        -------
+        pathlib.Path
+            ``path``.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(self.spec.to_xml(), encoding="utf-8")
+        return path
 
     @property
     def time(self) -> float:

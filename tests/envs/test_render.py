@@ -63,3 +63,67 @@ def test_rerun_mode_writes_one_rrd_per_episode(small, tmp_path):
     if RERUN.exists():
         res = subprocess.run([str(RERUN), "rrd", "verify", str(files[0])], capture_output=True)
         assert res.returncode == 0, res.stderr
+
+
+def _hue_sat(img):
+    a = img.astype(float) / 255.0
+    mx, mn = a.max(-1), a.min(-1)
+    span = np.maximum(mx - mn, 1e-9)
+    r, g, b = a[..., 0], a[..., 1], a[..., 2]
+    hue = np.where(
+        mx == r, ((g - b) / span) % 6, np.where(mx == g, (b - r) / span + 2, (r - g) / span + 4)
+    )
+    return 60 * hue, np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0.0), mx
+
+
+def test_default_frames_show_the_epucks_orange_top_plates(small):
+    # The visual geoms are in a group MuJoCo shows by default: each e-puck shows its orange
+    # plate (group 0), not only the grey chassis (group 2).
+    env = gym.make(
+        "teamloc/TeamLocalization-v0",
+        scenario=small,
+        render_mode="rgb_array",
+        render_size=(240, 320),
+    )
+    env.reset(seed=0)
+    h, s, _ = _hue_sat(env.render())
+    env.close()
+    assert ((h > 20) & (h < 45) & (s > 0.5)).sum() > 4 * 6
+
+
+def test_top_camera_shows_every_robot_with_its_heading(small):
+    env = gym.make(
+        "teamloc/TeamLocalization-v0",
+        scenario=small,
+        render_mode="rgb_array",
+        render_size=(480, 480),
+        render_camera="top",
+    )
+    env.reset(seed=0)
+    for _ in range(5):
+        env.step({"wheels": np.tile([[0.5, 1.0]], (4, 1)).astype(np.float32)})
+    frame = env.render()
+    u = env.unwrapped
+    poses = u.world.planar_poses()
+    env.close()
+    assert frame.shape == (480, 480, 3)
+    extent = 2.0 + 0.3  # the arena's side plus the top camera's margin
+    px = 480 / extent
+    h, s, v = _hue_sat(frame)
+    orange = (h > 15) & (h < 45) & (s > 0.35)
+    # Every robot sits in an orange disc of radius max(1.5 e-puck radii, 1/45 of the view)
+    # (11 px here, 2 m arena at 480 px); its dark arrowhead lies ahead of it, not behind.
+    radius = max(1.5 * 0.035, extent / 45) * px
+    for x, y, yaw in poses:
+        col, row = (x + extent / 2) * px, (extent / 2 - y) * px
+        disc = np.hypot(*np.mgrid[:480, :480] - np.array([row, col])[:, None, None]) < radius
+        assert orange[disc].mean() > 0.6
+        ahead = (row - 1.3 * radius * np.sin(yaw), col + 1.3 * radius * np.cos(yaw))
+        behind = (row + 0.9 * radius * np.sin(yaw), col - 0.9 * radius * np.cos(yaw))
+        assert v[int(ahead[0]), int(ahead[1])] < 0.7 and s[int(ahead[0]), int(ahead[1])] > 0.5
+        assert v[int(behind[0]), int(behind[1])] > 0.8
+
+
+def test_render_camera_must_be_known(small):
+    with pytest.raises(ValueError, match="render_camera must be one of"):
+        gym.make("teamloc/TeamLocalization-v0", scenario=small, render_camera="side")

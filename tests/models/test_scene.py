@@ -77,7 +77,7 @@ def test_contact_filtering(model):
     assert _collides(m, chassis, wall) and _collides(m, chassis, pillar)
     assert not _collides(m, tyre, wall)
     assert _collides(m, hull, floor) and _collides(m, hull, wall) and _collides(m, hull, chassis)
-    visual = [g for g in range(m.ngeom) if m.geom_group[g] == S.GROUP_VISUAL]
+    visual = [g for g in range(m.ngeom) if m.geom_group[g] == S.GROUP_VISUAL and g != floor]
     assert visual and all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 for g in visual)
 
 

@@ -5,21 +5,25 @@ declared views in the written file."""
 import re
 import subprocess
 import sys
+import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun as rr
 
 from teamloc.sim.analysis import frames, true_bearings
 from teamloc.sim.recording import KINDS
 from teamloc.sim.registry import STREAMS
 from teamloc.sim.rerun_log import (
-    BODY_CENTER,
-    BODY_HALF,
+    CYLINDER_BODY,
+    HEADING_LENGTH,
     KIND_COLORS,
+    RERUN_FOV_Y,
     _measured_rays,
     _segments,
     log_recording,
+    series_unit,
 )
 from teamloc.sim.world import simulate
 
@@ -119,7 +123,8 @@ def test_every_declared_view_is_drawn(tmp_path):
 
 
 def test_ground_robots_of_real_data_have_a_body():
-    assert set(KIND_COLORS) == set(BODY_HALF) == set(BODY_CENTER) == set(KINDS)
+    assert set(KIND_COLORS) == set(HEADING_LENGTH) == set(CYLINDER_BODY) | {"quadrotor"}
+    assert set(KIND_COLORS) == set(KINDS)
 
 
 def test_rays_every_must_be_positive(rec, tmp_path):
@@ -148,3 +153,149 @@ def test_the_file_appears_only_when_complete(rec, tmp_path):
     with pytest.raises(OSError, match="No space"):
         log_recording(rec, tmp_path / "full.rrd", extra_logging=fail)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.rrd"]
+
+
+# --- the file as the viewer reads it ---------------------------------------------------------
+def chunks(path, blueprint=False):
+    """(entity path, is static, pyarrow record batch) of every chunk of the file's recording
+    (or blueprint) store."""
+    reader = rr.chunk.RrdReader(path)
+    store = reader.blueprints()[0] if blueprint else reader.recordings()[0]
+    return [(c.entity_path, c.is_static, c.to_record_batch()) for c in reader.stream(store=store)]
+
+
+def components(path):
+    """Entity path -> set of component column names (``Archetype:field``)."""
+    out = {}
+    for entity, _, batch in chunks(path):
+        out.setdefault(entity, set()).update(n for n in batch.schema.names if ":" in n)
+    return out
+
+
+def time_series_views(path):
+    """Title -> list of content queries of every time-series view of the file's blueprint."""
+    views, queries = {}, {}
+    for entity, _, batch in chunks(path, blueprint=True):
+        cols = batch.schema.names
+        if "ViewBlueprint:class_identifier" in cols:
+            kind = batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
+            views[entity] = (kind, batch.column("ViewBlueprint:display_name").to_pylist()[0][0])
+        if "ViewContents:query" in cols:
+            queries[entity.removesuffix("/ViewContents")] = batch.column(
+                "ViewContents:query"
+            ).to_pylist()[0]
+    return {name: queries[v] for v, (kind, name) in views.items() if kind == "TimeSeries"}
+
+
+def blueprint_field(path, view_name, field):
+    """A component of a view's property (e.g. ``EyeControls3D:position``), or its contents."""
+    ids = {}
+    for entity, _, batch in chunks(path, blueprint=True):
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            ids[batch.column("ViewBlueprint:display_name").to_pylist()[0][0]] = entity
+    for entity, _, batch in chunks(path, blueprint=True):
+        if entity.startswith(ids[view_name] + "/") and field in batch.schema.names:
+            return batch.column(field).to_pylist()[0]
+    raise KeyError(field)
+
+
+# 2.1 s: tick 41 (2.05 s) is one whose float seconds rerun would truncate to 1 ns early.
+LOGGED = dict(SCENARIO, duration=2.1, arena={**SCENARIO["arena"], "size": [4.0, 3.0]})
+
+
+@pytest.fixture(scope="module")
+def logged(tmp_path_factory):
+    rec = simulate(LOGGED)
+    return rec, log_recording(rec, tmp_path_factory.mktemp("rrd") / "run.rrd")
+
+
+def test_sim_time_stamps_are_exact_nanoseconds(logged):
+    rec, path = logged
+    expected = np.round(rec.times * 1e9).astype(np.int64)
+    assert np.any((rec.times * 1e9).astype("m8[ns]").astype(np.int64) != expected)  # the trap
+    checked = 0
+    for _, static, batch in chunks(path):
+        if static or "sim_time" not in batch.schema.names:
+            continue
+        tick = np.asarray(batch.column("tick").to_numpy(), dtype=np.int64)
+        ns = batch.column("sim_time").cast("int64").to_numpy()
+        np.testing.assert_array_equal(ns, expected[tick])
+        checked += len(tick)
+    assert checked > 10 * rec.n_ticks
+
+
+def test_each_file_is_a_fresh_recording_named_after_the_scenario(logged, tmp_path):
+    rec, first = logged
+    second = log_recording(rec, tmp_path / "again.rrd")
+    ids = [rr.chunk.RrdReader(p).recordings()[0] for p in (first, second)]
+    assert [i.application_id for i in ids] == ["rerun-geometry"] * 2
+    assert ids[0].recording_id != ids[1].recording_id
+    assert all(uuid.UUID(i.recording_id).version == 4 for i in ids)
+    fixed = log_recording(rec, tmp_path / "fixed.rrd", recording_id="my-run")
+    assert rr.chunk.RrdReader(fixed).recordings()[0].recording_id == "my-run"
+
+
+def test_one_unit_per_plot_with_named_series(logged):
+    rec, path = logged
+    comps = components(path)
+    series = {e for e, c in comps.items() if "Scalars:scalars" in c}
+    # The units, by what each series is (not by the logger's own rule).
+    unit = {"/errors/bearing_abs_error_deg": "deg"}
+    unit.update({f"/errors/odometry_drift_m/{n}": "m" for n in rec.names[rec.kinds == "epuck"]})
+    assert series == set(unit)
+    assert all(series_unit(e) == u for e, u in unit.items())
+    views = time_series_views(path)
+    assert set(views) == {"position error [m]", "angle error [deg]"}
+    placed = []
+    for title, queries in views.items():
+        shown = [q.removeprefix("+ ") for q in queries]
+        assert {unit[e] for e in shown} == {title[title.index("[") + 1 : -1]}, title
+        placed += shown
+    assert sorted(placed) == sorted(series)  # each series in exactly one plot
+    # Legend names: the robot and the quantity.
+    for entity in series:
+        names = [
+            b.column("SeriesLines:names").to_pylist()[0]
+            for e, static, b in chunks(path)
+            if e == entity and static and "SeriesLines:names" in b.schema.names
+        ]
+        assert len(names) == 1, entity
+        robot = entity.rsplit("/", 1)[1]
+        if robot in rec.names:
+            assert names[0] == [f"{robot} odometry drift"]
+        else:
+            assert names[0] == ["bearings: mean |azimuth error|"]
+
+
+def test_the_top_view_camera_frames_the_arena(logged):
+    _, path = logged
+    eye = np.array(blueprint_field(path, "top view", "EyeControls3D:position")[0])
+    target = np.array(blueprint_field(path, "top view", "EyeControls3D:look_target")[0])
+    up = np.array(blueprint_field(path, "top view", "EyeControls3D:eye_up")[0])
+    np.testing.assert_allclose(eye[:2], target[:2], atol=1e-6)  # straight down
+    np.testing.assert_allclose(up, [0, 1, 0])
+    # A 4 m x 3 m floor in a panel 1.6 times as wide as tall: its 3 m depth (the 4 m width
+    # needs 4 / 1.6 = 2.5 m) fills the 55 degree vertical field of view, 5 % margin.
+    seen = 2 * (eye[2] - target[2]) * np.tan(RERUN_FOV_Y / 2)
+    assert seen == pytest.approx(3.0 * 1.05, rel=1e-3)
+    contents = blueprint_field(path, "top view", "ViewContents:query")
+    for hidden in ("boundary", "walls", "pillars"):
+        assert f"- /world/arena/{hidden}" in contents
+    assert "- /world/sensing/bearing_rays" in contents
+
+
+def test_robot_shapes_are_cylinders_capsules_and_ellipsoids(logged):
+    rec, path = logged
+    comps = components(path)
+    robots = {e: c for e, c in comps.items() if e.startswith("/world/robots/")}
+    assert not any(c.startswith("Boxes3D") for cs in robots.values() for c in cs)
+    for name, kind in zip(rec.names, rec.kinds, strict=True):
+        base = f"/world/robots/{name}"
+        assert "Arrows3D:vectors" in comps[f"{base}/heading"]
+        assert "Points3D:positions" in comps[f"{base}/marker"]
+        if kind == "quadrotor":
+            assert "Ellipsoids3D:half_sizes" in comps[f"{base}/body"]
+            assert "Capsules3D:lengths" in comps[f"{base}/arms"]
+            assert "Cylinders3D:radii" in comps[f"{base}/rotors"]
+        else:
+            assert "Cylinders3D:radii" in comps[f"{base}/body"]

@@ -1,6 +1,7 @@
 """Kinematics, quadrotor control, the event clock, the recording and determinism of the
 simulated world."""
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -169,3 +170,36 @@ def test_last_measurement_is_the_tick_rows_by_stream():
     rec = w.recording()
     assert rec.n_ticks == w.tick and rec.odometry[-1].tobytes() == odo[-1].tobytes()
     assert w.quad_odo is w.sensors["quad_odometry"]
+
+
+def test_save_xml_round_trips(tmp_path):
+    # mj_saveLastXML only saves a model loaded from XML; World.save_xml writes the MjSpec.
+    sc = {
+        "seed": 2,
+        "duration": 1.0,
+        "arena": {"kind": "pillars", "size": [3.0, 3.0], "n_pillars": 2, "landmarks": [[0, 1.4]]},
+        "robots": [
+            {"kind": "epuck", "count": 2, "motion": "random_waypoints"},
+            {"kind": "quadrotor", "count": 1, "altitude": 0.8},
+        ],
+    }
+    w = World(sc)
+    with pytest.raises(Exception, match="XML"):
+        mujoco.mj_saveLastXML(str(tmp_path / "last.xml"), w.model)
+    path = w.save_xml(tmp_path / "out" / "scene.xml")
+    assert path == tmp_path / "out" / "scene.xml"
+    m = mujoco.MjModel.from_xml_path(str(path))
+    a = w.model
+    for attr in ("nbody", "ngeom", "njnt", "nq", "nu", "nsite", "ncam", "nlight"):
+        assert getattr(m, attr) == getattr(a, attr), attr
+    assert [m.geom(g).name for g in range(m.ngeom)] == [a.geom(g).name for g in range(a.ngeom)]
+    np.testing.assert_array_equal(m.geom_group, a.geom_group)
+    # One physics step from the same state and commands: equal to the XML's number format.
+    d0, d1 = w.data, mujoco.MjData(m)
+    w.step(4)  # a moving state: e-pucks driving, the quadrotor taking off
+    d1.qpos[:], d1.qvel[:], d1.ctrl[:] = d0.qpos, d0.qvel, d0.ctrl
+    d1.time = d0.time
+    mujoco.mj_step(a, d0)
+    mujoco.mj_step(m, d1)
+    np.testing.assert_allclose(d1.qpos, d0.qpos, atol=1e-9)
+    np.testing.assert_allclose(d1.qvel, d0.qvel, atol=1e-6)
