@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import tarfile
 from collections import Counter
 from pathlib import Path
@@ -627,3 +628,26 @@ def test_real_poses_at_instants_and_memory(real: tuple) -> None:
     raw = rec.truth_samples.nbytes + rec.velocity_odometry.nbytes
     assert raw < 1.3 * parsed and rec.nbytes < 25e6
     assert rec.kinds.tolist() == ["ground"] * 5
+
+
+def test_datasets_by_name_follow_the_documented_lookup_order(tmp_path, monkeypatch):
+    # A path as given; then the TEAMLOC_DATA folders in their order (directly or under
+    # mrclam/, folder or archive); then $XDG_DATA_HOME/teamloc; never the source tree.
+    from teamloc.sim.datasets import data_dirs, find_dataset
+
+    first, second, xdg = tmp_path / "a", tmp_path / "b", tmp_path / "xdg"
+    for d in (first / "mrclam", second, xdg / "teamloc"):
+        d.mkdir(parents=True)
+    (second / "MRCLAM_Dataset9.tar.xz").write_bytes(b"")
+    (xdg / "teamloc" / "MRCLAM_Dataset9").mkdir()
+    (xdg / "teamloc" / "MRCLAM_Dataset8").mkdir()
+    monkeypatch.setenv("TEAMLOC_DATA", os.pathsep.join([str(first), str(second)]))
+    monkeypatch.setenv("XDG_DATA_HOME", str(xdg))
+    assert data_dirs() == [first, second, xdg / "teamloc"]
+    assert find_dataset("MRCLAM_Dataset9") == second / "MRCLAM_Dataset9.tar.xz"
+    (first / "mrclam" / "MRCLAM_Dataset9").mkdir()  # an earlier folder wins
+    assert find_dataset("MRCLAM_Dataset9") == first / "mrclam" / "MRCLAM_Dataset9"
+    assert find_dataset("MRCLAM_Dataset8") == xdg / "teamloc" / "MRCLAM_Dataset8"
+    assert find_dataset(second / "MRCLAM_Dataset9.tar.xz") == second / "MRCLAM_Dataset9.tar.xz"
+    with pytest.raises(FileNotFoundError, match="TEAMLOC_DATA"):
+        find_dataset("MRCLAM_Dataset7")

@@ -213,6 +213,9 @@ def test_sim_time_stamps_are_exact_nanoseconds(logged):
     rec, path = logged
     expected = np.round(rec.times * 1e9).astype(np.int64)
     assert np.any((rec.times * 1e9).astype("m8[ns]").astype(np.int64) != expected)  # the trap
+    # Each tick's stamp is an exact multiple of the sensing period in nanoseconds.
+    period_ns = round(1e9 / float(rec.config.get("sensing_rate", 20.0)))
+    np.testing.assert_array_equal(expected, np.arange(rec.n_ticks) * period_ns)
     checked = 0
     for _, static, batch in chunks(path):
         if static or "sim_time" not in batch.schema.names:
