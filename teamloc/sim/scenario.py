@@ -324,9 +324,12 @@ def scenario_path(source: str | os.PathLike) -> Path:
         Neither a file nor a shipped scenario's name.
     """
     path = Path(source)
-    if path.exists() or path.parent != Path("."):
-        return path
     stem = path.name[: -len(".toml")] if path.name.endswith(".toml") else path.name
+    # A bare name that is a folder here (often the output of an earlier `simulate NAME --out
+    # NAME`) is not a scenario file: the shipped scenario of that name is meant.
+    shadowed = path.is_dir() and path.parent == Path(".") and stem in scenario_names()
+    if (path.exists() and not shadowed) or path.parent != Path("."):
+        return path
     if stem in scenario_names():
         return Path(str(importlib.resources.files("teamloc.scenarios") / f"{stem}.toml"))
     raise FileNotFoundError(

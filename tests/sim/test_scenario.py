@@ -286,3 +286,13 @@ def test_long_robot_names_are_kept_whole(tmp_path):
     assert list(rec.names) == [f"{long}0", f"{long}1"]
     rec.save(tmp_path / "recording.npz")
     assert list(Recording.load(tmp_path / "recording.npz").names) == list(rec.names)
+
+
+def test_a_folder_named_like_a_shipped_scenario_does_not_hide_it(tmp_path, monkeypatch):
+    # `teamloc simulate ring --out ring` a second time found the folder ./ring first.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "ring").mkdir()
+    assert len(load_scenario("ring").robots) == 8
+    (tmp_path / "mine").mkdir()
+    with pytest.raises(ScenarioError, match="is a directory"):
+        load_scenario("mine")
