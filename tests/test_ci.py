@@ -42,5 +42,5 @@ def test_installed_package_check_parses_and_runs_after_the_tests():
     ]
     assert lines.index("make test") < lines.index("bash .ci/installed")
     text = (ROOT / ".ci" / "installed").read_text()
-    for command in ("pip wheel", "teamloc\" demo", "simulate pillars", "experiment run"):
+    for command in ("pip wheel", 'teamloc" demo', "simulate pillars", "experiment run"):
         assert command in text, command
