@@ -39,6 +39,9 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike
 
 from teamloc.estimators.graphs import (
+    MAX_WEIGHT,
+    as_float_array,
+    shown,
     validate_edges,
     validate_node_count,
     validate_number,
@@ -77,18 +80,23 @@ _SPARSE_MAX_MODES = 64
 def _check_edges(n: int, edges) -> tuple[int, np.ndarray]:
     """Bearing problems take measured rows, not graph edges: a pair may be measured several
     times and from both ends, so duplicates (in either sense) are accepted."""
+    n = validate_node_count(n, minimum=2)  # not None: the embedding needs the node count
     e = validate_edges(n, edges, allow_duplicates=True, min_nodes=2)
-    return int(n), e
+    return n, e
 
 
 def _check_directions(directions, m: int, d: int) -> np.ndarray:
     if isinstance(d, bool) or not isinstance(d, int | np.integer) or d not in (2, 3):
-        raise ValueError(f"d must be 2 or 3, got {d!r}")
-    u = np.asarray(directions, dtype=float)
+        raise ValueError(f"d must be 2 or 3, got {shown(d)}")
+    u = as_float_array(directions, "directions")
     if u.shape != (m, d):
         raise ValueError(f"directions must have shape (m, d) = ({m}, {d}), got {u.shape}")
     if not np.all(np.isfinite(u)):
         raise ValueError("directions contain NaN or inf")
+    # Rows of 1e308 overflow the norm (inf: the row became 0 or NaN, and an eigen-solver
+    # failed to converge - found by the fuzz tests); such rows are scaled down first.
+    scale = np.abs(u).max(axis=1, initial=0.0)
+    u = np.where(scale[:, None] > 1e150, u / np.maximum(scale, 1.0)[:, None], u)
     norm = np.linalg.norm(u, axis=1)
     bad = np.flatnonzero(norm < 1e-12)
     if bad.size:
@@ -163,10 +171,10 @@ def bearing_constraint_matrix(
     """
     if not _checked:
         n, e = _check_edges(n, edges)
-        u = np.asarray(directions, dtype=float)
+        u = as_float_array(directions, "directions")
         d = u.shape[1] if u.ndim == 2 else -1
         u = _check_directions(u, len(e), d)
-        w = validate_weights(weights, len(e))
+        w = validate_weights(weights, len(e), at_most=MAX_WEIGHT)
     else:
         e, u, w = edges, directions, weights
     m, d = u.shape
@@ -332,7 +340,7 @@ def _check_bearing_ranges(ranges, m: int) -> np.ndarray | None:
     """Measured edge lengths, NaN where unmeasured; at least one finite and all positive."""
     if ranges is None:
         return None
-    r = np.asarray(ranges, dtype=float)
+    r = as_float_array(ranges, "ranges")
     if r.shape != (m,):
         raise ValueError(f"ranges must have shape ({m},), got {r.shape}")
     known = np.isfinite(r)
@@ -423,7 +431,7 @@ def global_bearing_embedding(
     """
     n, e = _check_edges(n, edges)
     u = _check_directions(directions, len(e), d)
-    w = validate_weights(weights, len(e))
+    w = validate_weights(weights, len(e), at_most=MAX_WEIGHT)
     tol = validate_number(tol, "tol", at_least=0.0)
     rng_ = _check_bearing_ranges(ranges, len(e))
 
@@ -431,7 +439,7 @@ def global_bearing_embedding(
     A = bearing_constraint_matrix(n, e, u, w, _checked=True)
     L = (A.T @ A).tocsr()
     # Converting the dimensionless tol into an eigenvalue threshold (inverse of _mode_residuals).
-    null_level = tol**2 * m / n
+    null_level = tol * tol * m / n  # a float product: inf for tol = 1e308 (** raised)
     modes = _smallest_modes(L, n, d, 2, null_level=null_level)
     res = _mode_residuals(modes.values, n, m)
     n_null = int(np.count_nonzero(res <= tol))
@@ -598,7 +606,7 @@ def _sorted(components: list[RigidComponent]) -> list[RigidComponent]:
 
 def _validate_components_input(n, edges, directions, tol):
     n, e = _check_edges(n, edges)
-    u = np.asarray(directions, dtype=float)
+    u = as_float_array(directions, "directions")
     if u.ndim != 2:
         raise ValueError(f"directions must have shape (m, d), got {u.shape}")
     u = _check_directions(u, len(e), u.shape[1])
@@ -881,7 +889,7 @@ _FLAT_SIN = 1e-6
 
 
 def _finite_angles(theta, name: str) -> np.ndarray:
-    th = np.asarray(theta, dtype=float)
+    th = as_float_array(theta, name)
     if not np.all(np.isfinite(th)):
         raise ValueError(f"{name}: must hold finite angles (rad), found NaN or inf")
     return th
@@ -1209,7 +1217,7 @@ def _embed_triangulated(cons: _Constraints, nodes: np.ndarray, n: int):
 
 
 def _check_angles(n: int, angles, weights):
-    a = np.asarray(angles, dtype=float)
+    a = as_float_array(angles, "angles")
     if a.ndim != 2 or a.shape[1] != 4:
         raise ValueError(f"angles must have shape (K, 4) rows (i, j, k, theta), got {a.shape}")
     if len(a) == 0:
@@ -1230,7 +1238,7 @@ def _check_angles(n: int, angles, weights):
     th = a[:, 3]
     if np.any(th < -1e-9) or np.any(th >= _TWO_PI + 1e-9):
         raise ValueError("angles theta must be radians in [0, 2 pi) (degrees given?)")
-    w = validate_weights(weights, len(a))
+    w = validate_weights(weights, len(a), at_most=MAX_WEIGHT)
     return ijk, np.mod(th, _TWO_PI), w
 
 

@@ -38,7 +38,11 @@ __all__ = [
     "CycleBasis",
     "OrientedEdges",
     "SpanningForest",
+    "MAX_ITERATIONS",
+    "MAX_NODES",
+    "MAX_WEIGHT",
     "adjacency_matrix",
+    "as_float_array",
     "connected_components",
     "cycle_basis",
     "disk_graph",
@@ -48,6 +52,7 @@ __all__ = [
     "minimum_cycle_basis",
     "orient_edges",
     "path_sums",
+    "shown",
     "spanning_forest",
     "triangles",
     "validate_count",
@@ -62,15 +67,84 @@ __all__ = [
 # scalar settings: tolerances, sigmas, thresholds, iteration and seed counts
 # --------------------------------------------------------------------------------------------
 
+# Largest node count: a million robots or agents is far beyond any team, and arrays per node
+# stay small; 2**40 nodes failed with MemoryError deep inside (found by the fuzz tests).
+MAX_NODES = 10**6
+# Largest iteration cap of an iterative solver (its defaults are 50-10000): 2**63 iterations
+# with a tolerance of 0 never returned.
+MAX_ITERATIONS = 10**6
 
-def _shown(value) -> str:
-    """``value`` for an error message: numpy scalars as plain numbers, arrays by shape."""
+
+def as_float_array(value: ArrayLike, name: str) -> np.ndarray:
+    """``value`` as a float64 array, or a one-line ``ValueError`` naming the argument.
+
+    What ``np.asarray(value, dtype=float)`` does, except that what it cannot convert (dicts,
+    ragged rows, words, integers beyond the float range) is a ``ValueError`` instead of a
+    ``TypeError`` or ``OverflowError``, and complex values are refused instead of losing their
+    imaginary part (numpy only warns).
+
+    Parameters
+    ----------
+    value : array_like
+        Real numbers (numbers, arrays, nested lists).
+    name : str
+        Argument name used in the error message.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, any shape.
+
+    Raises
+    ------
+    ValueError
+        ``"<name> must be real numbers, got <value>"``.
+
+    Examples
+    --------
+    >>> as_float_array([[1, 2], [3, 4.5]], "positions").tolist()
+    [[1.0, 2.0], [3.0, 4.5]]
+    >>> as_float_array([1j], "directions")
+    Traceback (most recent call last):
+    ...
+    ValueError: directions must be real numbers, got [1j]
+    """
+    try:
+        if np.iscomplexobj(value):
+            raise TypeError("complex")
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be real numbers, got {_shown(value)}") from None
+
+
+def shown(value: object) -> str:
+    """``value`` for a one-line error message: numpy scalars as plain numbers, arrays by
+    shape, anything else as its ``repr`` on one line, cut to 40 characters.
+
+    Parameters
+    ----------
+    value : object
+        Whatever an argument was given as.
+
+    Returns
+    -------
+    str
+        At most 40 characters, no line break.
+
+    Examples
+    --------
+    >>> shown(np.float64(0.5)), shown(np.zeros((2, 3))), len(shown("x" * 50))
+    ('0.5', 'an array of shape (2, 3)', 40)
+    """
     if isinstance(value, np.ndarray) and value.ndim > 0:
         return f"an array of shape {value.shape}"
     if isinstance(value, np.ndarray | np.generic):
         value = value.item()
-    text = repr(value)
+    text = repr(value).replace("\n", " ")
     return text if len(text) <= 40 else text[:37] + "..."
+
+
+_shown = shown
 
 
 def validate_number(
@@ -217,7 +291,8 @@ def validate_node_count(n: int, *, minimum: int = 1) -> int:
     Parameters
     ----------
     n : int
-        Number of nodes (a Python or numpy integer; ``bool`` is rejected).
+        Number of nodes (a Python or numpy integer; ``bool`` is rejected), at most
+        :data:`MAX_NODES`.
     minimum : int, optional
         Smallest allowed value (default 1).
 
@@ -229,7 +304,7 @@ def validate_node_count(n: int, *, minimum: int = 1) -> int:
     Raises
     ------
     ValueError
-        If ``n`` is not an integer or is below ``minimum``.
+        If ``n`` is not an integer or is below ``minimum`` or above :data:`MAX_NODES`.
 
     Examples
     --------
@@ -241,7 +316,9 @@ def validate_node_count(n: int, *, minimum: int = 1) -> int:
     ValueError: n must be an integer number of nodes >= 2, got 1
     """
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < minimum:
-        raise ValueError(f"n must be an integer number of nodes >= {minimum}, got {n!r}")
+        raise ValueError(f"n must be an integer number of nodes >= {minimum}, got {_shown(n)}")
+    if n > MAX_NODES:
+        raise ValueError(f"n must be an integer number of nodes <= {MAX_NODES}, got {n}")
     return int(n)
 
 
@@ -358,7 +435,12 @@ def validate_edges(
 
 
 def validate_weights(
-    weights: ArrayLike | None, m: int, *, name: str = "weights", scalar: bool = False
+    weights: ArrayLike | None,
+    m: int,
+    *,
+    name: str = "weights",
+    scalar: bool = False,
+    at_most: float | None = None,
 ) -> np.ndarray:
     """Check positive per-measurement weights (or standard deviations); the one weight check.
 
@@ -372,6 +454,8 @@ def validate_weights(
         Argument name used in error messages (default ``"weights"``).
     scalar : bool, optional
         Also accept a scalar, broadcast to all ``m`` entries (e.g. one common ``sigma``).
+    at_most : float, optional
+        Largest allowed value (e.g. where products of weights must stay finite).
 
     Returns
     -------
@@ -382,7 +466,7 @@ def validate_weights(
     ------
     ValueError
         If the shape is not ``(m,)`` (or scalar, when allowed) or an entry is not finite and
-        positive.
+        positive (or above ``at_most``).
 
     Examples
     --------
@@ -397,7 +481,7 @@ def validate_weights(
     """
     if weights is None:
         return np.ones(m)
-    w = np.asarray(weights, dtype=float)
+    w = as_float_array(weights, name)
     if scalar and w.ndim == 0:
         w = np.full(m, float(w))
     if w.shape != (m,):
@@ -409,7 +493,18 @@ def validate_weights(
             f"{name} must be positive and finite (> 0), got {w[bad[:5]].tolist()} at rows "
             f"{bad[:5].tolist()}"
         )
+    if at_most is not None and np.any(w > at_most):
+        bad = np.flatnonzero(w > at_most)
+        raise ValueError(
+            f"{name} must be at most {at_most:g}, got {w[bad[:5]].tolist()} at rows "
+            f"{bad[:5].tolist()}"
+        )
     return w
+
+
+# Weights of a least-squares system enter it squared or as sqrt(w) rows of A^T A: beyond this
+# the products overflowed (1e308: an eigen-solver did not converge; found by the fuzz tests).
+MAX_WEIGHT = 1e150
 
 
 @dataclass(frozen=True)
@@ -571,9 +666,10 @@ def disk_graph(positions: ArrayLike, radius: float) -> np.ndarray:
     >>> disk_graph([[0.0, 0.0], [1.0, 0.0], [2.5, 0.0], [3.0, 0.0]], 1.1).tolist()
     [[0, 1], [2, 3]]
     """
-    p = np.asarray(positions, dtype=float)
-    if p.ndim != 2 or not np.all(np.isfinite(p)):
-        raise ValueError("positions must be a finite (n, d) array")
+    p = as_float_array(positions, "positions")
+    # d = 0 (shape (n, 0)) made the k-d tree read out of bounds (IndexError).
+    if p.ndim != 2 or p.shape[1] == 0 or not np.all(np.isfinite(p)):
+        raise ValueError(f"positions must be a finite (n, d >= 1) array, got shape {p.shape}")
     radius = validate_number(radius, "radius", above=0.0)
     pairs = cKDTree(p).query_pairs(radius, output_type="ndarray").astype(np.int64)
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
@@ -1158,4 +1254,4 @@ def cycle_basis(
         return fundamental_cycle_basis(n, edges)
     if kind == "minimum":
         return minimum_cycle_basis(n, edges)
-    raise ValueError(f"cycles must be 'fundamental' or 'minimum', got {kind!r}")
+    raise ValueError(f"cycles must be 'fundamental' or 'minimum', got {shown(kind)}")

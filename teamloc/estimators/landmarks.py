@@ -55,7 +55,13 @@ import scipy.optimize
 from numba import njit
 from numpy.typing import ArrayLike
 
-from teamloc.estimators.graphs import validate_count, validate_edges, validate_number
+from teamloc.estimators.graphs import (
+    as_float_array,
+    shown,
+    validate_count,
+    validate_edges,
+    validate_number,
+)
 from teamloc.geometry import rot2, wrap_angle
 
 __all__ = [
@@ -98,7 +104,7 @@ def _perp(v: np.ndarray) -> np.ndarray:
 
 
 def _finite(name: str, x, shape: tuple | None = None) -> np.ndarray:
-    arr = np.asarray(x, dtype=float)
+    arr = as_float_array(x, name)
     if shape is not None and arr.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -106,8 +112,20 @@ def _finite(name: str, x, shape: tuple | None = None) -> np.ndarray:
     return arr
 
 
+# Largest coordinate [m] of an agent, landmark or grid point: the Jacobians square them, and
+# at 1e308 the SVD got infinities and did not converge (LinAlgError, found by the fuzz tests).
+MAX_COORDINATE = 1e9
+
+
+def _check_coordinates(name: str, arr: np.ndarray) -> np.ndarray:
+    if arr.size and np.abs(arr).max() > MAX_COORDINATE:
+        big = float(np.abs(arr).max())
+        raise ValueError(f"{name}: coordinates at most {MAX_COORDINATE:g} m, got {big:g}")
+    return arr
+
+
 def _check_landmarks(landmarks, count: int | None = 2) -> np.ndarray:
-    L = _finite("landmarks", landmarks)
+    L = _check_coordinates("landmarks", _finite("landmarks", landmarks))
     if L.ndim != 2 or L.shape[1] != 2 or (count is not None and L.shape[0] != count):
         want = f"({count}, 2)" if count is not None else "(m, 2)"
         raise ValueError(f"landmarks must have shape {want}, got {L.shape}")
@@ -126,6 +144,15 @@ def _check_subtended(subtended, n: int | None = 3, name: str = "subtended") -> n
     if bad.size:
         raise ValueError(
             f"{name} must lie in the open interval (0, pi); entries {bad.tolist()} are "
+            f"{lam[bad].tolist()}"
+        )
+    # So close to 0 (5e-324) that the circle's 1 / sin(lambda) overflows: the solver then
+    # computed with infinities and failed with an IndexError (found by the fuzz tests).
+    with np.errstate(over="ignore", divide="ignore"):
+        bad = np.flatnonzero(~np.isfinite(1.0 / np.sin(lam)))
+    if bad.size:
+        raise ValueError(
+            f"{name} must lie in (0, pi) with a finite 1/sin; entries {bad.tolist()} are "
             f"{lam[bad].tolist()}"
         )
     return lam
@@ -227,7 +254,7 @@ class SubtendedCircle:
         [True, False]
         """
         tol = validate_number(tol, "tol", at_least=0.0)
-        p = np.asarray(points, dtype=float)
+        p = as_float_array(points, "points")
         ang = np.arctan2(p[..., 1] - self.centre[..., 1], p[..., 0] - self.centre[..., 0])
         span = (self.arc_end - self.arc_start) % _TWO_PI
         rel = (ang - self.arc_start) % _TWO_PI
@@ -282,8 +309,14 @@ def subtended_circle(
     lam, s = np.broadcast_arrays(lam, s.astype(float))
     fr = _Frame.of(L[0], L[1])
     normal = fr.axes[0]
-    centre = fr.mid + (s * fr.h / np.tan(lam))[..., None] * normal
-    radius = fr.h / np.sin(lam)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        centre = fr.mid + (s * fr.h / np.tan(lam))[..., None] * normal
+        radius = fr.h / np.sin(lam)
+    if not (np.all(np.isfinite(centre)) and np.all(np.isfinite(radius))):
+        # An angle of 5e-324 (or landmarks 1e308 apart): the circle overflows.
+        raise ValueError(
+            "subtended: an angle this close to 0 gives a circle beyond the float range"
+        )
     ang0 = np.arctan2(L[0, 1] - centre[..., 1], L[0, 0] - centre[..., 0])
     ang1 = np.arctan2(L[1, 1] - centre[..., 1], L[1, 0] - centre[..., 0])
     # Counter-clockwise from landmark 1 to landmark 0 passes through the left side.
@@ -312,7 +345,8 @@ def subtended_angles(positions: ArrayLike, landmarks: ArrayLike) -> tuple[np.nda
     Raises
     ------
     ValueError
-        If the inputs are not finite or the landmarks coincide.
+        If the inputs are not finite (or beyond :data:`MAX_COORDINATE`) or the landmarks
+        coincide.
 
     Examples
     --------
@@ -431,8 +465,8 @@ def relative_bearings_from_azimuths(
     >>> np.round(relative_bearings_from_azimuths(la, aa), 6).tolist()
     [[nan, 0.9, 1.9], [0.2, nan, 1.2], [-0.5, -0.3, nan]]
     """
-    la = np.asarray(landmark_azimuths, dtype=float)
-    aa = np.asarray(agent_azimuths, dtype=float)
+    la = as_float_array(landmark_azimuths, "landmark_azimuths")
+    aa = as_float_array(agent_azimuths, "agent_azimuths")
     if la.shape != (3, 2) or aa.shape != (3, 3):
         raise ValueError(
             f"landmark_azimuths must be (3, 2) and agent_azimuths (3, 3), got {la.shape}, "
@@ -712,6 +746,10 @@ def _solve_triangle(c, R, S, alpha0, root_tol) -> TrianglePlacements:
     tries = [alpha0] if alpha0 is not None else [0.0, 1.0, 2.5]
     for a0 in tries:
         q, coef = _triangle_polynomial(c, R, d12, d13, gamma, a0)
+        if not np.all(np.isfinite(q)):
+            # Sizes near 1e308 m overflow the degree-6 coefficients; the NaNs then left no
+            # leading coefficient (IndexError, found by the fuzz tests).
+            raise ValueError(f"anchors, radii, platform: too large (scale {scale:g} m) to place")
         size = float(np.sum(np.abs(coef[2:]).max(1) ** 2))
         qmax = float(np.abs(q).max())
         if size == 0.0 or qmax <= 1e-13 * size:
@@ -889,10 +927,10 @@ def _check_two_landmark_input(subtended, distances, landmarks, side, orientation
     L = _check_landmarks(landmarks)
     sides = _check_side(side, 3)
     if orientation is not None and orientation not in (-1, 1):
-        raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
+        raise ValueError(f"orientation must be +1, -1 or None, got {shown(orientation)}")
     rb = None
     if bearings is not None:
-        rb = np.asarray(bearings, dtype=float)
+        rb = as_float_array(bearings, "relative_bearings")
         if rb.shape != (3, 3):
             raise ValueError(f"relative_bearings must have shape (3, 3), got {rb.shape}")
         if np.any(np.isinf(rb)):
@@ -1173,7 +1211,7 @@ def two_landmark_solutions(
 
 
 def _check_positions(positions, min_agents: int = 3) -> np.ndarray:
-    P = _finite("positions", positions)
+    P = _check_coordinates("positions", _finite("positions", positions))
     if P.ndim != 2 or P.shape[1] != 2 or P.shape[0] < min_agents:
         raise ValueError(f"positions must have shape (n >= {min_agents}, 2), got {P.shape}")
     return P
@@ -1204,7 +1242,8 @@ def measurement_jacobian(positions: ArrayLike, landmarks: ArrayLike) -> np.ndarr
     Raises
     ------
     ValueError
-        If fewer than three agents are given, an input is not finite, or the landmarks
+        If fewer than three agents are given, an input is not finite (or a coordinate beyond
+        :data:`MAX_COORDINATE`), or the landmarks
         coincide.
 
     Examples
@@ -1355,8 +1394,9 @@ def predicted_position_rms(
     n = P.shape[0]
     if J.shape[0] < J.shape[1]:
         raise ValueError("need at least as many measurements as coordinates (n >= 3)")
-    var = np.concatenate([np.full(n, sigma_angle**2), np.full(J.shape[0] - n, sigma_distance**2)])
-    Jw = J / np.sqrt(var)[:, None]
+    # Whitened by the sigmas themselves: squaring a sigma of 1e308 overflowed (OverflowError).
+    std = np.concatenate([np.full(n, sigma_angle), np.full(J.shape[0] - n, sigma_distance)])
+    Jw = J / std[:, None]
     sv = np.linalg.svd(Jw, compute_uv=False)
     if sv[-1] <= 1e-14 * sv[0]:
         return math.inf
@@ -1391,7 +1431,8 @@ def sensitivity_map(
     Raises
     ------
     ValueError
-        If ``moving`` is not an agent index or an input is not finite.
+        If ``moving`` is not an agent index or an input is not finite (or a coordinate beyond
+        :data:`MAX_COORDINATE`).
 
     Examples
     --------
@@ -1402,8 +1443,8 @@ def sensitivity_map(
     """
     L = _check_landmarks(landmarks)
     P0 = _check_positions(positions)
-    xs = _finite("xs", xs).ravel()
-    ys = _finite("ys", ys).ravel()
+    xs = _check_coordinates("xs", _finite("xs", xs).ravel())
+    ys = _check_coordinates("ys", _finite("ys", ys).ravel())
     moving = validate_count(moving, "moving", maximum=P0.shape[0] - 1)
     gx, gy = np.meshgrid(xs, ys)
     B = gx.size
@@ -1502,7 +1543,7 @@ def _parse_formation(
     landmarks, angles, edges, distances, n_agents, sign_margin: float = 0.0
 ) -> _Problem:
     L = _check_landmarks(landmarks, count=None)
-    A = np.asarray(angles, dtype=float)
+    A = as_float_array(angles, "angles")
     if A.ndim != 2 or A.shape[1] != 4 or A.shape[0] == 0:
         raise ValueError(
             f"angles must be a (k, 4) array of (agent, landmark_j, landmark_l, signed angle), "
@@ -1553,6 +1594,13 @@ def _parse_formation(
         n = int(max(idx[:, 0].max(), E.max(initial=-1)) + 1)
     else:
         n = int(n_agents)
+        # Beyond one agent per measurement some agent has none (unobservable); 1000 such
+        # agents made the solve run for minutes (found by the fuzz tests).
+        most = len(A) + 2 * len(E)
+        if n > most:
+            raise ValueError(
+                f"n_agents: at most {most} (one agent per measured angle or edge end), got {n}"
+            )
     if idx[:, 0].max() >= n:
         raise ValueError(f"angles must hold agent indices in [0, {n}), got {idx[:, 0].max():g}")
     agent = idx[:, 0].astype(np.int64)
@@ -2052,7 +2100,7 @@ def localize_formation(
     ('ok', False, [[5.0, -3.0], [2.0, 1.0], [1.0, 4.0]])
     """
     if cost not in ("paper", "ml"):
-        raise ValueError(f"cost must be 'paper' or 'ml', got {cost!r}")
+        raise ValueError(f"cost must be 'paper' or 'ml', got {shown(cost)}")
     sigma_angle = validate_number(sigma_angle, "sigma_angle", above=0.0)
     sigma_distance = validate_number(sigma_distance, "sigma_distance", above=0.0)
     max_seeds = validate_count(max_seeds, "max_seeds", minimum=1)
@@ -2062,7 +2110,7 @@ def localize_formation(
     if n_agents is not None:
         n_agents = validate_count(n_agents, "n_agents", minimum=1)
     if orientation is not None and orientation not in (-1, 1):
-        raise ValueError(f"orientation must be +1, -1 or None, got {orientation!r}")
+        raise ValueError(f"orientation must be +1, -1 or None, got {shown(orientation)}")
     pr = _parse_formation(landmarks, angles, edges, distances, n_agents, 3.0 * sigma_angle)
     seeds = _triangle_seeds(pr, orientation, max_seeds) + _resection_seeds(pr)
     if not seeds:
@@ -2138,7 +2186,18 @@ class TrackResult:
 
 def _check_solution_sets(solution_sets: Sequence) -> tuple[list[np.ndarray], int]:
     """The solution sets as (k_t, n, 2) float arrays and the number of agents ``n``."""
-    sets = [np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:]) for s in solution_sets]
+    if (
+        not isinstance(solution_sets, Sequence | np.ndarray)
+        or isinstance(solution_sets, str)
+        or (isinstance(solution_sets, np.ndarray) and solution_sets.ndim == 0)  # TypeError
+    ):
+        raise ValueError(
+            f"solution_sets must be a sequence of (k, n, 2) arrays, got {shown(solution_sets)}"
+        )
+    sets = [as_float_array(s, "solution_sets") for s in solution_sets]
+    if any(s.ndim < 2 for s in sets):
+        raise ValueError("every solution set must have shape (k, n, 2) or (n, 2)")
+    sets = [s.reshape(-1, *s.shape[-2:]) for s in sets]
     if len(sets) == 0:
         raise ValueError("solution_sets is empty")
     n = next((s.shape[1] for s in sets if s.size), None)
@@ -2153,7 +2212,7 @@ def _check_track_sigma(sigma, T: int, n: int) -> np.ndarray:
     """``sigma`` broadcast to one value per transition and agent, (T-1, n)."""
     sig = _finite("sigma", sigma)
     if not np.all(sig > 0):
-        raise ValueError(f"sigma must be positive, got {sigma}")
+        raise ValueError(f"sigma must be positive, got {shown(sigma)}")
     try:
         return np.broadcast_to(sig, (max(T - 1, 0), n))
     except ValueError:
@@ -2164,8 +2223,19 @@ def _check_track_sigma(sigma, T: int, n: int) -> np.ndarray:
 def _check_multiplicities(multiplicities, sets: list[np.ndarray]) -> list[np.ndarray]:
     if multiplicities is None:
         return [np.ones(len(s), int) for s in sets]
-    mults = [np.asarray(m, dtype=int) for m in multiplicities]
-    if len(mults) != len(sets) or any(len(m) != len(s) for m, s in zip(mults, sets, strict=True)):
+    if not isinstance(multiplicities, Sequence | np.ndarray) or isinstance(multiplicities, str):
+        raise ValueError(
+            f"multiplicities must be a sequence of arrays, got {shown(multiplicities)}"
+        )
+    try:
+        mults = [np.asarray(m, dtype=int) for m in multiplicities]
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(
+            f"multiplicities must hold integers, got {shown(multiplicities)}"
+        ) from None
+    if len(mults) != len(sets) or any(
+        m.shape != (len(s),) for m, s in zip(mults, sets, strict=True)
+    ):
         raise ValueError("multiplicities must match the solution sets in length")
     return mults
 

@@ -40,17 +40,22 @@ from numpy.typing import ArrayLike
 
 from teamloc.estimators.bearing import GlobalBearingResult, global_bearing_embedding
 from teamloc.estimators.graphs import (
+    MAX_ITERATIONS,
+    MAX_WEIGHT,
     Components,
     CycleBasis,
     adjacency_matrix,
+    as_float_array,
     connected_components,
     cycle_basis,
     incidence_matrix,
     path_sums,
+    shown,
     spanning_forest,
     triangles,
     validate_count,
     validate_edges,
+    validate_node_count,
     validate_number,
     validate_weights,
 )
@@ -90,7 +95,7 @@ _DENSE_LIMIT = 400
 
 
 def _check_vector(x, m: int, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
+    a = as_float_array(x, name)
     if a.ndim != 1 or a.shape[0] != m:
         raise ValueError(f"{name} must have shape ({m},) to match edges, got {a.shape}")
     if not np.all(np.isfinite(a)):
@@ -99,11 +104,15 @@ def _check_vector(x, m: int, name: str) -> np.ndarray:
 
 
 def _check_units(u, m: int, name: str) -> np.ndarray:
-    a = np.asarray(u, dtype=float)
+    a = as_float_array(u, name)
     if a.shape != (m, 3):
         raise ValueError(f"{name} must have shape ({m}, 3) to match edges, got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} contains NaN or inf")
+    # Rows of 1e308 overflow the norm (inf: the row became 0 or NaN, and an eigen-solver
+    # failed to converge - found by the fuzz tests); such rows are scaled down first.
+    scale = np.abs(a).max(axis=1, initial=0.0)
+    a = np.where(scale[:, None] > 1e150, a / np.maximum(scale, 1.0)[:, None], a)
     norm = np.linalg.norm(a, axis=1)
     if np.any(norm < 1e-12):
         raise ValueError(f"{name} has zero-length rows at {np.flatnonzero(norm < 1e-12)[:5]}")
@@ -189,7 +198,7 @@ def ring_estimate(y: ArrayLike) -> np.ndarray:
     >>> np.round(ring_estimate([0.5, 0.7, -0.2, -0.6]), 6).tolist()
     [0.4, 0.6, -0.3, -0.7]
     """
-    yy = np.asarray(y, dtype=float)
+    yy = as_float_array(y, "y")
     if yy.ndim != 1 or yy.size < 3:
         raise ValueError(f"a ring needs y of shape (n,) with n >= 3, got {yy.shape}")
     if not np.all(np.isfinite(yy)):
@@ -279,6 +288,7 @@ def absolute_orientations(
     >>> np.round(o.theta, 6).tolist(), o.localizable.tolist(), o.references.tolist()
     ([0.0, 0.5, 0.3, 0.0, 1.0], [True, True, True, False, False], [0, 3])
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     p = _check_vector(psi, len(e), "psi")
     reference = validate_count(reference, "reference", maximum=n - 1)
@@ -519,9 +529,10 @@ def cycle_distributed(
     >>> np.round(ring_estimate(y), 6).tolist()
     [0.4, 0.6, -0.3, -0.7]
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     yy = _check_vector(y, len(e), "y")
-    max_iters = validate_count(max_iters, "max_iters")
+    max_iters = validate_count(max_iters, "max_iters", maximum=MAX_ITERATIONS)
     tol = validate_number(tol, "tol", above=0.0)
     if kappa is not None:
         kappa = validate_number(kappa, "kappa", above=0.0)
@@ -922,12 +933,13 @@ def synchronize(
     >>> res.certified, np.round(res.theta, 6).tolist(), f"{res.cost:.1e}"
     (True, [0.0, 1.0, -2.5, 3.0], '0.0e+00')
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     m = len(e)
     yy = _check_vector(y, m, "y")
-    w = validate_weights(weights, m)
+    w = validate_weights(weights, m, at_most=MAX_WEIGHT)
     tol = validate_number(tol, "tol", at_least=0.0)
-    max_iters = validate_count(max_iters, "max_iters")
+    max_iters = validate_count(max_iters, "max_iters", maximum=MAX_ITERATIONS)
     comps = connected_components(n, e)
     refs = comps.roots
     B = incidence_matrix(n, e)
@@ -1011,7 +1023,9 @@ def orientation_crlb(n: int, edges: ArrayLike, sigma: float | ArrayLike) -> np.n
     Raises
     ------
     ValueError
-        If the graph is invalid or ``sigma`` is missing, not positive, or of the wrong shape.
+        If the graph is invalid or ``sigma`` is missing, not positive, outside
+        ``[1e-150, 1e150]`` (its information ``1 / sigma^2`` would vanish or overflow), or of
+        the wrong shape.
 
     Examples
     --------
@@ -1021,11 +1035,16 @@ def orientation_crlb(n: int, edges: ArrayLike, sigma: float | ArrayLike) -> np.n
     >>> np.round(orientation_crlb(4, ring, 0.1), 6).tolist()
     [0.0, 0.086603, 0.1, 0.086603]
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     m = len(e)
     if sigma is None:
         raise ValueError("sigma must be given: a positive scalar or one per edge")
     s = validate_weights(sigma, m, name="sigma", scalar=True)
+    # The information 1 / sigma^2 must be finite and non-zero: sigma = 1e308 made it 0 and the
+    # Cholesky factorization failed (LinAlgError, found by the fuzz tests).
+    if np.any((s < 1e-150) | (s > 1e150)):
+        raise ValueError(f"sigma must lie in [1e-150, 1e150], got {shown(sigma)}")
     comps = connected_components(n, e)
     out = np.full(n, np.inf)
     out[0] = 0.0
@@ -1083,7 +1102,7 @@ class FrameResult:
 def _check_ranges(ranges, m: int) -> np.ndarray | None:
     if ranges is None:
         return None
-    r = np.asarray(ranges, dtype=float)
+    r = as_float_array(ranges, "ranges")
     if r.shape != (m,):
         raise ValueError(f"ranges must have shape ({m},) to match edges, got {r.shape}")
     if np.any(np.isinf(r)):
@@ -1162,6 +1181,7 @@ def frame_localization(
     >>> (np.round(fr.positions, 6) + 0.0).tolist()
     [[0.0, 0.0], [2.0, 0.5], [1.0, 2.0], [-1.0, 1.5]]
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     m = len(e)
     a = _check_vector(az_ij, m, "az_ij")
@@ -1244,6 +1264,7 @@ def frame_localization_3d(
     >>> fr.frame_localizable, bool(np.abs(fr.positions - P @ R[0]).max() < 1e-9)
     (True, True)
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     m = len(e)
     ui = _check_units(u_ij, m, "u_ij")
@@ -1256,7 +1277,7 @@ def frame_localization_3d(
             raise ValueError(f"rotations of nodes {bad[:10].tolist()} are not localizable")
         R = res.rotations
     else:
-        R = np.asarray(rotations, dtype=float)
+        R = as_float_array(rotations, "rotations")
         if R.shape != (n, 3, 3) or not np.all(np.isfinite(R)):
             raise ValueError(f"rotations must be a finite ({n}, 3, 3) array")
     dirs = np.einsum("kab,kb->ka", R[e[:, 0]], ui) - np.einsum("kab,kb->ka", R[e[:, 1]], uj)
@@ -1383,7 +1404,7 @@ def feasible_rotations(u_ij: ArrayLike, u_ji: ArrayLike) -> FeasibleRotations:
     >>> (np.round(fr.H[0] @ [0.0, 1.0, 0.0], 6) + 0.0).tolist(), f"{fr.alpha[0]:.6f}"
     ([-1.0, 0.0, 0.0], '1.570796')
     """
-    a = np.asarray(u_ij, dtype=float)
+    a = as_float_array(u_ij, "u_ij")
     m = a.shape[0] if a.ndim == 2 else -1
     ui = _check_units(a, m, "u_ij")
     uj = _check_units(u_ji, m, "u_ji")
@@ -1512,6 +1533,7 @@ def triangle_solutions(
     >>> bool(np.abs(sol.discriminant).max() < 1e-9), bool(sol.closure.max() < 1e-9)
     (True, True)
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     m = len(e)
     ui = _check_units(u_ij, m, "u_ij")
@@ -1650,6 +1672,7 @@ def localizability_3d(n: int, edges: ArrayLike) -> Localizability3D:
     >>> localizability_3d(3, [[0, 1], [1, 2]]).localizable_nodes.tolist()
     [True, False, False]
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     m = len(e)
     tri, sides = triangles(n, e)
@@ -1790,11 +1813,12 @@ def synchronize_3d(
     >>> res.converged, bool(np.abs(res.rotations - truth).max() < 1e-9)
     (True, True)
     """
+    n = validate_node_count(n)  # not None: these functions need the node count
     e = validate_edges(n, edges)
     m = len(e)
     ui = _check_units(u_ij, m, "u_ij")
     uj = _check_units(u_ji, m, "u_ji")
-    max_iters = validate_count(max_iters, "max_iters")
+    max_iters = validate_count(max_iters, "max_iters", maximum=MAX_ITERATIONS)
     tol = validate_number(tol, "tol", at_least=0.0)
     loc = localizability_3d(n, e)
     beta, rel = _resolved_relative_rotations(n, e, ui, uj, loc.resolved_edges)

@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike
 
-from teamloc.estimators.graphs import validate_number, validate_weights
+from teamloc.estimators.graphs import as_float_array, validate_number, validate_weights
 from teamloc.estimators.landmarks import triangle_on_circles
 from teamloc.geometry import wrap_angle
 
@@ -116,10 +116,21 @@ class RelativePoseResult:
 # --------------------------------------------------------------------------------------------
 
 
+# Largest coordinate or range [m]: the search works with fourth powers of the scene's size,
+# which overflowed (OverflowError) for positions of 1e308 m (found by the fuzz tests).
+MAX_COORDINATE = 1e9
+
+
+def _check_magnitude(name: str, x: np.ndarray) -> None:
+    if x.size and np.abs(x).max() > MAX_COORDINATE:
+        big = float(np.abs(x).max())
+        raise ValueError(f"{name}: magnitudes at most {MAX_COORDINATE:g} m, got {big:g}")
+
+
 def _check(a, b, d, min_n: int = 3):
-    A = np.asarray(a, dtype=float)
-    B = np.asarray(b, dtype=float)
-    D = np.asarray(d, dtype=float)
+    A = as_float_array(a, "a")
+    B = as_float_array(b, "b")
+    D = as_float_array(d, "d")
     if A.ndim != 2 or A.shape[1] != 2:
         raise ValueError(f"a must have shape (n, 2), got {A.shape}")
     if B.shape != A.shape:
@@ -131,21 +142,24 @@ def _check(a, b, d, min_n: int = 3):
             raise ValueError(f"{name} must be finite")
     if np.any(D < 0):
         raise ValueError("ranges d must be non-negative")
+    for name, x in (("a", A), ("b", B), ("d", D)):
+        _check_magnitude(name, x)
     if A.shape[0] < min_n:
         raise ValueError(f"need at least {min_n} range measurements, got {A.shape[0]}")
     return A, B, D
 
 
 def _check_p(p) -> np.ndarray:
-    P = np.asarray(p, dtype=float)
+    P = as_float_array(p, "p")
     if P.shape != (2,) or not np.all(np.isfinite(P)):
         raise ValueError(f"p: must be a finite (2,) position, got {P.tolist()}")
+    _check_magnitude("p", P)
     return P
 
 
 def _check_std(sigma, n: int, name: str) -> np.ndarray:
     """Non-negative standard deviations, a scalar or one per measurement, as an (n,) array."""
-    s = np.asarray(sigma, dtype=float)
+    s = as_float_array(sigma, name)
     try:
         s = np.broadcast_to(s, (n,))
     except ValueError:
@@ -154,6 +168,20 @@ def _check_std(sigma, n: int, name: str) -> np.ndarray:
         bad = s[~(np.isfinite(s) & (s >= 0))]
         raise ValueError(f"{name}: must be finite numbers >= 0, got {bad[:5].tolist()}")
     return s
+
+
+def _ml_weights(s: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """The ML cost's squared-range weights ``1 / (s^2 (2 d + s)^2)``; a sigma so large (1e308)
+    or small (1e-300) that they leave the float range made the search divide by a zero sum
+    of weights (ZeroDivisionError in a numba kernel, found by the fuzz tests)."""
+    with np.errstate(over="ignore", under="ignore", divide="ignore"):
+        w = 1.0 / (s**2 * (2.0 * D + s) ** 2)
+    if not np.all(np.isfinite(w) & (w > 0)):
+        raise ValueError(
+            "sigma: its weights 1 / (sigma^2 (2 d + sigma)^2) leave the float range "
+            f"(sigma from {s.min():g} to {s.max():g} m)"
+        )
+    return w
 
 
 def _check_sigma(sigma, n: int) -> np.ndarray | None:
@@ -193,7 +221,8 @@ def relpose_cost(
     ------
     ValueError
         If the arrays are not finite or of mismatched shapes, ``p`` is not a finite (2,)
-        array, ``phi`` is not a finite number, or ``sigma`` is not finite and positive.
+        array, ``phi`` is not a finite number, or ``sigma`` is not finite and positive; a
+        coordinate or range beyond :data:`MAX_COORDINATE`.
 
     Examples
     --------
@@ -918,7 +947,7 @@ def _searched_result(
     n = len(D)
     # Squared-range weights: 1 for (25); for ML 1 / (s^2 (2 d + s)^2), the first-order
     # equivalent 1 / (4 s^2 d^2) kept finite for ranges short compared with sigma.
-    w = np.ones(n) if s is None else 1.0 / (s**2 * (2.0 * D + s) ** 2)
+    w = np.ones(n) if s is None else _ml_weights(s, D)
     data = _prepare(A, B, D, w)
     margin = _TieMargin(
         threshold=ambiguity_threshold,
@@ -989,9 +1018,10 @@ def relative_pose_from_ranges(
     Raises
     ------
     ValueError
-        If ``a``, ``b``, ``d`` are not finite arrays of matching shapes with ``n >= 3``, a
-        range is negative, ``sigma`` is not finite and positive, or ``ambiguity_threshold`` is
-        not a finite number ``>= 0`` (one line naming it).
+        If ``a``, ``b``, ``d`` are not finite arrays of matching shapes with ``n >= 3`` (and
+        within :data:`MAX_COORDINATE`), a range is negative, ``sigma`` is not finite and
+        positive (or so far from 1 that its weights leave the float range), or
+        ``ambiguity_threshold`` is not a finite number ``>= 0`` (one line naming it).
 
     Notes
     -----
@@ -1103,7 +1133,8 @@ def linear_relative_pose(a: ArrayLike, b: ArrayLike, d: ArrayLike) -> RelativePo
     Raises
     ------
     ValueError
-        If the arrays are not finite, of mismatched shapes, or ``n < 6``.
+        If the arrays are not finite, beyond :data:`MAX_COORDINATE`, of mismatched shapes, or
+        ``n < 6``.
 
     Examples
     --------
@@ -1283,7 +1314,8 @@ def relpose_crlb(
     Raises
     ------
     ValueError
-        If ``a`` and ``b`` differ in shape or are not finite, ``p`` or ``phi`` is not finite,
+        If ``a`` and ``b`` differ in shape or are not finite, ``p`` or ``phi`` is not finite
+        (or a coordinate is beyond :data:`MAX_COORDINATE`),
         or a standard deviation is negative, not finite (one line naming it), or gives a zero
         effective variance.
 
@@ -1297,12 +1329,14 @@ def relpose_crlb(
     >>> np.round(np.sqrt(np.diag(C)), 6).tolist()
     [0.009027, 0.010149, 0.006982]
     """
-    A = np.asarray(a, dtype=float)
-    B = np.asarray(b, dtype=float)
+    A = as_float_array(a, "a")
+    B = as_float_array(b, "b")
     if A.ndim != 2 or A.shape[1] != 2 or B.shape != A.shape:
         raise ValueError(f"a and b must have the same shape (n, 2), got {A.shape}, {B.shape}")
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
         raise ValueError("a and b must be finite")
+    _check_magnitude("a", A)  # 1e308: the SVD of the information did not converge
+    _check_magnitude("b", B)
     n = len(A)
     P = _check_p(p)
     phi = validate_number(phi, "phi")

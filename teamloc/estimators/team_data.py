@@ -34,6 +34,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from teamloc.estimators.graphs import (
+    MAX_NODES,
+    as_float_array,
+    shown,
+    validate_count,
+    validate_number,
+)
+
 __all__ = [
     "BEARING_DTYPE",
     "LANDMARK_BEARING_DTYPE",
@@ -111,6 +119,14 @@ STREAMS = {
     "landmark_ranges": LANDMARK_RANGE_DTYPE,
 }
 KINDS = ("ground", "air")
+# Rows of one stream: a 24-robot team's bearings of a whole hour at 20 Hz are 4e7; 2**31
+# rows (136 GiB) failed with MemoryError (found by the fuzz tests).
+MAX_ROWS = 10**8
+
+
+def _check_stream_name(stream: str) -> None:
+    if not isinstance(stream, str) or stream not in STREAMS:
+        raise ValueError(f"stream: one of {', '.join(STREAMS)}, got {shown(stream)}")
 
 
 def empty_rows(stream: str, n: int = 0) -> np.ndarray:
@@ -132,7 +148,7 @@ def empty_rows(stream: str, n: int = 0) -> np.ndarray:
     Raises
     ------
     ValueError
-        An unknown stream.
+        An unknown stream, or ``n`` not an integer in ``[0, MAX_ROWS]``.
 
     Examples
     --------
@@ -141,9 +157,8 @@ def empty_rows(stream: str, n: int = 0) -> np.ndarray:
     >>> rows.dtype.names, rows["sigma"].tolist()
     (('tick', 'i', 'j', 'range', 'sigma', 'i_offset', 'j_offset'), [1.0, 1.0])
     """
-    if stream not in STREAMS:
-        raise ValueError(f"stream: one of {', '.join(STREAMS)}, got {stream!r}")
-    rows = np.zeros(n, dtype=STREAMS[stream])
+    _check_stream_name(stream)
+    rows = np.zeros(validate_count(n, "n", maximum=MAX_ROWS), dtype=STREAMS[stream])
     for name in rows.dtype.names:
         if name.startswith("sigma"):
             rows[name] = 1.0
@@ -173,7 +188,12 @@ class TeamModel:
     landmarks: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self) -> None:
-        kinds = tuple(str(k) for k in self.kinds)
+        try:
+            kinds = tuple(str(k) for k in self.kinds)
+        except TypeError:  # None, a number, a 0-d array
+            raise ValueError(
+                f"TeamModel.kinds: a sequence of {KINDS}, got {shown(self.kinds)}"
+            ) from None
         bad = [k for k in kinds if k not in KINDS]
         if bad:
             raise ValueError(f"TeamModel.kinds: each one of {KINDS}, got {bad[0]!r}")
@@ -183,11 +203,13 @@ class TeamModel:
         object.__setattr__(self, "kinds", kinds)
         for name in ("ground_z", "eye_dz"):
             v = getattr(self, name)
-            arr = np.zeros(n) if v is None else np.asarray(v, dtype=float).reshape(-1)
+            arr = np.zeros(n) if v is None else as_float_array(v, f"TeamModel.{name}").reshape(-1)
             if arr.shape != (n,) or not np.all(np.isfinite(arr)):
                 raise ValueError(f"TeamModel.{name}: {n} finite values, got shape {arr.shape}")
             object.__setattr__(self, name, arr)
-        lm = np.asarray(self.landmarks, dtype=float)
+        lm = as_float_array(self.landmarks, "TeamModel.landmarks")
+        if lm.ndim == 0:
+            raise ValueError(f"TeamModel.landmarks: (L, 2) or (L, 3) finite, got {lm.shape}")
         lm = lm.reshape(-1, lm.shape[-1]) if lm.size else np.zeros((0, 3))
         if lm.shape[1] == 2:
             lm = np.column_stack([lm, np.zeros(len(lm))])
@@ -233,16 +255,21 @@ class TeamData:
     landmark_ranges: np.ndarray = field(default_factory=lambda: empty_rows("landmark_ranges"))
 
     def __post_init__(self) -> None:
-        times = np.asarray(self.times, dtype=float).reshape(-1)
+        times = as_float_array(self.times, "TeamData.times").reshape(-1)
         if not np.all(np.isfinite(times)) or np.any(np.diff(times) <= 0):
             raise ValueError("TeamData.times: finite and strictly increasing")
         object.__setattr__(self, "times", times)
-        if not (isinstance(self.n_robots, int | np.integer) and self.n_robots > 0):
-            raise ValueError(f"TeamData.n_robots: a positive integer, got {self.n_robots!r}")
+        n = self.n_robots
+        if isinstance(n, bool | np.bool_) or not isinstance(n, int | np.integer) or n <= 0:
+            raise ValueError(f"TeamData.n_robots: a positive integer, got {shown(n)}")
+        if n > MAX_NODES:
+            raise ValueError(f"TeamData.n_robots: at most {MAX_NODES}, got {n}")
         for name, dtype in STREAMS.items():
             rows = np.asarray(getattr(self, name))
             if rows.dtype != dtype:
                 raise ValueError(f"TeamData.{name}: dtype must be teamloc's {name} layout")
+            if rows.ndim != 1:  # a 2-d array of the layout reached the numba checks
+                raise ValueError(f"TeamData.{name}: a 1-d array of rows, got shape {rows.shape}")
             object.__setattr__(self, name, rows)
 
     @property
@@ -302,6 +329,11 @@ class TeamData:
         dict
             ``time`` (float) and each stream's rows at the tick (views).
 
+        Raises
+        ------
+        ValueError
+            ``tick`` not an integer in ``[0, n_ticks)``.
+
         Examples
         --------
         >>> rows = empty_rows("ranges", 1)
@@ -313,6 +345,7 @@ class TeamData:
         >>> kw["time"], len(kw["ranges"]), len(data.at_tick(1)["ranges"])
         (0.0, 1, 0)
         """
+        tick = validate_count(tick, "tick", maximum=self.n_ticks - 1)
         out: dict[str, np.ndarray] = {"time": float(self.times[tick])}
         for name in STREAMS:
             rows = getattr(self, name)
@@ -341,7 +374,7 @@ class TeamData:
         Raises
         ------
         ValueError
-            An unknown stream name.
+            An unknown stream name, or a robot that is not an index.
 
         Examples
         --------
@@ -354,9 +387,12 @@ class TeamData:
         [0]
         """
         kwargs = {name: getattr(self, name) for name in STREAMS}
+        if not isinstance(streams, tuple | list) or not isinstance(robots, tuple | list):
+            raise ValueError("streams, robots: tuples of stream names and robot indices")
+        robots = tuple(validate_count(r, "robots", maximum=self.n_robots - 1) for r in robots)
         for name in streams:
-            if name not in STREAMS:
-                raise ValueError(f"streams: each one of {', '.join(STREAMS)}, got {name!r}")
+            if not isinstance(name, str) or name not in STREAMS:
+                raise ValueError(f"streams: each one of {', '.join(STREAMS)}, got {shown(name)}")
             rows = kwargs[name]
             if robots:
                 first = rows.dtype.names[1]
@@ -373,8 +409,12 @@ _ROBOT_FIELDS = {
     "landmark_bearings": ("observer",),
     "landmark_ranges": ("observer",),
 }
+# The float fields, sub-arrays included (delta, covariance, offsets: their dtype's kind is
+# "V", its base's "f"; testing the kind alone let a NaN odometry delta through to NaN
+# estimates - found by the fuzz tests).
 _FLOAT_FIELDS = {
-    name: tuple(f for f in dtype.names if dtype[f].kind == "f") for name, dtype in STREAMS.items()
+    name: tuple(f for f in dtype.names if dtype[f].base.kind == "f")
+    for name, dtype in STREAMS.items()
 }
 
 
@@ -411,6 +451,11 @@ def check_rows(stream: str, rows: np.ndarray, n_robots: int, n_landmarks: int) -
     ...
     ValueError: TeamData.ranges.j: indices must be in [0, 1), got 1
     """
+    _check_stream_name(stream)
+    if not isinstance(rows, np.ndarray) or rows.dtype != STREAMS[stream] or rows.ndim != 1:
+        raise ValueError(f"rows: a 1-d array of teamloc's {stream} layout")
+    validate_count(n_robots, "n_robots", minimum=1, maximum=MAX_NODES)
+    validate_count(n_landmarks, "n_landmarks")
     if not len(rows):
         return
     for f in _ROBOT_FIELDS[stream]:
@@ -672,6 +717,13 @@ def synthesize(
         aerial robot is involved), ranges once per unordered pair, landmark bearings and
         ranges, odometry increments between consecutive ticks.
 
+    Raises
+    ------
+    ValueError
+        One line naming the argument: ``model`` not a TeamModel, ``poses`` not finite of
+        shape (T, N, 4) with ``times`` (T,), a sigma not a finite number > 0, ``max_range``
+        not > 0, ``outlier_rate`` outside [0, 1), unknown ``streams``, ``rng`` not a Generator.
+
     Examples
     --------
     >>> model = TeamModel(kinds=("ground", "ground"))
@@ -680,16 +732,33 @@ def synthesize(
     >>> data.bearings["azimuth"].round(6).tolist(), data.ranges["range"].tolist()
     ([0.0, -3.141593, 0.0, -3.141593], [1.0, 1.0])
     """
-    X = np.array(poses, dtype=float)
-    times = np.asarray(times, dtype=float)
-    T, n = X.shape[:2]
-    if X.shape != (T, model.n_robots, 4) or times.shape != (T,):
-        raise ValueError(f"poses: shape (T, {model.n_robots}, 4) with T = len(times)")
+    if not isinstance(model, TeamModel):
+        raise ValueError(f"model: a TeamModel, got {type(model).__name__}")
+    X = as_float_array(poses, "poses").copy()
+    times = as_float_array(times, "times")
+    T = len(X) if X.ndim else 0
+    n = model.n_robots
+    if X.shape != (T, n, 4) or times.shape != (T,):
+        raise ValueError(f"poses: shape (T, {n}, 4) with T = len(times), got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("poses: must be finite")
     for name, v in (("sigma_bearing", sigma_bearing), ("sigma_range", sigma_range)):
-        if not (np.isfinite(v) and v > 0):
-            raise ValueError(f"{name}: must be positive and finite, got {v!r}")
-    if not 0 <= outlier_rate < 1:
+        validate_number(v, name, above=0.0)
+    if not isinstance(odometry_sigma, tuple | list) or len(odometry_sigma) != 2:
+        raise ValueError(f"odometry_sigma: a pair (position, yaw), got {shown(odometry_sigma)}")
+    for v in odometry_sigma:
+        validate_number(v, "odometry_sigma", above=0.0)
+    if not (isinstance(max_range, int | float | np.floating | np.integer) and max_range > 0):
+        raise ValueError(f"max_range: must be a number > 0 (inf: no limit), got {shown(max_range)}")
+    validate_number(outlier_rate, "outlier_rate", at_least=0.0)
+    if not outlier_rate < 1:
         raise ValueError(f"outlier_rate: must be in [0, 1), got {outlier_rate!r}")
+    if not isinstance(streams, tuple | list) or not all(
+        isinstance(k, str) and k in STREAMS for k in streams
+    ):
+        raise ValueError(f"streams: names from {', '.join(STREAMS)}, got {shown(streams)}")
+    if rng is not None and not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng: a numpy.random.Generator or None, got {type(rng).__name__}")
     air = model.air
     X[..., 2] = np.where(air, X[..., 2], model.ground_z)
     eye = X[..., :3].copy()
@@ -786,6 +855,11 @@ def tie_ticks(
     (N,) int ndarray
         The tick, or -1 for robots never tied.
 
+    Raises
+    ------
+    ValueError
+        ``frame`` not ``"world"`` or ``"team"``, ``reference`` not a robot index.
+
     Examples
     --------
     >>> model = TeamModel(kinds=("ground",) * 3)
@@ -795,6 +869,9 @@ def tie_ticks(
     [0, 1, -1]
     """
     n = data.n_robots
+    if frame not in ("world", "team"):
+        raise ValueError(f"frame: 'world' or 'team', got {shown(frame)}")
+    reference = validate_count(reference, "reference", maximum=n - 1)
     tie = np.full(n, -1, dtype=np.int64)
     if frame == "team":
         tie[reference] = 0

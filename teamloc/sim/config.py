@@ -13,6 +13,7 @@ so the keys, their defaults and their validation live in one place.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -58,7 +59,10 @@ class Table:
         self.data, self.path, self.used = data, path, set()
 
     def key(self, name: str) -> str:
-        """The dotted key of ``name`` in this table."""
+        """The dotted key of ``name`` in this table (a name that is not a plain one-line
+        string, e.g. ``"a\\nb"`` or the integer key of a Python dict, in quotes)."""
+        if not isinstance(name, str) or not name.isprintable():
+            name = _shown(name)
         return f"{self.path}.{name}" if self.path else name
 
     def get(self, name: str, check: Check, default: Any = REQUIRED) -> Any:
@@ -108,7 +112,8 @@ class Table:
         ScenarioError
             Naming the first unknown key (sorted).
         """
-        unknown = sorted(set(self.data) - self.used)
+        # Sorted as text: a Python dict may mix str and int keys (sorted() of both raised).
+        unknown = sorted(set(self.data) - self.used, key=str)
         if unknown:
             raise ScenarioError(f"{self.key(unknown[0])}: unknown key")
 
@@ -118,13 +123,25 @@ def type_name(v: Any) -> str:
     return type(v).__name__
 
 
+_FLOAT_MAX = int(sys.float_info.max)
+
+
+def _shown(v: Any) -> str:
+    """``repr(v)`` for an error message, cut to 60 characters (a value may be a 400-digit
+    integer or a whole table)."""
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 # --- checks: (value, dotted key) -> converted value ------------------------------------------
 def number(v: Any, key: str) -> float:
     """A finite number (not a bool), as float."""
     if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ScenarioError(f"{key}: expected a number, got {type_name(v)} {v!r}")
-    if not math.isfinite(v):
-        raise ScenarioError(f"{key}: must be finite, got {v!r}")
+        raise ScenarioError(f"{key}: expected a number, got {type_name(v)} {_shown(v)}")
+    # An integer beyond the float range (TOML integers are unbounded in Python) is not
+    # finite either; float() of it would raise OverflowError.
+    if isinstance(v, int) and abs(v) > _FLOAT_MAX or not math.isfinite(v):
+        raise ScenarioError(f"{key}: must be finite, got {_shown(v)}")
     return float(v)
 
 
@@ -132,7 +149,7 @@ def positive(v: Any, key: str) -> float:
     """A number > 0."""
     x = number(v, key)
     if x <= 0:
-        raise ScenarioError(f"{key}: must be > 0, got {v!r}")
+        raise ScenarioError(f"{key}: must be > 0, got {_shown(v)}")
     return x
 
 
@@ -140,7 +157,7 @@ def nonnegative(v: Any, key: str) -> float:
     """A number >= 0."""
     x = number(v, key)
     if x < 0:
-        raise ScenarioError(f"{key}: must be >= 0, got {v!r}")
+        raise ScenarioError(f"{key}: must be >= 0, got {_shown(v)}")
     return x
 
 
@@ -148,14 +165,14 @@ def probability(v: Any, key: str) -> float:
     """A number in [0, 1)."""
     x = number(v, key)
     if not 0.0 <= x < 1.0:
-        raise ScenarioError(f"{key}: must be in [0, 1), got {v!r}")
+        raise ScenarioError(f"{key}: must be in [0, 1), got {_shown(v)}")
     return x
 
 
 def integer(v: Any, key: str) -> int:
     """An integer (not a bool)."""
     if isinstance(v, bool) or not isinstance(v, int):
-        raise ScenarioError(f"{key}: expected an integer, got {type_name(v)} {v!r}")
+        raise ScenarioError(f"{key}: expected an integer, got {type_name(v)} {_shown(v)}")
     return v
 
 
@@ -163,21 +180,21 @@ def positive_int(v: Any, key: str) -> int:
     """An integer >= 1."""
     x = integer(v, key)
     if x < 1:
-        raise ScenarioError(f"{key}: must be >= 1, got {v!r}")
+        raise ScenarioError(f"{key}: must be >= 1, got {_shown(v)}")
     return x
 
 
 def boolean(v: Any, key: str) -> bool:
     """``true`` or ``false``."""
     if not isinstance(v, bool):
-        raise ScenarioError(f"{key}: expected true or false, got {type_name(v)} {v!r}")
+        raise ScenarioError(f"{key}: expected true or false, got {type_name(v)} {_shown(v)}")
     return v
 
 
 def string(v: Any, key: str) -> str:
     """A string."""
     if not isinstance(v, str):
-        raise ScenarioError(f"{key}: expected a string, got {type_name(v)} {v!r}")
+        raise ScenarioError(f"{key}: expected a string, got {type_name(v)} {_shown(v)}")
     return v
 
 
@@ -185,7 +202,7 @@ def fov(v: Any, key: str) -> float:
     """A field of view in degrees, in (0, 360]."""
     x = positive(v, key)
     if x > 360.0:
-        raise ScenarioError(f"{key}: must be in (0, 360], got {v!r}")
+        raise ScenarioError(f"{key}: must be in (0, 360], got {_shown(v)}")
     return x
 
 
@@ -195,7 +212,7 @@ def choice(options: tuple[str, ...]) -> Check:
     def check(v: Any, key: str) -> str:
         s = string(v, key)
         if s not in options:
-            raise ScenarioError(f"{key}: must be one of {', '.join(options)}; got {s!r}")
+            raise ScenarioError(f"{key}: must be one of {', '.join(options)}; got {_shown(s)}")
         return s
 
     return check
@@ -212,7 +229,9 @@ def rows(widths: tuple[int, ...]) -> Check:
         for k, row in enumerate(v):
             if not isinstance(row, list) or len(row) not in widths:
                 want = " or ".join(str(w) for w in widths)
-                raise ScenarioError(f"{key}[{k}]: expected a list of {want} numbers, got {row!r}")
+                raise ScenarioError(
+                    f"{key}[{k}]: expected a list of {want} numbers, got {_shown(row)}"
+                )
             out[k, : len(row)] = [number(x, f"{key}[{k}]") for x in row]
             if len(row) < max(widths):
                 out[k, len(row) :] = np.nan
@@ -226,7 +245,7 @@ def vector(n: int, check: Check = number) -> Check:
 
     def check_vector(v: Any, key: str) -> tuple:
         if not isinstance(v, list) or len(v) != n:
-            raise ScenarioError(f"{key}: expected a list of {n} numbers, got {v!r}")
+            raise ScenarioError(f"{key}: expected a list of {n} numbers, got {_shown(v)}")
         return tuple(check(x, key) for x in v)
 
     return check_vector

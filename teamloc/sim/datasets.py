@@ -83,6 +83,15 @@ MAX_FILE_BYTES = 256 * 2**20
 MAX_ROBOTS = 64  # the MRCLAM datasets have 5; a larger number is a stray or hostile file
 CLOCK_TICKS_PER_S = 1e6  # the dataset clock is rounded to the microsecond
 DEFAULT_TICK = 0.2  # [s] just under the cameras' ~0.23 s frame interval
+# Barcodes and subject numbers are small integers (MRCLAM: 2 digits); beyond int32 they
+# would be cut when stored as integers.
+MAX_CODE = 2**31 - 1
+# A dataset spans under an hour (dataset 6: 1500 s); a stamp this far from the first is a
+# stray one (and its microsecond clock value would overflow for 1e308).
+MAX_SPAN_S = 1e7
+# Ticks of one Recording: the longest dataset at 1 ms ticks has 2.5 million; a stray stamp
+# years away would make arrays of terabytes (MemoryError, or the machine swapping).
+MAX_TICKS = 10**7
 
 
 # --- geometry helpers --------------------------------------------------------------------
@@ -530,7 +539,7 @@ def read_mrclam(path: str | os.PathLike) -> MrclamData:
     n = _robot_count(path, files)
     tables = {f: parse_table(data, f, _COLUMNS[_kind(f)]) for f, data in files.items()}
     _check_robot_tables(tables, files, n)
-    t0 = _to_dataset_clock(tables)
+    t0 = _to_dataset_clock(tables, files)
     barcode_subject = _barcodes(tables[BARCODES], files[BARCODES], n)
     lm = _landmark_table(tables[LANDMARKS], files[LANDMARKS], n)
     groundtruth, repeats, odometry, measurements = [], [], [], []
@@ -542,7 +551,9 @@ def read_mrclam(path: str | os.PathLike) -> MrclamData:
         odometry.append(tables[f"Robot{k}_Odometry.dat"])
         m_name = f"Robot{k}_Measurement.dat"
         m = tables[m_name]
-        _check_rows(files[m_name], m_name, m[:, 1] != np.round(m[:, 1]), "barcode not integer")
+        _check_rows(
+            files[m_name], m_name, _not_code(m[:, 1]), f"barcode not integer in 0..{MAX_CODE}"
+        )
         _check_rows(files[m_name], m_name, m[:, 2] < 0, "negative range")
         measurements.append(m)
     return MrclamData(
@@ -589,12 +600,20 @@ def _check_robot_tables(tables: dict[str, np.ndarray], files: dict[str, bytes], 
                 raise ValueError(f"Robot{k}_{kind}.dat: no data lines")
 
 
-def _to_dataset_clock(tables: dict[str, np.ndarray]) -> float:
-    """Shift the robot files' times to the dataset clock in place; returns ``t0_unix``."""
+def _to_dataset_clock(tables: dict[str, np.ndarray], files: dict[str, bytes]) -> float:
+    """Shift the robot files' times to the dataset clock in place; returns ``t0_unix``.
+
+    Raises
+    ------
+    ValueError
+        A stamp more than :data:`MAX_SPAN_S` after the first (naming file and line).
+    """
     starts = [t[0, 0] for f, t in tables.items() if _ROBOT_FILE.fullmatch(f) and len(t)]
     t0 = float(min(starts))
     for f, table in tables.items():
         if _ROBOT_FILE.fullmatch(f):
+            far = ~(table[:, 0] - t0 <= MAX_SPAN_S)
+            _check_rows(files[f], f, far, f"time more than {MAX_SPAN_S:g} s after the first")
             # Exact difference of two doubles, then snapped to the microsecond clock.
             table[:, 0] = _on_clock(table[:, 0] - t0)
     return t0
@@ -602,8 +621,8 @@ def _to_dataset_clock(tables: dict[str, np.ndarray]) -> float:
 
 def _barcodes(barcodes: np.ndarray, data: bytes, n: int) -> dict[int, int]:
     """``Barcodes.dat`` as {barcode: subject}: integers, no repeats, one per robot."""
-    not_int = (barcodes != np.round(barcodes)).any(axis=1)
-    _check_rows(data, BARCODES, not_int, "not an integer")
+    not_int = _not_code(barcodes).any(axis=1)
+    _check_rows(data, BARCODES, not_int, f"not an integer in 0..{MAX_CODE}")
     _check_rows(data, BARCODES, _repeats(barcodes[:, 1]), "barcode listed twice")
     _check_rows(data, BARCODES, _repeats(barcodes[:, 0]), "subject listed twice")
     barcode_subject = {int(b): int(s) for s, b in barcodes}
@@ -616,11 +635,16 @@ def _barcodes(barcodes: np.ndarray, data: bytes, n: int) -> dict[int, int]:
 def _landmark_table(lm: np.ndarray, data: bytes, n: int) -> np.ndarray:
     """``Landmark_Groundtruth.dat`` checked (integer subjects above the robots', listed once,
     non-negative sigmas) and sorted by subject."""
-    _check_rows(data, LANDMARKS, lm[:, 0] != np.round(lm[:, 0]), "subject not an integer")
+    _check_rows(data, LANDMARKS, _not_code(lm[:, 0]), f"subject not an integer in 0..{MAX_CODE}")
     _check_rows(data, LANDMARKS, lm[:, 0] <= n, f"subject is a robot (1..{n})")
     _check_rows(data, LANDMARKS, _repeats(lm[:, 0]), "subject listed twice")
     _check_rows(data, LANDMARKS, (lm[:, 3:5] < 0).any(axis=1), "negative std-dev")
     return lm[np.argsort(lm[:, 0], kind="stable")]
+
+
+def _not_code(values: np.ndarray) -> np.ndarray:
+    """True where a barcode or subject number is not an integer in [0, MAX_CODE]."""
+    return ~((values == np.round(values)) & (values >= 0) & (values <= MAX_CODE))
 
 
 def _kind(filename: str) -> str:
@@ -675,6 +699,11 @@ class TickGrid:
         n_ticks = (stop_us - start_us) // tick_us
         if n_ticks < 1:
             raise ValueError(f"start/end: [{start}, {stop}) is shorter than one tick ({tick} s)")
+        if n_ticks > MAX_TICKS:
+            raise ValueError(
+                f"start/end: [{start}, {stop}) s is {n_ticks} ticks of {tick} s, "
+                f"at most {MAX_TICKS} (a longer tick or a shorter span)"
+            )
         # (2 start + (2k + 1) tick) / 2 in integer microseconds: one correctly rounded division.
         times = (2 * start_us + (2 * np.arange(n_ticks) + 1) * tick_us) / (2 * CLOCK_TICKS_PER_S)
         return cls(start_us=start_us, tick_us=tick_us, n_ticks=int(n_ticks), times=times)

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import json
 import os
+import tokenize
 import zipfile
 import zlib
 from pathlib import Path
@@ -172,20 +173,30 @@ class Recording:
         unknown = sorted(set(streams) - set(STREAMS))
         if unknown:
             raise TypeError(f"Recording: unknown stream {unknown[0]!r} (streams: {list(STREAMS)})")
-        self.times = np.asarray(times, dtype=np.float64)
-        self.kinds = np.asarray(kinds, dtype="<U16")
-        self.truth = np.asarray(truth)
+        # Each array is checked for its kind and number of dimensions before it is converted,
+        # so that a foreign array (a record array as times, a 0-d array as names) is a
+        # ValueError naming the field, not a TypeError of the conversion.
+        self.times = _numbers("times", times, 1).astype(np.float64)
+        self.kinds = _strings("kinds", kinds).astype("<U16")
+        self.truth = _numbers("truth", truth, 3)
         if self.truth.dtype not in (np.float64, np.float32):
             self.truth = self.truth.astype(np.float64)
-        self.landmarks = np.asarray(landmarks, dtype=np.float64).reshape(-1, 3)
+        landmarks = _numbers("landmarks", landmarks, None).astype(np.float64)
+        if landmarks.size % 3:
+            raise ValueError(f"Recording.landmarks: shape (L, 3), got {landmarks.shape}")
+        self.landmarks = landmarks.reshape(-1, 3)
         if names is None:
             names = [f"{k}{i}" for i, k in enumerate(self.kinds)]
-        self.names = np.asarray([str(n) for n in names], dtype=str)  # any length: no cut
+        self.names = np.asarray([str(n) for n in _strings("names", names)], dtype=str)  # no cut
         if landmark_sigma is None:
             landmark_sigma = np.zeros((len(self.landmarks), 2))
-        self.landmark_sigma = np.asarray(landmark_sigma, dtype=np.float64)
+        self.landmark_sigma = _numbers("landmark_sigma", landmark_sigma, 2).astype(np.float64)
         self.config = {} if config is None else config
         self.meta = {} if meta is None else meta
+        for name in ("config", "meta"):
+            if not isinstance(getattr(self, name), dict):
+                kind = type(getattr(self, name)).__name__
+                raise ValueError(f"Recording.{name}: must be a dict, got {kind}")
         for name, stream in STREAMS.items():
             arr = streams.get(name)
             setattr(self, name, _as_stream(name, stream.empty() if arr is None else arr, self))
@@ -332,7 +343,7 @@ class Recording:
             raise FileNotFoundError(f"no recording at {path}")
         try:
             kwargs, version = _read_npz(path)
-        except (OSError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        except _UNREADABLE as exc:
             # Truncated, empty, bit-flipped or foreign files: name the file, not the zip layer.
             reason = str(exc) or type(exc).__name__
             raise ValueError(f"{path}: not a readable teamloc recording ({reason})") from None
@@ -372,10 +383,41 @@ class Recording:
 
 
 # --- the contract ---------------------------------------------------------------------------
+def _array(name: str, value: Any) -> np.ndarray:
+    """``np.asarray(value)``; ragged or unconvertible input is a ValueError naming the field."""
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"Recording.{name}: not an array (ragged rows or objects)") from None
+
+
+def _numbers(name: str, value: Any, ndim: int | None) -> np.ndarray:
+    """``value`` as an array of real numbers with ``ndim`` dimensions (None: any)."""
+    arr = _array(name, value)
+    if arr.dtype.kind not in "biuf" or (ndim is not None and arr.ndim != ndim):
+        want = "an array" if ndim is None else f"a {ndim}-d array"
+        raise ValueError(
+            f"Recording.{name}: {want} of real numbers, got dtype {arr.dtype} shape {arr.shape}"
+        )
+    return arr
+
+
+def _strings(name: str, value: Any) -> np.ndarray:
+    """``value`` as a 1-d array of strings (an empty one of any dtype)."""
+    arr = _array(name, value)
+    if arr.ndim != 1 or (arr.size and arr.dtype.kind not in "USO"):
+        raise ValueError(
+            f"Recording.{name}: a 1-d array of strings, got dtype {arr.dtype} shape {arr.shape}"
+        )
+    return arr if arr.size else np.zeros(0, dtype="<U1")  # an empty record array: no strings
+
+
 def _as_stream(name: str, arr: Any, rec: Recording) -> np.ndarray:
     """``arr`` as stream ``name`` in the recording's precision (an empty array of another
     layout with the same fields is converted)."""
-    arr = np.asarray(arr)
+    arr = _array(name, arr)
+    if arr.ndim != 1:
+        raise ValueError(f"Recording.{name}: a 1-d record array, got shape {arr.shape}")
     dtype = STREAMS[name].dtype(rec.precision)
     if arr.dtype == dtype:
         return arr
@@ -428,6 +470,12 @@ def _check_truth(rec: Recording) -> None:
                 f"got {rec.truth[t[k], r[k]]}"
             )
     declared = rec.meta.get("truth_missing_ticks", {})
+    if not isinstance(declared, dict) or not all(
+        isinstance(v, int) and not isinstance(v, bool) for v in declared.values()
+    ):
+        raise ValueError(
+            "Recording.meta['truth_missing_ticks']: must map robot names to tick counts"
+        )
     counts = missing.sum(axis=0)
     for r in np.flatnonzero(counts != [declared.get(str(nm), 0) for nm in rec.names]):
         name = str(rec.names[r])
@@ -486,15 +534,49 @@ def _read_npz(path: Path) -> tuple[dict[str, Any], int]:
     with z:
         if "format_version" not in z.files:
             raise ValueError(f"{path}: no format_version entry: not a teamloc recording")
-        version = int(z["format_version"])
+        v = z["format_version"]
+        if v.shape != () or v.dtype.kind not in "iu":
+            raise ValueError(f"{path}: format_version must be an integer, got {v.dtype} {v.shape}")
+        version = int(v)
         if version not in READABLE_FORMATS:
             raise ValueError(f"{path}: recording format {version}, readable: {READABLE_FORMATS}")
+        missing = [k for k in _REQUIRED if k not in z.files]
+        if missing:
+            raise ValueError(f"{path}: not a readable teamloc recording (no {missing[0]} entry)")
         kwargs: dict[str, Any] = {k: z[k] for k in (*_ARRAYS, *STREAMS) if k in z.files}
-        config, meta = json.loads(str(z["config_json"])), json.loads(str(z["meta_json"]))
-    if not isinstance(config, dict) or not isinstance(meta, dict):
-        raise ValueError(f"{path}: config_json and meta_json must be JSON objects")
+        config, meta = (_json_object(path, k, z[k]) for k in ("config_json", "meta_json"))
     kwargs["config"], kwargs["meta"] = config, meta
     return kwargs, version
+
+
+# What reading a damaged zip raises besides ValueError: truncated or bit-flipped files
+# (OSError, EOFError, BadZipFile, zlib.error, a member listed but absent: KeyError), a
+# flipped flag or method field (RuntimeError: "encrypted, password required";
+# NotImplementedError: an unknown compression method) and a .npy header that declares an
+# array of terabytes (MemoryError when numpy allocates it before reading), a .npy header cut
+# inside its dict (tokenize.TokenError from numpy's header parser).
+_UNREADABLE = (OSError, EOFError, KeyError, RuntimeError, NotImplementedError, MemoryError)
+_UNREADABLE += (zipfile.BadZipFile, zlib.error, tokenize.TokenError)
+
+# Entries every readable file has (names and landmark_sigma have defaults, absent streams
+# are empty).
+_REQUIRED = ("times", "kinds", "truth", "landmarks", "config_json", "meta_json")
+
+
+def _json_object(path: Path, key: str, entry: np.ndarray) -> dict[str, Any]:
+    """The JSON object stored as the text of ``entry`` (a 0-d string array)."""
+    if entry.shape != () or entry.dtype.kind != "U":
+        raise ValueError(f"{path}: {key} must be JSON text, got {entry.dtype} {entry.shape}")
+    try:
+        value = json.loads(str(entry))
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: {key} is not valid JSON ({e})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: {key} is nested too deeply to be read") from None
+    if not isinstance(value, dict):
+        kind = type(value).__name__
+        raise ValueError(f"{path}: config_json and meta_json must be JSON objects, {key}: {kind}")
+    return value
 
 
 def _upgrade_format1(kwargs: dict[str, Any]) -> None:
@@ -502,15 +584,44 @@ def _upgrade_format1(kwargs: dict[str, Any]) -> None:
     where present, else the tick times) and drop that meta entry, in place."""
     meta = kwargs["meta"]
     kept = meta.pop("measurement_times", {})
-    precision = str(np.asarray(kwargs["truth"]).dtype)
-    times = np.asarray(kwargs["times"], dtype=np.float64)
+    if not isinstance(kept, dict):
+        raise ValueError("Recording.meta['measurement_times']: must be a JSON object")
+    truth, times = kwargs["truth"], kwargs["times"]
+    precision = str(truth.dtype) if truth.dtype in (np.float32, np.float64) else "float64"
     for name, stream in STREAMS.items():
         old = kwargs.get(name)
-        if old is None or not stream.has_time or TIME in (old.dtype.names or ()):
+        new_dtype = stream.dtype(precision)
+        # Only a 1-d record array of the format-1 layout is upgraded; anything else is left
+        # as it is for the constructor to report.
+        if (
+            old is None
+            or not stream.has_time
+            or old.ndim != 1
+            or not old.dtype.names
+            or TIME in old.dtype.names
+            or not set(old.dtype.names) <= set(new_dtype.names)
+        ):
             continue
-        new = np.zeros(len(old), dtype=stream.dtype(precision))
+        new = np.zeros(len(old), dtype=new_dtype)
         for field in old.dtype.names:
             new[field] = old[field]
         t = kept.get(_FORMAT1_TIME_KEYS.get(name, ""))
-        new[TIME] = times[old["tick"]] if t is None else np.asarray(t, dtype=np.float64)
+        if t is None:
+            # Ticks outside the recording get NaN; the contract then names the tick.
+            # Times that are not a 1-d array of numbers are left for the constructor to name.
+            new[TIME] = np.nan
+            if times.ndim == 1 and times.dtype.kind in "biuf":
+                tick = old["tick"]
+                ok = (tick >= 0) & (tick < len(times))
+                new[TIME][ok] = times[tick[ok]]
+        else:
+            try:
+                t = np.asarray(t, dtype=np.float64)
+            except (TypeError, ValueError):
+                t = None
+            if t is None or t.shape != (len(old),):
+                raise ValueError(
+                    f"Recording.meta['measurement_times']: {name} needs {len(old)} numbers"
+                )
+            new[TIME] = t
         kwargs[name] = new

@@ -14,6 +14,8 @@ randomness. The keys and their meaning are documented in the README ("Scenario f
 from __future__ import annotations
 
 import importlib.resources
+import itertools
+import math
 import os
 import tomllib
 from collections.abc import Iterator, Mapping
@@ -22,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from teamloc.models.scene import (
     EPUCK_EYE,
@@ -76,6 +79,13 @@ DEFAULT_PHYSICS_DT = 0.005
 # Above this step the e-puck's wheel contacts sink into the floor (measured: 2 mm at
 # 0.02 s, 24 mm - through the floor - at 0.05 s; at 0.01 s the motion equals the default's).
 MAX_PHYSICS_DT = 0.01
+# Simulated time: 11.6 days, weeks of computing at the default step. A larger duration
+# (1e308 s) loaded and then overflowed n_ticks.
+MAX_DURATION = 1e6
+# An arena's sides and height [m]: a sports field fits. Beyond some 1e150 m its area
+# overflowed (numpy warnings, inf free floor), and at 1e308 m random walls collapsed to
+# zero length (1 m is below the float spacing there).
+MAX_ARENA_SIZE = 1000.0
 MAX_SCENARIO_BYTES = 1 << 20  # a scenario is a few kB; anything near this is not one
 MAX_ROBOTS = 1000
 MAX_OBSTACLES = 1000  # random walls / pillars each
@@ -369,6 +379,8 @@ def load_scenario(source: str | os.PathLike | dict[str, Any]) -> Scenario:
         raise ScenarioError(f"seed: must be >= 0, got {seed}")
     name = top.get("name", string, "scenario")
     duration = top.get("duration", positive, 20.0)
+    if duration > MAX_DURATION:
+        raise ScenarioError(f"duration: at most {MAX_DURATION:g} s, got {duration}")
     physics_dt, control_rate, sensing_rate = _rates(top)
     layout_rng = np.random.default_rng(seed_streams(seed)["layout"])
     arena_kind, layout = _arena(top.table("arena"), layout_rng)
@@ -445,8 +457,8 @@ def _rates(top: Table) -> tuple[float, float, float]:
     control_rate = top.get("control_rate", positive, 50.0)
     sensing_rate = top.get("sensing_rate", positive, 20.0)
     for key, rate in (("control_rate", control_rate), ("sensing_rate", sensing_rate)):
-        steps = 1.0 / (rate * physics_dt)
-        if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+        steps = 1.0 / (rate * physics_dt)  # inf for a period beyond the float range
+        if not math.isfinite(steps) or abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
             raise ScenarioError(
                 f"{key}: its period 1/{rate:g} s must be a whole number of physics_dt "
                 f"({physics_dt:g} s) steps"
@@ -460,6 +472,9 @@ def _arena(t: Table, rng: np.random.Generator) -> tuple[str, ArenaLayout]:
     kind = t.get("kind", choice(ARENA_KINDS), "open")
     size = np.array(t.get("size", vector(2, positive), (4.0, 4.0)))
     height = t.get("height", positive, 2.0)
+    for key, value in (("size", size.max()), ("height", height)):
+        if value > MAX_ARENA_SIZE:
+            raise ScenarioError(f"{t.key(key)}: at most {MAX_ARENA_SIZE:g} m, got {value:g}")
     thickness = t.get("wall_thickness", positive, 0.02)
     half = size / 2
     walls = _walls(t, rng, half, kind == "walls")
@@ -532,42 +547,77 @@ def _landmarks(t: Table, half: np.ndarray, height: float) -> np.ndarray:
 def _random_walls(rng, half, n, length_range) -> np.ndarray:
     if n and (np.any(half <= 0.1) or length_range[0] > 2 * np.hypot(*(half - 0.1))):
         raise ScenarioError("arena.n_walls: the arena is too small for walls of that length")
-    walls = []
-    for _ in range(1000 * max(n, 1)):
+    # Each try draws a length, a centre and an angle and keeps the wall if it is inside.
+    walls = np.zeros((0, 4))
+    for state, u in _tries(rng, 1000 * n, 4):
+        length = _uniform(*length_range, u[:, 0])
+        c = _uniform(-half, half, u[:, 1:3])
+        a = _uniform(0, np.pi, u[:, 3])
+        d = 0.5 * length[:, None] * np.column_stack([np.cos(a), np.sin(a)])
+        w = np.concatenate([c - d, c + d], axis=1)
+        inside = np.flatnonzero(np.all(np.abs(w.reshape(-1, 2, 2)) <= half - 0.1, axis=(1, 2)))
+        take = inside[: n - len(walls)]
+        walls = np.vstack([walls, w[take]])
         if len(walls) == n:
+            _rewind(rng, state, 4 * (take[-1] + 1))
             break
-        length = rng.uniform(*length_range)
-        c = rng.uniform(-half, half)
-        a = rng.uniform(0, np.pi)
-        d = 0.5 * length * np.array([np.cos(a), np.sin(a)])
-        w = np.concatenate([c - d, c + d])
-        if np.all(np.abs(w.reshape(2, 2)) <= half - 0.1):
-            walls.append(w)
     if len(walls) < n:
         raise ScenarioError("arena.n_walls: could not place that many walls in the arena")
-    return np.array(walls).reshape(-1, 4)
+    return walls
 
 
 def _random_pillars(rng, half, n, radius_range) -> np.ndarray:
-    r0 = radius_range[0]
+    r0, r1 = radius_range
     if n and np.any(half <= r0 + 0.1):
         raise ScenarioError("arena.n_pillars: the arena is too small for pillars of that radius")
-    # Each pillar keeps a disk of radius r + 0.1 clear of the next one's (0.2 m apart).
-    if n * np.pi * (r0 + 0.1) ** 2 > MAX_PACKING * np.prod(2 * half):
+    # Each pillar keeps a disk of radius r + 0.1 clear of the next one's (0.2 m apart); with
+    # r uniform in [r0, r1] such a disk covers pi E[(r + 0.1)^2] on average. (Bounding it by
+    # the smallest radius let 1000 pillars of 0.1-2 m in a 16 m arena search a minute.)
+    a, b = r0 + 0.1, r1 + 0.1
+    mean_square = a * a if b == a else (b**3 - a**3) / (3 * (b - a))
+    if n * np.pi * mean_square > MAX_PACKING * np.prod(2 * half):
         raise ScenarioError(
-            f"arena.n_pillars: {n} pillars of radius >= {r0} m do not fit in the arena"
+            f"arena.n_pillars: {n} pillars of radius {r0}-{r1} m do not fit in the arena "
+            f"(their clearance disks would cover over {MAX_PACKING:.0%} of it)"
         )
-    pillars: list[np.ndarray] = []
-    for _ in range(1000 * max(n, 1)):
-        if len(pillars) == n:
+    # Each try draws a radius and a centre and keeps the pillar if it is clear of the ones
+    # kept before. A batch of tries is tested against the pillars kept before the batch at
+    # once; only the tries that pass are tested one by one against those kept since.
+    pillars = np.empty((n, 3))
+    placed = 0
+    for state, u in _tries(rng, 1000 * n, 3):
+        r = _uniform(*radius_range, u[:, 0])
+        c = _uniform(-half + r[:, None] + 0.1, half - r[:, None] - 0.1, u[:, 1:3])
+        before = placed
+        for j in np.flatnonzero(_clear_of(c, r, pillars[:placed])):
+            q = pillars[before:placed]
+            if np.all(np.hypot(c[j, 0] - q[:, 0], c[j, 1] - q[:, 1]) > r[j] + q[:, 2] + 0.2):
+                pillars[placed] = c[j, 0], c[j, 1], r[j]
+                placed += 1
+                if placed == n:
+                    _rewind(rng, state, 3 * (j + 1))
+                    break
+        if placed == n:
             break
-        r = rng.uniform(*radius_range)
-        c = rng.uniform(-half + r + 0.1, half - r - 0.1)
-        if all(np.hypot(*(c - p[:2])) > r + p[2] + 0.2 for p in pillars):
-            pillars.append(np.array([c[0], c[1], r]))
-    if len(pillars) < n:
+    if placed < n:
         raise ScenarioError("arena.n_pillars: could not place that many pillars in the arena")
-    return np.array(pillars).reshape(-1, 3)
+    return pillars
+
+
+def _clear_of(c: np.ndarray, r: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(k,) bool: which candidate pillars (centres ``c``, radii ``r``) keep 0.2 m from every
+    pillar of ``p`` (a k-d tree finds the pairs near enough to matter; the test itself is the
+    exact one, ``hypot > r + r' + 0.2``)."""
+    clear = np.ones(len(c), dtype=bool)
+    if len(p) == 0:
+        return clear
+    reach = (r + p[:, 2].max() + 0.2) * (1 + 1e-9) + 1e-9  # wider than any failing pair
+    near = cKDTree(p[:, :2]).query_ball_point(c, reach, return_sorted=False)
+    counts = np.fromiter(map(len, near), dtype=np.int64, count=len(near))
+    i = np.repeat(np.arange(len(c)), counts)
+    k = np.fromiter(itertools.chain.from_iterable(near), dtype=np.int64, count=counts.sum())
+    clear[i[~(np.hypot(c[i, 0] - p[k, 0], c[i, 1] - p[k, 1]) > r[i] + p[k, 2] + 0.2)]] = False
+    return clear
 
 
 def _sensors(t: Table) -> SensorsConfig:
@@ -601,17 +651,44 @@ def _robots(groups: list[Any], layout: ArenaLayout, rng: np.random.Generator) ->
     total = sum(g.count for g in parsed)
     _check_room(parsed, layout)
     robots: list[RobotConfig] = []
-    placed: list[tuple[float, float, float]] = []  # x, y, footprint radius
+    names: set[str] = set()
+    placed = _Footprints(total)
     for g in parsed:
         if g.leader is not None and not 0 <= g.leader < total:
             raise ScenarioError(f"{g.table.key('leader')}: no robot with index {g.leader}")
         for k in range(g.count):
             robots.append(_place(g, k, len(robots), layout, placed, rng))
-            if any(r.name == robots[-1].name for r in robots[:-1]):
+            if robots[-1].name in names:
                 raise ScenarioError(
                     f"{g.table.key('name')}: robot name {robots[-1].name!r} used twice"
                 )
+            names.add(robots[-1].name)
     return robots
+
+
+class _Footprints:
+    """The robots placed so far as disks (x, y, radius) in one array, so that testing a
+    candidate pose against all of them is one vectorised comparison (a Python loop over them
+    made 1000 robots among 1000 walls take a minute)."""
+
+    def __init__(self, capacity: int) -> None:
+        self.disks = np.empty((capacity, 3))
+        self.count = 0
+
+    def add(self, x: float, y: float, radius: float) -> None:
+        self.disks[self.count] = x, y, radius
+        self.count += 1
+
+    def first_overlap(self, x: float, y: float, radius: float) -> int:
+        """The first placed robot that a disk at (x, y) overlaps, or -1."""
+        d = self.disks[: self.count]
+        hit = np.flatnonzero(np.hypot(x - d[:, 0], y - d[:, 1]) < radius + d[:, 2])
+        return int(hit[0]) if hit.size else -1
+
+    def overlaps(self, x: np.ndarray, y: np.ndarray, radius: float) -> np.ndarray:
+        """(k,) bool: which of the disks at (x, y) overlap a placed robot."""
+        d = self.disks[: self.count]
+        return np.any(np.hypot(x[:, None] - d[:, 0], y[:, None] - d[:, 1]) < radius + d[:, 2], 1)
 
 
 def _check_room(groups: list[_Group], layout: ArenaLayout) -> None:
@@ -700,7 +777,7 @@ def _place(
     k: int,
     index: int,
     layout: ArenaLayout,
-    placed: list[tuple[float, float, float]],
+    placed: _Footprints,
     rng: np.random.Generator,
 ) -> RobotConfig:
     """Robot ``k`` of group ``g`` (team index ``index``) at its given pose or a random free
@@ -716,7 +793,7 @@ def _place(
             raise ScenarioError(f"{t.key('poses')}[{k}]: {problem}")
     else:
         pose = _random_pose(rng, radius, half, layout, placed, t.key("count"))
-    placed.append((pose[0], pose[1], radius))
+    placed.add(pose[0], pose[1], radius)
     if g.prefix:
         name = g.prefix if g.count == 1 else f"{g.prefix}{k}"
     else:
@@ -770,37 +847,95 @@ def _waypoints(t: Table, count: int, motion: str, kind: str, layout: ArenaLayout
     return out
 
 
-def _placement_problem(xy, radius, half, layout: ArenaLayout, placed) -> str | None:
-    x, y = xy
-    if abs(x) + radius > half[0] or abs(y) + radius > half[1]:
-        return "robot outside the arena"
-    for px, py, pr in layout.pillars:
-        if np.hypot(x - px, y - py) < radius + pr:
-            return "robot overlaps a pillar"
-    for w in layout.walls:
-        if _point_segment_distance(np.array([x, y]), w) < radius + layout.wall_thickness / 2:
-            return "robot overlaps a wall"
-    for lx, ly, _ in layout.landmarks:
-        if np.hypot(x - lx, y - ly) < radius + layout.landmark_radius:
-            return "robot overlaps a landmark"
-    for k, (ox, oy, orad) in enumerate(placed):
-        if np.hypot(x - ox, y - oy) < radius + orad:
-            return f"robot overlaps robot {k}"
-    return None
+_PROBLEMS = ("robot outside the arena", "robot overlaps a pillar", "robot overlaps a wall")
+_PROBLEMS += ("robot overlaps a landmark",)
+
+
+def _conflicts(x, y, radius, half, layout: ArenaLayout) -> np.ndarray:
+    """For robots of footprint ``radius`` at positions ``(x, y)`` (arrays of k), which of
+    :data:`_PROBLEMS` each one has, as a (4, k) bool array (robots placed before aside)."""
+    x, y = np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[:, None]
+    p, lm = layout.pillars, layout.landmarks
+    return np.stack(
+        [
+            ((np.abs(x) + radius > half[0]) | (np.abs(y) + radius > half[1]))[:, 0],
+            np.any(np.hypot(x - p[:, 0], y - p[:, 1]) < radius + p[:, 2], axis=1),
+            np.any(_segment_distances(x, y, layout.walls) < radius + layout.wall_thickness / 2, 1),
+            np.any(np.hypot(x - lm[:, 0], y - lm[:, 1]) < radius + layout.landmark_radius, 1),
+        ]
+    )
+
+
+def _free(x, y, radius, half, layout: ArenaLayout, placed: _Footprints) -> np.ndarray:
+    """(k,) bool: where a robot of footprint ``radius`` fits, clear of the robots placed."""
+    return ~_conflicts(x, y, radius, half, layout).any(axis=0) & ~placed.overlaps(x, y, radius)
+
+
+def _placement_problem(xy, radius, half, layout: ArenaLayout, placed: _Footprints) -> str | None:
+    """Why a robot of footprint ``radius`` cannot stand at ``xy`` (None: it can)."""
+    found = np.flatnonzero(_conflicts([xy[0]], [xy[1]], radius, half, layout)[:, 0])
+    if found.size:
+        return _PROBLEMS[found[0]]
+    k = placed.first_overlap(xy[0], xy[1], radius)
+    return None if k < 0 else f"robot overlaps robot {k}"
 
 
 def _random_pose(rng, radius, half, layout, placed, key) -> tuple[float, float, float]:
+    """The first of up to 10000 random positions where the robot is free, and a random yaw."""
     margin = radius + 0.02
-    for _ in range(10000):
-        xy = rng.uniform(-half + margin, half - margin)
+    for state, u in _tries(rng, 10000, 2):
+        xy = _uniform(-half + margin, half - margin, u)
         # A little clearance beyond touching keeps random robots from starting in contact.
-        if _placement_problem(xy, radius + 0.01, half, layout, placed) is None:
-            return (float(xy[0]), float(xy[1]), float(rng.uniform(-np.pi, np.pi)))
+        free = np.flatnonzero(_free(xy[:, 0], xy[:, 1], radius + 0.01, half, layout, placed))
+        if free.size:
+            j = free[0]
+            _rewind(rng, state, 2 * (j + 1))
+            return (float(xy[j, 0]), float(xy[j, 1]), float(rng.uniform(-np.pi, np.pi)))
     raise ScenarioError(f"{key}: cannot place that many robots in the arena without overlap")
 
 
-def _point_segment_distance(p: np.ndarray, w: np.ndarray) -> float:
-    a, b = w[:2], w[2:]
-    ab = b - a
-    s = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-300), 0.0, 1.0)
-    return float(np.hypot(*(p - (a + s * ab))))
+# --- rejection sampling in batches ------------------------------------------------------
+# The random layouts are rejection sampling: try after try, draw a few uniform numbers and
+# keep the result if it fits. One try at a time made the worst scenarios (1000 pillars near
+# the packing limit, 1000 robots among 1000 walls, 1000 walls that do not fit) take 20-80 s,
+# so the tries are drawn and tested in batches. A layout is the same as one try at a time
+# gives: ``rng.random`` yields the very numbers the per-try ``rng.uniform`` calls drew, and
+# after the kept try ``rng`` is put back where the per-try loop would have left it.
+_BATCH = 4096
+
+
+def _tries(rng: np.random.Generator, tries: int, width: int):
+    """Batches of ``tries`` tries of ``width`` uniform draws each (the caller breaks off
+    once it has what it needs).
+
+    Yields ``(state, u)``: the generator's state before the batch and the (k, width) draws
+    in [0, 1), batches of 4, 16, ... up to :data:`_BATCH` tries (a loop that succeeds at once
+    draws little)."""
+    tried, size = 0, 4
+    while tried < tries:
+        k = min(size, tries - tried)
+        state = rng.bit_generator.state
+        yield state, rng.random((k, width))
+        tried += k
+        size = min(4 * size, _BATCH)
+
+
+def _rewind(rng: np.random.Generator, state: dict, draws: int) -> None:
+    """Put ``rng`` where it is ``draws`` draws after ``state`` (just past the kept try)."""
+    rng.bit_generator.state = state
+    rng.random(draws)
+
+
+def _uniform(low, high, u):
+    """``rng.uniform(low, high)`` from its unit draw ``u``: numpy computes exactly this."""
+    return low + (high - low) * u
+
+
+def _segment_distances(x, y, walls: np.ndarray) -> np.ndarray:
+    """Distances from points (x, y) to the wall segments ``(x0, y0, x1, y1)`` of ``walls``
+    (broadcast: (k, 1) points give (k, walls))."""
+    ax, ay, bx, by = walls[:, 0], walls[:, 1], walls[:, 2], walls[:, 3]
+    abx, aby = bx - ax, by - ay
+    s = ((x - ax) * abx + (y - ay) * aby) / np.maximum(abx * abx + aby * aby, 1e-300)
+    s = np.clip(s, 0.0, 1.0)
+    return np.hypot(x - (ax + s * abx), y - (ay + s * aby))

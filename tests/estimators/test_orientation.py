@@ -605,7 +605,9 @@ def test_bad_input_raises_value_error_naming_the_problem():
 def test_synchronize_rejects_a_negative_iteration_count():
     """``max_iters=-5`` ran no iteration and returned the spanning-tree start silently."""
     _, _, e, y = network(20, 0.5, 0.05, 1)
-    with pytest.raises(ValueError, match=r"^max_iters: must be an integer >= 0, got -5$"):
+    with pytest.raises(
+        ValueError, match=r"^max_iters: must be an integer in \[0, 1000000\], got -5$"
+    ):
         o.synchronize(20, e, y, max_iters=-5)
     with pytest.raises(ValueError, match=r"^tol: must be a finite number >= 0, got nan$"):
         o.synchronize(20, e, y, tol=np.nan)
@@ -613,7 +615,9 @@ def test_synchronize_rejects_a_negative_iteration_count():
     _, _, uij, uji = network3(3, e3, seed=3)
     with pytest.raises(ValueError, match=r"^tol: must be a finite number >= 0, got nan$"):
         o.synchronize_3d(3, e3, uij, uji, tol=np.nan)
-    with pytest.raises(ValueError, match=r"^max_iters: must be an integer >= 0, got -5$"):
+    with pytest.raises(
+        ValueError, match=r"^max_iters: must be an integer in \[0, 1000000\], got -5$"
+    ):
         o.synchronize_3d(3, e3, uij, uji, max_iters=-5)
 
 
