@@ -751,17 +751,15 @@ FOUND_13 = (
 )
 
 
-# sigma = 1e308 (and 1e-300): the ML weights became 0 (inf), a sum of them a divisor
-# (ZeroDivisionError in a numba kernel).
-FOUND_34 = (
-    "relative_pose_from_ranges",
-    {"a": P3, "b": P3[::-1], "d": [1.75, 1.57, 1.72], "sigma": 1e308},
-)
-FOUND_35 = (
-    "relative_pose_from_ranges",
-    {"a": P3, "b": P3[::-1], "d": [1.75, 1.57, 1.72], "sigma": 1e-300},
-)
-
+# sigma = 1e308 (1e-300): the ML weights became 0 (inf), their sum a divisor
+# (ZeroDivisionError in a numba kernel; LinAlgError). Four ranges: three take the minimal
+# solver, which has no weights.
+A4 = [[0.04, -0.04], [0.3, 0.2], [0.7, -0.1], [1.0, 0.4]]
+B4 = [[-0.2, -0.4], [0.1, 0.3], [0.5, 0.1], [0.2, 0.9]]
+FOUND_34 = ("relative_pose_from_ranges", {"a": A4, "b": B4, "d": [1.75, 1.57, 1.72, 1.24],
+            "sigma": 1e308})  # fmt: skip
+FOUND_35 = ("relative_pose_from_ranges", {"a": A4, "b": B4, "d": [1.75, 1.57, 1.72, 1.24],
+            "sigma": 1e-300})  # fmt: skip
 
 # Odometry of 1e308 m in relpose_crlb: the SVD of the information did not converge.
 FOUND_43 = ("relpose_crlb", {"a": [[0.0, -0.08], [1e308, 0.1], [0.3, 0.2]], "b": P3, "p": [2.4,
