@@ -4,12 +4,11 @@ Runs ``pytest tests/fuzz`` in a subprocess with ``HYPOTHESIS_PROFILE=bench`` (40
 test, three or more tests per boundary, random: a fresh seed each run unless ``--seed``) and
 prints, per input boundary, what that run measured:
 
-* ``generated``: cases generated (run, plus those skipped as hitting an already reported bug);
+* ``generated``: cases generated and run;
 * ``returned``: cases that loaded or solved; ``documented``: cases that raised the boundary's
   documented error (by type);
 * ``tracebacks``: cases that raised anything else; ``hangs``: cases past the watchdog;
-  ``reported``: cases skipped because they hit a bug reported in a module this suite may not
-  fix (team_localization.py); ``warned``: cases that emitted a RuntimeWarning (allowed for
+  ``warned``: cases that emitted a RuntimeWarning (allowed for
   estimators, a failure for the file loaders);
 * ``slowest``: the slowest single case [s];
 
@@ -71,16 +70,16 @@ def main() -> int:
 
     print(f"fuzz suite, profile 'bench', seed {seed}: {wall:.0f} s, pytest exit {proc.returncode}")
     head = f"{'boundary':<30}{'generated':>10}{'returned':>10}{'documented':>11}"
-    head += f"{'tracebacks':>11}{'hangs':>6}{'reported':>9}{'warned':>7}{'slowest':>9}"
+    head += f"{'tracebacks':>11}{'hangs':>6}{'warned':>7}{'slowest':>9}"
     print(head)
     missed = []
     for name, s in sorted(stats.items()):
-        generated = s["cases"] + s["reported"]
+        generated = s["cases"]
         if generated < TARGET_CASES:
             missed.append(name)
         print(
             f"{name:<30}{generated:>10}{s['returned']:>10}{s['documented']:>11}"
-            f"{s['undocumented']:>11}{s['hangs']:>6}{s['reported']:>9}{s['warned']:>7}"
+            f"{s['undocumented']:>11}{s['hangs']:>6}{s['warned']:>7}"
             f"{s['slowest_s']:>8.3f}s"
         )
     documented = {}
@@ -88,7 +87,7 @@ def main() -> int:
         for kind, count in s["errors"].items():
             documented[kind] = documented.get(kind, 0) + count
     print("errors by type (documented and not):", dict(sorted(documented.items())))
-    total = sum(s["cases"] + s["reported"] for s in stats.values())
+    total = sum(s["cases"] for s in stats.values())
     tracebacks = sum(s["undocumented"] for s in stats.values())
     hangs = sum(s["hangs"] for s in stats.values())
     print(f"total: {total} cases, {tracebacks} tracebacks, {hangs} hangs")

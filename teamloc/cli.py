@@ -188,12 +188,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_localize(args: argparse.Namespace) -> int:
     """``teamloc localize``: localize a team from a recording or an MRCLAM dataset."""
-    from teamloc.estimators.team_localization import LocalizerConfig
+    from teamloc.estimators.team_localization import MAX_WINDOW, LocalizerConfig
 
     if not 1 <= args.keyframe_every <= 10:
         raise CliError(f"--keyframe-every: an integer in [1, 10], got {args.keyframe_every}")
-    if args.window < 2:
-        raise CliError(f"--window: an integer >= 2, got {args.window}")
+    if not 2 <= args.window <= MAX_WINDOW:
+        raise CliError(f"--window: an integer in [2, {MAX_WINDOW}], got {args.window}")
     if args.method != "smoother" and (args.keyframe_every != 1 or args.window != 20):
         raise CliError("--window / --keyframe-every: options of --method smoother only")
     config = LocalizerConfig(window=args.window, keyframe_every=args.keyframe_every)
@@ -439,7 +439,10 @@ def _add_localize_command(sub) -> None:
         "robots' landmark sightings) or 'robots' (robot-to-robot measurements)",
     )
     loc.add_argument(
-        "--window", type=int, default=20, help="smoother: blocks in its window (default 20)"
+        "--window",
+        type=int,
+        default=20,
+        help="smoother: blocks in its window, in [2, 1000] (default 20)",
     )
     loc.add_argument(
         "--keyframe-every",

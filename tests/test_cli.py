@@ -254,7 +254,8 @@ def test_localize_options(localize_run, extra, frame):
         (["--start", "3"], "only for MRCLAM"),
         (["--keyframe-every", "0"], "--keyframe-every: an integer in [1, 10]"),
         (["--method", "ekf", "--keyframe-every", "2"], "options of --method smoother only"),
-        (["--window", "1"], "--window: an integer >= 2"),
+        (["--window", "1"], "--window: an integer in [2, 1000]"),
+        (["--window", "1001"], "--window: an integer in [2, 1000]"),
     ],
 )
 def test_localize_bad_input_is_one_line(localize_run, args, message, capsys):

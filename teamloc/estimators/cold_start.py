@@ -68,6 +68,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from teamloc.estimators import team_factors as tf
+from teamloc.estimators.graphs import validate_count, validate_number
 from teamloc.estimators.landmarks import localize_formation, track_branches
 from teamloc.estimators.metrics import align
 from teamloc.estimators.odometry import between, compose
@@ -143,24 +144,24 @@ class ColdStartConfig:
     formation_merge: float = 0.02
 
     def __post_init__(self) -> None:
-        checks = (
-            ("horizon", self.horizon > 0, "> 0"),
-            ("every", self.every >= 1, ">= 1"),
-            ("min_factors", self.min_factors >= 3, ">= 3"),
-            ("max_position_sigma", self.max_position_sigma > 0, "> 0"),
-            ("max_yaw_sigma", self.max_yaw_sigma > 0, "> 0"),
-            ("inlier_sigma", self.inlier_sigma > 0, "> 0"),
-            ("min_inlier_fraction", 0 < self.min_inlier_fraction <= 1, "in (0, 1]"),
-            ("ambiguity", self.ambiguity >= 0, ">= 0"),
-            ("inflation", self.inflation >= 1, ">= 1"),
-            ("gauge_sigma", self.gauge_sigma > 0, "> 0"),
-            ("min_parallax", 0 <= self.min_parallax <= np.pi, "in [0, pi]"),
-            ("formation_merge", self.formation_merge >= 0, ">= 0"),
-        )
-        for name, ok, allowed in checks:
-            value = getattr(self, name)
-            if not (ok and np.isfinite(value)):
-                raise ValueError(f"ColdStartConfig.{name}: must be {allowed}, got {value!r}")
+        for name, low in (("every", 1), ("min_factors", 3)):
+            value = validate_count(getattr(self, name), f"ColdStartConfig.{name}", minimum=low)
+            object.__setattr__(self, name, value)  # frozen: the checked plain int
+        numbers = {  # field: validate_number bounds
+            "horizon": {"above": 0.0},
+            "max_position_sigma": {"above": 0.0},
+            "max_yaw_sigma": {"above": 0.0},
+            "inlier_sigma": {"above": 0.0},
+            "min_inlier_fraction": {"above": 0.0, "at_most": 1.0},
+            "ambiguity": {"at_least": 0.0},
+            "inflation": {"at_least": 1.0},
+            "gauge_sigma": {"above": 0.0},
+            "min_parallax": {"at_least": 0.0, "at_most": np.pi},
+            "formation_merge": {"at_least": 0.0},
+        }
+        for name, bounds in numbers.items():
+            value = validate_number(getattr(self, name), f"ColdStartConfig.{name}", **bounds)
+            object.__setattr__(self, name, value)
 
 
 @dataclass(frozen=True)

@@ -108,6 +108,11 @@ def _predict(kind, pa, pb, oa, ob, landmarks, b, zfix, eye_dz, air, ia, ib, ja, 
     ja[:] = 0.0
     jb[:] = 0.0
     base = kind % 3
+    if rho2 == 0.0 and (base != RANGE or dz == 0.0):
+        # A target straight above or below the eye has no azimuth and a cone-shaped
+        # elevation, coincident eyes no range direction: the factor is undefined here (NaN,
+        # zero Jacobians), and every caller skips or rejects it.
+        return np.nan
     if base == AZIMUTH:
         h = np.arctan2(dy, dx) - ayaw
         gx, gy = -dy / rho2, dx / rho2  # d atan2 / d(dx, dy)
@@ -180,7 +185,9 @@ def measurement_jacobians(
     Returns
     -------
     r : (m,) ndarray
-        Residuals ``z - h``, wrapped to ``[-pi, pi)`` for angles.
+        Residuals ``z - h``, wrapped to ``[-pi, pi)`` for angles; NaN (with zero Jacobians)
+        where the factor is undefined at the given poses: an azimuth or elevation to a point
+        straight above or below the eye, a range between coincident points.
     ja, jb : (m, 4) ndarray
         Jacobians of ``h`` with respect to the observer's and the target robot's
         ``(x, y, z, yaw)`` at the tick (``jb`` zero for landmark factors). The z entries are
@@ -289,6 +296,8 @@ def _accumulate_measurements(
         )
         u = _residual(kind[k], z[k], h) / sigma[k]
         u_out[k] = u
+        if not np.isfinite(u):
+            continue  # undefined at these poses (see _predict)
         w = _robust_weight(u, loss, c)
         cost += _robust_cost(u, loss, c)
         _scatter_pair(D[t], g[t], col[a[k]], col[ib], ja, jb, w, u, sigma[k], has_b)
@@ -814,6 +823,8 @@ def _block_measurements(
             jb,
         )
         u = _residual(kind[k], z[k], h) / sigma[k]
+        if not np.isfinite(u):
+            continue  # undefined at these poses (see _predict)
         w = _robust_weight(u, loss, c)
         cost += _robust_cost(u, loss, c)
         _scatter_pair(D, g, col[a[k]], col[ib], ja, jb, w, u, sigma[k], has_b)
@@ -904,6 +915,9 @@ def _gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air)
             jb,
         )
         r = _residual(kind[k], z[k], h)
+        if not np.isfinite(r):
+            d2[k] = np.inf  # undefined at these poses (see _predict): rejected
+            continue
         cnt = 0
         for p in range(4):
             if col[a[k], p] >= 0:
@@ -953,6 +967,8 @@ def _ekf_updates(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_d
             jb,
         )
         r = _residual(kind[k], z[k], h)
+        if not np.isfinite(r):
+            continue  # undefined at this estimate (see _predict)
         cnt = 0
         for p in range(4):
             if col[a[k], p] >= 0:

@@ -69,6 +69,7 @@ from scipy.stats import chi2
 from teamloc.estimators import team_factors as tf
 from teamloc.estimators.cold_start import ColdStart, ColdStartConfig, History, Proposal
 from teamloc.estimators.fixed_lag import Window
+from teamloc.estimators.graphs import shown, validate_count, validate_number
 from teamloc.estimators.odometry import between, compose, compose_increments
 from teamloc.estimators.team_data import (
     STREAMS,
@@ -97,6 +98,7 @@ __all__ = [
 
 METHODS = ("smoother", "ekf", "dead-reckoning")
 FRAMES = ("auto", "world", "team")
+MAX_WINDOW = 1000  # ticks (blocks) in the smoother's window
 
 
 @dataclass(frozen=True)
@@ -106,9 +108,9 @@ class LocalizerConfig:
     Attributes
     ----------
     window : int
-        Ticks in the smoother's sliding window (>= 2).
+        Ticks in the smoother's sliding window, in [2, 1000].
     iterations : int
-        Gauss-Newton iterations per update (>= 1); blocks that the last iteration moved
+        Gauss-Newton iterations per update, in [1, 100]; blocks that the last iteration moved
         beyond ``relinearize`` are linearized again at the start of the next update.
     relinearize : float
         A block of the window is linearized again when its estimate has moved more than this
@@ -126,12 +128,12 @@ class LocalizerConfig:
     frame : str
         ``"auto"`` (world when the model has landmarks, else team), ``"world"`` or ``"team"``.
     reference : int
-        The robot whose first pose is the team frame's origin.
+        The robot whose first pose is the team frame's origin (>= 0, below the team size).
     fallback_speed : float
         For a robot with no odometry at a tick: the standard deviation of its motion per
         second of each position coordinate [m/s] (and ``fallback_speed`` rad/s of yaw).
     kidnap_window : int
-        Gated measurements per robot looked back on by the kidnap detector (>= 1).
+        Gated measurements per robot looked back on by the kidnap detector, in [1, 10000].
     kidnap_fraction : float
         Fraction of them rejected that declares the robot lost, in (0, 1].
     keyframe_every : int
@@ -166,30 +168,53 @@ class LocalizerConfig:
     cold_start: ColdStartConfig = field(default_factory=ColdStartConfig)
 
     def __post_init__(self) -> None:
-        checks = (
-            ("window", self.window >= 2 and float(self.window).is_integer(), ">= 2 (integer)"),
-            ("iterations", self.iterations >= 1, ">= 1"),
-            ("relinearize", np.isfinite(self.relinearize) and self.relinearize >= 0, ">= 0"),
-            ("robust", self.robust in tf.ROBUST_LOSSES, f"one of {tf.ROBUST_LOSSES}"),
-            ("robust_scale", np.isfinite(self.robust_scale) and self.robust_scale > 0, "> 0"),
-            ("odometry_robust_scale", self.odometry_robust_scale > 0, "> 0 (inf: none)"),
-            ("gate_probability", 0 < self.gate_probability <= 1, "in (0, 1]"),
-            ("frame", self.frame in FRAMES, f"one of {FRAMES}"),
-            ("reference", self.reference >= 0, ">= 0"),
-            ("fallback_speed", np.isfinite(self.fallback_speed) and self.fallback_speed > 0, "> 0"),
-            ("kidnap_window", self.kidnap_window >= 1, ">= 1"),
-            ("kidnap_fraction", 0 < self.kidnap_fraction <= 1, "in (0, 1]"),
-            (
-                "keyframe_every",
-                1 <= self.keyframe_every <= 10 and float(self.keyframe_every).is_integer(),
-                "an integer in [1, 10]",
-            ),
-        )
-        for name, ok, allowed in checks:
-            if not ok:
+        counts = {  # field: (smallest, largest); the largest keeps the memory finite
+            "window": (2, MAX_WINDOW),
+            "iterations": (1, 100),
+            "reference": (0, None),
+            "kidnap_window": (1, 10_000),
+            "keyframe_every": (1, 10),
+        }
+        for name, (low, high) in counts.items():
+            value = validate_count(getattr(self, name), self._name(name), minimum=low, maximum=high)
+            self._set(name, value)
+        numbers = {  # field: validate_number bounds
+            "relinearize": {"at_least": 0.0},
+            "robust_scale": {"above": 0.0},
+            "gate_probability": {"above": 0.0, "at_most": 1.0},
+            "fallback_speed": {"above": 0.0},
+            "kidnap_fraction": {"above": 0.0, "at_most": 1.0},
+        }
+        for name, bounds in numbers.items():
+            self._set(name, validate_number(getattr(self, name), self._name(name), **bounds))
+        scale = self.odometry_robust_scale
+        if not (isinstance(scale, float | np.floating) and scale == np.inf):  # inf: no loss
+            try:
+                scale = validate_number(scale, self._name("odometry_robust_scale"), above=0.0)
+            except ValueError:
                 raise ValueError(
-                    f"LocalizerConfig.{name}: must be {allowed}, got {getattr(self, name)!r}"
+                    f"{self._name('odometry_robust_scale')}: must be a number > 0 or inf, "
+                    f"got {shown(scale)}"
+                ) from None
+        self._set("odometry_robust_scale", float(scale))
+        for name, allowed in (("robust", tf.ROBUST_LOSSES), ("frame", FRAMES)):
+            value = getattr(self, name)
+            if not (isinstance(value, str) and value in allowed):
+                raise ValueError(
+                    f"{self._name(name)}: must be one of {allowed}, got {shown(value)}"
                 )
+        if not isinstance(self.cold_start, ColdStartConfig):
+            raise ValueError(
+                f"{self._name('cold_start')}: must be a ColdStartConfig, "
+                f"got {shown(self.cold_start)}"
+            )
+
+    def _name(self, field_name: str) -> str:
+        return f"LocalizerConfig.{field_name}"
+
+    def _set(self, field_name: str, value: object) -> None:
+        # Frozen: the checked value (a plain int or float) replaces what was given.
+        object.__setattr__(self, field_name, value)
 
 
 @dataclass(frozen=True)
@@ -1148,8 +1173,8 @@ def localize_team(
     >>> np.round(res.positions[:, 0, 0], 6).tolist(), res.frame, bool(res.localized.all())
     ([0.0, 0.1, 0.2, 0.3, 0.4], 'team', True)
     """
-    if method not in _CLASSES:
-        raise ValueError(f"method: one of {', '.join(METHODS)}, got {method!r}")
+    if not (isinstance(method, str) and method in _CLASSES):
+        raise ValueError(f"method: must be one of {', '.join(METHODS)}, got {shown(method)}")
     data.validate(model)
     t0 = _time.process_time()
     kwargs = {"keep_history": smooth} if method == "smoother" else {}
@@ -1173,7 +1198,10 @@ def localize_team(
         pos[k], yaw[k], cov[k], localized[k] = est.positions, est.yaw, est.covariance, est.localized
     smoothed = (None, None, None)
     lagged = (None, None)
-    if method == "smoother" and smooth:
+    if method == "smoother" and smooth and T == 0:  # nothing to smooth: empty, not None
+        smoothed = (pos.copy(), yaw.copy(), cov.copy())
+        lagged = (pos.copy(), yaw.copy())
+    elif method == "smoother" and smooth:
         lagged = _lagged(loc)
         smoothed = smooth_run(loc)
     return LocalizationResult(

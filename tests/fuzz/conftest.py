@@ -96,15 +96,10 @@ class Fuzz:
                 "undocumented": 0,
                 "hangs": 0,
                 "warned": 0,
-                "reported": 0,
                 "errors": defaultdict(int),
                 "slowest_s": 0.0,
             }
         )
-
-    def skip(self, boundary: str) -> None:
-        """Count a generated case that hits a bug already reported (and is not run)."""
-        self.stats[boundary]["reported"] += 1
 
     def __call__(
         self,
@@ -113,15 +108,13 @@ class Fuzz:
         documented: tuple[type[BaseException], ...] = (ValueError,),
         *,
         quiet: bool = False,
-        known: Callable[[BaseException], bool] | None = None,
     ) -> BaseException | Any:
         """``call()``; returns its result, or the documented exception it raised.
 
         With ``quiet`` the call must also emit no ``RuntimeWarning`` (numpy's "overflow" or
         "invalid value encountered in cast"): a file loader validates its input before it
         computes, so such a warning means a value slipped through as garbage. Elsewhere the
-        cases with warnings are only counted. ``known(exc)`` marks an undocumented exception
-        as a bug already reported in code this suite may not fix: counted, then returned.
+        cases with warnings are only counted.
 
         Raises
         ------
@@ -148,9 +141,6 @@ class Fuzz:
                 s["errors"][type(exc).__name__] += 1
                 raise AssertionError(f"{boundary}: leaked {type(exc).__name__}: {exc}") from exc
         except Exception as exc:
-            if known is not None and known(exc):
-                s["reported"] += 1
-                return exc
             s["undocumented"] += 1
             s["errors"][type(exc).__name__] += 1
             raise AssertionError(

@@ -19,12 +19,11 @@ like) only get valid graphs, and their results are checked (``C B = 0``, the cyc
 from __future__ import annotations
 
 import math
-import traceback
 from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -274,11 +273,7 @@ def case(draw, targets: dict[str, Target], kind: str):
 def _run(fuzz, module: str, targets: dict[str, Target], name_kwargs) -> None:
     name, kwargs = name_kwargs
     target = targets[name]
-    if module == "team_localization" and _reported(kwargs):
-        fuzz.skip(f"estimators.{module}")
-        assume(False)
-    known = _known_crash if module == "team_localization" else None
-    result = fuzz(f"estimators.{module}", lambda: target.fn(**kwargs), known=known)
+    result = fuzz(f"estimators.{module}", lambda: target.fn(**kwargs))
     if target.check is not None and not isinstance(result, BaseException):
         target.check(result, kwargs)
 
@@ -1332,44 +1327,6 @@ TEAM_LOCALIZATION = {
     "localize_team": Target(_localize, _localize_kwargs(), check=_localized_ok),
 }
 
-# Bugs this fuzzer found in team_localization.py, which is not this suite's to fix: they are
-# reported, pinned by the strict xfail tests below (which start passing once fixed: then
-# drop them and this filter), and the fuzz cases that hit them are skipped - counted by the
-# benchmark as "reported". LocalizerConfig compares fields with numbers before it checks their
-# type (None, strings, arrays, complex: TypeError), accepts non-integer iteration counts and
-# references (TypeError, IndexError later) and windows of any length (2**31: MemoryError);
-# localize_team tests an unhashable method with `in` (TypeError).
-INT_FIELDS = ("window", "iterations", "reference", "kidnap_window", "keyframe_every")
-
-
-def _known_crash(exc: BaseException) -> bool:
-    """The reported cold-start crash: ZeroDivisionError in a numba kernel of team_factors
-    called by cold_start._linearize, on a valid noise-free air + ground run (pinned by
-    test_reported_cold_start_division_by_zero)."""
-    frames = [f.filename for f in traceback.extract_tb(exc.__traceback__)]
-    return isinstance(exc, ZeroDivisionError) and any("cold_start" in f for f in frames)
-
-
-def _reported(kwargs: dict) -> bool:
-    """Whether a team_localization case hits one of the reported bugs."""
-    config = {k.removeprefix("cfg_"): v for k, v in kwargs.items() if k.startswith("cfg_")}
-    if "method" not in kwargs:
-        config = kwargs  # a LocalizerConfig case
-    for key, v in config.items():
-        if key in ("robust", "frame"):
-            if not isinstance(v, str):
-                return True
-        elif isinstance(v, complex | str | bytes) or not isinstance(v, int | float | np.number):
-            return True
-        elif isinstance(v, int) and abs(v) >= 2**63:  # np.isfinite(10**20): TypeError
-            return True
-        elif key in ("iterations", "reference") and not float(v).is_integer():
-            return True
-        elif key == "window" and v > 10**6:
-            return True
-    method = kwargs.get("method", "smoother")
-    return not isinstance(method, str | type(None) | int | float)
-
 
 @given(case(TEAM_LOCALIZATION, "valid"))
 def test_team_localization_valid(fuzz, name_kwargs):
@@ -1386,41 +1343,48 @@ def test_team_localization_types(fuzz, name_kwargs):
     _run(fuzz, "team_localization", TEAM_LOCALIZATION, name_kwargs)
 
 
-# The reported team_localization bugs, one case each (strict: they fail once fixed).
-REPORTED = [
-    ({"window": None}, "TypeError: '>=' not supported between NoneType and int"),
-    ({"gate_probability": "0.9"}, "TypeError: '<' not supported between int and str"),
-    ({"robust_scale": np.array(["a"])}, "UFuncTypeError from np.isfinite"),
-    ({"iterations": 1.5}, "accepted; localize_team: TypeError (not an integer)"),
-    ({"reference": 0.5}, "accepted; localize_team: IndexError"),
-    ({"window": 2**31}, "accepted; localize_team: MemoryError (a window of 2**31 ticks)"),
-    ({"relinearize": 10**20}, "TypeError: np.isfinite of an int beyond int64"),
+# Bugs this fuzzer found in the localizer, each pinned: LocalizerConfig compared fields with
+# numbers before it checked their type (None, strings, arrays: TypeError), accepted
+# non-integer iteration counts and references (TypeError, IndexError later) and windows of
+# any length (2**31: MemoryError); localize_team tested an unhashable method with `in`
+# (TypeError); the cold start divided by zero in a numba kernel on a valid run.
+FOUND_CONFIGS = [
+    {"window": None},
+    {"gate_probability": "0.9"},
+    {"robust_scale": np.array(["a"])},
+    {"iterations": 1.5},
+    {"reference": 0.5},
+    {"window": 2**31},
+    {"odometry_robust_scale": -math.inf},
+    {"cold_start": "default"},
 ]
 
 
-@pytest.mark.parametrize(("config", "bug"), REPORTED, ids=[r[1][:30] for r in REPORTED])
-@pytest.mark.xfail(strict=True, reason="reported bug in team_localization.py (not ours to fix)")
-def test_reported_localizer_config_bugs(config, bug):
-    model = team_data.TeamModel(kinds=("ground",))
-    data = team_data.TeamData(times=np.arange(3) * 0.1, n_robots=1)
-    try:
-        tl.localize_team(model, data, config=tl.LocalizerConfig(**config))
-    except ValueError:
-        pass  # the documented outcome
+@pytest.mark.parametrize("config", FOUND_CONFIGS, ids=[next(iter(c)) for c in FOUND_CONFIGS])
+def test_found_localizer_config_bugs(config):
+    name = next(iter(config))
+    with pytest.raises(ValueError, match=rf"^LocalizerConfig\.{name}: must be "):
+        tl.LocalizerConfig(**config)
 
 
-@pytest.mark.xfail(strict=True, reason="reported bug in team_localization.py (not ours to fix)")
-def test_reported_unhashable_method_bug():
+def test_found_localizer_config_huge_threshold_accepted():
+    """An int beyond int64 (np.isfinite raised TypeError) is a valid, huge threshold."""
+    assert tl.LocalizerConfig(relinearize=10**20).relinearize == 1e20
+
+
+def test_found_unhashable_method_bug():
     model = team_data.TeamModel(kinds=("ground",))
     data = team_data.TeamData(times=np.arange(3) * 0.1, n_robots=1)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="^method: must be one of"):
         tl.localize_team(model, data, method=np.array(["ekf"]))
 
 
-@pytest.mark.xfail(strict=True, reason="reported bug in cold_start/team_factors (not ours to fix)")
-def test_reported_cold_start_division_by_zero():
-    """A valid noise-free run (an aerial and a ground robot, 7 ticks, no landmarks) makes the
-    cold start's Gauss-Newton step divide by zero inside a numba kernel (every method)."""
+@pytest.mark.parametrize("method", tl.METHODS)
+def test_found_cold_start_division_by_zero(method):
+    """A valid noise-free run (an aerial and a ground robot, 7 ticks, no landmarks) put a
+    cold-start seed straight above the other robot, where the azimuth is undefined: the
+    Gauss-Newton step divided by zero inside a numba kernel. Now the factor is NaN there and
+    the seed is rejected; the reference robot is placed and the run completes."""
     model = team_data.TeamModel(kinds=("air", "ground"))
     rng = np.random.default_rng(13)
     start = rng.uniform(-1.5, 1.5, (2, 4))
@@ -1429,4 +1393,14 @@ def test_reported_cold_start_division_by_zero():
     step[1:, :, 0] = 0.02
     step[1:, :, 3] = rng.uniform(-0.05, 0.05, (6, 2))
     data = team_data.synthesize(model, start + np.cumsum(step, axis=0), 0.1 * np.arange(7))
-    tl.localize_team(model, data, "ekf")
+    result = tl.localize_team(model, data, method)
+    assert result.localized[:, 0].all()
+    assert np.all(np.isfinite(result.positions[result.localized]))
+
+
+def test_found_smoother_on_no_ticks():
+    """A run of zero ticks smoothed: empty arrays (np.stack of no blocks raised)."""
+    model = team_data.TeamModel(kinds=("ground",))
+    data = team_data.TeamData(times=np.zeros(0), n_robots=1)
+    result = tl.localize_team(model, data, "smoother", smooth=True)
+    assert result.smoothed_positions.shape == (0, 1, 3) and result.lagged_yaw.shape == (0, 1)
