@@ -239,10 +239,10 @@ class History:
         self,
         tick: int,
         time: float,
-        incs: dict[int, tuple[np.ndarray, np.ndarray]],
+        delta: np.ndarray,
         factors: ScalarFactors,
     ) -> None:
-        """Add a tick's odometry increments ``{robot: (delta, covariance)}`` and factors.
+        """Add a tick's odometry increments and factors.
 
         Parameters
         ----------
@@ -250,22 +250,21 @@ class History:
             The tick's index.
         time : float
             Its time [s], not earlier than the previous tick's.
-        incs : dict
-            ``{robot: (delta, covariance)}``: each robot's (4,) increment from the previous
-            tick and its (4, 4) covariance (robots left out: no motion).
+        delta : (N, 4) ndarray
+            Each robot's odometry increment ``(dx, dy, dz, dyaw)`` from the previous tick
+            (body frame; copied).
         factors : ScalarFactors
             The tick's measurements.
 
         Examples
         --------
         >>> h = History(2, horizon=5.0)
-        >>> h.push(0, 0.0, {1: (np.array([0.1, 0.0, 0.0, 0.2]), np.eye(4))}, ScalarFactors.empty())
+        >>> delta = np.array([[0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.2]])
+        >>> h.push(0, 0.0, delta, ScalarFactors.empty())
         >>> len(h.ticks), h.ticks[-1].delta.tolist()
         (1, [[0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.2]])
         """
-        delta = np.zeros((self.n, 4))
-        for r, (d, _) in incs.items():
-            delta[r] = d
+        delta = np.array(delta, dtype=float).reshape(self.n, 4)
         self.ticks.append(_Tick(tick=tick, time=time, delta=delta, factors=factors))
         while self.ticks and self.ticks[0].time < time - self.horizon:
             self.ticks.popleft()
@@ -289,7 +288,7 @@ class History:
         Examples
         --------
         >>> h = History(1, horizon=5.0)
-        >>> h.push(0, 0.0, {}, ScalarFactors.empty())
+        >>> h.push(0, 0.0, np.zeros((1, 4)), ScalarFactors.empty())
         >>> h.record_estimate(np.ones((1, 4)), np.ones(1, bool), np.zeros((1, 4, 4)))
         >>> h.ticks[-1].X.tolist(), h.ticks[-1].active.tolist()
         ([[1.0, 1.0, 1.0, 1.0]], [True])

@@ -407,31 +407,20 @@ class _Team:
         return out
 
 
-def _odometry_by_robot(
-    team: _Team, odometry: np.ndarray
-) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    delta = np.asarray(odometry["delta"], dtype=float)
-    cov = np.asarray(odometry["covariance"], dtype=float)
-    return {r: (delta[i], cov[i]) for i, r in enumerate(odometry["robot"].tolist())}
-
-
-def _fallback_increment(
-    team: _Team, r: int, dt: float, speed: float
+def _tick_increments(
+    team: _Team, odometry: np.ndarray, dt: float, speed: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """A zero increment whose covariance lets the robot move at about ``speed``."""
-    cov = np.diag([1.0, 1.0, 1.0 if team.air[r] else 0.0, 1.0]) * (speed * max(dt, 1e-3)) ** 2
-    return np.zeros(4), cov
-
-
-def _propagate_covariance(
-    team: _Team, P: np.ndarray, X: np.ndarray, incs: dict, active: np.ndarray
-) -> np.ndarray:
-    """``F P F^T + G Q G^T`` of a block covariance through each active robot's increment."""
+    """Every robot's odometry increment over one tick and its covariance, (N, 4) and
+    (N, 4, 4): the odometry rows, and for a robot without one a zero increment whose
+    covariance lets it move at about ``speed`` (``LocalizerConfig.fallback_speed``)."""
+    var = (speed * max(dt, 1e-3)) ** 2
     delta = np.zeros((team.n, 4))
-    cov = np.zeros((team.n, 4, 4))
-    for r in np.flatnonzero(active):
-        delta[r], cov[r] = incs[r]
-    return tf._propagate_covariance(P, X, delta, cov, active, team.col)
+    diag = np.where(team.air[:, None], 1.0, np.array([1.0, 1.0, 0.0, 1.0])) * var
+    cov = diag[:, :, None] * np.eye(4)
+    robots = odometry["robot"]
+    delta[robots] = odometry["delta"]
+    cov[robots] = odometry["covariance"]
+    return delta, cov
 
 
 def _gate(team: _Team, f: ScalarFactors, X: np.ndarray, P: np.ndarray, threshold: float):
@@ -589,23 +578,16 @@ class _Localizer:
         self.time = time
         if len(factors) and not (factors.tick == self.tick).all():
             factors = replace(factors, tick=np.full(len(factors), self.tick, np.int64))
-        incs = self._increments(odometry, dt)
+        incs = _tick_increments(self.team, odometry, dt, self.config.fallback_speed)
         self._step(incs, factors)
         return self.estimate()
 
-    def _increments(self, odometry: np.ndarray, dt: float) -> dict:
-        incs = _odometry_by_robot(self.team, odometry)
-        for r in range(self.team.n):
-            if r not in incs:
-                incs[r] = _fallback_increment(self.team, r, dt, self.config.fallback_speed)
-        return incs
-
     # --- the per-tick pipeline ------------------------------------------------------------
-    def _step(self, incs: dict, factors: ScalarFactors) -> None:
+    def _step(self, incs: tuple[np.ndarray, np.ndarray], factors: ScalarFactors) -> None:
         first = self.tick == 0
         if not first:
-            self._predict(incs)
-        self.history.push(self.tick, self.time, incs, factors)
+            self._predict(*incs)
+        self.history.push(self.tick, self.time, incs[0], factors)
         usable = factors.select(self._usable(factors))
         accepted, d2 = _gate(self.team, usable, self.X, self.P, self.threshold)
         self.kidnap.record(usable, accepted)
@@ -701,14 +683,14 @@ class _Localizer:
         )
 
     # --- to be provided by each method ----------------------------------------------------
-    def _predict(self, incs: dict) -> None:
-        """Move the state and its covariance to the new tick by odometry."""
+    def _predict(self, delta: np.ndarray, cov: np.ndarray) -> None:
+        """Move the state and its covariance to the new tick by the robots' odometry
+        increments (N, 4) and their covariances (N, 4, 4)."""
         X = self.X.copy()
         moving = np.flatnonzero(self.active)
         if len(moving):
-            deltas = np.array([incs[r][0] for r in moving])
-            X[moving] = compose(self.X[moving], deltas)
-        self.P = _propagate_covariance(self.team, self.P, self.X, incs, self.active)
+            X[moving] = compose(self.X[moving], delta[moving])
+        self.P = tf._propagate_covariance(self.P, self.X, delta, cov, self.active, self.team.col)
         self.X = X
 
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
@@ -872,11 +854,8 @@ class TeamLocalizer(_Localizer):
         self._buffer: list[tuple[ScalarFactors, np.ndarray, list[np.ndarray]]] = []
 
     # --- per tick -------------------------------------------------------------------------
-    def _predict(self, incs: dict) -> None:
-        super()._predict(incs)
-        n = self.team.n
-        delta = np.array([incs[r][0] for r in range(n)]).reshape(n, 4)
-        cov = np.array([incs[r][1] for r in range(n)]).reshape(n, 4, 4)
+    def _predict(self, delta: np.ndarray, cov: np.ndarray) -> None:
+        super()._predict(delta, cov)
         tf._accumulate_increments(*self._acc, delta, cov)
         for _, _, since in self._buffer:
             tf._accumulate_increments(*since, delta, cov)
@@ -1465,15 +1444,12 @@ def filtering_bound(
             blk.prior_robot, blk.prior_mean = robots.astype(np.int64), X.copy()
             blk.prior_info = team.infos(covs, robots)
         else:
-            o = rows["odometry"]
-            incs = {int(r["robot"]): (r["delta"], r["covariance"]) for r in o}
             dt = float(data.times[k] - data.times[k - 1])
-            for r in range(n):
-                incs.setdefault(r, _fallback_increment(team, r, dt, cfg.fallback_speed))
+            _, cov = _tick_increments(team, rows["odometry"], dt, cfg.fallback_speed)
             robots = np.arange(n, dtype=np.int64)
             blk.odo_robot = robots
             blk.odo_delta = between(prev.X, X)  # at the truth: zero odometry residual
-            blk.odo_info = team.infos(np.array([incs[r][1] for r in range(n)]), robots)
+            blk.odo_info = team.infos(cov, robots)
         H, g, _ = lin.own(blk, X)
         if prev is None:
             window.append(H, g, np.zeros_like(H))
