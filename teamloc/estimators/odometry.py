@@ -197,14 +197,12 @@ def compose(pose: np.ndarray, delta: np.ndarray) -> np.ndarray:
     """
     p, d = _poses(pose, "pose"), _poses(delta, "delta")
     c, s = np.cos(p[:, 3]), np.sin(p[:, 3])
-    return np.column_stack(
-        [
-            p[:, 0] + c * d[:, 0] - s * d[:, 1],
-            p[:, 1] + s * d[:, 0] + c * d[:, 1],
-            p[:, 2] + d[:, 2],
-            wrap_angle(p[:, 3] + d[:, 3]),
-        ]
-    )
+    out = np.empty((len(p), 4))  # filled column by column: np.column_stack costs more here
+    out[:, 0] = p[:, 0] + c * d[:, 0] - s * d[:, 1]
+    out[:, 1] = p[:, 1] + s * d[:, 0] + c * d[:, 1]
+    out[:, 2] = p[:, 2] + d[:, 2]
+    out[:, 3] = wrap_angle(p[:, 3] + d[:, 3])
+    return out
 
 
 def between(a: np.ndarray, b: np.ndarray) -> np.ndarray:

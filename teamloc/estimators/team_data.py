@@ -668,10 +668,6 @@ class ScalarFactors:
         names = ("kind", "a", "b", "z", "sigma", "oa", "ob", "tick")
         return ScalarFactors(*(np.concatenate([getattr(p, f) for p in parts]) for f in names))
 
-    def _robots(self) -> np.ndarray:
-        """(m, 2) the robots of each factor (the second is -1 for landmark factors)."""
-        return np.column_stack([self.a, np.where(self.kind < 3, self.b, -1)])
-
 
 def synthesize(
     model: TeamModel,

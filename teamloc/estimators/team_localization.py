@@ -600,10 +600,9 @@ class _Localizer:
         self.history.record_estimate(self.X, self.active, partial(self.team.cov4_all, P))
 
     def _usable(self, f: ScalarFactors) -> np.ndarray:
-        robots = f._robots()
-        ok = self.active[robots[:, 0]]
-        has_b = robots[:, 1] >= 0
-        ok[has_b] &= self.active[robots[has_b, 1]]
+        ok = self.active[f.a]
+        robot_b = f.kind < tf.LANDMARK_AZIMUTH
+        ok[robot_b] &= self.active[f.b[robot_b]]
         return ok
 
     def _place(self, first: bool) -> None:
@@ -666,9 +665,8 @@ class _Localizer:
         if self.tick < 0:
             raise RuntimeError("estimate: no update yet")
         n = self.team.n
-        pos = np.column_stack(
-            [self.X[:, 0], self.X[:, 1], np.where(self.team.air, self.X[:, 2], self.team.zfix)]
-        )
+        pos = self.X[:, :3].copy()
+        pos[:, 2] = np.where(self.team.air, self.X[:, 2], self.team.zfix)
         cov = self._robot_covariances()
         pos[~self.active] = np.nan
         yaw = np.where(self.active, self.X[:, 3], np.nan)

@@ -61,7 +61,8 @@ def test_scalar_factors_count_measured_numbers():
     lb["sigma_elevation"] = np.inf
     f = ScalarFactors.from_rows(b, r, lb, empty_rows("landmark_ranges"))
     assert len(f) == 2 + 1 + 1 + 1  # two azimuths, one elevation, one range, one landmark azimuth
-    assert f._robots()[f.kind == 3].tolist() == [[0, -1]]  # landmark factors have no second robot
+    lm = f.kind == 3
+    assert f.a[lm].tolist() == [0] and f.b[lm].tolist() == [0]  # observer 0, landmark 0
 
 
 def test_tie_ticks_in_world_and_team_frames():
