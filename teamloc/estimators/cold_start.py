@@ -52,7 +52,7 @@ Examples
 >>> az = np.arctan2([0.0 - 1.0, 2.0 - 1.0, 0.0 - 1.0], [2.0 - 1.0, 0.0 - 1.0, -2.0 - 1.0]) - 0.3
 >>> f = ScalarFactors(np.full(3, 3), np.zeros(3, int), np.arange(3), az, np.full(3, 0.01),
 ...                   np.zeros((3, 3)), np.zeros((3, 3)), np.zeros(3, int))
->>> hist.push(0, 0.0, {0: (np.zeros(4), np.zeros((4, 4)))}, f)
+>>> hist.push(0, 0.0, np.zeros((1, 4)), f)
 >>> cs = ColdStart(model, "world", ColdStartConfig(min_factors=3))
 >>> (p,) = cs.propose(hist, np.zeros((1, 4)), np.zeros(1, bool), np.zeros((1, 4, 4)), True)
 >>> p.method, np.round(p.pose[[0, 1, 3]], 6).tolist()
@@ -224,7 +224,7 @@ class History:
     Examples
     --------
     >>> h = History(1, horizon=1.0)
-    >>> odo = {0: (np.array([0.1, 0.0, 0.0, 0.0]), 1e-4 * np.eye(4))}
+    >>> odo = np.array([[0.1, 0.0, 0.0, 0.0]])  # robot 0 moves 10 cm per tick
     >>> for k in range(4):
     ...     h.push(k, 0.5 * k, odo, ScalarFactors.empty())
     >>> [t.tick for t in h.ticks]  # tick 0 (t = 0 s) is more than 1 s before t = 1.5 s
@@ -381,7 +381,7 @@ class ColdStart:
 
         >>> cs = ColdStart(TeamModel(kinds=("ground", "ground")), "team")
         >>> hist = History(2, horizon=5.0)
-        >>> hist.push(0, 0.0, {}, ScalarFactors.empty())
+        >>> hist.push(0, 0.0, np.zeros((2, 4)), ScalarFactors.empty())
         >>> (p,) = cs.propose(hist, np.zeros((2, 4)), np.zeros(2, bool), np.zeros((2, 4, 4)), True)
         >>> p.robot, p.method, p.pose.tolist(), np.sqrt(np.diag(p.covariance)).tolist()
         (0, 'gauge', [0.0, 0.0, 0.0, 0.0], [0.0001, 0.0001, 0.0, 0.0001])

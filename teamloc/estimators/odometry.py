@@ -40,14 +40,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from teamloc.geometry import integrate_unicycle, wrap_angle
+from teamloc.geometry import integrate_unicycle, wrap_angle, wrap_scalar
 
 _FLOOR = 1e-12  # [m^2], [rad^2]
 
 __all__ = [
     "Increments",
     "MotionNoise",
+    "accumulate_increments",
     "between",
     "compose",
     "compose_increments",
@@ -269,16 +271,75 @@ def compose_increments(
     ([[2.0, 0.0, 0.0, 0.0]], [0.0, 0.01, 0.0, 0.02])
     """
     a, b = _poses(delta_a, "delta_a"), _poses(delta_b, "delta_b")
-    ca, cb = np.asarray(cov_a, dtype=float), np.asarray(cov_b, dtype=float)
-    c, s = np.cos(a[:, 3]), np.sin(a[:, 3])
     K = len(a)
-    F = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
-    F[:, 0, 3] = -s * b[:, 0] - c * b[:, 1]
-    F[:, 1, 3] = c * b[:, 0] - s * b[:, 1]
-    G = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
-    G[:, 0, 0], G[:, 0, 1], G[:, 1, 0], G[:, 1, 1] = c, -s, s, c
-    cov = F @ ca @ F.transpose(0, 2, 1) + G @ cb @ G.transpose(0, 2, 1)
-    return compose(a, b), cov
+    ca = np.array(cov_a, dtype=float).reshape(K, 4, 4)
+    cb = np.ascontiguousarray(cov_b, dtype=float).reshape(K, 4, 4)
+    acc = np.array(a, dtype=float)
+    accumulate_increments(acc, ca, np.ascontiguousarray(b), cb)
+    return acc, ca
+
+
+@njit(cache=True)
+def accumulate_increments(
+    acc: np.ndarray, acc_cov: np.ndarray, delta: np.ndarray, cov: np.ndarray
+) -> None:
+    """:func:`compose_increments` in place, for numba callers: ``acc[k]`` (K, 4) followed by
+    ``delta[k]``, and ``acc_cov[k]`` (K, 4, 4) becomes ``F acc_cov F^T + G cov G^T``.
+
+    ``F`` is the identity but for ``d(x, y) / d yaw`` and ``G`` a rotation of the (x, y)
+    plane, so both products are written out (no 4 x 4 temporaries: a localizer runs this per
+    robot and tick).
+
+    Parameters
+    ----------
+    acc : (K, 4) float ndarray
+        Increments ``(dx, dy, dz, dyaw)`` so far; updated in place.
+    acc_cov : (K, 4, 4) float ndarray
+        Their covariances; updated in place.
+    delta : (K, 4) float ndarray
+        The next increments, in the body frames that ``acc`` reached.
+    cov : (K, 4, 4) float ndarray
+        Their covariances (independent of ``acc_cov``).
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> acc, cov = np.array([[1.0, 0, 0, np.pi / 2]]), np.zeros((1, 4, 4))
+    >>> accumulate_increments(acc, cov, np.array([[1.0, 0, 0, 0]]), np.eye(4)[None] * 0.01)
+    >>> np.round(acc, 6).tolist(), np.round(cov[0].diagonal(), 6).tolist()
+    ([[1.0, 1.0, 0.0, 1.570796]], [0.01, 0.01, 0.01, 0.01])
+    """
+    G = np.eye(4)
+    for r in range(acc.shape[0]):
+        c, s = np.cos(acc[r, 3]), np.sin(acc[r, 3])
+        dx, dy = delta[r, 0], delta[r, 1]
+        fx, fy = -s * dx - c * dy, c * dx - s * dy
+        P = acc_cov[r]
+        # F P F^T: rows 0 and 1 gain f * row 3, then columns 0 and 1 gain f * column 3.
+        for j in range(4):
+            P[0, j] += fx * P[3, j]
+            P[1, j] += fy * P[3, j]
+        for i in range(4):
+            P[i, 0] += fx * P[i, 3]
+            P[i, 1] += fy * P[i, 3]
+        # + G Q G^T, G = rot(yaw) on (x, y).
+        G[0, 0], G[0, 1], G[1, 0], G[1, 1] = c, -s, s, c
+        Q = cov[r]
+        for i in range(4):
+            for j in range(4):
+                v = 0.0
+                for p in range(4):
+                    if G[i, p] != 0.0:
+                        for q in range(4):
+                            v += G[i, p] * Q[p, q] * G[j, q]
+                P[i, j] += v
+        acc[r, 0] += c * dx - s * dy
+        acc[r, 1] += s * dx + c * dy
+        acc[r, 2] += delta[r, 2]
+        acc[r, 3] = wrap_scalar(acc[r, 3] + delta[r, 3])
 
 
 def differential_drive_increments(

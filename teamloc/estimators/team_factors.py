@@ -597,44 +597,6 @@ def _marginal_prior(Sinv0, B0, H1, g1, g0):
 
 
 @njit(cache=True)
-def _accumulate_increments(acc, acc_cov, delta, cov):
-    """In place: ``acc[r]`` followed by ``delta[r]`` for every robot r, and the covariance
-    ``F acc_cov F^T + G cov G^T`` (:func:`teamloc.estimators.odometry.compose_increments`).
-
-    ``F`` is the identity but for ``d(x, y) / d yaw`` and ``G`` a rotation of the (x, y)
-    plane, so both products are written out (no 4 x 4 temporaries: this runs per robot, tick
-    and buffered tick)."""
-    G = np.eye(4)
-    for r in range(acc.shape[0]):
-        c, s = np.cos(acc[r, 3]), np.sin(acc[r, 3])
-        dx, dy = delta[r, 0], delta[r, 1]
-        fx, fy = -s * dx - c * dy, c * dx - s * dy
-        P = acc_cov[r]
-        # F P F^T: rows 0 and 1 gain f * row 3, then columns 0 and 1 gain f * column 3.
-        for j in range(4):
-            P[0, j] += fx * P[3, j]
-            P[1, j] += fy * P[3, j]
-        for i in range(4):
-            P[i, 0] += fx * P[i, 3]
-            P[i, 1] += fy * P[i, 3]
-        # + G Q G^T, G = rot(yaw) on (x, y).
-        G[0, 0], G[0, 1], G[1, 0], G[1, 1] = c, -s, s, c
-        Q = cov[r]
-        for i in range(4):
-            for j in range(4):
-                v = 0.0
-                for p in range(4):
-                    if G[i, p] != 0.0:
-                        for q in range(4):
-                            v += G[i, p] * Q[p, q] * G[j, q]
-                P[i, j] += v
-        acc[r, 0] += c * dx - s * dy
-        acc[r, 1] += s * dx + c * dy
-        acc[r, 2] += delta[r, 2]
-        acc[r, 3] = _wrap(acc[r, 3] + delta[r, 3])
-
-
-@njit(cache=True)
 def _offsets_from_later_pose(then, now, kind, a, b, oa, ob):
     """Motion offsets ``(dx, dy, dyaw, dz)`` of factors measured when each robot's odometry
     since a pose was ``then`` (N, 4), re-expressed from its later pose, where it is ``now``:

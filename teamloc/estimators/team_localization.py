@@ -70,7 +70,12 @@ from teamloc.estimators import team_factors as tf
 from teamloc.estimators.cold_start import ColdStart, ColdStartConfig, History, Proposal
 from teamloc.estimators.fixed_lag import Window
 from teamloc.estimators.graphs import shown, validate_count, validate_number
-from teamloc.estimators.odometry import between, compose, compose_increments
+from teamloc.estimators.odometry import (
+    accumulate_increments,
+    between,
+    compose,
+    compose_increments,
+)
 from teamloc.estimators.team_data import (
     STREAMS,
     ScalarFactors,
@@ -854,9 +859,9 @@ class TeamLocalizer(_Localizer):
     # --- per tick -------------------------------------------------------------------------
     def _predict(self, delta: np.ndarray, cov: np.ndarray) -> None:
         super()._predict(delta, cov)
-        tf._accumulate_increments(*self._acc, delta, cov)
+        accumulate_increments(*self._acc, delta, cov)
         for _, _, since in self._buffer:
-            tf._accumulate_increments(*since, delta, cov)
+            accumulate_increments(*since, delta, cov)
 
     def _fuse(self, f: ScalarFactors, first: bool) -> None:
         if self.blocks and self.tick - self.blocks[-1].tick < self.config.keyframe_every:
