@@ -65,18 +65,7 @@ def test_rerun_mode_writes_one_rrd_per_episode(small, tmp_path):
         assert res.returncode == 0, res.stderr
 
 
-def _hue_sat(img):
-    a = img.astype(float) / 255.0
-    mx, mn = a.max(-1), a.min(-1)
-    span = np.maximum(mx - mn, 1e-9)
-    r, g, b = a[..., 0], a[..., 1], a[..., 2]
-    hue = np.where(
-        mx == r, ((g - b) / span) % 6, np.where(mx == g, (b - r) / span + 2, (r - g) / span + 4)
-    )
-    return 60 * hue, np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0.0), mx
-
-
-def test_default_frames_show_the_epucks_orange_top_plates(small):
+def test_default_frames_show_the_epucks_orange_top_plates(small, hsv):
     # The visual geoms are in a group MuJoCo shows by default: each e-puck shows its orange
     # plate (group 0), not only the grey chassis (group 2).
     env = gym.make(
@@ -86,12 +75,12 @@ def test_default_frames_show_the_epucks_orange_top_plates(small):
         render_size=(240, 320),
     )
     env.reset(seed=0)
-    h, s, _ = _hue_sat(env.render())
+    h, s, _ = hsv(env.render())
     env.close()
     assert ((h > 20) & (h < 45) & (s > 0.5)).sum() > 4 * 6
 
 
-def test_top_camera_shows_every_robot_with_its_heading(small):
+def test_top_camera_shows_every_robot_with_its_heading(small, hsv):
     env = gym.make(
         "teamloc/TeamLocalization-v0",
         scenario=small,
@@ -109,7 +98,7 @@ def test_top_camera_shows_every_robot_with_its_heading(small):
     assert frame.shape == (480, 480, 3)
     extent = 2.0 + 0.3  # the arena's side plus the top camera's margin
     px = 480 / extent
-    h, s, v = _hue_sat(frame)
+    h, s, v = hsv(frame)
     orange = (h > 15) & (h < 45) & (s > 0.35)
     # Every robot sits in an orange disc of radius max(1.5 e-puck radii, 1/45 of the view)
     # (11 px here, 2 m arena at 480 px); its dark arrowhead lies ahead of it, not behind.

@@ -12,19 +12,7 @@ from teamloc.models.scene import ArenaLayout, RobotPlacement, build_scene
 SIZE = 240  # px, square frames of the top camera
 
 
-def hsv(img):
-    """Hue [deg], saturation and value of an (H, W, 3) uint8 image."""
-    a = img.astype(float) / 255.0
-    mx, mn = a.max(-1), a.min(-1)
-    span = np.maximum(mx - mn, 1e-9)
-    r, g, b = a[..., 0], a[..., 1], a[..., 2]
-    hue = np.where(
-        mx == r, ((g - b) / span) % 6, np.where(mx == g, (b - r) / span + 2, (r - g) / span + 4)
-    )
-    return 60 * hue, np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0.0), mx
-
-
-def masks(img):
+def masks(img, hsv):
     h, s, v = hsv(img)
     return {
         "orange": (h > 20) & (h < 45) & (s > 0.5),  # e-puck top plate
@@ -73,8 +61,8 @@ def test_visual_geoms_sit_in_groups_mujoco_shows_by_default(scene):
         assert not default[model.geom(name).group[0]], name
 
 
-def test_a_default_frame_shows_the_robots_colours_and_headings(scene):
-    found = masks(render(scene))
+def test_a_default_frame_shows_the_robots_colours_and_headings(scene, hsv):
+    found = masks(render(scene), hsv)
     px_per_m = SIZE / S.top_camera_extent(ArenaLayout(size=np.array([1.0, 1.0])))
     plate = np.pi * (0.034 * px_per_m) ** 2  # px, the e-puck's top plate
     assert found["orange"].sum() > 0.6 * plate
@@ -92,14 +80,14 @@ def test_a_default_frame_shows_the_robots_colours_and_headings(scene):
     assert np.nonzero(found["red"])[1].mean() - board > 3
 
 
-def test_hiding_group_0_hides_the_robots_visual_geoms(scene):
+def test_hiding_group_0_hides_the_robots_visual_geoms(scene, hsv):
     option = mujoco.MjvOption()
     option.geomgroup[0] = 0
-    found = masks(render(scene, option))
+    found = masks(render(scene, option), hsv)
     assert found["orange"].sum() == 0 and found["red"].sum() == 0
 
 
-def test_the_top_camera_frames_the_arena_and_its_boundary():
+def test_the_top_camera_frames_the_arena_and_its_boundary(hsv):
     layout = ArenaLayout(size=np.array([2.0, 1.0]))
     model = build_scene(layout, []).compile()
     data = mujoco.MjData(model)
