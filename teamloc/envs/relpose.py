@@ -166,6 +166,7 @@ class RelativePoseEnv(WorldEnv):
         *,
         flat_actions: bool = False,
         flat_observations: bool = False,
+        render_camera: str = "overview",
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
@@ -178,6 +179,7 @@ class RelativePoseEnv(WorldEnv):
             rrd_dir,
             flat_actions=flat_actions,
             flat_observations=flat_observations,
+            render_camera=render_camera,
         )
         sc = self.scenario
         if sc.kinds != ["epuck", "epuck"]:

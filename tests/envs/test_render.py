@@ -116,3 +116,19 @@ def test_top_camera_shows_every_robot_with_its_heading(small, hsv):
 def test_render_camera_must_be_known(small):
     with pytest.raises(ValueError, match="render_camera must be one of"):
         gym.make("teamloc/TeamLocalization-v0", scenario=small, render_camera="side")
+
+
+def test_relative_pose_env_renders_from_the_top_camera():
+    """Both envs take ``render_camera``: the top view of RelativePose-v0 is square-on, so its
+    frame differs from the default overview's."""
+    frames = {}
+    for camera in ("overview", "top"):
+        env = gym.make(
+            "teamloc/RelativePose-v0", render_mode="rgb_array", render_size=(120, 160),
+            render_camera=camera,
+        )  # fmt: skip
+        env.reset(seed=0)
+        frames[camera] = env.render()
+        env.close()
+    assert frames["top"].shape == (120, 160, 3)
+    assert np.abs(frames["top"].astype(int) - frames["overview"]).mean() > 5
