@@ -29,8 +29,9 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
+from numba import njit
 
-from teamloc.geometry import yaw_of
+from teamloc.geometry import wrap_scalar
 from teamloc.models.scene import (
     FOOTPRINT_RADIUS,
     GROUP_BOUNDARY,
@@ -564,9 +565,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     def _info(self) -> dict[str, Any]:
         """Ground truth for analysis (never part of the observation)."""
-        p = self._truth
-        planar = np.column_stack([p[:, 0], p[:, 1], yaw_of(p[:, 3:7])])
-        return {"time": self.world.time, "true_poses": planar}
+        return {"time": self.world.time, "true_poses": _planar(self._truth)}
 
     # --- helpers ---------------------------------------------------------------------------
     def _present(self, obs: dict[str, np.ndarray]) -> Any:
@@ -576,14 +575,8 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
     def _failures(self) -> tuple[np.ndarray, np.ndarray]:
         """(N,) robots in a contact other than with the floor; (N,) robots outside the arena."""
         d = self.world.data
-        collided = np.zeros(self.world.team.n, dtype=bool)
-        if d.ncon:
-            g = d.contact.geom[: d.ncon]
-            who = self._geom_robot[g[(g != self._floor).all(axis=1)]]
-            collided[who[who >= 0]] = True
-        xyz = self._truth[:, :3]
-        outside = ((xyz < self._box[0]) | (xyz > self._box[1])).any(axis=1)
-        return collided, outside
+        contacts = d.contact.geom[: d.ncon] if d.ncon else _NO_CONTACTS
+        return _failure_flags(contacts, self._floor, self._geom_robot, self._truth, self._box)
 
     def _flush_rerun(self) -> None:
         """Write the episode so far to an .rrd file (``"rerun"`` mode, once per episode)."""
@@ -675,6 +668,42 @@ def _layout(items) -> dict[Any, tuple[slice, tuple[int, ...]]]:
         out[key] = (slice(start, start + size), tuple(shape))
         start += size
     return out
+
+
+_NO_CONTACTS = np.zeros((0, 2), np.int32)
+
+
+@njit(cache=True)
+def _planar(poses):
+    """(N, 3) x, y, yaw of (N, 7) poses x y z qw qx qy qz (per step: one compiled call)."""
+    out = np.empty((poses.shape[0], 3))
+    for i in range(poses.shape[0]):
+        w, x, y, z = poses[i, 3], poses[i, 4], poses[i, 5], poses[i, 6]
+        out[i, 0], out[i, 1] = poses[i, 0], poses[i, 1]
+        out[i, 2] = wrap_scalar(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    return out
+
+
+@njit(cache=True)
+def _failure_flags(contacts, floor, geom_robot, poses, box):
+    """(N,) robots in a contact other than with the floor (``contacts``: (m, 2) geom pairs),
+    (N,) robots whose position lies outside ``box`` (2, 3)."""
+    n = poses.shape[0]
+    collided = np.zeros(n, np.bool_)
+    for k in range(contacts.shape[0]):
+        g0, g1 = contacts[k, 0], contacts[k, 1]
+        if g0 == floor or g1 == floor:
+            continue
+        for g in (g0, g1):
+            r = geom_robot[g]
+            if r >= 0:
+                collided[r] = True
+    outside = np.zeros(n, np.bool_)
+    for i in range(n):
+        for c in range(3):
+            if poses[i, c] < box[0, c] or poses[i, c] > box[1, c]:
+                outside[i] = True
+    return collided, outside
 
 
 def _numeric(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:

@@ -175,8 +175,20 @@ def _robot_rows(part: _RowPart, measurement: dict[str, np.ndarray]) -> np.ndarra
         rows = measurement[stream]
         if len(rows):
             fields, cols = zip(*spec.columns, strict=True)
-            out[rows["robot"][:, None], cols] = np.array([rows[f] for f in fields]).T
-    return np.minimum(np.maximum(out, -part.high), part.high)
+            values = np.array([rows[f] for f in fields], dtype=float)
+            _fill_columns(out, rows["robot"], values, np.array(cols), part.high)
+    return out
+
+
+@njit(cache=True)
+def _fill_columns(out, robot, values, cols, high):
+    """``out[robot[k], cols[f]] = values[f, k]`` clipped to ``[-high, high]`` of that entry
+    (the entries left at 0 are within their bounds already)."""
+    for k in range(robot.shape[0]):
+        r = robot[k]
+        for f in range(cols.shape[0]):
+            c = cols[f]
+            out[r, c] = min(max(values[f, k], -high[r, c]), high[r, c])
 
 
 @njit(cache=True)

@@ -18,6 +18,7 @@ synchroniser on one tick's mutual bearings.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from teamloc.estimators.orientation import relative_rotations, synchronize
 from teamloc.estimators.rigidity import pebble_game_components
@@ -51,11 +52,18 @@ def connected_component_count(n: int, edges: np.ndarray) -> int:
     int
         The number of components.
     """
-    # Union-find in plain Python: for the few dozen edges of a team it is ~10x faster than
-    # building a sparse matrix for scipy.sparse.csgraph.
-    parent = list(range(n))
+    e = np.ascontiguousarray(edges, dtype=np.int64).reshape(-1, 2)
+    return int(_component_count(int(n), e))
+
+
+@njit(cache=True)
+def _component_count(n, edges):
+    # Union-find, compiled: called at every env step, where a Python loop over the edges
+    # cost about 10 us.
+    parent = np.arange(n)
     count = n
-    for a, b in np.asarray(edges).tolist():
+    for k in range(edges.shape[0]):
+        a, b = edges[k, 0], edges[k, 1]
         while parent[a] != a:
             a = parent[a]
         while parent[b] != b:
