@@ -53,13 +53,13 @@ ROBUST_LOSSES = ("none", "huber", "cauchy")
 _ANGULAR = (True, True, False, True, True, False)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wrap(a):
     w = (a + np.pi) % (2.0 * np.pi) - np.pi
     return w - 2.0 * np.pi if w >= np.pi else w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _robust_weight(u, loss, c):
     """IRLS weight of a whitened residual ``u``: 1 (least squares), Huber, or Cauchy."""
     a = abs(u)
@@ -70,7 +70,7 @@ def _robust_weight(u, loss, c):
     return 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _robust_cost(u, loss, c):
     a = abs(u)
     if loss == 1:
@@ -80,7 +80,7 @@ def _robust_cost(u, loss, c):
     return 0.5 * u * u
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _eye(pose, off, zfix, eye_dz, air):
     """World position of a robot's sensor origin at the measurement instant, its yaw then, and
     the derivative of the horizontal position with respect to the tick yaw."""
@@ -92,7 +92,7 @@ def _eye(pose, off, zfix, eye_dz, air):
     return ex, ey, ez, pose[3] + off[2], -s * ox - c * oy, c * ox - s * oy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _predict(kind, pa, pb, oa, ob, landmarks, b, zfix, eye_dz, air, ia, ib, ja, jb):
     """Prediction h of one scalar factor and its Jacobians ``ja``, ``jb`` (4,) with respect to
     the (x, y, z, yaw) poses ``pa`` of observer ``ia`` and ``pb`` of target robot ``ib``
@@ -134,14 +134,14 @@ def _predict(kind, pa, pb, oa, ob, landmarks, b, zfix, eye_dz, air, ia, ib, ja, 
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _residual(kind, z, h):
     """``z - h``, wrapped for angles."""
     d = z - h
     return _wrap(d) if kind % 3 != RANGE else d
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measurement_jacobians(
     kind: np.ndarray,
     a: np.ndarray,
@@ -236,7 +236,7 @@ def measurement_jacobians(
     return r, ja, jb
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _scatter_pair(H, g, col_a, col_b, ja, jb, w, u, sigma, has_b):
     """Add ``w J^T J / sigma^2`` and ``-w J^T u / sigma`` of one scalar factor to a block."""
     for p in range(4):
@@ -264,7 +264,7 @@ def _scatter_pair(H, g, col_a, col_b, ja, jb, w, u, sigma, has_b):
                         H[ib, jb_q] += w * jb[p] * jb[q] / (sigma * sigma)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _accumulate_measurements(
     X, blk, kind, a, b, z, sigma, oa, ob, landmarks, zfix, eye_dz, air, col, loss, c, D, g, u_out
 ):
@@ -304,7 +304,7 @@ def _accumulate_measurements(
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _odometry_residual(xa, xb, delta, e, Ja, Jb):
     """Residual ``e = delta - between(xa, xb)`` (4,) and the Jacobians ``Ja``, ``Jb`` (4, 4)
     of ``between``, written into the given arrays."""
@@ -326,7 +326,7 @@ def _odometry_residual(xa, xb, delta, e, Ja, Jb):
     Jb[3, 3] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second, c):
     """Add odometry factors linking block ``blk[k]`` to ``blk[k] + 1`` for ``robot[k]``.
 
@@ -406,7 +406,7 @@ def _accumulate_odometry(X, blk, robot, delta, info, col, D, B, g, only_second, 
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _accumulate_pose_priors(X, blk, robot, mean, info, col, D, g):
     """Add priors ``0.5 e^T info e`` with ``e = X[blk, robot] - mean`` (yaw wrapped) to the
     blocks. Returns the cost."""
@@ -432,7 +432,7 @@ def _accumulate_pose_priors(X, blk, robot, mean, info, col, D, g):
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cholesky_inplace(S, Lm):
     """Lower Cholesky factor of S into Lm; False when S is not positive definite."""
     n = S.shape[0]
@@ -457,7 +457,7 @@ def _cholesky_inplace(S, Lm):
 _LAPACK_SIZE = 40  # from this block size on LAPACK's factorization beats the loops below
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inverse_from_factor(L, out):
     """``(L L^T)^{-1}`` into ``out`` from a lower Cholesky factor: ``M = L^{-T}`` row by row,
     then ``out = M M^T`` (both loops run along rows, contiguous in memory)."""
@@ -486,7 +486,7 @@ def _inverse_from_factor(L, out):
             out[j, i] = v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _inverse_spd(S, out):
     """Inverse of a symmetric positive definite S into ``out``; False if S is not one.
     Small blocks: Cholesky, the inverse of the factor and its Gram matrix in plain loops (no
@@ -520,7 +520,7 @@ def _inverse_spd(S, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _factor_blocks(D, B, Sinv, start):
     """Forward Schur sweep of a block-tridiagonal matrix from block ``start`` on.
 
@@ -563,7 +563,7 @@ def _factor_blocks(D, B, Sinv, start):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _marginal_prior(Sinv0, B0, H1, g1, g0):
     """Prior on block 1 left by eliminating block 0: ``(H1 - B0^T S0^{-1} B0,
     g1 - (S0^{-1} B0)^T g0)`` (``H1``, ``g1``: the link's terms on block 1), visiting only
@@ -596,7 +596,7 @@ def _marginal_prior(Sinv0, B0, H1, g1, g0):
     return lam, b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _offsets_from_later_pose(then, now, kind, a, b, oa, ob):
     """Motion offsets ``(dx, dy, dyaw, dz)`` of factors measured when each robot's odometry
     since a pose was ``then`` (N, 4), re-expressed from its later pose, where it is ``now``:
@@ -630,7 +630,7 @@ def _offsets_from_later_pose(then, now, kind, a, b, oa, ob):
     return new_a, new_b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _offset_variance(jac, robots, X, motion_cov):
     """First-order variance that uncertain motion offsets add to scalar measurements:
     ``j C j^T`` with ``j`` (m, 4) the Jacobian of each measurement in its robot's pose and
@@ -654,7 +654,7 @@ def _offset_variance(jac, robots, X, motion_cov):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _robot_infos(covs, air):
     """(m, 4, 4) inverses of robots' (m, 4, 4) covariances over their own coordinates (x, y,
     z, yaw for air robots; x, y, yaw for ground ones, whose z rows and columns stay zero)."""
@@ -674,7 +674,7 @@ def _robot_infos(covs, air):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _forward_substitute(B, Sinv, g, Y, start):
     """``y_k = -g_k - B_{k-1}^T S_{k-1}^{-1} y_{k-1}`` into ``Y[k]`` from block ``start`` on
     (``Y[start - 1]`` kept from an earlier pass): like the sweep, a block's ``y`` changes only
@@ -698,7 +698,7 @@ def _forward_substitute(B, Sinv, g, Y, start):
                         Y[k, i] -= Bp[m, i] * t[m]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _back_substitute(B, Sinv, Y):
     """``delta_k = S_k^{-1} (y_k - B_k delta_{k+1})`` from the last block back."""
     K, n = Y.shape[0], Y.shape[1]
@@ -722,7 +722,7 @@ def _back_substitute(B, Sinv, Y):
     return delta
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve_factored(B, Sinv, g):
     """Solve ``H delta = -g`` with the sweep of :func:`_factor_blocks` (``O(K n^2)``)."""
     Y = np.empty(g.shape)
@@ -775,7 +775,7 @@ def solve_block_tridiagonal(
     return _solve_factored(B, Sinv, g), Sinv[-1].copy(), True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _block_measurements(
     X, kind, a, b, z, sigma, oa, ob, landmarks, zfix, eye_dz, air, col, loss, c, D, g
 ):
@@ -812,7 +812,7 @@ def _block_measurements(
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _propagate_covariance(P, X, delta, cov, active, col):
     """Block covariance moved through each active robot's odometry increment:
     ``F P F^T + G Q G^T`` with ``F`` the Jacobian of ``compose(x, delta)`` in x and ``G`` its
@@ -866,7 +866,7 @@ def _propagate_covariance(P, X, delta, cov, active, col):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
     """Squared Mahalanobis distances of scalar factors' innovations at poses X (N, 4), with
     the block covariance P (n, n): ``r^2 / (J P J^T + sigma^2)``."""
@@ -917,7 +917,7 @@ def _gate(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air)
     return d2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ekf_updates(kind, a, b, z, sigma, oa, ob, X, P, col, landmarks, zfix, eye_dz, air):
     """Sequential extended-Kalman updates of the team state X (N, 4) and block covariance
     P (n, n) by scalar factors, in place: each relinearized at the current estimate, gain
