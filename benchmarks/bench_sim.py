@@ -5,10 +5,13 @@
 2. Pairwise line-of-sight bearing sensing for 24 robots (552 ordered pairs) per tick.
 3. rerun logging overhead relative to a run.
 4. One simulated hour with 20 robots at 20 Hz: recording memory and save time.
+5. The two line-of-sight backends (issue 16): per-tick time of each in the same runs
+   (10 e-pucks; 20 e-pucks + 4 quadrotors; pillars), and their mismatches over >= 1e5
+   (observer, target) rays per scenario at random and lattice poses.
 
 Times are CPU seconds of this process (``time.process_time``), medians of repeats.
 
-Usage: python benchmarks/bench_sim.py [--quick] [--only full sensing rerun dt hour]
+Usage: python benchmarks/bench_sim.py [--quick] [--only full sensing rerun dt hour los]
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from teamloc.sim.line_of_sight import AnalyticCaster
+from teamloc.sim.scenario import scenario_names
+from teamloc.sim.sensing import RayCaster
 from teamloc.sim.world import World
 
 
@@ -94,31 +100,39 @@ def bench_full_run(duration: float, repeats: int, physics_dt: float) -> None:
     )
     print(f"  ratio full / bare (C loop):     {tf / tb:.3f}   (target <= 1.3)")
     print(f"  ratio full / bare (Py loop):    {tf / tl:.3f}")
+    backend = world.scenario.sensors.line_of_sight_backend
     t_rays, n_calls = ray_time(world)
     print(
-        f"  of which mj_multiRay alone:     {t_rays:.3f} s in {n_calls} calls (one per observer "
-        f"and tick) = {t_rays / tb:.2f}x bare: with no Python at all the ratio would be "
+        f"  of which line of sight ({backend} backend): {t_rays:.3f} s in {n_calls} casts (one "
+        f"per tick) = {t_rays / tb:.2f}x bare: with no Python at all the ratio would be "
         f"{1 + t_rays / tb:.2f}"
     )
 
 
 def ray_time(world: World) -> tuple[float, int]:
-    """CPU seconds spent inside ``mj_multiRay`` during one run of ``world``, and its calls."""
-    real = mujoco.mj_multiRay
+    """CPU seconds spent casting line-of-sight rays (either backend) during one run of
+    ``world``, and the casts."""
     spent = [0.0, 0]
+    real = {cls: cls.cast for cls in (AnalyticCaster, RayCaster)}
 
-    def timed(*args):
-        t0 = time.process_time()
-        real(*args)
-        spent[0] += time.process_time() - t0
-        spent[1] += 1
+    def timing(cast):
+        def timed(*args):
+            t0 = time.process_time()
+            out = cast(*args)
+            spent[0] += time.process_time() - t0
+            spent[1] += 1
+            return out
 
-    mujoco.mj_multiRay = timed
+        return timed
+
+    for cls, cast in real.items():
+        cls.cast = timing(cast)
     try:
         world.reset()
         world.run()
     finally:
-        mujoco.mj_multiRay = real
+        for cls, cast in real.items():
+            cls.cast = cast
     return spent[0], spent[1]
 
 
@@ -203,6 +217,134 @@ def bench_hour(duration: float) -> None:
         )
 
 
+class BothCasters:
+    """Stands in for a world's caster: each tick casts the same rays with both backends
+    (alternating which goes first), times each (CPU), counts their differences, and hands
+    the MuJoCo one's answer on."""
+
+    def __init__(self, world: World) -> None:
+        self.mujoco = RayCaster(world.model, world.team)
+        self.analytic = AnalyticCaster(world.model, world.team)
+        self.times = {"mujoco": [], "analytic": []}
+        self.rays, self.mismatches = [], 0
+
+    def cast(self, data, eye, rel, dist, mask):
+        order = ("mujoco", "analytic") if len(self.rays) % 2 else ("analytic", "mujoco")
+        seen = {}
+        for name in order:
+            t0 = time.process_time_ns()
+            seen[name] = getattr(self, name).cast(data, eye, rel, dist, mask)
+            self.times[name].append(time.process_time_ns() - t0)
+        self.rays.append(int(mask.sum()))
+        self.mismatches += int(np.count_nonzero(seen["mujoco"] != seen["analytic"]))
+        return seen["mujoco"]
+
+
+def bench_line_of_sight(duration: float, pairs: int) -> None:
+    """Both line-of-sight backends: per-tick time in the same runs, then mismatches."""
+    print("[line of sight] analytic vs mujoco (mj_multiRay) backend")
+    for label, n_ground, n_air in (("10 e-pucks", 10, 0), ("20 e-pucks + 4 quadrotors", 20, 4)):
+        world = World(team_scenario(n_ground, n_air, duration, seed=4))
+        world.step(5)  # the numba kernels load: not part of a tick's cost
+        world.reset()
+        both = world.sensors.rays = BothCasters(world)
+        world.run()
+        t_mj, t_an = (1e-3 * statistics.median(both.times[k]) for k in ("mujoco", "analytic"))
+        print(
+            f"  {label} (pillars, {duration:g} s, {len(both.rays)} ticks, median "
+            f"{statistics.median(both.rays):.0f} rays/tick): per tick mujoco {t_mj:.1f} us, "
+            f"analytic {t_an:.1f} us, ratio {t_mj / t_an:.1f}x; mismatches {both.mismatches} "
+            f"of {sum(both.rays)} rays"
+        )
+    print(f"  mismatches at random and lattice poses (every ordered pair and landmark, >= {pairs})")
+    total = [0, 0]
+    for name, source in mismatch_scenarios().items():
+        n_rays, bad = count_mismatches(World(source), pairs)
+        total[0] += n_rays
+        total[1] += bad
+        print(f"    {name:<28} {n_rays:>8} rays  {bad} mismatches")
+    print(f"    {'all':<28} {total[0]:>8} rays  {total[1]} mismatches")
+
+
+def mismatch_scenarios() -> dict:
+    """The shipped scenarios, the benchmark teams and random layouts (walls, pillars, open;
+    e-pucks and quadrotors; landmarks at several heights)."""
+    out: dict = {name: name for name in scenario_names()}
+    out["team 10 (pillars)"] = team_scenario(10, 0, 1.0)
+    out["team 20+4 (pillars)"] = team_scenario(20, 4, 1.0)
+    for k in range(6):
+        rng = np.random.default_rng(100 + k)
+        kind = ("open", "walls", "pillars")[k % 3]
+        arena = {"kind": kind, "size": [4.0, 4.0], "n_walls": int(rng.integers(1, 6))}
+        arena["n_pillars"] = int(rng.integers(1, 9))
+        arena["landmarks"] = rng.uniform([-1.8, -1.8, 0.0], [1.8, 1.8, 1.5], (4, 3)).tolist()
+        robots = [{"kind": "epuck", "count": int(rng.integers(3, 16))}]
+        robots.append({"kind": "quadrotor", "count": int(rng.integers(1, 6)), "altitude": 1.0})
+        out[f"random {k} ({kind})"] = {"seed": 200 + k, "arena": arena, "robots": robots}
+    return out
+
+
+def count_mismatches(world: World, pairs: int) -> tuple[int, int]:
+    """Rays cast by both backends and their differences, over random and lattice poses
+    (every ordered robot pair both ways and every landmark), until ``pairs`` rays."""
+    team, rng = world.team, np.random.default_rng(0)
+    mujoco_rays, analytic = RayCaster(world.model, team), AnalyticCaster(world.model, team)
+    n = team.n
+    mask = np.ones((n, n + len(team.landmark_pos)), bool)
+    mask[np.arange(n), np.arange(n)] = False
+    n_rays = bad = k = 0
+    while n_rays < pairs:
+        (scatter_poses if k % 2 else lattice_poses)(world, rng)
+        mujoco.mj_kinematics(world.model, world.data)
+        eye, rel, dist, _, _ = world.sensors.geometry(world.data)
+        a = mujoco_rays.cast(world.data, eye, rel, dist, mask)
+        b = analytic.cast(world.data, eye, rel, dist, mask)
+        n_rays += int(mask.sum())
+        bad += int(np.count_nonzero(a != b))
+        k += 1
+    return n_rays, bad
+
+
+def _set_pose(world: World, i: int, pos, quat) -> None:
+    a = world.team.qpos[i]
+    world.data.qpos[a : a + 3], world.data.qpos[a + 3 : a + 7] = pos, quat
+
+
+def _yaw_quat(yaw: float, tilt=(0.0, 0.0)) -> np.ndarray:
+    q = np.array([np.cos(yaw / 2), tilt[0], tilt[1], np.sin(yaw / 2)])
+    return q / np.linalg.norm(q)
+
+
+def scatter_poses(world: World, rng: np.random.Generator) -> None:
+    """Random poses anywhere in the arena (into obstacles and each other too): e-pucks
+    nearly level, quadrotors at any height, tilted or tumbling."""
+    lay, team = world.scenario.layout, world.team
+    half = np.asarray(lay.size) / 2
+    for i in range(team.n):
+        x, y = rng.uniform(-half, half)
+        if team.kinds[i] == "quadrotor":
+            q = rng.normal(size=4)
+            if rng.random() < 0.5:
+                q = _yaw_quat(rng.uniform(-np.pi, np.pi), rng.normal(0, 0.2, 2))
+            _set_pose(world, i, (x, y, rng.uniform(0.0, lay.height)), q / np.linalg.norm(q))
+        else:
+            q = _yaw_quat(rng.uniform(-np.pi, np.pi), rng.normal(0, 0.02, 2))
+            _set_pose(world, i, (x, y, 0.0205 + rng.normal(0, 0.002)), q)
+
+
+def lattice_poses(world: World, rng: np.random.Generator, step: float = 0.05) -> None:
+    """Poses on a 5 cm lattice, headings a multiple of 90 deg, quadrotors level at the
+    e-pucks' eye, chassis top or lattice heights: rays along faces and through edges."""
+    lay, team = world.scenario.layout, world.team
+    half = np.asarray(lay.size) / 2
+    for i in range(team.n):
+        x, y = np.round(rng.uniform(-half, half) / step) * step
+        z = 0.0205
+        if team.kinds[i] == "quadrotor":
+            z = rng.choice([0.028, 0.04, 0.065, np.round(rng.uniform(0, lay.height), 1)])
+        _set_pose(world, i, (x, y, z), _yaw_quat(rng.integers(4) * np.pi / 2))
+
+
 def bench_physics_dt(dts: list[float]) -> None:
     """Accuracy and cost against the physics time step: the largest accurate step."""
     from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION
@@ -285,15 +427,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     ap.add_argument("--skip-hour", action="store_true")
-    ap.add_argument("--only", choices=["full", "sensing", "rerun", "hour", "dt"], nargs="*")
+    ap.add_argument("--only", choices=["full", "sensing", "rerun", "hour", "dt", "los"], nargs="*")
     args = ap.parse_args()
     q = args.quick
-    only = set(args.only or ["full", "sensing", "rerun", "dt", "hour"])
+    only = set(args.only or ["full", "sensing", "rerun", "dt", "hour", "los"])
     if "full" in only:
         for dt in (0.002, 0.005):
             bench_full_run(2.0 if q else 10.0, 1 if q else 5, dt)
     if "sensing" in only:
         bench_sensing(20 if q else 200)
+    if "los" in only:
+        bench_line_of_sight(3.0 if q else 20.0, 10_000 if q else 100_000)
     if "rerun" in only:
         bench_rerun(2.0 if q else 20.0)
     if "dt" in only:

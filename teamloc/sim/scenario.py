@@ -48,6 +48,7 @@ from teamloc.sim.config import (
     string,
     vector,
 )
+from teamloc.sim.line_of_sight import DEFAULT_LINE_OF_SIGHT_BACKEND, LINE_OF_SIGHT_BACKENDS
 from teamloc.sim.registry import SEED_STREAMS, SENSORS
 from teamloc.sim.streams import PRECISIONS
 
@@ -120,20 +121,34 @@ class SensorsConfig(Mapping[str, Any]):
     """The resolved ``[sensors.<section>]`` tables, one settings record per registered sensor.
 
     Read a sensor's settings as an attribute or by section: ``cfg.range.max_range`` or
-    ``cfg["range"].max_range``. Iterating gives the sections in registry order.
+    ``cfg["range"].max_range``. Iterating gives the sections in registry order. The one
+    setting of the whole suite, ``line_of_sight_backend``, is an attribute; it is how line
+    of sight is computed, not part of the world (both backends give the same visibility),
+    so it takes no part in equality or :meth:`to_dict`.
 
     Parameters
     ----------
     settings : mapping, optional
         Section -> settings record; sections not given get their defaults.
+    line_of_sight_backend : str, optional
+        How line of sight is computed: ``"analytic"`` or ``"mujoco"`` (``mj_multiRay``).
 
     Raises
     ------
     KeyError
         A section no registered sensor has.
+    ValueError
+        An unknown line-of-sight backend.
     """
 
-    def __init__(self, settings: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        settings: Mapping[str, Any] | None = None,
+        line_of_sight_backend: str = DEFAULT_LINE_OF_SIGHT_BACKEND,
+    ) -> None:
+        if line_of_sight_backend not in LINE_OF_SIGHT_BACKENDS:
+            raise ValueError(f"SensorsConfig: unknown backend {line_of_sight_backend!r}")
+        self.line_of_sight_backend = line_of_sight_backend
         given = dict(settings or {})
         unknown = sorted(set(given) - {cls.section for cls in SENSORS})
         if unknown:
@@ -162,7 +177,8 @@ class SensorsConfig(Mapping[str, Any]):
         """The tables as plain dicts. A sensor that is off by default is written only when
         its settings differ from the defaults, so that the resolved scenario (and with it a
         recording's ``config``) of a scenario that never mentions it is what it was before
-        the sensor existed."""
+        the sensor existed. The line-of-sight backend is not written: a recording is the
+        same byte for byte whichever backend computed it."""
         out = {}
         for cls in SENSORS:
             cfg = self._settings[cls.section]
@@ -621,10 +637,14 @@ def _clear_of(c: np.ndarray, r: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 def _sensors(t: Table) -> SensorsConfig:
-    """The ``[sensors]`` table: one ``[sensors.<section>]`` per registered sensor."""
+    """The ``[sensors]`` table: ``line_of_sight_backend``, then one ``[sensors.<section>]``
+    per registered sensor."""
+    backend = t.get(
+        "line_of_sight_backend", choice(LINE_OF_SIGHT_BACKENDS), DEFAULT_LINE_OF_SIGHT_BACKEND
+    )
     settings = {cls.section: read_settings(cls.settings, t.table(cls.section)) for cls in SENSORS}
     t.done()
-    return SensorsConfig(settings)
+    return SensorsConfig(settings, backend)
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,12 @@ casting, and the sensor suite that runs every registered sensor at each sensing 
 * Geometry: from every robot's sensor origin ("eye" site) to every other eye and every
   landmark, the world vector, its length, and the azimuth and elevation in the observer's body
   frame (one numba kernel per tick).
-* Line of sight is decided by real ray casting against the MuJoCo geometry: one
-  ``mj_multiRay`` call per observer casts to every candidate target at once. Between two robots
+* Line of sight is decided by real ray casting against the MuJoCo geometry, by one of two
+  backends (scenario key ``sensors.line_of_sight_backend``): ``"analytic"``
+  (:class:`teamloc.sim.line_of_sight.AnalyticCaster`, exact ray tests against the scene's
+  primitives in numba) or ``"mujoco"`` (:class:`RayCaster`: one ``mj_multiRay`` call per
+  observer casts to every candidate target at once; the reference, and the one for scenes
+  whose rays see meshes). Both give the same visibility. Between two robots
   the test is symmetric (the segment between the eyes is clear iff the ray from either eye first
   hits the other robot), so each unordered pair is cast once, from the lower index, and serves
   both directions and every sensor that needs it. Rays see static occluders and robot bodies
@@ -20,6 +24,7 @@ All noise is ours (MJCF ``noise`` is never applied by MuJoCo).
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import mujoco
@@ -27,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from teamloc.models.scene import RAY_GEOMGROUP
+from teamloc.sim.line_of_sight import AnalyticCaster, UnsupportedGeomError
 from teamloc.sim.recording import AIR_KINDS, is_ground
 from teamloc.sim.registry import SENSORS
 from teamloc.sim.sensors.base import LANDMARKS, ROBOTS, PairSensor, SenseFrame, Sensor
@@ -199,6 +205,43 @@ def _ray_hits(shape, rows, starts, tgt, geomid, geom_target):
     return seen
 
 
+def line_of_sight_caster(
+    model: mujoco.MjModel, team: TeamIndex, backend: str
+) -> AnalyticCaster | RayCaster:
+    """The line-of-sight caster of ``backend``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The compiled scene.
+    team : TeamIndex
+        Where the team lives in it.
+    backend : str
+        ``"analytic"`` or ``"mujoco"``.
+
+    Returns
+    -------
+    AnalyticCaster or RayCaster
+        Either has ``cast(data, eye, rel, dist, mask)``. ``"analytic"`` falls back to the
+        MuJoCo caster, with a :class:`UserWarning` naming the geom, when a geom the rays see
+        has no exact test (a mesh, say).
+
+    Raises
+    ------
+    ValueError
+        An unknown backend.
+    """
+    if backend == "analytic":
+        try:
+            return AnalyticCaster(model, team)
+        except UnsupportedGeomError as e:
+            warnings.warn(f"{e}; the mujoco backend is used", UserWarning, stacklevel=2)
+            return RayCaster(model, team)
+    if backend == "mujoco":
+        return RayCaster(model, team)
+    raise ValueError(f"line_of_sight_caster: unknown backend {backend!r}")
+
+
 class Sensors:
     """Every registered sensor of the team; :meth:`measure` gives one tick's rows.
 
@@ -225,7 +268,7 @@ class Sensors:
         period: float,
     ) -> None:
         self.team, self.cfg, self.period = team, cfg, period
-        self.rays = RayCaster(model, team)
+        self.rays = line_of_sight_caster(model, team, cfg.line_of_sight_backend)
         self.n, self.n_lm = team.n, len(team.landmark_pos)
         # Built in registration order: sensors sharing a generator draw in that order.
         self.sensors: dict[str, Sensor] = {
