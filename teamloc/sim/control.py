@@ -5,6 +5,8 @@ Neither touches MuJoCo: they map state arrays to command arrays, so they are tes
 They run at the control and attitude rates between short bursts of physics, where each numpy
 call costs several microseconds (cold caches), so the per-robot arithmetic is compiled with
 numba (``cache=True``: compiled once per machine) instead of spread over dozens of array ops.
+The simulator calls the kernels from its compiled events (:mod:`teamloc.sim.events`) on the
+controller's :meth:`QuadController.state`; the methods here are the same arithmetic.
 """
 
 from __future__ import annotations
@@ -183,6 +185,25 @@ class QuadController:
         self.armed = np.zeros(n, dtype=bool)
         self._kr = QUAD_INERTIA * self.g.att_wn**2
         self._kw = QUAD_INERTIA * 2.0 * self.g.att_zeta * self.g.att_wn
+        g = self.g
+        # Position-loop gains kp, kd, ki and the tangent of the tilt limit, computed once.
+        self._gains = np.array(
+            [g.pos_wn**2, 2.0 * g.pos_zeta * g.pos_wn, g.pos_ki, np.tan(g.max_tilt)]
+        )
+
+    def state(self) -> tuple[np.ndarray, ...]:
+        """The arrays :func:`position_loop` and :func:`attitude_loop` work on (updated in
+        place, never rebound, so the tuple stays valid for the controller's life)."""
+        return (
+            self.armed,
+            self.integral,
+            self.force,
+            self.r_des,
+            self._gains,
+            self._kr,
+            self._kw,
+            MIXER,
+        )
 
     def position_step(
         self,
@@ -206,22 +227,14 @@ class QuadController:
         dt : float
             Control period [s] (for the integral, which only runs while armed).
         """
-        g = self.g
-        _position_step(
-            pos,
-            vel,
+        position_loop(
+            np.asarray(pos, dtype=float),
+            np.asarray(vel, dtype=float),
             np.asarray(pos_ref, dtype=float),
             np.asarray(vel_ref, dtype=float),
             np.asarray(yaw_ref, dtype=float),
             dt,
-            self.armed,
-            g.pos_wn**2,
-            2.0 * g.pos_zeta * g.pos_wn,
-            g.pos_ki,
-            np.tan(g.max_tilt),
-            self.integral,
-            self.force,
-            self.r_des,
+            self.state(),
         )
 
     def attitude_step(self, rot: np.ndarray, omega: np.ndarray) -> np.ndarray:
@@ -240,43 +253,77 @@ class QuadController:
             (Q, 4) motor thrusts [N], each in [0, 0.149]; zeros for quadrotors not armed.
         """
         motors = np.empty((len(omega), 4))
-        _attitude_step(
-            rot, omega, self.r_des, self.force, self.armed, self._kr, self._kw, MIXER, motors
+        attitude_loop(
+            np.asarray(rot, dtype=float), np.asarray(omega, dtype=float), self.state(), motors
         )
         return motors
+
+
+@njit(cache=True)
+def position_loop(pos, vel, pos_ref, vel_ref, yaw_ref, dt, state):
+    """:meth:`QuadController.position_step` on the controller's ``state`` tuple."""
+    armed, integral, force, r_des, gains, _, _, _ = state
+    _position_step(
+        pos,
+        vel,
+        pos_ref,
+        vel_ref,
+        yaw_ref,
+        dt,
+        armed,
+        gains[0],
+        gains[1],
+        gains[2],
+        gains[3],
+        integral,
+        force,
+        r_des,
+    )
+
+
+@njit(cache=True)
+def attitude_loop(rot, omega, state, motors):
+    """:meth:`QuadController.attitude_step` on the controller's ``state`` tuple; ``motors``
+    (Q, 4) gets the thrusts."""
+    armed, _, force, r_des, _, kr, kw, mixer = state
+    _attitude_step(rot, omega, r_des, force, armed, kr, kw, mixer, motors)
 
 
 @njit(cache=True)
 def _position_step(
     pos, vel, pos_ref, vel_ref, yaw_ref, dt, armed, kp, kd, ki, tan_tilt, integral, force, r_des
 ):
+    # Scalars throughout: no temporary arrays (each is an allocation per quadrotor and step).
     for q in range(pos.shape[0]):
-        acc = np.empty(3)
-        for a in range(3):
-            err = pos_ref[q, a] - pos[q, a]
-            if armed[q]:
-                integral[q, a] = min(0.2, max(-0.2, integral[q, a] + err * dt))
-            acc[a] = kp * err + kd * (vel_ref[q, a] - vel[q, a]) + ki * integral[q, a]
+        ax = _pid_axis(q, 0, pos, vel, pos_ref, vel_ref, dt, armed, kp, kd, ki, integral)
+        ay = _pid_axis(q, 1, pos, vel, pos_ref, vel_ref, dt, armed, kp, kd, ki, integral)
+        az = _pid_axis(q, 2, pos, vel, pos_ref, vel_ref, dt, armed, kp, kd, ki, integral)
         # Limit the tilt: keep the vertical part, shrink the horizontal part.
-        az = max(acc[2] + GRAVITY, 0.3 * GRAVITY)
-        norm = np.hypot(acc[0], acc[1])
+        az = max(az + GRAVITY, 0.3 * GRAVITY)
+        norm = np.hypot(ax, ay)
         shrink = min(1.0, az * tan_tilt / max(norm, 1e-12))
-        f = np.array([acc[0] * shrink, acc[1] * shrink, az]) * QUAD_MASS
-        force[q] = f
-        b3 = f / np.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        fx, fy, fz = ax * shrink * QUAD_MASS, ay * shrink * QUAD_MASS, az * QUAD_MASS
+        force[q, 0], force[q, 1], force[q, 2] = fx, fy, fz
+        f_norm = np.sqrt(fx * fx + fy * fy + fz * fz)
+        z0, z1, z2 = fx / f_norm, fy / f_norm, fz / f_norm  # b3
         # b2 = b3 × (cos ψ, sin ψ, 0), normalised; b1 = b2 × b3
         c, s = np.cos(yaw_ref[q]), np.sin(yaw_ref[q])
-        b2 = np.array([-b3[2] * s, b3[2] * c, b3[0] * s - b3[1] * c])
-        b2 /= np.sqrt(b2[0] * b2[0] + b2[1] * b2[1] + b2[2] * b2[2])
-        b1 = np.array(
-            [
-                b2[1] * b3[2] - b2[2] * b3[1],
-                b2[2] * b3[0] - b2[0] * b3[2],
-                b2[0] * b3[1] - b2[1] * b3[0],
-            ]
-        )
-        for a in range(3):
-            r_des[q, a, 0], r_des[q, a, 1], r_des[q, a, 2] = b1[a], b2[a], b3[a]
+        y0, y1, y2 = -z2 * s, z2 * c, z0 * s - z1 * c
+        y_norm = np.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
+        y0, y1, y2 = y0 / y_norm, y1 / y_norm, y2 / y_norm
+        r_des[q, 0, 0], r_des[q, 0, 1], r_des[q, 0, 2] = y1 * z2 - y2 * z1, y0, z0
+        r_des[q, 1, 0], r_des[q, 1, 1], r_des[q, 1, 2] = y2 * z0 - y0 * z2, y1, z1
+        r_des[q, 2, 0], r_des[q, 2, 1], r_des[q, 2, 2] = y0 * z1 - y1 * z0, y2, z2
+
+
+@njit(cache=True)
+def _pid_axis(q, a, pos, vel, pos_ref, vel_ref, dt, armed, kp, kd, ki, integral):
+    """The PID acceleration of quadrotor ``q`` along axis ``a`` (the integral, clamped to
+    ±0.2 m s, runs only while armed)."""
+    err = pos_ref[q, a] - pos[q, a]
+    if armed[q]:
+        integral[q, a] = min(0.2, max(-0.2, integral[q, a] + err * dt))
+    return kp * err + kd * (vel_ref[q, a] - vel[q, a]) + ki * integral[q, a]
 
 
 @njit(cache=True)
@@ -291,17 +338,16 @@ def _attitude_step(rot, omega, r_des, force, armed, kr, kw, mixer, motors):
         e1 = 0.5 * (m[0, 2] - m[2, 0])
         e2 = 0.5 * (m[1, 0] - m[0, 1])
         wx, wy, wz = omega[q, 0], omega[q, 1], omega[q, 2]
-        wrench = np.empty(4)
         thrust = (
             force[q, 0] * rot[q, 0, 2] + force[q, 1] * rot[q, 1, 2] + force[q, 2] * rot[q, 2, 2]
         )
-        wrench[0] = max(thrust, 0.0)
+        thrust = max(thrust, 0.0)
         # torque = J(−k_R e_R − k_ω ω) + ω × Jω
-        wrench[1] = -kr[0] * e0 - kw[0] * wx + (jz - jy) * wy * wz
-        wrench[2] = -kr[1] * e1 - kw[1] * wy + (jx - jz) * wx * wz
-        wrench[3] = -kr[2] * e2 - kw[2] * wz + (jy - jx) * wx * wy
+        tx = -kr[0] * e0 - kw[0] * wx + (jz - jy) * wy * wz
+        ty = -kr[1] * e1 - kw[1] * wy + (jx - jz) * wx * wz
+        tz = -kr[2] * e2 - kw[2] * wz + (jy - jx) * wx * wy
         for k in range(4):
-            f = 0.0
-            for a in range(4):
-                f += mixer[k, a] * wrench[a]
+            # Summed from 0.0 in this order, as a loop over the wrench would.
+            f = 0.0 + mixer[k, 0] * thrust + mixer[k, 1] * tx + mixer[k, 2] * ty
+            f += mixer[k, 3] * tz
             motors[q, k] = min(max(f, 0.0), QUAD_MAX_THRUST)

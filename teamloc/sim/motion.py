@@ -105,6 +105,8 @@ class GroundMotion(_Motion):
         self.progress_xy = self.start[:, :2].copy()
         self.progress_t = np.zeros(n)
         self.final = np.full(n, np.nan)
+        # What the compiled update flags per robot (arrived, stuck); filled in place.
+        self.flags = np.zeros(n, dtype=np.int8)
 
     def goals(
         self, t: float, xy: np.ndarray, yaw: np.ndarray, leader_pose: np.ndarray
@@ -135,33 +137,48 @@ class GroundMotion(_Motion):
         final : numpy.ndarray
             (n,) heading to turn to on arrival [rad] (NaN: any).
         """
-        flags = np.zeros(len(xy), dtype=np.int8)
-        _ground_update(
-            t,
-            xy,
-            leader_pose,
+        if ground_update(t, xy, leader_pose, self.state()):
+            self.renew_goals(t)
+        return self.goal, self.final
+
+    def state(self) -> tuple[np.ndarray, ...]:
+        """The arrays :func:`ground_update` and go-to-goal work on: modes, offsets, goals,
+        final headings, progress points and times, flags, speeds (updated in place, never
+        rebound, so the tuple stays valid for the planner's life)."""
+        return (
             self.mode_code,
             self.offsets,
             self.goal,
             self.final,
             self.progress_xy,
             self.progress_t,
-            flags,
+            self.flags,
+            self.speed,
         )
-        if flags.any():
-            for k in np.flatnonzero((flags == _ARRIVED) & self.waypoint_mode & ~self.done):
-                wps = self.robots[k].waypoints
-                nxt = self.index[k] + 1
-                if nxt >= len(wps) and not self.robots[k].loop:
-                    self.done[k] = True
-                    continue
-                self.index[k] = nxt % len(wps)
-                self.goal[k] = wps[self.index[k], :2]
-            renew = (flags > 0) & self.random_mode
-            if renew.any():
-                self.goal[renew] = free_points(self.rng, self.layout, int(renew.sum()), 0.12)
-                self.progress_t[renew & (flags == _STUCK)] = t
-        return self.goal, self.final
+
+    def renew_goals(self, t: float) -> None:
+        """Act on the flags of the last update: next waypoints, new random goals.
+
+        The random goals come from the motion generator, all renewed robots in one draw.
+
+        Parameters
+        ----------
+        t : float
+            Simulated time [s] of the update (a stuck robot's progress clock restarts).
+        """
+        flags = self.flags
+        for k in np.flatnonzero((flags == _ARRIVED) & self.waypoint_mode & ~self.done):
+            wps = self.robots[k].waypoints
+            nxt = self.index[k] + 1
+            if nxt >= len(wps) and not self.robots[k].loop:
+                self.done[k] = True
+                continue
+            self.index[k] = nxt % len(wps)
+            self.goal[k] = wps[self.index[k], :2]
+        renew = (flags > 0) & self.random_mode
+        if renew.any():
+            self.goal[renew] = free_points(self.rng, self.layout, int(renew.sum()), 0.12)
+            self.progress_t[renew & (flags == _STUCK)] = t
 
 
 class AirMotion(_Motion):
@@ -182,6 +199,8 @@ class AirMotion(_Motion):
         self.target = np.column_stack([start[:, :2], self.altitude])
         self.airborne = np.zeros(n, dtype=bool)
         self.armed = self.mode != "static"
+        # What the compiled checks flag per quadrotor (climbed, arrived); filled in place.
+        self.flags = np.zeros(n, dtype=np.int8)
 
     def _waypoint(self, k: int) -> np.ndarray:
         w = self.robots[k].waypoints[self.index[k]]
@@ -211,34 +230,113 @@ class AirMotion(_Motion):
         yaw_ref : numpy.ndarray
             (n,) heading set-points [rad] (the start headings).
         """
-        flags = np.zeros(len(pos), dtype=np.int8)
-        _air_events(pos, self.target, self.altitude, self.airborne, self.armed, flags)
-        if flags.any():
-            for k in np.flatnonzero(flags == _CLIMBED):
-                self.airborne[k] = True
-                if self.mode[k] == "waypoints":
-                    self.target[k] = self._waypoint(k)
-                elif self.mode[k] == "random_waypoints":
-                    self.target[k, :2] = free_points(self.rng, self.layout, 1, 0.15)[0]
-            at_target = flags == _ARRIVED
-            for k in np.flatnonzero(at_target & (self.mode == "waypoints") & ~self.done):
-                nxt = self.index[k] + 1
-                if nxt >= len(self.robots[k].waypoints) and not self.robots[k].loop:
-                    self.done[k] = True
-                    continue
-                self.index[k] = nxt % len(self.robots[k].waypoints)
-                self.target[k] = self._waypoint(k)
-            rnd = at_target & (self.mode == "random_waypoints")
-            if rnd.any():
-                self.target[rnd, :2] = free_points(self.rng, self.layout, int(rnd.sum()), 0.15)
+        state = self.state()
+        if air_events(pos, state):
+            self.renew_targets()
         vel = np.empty_like(self.ref)
-        _advance_carrots(self.ref, self.target, self.altitude, self.airborne, self.speed, dt, vel)
+        advance_carrots(dt, state, vel)
         return self.ref.copy(), vel, self.yaw_ref.copy()
+
+    def state(self) -> tuple[np.ndarray, ...]:
+        """The arrays :func:`air_events` and :func:`advance_carrots` work on: targets,
+        altitudes, airborne and armed flags, set-points, speeds, headings, flags (updated in
+        place, never rebound, so the tuple stays valid for the planner's life)."""
+        return (
+            self.target,
+            self.altitude,
+            self.airborne,
+            self.armed,
+            self.ref,
+            self.speed,
+            self.yaw_ref,
+            self.flags,
+        )
+
+    def renew_targets(self) -> None:
+        """Act on the flags of the last check: take-offs done, next or new random targets.
+
+        Random targets come from the motion generator: one draw per quadrotor that finished
+        its climb (in index order), then one draw for all that reached a random target.
+        """
+        flags = self.flags
+        for k in np.flatnonzero(flags == _CLIMBED):
+            self.airborne[k] = True
+            if self.mode[k] == "waypoints":
+                self.target[k] = self._waypoint(k)
+            elif self.mode[k] == "random_waypoints":
+                self.target[k, :2] = free_points(self.rng, self.layout, 1, 0.15)[0]
+        at_target = flags == _ARRIVED
+        for k in np.flatnonzero(at_target & (self.mode == "waypoints") & ~self.done):
+            nxt = self.index[k] + 1
+            if nxt >= len(self.robots[k].waypoints) and not self.robots[k].loop:
+                self.done[k] = True
+                continue
+            self.index[k] = nxt % len(self.robots[k].waypoints)
+            self.target[k] = self._waypoint(k)
+        rnd = at_target & (self.mode == "random_waypoints")
+        if rnd.any():
+            self.target[rnd, :2] = free_points(self.rng, self.layout, int(rnd.sum()), 0.15)
 
 
 # Per-robot arithmetic of the planners, compiled (see teamloc.sim.control on why).
 _MODE_CODE = {"static": 0, "waypoints": 1, "random_waypoints": 2, "formation": 3, "hover": 4}
 _ARRIVED, _STUCK, _CLIMBED = 1, 2, 3
+
+
+@njit(cache=True)
+def ground_update(t, xy, leader_pose, state):
+    """One control period of the ground planners' arithmetic, in place on ``state``.
+
+    Parameters
+    ----------
+    t : float
+        Simulated time [s].
+    xy, leader_pose : numpy.ndarray
+        (n, 2) true positions [m], (n, 3) true planar poses of the formation leaders.
+    state : tuple
+        :meth:`GroundMotion.state`.
+
+    Returns
+    -------
+    bool
+        Whether a robot arrived or got stuck: then :meth:`GroundMotion.renew_goals` must run
+        before the goals are used.
+    """
+    mode, offsets, goal, final, progress_xy, progress_t, flags, _ = state
+    flags[:] = 0
+    _ground_update(t, xy, leader_pose, mode, offsets, goal, final, progress_xy, progress_t, flags)
+    return flags.any()
+
+
+@njit(cache=True)
+def air_events(pos, state):
+    """The air planners' checks of one control period (``state``: :meth:`AirMotion.state`).
+
+    Parameters
+    ----------
+    pos : numpy.ndarray
+        (n, 3) true positions [m].
+    state : tuple
+        :meth:`AirMotion.state`; its flags are filled.
+
+    Returns
+    -------
+    bool
+        Whether a quadrotor finished its climb or reached its target: then
+        :meth:`AirMotion.renew_targets` must run before the carrots advance.
+    """
+    target, altitude, airborne, armed, _, _, _, flags = state
+    flags[:] = 0
+    _air_events(pos, target, altitude, airborne, armed, flags)
+    return flags.any()
+
+
+@njit(cache=True)
+def advance_carrots(dt, state, vel):
+    """Move the set-points (``state``: :meth:`AirMotion.state`) by one period ``dt`` [s];
+    ``vel`` (n, 3) gets their feed-forward velocities."""
+    target, altitude, airborne, _, ref, speed, _, _ = state
+    _advance_carrots(ref, target, altitude, airborne, speed, dt, vel)
 
 
 @njit(cache=True)
@@ -289,13 +387,19 @@ def _advance_carrots(ref, target, altitude, airborne, speed, dt, vel):
     period's travel; ``vel`` gets the feed-forward velocity (zero on arrival)."""
     for q in range(ref.shape[0]):
         v = speed[q] if airborne[q] else CLIMB_RATE
-        goal = target[q].copy()
-        if not airborne[q]:
-            goal[0], goal[1], goal[2] = ref[q, 0], ref[q, 1], altitude[q]
-        delta = goal - ref[q]
-        dist = np.sqrt(delta[0] ** 2 + delta[1] ** 2 + delta[2] ** 2)
+        if airborne[q]:
+            gx, gy, gz = target[q, 0], target[q, 1], target[q, 2]
+        else:
+            gx, gy, gz = ref[q, 0], ref[q, 1], altitude[q]
+        dx, dy, dz = gx - ref[q, 0], gy - ref[q, 1], gz - ref[q, 2]
+        dist = np.sqrt(dx**2 + dy**2 + dz**2)
         step = min(dist, v * dt)
-        direction = delta / max(dist, 1e-12)
-        for a in range(3):
-            ref[q, a] += direction[a] * step
-            vel[q, a] = direction[a] * v if dist > v * dt else 0.0
+        scale = max(dist, 1e-12)
+        ux, uy, uz = dx / scale, dy / scale, dz / scale
+        ref[q, 0] += ux * step
+        ref[q, 1] += uy * step
+        ref[q, 2] += uz * step
+        moving = dist > v * dt
+        vel[q, 0] = ux * v if moving else 0.0
+        vel[q, 1] = uy * v if moving else 0.0
+        vel[q, 2] = uz * v if moving else 0.0

@@ -11,7 +11,9 @@ Time is counted in physics steps. Three periodic events fall on whole steps:
 
 Between events MuJoCo advances with ``mj_step(m, d, nstep)`` in C. At a step where several
 events coincide the order is sensing, control, attitude, so a tick sees the state before the
-commands computed at the same instant act.
+commands computed at the same instant act. The control event, with the attitude event of the
+same step, is one compiled call on the MjData arrays (:mod:`teamloc.sim.events`), and so is an
+attitude event of its own.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ import numpy as np
 
 from teamloc.geometry import yaw_of
 from teamloc.models.scene import EYE, build_scene
-from teamloc.sim.control import QuadController, go_to_goal
+from teamloc.sim.control import QuadController
+from teamloc.sim.events import attitude_event, control_event, control_finish, event_index
 from teamloc.sim.motion import AirMotion, GroundMotion
 from teamloc.sim.recording import Recording, stream_dtype
 from teamloc.sim.registry import SENSORS
@@ -87,6 +90,7 @@ class World:
         self.steps_per_sense = round(1.0 / (sc.sensing_rate * sc.physics_dt))
         self.steps_per_attitude = max(1, round(ATTITUDE_PERIOD / sc.physics_dt))
         self.total_steps = round(sc.duration / sc.physics_dt)
+        self.control_period = self.steps_per_control * sc.physics_dt
         self.reset()
 
     # --- state -----------------------------------------------------------------------------
@@ -109,12 +113,40 @@ class World:
         self.quad_odo = self.sensors["quad_odometry"]
         self.step_index = 0
         self.tick = 0
-        self._wheel_override: np.ndarray | None = None
-        self._air_override: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        # External commands (World.command): copied into these, used while the flags are set.
+        n_g, n_a = len(team.ground), len(team.air)
+        self._commands = (np.zeros((n_g, 2)), np.zeros((n_a, 3)), np.zeros((n_a, 3)), np.zeros(n_a))
+        self._wheels_commanded = False
+        self._air_commanded = False
+        self._index = event_index(team, self.leaders)
+        self._bind()
         self._buffers = {cls.stream.name: _Buffer(cls.stream.name, sc.precision) for cls in SENSORS}
         self._times: list[float] = []
         self._truth: list[np.ndarray] = []
         self.last_measurement: dict[str, np.ndarray] | None = None
+
+    # The event kernels' arguments hold views of the MjData arrays, which a pickled or copied
+    # world would get as detached copies: they are left out and bound again to its own MjData.
+    _BOUND = ("_event_args", "_attitude_args")
+
+    def _bind(self) -> None:
+        """Build the event kernels' argument tuples: the MjData arrays, where each robot lives
+        in them, and the planners' and controller's state (all updated in place)."""
+        d = self.data
+        mj = (d.qpos, d.qvel, d.ctrl, d.xmat)
+        quad = self.quad.state()
+        ground, air = self.ground.state(), self.air.state()
+        self._event_args = (mj, self._index, ground, air, quad, self._commands)
+        self._attitude_args = (mj, self._index, quad)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The world's attributes for ``pickle`` and ``copy``, without the bound views."""
+        return {k: v for k, v in self.__dict__.items() if k not in self._BOUND}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`__getstate__`'s attributes and bind the kernels to this MjData."""
+        self.__dict__.update(state)
+        self._bind()
 
     def save_xml(self, path: str | os.PathLike) -> Path:
         """Write the scene as MJCF (``spec.to_xml()``), loadable on its own with
@@ -168,6 +200,8 @@ class World:
     ) -> None:
         """External commands for the next control periods (replacing the motion planners).
 
+        The values are copied: changing the arrays afterwards does not change the commands.
+
         Parameters
         ----------
         wheels : numpy.ndarray, optional
@@ -180,16 +214,29 @@ class World:
             (N_air, 3) velocity feed-forward [m/s] (default zero).
         quad_yaw : numpy.ndarray, optional
             (N_air,) heading set-points [rad] (default the planners' ones).
+
+        Raises
+        ------
+        ValueError
+            An array that does not broadcast to its shape above.
         """
-        self._wheel_override = None if wheels is None else np.asarray(wheels, dtype=float)
-        if quad_position is None:
-            self._air_override = None
-        else:
-            n = len(self.team.air)
-            vel = np.zeros((n, 3)) if quad_velocity is None else np.asarray(quad_velocity)
-            yaw = self.air.yaw_ref if quad_yaw is None else np.asarray(quad_yaw, dtype=float)
-            self._air_override = (np.asarray(quad_position, dtype=float), vel, yaw)
+        wheel_cmd, position, velocity, yaw = self._commands
+        if wheels is not None:
+            wheel_cmd[:] = np.asarray(wheels, dtype=float)
+        self._wheels_commanded = wheels is not None
+        if quad_position is not None:
+            # Every array checked before any is written: a bad one changes no command.
+            new = [
+                np.broadcast_to(np.asarray(value, dtype=float), buffer.shape)
+                for value, buffer in (
+                    (quad_position, position),
+                    (0.0 if quad_velocity is None else quad_velocity, velocity),
+                    (self.air.yaw_ref if quad_yaw is None else quad_yaw, yaw),
+                )
+            ]
+            position[:], velocity[:], yaw[:] = new
             self.quad.armed[:] = True
+        self._air_commanded = quad_position is not None
 
     # --- events ----------------------------------------------------------------------------
     def _sense(self) -> None:
@@ -206,34 +253,24 @@ class World:
         self._truth.append(self.poses())
         self.tick += 1
 
-    def _control(self) -> None:
-        d, team = self.data, self.team
-        dt = self.steps_per_control * self.scenario.physics_dt
-        if len(team.ground):
-            if self._wheel_override is not None:
-                cmd = self._wheel_override
-            else:
-                planar = self.planar_poses()
-                mine = planar[team.ground]
-                goal, final = self.ground.goals(
-                    self.time, mine[:, :2], mine[:, 2], planar[self.leaders]
-                )
-                cmd = go_to_goal(mine[:, :2], mine[:, 2], goal, self.ground.speed, final)
-            d.ctrl[team.wheel_act] = cmd
-        if len(team.air):
-            pos = d.qpos[team.air_pos_idx]
-            vel = d.qvel[team.air_vel_idx]
-            if self._air_override is not None:
-                ref, vref, yaw = self._air_override
-            else:
-                ref, vref, yaw = self.air.setpoints(dt, pos)
-            self.quad.position_step(pos, vel, ref, vref, yaw, dt)
+    def _control(self, attitude: bool) -> None:
+        """Planners (or the external commands), go-to-goal and the quadrotors' position
+        loop, then with ``attitude`` the attitude event of the same step: one compiled call,
+        and a second after the planners' draws where they draw."""
+        wheels, air = self._wheels_commanded, self._air_commanded
+        args = self._event_args
+        if control_event(self.time, self.control_period, wheels, air, attitude, *args):
+            # A robot arrived or got stuck: new goals from the motion generator, the e-pucks'
+            # first (the order of the draws is part of the recording).
+            if not wheels and self.ground.flags.any():
+                self.ground.renew_goals(self.time)
+            if not air and self.air.flags.any():
+                self.air.renew_targets()
+            control_finish(self.control_period, wheels, air, attitude, *args)
 
     def _attitude(self) -> None:
-        d, team = self.data, self.team
-        rot = d.xmat[team.air_body].reshape(-1, 3, 3)
-        omega = d.qvel[team.air_omega_idx]
-        d.ctrl[team.motor_act] = self.quad.attitude_step(rot, omega)
+        """The quadrotors' attitude loop and mixer: one compiled call."""
+        attitude_event(*self._attitude_args)
 
     def _advance_to(self, target: int) -> None:
         """Run events and physics up to physics step ``target`` (events at it not yet run)."""
@@ -244,9 +281,10 @@ class World:
             k = self.step_index
             if k % ks == 0 and self.tick == k // ks:
                 self._sense()
+            attitude = has_air and k % ka == 0
             if k % kc == 0:
-                self._control()
-            if has_air and k % ka == 0:
+                self._control(attitude)  # and the attitude event of the step, if any
+            elif attitude:
                 self._attitude()
             nxt = min(target, _next_multiple(k, ks), _next_multiple(k, kc))
             if has_air:

@@ -146,43 +146,97 @@ class WheelOdometry(Sensor):
         self.ticks = np.zeros((n, 2), dtype=np.int64)
         self.pose = np.zeros((n, 3))
         self._started = False
+        self._rad_per_tick = 2.0 * np.pi / self.tpr
+
+    def _walk_noise(self) -> None:
+        """One step of the tick-noise random walk (one draw per wheel)."""
+        if self.tick_noise_std > 0:
+            self.noise += self.tick_noise_std * self.rng.standard_normal(self.noise.shape)
 
     def read_ticks(self, data: Any) -> np.ndarray:
         """(N_g, 2) left/right encoder readings now (advances the tick-noise walk)."""
-        angle = data.qpos[self.team.wheel_qpos]
-        if self.tick_noise_std > 0:
-            self.noise += self.tick_noise_std * self.rng.standard_normal(self.noise.shape)
-        return np.floor(angle * self.tpr / (2.0 * np.pi) + self.noise).astype(np.int64)
+        self._walk_noise()
+        ticks = np.empty_like(self.ticks)
+        _encoder_ticks(data.qpos, self.team.wheel_qpos, self.tpr, self.noise, ticks)
+        return ticks
 
     def update(self, data: Any) -> None:
-        """Read the encoders and dead-reckon the motion since the last reading."""
-        ticks = self.read_ticks(data)
-        if not self._started:
-            self.ticks, self._started = ticks, True
-            return
-        _dead_reckon(ticks - self.ticks, 2.0 * np.pi / self.tpr, self.radius, self.pose)
-        self.ticks = ticks
+        """Read the encoders and dead-reckon the motion since the last reading (``ticks`` and
+        ``pose`` change in place)."""
+        self._advance(data, self.empty(), 0)
 
     def rows(self, tick: int) -> np.ndarray:
         """One row per e-puck: the current readings and pose."""
-        out = np.zeros(len(self.team.ground), dtype=ODOMETRY.dtype())
-        out["tick"], out["robot"] = tick, self.team.ground
-        out["left_ticks"], out["right_ticks"] = self.ticks[:, 0], self.ticks[:, 1]
-        out["x"], out["y"], out["theta"] = self.pose.T
+        out = np.empty(len(self.team.ground), dtype=ODOMETRY.dtype())
+        _fill_rows(out, tick, self.team.ground, self.ticks, self.pose)
         return out
 
     def measure(self, frame: SenseFrame) -> np.ndarray:
         """Advance the state to this tick; its rows when enabled."""
         if len(self.team.ground) == 0:
             return self.empty()
-        self.update(frame.data)
-        return self.rows(frame.tick) if self.enabled else self.empty()
+        n = len(self.team.ground) if self.enabled else 0
+        return self._advance(frame.data, np.empty(n, dtype=ODOMETRY.dtype()), frame.tick)
+
+    def _advance(self, data: Any, out: np.ndarray, tick: int) -> np.ndarray:
+        """:meth:`update`, then the rows of ``tick`` into ``out`` (none where it is empty):
+        one compiled call. Returns ``out``."""
+        self._walk_noise()
+        _odometry_tick(
+            data.qpos,
+            self.team.wheel_qpos,
+            self.tpr,
+            self.noise,
+            self._started,
+            self._rad_per_tick,
+            self.radius,
+            self.ticks,
+            self.pose,
+            tick,
+            self.team.ground,
+            out,
+        )
+        self._started = True
+        return out
 
     @classmethod
     def observation(cls, settings: OdometrySettings, layout: Any) -> RowObservation:
         """The robots\' rows of the ``"odometry"`` array (x, y, z, yaw columns)."""
         b = odometry_high(layout)
         return RowObservation("odometry", (("x", 0), ("y", 1), ("theta", 3)), (b, b, b, np.pi))
+
+
+@njit(cache=True)
+def _encoder_ticks(qpos, wheel_qpos, tpr, noise, out):
+    """Cumulative encoder ticks of the wheel joints ``qpos[wheel_qpos]``, noise walk added."""
+    for k in range(out.shape[0]):
+        for s in range(2):
+            angle = qpos[wheel_qpos[k, s]]
+            out[k, s] = np.int64(np.floor(angle * tpr / (2.0 * np.pi) + noise[k, s]))
+
+
+@njit(cache=True)
+def _odometry_tick(
+    qpos, wheel_qpos, tpr, noise, started, rad_per_tick, radius, ticks, pose, tick, robots, out
+):
+    """Read the encoders into ``ticks``; after the first reading, dead-reckon ``pose`` by the
+    ticks since the last one; then the rows of ``tick`` into ``out`` (if not empty)."""
+    now = np.empty_like(ticks)
+    _encoder_ticks(qpos, wheel_qpos, tpr, noise, now)
+    if started:
+        _dead_reckon(now - ticks, rad_per_tick, radius, pose)
+    ticks[:] = now
+    _fill_rows(out, tick, robots, ticks, pose)
+
+
+@njit(cache=True)
+def _fill_rows(out, tick, robots, ticks, pose):
+    """Every field of the odometry rows ``out``: tick, robot, encoder ticks, pose."""
+    for k in range(out.shape[0]):
+        row = out[k]
+        row.tick, row.robot = tick, robots[k]
+        row.left_ticks, row.right_ticks = ticks[k, 0], ticks[k, 1]
+        row.x, row.y, row.theta = pose[k, 0], pose[k, 1], pose[k, 2]
 
 
 @njit(cache=True)

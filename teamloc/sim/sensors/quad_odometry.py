@@ -8,6 +8,7 @@ the quadrotor's start frame (x, y, z, yaw) at every sensing tick after the first
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -64,6 +65,7 @@ class QuadOdometry(Sensor):
         self.walk = settings.velocity_bias_walk
         self.bias = np.zeros((n, 3))
         self.pose = np.zeros((n, 4))
+        self._qvel_adr = np.asarray(team.qvel[team.air], dtype=np.int64)
 
     def update(self, data: Any, dt: float) -> None:
         """Integrate ``dt`` seconds of the measured velocities (no-op for ``dt <= 0``).
@@ -75,37 +77,47 @@ class QuadOdometry(Sensor):
         dt : float
             Time since the last update [s].
         """
-        if dt <= 0:
-            return
-        team = self.team
-        n = len(team.air)
-        self.bias += self.walk * np.sqrt(dt) * self.rng.standard_normal((n, 3))
-        noise = self.sv * self.rng.standard_normal((n, 3))
-        rate_noise = self.sw * self.rng.standard_normal(n)
-        _integrate_body_velocity(
-            data.qvel[team.air_vel_idx],
-            data.qvel[team.air_omega_idx],
-            data.xmat[team.air_body],
-            self.bias + noise,
-            rate_noise,
-            dt,
-            self.pose,
-        )
+        self._advance(data, dt, self.empty(), 0)
 
     def rows(self, tick: int) -> np.ndarray:
         """One row per quadrotor: the current pose."""
-        out = np.zeros(len(self.team.air), dtype=QUAD_ODOMETRY.dtype())
-        out["tick"], out["robot"] = tick, self.team.air
-        out["x"], out["y"], out["z"], out["yaw"] = self.pose.T
+        out = np.empty(len(self.team.air), dtype=QUAD_ODOMETRY.dtype())
+        _fill_rows(out, tick, self.team.air, self.pose)
         return out
 
     def measure(self, frame: SenseFrame) -> np.ndarray:
         """Advance the state to this tick; its rows when enabled."""
         if len(self.team.air) == 0:
             return self.empty()
-        if frame.tick > 0:
-            self.update(frame.data, frame.period)
-        return self.rows(frame.tick) if self.enabled else self.empty()
+        out = np.empty(len(self.team.air) if self.enabled else 0, dtype=QUAD_ODOMETRY.dtype())
+        return self._advance(frame.data, frame.period if frame.tick > 0 else 0.0, out, frame.tick)
+
+    def _advance(self, data: Any, dt: float, out: np.ndarray, tick: int) -> np.ndarray:
+        """:meth:`update`, then the rows of ``tick`` into ``out`` (none where it is empty):
+        one compiled call. Returns ``out``."""
+        if dt <= 0:
+            _fill_rows(out, tick, self.team.air, self.pose)
+            return out
+        # One draw for the tick, the same numbers in the same order as three: the bias walk
+        # (N_a, 3), the velocity noise (N_a, 3), the yaw-rate noise (N_a,).
+        z = self.rng.standard_normal(7 * len(self.team.air))
+        _odometry_tick(
+            data.qvel,
+            data.xmat,
+            self._qvel_adr,
+            self.team.air_body,
+            z,
+            self.walk * math.sqrt(dt),
+            self.sv,
+            self.sw,
+            dt,
+            self.bias,
+            self.pose,
+            tick,
+            self.team.air,
+            out,
+        )
+        return out
 
     @classmethod
     def observation(cls, settings: QuadOdometrySettings, layout: Any) -> RowObservation:
@@ -114,6 +126,38 @@ class QuadOdometry(Sensor):
         return RowObservation(
             "odometry", (("x", 0), ("y", 1), ("z", 2), ("yaw", 3)), (b, b, b, np.pi)
         )
+
+
+@njit(cache=True)
+def _fill_rows(out, tick, robots, pose):
+    """Every field of the quadrotor odometry rows ``out``: tick, robot, pose."""
+    for k in range(out.shape[0]):
+        row = out[k]
+        row.tick, row.robot = tick, robots[k]
+        row.x, row.y, row.z, row.yaw = pose[k, 0], pose[k, 1], pose[k, 2], pose[k, 3]
+
+
+@njit(cache=True)
+def _odometry_tick(
+    qvel, xmat, qvel_adr, body, z, walk_step, sv, sw, dt, bias, pose, tick, robots, out
+):
+    """One update from the MjData arrays: the bias walks by ``walk_step`` times the first
+    3 N_a normals ``z``, the velocity error is the bias plus ``sv`` times the next 3 N_a, the
+    yaw-rate error ``sw`` times the last N_a; then :func:`_integrate_body_velocity`, and the
+    rows of ``tick`` into ``out`` (if not empty)."""
+    n = pose.shape[0]
+    v_world, w_body = np.empty((n, 3)), np.empty((n, 3))
+    rot, v_error, rate_error = np.empty((n, 9)), np.empty((n, 3)), np.empty(n)
+    for q in range(n):
+        rot[q] = xmat[body[q]]
+        for a in range(3):
+            v_world[q, a] = qvel[qvel_adr[q] + a]  # world frame
+            w_body[q, a] = qvel[qvel_adr[q] + 3 + a]  # body frame
+            bias[q, a] += walk_step * z[3 * q + a]
+            v_error[q, a] = bias[q, a] + sv * z[3 * n + 3 * q + a]
+        rate_error[q] = sw * z[6 * n + q]
+    _integrate_body_velocity(v_world, w_body, rot, v_error, rate_error, dt, pose)
+    _fill_rows(out, tick, robots, pose)
 
 
 @njit(cache=True)

@@ -1,6 +1,9 @@
 """Wheel odometry: encoder ticks from the joint angles, dead reckoning against the truth,
 calibration and tick noise, and rows only when enabled."""
 
+import copy
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -77,3 +80,28 @@ def test_observation_bounds_follow_the_arena():
     spec = WheelOdometry.observation(OdometrySettings(), Layout)
     assert spec.key == "odometry" and dict(spec.columns) == {"x": 0, "y": 1, "theta": 3}
     assert spec.high == (10.0, 10.0, 10.0, np.pi)
+
+
+def test_compiled_tick_gives_the_bits_of_the_array_code():
+    """Encoders, tick-noise walk and dead reckoning against the same steps as array code."""
+    from teamloc.sim.sensors.odometry import _dead_reckon
+
+    sc = one_epuck(sensors={"odometry": {"tick_noise_std": 2.0, "radius_error_std": 0.02}})
+    w = World(sc)
+    w.command(wheels=np.array([[2.0, 5.0]]))
+    odo = w.wheels
+    for _ in range(6):
+        w.step(3)  # one tick of the world in between: both sides read the same joint angles
+        ref_noise, ref_ticks, ref_pose = odo.noise.copy(), odo.ticks.copy(), odo.pose.copy()
+        ref_rng = copy.deepcopy(odo.rng)
+        rows = odo.measure(SimpleNamespace(data=w.data, tick=99))
+        ref_noise += odo.tick_noise_std * ref_rng.standard_normal(ref_noise.shape)
+        angle = w.data.qpos[w.team.wheel_qpos]
+        ticks = np.floor(angle * odo.tpr / (2.0 * np.pi) + ref_noise).astype(np.int64)
+        _dead_reckon(ticks - ref_ticks, 2.0 * np.pi / odo.tpr, odo.radius, ref_pose)
+        assert odo.ticks.tobytes() == ticks.tobytes() and odo.pose.tobytes() == ref_pose.tobytes()
+        expected = np.zeros(1, dtype=rows.dtype)
+        expected["tick"], expected["robot"] = 99, w.team.ground
+        expected["left_ticks"], expected["right_ticks"] = ticks[:, 0], ticks[:, 1]
+        expected["x"], expected["y"], expected["theta"] = ref_pose.T
+        assert rows.tobytes() == expected.tobytes()

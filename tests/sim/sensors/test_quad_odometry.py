@@ -1,6 +1,8 @@
 """Quadrotor odometry: noise-free it follows the true motion in the start frame; the noise
 terms make it drift; rows only for quadrotors."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -67,3 +69,44 @@ def test_disabled_and_without_quadrotors_no_rows():
     assert len(World(sc).run().quad_odometry) == 0
     with pytest.raises(KeyError):
         World(sc).sensors["sonar"]
+
+
+def reference_update(odo, data, dt):
+    """The update as array code: three draws, then the integration (what the compiled tick
+    must reproduce to the bit)."""
+    from teamloc.sim.sensors.quad_odometry import _integrate_body_velocity
+
+    team, n = odo.team, len(odo.team.air)
+    odo.bias += odo.walk * np.sqrt(dt) * odo.rng.standard_normal((n, 3))
+    noise = odo.sv * odo.rng.standard_normal((n, 3))
+    rate_noise = odo.sw * odo.rng.standard_normal(n)
+    _integrate_body_velocity(
+        data.qvel[team.air_vel_idx],
+        data.qvel[team.air_omega_idx],
+        data.xmat[team.air_body],
+        odo.bias + noise,
+        rate_noise,
+        dt,
+        odo.pose,
+    )
+
+
+def test_one_draw_per_tick_gives_the_bits_of_three():
+    sc = flight({"quad_odometry": {"velocity_bias_walk": 0.05}})
+    sc["robots"][1]["count"] = 3
+    sc["robots"][1]["poses"] = [[0.5, 0.2, 0.8], [-0.5, 0.2, 0.1], [0.0, -0.6, 2.0]]
+    w = World(sc)
+    w.step(40)
+    for _ in range(5):
+        w.step(3)  # ticks of the world in between: both sides start from its state
+        ref = copy.deepcopy(w.quad_odo)
+        w.quad_odo.update(w.data, 0.05)
+        reference_update(ref, w.data, 0.05)
+        assert w.quad_odo.pose.tobytes() == ref.pose.tobytes()
+        assert w.quad_odo.bias.tobytes() == ref.bias.tobytes()
+    assert w.quad_odo.rng.bit_generator.state == ref.rng.bit_generator.state
+    rows = w.quad_odo.rows(7)
+    assert rows["tick"].tolist() == [7] * 3 and rows["robot"].tolist() == w.team.air.tolist()
+    np.testing.assert_array_equal(
+        np.column_stack([rows[k] for k in ("x", "y", "z", "yaw")]), ref.pose
+    )

@@ -1,0 +1,211 @@
+"""The world's control and attitude events, each one compiled call on the MjData arrays.
+
+Between two MuJoCo calls the simulator runs its periodic events (see :mod:`teamloc.sim.world`).
+Each is one numba call that reads the robots' state from ``MjData.qpos``, ``qvel`` and
+``xmat`` by index, runs the compiled arithmetic of the planners (:mod:`teamloc.sim.motion`)
+and controllers (:mod:`teamloc.sim.control`) on their state arrays in place, and writes
+``MjData.ctrl``:
+
+* :func:`control_event`: the planners' goals and set-points (or the external commands),
+  go-to-goal to wheel speeds, and the quadrotors' position loop; then, where an attitude event
+  falls on the same step (at the default rates, every control event), that event too;
+* :func:`attitude_event`: the quadrotors' attitude loop and motor mixer.
+
+The planners' random draws stay in Python, with the motion generator: when a robot arrives
+or gets stuck, :func:`control_event` stops after the planners' checks and returns ``True``;
+the caller then lets the planners draw their new goals
+(:meth:`~teamloc.sim.motion.GroundMotion.renew_goals`, then
+:meth:`~teamloc.sim.motion.AirMotion.renew_targets`) and finishes the event with
+:func:`control_finish`. The arithmetic and the draws are the same operations in the same order
+as the planners' and controllers' own methods, so a run gives the same bytes either way.
+
+The arguments are tuples built once per world (:func:`event_index`, the holders' ``state()``)
+whose arrays are updated in place: an event makes no numpy arrays or other Python objects but
+the call's own (its scratch arrays live inside the compiled code).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from teamloc.geometry import wrap_scalar
+from teamloc.sim.control import _go_to_goal, attitude_loop, position_loop
+from teamloc.sim.motion import advance_carrots, air_events, ground_update
+
+# go_to_goal's default arrival radius [m]: the one the planners' robots use.
+GROUND_ARRIVE = 0.02
+
+
+def event_index(team: Any, leaders: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the event kernels read and write each robot in the MjData arrays.
+
+    Parameters
+    ----------
+    team : TeamIndex
+        Where the team lives in the compiled model.
+    leaders : numpy.ndarray
+        (N_g,) team index of each e-puck's formation leader.
+
+    Returns
+    -------
+    ground : numpy.ndarray
+        (N_g, 4) int64 per e-puck: its root joint's ``qpos`` address, its leader's, and its
+        left and right wheel actuators.
+    air : numpy.ndarray
+        (N_a, 7) int64 per quadrotor: its root joint's ``qpos`` and ``qvel`` addresses, its
+        body, and its four motor actuators.
+    """
+    g, a = team.ground, team.air
+    ground = np.column_stack([team.qpos[g], team.qpos[leaders], team.wheel_act])
+    air = np.column_stack([team.qpos[a], team.qvel[a], team.air_body, team.motor_act])
+    return (
+        np.ascontiguousarray(ground.reshape(-1, 4), dtype=np.int64),
+        np.ascontiguousarray(air.reshape(-1, 7), dtype=np.int64),
+    )
+
+
+@njit(cache=True)
+def control_event(t, dt, wheels_on, air_on, attitude, mj, index, ground, air, quad, command):
+    """One control event: planners, go-to-goal, quadrotor position loop; wheel ``ctrl``.
+
+    Parameters
+    ----------
+    t : float
+        Simulated time [s].
+    dt : float
+        Control period [s].
+    wheels_on, air_on : bool
+        Whether the e-pucks' wheel speeds, the quadrotors' set-points, are external commands
+        (``command``) instead of the planners'.
+    attitude : bool
+        Whether the attitude event of the same step follows (:func:`attitude_event`).
+    mj : tuple
+        ``(qpos, qvel, ctrl, xmat)`` of the MjData.
+    index : tuple
+        :func:`event_index`.
+    ground, air, quad : tuple
+        ``state()`` of the ground planner, the air planner and the quadrotor controller.
+    command : tuple
+        ``(wheels, position, velocity, yaw)``: the external commands, (N_g, 2), (N_a, 3),
+        (N_a, 3) and (N_a,).
+
+    Returns
+    -------
+    bool
+        ``True`` when a planner flagged a robot: the event stopped after the planners'
+        checks, and the caller renews the planners' goals, then calls :func:`control_finish`.
+    """
+    xy, yaw, leader = _ground_poses(mj[0], index[0])
+    pos, vel = _air_states(mj[0], mj[1], index[1])
+    pending = False
+    if not wheels_on and ground_update(t, xy, leader, ground):
+        pending = True
+    if not air_on and air_events(pos, air):
+        pending = True
+    if pending:
+        return True
+    _act(dt, wheels_on, air_on, xy, yaw, pos, vel, mj[2], index, ground, air, quad, command)
+    if attitude:
+        attitude_event(mj, index, quad)
+    return False
+
+
+@njit(cache=True)
+def control_finish(dt, wheels_on, air_on, attitude, mj, index, ground, air, quad, command):
+    """The rest of a control event that :func:`control_event` left to the planners' draws
+    (same arguments, but the time)."""
+    xy, yaw, _ = _ground_poses(mj[0], index[0])
+    pos, vel = _air_states(mj[0], mj[1], index[1])
+    _act(dt, wheels_on, air_on, xy, yaw, pos, vel, mj[2], index, ground, air, quad, command)
+    if attitude:
+        attitude_event(mj, index, quad)
+
+
+@njit(cache=True)
+def attitude_event(mj, index, quad):
+    """One attitude event: the quadrotors' attitude loop and mixer; motor ``ctrl``.
+
+    Parameters
+    ----------
+    mj : tuple
+        ``(qpos, qvel, ctrl, xmat)`` of the MjData.
+    index : tuple
+        :func:`event_index`.
+    quad : tuple
+        The quadrotor controller's ``state()``.
+    """
+    _, qvel, ctrl, xmat = mj
+    air = index[1]
+    n = air.shape[0]
+    rot = np.empty((n, 3, 3))
+    omega = np.empty((n, 3))
+    for q in range(n):
+        body = air[q, 2]
+        for a in range(3):
+            for b in range(3):
+                rot[q, a, b] = xmat[body, 3 * a + b]
+            omega[q, a] = qvel[air[q, 1] + 3 + a]  # body-frame rates
+    motors = np.empty((n, 4))
+    attitude_loop(rot, omega, quad, motors)
+    for q in range(n):
+        for k in range(4):
+            ctrl[air[q, 3 + k]] = motors[q, k]
+
+
+@njit(cache=True)
+def _ground_poses(qpos, ground):
+    """The e-pucks' planar positions and headings, and their leaders' planar poses (as
+    :meth:`teamloc.sim.world.World.planar_poses` computes them)."""
+    n = ground.shape[0]
+    xy = np.empty((n, 2))
+    yaw = np.empty(n)
+    leader = np.empty((n, 3))
+    for k in range(n):
+        a, b = ground[k, 0], ground[k, 1]
+        xy[k, 0], xy[k, 1], yaw[k] = qpos[a], qpos[a + 1], _yaw(qpos, a)
+        leader[k, 0], leader[k, 1], leader[k, 2] = qpos[b], qpos[b + 1], _yaw(qpos, b)
+    return xy, yaw, leader
+
+
+@njit(cache=True)
+def _yaw(qpos, adr):
+    """:func:`teamloc.geometry.yaw_of` of the free joint at ``qpos[adr]``."""
+    w, x, y, z = qpos[adr + 3], qpos[adr + 4], qpos[adr + 5], qpos[adr + 6]
+    return wrap_scalar(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+@njit(cache=True)
+def _air_states(qpos, qvel, air):
+    """The quadrotors' world positions and velocities."""
+    n = air.shape[0]
+    pos = np.empty((n, 3))
+    vel = np.empty((n, 3))
+    for q in range(n):
+        for a in range(3):
+            pos[q, a] = qpos[air[q, 0] + a]
+            vel[q, a] = qvel[air[q, 1] + a]
+    return pos, vel
+
+
+@njit(cache=True)
+def _act(dt, wheels_on, air_on, xy, yaw, pos, vel, ctrl, index, ground, air, quad, command):
+    """Wheel speeds to ``ctrl``, and the quadrotors' position loop, from the goals and
+    set-points as they stand."""
+    wheels, position, velocity, heading = command
+    ground_index = index[0]
+    n = ground_index.shape[0]
+    if not wheels_on:
+        goal, final, speed = ground[2], ground[3], ground[7]
+        wheels = np.empty((n, 2))
+        _go_to_goal(xy, yaw, goal, speed, final, GROUND_ARRIVE, wheels)
+    for k in range(n):
+        ctrl[ground_index[k, 2]] = wheels[k, 0]
+        ctrl[ground_index[k, 3]] = wheels[k, 1]
+    if not air_on:
+        velocity = np.empty(pos.shape)
+        advance_carrots(dt, air, velocity)
+        position, heading = air[4], air[6]
+    position_loop(pos, vel, position, velocity, heading, dt, quad)
