@@ -29,9 +29,14 @@ error [deg]", ...), the unit read from the entity path (a ``_m`` / ``_mm`` / ``_
 of a path segment, e.g. ``errors/odometry_drift_m`` or ``errors_deg/...``); the top view's
 camera frames the arena.
 
-Everything time-varying goes through ``send_columns`` (one call per entity): per-call
-``rr.log`` would cost ~100x more for long runs. Timelines: ``tick`` (sequence) and
-``sim_time`` (duration: the recording's times rounded to whole nanoseconds, exactly).
+Everything time-varying goes through ``send_columns``: per-call ``rr.log`` would cost ~100x
+more for long runs. The per-tick views of the streams (graphs, rays, error means, current
+dead-reckoned points) are sent in windows of :data:`CHUNK_TICKS` ticks, each window built,
+sent and flushed to the file before the next, so that the memory a log needs beside the
+recording stays bounded by one window (the per-tick geometry, its Arrow arrays, rerun's
+encoding) whatever the run's length; what is per robot (true poses, drift series) goes in one
+send per robot. Timelines: ``tick`` (sequence) and ``sim_time`` (duration: the recording's
+times rounded to whole nanoseconds, exactly).
 
 Each file is its own rerun recording: a fresh random recording id (uuid4) under the
 scenario's name as application id, so runs of one scenario open side by side instead of
@@ -41,12 +46,14 @@ differs from run to run by its ids and log times.
 
 from __future__ import annotations
 
+import bisect
 import os
 import re
 import uuid
 from collections.abc import Callable, Iterable
 from functools import cached_property
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pyarrow as pa
@@ -84,6 +91,12 @@ _UNIT_RE = re.compile(r"(?:^|_)(m|mm|deg)$")
 FOOTPRINTS = "world/arena/footprints"
 # rerun's 3-D views have a 55 degree vertical field of view.
 RERUN_FOV_Y = np.deg2rad(55.0)
+# Ticks per window of the per-tick stream views: each window's columns are built, sent and
+# flushed to the file before the next. 500 ticks (25 s at 20 Hz; ~90k bearing rows for 20
+# e-pucks): a 600 s log of 20 e-pucks needs ~55 MB beside its 157 MB recording (one send per
+# entity needed ~480 MB), in 0.6x the CPU time of one send per entity; 250 or 1000 ticks
+# change either by a few percent.
+CHUNK_TICKS = 500
 TimeColumns = list[rr.TimeColumn]
 
 
@@ -211,10 +224,14 @@ def log_recording(
     extra_logging: Callable[[rr.RecordingStream, TimeColumns], None] | None = None,
     layout: rrb.Blueprint | None = None,
     recording_id: str | None = None,
+    chunk_ticks: int = CHUNK_TICKS,
 ) -> Path:
     """Write ``rec`` (and optional estimate tracks) to a rerun file.
 
     The application id is the scenario's name (``rec.config["name"]``, else ``"teamloc"``).
+    The time-varying entities are built and written ``chunk_ticks`` ticks at a time, each
+    window flushed to the file before the next is built, so that the memory this needs beyond
+    the recording is bounded by one window whatever the run's length.
 
     Parameters
     ----------
@@ -234,6 +251,9 @@ def log_recording(
         time series logged, also by ``extra_logging``).
     recording_id : str, optional
         The rerun recording id (default a fresh uuid4: each file is its own recording).
+    chunk_ticks : int
+        Ticks per window (default :data:`CHUNK_TICKS`). The file holds the same entities and
+        values for any window; only its chunks differ.
 
     Returns
     -------
@@ -243,17 +263,19 @@ def log_recording(
     Raises
     ------
     ValueError
-        ``rays_every`` below 1.
+        ``rays_every`` or ``chunk_ticks`` below 1.
     """
     if rays_every < 1:
         raise ValueError(f"rays_every: must be >= 1, got {rays_every}")
+    if chunk_ticks < 1:
+        raise ValueError(f"chunk_ticks: must be >= 1, got {chunk_ticks}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     # Written under a temporary name and renamed when complete: a killed or failed run never
     # leaves a truncated file under the final name.
     tmp = path.with_name(f".{path.name}.partial")
     try:
-        _write(rec, tmp, extras, rays_every, extra_logging, layout, recording_id)
+        _write(rec, tmp, extras, rays_every, extra_logging, layout, recording_id, chunk_ticks)
         os.replace(tmp, path)
     finally:
         if tmp.exists():
@@ -261,19 +283,37 @@ def log_recording(
     return path
 
 
-def _write(rec, path, extras, rays_every, extra_logging, layout, recording_id) -> None:
+def _write(rec, path, extras, rays_every, extra_logging, layout, recording_id, chunk_ticks) -> None:
     name = rec.config.get("name") if isinstance(rec.config, dict) else None
     stream = rr.RecordingStream(str(name or APP_ID), recording_id=recording_id or str(uuid.uuid4()))
     stream.save(str(path))
     series = _Series(stream)
     series.stream.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     _static_world(stream, rec)
+    _log_truth(stream, rec)
     scene = _Scene(rec, rays_every)
-    _log_truth(stream, rec, scene.time_columns)
-    for s in STREAMS.values():
-        rows = getattr(rec, s.name)
-        for view in s.views if len(rows) else ():
-            VIEWS[type(view)](series, scene, s, rows, view)
+    # Each stream view's logger: its static entities now, its per-tick ones window by window
+    # (each window sent and written to the file, flush, before the next is built), what it
+    # gathered over the windows at the end.
+    loggers = [
+        (VIEWS[type(view)](series, scene, s, view), getattr(rec, s.name))
+        for s in STREAMS.values()
+        if len(getattr(rec, s.name))
+        for view in s.views
+    ]
+    start = [0] * len(loggers)  # each stream's first row of the window
+    for t0 in range(0, rec.n_ticks, chunk_ticks):
+        window = _Window(scene, t0, min(rec.n_ticks, t0 + chunk_ticks))
+        for k, (logger, rows) in enumerate(loggers):
+            # A binary search on the strided tick field: np.searchsorted would first copy
+            # the whole field (O(rows) per window).
+            end = bisect.bisect_left(rows["tick"], window.t1, start[k])
+            logger.window(window, rows[start[k] : end])
+            start[k] = end
+        del window
+        stream.flush()
+    for logger, _ in loggers:
+        logger.finish()
     _log_extras(stream, rec, extras or {})
     if extra_logging is not None:
         extra_logging(series, scene.time_columns)
@@ -314,10 +354,15 @@ class _Series:
             self._note(entity)
         self.stream.log(entity, *entities, **kwargs)
 
+    def legend(self, entity: str, name: str) -> None:
+        """A time series' legend name (static), noting the series."""
+        self._note(entity)
+        self.stream.log(entity, rr.SeriesLines(names=[name]), static=True)
+
     def scalars(self, entity: str, times: TimeColumns, values: np.ndarray, name: str) -> None:
         """One time series with its legend name."""
         self.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values))
-        self.stream.log(entity, rr.SeriesLines(names=[name]), static=True)
+        self.legend(entity, name)
 
 
 def _is_scalar(column) -> bool:
@@ -326,32 +371,53 @@ def _is_scalar(column) -> bool:
 
 
 class _Scene:
-    """What the views share: time columns, and the true frames and points of every tick
-    (robots' sensor origins flattened by (tick, robot), then the landmarks)."""
+    """What the views share over the whole run: the recording, ``rays_every`` and the time
+    columns of every tick (for ``extra_logging``)."""
 
     def __init__(self, rec: Recording, rays_every: int) -> None:
         self.rec, self.rays_every = rec, rays_every
-        self.time_columns = _time_columns(rec, np.arange(rec.n_ticks))
+
+    @cached_property
+    def time_columns(self) -> TimeColumns:
+        return _time_columns(self.rec, np.arange(self.rec.n_ticks))
+
+
+class _Window:
+    """The ticks ``[t0, t1)`` the views log in one go: their time columns, and the true frames
+    and points of each tick (the robots' sensor origins flattened by (tick - t0, robot), then
+    the landmarks)."""
+
+    def __init__(self, scene: _Scene, t0: int, t1: int) -> None:
+        self.scene, self.rec, self.rays_every = scene, scene.rec, scene.rays_every
+        self.t0, self.t1 = t0, t1
+        self.time_columns = _time_columns(self.rec, np.arange(t0, t1))
 
     @cached_property
     def _frames(self) -> tuple[np.ndarray, np.ndarray]:
-        rot, eyes = frames(self.rec)
-        points = np.concatenate([eyes.reshape(-1, 3), self.rec.landmarks.reshape(-1, 3)])
+        rec = self.rec
+        # frames() reads truth, meta and n_robots; per tick, so a window's are the run's rows
+        rot, eyes = frames(
+            SimpleNamespace(
+                truth=rec.truth[self.t0 : self.t1], meta=rec.meta, n_robots=rec.n_robots
+            )
+        )
+        points = np.concatenate([eyes.reshape(-1, 3), rec.landmarks.reshape(-1, 3)])
         return np.ascontiguousarray(rot.reshape(-1, 9)), points
 
     @property
     def rot(self) -> np.ndarray:
-        """(T N, 9) flattened body-to-world rotations."""
+        """((t1 - t0) N, 9) flattened body-to-world rotations."""
         return self._frames[0]
 
     @property
     def points(self) -> np.ndarray:
-        """(T N + L, 3) sensor origins, then landmarks."""
+        """((t1 - t0) N + L, 3) sensor origins, then landmarks."""
         return self._frames[1]
 
     def ends(self, s: Stream, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Indices into :attr:`points` of each row's observer and target."""
-        tick = rows["tick"].astype(np.int64)
+        """Indices into :attr:`points` of each row's observer and target (rows of the
+        window's ticks)."""
+        tick = rows["tick"].astype(np.int64) - self.t0
         src = tick * self.rec.n_robots + rows[s.ends[0]]
         target = rows[s.ends[1]].astype(np.int64)
         if s.target_kind == "landmark":
@@ -359,8 +425,9 @@ class _Scene:
         return src, tick * self.rec.n_robots + target
 
     def per_tick(self, stream, entity: str, ticks: np.ndarray, columns) -> None:
-        """One column send of variable-length per-tick batches (rows sorted by tick)."""
-        counts = np.bincount(ticks, minlength=self.rec.n_ticks)
+        """One column send of variable-length batches, one per tick of the window (rows
+        sorted by tick; a tick without rows gets an empty batch)."""
+        counts = np.bincount(ticks - self.t0, minlength=self.t1 - self.t0)
         stream.send_columns(entity, indexes=self.time_columns, columns=columns.partition(counts))
 
 
@@ -382,8 +449,9 @@ def time_columns(rec: Recording, ticks: np.ndarray) -> TimeColumns:
 _time_columns = time_columns
 
 
-def _log_truth(stream: rr.RecordingStream, rec: Recording, times: TimeColumns) -> None:
-    """True paths (static), each robot's body shape (static) and pose over time."""
+def _log_truth(stream: rr.RecordingStream, rec: Recording) -> None:
+    """True paths (static), each robot's body shape (static) and pose over time (the whole
+    run in one send per robot: N columns of 7 numbers per tick, small beside the streams)."""
     truth = rec.truth
     finite = np.all(np.isfinite(truth), axis=2)
     lo, hi = _extent(rec)
@@ -491,81 +559,142 @@ def _log_body(stream: rr.RecordingStream, path: str, kind: str, label: str, arro
     )
 
 
-def _log_graph(stream, scene: _Scene, s: Stream, rows: np.ndarray, view: Graph) -> None:
+class _ViewLog:
+    """A stream view's logger: static entities on construction, the per-tick ones by
+    :meth:`window` (the stream's rows of the window's ticks), what it gathered at
+    :meth:`finish`."""
+
+    def __init__(self, series: _Series, scene: _Scene, s: Stream, view) -> None:
+        self.series, self.scene, self.s, self.view = series, scene, s, view
+
+    def window(self, window: _Window, rows: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def finish(self) -> None:
+        pass
+
+
+class _GraphLog(_ViewLog):
     """Edges from each row's observer to its target, per tick."""
-    src, dst = scene.ends(s, rows)
-    seg = _segments(scene.points, src, dst)
-    scene.per_tick(stream, view.entity, rows["tick"], _edges(seg))
-    _style(stream, view.entity, view.color, view.radius)
+
+    def __init__(self, series: _Series, scene: _Scene, s: Stream, view: Graph) -> None:
+        super().__init__(series, scene, s, view)
+        _style(series, view.entity, view.color, view.radius)
+
+    def window(self, window: _Window, rows: np.ndarray) -> None:
+        src, dst = window.ends(self.s, rows)
+        seg = _segments(window.points, src, dst)
+        window.per_tick(self.series, self.view.entity, rows["tick"], _edges(seg))
 
 
-def _log_rays(stream, scene: _Scene, s: Stream, rows: np.ndarray, view: Rays) -> None:
+class _RaysLog(_ViewLog):
     """Arrows along the measured directions (every ``rays_every``-th tick) and, with
     ``view.error_series``, the mean absolute azimuth error per tick [deg]."""
-    src, dst = scene.ends(s, rows)
-    vec, az_true = _measured_rays(
-        scene.rot,
-        scene.points,
-        src,
-        dst,
-        rows["azimuth"].astype(float),
-        rows["elevation"].astype(float),
-    )
-    tk = rows["tick"]
-    if view.error_series is not None:
-        label = f"{s.name}: mean |azimuth error|"
-        _log_mean_error(stream, scene.rec, view.error_series, tk, rows["azimuth"] - az_true, label)
-    keep = tk % scene.rays_every == 0
-    arrows = rr.Arrows3D.columns(origins=scene.points[src[keep]], vectors=vec[keep])
-    scene.per_tick(stream, view.entity, tk[keep], arrows)
-    # Thin and see-through: unstyled, rerun's default arrows hid the graph edges they follow.
-    color = LANDMARK_RAY_COLOR if s.target_kind == "landmark" else RAY_COLOR
-    stream.log(view.entity, rr.Arrows3D.from_fields(colors=[color], radii=[0.0012]), static=True)
+
+    def __init__(self, series: _Series, scene: _Scene, s: Stream, view: Rays) -> None:
+        super().__init__(series, scene, s, view)
+        # Thin and see-through: unstyled, rerun's default arrows hid the graph edges they
+        # follow.
+        color = LANDMARK_RAY_COLOR if s.target_kind == "landmark" else RAY_COLOR
+        arrows = rr.Arrows3D.from_fields(colors=[color], radii=[0.0012])
+        series.log(view.entity, arrows, static=True)
+        if view.error_series is not None:
+            series.legend(view.error_series, f"{s.name}: mean |azimuth error|")
+
+    def window(self, window: _Window, rows: np.ndarray) -> None:
+        view = self.view
+        src, dst = window.ends(self.s, rows)
+        vec, az_true = _measured_rays(
+            window.rot,
+            window.points,
+            src,
+            dst,
+            rows["azimuth"].astype(float),
+            rows["elevation"].astype(float),
+        )
+        tk = rows["tick"]
+        if view.error_series is not None:
+            _log_mean_error(self.series, window, view.error_series, tk, rows["azimuth"] - az_true)
+        keep = tk % window.rays_every == 0
+        arrows = rr.Arrows3D.columns(origins=window.points[src[keep]], vectors=vec[keep])
+        window.per_tick(self.series, view.entity, tk[keep], arrows)
 
 
 def _log_mean_error(
-    series: _Series, rec: Recording, entity: str, ticks: np.ndarray, err: np.ndarray, label: str
+    series: _Series, window: _Window, entity: str, ticks: np.ndarray, err: np.ndarray
 ) -> None:
-    """Mean |wrapped angle error| [deg] per tick, at the ticks with rows."""
+    """Mean |wrapped angle error| [deg] per tick, at the window's ticks with rows."""
     deg = np.rad2deg(np.abs(wrap_angle(err)))
-    counts = np.bincount(ticks, minlength=rec.n_ticks)
-    mean = np.bincount(ticks, weights=deg, minlength=rec.n_ticks) / np.maximum(counts, 1)
+    n = window.t1 - window.t0
+    counts = np.bincount(ticks - window.t0, minlength=n)
+    mean = np.bincount(ticks - window.t0, weights=deg, minlength=n) / np.maximum(counts, 1)
     has = np.flatnonzero(counts > 0)
-    series.scalars(entity, _time_columns(rec, has), mean[has], label)
-
-
-def _log_dead_reckoning(
-    stream, scene: _Scene, s: Stream, rows: np.ndarray, view: DeadReckoning
-) -> None:
-    """Dead-reckoned paths in the world (static), current points per tick, drift per robot."""
-    rec = scene.rec
-    odo = odometry_in_world(rec)
-    pos_err, _ = odometry_errors(rec)
-    pts = np.column_stack([odo["x"], odo["y"], np.full(len(odo), 0.005)])
-    robots = np.unique(odo["robot"])
-    stream.log(
-        view.paths,
-        rr.LineStrips3D(
-            [pts[odo["robot"] == r] for r in robots],
-            labels=[str(rec.names[r]) for r in robots],
-            show_labels=False,
-            colors=[(120, 120, 120)],
-            radii=0.003,
-        ),
-        static=True,
-    )
-    scene.per_tick(stream, view.points, odo["tick"], rr.Points3D.columns(positions=pts))
-    for r in robots:
-        sel = odo["robot"] == r
-        stream.scalars(
-            f"{view.errors}/{rec.names[r]}",
-            _time_columns(rec, odo["tick"][sel]),
-            pos_err[sel],
-            f"{rec.names[r]} {s.name} drift",
+    if len(has):
+        series.send_columns(
+            entity,
+            indexes=_time_columns(window.rec, window.t0 + has),
+            columns=rr.Scalars.columns(scalars=mean[has]),
         )
 
 
-VIEWS = {Graph: _log_graph, Rays: _log_rays, DeadReckoning: _log_dead_reckoning}
+class _DeadReckoningLog(_ViewLog):
+    """Dead-reckoned paths mapped into the world through the true start poses (static, at
+    the end), their current points per tick, the drift per robot (one series each, at the
+    end). Each window maps its own rows (the per-row mapping needs only the true start poses
+    and the true yaw, computed once), keeping float32 points and the drifts."""
+
+    def __init__(self, series: _Series, scene: _Scene, s: Stream, view: DeadReckoning) -> None:
+        super().__init__(series, scene, s, view)
+        rec = scene.rec
+        self.robots = np.unique(getattr(rec, s.name)["robot"])
+        yaw = rec.yaw()
+        # odometry_in_world / odometry_errors read odometry, truth and yaw()
+        self._rec = SimpleNamespace(odometry=None, truth=rec.truth, yaw=lambda: yaw)
+        self.paths: dict[int, list[np.ndarray]] = {int(r): [] for r in self.robots}
+        self.drift: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {
+            int(r): [] for r in self.robots
+        }
+        for r in self.robots:
+            series.legend(f"{view.errors}/{rec.names[r]}", f"{rec.names[r]} {s.name} drift")
+
+    def window(self, window: _Window, rows: np.ndarray) -> None:
+        self._rec.odometry = rows
+        odo = odometry_in_world(self._rec)
+        pos_err, _ = odometry_errors(self._rec)
+        # rerun stores points as float32: the same values, half the memory
+        pts = np.column_stack([odo["x"], odo["y"], np.full(len(odo), 0.005)]).astype(np.float32)
+        window.per_tick(
+            self.series, self.view.points, odo["tick"], rr.Points3D.columns(positions=pts)
+        )
+        for r in self.robots:
+            sel = odo["robot"] == r
+            self.paths[int(r)].append(pts[sel])
+            self.drift[int(r)].append((odo["tick"][sel], pos_err[sel]))
+
+    def finish(self) -> None:
+        rec, view = self.scene.rec, self.view
+        self.series.log(
+            view.paths,
+            rr.LineStrips3D(
+                [np.concatenate(self.paths[int(r)]) for r in self.robots],
+                labels=[str(rec.names[r]) for r in self.robots],
+                show_labels=False,
+                colors=[(120, 120, 120)],
+                radii=0.003,
+            ),
+            static=True,
+        )
+        self.paths.clear()
+        for r in self.robots:
+            ticks, err = (np.concatenate(x) for x in zip(*self.drift.pop(int(r)), strict=True))
+            self.series.send_columns(
+                f"{view.errors}/{rec.names[r]}",
+                indexes=_time_columns(rec, ticks),
+                columns=rr.Scalars.columns(scalars=err),
+            )
+
+
+VIEWS = {Graph: _GraphLog, Rays: _RaysLog, DeadReckoning: _DeadReckoningLog}
 
 
 def _log_extras(stream, rec: Recording, extras: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:

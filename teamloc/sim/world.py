@@ -42,25 +42,70 @@ ATTITUDE_PERIOD = 0.01
 
 
 class _Buffer:
-    """Append-only record array with amortised doubling (no per-tick list of arrays)."""
+    """Append-only record array, stored as a list of fixed-size chunks: no per-tick list of
+    arrays, no regrowth copies, and :meth:`take` joins the chunks once into the final array.
 
-    def __init__(self, name: str, precision: str) -> None:
-        self.data = np.zeros(1024, dtype=stream_dtype(name, precision))
+    A chunk holds :data:`CHUNK_BYTES` (rounded up to whole rows): large enough that the C
+    allocator maps each one on its own (glibc maps every block of 32 MiB or more), so the rows
+    not yet written take no memory (zero pages are mapped on first write) and a chunk freed
+    goes back to the system at once instead of leaving a hole in the heap.
+    """
+
+    CHUNK_BYTES = 32 << 20
+
+    def __init__(self, name: str, precision: str, chunk_bytes: int | None = None) -> None:
+        self.dtype = stream_dtype(name, precision)
+        size = self.CHUNK_BYTES if chunk_bytes is None else chunk_bytes
+        self.chunk_rows = max(1, -(-size // self.dtype.itemsize))
+        self._chunks: list[np.ndarray] = []  # allocated on the first rows
+        self._free = 0  # rows left in the last chunk
+        self._taken = False
         self.n = 0
 
     def extend(self, rows: np.ndarray) -> None:
         """Append ``rows`` (cast to the buffer's layout field by field)."""
-        k = len(rows)
-        if self.n + k > len(self.data):
-            grown = np.zeros(max(2 * len(self.data), self.n + k), dtype=self.data.dtype)
-            grown[: self.n] = self.data[: self.n]
-            self.data = grown
-        self.data[self.n : self.n + k] = rows
-        self.n += k
+        k, done = len(rows), 0
+        while done < k:
+            if not self._free:
+                self._chunks.append(np.zeros(self.chunk_rows, dtype=self.dtype))
+                self._free = self.chunk_rows
+            last = self._chunks[-1]
+            at = len(last) - self._free
+            m = min(k - done, self._free)
+            last[at : at + m] = rows[done : done + m]
+            done += m
+            self._free -= m
+            self.n += m
 
     def array(self) -> np.ndarray:
         """A copy of the rows so far."""
-        return self.data[: self.n].copy()
+        out = np.zeros(self.n, dtype=self.dtype)
+        at = 0
+        for chunk in self._chunks:
+            m = min(len(chunk), self.n - at)
+            out[at : at + m] = chunk[:m]
+            at += m
+        return out
+
+    def take(self) -> np.ndarray:
+        """The rows so far as one array, handed over without a second copy: each chunk is
+        freed as soon as it is moved into the array, so that joining them needs one chunk
+        more than the rows. The array becomes the buffer's only chunk (full: later rows go
+        to new chunks, it is never written again), so the caller shares it with the buffer;
+        a second :meth:`take` returns a copy (:meth:`array`)."""
+        if self._taken:
+            return self.array()
+        out = np.zeros(self.n, dtype=self.dtype)
+        chunks, self._chunks = self._chunks[::-1], []
+        at = 0
+        while chunks:
+            chunk = chunks.pop()
+            m = min(len(chunk), self.n - at)
+            out[at : at + m] = chunk[:m]
+            at += m
+            del chunk  # freed here (the list held the only other reference)
+        self._chunks, self._free, self._taken = [out], 0, True
+        return out
 
 
 class World:
@@ -316,13 +361,23 @@ class World:
         return self.recording()
 
     def recording(self) -> Recording:
-        """The recording of every tick sensed so far."""
+        """The recording of every tick sensed so far.
+
+        Once the world is :attr:`done`, the first call hands the stream arrays over without
+        copying them (the world's buffers and the recording share them; nothing writes them
+        again) and keeps the per-tick poses as views of the recording's truth; every other
+        call returns copies. A run then holds its streams and its truth once.
+        """
         sc = self.scenario
         n = self.team.n
+        hand_over = self.done and not any(buf._taken for buf in self._buffers.values())
+        truth = np.array(self._truth, dtype=sc.precision).reshape(len(self._times), n, 7)
+        if hand_over:
+            self._truth = list(truth)  # (N, 7) views: the same poses, not a second copy
         return Recording(
             times=np.array(self._times),
             kinds=np.array(sc.kinds),
-            truth=np.array(self._truth, dtype=sc.precision).reshape(len(self._times), n, 7),
+            truth=truth,
             landmarks=self.team.landmark_pos,
             config=sc.to_dict(),
             names=np.array([r.name for r in sc.robots]),
@@ -331,7 +386,10 @@ class World:
                 "mujoco": mujoco.__version__,
                 "eye_offsets": [EYE[k].tolist() for k in sc.kinds],
             },
-            **{name: buf.array() for name, buf in self._buffers.items()},
+            **{
+                name: buf.take() if self.done else buf.array()
+                for name, buf in self._buffers.items()
+            },
         )
 
 

@@ -2,10 +2,12 @@
 directions, the bearing-error series against an independent computation, and every stream's
 declared views in the written file."""
 
+import math
 import re
 import subprocess
 import sys
 import uuid
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -197,6 +199,47 @@ def blueprint_field(path, view_name, field):
         if entity.startswith(ids[view_name] + "/") and field in batch.schema.names:
             return batch.column(field).to_pylist()[0]
     raise KeyError(field)
+
+
+def content(path):
+    """(entity path, is static) -> the sorted rows of every chunk of the file's recording:
+    each row's index and component values (every column but the row ids), whatever the
+    file's chunking. The recording's properties (its start time) are left out."""
+    out = {}
+    for entity, static, batch in chunks(path):
+        if entity == "/__properties":
+            continue
+        names = [n for n in batch.schema.names if n != "rerun.controls.RowId"]
+        values = [batch.column(n).to_pylist() for n in names]
+        rows = [tuple(zip(names, map(repr, row), strict=True)) for row in zip(*values, strict=True)]
+        out.setdefault((entity, static), []).extend(rows)
+    return {key: sorted(rows) for key, rows in out.items()}
+
+
+def test_a_log_in_windows_holds_what_one_send_holds(tmp_path):
+    # Every view (landmark ranges on too), rays at every 3rd tick: windows of 4 ticks leave
+    # some windows with no ray at all, and the last window is short.
+    sc = dict(SCENARIO, sensors={**SCENARIO["sensors"], "landmark_range": {"enabled": True}})
+    rec = simulate(sc)
+    assert rec.n_ticks % 4 and all(len(getattr(rec, s.name)) for s in STREAMS.values() if s.views)
+    kw = {"rays_every": 3, "recording_id": "same"}
+    once = log_recording(rec, tmp_path / "once.rrd", chunk_ticks=rec.n_ticks, **kw)
+    windows = log_recording(rec, tmp_path / "windows.rrd", chunk_ticks=4, **kw)
+    a, b = content(once), content(windows)
+    assert a.keys() == b.keys()
+    for key in a:
+        assert a[key] == b[key], key
+    # The windows are real: each per-tick view came in one chunk per window, every tick with
+    # its batch (empty where the tick has no rows).
+    per_tick = [v.entity for s in STREAMS.values() for v in s.views if hasattr(v, "entity")]
+    sends = Counter(e for e, static, _ in chunks(windows) if not static)
+    for entity in per_tick + ["/world/odometry"]:
+        entity = "/" + entity.lstrip("/")
+        assert sends[entity] == math.ceil(rec.n_ticks / 4), entity
+        assert len(a[(entity, False)]) == rec.n_ticks, entity
+    assert Counter(e for e, static, _ in chunks(once) if not static)["/world/odometry"] == 1
+    with pytest.raises(ValueError, match="chunk_ticks: must be >= 1"):
+        log_recording(rec, tmp_path / "x.rrd", chunk_ticks=0)
 
 
 # 2.1 s: tick 41 (2.05 s) is one whose float seconds rerun would truncate to 1 ns early.

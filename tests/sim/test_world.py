@@ -7,7 +7,8 @@ import pytest
 
 from teamloc.geometry import wrap_angle
 from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION
-from teamloc.sim.world import World
+from teamloc.sim.recording import stream_dtype
+from teamloc.sim.world import World, _Buffer
 
 
 def one_epuck(duration=10.0, **extra):
@@ -143,6 +144,68 @@ def test_same_seed_same_bytes():
     assert a.equals(b)
     w = World(dict(sc, seed=12))
     assert not w.run().equals(a)
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_buffer_chunks_join_to_the_rows_appended(precision):
+    # Batches of every size, some larger than a chunk, some empty, in the float64 layout
+    # (cast to the buffer's field by field): the chunked storage gives the rows appended.
+    rng = np.random.default_rng(3)
+    src = stream_dtype("bearings")
+    buf = _Buffer("bearings", precision, chunk_bytes=7 * stream_dtype("bearings").itemsize)
+    assert buf.chunk_rows == (7 if precision == "float64" else 10)
+    batches = []
+    for k in [0, 1, 3, 6, 7, 8, 0, 13, 2, 21, 5, 1, 30]:
+        rows = np.zeros(k, dtype=src)
+        for field in src.names:
+            rows[field] = rng.integers(0, 1000, k) if src[field].kind == "i" else rng.random(k)
+        batches.append(rows)
+        buf.extend(rows)
+    want = np.concatenate(batches).astype(stream_dtype("bearings", precision))
+    got = buf.array()
+    assert got.dtype == want.dtype and got.tobytes() == want.tobytes()
+    assert buf.n == len(want) and len(buf._chunks) == -(-len(want) // buf.chunk_rows) > 9
+    got[:] = np.zeros(1, dtype=got.dtype)  # a copy: the buffer keeps its rows
+    taken = buf.take()
+    assert taken.tobytes() == want.tobytes()
+    # handed over, not copied: the array is the buffer's only storage; then copies
+    assert len(buf._chunks) == 1 and buf._chunks[0] is taken
+    again = buf.take()
+    assert again.tobytes() == want.tobytes() and not np.shares_memory(again, taken)
+    more = np.ones(4, dtype=src)
+    buf.extend(more)  # later rows go to a new chunk: the taken array is never written
+    assert taken.tobytes() == want.tobytes()
+    assert buf.array().tobytes() == np.concatenate([want, more.astype(want.dtype)]).tobytes()
+    empty = _Buffer("ranges", precision)
+    assert empty.take().dtype == stream_dtype("ranges", precision) and len(empty.take()) == 0
+
+
+def test_a_finished_world_hands_its_streams_over():
+    sc = {
+        "seed": 4,
+        "duration": 1.0,
+        "arena": {"kind": "open", "size": [3.0, 3.0], "landmarks": [[0, 1.0]]},
+        "robots": [
+            {"kind": "epuck", "count": 3, "poses": [[0, 0, 0], [0.5, 0, 3.1], [0, 0.5, -1.6]]},
+            {"kind": "quadrotor", "count": 1, "altitude": 0.5},
+        ],
+    }
+    w = World(sc)
+    w.step(5)
+    early = w.recording()  # mid-run: copies, the buffers go on filling
+    assert len(early.bearings) and not np.shares_memory(
+        early.bearings, w._buffers["bearings"]._chunks[0]
+    )
+    rec = w.run()
+    assert rec.n_ticks == 21 and len(rec.bearings) > len(early.bearings)
+    for name, buf in w._buffers.items():
+        arr = getattr(rec, name)
+        assert len(arr) == 0 or (len(buf._chunks) == 1 and buf._chunks[0] is arr), name
+    assert len(w._truth) == 21 and all(np.shares_memory(p, rec.truth) for p in w._truth)
+    again = w.recording()  # another call once done: equal copies
+    assert again.equals(rec) and not np.shares_memory(again.bearings, rec.bearings)
+    assert not np.shares_memory(again.truth, rec.truth)
+    np.testing.assert_array_equal(rec.bearings[: len(early.bearings)], early.bearings)
 
 
 def test_reset_replays_the_run():
