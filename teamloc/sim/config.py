@@ -16,6 +16,7 @@ import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -268,12 +269,28 @@ class NoiseConfig:
 
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` noise draws [rad] from ``rng`` (none are drawn for kind ``none``)."""
+        draw = self.sampler(rng)
+        return np.zeros(n) if draw is None else draw(n)
+
+    def sampler(self, rng: np.random.Generator) -> Callable[[int], np.ndarray] | None:
+        """``draw(n)``: ``n`` noise draws [rad] from ``rng``, the same numbers as
+        :meth:`sample`; ``None`` for kind ``none`` (nothing is drawn).
+
+        Built once per sensor: the scale is converted to radians here, not at every tick.
+        The sampler holds ``rng`` as an argument (not a bound method of it), so that a copy
+        of a sensor (``copy.deepcopy``, ``pickle``) draws from the copy's generator.
+
+        Examples
+        --------
+        >>> draw = NoiseConfig("gaussian", std_deg=1.0).sampler(np.random.default_rng(0))
+        >>> draw(3).shape
+        (3,)
+        """
         if self.kind == "gaussian":
-            return rng.normal(0.0, np.deg2rad(self.std_deg), n)
+            return partial(_gaussian, rng, np.deg2rad(self.std_deg))
         if self.kind == "uniform":
-            w = np.deg2rad(self.half_width_deg)
-            return rng.uniform(-w, w, n)
-        return np.zeros(n)
+            return partial(_uniform, rng, np.deg2rad(self.half_width_deg))
+        return None
 
     @property
     def std_rad(self) -> float:
@@ -283,6 +300,16 @@ class NoiseConfig:
         if self.kind == "uniform":
             return float(np.deg2rad(self.half_width_deg) / np.sqrt(3.0))
         return 0.0
+
+
+def _gaussian(rng: np.random.Generator, std: float, n: int) -> np.ndarray:
+    """``n`` normal draws of standard deviation ``std``."""
+    return rng.normal(0.0, std, n)
+
+
+def _uniform(rng: np.random.Generator, half_width: float, n: int) -> np.ndarray:
+    """``n`` uniform draws in [-half_width, half_width)."""
+    return rng.uniform(-half_width, half_width, n)
 
 
 def noise(v: Any, key: str) -> NoiseConfig:

@@ -32,10 +32,18 @@ import numpy as np
 from numba import njit
 
 from teamloc.models.scene import RAY_GEOMGROUP
-from teamloc.sim.line_of_sight import AnalyticCaster, UnsupportedGeomError
+from teamloc.sim.line_of_sight import AnalyticCaster, UnsupportedGeomError, _cast
 from teamloc.sim.recording import AIR_KINDS, is_ground
 from teamloc.sim.registry import SENSORS
-from teamloc.sim.sensors.base import LANDMARKS, ROBOTS, PairSensor, SenseFrame, Sensor
+from teamloc.sim.sensors.base import (
+    LANDMARKS,
+    PairSensor,
+    SenseFrame,
+    Sensor,
+    compiled_reach_rule,
+    in_reach,
+    row_maker,
+)
 
 
 class TeamIndex:
@@ -242,8 +250,18 @@ def line_of_sight_caster(
     raise ValueError(f"line_of_sight_caster: unknown backend {backend!r}")
 
 
+# How Sensors.measure gets a stream's rows: listed pairs, none (disabled), the sensor's own.
+_PAIRS, _EMPTY, _OWN = 0, 1, 2
+
+
 class Sensors:
     """Every registered sensor of the team; :meth:`measure` gives one tick's rows.
+
+    A tick is two compiled calls before the sensors' own: the geometry with the reach of every
+    pair sensor that has a :meth:`~teamloc.sim.sensors.base.PairSensor.reach_rule`, then the
+    ray mask, the line-of-sight cast (inside the same call with the analytic backend) and the
+    list of each pair sensor's measurable pairs, written to arrays allocated once. Pair sensors
+    without a rule have their Python ``reach`` called between the two.
 
     Parameters
     ----------
@@ -274,30 +292,91 @@ class Sensors:
         self.sensors: dict[str, Sensor] = {
             cls.section: cls(cfg[cls.section], team, rngs[cls.seed_stream]) for cls in SENSORS
         }
-        # Settings are fixed for the world's life: which pair sensors run, and which of them
-        # need a clear line (robot targets, landmark targets), decided once.
-        self._pairs = [s for s in self.sensors.values() if isinstance(s, PairSensor) and s.enabled]
-        self._sight = {
-            kind: [s for s in self._pairs if s.line_of_sight and s.targets == kind]
-            for kind in (ROBOTS, LANDMARKS)
-        }
+        self._frame = self._new_frame()
+        self._plan()
+        self._args: tuple | None = None  # the kernels' arguments, bound to one MjData
 
     def __getitem__(self, section: str) -> Sensor:
         """The sensor of scenario section ``section``."""
         return self.sensors[section]
 
+    def __getstate__(self) -> dict[str, Any]:
+        """Attributes for ``pickle`` and ``copy``, without the argument tuples (views, which a
+        copy would turn into arrays of their own)."""
+        return {**self.__dict__, "_args": None}
+
+    def _new_frame(self) -> SenseFrame:
+        """The frame of every tick: its geometry arrays are allocated here, once."""
+        n, m = self.n, self.n + self.n_lm
+        geometry = np.zeros((n, 3)), np.zeros((n, m, 3)), *(np.zeros((n, m)) for _ in range(3))
+        return SenseFrame(0, 0.0, self.period, None, n, *geometry)
+
+    def _plan(self) -> None:
+        """Settings are fixed for the world's life: which pair sensors run (their slots), their
+        reach rules and line-of-sight needs as arrays for the kernels, and the arrays their
+        reach and listed pairs are written to."""
+        pairs = [s for s in self.sensors.values() if isinstance(s, PairSensor) and s.enabled]
+        rules = [compiled_reach_rule(s) for s in pairs]
+        self._python_reach = [(k, pairs[k]) for k, r in enumerate(rules) if r is None]
+        rules = [(np.inf, np.inf, -1) if r is None else r for r in rules]
+        n, m, s = self.n, self.n + self.n_lm, len(pairs)
+        self._reach = np.zeros((s, n, m), bool)
+        self._listed = np.zeros((2, s, n * m), np.int64)  # observers, targets
+        self._count = np.zeros(s, np.int64)
+        self._pair_args = (
+            np.array([s.targets == LANDMARKS for s in pairs], np.int64),
+            np.array([r[2] for r in rules], np.int64),
+            np.array([r[0] for r in rules], float),
+            np.array([r[1] for r in rules], float),
+            self._reach,
+        )
+        self._sight = (self._reach, self._pair_args[0], np.array([s.line_of_sight for s in pairs]))
+        self._slots = {sensor: k for k, sensor in enumerate(pairs)}
+
+    def _steps(self) -> list[tuple]:
+        """Per sensor in registration order: its stream, how its rows are made (listed pairs,
+        none, its own ``measure``), its slot and its views of the listed pairs."""
+        steps = []
+        for sensor in self.sensors.values():
+            k = self._slots.get(sensor, -1)
+            if k >= 0:
+                lists = (self._listed[0, k], self._listed[1, k])
+                steps.append((sensor.stream.name, _PAIRS, row_maker(sensor), k, lists))
+            elif isinstance(sensor, PairSensor):
+                steps.append((sensor.stream.name, _EMPTY, sensor.empty, k, ()))
+            else:
+                steps.append((sensor.stream.name, _OWN, sensor.measure, k, ()))
+        return steps
+
+    def _bind(self, data: mujoco.MjData) -> None:
+        """The kernels' argument tuples, holding views of ``data``'s arrays, and the steps of
+        :meth:`measure`, holding views of the suite's arrays (built once per ``MjData``, not
+        per tick; a copy of the suite builds its own)."""
+        team, f = self.team, self._frame
+        rot = np.zeros((self.n, 9))
+        geometry = (data.site_xpos, data.xmat, team.eye, team.body, team.landmark_pos, rot)
+        frame = (f.eye, f.rel, f.dist, f.az, f.el)
+        listed = (self._listed[0], self._listed[1], self._count)
+        cast = None
+        if isinstance(self.rays, AnalyticCaster):
+            r = self.rays
+            scene = (data.geom_xpos, data.geom_xmat, data.xipos, data.ximat, r.gint, r.gflt)
+            cast = (*self._sight, *frame[:3], *scene, r.target_start, r.target_geoms)
+            cast = (*cast, r.observer_body, *listed)
+        self._args = (data, (*geometry, *frame, *self._pair_args), cast, listed, self._steps())
+
     def geometry(self, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
         """Noise-free geometry of every (observer, target) pair, targets being the robots'
         eyes then the landmarks: eyes (N, 3), world vectors (N, N + L, 3), distances, and the
-        azimuths and elevations in the observers' body frames (N, N + L)."""
-        team = self.team
-        eye = data.site_xpos[team.eye]
-        rot = data.xmat[team.body]
-        m = self.n + self.n_lm
-        rel = np.empty((self.n, m, 3))
-        dist, az, el = np.empty((self.n, m)), np.empty((self.n, m)), np.empty((self.n, m))
-        _pair_geometry(eye, rot, team.landmark_pos, rel, dist, az, el)
-        return eye, rel, dist, az, el
+        azimuths and elevations in the observers' body frames (N, N + L).
+
+        The arrays are the suite's own: the next tick overwrites them.
+        """
+        if self._args is None or self._args[0] is not data:
+            self._bind(data)
+        _geometry_and_reach(*self._args[1])
+        f = self._frame
+        return f.eye, f.rel, f.dist, f.az, f.el
 
     def measure(
         self, tick: int, data: mujoco.MjData, time: float | None = None
@@ -318,49 +397,139 @@ class Sensors:
         dict
             Stream name -> rows, for every registered sensor (empty when disabled).
         """
-        eye, rel, dist, az, el = self.geometry(data)
-        frame = SenseFrame(
-            tick=tick,
-            time=float(data.time if time is None else time),
-            period=self.period,
-            data=data,
-            n=self.n,
-            eye=eye,
-            rel=rel,
-            dist=dist,
-            az=az,
-            el=el,
-        )
-        pairs = self._visible_pairs(frame, data)
+        frame = self._frame
+        frame.tick, frame.data = tick, data
+        frame.time = float(data.time if time is None else time)
+        self.geometry(data)
+        self._list_pairs(frame, data)
+        count = self._count.tolist()
         out = {}
-        for sensor in self.sensors.values():
-            if isinstance(sensor, PairSensor):
-                got = pairs.get(sensor)
-                rows = sensor.empty() if got is None else sensor.measure_pairs(frame, got)
+        for name, kind, make, k, lists in self._args[4]:
+            if kind == _PAIRS:
+                out[name] = make(frame, *lists, count[k])
             else:
-                rows = sensor.measure(frame)
-            out[sensor.stream.name] = rows
+                out[name] = make() if kind == _EMPTY else make(frame)
+        frame.data = None  # the frame keeps no MjData between ticks
         return out
 
-    def _visible_pairs(
-        self, frame: SenseFrame, data: mujoco.MjData
-    ) -> dict[PairSensor, tuple[np.ndarray, np.ndarray]]:
-        """(observers, targets) each enabled pair sensor can measure: within its reach, and in
-        sight where it needs line of sight (one ray cast for all of them)."""
-        n = self.n
-        reach = {sensor: sensor.reach(frame) for sensor in self._pairs}
-        need = {ROBOTS: np.zeros((n, n), bool), LANDMARKS: np.zeros((n, self.n_lm), bool)}
-        for kind, sensors in self._sight.items():
-            for sensor in sensors:
-                need[kind] |= reach[sensor]
-        mask = _ray_mask(need[ROBOTS], need[LANDMARKS])
+    def _list_pairs(self, frame: SenseFrame, data: mujoco.MjData) -> None:
+        """List the pairs each enabled pair sensor can measure (within its reach, and in sight
+        where it needs line of sight; one ray cast for all of them) in ``_listed``/``_count``."""
+        for k, sensor in self._python_reach:
+            self._reach[k][:, frame.targets(sensor.targets)] = sensor.reach(frame)
+        _, _, cast, listed, _ = self._args
+        if cast is not None:
+            _see_analytic(*cast)
+            return
+        reach, kind, los = self._sight
+        mask = _los_mask(reach, kind, los, self.n)
         seen = self.rays.cast(data, frame.eye, frame.rel, frame.dist, mask)
-        clear = {ROBOTS: seen[:, :n] | seen[:, :n].T, LANDMARKS: seen[:, n:]}
-        out = {}
-        for sensor in self._pairs:
-            ok = reach[sensor] & clear[sensor.targets] if sensor.line_of_sight else reach[sensor]
-            out[sensor] = np.nonzero(ok)
-        return out
+        _list_visible(reach, kind, los, seen, self.n, *listed)
+
+
+@njit(cache=True, error_model="numpy")
+def _geometry_and_reach(
+    site_xpos,
+    xmat,
+    eye_site,
+    body,
+    landmarks,
+    rot,
+    eye,
+    rel,
+    dist,
+    az,
+    el,
+    kind,
+    rule,
+    far,
+    fov,
+    reach,
+):
+    """The tick's geometry (:func:`_pair_geometry`, eyes and body rotations gathered from
+    ``site_xpos``/``xmat``) and the reach (:func:`in_reach`) of every pair sensor ``s`` with a
+    rule (``rule[s] >= 0``), in its block's columns of ``reach[s]`` (robots, or with
+    ``kind[s]`` 1 the landmarks)."""
+    n = eye.shape[0]
+    for i in range(n):
+        for c in range(3):
+            eye[i, c] = site_xpos[eye_site[i], c]
+        for c in range(9):
+            rot[i, c] = xmat[body[i], c]
+    _pair_geometry(eye, rot, landmarks, rel, dist, az, el)
+    for s in range(rule.shape[0]):
+        if rule[s] < 0:
+            continue
+        off, width = (n, landmarks.shape[0]) if kind[s] == 1 else (0, n)
+        for i in range(n):
+            for j in range(width):
+                c = off + j
+                reach[s, i, c] = in_reach(dist[i, c], az[i, c], i, j, far[s], fov[s], rule[s])
+
+
+@njit(cache=True)
+def _los_mask(reach, kind, los, n):
+    """The rays to cast (:func:`_ray_mask`) for the reach of the line-of-sight sensors."""
+    m = reach.shape[2]
+    need_robots, need_landmarks = np.zeros((n, n), np.bool_), np.zeros((n, m - n), np.bool_)
+    for s in range(reach.shape[0]):
+        if not los[s]:
+            continue
+        need = need_landmarks if kind[s] == 1 else need_robots
+        off = n if kind[s] == 1 else 0
+        for i in range(n):
+            for j in range(need.shape[1]):
+                need[i, j] |= reach[s, i, off + j]
+    return _ray_mask(need_robots, need_landmarks)
+
+
+@njit(cache=True)
+def _list_visible(reach, kind, los, seen, n, observers, targets, count):
+    """Per pair sensor ``s``: its pairs within reach and, where ``los[s]``, in sight (a robot
+    pair is clear when either direction's ray was), in row-major order of its block, into
+    ``observers[s]``/``targets[s]``; their number into ``count[s]``."""
+    m = reach.shape[2]
+    for s in range(reach.shape[0]):
+        off, width = (n, m - n) if kind[s] == 1 else (0, n)
+        k = 0
+        for i in range(n):
+            for j in range(width):
+                if not reach[s, i, off + j]:
+                    continue
+                if los[s] and not (seen[i, j] or seen[j, i] if kind[s] == 0 else seen[i, off + j]):
+                    continue
+                observers[s, k], targets[s, k] = i, j
+                k += 1
+        count[s] = k
+
+
+@njit(cache=True, error_model="numpy")
+def _see_analytic(
+    reach,
+    kind,
+    los,
+    eye,
+    rel,
+    dist,
+    xpos,
+    xmat,
+    xipos,
+    ximat,
+    gint,
+    gflt,
+    tstart,
+    tgeom,
+    obody,
+    observers,
+    targets,
+    count,
+):
+    """:func:`_los_mask`, the analytic line-of-sight cast and :func:`_list_visible`, in one
+    call."""
+    n = eye.shape[0]
+    mask = _los_mask(reach, kind, los, n)
+    seen = _cast(eye, rel, dist, mask, xpos, xmat, xipos, ximat, gint, gflt, tstart, tgeom, obody)
+    _list_visible(reach, kind, los, seen, n, observers, targets, count)
 
 
 @njit(cache=True)

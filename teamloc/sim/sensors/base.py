@@ -22,13 +22,15 @@ proprioceptive sensors read the ``MjData`` arrays they need from ``frame.data``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numba import njit
 
-from teamloc.geometry import wrap_angle
+from teamloc.geometry import wrap_scalar
 from teamloc.sim.streams import Stream
 
 if TYPE_CHECKING:
@@ -170,7 +172,18 @@ class Sensor:
 
 
 class PairSensor(Sensor):
-    """A sensor of (observer, target) pairs; ``targets`` is ``"robots"`` or ``"landmarks"``."""
+    """A sensor of (observer, target) pairs; ``targets`` is ``"robots"`` or ``"landmarks"``.
+
+    Per tick the sensor suite asks which pairs are within reach, then for the rows of those it
+    can measure. A new sensor implements both steps in Python: :meth:`reach` and
+    :meth:`measure_pairs`. Either step may instead run in the suite's compiled tick: a sensor
+    whose reach is the distance and field-of-view test of :func:`reach_mask` returns its
+    parameters from :meth:`reach_rule` (and keeps the default :meth:`reach`), and
+    :meth:`measure_listed` takes the measurable pairs as the suite lists them, in preallocated
+    index arrays (the shipped sensors fill their rows there in one numba call). A subclass that
+    overrides :meth:`reach` or :meth:`measure_pairs` below the class that supplies the compiled
+    step gets its own method called (:func:`compiled_reach_rule`, :func:`row_maker`).
+    """
 
     targets: ClassVar[str]
 
@@ -179,9 +192,26 @@ class PairSensor(Sensor):
         """Whether a measurement needs a clear line between the eyes (or eye and landmark)."""
         return bool(self.cfg.line_of_sight)
 
+    def reach_rule(self) -> tuple[float, float, int] | None:
+        """The reach as :func:`reach_mask`'s ``(max_range, half_fov, pairs)``, or ``None``
+        (the default): the reach is :meth:`reach`'s own."""
+        return None
+
     def reach(self, frame: SenseFrame) -> np.ndarray:
-        """(N, M) bool: the pairs within range (and field of view); override."""
-        raise NotImplementedError
+        """(N, M) bool: the pairs within range (and field of view).
+
+        The default evaluates :meth:`reach_rule`; a sensor with another reach overrides this.
+
+        Raises
+        ------
+        NotImplementedError
+            Neither is implemented.
+        """
+        rule = self.reach_rule()
+        if rule is None:
+            raise NotImplementedError(f"{type(self).__name__}: implement reach or reach_rule")
+        cols = frame.targets(self.targets)
+        return reach_mask(frame.dist[:, cols], frame.az[:, cols], *rule)
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         """The rows of the measurable pairs; override.
@@ -201,6 +231,59 @@ class PairSensor(Sensor):
         """
         raise NotImplementedError
 
+    def measure_listed(
+        self, frame: SenseFrame, observers: np.ndarray, targets: np.ndarray, k: int
+    ) -> np.ndarray:
+        """The rows of the first ``k`` listed pairs; the default is :meth:`measure_pairs` of
+        copies of them.
+
+        Parameters
+        ----------
+        frame : SenseFrame
+            The tick.
+        observers, targets : numpy.ndarray
+            int64 index arrays whose first ``k`` entries are the measurable pairs, as for
+            :meth:`measure_pairs`: scratch of the suite, which may be changed in place and is
+            overwritten at the next tick.
+        k : int
+            Number of pairs.
+
+        Returns
+        -------
+        numpy.ndarray
+            The rows (the stream's float64 layout).
+        """
+        return self.measure_pairs(frame, (observers[:k].copy(), targets[:k].copy()))
+
+
+def _defined_in(cls: type, name: str) -> type:
+    """The class of ``cls``'s method resolution order that defines ``name``."""
+    return next(k for k in cls.__mro__ if name in vars(k))
+
+
+def _overrides(cls: type, method: str, than: str) -> bool:
+    """Whether ``cls`` redefines ``method`` below the class that defines ``than``."""
+    a, b = _defined_in(cls, method), _defined_in(cls, than)
+    return a is not b and issubclass(a, b)
+
+
+def compiled_reach_rule(sensor: PairSensor) -> tuple[float, float, int] | None:
+    """The sensor's :meth:`PairSensor.reach_rule` where the suite may evaluate it in its own
+    kernel: ``None`` when there is none or when :meth:`PairSensor.reach` is overridden below
+    the class that declares the rule (then ``reach`` is called)."""
+    if _overrides(type(sensor), "reach", "reach_rule"):
+        return None
+    return sensor.reach_rule()
+
+
+def row_maker(sensor: PairSensor) -> Callable[[SenseFrame, np.ndarray, np.ndarray, int], Any]:
+    """What gives the sensor's rows from the suite's listed pairs: its
+    :meth:`PairSensor.measure_listed`, or the default one (through :meth:`measure_pairs`)
+    when ``measure_pairs`` is overridden below the class that supplies ``measure_listed``."""
+    if _overrides(type(sensor), "measure_pairs", "measure_listed"):
+        return partial(PairSensor.measure_listed, sensor)
+    return sensor.measure_listed
+
 
 class AngleSensor(PairSensor):
     """A bearing sensor: the azimuth of each target within ``max_range`` and the field of view
@@ -209,7 +292,8 @@ class AngleSensor(PairSensor):
     (e-pucks carry planar sensors: 0 between them and to landmarks).
 
     A subclass declares ``pair_rule`` (which pairs of the block count, see :func:`reach_mask`)
-    and ``obs_keys``, the observation keys of azimuth, elevation and mask.
+    and ``obs_keys``, the observation keys of azimuth, elevation and mask. Its stream's fields
+    are ``tick``, the two ends, ``time``, ``azimuth``, ``elevation``, in this order.
     """
 
     pair_rule: ClassVar[int]
@@ -217,22 +301,22 @@ class AngleSensor(PairSensor):
 
     def __init__(self, settings: Any, team: TeamIndex, rng: np.random.Generator) -> None:
         super().__init__(settings, team, rng)
+        check_layout(self.stream, ANGLE_VALUES)
         air = np.zeros(team.n, dtype=bool)
         air[team.air] = True
         targets = air if self.targets == ROBOTS else np.zeros(len(team.landmark_pos), bool)
         self.measures_elevation = air[:, None] | targets[None, :]
         self._half_fov = half_fov(settings.fov_deg)
+        # Fixed for the sensor's life: what the compiled tick needs, resolved once.
+        self._dtype = self.stream.dtype()
+        self._offset = 0 if self.targets == ROBOTS else team.n
+        self._draw = settings.noise.sampler(rng)
+        self._dropout = float(settings.dropout)
+        self._outliers = float(getattr(settings, "outlier_rate", 0.0))
 
-    def reach(self, frame: SenseFrame) -> np.ndarray:
-        """The pairs within ``max_range`` and the field of view."""
-        cols = frame.targets(self.targets)
-        return reach_mask(
-            frame.dist[:, cols],
-            frame.az[:, cols],
-            self.cfg.max_range,
-            self._half_fov,
-            self.pair_rule,
-        )
+    def reach_rule(self) -> tuple[float, float, int]:
+        """Within ``max_range`` and the field of view."""
+        return float(self.cfg.max_range), self._half_fov, self.pair_rule
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         """The rows of the measurable ``pairs`` (:func:`angle_rows`)."""
@@ -246,6 +330,22 @@ class AngleSensor(PairSensor):
             c.noise,
             c.dropout,
             outliers,
+            self.rng,
+        )
+
+    def measure_listed(
+        self, frame: SenseFrame, observers: np.ndarray, targets: np.ndarray, k: int
+    ) -> np.ndarray:
+        """The rows of the first ``k`` listed pairs: the same draws and rows as
+        :meth:`measure_pairs`, the rows filled in one compiled call."""
+        return _angle_rows(
+            self._dtype,
+            frame,
+            (observers, targets, k, self._offset),
+            self.measures_elevation,
+            self._draw,
+            self._dropout,
+            self._outliers,
             self.rng,
         )
 
@@ -269,23 +369,35 @@ class DistanceSensor(PairSensor):
 
     A subclass declares ``pair_rule`` (see :func:`reach_mask`), ``obs_keys`` (the observation
     keys of the range and its mask) and ``symmetric`` (two-way ranging: one row per unordered
-    pair, shown in both directions).
+    pair, shown in both directions). Its stream's fields are ``tick``, the two ends, ``time``
+    and ``range``, in this order.
     """
 
     pair_rule: ClassVar[int]
     obs_keys: ClassVar[tuple[str, str]]
     symmetric: ClassVar[bool] = False
 
-    def reach(self, frame: SenseFrame) -> np.ndarray:
-        """The pairs within ``max_range`` (any direction)."""
-        cols = frame.targets(self.targets)
-        return reach_mask(
-            frame.dist[:, cols], frame.az[:, cols], self.cfg.max_range, np.inf, self.pair_rule
-        )
+    def __init__(self, settings: Any, team: TeamIndex, rng: np.random.Generator) -> None:
+        super().__init__(settings, team, rng)
+        check_layout(self.stream, DISTANCE_VALUES)
+        self._dtype = self.stream.dtype()
+        self._offset = 0 if self.targets == ROBOTS else team.n
+
+    def reach_rule(self) -> tuple[float, float, int]:
+        """Within ``max_range``, any direction."""
+        return float(self.cfg.max_range), np.inf, self.pair_rule
 
     def measure_pairs(self, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
         """The rows of the measurable ``pairs`` (:func:`distance_rows`)."""
         return distance_rows(self.stream, frame, pairs, self.cfg, self.rng)
+
+    def measure_listed(
+        self, frame: SenseFrame, observers: np.ndarray, targets: np.ndarray, k: int
+    ) -> np.ndarray:
+        """The rows of the first ``k`` listed pairs: the same draws and rows as
+        :meth:`measure_pairs`, the rows filled in one compiled call."""
+        listed = (observers, targets, k, self._offset)
+        return _distance_rows(self._dtype, frame, listed, self.cfg, self.rng)
 
     @classmethod
     def observation(cls, settings: Any, layout: ArenaLayout) -> PairObservation:
@@ -309,6 +421,33 @@ def half_fov(fov_deg: float) -> float:
     return np.inf if fov_deg >= 360.0 else float(np.deg2rad(fov_deg) / 2)
 
 
+# The value fields that follow (tick, observer, target, time) in the compiled row layouts.
+ANGLE_VALUES, DISTANCE_VALUES = ("azimuth", "elevation"), ("range",)
+
+
+def check_layout(stream: Stream, values: tuple[str, ...]) -> None:
+    """Check that ``stream``'s fields are ``tick``, its two ends, ``time``, then ``values``:
+    the compiled row kernels write the fields by position.
+
+    Raises
+    ------
+    TypeError
+        Another layout.
+    """
+    want = ["tick", *(stream.ends or ("?", "?")), "time", *values]
+    got = [name for name, _ in stream.fields]
+    if got != want:
+        raise TypeError(f"stream {stream.name}: fields {got}, expected {want}")
+
+
+@njit(cache=True, inline="always")
+def in_reach(dist, az, i, j, max_range, half_fov, pairs):
+    """Whether block pair (i, j) is within reach (:func:`reach_mask`'s test of one pair)."""
+    if (pairs == OTHER_ROBOTS and j == i) or (pairs == UPPER_PAIRS and j <= i):
+        return False
+    return dist <= max_range and abs(az) <= half_fov
+
+
 @njit(cache=True)
 def reach_mask(dist, az, max_range, half_fov, pairs):
     """(N, M) bool: ``dist <= max_range`` and ``|az| <= half_fov``.
@@ -320,9 +459,7 @@ def reach_mask(dist, az, max_range, half_fov, pairs):
     out = np.zeros((n, m), np.bool_)
     for i in range(n):
         for j in range(m):
-            if (pairs == 1 and j == i) or (pairs == 2 and j <= i):
-                continue
-            out[i, j] = dist[i, j] <= max_range and abs(az[i, j]) <= half_fov
+            out[i, j] = in_reach(dist[i, j], az[i, j], i, j, max_range, half_fov, pairs)
     return out
 
 
@@ -364,25 +501,17 @@ def angle_rows(
     numpy.ndarray
         The rows, in the order of ``pairs``.
     """
-    i, j = pairs
-    if dropout > 0:
-        keep = rng.random(len(i)) >= dropout
-        i, j = i[keep], j[keep]
-    block = _block(stream, frame)
-    az, el = frame.az[:, block], frame.el[:, block]
-    rows = _new_rows(stream, frame, i, j)
-    azimuth = az[i, j]
-    measured = measures_el[i, j]
-    elevation = np.where(measured, el[i, j], 0.0)
-    if noise.kind != "none":
-        azimuth = azimuth + noise.sample(rng, len(i))
-        elevation = np.where(measured, elevation + noise.sample(rng, len(i)), 0.0)
-    if outlier_rate > 0:
-        out = rng.random(len(i)) < outlier_rate
-        azimuth[out] = rng.uniform(-np.pi, np.pi, int(out.sum()))
-    rows["azimuth"] = wrap_angle(azimuth)
-    rows["elevation"] = np.clip(elevation, -np.pi / 2, np.pi / 2)
-    return rows
+    check_layout(stream, ANGLE_VALUES)
+    return _angle_rows(
+        stream.dtype(),
+        frame,
+        _listed(stream, frame, pairs),
+        np.asarray(measures_el, dtype=bool),
+        noise.sampler(rng),
+        float(dropout),
+        float(outlier_rate),
+        rng,
+    )
 
 
 def distance_rows(
@@ -416,26 +545,117 @@ def distance_rows(
     numpy.ndarray
         The rows, in the order of ``pairs``.
     """
-    i, j = pairs
-    if cfg.dropout > 0:
-        keep = rng.random(len(i)) >= cfg.dropout
-        i, j = i[keep], j[keep]
-    dist = frame.dist[:, _block(stream, frame)]
-    rows = _new_rows(stream, frame, i, j)
-    rows["range"] = np.maximum(
-        dist[i, j] + cfg.bias + cfg.noise_std * rng.standard_normal(len(i)), 0.0
+    check_layout(stream, DISTANCE_VALUES)
+    return _distance_rows(stream.dtype(), frame, _listed(stream, frame, pairs), cfg, rng)
+
+
+Listed = tuple[np.ndarray, np.ndarray, int, int]
+
+
+def _listed(stream: Stream, frame: SenseFrame, pairs: tuple[np.ndarray, np.ndarray]) -> Listed:
+    """``pairs`` as the row makers take them: int64 copies (dropout compacts them in place),
+    their count, and the first frame column of the stream's target block."""
+    i = np.array(pairs[0], dtype=np.int64).reshape(-1)
+    j = np.array(pairs[1], dtype=np.int64).reshape(-1)
+    offset = 0 if stream.target_kind != "landmark" else frame.n
+    return i, j, len(i), offset
+
+
+_NO_DRAWS = np.zeros(0)
+
+
+def _angle_rows(
+    dtype: np.dtype,
+    frame: SenseFrame,
+    listed: Listed,
+    measures_el: np.ndarray,
+    draw: Callable[[int], np.ndarray] | None,
+    dropout: float,
+    outlier_rate: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Bearing rows of the listed pairs (``draw``: the noise sampler, ``None`` for none);
+    the draws as :func:`angle_rows` documents them, in Python, then one compiled call."""
+    i, j, k, offset = listed
+    if dropout > 0:
+        k = drop_pairs(i, j, k, rng.random(k), dropout)
+    az_noise, el_noise = (_NO_DRAWS, _NO_DRAWS) if draw is None else (draw(k), draw(k))
+    u = outliers = _NO_DRAWS
+    if outlier_rate > 0:
+        u = rng.random(k)
+        outliers = rng.uniform(-np.pi, np.pi, int(np.count_nonzero(u < outlier_rate)))
+    rows = np.empty(k, dtype)
+    noise = (draw is not None, az_noise, el_noise, outlier_rate, u, outliers)
+    fill_angle_rows(
+        rows, frame.tick, frame.time, i, j, offset, frame.az, frame.el, measures_el, *noise
     )
     return rows
 
 
-def _block(stream: Stream, frame: SenseFrame) -> slice:
-    """The frame's target columns of a pair stream's targets."""
-    return frame.targets(LANDMARKS if stream.target_kind == "landmark" else ROBOTS)
-
-
-def _new_rows(stream: Stream, frame: SenseFrame, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """Rows of a pair stream with tick, ends and time set."""
-    rows = np.empty(len(i), dtype=stream.dtype())
-    rows["tick"], rows["time"] = frame.tick, frame.time
-    rows[stream.ends[0]], rows[stream.ends[1]] = i, j
+def _distance_rows(
+    dtype: np.dtype, frame: SenseFrame, listed: Listed, cfg: Any, rng: np.random.Generator
+) -> np.ndarray:
+    """Range rows of the listed pairs; the draws as :func:`distance_rows` documents them, in
+    Python, then one compiled call."""
+    i, j, k, offset = listed
+    if cfg.dropout > 0:
+        k = drop_pairs(i, j, k, rng.random(k), float(cfg.dropout))
+    z = rng.standard_normal(k)
+    rows = np.empty(k, dtype)
+    bias, std = float(cfg.bias), float(cfg.noise_std)
+    fill_distance_rows(rows, frame.tick, frame.time, i, j, offset, frame.dist, bias, std, z)
     return rows
+
+
+@njit(cache=True)
+def drop_pairs(i, j, k, u, dropout):
+    """Keep the listed pairs whose draw ``u >= dropout``, compacted in place; their count."""
+    kept = 0
+    for q in range(k):
+        if u[q] >= dropout:
+            i[kept], j[kept] = i[q], j[q]
+            kept += 1
+    return kept
+
+
+HALF_PI = np.pi / 2
+
+
+@njit(cache=True, error_model="numpy")
+def fill_angle_rows(
+    rows, tick, time, i, j, offset, az, el, measures_el, noisy, az_noise, el_noise, rate, u, outl
+):
+    """Fill bearing rows: the frame's azimuth and elevation (block column ``offset + j``)
+    plus noise, elevation 0 where not measured, an outlier's azimuth where ``u < rate`` (the
+    ``outl`` values in turn), the azimuth wrapped, the elevation clipped to [-pi/2, pi/2]."""
+    q = 0
+    for k in range(rows.shape[0]):
+        a, b = i[k], j[k]
+        azimuth = az[a, offset + b]
+        measured = measures_el[a, b]
+        elevation = el[a, offset + b] if measured else 0.0
+        if noisy:
+            azimuth = azimuth + az_noise[k]
+            elevation = elevation + el_noise[k] if measured else 0.0
+        if rate > 0 and u[k] < rate:
+            azimuth = outl[q]
+            q += 1
+        if elevation < -HALF_PI:
+            elevation = -HALF_PI
+        elif elevation > HALF_PI:
+            elevation = HALF_PI
+        r = rows[k]
+        r[0], r[1], r[2], r[3] = tick, a, b, time
+        r[4], r[5] = wrap_scalar(azimuth), elevation
+
+
+@njit(cache=True, error_model="numpy")
+def fill_distance_rows(rows, tick, time, i, j, offset, dist, bias, noise_std, z):
+    """Fill range rows: the frame's distance (block column ``offset + j``) plus ``bias`` and
+    ``noise_std`` times the standard normal ``z``, negative values (not NaN) set to 0."""
+    for k in range(rows.shape[0]):
+        a, b = i[k], j[k]
+        value = dist[a, offset + b] + bias + noise_std * z[k]
+        r = rows[k]
+        r[0], r[1], r[2], r[3] = tick, a, b, time
+        r[4] = value if (value >= 0.0 or np.isnan(value)) else 0.0
