@@ -10,8 +10,10 @@ size. Per repeat, interleaved so that load changes hit all alike:
   own cost subtracted): control (planners, go-to-goal, quadrotor position loop; where a tree
   runs the attitude event of the same step in the same call, that one too), attitude (the
   quadrotor attitude loop and mixer, in calls of their own), the wheel and quadrotor odometry
-  (encoder reading, dead reckoning, velocity integration, their rows) and the rest of the
-  sensing tick (geometry, line of sight, pair sensors, appending rows). Per event type: calls,
+  (encoder reading, dead reckoning, velocity integration, their rows), the pair sensing
+  (``Sensors.measure`` but the odometry: geometry, reach, line of sight, the pair sensors'
+  draws and rows) and the rest of the sensing tick (``mj_kinematics``, appending the rows to
+  the stream buffers, the truth). Per event type: calls,
   median and mean microseconds per call, and the type's total (mean times calls) as a share
   of the bare run's time; then the sum of the shares, and what the full/bare ratio leaves
   beyond bare physics and the events (the event loop, ``mj_step``'s calls, the timers). The
@@ -47,7 +49,7 @@ import mujoco
 
 from teamloc.sim.world import World
 
-EVENTS = ("control", "attitude", "odometry", "quad_odometry", "sensing_rest")
+EVENTS = ("control", "attitude", "odometry", "quad_odometry", "sensing", "sensing_rest")
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -118,20 +120,30 @@ def timed_run(world: World, overhead: float) -> dict:
         "control": EventTimer(world, "_control"),
         "attitude": EventTimer(world, "_attitude"),
         "sense": EventTimer(world, "_sense"),
+        "measure": EventTimer(world.sensors, "measure"),
         "odometry": EventTimer(sensors["odometry"], "measure"),
         "quad_odometry": EventTimer(sensors["quad_odometry"], "measure"),
     }
     try:
         world.run()
     finally:
-        for owner, attr in ((world, "_control"), (world, "_attitude"), (world, "_sense")):
+        for owner, attr in (
+            (world, "_control"),
+            (world, "_attitude"),
+            (world, "_sense"),
+            (world.sensors, "measure"),
+        ):
             delattr(owner, attr)
         for name in ("odometry", "quad_odometry"):
             delattr(sensors[name], "measure")
     samples = {k: [s - overhead for s in t.samples] for k, t in timers.items()}
-    # The odometry calls run inside the sensing tick: the rest of the tick is the difference.
+    # The odometry calls run inside Sensors.measure, which runs inside the sensing tick: each
+    # part is the difference (each inner timer's own cost counted in the outer one too).
     inner = [a + b for a, b in zip(samples["odometry"], samples["quad_odometry"], strict=True)]
-    samples["sensing_rest"] = [s - i for s, i in zip(samples.pop("sense"), inner, strict=True)]
+    measure = samples.pop("measure")
+    samples["sensing"] = [m - i - overhead for m, i in zip(measure, inner, strict=True)]
+    rest = zip(samples.pop("sense"), measure, strict=True)
+    samples["sensing_rest"] = [s - m - overhead for s, m in rest]
     return {k: event_stats(v) for k, v in samples.items()}
 
 
