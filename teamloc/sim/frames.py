@@ -9,6 +9,7 @@ the stream declarations may use them).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,38 @@ def frames(rec: Any) -> tuple[np.ndarray, np.ndarray]:
     """
     rot = quat_to_matrix(rec.truth[..., 3:7])
     return rot, rec.truth[..., :3] + np.einsum("tnij,nj->tni", rot, eye_offsets(rec))
+
+
+# Rows per chunk when errors are computed against truth: the per-row temporaries (rotations,
+# vectors) stay a few tens of MB whatever the recording's length.
+ROW_CHUNK = 1 << 17
+
+
+def by_chunks(rows: np.ndarray, fn: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """``fn(rows)`` computed on consecutive chunks of at most :data:`ROW_CHUNK` rows.
+
+    Parameters
+    ----------
+    rows : numpy.ndarray
+        Stream rows.
+    fn : callable
+        Rows -> (len(rows),) float array.
+
+    Returns
+    -------
+    numpy.ndarray
+        (len(rows),) float64, equal to ``fn(rows)``.
+
+    Examples
+    --------
+    >>> rows = np.arange(5.0)
+    >>> by_chunks(rows, lambda r: 2 * r).tolist()
+    [0.0, 2.0, 4.0, 6.0, 8.0]
+    """
+    out = np.empty(len(rows))
+    for lo in range(0, len(rows), ROW_CHUNK):
+        out[lo : lo + ROW_CHUNK] = fn(rows[lo : lo + ROW_CHUNK])
+    return out
 
 
 def eye_positions(rec: Any) -> np.ndarray:

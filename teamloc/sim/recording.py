@@ -36,6 +36,7 @@ stay float64. One recording uses one precision throughout, the one of ``truth``.
 
 from __future__ import annotations
 
+import bisect
 import json
 import os
 import tokenize
@@ -296,8 +297,11 @@ class Recording:
             The rows (a view).
         """
         arr = getattr(self, name)
-        lo, hi = np.searchsorted(arr["tick"], [tick, tick + 1])
-        return arr[lo:hi]
+        # bisect on the field view: np.searchsorted would copy the strided field first (a
+        # copy of the whole stream per call).
+        ticks = arr["tick"]
+        lo = bisect.bisect_left(ticks, tick)
+        return arr[lo : bisect.bisect_left(ticks, tick + 1, lo)]
 
     # --- storage -----------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:

@@ -57,3 +57,19 @@ def test_truth_helpers_are_gathered_here(rec):
         assert callable(getattr(analysis, name))
     d = analysis.true_landmark_ranges(rec)
     np.testing.assert_allclose(rec.landmark_ranges["range"], d, atol=0.06)
+
+
+def test_errors_are_the_same_in_chunks(rec, monkeypatch):
+    """The error figures are computed in row chunks (bounded memory on long runs): chunks of
+    7 rows, boundaries inside ticks, give the same errors as one chunk."""
+    from teamloc.sim import frames
+
+    whole = {
+        m.key: m.errors(rec) for st in STREAMS.values() if len(getattr(rec, st.name))
+        for m in st.metrics
+    }  # fmt: skip
+    monkeypatch.setattr(frames, "ROW_CHUNK", 7)
+    for st in STREAMS.values():
+        if len(getattr(rec, st.name)) > 7:
+            for m in st.metrics:
+                np.testing.assert_array_equal(m.errors(rec), whole[m.key], err_msg=m.key)

@@ -332,3 +332,10 @@ def test_a_failed_save_leaves_nothing(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="No space"):
         rec.save(tmp_path / "recording.npz")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_at_tick_gives_each_ticks_rows():
+    rec = _tiny()
+    ticks = rec.bearings["tick"]
+    for t in range(-1, rec.n_ticks + 2):  # ticks without rows too, and outside the run
+        np.testing.assert_array_equal(rec.at_tick("bearings", t), rec.bearings[ticks == t])

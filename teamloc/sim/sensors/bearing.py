@@ -23,7 +23,7 @@ from teamloc.sim.config import (
     probability,
     setting,
 )
-from teamloc.sim.frames import frames
+from teamloc.sim.frames import by_chunks, frames
 from teamloc.sim.sensors.base import OTHER_ROBOTS, ROBOTS, AngleSensor
 from teamloc.sim.streams import Graph, Metric, Rays, Stream
 
@@ -57,8 +57,13 @@ def true_bearings(
 
 def bearing_errors(rec: Any) -> np.ndarray:
     """(M,) absolute azimuth error [deg] of every bearing row against truth."""
-    az, _ = true_bearings(rec)
-    return np.rad2deg(np.abs(wrap_angle(rec.bearings["azimuth"] - az)))
+    frames_ = frames(rec)
+
+    def errors(rows: np.ndarray) -> np.ndarray:
+        az, _ = true_bearings(rec, rows, frames_)
+        return np.rad2deg(np.abs(wrap_angle(rows["azimuth"] - az)))
+
+    return by_chunks(rec.bearings, errors)
 
 
 BEARINGS = Stream(

@@ -14,7 +14,7 @@ import numpy as np
 
 from teamloc.geometry import bearing_in_frame, wrap_angle
 from teamloc.sim.config import NoiseConfig, boolean, fov, noise, positive, probability, setting
-from teamloc.sim.frames import frames
+from teamloc.sim.frames import by_chunks, frames
 from teamloc.sim.sensors.base import ALL_PAIRS, LANDMARKS, AngleSensor
 from teamloc.sim.streams import Metric, Rays, Stream
 
@@ -48,8 +48,13 @@ def true_landmark_bearings(
 
 def landmark_bearing_errors(rec: Any) -> np.ndarray:
     """(M,) absolute azimuth error [deg] of every landmark-bearing row against truth."""
-    az, _ = true_landmark_bearings(rec)
-    return np.rad2deg(np.abs(wrap_angle(rec.landmark_bearings["azimuth"] - az)))
+    frames_ = frames(rec)
+
+    def errors(rows: np.ndarray) -> np.ndarray:
+        az, _ = true_landmark_bearings(rec, rows, frames_)
+        return np.rad2deg(np.abs(wrap_angle(rows["azimuth"] - az)))
+
+    return by_chunks(rec.landmark_bearings, errors)
 
 
 LANDMARK_BEARINGS = Stream(

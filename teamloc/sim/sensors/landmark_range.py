@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from teamloc.sim.config import boolean, nonnegative, number, positive, probability, setting
-from teamloc.sim.frames import eye_positions
+from teamloc.sim.frames import by_chunks, eye_positions
 from teamloc.sim.sensors.base import ALL_PAIRS, LANDMARKS, DistanceSensor
 from teamloc.sim.streams import Graph, Metric, Stream
 
@@ -38,13 +38,20 @@ def true_landmark_ranges(rec: Any, rows: np.ndarray | None = None) -> np.ndarray
         (M,) distances at the rows' tick.
     """
     rows = rec.landmark_ranges if rows is None else rows
-    eyes = eye_positions(rec)[rows["tick"], rows["observer"]]
-    return np.linalg.norm(rec.landmarks[rows["landmark"]] - eyes, axis=1)
+    return _landmark_distances(rec, eye_positions(rec), rows)
+
+
+def _landmark_distances(rec: Any, eyes: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    at = eyes[rows["tick"], rows["observer"]]
+    return np.linalg.norm(rec.landmarks[rows["landmark"]] - at, axis=1)
 
 
 def landmark_range_errors(rec: Any) -> np.ndarray:
     """(M,) signed landmark-range error [m] of every row against truth."""
-    return rec.landmark_ranges["range"] - true_landmark_ranges(rec)
+    eyes = eye_positions(rec)
+    return by_chunks(
+        rec.landmark_ranges, lambda rows: rows["range"] - _landmark_distances(rec, eyes, rows)
+    )
 
 
 LANDMARK_RANGES = Stream(

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from teamloc.sim.config import boolean, nonnegative, number, positive, probability, setting
-from teamloc.sim.frames import eye_positions
+from teamloc.sim.frames import by_chunks, eye_positions
 from teamloc.sim.sensors.base import ROBOTS, UPPER_PAIRS, DistanceSensor, range_high
 from teamloc.sim.streams import Graph, Metric, Stream
 
@@ -36,13 +36,17 @@ def true_ranges(rec: Any, rows: np.ndarray | None = None) -> np.ndarray:
         (M,) distances at the rows' tick.
     """
     rows = rec.ranges if rows is None else rows
-    eyes = eye_positions(rec)
+    return _eye_distances(eye_positions(rec), rows)
+
+
+def _eye_distances(eyes: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return np.linalg.norm(eyes[rows["tick"], rows["j"]] - eyes[rows["tick"], rows["i"]], axis=1)
 
 
 def range_errors(rec: Any) -> np.ndarray:
     """(M,) signed range error [m] of every range row against truth."""
-    return rec.ranges["range"] - true_ranges(rec)
+    eyes = eye_positions(rec)
+    return by_chunks(rec.ranges, lambda rows: rows["range"] - _eye_distances(eyes, rows))
 
 
 RANGES = Stream(
