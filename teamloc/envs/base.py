@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import inspect
 import io
+import math
 import os
 import pickle
 import types
@@ -727,6 +728,10 @@ def _checked_field(field: ActionField, value: Any) -> np.ndarray:
 
 
 def _finite(field: ActionField, arr: np.ndarray, where: str) -> np.ndarray:
+    # A finite sum means finite entries (a NaN or inf carries into it), in one reduction; a
+    # sum that overflowed from finite entries falls through to the entry-wise check.
+    if math.isfinite(np.add.reduce(arr, axis=None)):
+        return arr
     bad = ~np.isfinite(arr)
     if bad.any():
         row = int(np.argwhere(bad)[0][0]) if arr.ndim == 2 else 0

@@ -60,8 +60,11 @@ class _PairPart:
 
 @dataclass
 class _RowPart:
+    """A row key's bounds and its sensors: stream, fields and their columns (an array; made
+    once, since at every step they cost about as much as filling the rows)."""
+
     high: np.ndarray
-    sources: list[tuple[str, RowObservation]]
+    sources: list[tuple[str, tuple[str, ...], np.ndarray]]
 
 
 class SensorObservation:
@@ -104,13 +107,15 @@ class SensorObservation:
 
     def _add_rows(self, stream: str, spec: RowObservation) -> None:
         high = np.broadcast_to(np.array(spec.high, dtype=np.float32), (self.n, len(spec.high)))
+        fields, cols = zip(*spec.columns, strict=True)
+        source = (stream, fields, np.array(cols))
         part = self._rows.get(spec.key)
         if part is None:
-            self._rows[spec.key] = _RowPart(high.copy(), [(stream, spec)])
+            self._rows[spec.key] = _RowPart(high.copy(), [source])
         elif part.high.shape != high.shape or not np.array_equal(part.high, high):
             raise ValueError(f"observation {spec.key!r}: sensors declare different bounds")
         else:
-            part.sources.append((stream, spec))
+            part.sources.append(source)
 
     def spaces(self) -> dict[str, spaces.Space]:
         """Key -> space: ``Box`` (float32) per value, ``MultiBinary`` per mask."""
@@ -171,12 +176,11 @@ def _dense_pairs(part: _PairPart, rows: np.ndarray) -> dict[str, np.ndarray]:
 
 def _robot_rows(part: _RowPart, measurement: dict[str, np.ndarray]) -> np.ndarray:
     out = np.zeros(part.high.shape, np.float32)
-    for stream, spec in part.sources:
+    for stream, fields, cols in part.sources:
         rows = measurement[stream]
         if len(rows):
-            fields, cols = zip(*spec.columns, strict=True)
             values = np.array([rows[f] for f in fields], dtype=float)
-            _fill_columns(out, rows["robot"], values, np.array(cols), part.high)
+            _fill_columns(out, rows["robot"], values, cols, part.high)
     return out
 
 

@@ -60,15 +60,26 @@ class _Buffer:
         self._chunks: list[np.ndarray] = []  # allocated on the first rows
         self._free = 0  # rows left in the last chunk
         self._taken = False
+        self._last_bytes: np.ndarray | None = None  # the last chunk as bytes, made on use
         self.n = 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The attributes for ``pickle`` and ``copy``, without the byte view of the last chunk
+        (a copy would get it detached from its own chunk; it is made again on use)."""
+        return {**self.__dict__, "_last_bytes": None}
 
     def extend(self, rows: np.ndarray) -> None:
         """Append ``rows`` (cast to the buffer's layout field by field)."""
-        k, done = len(rows), 0
+        k = len(rows)
+        if 0 < k <= self._free and rows.dtype == self.dtype and rows.flags.c_contiguous:
+            self._extend_bytes(rows)
+            return
+        done = 0
         while done < k:
             if not self._free:
                 self._chunks.append(np.zeros(self.chunk_rows, dtype=self.dtype))
                 self._free = self.chunk_rows
+                self._last_bytes = None
             last = self._chunks[-1]
             at = len(last) - self._free
             m = min(k - done, self._free)
@@ -76,6 +87,18 @@ class _Buffer:
             done += m
             self._free -= m
             self.n += m
+
+    def _extend_bytes(self, rows: np.ndarray) -> None:
+        """Append ``rows`` of the buffer's own layout that fit in the last chunk as one byte
+        copy: numpy copies structured rows field by field, about 3x slower per tick."""
+        last = self._chunks[-1]
+        if self._last_bytes is None:
+            self._last_bytes = last.view(np.uint8)
+        size = self.dtype.itemsize
+        at = (len(last) - self._free) * size
+        self._last_bytes[at : at + len(rows) * size] = np.frombuffer(rows, np.uint8)
+        self._free -= len(rows)
+        self.n += len(rows)
 
     def array(self) -> np.ndarray:
         """A copy of the rows so far."""
@@ -105,6 +128,7 @@ class _Buffer:
             at += m
             del chunk  # freed here (the list held the only other reference)
         self._chunks, self._free, self._taken = [out], 0, True
+        self._last_bytes = None
         return out
 
 

@@ -1,6 +1,8 @@
 """Kinematics, quadrotor control, the event clock, the recording and determinism of the
 simulated world."""
 
+import copy
+
 import mujoco
 import numpy as np
 import pytest
@@ -178,6 +180,23 @@ def test_buffer_chunks_join_to_the_rows_appended(precision):
     assert buf.array().tobytes() == np.concatenate([want, more.astype(want.dtype)]).tobytes()
     empty = _Buffer("ranges", precision)
     assert empty.take().dtype == stream_dtype("ranges", precision) and len(empty.take()) == 0
+
+
+def test_buffer_byte_copies_rows_of_its_layout_and_copies_keep_their_own_chunks():
+    # Rows of the buffer's own layout that fit in the last chunk are one byte copy into a
+    # cached view of it; a copy of the buffer must write its own chunk, not the original's.
+    dt = stream_dtype("ranges")
+    buf = _Buffer("ranges", "float64", chunk_bytes=5 * dt.itemsize)
+    rows = np.zeros(3, dtype=dt)
+    rows["range"] = [1.0, 2.0, 3.0]
+    buf.extend(rows)
+    twin = copy.deepcopy(buf)
+    buf.extend(rows[:2])
+    twin.extend(rows[2:])
+    assert buf.array()["range"].tolist() == [1.0, 2.0, 3.0, 1.0, 2.0]
+    assert twin.array()["range"].tolist() == [1.0, 2.0, 3.0, 3.0]
+    buf.extend(rows)  # past the chunk: split, field by field
+    assert buf.array()["range"].tolist() == [1.0, 2.0, 3.0, 1.0, 2.0, 1.0, 2.0, 3.0]
 
 
 def test_a_finished_world_hands_its_streams_over():
