@@ -53,8 +53,15 @@ class _Buffer:
 
     CHUNK_BYTES = 32 << 20
 
-    def __init__(self, name: str, precision: str, chunk_bytes: int | None = None) -> None:
-        self.dtype = stream_dtype(name, precision)
+    def __init__(
+        self, name: str, precision: str, chunk_bytes: int | None = None, *, shape: tuple = ()
+    ) -> None:
+        # A stream's record layout, or (name "truth") float rows of ``shape``: the per-tick
+        # poses, kept in chunks too (a list of small (N, 7) arrays left its freed heap in
+        # the process's memory after the run).
+        self.dtype = (
+            np.dtype((precision, shape)) if name == "truth" else stream_dtype(name, precision)
+        )
         size = self.CHUNK_BYTES if chunk_bytes is None else chunk_bytes
         self.chunk_rows = max(1, -(-size // self.dtype.itemsize))
         self._chunks: list[np.ndarray] = []  # allocated on the first rows
@@ -118,6 +125,12 @@ class _Buffer:
         a second :meth:`take` returns a copy (:meth:`array`)."""
         if self._taken:
             return self.array()
+        if len(self._chunks) == 1:
+            # One chunk: its rows are the array (the rows never written take no memory).
+            out = self._chunks[0][: self.n]
+            self._chunks, self._free, self._taken = [out], 0, True
+            self._last_bytes = None
+            return out
         out = np.zeros(self.n, dtype=self.dtype)
         chunks, self._chunks = self._chunks[::-1], []
         at = 0
@@ -191,7 +204,7 @@ class World:
         self._bind()
         self._buffers = {cls.stream.name: _Buffer(cls.stream.name, sc.precision) for cls in SENSORS}
         self._times: list[float] = []
-        self._truth: list[np.ndarray] = []
+        self._truth = _Buffer("truth", sc.precision, shape=(team.n, 7))
         self.last_measurement: dict[str, np.ndarray] | None = None
 
     # The event kernels' arguments hold views of the MjData arrays, which a pickled or copied
@@ -319,7 +332,7 @@ class World:
             if len(rows):
                 self._buffers[name].extend(rows)
         self._times.append(self.time)
-        self._truth.append(self.poses())
+        self._truth.extend(self.poses()[None])
         self.tick += 1
 
     def _control(self, attitude: bool) -> None:
@@ -393,15 +406,10 @@ class World:
         call returns copies. A run then holds its streams and its truth once.
         """
         sc = self.scenario
-        n = self.team.n
-        hand_over = self.done and not any(buf._taken for buf in self._buffers.values())
-        truth = np.array(self._truth, dtype=sc.precision).reshape(len(self._times), n, 7)
-        if hand_over:
-            self._truth = list(truth)  # (N, 7) views: the same poses, not a second copy
         return Recording(
             times=np.array(self._times),
             kinds=np.array(sc.kinds),
-            truth=truth,
+            truth=self._truth.take() if self.done else self._truth.array(),
             landmarks=self.team.landmark_pos,
             config=sc.to_dict(),
             names=np.array([r.name for r in sc.robots]),

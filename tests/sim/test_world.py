@@ -220,7 +220,7 @@ def test_a_finished_world_hands_its_streams_over():
     for name, buf in w._buffers.items():
         arr = getattr(rec, name)
         assert len(arr) == 0 or (len(buf._chunks) == 1 and buf._chunks[0] is arr), name
-    assert len(w._truth) == 21 and all(np.shares_memory(p, rec.truth) for p in w._truth)
+    assert w._truth.n == 21 and w._truth._chunks[0] is rec.truth  # the poses too
     again = w.recording()  # another call once done: equal copies
     assert again.equals(rec) and not np.shares_memory(again.bearings, rec.bearings)
     assert not np.shares_memory(again.truth, rec.truth)
