@@ -54,7 +54,9 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def team_scenario(n_ground: int, n_air: int, duration: float, physics_dt: float) -> dict:
-    """The simulation-core benchmark's team: random waypoints among pillars."""
+    """The simulation-core benchmark's team: random waypoints among pillars (``bench_sim.py``'s,
+    written out here because ``--against`` runs this file on older code, which
+    ``bench_sim.py``'s imports may not match)."""
     robots = [{"kind": "epuck", "count": n_ground, "motion": "random_waypoints"}]
     if n_air:
         robots.append({"kind": "quadrotor", "count": n_air, "motion": "random_waypoints"})

@@ -42,24 +42,12 @@ CASES = {
 }
 
 
-def scenario(n_ground: int, n_air: int, duration: float, seed: int = 3) -> dict:
+def scenario(n_ground: int, n_air: int, duration: float) -> dict:
     """The team arena of ``bench_sim.py`` (pillars, four landmarks, bearings to 2.5 m and
     ranges to 3 m), at the default precision (float64)."""
-    robots = [{"kind": "epuck", "count": n_ground, "motion": "random_waypoints"}]
-    if n_air:
-        robots.append({"kind": "quadrotor", "count": n_air, "motion": "random_waypoints"})
-    return {
-        "name": "soak",
-        "seed": seed,
-        "duration": duration,
-        "arena": {
-            "kind": "pillars",
-            "size": [5.0, 5.0],
-            "landmarks": [[0.0, 2.0], [0.0, -2.0], [2.0, 0.0], [-2.0, 0.0]],
-        },
-        "robots": robots,
-        "sensors": {"bearing": {"max_range": 2.5}, "range": {"max_range": 3.0}},
-    }
+    from bench_sim import team_scenario  # here: the child measures RSS before its imports
+
+    return {**team_scenario(n_ground, n_air, duration, seed=3), "name": "soak"}
 
 
 # --- the child: one case ------------------------------------------------------------------------
