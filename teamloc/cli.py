@@ -230,9 +230,11 @@ def _localize(
     )
 
     model, data = team_data(rec, without=without)
+    misses = _kernel_compilations()
     t0 = time.perf_counter()
     res = localize_team(model, data, method, config)
     wall = time.perf_counter() - t0
+    compiled = _kernel_compilations() - misses
     baseline = localize_team(model, data, "dead-reckoning") if method != "dead-reckoning" else res
     true_pos, true_yaw = truth(rec)
     if res.frame == "team":
@@ -279,6 +281,11 @@ def _localize(
     if not quiet:
         duration = float(rec.times[-1] - rec.times[0]) if rec.n_ticks > 1 else 0.0
         _print_localization(res, ours, dr, names, wall, duration, without, later, rel)
+        if compiled:
+            print(
+                f"  (this run compiled {compiled} numba kernels, as the first run on a machine "
+                "does; later runs load them from the cache and take a fraction of this time)"
+            )
         print("\n".join(lines))
     return 0
 
@@ -298,6 +305,18 @@ def _world_estimates(rec: Recording, res):
         pos[..., 1] = true_pos[0, 0, 1] + s * x + c * y
         yaw = yaw + true_yaw[0, 0]
     return Estimates(positions=pos, yaw=yaw, covariance=res.covariance, localized=res.localized)
+
+
+def _kernel_compilations() -> int:
+    """Numba kernels of the loaded teamloc modules compiled so far in this process (cache
+    misses: not found in, or stale in, the on-disk cache)."""
+    kernels = {}  # by id: a kernel imported into several modules counts once
+    for name, module in list(sys.modules.items()):
+        if name.startswith("teamloc.") and module is not None:
+            for obj in vars(module).values():
+                if hasattr(obj, "py_func") and hasattr(getattr(obj, "stats", None), "cache_misses"):
+                    kernels[id(obj)] = obj
+    return sum(sum(k.stats.cache_misses.values()) for k in kernels.values())
 
 
 def _print_localization(res, ours, dr, names, wall, duration, without, later, rel) -> None:

@@ -352,3 +352,21 @@ def test_a_span_where_nobody_is_tied_says_so(tmp_path, capsys):
         main(["localize", "MRCLAM_Dataset6", "--out", str(tmp_path), "--end", "5", "--no-rrd"]) == 0
     )
     assert "no robot was localized" in capsys.readouterr().out
+
+
+def test_kernel_compilations_count_fresh_compiles(tmp_path, monkeypatch):
+    """The localize summary says when a run compiled numba kernels (a first run): the count
+    rises by one when a cached kernel of a teamloc module misses its cache."""
+    import importlib.util
+
+    from teamloc.cli import _kernel_compilations
+
+    src = tmp_path / "probe.py"
+    src.write_text("from numba import njit\n\n@njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
+    spec = importlib.util.spec_from_file_location("teamloc._compile_probe", src)
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    monkeypatch.setitem(sys.modules, "teamloc._compile_probe", probe)
+    before = _kernel_compilations()
+    assert probe.twice(2.0) == 4.0  # compiled now: its cache (beside the file) is empty
+    assert _kernel_compilations() == before + 1
