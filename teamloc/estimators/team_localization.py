@@ -483,6 +483,8 @@ class _Localizer:
     method = ""
 
     def __init__(self, model: TeamModel, config: LocalizerConfig | None = None) -> None:
+        if not (config is None or isinstance(config, LocalizerConfig)):
+            raise ValueError(f"config: must be a LocalizerConfig or None, got {shown(config)}")
         self.config = LocalizerConfig() if config is None else config
         self.team = _Team(model)
         cfg = self.config

@@ -396,7 +396,7 @@ def find_dataset(name: str | os.PathLike) -> Path:
                     return folder / candidate
     where = ", ".join(str(d) for d in data_dirs())
     raise FileNotFoundError(
-        f"dataset {str(name)!r}: no such file, and not found by name in {where} "
+        f"{str(name)!r}: no such file or folder, and no dataset of that name in {where} "
         f"(set {DATA_ENV} to the folder that holds it)"
     )
 

@@ -1404,3 +1404,11 @@ def test_found_smoother_on_no_ticks():
     data = team_data.TeamData(times=np.zeros(0), n_robots=1)
     result = tl.localize_team(model, data, "smoother", smooth=True)
     assert result.smoothed_positions.shape == (0, 1, 3) and result.lagged_yaw.shape == (0, 1)
+
+
+def test_found_config_of_the_wrong_type():
+    """A dict as config (found by an outside tester) raised AttributeError."""
+    model = team_data.TeamModel(kinds=("ground",))
+    data = team_data.TeamData(times=np.arange(3) * 0.1, n_robots=1)
+    with pytest.raises(ValueError, match="^config: must be a LocalizerConfig or None, got"):
+        tl.localize_team(model, data, "smoother", {"window": 5})
