@@ -53,15 +53,10 @@ class _Buffer:
 
     CHUNK_BYTES = 32 << 20
 
-    def __init__(
-        self, name: str, precision: str, chunk_bytes: int | None = None, *, shape: tuple = ()
-    ) -> None:
-        # A stream's record layout, or (name "truth") float rows of ``shape``: the per-tick
-        # poses, kept in chunks too (a list of small (N, 7) arrays left its freed heap in
-        # the process's memory after the run).
-        self.dtype = (
-            np.dtype((precision, shape)) if name == "truth" else stream_dtype(name, precision)
-        )
+    def __init__(self, dtype: np.dtype, chunk_bytes: int | None = None) -> None:
+        # A stream's record layout, or a float sub-array layout for the per-tick poses (a
+        # list of small (N, 7) arrays left its freed heap in the process after the run).
+        self.dtype = np.dtype(dtype)
         size = self.CHUNK_BYTES if chunk_bytes is None else chunk_bytes
         self.chunk_rows = max(1, -(-size // self.dtype.itemsize))
         self._chunks: list[np.ndarray] = []  # allocated on the first rows
@@ -202,9 +197,11 @@ class World:
         self._air_commanded = False
         self._index = event_index(team, self.leaders)
         self._bind()
-        self._buffers = {cls.stream.name: _Buffer(cls.stream.name, sc.precision) for cls in SENSORS}
+        self._buffers = {
+            cls.stream.name: _Buffer(stream_dtype(cls.stream.name, sc.precision)) for cls in SENSORS
+        }
         self._times: list[float] = []
-        self._truth = _Buffer("truth", sc.precision, shape=(team.n, 7))
+        self._truth = _Buffer(np.dtype((sc.precision, (team.n, 7))))
         self.last_measurement: dict[str, np.ndarray] | None = None
 
     # The event kernels' arguments hold views of the MjData arrays, which a pickled or copied

@@ -154,7 +154,9 @@ def test_buffer_chunks_join_to_the_rows_appended(precision):
     # (cast to the buffer's field by field): the chunked storage gives the rows appended.
     rng = np.random.default_rng(3)
     src = stream_dtype("bearings")
-    buf = _Buffer("bearings", precision, chunk_bytes=7 * stream_dtype("bearings").itemsize)
+    buf = _Buffer(
+        stream_dtype("bearings", precision), chunk_bytes=7 * stream_dtype("bearings").itemsize
+    )
     assert buf.chunk_rows == (7 if precision == "float64" else 10)
     batches = []
     for k in [0, 1, 3, 6, 7, 8, 0, 13, 2, 21, 5, 1, 30]:
@@ -178,7 +180,7 @@ def test_buffer_chunks_join_to_the_rows_appended(precision):
     buf.extend(more)  # later rows go to a new chunk: the taken array is never written
     assert taken.tobytes() == want.tobytes()
     assert buf.array().tobytes() == np.concatenate([want, more.astype(want.dtype)]).tobytes()
-    empty = _Buffer("ranges", precision)
+    empty = _Buffer(stream_dtype("ranges", precision))
     assert empty.take().dtype == stream_dtype("ranges", precision) and len(empty.take()) == 0
 
 
@@ -186,7 +188,7 @@ def test_buffer_byte_copies_rows_of_its_layout_and_copies_keep_their_own_chunks(
     # Rows of the buffer's own layout that fit in the last chunk are one byte copy into a
     # cached view of it; a copy of the buffer must write its own chunk, not the original's.
     dt = stream_dtype("ranges")
-    buf = _Buffer("ranges", "float64", chunk_bytes=5 * dt.itemsize)
+    buf = _Buffer(dt, chunk_bytes=5 * dt.itemsize)
     rows = np.zeros(3, dtype=dt)
     rows["range"] = [1.0, 2.0, 3.0]
     buf.extend(rows)
