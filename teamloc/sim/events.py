@@ -26,10 +26,15 @@ the call's own (its scratch arrays live inside the compiled code).
 
 from __future__ import annotations
 
+import ctypes
+from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from teamloc.geometry import wrap_scalar
 from teamloc.sim.control import _go_to_goal, attitude_loop, position_loop
@@ -209,3 +214,111 @@ def _act(dt, wheels_on, air_on, xy, yaw, pos, vel, ctrl, index, ground, air, qua
         advance_carrots(dt, air, velocity)
         position, heading = air[4], air[6]
     position_loop(pos, vel, position, velocity, heading, dt, quad)
+
+
+# --- the event loop ------------------------------------------------------------------------
+# Why advance returned: the target step reached, a sensing tick due, or planners' draws due.
+DONE, SENSE, DRAW = 0, 1, 2
+
+
+def mj_step_address() -> int:
+    """The address of MuJoCo's C ``mj_step(const mjModel*, mjData*)``, in the library the
+    ``mujoco`` bindings loaded (the same code ``mujoco.mj_step`` runs).
+
+    Returns
+    -------
+    int
+        The function's address, for :func:`advance`.
+    """
+    lib = ctypes.CDLL(_libmujoco())
+    return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+
+
+def _libmujoco() -> str:
+    """Path of the MuJoCo shared library shipped with the bindings."""
+    folder = Path(mujoco.__file__).parent
+    found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib"))
+    found += sorted(folder.glob("mujoco*.dll"))
+    if not found:
+        raise ImportError(f"no MuJoCo shared library in {folder}")
+    return str(found[0])
+
+
+@intrinsic
+def _c_mj_step(typingctx, fn, model, data):
+    """Call the C ``mj_step`` at address ``fn`` on the ``mjModel*`` and ``mjData*`` at the
+    addresses ``model`` and ``data`` (all int64): the address comes at run time, so the
+    kernels that call it stay in numba's on-disk cache (a ctypes function would not)."""
+    sig = types.void(types.int64, types.int64, types.int64)
+
+    def codegen(context, builder, signature, args):
+        ptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [ptr, ptr])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def advance(k, target, tick, skip, clock, flags, step, mj, index, ground, air, quad, command):
+    """Run events and physics from physics step ``k`` towards ``target`` in one call, until
+    the target is reached or Python has work at step ``k``.
+
+    The loop of :meth:`teamloc.sim.world.World._advance_to` compiled: at each event step the
+    control event (with the attitude event of the same step) or an attitude event, then
+    MuJoCo's ``mj_step`` (its C function, once per physics step, as ``mujoco.mj_step(m, d,
+    n)`` calls it) up to the next event step.
+
+    Parameters
+    ----------
+    k, target : int
+        The current physics step and the one to stop at (events at ``target`` not run).
+    tick : int
+        The next sensing tick's index: a tick is due at ``k`` when ``k`` is a multiple of the
+        sensing period and ``tick == k // period``.
+    skip : bool
+        Whether the events at ``k`` are done already (only physics from ``k`` on).
+    clock : tuple
+        ``(physics_dt, control_period, steps_per_sense, steps_per_control,
+        steps_per_attitude, has_air)``.
+    flags : tuple
+        ``(wheels_on, air_on)``: whether external commands replace the planners.
+    step : tuple
+        ``(mj_step address, mjModel address, mjData address)``.
+    mj, index, ground, air, quad, command : tuple
+        As for :func:`control_event`.
+
+    Returns
+    -------
+    k : int
+        The step reached.
+    why : int
+        :data:`DONE` (``k == target``); :data:`SENSE` (a tick is due at ``k``, before its
+        events: sense, then call again); :data:`DRAW` (the control event at ``k`` flagged a
+        robot: the planners draw, :func:`control_finish` ends the event, then call again with
+        ``skip``).
+    """
+    dt, period, ks, kc, ka, has_air = clock
+    wheels_on, air_on = flags
+    fn, model, data = step
+    while k < target:
+        if not skip:
+            if k % ks == 0 and tick == k // ks:
+                return k, SENSE
+            attitude = has_air and k % ka == 0
+            if k % kc == 0:
+                args = (mj, index, ground, air, quad, command)
+                if control_event(k * dt, period, wheels_on, air_on, attitude, *args):
+                    return k, DRAW
+            elif attitude:
+                attitude_event(mj, index, quad)
+        skip = False
+        nxt = min(target, (k // ks + 1) * ks, (k // kc + 1) * kc)
+        if has_air:
+            nxt = min(nxt, (k // ka + 1) * ka)
+        for _ in range(nxt - k):
+            _c_mj_step(fn, model, data)
+        k = nxt
+    return k, DONE

@@ -29,7 +29,16 @@ import numpy as np
 from teamloc.geometry import yaw_of
 from teamloc.models.scene import EYE, build_scene
 from teamloc.sim.control import QuadController
-from teamloc.sim.events import attitude_event, control_event, control_finish, event_index
+from teamloc.sim.events import (
+    DONE,
+    SENSE,
+    advance,
+    attitude_event,
+    control_event,
+    control_finish,
+    event_index,
+    mj_step_address,
+)
 from teamloc.sim.motion import AirMotion, GroundMotion
 from teamloc.sim.recording import Recording, stream_dtype
 from teamloc.sim.registry import SENSORS
@@ -39,6 +48,8 @@ from teamloc.sim.sensing import Sensors, TeamIndex
 # s, quadrotor inner loop (100 Hz): flights matched those at 250 Hz to a millimetre, for 2.5x
 # fewer loop events
 ATTITUDE_PERIOD = 0.01
+# MuJoCo's C mj_step, which the compiled event loop calls between events.
+_MJ_STEP = mj_step_address()
 
 
 class _Buffer:
@@ -206,17 +217,22 @@ class World:
 
     # The event kernels' arguments hold views of the MjData arrays, which a pickled or copied
     # world would get as detached copies: they are left out and bound again to its own MjData.
-    _BOUND = ("_event_args", "_attitude_args")
+    _BOUND = ("_event_args", "_attitude_args", "_clock", "_mj_step")
 
     def _bind(self) -> None:
         """Build the event kernels' argument tuples: the MjData arrays, where each robot lives
-        in them, and the planners' and controller's state (all updated in place)."""
+        in them, and the planners' and controller's state (all updated in place); the clock
+        and the C ``mj_step`` call (its address, the model's and the data's) of the loop."""
         d = self.data
         mj = (d.qpos, d.qvel, d.ctrl, d.xmat)
         quad = self.quad.state()
         ground, air = self.ground.state(), self.air.state()
         self._event_args = (mj, self._index, ground, air, quad, self._commands)
         self._attitude_args = (mj, self._index, quad)
+        sc = self.scenario
+        steps = (self.steps_per_sense, self.steps_per_control, self.steps_per_attitude)
+        self._clock = (sc.physics_dt, self.control_period, *steps, len(self.team.air) > 0)
+        self._mj_step = (_MJ_STEP, self.model._address, d._address)
 
     def __getstate__(self) -> dict[str, Any]:
         """The world's attributes for ``pickle`` and ``copy``, without the bound views."""
@@ -339,20 +355,51 @@ class World:
         wheels, air = self._wheels_commanded, self._air_commanded
         args = self._event_args
         if control_event(self.time, self.control_period, wheels, air, attitude, *args):
-            # A robot arrived or got stuck: new goals from the motion generator, the e-pucks'
-            # first (the order of the draws is part of the recording).
-            if not wheels and self.ground.flags.any():
-                self.ground.renew_goals(self.time)
-            if not air and self.air.flags.any():
-                self.air.renew_targets()
-            control_finish(self.control_period, wheels, air, attitude, *args)
+            self._draw_and_finish(attitude)
+
+    def _draw_and_finish(self, attitude: bool) -> None:
+        """The rest of a control event whose planners flagged a robot (it arrived or got
+        stuck): new goals from the motion generator, the e-pucks' first (the order of the
+        draws is part of the recording), then the compiled rest of the event."""
+        wheels, air = self._wheels_commanded, self._air_commanded
+        if not wheels and self.ground.flags.any():
+            self.ground.renew_goals(self.time)
+        if not air and self.air.flags.any():
+            self.air.renew_targets()
+        control_finish(self.control_period, wheels, air, attitude, *self._event_args)
 
     def _attitude(self) -> None:
         """The quadrotors' attitude loop and mixer: one compiled call."""
         attitude_event(*self._attitude_args)
 
     def _advance_to(self, target: int) -> None:
-        """Run events and physics up to physics step ``target`` (events at it not yet run)."""
+        """Run events and physics up to physics step ``target`` (events at it not yet run).
+
+        The compiled loop (:func:`teamloc.sim.events.advance`) runs the events and MuJoCo's
+        steps, and comes back here only for a sensing tick or the planners' draws. A world
+        whose ``_control`` or ``_attitude`` is replaced on the instance (the tests' reference
+        events, the event benchmark's timers) runs :meth:`_advance_stepwise` instead: the same
+        events, in the same order, one Python call each.
+        """
+        if "_control" in self.__dict__ or "_attitude" in self.__dict__:
+            self._advance_stepwise(target)
+            return
+        skip = False
+        flags = (self._wheels_commanded, self._air_commanded)
+        args = (self._clock, flags, self._mj_step, *self._event_args)
+        while True:
+            k, why = advance(self.step_index, target, self.tick, skip, *args)
+            self.step_index = k
+            if why == DONE:
+                return
+            skip = why != SENSE
+            if why == SENSE:
+                self._sense()
+            else:  # the control event at k flagged a robot
+                self._draw_and_finish(len(self.team.air) > 0 and k % self.steps_per_attitude == 0)
+
+    def _advance_stepwise(self, target: int) -> None:
+        """:meth:`_advance_to` event by event in Python (``mujoco.mj_step`` between)."""
         has_air = len(self.team.air) > 0
         ks, kc, ka = self.steps_per_sense, self.steps_per_control, self.steps_per_attitude
         m, d = self.model, self.data

@@ -176,3 +176,23 @@ def test_event_index_lists_each_robot_in_the_mjdata_arrays():
     np.testing.assert_array_equal(air[:, 1], team.qvel[team.air])
     np.testing.assert_array_equal(air[:, 2], team.air_body)
     np.testing.assert_array_equal(air[:, 3:], team.motor_act)
+
+
+def stepwise(world):
+    """The world on the Python event loop (its ``_control`` replaced on the instance)."""
+    world._control = world._control
+    return world
+
+
+@pytest.mark.parametrize("physics_dt", [0.005, 0.0025, 0.002])
+def test_the_compiled_loop_records_the_bytes_of_the_python_loop(physics_dt):
+    sc = {**MIXED, "physics_dt": physics_dt}
+    compiled = World(sc)
+    assert_same_bytes(compiled.run(), stepwise(World(sc)).run())
+    assert compiled.ground.index[0] > 0  # the loop came back for the planners' draws
+
+
+def test_the_compiled_loop_follows_external_commands_like_the_python_loop():
+    compiled, python = World(MIXED), stepwise(World(MIXED))
+    np.testing.assert_array_equal(drive_with_commands(compiled), drive_with_commands(python))
+    assert_same_bytes(compiled.recording(), python.recording())
