@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import inspect
 import io
-import math
 import os
 import pickle
 import types
@@ -404,11 +403,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self._truth = self.world.poses()
         obs = self._observation()
         reward = self._reward()
-        collided, outside = self._failures()
-        terminated = bool(
-            (self.terminate_on_collision and collided.any())
-            or (self.terminate_on_exit and outside.any())
-        )
+        collided, outside, terminated = self._failures()
         truncated = bool(self.world.done) and not terminated
         info = self._info()
         info["collided"], info["outside"] = collided, outside
@@ -573,11 +568,18 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         """The observation as the observation space has it (flat or ``Dict``)."""
         return self.flatten_observation(obs) if self.flat_observations else obs
 
-    def _failures(self) -> tuple[np.ndarray, np.ndarray]:
-        """(N,) robots in a contact other than with the floor; (N,) robots outside the arena."""
-        d = self.world.data
-        contacts = d.contact.geom[: d.ncon] if d.ncon else _NO_CONTACTS
-        return _failure_flags(contacts, self._floor, self._geom_robot, self._truth, self._box)
+    def _failures(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(N,) robots in a contact other than with the floor; (N,) robots outside the arena;
+        whether these end the episode (``terminate_on_collision`` / ``terminate_on_exit``)."""
+        return _failure_flags(
+            self.world.data.contact.geom,  # (ncon, 2): MuJoCo's active contacts
+            self._floor,
+            self._geom_robot,
+            self._truth,
+            self._box,
+            self.terminate_on_collision,
+            self.terminate_on_exit,
+        )
 
     def _flush_rerun(self) -> None:
         """Write the episode so far to an .rrd file (``"rerun"`` mode, once per episode)."""
@@ -671,9 +673,6 @@ def _layout(items) -> dict[Any, tuple[slice, tuple[int, ...]]]:
     return out
 
 
-_NO_CONTACTS = np.zeros((0, 2), np.int32)
-
-
 @njit(cache=True)
 def _planar(poses):
     """(N, 3) x, y, yaw of (N, 7) poses x y z qw qx qy qz (per step: one compiled call)."""
@@ -686,9 +685,10 @@ def _planar(poses):
 
 
 @njit(cache=True)
-def _failure_flags(contacts, floor, geom_robot, poses, box):
+def _failure_flags(contacts, floor, geom_robot, poses, box, on_collision, on_exit):
     """(N,) robots in a contact other than with the floor (``contacts``: (m, 2) geom pairs),
-    (N,) robots whose position lies outside ``box`` (2, 3)."""
+    (N,) robots whose position lies outside ``box`` (2, 3), and whether any of them ends the
+    episode (a collision with ``on_collision``, a robot outside with ``on_exit``)."""
     n = poses.shape[0]
     collided = np.zeros(n, np.bool_)
     for k in range(contacts.shape[0]):
@@ -704,7 +704,8 @@ def _failure_flags(contacts, floor, geom_robot, poses, box):
         for c in range(3):
             if poses[i, c] < box[0, c] or poses[i, c] > box[1, c]:
                 outside[i] = True
-    return collided, outside
+    ended = (on_collision and collided.any()) or (on_exit and outside.any())
+    return collided, outside, ended
 
 
 def _numeric(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -728,9 +729,7 @@ def _checked_field(field: ActionField, value: Any) -> np.ndarray:
 
 
 def _finite(field: ActionField, arr: np.ndarray, where: str) -> np.ndarray:
-    # A finite sum means finite entries (a NaN or inf carries into it), in one reduction; a
-    # sum that overflowed from finite entries falls through to the entry-wise check.
-    if math.isfinite(np.add.reduce(arr, axis=None)):
+    if _all_finite(arr):
         return arr
     bad = ~np.isfinite(arr)
     if bad.any():
@@ -741,6 +740,15 @@ def _finite(field: ActionField, arr: np.ndarray, where: str) -> np.ndarray:
             f"{field.columns} must be finite (values outside [-1, 1] are clipped)"
         )
     return arr
+
+
+@njit(cache=True)
+def _all_finite(arr):
+    # Compiled: a numpy reduction costs a few microseconds per step on a 20-entry action.
+    for v in arr.flat:
+        if not np.isfinite(v):
+            return False
+    return True
 
 
 def _robots(field: ActionField) -> str:

@@ -22,6 +22,7 @@ import numpy as np
 from gymnasium import spaces
 from numba import njit
 
+from teamloc.envs.rewards import _component_count
 from teamloc.sim.registry import SENSORS
 from teamloc.sim.scenario import Scenario
 from teamloc.sim.sensors.base import ROBOTS, PairObservation, RowObservation
@@ -104,6 +105,10 @@ class SensorObservation:
                     )
             elif isinstance(spec, RowObservation):
                 self._add_rows(cls.stream.name, spec)
+        # Flat tuples of what observe needs per part: at every step, looking the same things
+        # up on the parts cost about as much as filling the arrays.
+        self._pair_plans = [_pair_plan(p) for p in self._pairs]
+        self._row_plans = [_row_plan(k, part) for k, part in self._rows.items()]
 
     def _add_rows(self, stream: str, spec: RowObservation) -> None:
         high = np.broadcast_to(np.array(spec.high, dtype=np.float32), (self.n, len(spec.high)))
@@ -143,69 +148,88 @@ class SensorObservation:
         dict
             Key -> array, in the order of :meth:`spaces`.
         """
+        # Called at every env step: each part is a few field views and one compiled call,
+        # with everything else looked up once in the plans (see _pair_plan, _row_plan).
         obs: dict[str, np.ndarray] = {}
-        for part in self._pairs:
-            obs.update(_dense_pairs(part, measurement[part.stream]))
-        for key, rows in self._rows.items():
-            obs[key] = _robot_rows(rows, measurement)
+        for stream, e0, e1, f0, f1, keys, mask_key, shape, bounds, symmetric in self._pair_plans:
+            rows = measurement[stream]
+            values = np.zeros(shape, np.float32)  # (F, rows, cols)
+            mask = np.zeros(shape[1:], np.int8)
+            _densify(values, mask, rows[e0], rows[e1], rows[f0], rows[f1], bounds, symmetric)
+            for f, key in enumerate(keys):
+                obs[key] = values[f]
+            obs[mask_key] = mask
+        for key, shape, high, sources in self._row_plans:
+            out = np.zeros(shape, np.float32)
+            for stream, chunks in sources:
+                rows = measurement[stream]
+                if len(rows):
+                    robot = rows["robot"]
+                    for (a, b, c, d), cols in chunks:
+                        _fill_columns(out, robot, rows[a], rows[b], rows[c], rows[d], cols, high)
+            obs[key] = out
         return obs
 
 
-def _dense_pairs(part: _PairPart, rows: np.ndarray) -> dict[str, np.ndarray]:
-    # Allocated here: arrays made inside a compiled kernel cost more to hand back than to fill.
-    arrays = np.zeros((len(part.fields), *part.shape), np.float32)
-    mask = np.zeros(part.shape, np.int8)
-    first = rows[part.fields[0]]
-    second = rows[part.fields[-1]]
-    _densify(
-        arrays,
-        mask,
-        rows[part.ends[0]],
-        rows[part.ends[1]],
-        first,
-        second,
-        part.low,
-        part.high,
-        part.clip,
-        part.spec.symmetric,
+def _pair_plan(part: _PairPart) -> tuple:
+    """What :meth:`SensorObservation.observe` needs of a pair part, as one flat tuple:
+    stream, the two end fields, the first and last value fields, the value keys, the mask key,
+    the (F, rows, cols) shape, (F, 3) float64 bounds (low, high, clip flag) and symmetry."""
+    bounds = np.column_stack([part.low, part.high, part.clip]).astype(float)
+    return (
+        part.stream,
+        *part.ends,
+        part.fields[0],
+        part.fields[-1],
+        part.keys,
+        part.spec.mask,
+        (len(part.fields), *part.shape),
+        bounds,
+        bool(part.spec.symmetric),
     )
-    out = dict(zip(part.keys, arrays, strict=True))
-    out[part.spec.mask] = mask
-    return out
 
 
-def _robot_rows(part: _RowPart, measurement: dict[str, np.ndarray]) -> np.ndarray:
-    out = np.zeros(part.high.shape, np.float32)
+def _row_plan(key: str, part: _RowPart) -> tuple:
+    """A row key's plan: key, shape, bounds and per source its fields in chunks of four
+    (the compiled fill takes four value arrays; a shorter chunk repeats its last field and
+    column, which writes the same entry twice)."""
+    high = np.ascontiguousarray(part.high)
+    sources = []
     for stream, fields, cols in part.sources:
-        rows = measurement[stream]
-        if len(rows):
-            values = np.array([rows[f] for f in fields], dtype=float)
-            _fill_columns(out, rows["robot"], values, cols, part.high)
-    return out
+        chunks = []
+        for s in range(0, len(fields), 4):
+            names = list(fields[s : s + 4])
+            columns = list(cols[s : s + 4])
+            names += [names[-1]] * (4 - len(names))
+            columns += [columns[-1]] * (4 - len(columns))
+            chunks.append((tuple(names), np.array(columns, np.int64)))
+        sources.append((stream, tuple(chunks)))
+    return key, high.shape, high, tuple(sources)
 
 
 @njit(cache=True)
-def _fill_columns(out, robot, values, cols, high):
-    """``out[robot[k], cols[f]] = values[f, k]`` clipped to ``[-high, high]`` of that entry
-    (the entries left at 0 are within their bounds already)."""
+def _fill_columns(out, robot, v0, v1, v2, v3, cols, high):
+    """``out[robot[k], cols[f]] = vf[k]`` for the four value arrays ``v0..v3``, clipped to
+    ``[-high, high]`` of that entry (the entries left at 0 are within their bounds already)."""
     for k in range(robot.shape[0]):
         r = robot[k]
-        for f in range(cols.shape[0]):
+        for f in range(4):
+            v = v0[k] if f == 0 else v1[k] if f == 1 else v2[k] if f == 2 else v3[k]
             c = cols[f]
-            out[r, c] = min(max(values[f, k], -high[r, c]), high[r, c])
+            out[r, c] = min(max(v, -high[r, c]), high[r, c])
 
 
 @njit(cache=True)
-def _densify(out, mask, observer, target, first, second, low, high, clip, symmetric):
+def _densify(out, mask, observer, target, first, second, bounds, symmetric):
     """Fill ``out`` (F, rows, cols), F being 1 or 2, with the values ``first`` (and ``second``)
-    at [observer, target] (clipped to [low, high] where ``clip``; mirrored when
-    ``symmetric``) and ``mask`` with 1 there."""
+    at [observer, target] (clipped to [low, high] = ``bounds[f, :2]`` where ``bounds[f, 2]``;
+    mirrored when ``symmetric``) and ``mask`` with 1 there."""
     for k in range(observer.shape[0]):
         i, j = observer[k], target[k]
         for f in range(out.shape[0]):
             v = first[k] if f == 0 else second[k]
-            if clip[f]:
-                v = min(max(v, low[f]), high[f])
+            if bounds[f, 2]:
+                v = min(max(v, bounds[f, 0]), bounds[f, 1])
             out[f, i, j] = v
             if symmetric:
                 out[f, j, i] = v
@@ -230,6 +254,34 @@ def mutual_bearing_edges(n: int, bearings: np.ndarray) -> np.ndarray:
         int64 edges.
     """
     return _mutual_edges(n, bearings["observer"], bearings["target"])
+
+
+def mutual_bearing_graph(n: int, bearings: np.ndarray) -> tuple[np.ndarray, int]:
+    """The mutual-bearing graph of one tick: its edges and its connected component count, in
+    one compiled call (the environments need both at every step).
+
+    Parameters
+    ----------
+    n : int
+        Number of robots.
+    bearings : numpy.ndarray
+        One tick's bearing rows.
+
+    Returns
+    -------
+    edges : numpy.ndarray
+        (m, 2) int64 pairs ``i < j``, as :func:`mutual_bearing_edges`.
+    components : int
+        Its connected components, isolated robots counted (as
+        :func:`teamloc.envs.rewards.connected_component_count`).
+    """
+    return _mutual_graph(n, bearings["observer"], bearings["target"])
+
+
+@njit(cache=True)
+def _mutual_graph(n, observer, target):
+    edges = _mutual_edges(n, observer, target)
+    return edges, _component_count(n, edges)
 
 
 @njit(cache=True)

@@ -24,15 +24,12 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from teamloc.adapters.localization import TeamStream
 from teamloc.envs.base import ActionField, ScenarioLike, WorldEnv, odometry_bound
-from teamloc.envs.observation import SensorObservation, mutual_bearing_edges
-from teamloc.envs.rewards import (
-    connected_component_count,
-    largest_rigid_component,
-    orientation_error,
-)
+from teamloc.envs.observation import SensorObservation, mutual_bearing_graph
+from teamloc.envs.rewards import largest_rigid_component, orientation_error
 from teamloc.estimators.team_localization import TeamLocalizer
 from teamloc.geometry import yaw_of
 from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED, EYE
@@ -252,7 +249,7 @@ class TeamLocalizationEnv(WorldEnv):
     def _apply_action(self, action: dict[str, np.ndarray]) -> None:
         wheels = velocity = None
         if len(self._ground):
-            wheels = np.minimum(np.maximum(action["wheels"], -1.0), 1.0) * EPUCK_MAX_WHEEL_SPEED
+            wheels = _wheel_speeds(action["wheels"], EPUCK_MAX_WHEEL_SPEED)
         if len(self._air):
             velocity = np.clip(action["quad_velocity"], -1.0, 1.0)
             velocity = velocity * QUAD_MAX_SPEED
@@ -275,7 +272,7 @@ class TeamLocalizationEnv(WorldEnv):
 
     def _observation(self) -> dict[str, np.ndarray]:
         meas = self.world.last_measurement
-        self._edges = mutual_bearing_edges(self.n, meas["bearings"])
+        self._edges, self._components = mutual_bearing_graph(self.n, meas["bearings"])
         obs = self._sensing.observe(meas)
         if self._localizing:
             self._localize(meas)
@@ -312,15 +309,15 @@ class TeamLocalizationEnv(WorldEnv):
         return np.where(est.localized, err, np.inf)
 
     def _reward(self) -> float:
-        n, edges = self.n, self._edges
-        components = connected_component_count(n, edges)
-        cycles = len(edges) - n + components
-        self._stats.update({"cycles": cycles, "components": components})
+        n, edges, components = self.n, self._edges, self._components
+        stats = self._stats
+        stats["cycles"] = len(edges) - n + components
+        stats["components"] = components
         if self.reward_kind == "localization":
             err = self._stats["localization_error"]
             return -float(np.mean(np.where(np.isfinite(err), err, UNLOCALIZED_ERROR)))
         if self.reward_kind == "cycles":
-            return float(cycles)
+            return float(stats["cycles"])
         if self.reward_kind == "rigid":
             return float(largest_rigid_component(n, edges, self._dim))
         b = self.world.last_measurement["bearings"]
@@ -338,19 +335,27 @@ class TeamLocalizationEnv(WorldEnv):
 
     def _info(self) -> dict[str, Any]:
         info = super()._info()
+        stats = self._stats
         if self.steps == 0:
             # Reset: the graph statistics of tick 0 (no reward is computed at reset).
-            edges = self._edges
-            components = connected_component_count(self.n, edges)
-            self._stats.update(
-                {"cycles": len(edges) - self.n + components, "components": components}
-            )
+            stats["cycles"] = len(self._edges) - self.n + self._components
+            stats["components"] = self._components
         # Fresh arrays each call: users keep infos, and a tick without a new estimate must not
         # hand out the same object twice.
-        info.update(
-            {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._stats.items()}
-        )
+        for k, v in stats.items():
+            info[k] = v.copy() if isinstance(v, np.ndarray) else v
         return info
+
+
+@njit(cache=True)
+def _wheel_speeds(action, top_speed):
+    """(N_g, 2) wheel speeds [rad/s] of the wheel actions clipped to [-1, 1] (one compiled
+    call instead of three array operations per step)."""
+    out = np.empty(action.shape)
+    for i in range(action.shape[0]):
+        for j in range(action.shape[1]):
+            out[i, j] = min(max(action[i, j], -1.0), 1.0) * top_speed
+    return out
 
 
 def _estimate_spaces(n: int, bound: float, height: float) -> dict[str, spaces.Space]:
