@@ -37,11 +37,13 @@ from teamloc.sim.recording import AIR_KINDS, is_ground
 from teamloc.sim.registry import SENSORS
 from teamloc.sim.sensors.base import (
     LANDMARKS,
+    AngleSensor,
     PairSensor,
     SenseFrame,
     Sensor,
     compiled_reach_rule,
     in_reach,
+    reads_frame_angles,
     row_maker,
 )
 
@@ -332,6 +334,10 @@ class Sensors:
         )
         self._sight = (self._reach, self._pair_args[0], np.array([s.line_of_sight for s in pairs]))
         self._slots = {sensor: k for k, sensor in enumerate(pairs)}
+        # A lean tick computes the azimuths and elevations of the listed pairs only (about
+        # half the pairs' trigonometry): where no sensor reads the frame's angles elsewhere.
+        self._lean = not any(reads_frame_angles(s) for s in self.sensors.values())
+        self._angle = np.array([isinstance(s, AngleSensor) for s in pairs], dtype=np.bool_)
 
     def _steps(self) -> list[tuple]:
         """Per sensor in registration order: its stream, how its rows are made (listed pairs,
@@ -400,8 +406,17 @@ class Sensors:
         frame = self._frame
         frame.tick, frame.data = tick, data
         frame.time = float(data.time if time is None else time)
-        self.geometry(data)
-        self._list_pairs(frame, data)
+        if self._args is None or self._args[0] is not data:
+            self._bind(data)
+        _, geometry, cast, listed, _ = self._args
+        if cast is not None and not self._python_reach:
+            _analytic_tick(geometry, cast, self._lean, self._angle)
+        else:
+            _geometry_and_reach(*geometry, self._lean)
+            self._list_pairs(frame, data)
+            if self._lean:
+                f = self._frame
+                _listed_angles(geometry[5], f.rel, f.az, f.el, self._angle, geometry[11], *listed)
         count = self._count.tolist()
         out = {}
         for name, kind, make, k, lists in self._args[4]:
@@ -445,18 +460,23 @@ def _geometry_and_reach(
     far,
     fov,
     reach,
+    lean=False,
 ):
     """The tick's geometry (:func:`_pair_geometry`, eyes and body rotations gathered from
     ``site_xpos``/``xmat``) and the reach (:func:`in_reach`) of every pair sensor ``s`` with a
     rule (``rule[s] >= 0``), in its block's columns of ``reach[s]`` (robots, or with
-    ``kind[s]`` 1 the landmarks)."""
+    ``kind[s]`` 1 the landmarks). With ``lean`` the azimuths and elevations are left out
+    (:func:`_listed_angles` computes those that are read, after the listing)."""
     n = eye.shape[0]
     for i in range(n):
         for c in range(3):
             eye[i, c] = site_xpos[eye_site[i], c]
         for c in range(9):
             rot[i, c] = xmat[body[i], c]
-    _pair_geometry(eye, rot, landmarks, rel, dist, az, el)
+    if lean:
+        _pair_vectors(eye, landmarks, rel, dist)
+    else:
+        _pair_geometry(eye, rot, landmarks, rel, dist, az, el)
     for s in range(rule.shape[0]):
         if rule[s] < 0:
             continue
@@ -550,16 +570,57 @@ def _ray_mask(need_robots, need_landmarks):
 def _pair_geometry(eye, rot, landmarks, rel, dist, az, el):
     """From each eye to every eye and landmark: world vector, length, body-frame azimuth and
     elevation (``rot`` rows are flattened body→world matrices, as in ``mjData.xmat``)."""
+    _pair_vectors(eye, landmarks, rel, dist)
+    for i in range(eye.shape[0]):
+        for j in range(rel.shape[1]):
+            az[i, j], el[i, j] = _angles(rot[i], rel[i, j, 0], rel[i, j, 1], rel[i, j, 2])
+
+
+@njit(cache=True)
+def _pair_vectors(eye, landmarks, rel, dist):
+    """From each eye to every eye and landmark: world vector and length."""
     n = eye.shape[0]
     for i in range(n):
-        r = rot[i]
         for j in range(rel.shape[1]):
             p = eye[j] if j < n else landmarks[j - n]
             dx, dy, dz = p[0] - eye[i, 0], p[1] - eye[i, 1], p[2] - eye[i, 2]
             rel[i, j, 0], rel[i, j, 1], rel[i, j, 2] = dx, dy, dz
             dist[i, j] = np.sqrt(dx * dx + dy * dy + dz * dz)
-            bx = r[0] * dx + r[3] * dy + r[6] * dz  # Rᵀ (p − eye)
-            by = r[1] * dx + r[4] * dy + r[7] * dz
-            bz = r[2] * dx + r[5] * dy + r[8] * dz
-            az[i, j] = np.arctan2(by, bx)
-            el[i, j] = np.arctan2(bz, np.hypot(bx, by))
+
+
+@njit(cache=True, inline="always")
+def _angles(r, dx, dy, dz):
+    """Azimuth and elevation of the world vector (dx, dy, dz) in the frame of the flattened
+    body→world matrix ``r``."""
+    bx = r[0] * dx + r[3] * dy + r[6] * dz  # Rᵀ (p − eye)
+    by = r[1] * dx + r[4] * dy + r[7] * dz
+    bz = r[2] * dx + r[5] * dy + r[8] * dz
+    return np.arctan2(by, bx), np.arctan2(bz, np.hypot(bx, by))
+
+
+@njit(cache=True)
+def _listed_angles(rot, rel, az, el, angle, kind, observers, targets, count):
+    """The azimuth and elevation (as :func:`_pair_geometry` computes them) of the listed
+    pairs of every angle sensor (``angle[s]``): the only entries of ``az``/``el`` a lean tick
+    reads."""
+    n = rot.shape[0]
+    for s in range(angle.shape[0]):
+        if not angle[s]:
+            continue
+        off = n if kind[s] == 1 else 0
+        for q in range(count[s]):
+            i, c = observers[s, q], off + targets[s, q]
+            az[i, c], el[i, c] = _angles(rot[i], rel[i, c, 0], rel[i, c, 1], rel[i, c, 2])
+
+
+@njit(cache=True, error_model="numpy")
+def _analytic_tick(geometry, cast, lean, angle):
+    """A whole compiled tick with the analytic backend: :func:`_geometry_and_reach`,
+    :func:`_see_analytic`, then with ``lean`` :func:`_listed_angles`."""
+    _geometry_and_reach(*geometry, lean)
+    _see_analytic(*cast)
+    if lean:
+        kind, observers, targets, count = cast[1], cast[-3], cast[-2], cast[-1]
+        _listed_angles(
+            geometry[5], cast[4], geometry[9], geometry[10], angle, kind, observers, targets, count
+        )

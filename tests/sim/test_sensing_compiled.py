@@ -222,3 +222,29 @@ def test_geometry_arrays_are_reused_and_measure_keeps_no_mjdata():
     assert all(a is b for a, b in zip(first, again, strict=True))
     w.sensors.measure(0, w.data)
     assert w.sensors._frame.data is None
+
+
+@pytest.mark.parametrize("backend", ["analytic", "mujoco"])
+def test_a_lean_tick_records_the_bytes_of_a_full_one(backend):
+    # Full fields of view and compiled sensors: the angles of the listed pairs only.
+    sc = {**MIXED, "sensors": {**MIXED["sensors"], "line_of_sight_backend": backend}}
+    for name in ("bearing", "landmark_bearing"):
+        sc["sensors"][name] = {**sc["sensors"][name], "fov_deg": 360.0}
+    lean, full = World(sc), World(sc)
+    assert lean.sensors._lean
+    full.sensors._lean = False
+    a, b = lean.run().arrays(), full.run().arrays()
+    assert all(a[k].tobytes() == b[k].tobytes() for k in a) and len(lean.run().bearings)
+
+
+def test_a_tick_is_lean_only_where_no_sensor_reads_the_frame_angles():
+    assert not World(MIXED).sensors._lean  # the bearing's 200 deg field of view reads az
+
+    class Peeking(RangeSensor):
+        def measure_pairs(self, frame, pairs):
+            return super().measure_pairs(frame, pairs)
+
+    team = World(MIXED).team
+    assert sensing.reads_frame_angles(Peeking(RangeSettings(), team, np.random.default_rng(0)))
+    quiet = {**MIXED, "sensors": {"bearing": {"max_range": 2.0}}}
+    assert World(quiet).sensors._lean

@@ -135,6 +135,9 @@ class Sensor:
     settings: ClassVar[type]
     stream: ClassVar[Stream]
     seed_stream: ClassVar[str]
+    # Whether measure may read the frame's azimuths and elevations (az, el): a suite where
+    # no sensor does computes only those of the pairs its compiled angle sensors list.
+    frame_angles: ClassVar[bool] = True
 
     def __init__(self, settings: Any, team: TeamIndex, rng: np.random.Generator) -> None:
         self.cfg, self.team, self.rng = settings, team, rng
@@ -274,6 +277,26 @@ def compiled_reach_rule(sensor: PairSensor) -> tuple[float, float, int] | None:
     if _overrides(type(sensor), "reach", "reach_rule"):
         return None
     return sensor.reach_rule()
+
+
+def reads_frame_angles(sensor: Sensor) -> bool:
+    """Whether ``sensor`` may read a frame's azimuths and elevations beyond the pairs the
+    suite lists for it.
+
+    A pair sensor does not when it is disabled, or when its reach is a compiled rule without a
+    field of view and its rows are the shipped compiled ones (:meth:`AngleSensor.measure_listed`
+    reads the angles of its listed pairs only, :meth:`DistanceSensor.measure_listed` none);
+    another sensor says so with its class attribute ``frame_angles``.
+    """
+    if not isinstance(sensor, PairSensor):
+        return bool(type(sensor).frame_angles)
+    if not sensor.enabled:
+        return False
+    rule = compiled_reach_rule(sensor)
+    if rule is None or rule[1] < np.inf:
+        return True
+    compiled = _defined_in(type(sensor), "measure_listed") in (AngleSensor, DistanceSensor)
+    return not compiled or _overrides(type(sensor), "measure_pairs", "measure_listed")
 
 
 def row_maker(sensor: PairSensor) -> Callable[[SenseFrame, np.ndarray, np.ndarray, int], Any]:

@@ -131,6 +131,7 @@ class WheelOdometry(Sensor):
     settings = OdometrySettings
     stream = ODOMETRY
     seed_stream = "odometry"
+    frame_angles = False  # the encoders and the MjData state only
 
     def __init__(self, settings: OdometrySettings, team: Any, rng: np.random.Generator) -> None:
         super().__init__(settings, team, rng)

@@ -57,6 +57,7 @@ class QuadOdometry(Sensor):
     settings = QuadOdometrySettings
     stream = QUAD_ODOMETRY
     seed_stream = "odometry"
+    frame_angles = False  # the MjData state only
 
     def __init__(self, settings: QuadOdometrySettings, team: Any, rng: np.random.Generator) -> None:
         super().__init__(settings, team, rng)
