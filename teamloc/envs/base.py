@@ -236,6 +236,10 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             order = list(self.action_space.spaces)  # gymnasium sorts a Dict's keys
             fields = sorted(fields, key=lambda f: order.index(f.key))
         self._action_fields = None if fields is None else tuple(fields)
+        # The checked actions' float64 arrays (see _checked_field), and the keys a Dict
+        # action must have, for a one-comparison structure check.
+        self._action_buffers = {f.key: np.zeros(f.shape) for f in self._action_fields or ()}
+        self._action_keys = {f.key for f in self._action_fields or ()}
         self.dict_action_space = self.action_space
         self.action_slices = _layout((f.key, f.shape) for f in self._action_fields or ())
         self.dict_observation_space = self.observation_space
@@ -358,6 +362,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.world.step(0)  # sense tick 0: the first observation
         self.steps = 0
         self._truth = self.world.poses()
+        self._true_planar = _planar(self._truth)
         self._episode_reset()
         self._started, self._ended = True, False
         return self._present(self._observation()), self._info()
@@ -526,10 +531,22 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             )
         return out
 
+    def _checked_field(self, field: ActionField, value: Any) -> np.ndarray:
+        """``value`` as a float64 array of the field's shape with finite entries: a float
+        array of that shape (the usual action) is copied into the field's buffer (valid until
+        the next check) by one compiled call, anything else goes through the general
+        conversion."""
+        if type(value) is np.ndarray and value.shape == field.shape and value.dtype.char in "fd":
+            out = self._action_buffers[field.key]
+            return out if _copy_finite(value, out) else _finite(field, out, "")
+        return _checked_field(field, value)
+
     def _check_native_action(self, action: Any) -> dict[str | None, np.ndarray]:
         fields = self._action_fields
         if len(fields) == 1 and fields[0].key is None:
-            return {None: _checked_field(fields[0], action)}
+            return {None: self._checked_field(fields[0], action)}
+        if type(action) is dict and action.keys() == self._action_keys:  # the usual case
+            return {f.key: self._checked_field(f, action[f.key]) for f in fields}
         keys = [f.key for f in fields]
         if not isinstance(action, Mapping):
             raise ValueError(
@@ -542,7 +559,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         missing = [k for k in keys if k not in action]
         if missing:
             raise ValueError(f"action is missing key {missing[0]!r}; its keys are {keys}")
-        return {f.key: _checked_field(f, action[f.key]) for f in fields}
+        return {f.key: self._checked_field(f, action[f.key]) for f in fields}
 
     # --- hooks for subclasses --------------------------------------------------------------
     def _episode_reset(self) -> None:
@@ -561,7 +578,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     def _info(self) -> dict[str, Any]:
         """Ground truth for analysis (never part of the observation)."""
-        return {"time": self.world.time, "true_poses": _planar(self._truth)}
+        return {"time": self.world.time, "true_poses": self._true_planar}
 
     # --- helpers ---------------------------------------------------------------------------
     def _present(self, obs: dict[str, np.ndarray]) -> Any:
@@ -570,8 +587,9 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     def _failures(self) -> tuple[np.ndarray, np.ndarray, bool]:
         """(N,) robots in a contact other than with the floor; (N,) robots outside the arena;
-        whether these end the episode (``terminate_on_collision`` / ``terminate_on_exit``)."""
-        return _failure_flags(
+        whether these end the episode (``terminate_on_collision`` / ``terminate_on_exit``).
+        Also sets the true planar poses of the step's ``info`` (the same compiled call)."""
+        self._true_planar, collided, outside, ended = _failure_flags(
             self.world.data.contact.geom,  # (ncon, 2): MuJoCo's active contacts
             self._floor,
             self._geom_robot,
@@ -580,6 +598,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             self.terminate_on_collision,
             self.terminate_on_exit,
         )
+        return collided, outside, ended
 
     def _flush_rerun(self) -> None:
         """Write the episode so far to an .rrd file (``"rerun"`` mode, once per episode)."""
@@ -686,9 +705,10 @@ def _planar(poses):
 
 @njit(cache=True)
 def _failure_flags(contacts, floor, geom_robot, poses, box, on_collision, on_exit):
-    """(N,) robots in a contact other than with the floor (``contacts``: (m, 2) geom pairs),
-    (N,) robots whose position lies outside ``box`` (2, 3), and whether any of them ends the
-    episode (a collision with ``on_collision``, a robot outside with ``on_exit``)."""
+    """(N, 3) planar poses of ``poses`` (see :func:`_planar`), (N,) robots in a contact other
+    than with the floor (``contacts``: (m, 2) geom pairs), (N,) robots whose position lies
+    outside ``box`` (2, 3), and whether any of them ends the episode (a collision with
+    ``on_collision``, a robot outside with ``on_exit``)."""
     n = poses.shape[0]
     collided = np.zeros(n, np.bool_)
     for k in range(contacts.shape[0]):
@@ -705,7 +725,7 @@ def _failure_flags(contacts, floor, geom_robot, poses, box, on_collision, on_exi
             if poses[i, c] < box[0, c] or poses[i, c] > box[1, c]:
                 outside[i] = True
     ended = (on_collision and collided.any()) or (on_exit and outside.any())
-    return collided, outside, ended
+    return _planar(poses), collided, outside, ended
 
 
 def _numeric(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -749,6 +769,17 @@ def _all_finite(arr):
         if not np.isfinite(v):
             return False
     return True
+
+
+@njit(cache=True)
+def _copy_finite(value, out):
+    """``out[...] = value`` (as float64); whether every entry is finite."""
+    finite = True
+    for idx in np.ndindex(value.shape):
+        v = np.float64(value[idx])
+        out[idx] = v
+        finite &= np.isfinite(v)
+    return finite
 
 
 def _robots(field: ActionField) -> str:

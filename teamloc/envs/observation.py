@@ -256,32 +256,66 @@ def mutual_bearing_edges(n: int, bearings: np.ndarray) -> np.ndarray:
     return _mutual_edges(n, bearings["observer"], bearings["target"])
 
 
-def mutual_bearing_graph(n: int, bearings: np.ndarray) -> tuple[np.ndarray, int]:
-    """The mutual-bearing graph of one tick: its edges and its connected component count, in
-    one compiled call (the environments need both at every step).
+class MutualBearingGraph:
+    """The mutual-bearing graph of each tick, in buffers of its own (for the env step: one
+    compiled call, no arrays allocated).
 
     Parameters
     ----------
     n : int
         Number of robots.
-    bearings : numpy.ndarray
-        One tick's bearing rows.
 
-    Returns
-    -------
-    edges : numpy.ndarray
-        (m, 2) int64 pairs ``i < j``, as :func:`mutual_bearing_edges`.
-    components : int
-        Its connected components, isolated robots counted (as
-        :func:`teamloc.envs.rewards.connected_component_count`).
+    Examples
+    --------
+    >>> rows = np.zeros(2, [("observer", "i2"), ("target", "i2")])
+    >>> rows["observer"], rows["target"] = [0, 1], [1, 0]
+    >>> edges, components = MutualBearingGraph(3).update(rows)
+    >>> edges.tolist(), components
+    ([[0, 1]], 2)
     """
-    return _mutual_graph(n, bearings["observer"], bearings["target"])
+
+    def __init__(self, n: int) -> None:
+        self._seen = np.zeros((n, n), np.bool_)
+        self._edges = np.zeros((n * (n - 1) // 2, 2), np.int64)
+
+    def update(self, bearings: np.ndarray) -> tuple[np.ndarray, int]:
+        """The graph of one tick's bearing rows.
+
+        Parameters
+        ----------
+        bearings : numpy.ndarray
+            One tick's bearing rows.
+
+        Returns
+        -------
+        edges : numpy.ndarray
+            (m, 2) int64 pairs ``i < j``, as :func:`mutual_bearing_edges` (a view of the
+            buffer: valid until the next update).
+        components : int
+            Its connected components, isolated robots counted (as
+            :func:`teamloc.envs.rewards.connected_component_count`).
+        """
+        m, components = _mutual_graph(
+            self._seen, self._edges, bearings["observer"], bearings["target"]
+        )
+        return self._edges[:m], components
 
 
 @njit(cache=True)
-def _mutual_graph(n, observer, target):
-    edges = _mutual_edges(n, observer, target)
-    return edges, _component_count(n, edges)
+def _mutual_graph(seen, edges, observer, target):
+    """Fill ``edges`` with the mutual pairs (``seen``: (n, n) scratch); returns their count
+    and the component count."""
+    n = seen.shape[0]
+    seen[:] = False
+    for k in range(observer.shape[0]):
+        seen[observer[k], target[k]] = True
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if seen[i, j] and seen[j, i]:
+                edges[m, 0], edges[m, 1] = i, j
+                m += 1
+    return m, _component_count(n, edges[:m])
 
 
 @njit(cache=True)

@@ -28,7 +28,7 @@ from numba import njit
 
 from teamloc.adapters.localization import TeamStream
 from teamloc.envs.base import ActionField, ScenarioLike, WorldEnv, odometry_bound
-from teamloc.envs.observation import SensorObservation, mutual_bearing_graph
+from teamloc.envs.observation import MutualBearingGraph, SensorObservation
 from teamloc.envs.rewards import largest_rigid_component, orientation_error
 from teamloc.estimators.team_localization import TeamLocalizer
 from teamloc.geometry import yaw_of
@@ -216,6 +216,7 @@ class TeamLocalizationEnv(WorldEnv):
         self.action_space = spaces.Dict(act)
 
         self._sensing = SensorObservation(sc)
+        self._graph = MutualBearingGraph(self.n)
         obs_spaces = self._sensing.spaces()
         self.observe_estimate = bool(observe_estimate)
         self._localizing = self.observe_estimate or reward == "localization"
@@ -231,6 +232,7 @@ class TeamLocalizationEnv(WorldEnv):
             obs_spaces.update(_estimate_spaces(self.n, odometry_bound(sc), sc.layout.height))
         self.observation_space = spaces.Dict(obs_spaces)
         self._set_point = np.zeros((len(self._air), 3))
+        self._wheel_speeds = np.zeros((len(self._ground), 2))  # World.command copies it
         self._finish_spaces(fields)
 
     # --- hooks ---------------------------------------------------------------------------
@@ -249,7 +251,8 @@ class TeamLocalizationEnv(WorldEnv):
     def _apply_action(self, action: dict[str, np.ndarray]) -> None:
         wheels = velocity = None
         if len(self._ground):
-            wheels = _wheel_speeds(action["wheels"], EPUCK_MAX_WHEEL_SPEED)
+            wheels = self._wheel_speeds
+            _wheel_speeds(action["wheels"], EPUCK_MAX_WHEEL_SPEED, wheels)
         if len(self._air):
             velocity = np.clip(action["quad_velocity"], -1.0, 1.0)
             velocity = velocity * QUAD_MAX_SPEED
@@ -272,7 +275,7 @@ class TeamLocalizationEnv(WorldEnv):
 
     def _observation(self) -> dict[str, np.ndarray]:
         meas = self.world.last_measurement
-        self._edges, self._components = mutual_bearing_graph(self.n, meas["bearings"])
+        self._edges, self._components = self._graph.update(meas["bearings"])
         obs = self._sensing.observe(meas)
         if self._localizing:
             self._localize(meas)
@@ -348,14 +351,12 @@ class TeamLocalizationEnv(WorldEnv):
 
 
 @njit(cache=True)
-def _wheel_speeds(action, top_speed):
-    """(N_g, 2) wheel speeds [rad/s] of the wheel actions clipped to [-1, 1] (one compiled
-    call instead of three array operations per step)."""
-    out = np.empty(action.shape)
+def _wheel_speeds(action, top_speed, out):
+    """``out`` (N_g, 2): wheel speeds [rad/s] of the wheel actions clipped to [-1, 1] (one
+    compiled call instead of three array operations per step)."""
     for i in range(action.shape[0]):
         for j in range(action.shape[1]):
             out[i, j] = min(max(action[i, j], -1.0), 1.0) * top_speed
-    return out
 
 
 def _estimate_spaces(n: int, bound: float, height: float) -> dict[str, spaces.Space]:
