@@ -6,7 +6,9 @@ Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async v
 median of many short repeats, the single env and the vector env alternating (bursts of foreign
 load then spoil a few windows, not the median); the ratio is the median of the per-repeat
 ratios. Also printed: where a single env step's time goes (physics,
-sensing, the rest of the World, the env), timed on the same world; and the ceiling of the async
+sensing, the rest of the World, the env), timed on the same world, with the step's overhead
+over its own physics in bare ``mj_step``s (issue 16: at most 2); the env's own parts (its
+hooks, each timed on a second env); and the ceiling of the async
 ratio on this machine, from two stand-in envs with the same spaces that replay one recorded step:
 one returning at once (the vector env's own cost per step, ``o``: pipes, pickling, shared memory,
 waking the workers), one busy-waiting a real step's time ``s`` first (what any env of this cost
@@ -156,6 +158,42 @@ def breakdown(steps: int) -> dict[str, float]:
     return med
 
 
+# The env's own work in a step (WorldEnv's hooks), as bench output names it.
+HOOKS = {
+    "_check_action": "action check",
+    "_apply_action": "apply",
+    "_observation": "observation",
+    "_reward": "reward",
+    "_failures": "failures",
+    "_info": "info",
+}
+
+
+def hook_breakdown(steps: int) -> dict[str, float]:
+    """Median microseconds per env step of each of the env's hooks (:data:`HOOKS`), timed by
+    shims on a separate env (the shims' own cost stays out of :func:`breakdown`'s total)."""
+    env = gym.make(ENV_ID).unwrapped
+    times: dict[str, list[float]] = {name: [] for name in HOOKS.values()}
+
+    def timed(name, fn):
+        def shim(*args, **kwargs):
+            t0 = time.perf_counter()
+            out = fn(*args, **kwargs)
+            times[name].append(time.perf_counter() - t0)
+            return out
+
+        return shim
+
+    for hook, name in HOOKS.items():
+        setattr(env, hook, timed(name, getattr(env, hook)))
+    env.reset(seed=0)
+    for a in actions(env.action_space, steps, seed=2):
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    return {name: 1e6 * float(np.median(v)) for name, v in times.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=100, help="env steps per repeat")
@@ -202,6 +240,7 @@ def main() -> None:
     busy_pinned = replay_vector_step(s_step, vacts, 5, cpus)
     os.sched_setaffinity(0, one_cpu)
     parts = breakdown(400)
+    hooks = hook_breakdown(400)
     os.sched_setaffinity(0, all_cpus)
 
     s_med, c_med, v_med, r_med = (
@@ -236,12 +275,23 @@ def main() -> None:
     )
     env_us = parts["env step"]
     rest = parts["World.step"] - parts["physics"] - parts["sensing"]
+    bare = parts["physics"] / single.unwrapped.world.steps_per_control
     print(
         f"one env step, median us: total {env_us:.0f} = World.step {parts['World.step']:.0f} "
         f"(physics {parts['physics']:.0f}, sensing tick {parts['sensing']:.0f}, rest {rest:.0f})"
         f" + env {env_us - parts['World.step']:.0f} (observation, reward, checks, info); "
-        f"{parts['physics'] / single.unwrapped.world.steps_per_control:.0f} us per MuJoCo step "
-        "(the machine's speed at the time)"
+        f"{bare:.0f} us per MuJoCo step (the machine's speed at the time)"
+    )
+    overhead = (env_us - parts["physics"]) / bare
+    print(
+        f"overhead over its own physics: {overhead:.1f} bare mj_steps (sensing "
+        f"{parts['sensing'] / bare:.1f}, rest of World {rest / bare:.1f}, env "
+        f"{(env_us - parts['World.step']) / bare:.1f}); target <= 2: "
+        f"{'met' if overhead <= 2 else 'NOT met'}"
+    )
+    print(
+        "the env's own parts, median us (timed on a second env): "
+        + ", ".join(f"{name} {us:.1f}" for name, us in hooks.items())
     )
 
 
