@@ -236,7 +236,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             order = list(self.action_space.spaces)  # gymnasium sorts a Dict's keys
             fields = sorted(fields, key=lambda f: order.index(f.key))
         self._action_fields = None if fields is None else tuple(fields)
-        # The checked actions' float64 arrays (see _checked_field), and the keys a Dict
+        # The checked actions' float64 arrays (see _field_array), and the keys a Dict
         # action must have, for a one-comparison structure check.
         self._action_buffers = {f.key: np.zeros(f.shape) for f in self._action_fields or ()}
         self._action_keys = {f.key for f in self._action_fields or ()}
@@ -531,7 +531,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             )
         return out
 
-    def _checked_field(self, field: ActionField, value: Any) -> np.ndarray:
+    def _field_array(self, field: ActionField, value: Any) -> np.ndarray:
         """``value`` as a float64 array of the field's shape with finite entries: a float
         array of that shape (the usual action) is copied into the field's buffer (valid until
         the next check) by one compiled call, anything else goes through the general
@@ -544,9 +544,9 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
     def _check_native_action(self, action: Any) -> dict[str | None, np.ndarray]:
         fields = self._action_fields
         if len(fields) == 1 and fields[0].key is None:
-            return {None: self._checked_field(fields[0], action)}
+            return {None: self._field_array(fields[0], action)}
         if type(action) is dict and action.keys() == self._action_keys:  # the usual case
-            return {f.key: self._checked_field(f, action[f.key]) for f in fields}
+            return {f.key: self._field_array(f, action[f.key]) for f in fields}
         keys = [f.key for f in fields]
         if not isinstance(action, Mapping):
             raise ValueError(
@@ -559,7 +559,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         missing = [k for k in keys if k not in action]
         if missing:
             raise ValueError(f"action is missing key {missing[0]!r}; its keys are {keys}")
-        return {f.key: self._checked_field(f, action[f.key]) for f in fields}
+        return {f.key: self._field_array(f, action[f.key]) for f in fields}
 
     # --- hooks for subclasses --------------------------------------------------------------
     def _episode_reset(self) -> None:

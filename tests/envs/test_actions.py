@@ -1,6 +1,8 @@
 """Malformed actions are rejected before anything is commanded, naming the field and the robot,
 and the envs enforce reset -> step order (a step after the episode ended raises)."""
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -45,6 +47,35 @@ def test_non_finite_wheel_speed_names_the_robot_and_commands_nothing(small, bad)
     np.testing.assert_array_equal(env.world.data.ctrl, ctrl)
     assert env.steps == 1 and env.world.time == twin.world.time
     assert_step_equal(env.step(go), twin.step(go))
+
+
+def test_float32_float64_and_list_actions_step_alike(mixed):
+    # float arrays of the field's shape are checked into the env's buffers, anything else by
+    # the general conversion: the same episode either way, and no step's output changes later.
+    rng = np.random.default_rng(1)
+    actions = [
+        mixed_action(rng.uniform(-1.5, 1.5, (3, 2)), rng.uniform(-1.5, 1.5, (2, 3)))
+        for _ in range(8)
+    ]
+    kinds = [
+        lambda v: v.astype(np.float32),
+        lambda v: v,
+        lambda v: v.tolist(),
+        lambda v: np.asfortranarray(v),
+    ]
+    runs = []
+    for kind in kinds:
+        env = TeamLocalizationEnv(scenario=mixed)
+        out = [env.reset(seed=3)]
+        out += [env.step({k: kind(v) for k, v in a.items()}) for a in actions]
+        runs.append((out, copy.deepcopy(out)))
+    for out, kept in runs:
+        for step, first in zip(out, kept, strict=True):
+            assert_step_equal(step, first)  # nothing handed out was written again
+    # float32 rounds the actions, so the float64 array is the reference of the others.
+    for out, _ in runs[2:]:
+        for step, ref in zip(out, runs[1][0], strict=True):
+            assert_step_equal(step, ref)
 
 
 def test_non_finite_quadrotor_velocity_names_the_robot(mixed):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from teamloc.envs.observation import SensorObservation, mutual_bearing_edges
-from teamloc.envs.rewards import mutual_edges
+from teamloc.envs.observation import MutualBearingGraph, SensorObservation, mutual_bearing_edges
+from teamloc.envs.rewards import connected_component_count, mutual_edges
 from teamloc.sim.scenario import load_scenario
 from teamloc.sim.world import World
 
@@ -96,6 +96,17 @@ def test_mutual_edges_match_the_reward_helper(world):
     edges = mutual_bearing_edges(4, b)
     np.testing.assert_array_equal(edges, mutual_edges(mask))
     assert edges.dtype == np.int64 and len(edges) > 0
+
+
+def test_the_graph_buffers_give_the_helpers_edges_and_components(world):
+    graph = MutualBearingGraph(4)
+    b = world.last_measurement["bearings"]
+    for rows in (b, b[:0], b[::-1], b[: len(b) // 2], b):  # reused buffers, each tick afresh
+        edges, components = graph.update(rows)
+        expected = mutual_bearing_edges(4, rows)
+        np.testing.assert_array_equal(edges, expected)
+        assert components == connected_component_count(4, expected)
+        assert type(components) is int
 
 
 def test_a_pair_observation_has_one_or_two_values():
