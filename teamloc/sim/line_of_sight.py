@@ -224,6 +224,7 @@ def _cast(eye, rel, dist, mask, xpos, xmat, xipos, ximat, gint, gflt, tstart, tg
     cand = np.empty((2, k), np.int64)
     keep = np.empty(k, np.bool_)
     geo = np.empty((5, k))
+    near = np.empty(k, np.uint8)
     for i in range(n):
         longest = -1.0
         for j in range(m):
@@ -240,7 +241,7 @@ def _cast(eye, rel, dist, mask, xpos, xmat, xipos, ximat, gint, gflt, tstart, tg
                 u = (rel[i, j, 0] / r, rel[i, j, 1] / r, rel[i, j, 2] / r)
                 seen[i, j] = _clear(
                     j, p, u, xpos, xmat, gint, gflt, sphere, tstart, tgeom,
-                    nc, cand, keep, geo,
+                    nc, cand, keep, geo, near,
                 )  # fmt: skip
     return seen
 
@@ -291,8 +292,9 @@ def _observer_geoms(p, cutoff, own_body, xpos, gint, gflt, cand, keep, geo):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _clear(j, p, u, xpos, xmat, gint, gflt, sphere, tstart, tgeom, nc, cand, keep, geo):
-    """Whether the first geom the ray (p, u) meets belongs to target ``j``."""
+def _clear(j, p, u, xpos, xmat, gint, gflt, sphere, tstart, tgeom, nc, cand, keep, geo, near):
+    """Whether the first geom the ray (p, u) meets belongs to target ``j`` (``near``:
+    scratch of the broad phase, one flag per candidate)."""
     # The target's own first hit (its lowest row among equals): an occluder must be met
     # before it, or at the same distance with a lower geom id, to block the ray.
     best, first = -1.0, -1
@@ -304,19 +306,22 @@ def _clear(j, p, u, xpos, xmat, gint, gflt, sphere, tstart, tgeom, nc, cand, kee
                 best, first = t, q
     if best < 0:
         return False
-    dx, dy, dz, rad, gap = geo[0], geo[1], geo[2], geo[3], geo[4]
+    dx, dy, dz, rad, gap, owner = geo[0], geo[1], geo[2], geo[3], geo[4], cand[1]
+    u0, u1, u2 = u
     for c in range(nc):
         # Broad phase: a point t u (0 <= t <= best) within distance r of the centre d needs
         # d.u in [-r, best + r] and |d|^2 - (d.u)^2 <= r^2 (r widened: never a wrong skip).
-        # Evaluated whole (no branch per test): nearly every geom fails it.
-        proj = dx[c] * u[0] + dy[c] * u[1] + dz[c] * u[2]
+        # A pass of its own, without branches or exits, so that it runs in SIMD lanes:
+        # nearly every geom fails it (about 0.6 of ~28 candidates pass per ray).
+        proj = dx[c] * u0 + dy[c] * u1 + dz[c] * u2
         far = (proj < -rad[c]) | (proj > best + rad[c]) | (-proj * proj > gap[c])
-        if far | (cand[1, c] == j):
-            continue
-        q = cand[0, c]
-        t = _hit(q, p, u, xpos, xmat, gint, gflt, sphere)
-        if t >= 0 and (t < best or (t == best and q < first)):
-            return False
+        near[c] = not (far | (owner[c] == j))
+    for c in range(nc):
+        if near[c]:
+            q = cand[0, c]
+            t = _hit(q, p, u, xpos, xmat, gint, gflt, sphere)
+            if t >= 0 and (t < best or (t == best and q < first)):
+                return False
     return True
 
 

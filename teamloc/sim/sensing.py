@@ -337,6 +337,13 @@ class Sensors:
         # A lean tick computes the azimuths and elevations of the listed pairs only (about
         # half the pairs' trigonometry): where no sensor reads the frame's angles elsewhere.
         self._lean = not any(reads_frame_angles(s) for s in self.sensors.values())
+        # Per angle sensor, the pairs whose elevation it reads (the rest report 0).
+        self._elevation = np.zeros((s, n, m), bool)
+        for k, sensor in enumerate(pairs):
+            if isinstance(sensor, AngleSensor):
+                off = n if sensor.targets == LANDMARKS else 0
+                width = sensor.measures_elevation.shape[1]
+                self._elevation[k, :, off : off + width] = sensor.measures_elevation
         self._angle = np.array([isinstance(s, AngleSensor) for s in pairs], dtype=np.bool_)
 
     def _steps(self) -> list[tuple]:
@@ -410,13 +417,14 @@ class Sensors:
             self._bind(data)
         _, geometry, cast, listed, _ = self._args
         if cast is not None and not self._python_reach:
-            _analytic_tick(geometry, cast, self._lean, self._angle)
+            _analytic_tick(geometry, cast, self._lean, self._angle, self._elevation)
         else:
             _geometry_and_reach(*geometry, self._lean)
             self._list_pairs(frame, data)
             if self._lean:
                 f = self._frame
-                _listed_angles(geometry[5], f.rel, f.az, f.el, self._angle, geometry[11], *listed)
+                angles = (self._angle, self._elevation, geometry[11])
+                _listed_angles(geometry[5], f.rel, f.az, f.el, *angles, *listed)
         count = self._count.tolist()
         out = {}
         for name, kind, make, k, lists in self._args[4]:
@@ -589,20 +597,20 @@ def _pair_vectors(eye, landmarks, rel, dist):
 
 
 @njit(cache=True, inline="always")
-def _angles(r, dx, dy, dz):
-    """Azimuth and elevation of the world vector (dx, dy, dz) in the frame of the flattened
-    body→world matrix ``r``."""
+def _angles(r, dx, dy, dz, elevation=True):
+    """Azimuth and elevation (0 unless ``elevation``) of the world vector (dx, dy, dz) in the
+    frame of the flattened body→world matrix ``r``."""
     bx = r[0] * dx + r[3] * dy + r[6] * dz  # Rᵀ (p − eye)
     by = r[1] * dx + r[4] * dy + r[7] * dz
     bz = r[2] * dx + r[5] * dy + r[8] * dz
-    return np.arctan2(by, bx), np.arctan2(bz, np.hypot(bx, by))
+    return np.arctan2(by, bx), np.arctan2(bz, np.hypot(bx, by)) if elevation else 0.0
 
 
 @njit(cache=True)
-def _listed_angles(rot, rel, az, el, angle, kind, observers, targets, count):
-    """The azimuth and elevation (as :func:`_pair_geometry` computes them) of the listed
-    pairs of every angle sensor (``angle[s]``): the only entries of ``az``/``el`` a lean tick
-    reads."""
+def _listed_angles(rot, rel, az, el, angle, elevation, kind, observers, targets, count):
+    """The azimuth, and where ``elevation[s]`` the elevation (as :func:`_pair_geometry`
+    computes them), of the listed pairs of every angle sensor (``angle[s]``): the only
+    entries of ``az``/``el`` a lean tick reads."""
     n = rot.shape[0]
     for s in range(angle.shape[0]):
         if not angle[s]:
@@ -610,17 +618,21 @@ def _listed_angles(rot, rel, az, el, angle, kind, observers, targets, count):
         off = n if kind[s] == 1 else 0
         for q in range(count[s]):
             i, c = observers[s, q], off + targets[s, q]
-            az[i, c], el[i, c] = _angles(rot[i], rel[i, c, 0], rel[i, c, 1], rel[i, c, 2])
+            need = elevation[s, i, c]
+            a, e = _angles(rot[i], rel[i, c, 0], rel[i, c, 1], rel[i, c, 2], need)
+            az[i, c] = a
+            if need:
+                el[i, c] = e
 
 
 @njit(cache=True, error_model="numpy")
-def _analytic_tick(geometry, cast, lean, angle):
+def _analytic_tick(geometry, cast, lean, angle, elevation):
     """A whole compiled tick with the analytic backend: :func:`_geometry_and_reach`,
-    :func:`_see_analytic`, then with ``lean`` :func:`_listed_angles`."""
+    :func:`_see_analytic`, then with ``lean`` :func:`_listed_angles` (``angle``,
+    ``elevation``: its sensors and pairs)."""
     _geometry_and_reach(*geometry, lean)
     _see_analytic(*cast)
     if lean:
-        kind, observers, targets, count = cast[1], cast[-3], cast[-2], cast[-1]
-        _listed_angles(
-            geometry[5], cast[4], geometry[9], geometry[10], angle, kind, observers, targets, count
-        )
+        az, el = geometry[9], geometry[10]
+        listed = (cast[1], cast[-3], cast[-2], cast[-1])  # kind, observers, targets, count
+        _listed_angles(geometry[5], cast[4], az, el, angle, elevation, *listed)

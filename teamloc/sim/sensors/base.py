@@ -602,7 +602,12 @@ def _angle_rows(
     i, j, k, offset = listed
     if dropout > 0:
         k = drop_pairs(i, j, k, rng.random(k), dropout)
-    az_noise, el_noise = (_NO_DRAWS, _NO_DRAWS) if draw is None else (draw(k), draw(k))
+    az_noise = el_noise = _NO_DRAWS
+    if draw is not None:
+        # One call for both: the draws fill an array in order, so the first k are those of
+        # draw(k) and the next k those of a second draw(k).
+        both = draw(2 * k)
+        az_noise, el_noise = both[:k], both[k:]
     u = outliers = _NO_DRAWS
     if outlier_rate > 0:
         u = rng.random(k)
