@@ -322,7 +322,7 @@ class Recording:
         arrays["format_version"] = np.array(FORMAT_VERSION)
         tmp = path.with_suffix(".tmp.npz")
         try:
-            np.savez(tmp, **arrays)
+            _write_npz(tmp, arrays)
             os.replace(tmp, path)  # a complete file or none under the final name
         finally:
             if tmp.exists():  # a failed write (a full disk) leaves nothing behind
@@ -629,3 +629,26 @@ def _upgrade_format1(kwargs: dict[str, Any]) -> None:
                 )
             new[TIME] = t
         kwargs[name] = new
+
+
+def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """``np.savez(path, **arrays)``, the same file, without copying the arrays.
+
+    ``np.savez`` copies each array through 16 MiB ``bytes`` blocks on their way into the zip
+    entry; blocks of that size come from the C heap (glibc raises its mmap threshold to 32 MiB
+    once the world's stream chunks are freed), and a fragmented heap keeps them resident: a
+    600 s run's save left ~15 MB behind. Here each C-contiguous array goes in as a byte view
+    of itself (the header is the same version 1.0 header ``np.save`` writes).
+    """
+    with zipfile.ZipFile(path, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as z:
+        for key, value in arrays.items():
+            a = np.asanyarray(value)
+            with z.open(key + ".npy", "w", force_zip64=True) as fid:
+                if not a.flags.c_contiguous or a.dtype.hasobject:
+                    np.lib.format.write_array(fid, a, allow_pickle=False)
+                    continue
+                np.lib.format.write_array_header_1_0(
+                    fid, np.lib.format.header_data_from_array_1_0(a)
+                )
+                if a.size:
+                    fid.write(memoryview(a.reshape(-1).view(np.uint8)))

@@ -304,6 +304,7 @@ def _write(rec, path, extras, rays_every, extra_logging, layout, recording_id, c
     start = [0] * len(loggers)  # each stream's first row of the window
     for t0 in range(0, rec.n_ticks, chunk_ticks):
         window = _Window(scene, t0, min(rec.n_ticks, t0 + chunk_ticks))
+        _log_poses(stream, window)
         for k, (logger, rows) in enumerate(loggers):
             # A binary search on the strided tick field: np.searchsorted would first copy
             # the whole field (O(rows) per window).
@@ -450,8 +451,8 @@ _time_columns = time_columns
 
 
 def _log_truth(stream: rr.RecordingStream, rec: Recording) -> None:
-    """True paths (static), each robot's body shape (static) and pose over time (the whole
-    run in one send per robot: N columns of 7 numbers per tick, small beside the streams)."""
+    """True paths and each robot's body shape (static); the poses go window by window
+    (:func:`_log_poses`)."""
     truth = rec.truth
     finite = np.all(np.isfinite(truth), axis=2)
     lo, hi = _extent(rec)
@@ -469,12 +470,21 @@ def _log_truth(stream: rr.RecordingStream, rec: Recording) -> None:
         static=True,
     )
     for r, name in enumerate(rec.names):
-        kind = str(rec.kinds[r])
+        _log_body(stream, f"world/robots/{name}", str(rec.kinds[r]), str(name), arrow)
+
+
+def _log_poses(stream: rr.RecordingStream, window: _Window) -> None:
+    """Each robot's true pose at the window's ticks (one send per robot; ticks where the
+    pose is not finite are left out). Sent per window like the streams: one send of the
+    whole run left ~25 MB of rerun's allocations resident until the file was closed."""
+    rec = window.rec
+    truth = rec.truth[window.t0 : window.t1]
+    finite = np.all(np.isfinite(truth), axis=2)
+    for r, name in enumerate(rec.names):
         ok = finite[:, r]
-        _log_body(stream, f"world/robots/{name}", kind, str(name), arrow)
         stream.send_columns(
             f"world/robots/{name}",
-            indexes=_time_columns(rec, np.flatnonzero(ok)),
+            indexes=_time_columns(rec, window.t0 + np.flatnonzero(ok)),
             columns=rr.Transform3D.columns(
                 translation=truth[ok, r, :3], quaternion=wxyz_to_xyzw(truth[ok, r, 3:7])
             ),

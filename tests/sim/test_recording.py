@@ -1,6 +1,8 @@
 """The Recording: its streams come from the registry, its contract is checked on construction
 and load, storage round-trips exactly and format-1 files still load."""
 
+import json
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +59,27 @@ def test_save_load_roundtrip(tmp_path):
     with np.load(path) as z:
         assert int(z["format_version"]) == FORMAT_VERSION == 2
         assert set(STREAMS) <= set(z.files)
+
+
+def test_save_writes_what_np_savez_writes(tmp_path):
+    # The file is np.savez's, entry for entry and byte for byte, without its copies: record
+    # arrays, float sub-arrays, a 0-d string, an empty array and a non-contiguous one.
+    from teamloc.sim.recording import _write_npz
+
+    rec = _tiny()
+    arrays = {
+        **rec.arrays(),
+        "config_json": np.array(json.dumps(rec.config)),
+        "empty": np.zeros((0, 3)),
+        "strided": np.arange(20.0).reshape(4, 5)[:, ::2],
+        "fortran": np.asfortranarray(np.arange(6.0).reshape(2, 3)),
+    }
+    np.savez(tmp_path / "ref.npz", **arrays)
+    _write_npz(tmp_path / "new.npz", arrays)
+    with zipfile.ZipFile(tmp_path / "ref.npz") as a, zipfile.ZipFile(tmp_path / "new.npz") as b:
+        assert a.namelist() == b.namelist() == [k + ".npy" for k in arrays]
+        for name in a.namelist():
+            assert a.read(name) == b.read(name), name
 
 
 def test_every_registered_stream_is_an_attribute_and_absent_ones_are_empty():
@@ -318,17 +341,17 @@ def test_float32_precision_roundtrip(tmp_path):
 
 
 def test_a_failed_save_leaves_nothing(tmp_path, monkeypatch):
-    # A full disk during np.savez left recording.tmp.npz behind.
+    # A full disk during the write left recording.tmp.npz behind.
     from teamloc.sim import recording as recording_module
     from teamloc.sim.world import simulate
 
     rec = simulate({"duration": 0.1, "robots": [{"kind": "epuck", "count": 2}]})
 
-    def full_disk(file, **arrays):
+    def full_disk(file, arrays):
         Path(file).write_bytes(b"PK\x03\x04partial")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(recording_module.np, "savez", full_disk)
+    monkeypatch.setattr(recording_module, "_write_npz", full_disk)
     with pytest.raises(OSError, match="No space"):
         rec.save(tmp_path / "recording.npz")
     assert list(tmp_path.iterdir()) == []

@@ -233,7 +233,8 @@ def test_a_log_in_windows_holds_what_one_send_holds(tmp_path):
     # its batch (empty where the tick has no rows).
     per_tick = [v.entity for s in STREAMS.values() for v in s.views if hasattr(v, "entity")]
     sends = Counter(e for e, static, _ in chunks(windows) if not static)
-    for entity in per_tick + ["/world/odometry"]:
+    poses = [f"/world/robots/{name}" for name in rec.names]
+    for entity in per_tick + ["/world/odometry"] + poses:
         entity = "/" + entity.lstrip("/")
         assert sends[entity] == math.ceil(rec.n_ticks / 4), entity
         assert len(a[(entity, False)]) == rec.n_ticks, entity
