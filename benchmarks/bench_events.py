@@ -7,16 +7,20 @@ size. Per repeat, interleaved so that load changes hit all alike:
 * the full run and a bare ``mj_step(m, d, nstep)`` loop over as many steps, in CPU seconds of
   this process (``time.process_time``): the full/bare ratio;
 * the same run with every event timed (``time.perf_counter_ns`` around each call, the timer's
-  own cost subtracted): control (planners, go-to-goal, quadrotor position loop; where a tree
-  runs the attitude event of the same step in the same call, that one too), attitude (the
-  quadrotor attitude loop and mixer, in calls of their own), the wheel and quadrotor odometry
+  own cost subtracted; the timers replace ``World._control``/``_attitude`` on the instance, so
+  this run takes the Python event loop, one call per event, where the full run above takes
+  the compiled one, :func:`teamloc.sim.events.advance`): control (planners, go-to-goal,
+  quadrotor position loop; where a tree runs the attitude event of the same step in the same
+  call, that one too), attitude (the quadrotor attitude loop and mixer, in calls of their
+  own), the wheel and quadrotor odometry
   (encoder reading, dead reckoning, velocity integration, their rows), the pair sensing
   (``Sensors.measure`` but the odometry: geometry, reach, line of sight, the pair sensors'
   draws and rows) and the rest of the sensing tick (``mj_kinematics``, appending the rows to
   the stream buffers, the truth). Per event type: calls,
   median and mean microseconds per call, and the type's total (mean times calls) as a share
   of the bare run's time; then the sum of the shares, and what the full/bare ratio leaves
-  beyond bare physics and the events (the event loop, ``mj_step``'s calls, the timers). The
+  beyond bare physics and the events (the event loop, ``mj_step``'s calls, the timers; with
+the compiled loop the full run has no per-event Python calls, so this can be negative). The
   event timings are wall-clock (a CPU-time clock costs microseconds per reading here): the mean
   leaves out samples over 20 times the median, an event during which the process was
   descheduled (those last milliseconds; the slowest genuine events, new random goals, a few

@@ -25,9 +25,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from teamloc.sim import sensing
 from teamloc.sim.line_of_sight import AnalyticCaster
 from teamloc.sim.scenario import scenario_names
-from teamloc.sim.sensing import RayCaster
+from teamloc.sim.sensing import RayCaster, Sensors
 from teamloc.sim.world import World
 
 
@@ -98,22 +99,103 @@ def bench_full_run(duration: float, repeats: int, physics_dt: float) -> None:
         f"  full testbed run:               {tf:.3f} s  = {duration / tf:.1f}x real time "
         "(target >= 10x at the default physics_dt)"
     )
-    print(f"  ratio full / bare (C loop):     {tf / tb:.3f}   (target <= 1.3)")
+    target = 1.3 if physics_dt >= 0.005 else 1.15
+    print(f"  ratio full / bare (C loop):     {tf / tb:.3f}   (target <= {target})")
     print(f"  ratio full / bare (Py loop):    {tf / tl:.3f}")
-    backend = world.scenario.sensors.line_of_sight_backend
-    t_rays, n_calls = ray_time(world)
+    split = run_split(world, repeats)
     print(
-        f"  of which line of sight ({backend} backend): {t_rays:.3f} s in {n_calls} casts (one "
-        f"per tick) = {t_rays / tb:.2f}x bare: with no Python at all the ratio would be "
-        f"{1 + t_rays / tb:.2f}"
+        "  split of the full run, x bare (CPU, medians): "
+        + ", ".join(f"{k} {v / tb:.3f}" for k, v in split.items())
+    )
+    backend = world.scenario.sensors.line_of_sight_backend
+    t_rays, n_calls, what = ray_time(world)
+    print(
+        f"  of which {what} ({backend} backend): {t_rays:.3f} s in {n_calls} calls (one "
+        f"per tick) = {t_rays / tb:.3f}x bare"
     )
 
 
-def ray_time(world: World) -> tuple[float, int]:
-    """CPU seconds spent casting line-of-sight rays (either backend) during one run of
-    ``world``, and the casts."""
+def run_split(world: World, repeats: int) -> dict[str, float]:
+    """Where a full run's CPU time goes [s]: the physics of its own motion (the run's
+    controls replayed into ``mj_step`` between the same event steps, no events), the control
+    and attitude events with the event loop (the rest), the sensors' measurements of the
+    sensing ticks (``Sensors.measure``), and the rest of the ticks (``mj_kinematics``, the
+    rows appended to the recording, the truth)."""
+    segments = control_segments(world)
+
+    def replay() -> None:
+        mujoco.mj_resetData(world.model, world.data)
+        mujoco.mj_forward(world.model, world.data)
+        for ctrl, n in segments:
+            world.data.ctrl[:] = ctrl
+            mujoco.mj_step(world.model, world.data, n)
+
+    parts: dict[str, list[float]] = {"full": [], "physics": [], "sense": [], "measure": []}
+    for _ in range(repeats):
+        spent = {"sense": 0.0, "measure": 0.0}
+        real = {"sense": World._sense, "measure": Sensors.measure}
+        World._sense, Sensors.measure = (
+            _cpu(real["sense"], spent, "sense"),
+            _cpu(real["measure"], spent, "measure"),
+        )
+        try:
+            t0 = time.process_time()
+            world.reset()
+            world.run()
+            parts["full"].append(time.process_time() - t0)
+        finally:
+            World._sense, Sensors.measure = real["sense"], real["measure"]
+        parts["sense"].append(spent["sense"])
+        parts["measure"].append(spent["measure"])
+        parts["physics"].append(median_time(replay, 1))
+    m = {k: statistics.median(v) for k, v in parts.items()}
+    return {
+        "physics (own motion)": m["physics"],
+        "control+attitude+loop": m["full"] - m["sense"] - m["physics"],
+        "sensing (measure)": m["measure"],
+        "kinematics+recording": m["sense"] - m["measure"],
+    }
+
+
+def _cpu(fn, spent: dict, key: str):
+    """``fn`` adding its CPU time to ``spent[key]``."""
+
+    def timed(*args, **kwargs):
+        t0 = time.process_time()
+        out = fn(*args, **kwargs)
+        spent[key] += time.process_time() - t0
+        return out
+
+    return timed
+
+
+def control_segments(world: World) -> list[tuple[np.ndarray, int]]:
+    """The controls of one run of ``world`` and the physics steps each held: the run on the
+    Python event loop (the same steps and bytes as the compiled one), ``mujoco.mj_step``
+    recorded."""
+    segments = []
+    real = mujoco.mj_step
+
+    def record(m, d, n=1):
+        segments.append((d.ctrl.copy(), n))
+        real(m, d, n)
+
+    world.reset()
+    world._control = world._control  # an instance attribute: the Python loop
+    mujoco.mj_step = record
+    try:
+        world.run()
+    finally:
+        mujoco.mj_step = real
+        del world._control
+    return segments
+
+
+def ray_time(world: World) -> tuple[float, int, str]:
+    """CPU seconds spent casting line-of-sight rays during one run of ``world``, the calls,
+    and what was timed: the casts of the mujoco backend, or with the analytic one its whole
+    compiled tick (pair geometry, reach, rays and listing are one call)."""
     spent = [0.0, 0]
-    real = {cls: cls.cast for cls in (AnalyticCaster, RayCaster)}
 
     def timing(cast):
         def timed(*args):
@@ -125,15 +207,15 @@ def ray_time(world: World) -> tuple[float, int]:
 
         return timed
 
-    for cls, cast in real.items():
-        cls.cast = timing(cast)
+    real_tick, real_cast = sensing._analytic_tick, RayCaster.cast
+    sensing._analytic_tick, RayCaster.cast = timing(real_tick), timing(real_cast)
     try:
         world.reset()
         world.run()
     finally:
-        for cls, cast in real.items():
-            cls.cast = cast
-    return spent[0], spent[1]
+        sensing._analytic_tick, RayCaster.cast = real_tick, real_cast
+    analytic = isinstance(world.sensors.rays, AnalyticCaster)
+    return spent[0], spent[1], "geometry + line of sight" if analytic else "line of sight"
 
 
 def bench_sensing(repeats: int) -> None:
