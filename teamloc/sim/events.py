@@ -39,6 +39,7 @@ from numba.extending import intrinsic
 from teamloc.geometry import wrap_scalar
 from teamloc.sim.control import _go_to_goal, attitude_loop, position_loop
 from teamloc.sim.motion import advance_carrots, air_events, ground_update
+from teamloc.sim.sensing import _analytic_tick
 
 # go_to_goal's default arrival radius [m]: the one the planners' robots use.
 GROUND_ARRIVE = 0.02
@@ -217,13 +218,20 @@ def _act(dt, wheels_on, air_on, xy, yaw, pos, vel, ctrl, index, ground, air, qua
 
 
 # --- the event loop ------------------------------------------------------------------------
-# Why advance returned: the target step reached, a sensing tick due, or planners' draws due.
-DONE, SENSE, DRAW = 0, 1, 2
+# Why advance returned: the target step reached, a sensing tick due, or planners' draws due
+# (NONE: the events of a step are done, the loop goes on).
+DONE, SENSE, DRAW, NONE = 0, 1, 2, -1
 
 
-def mj_step_address() -> int:
-    """The address of MuJoCo's C ``mj_step(const mjModel*, mjData*)``, in the library the
-    ``mujoco`` bindings loaded (the same code ``mujoco.mj_step`` runs).
+def mj_step_address(name: str = "mj_step") -> int:
+    """The address of MuJoCo's C ``mj_step(const mjModel*, mjData*)``, or of another function
+    of that signature (``"mj_kinematics"``), in the library the ``mujoco`` bindings loaded
+    (the same code ``mujoco.mj_step`` runs).
+
+    Parameters
+    ----------
+    name : str
+        The C function.
 
     Returns
     -------
@@ -231,7 +239,7 @@ def mj_step_address() -> int:
         The function's address, for :func:`advance`.
     """
     lib = ctypes.CDLL(_libmujoco())
-    return ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+    return ctypes.cast(getattr(lib, name), ctypes.c_void_p).value
 
 
 def _libmujoco() -> str:
@@ -245,10 +253,11 @@ def _libmujoco() -> str:
 
 
 @intrinsic
-def _c_mj_step(typingctx, fn, model, data):
-    """Call the C ``mj_step`` at address ``fn`` on the ``mjModel*`` and ``mjData*`` at the
-    addresses ``model`` and ``data`` (all int64): the address comes at run time, so the
-    kernels that call it stay in numba's on-disk cache (a ctypes function would not)."""
+def _c_mj_call(typingctx, fn, model, data):
+    """Call the C function ``void f(const mjModel*, mjData*)`` at address ``fn``
+    (``mj_step``, ``mj_kinematics``) on the model and data at the addresses ``model`` and
+    ``data`` (all int64): the address comes at run time, so the kernels that call it stay in
+    numba's on-disk cache (a ctypes function would not)."""
     sig = types.void(types.int64, types.int64, types.int64)
 
     def codegen(context, builder, signature, args):
@@ -300,25 +309,80 @@ def advance(k, target, tick, skip, clock, flags, step, mj, index, ground, air, q
         robot: the planners draw, :func:`control_finish` ends the event, then call again with
         ``skip``).
     """
-    dt, period, ks, kc, ka, has_air = clock
-    wheels_on, air_on = flags
-    fn, model, data = step
     while k < target:
-        if not skip:
-            if k % ks == 0 and tick == k // ks:
-                return k, SENSE
-            attitude = has_air and k % ka == 0
-            if k % kc == 0:
-                args = (mj, index, ground, air, quad, command)
-                if control_event(k * dt, period, wheels_on, air_on, attitude, *args):
-                    return k, DRAW
-            elif attitude:
-                attitude_event(mj, index, quad)
+        why = (
+            NONE if skip else _events(k, tick, clock, flags, mj, index, ground, air, quad, command)
+        )
+        if why != NONE:
+            return k, why
         skip = False
-        nxt = min(target, (k // ks + 1) * ks, (k // kc + 1) * kc)
-        if has_air:
-            nxt = min(nxt, (k // ka + 1) * ka)
-        for _ in range(nxt - k):
-            _c_mj_step(fn, model, data)
-        k = nxt
+        k = _physics(k, target, clock, step)
     return k, DONE
+
+
+@njit(cache=True)
+def advance_sensing(
+    k, target, tick, skip, clock, flags, step, sense, mj, index, ground, air, quad, command
+):
+    """:func:`advance`, which at a due sensing tick also runs the compiled part of the tick
+    before it returns :data:`SENSE`: ``mj_kinematics`` and the sensing kernel (pair geometry,
+    reach, line of sight, listing), so that Python only makes the sensors' rows
+    (:meth:`teamloc.sim.sensing.Sensors.measure` with ``prepared``).
+
+    Parameters
+    ----------
+    sense : tuple
+        ``(mj_kinematics address, kernel arguments)``: the arguments of
+        :meth:`teamloc.sim.sensing.Sensors.compiled_tick`.
+    k, target, tick, skip, clock, flags, step, mj, index, ground, air, quad, command
+        As for :func:`advance`.
+
+    Returns
+    -------
+    k, why : int
+        As for :func:`advance`.
+    """
+    kinematics, tick_args = sense
+    while k < target:
+        why = (
+            NONE if skip else _events(k, tick, clock, flags, mj, index, ground, air, quad, command)
+        )
+        if why == SENSE:
+            _c_mj_call(kinematics, step[1], step[2])
+            _analytic_tick(*tick_args)
+        if why != NONE:
+            return k, why
+        skip = False
+        k = _physics(k, target, clock, step)
+    return k, DONE
+
+
+@njit(cache=True)
+def _events(k, tick, clock, flags, mj, index, ground, air, quad, command):
+    """The work at step ``k``: :data:`SENSE` (a tick is due, before the events), else the
+    control or attitude event falling on it; :data:`DRAW` when the control event waits for
+    the planners' draws, :data:`NONE` when the events are done."""
+    dt, period, ks, kc, ka, has_air = clock
+    if k % ks == 0 and tick == k // ks:
+        return SENSE
+    attitude = has_air and k % ka == 0
+    if k % kc == 0:
+        args = (mj, index, ground, air, quad, command)
+        if control_event(k * dt, period, flags[0], flags[1], attitude, *args):
+            return DRAW
+    elif attitude:
+        attitude_event(mj, index, quad)
+    return NONE
+
+
+@njit(cache=True, inline="always")
+def _physics(k, target, clock, step):
+    """MuJoCo's steps from ``k`` to the next event step (or ``target``); returns that step."""
+    _, _, ks, kc, ka, has_air = clock
+    nxt = min(target, (k // ks + 1) * ks, (k // kc + 1) * kc)
+    if has_air:
+        nxt = min(nxt, (k // ka + 1) * ka)
+    fn, model, data = step
+    for _ in range(nxt - k):
+        _c_mj_call(fn, model, data)
+    return nxt

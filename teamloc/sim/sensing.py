@@ -391,8 +391,20 @@ class Sensors:
         f = self._frame
         return f.eye, f.rel, f.dist, f.az, f.el
 
+    def compiled_tick(self, data: mujoco.MjData) -> tuple | None:
+        """The arguments of :func:`_analytic_tick` bound to ``data``, for a caller that runs
+        the compiled part of a tick itself (the world's event loop, with the physics; then
+        :meth:`measure` with ``prepared``); ``None`` where the tick has Python between its
+        compiled parts (the mujoco backend, a sensor's Python reach)."""
+        if self._args is None or self._args[0] is not data:
+            self._bind(data)
+        _, geometry, cast, _, _ = self._args
+        if cast is None or self._python_reach:
+            return None
+        return geometry, cast, self._lean, self._angle, self._elevation
+
     def measure(
-        self, tick: int, data: mujoco.MjData, time: float | None = None
+        self, tick: int, data: mujoco.MjData, time: float | None = None, prepared: bool = False
     ) -> dict[str, np.ndarray]:
         """Every sensor's rows for the current state (kinematics up to date).
 
@@ -404,6 +416,9 @@ class Sensors:
             The state.
         time : float, optional
             The tick's time [s] for the rows' ``time`` (default ``data.time``).
+        prepared : bool, optional
+            Whether :func:`_analytic_tick` ran on this state already, with the arguments
+            of :meth:`compiled_tick` (then only the sensors' rows are made here).
 
         Returns
         -------
@@ -416,7 +431,9 @@ class Sensors:
         if self._args is None or self._args[0] is not data:
             self._bind(data)
         _, geometry, cast, listed, _ = self._args
-        if cast is not None and not self._python_reach:
+        if prepared:
+            pass
+        elif cast is not None and not self._python_reach:
             _analytic_tick(geometry, cast, self._lean, self._angle, self._elevation)
         else:
             _geometry_and_reach(*geometry, self._lean)

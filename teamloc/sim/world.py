@@ -33,6 +33,7 @@ from teamloc.sim.events import (
     DONE,
     SENSE,
     advance,
+    advance_sensing,
     attitude_event,
     control_event,
     control_finish,
@@ -48,8 +49,11 @@ from teamloc.sim.sensing import Sensors, TeamIndex
 # s, quadrotor inner loop (100 Hz): flights matched those at 250 Hz to a millimetre, for 2.5x
 # fewer loop events
 ATTITUDE_PERIOD = 0.01
-# MuJoCo's C mj_step, which the compiled event loop calls between events.
-_MJ_STEP = mj_step_address()
+# MuJoCo's C mj_step, which the compiled event loop calls between events, and its
+# mj_kinematics, which it calls before a sensing tick.
+_MJ_STEP, _MJ_KINEMATICS = mj_step_address(), mj_step_address("mj_kinematics")
+# Sensing ticks whose rows wait to be copied into the world's buffers (World._sense).
+STAGE_TICKS = 64
 
 
 class _Buffer:
@@ -213,11 +217,12 @@ class World:
         }
         self._times: list[float] = []
         self._truth = _Buffer(np.dtype((sc.precision, (team.n, 7))))
+        self._staged: list[tuple[dict[str, np.ndarray], np.ndarray]] = []
         self.last_measurement: dict[str, np.ndarray] | None = None
 
     # The event kernels' arguments hold views of the MjData arrays, which a pickled or copied
     # world would get as detached copies: they are left out and bound again to its own MjData.
-    _BOUND = ("_event_args", "_attitude_args", "_clock", "_mj_step")
+    _BOUND = ("_event_args", "_attitude_args", "_clock", "_mj_step", "_sense_args")
 
     def _bind(self) -> None:
         """Build the event kernels' argument tuples: the MjData arrays, where each robot lives
@@ -233,6 +238,10 @@ class World:
         steps = (self.steps_per_sense, self.steps_per_control, self.steps_per_attitude)
         self._clock = (sc.physics_dt, self.control_period, *steps, len(self.team.air) > 0)
         self._mj_step = (_MJ_STEP, self.model._address, d._address)
+        # Where the sensing tick's compiled part can run in the loop (analytic backend, no
+        # Python reach): with it, the loop's last MuJoCo call before the tick.
+        tick = self.sensors.compiled_tick(d)
+        self._sense_args = None if tick is None else (_MJ_KINEMATICS, tick)
 
     def __getstate__(self) -> dict[str, Any]:
         """The world's attributes for ``pickle`` and ``copy``, without the bound views."""
@@ -334,19 +343,41 @@ class World:
         self._air_commanded = quad_position is not None
 
     # --- events ----------------------------------------------------------------------------
-    def _sense(self) -> None:
+    def _sense(self, prepared: bool = False) -> None:
+        """One sensing tick: every sensor's rows and the true poses, staged for the buffers
+        (``prepared``: the event loop ran ``mj_kinematics`` and the compiled part of the
+        tick, :meth:`teamloc.sim.sensing.Sensors.compiled_tick`).
+
+        The rows are kept as they are (made read-only: they are also ``last_measurement``)
+        and copied into the buffers every :data:`STAGE_TICKS` ticks, a few calls per stream:
+        right after MuJoCo's steps the caches are cold and each small copy costs about four
+        times what it does hot, which made the per-tick copies a tenth of a tick.
+        """
         d = self.data
-        # mj_step leaves positions integrated but derived quantities (site, body and geom
-        # poses, which the sensors and ray casts use) one step behind: refresh them.
-        mujoco.mj_kinematics(self.model, d)
-        meas = self.sensors.measure(self.tick, d, self.time)
+        if not prepared:
+            # mj_step leaves positions integrated but derived quantities (site, body and geom
+            # poses, which the sensors and ray casts use) one step behind: refresh them.
+            mujoco.mj_kinematics(self.model, d)
+        meas = self.sensors.measure(self.tick, d, self.time, prepared)
+        for rows in meas.values():
+            rows.flags.writeable = False
         self.last_measurement = meas
-        for name, rows in meas.items():
-            if len(rows):
-                self._buffers[name].extend(rows)
+        self._staged.append((meas, self.poses()))  # poses(): a copy (fancy indexing)
         self._times.append(self.time)
-        self._truth.extend(self.poses()[None])
         self.tick += 1
+        if len(self._staged) >= STAGE_TICKS:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Copy the staged ticks' rows and poses into the buffers, in tick order."""
+        staged, self._staged = self._staged, []
+        if not staged:
+            return
+        for name, buffer in self._buffers.items():
+            parts = [meas[name] for meas, _ in staged if len(meas[name])]
+            if parts:
+                buffer.extend(parts[0] if len(parts) == 1 else np.concatenate(parts))
+        self._truth.extend(np.stack([poses for _, poses in staged]))
 
     def _control(self, attitude: bool) -> None:
         """Planners (or the external commands), go-to-goal and the quadrotors' position
@@ -387,14 +418,19 @@ class World:
         skip = False
         flags = (self._wheels_commanded, self._air_commanded)
         args = (self._clock, flags, self._mj_step, *self._event_args)
+        prepared = self._sense_args is not None
+        if prepared:
+            loop, args = advance_sensing, (*args[:3], self._sense_args, *args[3:])
+        else:
+            loop = advance
         while True:
-            k, why = advance(self.step_index, target, self.tick, skip, *args)
+            k, why = loop(self.step_index, target, self.tick, skip, *args)
             self.step_index = k
             if why == DONE:
                 return
             skip = why != SENSE
             if why == SENSE:
-                self._sense()
+                self._sense(prepared)
             else:  # the control event at k flagged a robot
                 self._draw_and_finish(len(self.team.air) > 0 and k % self.steps_per_attitude == 0)
 
@@ -450,6 +486,7 @@ class World:
         call returns copies. A run then holds its streams and its truth once.
         """
         sc = self.scenario
+        self._flush()
         return Recording(
             times=np.array(self._times),
             kinds=np.array(sc.kinds),

@@ -184,10 +184,16 @@ def stepwise(world):
     return world
 
 
-@pytest.mark.parametrize("physics_dt", [0.005, 0.0025, 0.002])
-def test_the_compiled_loop_records_the_bytes_of_the_python_loop(physics_dt):
-    sc = {**MIXED, "physics_dt": physics_dt}
+@pytest.mark.parametrize(
+    ("physics_dt", "backend"),
+    [(0.005, "analytic"), (0.0025, "analytic"), (0.002, "analytic"), (0.005, "mujoco")],
+)
+def test_the_compiled_loop_records_the_bytes_of_the_python_loop(physics_dt, backend):
+    sc = {**MIXED, "physics_dt": physics_dt, "sensors": {**MIXED["sensors"]}}
+    sc["sensors"]["line_of_sight_backend"] = backend
     compiled = World(sc)
+    # The analytic tick runs inside the loop (mj_kinematics and the sensing kernel there).
+    assert (compiled._sense_args is not None) == (backend == "analytic")
     assert_same_bytes(compiled.run(), stepwise(World(sc)).run())
     assert compiled.ground.index[0] > 0  # the loop came back for the planners' draws
 
@@ -196,3 +202,14 @@ def test_the_compiled_loop_follows_external_commands_like_the_python_loop():
     compiled, python = World(MIXED), stepwise(World(MIXED))
     np.testing.assert_array_equal(drive_with_commands(compiled), drive_with_commands(python))
     assert_same_bytes(compiled.recording(), python.recording())
+
+
+def test_the_rows_of_a_tick_are_read_only_and_recorded_as_they_were():
+    w = World(MIXED)
+    w.step(3)
+    rows = w.last_measurement["bearings"]
+    assert len(rows) and not rows.flags.writeable
+    with pytest.raises(ValueError):
+        rows["azimuth"] = 0.0
+    rec = w.recording()
+    assert rec.bearings[-len(rows) :].tobytes() == rows.tobytes()
