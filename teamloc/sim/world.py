@@ -94,9 +94,7 @@ class _Buffer:
         done = 0
         while done < k:
             if not self._free:
-                self._chunks.append(np.zeros(self.chunk_rows, dtype=self.dtype))
-                self._free = self.chunk_rows
-                self._last_bytes = None
+                self._new_chunk()
             last = self._chunks[-1]
             at = len(last) - self._free
             m = min(k - done, self._free)
@@ -104,6 +102,39 @@ class _Buffer:
             done += m
             self._free -= m
             self.n += m
+
+    def extend_many(self, parts: list[np.ndarray]) -> None:
+        """Append each array of ``parts`` in turn, as :meth:`extend` would.
+
+        Parts of the buffer's own layout that fit in the last chunk together are one
+        concatenation of their bytes into it: ``np.concatenate`` of record arrays promotes
+        their fields array by array, slower than the copy itself.
+        """
+        if not parts:
+            return
+        k = sum(len(p) for p in parts)
+        own = all(p.dtype == self.dtype and p.flags.c_contiguous for p in parts)
+        if own and not self._free and k <= self.chunk_rows:
+            self._new_chunk()  # the first rows, or the last chunk full: as extend would
+        if not (0 < k <= self._free and own):
+            for rows in parts:
+                self.extend(rows)
+            return
+        last = self._chunks[-1]
+        if self._last_bytes is None:
+            self._last_bytes = last.view(np.uint8)
+        size = self.dtype.itemsize
+        at = (len(last) - self._free) * size
+        out = self._last_bytes[at : at + k * size]
+        np.concatenate([np.frombuffer(p, np.uint8) for p in parts], out=out)
+        self._free -= k
+        self.n += k
+
+    def _new_chunk(self) -> None:
+        """Start a chunk (zeros: its pages are mapped when first written)."""
+        self._chunks.append(np.zeros(self.chunk_rows, dtype=self.dtype))
+        self._free = self.chunk_rows
+        self._last_bytes = None
 
     def _extend_bytes(self, rows: np.ndarray) -> None:
         """Append ``rows`` of the buffer's own layout that fit in the last chunk as one byte
@@ -374,9 +405,7 @@ class World:
         if not staged:
             return
         for name, buffer in self._buffers.items():
-            parts = [meas[name] for meas, _ in staged if len(meas[name])]
-            if parts:
-                buffer.extend(parts[0] if len(parts) == 1 else np.concatenate(parts))
+            buffer.extend_many([meas[name] for meas, _ in staged if len(meas[name])])
         self._truth.extend(np.stack([poses for _, poses in staged]))
 
     def _control(self, attitude: bool) -> None:
