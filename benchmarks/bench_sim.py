@@ -130,7 +130,7 @@ def run_split(world: World, repeats: int) -> dict[str, float]:
             world.data.ctrl[:] = ctrl
             mujoco.mj_step(world.model, world.data, n)
 
-    parts: dict[str, list[float]] = {"full": [], "physics": [], "sense": [], "measure": []}
+    parts: dict[str, list[float]] = {k: [] for k in ("full", "physics", "sense", "measure")}
     for _ in range(repeats):
         spent = {"sense": 0.0, "measure": 0.0}
         real = {"sense": World._sense, "measure": Sensors.measure}
@@ -148,12 +148,16 @@ def run_split(world: World, repeats: int) -> dict[str, float]:
         parts["sense"].append(spent["sense"])
         parts["measure"].append(spent["measure"])
         parts["physics"].append(median_time(replay, 1))
-    m = {k: statistics.median(v) for k, v in parts.items()}
+    # Each part per repeat (the events and loop: what the run spent beyond its ticks and the
+    # replay next to it), then medians: differences of medians swing more on a loaded machine.
+    full, sense, measure = parts["full"], parts["sense"], parts["measure"]
+    rest = [f - s - p for f, s, p in zip(full, sense, parts["physics"], strict=True)]
+    ticks = [s - m for s, m in zip(sense, measure, strict=True)]
     return {
-        "physics (own motion)": m["physics"],
-        "control+attitude+loop": m["full"] - m["sense"] - m["physics"],
-        "sensing (measure)": m["measure"],
-        "kinematics+recording": m["sense"] - m["measure"],
+        "physics (own motion)": statistics.median(parts["physics"]),
+        "control+attitude+loop": statistics.median(rest),
+        "sensing (measure)": statistics.median(measure),
+        "kinematics+recording": statistics.median(ticks),
     }
 
 
@@ -194,7 +198,8 @@ def control_segments(world: World) -> list[tuple[np.ndarray, int]]:
 def ray_time(world: World) -> tuple[float, int, str]:
     """CPU seconds spent casting line-of-sight rays during one run of ``world``, the calls,
     and what was timed: the casts of the mujoco backend, or with the analytic one its whole
-    compiled tick (pair geometry, reach, rays and listing are one call)."""
+    compiled tick (pair geometry, reach, rays and listing are one call), called from Python
+    for the timing (the full run calls it inside its event loop)."""
     spent = [0.0, 0]
 
     def timing(cast):
@@ -211,6 +216,9 @@ def ray_time(world: World) -> tuple[float, int, str]:
     sensing._analytic_tick, RayCaster.cast = timing(real_tick), timing(real_cast)
     try:
         world.reset()
+        # The event loop runs the analytic tick inside its compiled call: here it is left to
+        # Sensors.measure, which calls the (timed) kernel from Python.
+        world._sense_args = None
         world.run()
     finally:
         sensing._analytic_tick, RayCaster.cast = real_tick, real_cast
