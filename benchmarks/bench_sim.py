@@ -338,9 +338,6 @@ def bench_line_of_sight(duration: float, pairs: int) -> None:
         world.step(5)  # the numba kernels load: not part of a tick's cost
         world.reset()
         both = world.sensors.rays = BothCasters(world)
-        # Bound to the analytic caster at reset: unbound, the tick casts through ``rays``
-        # from Python (the event loop no longer runs the analytic kernel itself).
-        world.sensors._args, world._sense_args = None, None
         world.run()
         t_mj, t_an = (1e-3 * statistics.median(both.times[k]) for k in ("mujoco", "analytic"))
         print(

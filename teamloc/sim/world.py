@@ -269,10 +269,17 @@ class World:
         steps = (self.steps_per_sense, self.steps_per_control, self.steps_per_attitude)
         self._clock = (sc.physics_dt, self.control_period, *steps, len(self.team.air) > 0)
         self._mj_step = (_MJ_STEP, self.model._address, d._address)
-        # Where the sensing tick's compiled part can run in the loop (analytic backend, no
-        # Python reach): with it, the loop's last MuJoCo call before the tick.
-        tick = self.sensors.compiled_tick(d)
-        self._sense_args = None if tick is None else (_MJ_KINEMATICS, tick)
+        self._sense_args = False  # looked up by the first _advance_to (_sensing_in_loop)
+
+    def _sensing_in_loop(self) -> tuple | None:
+        """The arguments with which the event loop runs the sensing tick's compiled part
+        (``mj_kinematics`` and the sensing kernel: analytic backend, no Python reach), or
+        ``None`` where Python runs it. Looked up on first use after :meth:`_bind`, so that the
+        sensors bind their methods as they are then (a benchmark may wrap them)."""
+        if self._sense_args is False:
+            tick = self.sensors.compiled_tick(self.data)
+            self._sense_args = None if tick is None else (_MJ_KINEMATICS, tick)
+        return self._sense_args
 
     def __getstate__(self) -> dict[str, Any]:
         """The world's attributes for ``pickle`` and ``copy``, without the bound views."""
@@ -447,9 +454,10 @@ class World:
         skip = False
         flags = (self._wheels_commanded, self._air_commanded)
         args = (self._clock, flags, self._mj_step, *self._event_args)
-        prepared = self._sense_args is not None
+        sensing = self._sensing_in_loop()
+        prepared = sensing is not None
         if prepared:
-            loop, args = advance_sensing, (*args[:3], self._sense_args, *args[3:])
+            loop, args = advance_sensing, (*args[:3], sensing, *args[3:])
         else:
             loop = advance
         while True:

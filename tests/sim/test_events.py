@@ -193,7 +193,7 @@ def test_the_compiled_loop_records_the_bytes_of_the_python_loop(physics_dt, back
     sc["sensors"]["line_of_sight_backend"] = backend
     compiled = World(sc)
     # The analytic tick runs inside the loop (mj_kinematics and the sensing kernel there).
-    assert (compiled._sense_args is not None) == (backend == "analytic")
+    assert (compiled._sensing_in_loop() is not None) == (backend == "analytic")
     assert_same_bytes(compiled.run(), stepwise(World(sc)).run())
     assert compiled.ground.index[0] > 0  # the loop came back for the planners' draws
 
