@@ -278,7 +278,10 @@ def advance(k, target, tick, skip, clock, flags, step, mj, index, ground, air, q
     The loop of :meth:`teamloc.sim.world.World._advance_to` compiled: at each event step the
     control event (with the attitude event of the same step) or an attitude event, then
     MuJoCo's ``mj_step`` (its C function, once per physics step, as ``mujoco.mj_step(m, d,
-    n)`` calls it) up to the next event step.
+    n)`` calls it) up to the next event step. MuJoCo's warnings are counted in
+    ``MjData.warning`` as with the bindings; a MuJoCo *error* inside the loop (a fatal
+    ``mju_error``, which the bindings turn into a Python exception) would end the process
+    with MuJoCo's message instead.
 
     Parameters
     ----------
