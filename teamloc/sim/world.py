@@ -106,9 +106,10 @@ class _Buffer:
     def extend_many(self, parts: list[np.ndarray]) -> None:
         """Append each array of ``parts`` in turn, as :meth:`extend` would.
 
-        Parts of the buffer's own layout that fit in the last chunk together are one
-        concatenation of their bytes into it: ``np.concatenate`` of record arrays promotes
-        their fields array by array, slower than the copy itself.
+        Parts of the buffer's own layout that fit in the last chunk together are one join
+        of their bytes, copied into it: ``np.concatenate`` of record arrays promotes their
+        fields array by array, and a byte view of each part (``np.frombuffer``) costs about
+        1.5 us, where ``bytes.join`` reads each part's buffer for about 0.1 us.
         """
         if not parts:
             return
@@ -125,8 +126,7 @@ class _Buffer:
             self._last_bytes = last.view(np.uint8)
         size = self.dtype.itemsize
         at = (len(last) - self._free) * size
-        out = self._last_bytes[at : at + k * size]
-        np.concatenate([np.frombuffer(p, np.uint8) for p in parts], out=out)
+        self._last_bytes[at : at + k * size] = np.frombuffer(b"".join(parts), np.uint8)
         self._free -= k
         self.n += k
 
@@ -413,7 +413,7 @@ class World:
             return
         for name, buffer in self._buffers.items():
             buffer.extend_many([meas[name] for meas, _ in staged if len(meas[name])])
-        self._truth.extend(np.stack([poses for _, poses in staged]))
+        self._truth.extend(_stack([poses for _, poses in staged]))
 
     def _control(self, attitude: bool) -> None:
         """Planners (or the external commands), go-to-goal and the quadrotors' position
@@ -541,6 +541,16 @@ class World:
                 for name, buf in self._buffers.items()
             },
         )
+
+
+def _stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """``np.stack(arrays)`` of equal C-contiguous arrays as one join of their bytes (the
+    staged poses: ``np.stack`` spent about 2 us per array checking and copying them)."""
+    first = arrays[0]
+    if not all(a.flags.c_contiguous and a.shape == first.shape for a in arrays):
+        return np.stack(arrays)
+    flat = np.frombuffer(b"".join(arrays), first.dtype)
+    return flat.reshape(len(arrays), *first.shape)
 
 
 def _next_multiple(k: int, period: int) -> int:
