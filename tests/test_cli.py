@@ -370,3 +370,13 @@ def test_kernel_compilations_count_fresh_compiles(tmp_path, monkeypatch):
     before = _kernel_compilations()
     assert probe.twice(2.0) == 4.0  # compiled now: its cache (beside the file) is empty
     assert _kernel_compilations() == before + 1
+
+
+def test_an_out_folder_named_like_a_file_gets_the_recording(tmp_path):
+    # `--out runs/x.npz` is a folder (--out always is): the run was lost to an
+    # IsADirectoryError after the whole simulation.
+    (tmp_path / "s.toml").write_text(SCENARIO)
+    out = tmp_path / "runs" / "x.npz"
+    assert main(["simulate", str(tmp_path / "s.toml"), "--out", str(out), "--quiet"]) == 0
+    assert (out / "recording.npz").is_file() and (out / "run.rrd").is_file()
+    assert main(["info", str(out)]) == 0

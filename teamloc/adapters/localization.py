@@ -634,9 +634,11 @@ def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = Non
         arrays["smoothed_positions"] = result.smoothed_positions
         arrays["smoothed_yaw"] = result.smoothed_yaw
         arrays["smoothed_covariance"] = result.smoothed_covariance
-    tmp = path.with_name(path.name + ".tmp.npz")
+    # Hidden, and this process's own: neither a user's file nor another save's.
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
     try:
-        np.savez(tmp, **arrays)
+        with open(tmp, "wb") as f:  # a file object: np.savez would append ".npz" to a name
+            np.savez(f, **arrays)
         os.replace(tmp, path)
     finally:
         if tmp.exists():

@@ -305,7 +305,11 @@ class Recording:
 
     # --- storage -----------------------------------------------------------------------
     def save(self, path: str | os.PathLike) -> Path:
-        """Write to ``path`` (a ``.npz`` file, or a directory that gets ``recording.npz``).
+        """Write to ``path``: a ``.npz`` file, or a directory that gets ``recording.npz``
+        (an existing directory always does, whatever its name, as :meth:`load` reads it).
+        Missing folders are created. The file is written under a temporary name of this
+        process in the same folder and renamed when complete: a failed or concurrent save
+        never leaves a partial file under the final name.
 
         Returns
         -------
@@ -313,14 +317,17 @@ class Recording:
             The file written.
         """
         path = Path(path)
-        if path.suffix != ".npz":
+        if path.is_dir() or path.suffix != ".npz":
             path.mkdir(parents=True, exist_ok=True)
             path = path / FILENAME
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
         arrays = self.arrays()
         arrays["config_json"] = np.array(json.dumps(self.config, sort_keys=True))
         arrays["meta_json"] = np.array(json.dumps(self.meta, sort_keys=True))
         arrays["format_version"] = np.array(FORMAT_VERSION)
-        tmp = path.with_suffix(".tmp.npz")
+        # Hidden, and this process's own: neither a user's file nor another save's.
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
         try:
             _write_npz(tmp, arrays)
             os.replace(tmp, path)  # a complete file or none under the final name

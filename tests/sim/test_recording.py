@@ -341,7 +341,7 @@ def test_float32_precision_roundtrip(tmp_path):
 
 
 def test_a_failed_save_leaves_nothing(tmp_path, monkeypatch):
-    # A full disk during the write left recording.tmp.npz behind.
+    # A full disk during the write left a partial file behind.
     from teamloc.sim import recording as recording_module
     from teamloc.sim.world import simulate
 
@@ -355,6 +355,26 @@ def test_a_failed_save_leaves_nothing(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="No space"):
         rec.save(tmp_path / "recording.npz")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_save_paths(tmp_path):
+    # Missing folders are created; an existing directory gets recording.npz whatever its
+    # name (as load reads it); a file of the temporary name's old pattern is left alone.
+    rec = _tiny()
+    deep = rec.save(tmp_path / "a" / "b" / "run.npz")
+    assert deep == tmp_path / "a" / "b" / "run.npz" and Recording.load(deep).equals(rec)
+    (tmp_path / "x.npz").mkdir()
+    inside = rec.save(tmp_path / "x.npz")
+    assert inside == tmp_path / "x.npz" / "recording.npz"
+    assert Recording.load(tmp_path / "x.npz").equals(rec)
+    mine = tmp_path / "x.npz" / "recording.tmp.npz"
+    mine.write_bytes(b"a user's file")
+    rec.save(tmp_path / "x.npz")
+    assert mine.read_bytes() == b"a user's file"
+    assert sorted(p.name for p in (tmp_path / "x.npz").iterdir()) == [
+        "recording.npz",
+        "recording.tmp.npz",
+    ]
 
 
 def test_at_tick_gives_each_ticks_rows():
