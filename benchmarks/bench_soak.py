@@ -10,12 +10,12 @@ Cases, each in a fresh subprocess so that its peak RSS is its own:
 
 Each prints the recording's in-memory size (the nbytes of its arrays), the peak RSS
 (``ru_maxrss``) before the summary and after it, the peak of each phase (RSS sampled every
-20 ms), and the growth: the peak minus the RSS after the imports and a 1 s warm-up run logged
-to a scratch file (numba kernels, MuJoCo and rerun loaded: a fixed cost, not the run's), and
-also minus the RSS after the imports alone. Targets: a run with the rerun log grows the
-process by at most 2x its recording's size (PASS/FAIL on the warm-up baseline, the
-imports-only ratio printed beside it), and no NaN or infinity in the truth, the times or any
-stream.
+20 ms), and the growth: the peak minus the RSS after the imports (the target's baseline), and
+for comparison minus the RSS once numba has started LLVM's JIT (one tiny kernel: ~65 MB that
+any numba program pays on its first kernel) and minus the RSS after a 1 s warm-up run logged
+to a scratch file (our kernels, MuJoCo and rerun loaded). Targets: a run with the rerun log
+grows the process by at most 2x its recording's size above the imports (PASS/FAIL), and no
+NaN or infinity in the truth, the times or any stream.
 
 Usage: python benchmarks/bench_soak.py [--quick] [--only log nolog hour]
 """
@@ -114,6 +114,12 @@ def run_case(name: str, duration: float) -> dict:
     n_ground, n_air, _, _, rrd = CASES[name]
     gc.collect()
     rss_imports = rss_mb()
+    # numba starts LLVM's JIT on the first kernel it runs or loads (~65 MB, the same for any
+    # numba program): one tiny kernel of the package, to tell that apart from ours.
+    from teamloc.geometry import wrap_scalar
+
+    wrap_scalar(0.0)
+    rss_jit = rss_mb()
     with tempfile.TemporaryDirectory() as tmp:
         warm = World(scenario(n_ground, n_air, 1.0)).run()
         log_recording(warm, Path(tmp) / "warm.rrd")
@@ -158,6 +164,7 @@ def run_case(name: str, duration: float) -> dict:
         "robots": [n_ground, n_air],
         "rss_start": rss_start,
         "rss_imports": rss_imports,
+        "rss_jit": rss_jit,
         "rss_warm": rss_warm,
         "peak": peak,
         "peak_summary": peak_summary,
@@ -200,26 +207,27 @@ def report(r: dict, judge_ratio: bool = True) -> bool:
         + (f", run.rrd {r['rrd'] / 1e6:.1f} MB" if r["rrd"] else "")
     )
     print(
-        f"  RSS: after imports {r['rss_imports']:.0f} MB, after warm-up {r['rss_warm']:.0f} MB, "
+        f"  RSS: after imports {r['rss_imports']:.0f} MB, numba's JIT started "
+        f"{r['rss_jit']:.0f} MB, after warm-up {r['rss_warm']:.0f} MB, "
         f"peak {r['peak']:.0f} MB (run, save{', log' if r['rrd'] else ''}); with the summary "
         f"after them {r['peak_summary']:.0f} MB"
     )
     print("  phase peaks: " + ", ".join(f"{k} {v:.0f} MB" for k, v in r["phases"].items()))
+    grow_jit = r["peak"] - r["rss_jit"]
+    growth = (
+        f"growth above the imports {grow_imports:.0f} MB = {ratio_imports:.2f}x the recording; "
+        f"above the imports and numba's JIT start ({r['rss_jit'] - r['rss_imports']:.0f} MB) "
+        f"{grow_jit / mb:.2f}x; above the 1 s warm-up {grow_warm:.0f} MB = {ratio:.2f}x"
+    )
     ok = True
     if r["rrd"]:
-        passed = ratio <= TARGET_RATIO
+        # Judged as the target words it: peak RSS minus the RSS after the imports.
+        passed = ratio_imports <= TARGET_RATIO
         ok &= passed or not judge_ratio
         verdict = ("PASS" if passed else "FAIL") if judge_ratio else "not judged (--quick)"
-        print(
-            f"  growth {grow_warm:.0f} MB = {ratio:.2f}x the recording (from the imports: "
-            f"{grow_imports:.0f} MB = {ratio_imports:.2f}x); target <= {TARGET_RATIO:g}x: "
-            + verdict
-        )
+        print(f"  {growth}; target <= {TARGET_RATIO:g}x above the imports: {verdict}")
     else:
-        print(
-            f"  growth {grow_warm:.0f} MB = {ratio:.2f}x the recording (from the imports: "
-            f"{grow_imports:.0f} MB = {ratio_imports:.2f}x); no target without the log"
-        )
+        print(f"  {growth}; no target without the log")
     finite = not r["non_finite"]
     ok &= finite
     print(
