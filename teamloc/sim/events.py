@@ -330,7 +330,10 @@ def advance_sensing(
     """:func:`advance`, which at a due sensing tick also runs the compiled part of the tick
     before it returns :data:`SENSE`: ``mj_kinematics`` and the sensing kernel (pair geometry,
     reach, line of sight, listing), so that Python only makes the sensors' rows
-    (:meth:`teamloc.sim.sensing.Sensors.measure` with ``prepared``).
+    (:meth:`teamloc.sim.sensing.Sensors.measure` with ``prepared``). A tick due at
+    ``target`` itself (the environments' step ends on one) is run so too, and returned as
+    :data:`SENSE` at ``k == target``: the events at ``target`` stay for the next call, which
+    runs them after the tick, as they would have been.
 
     Parameters
     ----------
@@ -357,6 +360,11 @@ def advance_sensing(
             return k, why
         skip = False
         k = _physics(k, target, clock, step)
+    ks = clock[2]
+    if k % ks == 0 and tick == k // ks:
+        _c_mj_call(kinematics, step[1], step[2])
+        _analytic_tick(*tick_args)
+        return k, SENSE
     return k, DONE
 
 

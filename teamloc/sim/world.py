@@ -440,7 +440,9 @@ class World:
         attitude_event(*self._attitude_args)
 
     def _advance_to(self, target: int) -> None:
-        """Run events and physics up to physics step ``target`` (events at it not yet run).
+        """Run events and physics up to physics step ``target`` (events at it not yet run;
+        a sensing tick due at it is sensed where the event loop runs the tick's compiled
+        part, else by :meth:`_final_tick`).
 
         The compiled loop (:func:`teamloc.sim.events.advance`) runs the events and MuJoCo's
         steps, and comes back here only for a sensing tick or the planners' draws. A world
@@ -468,6 +470,8 @@ class World:
             skip = why != SENSE
             if why == SENSE:
                 self._sense(prepared)
+                if k == target:  # the tick due at the target: nothing left before it
+                    return
             else:  # the control event at k flagged a robot
                 self._draw_and_finish(len(self.team.air) > 0 and k % self.steps_per_attitude == 0)
 

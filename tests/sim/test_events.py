@@ -213,3 +213,17 @@ def test_the_rows_of_a_tick_are_read_only_and_recorded_as_they_were():
         rows["azimuth"] = 0.0
     rec = w.recording()
     assert rec.bearings[-len(rows) :].tobytes() == rows.tobytes()
+
+
+def test_a_tick_due_where_a_step_ends_runs_inside_the_loop():
+    sc = {**MIXED, "control_rate": 20.0, "sensing_rate": 20.0}
+    w, python = World(sc), stepwise(World(sc))
+    calls = []
+    sense = w._sense
+    w._sense = lambda prepared=False: calls.append(prepared) or sense(prepared)
+    for world in (w, python):
+        world.step(0)
+        for _ in range(30):
+            world.step(1)
+    assert len(calls) == 31 and all(calls)  # every tick ends a step; none sensed by Python
+    assert_same_bytes(w.recording(), python.recording())
