@@ -348,15 +348,20 @@ class Sensors:
 
     def _steps(self) -> list[tuple]:
         """Per sensor in registration order: its stream, how its rows are made (listed pairs,
-        none, its own ``measure``), its slot and its views of the listed pairs."""
+        none, its own ``measure``), its slot and its views of the listed pairs. A sensor
+        without rows (a disabled pair sensor, an idle one) gives one read-only empty array at
+        every tick: making one cost about 1 us hot, five times that right after MuJoCo's
+        steps."""
         steps = []
         for sensor in self.sensors.values():
             k = self._slots.get(sensor, -1)
             if k >= 0:
                 lists = (self._listed[0, k], self._listed[1, k])
                 steps.append((sensor.stream.name, _PAIRS, row_maker(sensor), k, lists))
-            elif isinstance(sensor, PairSensor):
-                steps.append((sensor.stream.name, _EMPTY, sensor.empty, k, ()))
+            elif isinstance(sensor, PairSensor) or sensor.idle():
+                none = sensor.empty()
+                none.flags.writeable = False
+                steps.append((sensor.stream.name, _EMPTY, none, k, ()))
             else:
                 steps.append((sensor.stream.name, _OWN, sensor.measure, k, ()))
         return steps
@@ -448,7 +453,7 @@ class Sensors:
             if kind == _PAIRS:
                 out[name] = make(frame, *lists, count[k])
             else:
-                out[name] = make() if kind == _EMPTY else make(frame)
+                out[name] = make if kind == _EMPTY else make(frame)
         frame.data = None  # the frame keeps no MjData between ticks
         return out
 

@@ -75,3 +75,17 @@ def test_ray_mask_casts_each_unordered_pair_once():
     expected[0, 1] = expected[0, 2] = expected[1, 2] = True
     expected[0, 3] = expected[2, 3] = True
     np.testing.assert_array_equal(mask, expected)
+
+
+def test_sensors_without_rows_give_one_read_only_empty_array_per_stream(scene):
+    w = World(scene([[0, 0, 0], [1, 0, 1]]))  # e-pucks only: the quadrotor odometry is idle
+    assert w.sensors["quad_odometry"].idle() and not w.sensors["odometry"].idle()
+    w.sensors["quad_odometry"].measure = None  # skipped: never called
+    w.step(1)
+    first = dict(w.last_measurement)
+    w.step(1)
+    for name in ("quad_odometry", "landmark_ranges"):  # idle; disabled by default
+        rows = w.last_measurement[name]
+        assert rows is first[name] and len(rows) == 0 and not rows.flags.writeable
+        assert rows.dtype == w.sensors.sensors[name.removesuffix("s")].stream.dtype()
+    assert len(w.recording().quad_odometry) == 0

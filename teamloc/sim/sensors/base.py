@@ -151,6 +151,11 @@ class Sensor:
         """No rows."""
         return self.stream.empty()
 
+    def idle(self) -> bool:
+        """Whether :meth:`measure` gives no rows and changes nothing at every tick of this
+        team (an odometry without its kind of robot): the suite then skips the call."""
+        return False
+
     def measure(self, frame: SenseFrame) -> np.ndarray:
         """The rows of one tick (the ``stream``'s float64 layout); override."""
         raise NotImplementedError

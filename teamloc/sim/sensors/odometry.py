@@ -172,6 +172,10 @@ class WheelOdometry(Sensor):
         _fill_rows(out, tick, self.team.ground, self.ticks, self.pose)
         return out
 
+    def idle(self) -> bool:
+        """Without robots of its kind: no rows, no state (see :meth:`measure`)."""
+        return len(self.team.ground) == 0
+
     def measure(self, frame: SenseFrame) -> np.ndarray:
         """Advance the state to this tick; its rows when enabled."""
         if len(self.team.ground) == 0:

@@ -86,6 +86,10 @@ class QuadOdometry(Sensor):
         _fill_rows(out, tick, self.team.air, self.pose)
         return out
 
+    def idle(self) -> bool:
+        """Without robots of its kind: no rows, no state (see :meth:`measure`)."""
+        return len(self.team.air) == 0
+
     def measure(self, frame: SenseFrame) -> np.ndarray:
         """Advance the state to this tick; its rows when enabled."""
         if len(self.team.air) == 0:
