@@ -109,24 +109,31 @@ class _Buffer:
         Parts of the buffer's own layout that fit in the last chunk together are one join
         of their bytes, copied into it: ``np.concatenate`` of record arrays promotes their
         fields array by array, and a byte view of each part (``np.frombuffer``) costs about
-        1.5 us, where ``bytes.join`` reads each part's buffer for about 0.1 us.
+        1.5 us, where ``bytes.join`` reads each part's buffer for about 0.1 us (and refuses
+        a part that is not C-contiguous: no per-part flag checks).
         """
         if not parts:
             return
-        k = sum(len(p) for p in parts)
-        own = all(p.dtype == self.dtype and p.flags.c_contiguous for p in parts)
-        if own and not self._free and k <= self.chunk_rows:
+        dtype = self.dtype
+        own = all(p.dtype is dtype or p.dtype == dtype for p in parts)
+        data = _joined(parts) if own else None
+        if data is None:  # another layout, or a part not C-contiguous
+            for rows in parts:
+                self.extend(rows)
+            return
+        size = dtype.itemsize
+        k = len(data) // size
+        if not self._free and k <= self.chunk_rows:
             self._new_chunk()  # the first rows, or the last chunk full: as extend would
-        if not (0 < k <= self._free and own):
+        if not 0 < k <= self._free:
             for rows in parts:
                 self.extend(rows)
             return
         last = self._chunks[-1]
         if self._last_bytes is None:
             self._last_bytes = last.view(np.uint8)
-        size = self.dtype.itemsize
         at = (len(last) - self._free) * size
-        self._last_bytes[at : at + k * size] = np.frombuffer(b"".join(parts), np.uint8)
+        self._last_bytes[at : at + k * size] = np.frombuffer(data, np.uint8)
         self._free -= k
         self.n += k
 
@@ -545,6 +552,15 @@ class World:
                 for name, buf in self._buffers.items()
             },
         )
+
+
+def _joined(arrays: list[np.ndarray]) -> bytes | None:
+    """The bytes of ``arrays`` one after the other, or ``None`` if one is not C-contiguous
+    (numpy lends only those as a plain buffer)."""
+    try:
+        return b"".join(arrays)
+    except TypeError:  # bytes.join: "expected a bytes-like object"
+        return None
 
 
 def _stack(arrays: list[np.ndarray]) -> np.ndarray:

@@ -292,15 +292,18 @@ def test_save_xml_round_trips(tmp_path):
 @pytest.mark.parametrize("precision", ["float64", "float32"])
 def test_extend_many_stores_the_rows_and_chunks_of_extend_one_by_one(precision):
     # Groups of batches (read-only ones too, as staged ticks are) of the buffer's layout or
-    # not, filling chunks exactly, crossing their ends, larger than a chunk.
+    # not, filling chunks exactly, crossing their ends, larger than a chunk, strided.
     rng = np.random.default_rng(5)
     dt = stream_dtype("bearings", precision)
     one, many = (_Buffer(dt, chunk_bytes=9 * dt.itemsize) for _ in range(2))
-    for group in ([2, 3, 4], [0, 5], [9], [1, 1], [20, 3], [], [4, 4, 4]):
+    for group in ([2, 3, 4], [0, 5], [9], [1, 1], [20, 3], [], [4, 4, 4], [3, -6, 2]):
         parts = []
         for k in group:
-            rows = np.zeros(k, dtype=stream_dtype("bearings", precision if k % 2 else "float64"))
-            rows["azimuth"] = rng.random(k)
+            rows = np.zeros(
+                abs(k), dtype=stream_dtype("bearings", precision if k % 2 else "float64")
+            )
+            rows["azimuth"] = rng.random(abs(k))
+            rows = rows[::2] if k < 0 else rows  # every other row: not C-contiguous
             rows.flags.writeable = False
             parts.append(rows)
             one.extend(rows)
