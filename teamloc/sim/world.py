@@ -18,6 +18,7 @@ attitude event of its own.
 
 from __future__ import annotations
 
+import operator
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -174,8 +175,12 @@ class _Buffer:
         if self._taken:
             return self.array()
         if len(self._chunks) == 1:
-            # One chunk: its rows are the array (the rows never written take no memory).
+            # One chunk: its rows are the array (the rows never written take no memory);
+            # under half full, a copy of them, so that a short run's recording does not keep
+            # 32 MiB of address space per stream (a limit on it failed sweeps of many).
             out = self._chunks[0][: self.n]
+            if 2 * self.n < len(self._chunks[0]):
+                out = out.copy()
             self._chunks, self._free, self._taken = [out], 0, True
             self._last_bytes = None
             return out
@@ -289,12 +294,16 @@ class World:
         return self._sense_args
 
     def __getstate__(self) -> dict[str, Any]:
-        """The world's attributes for ``pickle`` and ``copy``, without the bound views."""
-        return {k: v for k, v in self.__dict__.items() if k not in self._BOUND}
+        """The world's attributes for ``pickle`` and ``copy``, without the bound views and
+        the ``MjSpec`` (which pickles not: it is built again from the scenario)."""
+        return {k: v for k, v in self.__dict__.items() if k not in self._BOUND + ("spec",)}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`__getstate__`'s attributes and bind the kernels to this MjData."""
+        """Restore :meth:`__getstate__`'s attributes, build the spec again and bind the
+        kernels to this MjData."""
         self.__dict__.update(state)
+        sc = self.scenario
+        self.spec = build_scene(sc.layout, sc.placements, sc.physics_dt)
         self._bind()
 
     def save_xml(self, path: str | os.PathLike) -> Path:
@@ -406,7 +415,9 @@ class World:
         meas = self.sensors.measure(self.tick, d, self.time, prepared)
         for rows in meas.values():
             rows.flags.writeable = False
-        self.last_measurement = meas
+        # The caller's own dict of views: replacing or deleting its entries, or setting a
+        # view's writeable flag, cannot reach the staged rows (the recording's).
+        self.last_measurement = {name: rows.view() for name, rows in meas.items()}
         self._staged.append((meas, self.poses()))  # poses(): a copy (fancy indexing)
         self._times.append(self.time)
         self.tick += 1
@@ -457,7 +468,7 @@ class World:
         events, the event benchmark's timers) runs :meth:`_advance_stepwise` instead: the same
         events, in the same order, one Python call each.
         """
-        if "_control" in self.__dict__ or "_attitude" in self.__dict__:
+        if "_control" in self.__dict__ or "_attitude" in self.__dict__ or _callbacks_set():
             self._advance_stepwise(target)
             return
         skip = False
@@ -503,7 +514,18 @@ class World:
             self.step_index = nxt
 
     def step(self, control_periods: int = 1) -> None:
-        """Advance by whole control periods (the environments' step)."""
+        """Advance by whole control periods (the environments' step).
+
+        Raises
+        ------
+        TypeError
+            ``control_periods`` not an integer.
+        ValueError
+            ``control_periods`` negative (0 senses a tick due now, as after a reset).
+        """
+        control_periods = operator.index(control_periods)  # 2.5 desynchronised the world
+        if control_periods < 0:
+            raise ValueError(f"control_periods: must be >= 0, got {control_periods}")
         self._advance_to(
             min(self.total_steps, self.step_index + control_periods * self.steps_per_control)
         )
@@ -571,6 +593,29 @@ def _stack(arrays: list[np.ndarray]) -> np.ndarray:
         return np.stack(arrays)
     flat = np.frombuffer(b"".join(arrays), first.dtype)
     return flat.reshape(len(arrays), *first.shape)
+
+
+_CALLBACKS = tuple(
+    getattr(mujoco, name)
+    for name in (
+        "get_mjcb_control",
+        "get_mjcb_passive",
+        "get_mjcb_act_bias",
+        "get_mjcb_act_dyn",
+        "get_mjcb_act_gain",
+        "get_mjcb_sensor",
+        "get_mjcb_time",
+        "get_mjcb_contactfilter",
+    )
+    if hasattr(mujoco, name)
+)
+
+
+def _callbacks_set() -> bool:
+    """Whether a MuJoCo callback (``mujoco.set_mjcb_control`` …) is installed: then the
+    bindings' ``mj_step`` runs, which turns a Python error in the callback into an exception
+    (called by address, MuJoCo's default error handler would end the process)."""
+    return any(get() is not None for get in _CALLBACKS)
 
 
 def _next_multiple(k: int, period: int) -> int:

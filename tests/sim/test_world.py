@@ -310,3 +310,78 @@ def test_extend_many_stores_the_rows_and_chunks_of_extend_one_by_one(precision):
         many.extend_many(parts)
     assert many.n == one.n and len(many._chunks) == len(one._chunks)
     assert many.array().tobytes() == one.array().tobytes()
+
+
+# --- the outside tester's findings on the compiled loop --------------------------------------
+TEAM = {
+    "seed": 4,
+    "duration": 5.0,
+    "robots": [{"kind": "epuck", "count": 4}, {"kind": "quadrotor", "count": 1}],
+}
+
+
+def _same(a, b):
+    return a.equals(b)
+
+
+def test_changing_last_measurement_does_not_change_the_recording():
+    reference = World(TEAM).run()
+    world, seen = World(TEAM), None
+    while not world.done:
+        world.step(1)
+        m = world.last_measurement
+        if m is None or m is seen:  # no tick in this control period
+            continue
+        seen = m
+        with pytest.raises(ValueError):
+            m["odometry"].flags.writeable = True
+        m["bearings"] = m["bearings"][:1]  # a user filtering rows for their own use
+        m.pop("odometry")  # or consuming them
+    assert _same(world.recording(), reference)
+
+
+def test_an_error_in_a_mujoco_callback_is_an_exception():
+    world = World(TEAM)
+
+    def control(model, data):
+        raise RuntimeError("from the callback")
+
+    mujoco.set_mjcb_control(control)
+    try:
+        with pytest.raises(RuntimeError, match="from the callback"):
+            world.step(1)
+    finally:
+        mujoco.set_mjcb_control(None)
+    world.reset()
+    assert _same(world.run(), World(TEAM).run())  # the compiled loop again
+
+
+@pytest.mark.parametrize(
+    "count, error", [(2.5, TypeError), (np.float64(2.0), TypeError), (-1, ValueError)]
+)
+def test_step_takes_a_whole_number_of_periods(count, error):
+    world = World(TEAM)
+    with pytest.raises(error, match="integer" if error is TypeError else "control_periods"):
+        world.step(count)
+    assert world.step_index == 0
+    world.step(np.int64(2))
+    assert world.step_index == 2 * world.steps_per_control
+
+
+def test_a_world_pickles_and_copies_mid_run():
+    import pickle
+
+    world = World(TEAM)
+    world.step(7)
+    twins = [copy.deepcopy(world), pickle.loads(pickle.dumps(world))]
+    reference = world.run()
+    for twin in twins:
+        assert _same(twin.run(), reference)
+        assert twin.spec is not None
+
+
+def test_a_short_run_does_not_keep_its_buffers_chunks():
+    rec = World(dict(TEAM, duration=1.0)).run()
+    for name, rows in rec.streams.items():
+        base = rows if rows.base is None else rows.base
+        assert base.nbytes < _Buffer.CHUNK_BYTES // 2, name
