@@ -729,12 +729,16 @@ def _failure_flags(contacts, floor, geom_robot, poses, box, on_collision, on_exi
 
 
 def _numeric(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    # None became a 0-d NaN and complex values lost their imaginary part with a warning.
     try:
-        return np.asarray(value, dtype=float)
+        if value is not None and not np.iscomplexobj(value):
+            return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a numeric array of shape {shape}, got {type(value).__name__}"
-        ) from None
+        pass
+    kind = type(value).__name__
+    if isinstance(value, np.ndarray):
+        kind = f"an array of {value.dtype}"
+    raise ValueError(f"{name} must be a real numeric array of shape {shape}, got {kind}")
 
 
 def _checked_field(field: ActionField, value: Any) -> np.ndarray:

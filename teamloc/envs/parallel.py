@@ -144,11 +144,17 @@ class TeamParallelEnv(ParallelEnv):
         shape = self._act_spaces[name].shape
         what = "x/y/z velocity set-point" if shape == (3,) else "left/right wheel speeds"
         try:
+            # None became a 0-d NaN and complex values lost their imaginary part.
+            if value is None or np.iscomplexobj(value):
+                raise TypeError
             arr = np.asarray(value, dtype=float)
         except (TypeError, ValueError):
+            kind = type(value).__name__
+            if isinstance(value, np.ndarray):
+                kind = f"an array of {value.dtype}"
             raise ValueError(
-                f"action of agent {name!r} must be a numeric array of shape {shape} ({what}), "
-                f"got {type(value).__name__}"
+                f"action of agent {name!r} must be a real numeric array of shape {shape} "
+                f"({what}), got {kind}"
             ) from None
         if arr.shape != shape:
             raise ValueError(

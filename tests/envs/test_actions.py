@@ -102,8 +102,13 @@ def test_wrong_shapes_and_keys_are_named(mixed):
         env.step({**mixed_action(), "thrust": np.zeros(2)})
     with pytest.raises(ValueError, match="action must be a dict with keys"):
         env.step(np.zeros(12, np.float32))
-    with pytest.raises(ValueError, match="'wheels' must be a numeric array"):
+    with pytest.raises(ValueError, match="'wheels' must be a real numeric array.*got str"):
         env.step(mixed_action(wheels="fast"))
+    # Complex values lost their imaginary part with a warning; None became a 0-d NaN.
+    with pytest.raises(ValueError, match="real numeric array.*got an array of complex128"):
+        env.step(mixed_action(wheels=np.zeros((3, 2), complex)))
+    with pytest.raises(ValueError, match="real numeric array.*got NoneType"):
+        env.step({**mixed_action(), "wheels": None})
     assert env.steps == 0
 
 

@@ -77,6 +77,10 @@ def test_bad_agent_actions_are_named_and_nothing_is_commanded(mixed):
         par.step({**stop, "quadrotor4": np.float32([0.0, np.nan, 0.0])})
     with pytest.raises(ValueError, match="unknown agent 'epuck9'"):
         par.step({**stop, "epuck9": np.zeros(2, np.float32)})
+    with pytest.raises(ValueError, match="'epuck1' must be a real numeric.*array of complex128"):
+        par.step({**stop, "epuck1": np.zeros(2, complex)})
+    with pytest.raises(ValueError, match="'epuck1' must be a real numeric.*got NoneType"):
+        par.step({**stop, "epuck1": None})
     assert par.env.steps == 0
 
 
