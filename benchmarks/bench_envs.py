@@ -117,6 +117,18 @@ def run_vector(venv: gym.vector.VectorEnv, acts: list) -> float:
     return venv.num_envs * len(acts) / (time.perf_counter() - t0)
 
 
+def timed(times: dict[str, list[float]], name: str, fn):
+    """``fn`` wrapped to append each call's wall time [s] to ``times[name]``."""
+
+    def shim(*args, **kwargs):
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        times[name].append(time.perf_counter() - t0)
+        return out
+
+    return shim
+
+
 def breakdown(steps: int) -> dict[str, float]:
     """Median microseconds per env step of its parts, all timed inside the same steps: the
     World's step and its sensing tick through timing shims on this env's world, the physics
@@ -126,17 +138,8 @@ def breakdown(steps: int) -> dict[str, float]:
     world = env.world
     times: dict[str, list[float]] = {"World.step": [], "sensing": []}
 
-    def timed(name, fn):
-        def shim(*args, **kwargs):
-            t0 = time.perf_counter()
-            out = fn(*args, **kwargs)
-            times[name].append(time.perf_counter() - t0)
-            return out
-
-        return shim
-
-    world.step = timed("World.step", world.step)
-    world.sensors.measure = timed("sensing", world.sensors.measure)
+    world.step = timed(times, "World.step", world.step)
+    world.sensors.measure = timed(times, "sensing", world.sensors.measure)
     twin = mujoco.MjData(world.model)
     total, physics = [], []
     for a in actions(env.action_space, steps, seed=1):
@@ -175,17 +178,8 @@ def hook_breakdown(steps: int) -> dict[str, float]:
     env = gym.make(ENV_ID).unwrapped
     times: dict[str, list[float]] = {name: [] for name in HOOKS.values()}
 
-    def timed(name, fn):
-        def shim(*args, **kwargs):
-            t0 = time.perf_counter()
-            out = fn(*args, **kwargs)
-            times[name].append(time.perf_counter() - t0)
-            return out
-
-        return shim
-
     for hook, name in HOOKS.items():
-        setattr(env, hook, timed(name, getattr(env, hook)))
+        setattr(env, hook, timed(times, name, getattr(env, hook)))
     env.reset(seed=0)
     for a in actions(env.action_space, steps, seed=2):
         _, _, terminated, truncated, _ = env.step(a)

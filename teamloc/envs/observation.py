@@ -305,6 +305,21 @@ class MutualBearingGraph:
 def _mutual_graph(seen, edges, observer, target):
     """Fill ``edges`` with the mutual pairs (``seen``: (n, n) scratch); returns their count
     and the component count."""
+    m = _fill_mutual(seen, edges, observer, target)
+    return m, _component_count(seen.shape[0], edges[:m])
+
+
+@njit(cache=True)
+def _mutual_edges(n, observer, target):
+    edges = np.empty((n * (n - 1) // 2, 2), np.int64)
+    m = _fill_mutual(np.zeros((n, n), np.bool_), edges, observer, target)
+    return edges[:m].copy()
+
+
+@njit(cache=True)
+def _fill_mutual(seen, edges, observer, target):
+    """The pairs ``i < j`` that see each other into ``edges`` (``seen``: (n, n) scratch);
+    returns their count."""
     n = seen.shape[0]
     seen[:] = False
     for k in range(observer.shape[0]):
@@ -315,23 +330,4 @@ def _mutual_graph(seen, edges, observer, target):
             if seen[i, j] and seen[j, i]:
                 edges[m, 0], edges[m, 1] = i, j
                 m += 1
-    return m, _component_count(n, edges[:m])
-
-
-@njit(cache=True)
-def _mutual_edges(n, observer, target):
-    seen = np.zeros((n, n), np.bool_)
-    for k in range(observer.shape[0]):
-        seen[observer[k], target[k]] = True
-    m = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            m += seen[i, j] and seen[j, i]
-    edges = np.empty((m, 2), np.int64)
-    m = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            if seen[i, j] and seen[j, i]:
-                edges[m, 0], edges[m, 1] = i, j
-                m += 1
-    return edges
+    return m
