@@ -90,7 +90,7 @@ class _Buffer:
         """Append ``rows`` (cast to the buffer's layout field by field)."""
         k = len(rows)
         if 0 < k <= self._free and rows.dtype == self.dtype and rows.flags.c_contiguous:
-            self._extend_bytes(rows)
+            self._extend_bytes(np.frombuffer(rows, np.uint8), k)
             return
         done = 0
         while done < k:
@@ -122,21 +122,14 @@ class _Buffer:
             for rows in parts:
                 self.extend(rows)
             return
-        size = dtype.itemsize
-        k = len(data) // size
+        k = len(data) // dtype.itemsize
         if not self._free and k <= self.chunk_rows:
             self._new_chunk()  # the first rows, or the last chunk full: as extend would
         if not 0 < k <= self._free:
             for rows in parts:
                 self.extend(rows)
             return
-        last = self._chunks[-1]
-        if self._last_bytes is None:
-            self._last_bytes = last.view(np.uint8)
-        at = (len(last) - self._free) * size
-        self._last_bytes[at : at + k * size] = np.frombuffer(data, np.uint8)
-        self._free -= k
-        self.n += k
+        self._extend_bytes(np.frombuffer(data, np.uint8), k)
 
     def _new_chunk(self) -> None:
         """Start a chunk (zeros: its pages are mapped when first written)."""
@@ -144,17 +137,17 @@ class _Buffer:
         self._free = self.chunk_rows
         self._last_bytes = None
 
-    def _extend_bytes(self, rows: np.ndarray) -> None:
-        """Append ``rows`` of the buffer's own layout that fit in the last chunk as one byte
-        copy: numpy copies structured rows field by field, about 3x slower per tick."""
+    def _extend_bytes(self, data: np.ndarray, k: int) -> None:
+        """Append ``k`` rows of the buffer's own layout, given as their bytes (uint8), that
+        fit in the last chunk, as one byte copy: numpy copies structured rows field by field,
+        about 3x slower per tick."""
         last = self._chunks[-1]
         if self._last_bytes is None:
             self._last_bytes = last.view(np.uint8)
-        size = self.dtype.itemsize
-        at = (len(last) - self._free) * size
-        self._last_bytes[at : at + len(rows) * size] = np.frombuffer(rows, np.uint8)
-        self._free -= len(rows)
-        self.n += len(rows)
+        at = (len(last) - self._free) * self.dtype.itemsize
+        self._last_bytes[at : at + len(data)] = data
+        self._free -= k
+        self.n += k
 
     def array(self) -> np.ndarray:
         """A copy of the rows so far."""
