@@ -26,7 +26,6 @@ Examples
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +36,7 @@ from teamloc.estimators.odometry import MotionNoise, differential_drive_incremen
 from teamloc.estimators.team_data import TeamData, TeamModel, empty_rows
 from teamloc.geometry import integrate_unicycle, wrap_angle, yaw_of
 from teamloc.models.scene import EPUCK_WHEEL_RADIUS, EPUCK_WHEEL_SEPARATION, REST_HEIGHT
-from teamloc.sim.recording import Recording
+from teamloc.sim.recording import Recording, write_npz
 
 __all__ = [
     "ESTIMATES_FILE",
@@ -634,15 +633,7 @@ def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = Non
         arrays["smoothed_positions"] = result.smoothed_positions
         arrays["smoothed_yaw"] = result.smoothed_yaw
         arrays["smoothed_covariance"] = result.smoothed_covariance
-    # Hidden, and this process's own: neither a user's file nor another save's.
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    try:
-        with open(tmp, "wb") as f:  # a file object: np.savez would append ".npz" to a name
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    write_npz(path, arrays)
     return path
 
 

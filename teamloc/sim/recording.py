@@ -326,14 +326,7 @@ class Recording:
         arrays["config_json"] = np.array(json.dumps(self.config, sort_keys=True))
         arrays["meta_json"] = np.array(json.dumps(self.meta, sort_keys=True))
         arrays["format_version"] = np.array(FORMAT_VERSION)
-        # Hidden, and this process's own: neither a user's file nor another save's.
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
-        try:
-            _write_npz(tmp, arrays)
-            os.replace(tmp, path)  # a complete file or none under the final name
-        finally:
-            if tmp.exists():  # a failed write (a full disk) leaves nothing behind
-                tmp.unlink()
+        write_npz(path, arrays)
         return path
 
     @classmethod
@@ -636,6 +629,20 @@ def _upgrade_format1(kwargs: dict[str, Any]) -> None:
                 )
             new[TIME] = t
         kwargs[name] = new
+
+
+def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` to the ``.npz`` file ``path`` (the file ``np.savez`` writes) under a
+    temporary name of this process in the same folder, renamed when complete: a failed or
+    concurrent write never leaves a partial file under the final name, nor touches a user's
+    file."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    try:
+        _write_npz(tmp, arrays)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():  # a failed write (a full disk) leaves nothing behind
+            tmp.unlink()
 
 
 def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:

@@ -34,9 +34,10 @@ more for long runs. The per-tick views of the streams (graphs, rays, error means
 dead-reckoned points) are sent in windows of :data:`CHUNK_TICKS` ticks, each window built,
 sent and flushed to the file before the next, so that the memory a log needs beside the
 recording stays bounded by one window (the per-tick geometry, its Arrow arrays, rerun's
-encoding) whatever the run's length; what is per robot (true poses, drift series) goes in one
-send per robot. Timelines: ``tick`` (sequence) and ``sim_time`` (duration: the recording's
-times rounded to whole nanoseconds, exactly).
+encoding) whatever the run's length; the true poses go window by window too (one send per
+robot and window), the drift series in one send per robot at the end. Timelines: ``tick``
+(sequence) and ``sim_time`` (duration: the recording's times rounded to whole nanoseconds,
+exactly).
 
 Each file is its own rerun recording: a fresh random recording id (uuid4) under the
 scenario's name as application id, so runs of one scenario open side by side instead of
