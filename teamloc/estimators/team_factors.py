@@ -457,10 +457,29 @@ def _cholesky_inplace(S, Lm):
 _LAPACK_SIZE = 40  # from this block size on LAPACK's factorization beats the loops below
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _dot_range(x, y, lo, hi):
+    """``x[lo:hi] @ y[lo:hi]`` with four partial sums."""
+    v0 = v1 = v2 = v3 = 0.0
+    k = lo
+    while k + 3 < hi:
+        v0 += x[k] * y[k]
+        v1 += x[k + 1] * y[k + 1]
+        v2 += x[k + 2] * y[k + 2]
+        v3 += x[k + 3] * y[k + 3]
+        k += 4
+    while k < hi:
+        v0 += x[k] * y[k]
+        k += 1
+    return (v0 + v1) + (v2 + v3)
+
+
 @njit(cache=True, error_model="numpy")
 def _inverse_from_factor(L, out):
     """``(L L^T)^{-1}`` into ``out`` from a lower Cholesky factor: ``M = L^{-T}`` row by row,
-    then ``out = M M^T`` (both loops run along rows, contiguous in memory)."""
+    then ``out = M M^T`` by BLAS (symmetrized by copying its lower triangle up). The row
+    loop's dot products keep four partial sums, so that consecutive products do not wait on
+    one another's additions."""
     n = L.shape[0]
     M = np.zeros((n, n))
     d = np.empty(n)
@@ -470,20 +489,11 @@ def _inverse_from_factor(L, out):
         Mj = M[j]
         Mj[j] = d[j]
         for i in range(j + 1, n):
-            Li = L[i]
-            v = 0.0
-            for k in range(j, i):
-                v += Li[k] * Mj[k]
-            Mj[i] = -v * d[i]
+            Mj[i] = -_dot_range(L[i], Mj, j, i) * d[i]
+    out[:, :] = np.dot(M, M.T)
     for i in range(n):
-        Mi = M[i]
-        for j in range(i + 1):
-            Mj = M[j]
-            v = 0.0
-            for k in range(i, n):
-                v += Mi[k] * Mj[k]
-            out[i, j] = v
-            out[j, i] = v
+        for j in range(i):
+            out[j, i] = out[i, j]
 
 
 @njit(cache=True, error_model="numpy")
@@ -687,10 +697,7 @@ def _forward_substitute(B, Sinv, g, Y, start):
         if k > 0:
             Sp = Sinv[k - 1]
             for r in range(n):
-                v = 0.0
-                for m in range(n):
-                    v += Sp[r, m] * Y[k - 1, m]
-                t[r] = v
+                t[r] = _dot_range(Sp[r], Y[k - 1], 0, n)
             Bp = B[k - 1]
             for m in range(n):
                 for i in range(n):
@@ -715,10 +722,7 @@ def _back_substitute(B, Sinv, Y):
                         t[i] -= Bk[i, j] * delta[k + 1, j]
         Sk = Sinv[k]
         for i in range(n):
-            v = 0.0
-            for j in range(n):
-                v += Sk[i, j] * t[j]
-            delta[k, i] = v
+            delta[k, i] = _dot_range(Sk[i], t, 0, n)
     return delta
 
 
