@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
+from numba.experimental import structref
 from numba.extending import intrinsic
 
 from teamloc.geometry import wrap_scalar
@@ -366,6 +367,54 @@ def advance_sensing(
         _analytic_tick(*tick_args)
         return k, SENSE
     return k, DONE
+
+
+# --- the loop's arguments, packed ----------------------------------------------------------
+@structref.register
+class LoopType(types.StructRef):
+    """The numba type of :class:`Loop` (its fields' types as given, literals widened)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class Loop(structref.StructRefProxy):
+    """The event loop's fixed arguments as one compiled record (:func:`pack_loop`).
+
+    A call of :func:`advance` unboxes every array of its argument tuples (about 90 with the
+    sensing tick's): some 12 us per call, as much as the events it runs between two ticks.
+    :func:`advance_packed` unboxes this one record instead.
+    """
+
+
+structref.define_proxy(
+    Loop, LoopType, ["clock", "step", "sense", "mj", "index", "ground", "air", "quad", "command"]
+)
+
+
+@njit(cache=True)
+def pack_loop(clock, step, sense, mj, index, ground, air, quad, command):
+    """The :class:`Loop` of these arguments (as for :func:`advance_sensing`; ``sense`` is
+    ``(0, ())`` where the loop runs no sensing tick). Compiled and cached, so that building
+    one costs no compilation (the proxy's own constructor is compiled in every process)."""
+    return Loop(clock, step, sense, mj, index, ground, air, quad, command)
+
+
+@njit(cache=True)
+def advance_packed(k, target, tick, skip, wheels_on, air_on, loop):
+    """:func:`advance` with the fixed arguments of a :class:`Loop` (``wheels_on``,
+    ``air_on``: the ``flags``)."""
+    flags = (wheels_on, air_on)
+    args = (loop.mj, loop.index, loop.ground, loop.air, loop.quad, loop.command)
+    return advance(k, target, tick, skip, loop.clock, flags, loop.step, *args)
+
+
+@njit(cache=True)
+def advance_sensing_packed(k, target, tick, skip, wheels_on, air_on, loop):
+    """:func:`advance_sensing` with the fixed arguments of a :class:`Loop`."""
+    flags = (wheels_on, air_on)
+    args = (loop.mj, loop.index, loop.ground, loop.air, loop.quad, loop.command)
+    return advance_sensing(k, target, tick, skip, loop.clock, flags, loop.step, loop.sense, *args)
 
 
 @njit(cache=True)

@@ -33,13 +33,14 @@ from teamloc.sim.control import QuadController
 from teamloc.sim.events import (
     DONE,
     SENSE,
-    advance,
-    advance_sensing,
+    advance_packed,
+    advance_sensing_packed,
     attitude_event,
     control_event,
     control_finish,
     event_index,
     mj_step_address,
+    pack_loop,
 )
 from teamloc.sim.motion import AirMotion, GroundMotion
 from teamloc.sim.recording import Recording, stream_dtype
@@ -258,7 +259,7 @@ class World:
 
     # The event kernels' arguments hold views of the MjData arrays, which a pickled or copied
     # world would get as detached copies: they are left out and bound again to its own MjData.
-    _BOUND = ("_event_args", "_attitude_args", "_clock", "_mj_step", "_sense_args")
+    _BOUND = ("_event_args", "_attitude_args", "_clock", "_mj_step", "_sense_args", "_loop")
 
     def _bind(self) -> None:
         """Build the event kernels' argument tuples: the MjData arrays, where each robot lives
@@ -275,6 +276,7 @@ class World:
         self._clock = (sc.physics_dt, self.control_period, *steps, len(self.team.air) > 0)
         self._mj_step = (_MJ_STEP, self.model._address, d._address)
         self._sense_args = False  # looked up by the first _advance_to (_sensing_in_loop)
+        self._loop = None  # packed by the first _advance_to (_packed_loop)
 
     def _sensing_in_loop(self) -> tuple | None:
         """The arguments with which the event loop runs the sensing tick's compiled part
@@ -285,6 +287,18 @@ class World:
             tick = self.sensors.compiled_tick(self.data)
             self._sense_args = None if tick is None else (_MJ_KINEMATICS, tick)
         return self._sense_args
+
+    def _packed_loop(self) -> tuple:
+        """The compiled loop of :meth:`_advance_to` and its packed arguments
+        (:func:`teamloc.sim.events.pack_loop`), built on first use after :meth:`_bind` (after
+        :meth:`_sensing_in_loop`, which a benchmark may set to ``None`` first); also whether
+        it runs the sensing tick's compiled part."""
+        if self._loop is None:
+            sensing = self._sensing_in_loop()
+            loop = advance_packed if sensing is None else advance_sensing_packed
+            args = (self._clock, self._mj_step, (0, ()) if sensing is None else sensing)
+            self._loop = loop, pack_loop(*args, *self._event_args), sensing is not None
+        return self._loop
 
     def __getstate__(self) -> dict[str, Any]:
         """The world's attributes for ``pickle`` and ``copy``, without the bound views and
@@ -455,26 +469,20 @@ class World:
         a sensing tick due at it is sensed where the event loop runs the tick's compiled
         part, else by :meth:`_final_tick`).
 
-        The compiled loop (:func:`teamloc.sim.events.advance`) runs the events and MuJoCo's
-        steps, and comes back here only for a sensing tick or the planners' draws. A world
-        whose ``_control`` or ``_attitude`` is replaced on the instance (the tests' reference
-        events, the event benchmark's timers) runs :meth:`_advance_stepwise` instead: the same
-        events, in the same order, one Python call each.
+        The compiled loop (:func:`teamloc.sim.events.advance`, its arguments packed) runs the
+        events and MuJoCo's steps, and comes back here only for a sensing tick or the planners'
+        draws. A world whose ``_control`` or ``_attitude`` is replaced on the instance (the
+        tests' reference events, the event benchmark's timers) runs :meth:`_advance_stepwise`
+        instead: the same events, in the same order, one Python call each.
         """
         if "_control" in self.__dict__ or "_attitude" in self.__dict__ or _callbacks_set():
             self._advance_stepwise(target)
             return
         skip = False
         flags = (self._wheels_commanded, self._air_commanded)
-        args = (self._clock, flags, self._mj_step, *self._event_args)
-        sensing = self._sensing_in_loop()
-        prepared = sensing is not None
-        if prepared:
-            loop, args = advance_sensing, (*args[:3], sensing, *args[3:])
-        else:
-            loop = advance
+        loop, packed, prepared = self._packed_loop()
         while True:
-            k, why = loop(self.step_index, target, self.tick, skip, *args)
+            k, why = loop(self.step_index, target, self.tick, skip, *flags, packed)
             self.step_index = k
             if why == DONE:
                 return
