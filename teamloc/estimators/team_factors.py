@@ -698,11 +698,13 @@ def _forward_substitute(B, Sinv, g, Y, start):
             Sp = Sinv[k - 1]
             for r in range(n):
                 t[r] = _dot_range(Sp[r], Y[k - 1], 0, n)
-            Bp = B[k - 1]
+            # Dense and branch-free: a test per entry costs more than the products it skips.
+            Bp, Yk = B[k - 1], Y[k]
             for m in range(n):
+                tm = t[m]
+                Bm = Bp[m]
                 for i in range(n):
-                    if Bp[m, i] != 0.0:
-                        Y[k, i] -= Bp[m, i] * t[m]
+                    Yk[i] -= Bm[i] * tm
 
 
 @njit(cache=True, error_model="numpy")
@@ -717,9 +719,7 @@ def _back_substitute(B, Sinv, Y):
         if k < K - 1:
             Bk = B[k]
             for i in range(n):
-                for j in range(n):
-                    if Bk[i, j] != 0.0:
-                        t[i] -= Bk[i, j] * delta[k + 1, j]
+                t[i] -= _dot_range(Bk[i], delta[k + 1], 0, n)
         Sk = Sinv[k]
         for i in range(n):
             delta[k, i] = _dot_range(Sk[i], t, 0, n)
