@@ -45,6 +45,7 @@ from teamloc.sim.sensors.base import (
     in_reach,
     reads_frame_angles,
     row_maker,
+    shipped_rows,
 )
 
 
@@ -252,8 +253,9 @@ def line_of_sight_caster(
     raise ValueError(f"line_of_sight_caster: unknown backend {backend!r}")
 
 
-# How Sensors.measure gets a stream's rows: listed pairs, none (disabled), the sensor's own.
-_PAIRS, _EMPTY, _OWN = 0, 1, 2
+# How Sensors.measure gets a stream's rows: listed pairs, none (disabled), the sensor's own,
+# listed pairs by the sensor's packed compiled kernel (its draws inside).
+_PAIRS, _EMPTY, _OWN, _PACKED = 0, 1, 2, 3
 
 
 class Sensors:
@@ -348,16 +350,23 @@ class Sensors:
 
     def _steps(self) -> list[tuple]:
         """Per sensor in registration order: its stream, how its rows are made (listed pairs,
-        none, its own ``measure``), its slot and its views of the listed pairs. A sensor
-        without rows (a disabled pair sensor, an idle one) gives one read-only empty array at
-        every tick: making one cost about 1 us hot, five times that right after MuJoCo's
-        steps."""
+        none, its own ``measure``, listed pairs by its packed kernel), its slot and its views
+        of the listed pairs. A sensor without rows (a disabled pair sensor, an idle one) gives
+        one read-only empty array at every tick: making one cost about 1 us hot, five times
+        that right after MuJoCo's steps. A shipped pair sensor's rows are one compiled call
+        with its generator packed (:mod:`teamloc.sim.sensors.packed`): its own three to five
+        calls into numpy and numba cost about twice that."""
         steps = []
         for sensor in self.sensors.values():
             k = self._slots.get(sensor, -1)
             if k >= 0:
                 lists = (self._listed[0, k], self._listed[1, k])
-                steps.append((sensor.stream.name, _PAIRS, row_maker(sensor), k, lists))
+                if shipped_rows(sensor):
+                    kernel, pack = sensor.row_pack(self._frame, *lists)
+                    make = (kernel, pack, sensor.stream.dtype())
+                    steps.append((sensor.stream.name, _PACKED, make, k, lists))
+                else:
+                    steps.append((sensor.stream.name, _PAIRS, row_maker(sensor), k, lists))
             elif isinstance(sensor, PairSensor) or sensor.idle():
                 none = sensor.empty()
                 none.flags.writeable = False
@@ -450,7 +459,13 @@ class Sensors:
         count = self._count.tolist()
         out = {}
         for name, kind, make, k, lists in self._args[4]:
-            if kind == _PAIRS:
+            if kind == _PACKED:
+                kernel, pack, dtype = make
+                c = count[k]
+                rows = np.empty(c, dtype)
+                kept = kernel(pack, rows, tick, frame.time, c)
+                out[name] = rows if kept == c else rows[:kept]  # fewer after dropout
+            elif kind == _PAIRS:
                 out[name] = make(frame, *lists, count[k])
             else:
                 out[name] = make if kind == _EMPTY else make(frame)

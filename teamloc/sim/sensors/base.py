@@ -30,7 +30,16 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 from numba import njit
 
-from teamloc.geometry import wrap_scalar
+from teamloc.sim.sensors.packed import (
+    angle_pack,
+    distance_pack,
+    drop_pairs,
+    fill_angle_rows,
+    fill_distance_rows,
+    noise_code,
+    packed_angle_rows,
+    packed_distance_rows,
+)
 from teamloc.sim.streams import Stream
 
 if TYPE_CHECKING:
@@ -300,8 +309,18 @@ def reads_frame_angles(sensor: Sensor) -> bool:
     rule = compiled_reach_rule(sensor)
     if rule is None or rule[1] < np.inf:
         return True
-    compiled = _defined_in(type(sensor), "measure_listed") in (AngleSensor, DistanceSensor)
-    return not compiled or _overrides(type(sensor), "measure_pairs", "measure_listed")
+    return not shipped_rows(sensor)
+
+
+def shipped_rows(sensor: PairSensor) -> bool:
+    """Whether the pair sensor's rows are the shipped compiled ones: its
+    :meth:`~PairSensor.measure_listed` is :class:`AngleSensor`'s or :class:`DistanceSensor`'s
+    (with its ``row_pack``) and its ``measure_pairs`` not overridden below that class."""
+    cls = type(sensor)
+    shipped = _defined_in(cls, "measure_listed")
+    if shipped not in (AngleSensor, DistanceSensor) or _defined_in(cls, "row_pack") is not shipped:
+        return False
+    return not _overrides(cls, "measure_pairs", "measure_listed")
 
 
 def row_maker(sensor: PairSensor) -> Callable[[SenseFrame, np.ndarray, np.ndarray, int], Any]:
@@ -377,6 +396,18 @@ class AngleSensor(PairSensor):
             self.rng,
         )
 
+    def row_pack(self, frame: SenseFrame, observers: np.ndarray, targets: np.ndarray) -> tuple:
+        """The compiled kernel and :class:`~teamloc.sim.sensors.packed.RowPack` that make
+        :meth:`measure_listed`'s rows (the same draws) in one call per tick: ``kernel(pack,
+        rows, tick, time, k)`` fills ``rows`` and returns how many it kept."""
+        noise = self.cfg.noise
+        scale = noise.std_deg if noise.kind == "gaussian" else noise.half_width_deg
+        angles = (frame.az, frame.el, self.measures_elevation)
+        rates = (self._dropout, self._outliers)
+        code, scale = noise_code(noise.kind), float(np.deg2rad(scale))
+        pack = angle_pack(self.rng, observers, targets, self._offset, *angles, code, scale, *rates)
+        return packed_angle_rows, pack
+
     @classmethod
     def observation(cls, settings: Any, layout: ArenaLayout) -> PairObservation:
         """Azimuth in [-pi, pi], elevation in [-pi/2, pi/2] and the mask."""
@@ -426,6 +457,14 @@ class DistanceSensor(PairSensor):
         :meth:`measure_pairs`, the rows filled in one compiled call."""
         listed = (observers, targets, k, self._offset)
         return _distance_rows(self._dtype, frame, listed, self.cfg, self.rng)
+
+    def row_pack(self, frame: SenseFrame, observers: np.ndarray, targets: np.ndarray) -> tuple:
+        """The compiled kernel and pack of :meth:`measure_listed`'s rows, as for
+        :meth:`AngleSensor.row_pack`."""
+        c = self.cfg
+        noise = (float(c.bias), float(c.noise_std), float(c.dropout))
+        pack = distance_pack(self.rng, observers, targets, self._offset, frame.dist, *noise)
+        return packed_distance_rows, pack
 
     @classmethod
     def observation(cls, settings: Any, layout: ArenaLayout) -> PairObservation:
@@ -638,57 +677,3 @@ def _distance_rows(
     bias, std = float(cfg.bias), float(cfg.noise_std)
     fill_distance_rows(rows, frame.tick, frame.time, i, j, offset, frame.dist, bias, std, z)
     return rows
-
-
-@njit(cache=True)
-def drop_pairs(i, j, k, u, dropout):
-    """Keep the listed pairs whose draw ``u >= dropout``, compacted in place; their count."""
-    kept = 0
-    for q in range(k):
-        if u[q] >= dropout:
-            i[kept], j[kept] = i[q], j[q]
-            kept += 1
-    return kept
-
-
-HALF_PI = np.pi / 2
-
-
-@njit(cache=True, error_model="numpy")
-def fill_angle_rows(
-    rows, tick, time, i, j, offset, az, el, measures_el, noisy, az_noise, el_noise, rate, u, outl
-):
-    """Fill bearing rows: the frame's azimuth and elevation (block column ``offset + j``)
-    plus noise, elevation 0 where not measured, an outlier's azimuth where ``u < rate`` (the
-    ``outl`` values in turn), the azimuth wrapped, the elevation clipped to [-pi/2, pi/2]."""
-    q = 0
-    for k in range(rows.shape[0]):
-        a, b = i[k], j[k]
-        azimuth = az[a, offset + b]
-        measured = measures_el[a, b]
-        elevation = el[a, offset + b] if measured else 0.0
-        if noisy:
-            azimuth = azimuth + az_noise[k]
-            elevation = elevation + el_noise[k] if measured else 0.0
-        if rate > 0 and u[k] < rate:
-            azimuth = outl[q]
-            q += 1
-        if elevation < -HALF_PI:
-            elevation = -HALF_PI
-        elif elevation > HALF_PI:
-            elevation = HALF_PI
-        r = rows[k]
-        r[0], r[1], r[2], r[3] = tick, a, b, time
-        r[4], r[5] = wrap_scalar(azimuth), elevation
-
-
-@njit(cache=True, error_model="numpy")
-def fill_distance_rows(rows, tick, time, i, j, offset, dist, bias, noise_std, z):
-    """Fill range rows: the frame's distance (block column ``offset + j``) plus ``bias`` and
-    ``noise_std`` times the standard normal ``z``, negative values (not NaN) set to 0."""
-    for k in range(rows.shape[0]):
-        a, b = i[k], j[k]
-        value = dist[a, offset + b] + bias + noise_std * z[k]
-        r = rows[k]
-        r[0], r[1], r[2], r[3] = tick, a, b, time
-        r[4] = value if (value >= 0.0 or np.isnan(value)) else 0.0
