@@ -54,6 +54,7 @@ from teamloc.estimators.team_metrics import (  # noqa: E402
     relative_pose_errors,
     to_team_frame,
 )
+from teamloc.geometry import wrap_angle  # noqa: E402
 
 SIM_SCENARIO = {
     "name": "bench-localization",
@@ -89,6 +90,47 @@ def _line(label, m, seconds=None, duration=None):
     print(text)
 
 
+def _heading_by_gap(res, yaw, data) -> None:
+    """The whole-run heading error by the time from each robot-tick to the robot's nearest
+    own landmark sighting: where the heading error comes from (between sightings only
+    odometry and the robots' bearings carry it)."""
+    t = data.times
+    T, N = yaw.shape
+    gap = np.full((T, N), np.inf)
+    lb = data.landmark_bearings
+    for r in range(N):
+        seen = t[np.unique(lb["tick"][lb["observer"] == r])]
+        if len(seen):
+            k = np.searchsorted(seen, t)
+            before = seen[np.maximum(k - 1, 0)]
+            after = seen[np.minimum(k, len(seen) - 1)]
+            gap[:, r] = np.minimum(np.abs(t - before), np.abs(after - t))
+    e = np.degrees(wrap_angle(res.smoothed_yaw - yaw))
+    ok = res.localized & np.isfinite(e)
+    total = np.sum(e[ok] ** 2)
+    parts = []
+    for lo, hi in ((0, 1e-6), (1e-6, 1), (1, 5), (5, 20), (20, np.inf)):
+        s = ok & (gap >= lo) & (gap < hi)
+        if s.any():
+            label = (
+                "at a sighting"
+                if hi <= 1e-6
+                else "under 1 s"
+                if hi == 1
+                else f"{lo:g} s or more"
+                if hi == np.inf
+                else f"{lo:g}-{hi:g} s"
+            )
+            rms = np.sqrt(np.mean(e[s] ** 2))
+            parts.append(
+                f"{label}: {s.sum() / ok.sum():.0%} of ticks, RMSE {rms:.2f} deg, "
+                f"{np.sum(e[s] ** 2) / total:.0%} of the squared error"
+            )
+    print("      whole-run heading by time to the robot's nearest landmark sighting:")
+    for part in parts:
+        print("        " + part)
+
+
 def mrclam(path: str | None) -> None:
     from teamloc.sim.datasets import find_dataset, has_dataset, load_mrclam
 
@@ -122,6 +164,7 @@ def mrclam(path: str | None) -> None:
     _line("smoother, on-line", m, online_secs, duration)
     _line("smoother, fixed-lag (window)", _errors(res, pos, yaw, tie, "lagged"))
     _line("smoother, whole run", _errors(res, pos, yaw, tie, "smoothed"), secs, duration)
+    _heading_by_gap(res, yaw, data)
     for method in ("ekf", "dead-reckoning"):
         r, s = results[method]
         _line(f"{method}, on-line", _errors(r, pos, yaw, tie), s, duration)

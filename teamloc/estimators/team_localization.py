@@ -1285,34 +1285,15 @@ def smooth_run(
     ([0.0, 0.1, 0.2, 0.3], [0.0001, 1.0001, 2.0001, 3.0001])
     """
     blocks = loc._history_blocks()
-    team, lin = loc.team, loc.lin
-    T, n = len(blocks), team.size
+    team = loc.team
     X = np.stack([b.X for b in blocks])
-
-    def system(X):
-        D, B, g = np.zeros((T, n, n)), np.zeros((T, n, n)), np.zeros((T, n))
-        cost = 0.0
-        for k, blk in enumerate(blocks):
-            H, gk, c = lin.own(blk, X[k])
-            D[k] += H
-            g[k] += gk
-            cost += c
-            if k:
-                Hp, gp, Hc, gc, Bc, c = lin.link(blocks[k - 1], blk, X[k - 1], X[k])
-                D[k - 1] += Hp
-                g[k - 1] += gp
-                D[k] += Hc
-                g[k] += gc
-                B[k - 1] = Bc
-                cost += c
-        return D, B, g, cost
-
+    system = _RunSystem(blocks, team, loc.lin)
     D, B, g, cost = system(X)
     for _ in range(iterations):
         delta, _, ok = tf.solve_block_tridiagonal(D, B, g)
         if not ok:
             break
-        X_try = np.stack([team.apply(X[k], delta[k]) for k in range(T)])
+        X_try = team.apply_all(X, delta)
         D2, B2, g2, cost_try = system(X_try)
         if cost_try > cost * (1 + 1e-9) + 1e-12:
             break
@@ -1327,6 +1308,60 @@ def smooth_run(
     yaw = np.where(active, X[:, :, 3], np.nan)
     cov[~active] = np.nan
     return pos, yaw, cov
+
+
+class _RunSystem:
+    """The normal equations of a whole run of blocks: every block's scalar factors, pose priors
+    and unit pins (what :meth:`_Linearizer.own` adds without a marginalization prior) and every
+    odometry link (:meth:`_Linearizer.link`), gathered once into flat arrays with each term's
+    block, then accumulated at given poses by one compiled call per kind of term (per block
+    calls cost more than the arithmetic for small teams)."""
+
+    def __init__(self, blocks: list[_Block], team: _Team, lin: _Linearizer) -> None:
+        self.team, self.lin = team, lin
+        self.T, n = len(blocks), team.size
+        self.f = ScalarFactors.concatenate([b.factors for b in blocks])
+        self.f_blk = _block_index([len(b.factors) for b in blocks])
+        self.p_blk = _block_index([len(b.prior_robot) for b in blocks])
+        self.p_robot = np.concatenate([b.prior_robot for b in blocks]).astype(np.int64)
+        self.p_mean = np.concatenate([b.prior_mean for b in blocks]).reshape(-1, 4)
+        self.p_info = np.concatenate([b.prior_info for b in blocks]).reshape(-1, 4, 4)
+        links = blocks[1:]  # block k's odometry comes from block k - 1
+        self.o_blk = _block_index([len(b.odo_robot) for b in links])
+        self.o_robot = np.concatenate([_NO_ROBOTS, *(b.odo_robot for b in links)]).astype(np.int64)
+        self.o_delta = np.concatenate([np.zeros((0, 4)), *(b.odo_delta for b in links)])
+        self.o_info = np.concatenate([np.zeros((0, 4, 4)), *(b.odo_info for b in links)])
+        self.idle = np.zeros((self.T, n), dtype=bool)
+        for k, b in enumerate(blocks):
+            self.idle[k, team.idle_cols(b.active)] = True
+
+    def __call__(self, X: np.ndarray):
+        """``(D, B, g, cost)`` at the poses X (T, N, 4)."""
+        t, lin, f = self.team, self.lin, self.f
+        T, n = self.T, t.size
+        D, B, g = np.zeros((T, n, n)), np.zeros((T, n, n)), np.zeros((T, n))
+        cost = tf._accumulate_measurements(
+            X, self.f_blk, f.kind, f.a, f.b, f.z, f.sigma, f.oa, f.ob, t.landmarks, t.zfix,
+            t.eye_dz, t.air, t.col, lin.loss, lin.scale, D, g, np.empty(len(f)),
+        )  # fmt: skip
+        cost += tf._accumulate_pose_priors(
+            X, self.p_blk, self.p_robot, self.p_mean, self.p_info, t.col, D, g
+        )
+        # Pins before the links: a robot not in the estimate has no odometry link there.
+        D[self.idle[:, :, None] | self.idle[:, None, :]] = 0.0
+        k, i = np.nonzero(self.idle)
+        D[k, i, i] = 1.0
+        g[self.idle] = 0.0
+        cost += tf._accumulate_odometry(
+            X, self.o_blk, self.o_robot, self.o_delta, self.o_info, t.col, D, B, g, False,
+            lin.odometry_scale,
+        )  # fmt: skip
+        return D, B, g, float(cost)
+
+
+def _block_index(counts: list[int]) -> np.ndarray:
+    """Each term's block, for terms listed block by block (``counts[k]`` in block k)."""
+    return np.repeat(np.arange(len(counts), dtype=np.int64), np.asarray(counts, dtype=np.int64))
 
 
 def block_tridiagonal_marginals(D: np.ndarray, B: np.ndarray) -> np.ndarray:
