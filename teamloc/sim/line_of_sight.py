@@ -385,7 +385,7 @@ def _sphere(pos, dist_sqr, p, u):
     return _quad(a, b, c)[0]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _capsule(pos, mat, size, p, u):
     """ray_capsule: round side between the flat ends, then the two half-sphere caps."""
     ssz = size[0] + size[1]
@@ -419,7 +419,7 @@ def _cap(lp, lv, a, l2, size, side, x):
     return x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _ellipsoid(pos, mat, size, p, u):
     """ray_ellipsoid: the unit sphere of the axes scaled by 1 / size."""
     lp, lv = _ray_map(pos, mat, p, u)
@@ -432,7 +432,7 @@ def _ellipsoid(pos, mat, size, p, u):
     return _quad(a, b, c)[0]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _cylinder(pos, mat, size, p, u):
     """ray_cylinder: the two flat faces (within the radius), then the round side (between
     the faces)."""
@@ -460,7 +460,7 @@ def _cylinder(pos, mat, size, p, u):
     return x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _box(pos, mat, size, p, u):
     """ray_box: each of the six faces, within its rectangle (axes in MuJoCo's order)."""
     ssz = size[0] * size[0] + size[1] * size[1] + size[2] * size[2]
@@ -488,7 +488,7 @@ def _faces(li, vi, si, la, va, sa, lb, vb, sb, x):
     return x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _ray_geom(typ, pos, mat, size, p, u):
     """mju_rayGeom: distance along the unit ray (p, u) to the geom's surface, -1 if none."""
     if typ == _BOX:

@@ -421,7 +421,7 @@ class World:
             mujoco.mj_kinematics(self.model, d)
         meas = self.sensors.measure(self.tick, d, self.time, prepared)
         for rows in meas.values():
-            rows.flags.writeable = False
+            rows.setflags(write=False)  # half the time of setting flags.writeable
         # The caller's own dict of views: replacing or deleting its entries, or setting a
         # view's writeable flag, cannot reach the staged rows (the recording's).
         self.last_measurement = {name: rows.view() for name, rows in meas.items()}
@@ -616,7 +616,10 @@ def _callbacks_set() -> bool:
     """Whether a MuJoCo callback (``mujoco.set_mjcb_control`` …) is installed: then the
     bindings' ``mj_step`` runs, which turns a Python error in the callback into an exception
     (called by address, MuJoCo's default error handler would end the process)."""
-    return any(get() is not None for get in _CALLBACKS)
+    for get in _CALLBACKS:  # a loop: any() of a generator took twice as long
+        if get() is not None:
+            return True
+    return False
 
 
 def _next_multiple(k: int, period: int) -> int:
