@@ -110,6 +110,15 @@ class Window:
         for name, arr in self._store.items():
             setattr(self, name, arr[s : s + self.cap])
 
+    # Copies and pickles keep the storage only: a copied view would no longer alias its
+    # storage (numpy copies each array on its own), and the copy would drift from the original.
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._ARRAYS}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._views()
+
     # --- building ---------------------------------------------------------------------------
     def append(
         self,

@@ -140,3 +140,37 @@ def test_kept_substitutions_equal_a_fresh_solve_through_any_sequence_of_changes(
         assert ok
         np.testing.assert_allclose(step, fresh, atol=1e-9)
         np.testing.assert_allclose(w.last_covariance(), cov, atol=1e-9)
+
+
+def test_a_copied_window_continues_exactly_like_the_original():
+    """Copies and pickles taken mid-run, after marginalizations have moved the live region
+    along its storage, give bit-identical steps afterwards (the live arrays are views of the
+    storage: a copy must rebuild them, not copy them apart)."""
+    import copy
+    import pickle
+
+    rng = np.random.default_rng(3)
+    n = 3
+
+    def feed(windows, k):
+        H, g = _spd(n, rng), rng.normal(size=n)
+        L = rng.normal(size=(2 * n, 2 * n)) * 0.5
+        Hl = L @ L.T
+        args = (Hl[:n, :n], Hl[n:, n:], rng.normal(size=n), rng.normal(size=n))
+        for w in windows:
+            if k == 0:
+                w.append(H, g, np.zeros((n, n)))
+            else:
+                w.append(H, g, Hl[:n, n:], args[0], args[1], args[2], args[3])
+            if w.K > 4:
+                w.marginalize_first()
+
+    w = Window(n, window=4)
+    for k in range(7):
+        feed([w], k)
+    copies = [w, copy.deepcopy(w), pickle.loads(pickle.dumps(w))]
+    for k in range(7, 20):
+        feed(copies, k)
+        steps = [c.solve() for c in copies]
+        for s in steps[1:]:
+            np.testing.assert_array_equal(s, steps[0])

@@ -224,6 +224,30 @@ def test_streaming_update_matches_the_batch_run(wandering, landmarks):
         np.testing.assert_array_equal(est.localized, res.localized[k])
 
 
+@pytest.mark.parametrize("method", METHODS)
+def test_a_copy_taken_mid_run_continues_exactly_like_the_original(method, wandering, landmarks):
+    """deepcopy and pickle of a localizer after its window has filled and slid: fed the same
+    ticks, the copies give bit-identical estimates (an env copied mid-episode relies on it)."""
+    import copy
+    import pickle
+
+    from teamloc.estimators.team_localization import DeadReckoning
+
+    X = wandering(3, 60, DT, seed=21)
+    model = TeamModel(kinds=("ground",) * 3, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(60) * DT, rng=np.random.default_rng(22), max_range=3.0)
+    make = {"smoother": TeamLocalizer, "ekf": TeamEKF, "dead-reckoning": DeadReckoning}[method]
+    loc = make(model, LocalizerConfig(window=10))
+    for k in range(30):
+        loc.update(**data.at_tick(k))
+    copies = [loc, copy.deepcopy(loc), pickle.loads(pickle.dumps(loc))]
+    for k in range(30, 60):
+        ests = [c.update(**data.at_tick(k)) for c in copies]
+        for e in ests[1:]:
+            np.testing.assert_array_equal(e.positions, ests[0].positions)
+            np.testing.assert_array_equal(e.covariance, ests[0].covariance)
+
+
 def test_placements_record_method_and_time(wandering, landmarks):
     X = wandering(3, 40, DT, seed=16)
     model = TeamModel(kinds=("ground",) * 3)
