@@ -41,17 +41,28 @@ class _PairPart:
     low: np.ndarray
     high: np.ndarray
     clip: np.ndarray
+    positional: bool  # the stream's fields are tick, the ends, time, then these values
 
     @classmethod
-    def of(cls, stream: str, spec: PairObservation, ends: tuple[str, str], shape: tuple):
+    def of(
+        cls,
+        stream: str,
+        spec: PairObservation,
+        ends: tuple[str, str],
+        shape: tuple,
+        layout: tuple[str, ...] = (),
+    ):
+        """The part of ``spec`` on ``stream`` (``layout``: the stream's field names)."""
         if not 1 <= len(spec.values) <= 2:
             raise ValueError(f"observation {spec.mask!r}: one or two values per pair sensor")
+        fields = tuple(v.field for v in spec.values)
         return cls(
             stream=stream,
             spec=spec,
             ends=ends,
             shape=shape,
-            fields=tuple(v.field for v in spec.values),
+            positional=layout[: 4 + len(fields)] == ("tick", *ends, "time", *fields),
+            fields=fields,
             keys=tuple(v.key for v in spec.values),
             low=np.array([v.low for v in spec.values]),
             high=np.array([v.high for v in spec.values]),
@@ -100,9 +111,9 @@ class SensorObservation:
             if isinstance(spec, PairObservation):
                 width = n if cls.targets == ROBOTS else n_lm
                 if width:
-                    self._pairs.append(
-                        _PairPart.of(cls.stream.name, spec, cls.stream.ends, (n, width))
-                    )
+                    layout = tuple(name for name, _ in cls.stream.fields)
+                    part = _PairPart.of(cls.stream.name, spec, cls.stream.ends, (n, width), layout)
+                    self._pairs.append(part)
             elif isinstance(spec, RowObservation):
                 self._add_rows(cls.stream.name, spec)
         # Flat tuples of what observe needs per part: at every step, looking the same things
@@ -151,11 +162,15 @@ class SensorObservation:
         # Called at every env step: each part is a few field views and one compiled call,
         # with everything else looked up once in the plans (see _pair_plan, _row_plan).
         obs: dict[str, np.ndarray] = {}
-        for stream, e0, e1, f0, f1, keys, mask_key, shape, bounds, symmetric in self._pair_plans:
+        for plan in self._pair_plans:
+            stream, e0, e1, f0, f1, keys, mask_key, shape, bounds, symmetric, records = plan
             rows = measurement[stream]
             values = np.zeros(shape, np.float32)  # (F, rows, cols)
             mask = np.zeros(shape[1:], np.int8)
-            _densify(values, mask, rows[e0], rows[e1], rows[f0], rows[f1], bounds, symmetric)
+            if records is None:
+                _densify(values, mask, rows[e0], rows[e1], rows[f0], rows[f1], bounds, symmetric)
+            else:  # the rows themselves: four field views cost as much as the fill
+                records(values, mask, rows, bounds, symmetric)
             for f, key in enumerate(keys):
                 obs[key] = values[f]
             obs[mask_key] = mask
@@ -174,8 +189,12 @@ class SensorObservation:
 def _pair_plan(part: _PairPart) -> tuple:
     """What :meth:`SensorObservation.observe` needs of a pair part, as one flat tuple:
     stream, the two end fields, the first and last value fields, the value keys, the mask key,
-    the (F, rows, cols) shape, (F, 3) float64 bounds (low, high, clip flag) and symmetry."""
+    the (F, rows, cols) shape, (F, 3) float64 bounds (low, high, clip flag), symmetry, and
+    the kernel that reads the fields from the rows by position (``None``: another layout)."""
     bounds = np.column_stack([part.low, part.high, part.clip]).astype(float)
+    records = None
+    if part.positional:
+        records = _densify_records if len(part.fields) == 1 else _densify_records2
     return (
         part.stream,
         *part.ends,
@@ -186,6 +205,7 @@ def _pair_plan(part: _PairPart) -> tuple:
         (len(part.fields), *part.shape),
         bounds,
         bool(part.spec.symmetric),
+        records,
     )
 
 
@@ -225,17 +245,38 @@ def _densify(out, mask, observer, target, first, second, bounds, symmetric):
     at [observer, target] (clipped to [low, high] = ``bounds[f, :2]`` where ``bounds[f, 2]``;
     mirrored when ``symmetric``) and ``mask`` with 1 there."""
     for k in range(observer.shape[0]):
-        i, j = observer[k], target[k]
-        for f in range(out.shape[0]):
-            v = first[k] if f == 0 else second[k]
-            if bounds[f, 2]:
-                v = min(max(v, bounds[f, 0]), bounds[f, 1])
-            out[f, i, j] = v
-            if symmetric:
-                out[f, j, i] = v
-        mask[i, j] = 1
+        _put(out, mask, observer[k], target[k], first[k], second[k], bounds, symmetric)
+
+
+@njit(cache=True)
+def _densify_records(out, mask, rows, bounds, symmetric):
+    """:func:`_densify` of rows whose fields are tick, the two ends, time, the value."""
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        _put(out, mask, r[1], r[2], r[4], r[4], bounds, symmetric)
+
+
+@njit(cache=True)
+def _densify_records2(out, mask, rows, bounds, symmetric):
+    """:func:`_densify` of rows whose fields are tick, the two ends, time, the two values."""
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        _put(out, mask, r[1], r[2], r[4], r[5], bounds, symmetric)
+
+
+@njit(cache=True, inline="always")
+def _put(out, mask, i, j, first, second, bounds, symmetric):
+    """One pair of :func:`_densify`."""
+    for f in range(out.shape[0]):
+        v = first if f == 0 else second
+        if bounds[f, 2]:
+            v = min(max(v, bounds[f, 0]), bounds[f, 1])
+        out[f, i, j] = v
         if symmetric:
-            mask[j, i] = 1
+            out[f, j, i] = v
+    mask[i, j] = 1
+    if symmetric:
+        mask[j, i] = 1
 
 
 def mutual_bearing_edges(n: int, bearings: np.ndarray) -> np.ndarray:
