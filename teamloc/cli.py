@@ -15,8 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import signal
 import sys
+import tempfile
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -145,20 +149,41 @@ def _load_any(path: Path, start: float | None = None, end: float | None = None) 
     raise CliError(f"{path}: neither a teamloc recording ({FILENAME}) nor an MRCLAM dataset")
 
 
+_CREATED: list[Path] = []  # output folders this process created (removed again if left empty)
+
+
 def _output_dir(value: str) -> Path:
-    """``--out`` as a directory that exists and is writable, checked before a long run."""
+    """``--out`` as a directory that exists and takes files, checked before a long run (by
+    writing a file there: permission bits do not tell for root, or for /proc and /sys)."""
     if not str(value).strip():
         raise CliError("--out: an empty path")
     out = Path(value)
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out}: exists and is not a directory")
+    missing = [p for p in (out, *out.parents) if not p.exists()]
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CliError(f"--out {out}: cannot create it ({exc.strerror or exc})") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise CliError(f"--out {out}: not writable")
+    _CREATED.extend(missing)  # deepest first
+    try:
+        fd, probe = tempfile.mkstemp(dir=out, prefix=".teamloc-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
     return out
+
+
+def _remove_empty_outputs() -> None:
+    """Remove the output folders this process created that are still empty (an interrupted
+    or failed command leaves nothing behind)."""
+    for path in _CREATED:
+        try:
+            path.rmdir()
+        except OSError:
+            break  # not empty (or gone): its parents are not empty either
+    _CREATED.clear()
 
 
 def _output_file(value: str) -> Path:
@@ -196,18 +221,43 @@ def cmd_localize(args: argparse.Namespace) -> int:
         raise CliError(f"--window: an integer in [2, {MAX_WINDOW}], got {args.window}")
     if args.method != "smoother" and (args.keyframe_every != 1 or args.window != 20):
         raise CliError("--window / --keyframe-every: options of --method smoother only")
+    without = _one_without(args.without)
+    for name in ("start", "end"):
+        value = getattr(args, name)
+        if value is not None and not math.isfinite(value):
+            raise CliError(f"--{name}: a number of seconds, got {value}")
     config = LocalizerConfig(window=args.window, keyframe_every=args.keyframe_every)
     rec = _load_any(Path(args.path), start=args.start, end=args.end)
     out = _output_dir(args.out)
+    settings = {
+        "input": str(args.path),
+        "method": args.method,
+        "without": without,
+        "window": args.window,
+        "keyframe_every": args.keyframe_every,
+        "start": args.start,
+        "end": args.end,
+    }
     return _localize(
         rec,
         out,
         method=args.method,
-        without=args.without,
+        without=without,
         rrd=not args.no_rrd,
         quiet=args.quiet,
         config=config,
+        settings=settings,
     )
+
+
+def _one_without(values: list[str] | None) -> str | None:
+    """The ``--without`` value; given twice is an error (the settings do not combine)."""
+    if not values:
+        return None
+    if len(values) > 1:
+        shown = " and ".join(repr(v) for v in values)
+        raise CliError(f"--without: give it once, got {shown}")
+    return values[0]
 
 
 def _localize(
@@ -218,6 +268,7 @@ def _localize(
     rrd: bool,
     quiet: bool,
     config=None,
+    settings: dict[str, Any] | None = None,
 ) -> int:
     """Localize a recording's team; write estimates.npz and run.rrd; print the summary."""
     from teamloc.adapters.localization import save_estimates, team_data, truth
@@ -240,7 +291,11 @@ def _localize(
     if res.frame == "team":
         true_pos, true_yaw = to_team_frame(true_pos, true_yaw)
     tie = tie_ticks(data, model, res.frame)
-    path = save_estimates(out, res, rec.names, tie)
+    settings = settings or {"method": method, "without": without}
+    try:
+        path = save_estimates(out, res, rec.names, tie, settings=settings)
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot write the estimates ({exc.strerror or exc})") from None
     names = [str(n) for n in rec.names]
     air = model.air
 
@@ -276,11 +331,26 @@ def _localize(
 
         t1 = time.perf_counter()
         est, base = _world_estimates(rec, res), _world_estimates(rec, baseline)
-        log_localization(rec, est, out / RRD_NAME, baseline=base if baseline is not res else None)
+        try:
+            log_localization(
+                rec, est, out / RRD_NAME, baseline=base if baseline is not res else None
+            )
+        except OSError as exc:
+            raise CliError(
+                f"--out {out}: cannot write {RRD_NAME} ({exc.strerror or exc})"
+            ) from None
         lines.append(f"rerun log: {out / RRD_NAME}  ({time.perf_counter() - t1:.2f} s)")
     if not quiet:
         duration = float(rec.times[-1] - rec.times[0]) if rec.n_ticks > 1 else 0.0
-        _print_localization(res, ours, dr, names, wall, duration, without, later, rel)
+        reference = names[config.reference if config is not None else 0]
+        _print_localization(res, ours, dr, names, wall, duration, without, later, rel, reference)
+        no_odometry = [n for r, n in enumerate(names) if not np.any(data.odometry["robot"] == r)]
+        if no_odometry:
+            print(
+                f"note: no odometry for {', '.join(no_odometry)}: between measurements their "
+                "estimates stand still with a covariance that does not grow, so their errors "
+                "and NEES say little"
+            )
         if compiled:
             print(
                 f"  (this run compiled {compiled} numba kernels, as the first run on a machine "
@@ -319,8 +389,10 @@ def _kernel_compilations() -> int:
     return sum(sum(k.stats.cache_misses.values()) for k in kernels.values())
 
 
-def _print_localization(res, ours, dr, names, wall, duration, without, later, rel) -> None:
-    frame = "world frame" if res.frame == "world" else "team frame (robot 0's start = origin)"
+def _print_localization(
+    res, ours, dr, names, wall, duration, without, later, rel, reference
+) -> None:
+    frame = "world frame" if res.frame == "world" else f"team frame ({reference}'s start = origin)"
     setting = f", without {without}" if without else ""
     print(f"localization: {res.method}, {frame}{setting}")
     if ours.n == 0:
@@ -453,6 +525,7 @@ def _add_localize_command(sub) -> None:
     )
     loc.add_argument(
         "--without",
+        action="append",
         metavar="WHAT",
         help="drop measurements: 'landmarks' (relative-only), 'landmarks:NAME,NAME' (those "
         "robots' landmark sightings) or 'robots' (robot-to-robot measurements)",
@@ -568,10 +641,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except (CliError, ScenarioError, FileNotFoundError, ValueError) as e:
+        _remove_empty_outputs()
         print(f"teamloc {args.command}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        main_thread = threading.current_thread() is threading.main_thread()
+        # A second Ctrl-C while this reports must not end in a traceback.
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+        try:
+            _remove_empty_outputs()
+            print("interrupted", file=sys.stderr)
+        finally:
+            if main_thread:
+                signal.signal(signal.SIGINT, previous)
         return 130
     except BrokenPipeError:
         # The reader went away (``teamloc info ... | head``): stop quietly, as Unix tools do.

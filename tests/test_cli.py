@@ -256,6 +256,11 @@ def test_localize_options(localize_run, extra, frame):
         (["--method", "ekf", "--keyframe-every", "2"], "options of --method smoother only"),
         (["--window", "1"], "--window: an integer in [2, 1000]"),
         (["--window", "1001"], "--window: an integer in [2, 1000]"),
+        (["--without", "landmarks", "--without", "robots"], "--without: give it once"),
+        (["--without", ""], "--without"),
+        (["--without", "landmarks:epuck1,,epuck2"], "an empty name"),
+        (["--without", "landmarks:epuck1,epuck1"], "'epuck1' named twice"),
+        (["--start", "nan"], "--start: a number of seconds"),
     ],
 )
 def test_localize_bad_input_is_one_line(localize_run, args, message, capsys):
@@ -309,6 +314,64 @@ def test_output_locations_are_checked_before_the_run(localize_run, tmp_path, cap
         assert main(args) == 2, args
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1, (args, err)
+
+
+@pytest.mark.skipif(not Path("/proc/self/fdinfo").is_dir(), reason="needs Linux /proc")
+def test_an_out_folder_that_takes_no_files_is_one_line_before_the_run(localize_run, capsys):
+    # The folder exists and its permission bits allow writing, but no file can be made there.
+    args = ["localize", str(localize_run / "run"), "--out", "/proc/self/fdinfo"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "cannot write there" in err and err.count("\n") == 1
+
+
+def test_a_failed_write_of_the_estimates_is_one_line(localize_run, tmp_path, monkeypatch, capsys):
+    import teamloc.adapters.localization as adapter
+
+    def refuse(path, arrays):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(adapter, "write_npz", refuse)
+    assert main(["localize", str(localize_run / "run"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write the estimates (Permission denied)" in err and err.count("\n") == 1
+
+
+def test_an_interrupted_or_failed_command_leaves_no_empty_output_folder(
+    localize_run, tmp_path, monkeypatch, capsys
+):
+    import teamloc.cli as cli
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_localize", interrupt)
+    out = tmp_path / "new" / "deeper"
+    assert main(["localize", str(localize_run / "run"), "--out", str(out)]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+    monkeypatch.undo()
+    # A bad --without is found after the folder was made: it goes again too.
+    args = ["localize", str(localize_run / "run"), "--out", str(out), "--without", "landmarks:x"]
+    assert main(args) == 2
+    assert not (tmp_path / "new").exists()
+    # A folder that was there before stays.
+    (tmp_path / "kept").mkdir()
+    assert main([*args[:3], str(tmp_path / "kept"), *args[4:]]) == 2
+    assert (tmp_path / "kept").is_dir()
+
+
+def test_the_estimates_record_their_settings(localize_run):
+    import json
+
+    from teamloc.adapters.localization import load_estimates
+
+    out = localize_run / "settings"
+    args = ["localize", str(localize_run / "run"), "--out", str(out), "--no-rrd", "--quiet"]
+    assert main([*args, "--without", "robots", "--window", "12"]) == 0
+    settings = json.loads(str(load_estimates(out)["settings"]))
+    assert settings["method"] == "smoother" and settings["without"] == "robots"
+    assert settings["window"] == 12 and settings["keyframe_every"] == 1
 
 
 def test_a_damaged_recording_is_one_line(localize_run, tmp_path, capsys):

@@ -1,9 +1,9 @@
 """The package's layering: every import of every module points downwards, and nothing cycles.
 
 Layers, bottom up: geometry; models; sim; estimators (beside models and sim, importing
-neither); adapters; envs and experiments (siblings); cli on top. Imports inside functions
-count for the direction (a lazy import is still a dependency); only module-level imports
-can form an import cycle.
+neither); adapters; envs and experiments (siblings); cli (with ``teamloc.__main__``, the
+command's entry point) on top. Imports inside functions count for the direction (a lazy import
+is still a dependency); only module-level imports can form an import cycle.
 """
 
 from __future__ import annotations
@@ -49,7 +49,8 @@ def _layer(module: str) -> str:
     parts = module.split(".")
     if parts == ["teamloc"]:
         return "root"
-    return {"scenarios": "data"}.get(parts[1], parts[1])
+    # teamloc.__main__ is the command's entry point: the command line's layer.
+    return {"scenarios": "data", "__main__": "cli"}.get(parts[1], parts[1])
 
 
 def _resolve(module: str, node: ast.ImportFrom) -> str:

@@ -26,6 +26,7 @@ Examples
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -216,21 +217,27 @@ def parse_without(spec: str | None, names: np.ndarray) -> tuple[bool, tuple[int,
     ValueError
         Anything else, or a robot name not in ``names``.
     """
-    if not spec:
+    if spec is None:
         return False, (), False
     if spec == "robots":
         return False, (), True
     if spec == "landmarks":
         return True, (), False
     if spec.startswith("landmarks:"):
-        wanted = [w.strip() for w in spec[len("landmarks:") :].split(",") if w.strip()]
+        listed = spec[len("landmarks:") :]
+        wanted = [w.strip() for w in listed.split(",")]
         index = {str(n): i for i, n in enumerate(names)}
         known = ", ".join(index)
-        if not wanted:
+        if not listed.strip():
             raise ValueError(f"--without landmarks:NAMES: no robot named; robots: {known}")
+        if not all(wanted):
+            raise ValueError(f"--without landmarks:NAMES: an empty name in {listed!r}")
         unknown = [w for w in wanted if w not in index]
         if unknown:
             raise ValueError(f"--without: unknown robot {unknown[0]!r}; robots: {known}")
+        twice = sorted({w for w in wanted if wanted.count(w) > 1})
+        if twice:
+            raise ValueError(f"--without landmarks:NAMES: {twice[0]!r} named twice")
         return False, tuple(index[w] for w in wanted), False
     raise ValueError(f"--without: 'landmarks', 'landmarks:NAME,NAME...' or 'robots', got {spec!r}")
 
@@ -592,7 +599,13 @@ class TeamStream:
 ESTIMATES_FILE = "estimates.npz"
 
 
-def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = None) -> Path:
+def save_estimates(
+    path,
+    result,
+    names: np.ndarray,
+    tie: np.ndarray | None = None,
+    settings: dict[str, Any] | None = None,
+) -> Path:
     """Write a :class:`~teamloc.estimators.team_localization.LocalizationResult` as
     ``estimates.npz`` (no pickles), atomically (a temporary file renamed into place).
 
@@ -602,7 +615,9 @@ def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = Non
     ``placement_tick``, ``placement_method``), the kidnap losses (``loss_robot``,
     ``loss_tick``), ``tie_tick`` (N,) when given, and for the smoother its fixed-lag estimates
     (``lagged_positions``, ``lagged_yaw``) and the whole-run solution (``smoothed_positions``,
-    ``smoothed_yaw``, ``smoothed_covariance``).
+    ``smoothed_yaw``, ``smoothed_covariance``), and ``settings`` when given: the settings that
+    produced the estimates (input, method, ``--without`` and the smoother's options for
+    ``teamloc localize``) as a JSON string (``json.loads(str(f["settings"]))``).
     """
     path = Path(path)
     if path.suffix != ".npz":
@@ -626,6 +641,8 @@ def save_estimates(path, result, names: np.ndarray, tie: np.ndarray | None = Non
     }
     if tie is not None:
         arrays["tie_tick"] = np.asarray(tie, dtype=np.int64)
+    if settings is not None:
+        arrays["settings"] = np.array(json.dumps(settings, sort_keys=True))
     if result.lagged_positions is not None:
         arrays["lagged_positions"] = result.lagged_positions
         arrays["lagged_yaw"] = result.lagged_yaw

@@ -84,6 +84,21 @@ def test_parse_without(rec, spec, expected):
     assert parse_without(spec, rec.names) == expected
 
 
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ("", "got ''"),
+        ("landmarks:", "no robot named"),
+        ("landmarks:epuck1,,epuck2", "an empty name"),
+        ("landmarks:epuck1,epuck1", "'epuck1' named twice"),
+        ("landmarks:nobody", "unknown robot 'nobody'"),
+    ],
+)
+def test_parse_without_rejects_empty_and_repeated_names(rec, spec, message):
+    with pytest.raises(ValueError, match=message):
+        parse_without(spec, rec.names)
+
+
 def test_without_drops_the_named_measurements(rec):
     _, full = team_data(rec)
     model, part = team_data(rec, without="landmarks:epuck1")
