@@ -632,8 +632,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        Exit code: 0, 2 for bad input (one line on stderr), 130 when interrupted, 141 when
-        the output pipe closed.
+        Exit code: 0, 2 for bad input or a file that cannot be read or written (one line on
+        stderr), 130 when interrupted, 141 when the output pipe closed.
     """
     from teamloc.sim.scenario import ScenarioError
 
@@ -659,6 +659,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The reader went away (``teamloc info ... | head``): stop quietly, as Unix tools do.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
+    except OSError as e:  # a file that cannot be written or read (disk full, permissions)
+        _remove_empty_outputs()
+        where = f": {e.filename}" if e.filename else ""
+        print(f"teamloc {args.command}: error: {e.strerror or e}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

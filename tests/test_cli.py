@@ -337,6 +337,17 @@ def test_a_failed_write_of_the_estimates_is_one_line(localize_run, tmp_path, mon
     assert "cannot write the estimates (Permission denied)" in err and err.count("\n") == 1
 
 
+def test_a_recording_that_cannot_be_written_is_one_line(tmp_path, monkeypatch, capsys):
+    def refuse(self, path):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(Recording, "save", refuse)
+    assert main(["simulate", "open", "--out", str(tmp_path / "o"), "--quiet", "--no-rrd"]) == 2
+    err = capsys.readouterr().err
+    assert "No space left on device" in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
+
+
 def test_an_interrupted_or_failed_command_leaves_no_empty_output_folder(
     localize_run, tmp_path, monkeypatch, capsys
 ):
