@@ -348,8 +348,8 @@ def _localize(
         if no_odometry:
             print(
                 f"note: no odometry for {', '.join(no_odometry)}: between measurements their "
-                "estimates stand still with a covariance that does not grow, so their errors "
-                "and NEES say little"
+                "estimates follow a random walk of LocalizerConfig.fallback_speed per square-root "
+                "second in each coordinate"
             )
         if compiled:
             print(

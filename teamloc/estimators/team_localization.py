@@ -135,8 +135,10 @@ class LocalizerConfig:
     reference : int
         The robot whose first pose is the team frame's origin (>= 0, below the team size).
     fallback_speed : float
-        For a robot with no odometry at a tick: the standard deviation of its motion per
-        second of each position coordinate [m/s] (and ``fallback_speed`` rad/s of yaw).
+        For a robot with no odometry at a tick: a zero increment with the covariance of a
+        random walk whose standard deviation over one second is ``fallback_speed`` in each
+        position coordinate [m] and in yaw [rad] (variance ``fallback_speed**2 * dt`` per tick,
+        so that the tick rate does not change the motion allowed per second).
     kidnap_window : int
         Gated measurements per robot looked back on by the kidnap detector, in [1, 10000].
     kidnap_fraction : float
@@ -416,9 +418,11 @@ def _tick_increments(
     team: _Team, odometry: np.ndarray, dt: float, speed: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every robot's odometry increment over one tick and its covariance, (N, 4) and
-    (N, 4, 4): the odometry rows, and for a robot without one a zero increment whose
-    covariance lets it move at about ``speed`` (``LocalizerConfig.fallback_speed``)."""
-    var = (speed * max(dt, 1e-3)) ** 2
+    (N, 4, 4): the odometry rows, and for a robot without one a zero increment with the
+    covariance of a random walk of ``speed`` per square-root second in each coordinate
+    (``LocalizerConfig.fallback_speed``): over a second its standard deviation is ``speed``,
+    whatever the tick."""
+    var = speed**2 * max(dt, 1e-3)
     delta = np.zeros((team.n, 4))
     diag = np.where(team.air[:, None], 1.0, np.array([1.0, 1.0, 0.0, 1.0])) * var
     cov = diag[:, :, None] * np.eye(4)

@@ -224,6 +224,35 @@ def test_streaming_update_matches_the_batch_run(wandering, landmarks):
         np.testing.assert_array_equal(est.localized, res.localized[k])
 
 
+def test_robots_without_odometry_follow_their_measurements_through_fast_turns(landmarks):
+    """No odometry at all (the fallback motion model alone): robots spinning on the spot at
+    2-2.5 rad/s for over a second, then driving, keep their headings from the landmark
+    bearings - the fallback's random walk (``fallback_speed`` per square-root second) must not
+    be so tight that the gate rejects the bearings that show the turn."""
+    from dataclasses import replace
+
+    dt, T, n = 0.05, 100, 3
+    rng = np.random.default_rng(5)
+    X = np.zeros((T, n, 4))
+    X[0, :, :2] = rng.uniform(-1, 1, (n, 2))
+    X[0, :, 3] = rng.uniform(-np.pi, np.pi, n)
+    w = np.array([2.5, -2.5, 2.0])
+    for k in range(1, T):
+        X[k] = X[k - 1]
+        if k < 25:
+            X[k, :, 3] = wrap_angle(X[k - 1, :, 3] + w * dt)
+        else:
+            X[k, :, 0] += 0.1 * dt * np.cos(X[k - 1, :, 3])
+            X[k, :, 1] += 0.1 * dt * np.sin(X[k - 1, :, 3])
+    model = TeamModel(kinds=("ground",) * n, landmarks=landmarks)
+    data = synthesize(model, X, np.arange(T) * dt, rng=np.random.default_rng(6), max_range=5.0)
+    res = localize_team(model, replace(data, odometry=empty_rows("odometry")), "smoother")
+    e = wrap_angle(res.yaw - X[..., 3])[res.localized]
+    assert res.localized[1:].all()
+    assert np.degrees(np.sqrt(np.mean(e**2))) < 1.0  # sigma_bearing 0.01 rad
+    assert res.rejected < 0.01 * res.accepted
+
+
 @pytest.mark.parametrize("method", METHODS)
 def test_a_copy_taken_mid_run_continues_exactly_like_the_original(method, wandering, landmarks):
     """deepcopy and pickle of a localizer after its window has filled and slid: fed the same
