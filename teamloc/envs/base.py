@@ -361,7 +361,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.world.reset(seed=int(self.np_random.integers(2**63 - 1)))
         self.world.step(0)  # sense tick 0: the first observation
         self.steps = 0
-        self._truth = self.world.poses()
+        self._truth = self.world.sensed_poses()
         self._true_planar = _planar(self._truth)
         self._episode_reset()
         self._started, self._ended = True, False
@@ -405,7 +405,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.world.step()
         self.steps += 1
         self._unlogged_steps += 1
-        self._truth = self.world.poses()
+        self._truth = self.world.sensed_poses()
         obs = self._observation()
         reward = self._reward()
         collided, outside, terminated = self._failures()

@@ -256,6 +256,7 @@ class World:
         self._truth = _Buffer(np.dtype((sc.precision, (team.n, 7))))
         self._staged: list[tuple[dict[str, np.ndarray], np.ndarray]] = []
         self.last_measurement: dict[str, np.ndarray] | None = None
+        self._sensed: tuple[int, np.ndarray] | None = None  # step and poses of the last tick
 
     # The event kernels' arguments hold views of the MjData arrays, which a pickled or copied
     # world would get as detached copies: they are left out and bound again to its own MjData.
@@ -350,6 +351,17 @@ class World:
         """(N, 7) world poses x y z qw qx qy qz of the robots' body frames."""
         return self.data.qpos[self.team.pose_idx]
 
+    def sensed_poses(self) -> np.ndarray:
+        """:meth:`poses` as a read-only array: where the last sensing tick was at the current
+        step, a view of the poses it recorded (no second gather: an environment's step ends on
+        a tick), else a copy made read-only."""
+        sensed = self._sensed
+        if sensed is not None and sensed[0] == self.step_index:
+            return sensed[1].view()
+        poses = self.poses()
+        poses.setflags(write=False)
+        return poses
+
     def planar_poses(self) -> np.ndarray:
         """(N, 3) x, y, yaw."""
         p = self.poses()
@@ -419,14 +431,20 @@ class World:
             # mj_step leaves positions integrated but derived quantities (site, body and geom
             # poses, which the sensors and ray casts use) one step behind: refresh them.
             mujoco.mj_kinematics(self.model, d)
-        meas = self.sensors.measure(self.tick, d, self.time, prepared)
-        for rows in meas.values():
-            rows.setflags(write=False)  # half the time of setting flags.writeable
+        now = self.time
+        meas = self.sensors.measure(self.tick, d, now, prepared)
         # The caller's own dict of views: replacing or deleting its entries, or setting a
         # view's writeable flag, cannot reach the staged rows (the recording's).
-        self.last_measurement = {name: rows.view() for name, rows in meas.items()}
-        self._staged.append((meas, self.poses()))  # poses(): a copy (fancy indexing)
-        self._times.append(self.time)
+        views = {}
+        for name, rows in meas.items():
+            rows.setflags(write=False)  # half the time of setting flags.writeable
+            views[name] = rows.view()
+        self.last_measurement = views
+        poses = self.poses()  # a copy (fancy indexing), read-only: also sensed_poses()
+        poses.setflags(write=False)
+        self._sensed = (self.step_index, poses)
+        self._staged.append((meas, poses))
+        self._times.append(now)
         self.tick += 1
         if len(self._staged) >= STAGE_TICKS:
             self._flush()
