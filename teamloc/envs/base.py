@@ -589,7 +589,11 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         """(N,) robots in a contact other than with the floor; (N,) robots outside the arena;
         whether these end the episode (``terminate_on_collision`` / ``terminate_on_exit``).
         Also sets the true planar poses of the step's ``info`` (the same compiled call)."""
-        self._true_planar, collided, outside, ended = _failure_flags(
+        n = len(self._truth)
+        # Fresh arrays (they go to the info) made here: a compiled call's returned arrays cost
+        # about 1 us each to hand back.
+        planar, collided, outside = np.empty((n, 3)), np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+        ended = _failure_flags(
             self.world.data.contact.geom,  # (ncon, 2): MuJoCo's active contacts
             self._floor,
             self._geom_robot,
@@ -597,7 +601,11 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             self._box,
             self.terminate_on_collision,
             self.terminate_on_exit,
+            planar,
+            collided,
+            outside,
         )
+        self._true_planar = planar
         return collided, outside, ended
 
     def _flush_rerun(self) -> None:
@@ -696,21 +704,29 @@ def _layout(items) -> dict[Any, tuple[slice, tuple[int, ...]]]:
 def _planar(poses):
     """(N, 3) x, y, yaw of (N, 7) poses x y z qw qx qy qz (per step: one compiled call)."""
     out = np.empty((poses.shape[0], 3))
-    for i in range(poses.shape[0]):
-        w, x, y, z = poses[i, 3], poses[i, 4], poses[i, 5], poses[i, 6]
-        out[i, 0], out[i, 1] = poses[i, 0], poses[i, 1]
-        out[i, 2] = wrap_scalar(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+    _planar_into(poses, out)
     return out
 
 
 @njit(cache=True)
-def _failure_flags(contacts, floor, geom_robot, poses, box, on_collision, on_exit):
-    """(N, 3) planar poses of ``poses`` (see :func:`_planar`), (N,) robots in a contact other
-    than with the floor (``contacts``: (m, 2) geom pairs), (N,) robots whose position lies
-    outside ``box`` (2, 3), and whether any of them ends the episode (a collision with
+def _planar_into(poses, out):
+    """:func:`_planar` into ``out``."""
+    for i in range(poses.shape[0]):
+        w, x, y, z = poses[i, 3], poses[i, 4], poses[i, 5], poses[i, 6]
+        out[i, 0], out[i, 1] = poses[i, 0], poses[i, 1]
+        out[i, 2] = wrap_scalar(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+@njit(cache=True)
+def _failure_flags(
+    contacts, floor, geom_robot, poses, box, on_collision, on_exit, planar, collided, outside
+):
+    """Into ``planar`` (N, 3) the planar poses of ``poses`` (see :func:`_planar`), into
+    ``collided`` (N,) the robots in a contact other than with the floor (``contacts``: (m, 2)
+    geom pairs), into ``outside`` (N,) those whose position lies outside ``box`` (2, 3), both
+    all False on entry; returns whether any of them ends the episode (a collision with
     ``on_collision``, a robot outside with ``on_exit``)."""
     n = poses.shape[0]
-    collided = np.zeros(n, np.bool_)
     for k in range(contacts.shape[0]):
         g0, g1 = contacts[k, 0], contacts[k, 1]
         if g0 == floor or g1 == floor:
@@ -719,13 +735,12 @@ def _failure_flags(contacts, floor, geom_robot, poses, box, on_collision, on_exi
             r = geom_robot[g]
             if r >= 0:
                 collided[r] = True
-    outside = np.zeros(n, np.bool_)
     for i in range(n):
         for c in range(3):
             if poses[i, c] < box[0, c] or poses[i, c] > box[1, c]:
                 outside[i] = True
-    ended = (on_collision and collided.any()) or (on_exit and outside.any())
-    return _planar(poses), collided, outside, ended
+    _planar_into(poses, planar)
+    return (on_collision and collided.any()) or (on_exit and outside.any())
 
 
 def _numeric(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
