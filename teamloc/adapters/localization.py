@@ -113,11 +113,21 @@ class SensorNoise:
 # heading rate) and over-state it (least-squares scale of 1 s increments against Vicon's: 0.91-
 # 0.95 forward, 0.87-0.90 turning); after the lag and scale the 1 s heading increment errs by
 # 0.024-0.03 rad and the forward one by 0.01 m.
+# The range errors are far from white: between frames of the same robot and landmark (or robot
+# pair) they correlate at 0.95 over 0.2 s, 0.67 over 2 s, 0.4 over 5 s and 0.1-0.2 over 30 s
+# (first half, against Vicon). A localizer that fuses every frame as independent counts the
+# same error many times. The range sigmas below are therefore the spreads above widened by
+# each kind's effective factor: sqrt(sum_ij rho(t_i - t_j) / n) over the frames of each pair
+# of the first half (landmark ranges 4.6, robot ranges 4.1), the variance a frame must carry
+# so that the fused frames have the error variance their correlation gives them. (Azimuth
+# errors correlate at 0.4-0.6 too, but their correlation stays at ~0.3 over tens of seconds:
+# the signature of a fixed yaw offset of each camera from its robot's Vicon frame, up to
+# 0.5 deg, which a wider sigma would not describe, so the azimuth sigmas stay.)
 MRCLAM_NOISE = SensorNoise(
     bearing=0.008,
     landmark_bearing=0.01,
-    range=(0.03, 0.035),
-    landmark_range=(0.01, 0.035),
+    range=(0.03 * 4.1, 0.035 * 4.1),
+    landmark_range=(0.01 * 4.6, 0.035 * 4.6),
     tilt=0.0,
     track=MotionNoise(
         floor=1e-6,
