@@ -83,7 +83,7 @@ def _errors(res, pos, yaw, tie, which="online", names=None):
 def _line(label, m, seconds=None, duration=None):
     text = (
         f"  {label:<34} RMSE {m.position_rmse:6.3f} m  median {m.position_median:6.3f}  "
-        f"p90 {m.position_p90:6.3f}  heading {np.degrees(m.heading_rmse):5.2f} deg"
+        f"p90 {m.position_p90:6.3f}  heading {np.degrees(m.heading_rmse):6.3f} deg"
     )
     if seconds is not None:
         text += f"  {seconds:5.1f} s ({duration / seconds:5.0f}x real time)"

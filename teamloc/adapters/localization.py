@@ -110,8 +110,10 @@ class SensorNoise:
 # rad, robot bearings 0.004-0.007 rad; ranges grow with distance (landmark ranges 0.036 m at
 # 1-2 m, 0.08 at 2-3 m, 0.13 at 3-4 m, 0.17 at 4-6 m; robot ranges 0.08-0.19 m). Odometry: the
 # logged (v, omega) lead the motion by 0.16-0.22 s (cross-correlation of omega with Vicon's
-# heading rate) and over-state it (least-squares scale of 1 s increments against Vicon's: 0.91-
-# 0.95 forward, 0.87-0.90 turning); after the lag and scale the 1 s heading increment errs by
+# heading rate) and over-state it (least-squares scale of 1 s increments against Vicon's, with
+# the 0.2 s lag applied: 0.93 forward, 0.92 turning, 0.905-0.933 per robot; without the lag the
+# misaligned increments dilute the turning scale to 0.86-0.92, 0.89 pooled, which is where an
+# earlier 0.88 came from); after the lag and scale the 1 s heading increment errs by
 # 0.024-0.03 rad and the forward one by 0.01 m.
 # The range errors are far from white: between frames of the same robot and landmark (or robot
 # pair) they correlate at 0.95 over 0.2 s, 0.67 over 2 s, 0.4 over 5 s and 0.1-0.2 over 30 s
@@ -138,7 +140,7 @@ MRCLAM_NOISE = SensorNoise(
         heading_per_s=2e-4,
     ),
     track_lag=0.2,
-    track_scale=(0.93, 0.88),
+    track_scale=(0.93, 0.92),
 )
 
 
