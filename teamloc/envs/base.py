@@ -196,7 +196,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         self.render_mode = render_mode
         self.terminate_on_collision = terminate_on_collision
         self.terminate_on_exit = terminate_on_exit
-        self.render_size = (int(render_size[0]), int(render_size[1]))
+        self.render_size = _render_size(render_size)
         self.rrd_dir = Path(rrd_dir)
         # Per-instance copy: the frame rate is the scenario's control rate.
         self.metadata = {**type(self).metadata, "render_fps": self.scenario.control_rate}
@@ -804,3 +804,22 @@ def _copy_finite(value, out):
 def _robots(field: ActionField) -> str:
     names = field.robots
     return f"robot {names[0]!r}" if len(names) == 1 else f"robots {', '.join(names)}"
+
+
+_MAX_RENDER_SIDE = 16384  # pixels: beyond what an OpenGL offscreen buffer takes
+
+
+def _render_size(value) -> tuple[int, int]:
+    """``render_size`` checked: (height, width), positive whole numbers of pixels."""
+    try:
+        h, w = value
+    except (TypeError, ValueError):
+        raise ValueError(f"render_size: (height, width) in pixels, got {value!r}") from None
+    sides = []
+    for side in (h, w):
+        if isinstance(side, bool) or not isinstance(side, (int, np.integer)):
+            raise ValueError(f"render_size: whole numbers of pixels, got {value!r}")
+        if not 1 <= side <= _MAX_RENDER_SIDE:
+            raise ValueError(f"render_size: each side in [1, {_MAX_RENDER_SIDE}], got {value!r}")
+        sides.append(int(side))
+    return sides[0], sides[1]

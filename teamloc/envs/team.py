@@ -218,6 +218,8 @@ class TeamLocalizationEnv(WorldEnv):
         self._sensing = SensorObservation(sc)
         self._graph = MutualBearingGraph(self.n)
         obs_spaces = self._sensing.spaces()
+        if not isinstance(observe_estimate, (bool, np.bool_)):
+            raise ValueError(f"observe_estimate: True or False, got {observe_estimate!r}")
         self.observe_estimate = bool(observe_estimate)
         self._localizing = self.observe_estimate or reward == "localization"
         if self._localizing:
@@ -318,7 +320,8 @@ class TeamLocalizationEnv(WorldEnv):
         stats["components"] = components
         if self.reward_kind == "localization":
             err = self._stats["localization_error"]
-            return -float(np.mean(np.where(np.isfinite(err), err, UNLOCALIZED_ERROR)))
+            # 0.0 - x, not -x: a perfect estimate scores 0.0, not -0.0
+            return 0.0 - float(np.mean(np.where(np.isfinite(err), err, UNLOCALIZED_ERROR)))
         if self.reward_kind == "cycles":
             return float(stats["cycles"])
         if self.reward_kind == "rigid":
@@ -334,7 +337,7 @@ class TeamLocalizationEnv(WorldEnv):
             yaw_of(self._truth[:, 3:7]),
         )
         self._stats["orientation_error"] = err
-        return -rms
+        return 0.0 - float(rms)
 
     def _info(self) -> dict[str, Any]:
         info = super()._info()

@@ -90,6 +90,32 @@ def test_scenario_option_accepts_a_toml_file(tmp_path):
         gym.make(ENV_ID, scenario=str(path), reward="nope")
 
 
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"observe_estimate": "false"}, "observe_estimate: True or False, got 'false'"),
+        ({"observe_estimate": 1}, "observe_estimate: True or False"),
+        ({"render_size": (0, -1)}, r"render_size: each side in \[1, 16384\]"),
+        ({"render_size": (360.5, 480)}, "render_size: whole numbers of pixels"),
+        ({"render_size": 360}, r"render_size: \(height, width\)"),
+    ],
+)
+def test_bad_options_are_one_line_errors_at_construction(small, options, message):
+    with pytest.raises(ValueError, match=message):
+        TeamLocalizationEnv(scenario=small, **options)
+
+
+@pytest.mark.parametrize("reward", ["orientation", "cycles"])
+def test_a_perfect_score_is_positive_zero(small, reward):
+    """A lone robot has nothing to be wrong about: its rewards are +0.0, not -0.0."""
+    small["robots"] = [{"kind": "epuck", "count": 1}]
+    env = TeamLocalizationEnv(scenario=small, reward=reward)
+    env.reset(seed=0)
+    for _ in range(3):
+        _, r, *_ = env.step(env.action_space.sample())
+        assert r == 0.0 and np.copysign(1.0, r) == 1.0
+
+
 def test_same_seed_same_observations_other_seed_other_noise(small):
     a = rollout(TeamLocalizationEnv(scenario=small), seed=3, steps=10)
     b = rollout(TeamLocalizationEnv(scenario=small), seed=3, steps=10)
