@@ -7,9 +7,9 @@ median of many short repeats, the single env and the vector env alternating (bur
 load then spoil a few windows, not the median); the ratio is the median of the per-repeat
 ratios. Also printed: where a single env step's time goes (physics,
 sensing, the rest of the World, the env), timed on the same world, with the step's overhead
-over its own physics in bare ``mj_step``s (issue 16: at most 2); the env's own parts (its
-hooks, each timed on a second env); and the ceiling of the async
-ratio on this machine, from two stand-in envs with the same spaces that replay one recorded step:
+over its own physics in bare ``mj_step``s (issue 16: at most 2; the median of five rounds, run
+first); the env's own parts (its hooks, each timed on a second env); and the ceiling of the
+async ratio on this machine, from two stand-in envs with the same spaces that replay one recorded step:
 one returning at once (the vector env's own cost per step, ``o``: pipes, pickling, shared memory,
 waking the workers), one busy-waiting a real step's time ``s`` first (what any env of this cost
 gets from ``AsyncVectorEnv``). Without contention for the cores the best ratio is
@@ -205,6 +205,12 @@ def main() -> None:
         f"reward {single.unwrapped.reward_kind}; {len(all_cpus)} CPUs"
     )
     acts = actions(single.action_space, args.steps)
+    # The step's breakdown first, in a process that has run nothing else yet (after the
+    # vector envs it read about 0.2 bare steps higher), five rounds: their median and range.
+    os.sched_setaffinity(0, one_cpu)
+    rounds = [breakdown(400) for _ in range(5)]
+    hooks = hook_breakdown(400)
+    os.sched_setaffinity(0, all_cpus)
     venv = gym.vector.AsyncVectorEnv([make_async, make_async], context="spawn")
     vacts = actions(venv.action_space, args.steps)
     run_single(single, acts[:20])  # warm up (first-step checks, caches)
@@ -232,10 +238,6 @@ def main() -> None:
     o_null = replay_vector_step(0.0, vacts, 5)
     busy_step = replay_vector_step(s_step, vacts, 5)
     busy_pinned = replay_vector_step(s_step, vacts, 5, cpus)
-    os.sched_setaffinity(0, one_cpu)
-    parts = breakdown(400)
-    hooks = hook_breakdown(400)
-    os.sched_setaffinity(0, all_cpus)
 
     s_med, c_med, v_med, r_med = (
         float(np.median(x)) for x in (single_sps, single_cpu, vector_sps, ratios)
@@ -267,9 +269,12 @@ def main() -> None:
         f"{2 * s_step / (s_step + o_null):.2f}x; a replay env busy for s gets "
         f"{2 * s_step / busy_step:.2f}x ({2 * s_step / busy_pinned:.2f}x with pinned workers)"
     )
+    spc = single.unwrapped.world.steps_per_control
+    overheads = [(r["env step"] - r["physics"]) / (r["physics"] / spc) for r in rounds]
+    parts = rounds[int(np.argsort(overheads)[len(overheads) // 2])]  # the median round
     env_us = parts["env step"]
     rest = parts["World.step"] - parts["physics"] - parts["sensing"]
-    bare = parts["physics"] / single.unwrapped.world.steps_per_control
+    bare = parts["physics"] / spc
     print(
         f"one env step, median us: total {env_us:.0f} = World.step {parts['World.step']:.0f} "
         f"(physics {parts['physics']:.0f}, sensing tick {parts['sensing']:.0f}, rest {rest:.0f})"
@@ -278,9 +283,10 @@ def main() -> None:
     )
     overhead = (env_us - parts["physics"]) / bare
     print(
-        f"overhead over its own physics: {overhead:.1f} bare mj_steps (sensing "
-        f"{parts['sensing'] / bare:.1f}, rest of World {rest / bare:.1f}, env "
-        f"{(env_us - parts['World.step']) / bare:.1f}); target <= 2: "
+        f"overhead over its own physics: median of {len(rounds)} rounds {overhead:.2f} bare "
+        f"mj_steps (rounds {', '.join(f'{x:.2f}' for x in overheads)}; that round: sensing "
+        f"{parts['sensing'] / bare:.2f}, rest of World {rest / bare:.2f}, env "
+        f"{(env_us - parts['World.step']) / bare:.2f}); target <= 2: "
         f"{'met' if overhead <= 2 else 'NOT met'}"
     )
     print(
