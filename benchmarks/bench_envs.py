@@ -1,19 +1,18 @@
 """Throughput of ``teamloc/TeamLocalization-v0`` (10 e-pucks, 20 Hz control and sensing, no
 rendering, localizability reward) on one core, and of an ``AsyncVectorEnv`` with 2 workers.
 
-Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async vector env
->= 1.6x the single env's throughput. The machine is shared and noisy, so each figure is the
-median of many short repeats, the single env and the vector env alternating (bursts of foreign
-load then spoil a few windows, not the median); the ratio is the median of the per-repeat
-ratios. Also printed: where a single env step's time goes (physics,
-sensing, the rest of the World, the env), timed on the same world, with the step's overhead
-over its own physics in bare ``mj_step``s (issue 16: at most 2; the median of five rounds, run
-first); the env's own parts (its hooks, each timed on a second env); and the ceiling of the
-async ratio on this machine, from two stand-in envs with the same spaces that replay one recorded step:
-one returning at once (the vector env's own cost per step, ``o``: pipes, pickling, shared memory,
-waking the workers), one busy-waiting a real step's time ``s`` first (what any env of this cost
-gets from ``AsyncVectorEnv``). Without contention for the cores the best ratio is
-``2 s / (s + o)``.
+Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async vector env >=
+1.6x the single env's throughput. The machine is shared and noisy, so each figure is the median
+of many short repeats, the single env and the vector env alternating (bursts of foreign load
+then spoil a few windows, not the median); the ratio is the median of the per-repeat ratios.
+Also printed: where a single env step's time goes (physics, sensing, the rest of the World, the
+env), timed on the same world, with the step's overhead over its own physics in bare
+``mj_step``s (issue 16: at most 2; the median of five rounds, run first); the env's own parts
+(its hooks, each timed on a second env); and the ceiling of the async ratio on this machine,
+from two stand-in envs with the same spaces that replay one recorded step: one returning at once
+(the vector env's own cost per step, ``o``: pipes, pickling, shared memory, waking the workers),
+one busy-waiting a real step's time ``s`` first (what any env of this cost gets from
+``AsyncVectorEnv``). Without contention for the cores the best ratio is ``2 s / (s + o)``.
 
     .venv/bin/python benchmarks/bench_envs.py [--steps 100] [--repeats 15]
 """
