@@ -108,27 +108,22 @@ def _heading_by_gap(res, yaw, data) -> None:
     e = np.degrees(wrap_angle(res.smoothed_yaw - yaw))
     ok = res.localized & np.isfinite(e)
     total = np.sum(e[ok] ** 2)
-    parts = []
-    for lo, hi in ((0, 1e-6), (1e-6, 1), (1, 5), (5, 20), (20, np.inf)):
+    bins = (
+        (0, 1e-6, "at a sighting"),
+        (1e-6, 1, "under 1 s"),
+        (1, 5, "1-5 s"),
+        (5, 20, "5-20 s"),
+        (20, np.inf, "20 s or more"),
+    )
+    print("      whole-run heading by time to the robot's nearest landmark sighting:")
+    for lo, hi, label in bins:
         s = ok & (gap >= lo) & (gap < hi)
         if s.any():
-            label = (
-                "at a sighting"
-                if hi <= 1e-6
-                else "under 1 s"
-                if hi == 1
-                else f"{lo:g} s or more"
-                if hi == np.inf
-                else f"{lo:g}-{hi:g} s"
-            )
             rms = np.sqrt(np.mean(e[s] ** 2))
-            parts.append(
-                f"{label}: {s.sum() / ok.sum():.0%} of ticks, RMSE {rms:.2f} deg, "
+            print(
+                f"        {label}: {s.sum() / ok.sum():.0%} of ticks, RMSE {rms:.2f} deg, "
                 f"{np.sum(e[s] ** 2) / total:.0%} of the squared error"
             )
-    print("      whole-run heading by time to the robot's nearest landmark sighting:")
-    for part in parts:
-        print("        " + part)
 
 
 def mrclam(path: str | None) -> None:
