@@ -47,6 +47,7 @@ from teamloc.sim.sensors.base import (
     row_maker,
     shipped_rows,
 )
+from teamloc.sim.sensors.fused import TickRows, fusable
 
 
 class TeamIndex:
@@ -299,6 +300,7 @@ class Sensors:
         self._frame = self._new_frame()
         self._plan()
         self._args: tuple | None = None  # the kernels' arguments, bound to one MjData
+        self._tick_rows: TickRows | None = None  # the rows in one call, where it can (_bind)
 
     def __getitem__(self, section: str) -> Sensor:
         """The sensor of scenario section ``section``."""
@@ -307,7 +309,7 @@ class Sensors:
     def __getstate__(self) -> dict[str, Any]:
         """Attributes for ``pickle`` and ``copy``, without the argument tuples (views, which a
         copy would turn into arrays of their own)."""
-        return {**self.__dict__, "_args": None}
+        return {**self.__dict__, "_args": None, "_tick_rows": None}
 
     def _new_frame(self) -> SenseFrame:
         """The frame of every tick: its geometry arrays are allocated here, once."""
@@ -390,7 +392,19 @@ class Sensors:
             scene = (data.geom_xpos, data.geom_xmat, data.xipos, data.ximat, r.gint, r.gflt)
             cast = (*self._sight, *frame[:3], *scene, r.target_start, r.target_geoms)
             cast = (*cast, r.observer_body, *listed)
-        self._args = (data, (*geometry, *frame, *self._pair_args), cast, listed, self._steps())
+        steps = self._steps()
+        self._args = (data, (*geometry, *frame, *self._pair_args), cast, listed, steps)
+        self._tick_rows = self._fused_rows(steps, data)
+
+    def _fused_rows(self, steps: list[tuple], data: mujoco.MjData) -> TickRows | None:
+        """The tick's rows in one compiled call where every sensor is a shipped one
+        (:func:`teamloc.sim.sensors.fused.fusable`), else ``None``."""
+        sensors = self.sensors.values()
+        packed = {s: step[2] for s, step in zip(sensors, steps, strict=True) if step[1] == _PACKED}
+        if not fusable(self.sensors, packed):
+            return None
+        slots = {sensor: self._slots[sensor] for sensor in packed}
+        return TickRows(self.sensors, packed, slots, self._count, data, self._listed.shape[2])
 
     def geometry(self, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
         """Noise-free geometry of every (observer, target) pair, targets being the robots'
@@ -437,7 +451,9 @@ class Sensors:
         Returns
         -------
         dict
-            Stream name -> rows, for every registered sensor (empty when disabled).
+            Stream name -> rows, for every registered sensor (empty when disabled), read-only
+            (views that cannot be made writeable). With the shipped sensors they are slices
+            of row blocks that hold many ticks (:class:`~teamloc.sim.sensors.fused.TickRows`).
         """
         frame = self._frame
         frame.tick, frame.data = tick, data
@@ -456,6 +472,10 @@ class Sensors:
                 f = self._frame
                 angles = (self._angle, self._elevation, geometry[11])
                 _listed_angles(geometry[5], f.rel, f.az, f.el, *angles, *listed)
+        if self._tick_rows is not None:
+            out = self._tick_rows.rows(tick, frame.time, self.period)
+            frame.data = None
+            return out
         count = self._count.tolist()
         out = {}
         for name, kind, make, k, lists in self._args[4]:
@@ -470,6 +490,10 @@ class Sensors:
             else:
                 out[name] = make if kind == _EMPTY else make(frame)
         frame.data = None  # the frame keeps no MjData between ticks
+        for name, rows in out.items():
+            # Read-only, and a view: the caller cannot make them writeable again.
+            rows.setflags(write=False)  # half the time of setting flags.writeable
+            out[name] = rows.view()
         return out
 
     def _list_pairs(self, frame: SenseFrame, data: mujoco.MjData) -> None:

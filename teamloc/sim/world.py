@@ -421,7 +421,7 @@ class World:
         (``prepared``: the event loop ran ``mj_kinematics`` and the compiled part of the
         tick, :meth:`teamloc.sim.sensing.Sensors.compiled_tick`).
 
-        The rows are kept as they are (made read-only: they are also ``last_measurement``)
+        The rows are kept as they are (read-only: they are also ``last_measurement``)
         and copied into the buffers every :data:`STAGE_TICKS` ticks, a few calls per stream:
         right after MuJoCo's steps the caches are cold and each small copy costs about four
         times what it does hot, which made the per-tick copies a tenth of a tick.
@@ -433,13 +433,9 @@ class World:
             mujoco.mj_kinematics(self.model, d)
         now = self.time
         meas = self.sensors.measure(self.tick, d, now, prepared)
-        # The caller's own dict of views: replacing or deleting its entries, or setting a
-        # view's writeable flag, cannot reach the staged rows (the recording's).
-        views = {}
-        for name, rows in meas.items():
-            rows.setflags(write=False)  # half the time of setting flags.writeable
-            views[name] = rows.view()
-        self.last_measurement = views
+        # The caller's own dict of the rows, which are read-only views: replacing or deleting
+        # its entries cannot reach the staged rows (the recording's), nor can writing to them.
+        self.last_measurement = dict(meas)
         poses = self.poses()  # a copy (fancy indexing), read-only: also sensed_poses()
         poses.setflags(write=False)
         self._sensed = (self.step_index, poses)

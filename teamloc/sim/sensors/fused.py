@@ -1,0 +1,350 @@
+"""The shipped sensors' rows of a sensing tick in one compiled call, written into row blocks.
+
+With the shipped sensors in their registered order (bearing, range, landmark bearing, wheel
+odometry, quadrotor odometry, landmark range; :data:`SHIPPED`), a tick's rows are one call of
+:func:`tick_rows`: each pair sensor's packed kernel (:mod:`teamloc.sim.sensors.packed`), then the
+wheel odometry's encoder walk and dead reckoning, then the quadrotor odometry's integration.
+Made one sensor at a time, a tick cost six numba calls and six record arrays from Python (about
+2 us each on a 10-robot team, twice that right after MuJoCo's steps), more than the rows.
+
+The rows are written into blocks, one record array per stream holding many ticks
+(:class:`TickRows`): a tick's rows are a read-only slice of its stream's block, not an array of
+their own, so a tick makes no record arrays. A slice cannot be made writeable (it reads the
+block through a read-only buffer), and a block stays alive while any of its slices does.
+
+The draws are those of the sensors' own ``measure``, in the same order on the same generators
+(the two odometries share one; each pair sensor has its own), so the rows are the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit, types
+from numba.experimental import structref
+
+from teamloc.sim.sensors.bearing import BearingSensor
+from teamloc.sim.sensors.landmark_bearing import LandmarkBearingSensor
+from teamloc.sim.sensors.landmark_range import LandmarkRangeSensor
+from teamloc.sim.sensors.odometry import WheelOdometry, _dead_reckon, _encoder_ticks
+from teamloc.sim.sensors.odometry import _fill_rows as _wheel_rows
+from teamloc.sim.sensors.packed import distance_pack, packed_angle_rows, packed_distance_rows
+from teamloc.sim.sensors.quad_odometry import QuadOdometry
+from teamloc.sim.sensors.quad_odometry import _fill_rows as _quad_rows
+from teamloc.sim.sensors.quad_odometry import _odometry_tick as _quad_tick
+from teamloc.sim.sensors.range import RangeSensor
+
+# The sensors :func:`tick_rows` makes, in registration order (the pair sensors first among
+# themselves as bearing, range, landmark bearing, landmark range).
+SHIPPED = (
+    BearingSensor,
+    RangeSensor,
+    LandmarkBearingSensor,
+    WheelOdometry,
+    QuadOdometry,
+    LandmarkRangeSensor,
+)
+_PAIR_STREAMS = (0, 1, 2, 5)  # the pair sensors' places in SHIPPED
+_WHEEL, _QUAD = 3, 4
+# A block holds at least this many ticks at the stream's largest tick, and about 1 MiB.
+_BLOCK_TICKS, _BLOCK_BYTES = 4, 1 << 20
+
+
+@structref.register
+class TickPackType(types.StructRef):
+    """The numba type of :class:`TickPack` (its fields' types as given, literals widened)."""
+
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class TickPack(structref.StructRefProxy):
+    """The fixed arguments of :func:`tick_rows` as one numba record (:func:`tick_pack`): the
+    pair sensors' row packs, the odometries' state and settings, the MjData arrays they read.
+    It holds views of those arrays and the generators: it is never pickled."""
+
+
+_FIELDS = [
+    "pairs",  # the four pair sensors' RowPacks, in _PAIR_STREAMS order
+    "slots",  # (4,) each one's slot in the suite's counts; -1: disabled
+    "rng",  # the odometry generator
+    "wheel_int",  # (N_g, 2) wheel joint qpos addresses, (N_g,) robots
+    "wheel_state",  # noise walk, ticks, dead-reckoned pose, believed radii
+    "wheel_params",  # ticks per revolution, radians per tick, noise std, rows (0/1)
+    "quad_int",  # qvel addresses, bodies, robots
+    "quad_state",  # bias, pose
+    "quad_params",  # walk, velocity noise, yaw-rate noise, rows (0/1)
+    "mj",  # qpos, qvel, xmat of the MjData
+    "count",  # (S,) the suite's listed pairs per pair-sensor slot (filled by its tick)
+    "offsets",  # (6,) int64 where each block's next rows go
+    "kept",  # (6,) int64 each stream's rows of the last tick
+    "room",  # (6,) int64 the most rows a stream writes in a tick
+    "blocks",  # the six streams' row blocks, in SHIPPED order (set_blocks)
+]
+structref.define_proxy(TickPack, TickPackType, _FIELDS)
+
+
+@njit(cache=True)
+def tick_pack(pairs, slots, rng, wheel_int, wheel_state, wheel_params, quad_int, quad_state,
+              quad_params, mj, count, offsets, kept, room, blocks):  # fmt: skip
+    """The :class:`TickPack` of these arguments (see :data:`_FIELDS`); compiled and cached,
+    so that building one costs no compilation."""
+    return TickPack(
+        pairs, slots, rng, wheel_int, wheel_state, wheel_params, quad_int, quad_state,
+        quad_params, mj, count, offsets, kept, room, blocks,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def set_blocks(pack, blocks):
+    """Replace the pack's blocks (when one is full: every few dozen ticks). The blocks live in
+    the pack because record arrays are slow arguments: numba's dispatcher types each in
+    Python, about 0.5 us apiece per call."""
+    pack.blocks = blocks
+
+
+@njit(cache=True, error_model="numpy")
+def tick_rows(pack, tick, time, started, quad_dt):
+    """One tick's rows of the shipped sensors into the pack's blocks: at each block's offset,
+    which advances by the stream's rows (also in ``pack.kept``).
+
+    Parameters
+    ----------
+    pack : TickPack
+        The fixed arguments, the blocks and their offsets.
+    tick : int
+        The tick written to the rows.
+    time : float
+        Its time [s].
+    started : bool
+        Whether the wheel encoders were read before (dead reckoning starts at the second).
+    quad_dt : float
+        Time since the last quadrotor update [s] (0 at the first tick: rows only).
+
+    Returns
+    -------
+    bool
+        Whether a block has less room left than a tick may need (the caller starts a new
+        one before the next tick).
+    """
+    b0, b1, b2, b3, b4, b5 = pack.blocks
+    pairs, slots, count, offsets, kept = pack.pairs, pack.slots, pack.count, pack.offsets, pack.kept
+    kept[0] = _pair_rows(pairs[0], slots[0], True, b0, offsets[0], tick, time, count)
+    kept[1] = _pair_rows(pairs[1], slots[1], False, b1, offsets[1], tick, time, count)
+    kept[2] = _pair_rows(pairs[2], slots[2], True, b2, offsets[2], tick, time, count)
+    kept[3] = _wheel(pack, b3, offsets[3], tick, started)
+    kept[4] = _quad(pack, b4, offsets[4], tick, quad_dt)
+    kept[5] = _pair_rows(pairs[3], slots[3], False, b5, offsets[5], tick, time, count)
+    full = False
+    sizes = (len(b0), len(b1), len(b2), len(b3), len(b4), len(b5))
+    for s in range(6):
+        offsets[s] += kept[s]
+        full |= sizes[s] - offsets[s] < pack.room[s]
+    return full
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _pair_rows(rows_pack, slot, angle, block, at, tick, time, count):
+    """A pair sensor's rows at ``block[at:]`` (none where ``slot`` < 0); how many."""
+    if slot < 0:
+        return 0
+    rows = block[at:]
+    if angle:
+        return packed_angle_rows(rows_pack, rows, tick, time, count[slot])
+    return packed_distance_rows(rows_pack, rows, tick, time, count[slot])
+
+
+@njit(cache=True, error_model="numpy")
+def _wheel(pack, block, at, tick, started):
+    """:meth:`WheelOdometry.measure`: the encoders' noise walk (one standard normal per
+    wheel), their reading, dead reckoning after the first, the rows at ``block[at:]`` (none
+    when the stream is disabled or there are no e-pucks); how many."""
+    index, robots = pack.wheel_int
+    noise, ticks, pose, radius = pack.wheel_state
+    tpr, rad_per_tick, std, rows_on = pack.wheel_params
+    n = robots.shape[0]
+    if n == 0:
+        return 0
+    if std > 0:
+        z = pack.rng.standard_normal(2 * n)
+        for k in range(n):
+            noise[k, 0] += std * z[2 * k]
+            noise[k, 1] += std * z[2 * k + 1]
+    now = np.empty_like(ticks)
+    _encoder_ticks(pack.mj[0], index, tpr, noise, now)
+    if started:
+        _dead_reckon(now - ticks, rad_per_tick, radius, pose)
+    ticks[:] = now
+    m = n if rows_on > 0 else 0
+    _wheel_rows(block[at : at + m], tick, robots, ticks, pose)
+    return m
+
+
+@njit(cache=True, error_model="numpy")
+def _quad(pack, block, at, tick, dt):
+    """:meth:`QuadOdometry.measure`: after the first tick, one draw of 7 standard normals
+    per quadrotor and the integration; the rows at ``block[at:]`` (none when the stream is
+    disabled or there are no quadrotors); how many."""
+    adr, body, robots = pack.quad_int
+    bias, pose = pack.quad_state
+    walk, sv, sw, rows_on = pack.quad_params
+    n = robots.shape[0]
+    if n == 0:
+        return 0
+    m = n if rows_on > 0 else 0
+    out = block[at : at + m]
+    if dt <= 0:
+        _quad_rows(out, tick, robots, pose)
+        return m
+    z = pack.rng.standard_normal(7 * n)
+    _, qvel, xmat = pack.mj
+    _quad_tick(qvel, xmat, adr, body, z, walk * math.sqrt(dt), sv, sw, dt, bias, pose, tick,
+               robots, out)  # fmt: skip
+    return m
+
+
+def fusable(sensors: dict[str, Any], packed: dict[Any, tuple]) -> bool:
+    """Whether :func:`tick_rows` makes every sensor's rows: the registered sensors are
+    exactly :data:`SHIPPED` in order (the classes themselves, no instance overrides of
+    ``measure``), each enabled pair sensor with its packed kernel (``packed``: sensor ->
+    ``(kernel, pack, dtype)``)."""
+    found = list(sensors.values())
+    if [type(s) for s in found] != list(SHIPPED):
+        return False
+    if any("measure" in vars(s) or "_advance" in vars(s) for s in found):
+        return False
+    pairs = [found[k] for k in _PAIR_STREAMS]
+    return all(s in packed or not s.enabled for s in pairs)
+
+
+class TickRows:
+    """A suite's rows per tick by :func:`tick_rows`, in blocks (see the module docstring).
+
+    Parameters
+    ----------
+    sensors : dict
+        The suite's sensors by section (:func:`fusable`).
+    packed : dict
+        Enabled pair sensor -> ``(kernel, pack, dtype)`` of its rows.
+    slots : dict
+        Pair sensor -> its slot in the suite's listed counts.
+    count : numpy.ndarray
+        The suite's listed pairs per slot (the array its tick fills).
+    data : mujoco.MjData
+        The state the odometries read (its arrays are bound here).
+    pair_rows : int
+        The most rows a pair sensor lists in a tick.
+    """
+
+    def __init__(
+        self,
+        sensors: dict[str, Any],
+        packed: dict,
+        slots: dict,
+        count: np.ndarray,
+        data: Any,
+        pair_rows: int,
+    ) -> None:
+        found = list(sensors.values())
+        self._names = [s.stream.name for s in found]
+        self._dtypes = [s.stream.dtype() for s in found]
+        self._wheel = found[_WHEEL]
+        room = [pair_rows if s.enabled else 0 for s in found]
+        room[_WHEEL] = len(found[_WHEEL].team.ground) if found[_WHEEL].enabled else 0
+        room[_QUAD] = len(found[_QUAD].team.air) if found[_QUAD].enabled else 0
+        self._room = np.array(room, np.int64)
+        # A stream without rows gives its one read-only empty array (as the suite did).
+        self._none = {}
+        for s, sensor in enumerate(found):
+            if room[s] == 0:
+                none = sensor.empty()
+                none.flags.writeable = False
+                self._none[s] = none.view()  # not the owner: that could be made writeable
+        self._offsets, self._kept = np.zeros(6, np.int64), np.zeros(6, np.int64)
+        self._blocks = [self._block(s) for s in range(6)]
+        self._views = [_read_only(b) for b in self._blocks]
+        self._pack = self._make_pack(found, packed, slots, count, data)
+
+    def _make_pack(self, found: list, packed: dict, slots: dict, count, data: Any) -> TickPack:
+        pairs = [found[k] for k in _PAIR_STREAMS]
+        some = next((packed[s][1] for s in pairs if s in packed), None)
+        if some is None:  # no pair sensor enabled: any RowPack stands in, never read
+            some = _stand_in(found[0])
+        row_packs = tuple(packed[s][1] if s in packed else some for s in pairs)
+        slot = np.array([slots[s] if s in packed else -1 for s in pairs], np.int64)
+        w, q = found[_WHEEL], found[_QUAD]
+        wheel_int = (np.ascontiguousarray(w.team.wheel_qpos, np.int64), _robots(w.team.ground))
+        wheel_state = (w.noise, w.ticks, w.pose, w.radius)
+        wheel_params = (float(w.tpr), float(w._rad_per_tick), float(w.tick_noise_std),
+                        float(w.enabled))  # fmt: skip
+        quad_int = (q._qvel_adr, _robots(q.team.air_body), _robots(q.team.air))
+        quad_params = (float(q.walk), float(q.sv), float(q.sw), float(q.enabled))
+        mj = (data.qpos, data.qvel, data.xmat)
+        return tick_pack(
+            row_packs, slot, w.rng, wheel_int, wheel_state, wheel_params, quad_int,
+            (q.bias, q.pose), quad_params, mj, count, self._offsets, self._kept, self._room,
+            tuple(self._blocks),
+        )  # fmt: skip
+
+    def _block(self, s: int) -> np.ndarray:
+        """A new block for stream ``s`` (its offset back to 0)."""
+        dtype, room = self._dtypes[s], int(self._room[s])
+        self._offsets[s] = 0
+        return np.empty(
+            max(_BLOCK_TICKS * room, _BLOCK_BYTES // dtype.itemsize) if room else 0, dtype
+        )
+
+    def rows(self, tick: int, time: float, period: float) -> dict:
+        """The tick's rows by stream name (read-only slices of the blocks).
+
+        Parameters
+        ----------
+        tick : int
+            The tick.
+        time : float
+            Its time [s].
+        period : float
+            The sensing period [s] (the quadrotors' integration step after tick 0).
+        """
+        start = self._offsets.tolist()
+        wheel = self._wheel
+        full = tick_rows(self._pack, tick, time, wheel._started, period if tick > 0 else 0.0)
+        wheel._started = True
+        kept, views, none = self._kept.tolist(), self._views, self._none
+        out = {}
+        for s, name in enumerate(self._names):
+            if s in none:
+                out[name] = none[s]
+            else:
+                a = start[s]
+                out[name] = views[s][a : a + kept[s]]
+        if full:
+            self._renew()
+        return out
+
+    def _renew(self) -> None:
+        """New blocks for the streams whose block has less room left than a tick needs (the
+        old blocks live on in their slices)."""
+        for s, block in enumerate(self._blocks):
+            if len(block) - self._offsets[s] < self._room[s]:
+                self._blocks[s] = self._block(s)
+                self._views[s] = _read_only(self._blocks[s])
+        set_blocks(self._pack, tuple(self._blocks))
+
+
+def _read_only(block: np.ndarray) -> np.ndarray:
+    """``block`` read through a read-only buffer: its slices cannot be made writeable (numpy
+    lets a view be made writeable again where the array that owns the memory is)."""
+    return np.frombuffer(memoryview(block.view(np.uint8)).toreadonly(), block.dtype)
+
+
+def _robots(ids: Any) -> np.ndarray:
+    return np.ascontiguousarray(ids, dtype=np.int64)
+
+
+def _stand_in(sensor: Any) -> Any:
+    """A RowPack of ``sensor``'s generator over empty arrays (its place is never read)."""
+    empty = np.zeros(0, np.int64)
+    return distance_pack(sensor.rng, empty, empty, 0, np.zeros((0, 0)), 0.0, 0.0, 0.0)
