@@ -240,6 +240,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         # action must have, for a one-comparison structure check.
         self._action_buffers = {f.key: np.zeros(f.shape) for f in self._action_fields or ()}
         self._action_keys = {f.key for f in self._action_fields or ()}
+        self._box_action = fields is not None and len(fields) == 1 and fields[0].key is None
         self.dict_action_space = self.action_space
         self.action_slices = _layout((f.key, f.shape) for f in self._action_fields or ())
         self.dict_observation_space = self.observation_space
@@ -402,20 +403,24 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         if self._action_fields is not None:
             action = self._check_action(action)
         self._apply_action(action)
-        self.world.step()
+        world = self.world
+        world.step()
         self.steps += 1
         self._unlogged_steps += 1
-        self._truth = self.world.sensed_poses()
+        self._truth = world.sensed_poses()
         obs = self._observation()
         reward = self._reward()
         collided, outside, terminated = self._failures()
-        truncated = bool(self.world.done) and not terminated
+        truncated = bool(world.done) and not terminated
         info = self._info()
-        info["collided"], info["outside"] = collided, outside
+        info["collided"] = collided
+        info["outside"] = outside
         if terminated or truncated:
             self._ended = True
             self._flush_rerun()
-        return self._present(obs), reward, terminated, truncated, info
+        if self.flat_observations:
+            obs = self.flatten_observation(obs)
+        return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """The current frame (``"rgb_array"``; ``render_camera`` picks the view), else
@@ -543,10 +548,13 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     def _check_native_action(self, action: Any) -> dict[str | None, np.ndarray]:
         fields = self._action_fields
-        if len(fields) == 1 and fields[0].key is None:
+        if self._box_action:
             return {None: self._field_array(fields[0], action)}
         if type(action) is dict and action.keys() == self._action_keys:  # the usual case
-            return {f.key: self._field_array(f, action[f.key]) for f in fields}
+            checked = {}
+            for f in fields:  # a loop: a comprehension is one more call (Python 3.11)
+                checked[f.key] = self._field_array(f, action[f.key])
+            return checked
         keys = [f.key for f in fields]
         if not isinstance(action, Mapping):
             raise ValueError(
@@ -591,8 +599,9 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         Also sets the true planar poses of the step's ``info`` (the same compiled call)."""
         n = len(self._truth)
         # Fresh arrays (they go to the info) made here: a compiled call's returned arrays cost
-        # about 1 us each to hand back.
-        planar, collided, outside = np.empty((n, 3)), np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+        # about 1 us each to hand back. The two flags are the rows of one array: an
+        # allocation costs about twice a row's view.
+        planar, flags = np.empty((n, 3)), np.zeros((2, n), np.bool_)
         ended = _failure_flags(
             self.world.data.contact.geom,  # (ncon, 2): MuJoCo's active contacts
             self._floor,
@@ -602,11 +611,10 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
             self.terminate_on_collision,
             self.terminate_on_exit,
             planar,
-            collided,
-            outside,
+            flags,
         )
         self._true_planar = planar
-        return collided, outside, ended
+        return flags[0], flags[1], ended
 
     def _flush_rerun(self) -> None:
         """Write the episode so far to an .rrd file (``"rerun"`` mode, once per episode)."""
@@ -718,15 +726,14 @@ def _planar_into(poses, out):
 
 
 @njit(cache=True)
-def _failure_flags(
-    contacts, floor, geom_robot, poses, box, on_collision, on_exit, planar, collided, outside
-):
+def _failure_flags(contacts, floor, geom_robot, poses, box, on_collision, on_exit, planar, flags):
     """Into ``planar`` (N, 3) the planar poses of ``poses`` (see :func:`_planar`), into
-    ``collided`` (N,) the robots in a contact other than with the floor (``contacts``: (m, 2)
-    geom pairs), into ``outside`` (N,) those whose position lies outside ``box`` (2, 3), both
-    all False on entry; returns whether any of them ends the episode (a collision with
+    ``flags[0]`` (N,) the robots in a contact other than with the floor (``contacts``: (m, 2)
+    geom pairs), into ``flags[1]`` (N,) those whose position lies outside ``box`` (2, 3), all
+    False on entry; returns whether any of them ends the episode (a collision with
     ``on_collision``, a robot outside with ``on_exit``)."""
     n = poses.shape[0]
+    collided, outside = flags[0], flags[1]
     for k in range(contacts.shape[0]):
         g0, g1 = contacts[k, 0], contacts[k, 1]
         if g0 == floor or g1 == floor:

@@ -121,6 +121,14 @@ class SensorObservation:
         self._pair_plans = [_pair_plan(p) for p in self._pairs]
         self._row_plans = [_row_plan(k, part) for k, part in self._rows.items()]
 
+    def mask_of(self, stream: str) -> str | None:
+        """The key of the mask of ``stream``'s pair part if it is 1 exactly at the rows'
+        [first end, second end] (the part is not mirrored), else ``None``."""
+        for part in self._pairs:
+            if part.stream == stream and not part.spec.symmetric:
+                return part.spec.mask
+        return None
+
     def _add_rows(self, stream: str, spec: RowObservation) -> None:
         high = np.broadcast_to(np.array(spec.high, dtype=np.float32), (self.n, len(spec.high)))
         fields, cols = zip(*spec.columns, strict=True)
@@ -341,6 +349,31 @@ class MutualBearingGraph:
         )
         return self._edges[:m], components
 
+    def update_from_mask(self, mask: np.ndarray) -> tuple[int, int]:
+        """The graph of one tick's bearing mask, without views of the rows or of the edges
+        (for the env step: its observation has the mask already).
+
+        Parameters
+        ----------
+        mask : numpy.ndarray
+            (n, n) 1 where robot i measured robot j's bearing (the observation's
+            ``bearing_mask``; see :meth:`SensorObservation.mask_of`).
+
+        Returns
+        -------
+        m : int
+            The number of edges, the same as :meth:`update` of the tick's rows gives; they
+            are :meth:`edges` ``(m)``.
+        components : int
+            Its connected components, isolated robots counted.
+        """
+        return _mutual_graph_of_mask(mask, self._edges)
+
+    def edges(self, m: int) -> np.ndarray:
+        """(m, 2) the first ``m`` edges of the last update (a view of the buffer: valid
+        until the next update)."""
+        return self._edges[:m]
+
 
 @njit(cache=True)
 def _mutual_graph(seen, edges, observer, target):
@@ -348,6 +381,20 @@ def _mutual_graph(seen, edges, observer, target):
     and the component count."""
     m = _fill_mutual(seen, edges, observer, target)
     return m, _component_count(seen.shape[0], edges[:m])
+
+
+@njit(cache=True)
+def _mutual_graph_of_mask(mask, edges):
+    """Fill ``edges`` with the pairs ``i < j`` where ``mask[i, j]`` and ``mask[j, i]``; returns
+    their count and the component count."""
+    n = mask.shape[0]
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            if mask[i, j] and mask[j, i]:
+                edges[m, 0], edges[m, 1] = i, j
+                m += 1
+    return m, _component_count(n, edges[:m])
 
 
 @njit(cache=True)

@@ -217,6 +217,8 @@ class TeamLocalizationEnv(WorldEnv):
 
         self._sensing = SensorObservation(sc)
         self._graph = MutualBearingGraph(self.n)
+        # The mutual-bearing graph comes from the observation's bearing mask where it has one.
+        self._bearing_mask = self._sensing.mask_of("bearings")
         obs_spaces = self._sensing.spaces()
         if not isinstance(observe_estimate, (bool, np.bool_)):
             raise ValueError(f"observe_estimate: True or False, got {observe_estimate!r}")
@@ -235,6 +237,10 @@ class TeamLocalizationEnv(WorldEnv):
         self.observation_space = spaces.Dict(obs_spaces)
         self._set_point = np.zeros((len(self._air), 3))
         self._wheel_speeds = np.zeros((len(self._ground), 2))  # World.command copies it
+        # The info entries that are arrays (copied for every info), of those this env keeps.
+        self._array_stats = ("orientation_error",) if reward == "orientation" else ()
+        if self._localizing:
+            self._array_stats += ("localization_error", "localized")
         self._finish_spaces(fields)
 
     # --- hooks ---------------------------------------------------------------------------
@@ -277,8 +283,12 @@ class TeamLocalizationEnv(WorldEnv):
 
     def _observation(self) -> dict[str, np.ndarray]:
         meas = self.world.last_measurement
-        self._edges, self._components = self._graph.update(meas["bearings"])
         obs = self._sensing.observe(meas)
+        if self._bearing_mask is not None:
+            self._n_edges, self._components = self._graph.update_from_mask(obs[self._bearing_mask])
+        else:
+            edges, self._components = self._graph.update(meas["bearings"])
+            self._n_edges = len(edges)
         if self._localizing:
             self._localize(meas)
             if self.observe_estimate:
@@ -314,9 +324,9 @@ class TeamLocalizationEnv(WorldEnv):
         return np.where(est.localized, err, np.inf)
 
     def _reward(self) -> float:
-        n, edges, components = self.n, self._edges, self._components
+        n, m, components = self.n, self._n_edges, self._components
         stats = self._stats
-        stats["cycles"] = len(edges) - n + components
+        stats["cycles"] = m - n + components
         stats["components"] = components
         if self.reward_kind == "localization":
             err = self._stats["localization_error"]
@@ -324,6 +334,7 @@ class TeamLocalizationEnv(WorldEnv):
             return 0.0 - float(np.mean(np.where(np.isfinite(err), err, UNLOCALIZED_ERROR)))
         if self.reward_kind == "cycles":
             return float(stats["cycles"])
+        edges = self._graph.edges(m)
         if self.reward_kind == "rigid":
             return float(largest_rigid_component(n, edges, self._dim))
         b = self.world.last_measurement["bearings"]
@@ -340,16 +351,19 @@ class TeamLocalizationEnv(WorldEnv):
         return 0.0 - float(rms)
 
     def _info(self) -> dict[str, Any]:
-        info = super()._info()
         stats = self._stats
         if self.steps == 0:
             # Reset: the graph statistics of tick 0 (no reward is computed at reset).
-            stats["cycles"] = len(self._edges) - self.n + self._components
+            stats["cycles"] = self._n_edges - self.n + self._components
             stats["components"] = self._components
+        # WorldEnv._info's entries, written out here (one call less per step).
+        info = {"time": self.world.time, "true_poses": self._true_planar}
+        info.update(stats)
         # Fresh arrays each call: users keep infos, and a tick without a new estimate must not
         # hand out the same object twice.
-        for k, v in stats.items():
-            info[k] = v.copy() if isinstance(v, np.ndarray) else v
+        for key in self._array_stats:
+            if key in info:  # orientation_error: not at reset
+                info[key] = info[key].copy()
         return info
 
 

@@ -109,6 +109,21 @@ def test_the_graph_buffers_give_the_helpers_edges_and_components(world):
         assert type(components) is int
 
 
+def test_the_graph_of_the_bearing_mask_is_the_graph_of_the_rows(world):
+    sc = load_scenario(SCENARIO)
+    sensing = SensorObservation(sc)
+    key = sensing.mask_of("bearings")
+    assert key == "bearing_mask" and sensing.mask_of("ranges") is None  # ranges: mirrored
+    graph, from_rows = MutualBearingGraph(4), MutualBearingGraph(4)
+    b = world.last_measurement["bearings"]
+    for rows in (b, b[:0], b[::-1], b[: len(b) // 2], b):
+        mask = sensing.observe({**world.last_measurement, "bearings": rows})[key]
+        m, components = graph.update_from_mask(mask)
+        edges, expected = from_rows.update(rows)
+        np.testing.assert_array_equal(graph.edges(m), edges)
+        assert components == expected and type(m) is int and type(components) is int
+
+
 def test_a_pair_observation_has_one_or_two_values():
     from teamloc.envs.observation import _PairPart
     from teamloc.sim.sensors.base import ObsValue, PairObservation
