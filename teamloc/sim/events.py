@@ -41,6 +41,7 @@ from teamloc.geometry import wrap_scalar
 from teamloc.sim.control import _go_to_goal, attitude_loop, position_loop
 from teamloc.sim.motion import advance_carrots, air_events, ground_update
 from teamloc.sim.sensing import _analytic_tick
+from teamloc.sim.sensors.fused import tick_rows
 
 # go_to_goal's default arrival radius [m]: the one the planners' robots use.
 GROUND_ARRIVE = 0.02
@@ -339,8 +340,9 @@ def advance_sensing(
     Parameters
     ----------
     sense : tuple
-        ``(mj_kinematics address, kernel arguments)``: the arguments of
-        :meth:`teamloc.sim.sensing.Sensors.compiled_tick`.
+        ``(mj_kinematics address, kernel arguments, rows pack, fused)``: the arguments of the
+        sensing kernel, the pack of :func:`teamloc.sim.sensors.fused.tick_rows` and whether
+        to call it after the kernel (:meth:`teamloc.sim.sensing.Sensors.compiled_tick`).
     k, target, tick, skip, clock, flags, step, mj, index, ground, air, quad, command
         As for :func:`advance`.
 
@@ -349,24 +351,32 @@ def advance_sensing(
     k, why : int
         As for :func:`advance`.
     """
-    kinematics, tick_args = sense
     while k < target:
         why = (
             NONE if skip else _events(k, tick, clock, flags, mj, index, ground, air, quad, command)
         )
         if why == SENSE:
-            _c_mj_call(kinematics, step[1], step[2])
-            _analytic_tick(*tick_args)
+            _sensing_tick(k, tick, clock[0], step, sense)
         if why != NONE:
             return k, why
         skip = False
         k = _physics(k, target, clock, step)
     ks = clock[2]
     if k % ks == 0 and tick == k // ks:
-        _c_mj_call(kinematics, step[1], step[2])
-        _analytic_tick(*tick_args)
+        _sensing_tick(k, tick, clock[0], step, sense)
         return k, SENSE
     return k, DONE
+
+
+@njit(cache=True)
+def _sensing_tick(k, tick, dt, step, sense):
+    """The compiled part of sensing tick ``tick`` at step ``k`` (``dt``: the physics step):
+    ``mj_kinematics``, the sensing kernel, and where the rows are fused the rows."""
+    kinematics, tick_args, rows, fused = sense
+    _c_mj_call(kinematics, step[1], step[2])
+    _analytic_tick(*tick_args)
+    if fused:
+        tick_rows(rows, tick, k * dt)  # the tick's time as World.time computes it
 
 
 # --- the loop's arguments, packed ----------------------------------------------------------

@@ -47,7 +47,7 @@ from teamloc.sim.sensors.base import (
     row_maker,
     shipped_rows,
 )
-from teamloc.sim.sensors.fused import TickRows, fusable
+from teamloc.sim.sensors.fused import TickRows, fusable, null_pack
 
 
 class TeamIndex:
@@ -404,7 +404,8 @@ class Sensors:
         if not fusable(self.sensors, packed):
             return None
         slots = {sensor: self._slots[sensor] for sensor in packed}
-        return TickRows(self.sensors, packed, slots, self._count, data, self._listed.shape[2])
+        room = self._listed.shape[2]
+        return TickRows(self.sensors, packed, slots, self._count, data, room, self.period)
 
     def geometry(self, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
         """Noise-free geometry of every (observer, target) pair, targets being the robots'
@@ -420,16 +421,22 @@ class Sensors:
         return f.eye, f.rel, f.dist, f.az, f.el
 
     def compiled_tick(self, data: mujoco.MjData) -> tuple | None:
-        """The arguments of :func:`_analytic_tick` bound to ``data``, for a caller that runs
-        the compiled part of a tick itself (the world's event loop, with the physics; then
-        :meth:`measure` with ``prepared``); ``None`` where the tick has Python between its
+        """The compiled part of a tick bound to ``data``, for a caller that runs it itself
+        (the world's event loop, with the physics; then :meth:`measure` with ``prepared``):
+        the arguments of :func:`_analytic_tick`, the
+        :class:`~teamloc.sim.sensors.fused.TickPack` of the rows and whether to make them
+        (:func:`~teamloc.sim.sensors.fused.tick_rows` after the tick; where the rows are not
+        fused, a pack that makes none). ``None`` where the tick has Python between its
         compiled parts (the mujoco backend, a sensor's Python reach)."""
         if self._args is None or self._args[0] is not data:
             self._bind(data)
         _, geometry, cast, _, _ = self._args
         if cast is None or self._python_reach:
             return None
-        return geometry, cast, self._lean, self._angle, self._elevation
+        tick = (geometry, cast, self._lean, self._angle, self._elevation)
+        if self._tick_rows is None:
+            return tick, null_pack(next(iter(self.sensors.values())).rng, data), False
+        return tick, self._tick_rows.pack, True
 
     def measure(
         self, tick: int, data: mujoco.MjData, time: float | None = None, prepared: bool = False
@@ -445,8 +452,9 @@ class Sensors:
         time : float, optional
             The tick's time [s] for the rows' ``time`` (default ``data.time``).
         prepared : bool, optional
-            Whether :func:`_analytic_tick` ran on this state already, with the arguments
-            of :meth:`compiled_tick` (then only the sensors' rows are made here).
+            Whether the compiled part of the tick (:meth:`compiled_tick`) ran on this state
+            already: then only the sensors' rows are made here, or with fused rows only
+            collected.
 
         Returns
         -------
@@ -473,7 +481,8 @@ class Sensors:
                 angles = (self._angle, self._elevation, geometry[11])
                 _listed_angles(geometry[5], f.rel, f.az, f.el, *angles, *listed)
         if self._tick_rows is not None:
-            out = self._tick_rows.rows(tick, frame.time, self.period)
+            fused = self._tick_rows
+            out = fused.collect() if prepared else fused.rows(tick, frame.time)
             frame.data = None
             return out
         count = self._count.tolist()

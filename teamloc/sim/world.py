@@ -281,12 +281,13 @@ class World:
 
     def _sensing_in_loop(self) -> tuple | None:
         """The arguments with which the event loop runs the sensing tick's compiled part
-        (``mj_kinematics`` and the sensing kernel: analytic backend, no Python reach), or
-        ``None`` where Python runs it. Looked up on first use after :meth:`_bind`, so that the
-        sensors bind their methods as they are then (a benchmark may wrap them)."""
+        (``mj_kinematics``, the sensing kernel: analytic backend, no Python reach; the
+        shipped sensors' rows), or ``None`` where Python runs it. Looked up on first use after
+        :meth:`_bind`, so that the sensors bind their methods as they are then (a benchmark
+        may wrap them)."""
         if self._sense_args is False:
             tick = self.sensors.compiled_tick(self.data)
-            self._sense_args = None if tick is None else (_MJ_KINEMATICS, tick)
+            self._sense_args = None if tick is None else (_MJ_KINEMATICS, *tick)
         return self._sense_args
 
     def _packed_loop(self) -> tuple:

@@ -82,18 +82,22 @@ _FIELDS = [
     "kept",  # (6,) int64 each stream's rows of the last tick
     "room",  # (6,) int64 the most rows a stream writes in a tick
     "blocks",  # the six streams' row blocks, in SHIPPED order (set_blocks)
+    "begun",  # (6,) int64 where each stream's rows of the last tick begin
+    "state",  # (2,) int64: the wheel encoders read before (0/1), a block nearly full (0/1)
+    "period",  # the sensing period [s]: the quadrotors' integration step after tick 0
 ]
 structref.define_proxy(TickPack, TickPackType, _FIELDS)
 
 
 @njit(cache=True)
 def tick_pack(pairs, slots, rng, wheel_int, wheel_state, wheel_params, quad_int, quad_state,
-              quad_params, mj, count, offsets, kept, room, blocks):  # fmt: skip
+              quad_params, mj, count, offsets, kept, room, blocks, begun, state,
+              period):  # fmt: skip
     """The :class:`TickPack` of these arguments (see :data:`_FIELDS`); compiled and cached,
     so that building one costs no compilation."""
     return TickPack(
         pairs, slots, rng, wheel_int, wheel_state, wheel_params, quad_int, quad_state,
-        quad_params, mj, count, offsets, kept, room, blocks,
+        quad_params, mj, count, offsets, kept, room, blocks, begun, state, period,
     )  # fmt: skip
 
 
@@ -106,31 +110,27 @@ def set_blocks(pack, blocks):
 
 
 @njit(cache=True, error_model="numpy")
-def tick_rows(pack, tick, time, started, quad_dt):
-    """One tick's rows of the shipped sensors into the pack's blocks: at each block's offset,
-    which advances by the stream's rows (also in ``pack.kept``).
+def tick_rows(pack, tick, time):
+    """One tick's rows of the shipped sensors into the pack's blocks: each stream's at its
+    block's offset (``pack.begun``), which advances by its rows (``pack.kept``).
+
+    The world's event loop calls this inside its compiled call, right after the tick's
+    geometry and line of sight; :meth:`TickRows.rows` from Python otherwise.
 
     Parameters
     ----------
     pack : TickPack
-        The fixed arguments, the blocks and their offsets.
+        The fixed arguments, the blocks and their offsets. Its ``state`` says afterwards
+        whether a block has less room left than a tick may need (then the caller starts a
+        new one before the next tick, :meth:`TickRows.collect`).
     tick : int
         The tick written to the rows.
     time : float
         Its time [s].
-    started : bool
-        Whether the wheel encoders were read before (dead reckoning starts at the second).
-    quad_dt : float
-        Time since the last quadrotor update [s] (0 at the first tick: rows only).
-
-    Returns
-    -------
-    bool
-        Whether a block has less room left than a tick may need (the caller starts a new
-        one before the next tick).
     """
     b0, b1, b2, b3, b4, b5 = pack.blocks
     pairs, slots, count, offsets, kept = pack.pairs, pack.slots, pack.count, pack.offsets, pack.kept
+    started, quad_dt = pack.state[0] > 0, pack.period if tick > 0 else 0.0
     kept[0] = _pair_rows(pairs[0], slots[0], True, b0, offsets[0], tick, time, count)
     kept[1] = _pair_rows(pairs[1], slots[1], False, b1, offsets[1], tick, time, count)
     kept[2] = _pair_rows(pairs[2], slots[2], True, b2, offsets[2], tick, time, count)
@@ -140,9 +140,10 @@ def tick_rows(pack, tick, time, started, quad_dt):
     full = False
     sizes = (len(b0), len(b1), len(b2), len(b3), len(b4), len(b5))
     for s in range(6):
+        pack.begun[s] = offsets[s]
         offsets[s] += kept[s]
         full |= sizes[s] - offsets[s] < pack.room[s]
-    return full
+    pack.state[0], pack.state[1] = 1, 1 if full else 0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -236,6 +237,13 @@ class TickRows:
         The state the odometries read (its arrays are bound here).
     pair_rows : int
         The most rows a pair sensor lists in a tick.
+    period : float
+        The sensing period [s].
+
+    Attributes
+    ----------
+    pack : TickPack
+        The argument of :func:`tick_rows` (for a caller that runs it, then :meth:`collect`).
     """
 
     def __init__(
@@ -246,6 +254,7 @@ class TickRows:
         count: np.ndarray,
         data: Any,
         pair_rows: int,
+        period: float,
     ) -> None:
         found = list(sensors.values())
         self._names = [s.stream.name for s in found]
@@ -262,16 +271,17 @@ class TickRows:
                 none = sensor.empty()
                 none.flags.writeable = False
                 self._none[s] = none.view()  # not the owner: that could be made writeable
-        self._offsets, self._kept = np.zeros(6, np.int64), np.zeros(6, np.int64)
+        self._offsets, self._kept, self._begun = (np.zeros(6, np.int64) for _ in range(3))
+        self._state = np.array([int(self._wheel._started), 0], np.int64)
         self._blocks = [self._block(s) for s in range(6)]
         self._views = [_read_only(b) for b in self._blocks]
-        self._pack = self._make_pack(found, packed, slots, count, data)
+        self.pack = self._make_pack(found, packed, slots, count, data, period)
 
-    def _make_pack(self, found: list, packed: dict, slots: dict, count, data: Any) -> TickPack:
+    def _make_pack(self, found, packed, slots, count, data, period) -> TickPack:
         pairs = [found[k] for k in _PAIR_STREAMS]
         some = next((packed[s][1] for s in pairs if s in packed), None)
         if some is None:  # no pair sensor enabled: any RowPack stands in, never read
-            some = _stand_in(found[0])
+            some = _stand_in(found[0].rng)
         row_packs = tuple(packed[s][1] if s in packed else some for s in pairs)
         slot = np.array([slots[s] if s in packed else -1 for s in pairs], np.int64)
         w, q = found[_WHEEL], found[_QUAD]
@@ -285,7 +295,7 @@ class TickRows:
         return tick_pack(
             row_packs, slot, w.rng, wheel_int, wheel_state, wheel_params, quad_int,
             (q.bias, q.pose), quad_params, mj, count, self._offsets, self._kept, self._room,
-            tuple(self._blocks),
+            tuple(self._blocks), self._begun, self._state, float(period),
         )  # fmt: skip
 
     def _block(self, s: int) -> np.ndarray:
@@ -296,8 +306,8 @@ class TickRows:
             max(_BLOCK_TICKS * room, _BLOCK_BYTES // dtype.itemsize) if room else 0, dtype
         )
 
-    def rows(self, tick: int, time: float, period: float) -> dict:
-        """The tick's rows by stream name (read-only slices of the blocks).
+    def rows(self, tick: int, time: float) -> dict:
+        """Make the tick's rows (:func:`tick_rows`) and :meth:`collect` them.
 
         Parameters
         ----------
@@ -305,22 +315,28 @@ class TickRows:
             The tick.
         time : float
             Its time [s].
-        period : float
-            The sensing period [s] (the quadrotors' integration step after tick 0).
         """
-        start = self._offsets.tolist()
-        wheel = self._wheel
-        full = tick_rows(self._pack, tick, time, wheel._started, period if tick > 0 else 0.0)
-        wheel._started = True
-        kept, views, none = self._kept.tolist(), self._views, self._none
+        tick_rows(self.pack, tick, time)
+        return self.collect()
+
+    def collect(self) -> dict:
+        """The rows :func:`tick_rows` made last, by stream name: read-only slices of the
+        blocks. Starts new blocks where one is nearly full."""
+        self._wheel._started = True  # as the sensor's own measure leaves it
+        begun, kept, views, none = (
+            self._begun.tolist(),
+            self._kept.tolist(),
+            self._views,
+            self._none,
+        )
         out = {}
         for s, name in enumerate(self._names):
             if s in none:
                 out[name] = none[s]
             else:
-                a = start[s]
+                a = begun[s]
                 out[name] = views[s][a : a + kept[s]]
-        if full:
+        if self._state[1]:
             self._renew()
         return out
 
@@ -331,7 +347,32 @@ class TickRows:
             if len(block) - self._offsets[s] < self._room[s]:
                 self._blocks[s] = self._block(s)
                 self._views[s] = _read_only(self._blocks[s])
-        set_blocks(self._pack, tuple(self._blocks))
+        self._state[1] = 0
+        set_blocks(self.pack, tuple(self._blocks))
+
+
+def null_pack(rng: np.random.Generator, data: Any) -> TickPack:
+    """A :class:`TickPack` that makes no rows (no pair sensors, no robots): what the world's
+    event loop holds where the suite's rows are not fused, so that the loop has one type.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        A generator for its type (never drawn from).
+    data : mujoco.MjData
+        The state (its arrays, never read).
+    """
+    none = np.zeros(0, np.int64)
+    pairs = (_stand_in(rng),) * 4
+    empty = np.zeros((0, 2)), np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros((0, 2))
+    blocks = tuple(np.empty(0, cls.stream.dtype()) for cls in SHIPPED)
+    six = [np.zeros(6, np.int64) for _ in range(4)]
+    return tick_pack(
+        pairs, np.full(4, -1, np.int64), rng, (np.zeros((0, 2), np.int64), none), empty,
+        (0.0, 0.0, 0.0, 0.0), (none, none, none), (np.zeros((0, 3)), np.zeros((0, 4))),
+        (0.0, 0.0, 0.0, 0.0), (data.qpos, data.qvel, data.xmat), none, six[0], six[1], six[2],
+        blocks, six[3], np.zeros(2, np.int64), 0.0,
+    )  # fmt: skip
 
 
 def _read_only(block: np.ndarray) -> np.ndarray:
@@ -344,7 +385,7 @@ def _robots(ids: Any) -> np.ndarray:
     return np.ascontiguousarray(ids, dtype=np.int64)
 
 
-def _stand_in(sensor: Any) -> Any:
-    """A RowPack of ``sensor``'s generator over empty arrays (its place is never read)."""
+def _stand_in(rng: np.random.Generator) -> Any:
+    """A RowPack of ``rng`` over empty arrays (its place is never read)."""
     empty = np.zeros(0, np.int64)
-    return distance_pack(sensor.rng, empty, empty, 0, np.zeros((0, 0)), 0.0, 0.0, 0.0)
+    return distance_pack(rng, empty, empty, 0, np.zeros((0, 0)), 0.0, 0.0, 0.0)

@@ -51,6 +51,9 @@ VARIANTS = {
     ),
     "no quadrotors": variant(robots=[{"kind": "epuck", "count": 4}]),
     "no e-pucks": variant(robots=[{"kind": "quadrotor", "count": 3}]),
+    # The event loop makes the rows inside its compiled call with the analytic backend; with
+    # the mujoco one, Python calls the same kernel after the cast.
+    "mujoco backend": {**BASE, "sensors": {**BASE["sensors"], "line_of_sight_backend": "mujoco"}},
 }
 
 
@@ -69,6 +72,7 @@ def test_fused_rows_are_the_sensor_by_sensor_rows(name, monkeypatch):
     one = World(sc)
     one.step(0)
     assert one.sensors._tick_rows is not None
+    assert (one._sense_args is None) == (name == "mujoco backend")
     a, rec_a = ticks(one)
     monkeypatch.setattr(sensing, "fusable", lambda *args: False)
     other = World(sc)
