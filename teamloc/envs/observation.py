@@ -17,6 +17,7 @@ Nothing comes from the simulator's true state: only the rows the sensors reporte
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import itemgetter
 
 import numpy as np
 from gymnasium import spaces
@@ -118,7 +119,9 @@ class SensorObservation:
                 self._add_rows(cls.stream.name, spec)
         # Flat tuples of what observe needs per part: at every step, looking the same things
         # up on the parts cost about as much as filling the arrays.
-        self._pair_plans = [_pair_plan(p) for p in self._pairs]
+        # The part whose mask gives the mutual-bearing graph (see observe's graph).
+        self._graph_mask = self.mask_of("bearings")
+        self._pair_plans = [_pair_plan(p, p.spec.mask == self._graph_mask) for p in self._pairs]
         self._row_plans = [_row_plan(k, part) for k, part in self._rows.items()]
 
     def mask_of(self, stream: str) -> str | None:
@@ -154,13 +157,18 @@ class SensorObservation:
             out[key] = spaces.Box(-rows.high, rows.high, rows.high.shape, np.float32)
         return out
 
-    def observe(self, measurement: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def observe(
+        self, measurement: dict[str, np.ndarray], graph: MutualBearingGraph | None = None
+    ) -> dict[str, np.ndarray]:
         """The arrays of one tick's rows (``World.last_measurement``); fresh arrays each call.
 
         Parameters
         ----------
         measurement : dict
             Stream name -> rows of the tick.
+        graph : MutualBearingGraph, optional
+            Updated from the bearing mask (:meth:`mask_of` ``("bearings")``, where the
+            observation has one), in the same compiled call as the mask where the rows allow.
 
         Returns
         -------
@@ -171,12 +179,16 @@ class SensorObservation:
         # with everything else looked up once in the plans (see _pair_plan, _row_plan).
         obs: dict[str, np.ndarray] = {}
         for plan in self._pair_plans:
-            stream, e0, e1, f0, f1, keys, mask_key, shape, bounds, symmetric, records = plan
+            stream, e0, e1, f0, f1, keys, mask_key, shape, bounds, symmetric, records, mutual = plan
             rows = measurement[stream]
             values = np.zeros(shape, np.float32)  # (F, rows, cols)
             mask = np.zeros(shape[1:], np.int8)
             if records is None:
                 _densify(values, mask, rows[e0], rows[e1], rows[f0], rows[f1], bounds, symmetric)
+                if mutual and graph is not None:
+                    graph.update_from_mask(mask)
+            elif mutual and graph is not None:  # the graph in the same call: one call less
+                graph.counts = mutual(values, mask, rows, bounds, symmetric, graph.buffer)
             else:  # the rows themselves: four field views cost as much as the fill
                 records(values, mask, rows, bounds, symmetric)
             for f, key in enumerate(keys):
@@ -184,25 +196,31 @@ class SensorObservation:
             obs[mask_key] = mask
         for key, shape, high, sources in self._row_plans:
             out = np.zeros(shape, np.float32)
-            for stream, chunks in sources:
+            for stream, views_of, chunks in sources:
                 rows = measurement[stream]
                 if len(rows):
-                    robot = rows["robot"]
+                    views = views_of(rows)  # robot, then each field once
                     for (a, b, c, d), cols in chunks:
-                        _fill_columns(out, robot, rows[a], rows[b], rows[c], rows[d], cols, high)
+                        _fill_columns(
+                            out, views[0], views[a], views[b], views[c], views[d], cols, high
+                        )
             obs[key] = out
         return obs
 
 
-def _pair_plan(part: _PairPart) -> tuple:
+def _pair_plan(part: _PairPart, graph: bool) -> tuple:
     """What :meth:`SensorObservation.observe` needs of a pair part, as one flat tuple:
     stream, the two end fields, the first and last value fields, the value keys, the mask key,
-    the (F, rows, cols) shape, (F, 3) float64 bounds (low, high, clip flag), symmetry, and
-    the kernel that reads the fields from the rows by position (``None``: another layout)."""
+    the (F, rows, cols) shape, (F, 3) float64 bounds (low, high, clip flag), symmetry, the
+    kernel that reads the fields from the rows by position (``None``: another layout) and,
+    where the mutual-bearing graph comes from this part's mask (``graph``), ``True`` or the
+    kernel that also fills the graph (for positional rows)."""
     bounds = np.column_stack([part.low, part.high, part.clip]).astype(float)
-    records = None
+    records = mutual = None
     if part.positional:
-        records = _densify_records if len(part.fields) == 1 else _densify_records2
+        one = len(part.fields) == 1
+        records = _densify_records if one else _densify_records2
+        mutual = _densify_records_mutual if one else _densify_records2_mutual
     return (
         part.stream,
         *part.ends,
@@ -214,24 +232,27 @@ def _pair_plan(part: _PairPart) -> tuple:
         bounds,
         bool(part.spec.symmetric),
         records,
+        (mutual or True) if graph else None,
     )
 
 
 def _row_plan(key: str, part: _RowPart) -> tuple:
-    """A row key's plan: key, shape, bounds and per source its fields in chunks of four
-    (the compiled fill takes four value arrays; a shorter chunk repeats its last field and
-    column, which writes the same entry twice)."""
+    """A row key's plan: key, shape, bounds and per source its stream, the getter of the
+    views it needs (``robot`` and each field once) and its fields in chunks of four as
+    positions in those views (the compiled fill takes four value arrays; a shorter chunk
+    repeats its last field and column, which writes the same entry twice)."""
     high = np.ascontiguousarray(part.high)
     sources = []
     for stream, fields, cols in part.sources:
+        names = list(dict.fromkeys(fields))
         chunks = []
         for s in range(0, len(fields), 4):
-            names = list(fields[s : s + 4])
+            at = [1 + names.index(f) for f in fields[s : s + 4]]
             columns = list(cols[s : s + 4])
-            names += [names[-1]] * (4 - len(names))
+            at += [at[-1]] * (4 - len(at))
             columns += [columns[-1]] * (4 - len(columns))
-            chunks.append((tuple(names), np.array(columns, np.int64)))
-        sources.append((stream, tuple(chunks)))
+            chunks.append((tuple(at), np.array(columns, np.int64)))
+        sources.append((stream, itemgetter("robot", *names), tuple(chunks)))
     return key, high.shape, high, tuple(sources)
 
 
@@ -270,6 +291,21 @@ def _densify_records2(out, mask, rows, bounds, symmetric):
     for k in range(rows.shape[0]):
         r = rows[k]
         _put(out, mask, r[1], r[2], r[4], r[5], bounds, symmetric)
+
+
+@njit(cache=True)
+def _densify_records_mutual(out, mask, rows, bounds, symmetric, edges):
+    """:func:`_densify_records`, then the mutual pairs of ``mask`` into ``edges`` (see
+    :func:`_mutual_graph_of_mask`); returns their count and the component count."""
+    _densify_records(out, mask, rows, bounds, symmetric)
+    return _mutual_graph_of_mask(mask, edges)
+
+
+@njit(cache=True)
+def _densify_records2_mutual(out, mask, rows, bounds, symmetric, edges):
+    """:func:`_densify_records2`, then the graph as :func:`_densify_records_mutual`."""
+    _densify_records2(out, mask, rows, bounds, symmetric)
+    return _mutual_graph_of_mask(mask, edges)
 
 
 @njit(cache=True, inline="always")
@@ -314,6 +350,14 @@ class MutualBearingGraph:
     n : int
         Number of robots.
 
+    Attributes
+    ----------
+    buffer : numpy.ndarray
+        (n (n - 1) / 2, 2) int64: the last update's edges in its first ``m`` rows.
+    counts : tuple of int
+        ``(m, components)`` of the last update (:meth:`update`, :meth:`update_from_mask` or
+        :meth:`SensorObservation.observe`).
+
     Examples
     --------
     >>> rows = np.zeros(2, [("observer", "i2"), ("target", "i2")])
@@ -325,7 +369,8 @@ class MutualBearingGraph:
 
     def __init__(self, n: int) -> None:
         self._seen = np.zeros((n, n), np.bool_)
-        self._edges = np.zeros((n * (n - 1) // 2, 2), np.int64)
+        self.buffer = np.zeros((n * (n - 1) // 2, 2), np.int64)  # edges: the first m rows
+        self.counts = (0, n)  # (m, components) of the last update
 
     def update(self, bearings: np.ndarray) -> tuple[np.ndarray, int]:
         """The graph of one tick's bearing rows.
@@ -344,10 +389,10 @@ class MutualBearingGraph:
             Its connected components, isolated robots counted (as
             :func:`teamloc.envs.rewards.connected_component_count`).
         """
-        m, components = _mutual_graph(
-            self._seen, self._edges, bearings["observer"], bearings["target"]
+        m, components = self.counts = _mutual_graph(
+            self._seen, self.buffer, bearings["observer"], bearings["target"]
         )
-        return self._edges[:m], components
+        return self.buffer[:m], components
 
     def update_from_mask(self, mask: np.ndarray) -> tuple[int, int]:
         """The graph of one tick's bearing mask, without views of the rows or of the edges
@@ -362,17 +407,18 @@ class MutualBearingGraph:
         Returns
         -------
         m : int
-            The number of edges, the same as :meth:`update` of the tick's rows gives; they
-            are :meth:`edges` ``(m)``.
+            The number of edges, the same as :meth:`update` of the tick's rows gives (they
+            are :meth:`edges`).
         components : int
             Its connected components, isolated robots counted.
         """
-        return _mutual_graph_of_mask(mask, self._edges)
+        self.counts = _mutual_graph_of_mask(mask, self.buffer)
+        return self.counts
 
-    def edges(self, m: int) -> np.ndarray:
-        """(m, 2) the first ``m`` edges of the last update (a view of the buffer: valid
-        until the next update)."""
-        return self._edges[:m]
+    def edges(self) -> np.ndarray:
+        """(m, 2) the edges of the last update (a view of the buffer: valid until the next
+        update)."""
+        return self.buffer[: self.counts[0]]
 
 
 @njit(cache=True)

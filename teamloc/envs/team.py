@@ -217,7 +217,7 @@ class TeamLocalizationEnv(WorldEnv):
 
         self._sensing = SensorObservation(sc)
         self._graph = MutualBearingGraph(self.n)
-        # The mutual-bearing graph comes from the observation's bearing mask where it has one.
+        # The observation fills the mutual-bearing graph where it has the bearing mask.
         self._bearing_mask = self._sensing.mask_of("bearings")
         obs_spaces = self._sensing.spaces()
         if not isinstance(observe_estimate, (bool, np.bool_)):
@@ -283,12 +283,9 @@ class TeamLocalizationEnv(WorldEnv):
 
     def _observation(self) -> dict[str, np.ndarray]:
         meas = self.world.last_measurement
-        obs = self._sensing.observe(meas)
-        if self._bearing_mask is not None:
-            self._n_edges, self._components = self._graph.update_from_mask(obs[self._bearing_mask])
-        else:
-            edges, self._components = self._graph.update(meas["bearings"])
-            self._n_edges = len(edges)
+        obs = self._sensing.observe(meas, self._graph)  # also the mutual-bearing graph
+        if self._bearing_mask is None:  # bearings not observed: the graph from the rows
+            self._graph.update(meas["bearings"])
         if self._localizing:
             self._localize(meas)
             if self.observe_estimate:
@@ -324,7 +321,7 @@ class TeamLocalizationEnv(WorldEnv):
         return np.where(est.localized, err, np.inf)
 
     def _reward(self) -> float:
-        n, m, components = self.n, self._n_edges, self._components
+        n, (m, components) = self.n, self._graph.counts
         stats = self._stats
         stats["cycles"] = m - n + components
         stats["components"] = components
@@ -334,7 +331,7 @@ class TeamLocalizationEnv(WorldEnv):
             return 0.0 - float(np.mean(np.where(np.isfinite(err), err, UNLOCALIZED_ERROR)))
         if self.reward_kind == "cycles":
             return float(stats["cycles"])
-        edges = self._graph.edges(m)
+        edges = self._graph.edges()
         if self.reward_kind == "rigid":
             return float(largest_rigid_component(n, edges, self._dim))
         b = self.world.last_measurement["bearings"]
@@ -354,8 +351,9 @@ class TeamLocalizationEnv(WorldEnv):
         stats = self._stats
         if self.steps == 0:
             # Reset: the graph statistics of tick 0 (no reward is computed at reset).
-            stats["cycles"] = self._n_edges - self.n + self._components
-            stats["components"] = self._components
+            m, components = self._graph.counts
+            stats["cycles"] = m - self.n + components
+            stats["components"] = components
         # WorldEnv._info's entries, written out here (one call less per step).
         info = {"time": self.world.time, "true_poses": self._true_planar}
         info.update(stats)

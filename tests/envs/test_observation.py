@@ -117,11 +117,16 @@ def test_the_graph_of_the_bearing_mask_is_the_graph_of_the_rows(world):
     graph, from_rows = MutualBearingGraph(4), MutualBearingGraph(4)
     b = world.last_measurement["bearings"]
     for rows in (b, b[:0], b[::-1], b[: len(b) // 2], b):
-        mask = sensing.observe({**world.last_measurement, "bearings": rows})[key]
+        meas = {**world.last_measurement, "bearings": rows}
+        mask = sensing.observe(meas)[key]
         m, components = graph.update_from_mask(mask)
         edges, expected = from_rows.update(rows)
-        np.testing.assert_array_equal(graph.edges(m), edges)
+        np.testing.assert_array_equal(graph.edges(), edges)
         assert components == expected and type(m) is int and type(components) is int
+        filled = MutualBearingGraph(4)  # by observe, in the same call as the mask
+        sensing.observe(meas, filled)
+        assert filled.counts == (m, components) == from_rows.counts
+        np.testing.assert_array_equal(filled.edges(), edges)
 
 
 def test_a_pair_observation_has_one_or_two_values():
