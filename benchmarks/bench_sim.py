@@ -1,7 +1,10 @@
 """Simulation-core performance (issue 2, part 9), every figure measured in this one run.
 
 1. Full testbed run (physics + control + sensing at 20 Hz + odometry + recording) for
-   20 e-pucks + 4 quadrotors vs a bare ``mj_step`` loop on the same compiled model.
+   20 e-pucks + 4 quadrotors vs a bare ``mj_step`` loop on the same compiled model, and the
+   run's split (issue 16): physics of its own motion, the events and loop, the sensing ticks'
+   compiled part (which the event loop runs: kinematics, line of sight, the sensors' rows) and
+   Python part, the truth and recording.
 2. Pairwise line-of-sight bearing sensing for 24 robots (552 ordered pairs) per tick.
 3. rerun logging overhead relative to a run.
 4. One simulated hour with 20 robots at 20 Hz: recording memory and save time.
@@ -29,6 +32,7 @@ from teamloc.sim import sensing
 from teamloc.sim.line_of_sight import AnalyticCaster
 from teamloc.sim.scenario import scenario_names
 from teamloc.sim.sensing import RayCaster, Sensors
+from teamloc.sim.sensors import fused
 from teamloc.sim.world import World
 
 
@@ -108,19 +112,23 @@ def bench_full_run(duration: float, repeats: int, physics_dt: float) -> None:
         + ", ".join(f"{k} {v / tb:.3f}" for k, v in split.items())
     )
     backend = world.scenario.sensors.line_of_sight_backend
-    t_rays, n_calls, what = ray_time(world)
+    compiled = compiled_sensing(world)
     print(
-        f"  of which {what} ({backend} backend): {t_rays:.3f} s in {n_calls} calls (one "
-        f"per tick) = {t_rays / tb:.3f}x bare"
+        f"  the compiled sensing ({backend} backend), timed from Python in another run: "
+        + ", ".join(f"{k} {v / tb:.3f}" for k, v in compiled.items())
+        + " (x bare)"
     )
 
 
 def run_split(world: World, repeats: int) -> dict[str, float]:
     """Where a full run's CPU time goes [s]: the physics of its own motion (the run's
-    controls replayed into ``mj_step`` between the same event steps, no events), the control
-    and attitude events with the event loop (the rest), the sensors' measurements of the
-    sensing ticks (``Sensors.measure``), and the rest of the ticks (``mj_kinematics``, the
-    rows appended to the recording, the truth)."""
+    controls replayed into ``mj_step`` between the same event steps, no events); the
+    sensing ticks' compiled part, which the event loop runs inside its call
+    (``mj_kinematics``, geometry and line of sight, the fused rows: timed from Python in
+    another run, :func:`compiled_sensing`); their Python part, ``Sensors.measure`` (the rows
+    collected, or made where they are not fused) and the rest of ``World._sense`` (true
+    poses, staging the rows into the recording); and the control and attitude events with
+    the event loop (the rest)."""
     segments = control_segments(world)
 
     def replay() -> None:
@@ -148,16 +156,18 @@ def run_split(world: World, repeats: int) -> dict[str, float]:
         parts["sense"].append(spent["sense"])
         parts["measure"].append(spent["measure"])
         parts["physics"].append(median_time(replay, 1))
+    compiled = sum(compiled_sensing(world).values())
     # Each part per repeat (the events and loop: what the run spent beyond its ticks and the
     # replay next to it), then medians: differences of medians swing more on a loaded machine.
     full, sense, measure = parts["full"], parts["sense"], parts["measure"]
-    rest = [f - s - p for f, s, p in zip(full, sense, parts["physics"], strict=True)]
+    rest = [f - s - p - compiled for f, s, p in zip(full, sense, parts["physics"], strict=True)]
     ticks = [s - m for s, m in zip(sense, measure, strict=True)]
     return {
         "physics (own motion)": statistics.median(parts["physics"]),
         "control+attitude+loop": statistics.median(rest),
-        "sensing (measure)": statistics.median(measure),
-        "kinematics+recording": statistics.median(ticks),
+        "sensing compiled": compiled,
+        "sensing Python (measure)": statistics.median(measure),
+        "truth+recording": statistics.median(ticks),
     }
 
 
@@ -195,35 +205,37 @@ def control_segments(world: World) -> list[tuple[np.ndarray, int]]:
     return segments
 
 
-def ray_time(world: World) -> tuple[float, int, str]:
-    """CPU seconds spent casting line-of-sight rays during one run of ``world``, the calls,
-    and what was timed: the casts of the mujoco backend, or with the analytic one its whole
-    compiled tick (pair geometry, reach, rays and listing are one call), called from Python
-    for the timing (the full run calls it inside its event loop)."""
-    spent = [0.0, 0]
+def compiled_sensing(world: World) -> dict[str, float]:
+    """CPU seconds of one run of ``world`` in the sensing ticks' compiled parts, by part:
+    ``mj_kinematics``; the line of sight (with the analytic backend the whole compiled tick:
+    pair geometry, reach, rays and listing are one call; with the mujoco one its casts); the
+    shipped sensors' rows (:func:`teamloc.sim.sensors.fused.tick_rows`). The full run calls
+    them inside its event loop; here the loop leaves the ticks to ``Sensors.measure``, which
+    calls the (timed) kernels from Python."""
+    spent: dict[str, float] = {"kinematics": 0.0, "line of sight": 0.0, "rows": 0.0}
 
-    def timing(cast):
+    def timing(fn, key):
         def timed(*args):
             t0 = time.process_time()
-            out = cast(*args)
-            spent[0] += time.process_time() - t0
-            spent[1] += 1
+            out = fn(*args)
+            spent[key] += time.process_time() - t0
             return out
 
         return timed
 
-    real_tick, real_cast = sensing._analytic_tick, RayCaster.cast
-    sensing._analytic_tick, RayCaster.cast = timing(real_tick), timing(real_cast)
+    real = (mujoco.mj_kinematics, sensing._analytic_tick, RayCaster.cast, fused.tick_rows)
+    mujoco.mj_kinematics = timing(real[0], "kinematics")
+    sensing._analytic_tick = timing(real[1], "line of sight")
+    RayCaster.cast = timing(real[2], "line of sight")
+    fused.tick_rows = timing(real[3], "rows")
     try:
         world.reset()
-        # The event loop runs the analytic tick inside its compiled call: here it is left to
-        # Sensors.measure, which calls the (timed) kernel from Python.
-        world._sense_args = None
+        world._sense_args = None  # the ticks' compiled part left to Sensors.measure
         world.run()
     finally:
-        sensing._analytic_tick, RayCaster.cast = real_tick, real_cast
-    analytic = isinstance(world.sensors.rays, AnalyticCaster)
-    return spent[0], spent[1], "geometry + line of sight" if analytic else "line of sight"
+        mujoco.mj_kinematics, sensing._analytic_tick, RayCaster.cast, fused.tick_rows = real
+        world.reset()
+    return spent
 
 
 def bench_sensing(repeats: int) -> None:
