@@ -5,7 +5,9 @@ Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async v
 1.6x the single env's throughput. The machine is shared and noisy, so each figure is the median
 of many short repeats, the single env and the vector env alternating (bursts of foreign load
 then spoil a few windows, not the median); the ratio is the median of the per-repeat ratios.
-Also printed: where a single env step's time goes (physics, sensing, the rest of the World, the
+Also printed: where a single env step's time goes (physics; the sensing tick's Python part,
+``Sensors.measure``; the rest of the World, which includes the event loop's compiled call with
+the control event and the tick's compiled part: kinematics, line of sight, the rows; the
 env), timed on the same world, with the step's overhead over its own physics in bare
 ``mj_step``s (issue 16: at most 2; the median of five rounds, run first); the env's own parts
 (its hooks, each timed on a second env); and the ceiling of the async ratio on this machine,
@@ -276,14 +278,15 @@ def main() -> None:
     bare = parts["physics"] / spc
     print(
         f"one env step, median us: total {env_us:.0f} = World.step {parts['World.step']:.0f} "
-        f"(physics {parts['physics']:.0f}, sensing tick {parts['sensing']:.0f}, rest {rest:.0f})"
+        f"(physics {parts['physics']:.0f}, sensing tick's Python part {parts['sensing']:.0f}, "
+        f"rest {rest:.0f}: the loop's events and the tick's compiled part, the World's Python)"
         f" + env {env_us - parts['World.step']:.0f} (observation, reward, checks, info); "
         f"{bare:.0f} us per MuJoCo step (the machine's speed at the time)"
     )
     overhead = (env_us - parts["physics"]) / bare
     print(
         f"overhead over its own physics: median of {len(rounds)} rounds {overhead:.2f} bare "
-        f"mj_steps (rounds {', '.join(f'{x:.2f}' for x in overheads)}; that round: sensing "
+        f"mj_steps (rounds {', '.join(f'{x:.2f}' for x in overheads)}; that round: measure "
         f"{parts['sensing'] / bare:.2f}, rest of World {rest / bare:.2f}, env "
         f"{(env_us - parts['World.step']) / bare:.2f}); target <= 2: "
         f"{'met' if overhead <= 2 else 'NOT met'}"
