@@ -330,8 +330,9 @@ def advance_sensing(
     k, target, tick, skip, clock, flags, step, sense, mj, index, ground, air, quad, command
 ):
     """:func:`advance`, which at a due sensing tick also runs the compiled part of the tick
-    before it returns :data:`SENSE`: ``mj_kinematics`` and the sensing kernel (pair geometry,
-    reach, line of sight, listing), so that Python only makes the sensors' rows
+    before it returns :data:`SENSE`: ``mj_kinematics``, the sensing kernel (pair geometry,
+    reach, line of sight, listing) and, with the shipped sensors, their rows
+    (:func:`teamloc.sim.sensors.fused.tick_rows`), so that Python only collects them
     (:meth:`teamloc.sim.sensing.Sensors.measure` with ``prepared``). A tick due at
     ``target`` itself (the environments' step ends on one) is run so too, and returned as
     :data:`SENSE` at ``k == target``: the events at ``target`` stay for the next call, which
