@@ -80,12 +80,17 @@ class ActionField:
         The robot each row commands (one name for a 1-D field).
     columns : str
         What the columns are, for error messages (e.g. ``"left/right wheel speeds"``).
+    scale : float, optional
+        The command :meth:`WorldEnv._apply_action` gets is the action clipped to [-1, 1]
+        times this (computed in the same compiled call as the check); ``None``: the action
+        itself.
     """
 
     key: str | None
     shape: tuple[int, ...]
     robots: tuple[str, ...]
     columns: str
+    scale: float | None = None
 
     @property
     def name(self) -> str:
@@ -329,7 +334,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         """
         if self._action_fields is None:
             raise ValueError(f"{type(self).__name__} declares no action fields to flatten")
-        parts = self._check_native_action(action)
+        parts = self._check_native_action(action, commands=False)
         return np.concatenate([parts[f.key].ravel() for f in self._action_fields]).astype(
             np.float32
         )
@@ -519,7 +524,8 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     # --- actions ---------------------------------------------------------------------------
     def _check_action(self, action: Any) -> dict[str | None, np.ndarray]:
-        """Field key -> float64 array of a flat or native action, every entry checked."""
+        """Field key -> float64 command array (see ``ActionField.scale``) of a flat or native
+        action, every entry checked."""
         if not self.flat_actions:
             return self._check_native_action(action)
         fields = self._action_fields
@@ -531,29 +537,47 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         out = {}
         for f in fields:
             s = self.action_slices[f.key][0]
-            out[f.key] = _finite(
-                f, arr[s].reshape(f.shape), f" (flat entries {s.start}..{s.stop - 1})"
-            )
+            where = f" (flat entries {s.start}..{s.stop - 1})"
+            out[f.key] = self._command(f, _finite(f, arr[s].reshape(f.shape), where))
         return out
 
-    def _field_array(self, field: ActionField, value: Any) -> np.ndarray:
-        """``value`` as a float64 array of the field's shape with finite entries: a float
-        array of that shape (the usual action) is copied into the field's buffer (valid until
+    def _field_array(self, field: ActionField, value: Any, command: bool = True) -> np.ndarray:
+        """``value`` as a float64 array of the field's shape with finite entries, as its
+        command (``command``; see ``ActionField.scale``) or as it is. A float array of that
+        shape (the usual action) is checked and written into the field's buffer (valid until
         the next check) by one compiled call, anything else goes through the general
         conversion."""
         if type(value) is np.ndarray and value.shape == field.shape and value.dtype.char in "fd":
             out = self._action_buffers[field.key]
-            return out if _copy_finite(value, out) else _finite(field, out, "")
-        return _checked_field(field, value)
+            scale = field.scale
+            clip = command and scale is not None
+            if _copy_finite(value, out, clip, scale if clip else 1.0):
+                return out
+            return _finite(field, np.asarray(value, dtype=float), "")  # raises, naming it
+        arr = _checked_field(field, value)
+        return self._command(field, arr) if command else arr
 
-    def _check_native_action(self, action: Any) -> dict[str | None, np.ndarray]:
+    def _command(self, field: ActionField, arr: np.ndarray) -> np.ndarray:
+        """The command of a checked float64 action array: clipped to [-1, 1] and scaled into
+        the field's buffer where the field has a scale, else ``arr`` itself."""
+        if field.scale is None:
+            return arr
+        out = self._action_buffers[field.key]
+        _copy_finite(arr, out, True, field.scale)
+        return out
+
+    def _check_native_action(
+        self, action: Any, commands: bool = True
+    ) -> dict[str | None, np.ndarray]:
+        """Field key -> float64 array of a native action, every entry checked: the commands
+        (``commands``; see ``ActionField.scale``) or the values as they are."""
         fields = self._action_fields
         if self._box_action:
-            return {None: self._field_array(fields[0], action)}
+            return {None: self._field_array(fields[0], action, commands)}
         if type(action) is dict and action.keys() == self._action_keys:  # the usual case
             checked = {}
             for f in fields:  # a loop: a comprehension is one more call (Python 3.11)
-                checked[f.key] = self._field_array(f, action[f.key])
+                checked[f.key] = self._field_array(f, action[f.key], commands)
             return checked
         keys = [f.key for f in fields]
         if not isinstance(action, Mapping):
@@ -567,7 +591,7 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
         missing = [k for k in keys if k not in action]
         if missing:
             raise ValueError(f"action is missing key {missing[0]!r}; its keys are {keys}")
-        return {f.key: self._field_array(f, action[f.key]) for f in fields}
+        return {f.key: self._field_array(f, action[f.key], commands) for f in fields}
 
     # --- hooks for subclasses --------------------------------------------------------------
     def _episode_reset(self) -> None:
@@ -575,7 +599,9 @@ class WorldEnv(gym.Env[dict[str, np.ndarray], Any]):
 
     def _apply_action(self, action: Any) -> None:
         """Command one control period. With action fields, ``action`` is the checked dict
-        field key -> float64 array (key ``None`` for a single-Box action)."""
+        field key -> float64 array (key ``None`` for a single-Box action): the action clipped
+        to [-1, 1] times the field's ``scale``, or the action itself for a field without
+        one."""
         raise NotImplementedError
 
     def _observation(self) -> dict[str, np.ndarray]:
@@ -798,12 +824,14 @@ def _all_finite(arr):
 
 
 @njit(cache=True)
-def _copy_finite(value, out):
-    """``out[...] = value`` (as float64); whether every entry is finite."""
+def _copy_finite(value, out, clip, scale):
+    """``out[...] = value`` as float64, clipped to [-1, 1] and times ``scale`` if ``clip``
+    (the command: one compiled call for the check and the scaling); whether every entry is
+    finite."""
     finite = True
     for idx in np.ndindex(value.shape):
         v = np.float64(value[idx])
-        out[idx] = v
+        out[idx] = min(max(v, -1.0), 1.0) * scale if clip else v
         finite &= np.isfinite(v)
     return finite
 

@@ -206,7 +206,9 @@ class RelativePoseEnv(WorldEnv):
             [*(rot2(x0[2]).T @ (x1[:2] - x0[:2])), wrap_angle(x1[2] - x0[2])]
         )
         own = (sc.robots[0].name,)
-        self._finish_spaces([ActionField(None, (2,), own, "left/right wheel speeds")])
+        self._finish_spaces(
+            [ActionField(None, (2,), own, "left/right wheel speeds", EPUCK_MAX_WHEEL_SPEED)]
+        )
 
     # --- hooks ---------------------------------------------------------------------------
     def _episode_reset(self) -> None:
@@ -230,7 +232,7 @@ class RelativePoseEnv(WorldEnv):
             self._d.append(float(ranges["range"][0]))
 
     def _apply_action(self, action: dict[None, np.ndarray]) -> None:
-        own = np.clip(action[None], -1.0, 1.0) * EPUCK_MAX_WHEEL_SPEED
+        own = action[None]  # the wheel speeds [rad/s]: clipped and scaled by the check
         self.world.command(wheels=np.stack([own, self._partner]))
 
     def _observation(self) -> dict[str, np.ndarray]:

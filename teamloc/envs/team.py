@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from numba import njit
 
 from teamloc.adapters.localization import TeamStream
 from teamloc.envs.base import ActionField, ScenarioLike, WorldEnv, odometry_bound
@@ -205,13 +204,25 @@ class TeamLocalizationEnv(WorldEnv):
             act["wheels"] = spaces.Box(-1.0, 1.0, (len(self._ground), 2), np.float32)
             robots = tuple(names[i] for i in self._ground)
             fields.append(
-                ActionField("wheels", (len(robots), 2), robots, "left/right wheel speeds")
+                ActionField(
+                    "wheels",
+                    (len(robots), 2),
+                    robots,
+                    "left/right wheel speeds",
+                    scale=EPUCK_MAX_WHEEL_SPEED,
+                )
             )
         if len(self._air):
             act["quad_velocity"] = spaces.Box(-1.0, 1.0, (len(self._air), 3), np.float32)
             robots = tuple(names[i] for i in self._air)
             fields.append(
-                ActionField("quad_velocity", (len(robots), 3), robots, "x/y/z velocity set-points")
+                ActionField(
+                    "quad_velocity",
+                    (len(robots), 3),
+                    robots,
+                    "x/y/z velocity set-points",
+                    scale=QUAD_MAX_SPEED,
+                )
             )
         self.action_space = spaces.Dict(act)
 
@@ -236,7 +247,7 @@ class TeamLocalizationEnv(WorldEnv):
             obs_spaces.update(_estimate_spaces(self.n, odometry_bound(sc), sc.layout.height))
         self.observation_space = spaces.Dict(obs_spaces)
         self._set_point = np.zeros((len(self._air), 3))
-        self._wheel_speeds = np.zeros((len(self._ground), 2))  # World.command copies it
+        self._has_ground, self._has_air = len(self._ground) > 0, len(self._air) > 0
         # The info entries that are arrays (copied for every info), of those this env keeps.
         self._array_stats = ("orientation_error",) if reward == "orientation" else ()
         if self._localizing:
@@ -257,29 +268,26 @@ class TeamLocalizationEnv(WorldEnv):
             self._reference = self._truth[0].copy()  # the team frame's origin, if no landmarks
 
     def _apply_action(self, action: dict[str, np.ndarray]) -> None:
-        wheels = velocity = None
-        if len(self._ground):
-            wheels = self._wheel_speeds
-            _wheel_speeds(action["wheels"], EPUCK_MAX_WHEEL_SPEED, wheels)
-        if len(self._air):
-            velocity = np.clip(action["quad_velocity"], -1.0, 1.0)
-            velocity = velocity * QUAD_MAX_SPEED
-            pos = self._truth[self._air, :3]
-            lo = np.array([*(-self._half + QUAD_MARGIN), QUAD_MARGIN])
-            hi = np.array([*(self._half - QUAD_MARGIN), self.scenario.layout.height - QUAD_MARGIN])
-            sp = self._set_point + velocity * self.dt
-            # A horizontal leash keeps the set-point from winding up while the quadrotor is
-            # blocked (vertically the clip to the arena suffices, and take-off stays fast).
-            sp[:, :2] = np.clip(sp[:, :2], pos[:, :2] - QUAD_LEASH, pos[:, :2] + QUAD_LEASH)
-            sp = np.clip(sp, lo, hi)
-            # Feed forward the set-point's actual velocity, not the commanded one, so that a
-            # clipped set-point does not keep pushing the quadrotor into a wall.
-            velocity = (sp - self._set_point) / self.dt
-            self._set_point = sp
-        if velocity is None:
+        # The checked commands: wheel speeds [rad/s] and set-point velocities [m/s], clipped
+        # and scaled by the check (ActionField.scale); World.command copies them.
+        wheels = action["wheels"] if self._has_ground else None
+        if not self._has_air:
             self.world.command(wheels=wheels)
-        else:
-            self.world.command(wheels=wheels, quad_position=self._set_point, quad_velocity=velocity)
+            return
+        velocity = action["quad_velocity"]
+        pos = self._truth[self._air, :3]
+        lo = np.array([*(-self._half + QUAD_MARGIN), QUAD_MARGIN])
+        hi = np.array([*(self._half - QUAD_MARGIN), self.scenario.layout.height - QUAD_MARGIN])
+        sp = self._set_point + velocity * self.dt
+        # A horizontal leash keeps the set-point from winding up while the quadrotor is
+        # blocked (vertically the clip to the arena suffices, and take-off stays fast).
+        sp[:, :2] = np.clip(sp[:, :2], pos[:, :2] - QUAD_LEASH, pos[:, :2] + QUAD_LEASH)
+        sp = np.clip(sp, lo, hi)
+        # Feed forward the set-point's actual velocity, not the commanded one, so that a
+        # clipped set-point does not keep pushing the quadrotor into a wall.
+        velocity = (sp - self._set_point) / self.dt
+        self._set_point = sp
+        self.world.command(wheels=wheels, quad_position=self._set_point, quad_velocity=velocity)
 
     def _observation(self) -> dict[str, np.ndarray]:
         meas = self.world.last_measurement
@@ -363,15 +371,6 @@ class TeamLocalizationEnv(WorldEnv):
             if key in info:  # orientation_error: not at reset
                 info[key] = info[key].copy()
         return info
-
-
-@njit(cache=True)
-def _wheel_speeds(action, top_speed, out):
-    """``out`` (N_g, 2): wheel speeds [rad/s] of the wheel actions clipped to [-1, 1] (one
-    compiled call instead of three array operations per step)."""
-    for i in range(action.shape[0]):
-        for j in range(action.shape[1]):
-            out[i, j] = min(max(action[i, j], -1.0), 1.0) * top_speed
 
 
 def _estimate_spaces(n: int, bound: float, height: float) -> dict[str, spaces.Space]:

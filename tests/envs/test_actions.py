@@ -78,6 +78,30 @@ def test_float32_float64_and_list_actions_step_alike(mixed):
             assert_step_equal(step, ref)
 
 
+def test_the_check_gives_clipped_scaled_commands_and_flatten_action_the_values(mixed):
+    from teamloc.envs.team import QUAD_MAX_SPEED
+    from teamloc.models.scene import EPUCK_MAX_WHEEL_SPEED
+
+    wheels = np.array([[1.5, -0.25], [-3.0, 0.5], [0.0, 1.0]])
+    quad = np.array([[0.2, -1.2, 2.0], [0.0, 0.1, -0.3]])
+    expected = {
+        "wheels": np.clip(wheels, -1, 1) * EPUCK_MAX_WHEEL_SPEED,
+        "quad_velocity": np.clip(quad, -1, 1) * QUAD_MAX_SPEED,
+    }
+    env = TeamLocalizationEnv(scenario=mixed)
+    flat = TeamLocalizationEnv(scenario=mixed, flat_actions=True)
+    for kind in (lambda v: v, lambda v: v.tolist(), np.asfortranarray):
+        commands = env._check_action(mixed_action(kind(wheels), kind(quad)))
+        for key, want in expected.items():
+            np.testing.assert_array_equal(commands[key], want, err_msg=key)
+    vector = env.flatten_action(mixed_action(wheels, quad))  # the values, not the commands
+    values = np.concatenate([quad.ravel(), wheels.ravel()]).astype(np.float32)
+    np.testing.assert_array_equal(vector, values)
+    commands = flat._check_action(np.concatenate([quad.ravel(), wheels.ravel()]))
+    for key, want in expected.items():
+        np.testing.assert_array_equal(commands[key], want, err_msg=key)
+
+
 def test_non_finite_quadrotor_velocity_names_the_robot(mixed):
     env = TeamLocalizationEnv(scenario=mixed)
     env.reset(seed=0)
