@@ -10,8 +10,10 @@ Also printed: where a single env step's time goes (physics; the sensing tick's P
 the control event and the tick's compiled part: kinematics, line of sight, the rows; the
 env), timed on the same world, with the step's overhead over its own physics in bare
 ``mj_step``s (issue 16: at most 2; the median of five rounds, run first); the env's own parts
-(its hooks, each timed on a second env); and the ceiling of the async ratio on this machine,
-from two stand-in envs with the same spaces that replay one recorded step: one returning at once
+(its hooks, each timed on a second env); per reward kind, the step's overhead and the reward and
+observation hooks (the ``"localization"`` reward runs the team localizer); and the ceiling of
+the async ratio on this machine, from two stand-in envs with the same spaces that replay one
+recorded step: one returning at once
 (the vector env's own cost per step, ``o``: pipes, pickling, shared memory, waking the workers),
 one busy-waiting a real step's time ``s`` first (what any env of this cost gets from
 ``AsyncVectorEnv``). Without contention for the cores the best ratio is ``2 s / (s + o)``.
@@ -31,6 +33,7 @@ import mujoco
 import numpy as np
 
 import teamloc.envs  # noqa: F401  (registers the ids)
+from teamloc.envs.team import REWARDS
 
 ENV_ID = "teamloc/TeamLocalization-v0"
 ASYNC_ID = "teamloc.envs:teamloc/TeamLocalization-v0"  # importable in fresh workers
@@ -189,6 +192,39 @@ def hook_breakdown(steps: int) -> dict[str, float]:
     return {name: 1e6 * float(np.median(v)) for name, v in times.items()}
 
 
+def reward_breakdown(steps: int) -> dict[str, dict[str, float]]:
+    """Per reward kind of the env: median microseconds per step of the whole step, its own
+    physics (stepped on a copy of the state alongside, as in :func:`breakdown`), the reward
+    hook and the observation hook (where the ``"localization"`` reward runs the team
+    localizer's streaming update)."""
+    out = {}
+    for kind in REWARDS:
+        env = gym.make(ENV_ID, reward=kind).unwrapped
+        times: dict[str, list[float]] = {"reward": [], "observation": []}
+        env._reward = timed(times, "reward", env._reward)
+        env._observation = timed(times, "observation", env._observation)
+        env.reset(seed=0)
+        world = env.world
+        twin = mujoco.MjData(world.model)
+        total, physics = [], []
+        for a in actions(env.action_space, steps, seed=3):
+            mujoco.mj_copyData(twin, world.model, world.data)
+            t0 = time.perf_counter()
+            mujoco.mj_step(world.model, twin, world.steps_per_control)
+            t1 = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(a)
+            total.append(time.perf_counter() - t1)
+            physics.append(t1 - t0)
+            if terminated or truncated:
+                env.reset()
+        times["observation"] = times["observation"][-len(total) :]  # the resets' left out
+        med = {k: 1e6 * float(np.median(v)) for k, v in times.items()}
+        med["physics"] = 1e6 * float(np.median(physics))
+        med["env step"] = 1e6 * float(np.median(total))
+        out[kind] = med
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=100, help="env steps per repeat")
@@ -211,6 +247,7 @@ def main() -> None:
     os.sched_setaffinity(0, one_cpu)
     rounds = [breakdown(400) for _ in range(5)]
     hooks = hook_breakdown(400)
+    rewards = reward_breakdown(300)
     os.sched_setaffinity(0, all_cpus)
     venv = gym.vector.AsyncVectorEnv([make_async, make_async], context="spawn")
     vacts = actions(venv.action_space, args.steps)
@@ -295,6 +332,15 @@ def main() -> None:
         "the env's own parts, median us (timed on a second env): "
         + ", ".join(f"{name} {us:.1f}" for name, us in hooks.items())
     )
+    print("per reward kind (issue 16: the reward's estimator call on the hot path), median us:")
+    for kind, r in rewards.items():
+        bare_k = r["physics"] / spc
+        print(
+            f"  {kind:<12} env step {r['env step']:.0f} (physics {r['physics']:.0f}): overhead "
+            f"{(r['env step'] - r['physics']) / bare_k:.2f} bare mj_steps; reward hook "
+            f"{r['reward']:.1f}, observation hook {r['observation']:.1f}"
+            + (" (the localizer's streaming update inside)" if kind == "localization" else "")
+        )
 
 
 if __name__ == "__main__":
