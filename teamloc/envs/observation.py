@@ -21,7 +21,8 @@ from operator import itemgetter
 
 import numpy as np
 from gymnasium import spaces
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from teamloc.envs.rewards import _component_count
 from teamloc.sim.registry import SENSORS
@@ -73,11 +74,12 @@ class _PairPart:
 
 @dataclass
 class _RowPart:
-    """A row key's bounds and its sensors: stream, fields and their columns (an array; made
-    once, since at every step they cost about as much as filling the rows)."""
+    """A row key's bounds and its sensors: stream, fields, their columns (an array; made
+    once, since at every step they cost about as much as filling the rows) and whether the
+    fields are the rows' trailing floats (see :func:`_reads_trailing`)."""
 
     high: np.ndarray
-    sources: list[tuple[str, tuple[str, ...], np.ndarray]]
+    sources: list[tuple[str, tuple[str, ...], np.ndarray, bool]]  # last: _reads_trailing
 
 
 class SensorObservation:
@@ -116,7 +118,7 @@ class SensorObservation:
                     part = _PairPart.of(cls.stream.name, spec, cls.stream.ends, (n, width), layout)
                     self._pairs.append(part)
             elif isinstance(spec, RowObservation):
-                self._add_rows(cls.stream.name, spec)
+                self._add_rows(cls.stream.name, spec, cls.stream.fields)
         # Flat tuples of what observe needs per part: at every step, looking the same things
         # up on the parts cost about as much as filling the arrays.
         # The part whose mask gives the mutual-bearing graph (see observe's graph).
@@ -132,10 +134,10 @@ class SensorObservation:
                 return part.spec.mask
         return None
 
-    def _add_rows(self, stream: str, spec: RowObservation) -> None:
+    def _add_rows(self, stream: str, spec: RowObservation, layout: tuple) -> None:
         high = np.broadcast_to(np.array(spec.high, dtype=np.float32), (self.n, len(spec.high)))
         fields, cols = zip(*spec.columns, strict=True)
-        source = (stream, fields, np.array(cols))
+        source = (stream, fields, np.array(cols), _reads_trailing(layout, fields))
         part = self._rows.get(spec.key)
         if part is None:
             self._rows[spec.key] = _RowPart(high.copy(), [source])
@@ -198,12 +200,14 @@ class SensorObservation:
             out = np.zeros(shape, np.float32)
             for stream, views_of, chunks in sources:
                 rows = measurement[stream]
-                if len(rows):
-                    views = views_of(rows)  # robot, then each field once
-                    for (a, b, c, d), cols in chunks:
-                        _fill_columns(
-                            out, views[0], views[a], views[b], views[c], views[d], cols, high
-                        )
+                if not len(rows):
+                    continue
+                if views_of is None:  # the rows themselves: no field views (see _row_plan)
+                    _fill_trailing(out, rows, chunks, high)
+                    continue
+                views = views_of(rows)  # robot, then each field once
+                for (a, b, c, d), cols in chunks:
+                    _fill_columns(out, views[0], views[a], views[b], views[c], views[d], cols, high)
             obs[key] = out
         return obs
 
@@ -237,13 +241,18 @@ def _pair_plan(part: _PairPart, graph: bool) -> tuple:
 
 
 def _row_plan(key: str, part: _RowPart) -> tuple:
-    """A row key's plan: key, shape, bounds and per source its stream, the getter of the
-    views it needs (``robot`` and each field once) and its fields in chunks of four as
-    positions in those views (the compiled fill takes four value arrays; a shorter chunk
-    repeats its last field and column, which writes the same entry twice)."""
+    """A row key's plan: key, shape, bounds and per source its stream and either ``None`` and
+    the fields' columns (an int64 array), where the fields are the rows' trailing floats
+    (:func:`_fill_trailing` reads them from the rows), or the getter of the views it needs
+    (``robot`` and each field once) and its fields in chunks of four as positions in those
+    views (the compiled fill takes four value arrays; a shorter chunk repeats its last field
+    and column, which writes the same entry twice)."""
     high = np.ascontiguousarray(part.high)
     sources = []
-    for stream, fields, cols in part.sources:
+    for stream, fields, cols, trailing in part.sources:
+        if trailing:
+            sources.append((stream, None, np.array(cols, np.int64)))
+            continue
         names = list(dict.fromkeys(fields))
         chunks = []
         for s in range(0, len(fields), 4):
@@ -254,6 +263,71 @@ def _row_plan(key: str, part: _RowPart) -> tuple:
             chunks.append((tuple(at), np.array(columns, np.int64)))
         sources.append((stream, itemgetter("robot", *names), tuple(chunks)))
     return key, high.shape, high, tuple(sources)
+
+
+_MAX_TRAILING = 4  # trailing float fields _trailing_floats gives
+
+
+def _reads_trailing(layout: tuple, fields: tuple[str, ...]) -> bool:
+    """Whether a row stream's ``fields`` are, in order, the trailing floating-point fields of
+    its ``layout`` ((name, type) pairs) and its second field is ``robot``: then
+    :func:`_fill_trailing` reads them from the rows themselves (:func:`_trailing_floats`
+    finds the same fields in the rows' record type)."""
+    names = [name for name, _ in layout]
+    trailing: list[str] = []
+    for name, kind in reversed(layout):
+        if not np.issubdtype(kind, np.floating):
+            break
+        trailing.insert(0, name)
+    return (
+        len(names) > 1
+        and names[1] == "robot"
+        and tuple(trailing) == tuple(fields)
+        and 1 <= len(fields) <= _MAX_TRAILING
+    )
+
+
+@njit(cache=True)
+def _fill_trailing(out, rows, cols, high):
+    """:func:`_fill_columns` of rows whose observed fields are their trailing floats (see
+    :func:`_reads_trailing`), read from the rows themselves: field views of the rows cost
+    about as much as the fill."""
+    for k in range(rows.shape[0]):
+        r = rows[k]
+        i = r[1]
+        values = _trailing_floats(r)
+        for f in range(len(values)):
+            c = cols[f]
+            out[i, c] = min(max(values[f], -high[i, c]), high[i, c])
+
+
+def _trailing_floats(row):
+    """A record's trailing floating-point fields, as a tuple (compiled code only)."""
+    raise NotImplementedError("compiled code only (see _trailing_floats_kernel)")
+
+
+@overload(_trailing_floats)
+def _trailing_floats_kernel(row):
+    fields = sorted(row.fields.items(), key=lambda item: item[1].offset)
+    names: list[str] = []
+    for name, field in reversed(fields):
+        if not isinstance(field.type, types.Float):
+            break
+        names.insert(0, name)
+    # The names are constants of each implementation: numba reads record fields by constant.
+    if len(names) == 1:
+        (a,) = names
+        return lambda row: (row[a],)
+    if len(names) == 2:
+        a, b = names
+        return lambda row: (row[a], row[b])
+    if len(names) == 3:
+        a, b, c = names
+        return lambda row: (row[a], row[b], row[c])
+    if len(names) == 4:
+        a, b, c, d = names
+        return lambda row: (row[a], row[b], row[c], row[d])
+    return None  # more than _MAX_TRAILING: _reads_trailing keeps such rows out
 
 
 @njit(cache=True)

@@ -330,17 +330,17 @@ class TeamLocalizationEnv(WorldEnv):
 
     def _reward(self) -> float:
         n, (m, components) = self.n, self._graph.counts
-        stats = self._stats
-        stats["cycles"] = m - n + components
+        stats, kind = self._stats, self.reward_kind
+        stats["cycles"] = cycles = m - n + components
         stats["components"] = components
-        if self.reward_kind == "localization":
-            err = self._stats["localization_error"]
+        if kind == "cycles":  # the default first
+            return float(cycles)
+        if kind == "localization":
+            err = stats["localization_error"]
             # 0.0 - x, not -x: a perfect estimate scores 0.0, not -0.0
             return 0.0 - float(np.mean(np.where(np.isfinite(err), err, UNLOCALIZED_ERROR)))
-        if self.reward_kind == "cycles":
-            return float(stats["cycles"])
         edges = self._graph.edges()
-        if self.reward_kind == "rigid":
+        if kind == "rigid":
             return float(largest_rigid_component(n, edges, self._dim))
         b = self.world.last_measurement["bearings"]
         az = np.zeros((n, n))

@@ -136,3 +136,31 @@ def test_a_pair_observation_has_one_or_two_values():
     three = PairObservation(tuple(ObsValue(k, k, 0.0, 1.0) for k in "abc"), mask="m")
     with pytest.raises(ValueError, match="'m': one or two values"):
         _PairPart.of("bearings", three, ("observer", "target"), (2, 2))
+
+
+def test_rows_read_by_position_fill_like_field_views(world, monkeypatch):
+    from teamloc.envs import observation
+
+    sc = load_scenario(SCENARIO)
+    by_position = SensorObservation(sc)
+    monkeypatch.setattr(observation, "_reads_trailing", lambda layout, fields: False)
+    by_views = SensorObservation(sc)
+    # odometry (x, y, theta) and quad_odometry (x, y, z, yaw): their rows' trailing floats
+    assert all(src[1] is None for src in by_position._row_plans[0][3])
+    assert all(src[1] is not None for src in by_views._row_plans[0][3])
+    meas = world.last_measurement
+    assert len(meas["odometry"]) and len(meas["quad_odometry"])
+    a, b = by_position.observe(meas)["odometry"], by_views.observe(meas)["odometry"]
+    assert a.dtype == b.dtype == np.float32
+    np.testing.assert_array_equal(a, b)
+
+
+def test_only_trailing_float_fields_after_the_robot_are_read_by_position():
+    from teamloc.envs.observation import _reads_trailing
+
+    layout = (("tick", np.int32), ("robot", np.int16), ("n", np.int32), ("x", np.float64))
+    assert _reads_trailing(layout, ("x",))
+    assert not _reads_trailing(layout, ("n", "x"))  # an integer field
+    assert not _reads_trailing((("tick", np.int32), ("x", np.float64)), ("x",))  # no robot
+    many = layout + tuple((f"v{k}", np.float64) for k in range(4))
+    assert not _reads_trailing(many, ("x", "v0", "v1", "v2", "v3"))  # more than four
