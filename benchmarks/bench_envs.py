@@ -6,8 +6,8 @@ Targets (issue 6): >= 1,000 env steps/s for the single env; the 2-worker async v
 of many short repeats, the single env and the vector env alternating (bursts of foreign load
 then spoil a few windows, not the median); the ratio is the median of the per-repeat ratios.
 Also printed: where a single env step's time goes (physics; the sensing tick's Python part,
-``Sensors.measure``; the rest of the World, which includes the event loop's compiled call with
-the control event and the tick's compiled part: kinematics, line of sight, the rows; the
+recording it; the rest of the World, which includes the event loop's compiled call with the
+control event and the tick's compiled part: kinematics, line of sight, the rows; the
 env), timed on the same world, with the step's overhead over its own physics in bare
 ``mj_step``s (issue 16: at most 2; the median of five rounds, run first); the env's own parts
 (its hooks, each timed on a second env); per reward kind, the step's overhead and the reward and
@@ -135,15 +135,20 @@ def timed(times: dict[str, list[float]], name: str, fn):
 
 def breakdown(steps: int) -> dict[str, float]:
     """Median microseconds per env step of its parts, all timed inside the same steps: the
-    World's step and its sensing tick through timing shims on this env's world, the physics
-    of one control period by stepping a copy of the state alongside."""
+    World's step and its sensing tick's Python part through timing shims on this env's world
+    (``World._record_ticks`` where the event loop runs the whole tick, else
+    ``Sensors.measure``), the physics of one control period by stepping a copy of the state
+    alongside."""
     env = gym.make(ENV_ID).unwrapped
     env.reset(seed=0)
     world = env.world
     times: dict[str, list[float]] = {"World.step": [], "sensing": []}
 
     world.step = timed(times, "World.step", world.step)
-    world.sensors.measure = timed(times, "sensing", world.sensors.measure)
+    if world._packed_loop()[3]:  # the ticks recorded from the loop's blocks
+        world._record_ticks = timed(times, "sensing", world._record_ticks)
+    else:
+        world.sensors.measure = timed(times, "sensing", world.sensors.measure)
     twin = mujoco.MjData(world.model)
     total, physics = [], []
     for a in actions(env.action_space, steps, seed=1):
@@ -323,7 +328,7 @@ def main() -> None:
     overhead = (env_us - parts["physics"]) / bare
     print(
         f"overhead over its own physics: median of {len(rounds)} rounds {overhead:.2f} bare "
-        f"mj_steps (rounds {', '.join(f'{x:.2f}' for x in overheads)}; that round: measure "
+        f"mj_steps (rounds {', '.join(f'{x:.2f}' for x in overheads)}; that round: tick's Python "
         f"{parts['sensing'] / bare:.2f}, rest of World {rest / bare:.2f}, env "
         f"{(env_us - parts['World.step']) / bare:.2f}); target <= 2: "
         f"{'met' if overhead <= 2 else 'NOT met'}"

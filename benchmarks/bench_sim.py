@@ -31,7 +31,7 @@ import numpy as np
 from teamloc.sim import sensing
 from teamloc.sim.line_of_sight import AnalyticCaster
 from teamloc.sim.scenario import scenario_names
-from teamloc.sim.sensing import RayCaster, Sensors
+from teamloc.sim.sensing import RayCaster
 from teamloc.sim.sensors import fused
 from teamloc.sim.world import World
 
@@ -124,11 +124,11 @@ def run_split(world: World, repeats: int) -> dict[str, float]:
     """Where a full run's CPU time goes [s]: the physics of its own motion (the run's
     controls replayed into ``mj_step`` between the same event steps, no events); the
     sensing ticks' compiled part, which the event loop runs inside its call
-    (``mj_kinematics``, geometry and line of sight, the fused rows: timed from Python in
-    another run, :func:`compiled_sensing`); their Python part, ``Sensors.measure`` (the rows
-    collected, or made where they are not fused) and the rest of ``World._sense`` (true
-    poses, staging the rows into the recording); and the control and attitude events with
-    the event loop (the rest)."""
+    (``mj_kinematics``, geometry and line of sight, the fused rows and true poses: timed from
+    Python in another run, :func:`compiled_sensing`); their Python part (``World._sense``
+    where Python runs a tick, ``World._record_ticks`` and ``World._flush``: the ticks' spans,
+    times and last rows, the copies into the recording's buffers); and the control and
+    attitude events with the event loop (the rest)."""
     segments = control_segments(world)
 
     def replay() -> None:
@@ -138,47 +138,49 @@ def run_split(world: World, repeats: int) -> dict[str, float]:
             world.data.ctrl[:] = ctrl
             mujoco.mj_step(world.model, world.data, n)
 
-    parts: dict[str, list[float]] = {k: [] for k in ("full", "physics", "sense", "measure")}
+    names = ("_sense", "_record_ticks", "_flush")
+    parts: dict[str, list[float]] = {k: [] for k in ("full", "physics", "python")}
     for _ in range(repeats):
-        spent = {"sense": 0.0, "measure": 0.0}
-        real = {"sense": World._sense, "measure": Sensors.measure}
-        World._sense, Sensors.measure = (
-            _cpu(real["sense"], spent, "sense"),
-            _cpu(real["measure"], spent, "measure"),
-        )
+        spent = [0.0]
+        real = {name: getattr(World, name) for name in names}
+        depth = [0]
+        for name in names:
+            setattr(World, name, _outermost(real[name], spent, depth))
         try:
             t0 = time.process_time()
             world.reset()
             world.run()
             parts["full"].append(time.process_time() - t0)
         finally:
-            World._sense, Sensors.measure = real["sense"], real["measure"]
-        parts["sense"].append(spent["sense"])
-        parts["measure"].append(spent["measure"])
+            for name in names:
+                setattr(World, name, real[name])
+        parts["python"].append(spent[0])
         parts["physics"].append(median_time(replay, 1))
     compiled = sum(compiled_sensing(world).values())
     # Each part per repeat (the events and loop: what the run spent beyond its ticks and the
     # replay next to it), then medians: differences of medians swing more on a loaded machine.
-    full, sense, measure = parts["full"], parts["sense"], parts["measure"]
-    rest = [f - s - p - compiled for f, s, p in zip(full, sense, parts["physics"], strict=True)]
-    ticks = [s - m for s, m in zip(sense, measure, strict=True)]
+    full, python = parts["full"], parts["python"]
+    rest = [f - s - p - compiled for f, s, p in zip(full, python, parts["physics"], strict=True)]
     return {
         "physics (own motion)": statistics.median(parts["physics"]),
         "control+attitude+loop": statistics.median(rest),
         "sensing compiled": compiled,
-        "sensing Python (measure)": statistics.median(measure),
-        "truth+recording": statistics.median(ticks),
+        "ticks' Python part (recording)": statistics.median(python),
     }
 
 
-def _cpu(fn, spent: dict, key: str):
-    """``fn`` adding its CPU time to ``spent[key]``."""
+def _outermost(fn, spent: list, depth: list):
+    """``fn`` adding its CPU time to ``spent[0]`` where no other such call encloses it."""
 
     def timed(*args, **kwargs):
+        depth[0] += 1
         t0 = time.process_time()
-        out = fn(*args, **kwargs)
-        spent[key] += time.process_time() - t0
-        return out
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            depth[0] -= 1
+            if depth[0] == 0:
+                spent[0] += time.process_time() - t0
 
     return timed
 

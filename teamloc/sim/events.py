@@ -220,9 +220,10 @@ def _act(dt, wheels_on, air_on, xy, yaw, pos, vel, ctrl, index, ground, air, qua
 
 
 # --- the event loop ------------------------------------------------------------------------
-# Why advance returned: the target step reached, a sensing tick due, or planners' draws due
-# (NONE: the events of a step are done, the loop goes on).
-DONE, SENSE, DRAW, NONE = 0, 1, 2, -1
+# Why advance returned: the target step reached, a sensing tick due, planners' draws due, or
+# (with the ticks recorded in the loop) a block of rows nearly full (NONE: the events of a step
+# are done, the loop goes on).
+DONE, SENSE, DRAW, FULL, NONE = 0, 1, 2, 3, -1
 
 
 def mj_step_address(name: str = "mj_step") -> int:
@@ -329,14 +330,19 @@ def advance(k, target, tick, skip, clock, flags, step, mj, index, ground, air, q
 def advance_sensing(
     k, target, tick, skip, clock, flags, step, sense, mj, index, ground, air, quad, command
 ):
-    """:func:`advance`, which at a due sensing tick also runs the compiled part of the tick
-    before it returns :data:`SENSE`: ``mj_kinematics``, the sensing kernel (pair geometry,
-    reach, line of sight, listing) and, with the shipped sensors, their rows
-    (:func:`teamloc.sim.sensors.fused.tick_rows`), so that Python only collects them
+    """:func:`advance`, which at a due sensing tick also runs the compiled part of the tick:
+    ``mj_kinematics``, the sensing kernel (pair geometry, reach, line of sight, listing) and,
+    with the shipped sensors, their rows and the true poses
+    (:func:`teamloc.sim.sensors.fused.tick_rows`).
+
+    With the rows made here the tick is done: the loop goes on (the tick's events next) and
+    Python records the ticks' rows from their blocks after the call; it returns early,
+    :data:`FULL`, where a block is nearly full. Otherwise it returns :data:`SENSE` before the
+    tick's events, and Python makes the rows
     (:meth:`teamloc.sim.sensing.Sensors.measure` with ``prepared``). A tick due at
-    ``target`` itself (the environments' step ends on one) is run so too, and returned as
-    :data:`SENSE` at ``k == target``: the events at ``target`` stay for the next call, which
-    runs them after the tick, as they would have been.
+    ``target`` itself (the environments' step ends on one) is run so too, at ``k == target``:
+    the events at ``target`` stay for the next call, which runs them after the tick, as they
+    would have been.
 
     Parameters
     ----------
@@ -350,23 +356,33 @@ def advance_sensing(
     Returns
     -------
     k, why : int
-        As for :func:`advance`.
+        As for :func:`advance`, and :data:`FULL`.
+    tick : int
+        The next tick's index (after the ticks the loop recorded).
     """
+    fused, state = sense[3], sense[2].state
     while k < target:
         why = (
             NONE if skip else _events(k, tick, clock, flags, mj, index, ground, air, quad, command)
         )
         if why == SENSE:
             _sensing_tick(k, tick, clock[0], step, sense)
+            if fused:
+                tick += 1
+                if state[1]:
+                    return k, FULL, tick
+                continue  # the tick's events next
         if why != NONE:
-            return k, why
+            return k, why, tick
         skip = False
         k = _physics(k, target, clock, step)
     ks = clock[2]
     if k % ks == 0 and tick == k // ks:
         _sensing_tick(k, tick, clock[0], step, sense)
-        return k, SENSE
-    return k, DONE
+        if not fused:
+            return k, SENSE, tick
+        tick += 1
+    return k, DONE, tick
 
 
 @njit(cache=True)
@@ -414,10 +430,11 @@ def pack_loop(clock, step, sense, mj, index, ground, air, quad, command):
 @njit(cache=True)
 def advance_packed(k, target, tick, skip, wheels_on, air_on, loop):
     """:func:`advance` with the fixed arguments of a :class:`Loop` (``wheels_on``,
-    ``air_on``: the ``flags``)."""
+    ``air_on``: the ``flags``); returns ``(k, why, tick)`` as :func:`advance_sensing` does."""
     flags = (wheels_on, air_on)
     args = (loop.mj, loop.index, loop.ground, loop.air, loop.quad, loop.command)
-    return advance(k, target, tick, skip, loop.clock, flags, loop.step, *args)
+    k, why = advance(k, target, tick, skip, loop.clock, flags, loop.step, *args)
+    return k, why, tick
 
 
 @njit(cache=True)

@@ -47,7 +47,7 @@ from teamloc.sim.sensors.base import (
     row_maker,
     shipped_rows,
 )
-from teamloc.sim.sensors.fused import TickRows, fusable, null_pack
+from teamloc.sim.sensors.fused import TickRows, fusable, null_pack, tick_rows
 
 
 class TeamIndex:
@@ -405,7 +405,8 @@ class Sensors:
             return None
         slots = {sensor: self._slots[sensor] for sensor in packed}
         room = self._listed.shape[2]
-        return TickRows(self.sensors, packed, slots, self._count, data, room, self.period)
+        args = (self._count, data, room, self.period, self.team.pose_idx)
+        return TickRows(self.sensors, packed, slots, *args)
 
     def geometry(self, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
         """Noise-free geometry of every (observer, target) pair, targets being the robots'
@@ -437,6 +438,35 @@ class Sensors:
         if self._tick_rows is None:
             return tick, null_pack(next(iter(self.sensors.values())).rng, data), False
         return tick, self._tick_rows.pack, True
+
+    @property
+    def fused_rows(self) -> TickRows | None:
+        """The shipped sensors' rows made in one compiled call, in blocks
+        (:class:`~teamloc.sim.sensors.fused.TickRows`; bound by the first tick), or
+        ``None``."""
+        return self._tick_rows
+
+    def record_offsets(self) -> list[int]:
+        """Where :attr:`fused_rows`' blocks stand (``offsets.tolist()``): noted before and
+        after ticks, it spans their rows in ``fused_rows.views()``."""
+        return self._tick_rows.offsets.tolist()
+
+    def run_tick(self, tick: int, data: mujoco.MjData, time: float) -> None:
+        """The compiled part of a tick (:meth:`compiled_tick`: geometry, line of sight, the
+        fused rows and true poses) run from Python on ``data`` (kinematics up to date), its
+        rows left in the blocks of :attr:`fused_rows` (for a caller that records from them).
+
+        Raises
+        ------
+        RuntimeError
+            Where the tick has Python parts or the rows are not fused (use :meth:`measure`).
+        """
+        compiled = self.compiled_tick(data)
+        if compiled is None or not compiled[2]:
+            raise RuntimeError("run_tick: the tick is not compiled with fused rows here")
+        args, pack, _ = compiled
+        _analytic_tick(*args)
+        tick_rows(pack, tick, float(time))
 
     def measure(
         self, tick: int, data: mujoco.MjData, time: float | None = None, prepared: bool = False

@@ -32,6 +32,7 @@ from teamloc.models.scene import EYE, build_scene
 from teamloc.sim.control import QuadController
 from teamloc.sim.events import (
     DONE,
+    DRAW,
     SENSE,
     advance_packed,
     advance_sensing_packed,
@@ -255,6 +256,10 @@ class World:
         self._times: list[float] = []
         self._truth = _Buffer(np.dtype((sc.precision, (team.n, 7))))
         self._staged: list[tuple[dict[str, np.ndarray], np.ndarray]] = []
+        # Ticks recorded in blocks (_record_ticks), not yet copied into the buffers: per call
+        # of the loop, the blocks' views and their offsets before and after.
+        self._spans: list[tuple[list[np.ndarray], list[int], list[int]]] = []
+        self._span_ticks = 0
         self.last_measurement: dict[str, np.ndarray] | None = None
         self._sensed: tuple[int, np.ndarray] | None = None  # step and poses of the last tick
 
@@ -294,17 +299,21 @@ class World:
         """The compiled loop of :meth:`_advance_to` and its packed arguments
         (:func:`teamloc.sim.events.pack_loop`), built on first use after :meth:`_bind` (after
         :meth:`_sensing_in_loop`, which a benchmark may set to ``None`` first); also whether
-        it runs the sensing tick's compiled part."""
+        it runs the sensing tick's compiled part, and whether it records the ticks too (the
+        shipped sensors' rows and the truth in blocks: :meth:`_record_ticks`)."""
         if self._loop is None:
             sensing = self._sensing_in_loop()
             loop = advance_packed if sensing is None else advance_sensing_packed
             args = (self._clock, self._mj_step, (0, ()) if sensing is None else sensing)
-            self._loop = loop, pack_loop(*args, *self._event_args), sensing is not None
+            packed = pack_loop(*args, *self._event_args)
+            self._loop = loop, packed, sensing is not None, sensing is not None and sensing[3]
         return self._loop
 
     def __getstate__(self) -> dict[str, Any]:
         """The world's attributes for ``pickle`` and ``copy``, without the bound views and
-        the ``MjSpec`` (which pickles not: it is built again from the scenario)."""
+        the ``MjSpec`` (which pickles not: it is built again from the scenario). The ticks
+        recorded in blocks are copied into the buffers first (the blocks are not kept)."""
+        self._flush()
         return {k: v for k, v in self.__dict__.items() if k not in self._BOUND + ("spec",)}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -420,7 +429,9 @@ class World:
     def _sense(self, prepared: bool = False) -> None:
         """One sensing tick: every sensor's rows and the true poses, staged for the buffers
         (``prepared``: the event loop ran ``mj_kinematics`` and the compiled part of the
-        tick, :meth:`teamloc.sim.sensing.Sensors.compiled_tick`).
+        tick, :meth:`teamloc.sim.sensing.Sensors.compiled_tick`); where the event loop
+        records its ticks, the tick's compiled part run from here and recorded the same way
+        (:meth:`_record_ticks`).
 
         The rows are kept as they are (read-only: they are also ``last_measurement``)
         and copied into the buffers every :data:`STAGE_TICKS` ticks, a few calls per stream:
@@ -433,6 +444,11 @@ class World:
             # poses, which the sensors and ray casts use) one step behind: refresh them.
             mujoco.mj_kinematics(self.model, d)
         now = self.time
+        if self._packed_loop()[3]:
+            start = self.sensors.record_offsets()
+            self.sensors.run_tick(self.tick, d, now)
+            self._record_ticks(start, self.tick + 1)
+            return
         meas = self.sensors.measure(self.tick, d, now, prepared)
         # The caller's own dict of the rows, which are read-only views: replacing or deleting
         # its entries cannot reach the staged rows (the recording's), nor can writing to them.
@@ -446,14 +462,57 @@ class World:
         if len(self._staged) >= STAGE_TICKS:
             self._flush()
 
+    def _record_ticks(self, start: list[int], tick: int) -> None:
+        """Record the ticks from ``self.tick`` to ``tick`` (excluded) that the compiled tick
+        wrote into its blocks since their offsets were ``start``: their span in the blocks
+        (copied into the buffers every :data:`STAGE_TICKS` ticks, :meth:`_flush`), their
+        times, and the last tick as ``last_measurement`` and :meth:`sensed_poses`; then the
+        blocks that are nearly full are renewed (the spans keep the old ones).
+
+        So a run makes no Python object per tick: the event loop runs the ticks inside its
+        compiled call and comes back once per call (or when a block is nearly full).
+        """
+        fused = self.sensors.fused_rows
+        self._spans.append((fused.views(), start, fused.offsets.tolist()))
+        self._span_ticks += tick - self.tick
+        ks, dt = self.steps_per_sense, self.scenario.physics_dt
+        self._times.extend((t * ks) * dt for t in range(self.tick, tick))  # as self.time
+        self.tick = tick
+        self.last_measurement = fused.last()
+        self._sensed = ((tick - 1) * ks, fused.last_poses())
+        fused.renew()
+        if self._span_ticks >= STAGE_TICKS:
+            self._flush()
+
     def _flush(self) -> None:
-        """Copy the staged ticks' rows and poses into the buffers, in tick order."""
+        """Copy the staged ticks' rows and poses, or the spans of the recorded ones, into the
+        buffers, in tick order."""
+        if self._spans:
+            self._flush_spans()
         staged, self._staged = self._staged, []
         if not staged:
             return
         for name, buffer in self._buffers.items():
             buffer.extend_many([meas[name] for meas, _ in staged if len(meas[name])])
         self._truth.extend(_stack([poses for _, poses in staged]))
+
+    def _flush_spans(self) -> None:
+        """Copy the recorded ticks' spans into the buffers: per stream, the spans that follow
+        each other in one block are one slice (usually one per stream)."""
+        spans, self._spans, self._span_ticks = self._spans, [], 0
+        names = self.sensors.fused_rows.names
+        for s, buffer in enumerate([*(self._buffers[name] for name in names), self._truth]):
+            runs: list[list] = []
+            for views, a, b in spans:
+                if runs and runs[-1][0] is views[s] and runs[-1][2] == a[s]:
+                    runs[-1][2] = b[s]
+                elif b[s] > a[s]:
+                    runs.append([views[s], a[s], b[s]])
+            parts = [view[a:b] for view, a, b in runs]
+            if s < len(names):
+                buffer.extend_many(parts)
+            elif parts:
+                buffer.extend(_stack_blocks(parts))
 
     def _control(self, attitude: bool) -> None:
         """Planners (or the external commands), go-to-goal and the quadrotors' position
@@ -495,18 +554,22 @@ class World:
             return
         skip = False
         flags = (self._wheels_commanded, self._air_commanded)
-        loop, packed, prepared = self._packed_loop()
+        loop, packed, prepared, recorded = self._packed_loop()
+        sensors = self.sensors
         while True:
-            k, why = loop(self.step_index, target, self.tick, skip, *flags, packed)
+            start = sensors.record_offsets() if recorded else None
+            k, why, tick = loop(self.step_index, target, self.tick, skip, *flags, packed)
             self.step_index = k
+            if tick != self.tick:  # ticks the loop ran and left in its blocks
+                self._record_ticks(start, tick)
             if why == DONE:
                 return
-            skip = why != SENSE
+            skip = why == DRAW
             if why == SENSE:
                 self._sense(prepared)
                 if k == target:  # the tick due at the target: nothing left before it
                     return
-            else:  # the control event at k flagged a robot
+            elif why == DRAW:  # the control event at k flagged a robot
                 self._draw_and_finish(len(self.team.air) > 0 and k % self.steps_per_attitude == 0)
 
     def _advance_stepwise(self, target: int) -> None:
@@ -599,6 +662,15 @@ def _joined(arrays: list[np.ndarray]) -> bytes | None:
         return b"".join(arrays)
     except TypeError:  # bytes.join: "expected a bytes-like object"
         return None
+
+
+def _stack_blocks(parts: list[np.ndarray]) -> np.ndarray:
+    """``np.concatenate(parts)`` of C-contiguous arrays of one dtype and row shape as one
+    join of their bytes."""
+    if len(parts) == 1:
+        return parts[0]
+    flat = np.frombuffer(b"".join(parts), parts[0].dtype)
+    return flat.reshape(-1, *parts[0].shape[1:])
 
 
 def _stack(arrays: list[np.ndarray]) -> np.ndarray:

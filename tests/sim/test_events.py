@@ -225,5 +225,6 @@ def test_a_tick_due_where_a_step_ends_runs_inside_the_loop():
         world.step(0)
         for _ in range(30):
             world.step(1)
-    assert len(calls) == 31 and all(calls)  # every tick ends a step; none sensed by Python
+    # Every tick ends a step and runs inside the loop, recorded from its blocks: no Python tick.
+    assert calls == [] and w.tick == 31
     assert_same_bytes(w.recording(), python.recording())

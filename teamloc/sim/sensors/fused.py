@@ -78,11 +78,13 @@ _FIELDS = [
     "quad_params",  # walk, velocity noise, yaw-rate noise, rows (0/1)
     "mj",  # qpos, qvel, xmat of the MjData
     "count",  # (S,) the suite's listed pairs per pair-sensor slot (filled by its tick)
-    "offsets",  # (6,) int64 where each block's next rows go
-    "kept",  # (6,) int64 each stream's rows of the last tick
-    "room",  # (6,) int64 the most rows a stream writes in a tick
+    "offsets",  # (7,) int64 where each block's next rows go (the truth's last)
+    "kept",  # (7,) int64 each stream's rows of the last tick (1 pose per robot: the truth)
+    "room",  # (7,) int64 the most rows a stream writes in a tick
     "blocks",  # the six streams' row blocks, in SHIPPED order (set_blocks)
-    "begun",  # (6,) int64 where each stream's rows of the last tick begin
+    "pose_idx",  # (N, 7) the qpos addresses of the robots' poses x y z qw qx qy qz
+    "truth",  # (T, N, 7) the block of the true poses, one per tick (set_blocks)
+    "begun",  # (7,) int64 where each stream's rows of the last tick begin (the truth last)
     "state",  # (2,) int64: the wheel encoders read before (0/1), a block nearly full (0/1)
     "period",  # the sensing period [s]: the quadrotors' integration step after tick 0
 ]
@@ -91,28 +93,31 @@ structref.define_proxy(TickPack, TickPackType, _FIELDS)
 
 @njit(cache=True)
 def tick_pack(pairs, slots, rng, wheel_int, wheel_state, wheel_params, quad_int, quad_state,
-              quad_params, mj, count, offsets, kept, room, blocks, begun, state,
+              quad_params, mj, count, offsets, kept, room, blocks, pose_idx, truth, begun, state,
               period):  # fmt: skip
     """The :class:`TickPack` of these arguments (see :data:`_FIELDS`); compiled and cached,
     so that building one costs no compilation."""
     return TickPack(
         pairs, slots, rng, wheel_int, wheel_state, wheel_params, quad_int, quad_state,
-        quad_params, mj, count, offsets, kept, room, blocks, begun, state, period,
+        quad_params, mj, count, offsets, kept, room, blocks, pose_idx, truth, begun, state,
+        period,
     )  # fmt: skip
 
 
 @njit(cache=True)
-def set_blocks(pack, blocks):
+def set_blocks(pack, blocks, truth):
     """Replace the pack's blocks (when one is full: every few dozen ticks). The blocks live in
     the pack because record arrays are slow arguments: numba's dispatcher types each in
     Python, about 0.5 us apiece per call."""
     pack.blocks = blocks
+    pack.truth = truth
 
 
 @njit(cache=True, error_model="numpy")
 def tick_rows(pack, tick, time):
-    """One tick's rows of the shipped sensors into the pack's blocks: each stream's at its
-    block's offset (``pack.begun``), which advances by its rows (``pack.kept``).
+    """One tick's rows of the shipped sensors, and the robots' true poses, into the pack's
+    blocks: each stream's at its block's offset (``pack.begun``), which advances by its rows
+    (``pack.kept``).
 
     The world's event loop calls this inside its compiled call, right after the tick's
     geometry and line of sight; :meth:`TickRows.rows` from Python otherwise.
@@ -137,13 +142,26 @@ def tick_rows(pack, tick, time):
     kept[3] = _wheel(pack, b3, offsets[3], tick, started)
     kept[4] = _quad(pack, b4, offsets[4], tick, quad_dt)
     kept[5] = _pair_rows(pairs[3], slots[3], False, b5, offsets[5], tick, time, count)
+    kept[6] = _poses(pack.mj[0], pack.pose_idx, pack.truth, offsets[6])
     full = False
-    sizes = (len(b0), len(b1), len(b2), len(b3), len(b4), len(b5))
-    for s in range(6):
+    sizes = (len(b0), len(b1), len(b2), len(b3), len(b4), len(b5), len(pack.truth))
+    for s in range(7):
         pack.begun[s] = offsets[s]
         offsets[s] += kept[s]
         full |= sizes[s] - offsets[s] < pack.room[s]
     pack.state[0], pack.state[1] = 1, 1 if full else 0
+
+
+@njit(cache=True)
+def _poses(qpos, pose_idx, truth, at):
+    """The robots' poses ``qpos[pose_idx]`` into ``truth[at]`` (none where the block has no
+    room: a pack without robots); how many ticks (1 or 0)."""
+    if at >= truth.shape[0]:
+        return 0
+    for i in range(pose_idx.shape[0]):
+        for c in range(7):
+            truth[at, i, c] = qpos[pose_idx[i, c]]
+    return 1
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -239,11 +257,18 @@ class TickRows:
         The most rows a pair sensor lists in a tick.
     period : float
         The sensing period [s].
+    pose_idx : numpy.ndarray
+        (N, 7) the qpos addresses of the robots' poses (the truth of each tick).
 
     Attributes
     ----------
     pack : TickPack
-        The argument of :func:`tick_rows` (for a caller that runs it, then :meth:`collect`).
+        The argument of :func:`tick_rows` (for a caller that runs it, then :meth:`last`).
+    offsets : numpy.ndarray
+        (7,) where each block's next rows go (the streams', then the truth's): a caller that
+        records the ticks notes them before and after, and slices :meth:`views`.
+    names : list of str
+        The streams, in block order.
     """
 
     def __init__(
@@ -255,15 +280,17 @@ class TickRows:
         data: Any,
         pair_rows: int,
         period: float,
+        pose_idx: np.ndarray,
     ) -> None:
         found = list(sensors.values())
-        self._names = [s.stream.name for s in found]
+        self.names = [s.stream.name for s in found]
         self._dtypes = [s.stream.dtype() for s in found]
         self._wheel = found[_WHEEL]
+        n = len(pose_idx)
         room = [pair_rows if s.enabled else 0 for s in found]
         room[_WHEEL] = len(found[_WHEEL].team.ground) if found[_WHEEL].enabled else 0
         room[_QUAD] = len(found[_QUAD].team.air) if found[_QUAD].enabled else 0
-        self._room = np.array(room, np.int64)
+        self._room = np.array([*room, 1], np.int64)
         # A stream without rows gives its one read-only empty array (as the suite did).
         self._none = {}
         for s, sensor in enumerate(found):
@@ -271,13 +298,17 @@ class TickRows:
                 none = sensor.empty()
                 none.flags.writeable = False
                 self._none[s] = none.view()  # not the owner: that could be made writeable
-        self._offsets, self._kept, self._begun = (np.zeros(6, np.int64) for _ in range(3))
+        self.offsets, self._kept, self._begun = (np.zeros(7, np.int64) for _ in range(3))
         self._state = np.array([int(self._wheel._started), 0], np.int64)
+        self._n = n
         self._blocks = [self._block(s) for s in range(6)]
         self._views = [_read_only(b) for b in self._blocks]
-        self.pack = self._make_pack(found, packed, slots, count, data, period)
+        self._truth = self._truth_block()
+        self._truth_view = _read_only(self._truth)
+        pose_idx = np.ascontiguousarray(pose_idx, np.int64)
+        self.pack = self._make_pack(found, packed, slots, count, data, period, pose_idx)
 
-    def _make_pack(self, found, packed, slots, count, data, period) -> TickPack:
+    def _make_pack(self, found, packed, slots, count, data, period, pose_idx) -> TickPack:
         pairs = [found[k] for k in _PAIR_STREAMS]
         some = next((packed[s][1] for s in pairs if s in packed), None)
         if some is None:  # no pair sensor enabled: any RowPack stands in, never read
@@ -294,17 +325,22 @@ class TickRows:
         mj = (data.qpos, data.qvel, data.xmat)
         return tick_pack(
             row_packs, slot, w.rng, wheel_int, wheel_state, wheel_params, quad_int,
-            (q.bias, q.pose), quad_params, mj, count, self._offsets, self._kept, self._room,
-            tuple(self._blocks), self._begun, self._state, float(period),
+            (q.bias, q.pose), quad_params, mj, count, self.offsets, self._kept, self._room,
+            tuple(self._blocks), pose_idx, self._truth, self._begun, self._state, float(period),
         )  # fmt: skip
 
     def _block(self, s: int) -> np.ndarray:
         """A new block for stream ``s`` (its offset back to 0)."""
         dtype, room = self._dtypes[s], int(self._room[s])
-        self._offsets[s] = 0
+        self.offsets[s] = 0
         return np.empty(
             max(_BLOCK_TICKS * room, _BLOCK_BYTES // dtype.itemsize) if room else 0, dtype
         )
+
+    def _truth_block(self) -> np.ndarray:
+        """A new block of true poses (its offset back to 0)."""
+        self.offsets[6] = 0
+        return np.empty((max(_BLOCK_TICKS, _BLOCK_BYTES // (56 * max(self._n, 1))), self._n, 7))
 
     def rows(self, tick: int, time: float) -> dict:
         """Make the tick's rows (:func:`tick_rows`) and :meth:`collect` them.
@@ -320,35 +356,50 @@ class TickRows:
         return self.collect()
 
     def collect(self) -> dict:
+        """:meth:`last`, then new blocks where one is nearly full (:meth:`renew`)."""
+        out = self.last()
+        self.renew()
+        return out
+
+    def last(self) -> dict:
         """The rows :func:`tick_rows` made last, by stream name: read-only slices of the
-        blocks. Starts new blocks where one is nearly full."""
+        blocks."""
         self._wheel._started = True  # as the sensor's own measure leaves it
-        begun, kept, views, none = (
-            self._begun.tolist(),
-            self._kept.tolist(),
-            self._views,
-            self._none,
-        )
+        begun, kept = self._begun.tolist(), self._kept.tolist()
+        views, none = self._views, self._none
         out = {}
-        for s, name in enumerate(self._names):
+        for s, name in enumerate(self.names):
             if s in none:
                 out[name] = none[s]
             else:
                 a = begun[s]
                 out[name] = views[s][a : a + kept[s]]
-        if self._state[1]:
-            self._renew()
         return out
 
-    def _renew(self) -> None:
-        """New blocks for the streams whose block has less room left than a tick needs (the
-        old blocks live on in their slices)."""
+    def last_poses(self) -> np.ndarray:
+        """(N, 7) the true poses of the tick :func:`tick_rows` made last (read-only)."""
+        return self._truth_view[int(self._begun[6])]
+
+    def views(self) -> list[np.ndarray]:
+        """The blocks as they stand, read-only, per stream in block order, then the true
+        poses (T, N, 7): the rows made between two notes of :attr:`offsets` are
+        ``views()[s][before[s]:after[s]]`` (no block renewed in between)."""
+        return [*self._views, self._truth_view]
+
+    def renew(self) -> None:
+        """New blocks for the streams (and the truth) whose block has less room left than a
+        tick needs (the old blocks live on in their slices)."""
+        if not self._state[1]:
+            return
         for s, block in enumerate(self._blocks):
-            if len(block) - self._offsets[s] < self._room[s]:
+            if len(block) - self.offsets[s] < self._room[s]:
                 self._blocks[s] = self._block(s)
                 self._views[s] = _read_only(self._blocks[s])
+        if len(self._truth) - self.offsets[6] < 1:
+            self._truth = self._truth_block()
+            self._truth_view = _read_only(self._truth)
         self._state[1] = 0
-        set_blocks(self.pack, tuple(self._blocks))
+        set_blocks(self.pack, tuple(self._blocks), self._truth)
 
 
 def null_pack(rng: np.random.Generator, data: Any) -> TickPack:
@@ -366,19 +417,21 @@ def null_pack(rng: np.random.Generator, data: Any) -> TickPack:
     pairs = (_stand_in(rng),) * 4
     empty = np.zeros((0, 2)), np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros((0, 2))
     blocks = tuple(np.empty(0, cls.stream.dtype()) for cls in SHIPPED)
-    six = [np.zeros(6, np.int64) for _ in range(4)]
+    seven = [np.zeros(7, np.int64) for _ in range(4)]
     return tick_pack(
         pairs, np.full(4, -1, np.int64), rng, (np.zeros((0, 2), np.int64), none), empty,
         (0.0, 0.0, 0.0, 0.0), (none, none, none), (np.zeros((0, 3)), np.zeros((0, 4))),
-        (0.0, 0.0, 0.0, 0.0), (data.qpos, data.qvel, data.xmat), none, six[0], six[1], six[2],
-        blocks, six[3], np.zeros(2, np.int64), 0.0,
+        (0.0, 0.0, 0.0, 0.0), (data.qpos, data.qvel, data.xmat), none, seven[0], seven[1],
+        seven[2], blocks, np.zeros((0, 7), np.int64), np.zeros((0, 0, 7)), seven[3],
+        np.zeros(2, np.int64), 0.0,
     )  # fmt: skip
 
 
 def _read_only(block: np.ndarray) -> np.ndarray:
     """``block`` read through a read-only buffer: its slices cannot be made writeable (numpy
     lets a view be made writeable again where the array that owns the memory is)."""
-    return np.frombuffer(memoryview(block.view(np.uint8)).toreadonly(), block.dtype)
+    flat = memoryview(block.reshape(-1).view(np.uint8)).toreadonly()
+    return np.frombuffer(flat, block.dtype).reshape(block.shape)
 
 
 def _robots(ids: Any) -> np.ndarray:

@@ -95,6 +95,36 @@ def test_renewed_blocks_leave_the_rows_handed_out_alone(monkeypatch):
         world.step(1)
         kept.append(world.last_measurement)
     assert [{k: v.tobytes() for k, v in m.items()} for m in kept] == reference
+    assert world.recording().equals(World(BASE).run())
+
+
+def test_the_loop_records_its_ticks_without_python_and_a_copy_goes_on_alike():
+    world = World(BASE)
+    assert world._packed_loop()[3]  # the ticks are recorded from the loop's blocks
+    calls = []
+    sense = world._sense
+    world._sense = lambda prepared=False: calls.append(prepared) or sense(prepared)
+    world.step(20)
+    assert calls == [] and world.tick > 5
+    del world._sense
+    twin = copy.deepcopy(world)  # the recorded spans go to the buffers first
+    reference = World(BASE).run()
+    assert world.run().equals(reference)
+    assert twin.run().equals(reference)
+
+
+def test_rows_measured_outside_the_world_are_not_recorded():
+    world = World(BASE)
+    while not world.done:
+        world.step(2)
+        world.sensors.measure(999, world.data)  # e.g. a probe of the current geometry
+    rec = world.recording()
+    assert len(rec.bearings) and len(rec.odometry)
+    for name in ("bearings", "ranges", "landmark_bearings", "odometry", "quad_odometry"):
+        rows = getattr(rec, name)
+        assert not (rows["tick"] == 999).any(), name
+        assert np.all(np.diff(rows["tick"]) >= 0), name
+    assert len(rec.times) == world.tick == len(rec.truth)
 
 
 def test_rows_cannot_be_made_writeable():
