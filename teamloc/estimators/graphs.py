@@ -18,6 +18,10 @@ measurement and of its column in ``C`` together.
 Everything is vectorised with numpy and ``scipy.sparse``; the only Python loops run over tree
 depth, pointer-doubling rounds, cycle lengths, or (in the greedy independence test of
 :func:`minimum_cycle_basis`) over candidate cycles, with bit operations on Python integers.
+Graphs of at most 64 nodes (a robot team, at every env step) take compiled loops for components,
+breadth-first search and spanning forests instead: the same results, without the per-call cost
+of building ``scipy.sparse`` matrices and of csgraph's input checks (about 50 us a call on 10
+nodes). Valid int64 edge lists pass :func:`validate_edges` in one compiled check as well.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
+from numba import njit
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
@@ -393,6 +398,11 @@ def validate_edges(
     except (ValueError, TypeError) as exc:  # ragged rows, objects numpy cannot stack
         msg = f"{name} must have shape (m, 2), got rows numpy cannot stack ({exc})"
         raise ValueError(msg) from None
+    # Valid int64 edges, the usual case (every env step), pass one compiled check; anything
+    # else, and every failure, goes through the checks below for its message.
+    ok = e.dtype == np.int64 and e.ndim == 2 and e.shape[1] == 2 and e.shape[0] > 0
+    if ok and _edges_valid(e, -1 if n is None else n, allow_duplicates):
+        return e.astype(np.int64)
     if e.size == 0:
         if allow_empty:
             return np.zeros((0, 2), dtype=np.int64)
@@ -432,6 +442,32 @@ def validate_edges(
                 f"{np.sort(dup)[:5].tolist()}"
             )
     return e
+
+
+@njit(cache=True)
+def _edges_valid(e, n, allow_duplicates):
+    # validate_edges' range, self-loop and duplicate tests on int64 edges, in one pass plus a
+    # sort; False sends the caller through the numpy checks (and their messages). Without a
+    # node count, indices from 2**31 on go there too, so that the pair keys cannot overflow.
+    m = e.shape[0]
+    hi = 0
+    for k in range(m):
+        a, b = e[k, 0], e[k, 1]
+        if a < 0 or b < 0 or a == b:
+            return False
+        hi = max(hi, a, b)
+    if hi >= (n if n >= 0 else 2**31):
+        return False
+    if allow_duplicates:
+        return True
+    keys = np.empty(m, dtype=np.int64)
+    for k in range(m):
+        keys[k] = min(e[k, 0], e[k, 1]) * (hi + 1) + max(e[k, 0], e[k, 1])
+    keys.sort()
+    for k in range(1, m):
+        if keys[k] == keys[k - 1]:
+            return False
+    return True
 
 
 def validate_weights(
@@ -680,6 +716,148 @@ def disk_graph(positions: ArrayLike, radius: float) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 
 
+# Graphs with at most this many nodes take the compiled loops below (components, breadth-first
+# search, spanning forests) instead of scipy.sparse and csgraph, whose per-call overhead (~50 us)
+# dominates on ~10-node graphs (components plus forest: 14 us against 1.2 ms at 10 nodes). The
+# loops are O(n + m) and were faster at every size measured (3.6 against 21 ms at 10,000
+# nodes); the threshold keeps large graphs on the long-tested csgraph path. Module state so
+# that the tests can set it to -1 and compare the two paths.
+_SMALL_GRAPH_NODES = 64
+
+
+@njit(cache=True)
+def _small_components(n, edges):
+    # Union-find, then labels in order of each component's smallest node (scanning the nodes
+    # in order meets every component first at its smallest node).
+    parent = np.arange(n)
+    for k in range(edges.shape[0]):
+        a, b = edges[k, 0], edges[k, 1]
+        while parent[a] != a:
+            a = parent[a]
+        while parent[b] != b:
+            b = parent[b]
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    labels = np.empty(n, dtype=np.int64)
+    roots = np.empty(n, dtype=np.int64)
+    count = 0
+    for i in range(n):
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        parent[i] = r  # smaller than i, or i itself: already final
+        if r == i:
+            roots[count] = i
+            labels[i] = count
+            count += 1
+        else:
+            labels[i] = labels[r]
+    return labels, roots[:count].copy()
+
+
+@njit(cache=True)
+def _small_adjacency(n, edges):
+    # Neighbour lists (CSR) with the row of the edge behind each entry.
+    deg = np.zeros(n + 1, dtype=np.int64)
+    for k in range(edges.shape[0]):
+        deg[edges[k, 0] + 1] += 1
+        deg[edges[k, 1] + 1] += 1
+    ptr = np.cumsum(deg)
+    fill = ptr[:-1].copy()
+    nbr = np.empty(ptr[-1], dtype=np.int64)
+    eid = np.empty(ptr[-1], dtype=np.int64)
+    for k in range(edges.shape[0]):
+        a, b = edges[k, 0], edges[k, 1]
+        nbr[fill[a]] = b
+        eid[fill[a]] = k
+        fill[a] += 1
+        nbr[fill[b]] = a
+        eid[fill[b]] = k
+        fill[b] += 1
+    return ptr, nbr, eid
+
+
+@njit(cache=True)
+def _small_bfs(ptr, nbr, eid, sources):
+    # Hop distances by a plain breadth-first search, and each node's predecessor: the
+    # largest-index neighbour one hop closer (with the row of that edge). That is the tie-break
+    # of csgraph.dijkstra(unweighted=True), whose heap pops equally near nodes largest index
+    # first (checked against it in the tests), so both paths build the same forests and every
+    # estimate integrated along them agrees.
+    n = ptr.size - 1
+    dist = np.full(n, np.inf)
+    pred = np.full(n, -9999)
+    pedge = np.full(n, -1)
+    queue = np.empty(n, dtype=np.int64)
+    tail = 0
+    for s in sources:
+        if dist[s] != 0.0:
+            dist[s] = 0.0
+            queue[tail] = s
+            tail += 1
+    head = 0
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for k in range(ptr[v], ptr[v + 1]):
+            u = nbr[k]
+            if dist[u] == np.inf:
+                dist[u] = dist[v] + 1.0
+                queue[tail] = u
+                tail += 1
+            elif dist[u] == dist[v] - 1.0 and u > pred[v]:
+                pred[v] = u
+                pedge[v] = eid[k]
+    return dist, pred, pedge
+
+
+@njit(cache=True)
+def _small_bfs_from(n, edges, sources):
+    ptr, nbr, eid = _small_adjacency(n, edges)
+    dist, pred, _ = _small_bfs(ptr, nbr, eid, sources)
+    return dist, pred
+
+
+@njit(cache=True)
+def _small_farthest(dist, labels, count):
+    # Farthest node of each component (ties: smallest index), as _argmax_per_group.
+    best = np.full(count, -1)
+    for i in range(dist.size):
+        c = labels[i]
+        if best[c] < 0 or dist[i] > dist[best[c]]:
+            best[c] = i
+    return best
+
+
+@njit(cache=True)
+def _small_forest(n, edges, labels, sources, central):
+    # spanning_forest in one compiled call: the double-sweep centres (when central) as
+    # _central_roots picks them, then the forest from those roots.
+    ptr, nbr, eid = _small_adjacency(n, edges)
+    count = sources.size
+    roots = sources.copy()
+    if central:
+        dist, _, _ = _small_bfs(ptr, nbr, eid, sources)
+        far = _small_farthest(dist, labels, count)
+        dist2, pred2, _ = _small_bfs(ptr, nbr, eid, far)
+        roots = _small_farthest(dist2, labels, count)
+        for c in range(count):
+            for _ in range(int(dist2[roots[c]] // 2)):
+                roots[c] = pred2[roots[c]]
+    dist, pred, pedge = _small_bfs(ptr, nbr, eid, roots)
+    parent = np.arange(n)
+    sign = np.zeros(n)
+    depth = np.zeros(n, dtype=np.int64)
+    tree = np.zeros(edges.shape[0], dtype=np.bool_)
+    for i in range(n):
+        depth[i] = int(dist[i])
+        if pred[i] >= 0:
+            parent[i] = pred[i]
+            sign[i] = 1.0 if edges[pedge[i], 0] == pred[i] else -1.0
+            tree[pedge[i]] = True
+    return np.sort(roots), parent, pedge, sign, depth, tree
+
+
 @dataclass(frozen=True)
 class Components:
     """Connected components.
@@ -720,6 +898,9 @@ def connected_components(n: int, edges: np.ndarray) -> Components:
     >>> c.count, c.labels.tolist(), c.roots.tolist()
     (3, [0, 1, 2, 1, 2], [0, 1, 2])
     """
+    if n <= _SMALL_GRAPH_NODES:
+        labels, roots = _small_components(n, np.ascontiguousarray(edges, dtype=np.int64))
+        return Components(count=len(roots), labels=labels, roots=roots)
     count, labels = csgraph.connected_components(adjacency_matrix(n, edges), directed=False)
     # Relabel so that component c is the one whose smallest node is the c-th smallest root.
     first = np.full(count, n, dtype=np.int64)
@@ -760,8 +941,10 @@ class SpanningForest:
 
 def _bfs_from(n: int, edges: np.ndarray, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Hop distances and BFS predecessors from a set of sources (a virtual super-root joined to
-    all of them), in one csgraph call."""
+    all of them), in one csgraph call (or its compiled equivalent for small graphs)."""
     s = np.asarray(sources, dtype=np.int64)
+    if n <= _SMALL_GRAPH_NODES:
+        return _small_bfs_from(n, np.ascontiguousarray(edges, dtype=np.int64), s)
     aug = np.vstack([edges, np.column_stack([np.full(len(s), n), s])])
     A = adjacency_matrix(n + 1, aug)
     dist, pred = csgraph.dijkstra(A, indices=n, unweighted=True, return_predecessors=True)
@@ -833,12 +1016,16 @@ def spanning_forest(
     ([0, 0, 3, 0], [0, 1, 2, 1], [True, False, True, True])
     """
     comps = connected_components(n, edges) if components is None else components
-    if roots is None:
-        r = _central_roots(n, edges, comps)
-    else:
+    if roots is not None:
         r = np.asarray(roots, dtype=np.int64).ravel()
         if len(r) != comps.count or len(np.unique(comps.labels[r])) != comps.count:
             raise ValueError("roots must hold exactly one node of every connected component")
+    if n <= _SMALL_GRAPH_NODES:
+        e = np.ascontiguousarray(edges, dtype=np.int64)
+        central = roots is None
+        out = _small_forest(n, e, comps.labels, comps.roots if central else r, central)
+        return SpanningForest(*out)
+    r = _central_roots(n, edges, comps) if roots is None else r
     dist, pred = _bfs_from(n, edges, r)
     depth = dist.astype(np.int64)
     parent = np.where(pred < 0, np.arange(n), pred)

@@ -36,6 +36,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
+from numba import njit
 from numpy.typing import ArrayLike
 
 from teamloc.estimators.bearing import GlobalBearingResult, global_bearing_embedding
@@ -44,6 +45,8 @@ from teamloc.estimators.graphs import (
     MAX_WEIGHT,
     Components,
     CycleBasis,
+    _small_components,
+    _small_forest,
     adjacency_matrix,
     as_float_array,
     connected_components,
@@ -59,7 +62,7 @@ from teamloc.estimators.graphs import (
     validate_number,
     validate_weights,
 )
-from teamloc.geometry import wrap_angle
+from teamloc.geometry import wrap_angle, wrap_scalar
 
 __all__ = [
     "CycleDistributedResult",
@@ -851,6 +854,231 @@ def _chordal_estimate(
     return theta_c, cert, iters, init
 
 
+# --------------------------------------------------------------------------------------------
+# small graphs: the same algorithm on dense arrays, compiled
+# --------------------------------------------------------------------------------------------
+
+# synchronize() runs its numerical part in compiled loops on dense arrays up to this many
+# nodes: on a 10-robot team (at every env step) building and multiplying scipy.sparse matrices
+# cost ~2.5 ms a call and numpy's per-call overhead on 10-element arrays ~0.3 ms, the
+# arithmetic a few us. Measured (disk graphs, mean degree ~5, 2 shared cores): 0.13 / 0.6 ms
+# against 2.7 / 3.5 ms sparse at 10 / 56 nodes, a tie at 64, the dense path losing from 72 on
+# (its O(n^2 m) solve for all edge columns). Module state so that the tests can set it to -1
+# and compare both paths.
+_SMALL_SYNC_NODES = 56
+
+
+@njit(cache=True)
+def _small_edge_diff(th, e):
+    # B @ th: theta_j - theta_i per edge (bit-identical to the sparse product).
+    out = np.empty(e.shape[0])
+    for k in range(e.shape[0]):
+        out[k] = th[e[k, 1]] - th[e[k, 0]]
+    return out
+
+
+@njit(cache=True)
+def _small_matvec(G, v):
+    # G @ v by plain loops: numba's @ calls scipy's threaded BLAS (its eigvalsh, threaded the
+    # same way, made a 32-node call take 100 ms instead of 0.3 ms on 2 shared cores).
+    out = np.zeros(G.shape[0])
+    for i in range(G.shape[0]):
+        acc = 0.0
+        for k in range(G.shape[1]):
+            acc += G[i, k] * v[k]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True)
+def _small_chordal_mm(theta, e, y, G, max_iters):
+    # _chordal_mm with the step matrix G = L^{-1} B^T diag(w) (zero rows at the references).
+    th = theta.copy()
+    for it in range(1, max_iters + 1):
+        step = _small_matvec(G, np.sin(_small_edge_diff(th, e) - y))
+        th -= step
+        if np.max(np.abs(step)) < 1e-13:
+            return th, it
+    return th, max_iters
+
+
+@njit(cache=True)
+def _small_dual(n, e, y, w, theta):
+    # _certify's dual certificate S = Lambda - W at x = e^{i theta} (dense), the scale of
+    # Lambda and the chordal cost; its smallest eigenvalue is taken by numpy outside (numba's
+    # eigvalsh thrashed like its BLAS products).
+    x = np.exp(1j * theta)
+    S = np.zeros((n, n), dtype=np.complex128)
+    Wx = np.zeros(n, dtype=np.complex128)
+    for k in range(e.shape[0]):
+        i, j = e[k, 0], e[k, 1]
+        z = w[k] * np.exp(1j * y[k])
+        S[j, i] = -z
+        S[i, j] = -np.conj(z)
+        Wx[j] += z * x[i]
+        Wx[i] += np.conj(z) * x[j]
+    lam = np.real(np.conj(x) * Wx)
+    for i in range(n):
+        S[i, i] = lam[i]
+    scale = max(np.max(np.abs(lam)), np.finfo(np.float64).tiny)
+    chordal = np.sum(2.0 * w * (1.0 - np.cos(_small_edge_diff(theta, e) - y)))
+    return S, scale, chordal
+
+
+@njit(cache=True)
+def _small_path_sums(parent, parent_edge, parent_sign, depth, values):
+    # path_sums, the same pointer doubling (same sums in the same order).
+    n = parent.size
+    acc = np.zeros(n)
+    for i in range(n):
+        if parent_edge[i] >= 0:
+            acc[i] = parent_sign[i] * values[parent_edge[i]]
+    anc = parent.copy()
+    rounds = 0
+    d = np.max(depth)
+    while d > 0:
+        rounds += 1
+        d >>= 1
+    for _ in range(rounds):
+        acc = acc + acc[anc]
+        anc = anc[anc]
+    return acc
+
+
+@njit(cache=True)
+def _small_start(n, e, y, w, max_iters):
+    # synchronize up to the first certificate: components, the grounded Laplacian solved for
+    # all edge columns (G = L^{-1} B^T diag(w), LU), the spanning-forest start and
+    # majorize-minimize from it.
+    m = e.shape[0]
+    labels, refs = _small_components(n, e)
+    free = np.ones(n, dtype=np.bool_)
+    free[refs] = False
+    local = np.cumsum(free) - 1  # row of each free node in the grounded system
+    k_free = n - refs.size
+    G = np.zeros((n, m))
+    if k_free:
+        L = np.zeros((k_free, k_free))
+        BTw = np.zeros((k_free, m))
+        for k in range(m):
+            i, j = e[k, 0], e[k, 1]
+            if free[i]:
+                L[local[i], local[i]] += w[k]
+                BTw[local[i], k] = -w[k]
+            if free[j]:
+                L[local[j], local[j]] += w[k]
+                BTw[local[j], k] = w[k]
+            if free[i] and free[j]:
+                L[local[i], local[j]] -= w[k]
+                L[local[j], local[i]] -= w[k]
+        X = np.linalg.solve(L, BTw)
+        for i in range(n):
+            if free[i]:
+                G[i] = X[local[i]]
+    _, parent, parent_edge, parent_sign, depth, _ = _small_forest(n, e, labels, refs, True)
+    theta0 = _small_path_sums(parent, parent_edge, parent_sign, depth, y)
+    theta, iters = _small_chordal_mm(theta0, e, y, G, max_iters)
+    return labels, refs, G, theta, iters
+
+
+@njit(cache=True)
+def _small_anchored(n, e, y, w, refs, G, max_iters):
+    # _anchored_init (anchored least squares with the connection Laplacian, phases kept), then
+    # majorize-minimize from it.
+    free = np.ones(n, dtype=np.bool_)
+    free[refs] = False
+    local = np.cumsum(free) - 1
+    k_free = n - refs.size
+    x = np.ones(n, dtype=np.complex128)
+    if k_free:
+        Lc = np.zeros((k_free, k_free), dtype=np.complex128)
+        rhs = np.zeros(k_free, dtype=np.complex128)
+        for k in range(e.shape[0]):
+            i, j = e[k, 0], e[k, 1]
+            z = w[k] * np.exp(1j * y[k])  # W[j, i]; W[i, j] is its conjugate
+            if free[i]:
+                Lc[local[i], local[i]] += w[k]
+            if free[j]:
+                Lc[local[j], local[j]] += w[k]
+            if free[i] and free[j]:
+                Lc[local[j], local[i]] -= z
+                Lc[local[i], local[j]] -= np.conj(z)
+            elif free[j]:  # i is a reference, x_i = 1
+                rhs[local[j]] += z
+            elif free[i]:
+                rhs[local[i]] += np.conj(z)
+        sol = np.linalg.solve(Lc, rhs)
+        for i in range(n):
+            if free[i]:
+                x[i] = sol[local[i]]
+    return _small_chordal_mm(np.angle(x), e, y, G, max_iters)
+
+
+@njit(cache=True)
+def _small_finish(n, e, y, w, labels, refs, G, theta_c):
+    # _project_44 (exact least squares of (4.4) on the subspace selected by theta_c), then
+    # orientations relative to each component's reference, edge angles, residuals and cost.
+    m = e.shape[0]
+    th = theta_c
+    z_prev = np.zeros(m, dtype=np.int64)
+    rounds = 50
+    for r in range(1, 51):
+        bt = _small_edge_diff(th, e)
+        y_t = np.empty(m)
+        z = np.empty(m, dtype=np.int64)
+        for k in range(m):
+            y_t[k] = bt[k] - wrap_scalar(bt[k] - y[k])
+            z[k] = np.int64(np.rint((y_t[k] - y[k]) / (2 * np.pi)))
+        if r > 1 and np.array_equal(z, z_prev):
+            rounds = r - 1
+            break
+        th = _small_matvec(G, y_t)
+        z_prev = z
+    theta = np.empty(n)
+    for i in range(n):
+        theta[i] = wrap_scalar(th[i] - th[refs[labels[i]]])
+    psi = np.empty(m)
+    residual = np.empty(m)
+    cost = 0.0
+    for k in range(m):
+        psi[k] = wrap_scalar(theta[e[k, 1]] - theta[e[k, 0]])
+        residual[k] = wrap_scalar(psi[k] - y[k])
+        cost += w[k] * residual[k] ** 2
+    return theta, psi, residual, cost, rounds
+
+
+def _small_certify(n: int, e, y, w, theta, tol: float) -> _Certificate:
+    """:func:`_certify` for the small-graph path (dense ``eigvalsh``, as the sparse path below
+    ``_DENSE_LIMIT``)."""
+    S, scale, chordal = _small_dual(n, e, y, w, theta)
+    lmin = float(np.linalg.eigvalsh(S)[0])
+    return _Certificate(
+        certified=lmin >= -tol * scale,
+        lam_min=lmin,
+        lower_bound=float(chordal) - n * max(0.0, -lmin),
+        chordal=float(chordal),
+    )
+
+
+def _small_synchronize(n: int, e, y, w, max_iters: int, tol: float) -> tuple:
+    """:func:`synchronize` after its input checks, for small graphs: the same steps as the
+    sparse path (components, spanning-forest start, majorize-minimize, certificate, anchored
+    restart, projection onto (4.4)) in compiled loops on dense arrays, the grounded Laplacian
+    solved once for all edge columns (LU) so that every later solve is a matrix-vector
+    product."""
+    labels, refs, G, theta_c, iters = _small_start(n, e, y, w, max_iters)
+    cert = _small_certify(n, e, y, w, theta_c, tol)
+    init = "tree"
+    if not cert.certified:
+        alt, alt_iters = _small_anchored(n, e, y, w, refs, G, max_iters)
+        alt_cert = _small_certify(n, e, y, w, alt, tol)
+        iters += alt_iters
+        if alt_cert.certified or alt_cert.chordal < cert.chordal:
+            theta_c, cert, init = alt, alt_cert, "anchored"
+    theta, psi, residual, cost, rounds = _small_finish(n, e, y, w, labels, refs, G, theta_c)
+    return labels, refs, theta, psi, residual, float(cost), iters, rounds, cert, init
+
+
 def synchronize(
     n: int,
     edges: ArrayLike,
@@ -923,6 +1151,15 @@ def synchronize(
     Cost: a few sparse solves with one real and one complex factorization, O(n log n)-ish for
     planar-like graphs (about 0.2 s for 10,000 nodes, mean degree 8, here).
 
+    Small graphs (at most 56 nodes, e.g. a robot team at every step of an environment) run the
+    same algorithm in compiled loops on dense arrays: the grounded Laplacian is factored
+    densely (LU) and solved once for all edge columns, so each majorize-minimize step and each
+    projection round is one matrix-vector product; the certificate's ``eigvalsh`` is dense on
+    both paths. The results equal the sparse path's to rounding (about 1e-14 here) and its
+    discrete outcomes (forest, iterations, certificate, start) exactly, except where the two
+    starts end uncertified with chordal costs equal to rounding and either may be kept. About
+    0.1 ms for 10 nodes and 16 edges, against about 3 ms through scipy.sparse.
+
     Examples
     --------
     Noise-free edge angles of a 4-node graph give the orientations relative to node 0:
@@ -940,19 +1177,23 @@ def synchronize(
     w = validate_weights(weights, m, at_most=MAX_WEIGHT)
     tol = validate_number(tol, "tol", at_least=0.0)
     max_iters = validate_count(max_iters, "max_iters", maximum=MAX_ITERATIONS)
-    comps = connected_components(n, e)
-    refs = comps.roots
-    B = incidence_matrix(n, e)
-    BTw = (B.T @ sp.diags_array(w)).tocsr()
-    L = (BTw @ B).tocsr()
-    lap = _grounded_laplacian(L, refs)
-    ops = _SyncOperators(B=B, BTw=BTw, W=_connection_matrix(n, e, yy, w), lap=lap)
-    theta_c, cert, iters, init = _chordal_estimate(n, e, yy, w, comps, ops, max_iters, tol)
-    theta, rounds = _project_44(theta_c, B, BTw, yy, lap)
-    theta = wrap_angle(theta - theta[refs][comps.labels])
-    psi = wrap_angle(B @ theta)
-    residual = wrap_angle(psi - yy)
-    cost = float(np.sum(w * residual**2))
+    if n <= _SMALL_SYNC_NODES:
+        out = _small_synchronize(n, e, yy, w, max_iters, tol)
+        labels, refs, theta, psi, residual, cost, iters, rounds, cert, init = out
+    else:
+        comps = connected_components(n, e)
+        labels, refs = comps.labels, comps.roots
+        B = incidence_matrix(n, e)
+        BTw = (B.T @ sp.diags_array(w)).tocsr()
+        L = (BTw @ B).tocsr()
+        lap = _grounded_laplacian(L, refs)
+        ops = _SyncOperators(B=B, BTw=BTw, W=_connection_matrix(n, e, yy, w), lap=lap)
+        theta_c, cert, iters, init = _chordal_estimate(n, e, yy, w, comps, ops, max_iters, tol)
+        theta, rounds = _project_44(theta_c, B, BTw, yy, lap)
+        theta = wrap_angle(theta - theta[refs][labels])
+        psi = wrap_angle(B @ theta)
+        residual = wrap_angle(psi - yy)
+        cost = float(np.sum(w * residual**2))
     return SyncResult(
         theta=theta,
         psi=psi,
@@ -963,11 +1204,11 @@ def synchronize(
         gap=cost - cert.lower_bound,
         chordal_cost=cert.chordal,
         residual=residual,
-        components=comps.labels,
-        localizable=comps.labels == comps.labels[0],
+        components=labels,
+        localizable=labels == labels[0],
         references=refs,
-        iterations=iters,
-        projections=rounds,
+        iterations=int(iters),
+        projections=int(rounds),
         init=init,
     )
 
