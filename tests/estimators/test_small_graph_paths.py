@@ -188,3 +188,36 @@ def test_validate_edges_compiled_check_matches_numpy():
                 else:
                     assert fast.dtype == slow.dtype and np.array_equal(fast, slow)
                     assert fast is not e  # a copy, as before
+
+
+def test_pebble_game_compiled_matches_python(monkeypatch):
+    # The compiled game against the Python one: 2-D Laman (k, l) = (2, 3), 3-D bearings
+    # (3, 4) with two copies per edge, (1, 1) forests, and other (k, l); multigraph copies,
+    # disconnected graphs, isolated nodes and no edges.
+    from teamloc.estimators import rigidity as rg
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n = int(rng.integers(1, 30))
+        p = rng.uniform(0.0, 0.6) ** 1.5
+        e = np.array([(i, j) for i in range(n) for j in range(i + 1, n) if rng.random() < p])
+        e = e.reshape(-1, 2).astype(np.int64)
+        if len(e) and rng.random() < 0.3:
+            e = np.vstack([e, e[rng.integers(0, len(e), int(rng.integers(1, 4)))]])
+        e = e[rng.permutation(len(e))]
+        flip = rng.random(len(e)) < 0.5
+        e[flip] = e[flip][:, ::-1]
+        for k, l, mult in ((2, 3, 1), (3, 4, 2), (1, 1, 1), (2, 2, 1), (3, 5, 1)):
+            small = rg.pebble_game_components(n, e, k, l, mult)
+            with monkeypatch.context() as mp:
+                mp.setattr(rg, "_COMPILED_PEBBLE_NODES", -1)
+                ref = rg.pebble_game_components(n, e, k, l, mult)
+            assert type(small.rank) is int and small.rank == ref.rank
+            for a, b in (
+                (small.independent, ref.independent),
+                (small.edge_component, ref.edge_component),
+            ):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+            assert len(small.components) == len(ref.components)
+            for a, b in zip(small.components, ref.components, strict=True):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
