@@ -11,6 +11,10 @@
 3. The Fig. 4.3 sweep (``piovan_fig4_3``): on how many trials ``synchronize``'s (4.4) cost
    ``|psi - y|^2`` is <= that of ``cycle_distributed`` (target: all), and the summed MSE to
    the truth of both (target: synchronize <=).
+4. ``synchronize`` on team-sized graphs (10 to 64 nodes, mean degree about 5, sigma = 0.05 rad),
+   the per-step call of the orientation reward: CPU time per call (``time.process_time``,
+   median) on the small-graph path and on the sparse path (the module thresholds set to -1),
+   interleaved, and the largest difference of the orientations between the two.
 
 The machine is shared and noisy: times are medians. Usage:
 ``python benchmarks/bench_orientation.py [--quick]``
@@ -194,6 +198,46 @@ def bench_fig43(trials: int) -> None:
         )
 
 
+def bench_small_graphs(repeats: int) -> None:
+    import teamloc.estimators.graphs as graphs
+    import teamloc.estimators.orientation as orientation
+
+    rng = np.random.default_rng(4)
+    limits = (graphs._SMALL_GRAPH_NODES, orientation._SMALL_SYNC_NODES)
+    print("[4] synchronize on small graphs, CPU time per call (medians), small path vs sparse:")
+    for n in (10, 20, 40, 56, 64):
+        cases = []
+        for _ in range(5):
+            _, e, _ = rgg(rng, n, 5.0)
+            theta = rng.uniform(-np.pi, np.pi, n)
+            y = wrap_angle(theta[e[:, 1]] - theta[e[:, 0]] + 0.05 * rng.standard_normal(len(e)))
+            cases.append((n, e, y))
+        times: dict[bool, list[float]] = {True: [], False: []}
+        worst = 0.0
+        for rep in range(repeats + 1):  # the first round warms up (and compiles)
+            for c in cases:
+                res = {}
+                for small in (True, False):
+                    graphs._SMALL_GRAPH_NODES, orientation._SMALL_SYNC_NODES = (
+                        limits if small else (-1, -1)
+                    )
+                    t0 = time.process_time()
+                    res[small] = synchronize(*c)
+                    if rep:
+                        times[small].append(time.process_time() - t0)
+                worst = max(
+                    worst, float(np.abs(wrap_angle(res[True].theta - res[False].theta)).max())
+                )
+        graphs._SMALL_GRAPH_NODES, orientation._SMALL_SYNC_NODES = limits
+        path = "dense" if n <= limits[1] else "sparse (above the threshold)"
+        print(
+            f"    n = {n:2d}, m ~ {np.mean([len(c[1]) for c in cases]):.0f}: small path "
+            f"({path}) {statistics.median(times[True]) * 1e6:7.0f} us, sparse "
+            f"{statistics.median(times[False]) * 1e6:7.0f} us; largest |theta difference| "
+            f"{worst:.1e}"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer draws and trials")
@@ -201,6 +245,7 @@ def main() -> None:
     bench_synchronize(draws=5 if args.quick else 40)
     bench_cycle_distributed(repeats=1 if args.quick else 3)
     bench_fig43(trials=5 if args.quick else 30)
+    bench_small_graphs(repeats=3 if args.quick else 20)
 
 
 if __name__ == "__main__":
