@@ -27,8 +27,13 @@ a geom of its target?), answered without ``mj_multiRay``.
 * Broad phase: the arena has a few occluders and the team a body each, so every geom is a
   candidate, rejected first by a conservative bounding-sphere test (the ray's segment up to
   the target's hit against the geom's ``geom_rbound`` sphere, widened by a relative 1e-9 so
-  rounding never rejects a geom the exact test would meet). Only the geoms that pass get the
-  exact test, and a ray stops at its first occluder.
+  rounding never rejects a geom the exact test would meet), then for cylinders and capsules
+  by the ray's line passing farther from the geom's axis than its radius (widened by 1 um
+  and 1e-6 of the radius and of the eye's distance; lines within 1e-6 rad of the axis's
+  direction pass). Only the geoms that pass get the exact test, and a ray stops at its
+  first occluder. The target's own test skips the two bounding-sphere tests (the geom's and
+  its body's) where the ray's aim point lies within half their radii: the ray then surely
+  passes them, by far more than rounding.
 
 Ties at exact tangency: a ray that grazes a curved surface (the quadratic's discriminant is
 exactly 0) meets it; a ray through a box's edge or corner, a cylinder's rim or a cap's
@@ -70,6 +75,11 @@ SUPPORTED_TYPES = (_SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX)
 # The broad phase's bounding spheres are widened by this fraction (and the segment's ends
 # moved out by as much): far above the rounding of a distance, far below any geom's size.
 _WIDEN = 1e-9
+# The axis test's radius is widened by 1 um and this fraction of the radius and of the eye's
+# distance: far above the rounding of the cross products (the test is skipped where
+# |u x axis|^2 <= 1e-12, which bounds that rounding by ~1e-9 per metre), far below any
+# geom's size.
+_AXIS_SLACK = 1e-6
 
 
 class UnsupportedGeomError(ValueError):
@@ -132,8 +142,9 @@ class AnalyticCaster:
         target = team.geom_target[gid]
         # Per geom: id, type, body, target (-1: an occluder only).
         self.gint = np.column_stack([gid, model.geom_type[gid], body, target]).astype(np.int64)
+        size, typ = model.geom_size[gid], model.geom_type[gid]
         self.gflt = np.column_stack(
-            [model.geom_size[gid], model.geom_rbound[gid], _body_spheres(model)[body]]
+            [size, model.geom_rbound[gid], _body_spheres(model)[body], _pretest(typ, size)]
         )
         # Each target's geoms (rows of gint), as CSR rows: the target's own hit is found
         # first and bounds the search for occluders.
@@ -193,6 +204,19 @@ class AnalyticCaster:
         )
 
 
+def _pretest(typ: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """(k, 2) per geom: the squared radius of its own bounding-sphere test in mju_rayGeom
+    (inf for spheres and ellipsoids, which have none) and the radius around its z axis
+    that holds it (cylinders and capsules; -1 for the others)."""
+    pre = np.full(len(typ), np.inf)
+    box, cyl, cap = typ == _BOX, typ == _CYLINDER, typ == _CAPSULE
+    pre[box] = (size[box] ** 2).sum(axis=1)
+    pre[cyl] = size[cyl, 0] ** 2 + size[cyl, 1] ** 2
+    pre[cap] = (size[cap, 0] + size[cap, 1]) ** 2
+    axis = np.where(cyl | cap, size[:, 0], -1.0)
+    return np.column_stack([pre, axis])
+
+
 def _body_spheres(model: mujoco.MjModel) -> np.ndarray:
     """(nbody, 4) per body: the offset of its bounding box's centre from ``xipos`` (in the
     inertial frame) and the squared half diagonal (-1: no bounding volume), as
@@ -215,16 +239,23 @@ def _body_spheres(model: mujoco.MjModel) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def _cast(eye, rel, dist, mask, xpos, xmat, xipos, ximat, gint, gflt, tstart, tgeom, obody):
-    """(N, N + L) bool: the masked rays whose first hit is a geom of their own target."""
+    """(N, N + L) bool: the masked rays whose first hit is a geom of their own target.
+
+    One function, the rays' loops written out: an inlined helper with loops and array
+    arguments costs numba reference-count calls at each use (measured: ~2 us a tick per
+    observer-level helper, ~15 us per ray-level one, on the 24-robot team)."""
     n, m = mask.shape
     k = gint.shape[0]
     seen = np.zeros((n, m), np.bool_)
     sphere = _body_tests(xpos, xipos, ximat, gint, gflt)
-    # Per observer: the geoms mj_multiRay keeps, their targets and broad-phase data.
-    cand = np.empty((2, k), np.int64)
-    keep = np.empty(k, np.bool_)
-    geo = np.empty((5, k))
-    near = np.empty(k, np.uint8)
+    scene, ids = _scene_columns(xpos, gint, gflt)
+    owner = ids[1]
+    # Per observer and geom, as columns so that the broad phase streams: the centre's
+    # offset d from the eye (3), the widened bounding radius r, r^2 - |d|^2 (-inf for a
+    # geom mj_multiRay drops for this observer) and the axis test's squared radius.
+    geo = np.empty((6, k))
+    dx, dy, dz, rad, gap = geo[0], geo[1], geo[2], geo[3], geo[4]
+    near = np.empty(k, np.uint8)  # per ray: the geoms that pass the broad phase
     for i in range(n):
         longest = -1.0
         for j in range(m):
@@ -233,16 +264,42 @@ def _cast(eye, rel, dist, mask, xpos, xmat, xipos, ximat, gint, gflt, tstart, tg
         if longest < 0.0:
             continue
         p = (eye[i, 0], eye[i, 1], eye[i, 2])
-        nc = _observer_geoms(p, longest + 0.05, obody[i], xpos, gint, gflt, cand, keep, geo)
+        _observer_geoms(p, longest + 0.05, obody[i], scene, ids[0], geo)
         for j in range(m):
-            if mask[i, j]:
-                r = dist[i, j]
-                # The unit direction exactly as RayCaster hands it to mj_multiRay.
-                u = (rel[i, j, 0] / r, rel[i, j, 1] / r, rel[i, j, 2] / r)
-                seen[i, j] = _clear(
-                    j, p, u, xpos, xmat, gint, gflt, sphere, tstart, tgeom,
-                    nc, cand, keep, geo, near,
-                )  # fmt: skip
+            if not mask[i, j]:
+                continue
+            v = (rel[i, j, 0], rel[i, j, 1], rel[i, j, 2])
+            r = dist[i, j]
+            u = (v[0] / r, v[1] / r, v[2] / r)  # exactly as RayCaster hands it to MuJoCo
+            # The target's own first hit (its lowest row among equals): an occluder must be
+            # met before it, or at the same distance with a lower geom id, to block the ray.
+            best, first = -1.0, -1
+            for s in range(tstart[j], tstart[j + 1]):
+                q = tgeom[s]
+                if gap[q] > -np.inf:
+                    t = _hit_through(q, p, u, v, xpos, xmat, gint, gflt, sphere, geo)
+                    if t >= 0 and (best < 0 or t < best):
+                        best, first = t, q
+            if best < 0:
+                continue
+            # Broad phase: a point t u (0 <= t <= best) within distance r of the centre d
+            # needs d.u in [-r, best + r] and |d|^2 - (d.u)^2 <= r^2 (r widened: never a
+            # wrong skip). A pass of its own, without branches or exits, so that it runs in
+            # SIMD lanes: nearly every geom fails it (about 0.6 of 32 pass per ray).
+            passed = 0
+            for c in range(k):
+                proj = dx[c] * u[0] + dy[c] * u[1] + dz[c] * u[2]
+                far = (proj < -rad[c]) | (proj > best + rad[c]) | (-proj * proj > gap[c])
+                near[c] = not (far | (owner[c] == j))
+                passed += near[c]
+            clear = True
+            for c in range(k if passed else 0):
+                if near[c] and not _off_axis(c, u, geo, xmat, gint):
+                    t = _hit(c, p, u, xpos, xmat, gint, gflt, sphere)
+                    if t >= 0 and (t < best or (t == best and c < first)):
+                        clear = False
+                        break
+            seen[i, j] = clear
     return seen
 
 
@@ -270,59 +327,74 @@ def _body_tests(xpos, xipos, ximat, gint, gflt):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _observer_geoms(p, cutoff, own_body, xpos, gint, gflt, cand, keep, geo):
-    """The geoms mj_multiRay keeps for an observer (not on its body, bounding sphere within
-    the cutoff): flags in ``keep``; returns their count c. Their rows and targets fill
-    ``cand[:, :c]``, and ``geo[:, :c]`` their offsets from the eye (3), widened bounding
-    radii r and r^2 - |offset|^2 (widened too): columns, so the broad phase streams."""
-    nc = 0
-    for q in range(gint.shape[0]):
-        g, rb = gint[q, 0], gflt[q, 3]
-        dx, dy, dz = xpos[g, 0] - p[0], xpos[g, 1] - p[1], xpos[g, 2] - p[2]
-        far = np.sqrt(dx * dx + dy * dy + dz * dz)
-        keep[q] = gint[q, 2] != own_body and not (rb > 0 and far > cutoff + rb)
-        if not keep[q]:
-            continue
-        rr = rb + _WIDEN * (rb + far + cutoff)
-        geo[0, nc], geo[1, nc], geo[2, nc] = dx, dy, dz
-        geo[3, nc], geo[4, nc] = rr, rr * rr + _WIDEN * far * far - far * far
-        cand[0, nc], cand[1, nc] = q, gint[q, 3]
-        nc += 1
-    return nc
+def _scene_columns(xpos, gint, gflt):
+    """Per geom, as contiguous columns (read once per observer): (5, k) its centre (3),
+    bounding radius and axis-test radius; (2, k) int its body and target."""
+    k = gint.shape[0]
+    scene, ids = np.empty((5, k)), np.empty((2, k), np.int64)
+    for q in range(k):
+        g = gint[q, 0]
+        scene[0, q], scene[1, q], scene[2, q] = xpos[g, 0], xpos[g, 1], xpos[g, 2]
+        scene[3, q], scene[4, q] = gflt[q, 3], gflt[q, 9]
+        ids[0, q], ids[1, q] = gint[q, 2], gint[q, 3]
+    return scene, ids
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _clear(j, p, u, xpos, xmat, gint, gflt, sphere, tstart, tgeom, nc, cand, keep, geo, near):
-    """Whether the first geom the ray (p, u) meets belongs to target ``j`` (``near``:
-    scratch of the broad phase, one flag per candidate)."""
-    # The target's own first hit (its lowest row among equals): an occluder must be met
-    # before it, or at the same distance with a lower geom id, to block the ray.
-    best, first = -1.0, -1
-    for s in range(tstart[j], tstart[j + 1]):
-        q = tgeom[s]
-        if keep[q]:
-            t = _hit(q, p, u, xpos, xmat, gint, gflt, sphere)
-            if t >= 0 and (best < 0 or t < best):
-                best, first = t, q
-    if best < 0:
+def _observer_geoms(p, cutoff, own_body, scene, body, geo):
+    """Fill ``geo`` (see :func:`_cast`) for the observer with eye ``p``: mj_multiRay drops
+    the geoms on its body and those whose bounding sphere lies beyond ``cutoff``."""
+    cx, cy, cz, bound, axis = scene[0], scene[1], scene[2], scene[3], scene[4]
+    dx, dy, dz, rad, gap, ax = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5]
+    for q in range(body.shape[0]):
+        rb = bound[q]
+        d0, d1, d2 = cx[q] - p[0], cy[q] - p[1], cz[q] - p[2]
+        far = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        kept = (body[q] != own_body) & ~((rb > 0) & (far > cutoff + rb))
+        rr = rb + _WIDEN * (rb + far + cutoff)
+        dx[q], dy[q], dz[q], rad[q] = d0, d1, d2, rr
+        gap[q] = rr * rr + _WIDEN * far * far - far * far if kept else -np.inf
+        ra = axis[q] + _AXIS_SLACK * (1 + axis[q] + far)
+        ax[q] = ra * ra if axis[q] > 0 else -1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _off_axis(q, u, geo, xmat, gint):
+    """Whether the ray's line surely passes farther from geom row ``q``'s z axis than the
+    widened radius ``sqrt(geo[5, q])`` (a cylinder or capsule lies within its radius of
+    the axis; -1: no such test). Lines within 1e-6 rad of parallel to the axis pass."""
+    bound = geo[5, q]
+    if bound < 0:
         return False
-    dx, dy, dz, rad, gap, owner = geo[0], geo[1], geo[2], geo[3], geo[4], cand[1]
-    u0, u1, u2 = u
-    for c in range(nc):
-        # Broad phase: a point t u (0 <= t <= best) within distance r of the centre d needs
-        # d.u in [-r, best + r] and |d|^2 - (d.u)^2 <= r^2 (r widened: never a wrong skip).
-        # A pass of its own, without branches or exits, so that it runs in SIMD lanes:
-        # nearly every geom fails it (about 0.6 of ~28 candidates pass per ray).
-        proj = dx[c] * u0 + dy[c] * u1 + dz[c] * u2
-        far = (proj < -rad[c]) | (proj > best + rad[c]) | (-proj * proj > gap[c])
-        near[c] = not (far | (owner[c] == j))
-    for c in range(nc):
-        if near[c]:
-            q = cand[0, c]
-            t = _hit(q, p, u, xpos, xmat, gint, gflt, sphere)
-            if t >= 0 and (t < best or (t == best and q < first)):
-                return False
-    return True
+    m = xmat[gint[q, 0]]
+    a0, a1, a2 = m[2], m[5], m[8]
+    w0 = u[1] * a2 - u[2] * a1  # u x axis: the line-to-axis distance is |d.w| / |w|
+    w1 = u[2] * a0 - u[0] * a2
+    w2 = u[0] * a1 - u[1] * a0
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    s = geo[0, q] * w0 + geo[1, q] * w1 + geo[2, q] * w2
+    return ww > 1e-12 and s * s > bound * ww
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _hit_through(q, p, u, v, xpos, xmat, gint, gflt, sphere, geo):
+    """:func:`_hit` for a ray aimed at the point ``p + v``: where that point lies within
+    half the radius of both the geom's own bounding sphere and its body's, the ray surely
+    passes both spheres' tests (by far more than rounding), and they are skipped."""
+    e0, e1, e2 = v[0] - geo[0, q], v[1] - geo[1, q], v[2] - geo[2, q]  # point - centre
+    deep = e0 * e0 + e1 * e1 + e2 * e2 < 0.25 * gflt[q, 8]
+    if deep and sphere[q, 3] > 0:
+        b0 = v[0] - (sphere[q, 0] - p[0])
+        b1 = v[1] - (sphere[q, 1] - p[1])
+        b2 = v[2] - (sphere[q, 2] - p[2])
+        deep = b0 * b0 + b1 * b1 + b2 * b2 < 0.25 * gflt[q, 7]
+    if not deep:
+        return _hit(q, p, u, xpos, xmat, gint, gflt, sphere)
+    g = gint[q, 0]
+    pos = (xpos[g, 0], xpos[g, 1], xpos[g, 2])
+    m = xmat[g]
+    mat = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8])
+    return _ray_surface(gint[q, 1], pos, mat, (gflt[q, 0], gflt[q, 1], gflt[q, 2]), p, u)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -387,10 +459,17 @@ def _sphere(pos, dist_sqr, p, u):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _capsule(pos, mat, size, p, u):
-    """ray_capsule: round side between the flat ends, then the two half-sphere caps."""
+    """ray_capsule: its bounding-sphere test, then :func:`_capsule_surface`."""
     ssz = size[0] + size[1]
     if _sphere(pos, ssz * ssz, p, u) < 0:
         return -1.0
+    return _capsule_surface(pos, mat, size, p, u)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _capsule_surface(pos, mat, size, p, u):
+    """ray_capsule after its bounding-sphere test: round side between the flat ends, then
+    the two half-sphere caps."""
     lp, lv = _ray_map(pos, mat, p, u)
     x = -1.0
     a = lv[0] * lv[0] + lv[1] * lv[1]
@@ -434,11 +513,17 @@ def _ellipsoid(pos, mat, size, p, u):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _cylinder(pos, mat, size, p, u):
-    """ray_cylinder: the two flat faces (within the radius), then the round side (between
-    the faces)."""
+    """ray_cylinder: its bounding-sphere test, then :func:`_cylinder_surface`."""
     ssz = size[0] * size[0] + size[1] * size[1]
     if _sphere(pos, ssz, p, u) < 0:
         return -1.0
+    return _cylinder_surface(pos, mat, size, p, u)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cylinder_surface(pos, mat, size, p, u):
+    """ray_cylinder after its bounding-sphere test: the two flat faces (within the
+    radius), then the round side (between the faces)."""
     lp, lv = _ray_map(pos, mat, p, u)
     x = -1.0
     if abs(lv[2]) > _MINVAL:
@@ -462,10 +547,17 @@ def _cylinder(pos, mat, size, p, u):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _box(pos, mat, size, p, u):
-    """ray_box: each of the six faces, within its rectangle (axes in MuJoCo's order)."""
+    """ray_box: its bounding-sphere test, then :func:`_box_surface`."""
     ssz = size[0] * size[0] + size[1] * size[1] + size[2] * size[2]
     if _sphere(pos, ssz, p, u) < 0:
         return -1.0
+    return _box_surface(pos, mat, size, p, u)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _box_surface(pos, mat, size, p, u):
+    """ray_box after its bounding-sphere test: each of the six faces, within its rectangle
+    (axes in MuJoCo's order)."""
     lp, lv = _ray_map(pos, mat, p, u)
     x = _faces(lp[0], lv[0], size[0], lp[1], lv[1], size[1], lp[2], lv[2], size[2], -1.0)
     x = _faces(lp[1], lv[1], size[1], lp[0], lv[0], size[0], lp[2], lv[2], size[2], x)
@@ -499,6 +591,23 @@ def _ray_geom(typ, pos, mat, size, p, u):
         return _sphere(pos, size[0] * size[0], p, u)
     if typ == _CAPSULE:
         return _capsule(pos, mat, size, p, u)
+    if typ == _ELLIPSOID:
+        return _ellipsoid(pos, mat, size, p, u)
+    return -1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ray_surface(typ, pos, mat, size, p, u):
+    """:func:`_ray_geom` without the bounding-sphere tests of cylinders, capsules and boxes
+    (for a ray known to pass them)."""
+    if typ == _BOX:
+        return _box_surface(pos, mat, size, p, u)
+    if typ == _CYLINDER:
+        return _cylinder_surface(pos, mat, size, p, u)
+    if typ == _SPHERE:
+        return _sphere(pos, size[0] * size[0], p, u)
+    if typ == _CAPSULE:
+        return _capsule_surface(pos, mat, size, p, u)
     if typ == _ELLIPSOID:
         return _ellipsoid(pos, mat, size, p, u)
     return -1.0
