@@ -244,3 +244,25 @@ def test_recordings_are_byte_identical_with_either_backend(tmp_path):
         sc["sensors"]["line_of_sight_backend"] = backend
         files.append(World(sc).run().save(tmp_path / backend).read_bytes())
     assert files[0] == files[1]
+
+
+def test_rays_along_a_cylinder_axis_and_past_a_tall_pillar():
+    # Vertical rays (quadrotors straight above e-pucks): parallel to the e-pucks' and the
+    # pillar's axes, where the axis test cannot tell the distance and lets the exact test
+    # decide; one passes the pillar within its bounding sphere, one is blocked by its top.
+    arena = {"kind": "open", "pillars": [[0.0, 1.0, 0.125]]}
+    robots = [
+        {"kind": "epuck", "count": 3, "poses": [[0.3, 1.0, 0.0], [-1.0, 0.0, 0.0], [1, -1, 0]]},
+        {"kind": "quadrotor", "count": 2, "altitude": 1.0},
+    ]
+    s = Scene.of({"arena": arena, "robots": robots})
+    level = yaw_quat(0.0)
+    s.place(0, (0.3, 1.0, 0.0205), level)
+    s.place(1, (0.0, 1.0 - 0.2, 0.0205), level)  # under the pillar's bounding sphere
+    s.place(2, (1.0, -1.0, 0.0205), yaw_quat(0.3))
+    s.place(3, (0.3, 1.0, 1.5), level)  # straight above e-puck 0, beside the pillar
+    s.place(4, (0.0, 1.0, 2.5), level)  # above the pillar's top
+    mask = full_mask(s.team)
+    ref, ana = s.both(mask)
+    np.testing.assert_array_equal(ana, ref)
+    assert ana[3, 0] and ana[0, 3] and not ana[4, 1]
