@@ -448,13 +448,28 @@ def _quad(a, b, c):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _first_root(a, b, c):
+    """:func:`_quad`'s smallest root >= 0 (or -1), the larger root divided out only when
+    the smaller is negative."""
+    det = b * b - a * c
+    if det < 0 or a < _MINVAL:
+        return -1.0
+    det = np.sqrt(det)
+    x0 = (-b - det) / a
+    if x0 >= 0:
+        return x0
+    x1 = (-b + det) / a
+    return x1 if x1 >= 0 else -1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _sphere(pos, dist_sqr, p, u):
     """ray_sphere: centre ``pos``, squared radius ``dist_sqr`` (world frame)."""
     d0, d1, d2 = p[0] - pos[0], p[1] - pos[1], p[2] - pos[2]
     a = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
     b = u[0] * d0 + u[1] * d1 + u[2] * d2
     c = d0 * d0 + d1 * d1 + d2 * d2 - dist_sqr
-    return _quad(a, b, c)[0]
+    return _first_root(a, b, c)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -475,7 +490,7 @@ def _capsule_surface(pos, mat, size, p, u):
     a = lv[0] * lv[0] + lv[1] * lv[1]
     b = lv[0] * lp[0] + lv[1] * lp[1]
     c = lp[0] * lp[0] + lp[1] * lp[1] - size[0] * size[0]
-    sol = _quad(a, b, c)[0]
+    sol = _first_root(a, b, c)
     if sol >= 0 and abs(lp[2] + sol * lv[2]) <= size[1]:
         x = sol
     a = lv[0] * lv[0] + lv[1] * lv[1] + lv[2] * lv[2]
@@ -508,7 +523,7 @@ def _ellipsoid(pos, mat, size, p, u):
     a = s0 * lv[0] * lv[0] + s1 * lv[1] * lv[1] + s2 * lv[2] * lv[2]
     b = s0 * lv[0] * lp[0] + s1 * lv[1] * lp[1] + s2 * lv[2] * lp[2]
     c = s0 * lp[0] * lp[0] + s1 * lp[1] * lp[1] + s2 * lp[2] * lp[2] - 1
-    return _quad(a, b, c)[0]
+    return _first_root(a, b, c)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -538,7 +553,7 @@ def _cylinder_surface(pos, mat, size, p, u):
     a = lv[0] * lv[0] + lv[1] * lv[1]
     b = lv[0] * lp[0] + lv[1] * lp[1]
     c = lp[0] * lp[0] + lp[1] * lp[1] - size[0] * size[0]
-    sol = _quad(a, b, c)[0]
+    sol = _first_root(a, b, c)
     if sol >= 0 and abs(lp[2] + sol * lv[2]) <= size[1]:
         if x < 0 or sol < x:
             x = sol
