@@ -149,22 +149,28 @@ def breakdown(steps: int) -> dict[str, float]:
         world._record_ticks = timed(times, "sensing", world._record_ticks)
     else:
         world.sensors.measure = timed(times, "sensing", world.sensors.measure)
+    return steps_beside_physics(env, actions(env.action_space, steps, seed=1), times)
+
+
+def steps_beside_physics(env, acts: list, times: dict[str, list[float]]) -> dict[str, float]:
+    """Step ``env`` through ``acts`` (reset where an episode ends), the physics of each step
+    timed on a copy of the state just before it; median microseconds per step of the step,
+    of that physics, and of each shim's entries in ``times`` (their last one per step: the
+    resets' come first)."""
+    world = env.world
     twin = mujoco.MjData(world.model)
     total, physics = [], []
-    for a in actions(env.action_space, steps, seed=1):
+    for a in acts:
         mujoco.mj_copyData(twin, world.model, world.data)
         t0 = time.perf_counter()
         mujoco.mj_step(world.model, twin, world.steps_per_control)
         t1 = time.perf_counter()
         _, _, terminated, truncated, _ = env.step(a)
-        t2 = time.perf_counter()
+        total.append(time.perf_counter() - t1)
         physics.append(t1 - t0)
-        total.append(t2 - t1)
         if terminated or truncated:
             env.reset()
-    times["sensing"] = times["sensing"][-len(total) :]  # drop the resets' tick 0
-    times["World.step"] = times["World.step"][-len(total) :]
-    med = {k: 1e6 * float(np.median(v)) for k, v in times.items()}
+    med = {k: 1e6 * float(np.median(v[-len(total) :])) for k, v in times.items()}
     med["physics"] = 1e6 * float(np.median(physics))
     med["env step"] = 1e6 * float(np.median(total))
     return med
@@ -209,24 +215,7 @@ def reward_breakdown(steps: int) -> dict[str, dict[str, float]]:
         env._reward = timed(times, "reward", env._reward)
         env._observation = timed(times, "observation", env._observation)
         env.reset(seed=0)
-        world = env.world
-        twin = mujoco.MjData(world.model)
-        total, physics = [], []
-        for a in actions(env.action_space, steps, seed=3):
-            mujoco.mj_copyData(twin, world.model, world.data)
-            t0 = time.perf_counter()
-            mujoco.mj_step(world.model, twin, world.steps_per_control)
-            t1 = time.perf_counter()
-            _, _, terminated, truncated, _ = env.step(a)
-            total.append(time.perf_counter() - t1)
-            physics.append(t1 - t0)
-            if terminated or truncated:
-                env.reset()
-        times["observation"] = times["observation"][-len(total) :]  # the resets' left out
-        med = {k: 1e6 * float(np.median(v)) for k, v in times.items()}
-        med["physics"] = 1e6 * float(np.median(physics))
-        med["env step"] = 1e6 * float(np.median(total))
-        out[kind] = med
+        out[kind] = steps_beside_physics(env, actions(env.action_space, steps, seed=3), times)
     return out
 
 

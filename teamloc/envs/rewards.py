@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from teamloc.estimators.graphs import union_find
 from teamloc.estimators.orientation import relative_rotations, synchronize
 from teamloc.estimators.rigidity import pebble_game_components
 from teamloc.geometry import wrap_angle
@@ -60,18 +61,7 @@ def connected_component_count(n: int, edges: np.ndarray) -> int:
 def _component_count(n, edges):
     # Union-find, compiled: called at every env step, where a Python loop over the edges
     # cost about 10 us.
-    parent = np.arange(n)
-    count = n
-    for k in range(edges.shape[0]):
-        a, b = edges[k, 0], edges[k, 1]
-        while parent[a] != a:
-            a = parent[a]
-        while parent[b] != b:
-            b = parent[b]
-        if a != b:
-            parent[max(a, b)] = min(a, b)
-            count -= 1
-    return count
+    return union_find(n, edges)[1]
 
 
 def independent_cycles(n: int, edges: np.ndarray) -> int:

@@ -726,10 +726,32 @@ _SMALL_GRAPH_NODES = 64
 
 
 @njit(cache=True)
-def _small_components(n, edges):
-    # Union-find, then labels in order of each component's smallest node (scanning the nodes
-    # in order meets every component first at its smallest node).
+def union_find(n, edges):
+    """Union-find over ``edges``: compiled, for per-step use on small graphs.
+
+    Parameters
+    ----------
+    n : int
+        Number of nodes.
+    edges : numpy.ndarray
+        (m, 2) int64 node pairs in ``[0, n)`` (not validated).
+
+    Returns
+    -------
+    parent : numpy.ndarray
+        (n,) the forest after the unions: following ``parent`` from a node reaches its
+        component's smallest node.
+    count : int
+        The number of connected components.
+
+    Examples
+    --------
+    >>> parent, count = union_find(4, np.array([[0, 1], [3, 1]]))
+    >>> count, parent.tolist()
+    (2, [0, 0, 2, 0])
+    """
     parent = np.arange(n)
+    count = n
     for k in range(edges.shape[0]):
         a, b = edges[k, 0], edges[k, 1]
         while parent[a] != a:
@@ -738,6 +760,15 @@ def _small_components(n, edges):
             b = parent[b]
         if a != b:
             parent[max(a, b)] = min(a, b)
+            count -= 1
+    return parent, count
+
+
+@njit(cache=True)
+def _small_components(n, edges):
+    # Union-find, then labels in order of each component's smallest node (scanning the nodes
+    # in order meets every component first at its smallest node).
+    parent, _ = union_find(n, edges)
     labels = np.empty(n, dtype=np.int64)
     roots = np.empty(n, dtype=np.int64)
     count = 0

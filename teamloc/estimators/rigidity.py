@@ -27,7 +27,12 @@ import scipy.linalg
 from numba import njit
 from numpy.typing import ArrayLike
 
-from teamloc.estimators.graphs import validate_count, validate_edges, validate_number
+from teamloc.estimators.graphs import (
+    _small_adjacency,
+    validate_count,
+    validate_edges,
+    validate_number,
+)
 
 __all__ = ["PebbleComponents", "bar_rigid_components", "pebble_game_components"]
 
@@ -178,6 +183,27 @@ def _pebble_find(root, u, v, peb, out, outdeg, seen, parent, stamp, stack, dead,
 
 
 @njit(cache=True)
+def _gather(a, b, need, k, peb, out, outdeg, seen, parent, stamp, stack, rigid, visited):
+    """Gather ``need`` pebbles on the edge (a, b) by searches from ``a``, then ``b``, as
+    ``_PebbleGame`` does; returns whether it could, and the search stamp reached."""
+    while peb[a] + peb[b] < need:
+        found = False
+        if peb[a] < k:
+            stamp += 1
+            found, _ = _pebble_find(
+                a, a, b, peb, out, outdeg, seen, parent, stamp, stack, rigid, 0, visited
+            )
+        if not found and peb[b] < k:
+            stamp += 1
+            found, _ = _pebble_find(
+                b, a, b, peb, out, outdeg, seen, parent, stamp, stack, rigid, 0, visited
+            )
+        if not found:
+            return False, stamp
+    return True, stamp
+
+
+@njit(cache=True)
 def _pebble_play(n, e, k, l, multiplicity):
     """The pebble game and the component read-out of :func:`pebble_game_components` (the
     same steps as ``_PebbleGame`` and ``_read_components``). Returns the independent copies
@@ -199,24 +225,8 @@ def _pebble_play(n, e, k, l, multiplicity):
         a, b = e[idx, 0], e[idx, 1]
         for _ in range(multiplicity):
             # gather l + 1 pebbles on (a, b), then insert the copy
-            ok = True
-            while peb[a] + peb[b] < l + 1:
-                if peb[a] < k:
-                    stamp += 1
-                    found, _ = _pebble_find(
-                        a, a, b, peb, out, outdeg, seen, parent, stamp, stack, rigid, 0, visited
-                    )
-                    if found:
-                        continue
-                if peb[b] < k:
-                    stamp += 1
-                    found, _ = _pebble_find(
-                        b, a, b, peb, out, outdeg, seen, parent, stamp, stack, rigid, 0, visited
-                    )
-                    if found:
-                        continue
-                ok = False
-                break
+            ok, stamp = _gather(a, b, l + 1, k, peb, out, outdeg, seen, parent, stamp, stack,
+                                rigid, visited)  # fmt: skip
             if not ok:
                 break
             if peb[a] > 0:
@@ -228,23 +238,7 @@ def _pebble_play(n, e, k, l, multiplicity):
                 out[b, outdeg[b]] = a
                 outdeg[b] += 1
             independent[idx] += 1
-    # neighbours in edge order (CSR), with the edge row of each entry
-    deg = np.zeros(n + 1, dtype=np.int64)
-    for idx in range(m):
-        deg[e[idx, 0] + 1] += 1
-        deg[e[idx, 1] + 1] += 1
-    ptr = np.cumsum(deg)
-    fill = ptr[:-1].copy()
-    nbr = np.empty(2 * m, dtype=np.int64)
-    nid = np.empty(2 * m, dtype=np.int64)
-    for idx in range(m):
-        a, b = e[idx, 0], e[idx, 1]
-        nbr[fill[a]] = b
-        nid[fill[a]] = idx
-        fill[a] += 1
-        nbr[fill[b]] = a
-        nid[fill[b]] = idx
-        fill[b] += 1
+    ptr, nbr, nid = _small_adjacency(n, e)  # neighbours in edge order, each entry's edge row
     edge_component = np.full(m, -1, dtype=np.int64)
     nodes = np.empty(2 * m + n, dtype=np.int64)
     offsets = np.zeros(m + 1, dtype=np.int64)
@@ -255,21 +249,10 @@ def _pebble_play(n, e, k, l, multiplicity):
         if edge_component[e0] >= 0:
             continue
         u, v = e[e0, 0], e[e0, 1]
-        while peb[u] + peb[v] < l:  # gather l pebbles on the base edge
-            if peb[u] < k:
-                stamp += 1
-                found, _ = _pebble_find(
-                    u, u, v, peb, out, outdeg, seen, parent, stamp, stack, rigid, 0, visited
-                )
-                if found:
-                    continue
-            if peb[v] < k:
-                stamp += 1
-                found, _ = _pebble_find(
-                    v, u, v, peb, out, outdeg, seen, parent, stamp, stack, rigid, 0, visited
-                )
-                if found:
-                    continue
+        # gather l pebbles on the base edge
+        ok, stamp = _gather(u, v, l, k, peb, out, outdeg, seen, parent, stamp, stack, rigid,
+                            visited)  # fmt: skip
+        if not ok:
             return independent, -1, edge_component, nodes[:0], offsets[:1]
         mark = ncomp + 1
         rigid[u] = mark
