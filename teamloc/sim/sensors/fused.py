@@ -3,14 +3,18 @@
 With the shipped sensors in their registered order (bearing, range, landmark bearing, wheel
 odometry, quadrotor odometry, landmark range; :data:`SHIPPED`), a tick's rows are one call of
 :func:`tick_rows`: each pair sensor's packed kernel (:mod:`teamloc.sim.sensors.packed`), then the
-wheel odometry's encoder walk and dead reckoning, then the quadrotor odometry's integration.
-Made one sensor at a time, a tick cost six numba calls and six record arrays from Python (about
-2 us each on a 10-robot team, twice that right after MuJoCo's steps), more than the rows.
+wheel odometry's encoder walk and dead reckoning, then the quadrotor odometry's integration, and
+the robots' true poses. Made one sensor at a time, a tick cost six numba calls and six record
+arrays from Python (about 2 us each on a 10-robot team, twice that right after MuJoCo's steps),
+more than the rows.
 
 The rows are written into blocks, one record array per stream holding many ticks
-(:class:`TickRows`): a tick's rows are a read-only slice of its stream's block, not an array of
-their own, so a tick makes no record arrays. A slice cannot be made writeable (it reads the
-block through a read-only buffer), and a block stays alive while any of its slices does.
+(:class:`TickRows`), and the poses into a block of their own: a tick's rows are a read-only
+slice of its stream's block, not an array of their own, so a tick makes no record arrays. A
+slice cannot be made writeable (it reads the block through a read-only buffer), and a block
+stays alive while any of its slices does. The world's event loop calls :func:`tick_rows` inside
+its compiled call and goes on; the world then records the ticks of the call from the blocks
+(their offsets before and after it), with no Python per tick.
 
 The draws are those of the sensors' own ``measure``, in the same order on the same generators
 (the two odometries share one; each pair sensor has its own), so the rows are the same bytes.
