@@ -507,14 +507,8 @@ def _mutual_graph(seen, edges, observer, target):
 def _mutual_graph_of_mask(mask, edges):
     """Fill ``edges`` with the pairs ``i < j`` where ``mask[i, j]`` and ``mask[j, i]``; returns
     their count and the component count."""
-    n = mask.shape[0]
-    m = 0
-    for i in range(n):
-        for j in range(i + 1, n):
-            if mask[i, j] and mask[j, i]:
-                edges[m, 0], edges[m, 1] = i, j
-                m += 1
-    return m, _component_count(n, edges[:m])
+    m = _mask_pairs(mask, edges)
+    return m, _component_count(mask.shape[0], edges[:m])
 
 
 @njit(cache=True)
@@ -528,14 +522,21 @@ def _mutual_edges(n, observer, target):
 def _fill_mutual(seen, edges, observer, target):
     """The pairs ``i < j`` that see each other into ``edges`` (``seen``: (n, n) scratch);
     returns their count."""
-    n = seen.shape[0]
     seen[:] = False
     for k in range(observer.shape[0]):
         seen[observer[k], target[k]] = True
+    return _mask_pairs(seen, edges)
+
+
+@njit(cache=True)
+def _mask_pairs(mask, edges):
+    """The pairs ``i < j`` with ``mask[i, j]`` and ``mask[j, i]`` into ``edges``, in row-major
+    order; returns their count."""
+    n = mask.shape[0]
     m = 0
     for i in range(n):
         for j in range(i + 1, n):
-            if seen[i, j] and seen[j, i]:
+            if mask[i, j] and mask[j, i]:
                 edges[m, 0], edges[m, 1] = i, j
                 m += 1
     return m

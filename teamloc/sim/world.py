@@ -473,7 +473,7 @@ class World:
         compiled call and comes back once per call (or when a block is nearly full).
         """
         fused = self.sensors.fused_rows
-        self._spans.append((fused.views(), start, fused.offsets.tolist()))
+        self._spans.append((fused.views(), start, self.sensors.record_offsets()))
         self._span_ticks += tick - self.tick
         ks, dt = self.steps_per_sense, self.scenario.physics_dt
         self._times.extend((t * ks) * dt for t in range(self.tick, tick))  # as self.time
@@ -512,7 +512,7 @@ class World:
             if s < len(names):
                 buffer.extend_many(parts)
             elif parts:
-                buffer.extend(_stack_blocks(parts))
+                buffer.extend(np.concatenate(parts))  # once per flush: a few parts
 
     def _control(self, attitude: bool) -> None:
         """Planners (or the external commands), go-to-goal and the quadrotors' position
@@ -662,15 +662,6 @@ def _joined(arrays: list[np.ndarray]) -> bytes | None:
         return b"".join(arrays)
     except TypeError:  # bytes.join: "expected a bytes-like object"
         return None
-
-
-def _stack_blocks(parts: list[np.ndarray]) -> np.ndarray:
-    """``np.concatenate(parts)`` of C-contiguous arrays of one dtype and row shape as one
-    join of their bytes."""
-    if len(parts) == 1:
-        return parts[0]
-    flat = np.frombuffer(b"".join(parts), parts[0].dtype)
-    return flat.reshape(-1, *parts[0].shape[1:])
 
 
 def _stack(arrays: list[np.ndarray]) -> np.ndarray:
